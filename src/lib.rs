@@ -6,3 +6,4 @@
 pub mod conventions;
 pub mod grid;
 pub mod mesh;
+pub mod rng;
