@@ -6,4 +6,5 @@
 pub mod conventions;
 pub mod grid;
 pub mod mesh;
+pub mod preview;
 pub mod rng;
