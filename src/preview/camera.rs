@@ -239,7 +239,7 @@ impl Camera {
 
     /// Unit vector from a point towards the camera.
     #[inline]
-    pub fn to_eye(&self, p: [f32; 3]) -> [f32; 3] {
+    pub fn towards_eye(&self, p: [f32; 3]) -> [f32; 3] {
         if self.ortho {
             scale(self.forward, -1.0)
         } else {

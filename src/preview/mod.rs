@@ -302,48 +302,4 @@ mod tests {
         };
         assert!(preview_files_with(&[df], &out2, &bad, &loader).is_err());
     }
-
-    #[test]
-    fn sample_sheet_for_eyes() {
-        let mut tiles = Vec::new();
-        let v = View::default();
-        tiles.push((
-            render_mesh(
-                &raster::tests::box_mesh([6.0, 8.0, 9.0], [26.0, 20.0, 23.0]),
-                &v,
-            )
-            .unwrap(),
-            "box_mesh.obj".to_string(),
-        ));
-        tiles.push((
-            render_mesh(&raster::tests::sphere_mesh([16.0; 3], 9.0, 24, 48), &v).unwrap(),
-            "sphere_mesh.obj".to_string(),
-        ));
-        tiles.push((
-            render_df(&volume::tests::sphere_df(32, [16.0; 3], 8.0), &v).unwrap(),
-            "chair/sphere_32.df".to_string(),
-        ));
-        tiles.push((
-            render_df(&volume::tests::sphere_df(128, [16.0; 3], 8.0), &v).unwrap(),
-            "sphere_128.df".to_string(),
-        ));
-        tiles.push((
-            render_sdf(
-                &volume::tests::half_observed_sphere_sdf(32, [16.0; 3], 8.0),
-                &v,
-            )
-            .unwrap(),
-            "half_sphere_32.sdf".to_string(),
-        ));
-        tiles.push((
-            render_sdf(
-                &volume::tests::half_observed_sphere_sdf(64, [16.0; 3], 8.0),
-                &v,
-            )
-            .unwrap(),
-            "half_sphere_64.sdf ABC xyz 0123456789 _-./:|".to_string(),
-        ));
-        let s = contact_sheet(&tiles, 3).unwrap();
-        s.write_png("/tmp/preview_sample.png").unwrap();
-    }
 }

@@ -19,7 +19,8 @@ const BACK: u8 = 2;
 /// lights and an ambient term. Both sides of every triangle are drawn; the back side
 /// (seen through holes of open meshes, or on inward-facing triangles) gets a warmer
 /// tint. Fails on an invalid view or mesh (out-of-range index, non-finite vertex).
-/// Triangles reaching behind a perspective camera are skipped.
+/// Triangles reaching behind a perspective camera (or projecting to non-finite
+/// screen positions) are skipped.
 pub fn render_mesh(mesh: &Mesh, view: &View) -> Result<Image, PreviewError> {
     mesh.validate()?;
     let cam = Camera::new(view)?;
@@ -38,7 +39,10 @@ pub fn render_mesh(mesh: &Mesh, view: &View) -> Result<Image, PreviewError> {
         let idx = [t[0] as usize, t[1] as usize, t[2] as usize];
         let p = idx.map(|i| mesh.positions[i]);
         let s = idx.map(|i| screen[i]);
-        if !cam.ortho && s.iter().any(|v| !(v.1 > NEAR)) {
+        let offscreen = s
+            .iter()
+            .any(|v| !(v.0[0].is_finite() && v.0[1].is_finite()));
+        if offscreen || (!cam.ortho && s.iter().any(|v| v.1.is_nan() || v.1 <= NEAR)) {
             continue;
         }
         let face = normalize(cross(sub(p[1], p[0]), sub(p[2], p[0])));
@@ -46,7 +50,7 @@ pub fn render_mesh(mesh: &Mesh, view: &View) -> Result<Image, PreviewError> {
             continue;
         }
         let centroid = scale(add(add(p[0], p[1]), p[2]), 1.0 / 3.0);
-        let front = dot(face, cam.to_eye(centroid)) >= 0.0;
+        let front = dot(face, cam.towards_eye(centroid)) >= 0.0;
         let sign = if front { 1.0 } else { -1.0 };
         let corner = |k: usize| -> [f32; 3] {
             match vnormals.get(idx[k]) {
@@ -59,7 +63,7 @@ pub fn render_mesh(mesh: &Mesh, view: &View) -> Result<Image, PreviewError> {
 
         let [a, b, c] = [s[0].0, s[1].0, s[2].0];
         let area = edge(a, b, c);
-        if !(area.abs() > 1e-12) {
+        if area.is_nan() || area.abs() <= 1e-12 {
             continue;
         }
         let inv_area = 1.0 / area;
@@ -289,6 +293,38 @@ pub(crate) mod tests {
         let ia = render_mesh(&a, &view).unwrap();
         let ib = render_mesh(&b, &view).unwrap();
         assert_eq!(ia, ib);
+    }
+
+    #[test]
+    fn geometry_behind_the_camera_is_skipped_and_huge_values_are_harmless() {
+        let view = View::default();
+        let cam = Camera::new(&view).unwrap();
+        let mut m = box_mesh([8.0; 3], [24.0; 3]);
+        let reference = render_mesh(&m, &view).unwrap();
+        // A triangle through the eye and one at 1e30: neither may change the picture.
+        let behind = add(cam.eye, scale(cam.forward, -5.0));
+        let a = m.push_vertex(behind);
+        let b = m.push_vertex([16.0, 16.0, 16.0]);
+        let c = m.push_vertex(add(behind, [1.0, 0.0, 0.0]));
+        m.push_triangle(a, b, c);
+        let d = m.push_vertex([1e30, 1e30, -1e30]);
+        let e = m.push_vertex([-1e30, 1e30, 1e30]);
+        m.push_triangle(b, d, e);
+        for v in [view, View::orthographic()] {
+            let img = render_mesh(&m, &v).unwrap();
+            let base = render_mesh(&box_mesh([8.0; 3], [24.0; 3]), &v).unwrap();
+            assert_eq!(img.pixel(0, 0), base.pixel(0, 0));
+            if v == view {
+                // Perspective: the through-the-eye triangle is skipped entirely.
+                let diff = img
+                    .rgb
+                    .iter()
+                    .zip(&reference.rgb)
+                    .filter(|(x, y)| x != y)
+                    .count();
+                assert!(diff < 200, "{diff}");
+            }
+        }
     }
 
     #[test]
