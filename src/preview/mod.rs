@@ -34,7 +34,10 @@ pub use font::{draw_text, text_width};
 pub use image::{Image, MAX_IMAGE_SIDE};
 pub use raster::render_mesh;
 pub use shade::{BACK_COLOUR, OBSERVED_COLOUR, SURFACE_COLOUR, UNKNOWN_COLOUR};
-pub use sheet::{MAX_AUTO_COLUMNS, auto_columns, contact_sheet};
+pub use sheet::{
+    CAPTION_GAP, MAX_AUTO_COLUMNS, MAX_CAPTION_LINES, SHEET_MARGIN, auto_columns, caption_scale,
+    contact_sheet,
+};
 pub use volume::{render_df, render_sdf};
 
 use crate::conventions::FRAME_SIZE;
