@@ -1,6 +1,9 @@
 //! Indexed triangle meshes. File formats live in [`io`].
 
+pub mod glb;
 pub mod io;
+pub mod isosurface;
+pub mod library;
 
 use crate::conventions::ObjectFrame;
 

@@ -1,0 +1,703 @@
+//! Marching cubes: the isosurface of a scalar grid as a welded, consistently oriented
+//! triangle mesh.
+//!
+//! * Samples sit at voxel centres: sample `(i, j, k)` is at `(i + 0.5, j + 0.5, k + 0.5)`
+//!   in the grid's voxel units; a cell joins eight neighbouring samples. Output
+//!   positions are in those units ([`marching_cubes`]) or in the object frame
+//!   ([`marching_cubes_in_frame`], scaled by [`voxel_size`]).
+//! * A sample is *inside* when its value is below `level` (`v < level`; NaN counts as
+//!   outside, `-inf` as inside). For a distance field the inside is the region closer
+//!   to the surface than `level`.
+//! * Vertices lie on the cell edges whose two samples are on different sides, placed
+//!   by linear interpolation, and each such edge has exactly one vertex shared by all
+//!   cells around it (the mesh is welded: a closed isosurface gives a watertight,
+//!   edge-manifold mesh).
+//! * Triangles are wound counter-clockwise seen from outside, i.e. their normals point
+//!   towards increasing values (away from the inside); per-vertex normals are the
+//!   field's gradient (central differences at the samples, interpolated along the edge),
+//!   normalised, pointing the same way.
+//!
+//! # The case table
+//!
+//! The 256-case table is the classic marching-cubes triangulation, computed at compile
+//! time by [`build_case_table`] rather than transcribed: on each cube face the contour
+//! segments cut off each run of inside corners (so an ambiguous face, two inside
+//! corners on a diagonal, separates them — the same rule from both cubes sharing the
+//! face, hence no cracks); the face segments, directed counter-clockwise seen from
+//! outside the cube, chain into closed polygons through the cut edges, and each
+//! polygon is fanned into triangles from a vertex whose diagonals stay off the cube's
+//! faces (so no chord is shared with a neighbouring cube: the mesh is edge-manifold). Corner `c` of a cell is at offset
+//! `(c & 1, c >> 1 & 1, c >> 2 & 1)`; edges `0..4` run along x, `4..8` along y, `8..12`
+//! along z (see [`EDGE_CORNERS`]).
+
+use crate::conventions::voxel_size;
+use crate::grid::Grid;
+
+use super::Mesh;
+
+/// The two corners of each cell edge (corner `c` is at offset `(c&1, c>>1&1, c>>2&1)`).
+pub const EDGE_CORNERS: [[u8; 2]; 12] = [
+    [0, 1],
+    [2, 3],
+    [4, 5],
+    [6, 7],
+    [0, 2],
+    [1, 3],
+    [4, 6],
+    [5, 7],
+    [0, 4],
+    [1, 5],
+    [2, 6],
+    [3, 7],
+];
+
+/// Most triangles any case produces.
+pub const MAX_CASE_TRIANGLES: usize = 5;
+
+/// The triangles of one cube configuration, as cell-edge triples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CaseTriangles {
+    /// Number of triangles used in `edges`.
+    pub count: u8,
+    /// Edge triples, wound counter-clockwise seen from outside (from higher values).
+    pub edges: [[u8; 3]; MAX_CASE_TRIANGLES],
+}
+
+/// The marching-cubes case table: index = bit `c` set when corner `c` is inside.
+pub const CASE_TABLE: [CaseTriangles; 256] = build_case_table();
+
+/// The edge index of the edge joining corners `a` and `b` (which differ in one bit).
+const fn edge_of(a: usize, b: usize) -> usize {
+    let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+    let d = lo ^ hi;
+    if d == 1 {
+        lo >> 1
+    } else if d == 2 {
+        4 + ((lo & 1) | ((lo >> 2) << 1))
+    } else {
+        8 + (lo & 3)
+    }
+}
+
+const fn corner_inside(case: usize, corner: usize) -> bool {
+    (case >> corner) & 1 == 1
+}
+
+/// Whether edges `e1` and `e2` lie on a common face of the cell.
+const fn share_face(e1: usize, e2: usize) -> bool {
+    let c = [EDGE_CORNERS[e1][0], EDGE_CORNERS[e1][1], EDGE_CORNERS[e2][0], EDGE_CORNERS[e2][1]];
+    let mut axis = 0;
+    while axis < 3 {
+        let b = (c[0] >> axis) & 1;
+        if (c[1] >> axis) & 1 == b && (c[2] >> axis) & 1 == b && (c[3] >> axis) & 1 == b {
+            return true;
+        }
+        axis += 1;
+    }
+    false
+}
+
+/// Whether fanning polygon `poly[..n]` from vertex `root` keeps every diagonal off the
+/// cell's faces.
+const fn fan_root_ok(poly: &[usize; 12], n: usize, root: usize) -> bool {
+    let mut k = 2;
+    while k + 1 < n {
+        if share_face(poly[root], poly[(root + k) % n]) {
+            return false;
+        }
+        k += 1;
+    }
+    true
+}
+
+/// Builds the case table (see the module docs): per face, directed contour segments
+/// around each run of inside corners; chain them into polygons; fan each polygon.
+pub const fn build_case_table() -> [CaseTriangles; 256] {
+    let empty = CaseTriangles { count: 0, edges: [[0; 3]; MAX_CASE_TRIANGLES] };
+    let mut table = [empty; 256];
+    let mut case = 0;
+    while case < 256 {
+        // next[e] = the edge the contour goes to after edge e (12 = none).
+        let mut next = [12usize; 12];
+        let mut axis = 0;
+        while axis < 3 {
+            let u = (axis + 1) % 3;
+            let v = (axis + 2) % 3;
+            let mut side = 0;
+            while side < 2 {
+                // Face corners counter-clockwise seen from outside (normal ±e_axis).
+                let uv: [[usize; 2]; 4] =
+                    if side == 1 { [[0, 0], [1, 0], [1, 1], [0, 1]] } else { [[0, 0], [0, 1], [1, 1], [1, 0]] };
+                let mut ring = [0usize; 4];
+                let mut i = 0;
+                while i < 4 {
+                    ring[i] = (side << axis) | (uv[i][0] << u) | (uv[i][1] << v);
+                    i += 1;
+                }
+                // For each entering edge (outside → inside), find the exiting edge of
+                // the same run of inside corners.
+                let mut i = 0;
+                while i < 4 {
+                    let a = ring[i];
+                    let b = ring[(i + 1) % 4];
+                    if !corner_inside(case, a) && corner_inside(case, b) {
+                        let mut j = (i + 1) % 4;
+                        while corner_inside(case, ring[(j + 1) % 4]) {
+                            j = (j + 1) % 4;
+                        }
+                        let entering = edge_of(a, b);
+                        let exiting = edge_of(ring[j], ring[(j + 1) % 4]);
+                        next[entering] = exiting;
+                    }
+                    i += 1;
+                }
+                side += 1;
+            }
+            axis += 1;
+        }
+        // Chain the segments into polygons and fan them.
+        let mut done = [false; 12];
+        let mut count = 0usize;
+        let mut start = 0;
+        while start < 12 {
+            if next[start] < 12 && !done[start] {
+                let mut poly = [0usize; 12];
+                let mut n = 0;
+                let mut e = start;
+                while !done[e] {
+                    done[e] = true;
+                    poly[n] = e;
+                    n += 1;
+                    e = next[e];
+                    assert!(e < 12, "open contour");
+                }
+                assert!(e == start && n >= 3, "contour is not a closed polygon");
+                // Fan from a root whose diagonals never join two edges of one cube face:
+                // such a diagonal would lie in the face, and the neighbour cube could
+                // use the same chord (a non-manifold edge).
+                let mut root = 0;
+                while root < n && !fan_root_ok(&poly, n, root) {
+                    root += 1;
+                }
+                assert!(root < n, "no fan root keeps diagonals off the faces");
+                let mut k = 1;
+                while k + 1 < n {
+                    assert!(count < MAX_CASE_TRIANGLES, "case needs more triangles than MAX_CASE_TRIANGLES");
+                    table[case].edges[count] =
+                        [poly[root] as u8, poly[(root + k) % n] as u8, poly[(root + k + 1) % n] as u8];
+                    count += 1;
+                    k += 1;
+                }
+            }
+            start += 1;
+        }
+        table[case].count = count as u8;
+        case += 1;
+    }
+    table
+}
+
+const NONE: u32 = u32::MAX;
+
+/// The isosurface `value = level` of `grid` as a welded mesh in the grid's voxel units
+/// (sample centres at `i + 0.5`), with gradient normals. Triangles face increasing
+/// values. A grid with a side shorter than 2, or without a sign change, gives an empty
+/// mesh. Surfaces that reach the grid's border are left open there; see
+/// [`marching_cubes_closed`].
+pub fn marching_cubes(grid: &Grid<f32>, level: f32) -> Mesh {
+    let [nx, ny, nz] = grid.dims();
+    let mut mesh = Mesh::new();
+    if nx < 2 || ny < 2 || nz < 2 {
+        return mesh;
+    }
+    let data = grid.data();
+    let sxy = nx * ny;
+    let inside = |v: f32| v < level;
+
+    // Vertex ids on the x- and y-edges of two sample slices (z and z+1) and on the
+    // z-edges between them, indexed by the edge's base sample (x + y·nx).
+    let mut xe = [vec![NONE; sxy], vec![NONE; sxy]];
+    let mut ye = [vec![NONE; sxy], vec![NONE; sxy]];
+    let mut ze = vec![NONE; sxy];
+    let mut builder = Builder { grid, level, mesh: &mut mesh };
+
+    let slice_edges = |b: &mut Builder, z: usize, xs: &mut [u32], ys: &mut [u32]| {
+        let base = z * sxy;
+        for y in 0..ny {
+            for x in 0..nx {
+                let i = y * nx + x;
+                let v = data[base + i];
+                xs[i] = if x + 1 < nx && inside(v) != inside(data[base + i + 1]) {
+                    b.vertex([x, y, z], 0, v, data[base + i + 1])
+                } else {
+                    NONE
+                };
+                ys[i] = if y + 1 < ny && inside(v) != inside(data[base + i + nx]) {
+                    b.vertex([x, y, z], 1, v, data[base + i + nx])
+                } else {
+                    NONE
+                };
+            }
+        }
+    };
+
+    {
+        let [x0, _] = &mut xe;
+        let [y0, _] = &mut ye;
+        slice_edges(&mut builder, 0, x0, y0);
+    }
+    let mut triangles = Vec::new();
+    for z in 0..nz - 1 {
+        let cur = z & 1;
+        {
+            let (xa, xb) = xe.split_at_mut(1);
+            let (ya, yb) = ye.split_at_mut(1);
+            let (xn, yn) = if cur == 0 { (&mut xb[0], &mut yb[0]) } else { (&mut xa[0], &mut ya[0]) };
+            slice_edges(&mut builder, z + 1, xn, yn);
+        }
+        let b0 = z * sxy;
+        let b1 = b0 + sxy;
+        for (i, slot) in ze.iter_mut().enumerate() {
+            let (v0, v1) = (data[b0 + i], data[b1 + i]);
+            *slot = if inside(v0) != inside(v1) { builder.vertex([i % nx, i / nx, z], 2, v0, v1) } else { NONE };
+        }
+        let (xs, ys) = (&xe, &ye);
+        let s0 = cur;
+        let s1 = 1 - cur;
+        for y in 0..ny - 1 {
+            let r0 = b0 + y * nx;
+            let r1 = r0 + nx;
+            let r2 = b1 + y * nx;
+            let r3 = r2 + nx;
+            for x in 0..nx - 1 {
+                let case = (inside(data[r0 + x]) as usize)
+                    | (inside(data[r0 + x + 1]) as usize) << 1
+                    | (inside(data[r1 + x]) as usize) << 2
+                    | (inside(data[r1 + x + 1]) as usize) << 3
+                    | (inside(data[r2 + x]) as usize) << 4
+                    | (inside(data[r2 + x + 1]) as usize) << 5
+                    | (inside(data[r3 + x]) as usize) << 6
+                    | (inside(data[r3 + x + 1]) as usize) << 7;
+                if case == 0 || case == 255 {
+                    continue;
+                }
+                let entry = &CASE_TABLE[case];
+                let i = y * nx + x;
+                let edge_vertex = |e: u8| -> u32 {
+                    let k = (e & 3) as usize;
+                    match e >> 2 {
+                        0 => xs[if k >> 1 == 0 { s0 } else { s1 }][i + (k & 1) * nx],
+                        1 => ys[if k >> 1 == 0 { s0 } else { s1 }][i + (k & 1)],
+                        _ => ze[i + (k & 1) + (k >> 1) * nx],
+                    }
+                };
+                for t in &entry.edges[..entry.count as usize] {
+                    let tri = [edge_vertex(t[0]), edge_vertex(t[1]), edge_vertex(t[2])];
+                    debug_assert!(tri.iter().all(|&v| v != NONE));
+                    triangles.push(tri);
+                }
+            }
+        }
+    }
+    mesh.triangles = triangles;
+    mesh
+}
+
+/// [`marching_cubes`] mapped into the object frame: positions scaled by
+/// `voxel_size(dims[0])` (the grid covers the cube `[0, 32]³`).
+pub fn marching_cubes_in_frame(grid: &Grid<f32>, level: f32) -> Mesh {
+    let mut mesh = marching_cubes(grid, level);
+    let s = voxel_size(grid.dims()[0]);
+    for p in &mut mesh.positions {
+        *p = [p[0] * s, p[1] * s, p[2] * s];
+    }
+    mesh
+}
+
+/// Like [`marching_cubes`], but every sample outside the grid counts as `outside`
+/// (which should be above `level`), so a surface that reaches the border is closed
+/// there and the mesh is watertight. Positions are in the same voxel units as
+/// [`marching_cubes`]; the closing caps lie half a voxel beyond the outermost samples
+/// (when `outside` is far above `level`, close to them).
+pub fn marching_cubes_closed(grid: &Grid<f32>, level: f32, outside: f32) -> Mesh {
+    let [nx, ny, nz] = grid.dims();
+    if nx == 0 || ny == 0 || nz == 0 {
+        return Mesh::new();
+    }
+    let dims = [nx + 2, ny + 2, nz + 2];
+    let mut padded = Grid::new(dims, outside);
+    for z in 0..nz {
+        for y in 0..ny {
+            let src = &grid.data()[grid.index(0, y, z)..grid.index(0, y, z) + nx];
+            let start = padded.index(1, y + 1, z + 1);
+            padded.data_mut()[start..start + nx].copy_from_slice(src);
+        }
+    }
+    let mut mesh = marching_cubes(&padded, level);
+    for p in &mut mesh.positions {
+        *p = [p[0] - 1.0, p[1] - 1.0, p[2] - 1.0];
+    }
+    mesh
+}
+
+/// Creates vertices on sign-changing edges.
+struct Builder<'a> {
+    grid: &'a Grid<f32>,
+    level: f32,
+    mesh: &'a mut Mesh,
+}
+
+impl Builder<'_> {
+    /// The vertex on the edge from sample `p` one step along `axis`, where the values
+    /// are `v0` at `p` and `v1` at the other end.
+    #[inline]
+    fn vertex(&mut self, p: [usize; 3], axis: usize, v0: f32, v1: f32) -> u32 {
+        let mut t = (self.level - v0) / (v1 - v0);
+        if !t.is_finite() {
+            t = 0.5;
+        }
+        let t = t.clamp(0.0, 1.0);
+        let mut pos = [p[0] as f32 + 0.5, p[1] as f32 + 0.5, p[2] as f32 + 0.5];
+        pos[axis] += t;
+        let mut q = p;
+        q[axis] += 1;
+        let g0 = gradient(self.grid, p);
+        let g1 = gradient(self.grid, q);
+        let g = [g0[0] + t * (g1[0] - g0[0]), g0[1] + t * (g1[1] - g0[1]), g0[2] + t * (g1[2] - g0[2])];
+        let l = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
+        let n = if l.is_finite() && l > 1e-20 {
+            [g[0] / l, g[1] / l, g[2] / l]
+        } else {
+            // No usable gradient: the edge itself points from the inside out.
+            let mut n = [0.0; 3];
+            n[axis] = if v1 > v0 || (v0.is_nan() && !v1.is_nan()) { 1.0 } else { -1.0 };
+            n
+        };
+        self.mesh.positions.push(pos);
+        self.mesh.normals.push(n);
+        (self.mesh.positions.len() - 1) as u32
+    }
+}
+
+/// Central-difference gradient at a sample (one-sided at the border), in value units
+/// per voxel.
+#[inline]
+fn gradient(grid: &Grid<f32>, p: [usize; 3]) -> [f32; 3] {
+    let dims = grid.dims();
+    let mut g = [0f32; 3];
+    for a in 0..3 {
+        let mut lo = p;
+        let mut hi = p;
+        if p[a] > 0 {
+            lo[a] -= 1;
+        }
+        if p[a] + 1 < dims[a] {
+            hi[a] += 1;
+        }
+        let span = (hi[a] - lo[a]) as f32;
+        if span > 0.0 {
+            g[a] = (grid.get(hi[0], hi[1], hi[2]) - grid.get(lo[0], lo[1], lo[2])) / span;
+        }
+    }
+    g
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::{cross, sub};
+    use crate::rng::Rng;
+    use std::collections::HashMap;
+
+    fn field(dim: usize, mut f: impl FnMut([f32; 3]) -> f32) -> Grid<f32> {
+        let mut g = Grid::cube(dim, 0.0f32);
+        for z in 0..dim {
+            for y in 0..dim {
+                for x in 0..dim {
+                    *g.get_mut(x, y, z) = f([x as f32 + 0.5, y as f32 + 0.5, z as f32 + 0.5]);
+                }
+            }
+        }
+        g
+    }
+
+    fn dist(a: [f32; 3], b: [f32; 3]) -> f32 {
+        let d = sub(a, b);
+        (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+    }
+
+    fn dot(a: [f32; 3], b: [f32; 3]) -> f32 {
+        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    }
+
+    /// Whether every undirected edge is used by exactly two triangles, once in each
+    /// direction (watertight, edge-manifold, consistently oriented). Gives the number of
+    /// edges.
+    fn closed_and_oriented(m: &Mesh) -> Result<usize, String> {
+        let mut directed: HashMap<(u32, u32), usize> = HashMap::new();
+        for t in &m.triangles {
+            if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+                return Err(format!("degenerate indices {t:?}"));
+            }
+            for k in 0..3 {
+                *directed.entry((t[k], t[(k + 1) % 3])).or_default() += 1;
+            }
+        }
+        for (&(a, b), &n) in &directed {
+            if n != 1 {
+                return Err(format!("directed edge {a}->{b} used {n} times"));
+            }
+            if directed.get(&(b, a)) != Some(&1) {
+                return Err(format!("edge {a}-{b} is a border or flips orientation"));
+            }
+        }
+        Ok(directed.len() / 2)
+    }
+
+    fn assert_closed_and_oriented(m: &Mesh) -> usize {
+        closed_and_oriented(m).unwrap()
+    }
+
+    #[test]
+    fn case_table_uses_exactly_the_cut_edges() {
+        assert_eq!(CASE_TABLE[0].count, 0);
+        assert_eq!(CASE_TABLE[255].count, 0);
+        for (case, entry) in CASE_TABLE.iter().enumerate() {
+            let mut cut = [false; 12];
+            for (e, [a, b]) in EDGE_CORNERS.iter().enumerate() {
+                assert_eq!(edge_of(*a as usize, *b as usize), e);
+                cut[e] = ((case >> a) & 1) != ((case >> b) & 1);
+            }
+            let mut used = [false; 12];
+            for t in &entry.edges[..entry.count as usize] {
+                for &e in t {
+                    used[e as usize] = true;
+                }
+            }
+            assert_eq!(used, cut, "case {case}");
+            // Single-corner cases are one triangle; the complement too.
+            if case.count_ones() == 1 || case.count_ones() == 7 {
+                assert_eq!(entry.count, 1, "case {case}");
+            }
+        }
+        // The 15 classic configurations' triangle counts appear: e.g. two adjacent
+        // corners = a quad = 2 triangles, four corners of a face = 2 triangles.
+        assert_eq!(CASE_TABLE[0b0000_0011].count, 2);
+        assert_eq!(CASE_TABLE[0b0000_1111].count, 2);
+    }
+
+    #[test]
+    fn case_table_chords_stay_off_the_faces() {
+        // Within a case, an edge used by two triangles is a chord through the cell; it
+        // must not join two edges of one face (the neighbour cell could use it too).
+        for (case, entry) in CASE_TABLE.iter().enumerate() {
+            let mut uses: HashMap<(u8, u8), usize> = HashMap::new();
+            for t in &entry.edges[..entry.count as usize] {
+                for k in 0..3 {
+                    let (a, b) = (t[k], t[(k + 1) % 3]);
+                    *uses.entry((a.min(b), a.max(b))).or_default() += 1;
+                }
+            }
+            for (&(a, b), &n) in &uses {
+                assert!(n <= 2, "case {case}: edge pair {a}-{b} used {n} times");
+                if n == 2 {
+                    assert!(!share_face(a as usize, b as usize), "case {case}: chord {a}-{b} lies in a face");
+                } else {
+                    assert!(share_face(a as usize, b as usize), "case {case}: border {a}-{b} is not on a face");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn single_corner_triangle_faces_away_from_the_inside() {
+        for corner in 0..8 {
+            let entry = &CASE_TABLE[1 << corner];
+            let c = [(corner & 1) as f32, ((corner >> 1) & 1) as f32, ((corner >> 2) & 1) as f32];
+            let mid = |e: u8| {
+                let [a, b] = EDGE_CORNERS[e as usize];
+                let pa = [(a & 1) as f32, ((a >> 1) & 1) as f32, ((a >> 2) & 1) as f32];
+                let pb = [(b & 1) as f32, ((b >> 1) & 1) as f32, ((b >> 2) & 1) as f32];
+                [(pa[0] + pb[0]) / 2.0, (pa[1] + pb[1]) / 2.0, (pa[2] + pb[2]) / 2.0]
+            };
+            let t = entry.edges[0].map(mid);
+            let n = cross(sub(t[1], t[0]), sub(t[2], t[0]));
+            let centre = [(t[0][0] + t[1][0] + t[2][0]) / 3.0, (t[0][1] + t[1][1] + t[2][1]) / 3.0, (t[0][2] + t[1][2] + t[2][2]) / 3.0];
+            assert!(dot(n, sub(centre, c)) > 0.0, "corner {corner}");
+        }
+    }
+
+    #[test]
+    fn sphere_is_accurate_watertight_and_outward() {
+        let c = [16.0f32; 3];
+        let r = 10.0;
+        let g = field(32, |p| dist(p, c) - r);
+        let m = marching_cubes(&g, 0.0);
+        m.validate().unwrap();
+        assert!(m.triangle_count() > 1000);
+        assert_eq!(m.normals.len(), m.vertex_count());
+        let max_err = m.positions.iter().map(|&p| (dist(p, c) - r).abs()).fold(0.0f32, f32::max);
+        assert!(max_err < 0.05, "max radius error {max_err}");
+        let edges = assert_closed_and_oriented(&m);
+        // Sphere topology: V − E + F = 2 (welding shares every edge vertex).
+        assert_eq!(m.vertex_count() as i64 - edges as i64 + m.triangle_count() as i64, 2);
+        for (p, n) in m.positions.iter().zip(&m.normals) {
+            let radial = sub(*p, c);
+            let l = dist(*p, c);
+            assert!(dot(*n, radial) / l > 0.99, "normal {n:?} at {p:?}");
+        }
+        for i in 0..m.triangle_count() {
+            let [a, b, cc] = m.triangle(i);
+            let f = cross(sub(b, a), sub(cc, a));
+            let t = m.triangles[i];
+            let vn = [0, 1, 2].map(|k| m.normals[t[k] as usize]);
+            let avg = [vn[0][0] + vn[1][0] + vn[2][0], vn[0][1] + vn[1][1] + vn[2][1], vn[0][2] + vn[1][2] + vn[2][2]];
+            let fl = dot(f, f).sqrt();
+            assert!(fl > 0.0);
+            assert!(dot(f, avg) / (fl * dot(avg, avg).sqrt()) > 0.8, "triangle {i} disagrees with gradient normals");
+        }
+        // The area approaches 4πr².
+        let area = m.area();
+        let exact = 4.0 * std::f32::consts::PI * r * r;
+        assert!((area - exact).abs() / exact < 0.02, "area {area} vs {exact}");
+    }
+
+    #[test]
+    fn distance_field_level_one_gives_two_shells_facing_increasing_distance() {
+        let c = [15.7f32, 16.2, 16.1];
+        let r = 9.0;
+        let g = field(32, |p| (dist(p, c) - r).abs());
+        let m = marching_cubes(&g, 1.0);
+        let edges = assert_closed_and_oriented(&m);
+        assert_eq!(m.vertex_count() as i64 - edges as i64 + m.triangle_count() as i64, 4, "two spheres");
+        let (mut inner, mut outer) = (0, 0);
+        for (p, n) in m.positions.iter().zip(&m.normals) {
+            let d = dist(*p, c);
+            let radial = sub(*p, c);
+            if d < r {
+                assert!((d - (r - 1.0)).abs() < 0.05, "inner radius {d}");
+                assert!(dot(*n, radial) < 0.0, "inner shell faces the centre");
+                inner += 1;
+            } else {
+                assert!((d - (r + 1.0)).abs() < 0.05, "outer radius {d}");
+                assert!(dot(*n, radial) > 0.0);
+                outer += 1;
+            }
+        }
+        assert!(inner > 100 && outer > inner);
+    }
+
+    #[test]
+    fn random_fields_give_closed_oriented_meshes() {
+        for seed in 0..6 {
+            let mut rng = Rng::new(seed);
+            let dim = 12;
+            // Noise inside, a border of high values so every surface is closed.
+            let g = field(dim, |p| {
+                let border = p.iter().any(|&v| v < 1.0 || v > dim as f32 - 1.0);
+                if border { 5.0 } else { rng.range(-1.0, 1.0) }
+            });
+            let m = marching_cubes(&g, 0.05);
+            m.validate().unwrap();
+            assert!(m.triangle_count() > 100);
+            assert_closed_and_oriented(&m);
+            // Every vertex lies on a cell edge between two samples of opposite sides.
+            for p in &m.positions {
+                let frac: Vec<f32> = p.iter().map(|v| (v - 0.5).fract()).collect();
+                assert!(frac.iter().filter(|f| **f != 0.0).count() <= 1, "{p:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn uniform_grids_and_tiny_grids_are_empty() {
+        assert!(marching_cubes(&Grid::cube(16, 3.0f32), 1.0).is_empty());
+        assert!(marching_cubes(&Grid::cube(16, 0.0f32), 1.0).is_empty());
+        assert!(marching_cubes(&Grid::new([1, 8, 8], 0.0f32), 1.0).is_empty());
+        assert_eq!(marching_cubes(&Grid::cube(16, 3.0f32), 1.0).vertex_count(), 0);
+    }
+
+    #[test]
+    fn interpolation_places_vertices_on_the_level() {
+        // A ramp along x: value = x-coordinate of the sample; level 3.25 lies between
+        // samples 2 (at 2.5) and 3 (at 3.5), three quarters of the way: x = 3.25.
+        let g = field(6, |p| p[0]);
+        let m = marching_cubes(&g, 3.25);
+        assert!(!m.is_empty());
+        for (p, n) in m.positions.iter().zip(&m.normals) {
+            assert!((p[0] - 3.25).abs() < 1e-5, "{p:?}");
+            assert!((n[0] - 1.0).abs() < 1e-6);
+        }
+        // A plane spanning the grid: (6−1)² cells, 2 triangles each, all facing +x.
+        assert_eq!(m.triangle_count(), 50);
+        assert_eq!(m.vertex_count(), 36);
+        for i in 0..m.triangle_count() {
+            let [a, b, c] = m.triangle(i);
+            assert!(cross(sub(b, a), sub(c, a))[0] > 0.0);
+        }
+    }
+
+    #[test]
+    fn frame_variant_scales_by_voxel_size() {
+        let g = field(64, |p| dist(p, [32.0; 3]) - 20.0);
+        let a = marching_cubes(&g, 0.0);
+        let b = marching_cubes_in_frame(&g, 0.0);
+        assert_eq!(a.triangles, b.triangles);
+        for (p, q) in a.positions.iter().zip(&b.positions) {
+            for k in 0..3 {
+                assert!((p[k] * 0.5 - q[k]).abs() < 1e-5);
+            }
+        }
+        // Radius 20 voxels at 64³ = 10 object-frame units around (16, 16, 16).
+        let max_err = b.positions.iter().map(|&p| (dist(p, [16.0; 3]) - 10.0).abs()).fold(0.0f32, f32::max);
+        assert!(max_err < 0.03, "{max_err}");
+    }
+
+    #[test]
+    fn closed_variant_caps_the_border() {
+        // Everything inside: the open variant has nothing, the closed one is a box.
+        let g = Grid::cube(8, 0.0f32);
+        let m = marching_cubes_closed(&g, 1.0, 2.0);
+        assert_closed_and_oriented(&m);
+        let (lo, hi) = m.bounds().unwrap();
+        // Caps halfway between the outer samples (0.5, 7.5) and the padding (−0.5, 8.5).
+        assert!(lo.iter().all(|v| (v - 0.0).abs() < 1e-5) && hi.iter().all(|v| (v - 8.0).abs() < 1e-5), "{lo:?} {hi:?}");
+        for (p, n) in m.positions.iter().zip(&m.normals) {
+            let outward = sub(*p, [4.0; 3]);
+            assert!(dot(*n, outward) > 0.0);
+        }
+        // A sphere cut by the border becomes closed too.
+        let cut = field(16, |p| dist(p, [8.0, 8.0, 2.0]) - 6.0);
+        assert!(closed_and_oriented(&marching_cubes(&cut, 0.0)).is_err());
+        assert_closed_and_oriented(&marching_cubes_closed(&cut, 0.0, 100.0));
+    }
+
+    #[test]
+    fn non_finite_samples_never_give_non_finite_vertices() {
+        let mut g = field(10, |p| dist(p, [5.0; 3]) - 3.0);
+        *g.get_mut(5, 5, 5) = f32::NEG_INFINITY;
+        *g.get_mut(2, 5, 5) = f32::NAN;
+        *g.get_mut(5, 2, 5) = f32::INFINITY;
+        *g.get_mut(5, 8, 5) = f32::NEG_INFINITY;
+        let m = marching_cubes(&g, 0.0);
+        m.validate().unwrap();
+        assert!(m.normals.iter().all(|n| n.iter().all(|v| v.is_finite())));
+        assert!(!m.is_empty());
+    }
+
+    /// Informal timing: `cargo test --release --lib mesh::isosurface -- --ignored --nocapture`.
+    #[test]
+    #[ignore]
+    fn timing_128_sphere() {
+        let g = field(128, |p| ((dist(p, [64.0; 3]) - 40.0).abs()).min(12.0));
+        let _ = marching_cubes(&g, 4.0);
+        let runs = 10;
+        let start = std::time::Instant::now();
+        let mut tris = 0;
+        for _ in 0..runs {
+            tris = marching_cubes(&g, 4.0).triangle_count();
+        }
+        let ms = start.elapsed().as_secs_f64() * 1000.0 / runs as f64;
+        println!("marching_cubes 128³ two-shell DF: {ms:.2} ms per run, {tris} triangles");
+    }
+}
