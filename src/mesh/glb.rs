@@ -65,8 +65,14 @@ pub fn encode_glb(mesh: &Mesh) -> Vec<u8> {
 /// I/O error, naming the file.
 pub fn write_glb(path: impl AsRef<Path>, mesh: &Mesh) -> Result<(), MeshIoError> {
     let path = path.as_ref();
-    mesh.validate().map_err(|source| MeshIoError::InvalidMesh { path: path.to_path_buf(), source })?;
-    std::fs::write(path, encode_glb(mesh)).map_err(|source| MeshIoError::Io { path: path.to_path_buf(), source })
+    mesh.validate().map_err(|source| MeshIoError::InvalidMesh {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    std::fs::write(path, encode_glb(mesh)).map_err(|source| MeshIoError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 fn pad_to_4(v: &mut Vec<u8>, with: u8) {
@@ -91,7 +97,8 @@ fn empty_document() -> serde_json::Value {
 fn mesh_document(mesh: &Mesh) -> (serde_json::Value, Vec<u8>) {
     let n = mesh.positions.len();
     let with_normals = has_vertex_normals(mesh);
-    let mut bin = Vec::with_capacity(n * if with_normals { 24 } else { 12 } + mesh.triangles.len() * 12);
+    let mut bin =
+        Vec::with_capacity(n * if with_normals { 24 } else { 12 } + mesh.triangles.len() * 12);
 
     let mut min = [f32::INFINITY; 3];
     let mut max = [f32::NEG_INFINITY; 3];
@@ -104,7 +111,9 @@ fn mesh_document(mesh: &Mesh) -> (serde_json::Value, Vec<u8>) {
     }
     let pos_len = bin.len();
 
-    let mut views = vec![json!({ "buffer": 0, "byteOffset": 0, "byteLength": pos_len, "target": ARRAY_BUFFER })];
+    let mut views = vec![
+        json!({ "buffer": 0, "byteOffset": 0, "byteLength": pos_len, "target": ARRAY_BUFFER }),
+    ];
     let mut accessors = vec![json!({
         "bufferView": 0, "componentType": FLOAT, "count": n, "type": "VEC3",
         "min": min, "max": max,
@@ -120,7 +129,8 @@ fn mesh_document(mesh: &Mesh) -> (serde_json::Value, Vec<u8>) {
             }
         }
         views.push(json!({ "buffer": 0, "byteOffset": start, "byteLength": bin.len() - start, "target": ARRAY_BUFFER }));
-        accessors.push(json!({ "bufferView": 1, "componentType": FLOAT, "count": n, "type": "VEC3" }));
+        accessors
+            .push(json!({ "bufferView": 1, "componentType": FLOAT, "count": n, "type": "VEC3" }));
         attributes.insert("NORMAL".into(), json!(1));
     }
 
@@ -156,7 +166,11 @@ fn mesh_document(mesh: &Mesh) -> (serde_json::Value, Vec<u8>) {
 /// A unit vector (glTF requires unit normals); degenerate input becomes +y.
 fn unit(v: [f32; 3]) -> [f32; 3] {
     let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if l.is_finite() && l > 1e-12 { [v[0] / l, v[1] / l, v[2] / l] } else { [0.0, 1.0, 0.0] }
+    if l.is_finite() && l > 1e-12 {
+        [v[0] / l, v[1] / l, v[2] / l]
+    } else {
+        [0.0, 1.0, 0.0]
+    }
 }
 
 #[cfg(test)]
@@ -199,7 +213,12 @@ mod tests {
 
     fn tetra() -> Mesh {
         let mut m = Mesh::new();
-        for p in [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, -4.0]] {
+        for p in [
+            [0.0, 0.0, 0.0],
+            [2.0, 0.0, 0.0],
+            [0.0, 3.0, 0.0],
+            [0.0, 0.0, -4.0],
+        ] {
             m.push_vertex(p);
         }
         m.push_triangle(0, 2, 1);
@@ -210,7 +229,9 @@ mod tests {
     }
 
     fn f32s(b: &[u8]) -> Vec<f32> {
-        b.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()
+        b.chunks_exact(4)
+            .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+            .collect()
     }
 
     #[test]
@@ -219,7 +240,10 @@ mod tests {
         let glb = encode_glb(&m);
         let (json, bin) = split(&glb);
         assert_eq!(json["asset"]["version"], "2.0");
-        assert_eq!(json["buffers"][0]["byteLength"].as_u64().unwrap() as usize, 4 * 12 + 12 * 4);
+        assert_eq!(
+            json["buffers"][0]["byteLength"].as_u64().unwrap() as usize,
+            4 * 12 + 12 * 4
+        );
         assert!(bin.len() >= 4 * 12 + 12 * 4 && bin.len() < 4 * 12 + 12 * 4 + 4);
         let prim = &json["meshes"][0]["primitives"][0];
         assert!(prim["attributes"].get("NORMAL").is_none());
@@ -243,10 +267,16 @@ mod tests {
         let p = f32s(&view(pos));
         assert_eq!(p.len(), 12);
         assert_eq!(&p[9..12], &[0.0, 0.0, -4.0]);
-        let i: Vec<u32> = view(idx).chunks_exact(4).map(|c| u32::from_le_bytes(c.try_into().unwrap())).collect();
+        let i: Vec<u32> = view(idx)
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes(c.try_into().unwrap()))
+            .collect();
         assert_eq!(i, vec![0, 2, 1, 0, 1, 3, 0, 3, 2, 1, 2, 3]);
         assert_eq!(json["nodes"][0]["mesh"], 0);
-        assert_eq!(json["scenes"][json["scene"].as_u64().unwrap() as usize]["nodes"], json!([0]));
+        assert_eq!(
+            json["scenes"][json["scene"].as_u64().unwrap() as usize]["nodes"],
+            json!([0])
+        );
     }
 
     #[test]
@@ -288,7 +318,9 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut m = tetra();
         m.triangles.push([0, 1, 9]);
-        let err = write_glb(dir.path().join("bad.glb"), &m).unwrap_err().to_string();
+        let err = write_glb(dir.path().join("bad.glb"), &m)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("bad.glb") && err.contains("vertex 9"), "{err}");
         write_glb(dir.path().join("ok.glb"), &tetra()).unwrap();
         let bytes = std::fs::read(dir.path().join("ok.glb")).unwrap();

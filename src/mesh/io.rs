@@ -38,7 +38,12 @@ pub enum MeshFormat {
 
 impl MeshFormat {
     /// All readable formats, in the order a directory scan prefers them.
-    pub const ALL: [MeshFormat; 4] = [MeshFormat::Obj, MeshFormat::Ply, MeshFormat::Off, MeshFormat::Stl];
+    pub const ALL: [MeshFormat; 4] = [
+        MeshFormat::Obj,
+        MeshFormat::Ply,
+        MeshFormat::Off,
+        MeshFormat::Stl,
+    ];
 
     /// The usual file extension, lower case, without the dot.
     pub fn extension(self) -> &'static str {
@@ -52,12 +57,16 @@ impl MeshFormat {
 
     /// The format of an extension (without the dot), case-insensitive.
     pub fn from_extension(ext: &str) -> Option<Self> {
-        MeshFormat::ALL.into_iter().find(|f| ext.eq_ignore_ascii_case(f.extension()))
+        MeshFormat::ALL
+            .into_iter()
+            .find(|f| ext.eq_ignore_ascii_case(f.extension()))
     }
 
     /// The format of a path, by its extension (case-insensitive).
     pub fn from_path(path: &Path) -> Option<Self> {
-        path.extension().and_then(|e| e.to_str()).and_then(Self::from_extension)
+        path.extension()
+            .and_then(|e| e.to_str())
+            .and_then(Self::from_extension)
     }
 }
 
@@ -97,7 +106,11 @@ pub enum MeshParseError {
     },
     /// A vertex coordinate is NaN or infinite.
     #[error("{format}{}: vertex {vertex} has a non-finite coordinate", at_line(.line))]
-    NonFinite { format: MeshFormat, line: Option<usize>, vertex: usize },
+    NonFinite {
+        format: MeshFormat,
+        line: Option<usize>,
+        vertex: usize,
+    },
     /// The file parsed but holds no triangle (no faces, or only points / lines).
     #[error("{format}: the file has no triangles")]
     NoTriangles { format: MeshFormat },
@@ -124,7 +137,10 @@ pub enum MeshIoError {
     )]
     UnknownExtension { path: PathBuf },
     #[error("{}: {source}", .path.display())]
-    Parse { path: PathBuf, source: MeshParseError },
+    Parse {
+        path: PathBuf,
+        source: MeshParseError,
+    },
     #[error("{}: refusing to write an invalid mesh: {source}", .path.display())]
     InvalidMesh { path: PathBuf, source: MeshError },
 }
@@ -133,11 +149,17 @@ pub enum MeshIoError {
 /// `.stl`, any case).
 pub fn load_mesh(path: impl AsRef<Path>) -> Result<Mesh, MeshIoError> {
     let path = path.as_ref();
-    let format = MeshFormat::from_path(path)
-        .ok_or_else(|| MeshIoError::UnknownExtension { path: path.to_path_buf() })?;
-    let bytes =
-        std::fs::read(path).map_err(|source| MeshIoError::Io { path: path.to_path_buf(), source })?;
-    parse_mesh(&bytes, format).map_err(|source| MeshIoError::Parse { path: path.to_path_buf(), source })
+    let format = MeshFormat::from_path(path).ok_or_else(|| MeshIoError::UnknownExtension {
+        path: path.to_path_buf(),
+    })?;
+    let bytes = std::fs::read(path).map_err(|source| MeshIoError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    parse_mesh(&bytes, format).map_err(|source| MeshIoError::Parse {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Parses the bytes of a mesh file of a known format.
@@ -171,10 +193,19 @@ fn strip_comment(line: &str) -> &str {
 }
 
 fn syntax(format: MeshFormat, line: usize, message: impl Into<String>) -> MeshParseError {
-    MeshParseError::Syntax { format, line: Some(line), message: message.into() }
+    MeshParseError::Syntax {
+        format,
+        line: Some(line),
+        message: message.into(),
+    }
 }
 
-fn parse_coord(format: MeshFormat, line: usize, tok: &str, what: &str) -> Result<f32, MeshParseError> {
+fn parse_coord(
+    format: MeshFormat,
+    line: usize,
+    tok: &str,
+    what: &str,
+) -> Result<f32, MeshParseError> {
     tok.parse::<f32>()
         .map_err(|_| syntax(format, line, format!("{what}: {tok:?} is not a number")))
 }
@@ -196,10 +227,20 @@ fn finish(
     mut normals: Vec<[f32; 3]>,
 ) -> Result<Mesh, MeshParseError> {
     if positions.len() > u32::MAX as usize {
-        return Err(MeshParseError::TooManyVertices { format, vertices: positions.len() });
+        return Err(MeshParseError::TooManyVertices {
+            format,
+            vertices: positions.len(),
+        });
     }
-    if let Some(vertex) = positions.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
-        return Err(MeshParseError::NonFinite { format, line: None, vertex });
+    if let Some(vertex) = positions
+        .iter()
+        .position(|p| p.iter().any(|v| !v.is_finite()))
+    {
+        return Err(MeshParseError::NonFinite {
+            format,
+            line: None,
+            vertex,
+        });
     }
     if triangles.is_empty() {
         return Err(MeshParseError::NoTriangles { format });
@@ -207,12 +248,22 @@ fn finish(
     let n = positions.len() as u32;
     if let Some(t) = triangles.iter().find(|t| t.iter().any(|&v| v >= n)) {
         let index = *t.iter().max().expect("three indices") as i64;
-        return Err(MeshParseError::IndexOutOfRange { format, line: None, index, vertices: positions.len() });
+        return Err(MeshParseError::IndexOutOfRange {
+            format,
+            line: None,
+            index,
+            vertices: positions.len(),
+        });
     }
-    if normals.len() != positions.len() || normals.iter().any(|m| m.iter().any(|v| !v.is_finite())) {
+    if normals.len() != positions.len() || normals.iter().any(|m| m.iter().any(|v| !v.is_finite()))
+    {
         normals.clear();
     }
-    Ok(Mesh { positions, triangles, normals })
+    Ok(Mesh {
+        positions,
+        triangles,
+        normals,
+    })
 }
 
 // ---------------------------------------------------------------------------------------
@@ -247,7 +298,11 @@ struct ObjState {
 /// the file pairs them that way throughout (as [`encode_obj`] does), otherwise the
 /// first normal named for it (and normals are dropped if a vertex gets none).
 pub fn parse_obj(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
-    let mut st = ObjState { normals_usable: true, identity_normals: true, ..Default::default() };
+    let mut st = ObjState {
+        normals_usable: true,
+        identity_normals: true,
+        ..Default::default()
+    };
     let mut pending = String::new();
     let mut pending_line = 0;
     for (no, text) in text_lines(bytes) {
@@ -286,7 +341,11 @@ pub fn parse_obj(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
     }
     let mut normals = Vec::new();
     let normal_refs_ok = st.max_normal_ref.is_none_or(|(i, _)| i < st.normals.len());
-    if st.normals_usable && normal_refs_ok && st.identity_normals && st.normals.len() == st.positions.len() {
+    if st.normals_usable
+        && normal_refs_ok
+        && st.identity_normals
+        && st.normals.len() == st.positions.len()
+    {
         normals = st.normals;
     } else if st.normals_usable
         && normal_refs_ok
@@ -294,7 +353,11 @@ pub fn parse_obj(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
         && st.vertex_normal.len() == st.positions.len()
         && st.vertex_normal.iter().all(|&k| k != NO_NORMAL)
     {
-        normals = st.vertex_normal.iter().map(|&k| st.normals[k as usize]).collect();
+        normals = st
+            .vertex_normal
+            .iter()
+            .map(|&k| st.normals[k as usize])
+            .collect();
     }
     finish(F, st.positions, st.triangles, normals)
 }
@@ -306,7 +369,11 @@ fn obj_statement(st: &mut ObjState, line: usize, text: &str) -> Result<(), MeshP
         Some("v") => {
             let p = obj_vec3(&mut toks, line, "vertex")?;
             if p.iter().any(|v| !v.is_finite()) {
-                return Err(MeshParseError::NonFinite { format: F, line: Some(line), vertex: st.positions.len() });
+                return Err(MeshParseError::NonFinite {
+                    format: F,
+                    line: Some(line),
+                    vertex: st.positions.len(),
+                });
             }
             st.positions.push(p);
         }
@@ -318,26 +385,40 @@ fn obj_statement(st: &mut ObjState, line: usize, text: &str) -> Result<(), MeshP
             st.poly.clear();
             for tok in toks {
                 let mut parts = tok.split('/');
-                let v = obj_index(parts.next().unwrap_or(""), st.positions.len(), line, "vertex")?;
+                let v = obj_index(
+                    parts.next().unwrap_or(""),
+                    st.positions.len(),
+                    line,
+                    "vertex",
+                )?;
                 let _vt = parts.next();
                 let vn = match parts.next() {
-                    Some(s) if !s.is_empty() => Some(obj_index(s, st.normals.len(), line, "normal")?),
+                    Some(s) if !s.is_empty() => {
+                        Some(obj_index(s, st.normals.len(), line, "normal")?)
+                    }
                     _ => None,
                 };
                 if vn != Some(v) {
                     st.identity_normals = false;
                 }
                 if parts.next().is_some() {
-                    return Err(syntax(F, line, format!("face corner {tok:?} has more than three parts")));
+                    return Err(syntax(
+                        F,
+                        line,
+                        format!("face corner {tok:?} has more than three parts"),
+                    ));
                 }
                 if v > u32::MAX as usize - 1 {
-                    return Err(MeshParseError::TooManyVertices { format: F, vertices: v + 1 });
+                    return Err(MeshParseError::TooManyVertices {
+                        format: F,
+                        vertices: v + 1,
+                    });
                 }
                 if st.max_vertex_ref.is_none_or(|(m, _)| v > m) {
                     st.max_vertex_ref = Some((v, line));
                 }
                 match vn {
-                    Some(k) if v < st.positions.len() && k <= u32::MAX as usize - 1 => {
+                    Some(k) if v < st.positions.len() && k < u32::MAX as usize => {
                         if st.max_normal_ref.is_none_or(|(m, _)| k > m) {
                             st.max_normal_ref = Some((k, line));
                         }
@@ -353,7 +434,14 @@ fn obj_statement(st: &mut ObjState, line: usize, text: &str) -> Result<(), MeshP
                 st.poly.push(v as u32);
             }
             if st.poly.len() < 3 {
-                return Err(syntax(F, line, format!("a face needs at least 3 vertices, this one has {}", st.poly.len())));
+                return Err(syntax(
+                    F,
+                    line,
+                    format!(
+                        "a face needs at least 3 vertices, this one has {}",
+                        st.poly.len()
+                    ),
+                ));
             }
             fan(&st.poly, &mut st.triangles);
         }
@@ -369,9 +457,13 @@ fn obj_vec3<'a>(
 ) -> Result<[f32; 3], MeshParseError> {
     let mut p = [0f32; 3];
     for (a, v) in p.iter_mut().enumerate() {
-        let tok = toks
-            .next()
-            .ok_or_else(|| syntax(MeshFormat::Obj, line, format!("{what} has {a} coordinates, needs 3")))?;
+        let tok = toks.next().ok_or_else(|| {
+            syntax(
+                MeshFormat::Obj,
+                line,
+                format!("{what} has {a} coordinates, needs 3"),
+            )
+        })?;
         *v = parse_coord(MeshFormat::Obj, line, tok, what)?;
     }
     Ok(p)
@@ -381,19 +473,32 @@ fn obj_vec3<'a>(
 /// records defined so far (for negative indices).
 fn obj_index(tok: &str, count: usize, line: usize, what: &str) -> Result<usize, MeshParseError> {
     const F: MeshFormat = MeshFormat::Obj;
-    let i: i64 = tok
-        .parse()
-        .map_err(|_| syntax(F, line, format!("face {what} index {tok:?} is not an integer")))?;
+    let i: i64 = tok.parse().map_err(|_| {
+        syntax(
+            F,
+            line,
+            format!("face {what} index {tok:?} is not an integer"),
+        )
+    })?;
     if i > 0 {
         Ok(i as usize - 1)
     } else if i < 0 {
         let k = count as i64 + i;
         if k < 0 {
-            return Err(MeshParseError::IndexOutOfRange { format: F, line: Some(line), index: i, vertices: count });
+            return Err(MeshParseError::IndexOutOfRange {
+                format: F,
+                line: Some(line),
+                index: i,
+                vertices: count,
+            });
         }
         Ok(k as usize)
     } else {
-        Err(syntax(F, line, format!("face {what} index 0 (OBJ indices start at 1)")))
+        Err(syntax(
+            F,
+            line,
+            format!("face {what} index 0 (OBJ indices start at 1)"),
+        ))
     }
 }
 
@@ -409,11 +514,19 @@ pub fn parse_off(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
     const F: MeshFormat = MeshFormat::Off;
     let mut lines = text_lines(bytes).filter_map(|(no, text)| {
         let t = strip_comment(&text).trim();
-        if t.is_empty() { None } else { Some((no, t.to_string())) }
+        if t.is_empty() {
+            None
+        } else {
+            Some((no, t.to_string()))
+        }
     });
 
     let Some((first_no, first)) = lines.next() else {
-        return Err(MeshParseError::Syntax { format: F, line: None, message: "the file is empty".into() });
+        return Err(MeshParseError::Syntax {
+            format: F,
+            line: None,
+            message: "the file is empty".into(),
+        });
     };
     let mut toks: Vec<&str> = first.split_ascii_whitespace().collect();
     let mut has_normals = false;
@@ -424,10 +537,21 @@ pub fn parse_off(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
         let prefix = &toks[0][..pos];
         let suffix = &toks[0][pos + 3..];
         if prefix.contains('4') || prefix.contains('n') {
-            return Err(syntax(F, first_no, format!("{:?}: only 3D OFF is supported", toks[0])));
+            return Err(syntax(
+                F,
+                first_no,
+                format!("{:?}: only 3D OFF is supported", toks[0]),
+            ));
         }
-        if !prefix.chars().all(|c| matches!(c, 'S' | 'T' | 'C' | 'N' | 's' | 't' | 'c')) {
-            return Err(syntax(F, first_no, format!("{:?} is not an OFF keyword", toks[0])));
+        if !prefix
+            .chars()
+            .all(|c| matches!(c, 'S' | 'T' | 'C' | 'N' | 's' | 't' | 'c'))
+        {
+            return Err(syntax(
+                F,
+                first_no,
+                format!("{:?} is not an OFF keyword", toks[0]),
+            ));
         }
         has_normals = prefix.contains('N');
         let mut rest: Vec<&str> = Vec::new();
@@ -435,7 +559,10 @@ pub fn parse_off(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
             rest.push(suffix);
         }
         rest.extend_from_slice(&toks[1..]);
-        if rest.first().is_some_and(|t| t.eq_ignore_ascii_case("BINARY")) {
+        if rest
+            .first()
+            .is_some_and(|t| t.eq_ignore_ascii_case("BINARY"))
+        {
             return Err(syntax(F, first_no, "binary OFF is not supported"));
         }
         if rest.is_empty() {
@@ -452,48 +579,79 @@ pub fn parse_off(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
     } else if toks[0].parse::<u64>().is_ok() {
         counts_line = first_no;
     } else {
-        return Err(syntax(F, first_no, format!("expected the OFF keyword or a counts line, found {:?}", toks[0])));
+        return Err(syntax(
+            F,
+            first_no,
+            format!(
+                "expected the OFF keyword or a counts line, found {:?}",
+                toks[0]
+            ),
+        ));
     }
 
     let count = |i: usize, what: &str| -> Result<usize, MeshParseError> {
-        let tok = toks
-            .get(i)
-            .ok_or_else(|| syntax(F, counts_line, format!("the counts line lacks the number of {what}")))?;
-        tok.parse::<usize>()
-            .map_err(|_| syntax(F, counts_line, format!("number of {what} {tok:?} is not a count")))
+        let tok = toks.get(i).ok_or_else(|| {
+            syntax(
+                F,
+                counts_line,
+                format!("the counts line lacks the number of {what}"),
+            )
+        })?;
+        tok.parse::<usize>().map_err(|_| {
+            syntax(
+                F,
+                counts_line,
+                format!("number of {what} {tok:?} is not a count"),
+            )
+        })
     };
     let nv = count(0, "vertices")?;
     let nf = count(1, "faces")?;
     if nv > u32::MAX as usize {
-        return Err(MeshParseError::TooManyVertices { format: F, vertices: nv });
+        return Err(MeshParseError::TooManyVertices {
+            format: F,
+            vertices: nv,
+        });
     }
 
     // A vertex line has at least 6 bytes ("0 0 0\n"), a face line at least 8.
     let mut positions = Vec::with_capacity(nv.min(bytes.len() / 6));
-    let mut normals = Vec::with_capacity(if has_normals { nv.min(bytes.len() / 12) } else { 0 });
+    let mut normals = Vec::with_capacity(if has_normals {
+        nv.min(bytes.len() / 12)
+    } else {
+        0
+    });
     let mut normals_ok = has_normals;
     for k in 0..nv {
-        let (no, text) = lines
-            .next()
-            .ok_or_else(|| MeshParseError::Syntax {
-                format: F,
-                line: None,
-                message: format!("the file ends after {k} of {nv} vertices"),
-            })?;
+        let (no, text) = lines.next().ok_or_else(|| MeshParseError::Syntax {
+            format: F,
+            line: None,
+            message: format!("the file ends after {k} of {nv} vertices"),
+        })?;
         let t: Vec<&str> = text.split_ascii_whitespace().collect();
         if t.len() < 3 {
-            return Err(syntax(F, no, format!("vertex {k} has {} coordinates, needs 3", t.len())));
+            return Err(syntax(
+                F,
+                no,
+                format!("vertex {k} has {} coordinates, needs 3", t.len()),
+            ));
         }
         let mut p = [0f32; 3];
         for a in 0..3 {
             p[a] = parse_coord(F, no, t[a], "vertex")?;
         }
         if p.iter().any(|v| !v.is_finite()) {
-            return Err(MeshParseError::NonFinite { format: F, line: Some(no), vertex: k });
+            return Err(MeshParseError::NonFinite {
+                format: F,
+                line: Some(no),
+                vertex: k,
+            });
         }
         positions.push(p);
         if normals_ok {
-            let n: Option<Vec<f32>> = t.get(3..6).map(|s| s.iter().filter_map(|v| v.parse().ok()).collect());
+            let n: Option<Vec<f32>> = t
+                .get(3..6)
+                .map(|s| s.iter().filter_map(|v| v.parse().ok()).collect());
             match n {
                 Some(n) if n.len() == 3 => normals.push([n[0], n[1], n[2]]),
                 _ => normals_ok = false,
@@ -507,31 +665,42 @@ pub fn parse_off(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
     let mut triangles = Vec::with_capacity(nf.min(bytes.len() / 8));
     let mut poly = Vec::new();
     for k in 0..nf {
-        let (no, text) = lines
-            .next()
-            .ok_or_else(|| MeshParseError::Syntax {
-                format: F,
-                line: None,
-                message: format!("the file ends after {k} of {nf} faces"),
-            })?;
+        let (no, text) = lines.next().ok_or_else(|| MeshParseError::Syntax {
+            format: F,
+            line: None,
+            message: format!("the file ends after {k} of {nf} faces"),
+        })?;
         let mut t = text.split_ascii_whitespace();
         let n_tok = t.next().unwrap_or("");
         let n: usize = n_tok
             .parse()
             .map_err(|_| syntax(F, no, format!("face vertex count {n_tok:?} is not a count")))?;
         if n < 3 {
-            return Err(syntax(F, no, format!("a face needs at least 3 vertices, this one has {n}")));
+            return Err(syntax(
+                F,
+                no,
+                format!("a face needs at least 3 vertices, this one has {n}"),
+            ));
         }
         poly.clear();
         for j in 0..n {
             let tok = t
                 .next()
                 .ok_or_else(|| syntax(F, no, format!("face says {n} vertices but lists {j}")))?;
-            let i: i64 = tok
-                .parse()
-                .map_err(|_| syntax(F, no, format!("face vertex index {tok:?} is not an integer")))?;
+            let i: i64 = tok.parse().map_err(|_| {
+                syntax(
+                    F,
+                    no,
+                    format!("face vertex index {tok:?} is not an integer"),
+                )
+            })?;
             if i < 0 || i as u64 >= nv as u64 {
-                return Err(MeshParseError::IndexOutOfRange { format: F, line: Some(no), index: i, vertices: nv });
+                return Err(MeshParseError::IndexOutOfRange {
+                    format: F,
+                    line: Some(no),
+                    index: i,
+                    vertices: nv,
+                });
             }
             poly.push(i as u32);
         }
@@ -555,11 +724,16 @@ pub fn parse_stl(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
     });
     let starts_solid = {
         let head = &bytes[..bytes.len().min(64)];
-        let start = head.iter().position(|b| !b.is_ascii_whitespace()).unwrap_or(head.len());
+        let start = head
+            .iter()
+            .position(|b| !b.is_ascii_whitespace())
+            .unwrap_or(head.len());
         head[start..].len() >= 5 && head[start..start + 5].eq_ignore_ascii_case(b"solid")
     };
     match binary_size {
-        Some((n, size)) if size == bytes.len() as u64 => return parse_stl_binary(bytes, n as usize),
+        Some((n, size)) if size == bytes.len() as u64 => {
+            return parse_stl_binary(bytes, n as usize);
+        }
         Some((n, size)) if size < bytes.len() as u64 && !starts_solid => {
             return parse_stl_binary(bytes, n as usize);
         }
@@ -569,15 +743,17 @@ pub fn parse_stl(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
         return parse_stl_ascii(bytes).map_err(|e| match binary_size {
             // Binary files whose 80-byte header starts with "solid" exist; if the size is
             // off too, say both.
-            Some((n, size)) if bytes[..bytes.len().min(1024)].contains(&0) => MeshParseError::Syntax {
-                format: F,
-                line: None,
-                message: format!(
-                    "neither valid ascii STL ({e}) nor binary STL (the header says {n} \
+            Some((n, size)) if bytes[..bytes.len().min(1024)].contains(&0) => {
+                MeshParseError::Syntax {
+                    format: F,
+                    line: None,
+                    message: format!(
+                        "neither valid ascii STL ({e}) nor binary STL (the header says {n} \
                      triangles, {size} bytes, but the file has {})",
-                    bytes.len()
-                ),
-            },
+                        bytes.len()
+                    ),
+                }
+            }
             _ => e,
         });
     }
@@ -657,7 +833,11 @@ fn parse_stl_ascii(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
         match kw.to_ascii_lowercase().as_str() {
             "solid" | "endsolid" | "facet" | "endfacet" => {
                 if in_loop.is_some() {
-                    return Err(syntax(F, no, format!("{kw:?} inside an outer loop (missing endloop)")));
+                    return Err(syntax(
+                        F,
+                        no,
+                        format!("{kw:?} inside an outer loop (missing endloop)"),
+                    ));
                 }
             }
             "outer" => {
@@ -673,13 +853,17 @@ fn parse_stl_ascii(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
                 }
                 let mut p = [0f32; 3];
                 for (a, v) in p.iter_mut().enumerate() {
-                    let tok = t
-                        .next()
-                        .ok_or_else(|| syntax(F, no, format!("vertex has {a} coordinates, needs 3")))?;
+                    let tok = t.next().ok_or_else(|| {
+                        syntax(F, no, format!("vertex has {a} coordinates, needs 3"))
+                    })?;
                     *v = parse_coord(F, no, tok, "vertex")?;
                 }
                 if p.iter().any(|v| !v.is_finite()) {
-                    return Err(MeshParseError::NonFinite { format: F, line: Some(no), vertex: w.positions.len() });
+                    return Err(MeshParseError::NonFinite {
+                        format: F,
+                        line: Some(no),
+                        vertex: w.positions.len(),
+                    });
                 }
                 poly.push(w.vertex(p));
             }
@@ -688,11 +872,24 @@ fn parse_stl_ascii(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
                     return Err(syntax(F, no, "endloop without outer loop"));
                 }
                 if poly.len() < 3 {
-                    return Err(syntax(F, no, format!("a facet needs at least 3 vertices, this one has {}", poly.len())));
+                    return Err(syntax(
+                        F,
+                        no,
+                        format!(
+                            "a facet needs at least 3 vertices, this one has {}",
+                            poly.len()
+                        ),
+                    ));
                 }
                 fan(&poly, &mut triangles);
             }
-            _ => return Err(syntax(F, no, format!("unexpected {kw:?} (not an ascii STL keyword)"))),
+            _ => {
+                return Err(syntax(
+                    F,
+                    no,
+                    format!("unexpected {kw:?} (not an ascii STL keyword)"),
+                ));
+            }
         }
     }
     if let Some(no) = in_loop {
@@ -819,10 +1016,16 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
     use ply_rs_bw::parser::{Parser, Reader};
     use ply_rs_bw::ply::PropertyType;
     const F: MeshFormat = MeshFormat::Ply;
-    let invalid = |message: String| MeshParseError::Syntax { format: F, line: None, message };
+    let invalid = |message: String| MeshParseError::Syntax {
+        format: F,
+        line: None,
+        message,
+    };
 
     if !bytes.starts_with(b"ply") {
-        return Err(invalid("not a PLY file (it does not start with \"ply\")".into()));
+        return Err(invalid(
+            "not a PLY file (it does not start with \"ply\")".into(),
+        ));
     }
     let mut reader = Reader::new(bytes);
     let header = Parser::<ply::Ignored>::new()
@@ -837,31 +1040,43 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
         match vdef.properties.get(axis).map(|p| &p.data_type) {
             Some(PropertyType::Scalar(_)) => {}
             Some(PropertyType::List(..)) => {
-                return Err(invalid(format!("vertex property {axis:?} is a list, expected a number")));
+                return Err(invalid(format!(
+                    "vertex property {axis:?} is a list, expected a number"
+                )));
             }
-            None => return Err(invalid(format!("the vertex element has no {axis:?} property"))),
+            None => {
+                return Err(invalid(format!(
+                    "the vertex element has no {axis:?} property"
+                )));
+            }
         }
     }
-    let has_normals = ["nx", "ny", "nz"]
-        .iter()
-        .all(|n| matches!(vdef.properties.get(*n).map(|p| &p.data_type), Some(PropertyType::Scalar(_))));
-    let fdef = header
-        .elements
-        .get("face")
-        .ok_or_else(|| invalid("the header has no \"face\" element (a point cloud is not a mesh)".into()))?;
+    let has_normals = ["nx", "ny", "nz"].iter().all(|n| {
+        matches!(
+            vdef.properties.get(*n).map(|p| &p.data_type),
+            Some(PropertyType::Scalar(_))
+        )
+    });
+    let fdef = header.elements.get("face").ok_or_else(|| {
+        invalid("the header has no \"face\" element (a point cloud is not a mesh)".into())
+    })?;
     let list = fdef
         .properties
         .get("vertex_indices")
         .or_else(|| fdef.properties.get("vertex_index"))
         .ok_or_else(|| invalid("the face element has no \"vertex_indices\" list".into()))?;
     if !matches!(list.data_type, PropertyType::List(..)) {
-        return Err(invalid(format!("face property {:?} is not a list", list.name)));
+        return Err(invalid(format!(
+            "face property {:?} is not a list",
+            list.name
+        )));
     }
 
     let mut vertices = Vec::new();
     let mut faces = Vec::new();
     for (name, def) in &header.elements {
-        let read_err = |e: ply_rs_bw::parser::ParseError| invalid(format!("reading element {name:?}: {e}"));
+        let read_err =
+            |e: ply_rs_bw::parser::ParseError| invalid(format!("reading element {name:?}: {e}"));
         match name.as_str() {
             "vertex" => {
                 vertices = Parser::<ply::Vertex>::new()
@@ -886,23 +1101,39 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
     for (k, v) in vertices.iter().enumerate() {
         let p = v.p.map(|c| c as f32);
         if p.iter().any(|c| !c.is_finite()) {
-            return Err(MeshParseError::NonFinite { format: F, line: None, vertex: k });
+            return Err(MeshParseError::NonFinite {
+                format: F,
+                line: None,
+                vertex: k,
+            });
         }
         positions.push(p);
     }
-    let normals = if has_normals { vertices.iter().map(|v| v.n.map(|c| c as f32)).collect() } else { Vec::new() };
+    let normals = if has_normals {
+        vertices.iter().map(|v| v.n.map(|c| c as f32)).collect()
+    } else {
+        Vec::new()
+    };
     drop(vertices);
 
     let mut triangles = Vec::with_capacity(faces.len());
     let mut poly = Vec::new();
     for (k, f) in faces.iter().enumerate() {
         if f.indices.len() < 3 {
-            return Err(invalid(format!("face {k} has {} vertices, needs at least 3", f.indices.len())));
+            return Err(invalid(format!(
+                "face {k} has {} vertices, needs at least 3",
+                f.indices.len()
+            )));
         }
         poly.clear();
         for &i in &f.indices {
             if i < 0 || i as u64 >= nv as u64 {
-                return Err(MeshParseError::IndexOutOfRange { format: F, line: None, index: i, vertices: nv });
+                return Err(MeshParseError::IndexOutOfRange {
+                    format: F,
+                    line: None,
+                    index: i,
+                    vertices: nv,
+                });
             }
             poly.push(i as u32);
         }
@@ -923,7 +1154,12 @@ pub fn encode_obj(mesh: &Mesh) -> Vec<u8> {
     use std::fmt::Write as _;
     let with_normals = has_vertex_normals(mesh);
     let mut s = String::with_capacity(mesh.positions.len() * 36 + mesh.triangles.len() * 24 + 64);
-    let _ = writeln!(s, "# shapecomplete mesh: {} vertices, {} triangles", mesh.positions.len(), mesh.triangles.len());
+    let _ = writeln!(
+        s,
+        "# shapecomplete mesh: {} vertices, {} triangles",
+        mesh.positions.len(),
+        mesh.triangles.len()
+    );
     for p in &mesh.positions {
         let _ = writeln!(s, "v {} {} {}", p[0], p[1], p[2]);
     }
@@ -947,8 +1183,14 @@ pub fn encode_obj(mesh: &Mesh) -> Vec<u8> {
 /// I/O error, naming the file.
 pub fn write_obj(path: impl AsRef<Path>, mesh: &Mesh) -> Result<(), MeshIoError> {
     let path = path.as_ref();
-    mesh.validate().map_err(|source| MeshIoError::InvalidMesh { path: path.to_path_buf(), source })?;
-    std::fs::write(path, encode_obj(mesh)).map_err(|source| MeshIoError::Io { path: path.to_path_buf(), source })
+    mesh.validate().map_err(|source| MeshIoError::InvalidMesh {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    std::fs::write(path, encode_obj(mesh)).map_err(|source| MeshIoError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// The mesh as a binary little-endian PLY: `float x y z` (and `float nx ny nz` when the
@@ -957,7 +1199,8 @@ pub fn write_obj(path: impl AsRef<Path>, mesh: &Mesh) -> Result<(), MeshIoError>
 /// The mesh should pass [`Mesh::validate`]; [`write_ply_binary`] checks that.
 pub fn encode_ply_binary(mesh: &Mesh) -> Vec<u8> {
     let per_vertex = if has_vertex_normals(mesh) { 24 } else { 12 };
-    let mut out = Vec::with_capacity(256 + mesh.positions.len() * per_vertex + mesh.triangles.len() * 13);
+    let mut out =
+        Vec::with_capacity(256 + mesh.positions.len() * per_vertex + mesh.triangles.len() * 13);
     write_ply_binary_to(&mut out, mesh).expect("writing to a Vec cannot fail");
     out
 }
@@ -1012,12 +1255,21 @@ pub fn write_ply_binary_to<W: Write>(writer: &mut W, mesh: &Mesh) -> io::Result<
 /// I/O error, naming the file.
 pub fn write_ply_binary(path: impl AsRef<Path>, mesh: &Mesh) -> Result<(), MeshIoError> {
     let path = path.as_ref();
-    mesh.validate().map_err(|source| MeshIoError::InvalidMesh { path: path.to_path_buf(), source })?;
-    let io_err = |source| MeshIoError::Io { path: path.to_path_buf(), source };
+    mesh.validate().map_err(|source| MeshIoError::InvalidMesh {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let io_err = |source| MeshIoError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     let file = std::fs::File::create(path).map_err(io_err)?;
     let mut w = io::BufWriter::new(file);
     write_ply_binary_to(&mut w, mesh).map_err(io_err)?;
-    w.into_inner().map_err(|e| io_err(e.into_error()))?.sync_all().map_err(io_err)
+    w.into_inner()
+        .map_err(|e| io_err(e.into_error()))?
+        .sync_all()
+        .map_err(io_err)
 }
 
 pub(crate) fn has_vertex_normals(mesh: &Mesh) -> bool {
@@ -1067,7 +1319,10 @@ mod tests {
     fn obj_normals_are_kept_when_every_corner_has_one() {
         let text = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nvn 0 0 -1\nf 1//1 2//1 3/5/2\n";
         let m = parse_obj(text.as_bytes()).unwrap();
-        assert_eq!(m.normals, vec![[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]);
+        assert_eq!(
+            m.normals,
+            vec![[0.0, 0.0, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]
+        );
         let partial = "v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2 3\n";
         assert!(parse_obj(partial.as_bytes()).unwrap().normals.is_empty());
     }
@@ -1076,18 +1331,55 @@ mod tests {
     fn obj_errors_say_what_and_where() {
         let err = |t: &str| parse_obj(t.as_bytes()).unwrap_err();
         let e = err("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n");
-        assert!(matches!(e, MeshParseError::IndexOutOfRange { line: Some(5), index: 9, vertices: 3, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                MeshParseError::IndexOutOfRange {
+                    line: Some(5),
+                    index: 9,
+                    vertices: 3,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         assert!(e.to_string().contains("line 5"), "{e}");
         let e = err("v 0 0 0\nv 1 0 0\nf -1 -2 -3\n");
-        assert!(matches!(e, MeshParseError::IndexOutOfRange { line: Some(3), index: -3, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                MeshParseError::IndexOutOfRange {
+                    line: Some(3),
+                    index: -3,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let e = err("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n");
-        assert!(e.to_string().contains("line 4") && e.to_string().contains("index 0"), "{e}");
+        assert!(
+            e.to_string().contains("line 4") && e.to_string().contains("index 0"),
+            "{e}"
+        );
         let e = err("v 0 0 0\nv 1 zero 0\n");
-        assert!(e.to_string().contains("line 2") && e.to_string().contains("\"zero\""), "{e}");
+        assert!(
+            e.to_string().contains("line 2") && e.to_string().contains("\"zero\""),
+            "{e}"
+        );
         let e = err("v 0 0 0\nv 1 0\n");
         assert!(e.to_string().contains("line 2"), "{e}");
         let e = err("v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n");
-        assert!(matches!(e, MeshParseError::NonFinite { line: Some(2), vertex: 1, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                MeshParseError::NonFinite {
+                    line: Some(2),
+                    vertex: 1,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let e = err("v 0 0 0\nv 1e39 0 0\nv 0 1 0\nf 1 2 3\n");
         assert!(matches!(e, MeshParseError::NonFinite { .. }), "{e}");
         let e = err("v 0 0 0\nv 1 0 0\nf 1 2\n");
@@ -1138,26 +1430,46 @@ mod tests {
     /// A binary PLY built by hand: 4 double vertices with normals, a quad as
     /// `list <count> <index> <name>`.
     fn binary_ply(big_endian: bool, count_ty: &str, index_ty: &str, name: &str) -> Vec<u8> {
-        let format = if big_endian { "binary_big_endian" } else { "binary_little_endian" };
+        let format = if big_endian {
+            "binary_big_endian"
+        } else {
+            "binary_little_endian"
+        };
         let mut b = format!(
             "ply\nformat {format} 1.0\nelement vertex 4\nproperty double x\nproperty double y\n\
              property double z\nproperty float nx\nproperty float ny\nproperty float nz\n\
              element face 1\nproperty list {count_ty} {index_ty} {name}\nend_header\n"
         )
         .into_bytes();
-        let pts = [[0.0f64, 0.0, 1.5], [2.0, 0.0, 1.5], [2.0, 3.0, 1.5], [0.0, 3.0, 1.5]];
+        let pts = [
+            [0.0f64, 0.0, 1.5],
+            [2.0, 0.0, 1.5],
+            [2.0, 3.0, 1.5],
+            [0.0, 3.0, 1.5],
+        ];
         for p in pts {
             for v in p {
-                b.extend_from_slice(&if big_endian { v.to_be_bytes() } else { v.to_le_bytes() });
+                b.extend_from_slice(&if big_endian {
+                    v.to_be_bytes()
+                } else {
+                    v.to_le_bytes()
+                });
             }
             for v in [0.0f32, 0.0, 1.0] {
-                b.extend_from_slice(&if big_endian { v.to_be_bytes() } else { v.to_le_bytes() });
+                b.extend_from_slice(&if big_endian {
+                    v.to_be_bytes()
+                } else {
+                    v.to_le_bytes()
+                });
             }
         }
         let int = |v: u32, ty: &str| -> Vec<u8> {
             let (le, be): (Vec<u8>, Vec<u8>) = match ty {
                 "uchar" | "char" => (vec![v as u8], vec![v as u8]),
-                "ushort" | "short" => ((v as u16).to_le_bytes().to_vec(), (v as u16).to_be_bytes().to_vec()),
+                "ushort" | "short" => (
+                    (v as u16).to_le_bytes().to_vec(),
+                    (v as u16).to_be_bytes().to_vec(),
+                ),
                 _ => (v.to_le_bytes().to_vec(), v.to_be_bytes().to_vec()),
             };
             if big_endian { be } else { le }
@@ -1178,7 +1490,8 @@ mod tests {
             (true, "ushort", "short", "vertex_index"),
             (false, "uchar", "uchar", "vertex_indices"),
         ] {
-            let m = parse_ply(&binary_ply(be, ct, it, name)).unwrap_or_else(|e| panic!("{be} {ct} {it}: {e}"));
+            let m = parse_ply(&binary_ply(be, ct, it, name))
+                .unwrap_or_else(|e| panic!("{be} {ct} {it}: {e}"));
             assert_eq!(m.vertex_count(), 4);
             assert_eq!(m.triangles, vec![[0, 1, 2], [0, 2, 3]]);
             assert_eq!(m.positions[2], [2.0, 3.0, 1.5]);
@@ -1196,17 +1509,33 @@ mod tests {
         assert!(err(no_z.as_bytes()).contains("\"z\""));
         let bad_index = PLY_ASCII.replace("3 0 1 4 0", "3 0 1 5 0");
         let e = parse_ply(bad_index.as_bytes()).unwrap_err();
-        assert!(matches!(e, MeshParseError::IndexOutOfRange { index: 5, vertices: 5, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                MeshParseError::IndexOutOfRange {
+                    index: 5,
+                    vertices: 5,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let short = PLY_ASCII.replace("0.5 0.5 3 0\n", "");
         assert!(err(short.as_bytes()).starts_with("PLY"));
         let nan = PLY_ASCII.replace("0.5 0.5 3 0", "0.5 nan 3 0");
-        assert!(err(nan.as_bytes()).contains("Line 20"), "ascii NaN is a syntax error");
+        assert!(
+            err(nan.as_bytes()).contains("Line 20"),
+            "ascii NaN is a syntax error"
+        );
         let mut nan = binary_ply(false, "uchar", "int", "vertex_indices");
         let body = nan.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
         let second_vertex_z = body + 36 + 16;
         nan[second_vertex_z..second_vertex_z + 8].copy_from_slice(&f64::NAN.to_le_bytes());
         let e = parse_ply(&nan).unwrap_err();
-        assert!(matches!(e, MeshParseError::NonFinite { vertex: 1, .. }), "{e}");
+        assert!(
+            matches!(e, MeshParseError::NonFinite { vertex: 1, .. }),
+            "{e}"
+        );
         assert!(err(b"plyx").contains("PLY"));
         assert!(err(b"not a ply").contains("does not start with"));
         let bin = binary_ply(false, "uchar", "int", "vertex_indices");
@@ -1232,14 +1561,17 @@ mod tests {
         let m = parse_off(b"3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").unwrap();
         assert_eq!(m.triangles, vec![[0, 1, 2]]);
         // ModelNet's glued header, CRLF, colours on vertices.
-        let m = parse_off(b"OFF3 1 0\r\n0 0 0 1 1 1\r\n1 0 0 1 1 1\r\n0 -1.5e1 0 1 1 1\r\n3 2 1 0\r\n").unwrap();
+        let m =
+            parse_off(b"OFF3 1 0\r\n0 0 0 1 1 1\r\n1 0 0 1 1 1\r\n0 -1.5e1 0 1 1 1\r\n3 2 1 0\r\n")
+                .unwrap();
         assert_eq!(m.triangles, vec![[2, 1, 0]]);
         assert_eq!(m.positions[2], [0.0, -15.0, 0.0]);
         assert!(m.normals.is_empty());
         // Keyword and counts on one line; normals from NOFF.
         let m = parse_off(b"NOFF 3 1 0\n0 0 0 0 0 1\n1 0 0 0 0 1\n0 1 0 0 0 1\n3 0 1 2\n").unwrap();
         assert_eq!(m.normals, vec![[0.0, 0.0, 1.0]; 3]);
-        let m = parse_off(b"COFF\n3 1 0\n0 0 0 9 9 9 9\n1 0 0 9 9 9 9\n0 1 0 9 9 9 9\n3 0 1 2\n").unwrap();
+        let m = parse_off(b"COFF\n3 1 0\n0 0 0 9 9 9 9\n1 0 0 9 9 9 9\n0 1 0 9 9 9 9\n3 0 1 2\n")
+            .unwrap();
         assert!(m.normals.is_empty());
     }
 
@@ -1247,7 +1579,18 @@ mod tests {
     fn off_errors() {
         let err = |t: &str| parse_off(t.as_bytes()).unwrap_err();
         let e = err("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n");
-        assert!(matches!(e, MeshParseError::IndexOutOfRange { line: Some(6), index: 3, vertices: 3, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                MeshParseError::IndexOutOfRange {
+                    line: Some(6),
+                    index: 3,
+                    vertices: 3,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let e = err("OFF\n3 1 0\n0 0 0\n1 0 0\n");
         assert!(e.to_string().contains("after 2 of 3 vertices"), "{e}");
         let e = err("OFF\n3 2 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
@@ -1255,17 +1598,33 @@ mod tests {
         let e = err("OFF\n3 1 0\n0 0 0\n1 x 0\n0 1 0\n3 0 1 2\n");
         assert!(e.to_string().contains("line 4"), "{e}");
         let e = err("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n4 0 1 2\n");
-        assert!(e.to_string().contains("line 6") && e.to_string().contains("lists 3"), "{e}");
+        assert!(
+            e.to_string().contains("line 6") && e.to_string().contains("lists 3"),
+            "{e}"
+        );
         assert!(err("4OFF\n1 0 0\n0 0 0 0\n").to_string().contains("3D"));
         assert!(err("OFF BINARY\n").to_string().contains("binary"));
         assert!(err("hello\n").to_string().contains("OFF keyword"));
-        assert!(matches!(err("OFF\n0 0 0\n"), MeshParseError::NoTriangles { .. }));
+        assert!(matches!(
+            err("OFF\n0 0 0\n"),
+            MeshParseError::NoTriangles { .. }
+        ));
         assert!(err("OFF\n").to_string().contains("counts"));
         assert!(err("").to_string().contains("empty"));
         let e = err("OFF\n4000000000 4000000000 0\n0 0 0\n");
         assert!(e.to_string().contains("vertices"), "{e}");
         let e = err("OFF\n3 1 0\n0 0 0\n1 0 0\n0 inf 0\n3 0 1 2\n");
-        assert!(matches!(e, MeshParseError::NonFinite { line: Some(5), vertex: 2, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                MeshParseError::NonFinite {
+                    line: Some(5),
+                    vertex: 2,
+                    ..
+                }
+            ),
+            "{e}"
+        );
     }
 
     // ----- STL -----
@@ -1339,7 +1698,9 @@ mod tests {
                 assert!(e.starts_with("STL"), "{e}");
             }
         }
-        let e = parse_stl(&binary_stl(b"x", &tris)[..120]).unwrap_err().to_string();
+        let e = parse_stl(&binary_stl(b"x", &tris)[..120])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("2 triangles") && e.contains("120 bytes"), "{e}");
         // Trailing bytes after a binary body are tolerated.
         let mut b = binary_stl(b"x", &tris);
@@ -1347,24 +1708,54 @@ mod tests {
         assert_eq!(parse_stl(&b).unwrap().triangle_count(), 2);
         let mut nan = binary_stl(b"x", &tris);
         nan[84 + 12..84 + 16].copy_from_slice(&f32::NAN.to_le_bytes());
-        assert!(parse_stl(&nan).unwrap_err().to_string().contains("non-finite"));
-        assert!(matches!(parse_stl(&binary_stl(b"x", &[])).unwrap_err(), MeshParseError::NoTriangles { .. }));
+        assert!(
+            parse_stl(&nan)
+                .unwrap_err()
+                .to_string()
+                .contains("non-finite")
+        );
+        assert!(matches!(
+            parse_stl(&binary_stl(b"x", &[])).unwrap_err(),
+            MeshParseError::NoTriangles { .. }
+        ));
     }
 
     #[test]
     fn stl_ascii_errors_have_lines() {
-        let e = parse_stl(STL_ASCII.replace("vertex 1 1 0\n", "vertex 1 one 0\n").as_bytes()).unwrap_err();
+        let e = parse_stl(
+            STL_ASCII
+                .replace("vertex 1 1 0\n", "vertex 1 one 0\n")
+                .as_bytes(),
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("line 6"), "{e}");
         let e = parse_stl(STL_ASCII.replacen("endloop\n", "", 1).as_bytes()).unwrap_err();
-        assert!(e.to_string().contains("line 7") && e.to_string().contains("endloop"), "{e}");
+        assert!(
+            e.to_string().contains("line 7") && e.to_string().contains("endloop"),
+            "{e}"
+        );
         let e = parse_stl(b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n").unwrap_err();
         assert!(e.to_string().contains("line 3"), "{e}");
-        let e = parse_stl(b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0 1 0\nendloop\n").unwrap_err();
+        let e = parse_stl(
+            b"solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 0 1 0\nendloop\n",
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("at least 3"), "{e}");
         let e = parse_stl(b"solid x\nbanana\n").unwrap_err();
-        assert!(e.to_string().contains("line 2") && e.to_string().contains("banana"), "{e}");
-        assert!(matches!(parse_stl(b"solid x\nendsolid x\n").unwrap_err(), MeshParseError::NoTriangles { .. }));
-        assert!(parse_stl(b"hello").unwrap_err().to_string().contains("neither"));
+        assert!(
+            e.to_string().contains("line 2") && e.to_string().contains("banana"),
+            "{e}"
+        );
+        assert!(matches!(
+            parse_stl(b"solid x\nendsolid x\n").unwrap_err(),
+            MeshParseError::NoTriangles { .. }
+        ));
+        assert!(
+            parse_stl(b"hello")
+                .unwrap_err()
+                .to_string()
+                .contains("neither")
+        );
     }
 
     // ----- Writers and round trips -----
@@ -1374,14 +1765,20 @@ mod tests {
         let mut m = Mesh::new();
         let n = rng.int(3, 200) as u32;
         for _ in 0..n {
-            m.push_vertex([rng.range(-1e3, 1e3), rng.normal() * 1e-3, rng.range(0.0, 32.0)]);
+            m.push_vertex([
+                rng.range(-1e3, 1e3),
+                rng.normal() * 1e-3,
+                rng.range(0.0, 32.0),
+            ]);
         }
         for _ in 0..rng.int(1, 400) {
             let t = [0, 1, 2].map(|_| rng.int(0, n as i64 - 1) as u32);
             m.push_triangle(t[0], t[1], t[2]);
         }
         if normals {
-            m.normals = (0..n).map(|_| [rng.normal(), rng.normal(), rng.normal()]).collect();
+            m.normals = (0..n)
+                .map(|_| [rng.normal(), rng.normal(), rng.normal()])
+                .collect();
         }
         m
     }
@@ -1403,9 +1800,16 @@ mod tests {
             let back = parse_ply(&bytes).unwrap();
             assert_eq!(back, m, "seed {seed}");
             // Binary size: header + 12 (or 24) bytes per vertex + 13 per triangle.
-            let header = bytes.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+            let header = bytes
+                .windows(11)
+                .position(|w| w == b"end_header\n")
+                .unwrap()
+                + 11;
             let per_vertex = if m.normals.is_empty() { 12 } else { 24 };
-            assert_eq!(bytes.len(), header + per_vertex * m.vertex_count() + 13 * m.triangle_count());
+            assert_eq!(
+                bytes.len(),
+                header + per_vertex * m.vertex_count() + 13 * m.triangle_count()
+            );
         }
     }
 
@@ -1430,10 +1834,15 @@ mod tests {
         assert_eq!(load_mesh(&stl).unwrap().triangle_count(), 3);
 
         let e = load_mesh(dir.path().join("x.fbx")).unwrap_err().to_string();
-        assert!(e.contains("x.fbx") && e.contains("unknown mesh file extension"), "{e}");
+        assert!(
+            e.contains("x.fbx") && e.contains("unknown mesh file extension"),
+            "{e}"
+        );
         let e = load_mesh(dir.path().join("noext")).unwrap_err();
         assert!(matches!(e, MeshIoError::UnknownExtension { .. }));
-        let e = load_mesh(dir.path().join("missing.obj")).unwrap_err().to_string();
+        let e = load_mesh(dir.path().join("missing.obj"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("missing.obj"), "{e}");
         let bad = dir.path().join("bad.obj");
         std::fs::write(&bad, "v 0 0 0\nf 1 1 7\n").unwrap();
@@ -1442,7 +1851,9 @@ mod tests {
 
         let mut invalid = m.clone();
         invalid.triangles.push([0, 0, 10_000]);
-        let e = write_obj(dir.path().join("inv.obj"), &invalid).unwrap_err().to_string();
+        let e = write_obj(dir.path().join("inv.obj"), &invalid)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("inv.obj") && e.contains("invalid"), "{e}");
         assert!(write_ply_binary(dir.path().join("inv.ply"), &invalid).is_err());
         assert!(write_obj(dir.path().join("no/such/dir.obj"), &m).is_err());
@@ -1450,8 +1861,14 @@ mod tests {
 
     #[test]
     fn formats_by_extension() {
-        assert_eq!(MeshFormat::from_path(Path::new("a/b.PlY")), Some(MeshFormat::Ply));
-        assert_eq!(MeshFormat::from_path(Path::new("a/b.stl")), Some(MeshFormat::Stl));
+        assert_eq!(
+            MeshFormat::from_path(Path::new("a/b.PlY")),
+            Some(MeshFormat::Ply)
+        );
+        assert_eq!(
+            MeshFormat::from_path(Path::new("a/b.stl")),
+            Some(MeshFormat::Stl)
+        );
         assert_eq!(MeshFormat::from_path(Path::new("a/obj")), None);
         assert_eq!(MeshFormat::from_extension("OFF"), Some(MeshFormat::Off));
         for f in MeshFormat::ALL {
@@ -1467,12 +1884,21 @@ mod tests {
             (MeshFormat::Obj, encode_obj(&m)),
             (MeshFormat::Ply, encode_ply_binary(&m)),
             (MeshFormat::Ply, PLY_ASCII.as_bytes().to_vec()),
-            (MeshFormat::Ply, binary_ply(true, "ushort", "short", "vertex_index")),
-            (MeshFormat::Off, b"OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n3 0 1 3\n".to_vec()),
+            (
+                MeshFormat::Ply,
+                binary_ply(true, "ushort", "short", "vertex_index"),
+            ),
+            (
+                MeshFormat::Off,
+                b"OFF\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n3 0 1 3\n".to_vec(),
+            ),
             (MeshFormat::Stl, STL_ASCII.as_bytes().to_vec()),
             (
                 MeshFormat::Stl,
-                binary_stl(b"solid", &[[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]; 3]),
+                binary_stl(
+                    b"solid",
+                    &[[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]; 3],
+                ),
             ),
         ]
     }
@@ -1485,10 +1911,21 @@ mod tests {
             let mut bytes: Vec<u8> = (0..len).map(|_| rng.int(0, 255) as u8).collect();
             // Give some inputs a plausible start so the parsers get past the magic.
             match round % 5 {
-                1 => bytes.splice(0..0, b"ply\nformat binary_little_endian 1.0\n".iter().copied()).for_each(drop),
-                2 => bytes.splice(0..0, b"OFF\n3 1 0\n".iter().copied()).for_each(drop),
-                3 => bytes.splice(0..0, b"solid x\n".iter().copied()).for_each(drop),
-                4 => bytes.splice(0..0, b"v 1 2 3\nf ".iter().copied()).for_each(drop),
+                1 => bytes
+                    .splice(
+                        0..0,
+                        b"ply\nformat binary_little_endian 1.0\n".iter().copied(),
+                    )
+                    .for_each(drop),
+                2 => bytes
+                    .splice(0..0, b"OFF\n3 1 0\n".iter().copied())
+                    .for_each(drop),
+                3 => bytes
+                    .splice(0..0, b"solid x\n".iter().copied())
+                    .for_each(drop),
+                4 => bytes
+                    .splice(0..0, b"v 1 2 3\nf ".iter().copied())
+                    .for_each(drop),
                 _ => {}
             }
             for f in MeshFormat::ALL {

@@ -85,7 +85,12 @@ const fn corner_inside(case: usize, corner: usize) -> bool {
 
 /// Whether edges `e1` and `e2` lie on a common face of the cell.
 const fn share_face(e1: usize, e2: usize) -> bool {
-    let c = [EDGE_CORNERS[e1][0], EDGE_CORNERS[e1][1], EDGE_CORNERS[e2][0], EDGE_CORNERS[e2][1]];
+    let c = [
+        EDGE_CORNERS[e1][0],
+        EDGE_CORNERS[e1][1],
+        EDGE_CORNERS[e2][0],
+        EDGE_CORNERS[e2][1],
+    ];
     let mut axis = 0;
     while axis < 3 {
         let b = (c[0] >> axis) & 1;
@@ -113,7 +118,10 @@ const fn fan_root_ok(poly: &[usize; 12], n: usize, root: usize) -> bool {
 /// Builds the case table (see the module docs): per face, directed contour segments
 /// around each run of inside corners; chain them into polygons; fan each polygon.
 pub const fn build_case_table() -> [CaseTriangles; 256] {
-    let empty = CaseTriangles { count: 0, edges: [[0; 3]; MAX_CASE_TRIANGLES] };
+    let empty = CaseTriangles {
+        count: 0,
+        edges: [[0; 3]; MAX_CASE_TRIANGLES],
+    };
     let mut table = [empty; 256];
     let mut case = 0;
     while case < 256 {
@@ -126,8 +134,11 @@ pub const fn build_case_table() -> [CaseTriangles; 256] {
             let mut side = 0;
             while side < 2 {
                 // Face corners counter-clockwise seen from outside (normal ±e_axis).
-                let uv: [[usize; 2]; 4] =
-                    if side == 1 { [[0, 0], [1, 0], [1, 1], [0, 1]] } else { [[0, 0], [0, 1], [1, 1], [1, 0]] };
+                let uv: [[usize; 2]; 4] = if side == 1 {
+                    [[0, 0], [1, 0], [1, 1], [0, 1]]
+                } else {
+                    [[0, 0], [0, 1], [1, 1], [1, 0]]
+                };
                 let mut ring = [0usize; 4];
                 let mut i = 0;
                 while i < 4 {
@@ -182,9 +193,15 @@ pub const fn build_case_table() -> [CaseTriangles; 256] {
                 assert!(root < n, "no fan root keeps diagonals off the faces");
                 let mut k = 1;
                 while k + 1 < n {
-                    assert!(count < MAX_CASE_TRIANGLES, "case needs more triangles than MAX_CASE_TRIANGLES");
-                    table[case].edges[count] =
-                        [poly[root] as u8, poly[(root + k) % n] as u8, poly[(root + k + 1) % n] as u8];
+                    assert!(
+                        count < MAX_CASE_TRIANGLES,
+                        "case needs more triangles than MAX_CASE_TRIANGLES"
+                    );
+                    table[case].edges[count] = [
+                        poly[root] as u8,
+                        poly[(root + k) % n] as u8,
+                        poly[(root + k + 1) % n] as u8,
+                    ];
                     count += 1;
                     k += 1;
                 }
@@ -212,72 +229,58 @@ pub fn marching_cubes(grid: &Grid<f32>, level: f32) -> Mesh {
     }
     let data = grid.data();
     let sxy = nx * ny;
-    let inside = |v: f32| v < level;
+    let mut b = Builder {
+        grid,
+        level,
+        mesh: &mut mesh,
+    };
 
-    // Vertex ids on the x- and y-edges of two sample slices (z and z+1) and on the
-    // z-edges between them, indexed by the edge's base sample (x + y·nx).
+    // Inside flags (0/1) of two sample slices, z and z+1 (a ring indexed by z & 1).
+    let mut masks = [vec![0u8; sxy], vec![0u8; sxy]];
+    // Vertex ids on the x- and y-edges of the same two slices and on the z-edges
+    // between them, indexed by the edge's base sample (x + y·nx).
     let mut xe = [vec![NONE; sxy], vec![NONE; sxy]];
     let mut ye = [vec![NONE; sxy], vec![NONE; sxy]];
     let mut ze = vec![NONE; sxy];
-    let mut builder = Builder { grid, level, mesh: &mut mesh };
 
-    let slice_edges = |b: &mut Builder, z: usize, xs: &mut [u32], ys: &mut [u32]| {
-        let base = z * sxy;
-        for y in 0..ny {
-            for x in 0..nx {
-                let i = y * nx + x;
-                let v = data[base + i];
-                xs[i] = if x + 1 < nx && inside(v) != inside(data[base + i + 1]) {
-                    b.vertex([x, y, z], 0, v, data[base + i + 1])
-                } else {
-                    NONE
-                };
-                ys[i] = if y + 1 < ny && inside(v) != inside(data[base + i + nx]) {
-                    b.vertex([x, y, z], 1, v, data[base + i + nx])
-                } else {
-                    NONE
-                };
-            }
-        }
-    };
-
-    {
-        let [x0, _] = &mut xe;
-        let [y0, _] = &mut ye;
-        slice_edges(&mut builder, 0, x0, y0);
-    }
+    fill_mask(&mut masks[0], &data[..sxy], level);
+    slice_edges(&mut b, 0, &masks[0], &mut xe[0], &mut ye[0]);
     let mut triangles = Vec::new();
     for z in 0..nz - 1 {
-        let cur = z & 1;
-        {
-            let (xa, xb) = xe.split_at_mut(1);
-            let (ya, yb) = ye.split_at_mut(1);
-            let (xn, yn) = if cur == 0 { (&mut xb[0], &mut yb[0]) } else { (&mut xa[0], &mut ya[0]) };
-            slice_edges(&mut builder, z + 1, xn, yn);
+        let (s0, s1) = (z & 1, 1 - (z & 1));
+        let (m0, m1) = {
+            let (lo, hi) = masks.split_at_mut(1);
+            if s0 == 0 {
+                (&mut lo[0], &mut hi[0])
+            } else {
+                (&mut hi[0], &mut lo[0])
+            }
+        };
+        fill_mask(m1, &data[(z + 1) * sxy..(z + 2) * sxy], level);
+        slice_edges(&mut b, z + 1, m1, &mut xe[s1], &mut ye[s1]);
+        let base = z * sxy;
+        for i in 0..sxy {
+            ze[i] = if m0[i] != m1[i] {
+                b.vertex([i % nx, i / nx, z], 2, data[base + i], data[base + sxy + i])
+            } else {
+                NONE
+            };
         }
-        let b0 = z * sxy;
-        let b1 = b0 + sxy;
-        for (i, slot) in ze.iter_mut().enumerate() {
-            let (v0, v1) = (data[b0 + i], data[b1 + i]);
-            *slot = if inside(v0) != inside(v1) { builder.vertex([i % nx, i / nx, z], 2, v0, v1) } else { NONE };
-        }
-        let (xs, ys) = (&xe, &ye);
-        let s0 = cur;
-        let s1 = 1 - cur;
+
+        let (xs, ys, zs) = (&xe, &ye, &ze);
         for y in 0..ny - 1 {
-            let r0 = b0 + y * nx;
-            let r1 = r0 + nx;
-            let r2 = b1 + y * nx;
-            let r3 = r2 + nx;
+            let ra = &m0[y * nx..(y + 1) * nx];
+            let rb = &m0[(y + 1) * nx..(y + 2) * nx];
+            let rc = &m1[y * nx..(y + 1) * nx];
+            let rd = &m1[(y + 1) * nx..(y + 2) * nx];
+            // Corner bits of the cell's low-x (bits 0, 2, 4, 6) side at column x; the
+            // high-x side of one cell is the low-x side of the next.
+            let column = |x: usize| ra[x] | (rb[x] << 2) | (rc[x] << 4) | (rd[x] << 6);
+            let mut low = column(0);
             for x in 0..nx - 1 {
-                let case = (inside(data[r0 + x]) as usize)
-                    | (inside(data[r0 + x + 1]) as usize) << 1
-                    | (inside(data[r1 + x]) as usize) << 2
-                    | (inside(data[r1 + x + 1]) as usize) << 3
-                    | (inside(data[r2 + x]) as usize) << 4
-                    | (inside(data[r2 + x + 1]) as usize) << 5
-                    | (inside(data[r3 + x]) as usize) << 6
-                    | (inside(data[r3 + x + 1]) as usize) << 7;
+                let high = column(x + 1);
+                let case = (low | (high << 1)) as usize;
+                low = high;
                 if case == 0 || case == 255 {
                     continue;
                 }
@@ -288,7 +291,7 @@ pub fn marching_cubes(grid: &Grid<f32>, level: f32) -> Mesh {
                     match e >> 2 {
                         0 => xs[if k >> 1 == 0 { s0 } else { s1 }][i + (k & 1) * nx],
                         1 => ys[if k >> 1 == 0 { s0 } else { s1 }][i + (k & 1)],
-                        _ => ze[i + (k & 1) + (k >> 1) * nx],
+                        _ => zs[i + (k & 1) + (k >> 1) * nx],
                     }
                 };
                 for t in &entry.edges[..entry.count as usize] {
@@ -301,6 +304,41 @@ pub fn marching_cubes(grid: &Grid<f32>, level: f32) -> Mesh {
     }
     mesh.triangles = triangles;
     mesh
+}
+
+/// `mask[i] = 1` where `values[i]` is inside (below `level`).
+fn fill_mask(mask: &mut [u8], values: &[f32], level: f32) {
+    for (m, &v) in mask.iter_mut().zip(values) {
+        *m = (v < level) as u8;
+    }
+}
+
+/// Vertices on the sign-changing x- and y-edges of sample slice `z`.
+fn slice_edges(b: &mut Builder, z: usize, mask: &[u8], xs: &mut [u32], ys: &mut [u32]) {
+    let [nx, ny, _] = b.grid.dims();
+    let sxy = nx * ny;
+    let values = &b.grid.data()[z * sxy..(z + 1) * sxy];
+    xs.fill(NONE);
+    ys.fill(NONE);
+    for y in 0..ny {
+        let row = &mask[y * nx..(y + 1) * nx];
+        for x in 0..nx - 1 {
+            if row[x] != row[x + 1] {
+                let i = y * nx + x;
+                xs[i] = b.vertex([x, y, z], 0, values[i], values[i + 1]);
+            }
+        }
+    }
+    for y in 0..ny - 1 {
+        let row = &mask[y * nx..(y + 1) * nx];
+        let next = &mask[(y + 1) * nx..(y + 2) * nx];
+        for x in 0..nx {
+            if row[x] != next[x] {
+                let i = y * nx + x;
+                ys[i] = b.vertex([x, y, z], 1, values[i], values[i + nx]);
+            }
+        }
+    }
 }
 
 /// [`marching_cubes`] mapped into the object frame: positions scaled by
@@ -363,14 +401,22 @@ impl Builder<'_> {
         q[axis] += 1;
         let g0 = gradient(self.grid, p);
         let g1 = gradient(self.grid, q);
-        let g = [g0[0] + t * (g1[0] - g0[0]), g0[1] + t * (g1[1] - g0[1]), g0[2] + t * (g1[2] - g0[2])];
+        let g = [
+            g0[0] + t * (g1[0] - g0[0]),
+            g0[1] + t * (g1[1] - g0[1]),
+            g0[2] + t * (g1[2] - g0[2]),
+        ];
         let l = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
         let n = if l.is_finite() && l > 1e-20 {
             [g[0] / l, g[1] / l, g[2] / l]
         } else {
             // No usable gradient: the edge itself points from the inside out.
             let mut n = [0.0; 3];
-            n[axis] = if v1 > v0 || (v0.is_nan() && !v1.is_nan()) { 1.0 } else { -1.0 };
+            n[axis] = if v1 > v0 || (v0.is_nan() && !v1.is_nan()) {
+                1.0
+            } else {
+                -1.0
+            };
             n
         };
         self.mesh.positions.push(pos);
@@ -501,9 +547,15 @@ mod tests {
             for (&(a, b), &n) in &uses {
                 assert!(n <= 2, "case {case}: edge pair {a}-{b} used {n} times");
                 if n == 2 {
-                    assert!(!share_face(a as usize, b as usize), "case {case}: chord {a}-{b} lies in a face");
+                    assert!(
+                        !share_face(a as usize, b as usize),
+                        "case {case}: chord {a}-{b} lies in a face"
+                    );
                 } else {
-                    assert!(share_face(a as usize, b as usize), "case {case}: border {a}-{b} is not on a face");
+                    assert!(
+                        share_face(a as usize, b as usize),
+                        "case {case}: border {a}-{b} is not on a face"
+                    );
                 }
             }
         }
@@ -513,16 +565,28 @@ mod tests {
     fn single_corner_triangle_faces_away_from_the_inside() {
         for corner in 0..8 {
             let entry = &CASE_TABLE[1 << corner];
-            let c = [(corner & 1) as f32, ((corner >> 1) & 1) as f32, ((corner >> 2) & 1) as f32];
+            let c = [
+                (corner & 1) as f32,
+                ((corner >> 1) & 1) as f32,
+                ((corner >> 2) & 1) as f32,
+            ];
             let mid = |e: u8| {
                 let [a, b] = EDGE_CORNERS[e as usize];
                 let pa = [(a & 1) as f32, ((a >> 1) & 1) as f32, ((a >> 2) & 1) as f32];
                 let pb = [(b & 1) as f32, ((b >> 1) & 1) as f32, ((b >> 2) & 1) as f32];
-                [(pa[0] + pb[0]) / 2.0, (pa[1] + pb[1]) / 2.0, (pa[2] + pb[2]) / 2.0]
+                [
+                    (pa[0] + pb[0]) / 2.0,
+                    (pa[1] + pb[1]) / 2.0,
+                    (pa[2] + pb[2]) / 2.0,
+                ]
             };
             let t = entry.edges[0].map(mid);
             let n = cross(sub(t[1], t[0]), sub(t[2], t[0]));
-            let centre = [(t[0][0] + t[1][0] + t[2][0]) / 3.0, (t[0][1] + t[1][1] + t[2][1]) / 3.0, (t[0][2] + t[1][2] + t[2][2]) / 3.0];
+            let centre = [
+                (t[0][0] + t[1][0] + t[2][0]) / 3.0,
+                (t[0][1] + t[1][1] + t[2][1]) / 3.0,
+                (t[0][2] + t[1][2] + t[2][2]) / 3.0,
+            ];
             assert!(dot(n, sub(centre, c)) > 0.0, "corner {corner}");
         }
     }
@@ -536,11 +600,18 @@ mod tests {
         m.validate().unwrap();
         assert!(m.triangle_count() > 1000);
         assert_eq!(m.normals.len(), m.vertex_count());
-        let max_err = m.positions.iter().map(|&p| (dist(p, c) - r).abs()).fold(0.0f32, f32::max);
+        let max_err = m
+            .positions
+            .iter()
+            .map(|&p| (dist(p, c) - r).abs())
+            .fold(0.0f32, f32::max);
         assert!(max_err < 0.05, "max radius error {max_err}");
         let edges = assert_closed_and_oriented(&m);
         // Sphere topology: V − E + F = 2 (welding shares every edge vertex).
-        assert_eq!(m.vertex_count() as i64 - edges as i64 + m.triangle_count() as i64, 2);
+        assert_eq!(
+            m.vertex_count() as i64 - edges as i64 + m.triangle_count() as i64,
+            2
+        );
         for (p, n) in m.positions.iter().zip(&m.normals) {
             let radial = sub(*p, c);
             let l = dist(*p, c);
@@ -551,15 +622,25 @@ mod tests {
             let f = cross(sub(b, a), sub(cc, a));
             let t = m.triangles[i];
             let vn = [0, 1, 2].map(|k| m.normals[t[k] as usize]);
-            let avg = [vn[0][0] + vn[1][0] + vn[2][0], vn[0][1] + vn[1][1] + vn[2][1], vn[0][2] + vn[1][2] + vn[2][2]];
+            let avg = [
+                vn[0][0] + vn[1][0] + vn[2][0],
+                vn[0][1] + vn[1][1] + vn[2][1],
+                vn[0][2] + vn[1][2] + vn[2][2],
+            ];
             let fl = dot(f, f).sqrt();
             assert!(fl > 0.0);
-            assert!(dot(f, avg) / (fl * dot(avg, avg).sqrt()) > 0.8, "triangle {i} disagrees with gradient normals");
+            assert!(
+                dot(f, avg) / (fl * dot(avg, avg).sqrt()) > 0.8,
+                "triangle {i} disagrees with gradient normals"
+            );
         }
         // The area approaches 4πr².
         let area = m.area();
         let exact = 4.0 * std::f32::consts::PI * r * r;
-        assert!((area - exact).abs() / exact < 0.02, "area {area} vs {exact}");
+        assert!(
+            (area - exact).abs() / exact < 0.02,
+            "area {area} vs {exact}"
+        );
     }
 
     #[test]
@@ -569,7 +650,11 @@ mod tests {
         let g = field(32, |p| (dist(p, c) - r).abs());
         let m = marching_cubes(&g, 1.0);
         let edges = assert_closed_and_oriented(&m);
-        assert_eq!(m.vertex_count() as i64 - edges as i64 + m.triangle_count() as i64, 4, "two spheres");
+        assert_eq!(
+            m.vertex_count() as i64 - edges as i64 + m.triangle_count() as i64,
+            4,
+            "two spheres"
+        );
         let (mut inner, mut outer) = (0, 0);
         for (p, n) in m.positions.iter().zip(&m.normals) {
             let d = dist(*p, c);
@@ -614,7 +699,10 @@ mod tests {
         assert!(marching_cubes(&Grid::cube(16, 3.0f32), 1.0).is_empty());
         assert!(marching_cubes(&Grid::cube(16, 0.0f32), 1.0).is_empty());
         assert!(marching_cubes(&Grid::new([1, 8, 8], 0.0f32), 1.0).is_empty());
-        assert_eq!(marching_cubes(&Grid::cube(16, 3.0f32), 1.0).vertex_count(), 0);
+        assert_eq!(
+            marching_cubes(&Grid::cube(16, 3.0f32), 1.0).vertex_count(),
+            0
+        );
     }
 
     #[test]
@@ -649,7 +737,11 @@ mod tests {
             }
         }
         // Radius 20 voxels at 64³ = 10 object-frame units around (16, 16, 16).
-        let max_err = b.positions.iter().map(|&p| (dist(p, [16.0; 3]) - 10.0).abs()).fold(0.0f32, f32::max);
+        let max_err = b
+            .positions
+            .iter()
+            .map(|&p| (dist(p, [16.0; 3]) - 10.0).abs())
+            .fold(0.0f32, f32::max);
         assert!(max_err < 0.03, "{max_err}");
     }
 
@@ -661,7 +753,10 @@ mod tests {
         assert_closed_and_oriented(&m);
         let (lo, hi) = m.bounds().unwrap();
         // Caps halfway between the outer samples (0.5, 7.5) and the padding (−0.5, 8.5).
-        assert!(lo.iter().all(|v| (v - 0.0).abs() < 1e-5) && hi.iter().all(|v| (v - 8.0).abs() < 1e-5), "{lo:?} {hi:?}");
+        assert!(
+            lo.iter().all(|v| (v - 0.0).abs() < 1e-5) && hi.iter().all(|v| (v - 8.0).abs() < 1e-5),
+            "{lo:?} {hi:?}"
+        );
         for (p, n) in m.positions.iter().zip(&m.normals) {
             let outward = sub(*p, [4.0; 3]);
             assert!(dot(*n, outward) > 0.0);
@@ -685,19 +780,40 @@ mod tests {
         assert!(!m.is_empty());
     }
 
+    /// CPU time (user + system) of this process in seconds, from `/proc/self/stat`
+    /// (Linux), so that the timing below is meaningful on a loaded machine.
+    fn process_cpu_seconds() -> Option<f64> {
+        let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+        let rest = &stat[stat.rfind(')')? + 2..];
+        let f: Vec<&str> = rest.split_whitespace().collect();
+        let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+        Some(ticks / 100.0)
+    }
+
     /// Informal timing: `cargo test --release --lib mesh::isosurface -- --ignored --nocapture`.
     #[test]
     #[ignore]
     fn timing_128_sphere() {
         let g = field(128, |p| ((dist(p, [64.0; 3]) - 40.0).abs()).min(12.0));
         let _ = marching_cubes(&g, 4.0);
-        let runs = 10;
+        let runs = 50;
+        let cpu0 = process_cpu_seconds();
         let start = std::time::Instant::now();
+        let mut best = f64::INFINITY;
         let mut tris = 0;
         for _ in 0..runs {
+            let t = std::time::Instant::now();
             tris = marching_cubes(&g, 4.0).triangle_count();
+            best = best.min(t.elapsed().as_secs_f64() * 1000.0);
         }
-        let ms = start.elapsed().as_secs_f64() * 1000.0 / runs as f64;
-        println!("marching_cubes 128³ two-shell DF: {ms:.2} ms per run, {tris} triangles");
+        let wall = start.elapsed().as_secs_f64() * 1000.0 / runs as f64;
+        let cpu = match (cpu0, process_cpu_seconds()) {
+            (Some(a), Some(b)) => format!("{:.2}", (b - a) * 1000.0 / runs as f64),
+            _ => "n/a".into(),
+        };
+        println!(
+            "marching_cubes 128³ two-shell DF: wall {wall:.2} ms/run (best {best:.2}), \
+             CPU {cpu} ms/run, {tris} triangles"
+        );
     }
 }

@@ -35,7 +35,10 @@ const SHAPENET_SYNSETS: [(&str, &str); 8] = [
 /// The class name of a ShapeNetCore synset id, for the eight 3D-EPN classes
 /// (`04530566`, "watercraft", is `boat`).
 pub fn shapenet_class_name(synset: &str) -> Option<&'static str> {
-    SHAPENET_SYNSETS.iter().find(|(s, _)| *s == synset).map(|(_, c)| *c)
+    SHAPENET_SYNSETS
+        .iter()
+        .find(|(s, _)| *s == synset)
+        .map(|(_, c)| *c)
 }
 
 /// One model of the library.
@@ -53,7 +56,10 @@ pub struct LibraryEntry {
 #[derive(Debug, thiserror::Error)]
 pub enum LibraryError {
     #[error("mesh library {}: {source}", .root.display())]
-    Root { root: PathBuf, source: std::io::Error },
+    Root {
+        root: PathBuf,
+        source: std::io::Error,
+    },
     #[error("mesh library {} is not a folder", .root.display())]
     NotADirectory { root: PathBuf },
     #[error(transparent)]
@@ -76,18 +82,26 @@ impl MeshLibrary {
     /// `root` itself cannot be listed; an empty library is not an error.
     pub fn open(root: impl AsRef<Path>) -> Result<MeshLibrary, LibraryError> {
         let root = root.as_ref().to_path_buf();
-        let meta = std::fs::metadata(&root).map_err(|source| LibraryError::Root { root: root.clone(), source })?;
+        let meta = std::fs::metadata(&root).map_err(|source| LibraryError::Root {
+            root: root.clone(),
+            source,
+        })?;
         if !meta.is_dir() {
             return Err(LibraryError::NotADirectory { root });
         }
-        let class_dirs = list_dir(&root).map_err(|source| LibraryError::Root { root: root.clone(), source })?;
+        let class_dirs = list_dir(&root).map_err(|source| LibraryError::Root {
+            root: root.clone(),
+            source,
+        })?;
         let mut entries = Vec::new();
         let mut problems = Vec::new();
         for (name, path) in class_dirs {
             if !path.is_dir() {
                 continue;
             }
-            let class = shapenet_class_name(&name).map(str::to_string).unwrap_or(name);
+            let class = shapenet_class_name(&name)
+                .map(str::to_string)
+                .unwrap_or(name);
             match list_dir(&path) {
                 Ok(items) => scan_class(&class, items, &mut entries, &mut problems),
                 Err(e) => problems.push((path, e.to_string())),
@@ -100,14 +114,22 @@ impl MeshLibrary {
         entries.dedup_by(|b, a| {
             let dup = a.class == b.class && a.model_id == b.model_id;
             if dup {
-                problems.push((b.path.clone(), format!("duplicate of model {} in {}", a.model_id, a.path.display())));
+                problems.push((
+                    b.path.clone(),
+                    format!("duplicate of model {} in {}", a.model_id, a.path.display()),
+                ));
             }
             dup
         });
         let mut classes: Vec<String> = entries.iter().map(|e| e.class.clone()).collect();
         classes.dedup();
         problems.sort();
-        Ok(MeshLibrary { root, entries, classes, problems })
+        Ok(MeshLibrary {
+            root,
+            entries,
+            classes,
+            problems,
+        })
     }
 
     /// The folder the library was opened on.
@@ -159,7 +181,10 @@ impl MeshLibrary {
 /// Reads a mesh file and moves it into the object frame; errors name the file.
 pub fn load_normalized(path: &Path) -> Result<Mesh, LibraryError> {
     let mut mesh = load_mesh(path)?;
-    mesh.normalize_to_object_frame().map_err(|_| LibraryError::Degenerate { path: path.to_path_buf() })?;
+    mesh.normalize_to_object_frame()
+        .map_err(|_| LibraryError::Degenerate {
+            path: path.to_path_buf(),
+        })?;
     Ok(mesh)
 }
 
@@ -169,7 +194,9 @@ fn list_dir(dir: &Path) -> std::io::Result<Vec<(String, PathBuf)>> {
     let mut out = Vec::new();
     for item in std::fs::read_dir(dir)? {
         let item = item?;
-        let Ok(name) = item.file_name().into_string() else { continue };
+        let Ok(name) = item.file_name().into_string() else {
+            continue;
+        };
         if name.starts_with('.') {
             continue;
         }
@@ -181,7 +208,9 @@ fn list_dir(dir: &Path) -> std::io::Result<Vec<(String, PathBuf)>> {
 
 /// Format preference when a model exists in several formats (OBJ first).
 fn format_rank(path: &Path) -> usize {
-    MeshFormat::from_path(path).and_then(|f| MeshFormat::ALL.iter().position(|g| *g == f)).unwrap_or(usize::MAX)
+    MeshFormat::from_path(path)
+        .and_then(|f| MeshFormat::ALL.iter().position(|g| *g == f))
+        .unwrap_or(usize::MAX)
 }
 
 fn scan_class(
@@ -200,7 +229,11 @@ fn scan_class(
             continue;
         }
         if MeshFormat::from_path(&path).is_some() {
-            let stem = Path::new(&name).file_stem().and_then(|s| s.to_str()).unwrap_or(&name).to_string();
+            let stem = Path::new(&name)
+                .file_stem()
+                .and_then(|s| s.to_str())
+                .unwrap_or(&name)
+                .to_string();
             if stem.is_empty() {
                 continue;
             }
@@ -212,11 +245,18 @@ fn scan_class(
     let mut last: Option<String> = None;
     for (model_id, _, path) in found {
         if last.as_deref() == Some(model_id.as_str()) {
-            problems.push((path, format!("model {model_id} of class {class} is also present in a preferred format")));
+            problems.push((
+                path,
+                format!("model {model_id} of class {class} is also present in a preferred format"),
+            ));
             continue;
         }
         last = Some(model_id.clone());
-        entries.push(LibraryEntry { class: class.to_string(), model_id, path });
+        entries.push(LibraryEntry {
+            class: class.to_string(),
+            model_id,
+            path,
+        });
     }
 }
 
@@ -227,7 +267,10 @@ fn model_file_in(dir: &Path) -> Option<PathBuf> {
     if v2.is_file() {
         return Some(v2);
     }
-    MeshFormat::ALL.iter().map(|f| dir.join(format!("model.{}", f.extension()))).find(|p| p.is_file())
+    MeshFormat::ALL
+        .iter()
+        .map(|f| dir.join(format!("model.{}", f.extension())))
+        .find(|p| p.is_file())
 }
 
 #[cfg(test)]
@@ -235,8 +278,10 @@ mod tests {
     use super::*;
     use std::fs;
 
-    const TETRA_OBJ: &str = "v 0 0 0\nv 2 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
-    const TETRA_OFF: &str = "OFF\n4 4 0\n0 0 0\n4 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
+    const TETRA_OBJ: &str =
+        "v 0 0 0\nv 2 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
+    const TETRA_OFF: &str =
+        "OFF\n4 4 0\n0 0 0\n4 0 0\n0 1 0\n0 0 1\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n";
 
     fn write(path: &Path, text: &str) {
         fs::create_dir_all(path.parent().unwrap()).unwrap();
@@ -251,23 +296,44 @@ mod tests {
         write(&r.join("table/t1.off"), TETRA_OFF);
         write(&r.join("table/notes.txt"), "not a mesh");
         write(&r.join("table/.hidden.obj"), TETRA_OBJ);
-        write(&r.join("03001627/abc123/models/model_normalized.obj"), TETRA_OBJ);
+        write(
+            &r.join("03001627/abc123/models/model_normalized.obj"),
+            TETRA_OBJ,
+        );
         write(&r.join("03001627/abc123/model.obj"), "garbage"); // v2 file preferred
         write(&r.join("03001627/def456/model.obj"), TETRA_OBJ);
         write(&r.join("03001627/empty_model/readme"), "nothing here");
-        write(&r.join("lamp/broken.ply"), "ply\nformat ascii 1.0\nelement vertex 2\n");
+        write(
+            &r.join("lamp/broken.ply"),
+            "ply\nformat ascii 1.0\nelement vertex 2\n",
+        );
         write(&r.join("lamp/dup.obj"), TETRA_OBJ);
         write(&r.join("lamp/dup.stl"), "solid x\nendsolid x\n");
         write(&r.join("stray.obj"), TETRA_OBJ); // not in a class folder
 
         let lib = MeshLibrary::open(r).unwrap();
         assert_eq!(lib.classes(), ["chair", "lamp", "table"]);
-        let ids: Vec<(&str, &str)> = lib.entries().iter().map(|e| (e.class.as_str(), e.model_id.as_str())).collect();
+        let ids: Vec<(&str, &str)> = lib
+            .entries()
+            .iter()
+            .map(|e| (e.class.as_str(), e.model_id.as_str()))
+            .collect();
         assert_eq!(
             ids,
-            [("chair", "abc123"), ("chair", "def456"), ("lamp", "broken"), ("lamp", "dup"), ("table", "t1"), ("table", "t2")]
+            [
+                ("chair", "abc123"),
+                ("chair", "def456"),
+                ("lamp", "broken"),
+                ("lamp", "dup"),
+                ("table", "t1"),
+                ("table", "t2")
+            ]
         );
-        assert!(lib.entries_of("chair")[0].path.ends_with("models/model_normalized.obj"));
+        assert!(
+            lib.entries_of("chair")[0]
+                .path
+                .ends_with("models/model_normalized.obj")
+        );
         assert!(lib.entries_of("lamp")[1].path.ends_with("dup.obj"));
         assert!(lib.entries_of("sofa").is_empty());
         assert_eq!(lib.entries_of("table").len(), 2);
@@ -282,7 +348,10 @@ mod tests {
         assert_eq!(m.triangle_count(), 4);
 
         // A broken file fails its own load with its name; the others still load.
-        let err = lib.load(&lib.entries_of("lamp")[0]).unwrap_err().to_string();
+        let err = lib
+            .load(&lib.entries_of("lamp")[0])
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("broken.ply") && err.contains("PLY"), "{err}");
         for e in lib.entries().iter().filter(|e| e.model_id != "broken") {
             lib.load(e).unwrap();
@@ -295,7 +364,10 @@ mod tests {
     fn degenerate_meshes_and_bad_roots_are_errors() {
         let dir = tempfile::tempdir().unwrap();
         let r = dir.path();
-        write(&r.join("car/flat.obj"), "v 1 1 1\nv 1 1 1\nv 1 1 1\nf 1 2 3\n");
+        write(
+            &r.join("car/flat.obj"),
+            "v 1 1 1\nv 1 1 1\nv 1 1 1\nf 1 2 3\n",
+        );
         let lib = MeshLibrary::open(r).unwrap();
         let err = lib.load(&lib.entries()[0]).unwrap_err();
         assert!(matches!(err, LibraryError::Degenerate { .. }));
