@@ -408,10 +408,13 @@ fn obj_statement(st: &mut ObjState, line: usize, text: &str) -> Result<(), MeshP
                         format!("face corner {tok:?} has more than three parts"),
                     ));
                 }
-                if v > u32::MAX as usize - 1 {
-                    return Err(MeshParseError::TooManyVertices {
+                if v >= u32::MAX as usize {
+                    // No file can define that many vertices (32-bit indices).
+                    return Err(MeshParseError::IndexOutOfRange {
                         format: F,
-                        vertices: v + 1,
+                        line: Some(line),
+                        index: v as i64 + 1,
+                        vertices: st.positions.len(),
                     });
                 }
                 if st.max_vertex_ref.is_none_or(|(m, _)| v > m) {
@@ -1344,6 +1347,18 @@ mod tests {
             "{e}"
         );
         assert!(e.to_string().contains("line 5"), "{e}");
+        let e = err("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 99999999999\n");
+        assert!(
+            matches!(
+                e,
+                MeshParseError::IndexOutOfRange {
+                    line: Some(4),
+                    index: 99999999999,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let e = err("v 0 0 0\nv 1 0 0\nf -1 -2 -3\n");
         assert!(
             matches!(
