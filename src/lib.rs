@@ -8,3 +8,4 @@ pub mod grid;
 pub mod mesh;
 pub mod preview;
 pub mod rng;
+pub mod shapes;
