@@ -828,6 +828,7 @@ pub fn torus(center: V3, axis: V3, major: f32, minor: f32, segments: usize) -> M
 /// `center`, starting in direction `start` (projected perpendicular to the axis) and
 /// sweeping `angle` radians (right-hand rule about `axis`), with tube radius `minor` and
 /// flat caps.
+#[allow(clippy::too_many_arguments)]
 pub fn torus_arc(
     center: V3,
     axis: V3,
@@ -1175,6 +1176,210 @@ pub fn loft(sections: &[Vec<V3>]) -> Mesh {
         return Mesh::new();
     }
     finish(mesh)
+}
+
+// ---------------------------------------------------------------------------------------
+// Composite parts shared by the furniture classes
+// ---------------------------------------------------------------------------------------
+
+/// Cross-section and profile style of a furniture leg.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum LegStyle {
+    /// Constant square section.
+    Square,
+    /// Square section tapering from top to bottom width.
+    TaperedSquare,
+    /// Constant round section.
+    Round,
+    /// Round section tapering from top to bottom width.
+    TaperedRound,
+    /// Lathe-turned profile with beads and a bulb.
+    Turned,
+}
+
+impl LegStyle {
+    /// All styles, for random choice.
+    pub const ALL: [LegStyle; 5] = [
+        LegStyle::Square,
+        LegStyle::TaperedSquare,
+        LegStyle::Round,
+        LegStyle::TaperedRound,
+        LegStyle::Turned,
+    ];
+}
+
+/// Horizontal square cross-section (4 points, consistent start and sense) of half side `h`.
+fn square_section(c: V3, h: f32) -> Vec<V3> {
+    vec![
+        add(c, [-h, 0.0, -h]),
+        add(c, [h, 0.0, -h]),
+        add(c, [h, 0.0, h]),
+        add(c, [-h, 0.0, h]),
+    ]
+}
+
+/// A slanted prism with horizontal `wx × wz` rectangular sections from `bottom` to
+/// `top` (sheared, not rotated: both end faces stay horizontal, so a post standing on the
+/// floor touches it with its whole foot).
+pub fn slanted_prism(bottom: V3, top: V3, wx: f32, wz: f32) -> Mesh {
+    let (hx, hz) = (0.5 * clamp_size(wx), 0.5 * clamp_size(wz));
+    let rect = |c: V3| {
+        vec![
+            add(c, [-hx, 0.0, -hz]),
+            add(c, [hx, 0.0, -hz]),
+            add(c, [hx, 0.0, hz]),
+            add(c, [-hx, 0.0, hz]),
+        ]
+    };
+    loft(&[rect(bottom), rect(top)])
+}
+
+/// A leg from `top` to `bottom` (usually the floor point) of the given style; widths are
+/// full side lengths / diameters at the two ends (the non-tapered styles use
+/// `top_width`). Square legs keep horizontal sections, so splayed legs stay upright
+/// prisms in plan.
+pub fn leg(style: LegStyle, top: V3, bottom: V3, top_width: f32, bottom_width: f32) -> Mesh {
+    let wt = clamp_size(top_width);
+    let wb = clamp_size(bottom_width);
+    match style {
+        LegStyle::Square => loft(&[
+            square_section(bottom, 0.5 * wt),
+            square_section(top, 0.5 * wt),
+        ]),
+        LegStyle::TaperedSquare => loft(&[
+            square_section(bottom, 0.5 * wb),
+            square_section(top, 0.5 * wt),
+        ]),
+        LegStyle::Round => cylinder(bottom, top, 0.5 * wt, 12),
+        LegStyle::TaperedRound => frustum(bottom, top, 0.5 * wb, 0.5 * wt, 12),
+        LegStyle::Turned => {
+            let len = distance(top, bottom).max(MIN_SIZE);
+            let (rt, rb) = (0.5 * wt, 0.5 * wb.min(wt));
+            let profile = [
+                [rb * 0.85, 0.0],
+                [rb, 0.04 * len],
+                [rb * 0.75, 0.1 * len],
+                [rb * 0.8, 0.3 * len],
+                [rt * 0.95, 0.45 * len],
+                [rt * 1.1, 0.55 * len],
+                [rt * 0.7, 0.68 * len],
+                [rt * 0.9, 0.76 * len],
+                [rt * 0.75, 0.82 * len],
+                [rt, 0.86 * len],
+                [rt, len],
+            ];
+            lathe(bottom, sub(top, bottom), &profile, 12)
+        }
+    }
+}
+
+/// A bar handle on a front face (facing +z) centred at `center` (on the face): a round
+/// bar of `length` (horizontal when `horizontal`, else vertical), standing `offset` in
+/// front of the face on two posts.
+pub fn bar_handle(center: V3, length: f32, horizontal: bool, offset: f32) -> Mesh {
+    let dir = if horizontal {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let half = 0.5 * clamp_size(length);
+    let off = clamp_size(offset);
+    let r = (0.12 * off).max(0.004).min(0.5 * half);
+    let front = add(center, [0.0, 0.0, off]);
+    let mut b = Builder::new();
+    b.add(cylinder(
+        add_scaled(front, dir, -half),
+        add_scaled(front, dir, half),
+        r,
+        8,
+    ));
+    for s in [-1.0f32, 1.0] {
+        let p = add_scaled(center, dir, s * 0.8 * half);
+        b.add(cylinder(
+            add(p, [0.0, 0.0, -0.5 * off]),
+            add(p, [0.0, 0.0, off]),
+            0.8 * r,
+            6,
+        ));
+    }
+    b.finish()
+}
+
+/// A round knob on a front face (facing +z) centred at `center`, of diameter `size`.
+pub fn knob(center: V3, size: f32) -> Mesh {
+    let s = clamp_size(size);
+    let mut b = Builder::new();
+    b.add(cylinder(
+        add(center, [0.0, 0.0, -0.3 * s]),
+        add(center, [0.0, 0.0, 0.5 * s]),
+        0.22 * s,
+        8,
+    ));
+    b.add(sphere(add(center, [0.0, 0.0, 0.6 * s]), 0.5 * s, 10));
+    b.finish()
+}
+
+/// An annular sector in the xz plane extruded along y from `y0` to `y1`: a curved wall
+/// (e.g. a shell back) around the vertical axis through `center` (`center[1]` ignored),
+/// with mean radius `radius`, `thickness`, spanning angles `a0..a1` measured from +z
+/// towards +x (so `a ≈ π` is the back, −z).
+#[allow(clippy::too_many_arguments)]
+pub fn curved_wall(
+    center: V3,
+    radius: f32,
+    thickness: f32,
+    a0: f32,
+    a1: f32,
+    y0: f32,
+    y1: f32,
+    segments: usize,
+) -> Mesh {
+    let n = clamp_segments(segments, 2);
+    let ro = clamp_size(radius) + 0.5 * clamp_size(thickness);
+    let ri = (clamp_size(radius) - 0.5 * clamp_size(thickness)).max(MIN_SIZE);
+    let mut poly = Vec::with_capacity(2 * n + 2);
+    for k in 0..=n {
+        let a = a0 + (a1 - a0) * k as f32 / n as f32;
+        poly.push([center[0] + ro * a.sin(), center[2] + ro * a.cos()]);
+    }
+    for k in (0..=n).rev() {
+        let a = a0 + (a1 - a0) * k as f32 / n as f32;
+        poly.push([center[0] + ri * a.sin(), center[2] + ri * a.cos()]);
+    }
+    extrude(&poly, Plane::XZ, y0, y1)
+}
+
+/// Points of a rounded rectangle (corner radius `r`, `arc` points per corner) of size
+/// `w × h` centred at the origin, counter-clockwise: 2D outlines for [`extrude`].
+pub fn rounded_rect(w: f32, h: f32, r: f32, arc: usize) -> Vec<[f32; 2]> {
+    let (hw, hh) = (0.5 * clamp_size(w), 0.5 * clamp_size(h));
+    let r = r.max(0.0).min(hw.min(hh) * 0.999);
+    let arc = arc.clamp(1, 32);
+    let mut pts = Vec::with_capacity(4 * (arc + 1));
+    let corners = [
+        [hw - r, hh - r],
+        [-(hw - r), hh - r],
+        [-(hw - r), -(hh - r)],
+        [hw - r, -(hh - r)],
+    ];
+    for (ci, c) in corners.iter().enumerate() {
+        for k in 0..=arc {
+            let a = 0.5 * PI * (ci as f32 + k as f32 / arc as f32);
+            pts.push([c[0] + r * a.cos(), c[1] + r * a.sin()]);
+        }
+    }
+    pts
+}
+
+/// Points of an ellipse with semi-axes `a`, `b` around `(cx, cy)`, counter-clockwise.
+pub fn ellipse_2d(cx: f32, cy: f32, a: f32, b: f32, n: usize) -> Vec<[f32; 2]> {
+    let n = clamp_segments(n, 3);
+    (0..n)
+        .map(|k| {
+            let t = TAU * k as f32 / n as f32;
+            [cx + a * t.cos(), cy + b * t.sin()]
+        })
+        .collect()
 }
 
 #[cfg(test)]

@@ -1,0 +1,968 @@
+//! Chairs and stools (metres, y up, seat front facing +z).
+//!
+//! Sub-types: four-leg side / arm chairs with several back styles (solid, arched, vertical
+//! slats, ladder rails, spindles, upholstered frame), stools (round or square, three or
+//! four splayed legs, low / counter / bar height, foot rings, or a pedestal), office
+//! chairs (gas column on a five-star base with casters), cantilever and sled tube-frame
+//! chairs, tulip pedestal chairs with a shell back, and upholstered club armchairs.
+
+use std::f32::consts::PI;
+
+use super::choose_weighted;
+use super::primitives::vec3::*;
+use super::primitives::*;
+use crate::mesh::Mesh;
+use crate::rng::Rng;
+
+/// Seat geometry shared by the chair sub-types.
+#[derive(Debug, Clone, Copy)]
+struct Seat {
+    /// Width (x) and depth (z).
+    w: f32,
+    d: f32,
+    /// Height of the seat's top surface.
+    top: f32,
+    /// Thickness.
+    t: f32,
+}
+
+/// Generates one chair or stool.
+pub fn generate(rng: &mut Rng) -> Mesh {
+    match choose_weighted(rng, &[0.34, 0.16, 0.14, 0.11, 0.09, 0.08, 0.08]) {
+        0 => four_leg_chair(rng, false),
+        1 => four_leg_chair(rng, true),
+        2 => stool(rng),
+        3 => office_chair(rng),
+        4 => tube_frame_chair(rng),
+        5 => tulip_chair(rng),
+        _ => club_chair(rng),
+    }
+}
+
+/// Seat slab: plain box, rounded box, or a box with a cushion on top.
+fn seat_slab(rng: &mut Rng, b: &mut Builder, s: Seat) {
+    let c = [0.0, s.top - 0.5 * s.t, 0.0];
+    match choose_weighted(rng, &[0.45, 0.35, 0.2]) {
+        0 => {
+            b.add(cuboid_centered(c, [s.w, s.t, s.d]));
+        }
+        1 => {
+            b.add(rounded_box(c, [s.w, s.t, s.d], 0.35 * s.t.min(0.04), 2));
+        }
+        _ => {
+            let ct = rng.range(0.03, 0.07);
+            let base_t = (s.t - ct * 0.6).max(0.015);
+            b.add(cuboid_centered(
+                [0.0, s.top - s.t + 0.5 * base_t, 0.0],
+                [s.w, base_t, s.d],
+            ));
+            b.add(rounded_box(
+                [0.0, s.top - s.t + base_t + 0.5 * ct - 0.005, 0.01],
+                [s.w * 0.96, ct, s.d * 0.94],
+                0.45 * ct,
+                2,
+            ));
+        }
+    }
+}
+
+/// The back in a local frame: x across, y up from the seat top (0..height), thickness
+/// along z centred on z = 0. `posts` says whether side stiles are included.
+fn back_local(rng: &mut Rng, w: f32, height: f32) -> Builder {
+    let mut b = Builder::new();
+    let t = rng.range(0.018, 0.035);
+    let stile = rng.range(0.025, 0.045);
+    let round_stiles = rng.chance(0.35);
+    let gap = rng.range(0.0, 0.12); // gap between seat and the back's lower rail
+    let add_stiles = |b: &mut Builder| {
+        for sx in [-1.0f32, 1.0] {
+            let x = sx * (0.5 * w - 0.5 * stile);
+            if round_stiles {
+                b.add(cylinder([x, -0.02, 0.0], [x, height, 0.0], 0.5 * stile, 10));
+            } else {
+                b.add(cuboid_centered(
+                    [x, 0.5 * height - 0.01, 0.0],
+                    [stile, height + 0.02, stile],
+                ));
+            }
+        }
+    };
+    match choose_weighted(rng, &[0.2, 0.15, 0.2, 0.17, 0.14, 0.14]) {
+        0 => {
+            // Solid panel, plain or rounded.
+            let ph = height - gap;
+            if rng.chance(0.5) {
+                b.add(rounded_box(
+                    [0.0, gap + 0.5 * ph, 0.0],
+                    [w, ph, t * 1.3],
+                    0.4 * t,
+                    2,
+                ));
+            } else {
+                b.add(cuboid_centered([0.0, gap + 0.5 * ph, 0.0], [w, ph, t]));
+            }
+            if gap > 0.03 {
+                add_stiles(&mut b);
+            }
+        }
+        1 => {
+            // Arched / shaped top panel (extruded outline).
+            let ph = height - gap;
+            let arch = rng.range(0.03, 0.12) * if rng.chance(0.75) { 1.0 } else { -1.0 };
+            let mut poly = vec![[0.5 * w, gap], [0.5 * w, gap + ph - arch.max(0.0)]];
+            let n = 10;
+            for k in 1..n {
+                let u = k as f32 / n as f32;
+                let x = 0.5 * w - u * w;
+                let y = gap + ph - arch.max(0.0) + arch * (PI * u).sin();
+                poly.push([x, y]);
+            }
+            poly.push([-0.5 * w, gap + ph - arch.max(0.0)]);
+            poly.push([-0.5 * w, gap]);
+            b.add(extrude(&poly, Plane::XY, -0.5 * t, 0.5 * t));
+            if gap > 0.03 {
+                add_stiles(&mut b);
+            }
+        }
+        2 => {
+            // Vertical slats between a top rail and a bottom rail.
+            add_stiles(&mut b);
+            let rail_h = rng.range(0.04, 0.1);
+            b.add(cuboid_centered(
+                [0.0, height - 0.5 * rail_h, 0.0],
+                [w, rail_h, t],
+            ));
+            let low = gap.max(0.04);
+            b.add(cuboid_centered([0.0, low, 0.0], [w - stile, 0.03, t * 0.9]));
+            let n = rng.int(2, 7) as usize;
+            let inner = w - 2.0 * stile;
+            let sw = (inner / n as f32) * rng.range(0.3, 0.6);
+            for k in 0..n {
+                let x = -0.5 * inner + inner * (k as f32 + 0.5) / n as f32;
+                b.add(cuboid_centered(
+                    [x, 0.5 * (low + height - rail_h), 0.0],
+                    [sw, height - rail_h - low + 0.01, t * 0.7],
+                ));
+            }
+        }
+        3 => {
+            // Ladder: horizontal rails.
+            add_stiles(&mut b);
+            let n = rng.int(2, 5) as usize;
+            let rh = rng.range(0.03, 0.07);
+            let y0 = gap.max(0.08) + 0.5 * rh;
+            for k in 0..n {
+                let y = if n == 1 {
+                    height - 0.5 * rh
+                } else {
+                    y0 + (height - 0.5 * rh - y0) * k as f32 / (n - 1) as f32
+                };
+                b.add(cuboid_centered([0.0, y, 0.0], [w - stile, rh, t * 0.8]));
+            }
+        }
+        4 => {
+            // Spindles under a top rail (straight or bowed).
+            add_stiles(&mut b);
+            let rail_h = rng.range(0.04, 0.08);
+            let bow = rng.range(-0.06, 0.0);
+            if bow < -0.02 {
+                let path: Vec<V3> = (0..=8)
+                    .map(|k| {
+                        let u = k as f32 / 8.0;
+                        let x = -0.5 * w + w * u;
+                        [x, height - 0.5 * rail_h, bow * (PI * u).sin()]
+                    })
+                    .collect();
+                b.add(tube(&path, 0.5 * rail_h, 10));
+            } else {
+                b.add(cuboid_centered(
+                    [0.0, height - 0.5 * rail_h, 0.0],
+                    [w, rail_h, t],
+                ));
+            }
+            let n = rng.int(3, 9) as usize;
+            let r = rng.range(0.007, 0.013);
+            let inner = w - 2.0 * stile;
+            for k in 0..n {
+                let u = (k as f32 + 0.5) / n as f32;
+                let x = -0.5 * inner + inner * u;
+                let z = if bow < -0.02 {
+                    bow * (PI * (x / w + 0.5)).sin()
+                } else {
+                    0.0
+                };
+                b.add(cylinder(
+                    [x, -0.01, 0.0],
+                    [x, height - 0.3 * rail_h, z],
+                    r,
+                    8,
+                ));
+            }
+        }
+        _ => {
+            // Upholstered: frame with a padded panel.
+            add_stiles(&mut b);
+            let ph = height - gap - 0.02;
+            b.add(rounded_box(
+                [0.0, gap + 0.5 * ph + 0.01, 0.01],
+                [w - 0.4 * stile, ph, rng.range(0.05, 0.09)],
+                0.02,
+                2,
+            ));
+        }
+    }
+    b
+}
+
+/// Places a local back (from [`back_local`]) on the seat's rear edge, tilted back.
+fn place_back(back: Builder, seat: Seat, tilt: f32, inset: f32) -> Mesh {
+    back.finish()
+        .rotated_x(-tilt)
+        .translated([0.0, seat.top, -0.5 * seat.d + inset])
+}
+
+/// Legs under a rectangular seat; returns the leg feet and tops for stretchers.
+fn four_legs(
+    rng: &mut Rng,
+    b: &mut Builder,
+    seat: Seat,
+    inset: f32,
+    splay: f32,
+    height_under: f32,
+) -> ([V3; 4], [V3; 4], f32) {
+    let style = *rng.pick(&LegStyle::ALL);
+    let wt = rng.range(0.03, 0.05);
+    let wb = if matches!(style, LegStyle::TaperedRound | LegStyle::TaperedSquare) {
+        wt * rng.range(0.45, 0.8)
+    } else {
+        wt
+    };
+    let hx = 0.5 * seat.w - inset - 0.5 * wt;
+    let hz = 0.5 * seat.d - inset - 0.5 * wt;
+    let mut tops = [[0.0; 3]; 4];
+    let mut feet = [[0.0; 3]; 4];
+    for (k, (sx, sz)) in [(-1.0f32, -1.0f32), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+        .iter()
+        .enumerate()
+    {
+        tops[k] = [sx * hx, height_under, sz * hz];
+        feet[k] = [sx * (hx + splay), 0.0, sz * (hz + splay)];
+        b.add(leg(style, tops[k], feet[k], wt, wb));
+    }
+    (tops, feet, wt)
+}
+
+/// Stretchers between legs at fraction `f` of the height (box, H or none).
+fn stretchers(rng: &mut Rng, b: &mut Builder, tops: [V3; 4], feet: [V3; 4], wt: f32) {
+    let kind = choose_weighted(rng, &[0.45, 0.3, 0.25]);
+    if kind == 0 {
+        return;
+    }
+    let f = rng.range(0.2, 0.4);
+    let p: Vec<V3> = (0..4).map(|k| lerp(feet[k], tops[k], f)).collect();
+    let r = 0.5 * wt * rng.range(0.4, 0.6);
+    let round = rng.chance(0.5);
+    let bar = |b: &mut Builder, a: V3, c: V3| {
+        if round {
+            b.add(cylinder(a, c, r, 8));
+        } else {
+            b.add(beam(a, c, 2.0 * r, 2.0 * r, [0.0, 1.0, 0.0]));
+        }
+    };
+    if kind == 1 {
+        // Box stretchers on all four sides, front/back a little higher.
+        for k in 0..4 {
+            let (a, c) = (p[k], p[(k + 1) % 4]);
+            let lift = if k % 2 == 0 { 0.03 } else { 0.0 };
+            bar(b, add(a, [0.0, lift, 0.0]), add(c, [0.0, lift, 0.0]));
+        }
+    } else {
+        // H: two side stretchers and a cross bar.
+        bar(b, p[0], p[3]);
+        bar(b, p[1], p[2]);
+        bar(b, lerp(p[0], p[3], 0.5), lerp(p[1], p[2], 0.5));
+    }
+}
+
+/// Side or arm chair on four legs; `arms` adds armrests.
+fn four_leg_chair(rng: &mut Rng, arms: bool) -> Mesh {
+    let mut b = Builder::new();
+    let bar_height = rng.chance(0.12);
+    let seat = Seat {
+        w: rng.range(0.40, 0.52) + if arms { 0.06 } else { 0.0 },
+        d: rng.range(0.40, 0.50),
+        top: if bar_height {
+            rng.range(0.62, 0.80)
+        } else {
+            rng.range(0.40, 0.49)
+        },
+        t: rng.range(0.025, 0.07),
+    };
+    seat_slab(rng, &mut b, seat);
+    let splay = if rng.chance(0.3) {
+        rng.range(0.01, 0.05)
+    } else {
+        0.0
+    };
+    let inset = rng.range(0.0, 0.03);
+    let (tops, feet, wt) = four_legs(rng, &mut b, seat, inset, splay, seat.top - seat.t + 0.005);
+    if bar_height {
+        // Foot rest on bar chairs.
+        let f = rng.range(0.28, 0.38);
+        let p: Vec<V3> = (0..4).map(|k| lerp(feet[k], tops[k], f)).collect();
+        for k in 0..4 {
+            b.add(cylinder(p[k], p[(k + 1) % 4], 0.012, 8));
+        }
+    } else {
+        stretchers(rng, &mut b, tops, feet, wt);
+    }
+    // Apron under the seat.
+    if rng.chance(0.55) {
+        let ah = rng.range(0.04, 0.09);
+        let y = seat.top - seat.t - 0.5 * ah;
+        let at = 0.02;
+        let (hw, hd) = (
+            0.5 * seat.w - inset - 0.5 * wt,
+            0.5 * seat.d - inset - 0.5 * wt,
+        );
+        b.add(cuboid_centered([0.0, y, hd], [2.0 * hw, ah, at]));
+        b.add(cuboid_centered([0.0, y, -hd], [2.0 * hw, ah, at]));
+        b.add(cuboid_centered([hw, y, 0.0], [at, ah, 2.0 * hd]));
+        b.add(cuboid_centered([-hw, y, 0.0], [at, ah, 2.0 * hd]));
+    }
+    let height = if bar_height {
+        rng.range(0.3, 0.45)
+    } else {
+        rng.range(0.35, 0.58)
+    };
+    let tilt = rng.range(0.0, 0.28);
+    let back_w = seat.w * rng.range(0.85, 1.0);
+    let back = back_local(rng, back_w, height);
+    b.add(place_back(back, seat, tilt, rng.range(0.01, 0.03)));
+    if arms {
+        armrests(rng, &mut b, seat, tilt);
+    }
+    b.finish()
+}
+
+/// Armrests on a chair: straight boards on posts, or bent tubes.
+fn armrests(rng: &mut Rng, b: &mut Builder, seat: Seat, tilt: f32) {
+    let h = rng.range(0.18, 0.27);
+    let y = seat.top + h;
+    let x = 0.5 * seat.w - rng.range(0.0, 0.03);
+    let z_back = -0.5 * seat.d + 0.02 + h * tilt.tan();
+    let z_front = 0.5 * seat.d - rng.range(0.0, 0.06);
+    match choose_weighted(rng, &[0.45, 0.3, 0.25]) {
+        0 => {
+            let aw = rng.range(0.04, 0.08);
+            let at = rng.range(0.02, 0.035);
+            let over = rng.range(0.0, 0.05);
+            let post = rng.range(0.025, 0.04);
+            let arm = cuboid_centered(
+                [x, y, 0.5 * (z_back + z_front + over)],
+                [aw, at, z_front + over - z_back],
+            );
+            let p = cuboid_centered(
+                [x, 0.5 * (seat.top - seat.t + y), z_front - 0.5 * post],
+                [post, y - seat.top + seat.t, post],
+            );
+            b.add_mirrored_x(arm);
+            b.add_mirrored_x(p);
+        }
+        1 => {
+            // Bent round tube: from the back, forward, then down to the seat.
+            let r = rng.range(0.012, 0.02);
+            let rr = rng.range(0.03, 0.08);
+            let mut path = vec![[x, y, z_back]];
+            let n = 5;
+            for k in 0..=n {
+                let a = 0.5 * PI * k as f32 / n as f32;
+                path.push([x, y - rr + rr * a.cos(), z_front - rr + rr * a.sin()]);
+            }
+            path.push([x, seat.top - seat.t * 0.5, z_front]);
+            b.add_mirrored_x(tube(&path, r, 10));
+        }
+        _ => {
+            // Solid side panel arm.
+            let pt = rng.range(0.03, 0.06);
+            let poly = [
+                [z_front, seat.top - seat.t],
+                [z_front, y],
+                [z_back, y],
+                [z_back, seat.top - seat.t],
+            ];
+            let rounded = rng.chance(0.5);
+            let panel = extrude(
+                &poly.map(|p| [p[1], p[0]]),
+                Plane::YZ,
+                x - 0.5 * pt,
+                x + 0.5 * pt,
+            );
+            b.add_mirrored_x(panel);
+            if rounded {
+                b.add_mirrored_x(cylinder(
+                    [x, y, z_back],
+                    [x, y, z_front + 0.02],
+                    0.6 * pt,
+                    10,
+                ));
+            }
+        }
+    }
+}
+
+/// Backless stool: round or square seat; 3 or 4 splayed legs, or a pedestal.
+fn stool(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let height = match choose_weighted(rng, &[0.35, 0.3, 0.35]) {
+        0 => rng.range(0.40, 0.50),
+        1 => rng.range(0.58, 0.68),
+        _ => rng.range(0.70, 0.82),
+    };
+    let round = rng.chance(0.65);
+    let t = rng.range(0.025, 0.07);
+    let r = rng.range(0.16, 0.23);
+    if round {
+        if rng.chance(0.5) {
+            b.add(cylinder([0.0, height - t, 0.0], [0.0, height, 0.0], r, 32));
+        } else {
+            // Dished / rounded edge via a lathe profile.
+            let profile = [
+                [0.0, height - t],
+                [r * 0.92, height - t],
+                [r, height - 0.4 * t],
+                [r * 0.96, height],
+                [0.0, height - 0.1 * t],
+            ];
+            b.add(lathe([0.0; 3], [0.0, 1.0, 0.0], &profile, 32));
+        }
+    } else {
+        b.add(rounded_box(
+            [0.0, height - 0.5 * t, 0.0],
+            [2.0 * r, t, 2.0 * r * rng.range(0.8, 1.0)],
+            0.3 * t,
+            2,
+        ));
+    }
+    let under = height - t + 0.005;
+    if rng.chance(0.2) {
+        // Pedestal with a disc base and a foot ring.
+        let rb = rng.range(0.18, 0.25);
+        b.add(lathe(
+            [0.0; 3],
+            [0.0, 1.0, 0.0],
+            &[
+                [0.0, 0.0],
+                [rb, 0.0],
+                [rb, 0.015],
+                [0.05, 0.05],
+                [0.0, 0.055],
+            ],
+            32,
+        ));
+        b.add(cylinder(
+            [0.0, 0.03, 0.0],
+            [0.0, under, 0.0],
+            rng.range(0.022, 0.04),
+            16,
+        ));
+        if height > 0.55 {
+            let fy = rng.range(0.25, 0.35);
+            b.add(torus(
+                [0.0, fy, 0.0],
+                [0.0, 1.0, 0.0],
+                rng.range(0.14, 0.2),
+                0.01,
+                32,
+            ));
+            for k in 0..3 {
+                let a = 2.0 * PI * k as f32 / 3.0;
+                b.add(cylinder(
+                    [0.0, fy, 0.0],
+                    [0.16 * a.cos(), fy, 0.16 * a.sin()],
+                    0.008,
+                    6,
+                ));
+            }
+        }
+        return b.finish();
+    }
+    let n = if rng.chance(0.45) { 3 } else { 4 };
+    let style = *rng.pick(&[
+        LegStyle::Round,
+        LegStyle::TaperedRound,
+        LegStyle::Square,
+        LegStyle::Turned,
+    ]);
+    let wt = rng.range(0.025, 0.045);
+    let top_r = r * rng.range(0.55, 0.8);
+    let foot_r = top_r + height * rng.range(0.08, 0.22);
+    let a0 = if n == 4 { 0.25 * PI } else { 0.0 };
+    let mut tops = Vec::new();
+    let mut feet = Vec::new();
+    for k in 0..n {
+        let a = a0 + 2.0 * PI * k as f32 / n as f32;
+        let (s, c) = a.sin_cos();
+        let top = [top_r * s, under, top_r * c];
+        let foot = [foot_r * s, 0.0, foot_r * c];
+        b.add(leg(style, top, foot, wt, wt * 0.7));
+        tops.push(top);
+        feet.push(foot);
+    }
+    // Foot ring or rungs.
+    let f = rng.range(0.25, 0.4);
+    if rng.chance(0.5) && height > 0.55 {
+        let rr = top_r + (foot_r - top_r) * (1.0 - f);
+        b.add(torus([0.0, under * f, 0.0], [0.0, 1.0, 0.0], rr, 0.011, 36));
+    } else if rng.chance(0.7) {
+        for k in 0..n {
+            let lift = if k % 2 == 0 { 0.0 } else { 0.04 };
+            let a = add(lerp(feet[k], tops[k], f), [0.0, lift, 0.0]);
+            let c = add(
+                lerp(feet[(k + 1) % n], tops[(k + 1) % n], f),
+                [0.0, lift, 0.0],
+            );
+            b.add(cylinder(a, c, 0.011, 8));
+        }
+    }
+    b.finish()
+}
+
+/// Office chair: five-star base with casters, gas column, seat, back on a spine.
+fn office_chair(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let arms_n = if rng.chance(0.2) { 4 } else { 5 };
+    let reach = rng.range(0.27, 0.34);
+    let hub_y = rng.range(0.09, 0.13);
+    let caster_r = rng.range(0.025, 0.035);
+    let seat = Seat {
+        w: rng.range(0.44, 0.54),
+        d: rng.range(0.42, 0.50),
+        top: rng.range(0.44, 0.54),
+        t: rng.range(0.06, 0.11),
+    };
+    let rounded_arms = rng.chance(0.5);
+    for k in 0..arms_n {
+        let a = 2.0 * PI * k as f32 / arms_n as f32 + PI / arms_n as f32;
+        let (s, c) = a.sin_cos();
+        let end = [reach * s, 2.0 * caster_r + 0.02, reach * c];
+        let start = [0.0, hub_y, 0.0];
+        if rounded_arms {
+            b.add(capsule(start, end, 0.02, 8));
+        } else {
+            b.add(beam(start, end, 0.045, 0.035, [0.0, 1.0, 0.0]));
+        }
+        // Caster: wheel (sideways cylinder) under a fork.
+        let wc = [reach * s, caster_r, reach * c];
+        let side = [c * 0.02, 0.0, -s * 0.02];
+        b.add(cylinder(sub(wc, side), add(wc, side), caster_r, 10));
+        b.add(cylinder([wc[0], caster_r, wc[2]], end, 0.01, 6));
+    }
+    b.add(cylinder(
+        [0.0, hub_y - 0.03, 0.0],
+        [0.0, hub_y + 0.03, 0.0],
+        0.04,
+        16,
+    ));
+    let col_r = rng.range(0.018, 0.028);
+    b.add(cylinder(
+        [0.0, hub_y, 0.0],
+        [0.0, seat.top - seat.t, 0.0],
+        col_r,
+        12,
+    ));
+    b.add(cylinder(
+        [0.0, hub_y, 0.0],
+        [0.0, hub_y + 0.15, 0.0],
+        col_r * 1.6,
+        12,
+    ));
+    // Mechanism under the seat.
+    b.add(cuboid_centered(
+        [0.0, seat.top - seat.t - 0.025, 0.0],
+        [0.18, 0.05, 0.22],
+    ));
+    b.add(rounded_box(
+        [0.0, seat.top - 0.5 * seat.t, 0.0],
+        [seat.w, seat.t, seat.d],
+        rng.range(0.02, 0.045).min(0.45 * seat.t),
+        3,
+    ));
+    // Back.
+    let tilt = rng.range(0.05, 0.3);
+    let back_h = rng.range(0.35, 0.65);
+    let back_w = seat.w * rng.range(0.8, 1.0);
+    let back_t = rng.range(0.05, 0.09);
+    let gap = rng.range(0.04, 0.12);
+    let mut back = Builder::new();
+    back.add(rounded_box(
+        [0.0, gap + 0.5 * back_h, 0.0],
+        [back_w, back_h, back_t],
+        0.4 * back_t,
+        3,
+    ));
+    if rng.chance(0.3) {
+        // Headrest.
+        let hh = rng.range(0.1, 0.16);
+        let hy = gap + back_h + rng.range(0.04, 0.08);
+        back.add(rounded_box(
+            [0.0, hy + 0.5 * hh, 0.01],
+            [back_w * 0.55, hh, back_t],
+            0.4 * back_t,
+            3,
+        ));
+        back.add(cuboid_centered(
+            [0.0, hy - 0.02, -0.5 * back_t],
+            [0.04, 0.1, 0.02],
+        ));
+    }
+    let back_mesh = back.finish().rotated_x(-tilt).translated([
+        0.0,
+        seat.top,
+        -0.5 * seat.d - 0.5 * back_t + 0.02,
+    ]);
+    b.add(back_mesh);
+    // Spine from under the seat to the back.
+    let spine_top = [
+        0.0,
+        seat.top + gap + 0.1,
+        -0.5 * seat.d - 0.05 - (gap + 0.1) * tilt.tan(),
+    ];
+    b.add(tube(
+        &[
+            [0.0, seat.top - seat.t - 0.03, -0.05],
+            [0.0, seat.top - seat.t - 0.03, -0.5 * seat.d - 0.04],
+            spine_top,
+        ],
+        0.02,
+        8,
+    ));
+    if rng.chance(0.6) {
+        // T-shaped armrests.
+        let ah = rng.range(0.18, 0.26);
+        let x = 0.5 * seat.w + rng.range(-0.02, 0.03);
+        let pad = rounded_box(
+            [x, seat.top + ah, -0.02],
+            [0.07, 0.03, rng.range(0.22, 0.3)],
+            0.012,
+            2,
+        );
+        let post = beam(
+            [x, seat.top - seat.t * 0.5, -0.06],
+            [x, seat.top + ah, -0.03],
+            0.035,
+            0.05,
+            [0.0, 0.0, 1.0],
+        );
+        let bracket = cuboid_centered(
+            [0.5 * (x + 0.1), seat.top - seat.t - 0.01, -0.06],
+            [x - 0.1, 0.02, 0.05],
+        );
+        b.add_mirrored_x(pad);
+        b.add_mirrored_x(post);
+        b.add_mirrored_x(bracket);
+    }
+    b.finish()
+}
+
+/// Cantilever or sled chair from bent steel tube with board / padded seat and back.
+fn tube_frame_chair(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let seat = Seat {
+        w: rng.range(0.42, 0.50),
+        d: rng.range(0.40, 0.48),
+        top: rng.range(0.42, 0.48),
+        t: rng.range(0.02, 0.06),
+    };
+    let r = rng.range(0.01, 0.015);
+    let bend = rng.range(0.03, 0.07);
+    let x = 0.5 * seat.w + r;
+    let y_s = seat.top - seat.t - r;
+    let tilt = rng.range(0.05, 0.25);
+    let back_h = rng.range(0.3, 0.45);
+    let zb = -0.5 * seat.d;
+    let back_top = [x, seat.top + back_h, zb - back_h * tilt.tan()];
+    let cantilever = rng.chance(0.55);
+    let path: Vec<V3> = if cantilever {
+        // Rear floor → front floor → up to the seat front → back along the seat → up.
+        let zf = 0.5 * seat.d + rng.range(-0.02, 0.06);
+        let floor_back = zb + rng.range(-0.05, 0.05);
+        let mut p = vec![[x, r, floor_back]];
+        p.extend(arc_corner(
+            [x, r, zf],
+            [0.0, 0.0, 1.0],
+            [0.0, 1.0, 0.0],
+            bend,
+        ));
+        p.extend(arc_corner(
+            [x, y_s, zf],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, -1.0],
+            bend,
+        ));
+        p.extend(arc_corner(
+            [x, y_s, zb],
+            [0.0, 0.0, -1.0],
+            normalize(sub(back_top, [x, y_s, zb])),
+            bend,
+        ));
+        p.push(back_top);
+        p
+    } else {
+        // Sled: runner on the floor with uprights at front and back.
+        let zf = 0.5 * seat.d - 0.03;
+        let zr = zb + 0.03;
+        let mut p = vec![[x, y_s, zf - 0.1]];
+        p.extend(arc_corner(
+            [x, y_s, zf],
+            [0.0, 0.0, 1.0],
+            [0.0, -1.0, 0.0],
+            bend,
+        ));
+        p.extend(arc_corner(
+            [x, r, zf],
+            [0.0, -1.0, 0.0],
+            [0.0, 0.0, -1.0],
+            bend,
+        ));
+        p.extend(arc_corner(
+            [x, r, zr - 0.04],
+            [0.0, 0.0, -1.0],
+            normalize(sub(back_top, [x, r, zr - 0.04])),
+            bend,
+        ));
+        p.push(back_top);
+        p
+    };
+    b.add_mirrored_x(tube(&path, r, 10));
+    // Cross tubes: at the top of the back and (cantilever) on the floor at the rear.
+    b.add(cylinder(
+        [-x, back_top[1], back_top[2]],
+        [x, back_top[1], back_top[2]],
+        r,
+        10,
+    ));
+    if cantilever {
+        b.add(cylinder([-x, r, path[0][2]], [x, r, path[0][2]], r, 10));
+    }
+    let cushion = rng.chance(0.5);
+    let st = if cushion {
+        rng.range(0.04, 0.07)
+    } else {
+        0.015
+    };
+    b.add(rounded_box(
+        [0.0, seat.top - 0.5 * st, 0.0],
+        [seat.w, st, seat.d],
+        0.45 * st,
+        2,
+    ));
+    let bh = back_h * rng.range(0.45, 0.8);
+    let back = rounded_box(
+        [0.0, back_h - 0.5 * bh, 0.0],
+        [seat.w, bh, st],
+        0.45 * st,
+        2,
+    )
+    .rotated_x(-tilt)
+    .translated([0.0, seat.top, zb]);
+    b.add(back);
+    if rng.chance(0.35) {
+        // Tube armrests from the back uprights.
+        let ay = seat.top + rng.range(0.18, 0.24);
+        let zbk = zb - (ay - seat.top) * tilt.tan();
+        let zf = 0.5 * seat.d - 0.04;
+        let mut p = vec![[x, ay, zbk]];
+        p.extend(arc_corner(
+            [x, ay, zf],
+            [0.0, 0.0, 1.0],
+            [0.0, -1.0, 0.0],
+            bend,
+        ));
+        p.push([x, y_s, zf]);
+        b.add_mirrored_x(tube(&p, r, 10));
+    }
+    b.finish()
+}
+
+/// Points of a rounded corner at `corner` between incoming direction `din` and outgoing
+/// direction `dout`, with fillet distance `d` (a quadratic Bézier, 5 points).
+fn arc_corner(corner: V3, din: V3, dout: V3, d: f32) -> Vec<V3> {
+    let a = add_scaled(corner, din, -d);
+    let c = add_scaled(corner, dout, d);
+    (0..=4)
+        .map(|k| {
+            let t = k as f32 / 4.0;
+            let ab = lerp(a, corner, t);
+            let bc = lerp(corner, c, t);
+            lerp(ab, bc, t)
+        })
+        .collect()
+}
+
+/// Tulip chair: round disc base, flared stem, round seat and a curved shell back.
+fn tulip_chair(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let seat_r = rng.range(0.22, 0.28);
+    let top = rng.range(0.42, 0.48);
+    let t = rng.range(0.04, 0.08);
+    let base_r = rng.range(0.22, 0.3);
+    b.add(lathe(
+        [0.0; 3],
+        [0.0, 1.0, 0.0],
+        &[
+            [0.0, 0.0],
+            [base_r, 0.0],
+            [base_r * 0.98, 0.02],
+            [0.06, 0.06],
+            [0.04, 0.1],
+            [0.0, 0.1],
+        ],
+        32,
+    ));
+    let stem_r = rng.range(0.025, 0.05);
+    b.add(lathe(
+        [0.0; 3],
+        [0.0, 1.0, 0.0],
+        &[
+            [stem_r * 1.4, 0.05],
+            [stem_r, 0.2],
+            [stem_r, top - t - 0.08],
+            [seat_r * 0.5, top - t + 0.005],
+            [0.0, top - t + 0.005],
+        ],
+        20,
+    ));
+    b.add(lathe(
+        [0.0; 3],
+        [0.0, 1.0, 0.0],
+        &[
+            [0.0, top - t],
+            [seat_r, top - t],
+            [seat_r * 1.02, top - 0.3 * t],
+            [seat_r * 0.97, top],
+            [0.0, top],
+        ],
+        36,
+    ));
+    // Shell back: a curved wall around the rear half of the seat.
+    let span = rng.range(0.55, 0.85) * PI;
+    let bh = rng.range(0.3, 0.45);
+    let wall_t = rng.range(0.015, 0.03);
+    let tilt = rng.range(0.0, 0.2);
+    let wall = curved_wall(
+        [0.0; 3],
+        seat_r * 0.95,
+        wall_t,
+        PI - 0.5 * span,
+        PI + 0.5 * span,
+        -0.5 * t,
+        bh,
+        12,
+    );
+    b.add(
+        wall.rotated_about([0.0, 0.0, -seat_r], [1.0, 0.0, 0.0], -tilt)
+            .translated([0.0, top, 0.0]),
+    );
+    if rng.chance(0.3) {
+        // Low shell armrests: a wider, lower wall.
+        let arm_h = rng.range(0.14, 0.2);
+        let wall = curved_wall(
+            [0.0; 3],
+            seat_r * 0.95,
+            wall_t,
+            0.35 * PI,
+            1.65 * PI,
+            -0.5 * t,
+            arm_h,
+            24,
+        );
+        b.add(wall.translated([0.0, top, 0.0]));
+    }
+    b.finish()
+}
+
+/// Upholstered club armchair: block base, thick seat and back cushions, wide arms.
+fn club_chair(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let w = rng.range(0.7, 0.95);
+    let d = rng.range(0.7, 0.9);
+    let arm_w = rng.range(0.1, 0.2);
+    let base_y = rng.range(0.06, 0.18);
+    let base_h = rng.range(0.15, 0.25);
+    let seat_top = base_y + base_h + rng.range(0.08, 0.15);
+    let arm_top = seat_top + rng.range(0.12, 0.25);
+    let back_top = seat_top + rng.range(0.3, 0.5);
+    let back_t = rng.range(0.12, 0.22);
+    let r = rng.range(0.02, 0.06);
+    b.add(rounded_box(
+        [0.0, base_y + 0.5 * base_h, 0.0],
+        [w, base_h, d],
+        r.min(0.5 * base_h),
+        2,
+    ));
+    // Seat cushion.
+    let inner_w = w - 2.0 * arm_w;
+    let ch = seat_top - base_y - base_h;
+    b.add(rounded_box(
+        [0.0, base_y + base_h + 0.5 * ch - 0.005, 0.5 * back_t + 0.01],
+        [inner_w, ch + 0.01, d - back_t],
+        0.4 * ch,
+        2,
+    ));
+    // Back.
+    let tilt = rng.range(0.0, 0.2);
+    let bh = back_top - base_y - base_h;
+    let back = rounded_box([0.0, 0.5 * bh, 0.0], [w - 0.02, bh, back_t], r, 2)
+        .rotated_x(-tilt)
+        .translated([0.0, base_y + base_h, -0.5 * d + 0.5 * back_t]);
+    b.add(back);
+    if rng.chance(0.5) {
+        let cush = rounded_box(
+            [0.0, 0.5 * bh * 0.8, 0.0],
+            [inner_w * 0.95, bh * 0.8, 0.1],
+            0.04,
+            2,
+        )
+        .rotated_x(-tilt)
+        .translated([0.0, seat_top - 0.02, -0.5 * d + back_t + 0.04]);
+        b.add(cush);
+    }
+    // Arms: box or rolled.
+    let ah = arm_top - base_y - base_h;
+    let x = 0.5 * w - 0.5 * arm_w;
+    let rolled = rng.chance(0.4);
+    b.add_mirrored_x(rounded_box(
+        [x, base_y + base_h + 0.5 * ah - 0.01, 0.0],
+        [arm_w, ah + 0.02, d],
+        (0.5 * arm_w).min(r * 2.0),
+        2,
+    ));
+    if rolled {
+        b.add_mirrored_x(cylinder(
+            [x + 0.02, arm_top, -0.5 * d + 0.05],
+            [x + 0.02, arm_top, 0.5 * d],
+            0.5 * arm_w + 0.02,
+            16,
+        ));
+    }
+    // Feet.
+    let foot = rng.range(0.02, 0.035);
+    let (hx, hz) = (0.5 * w - 0.06, 0.5 * d - 0.06);
+    let style = *rng.pick(&[
+        LegStyle::TaperedRound,
+        LegStyle::Square,
+        LegStyle::TaperedSquare,
+        LegStyle::Round,
+    ]);
+    for (sx, sz) in [(-1.0f32, -1.0f32), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+        b.add(leg(
+            style,
+            [sx * hx, base_y + 0.01, sz * hz],
+            [sx * hx, 0.0, sz * hz],
+            2.0 * foot,
+            foot,
+        ));
+    }
+    b.finish()
+}
