@@ -67,7 +67,7 @@ fn seat_slab(rng: &mut Rng, b: &mut Builder, s: Seat) {
 }
 
 /// The back in a local frame: x across, y up from the seat top (0..height), thickness
-/// along z centred on z = 0. `posts` says whether side stiles are included.
+/// along z centred on z = 0.
 fn back_local(rng: &mut Rng, w: f32, height: f32) -> Builder {
     let mut b = Builder::new();
     let t = rng.range(0.018, 0.035);
@@ -342,6 +342,31 @@ fn four_leg_chair(rng: &mut Rng, arms: bool) -> Mesh {
     if arms {
         armrests(rng, &mut b, seat, tilt);
     }
+    if !bar_height && splay == 0.0 && rng.chance(0.15) {
+        return rocking(rng, b, feet);
+    }
+    b.finish()
+}
+
+/// Turns a four-leg chair into a rocking chair: lifts it and adds two curved runners
+/// through the feet.
+fn rocking(rng: &mut Rng, chair: Builder, feet: [V3; 4]) -> Mesh {
+    let lift = rng.range(0.04, 0.07);
+    let r = rng.range(0.012, 0.02);
+    let mut b = Builder::new();
+    b.add(chair.finish().translated([0.0, lift, 0.0]));
+    // feet: [(-x,-z), (+x,-z), (+x,+z), (-x,+z)]; runners along z through each side.
+    let hz = feet[2][2];
+    let k = (lift - r) / (hz * hz).max(1e-4);
+    let (z_back, z_front) = (-hz - rng.range(0.12, 0.25), hz + rng.range(0.05, 0.15));
+    let x = feet[2][0];
+    let path: Vec<V3> = (0..=16)
+        .map(|i| {
+            let z = z_back + (z_front - z_back) * i as f32 / 16.0;
+            [x, r + k * z * z, z]
+        })
+        .collect();
+    b.add_mirrored_x(tube(&path, r, 10));
     b.finish()
 }
 

@@ -104,7 +104,7 @@ fn build(name: &str, rng: &mut Rng) -> Option<Mesh> {
 /// otherwise the first index).
 pub(crate) fn choose_weighted(rng: &mut Rng, weights: &[f32]) -> usize {
     let total: f32 = weights.iter().map(|w| w.max(0.0)).sum();
-    if !(total > 0.0) {
+    if total.is_nan() || total <= 0.0 {
         return 0;
     }
     let mut x = rng.f32() * total;

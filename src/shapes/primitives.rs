@@ -318,7 +318,8 @@ impl Builder {
         self.add(mirror)
     }
 
-    /// Adds a part together with a copy for each of `copies` translations.
+    /// Adds one copy of `part` translated by each of `offsets` (the untranslated part is
+    /// not added unless an offset is zero).
     pub fn add_copies(&mut self, part: Mesh, offsets: &[V3]) -> &mut Self {
         for &o in offsets {
             self.add(part.clone().translated(o));
@@ -482,7 +483,7 @@ fn rounded_axis(inner: f32, r: f32, arc: usize) -> Vec<f32> {
 pub fn rounded_box(center: V3, size: V3, radius: f32, arc_segments: usize) -> Mesh {
     let h = size.map(|s| 0.5 * clamp_size(s.abs()));
     let r = radius.max(0.0).min(h[0].min(h[1]).min(h[2]));
-    if !(r > MIN_SIZE) {
+    if r.is_nan() || r <= MIN_SIZE {
         return cuboid_centered(center, size);
     }
     let arc = clamp_segments(arc_segments, 1).min(16);
@@ -1157,19 +1158,19 @@ pub fn loft(sections: &[Vec<V3>]) -> Mesh {
         }
         scale(c, 1.0 / n as f32)
     };
-    if start_apex.is_none() {
-        if let Some(r0) = first_ring {
-            let c = centroid(&mesh, r0);
-            let v = mesh.push_vertex(c);
-            fan(&mut mesh, r0, v, n);
-        }
+    if start_apex.is_none()
+        && let Some(r0) = first_ring
+    {
+        let c = centroid(&mesh, r0);
+        let v = mesh.push_vertex(c);
+        fan(&mut mesh, r0, v, n);
     }
-    if secs[nsec - 1].len() != 1 {
-        if let Some(rl) = prev {
-            let c = centroid(&mesh, rl);
-            let v = mesh.push_vertex(c);
-            fan_end(&mut mesh, rl, v, n);
-        }
+    if secs[nsec - 1].len() != 1
+        && let Some(rl) = prev
+    {
+        let c = centroid(&mesh, rl);
+        let v = mesh.push_vertex(c);
+        fan_end(&mut mesh, rl, v, n);
     }
     if rings.len() == 1 && start_apex.is_none() && secs[nsec - 1].len() != 1 {
         // A single ring with flat caps on both sides would be a zero-volume sheet.

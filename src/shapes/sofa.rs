@@ -370,7 +370,7 @@ fn section(rng: &mut Rng, b: &mut Builder, p: &Params, x0: f32, x1: f32, seats: 
 
 /// Throw pillows leaning on the back at the ends of a seat run.
 fn pillows(rng: &mut Rng, b: &mut Builder, p: &Params, x0: f32, x1: f32) {
-    if !rng.chance(0.3) {
+    if p.seats < 2 || !rng.chance(0.3) {
         return;
     }
     let s = rng.range(0.3, 0.45);
