@@ -1251,25 +1251,55 @@ pub fn leg(style: LegStyle, top: V3, bottom: V3, top_width: f32, bottom_width: f
             square_section(bottom, 0.5 * wb),
             square_section(top, 0.5 * wt),
         ]),
-        LegStyle::Round => cylinder(bottom, top, 0.5 * wt, 12),
-        LegStyle::TaperedRound => frustum(bottom, top, 0.5 * wb, 0.5 * wt, 12),
-        LegStyle::Turned => {
-            let len = distance(top, bottom).max(MIN_SIZE);
-            let (rt, rb) = (0.5 * wt, 0.5 * wb.min(wt));
-            let profile = [
-                [rb * 0.85, 0.0],
-                [rb, 0.04 * len],
-                [rb * 0.75, 0.1 * len],
-                [rb * 0.8, 0.3 * len],
-                [rt * 0.95, 0.45 * len],
-                [rt * 1.1, 0.55 * len],
-                [rt * 0.7, 0.68 * len],
-                [rt * 0.9, 0.76 * len],
-                [rt * 0.75, 0.82 * len],
-                [rt, 0.86 * len],
-                [rt, len],
-            ];
-            lathe(bottom, sub(top, bottom), &profile, 12)
+        LegStyle::Round | LegStyle::TaperedRound | LegStyle::Turned => {
+            let (rt, rb) = if style == LegStyle::Round {
+                (0.5 * wt, 0.5 * wt)
+            } else {
+                (0.5 * wt, 0.5 * wb)
+            };
+            let h = top[1] - bottom[1];
+            if h.abs() < 0.05 * distance(top, bottom) || h.abs() < MIN_SIZE {
+                // A (nearly) horizontal leg: plain round bar along its axis.
+                return frustum(bottom, top, rb, rt, 12);
+            }
+            let len = h.abs();
+            let profile: Vec<[f32; 2]> = if style == LegStyle::Turned {
+                let rb = rb.min(rt);
+                vec![
+                    [rb * 0.85, 0.0],
+                    [rb, 0.04 * len],
+                    [rb * 0.75, 0.1 * len],
+                    [rb * 0.8, 0.3 * len],
+                    [rt * 0.95, 0.45 * len],
+                    [rt * 1.1, 0.55 * len],
+                    [rt * 0.7, 0.68 * len],
+                    [rt * 0.9, 0.76 * len],
+                    [rt * 0.75, 0.82 * len],
+                    [rt, 0.86 * len],
+                    [rt, len],
+                ]
+            } else {
+                vec![[rb, 0.0], [rt, len]]
+            };
+            // Built upright, then sheared so both end faces stay horizontal.
+            let upright = lathe([0.0; 3], [0.0, 1.0, 0.0], &profile, 12);
+            let (dx, dz) = (top[0] - bottom[0], top[2] - bottom[2]);
+            // Profile height 0 is the `bottom` end; a leg whose `top` is lower is built
+            // mirrored in y (winding flipped to stay outward).
+            let sign = h.signum();
+            let mut m = upright;
+            m.transform(|p| {
+                let u = p[1] / len;
+                [
+                    bottom[0] + p[0] + dx * u,
+                    bottom[1] + sign * p[1],
+                    bottom[2] + p[2] + dz * u,
+                ]
+            });
+            if sign < 0.0 {
+                flip_winding(&mut m);
+            }
+            m
         }
     }
 }
@@ -1627,6 +1657,62 @@ mod tests {
     }
 
     const FRAC_PI_2_TEST: f32 = std::f32::consts::FRAC_PI_2;
+
+    #[test]
+    fn composite_parts_are_closed_and_outward() {
+        for style in LegStyle::ALL {
+            let m = leg(style, [0.1, 0.45, 0.1], [0.15, 0.0, 0.12], 0.04, 0.025);
+            check_closed_outward("leg", &m, None);
+            let (lo, hi) = m.bounds().unwrap();
+            assert!(
+                lo[1].abs() < 1e-4 && (hi[1] - 0.45).abs() < 1e-4,
+                "{style:?}: {lo:?} {hi:?}"
+            );
+        }
+        for style in LegStyle::ALL {
+            // Upside down (hanging) legs are outward too.
+            let m = leg(style, [0.0, 0.0, 0.0], [0.1, 0.5, 0.0], 0.04, 0.02);
+            check_closed_outward("hanging leg", &m, None);
+        }
+        let m = leg(
+            LegStyle::TaperedRound,
+            [0.0, 0.3, 0.0],
+            [0.0, 0.0, 0.0],
+            0.06,
+            0.02,
+        );
+        let pi = std::f64::consts::PI;
+        // A frustum over a regular 12-gon: area factor 12 sin(30°) / (2π) = 3/π.
+        let exact = 3.0 / pi * pi * 0.3 / 3.0 * (0.03f64 * 0.03 + 0.03 * 0.01 + 0.01 * 0.01);
+        check_closed_outward("tapered round leg", &m, Some(exact));
+        let (lo, hi) = m.bounds().unwrap();
+        assert!((hi[0] - 0.03).abs() < 1e-4 && lo[1].abs() < 1e-6);
+        // Square legs keep their width exactly; a slanted prism keeps horizontal ends.
+        let m = leg(LegStyle::Square, [0.0, 1.0, 0.0], [0.0; 3], 0.1, 0.1);
+        check_closed_outward("square leg", &m, Some(0.01));
+        let m = slanted_prism([0.0; 3], [0.5, 1.0, 0.0], 0.1, 0.2);
+        check_closed_outward("slanted prism", &m, Some(0.02));
+        assert!(
+            m.positions
+                .iter()
+                .all(|p| p[1].abs() < 1e-6 || (p[1] - 1.0).abs() < 1e-6)
+        );
+        check_closed_outward("bar handle", &bar_handle([0.0; 3], 0.2, true, 0.03), None);
+        check_closed_outward("knob", &knob([0.0; 3], 0.03), None);
+        let pi = std::f64::consts::PI;
+        let wall = curved_wall([0.0; 3], 1.0, 0.1, 0.5 * PI, 1.5 * PI, 0.0, 0.5, 32);
+        // Annular sector: angle · mean radius · thickness · height.
+        check_closed_outward("curved wall", &wall, Some(pi * 1.0 * 0.1 * 0.5 * 0.999));
+        let rr = rounded_rect(2.0, 1.0, 0.25, 6);
+        let exact = 2.0 - (4.0 - pi) * 0.0625;
+        check_closed_outward(
+            "rounded rect",
+            &extrude(&rr, Plane::XZ, 0.0, 1.0),
+            Some(exact),
+        );
+        let el = extrude(&ellipse_2d(0.0, 0.0, 1.0, 0.5, 64), Plane::XY, 0.0, 1.0);
+        check_closed_outward("ellipse", &el, Some(pi * 0.5 * 0.998));
+    }
 
     #[test]
     fn degenerate_parameters_do_not_panic() {
