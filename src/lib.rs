@@ -8,3 +8,8 @@ pub mod grid;
 pub mod mesh;
 pub mod preview;
 pub mod rng;
+pub mod dataset;
+pub mod metrics;
+pub mod model;
+#[cfg(feature = "train")]
+pub mod train;

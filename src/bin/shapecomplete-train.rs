@@ -1,0 +1,218 @@
+//! `shapecomplete-train`: the offline trainer's command line (feature `train`). A thin
+//! layer over `shapecomplete::train`.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+use shapecomplete::train::checkpoint::{LossKind, TrainOptions};
+use shapecomplete::train::models::EpnVariant;
+use shapecomplete::train::{onnx, report, training};
+
+/// Train, export and evaluate the 3D-EPN and the 3D classifier on a dataset directory
+/// (a `manifest.json` with `.sdf` scans and `.df` targets at 32³).
+#[derive(Parser)]
+#[command(name = "shapecomplete-train", version, about)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    // Dataset generation (`dataset`) is its own subcommand, added beside these.
+    /// Train the 3D classifier on partial scans and complete shapes together.
+    TrainClassifier(TrainClassifierArgs),
+    /// Train a 3D-EPN variant.
+    TrainEpn(TrainEpnArgs),
+    /// Export a run to ONNX (written only if tract matches burn within 1e-4).
+    Export(ExportArgs),
+    /// Evaluate runs and baselines on the test split; write JSON, Markdown and loss curves.
+    Report(ReportArgs),
+}
+
+#[derive(Args)]
+struct Common {
+    /// Dataset directory (with manifest.json).
+    #[arg(long)]
+    data: PathBuf,
+    /// Run directory for checkpoints (created; must not hold a run unless --resume).
+    #[arg(long)]
+    out: PathBuf,
+    /// Base channel width.
+    #[arg(long, default_value_t = 16)]
+    width: usize,
+    /// Epochs in total (may be raised when resuming).
+    #[arg(long, default_value_t = 20)]
+    epochs: usize,
+    /// Batch size (at least 2: batch norm).
+    #[arg(long, default_value_t = 8)]
+    batch: usize,
+    /// Initial Adam learning rate.
+    #[arg(long, default_value_t = 1e-3)]
+    lr: f64,
+    /// Halve the learning rate every this many epochs (0: constant).
+    #[arg(long, default_value_t = 20)]
+    lr_step: usize,
+    /// Largest random shift of the augmentation, in voxels per axis (0: off).
+    #[arg(long, default_value_t = 2)]
+    max_shift: i32,
+    /// Seed of weights, shuffling and augmentation.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Continue the run in --out from its last checkpoint.
+    #[arg(long)]
+    resume: bool,
+    /// Stop with a checkpoint after this many minutes (resume later with --resume).
+    #[arg(long)]
+    max_minutes: Option<f64>,
+    /// No progress bars.
+    #[arg(long)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct TrainClassifierArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Embedding length.
+    #[arg(long, default_value_t = 128)]
+    embedding: usize,
+}
+
+#[derive(Args)]
+struct TrainEpnArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Network variant: epn, epn-unet or epn-unet-class.
+    #[arg(long, value_parser = parse_variant, default_value = "epn-unet-class")]
+    variant: EpnVariant,
+    /// Classifier for the class vector (epn-unet-class): an exported .onnx file or a
+    /// classifier run directory.
+    #[arg(long)]
+    classifier: Option<PathBuf>,
+    /// Loss: masked-l1 (unknown voxels, the paper) or smooth-l1 (all voxels).
+    #[arg(long, value_parser = parse_loss, default_value = "masked-l1")]
+    loss: LossKind,
+}
+
+#[derive(Args)]
+struct ExportArgs {
+    /// Run directory (EPN or classifier).
+    #[arg(long)]
+    checkpoint: PathBuf,
+    /// ONNX file to write.
+    #[arg(long)]
+    out: PathBuf,
+}
+
+#[derive(Args)]
+struct ReportArgs {
+    /// Dataset directory whose test split is evaluated.
+    #[arg(long)]
+    data: PathBuf,
+    /// Run directories (classifier and EPN runs; the first classifier serves the EPN rows).
+    #[arg(long, num_args = 1.., required = true)]
+    runs: Vec<PathBuf>,
+    /// Output directory for report.json, report.md and the loss curves.
+    #[arg(long)]
+    out: PathBuf,
+    /// No progress bars.
+    #[arg(long)]
+    quiet: bool,
+}
+
+fn parse_variant(s: &str) -> Result<EpnVariant, String> {
+    EpnVariant::parse(s).ok_or_else(|| format!("unknown variant {s:?}: use epn, epn-unet or epn-unet-class"))
+}
+
+fn parse_loss(s: &str) -> Result<LossKind, String> {
+    match s {
+        "masked-l1" => Ok(LossKind::MaskedL1),
+        "smooth-l1" => Ok(LossKind::SmoothL1),
+        _ => Err(format!("unknown loss {s:?}: use masked-l1 or smooth-l1")),
+    }
+}
+
+fn options(c: &Common, loss: Option<LossKind>, classifier: Option<&PathBuf>) -> TrainOptions {
+    TrainOptions {
+        epochs: c.epochs,
+        batch: c.batch,
+        lr: c.lr,
+        lr_step: c.lr_step,
+        seed: c.seed,
+        max_shift: c.max_shift,
+        loss,
+        classifier: classifier.map(|p| p.display().to_string()),
+    }
+}
+
+fn print_state(s: &shapecomplete::train::checkpoint::RunState, out: &std::path::Path) {
+    let last = s.history.last();
+    println!(
+        "{}: {}/{} epochs, {} steps, {:.0} s{}{}; run directory {}",
+        s.network.label(),
+        s.history.len(),
+        s.options.epochs,
+        s.steps,
+        s.seconds,
+        last.map(|r| format!(", train loss {:.4}", r.train_loss)).unwrap_or_default(),
+        last.and_then(|r| r.test_metric).map(|m| format!(", test metric {m:.4}")).unwrap_or_default(),
+        out.display()
+    );
+    if !s.finished() {
+        println!("not finished: continue with --resume");
+    }
+}
+
+fn main() -> Result<()> {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::TrainClassifier(a) => {
+            let c = &a.common;
+            let run = training::ClassifierRun {
+                data: c.data.clone(),
+                out: c.out.clone(),
+                width: c.width,
+                embedding_dim: a.embedding,
+                options: options(c, None, None),
+                resume: c.resume,
+                max_minutes: c.max_minutes,
+                progress: !c.quiet,
+            };
+            let s = training::train_classifier(&run)?;
+            print_state(&s, &c.out);
+        }
+        Command::TrainEpn(a) => {
+            let c = &a.common;
+            let run = training::EpnRun {
+                data: c.data.clone(),
+                out: c.out.clone(),
+                variant: a.variant,
+                width: c.width,
+                options: options(c, Some(a.loss), a.classifier.as_ref()),
+                resume: c.resume,
+                max_minutes: c.max_minutes,
+                progress: !c.quiet,
+            };
+            let s = training::train_epn(&run)?;
+            print_state(&s, &c.out);
+        }
+        Command::Export(a) => {
+            let r = onnx::export_run(&a.checkpoint, &a.out)?;
+            println!(
+                "wrote {} (tract vs burn: max |diff| {:.2e} over {} inputs, tolerance {:.0e})",
+                a.out.display(),
+                r.max_abs_diff,
+                r.cases,
+                onnx::PARITY_TOLERANCE
+            );
+        }
+        Command::Report(a) => {
+            let r = report::write_report(&a.data, &a.runs, &a.out, !a.quiet)?;
+            print!("{}", report::markdown(&r));
+            println!("wrote {}", a.out.join("report.md").display());
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,309 @@
+//! The training dataset's on-disk layout: a directory with a `manifest.json` that lists,
+//! per split, every shape's complete distance field (`.df`) and its partial scans
+//! (`.sdf`), with paths relative to the directory.
+//!
+//! ```json
+//! {"version": 1, "seed": 7, "resolution": 32, "classes": ["chair", "table"],
+//!  "splits": {
+//!    "train": [{"class": "chair", "model": "chair_000017",
+//!               "df": "train/chair/chair_000017__0__.df",
+//!               "scans": ["train/chair/chair_000017__0__.sdf",
+//!                         "train/chair/chair_000017__1__.sdf"]}],
+//!    "test": []}}
+//! ```
+//!
+//! The grid files use the `.sdf` / `.df` layout of [`crate::grid::io`]. The class list's
+//! order is the networks' class order (index = class id, the order of the classifier's
+//! probabilities and of the EPN's class vector). This module only describes and validates
+//! the layout; the generator (the `dataset` command) and the trainer's loaders build on it.
+
+use std::collections::BTreeSet;
+use std::path::{Component, Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+/// File name of the manifest inside a dataset directory.
+pub const MANIFEST_FILE: &str = "manifest.json";
+/// The manifest format version this crate reads and writes.
+pub const MANIFEST_VERSION: u32 = 1;
+
+/// A dataset manifest (see the module docs for the JSON layout).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Manifest {
+    /// Format version, [`MANIFEST_VERSION`].
+    pub version: u32,
+    /// Seed the dataset was generated from (provenance; the trainer has its own seed).
+    pub seed: u64,
+    /// Voxels per side of every grid in the dataset (32 for the EPN).
+    pub resolution: usize,
+    /// Class names; a shape's class id is its index here.
+    pub classes: Vec<String>,
+    /// The train and test splits.
+    pub splits: Splits,
+}
+
+/// The splits of a dataset.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Splits {
+    /// Shapes to train on (and the retrieval database of the evaluation).
+    #[serde(default)]
+    pub train: Vec<ShapeEntry>,
+    /// Held-out shapes for evaluation.
+    #[serde(default)]
+    pub test: Vec<ShapeEntry>,
+}
+
+/// One shape: its complete DF and the partial scans made of it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShapeEntry {
+    /// Class name (one of [`Manifest::classes`]).
+    pub class: String,
+    /// Model id, unique within the dataset.
+    pub model: String,
+    /// Relative path of the complete (unsigned) distance field, `.df`.
+    pub df: String,
+    /// Relative paths of the partial scans (truncated signed distance fields), `.sdf`.
+    pub scans: Vec<String>,
+}
+
+/// Which split of a dataset.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Split {
+    /// The training split.
+    Train,
+    /// The test split.
+    Test,
+}
+
+impl Split {
+    /// The split's name in the manifest.
+    pub fn name(self) -> &'static str {
+        match self {
+            Split::Train => "train",
+            Split::Test => "test",
+        }
+    }
+}
+
+/// Errors reading, writing or validating a manifest.
+#[derive(Debug, thiserror::Error)]
+pub enum DatasetError {
+    /// The manifest file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The manifest is not valid JSON of the expected shape.
+    #[error("{path}: not a valid dataset manifest: {source}")]
+    Json {
+        /// The file.
+        path: String,
+        /// The parse error.
+        source: serde_json::Error,
+    },
+    /// The manifest parsed but its content is inconsistent.
+    #[error("invalid dataset manifest: {0}")]
+    Invalid(String),
+}
+
+impl Manifest {
+    /// An empty manifest (no shapes yet) for `classes` at `resolution`.
+    pub fn new(seed: u64, resolution: usize, classes: Vec<String>) -> Self {
+        Manifest {
+            version: MANIFEST_VERSION,
+            seed,
+            resolution,
+            classes,
+            splits: Splits::default(),
+        }
+    }
+
+    /// Reads and validates `dir/manifest.json`.
+    pub fn load(dir: impl AsRef<Path>) -> Result<Self, DatasetError> {
+        let path = dir.as_ref().join(MANIFEST_FILE);
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(&path)
+            .map_err(|source| DatasetError::Io { path: name.clone(), source })?;
+        let manifest: Manifest =
+            serde_json::from_str(&text).map_err(|source| DatasetError::Json { path: name, source })?;
+        manifest.validate()?;
+        Ok(manifest)
+    }
+
+    /// Validates and writes `dir/manifest.json` (pretty-printed), creating `dir`.
+    pub fn save(&self, dir: impl AsRef<Path>) -> Result<(), DatasetError> {
+        self.validate()?;
+        let dir = dir.as_ref();
+        let io = |source| DatasetError::Io { path: dir.display().to_string(), source };
+        std::fs::create_dir_all(dir).map_err(io)?;
+        let path = dir.join(MANIFEST_FILE);
+        let text = serde_json::to_string_pretty(self).expect("manifest serialises");
+        std::fs::write(&path, text)
+            .map_err(|source| DatasetError::Io { path: path.display().to_string(), source })
+    }
+
+    /// Checks the version, the resolution, the class list (non-empty, unique names),
+    /// every entry's class, unique model ids and that every path is relative and stays
+    /// inside the dataset directory.
+    pub fn validate(&self) -> Result<(), DatasetError> {
+        let bad = |m: String| Err(DatasetError::Invalid(m));
+        if self.version != MANIFEST_VERSION {
+            return bad(format!(
+                "version {} is not supported (this build reads version {MANIFEST_VERSION})",
+                self.version
+            ));
+        }
+        if self.resolution == 0 || self.resolution > crate::grid::io::MAX_DIM as usize {
+            return bad(format!("resolution {} is out of range", self.resolution));
+        }
+        if self.classes.is_empty() {
+            return bad("the class list is empty".into());
+        }
+        let mut names = BTreeSet::new();
+        for c in &self.classes {
+            if c.is_empty() || !names.insert(c.as_str()) {
+                return bad(format!("class name {c:?} is empty or listed twice"));
+            }
+        }
+        let mut models = BTreeSet::new();
+        for split in [Split::Train, Split::Test] {
+            for (i, e) in self.split(split).iter().enumerate() {
+                let at = || format!("splits.{}[{i}] ({})", split.name(), e.model);
+                if !names.contains(e.class.as_str()) {
+                    return bad(format!("{}: class {:?} is not in the class list", at(), e.class));
+                }
+                if e.model.is_empty() || !models.insert(e.model.as_str()) {
+                    return bad(format!("{}: model id is empty or used twice", at()));
+                }
+                for p in std::iter::once(&e.df).chain(&e.scans) {
+                    if !is_inside_relative(p) {
+                        return bad(format!(
+                            "{}: path {p:?} must be relative and stay inside the dataset",
+                            at()
+                        ));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The entries of a split.
+    pub fn split(&self, split: Split) -> &[ShapeEntry] {
+        match split {
+            Split::Train => &self.splits.train,
+            Split::Test => &self.splits.test,
+        }
+    }
+
+    /// Mutable entries of a split (for generators).
+    pub fn split_mut(&mut self, split: Split) -> &mut Vec<ShapeEntry> {
+        match split {
+            Split::Train => &mut self.splits.train,
+            Split::Test => &mut self.splits.test,
+        }
+    }
+
+    /// The class id of a class name.
+    pub fn class_index(&self, name: &str) -> Option<usize> {
+        self.classes.iter().position(|c| c == name)
+    }
+
+    /// Number of partial scans in a split.
+    pub fn scan_count(&self, split: Split) -> usize {
+        self.split(split).iter().map(|e| e.scans.len()).sum()
+    }
+}
+
+/// The absolute path of a manifest-relative path.
+pub fn resolve(dir: impl AsRef<Path>, relative: &str) -> PathBuf {
+    dir.as_ref().join(relative)
+}
+
+fn is_inside_relative(p: &str) -> bool {
+    let path = Path::new(p);
+    !p.is_empty() && path.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample() -> Manifest {
+        let mut m = Manifest::new(7, 32, vec!["chair".into(), "table".into()]);
+        m.splits.train.push(ShapeEntry {
+            class: "chair".into(),
+            model: "chair_000017".into(),
+            df: "train/chair/chair_000017__0__.df".into(),
+            scans: vec![
+                "train/chair/chair_000017__0__.sdf".into(),
+                "train/chair/chair_000017__1__.sdf".into(),
+            ],
+        });
+        m.splits.test.push(ShapeEntry {
+            class: "table".into(),
+            model: "table_000001".into(),
+            df: "test/table/table_000001__0__.df".into(),
+            scans: vec!["test/table/table_000001__0__.sdf".into()],
+        });
+        m
+    }
+
+    #[test]
+    fn parses_the_documented_layout() {
+        let text = r#"{"version": 1, "seed": 3, "resolution": 32, "classes": ["chair"],
+            "splits": {"train": [{"class": "chair", "model": "chair_000017",
+              "df": "train/chair/chair_000017__0__.df",
+              "scans": ["train/chair/chair_000017__0__.sdf"]}], "test": []}}"#;
+        let m: Manifest = serde_json::from_str(text).unwrap();
+        m.validate().unwrap();
+        assert_eq!(m.seed, 3);
+        assert_eq!(m.split(Split::Train)[0].scans.len(), 1);
+        assert_eq!(m.class_index("chair"), Some(0));
+        assert_eq!(m.scan_count(Split::Test), 0);
+    }
+
+    #[test]
+    fn round_trips_through_a_directory() {
+        let dir = tempfile::tempdir().unwrap();
+        let m = sample();
+        m.save(dir.path()).unwrap();
+        let back = Manifest::load(dir.path()).unwrap();
+        assert_eq!(back, m);
+        assert_eq!(back.scan_count(Split::Train), 2);
+        assert_eq!(
+            resolve(dir.path(), &back.splits.test[0].df),
+            dir.path().join("test/table/table_000001__0__.df")
+        );
+    }
+
+    #[test]
+    fn rejects_inconsistent_manifests() {
+        let mut m = sample();
+        m.splits.train[0].class = "lamp".into();
+        assert!(m.validate().unwrap_err().to_string().contains("not in the class list"));
+        let mut m = sample();
+        m.splits.test[0].model = "chair_000017".into();
+        assert!(m.validate().unwrap_err().to_string().contains("used twice"));
+        let mut m = sample();
+        m.splits.train[0].scans[0] = "../outside.sdf".into();
+        assert!(m.validate().unwrap_err().to_string().contains("inside the dataset"));
+        let mut m = sample();
+        m.splits.train[0].df = "/abs/a.df".into();
+        assert!(m.validate().is_err());
+        let mut m = sample();
+        m.version = 2;
+        assert!(m.validate().unwrap_err().to_string().contains("version 2"));
+        let mut m = sample();
+        m.classes.push("chair".into());
+        assert!(m.validate().is_err());
+        let dir = tempfile::tempdir().unwrap();
+        assert!(matches!(Manifest::load(dir.path()), Err(DatasetError::Io { .. })));
+        std::fs::write(dir.path().join(MANIFEST_FILE), "{\"version\": 1}").unwrap();
+        let e = Manifest::load(dir.path()).unwrap_err();
+        assert!(e.to_string().contains("not a valid dataset manifest"), "{e}");
+    }
+}

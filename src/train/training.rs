@@ -1,0 +1,556 @@
+//! The training loops: Adam with step decay, random-shift augmentation, per-epoch
+//! checkpoints and test evaluation, resumable runs and an optional time budget.
+//!
+//! Determinism: the weights come from the seeded device RNG, the epoch's order from
+//! `Rng::derive(seed, [SHUFFLE, epoch])` and each sample's shift from
+//! `Rng::derive(seed, [SHIFT, epoch, position])`, so a resumed run sees exactly the batches
+//! an uninterrupted one would have.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use burn::nn::loss::CrossEntropyLossConfig;
+use burn::optim::{GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::checkpoint::{
+    EpochRecord, LossKind, Network, RUN_FILE, RUN_FORMAT, RunState, TrainOptions, load_model,
+    load_optimizer, save_tensors,
+};
+use super::classify::{ClassifierSource, to_vec};
+use super::data::{
+    Batch, Sample, check_files, complete_samples, load_batch, permutation, random_shift, sample_input,
+    scan_samples,
+};
+use super::models::{Classifier, ClassifierConfig, Epn, EpnConfig, EpnVariant};
+use crate::conventions::{COARSE_DIM, log_to_df};
+use crate::dataset::{Manifest, Split};
+use crate::grid::Grid;
+use crate::metrics::{argmax, l1_error};
+use crate::model::{GRID_VOXELS, INPUT_LEN};
+use crate::rng::Rng;
+
+const SHUFFLE_KEY: u64 = 0x5348_5546;
+const SHIFT_KEY: u64 = 0x5348_4946;
+
+/// What to train an EPN with.
+#[derive(Debug, Clone)]
+pub struct EpnRun {
+    /// Dataset directory.
+    pub data: PathBuf,
+    /// Run directory (checkpoints).
+    pub out: PathBuf,
+    /// Variant.
+    pub variant: EpnVariant,
+    /// Base width.
+    pub width: usize,
+    /// Hyper-parameters (`loss` must be set; `classifier` for the class variant).
+    pub options: TrainOptions,
+    /// Continue the run in `out`.
+    pub resume: bool,
+    /// Stop (with a checkpoint) after this many minutes of this session.
+    pub max_minutes: Option<f64>,
+    /// Show progress bars.
+    pub progress: bool,
+}
+
+/// What to train a classifier with.
+#[derive(Debug, Clone)]
+pub struct ClassifierRun {
+    /// Dataset directory.
+    pub data: PathBuf,
+    /// Run directory (checkpoints).
+    pub out: PathBuf,
+    /// Base width.
+    pub width: usize,
+    /// Embedding length.
+    pub embedding_dim: usize,
+    /// Hyper-parameters.
+    pub options: TrainOptions,
+    /// Continue the run in `out`.
+    pub resume: bool,
+    /// Stop (with a checkpoint) after this many minutes of this session.
+    pub max_minutes: Option<f64>,
+    /// Show progress bars.
+    pub progress: bool,
+}
+
+/// The CPU training device (burn's pure-Rust `flex` backend with autodiff).
+pub fn training_device() -> Device {
+    Device::flex().autodiff()
+}
+
+/// The CPU inference device.
+pub fn inference_device() -> Device {
+    Device::flex()
+}
+
+fn tensor5(data: Vec<f32>, shape: [usize; 5], device: &Device) -> Tensor<5> {
+    Tensor::from_data(TensorData::new(data, shape), device)
+}
+
+fn tensor2(data: Vec<f32>, shape: [usize; 2], device: &Device) -> Tensor<2> {
+    Tensor::from_data(TensorData::new(data, shape), device)
+}
+
+/// The EPN's loss on a batch (loaded with targets); `class_probs` is `n × n_classes`
+/// for the class variant.
+pub fn epn_loss(model: &Epn, batch: &Batch, class_probs: Option<&[f32]>, kind: LossKind, device: &Device) -> Tensor<1> {
+    let pred = epn_forward(model, batch, class_probs, device);
+    loss_of(pred, batch, kind, device)
+}
+
+/// The EPN loss of a prediction `[n, 1, 32, 32, 32]` against a batch's targets:
+/// masked L1 = Σ mask·|pred − target| / Σ mask (mask = unknown in the input);
+/// smooth L1 = mean over all voxels of `0.5·min(d, 1)² + max(d − 1, 0)`, `d = |pred − target|`.
+pub fn loss_of(pred: Tensor<5>, batch: &Batch, kind: LossKind, device: &Device) -> Tensor<1> {
+    let n = batch.n;
+    let d = COARSE_DIM;
+    let target = tensor5(batch.target.clone(), [n, 1, d, d, d], device);
+    let diff = (pred - target).abs();
+    match kind {
+        LossKind::MaskedL1 => {
+            let mask = tensor5(batch.unknown.clone(), [n, 1, d, d, d], device);
+            (diff * mask.clone()).sum() / mask.sum().clamp_min(1.0)
+        }
+        LossKind::SmoothL1 => {
+            let small = diff.clone().clamp_max(1.0);
+            (small.clone() * small).mul_scalar(0.5).add(diff.sub_scalar(1.0).clamp_min(0.0)).mean()
+        }
+    }
+}
+
+/// The EPN's raw output `[n, 1, 32, 32, 32]` for a batch.
+pub fn epn_forward(model: &Epn, batch: &Batch, class_probs: Option<&[f32]>, device: &Device) -> Tensor<5> {
+    let n = batch.n;
+    let d = COARSE_DIM;
+    let input = tensor5(batch.input.clone(), [n, 2, d, d, d], device);
+    let probs = if model.config.variant.has_class_input() {
+        let p = class_probs.expect("class probabilities for the class variant");
+        Some(tensor2(p.to_vec(), [n, model.config.n_classes], device))
+    } else {
+        None
+    };
+    model.forward(input, probs)
+}
+
+/// The classifier's cross-entropy on a batch and its logits.
+pub fn classifier_loss(model: &Classifier, batch: &Batch, device: &Device) -> (Tensor<1>, Tensor<2>) {
+    let n = batch.n;
+    let d = COARSE_DIM;
+    let input = tensor5(batch.input.clone(), [n, 2, d, d, d], device);
+    let out = model.forward(input);
+    let labels: Vec<i64> = batch.classes.iter().map(|&c| c as i64).collect();
+    let targets = Tensor::<1, Int>::from_data(TensorData::new(labels, [n]), device);
+    let loss = CrossEntropyLossConfig::new().init(device).forward(out.logits.clone(), targets);
+    (loss, out.logits)
+}
+
+fn bar(len: usize, prefix: String, show: bool) -> ProgressBar {
+    if !show {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(len as u64);
+    pb.set_style(
+        ProgressStyle::with_template("{prefix} [{bar:28}] {pos}/{len} {msg} (eta {eta})")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    pb.set_prefix(prefix);
+    pb
+}
+
+/// Opens a run: a fresh state (refusing to overwrite one) or the saved one (checking
+/// that the requested network and options match).
+fn open_run(out: &Path, resume: bool, fresh: RunState) -> Result<(RunState, bool)> {
+    let exists = out.join(RUN_FILE).exists();
+    if !resume {
+        if exists {
+            bail!("{} already holds a run: pass --resume to continue it, or choose another --out", out.display());
+        }
+        std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+        return Ok((fresh, false));
+    }
+    if !exists {
+        bail!("--resume: {} holds no run ({RUN_FILE} missing)", out.display());
+    }
+    let mut saved = RunState::load(out)?;
+    if saved.network != fresh.network {
+        bail!(
+            "--resume: the run in {} trains {:?}, not {:?}",
+            out.display(),
+            saved.network,
+            fresh.network
+        );
+    }
+    let (a, b) = (&saved.options, &fresh.options);
+    if a.batch != b.batch || a.lr != b.lr || a.lr_step != b.lr_step || a.seed != b.seed || a.loss != b.loss || a.max_shift != b.max_shift {
+        bail!("--resume: the options differ from the run's ({a:?}); only --epochs may change");
+    }
+    if saved.classes != fresh.classes {
+        bail!("--resume: the dataset's classes differ from the run's");
+    }
+    saved.options.epochs = b.epochs;
+    Ok((saved, true))
+}
+
+struct LoopCtx<'a> {
+    out: &'a Path,
+    device: Device,
+    deadline: Option<Instant>,
+    progress: bool,
+}
+
+/// Runs epochs until done or out of time; checkpoints after every epoch and on timeout.
+fn run_loop<M: Module>(
+    ctx: &LoopCtx,
+    state: &mut RunState,
+    mut model: M,
+    mut optim: ModuleOptimizer,
+    n_train: usize,
+    mut step: impl FnMut(&M, &[usize], &[[i32; 3]]) -> Result<Tensor<1>>,
+    mut test: impl FnMut(&M) -> Result<(Option<f32>, Option<f32>)>,
+) -> Result<M> {
+    let o = state.options.clone();
+    if n_train < 2 {
+        bail!("the training split has {n_train} samples; batch norm needs at least 2");
+    }
+    if o.batch < 2 {
+        bail!("--batch must be at least 2 (batch norm)");
+    }
+    let per_epoch = (n_train / o.batch).max(1);
+    while state.next_epoch < o.epochs {
+        let epoch = state.next_epoch;
+        let lr = o.lr_at(epoch);
+        let perm = permutation(n_train, &mut Rng::derive(o.seed, &[SHUFFLE_KEY, epoch as u64]));
+        let pb = bar(per_epoch, format!("epoch {}/{}", epoch + 1, o.epochs), ctx.progress);
+        pb.set_position(state.next_batch as u64);
+        let t0 = Instant::now();
+        let mut done = 0usize;
+        for b in state.next_batch..per_epoch {
+            let start = b * o.batch;
+            let idx = &perm[start..(start + o.batch).min(n_train)];
+            let shifts: Vec<[i32; 3]> = (0..idx.len())
+                .map(|k| {
+                    let key = [SHIFT_KEY, epoch as u64, (start + k) as u64];
+                    random_shift(&mut Rng::derive(o.seed, &key), o.max_shift)
+                })
+                .collect();
+            let loss = step(&model, idx, &shifts)?;
+            let value: f32 = loss.clone().into_scalar();
+            if !value.is_finite() {
+                bail!("the loss became {value} at epoch {epoch}, batch {b}: training diverged");
+            }
+            let grads = GradientsParams::from_grads(loss.backward(), &model);
+            model = optim.step(lr, model, grads);
+            state.steps += 1;
+            state.step_losses.push(value);
+            state.partial_epoch_loss += value as f64;
+            state.next_batch = b + 1;
+            done += idx.len();
+            let rate = done as f64 / t0.elapsed().as_secs_f64().max(1e-9);
+            pb.set_message(format!("loss {value:.4} | {rate:.1} samples/s | lr {lr:.1e}"));
+            pb.inc(1);
+            if b + 1 < per_epoch && ctx.deadline.is_some_and(|d| Instant::now() >= d) {
+                state.seconds += t0.elapsed().as_secs_f64();
+                save_tensors(ctx.out, &model, &optim)?;
+                state.save(ctx.out)?;
+                pb.abandon_with_message(format!("time budget reached after batch {}; resume with --resume", b + 1));
+                return Ok(model);
+            }
+        }
+        let secs = t0.elapsed().as_secs_f64();
+        state.seconds += secs;
+        pb.finish_and_clear();
+        let (test_loss, test_metric) = test(&model.valid())?;
+        let rec = EpochRecord {
+            epoch,
+            lr,
+            train_loss: (state.partial_epoch_loss / per_epoch as f64) as f32,
+            test_loss,
+            test_metric,
+            samples_per_second: (done as f64 / secs.max(1e-9)) as f32,
+            steps: state.steps,
+        };
+        if ctx.progress {
+            eprintln!(
+                "epoch {}/{}: train loss {:.4}, test loss {}, test metric {}, {:.1} samples/s",
+                epoch + 1,
+                o.epochs,
+                rec.train_loss,
+                fmt_opt(rec.test_loss),
+                fmt_opt(rec.test_metric),
+                rec.samples_per_second
+            );
+        }
+        state.history.push(rec);
+        state.next_epoch = epoch + 1;
+        state.next_batch = 0;
+        state.partial_epoch_loss = 0.0;
+        save_tensors(ctx.out, &model, &optim)?;
+        state.save(ctx.out)?;
+        if ctx.deadline.is_some_and(|d| Instant::now() >= d) && !state.finished() {
+            if ctx.progress {
+                eprintln!("time budget reached; resume with --resume");
+            }
+            break;
+        }
+    }
+    Ok(model)
+}
+
+fn fmt_opt(v: Option<f32>) -> String {
+    v.map(|v| format!("{v:.4}")).unwrap_or_else(|| "-".into())
+}
+
+fn load_manifest(data: &Path) -> Result<Manifest> {
+    let m = Manifest::load(data)?;
+    if m.resolution != COARSE_DIM {
+        bail!("{}: resolution {}, the networks train at 32³", data.display(), m.resolution);
+    }
+    Ok(m)
+}
+
+fn abs_string(p: &Path) -> String {
+    std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string()
+}
+
+fn deadline(max_minutes: Option<f64>) -> Result<Option<Instant>> {
+    match max_minutes {
+        None => Ok(None),
+        Some(m) if m.is_finite() && m > 0.0 => Ok(Some(Instant::now() + Duration::from_secs_f64(m * 60.0))),
+        Some(m) => bail!("--max-minutes must be positive, got {m}"),
+    }
+}
+
+/// Computes the class probabilities of `samples` (unshifted partial inputs).
+pub fn class_vectors(source: &ClassifierSource, samples: &[Sample], progress: bool) -> Result<Vec<f32>> {
+    let pb = bar(samples.len(), "class vectors".into(), progress);
+    let mut out = Vec::with_capacity(samples.len() * source.n_classes());
+    for chunk in samples.chunks(16) {
+        let inputs: Vec<Vec<f32>> = chunk.iter().map(|s| sample_input(s, [0, 0, 0])).collect::<Result<_>>()?;
+        for (p, _) in source.classify(&inputs)? {
+            out.extend_from_slice(&p);
+        }
+        pb.inc(chunk.len() as u64);
+    }
+    pb.finish_and_clear();
+    Ok(out)
+}
+
+fn gather_rows(table: &[f32], width: usize, rows: &[usize]) -> Vec<f32> {
+    rows.iter().flat_map(|&r| table[r * width..(r + 1) * width].iter().copied()).collect()
+}
+
+/// Evaluates an EPN (inference mode) on samples: mean loss and mean ℓ1@32³ over the
+/// samples that have an evaluated voxel.
+pub fn epn_test(
+    model: &Epn,
+    samples: &[Sample],
+    class_probs: Option<&[f32]>,
+    kind: LossKind,
+    batch: usize,
+    device: &Device,
+) -> Result<(Option<f32>, Option<f32>)> {
+    if samples.is_empty() {
+        return Ok((None, None));
+    }
+    let nc = model.config.n_classes;
+    let (mut loss_sum, mut l1_sum, mut l1_n, mut batches) = (0.0f64, 0.0f64, 0usize, 0usize);
+    let positions: Vec<usize> = (0..samples.len()).collect();
+    for chunk in positions.chunks(batch.max(1)) {
+        let refs: Vec<&Sample> = chunk.iter().map(|&i| &samples[i]).collect();
+        let b = load_batch(&refs, &vec![[0, 0, 0]; refs.len()], true)?;
+        let probs = class_probs.map(|p| gather_rows(p, nc, chunk));
+        let pred = epn_forward(model, &b, probs.as_deref(), device);
+        let pv = to_vec(pred.clone())?;
+        let loss = loss_of(pred, &b, kind, device);
+        loss_sum += loss.into_scalar::<f32>() as f64;
+        batches += 1;
+        for k in 0..b.n {
+            let flags = b.input[k * INPUT_LEN + GRID_VOXELS..(k + 1) * INPUT_LEN].to_vec();
+            let gt: Vec<f32> = b.target[k * GRID_VOXELS..(k + 1) * GRID_VOXELS].iter().map(|&v| log_to_df(v)).collect();
+            let pr: Vec<f32> = pv[k * GRID_VOXELS..(k + 1) * GRID_VOXELS].iter().map(|&v| log_to_df(v)).collect();
+            let g = |v| Grid::from_vec([COARSE_DIM; 3], v).expect("32³");
+            if let Some(e) = l1_error(&g(flags), &g(gt), &g(pr)) {
+                l1_sum += e as f64;
+                l1_n += 1;
+            }
+        }
+    }
+    Ok((
+        Some((loss_sum / batches as f64) as f32),
+        (l1_n > 0).then(|| (l1_sum / l1_n as f64) as f32),
+    ))
+}
+
+/// Evaluates a classifier (inference mode) on samples: mean cross-entropy and accuracy.
+pub fn classifier_test(model: &Classifier, samples: &[Sample], batch: usize, device: &Device) -> Result<(Option<f32>, Option<f32>)> {
+    if samples.is_empty() {
+        return Ok((None, None));
+    }
+    let (mut loss_sum, mut correct, mut batches) = (0.0f64, 0usize, 0usize);
+    for chunk in samples.chunks(batch.max(1)) {
+        let refs: Vec<&Sample> = chunk.iter().collect();
+        let b = load_batch(&refs, &vec![[0, 0, 0]; refs.len()], false)?;
+        let (loss, logits) = classifier_loss(model, &b, device);
+        loss_sum += loss.into_scalar::<f32>() as f64;
+        batches += 1;
+        let l = to_vec(logits)?;
+        let nc = l.len() / b.n;
+        for k in 0..b.n {
+            if argmax(&l[k * nc..(k + 1) * nc]) == Some(b.classes[k]) {
+                correct += 1;
+            }
+        }
+    }
+    Ok((Some((loss_sum / batches as f64) as f32), Some(correct as f32 / samples.len() as f32)))
+}
+
+/// Trains (or resumes training) a 3D-EPN; returns the run's final state.
+pub fn train_epn(run: &EpnRun) -> Result<RunState> {
+    let manifest = load_manifest(&run.data)?;
+    let kind = run.options.loss.context("the EPN needs a loss (--loss)")?;
+    if run.width == 0 {
+        bail!("--width must be positive");
+    }
+    let n_classes = manifest.classes.len();
+    let config = EpnConfig { variant: run.variant, width: run.width, n_classes };
+    let mut options = run.options.clone();
+    if run.variant.has_class_input() {
+        let c = options.classifier.as_deref().context(
+            "the epn-unet-class variant needs --classifier (an ONNX file or a classifier run directory)",
+        )?;
+        options.classifier = Some(abs_string(Path::new(c)));
+    } else {
+        options.classifier = None;
+    }
+    let fresh = RunState {
+        format: RUN_FORMAT,
+        network: Network::Epn(config),
+        classes: manifest.classes.clone(),
+        data_dir: abs_string(&run.data),
+        options,
+        next_epoch: 0,
+        next_batch: 0,
+        steps: 0,
+        history: Vec::new(),
+        step_losses: Vec::new(),
+        partial_epoch_loss: 0.0,
+        seconds: 0.0,
+    };
+    let (mut state, resumed) = open_run(&run.out, run.resume, fresh)?;
+    let train = scan_samples(&manifest, &run.data, Split::Train);
+    let test = scan_samples(&manifest, &run.data, Split::Test);
+    check_files(&train)?;
+    check_files(&test)?;
+
+    let device = training_device();
+    let idev = inference_device();
+    let (train_probs, test_probs) = if run.variant.has_class_input() {
+        let path = PathBuf::from(state.options.classifier.as_deref().expect("set above"));
+        let (source, names) = ClassifierSource::load(&path, &idev)?;
+        if source.n_classes() != n_classes {
+            bail!("the classifier has {} classes, the dataset {n_classes}", source.n_classes());
+        }
+        if let Some(names) = names
+            && names != manifest.classes
+        {
+            bail!("the classifier's classes {names:?} differ from the dataset's {:?}", manifest.classes);
+        }
+        (
+            Some(class_vectors(&source, &train, run.progress)?),
+            Some(class_vectors(&source, &test, run.progress)?),
+        )
+    } else {
+        (None, None)
+    };
+
+    device.seed(state.options.seed);
+    let mut model = config.init(&device);
+    let optim = if resumed {
+        model = load_model(&run.out, model)?;
+        load_optimizer(Some(&run.out))?
+    } else {
+        load_optimizer(None)?
+    };
+    let ctx = LoopCtx { out: &run.out, device: device.clone(), deadline: deadline(run.max_minutes)?, progress: run.progress };
+    let batch = state.options.batch;
+    run_loop(
+        &ctx,
+        &mut state,
+        model,
+        optim,
+        train.len(),
+        |m, idx, shifts| {
+            let refs: Vec<&Sample> = idx.iter().map(|&i| &train[i]).collect();
+            let b = load_batch(&refs, shifts, true)?;
+            let probs = train_probs.as_ref().map(|p| gather_rows(p, n_classes, idx));
+            Ok(epn_loss(m, &b, probs.as_deref(), kind, &ctx.device))
+        },
+        |m| epn_test(m, &test, test_probs.as_deref(), kind, batch, &idev),
+    )?;
+    Ok(state)
+}
+
+/// Trains (or resumes training) the 3D classifier on partial scans and complete shapes
+/// together; returns the run's final state.
+pub fn train_classifier(run: &ClassifierRun) -> Result<RunState> {
+    let manifest = load_manifest(&run.data)?;
+    if run.width == 0 || run.embedding_dim == 0 {
+        bail!("--width and --embedding must be positive");
+    }
+    let config = ClassifierConfig { width: run.width, embedding_dim: run.embedding_dim, n_classes: manifest.classes.len() };
+    let mut options = run.options.clone();
+    options.loss = None;
+    options.classifier = None;
+    let fresh = RunState {
+        format: RUN_FORMAT,
+        network: Network::Classifier(config),
+        classes: manifest.classes.clone(),
+        data_dir: abs_string(&run.data),
+        options,
+        next_epoch: 0,
+        next_batch: 0,
+        steps: 0,
+        history: Vec::new(),
+        step_losses: Vec::new(),
+        partial_epoch_loss: 0.0,
+        seconds: 0.0,
+    };
+    let (mut state, resumed) = open_run(&run.out, run.resume, fresh)?;
+    let mut train = scan_samples(&manifest, &run.data, Split::Train);
+    train.extend(complete_samples(&manifest, &run.data, Split::Train));
+    let test = scan_samples(&manifest, &run.data, Split::Test);
+    check_files(&train)?;
+    check_files(&test)?;
+
+    let device = training_device();
+    let idev = inference_device();
+    device.seed(state.options.seed);
+    let mut model = config.init(&device);
+    let optim = if resumed {
+        model = load_model(&run.out, model)?;
+        load_optimizer(Some(&run.out))?
+    } else {
+        load_optimizer(None)?
+    };
+    let ctx = LoopCtx { out: &run.out, device: device.clone(), deadline: deadline(run.max_minutes)?, progress: run.progress };
+    let batch = state.options.batch;
+    run_loop(
+        &ctx,
+        &mut state,
+        model,
+        optim,
+        train.len(),
+        |m, idx, shifts| {
+            let refs: Vec<&Sample> = idx.iter().map(|&i| &train[i]).collect();
+            let b = load_batch(&refs, shifts, false)?;
+            Ok(classifier_loss(m, &b, &ctx.device).0)
+        },
+        |m| classifier_test(m, &test, batch, &idev),
+    )?;
+    Ok(state)
+}
