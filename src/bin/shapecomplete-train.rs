@@ -7,7 +7,7 @@ use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 use shapecomplete::train::checkpoint::{LossKind, TrainOptions};
 use shapecomplete::train::models::EpnVariant;
-use shapecomplete::train::{onnx, report, training};
+use shapecomplete::train::{onnx, report, synthetic, training};
 
 /// Train, export and evaluate the 3D-EPN and the 3D classifier on a dataset directory
 /// (a `manifest.json` with `.sdf` scans and `.df` targets at 32³).
@@ -29,6 +29,27 @@ enum Command {
     Export(ExportArgs),
     /// Evaluate runs and baselines on the test split; write JSON, Markdown and loss curves.
     Report(ReportArgs),
+    /// Write a tiny synthetic dataset (balls, boxes, rods) for smoke tests of the trainer.
+    SyntheticDataset(SyntheticArgs),
+}
+
+#[derive(Args)]
+struct SyntheticArgs {
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Training shapes per class.
+    #[arg(long, default_value_t = 20)]
+    train_per_class: usize,
+    /// Test shapes per class.
+    #[arg(long, default_value_t = 5)]
+    test_per_class: usize,
+    /// Partial scans per shape.
+    #[arg(long, default_value_t = 2)]
+    scans: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
 }
 
 #[derive(Args)]
@@ -201,17 +222,34 @@ fn main() -> Result<()> {
         Command::Export(a) => {
             let r = onnx::export_run(&a.checkpoint, &a.out)?;
             println!(
-                "wrote {} (tract vs burn: max |diff| {:.2e} over {} inputs, tolerance {:.0e})",
+                "wrote {} (tract vs burn: max |diff| {:.2e} over {} inputs, tolerance {:.0e}; \
+                 tract inference {:.1} ms, batch 1, median)",
                 a.out.display(),
                 r.max_abs_diff,
                 r.cases,
-                onnx::PARITY_TOLERANCE
+                onnx::PARITY_TOLERANCE,
+                r.tract_ms
             );
         }
         Command::Report(a) => {
             let r = report::write_report(&a.data, &a.runs, &a.out, !a.quiet)?;
             print!("{}", report::markdown(&r));
             println!("wrote {}", a.out.join("report.md").display());
+        }
+        Command::SyntheticDataset(a) => {
+            let m = synthetic::write_synthetic_dataset(
+                &a.out,
+                a.seed,
+                [a.train_per_class, a.test_per_class],
+                a.scans,
+            )?;
+            println!(
+                "wrote {}: {} training and {} test shapes of classes {:?}",
+                a.out.display(),
+                m.splits.train.len(),
+                m.splits.test.len(),
+                m.classes
+            );
         }
     }
     Ok(())

@@ -185,6 +185,10 @@ impl RunState {
 
 /// Saves model and optimizer of a run (the caller saves the [`RunState`] after).
 pub fn save_tensors<M: Module>(dir: &Path, model: &M, optim: &ModuleOptimizer) -> Result<()> {
+    // burn's `RunningState` (batch-norm statistics) keeps each thread's latest update
+    // pending until it is synchronised, and a record reads the synchronised value only;
+    // `valid()` synchronises the shared state in place.
+    let _ = model.valid();
     let mp = dir.join(MODEL_FILE);
     model.clone().save_file(&mp).map_err(|e| anyhow::anyhow!("{}: {e}", mp.display()))?;
     let op = dir.join(OPTIM_FILE);

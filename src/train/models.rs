@@ -333,3 +333,42 @@ impl Classifier {
         ClassifierOutput { logits, embedding }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shapes_of_every_variant_and_the_classifier() {
+        let device = Device::flex();
+        let x = Tensor::<5>::zeros([2, 2, 32, 32, 32], &device);
+        for variant in EpnVariant::ALL {
+            let cfg = EpnConfig { variant, width: 2, n_classes: 3 };
+            let m = cfg.init(&device);
+            let p = variant.has_class_input().then(|| Tensor::<2>::ones([2, 3], &device).div_scalar(3.0));
+            assert_eq!(m.forward(x.clone(), p).dims(), [2, 1, 32, 32, 32], "{variant}");
+            assert_eq!(EpnVariant::parse(variant.name()), Some(variant));
+            let json = serde_json::to_string(&variant).unwrap();
+            assert_eq!(json, format!("\"{}\"", variant.name()));
+        }
+        // Skips double the decoder inputs: dec1 takes 16w channels in the U-Net.
+        let unet = EpnConfig { variant: EpnVariant::Unet, width: 2, n_classes: 3 }.init(&device);
+        assert_eq!(unet.dec1.conv.weight.dims(), [32, 8, 4, 4, 4]);
+        let plain = EpnConfig { variant: EpnVariant::Plain, width: 2, n_classes: 3 }.init(&device);
+        assert_eq!(plain.dec1.conv.weight.dims(), [16, 8, 4, 4, 4]);
+        let class = EpnConfig { variant: EpnVariant::UnetClass, width: 2, n_classes: 3 }.init(&device);
+        assert_eq!(class.fc1.weight.dims(), [19, 16]);
+        assert!(plain.enc1.bn.is_none() && plain.dec4.bn.is_none() && plain.dec4.act.is_none());
+
+        let c = ClassifierConfig { width: 2, embedding_dim: 5, n_classes: 3 }.init(&device);
+        let out = c.forward(x);
+        assert_eq!(out.logits.dims(), [2, 3]);
+        let e = out.normalized_embedding().into_data().to_vec::<f32>().unwrap();
+        for row in e.chunks(5) {
+            let n: f32 = row.iter().map(|v| v * v).sum();
+            assert!((n - 1.0).abs() < 1e-4 || n < 1e-6, "norm² {n}");
+        }
+        let p = out.probabilities().into_data().to_vec::<f32>().unwrap();
+        assert!((p[..3].iter().sum::<f32>() - 1.0).abs() < 1e-5);
+    }
+}

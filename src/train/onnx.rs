@@ -45,6 +45,8 @@ pub struct ParityReport {
     pub max_abs_diff: f32,
     /// Number of inputs compared.
     pub cases: usize,
+    /// Median wall time of one tract inference (batch 1, this thread), milliseconds.
+    pub tract_ms: f32,
 }
 
 struct Graph {
@@ -403,15 +405,18 @@ pub fn verify_epn(onnx: &[u8], model: &Epn, inputs: &[Vec<f32>], class_vectors: 
         bail!("{} class vectors for {} inputs", class_vectors.len(), inputs.len());
     }
     let mut worst = 0.0f32;
+    let mut times = Vec::new();
     for (i, input) in inputs.iter().enumerate() {
         let probs: &[f32] = if with_class { &class_vectors[i] } else { &[] };
+        let t0 = std::time::Instant::now();
         let t = tract.predict_log(input, probs)?;
+        times.push(t0.elapsed().as_secs_f32() * 1e3);
         let x = Tensor::<5>::from_data(TensorData::new(input.clone(), IN_SHAPE), &device);
         let p = with_class.then(|| Tensor::<2>::from_data(TensorData::new(probs.to_vec(), [1, probs.len()]), &device));
         let b = to_vec(model.forward(x, p))?;
         worst = worst.max(max_diff(&t, &b)?);
     }
-    check(worst, inputs.len())
+    check(worst, times)
 }
 
 /// [`verify_epn`] for the classifier (both outputs are compared).
@@ -420,17 +425,21 @@ pub fn verify_classifier(onnx: &[u8], model: &Classifier, inputs: &[Vec<f32>]) -
     let device = super::training::inference_device();
     let model = model.valid();
     let mut worst = 0.0f32;
+    let mut times = Vec::new();
     for input in inputs {
+        let t0 = std::time::Instant::now();
         let (tp, te) = tract.classify_encoded(input)?;
+        times.push(t0.elapsed().as_secs_f32() * 1e3);
         let x = Tensor::<5>::from_data(TensorData::new(input.clone(), IN_SHAPE), &device);
         let out = model.forward(x);
         worst = worst.max(max_diff(&tp, &to_vec(out.probabilities())?)?);
         worst = worst.max(max_diff(&te, &to_vec(out.normalized_embedding())?)?);
     }
-    check(worst, inputs.len())
+    check(worst, times)
 }
 
-fn check(worst: f32, cases: usize) -> Result<ParityReport> {
+fn check(worst: f32, mut times: Vec<f32>) -> Result<ParityReport> {
+    let cases = times.len();
     if cases == 0 {
         bail!("no inputs to check the export on");
     }
@@ -440,7 +449,8 @@ fn check(worst: f32, cases: usize) -> Result<ParityReport> {
              (tolerance {PARITY_TOLERANCE:e})"
         );
     }
-    Ok(ParityReport { max_abs_diff: worst, cases })
+    times.sort_by(f32::total_cmp);
+    Ok(ParityReport { max_abs_diff: worst, cases, tract_ms: times[cases / 2] })
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<()> {

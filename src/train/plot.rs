@@ -109,6 +109,18 @@ impl Canvas {
     }
 }
 
+/// A "nice" tick spacing (1, 2 or 5 × 10^k) giving about `target` ticks over `range`.
+fn nice_step(range: f64, target: usize) -> f64 {
+    let raw = range / target.max(1) as f64;
+    if !(raw > 0.0 && raw.is_finite()) {
+        return 1.0;
+    }
+    let mag = 10f64.powf(raw.log10().floor());
+    let norm = raw / mag;
+    let f = if norm < 1.5 { 1.0 } else if norm < 3.0 { 2.0 } else if norm < 7.0 { 5.0 } else { 10.0 };
+    f * mag
+}
+
 fn tick_label(v: f64) -> String {
     if v == 0.0 {
         "0".into()
@@ -149,27 +161,31 @@ pub fn loss_canvas(state: &RunState, w: usize, h: usize) -> Canvas {
             ymax = ymax.max(t as f64);
         }
     }
-    // Let the noisy per-step losses go off the top rather than flatten everything.
-    let ymax = if ymax > 0.0 { ymax * 1.15 } else { 1.0 };
+    // The per-step losses may go off the top rather than flatten everything.
+    let ystep = nice_step(if ymax > 0.0 { ymax * 1.05 } else { 1.0 }, 5);
+    let ymax = ((ymax * 1.05 / ystep).ceil() * ystep).max(ystep);
     let sx = |s: f64| left + pw * (s / steps).clamp(0.0, 1.0);
     let sy = |v: f64| top + ph * (1.0 - (v / ymax).clamp(0.0, 1.0));
-    for k in 0..=4 {
-        let v = ymax * k as f64 / 4.0;
+    let mut v = 0.0;
+    while v <= ymax * (1.0 + 1e-9) {
         let y = sy(v);
         c.line(left, y, left + pw, y, GREY);
         c.text(4, y as i64 - 5, &tick_label(v), 2, BLACK);
+        v += ystep;
     }
-    for k in 0..=4 {
-        let s = steps * k as f64 / 4.0;
+    let xstep = nice_step(steps, 6).max(1.0);
+    let mut s = 0.0;
+    while s <= steps * (1.0 + 1e-9) {
         let x = sx(s);
         c.line(x, top + ph, x, top + ph + 4.0, BLACK);
         let label = format!("{}", s.round() as u64);
         c.text(x as i64 - 4 * label.len() as i64, (top + ph + 10.0) as i64, &label, 2, BLACK);
+        s += xstep;
     }
     c.line(left, top, left, top + ph, BLACK);
     c.line(left, top + ph, left + pw, top + ph, BLACK);
-    for (i, &v) in losses.iter().enumerate() {
-        c.set(sx(i as f64 + 0.5).round() as i64, sy(v).round() as i64, LIGHT);
+    for i in 1..losses.len() {
+        c.line(sx(i as f64 - 0.5), sy(losses[i - 1]), sx(i as f64 + 0.5), sy(losses[i]), LIGHT);
     }
     for i in 1..smooth.len() {
         c.line(sx(i as f64 - 0.5), sy(smooth[i - 1]), sx(i as f64 + 0.5), sy(smooth[i]), BLUE);
@@ -217,5 +233,8 @@ mod tests {
         assert_eq!(tick_label(0.25), "0.25");
         assert_eq!(tick_label(2.0), "2");
         assert_eq!(tick_label(0.0005), "5.0e-4");
+        assert_eq!(nice_step(1.0, 5), 0.2);
+        assert_eq!(nice_step(360.0, 6), 50.0);
+        assert_eq!(nice_step(0.0, 5), 1.0);
     }
 }

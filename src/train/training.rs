@@ -554,3 +554,123 @@ pub fn train_classifier(run: &ClassifierRun) -> Result<RunState> {
     )?;
     Ok(state)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::train::checkpoint::load_epn;
+    use crate::train::synthetic::write_synthetic_dataset;
+
+    fn opts(epochs: usize) -> TrainOptions {
+        TrainOptions {
+            epochs,
+            batch: 2,
+            lr: 1e-3,
+            lr_step: 1,
+            seed: 5,
+            max_shift: 2,
+            loss: Some(LossKind::MaskedL1),
+            classifier: None,
+        }
+    }
+
+    fn run(data: &Path, out: PathBuf, epochs: usize) -> EpnRun {
+        EpnRun {
+            data: data.to_path_buf(),
+            out,
+            variant: EpnVariant::Unet,
+            width: 2,
+            options: opts(epochs),
+            resume: false,
+            max_minutes: None,
+            progress: false,
+        }
+    }
+
+    fn weights(dir: &Path) -> Vec<f32> {
+        let (_, m) = load_epn(dir, &inference_device()).unwrap();
+        let mut v = to_vec(m.enc2.conv.weight.val()).unwrap();
+        v.extend(to_vec(m.dec3.bn.as_ref().unwrap().running_var.value()).unwrap());
+        v
+    }
+
+    #[test]
+    fn runs_are_deterministic_and_resume_exactly() {
+        let tmp = tempfile::tempdir().unwrap();
+        let data = tmp.path().join("data");
+        write_synthetic_dataset(&data, 4, [2, 1], 1).unwrap(); // 6 training scans: 3 batches
+
+        let a = train_epn(&run(&data, tmp.path().join("a"), 2)).unwrap();
+        assert_eq!(a.steps, 6);
+        assert_eq!(a.history.len(), 2);
+        assert!(a.finished());
+        assert_eq!(a.history[1].lr, 5e-4);
+        let b = train_epn(&run(&data, tmp.path().join("b"), 2)).unwrap();
+        assert_eq!(a.step_losses, b.step_losses, "same seed, different losses");
+        assert_eq!(weights(&tmp.path().join("a")), weights(&tmp.path().join("b")));
+
+        // Interrupted by the time budget after every batch, then resumed to the end.
+        let c_dir = tmp.path().join("c");
+        let mut r = run(&data, c_dir.clone(), 2);
+        r.max_minutes = Some(1e-9);
+        let s = train_epn(&r).unwrap();
+        assert_eq!((s.next_epoch, s.next_batch, s.steps), (0, 1, 1));
+        assert_eq!(RunState::load(&c_dir).unwrap(), s);
+        r.resume = true;
+        let mut sessions = 1;
+        while !RunState::load(&c_dir).unwrap().finished() {
+            train_epn(&r).unwrap();
+            sessions += 1;
+            assert!(sessions < 20);
+        }
+        let c = RunState::load(&c_dir).unwrap();
+        assert!(sessions >= 4, "{sessions} sessions");
+        assert_eq!(c.step_losses, a.step_losses);
+        assert_eq!(c.history.iter().map(|h| h.train_loss).collect::<Vec<_>>(), a.history.iter().map(|h| h.train_loss).collect::<Vec<_>>());
+        assert_eq!(weights(&c_dir), weights(&tmp.path().join("a")));
+
+        // Resume with more epochs continues; a different seed or variant is refused.
+        let mut more = run(&data, tmp.path().join("a"), 3);
+        more.resume = true;
+        let m = train_epn(&more).unwrap();
+        assert_eq!((m.history.len(), m.steps), (3, 9));
+        let mut bad = more.clone();
+        bad.options.seed = 6;
+        assert!(train_epn(&bad).unwrap_err().to_string().contains("options differ"));
+        let mut bad = more.clone();
+        bad.variant = EpnVariant::Plain;
+        assert!(train_epn(&bad).unwrap_err().to_string().contains("--resume"));
+        // A fresh run never overwrites one.
+        let e = train_epn(&run(&data, tmp.path().join("a"), 3)).unwrap_err().to_string();
+        assert!(e.contains("already holds a run"), "{e}");
+        let mut missing = run(&data, tmp.path().join("nothing"), 1);
+        missing.resume = true;
+        assert!(train_epn(&missing).unwrap_err().to_string().contains("holds no run"));
+        // The class variant needs a classifier.
+        let mut cls = run(&data, tmp.path().join("cls"), 1);
+        cls.variant = EpnVariant::UnetClass;
+        assert!(train_epn(&cls).unwrap_err().to_string().contains("--classifier"));
+    }
+
+    #[test]
+    fn losses_match_hand_computed_values() {
+        let device = inference_device();
+        let v = GRID_VOXELS;
+        // One sample: target 0 everywhere, unknown mask on the first 10 voxels.
+        let mut unknown = vec![0.0f32; v];
+        unknown[..10].iter_mut().for_each(|u| *u = 1.0);
+        let batch = Batch { n: 1, input: vec![0.0; INPUT_LEN], target: vec![0.0; v], unknown, classes: vec![0] };
+        // Prediction: 2 on the masked voxels, 0.5 elsewhere.
+        let mut p = vec![0.5f32; v];
+        p[..10].iter_mut().for_each(|x| *x = 2.0);
+        let pred = || tensor5(p.clone(), [1, 1, 32, 32, 32], &device);
+        let masked: f32 = loss_of(pred(), &batch, LossKind::MaskedL1, &device).into_scalar();
+        assert!((masked - 2.0).abs() < 1e-6, "{masked}");
+        let smooth: f32 = loss_of(pred(), &batch, LossKind::SmoothL1, &device).into_scalar();
+        // 10 voxels at d = 2 → 1.5; the rest at d = 0.5 → 0.125.
+        let expect = (10.0 * 1.5 + (v - 10) as f64 * 0.125) / v as f64;
+        assert!((smooth as f64 - expect).abs() < 1e-5, "{smooth} vs {expect}");
+        assert_eq!(opts(1).lr_at(3), 1e-3 / 8.0);
+        assert_eq!(TrainOptions { lr_step: 0, ..opts(1) }.lr_at(50), 1e-3);
+    }
+}
