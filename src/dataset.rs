@@ -125,10 +125,12 @@ impl Manifest {
     pub fn load(dir: impl AsRef<Path>) -> Result<Self, DatasetError> {
         let path = dir.as_ref().join(MANIFEST_FILE);
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(&path)
-            .map_err(|source| DatasetError::Io { path: name.clone(), source })?;
-        let manifest: Manifest =
-            serde_json::from_str(&text).map_err(|source| DatasetError::Json { path: name, source })?;
+        let text = std::fs::read_to_string(&path).map_err(|source| DatasetError::Io {
+            path: name.clone(),
+            source,
+        })?;
+        let manifest: Manifest = serde_json::from_str(&text)
+            .map_err(|source| DatasetError::Json { path: name, source })?;
         manifest.validate()?;
         Ok(manifest)
     }
@@ -137,12 +139,17 @@ impl Manifest {
     pub fn save(&self, dir: impl AsRef<Path>) -> Result<(), DatasetError> {
         self.validate()?;
         let dir = dir.as_ref();
-        let io = |source| DatasetError::Io { path: dir.display().to_string(), source };
+        let io = |source| DatasetError::Io {
+            path: dir.display().to_string(),
+            source,
+        };
         std::fs::create_dir_all(dir).map_err(io)?;
         let path = dir.join(MANIFEST_FILE);
         let text = serde_json::to_string_pretty(self).expect("manifest serialises");
-        std::fs::write(&path, text)
-            .map_err(|source| DatasetError::Io { path: path.display().to_string(), source })
+        std::fs::write(&path, text).map_err(|source| DatasetError::Io {
+            path: path.display().to_string(),
+            source,
+        })
     }
 
     /// Checks the version, the resolution, the class list (non-empty, unique names),
@@ -173,7 +180,11 @@ impl Manifest {
             for (i, e) in self.split(split).iter().enumerate() {
                 let at = || format!("splits.{}[{i}] ({})", split.name(), e.model);
                 if !names.contains(e.class.as_str()) {
-                    return bad(format!("{}: class {:?} is not in the class list", at(), e.class));
+                    return bad(format!(
+                        "{}: class {:?} is not in the class list",
+                        at(),
+                        e.class
+                    ));
                 }
                 if e.model.is_empty() || !models.insert(e.model.as_str()) {
                     return bad(format!("{}: model id is empty or used twice", at()));
@@ -225,7 +236,10 @@ pub fn resolve(dir: impl AsRef<Path>, relative: &str) -> PathBuf {
 
 fn is_inside_relative(p: &str) -> bool {
     let path = Path::new(p);
-    !p.is_empty() && path.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
+    !p.is_empty()
+        && path
+            .components()
+            .all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
 }
 
 #[cfg(test)]
@@ -284,13 +298,23 @@ mod tests {
     fn rejects_inconsistent_manifests() {
         let mut m = sample();
         m.splits.train[0].class = "lamp".into();
-        assert!(m.validate().unwrap_err().to_string().contains("not in the class list"));
+        assert!(
+            m.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("not in the class list")
+        );
         let mut m = sample();
         m.splits.test[0].model = "chair_000017".into();
         assert!(m.validate().unwrap_err().to_string().contains("used twice"));
         let mut m = sample();
         m.splits.train[0].scans[0] = "../outside.sdf".into();
-        assert!(m.validate().unwrap_err().to_string().contains("inside the dataset"));
+        assert!(
+            m.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("inside the dataset")
+        );
         let mut m = sample();
         m.splits.train[0].df = "/abs/a.df".into();
         assert!(m.validate().is_err());
@@ -301,9 +325,15 @@ mod tests {
         m.classes.push("chair".into());
         assert!(m.validate().is_err());
         let dir = tempfile::tempdir().unwrap();
-        assert!(matches!(Manifest::load(dir.path()), Err(DatasetError::Io { .. })));
+        assert!(matches!(
+            Manifest::load(dir.path()),
+            Err(DatasetError::Io { .. })
+        ));
         std::fs::write(dir.path().join(MANIFEST_FILE), "{\"version\": 1}").unwrap();
         let e = Manifest::load(dir.path()).unwrap_err();
-        assert!(e.to_string().contains("not a valid dataset manifest"), "{e}");
+        assert!(
+            e.to_string().contains("not a valid dataset manifest"),
+            "{e}"
+        );
     }
 }

@@ -60,12 +60,18 @@ pub fn try_l1_error(
 ) -> Result<Option<f32>, MetricError> {
     let dims = gt_df.dims();
     if pred_df.dims() != dims {
-        return Err(MetricError::PredictionDims { gt: dims, pred: pred_df.dims() });
+        return Err(MetricError::PredictionDims {
+            gt: dims,
+            pred: pred_df.dims(),
+        });
     }
     let idims = input_sdf.dims();
     let factor = if idims[0] > 0 { dims[0] / idims[0] } else { 0 };
     if factor == 0 || (0..3).any(|a| idims[a] * factor != dims[a]) {
-        return Err(MetricError::InputDims { input: idims, df: dims });
+        return Err(MetricError::InputDims {
+            input: idims,
+            df: dims,
+        });
     }
     let (gt, pred) = (gt_df.data(), pred_df.data());
     let mut sum = 0.0f64;
@@ -77,10 +83,16 @@ pub fn try_l1_error(
                 let known = is_known(*input_sdf.get(x / factor, y / factor, z / factor));
                 let (g, p) = (gt[i], pred[i]);
                 if g.is_nan() {
-                    return Err(MetricError::NaN { what: "ground truth", index: i });
+                    return Err(MetricError::NaN {
+                        what: "ground truth",
+                        index: i,
+                    });
                 }
                 if p.is_nan() {
-                    return Err(MetricError::NaN { what: "prediction", index: i });
+                    return Err(MetricError::NaN {
+                        what: "prediction",
+                        index: i,
+                    });
                 }
                 i += 1;
                 if known {
@@ -125,12 +137,18 @@ impl MeanByClass {
 
     /// `(class, mean, count)` for every class with values, in name order.
     pub fn per_class(&self) -> Vec<(String, f32, usize)> {
-        self.sums.iter().map(|(c, (s, n))| (c.clone(), (*s / *n as f64) as f32, *n)).collect()
+        self.sums
+            .iter()
+            .map(|(c, (s, n))| (c.clone(), (*s / *n as f64) as f32, *n))
+            .collect()
     }
 
     /// The mean over all values, `None` when empty.
     pub fn overall(&self) -> Option<f32> {
-        let (s, n) = self.sums.values().fold((0.0, 0), |a, v| (a.0 + v.0, a.1 + v.1));
+        let (s, n) = self
+            .sums
+            .values()
+            .fold((0.0, 0), |a, v| (a.0 + v.0, a.1 + v.1));
         (n > 0).then(|| (s / n as f64) as f32)
     }
 
@@ -263,14 +281,26 @@ mod tests {
     fn l1_rejects_inconsistent_inputs() {
         let input = Grid::cube(3, -5.0f32);
         let g = Grid::cube(8, 1.0f32);
-        assert!(matches!(try_l1_error(&input, &g, &g), Err(MetricError::InputDims { .. })));
+        assert!(matches!(
+            try_l1_error(&input, &g, &g),
+            Err(MetricError::InputDims { .. })
+        ));
         let input = Grid::cube(4, -5.0f32);
         let p = Grid::cube(4, 1.0f32);
-        assert!(matches!(try_l1_error(&input, &g, &p), Err(MetricError::PredictionDims { .. })));
+        assert!(matches!(
+            try_l1_error(&input, &g, &p),
+            Err(MetricError::PredictionDims { .. })
+        ));
         let mut p = g.clone();
         *p.get_mut(1, 1, 1) = f32::NAN;
         let e = try_l1_error(&input, &g, &p).unwrap_err();
-        assert_eq!(e, MetricError::NaN { what: "prediction", index: g.index(1, 1, 1) });
+        assert_eq!(
+            e,
+            MetricError::NaN {
+                what: "prediction",
+                index: g.index(1, 1, 1)
+            }
+        );
         assert_eq!(l1_error(&input, &g, &p), None);
         assert_eq!(try_l1_error(&input, &g, &g), Ok(Some(0.0)));
     }

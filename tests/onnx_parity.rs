@@ -8,16 +8,20 @@ use std::path::{Path, PathBuf};
 use burn::prelude::*;
 use prost::Message;
 use shapecomplete::dataset::{Manifest, Split};
-use shapecomplete::model::{ClassifierModel, EpnModel, GRID_VOXELS, encode_complete, encode_partial};
+use shapecomplete::model::{
+    ClassifierModel, EpnModel, GRID_VOXELS, encode_complete, encode_partial,
+};
 use shapecomplete::train::checkpoint::{LossKind, TrainOptions, load_classifier, load_epn};
 use shapecomplete::train::classify::to_vec;
 use shapecomplete::train::models::{Classifier, Epn, EpnVariant};
 use shapecomplete::train::onnx::{
-    PARITY_TOLERANCE, classifier_to_onnx, epn_to_onnx, export_run, random_class_vectors, random_inputs, verify_classifier,
-    verify_epn,
+    PARITY_TOLERANCE, classifier_to_onnx, epn_to_onnx, export_run, random_class_vectors,
+    random_inputs, verify_classifier, verify_epn,
 };
 use shapecomplete::train::synthetic::write_synthetic_dataset;
-use shapecomplete::train::training::{ClassifierRun, EpnRun, inference_device, train_classifier, train_epn};
+use shapecomplete::train::training::{
+    ClassifierRun, EpnRun, inference_device, train_classifier, train_epn,
+};
 
 fn options(classifier: Option<&Path>) -> TrainOptions {
     TrainOptions {
@@ -37,31 +41,41 @@ fn real_inputs(data: &Path) -> Vec<Vec<f32>> {
     let m = Manifest::load(data).unwrap();
     m.split(Split::Test)
         .iter()
-        .map(|e| encode_partial(&shapecomplete::grid::io::read_grid(data.join(&e.scans[0])).unwrap()).unwrap())
+        .map(|e| {
+            encode_partial(&shapecomplete::grid::io::read_grid(data.join(&e.scans[0])).unwrap())
+                .unwrap()
+        })
         .collect()
 }
 
 fn max_diff(a: &[f32], b: &[f32]) -> f32 {
     assert_eq!(a.len(), b.len());
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f32::max)
 }
 
 /// Asserts that some batch norm of the model has non-trivial running statistics.
 fn assert_trained_bn(mean: Tensor<1>, var: Tensor<1>) {
     let m = to_vec(mean).unwrap();
     let v = to_vec(var).unwrap();
-    assert!(m.iter().any(|x| x.abs() > 1e-3), "running mean still zero: {m:?}");
-    assert!(v.iter().any(|x| (x - 1.0).abs() > 1e-3), "running var still one: {v:?}");
+    assert!(
+        m.iter().any(|x| x.abs() > 1e-3),
+        "running mean still zero: {m:?}"
+    );
+    assert!(
+        v.iter().any(|x| (x - 1.0).abs() > 1e-3),
+        "running var still one: {v:?}"
+    );
 }
 
 fn burn_epn(model: &Epn, input: &[f32], probs: &[f32]) -> Vec<f32> {
     let device = inference_device();
     let x = Tensor::<5>::from_data(TensorData::new(input.to_vec(), [1, 2, 32, 32, 32]), &device);
-    let p = model
-        .config
-        .variant
-        .has_class_input()
-        .then(|| Tensor::<2>::from_data(TensorData::new(probs.to_vec(), [1, probs.len()]), &device));
+    let p = model.config.variant.has_class_input().then(|| {
+        Tensor::<2>::from_data(TensorData::new(probs.to_vec(), [1, probs.len()]), &device)
+    });
     to_vec(model.valid().forward(x, p)).unwrap()
 }
 
@@ -69,7 +83,10 @@ fn burn_classifier(model: &Classifier, input: &[f32]) -> (Vec<f32>, Vec<f32>) {
     let device = inference_device();
     let x = Tensor::<5>::from_data(TensorData::new(input.to_vec(), [1, 2, 32, 32, 32]), &device);
     let out = model.valid().forward(x);
-    (to_vec(out.probabilities()).unwrap(), to_vec(out.normalized_embedding()).unwrap())
+    (
+        to_vec(out.probabilities()).unwrap(),
+        to_vec(out.normalized_embedding()).unwrap(),
+    )
 }
 
 fn train_tiny_classifier(data: &Path, out: PathBuf) -> PathBuf {
@@ -103,9 +120,15 @@ fn exported_models_match_burn_and_tampering_is_refused() {
     let crun = train_tiny_classifier(&data, tmp.path().join("classifier"));
     let connx = tmp.path().join("classifier.onnx");
     let report = export_run(&crun, &connx).unwrap();
-    assert!(report.max_abs_diff <= PARITY_TOLERANCE && report.cases >= 5, "{report:?}");
+    assert!(
+        report.max_abs_diff <= PARITY_TOLERANCE && report.cases >= 5,
+        "{report:?}"
+    );
     let (state, classifier) = load_classifier(&crun, &device).unwrap();
-    assert_trained_bn(classifier.conv2.bn.as_ref().unwrap().running_mean.value(), classifier.conv2.bn.as_ref().unwrap().running_var.value());
+    assert_trained_bn(
+        classifier.conv2.bn.as_ref().unwrap().running_mean.value(),
+        classifier.conv2.bn.as_ref().unwrap().running_var.value(),
+    );
     let tract = ClassifierModel::load(&connx).unwrap();
     assert_eq!(tract.n_classes(), 3);
     assert_eq!(tract.embedding_dim(), 8);
@@ -118,20 +141,35 @@ fn exported_models_match_burn_and_tampering_is_refused() {
     for input in &checks {
         let (tp, te) = tract.classify_encoded(input).unwrap();
         let (bp, be) = burn_classifier(&classifier, input);
-        assert!(max_diff(&tp, &bp) <= PARITY_TOLERANCE, "probabilities differ by {}", max_diff(&tp, &bp));
-        assert!(max_diff(&te, &be) <= PARITY_TOLERANCE, "embeddings differ by {}", max_diff(&te, &be));
+        assert!(
+            max_diff(&tp, &bp) <= PARITY_TOLERANCE,
+            "probabilities differ by {}",
+            max_diff(&tp, &bp)
+        );
+        assert!(
+            max_diff(&te, &be) <= PARITY_TOLERANCE,
+            "embeddings differ by {}",
+            max_diff(&te, &be)
+        );
         assert!((tp.iter().sum::<f32>() - 1.0).abs() < 1e-5);
         assert!((te.iter().map(|v| v * v).sum::<f32>() - 1.0).abs() < 1e-4);
     }
     // The Grid-level entry point gives the same as the encoded one.
     let (p1, _) = tract.classify(&df, true).unwrap();
-    let (p2, _) = tract.classify_encoded(&encode_complete(&df).unwrap()).unwrap();
+    let (p2, _) = tract
+        .classify_encoded(&encode_complete(&df).unwrap())
+        .unwrap();
     assert_eq!(p1, p2);
     // Tampering with one weight of the graph must make the check refuse.
     let mut proto = classifier_to_onnx(&classifier.valid(), &state.classes).unwrap();
     tamper(&mut proto, "embed.weight");
-    let e = verify_classifier(&proto.encode_to_vec(), &classifier, &checks).unwrap_err().to_string();
-    assert!(e.contains("export refused") && e.contains("max |diff|"), "{e}");
+    let e = verify_classifier(&proto.encode_to_vec(), &classifier, &checks)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("export refused") && e.contains("max |diff|"),
+        "{e}"
+    );
 
     // The three EPN variants.
     for variant in EpnVariant::ALL {
@@ -148,10 +186,17 @@ fn exported_models_match_burn_and_tampering_is_refused() {
         };
         let s = train_epn(&run).unwrap();
         assert_eq!(s.history.len(), 2);
-        assert!(s.history.iter().all(|r| r.test_metric.is_some_and(|m| m.is_finite())));
+        assert!(
+            s.history
+                .iter()
+                .all(|r| r.test_metric.is_some_and(|m| m.is_finite()))
+        );
         let onnx_path = tmp.path().join(format!("{}.onnx", variant.name()));
         let report = export_run(&out, &onnx_path).unwrap();
-        assert!(report.max_abs_diff <= PARITY_TOLERANCE, "{variant}: {report:?}");
+        assert!(
+            report.max_abs_diff <= PARITY_TOLERANCE,
+            "{variant}: {report:?}"
+        );
 
         let (state, model) = load_epn(&out, &device).unwrap();
         let bn = model.dec2.bn.as_ref().unwrap();
@@ -167,32 +212,61 @@ fn exported_models_match_burn_and_tampering_is_refused() {
             let b = burn_epn(&model, input, p);
             assert_eq!(t.len(), GRID_VOXELS);
             let d = max_diff(&t, &b);
-            assert!(d <= PARITY_TOLERANCE, "{variant}: tract vs burn max |diff| {d}");
+            assert!(
+                d <= PARITY_TOLERANCE,
+                "{variant}: tract vs burn max |diff| {d}"
+            );
         }
         // predict() applies exp(x) − 1 and clamps to [0, 3].
-        let sdf = shapecomplete::grid::io::read_grid(data.join(&m.splits.test[0].scans[0])).unwrap();
+        let sdf =
+            shapecomplete::grid::io::read_grid(data.join(&m.splits.test[0].scans[0])).unwrap();
         let df = tract.predict(&sdf, &probs[0]).unwrap();
-        let raw = tract.predict_log(&encode_partial(&sdf).unwrap(), &probs[0]).unwrap();
+        let raw = tract
+            .predict_log(&encode_partial(&sdf).unwrap(), &probs[0])
+            .unwrap();
         for (v, r) in df.data().iter().zip(&raw) {
             assert!((v - (r.exp() - 1.0).clamp(0.0, 3.0)).abs() < 1e-6);
         }
         if variant.has_class_input() {
-            assert!(tract.predict(&sdf, &[0.5, 0.5]).is_err(), "wrong class-vector length accepted");
+            assert!(
+                tract.predict(&sdf, &[0.5, 0.5]).is_err(),
+                "wrong class-vector length accepted"
+            );
             assert!(tract.predict(&sdf, &[f32::NAN, 0.5, 0.5]).is_err());
         }
-        assert!(tract.predict(&shapecomplete::grid::Grid::cube(16, 0.0), &probs[0]).is_err());
+        assert!(
+            tract
+                .predict(&shapecomplete::grid::Grid::cube(16, 0.0), &probs[0])
+                .is_err()
+        );
 
         // A tampered graph is refused, naming the difference.
         let mut proto = epn_to_onnx(&model.valid(), &state.classes).unwrap();
         tamper(&mut proto, "dec2.weight");
-        let e = verify_epn(&proto.encode_to_vec(), &model, &inputs, &probs).unwrap_err().to_string();
-        assert!(e.contains("export refused") && e.contains("max |diff|"), "{variant}: {e}");
+        let e = verify_epn(&proto.encode_to_vec(), &model, &inputs, &probs)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("export refused") && e.contains("max |diff|"),
+            "{variant}: {e}"
+        );
         // So is an export whose weights belong to another network (one more epoch).
-        let more = EpnRun { resume: true, options: TrainOptions { epochs: 3, ..run.options.clone() }, ..run };
+        let more = EpnRun {
+            resume: true,
+            options: TrainOptions {
+                epochs: 3,
+                ..run.options.clone()
+            },
+            ..run
+        };
         train_epn(&more).unwrap();
         let (_, newer) = load_epn(&out, &device).unwrap();
-        let stale = epn_to_onnx(&model.valid(), &state.classes).unwrap().encode_to_vec();
-        let e = verify_epn(&stale, &newer, &inputs, &probs).unwrap_err().to_string();
+        let stale = epn_to_onnx(&model.valid(), &state.classes)
+            .unwrap()
+            .encode_to_vec();
+        let e = verify_epn(&stale, &newer, &inputs, &probs)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("export refused"), "{variant}: {e}");
     }
 }
@@ -200,7 +274,15 @@ fn exported_models_match_burn_and_tampering_is_refused() {
 /// Adds 0.05 to every value of one initializer.
 fn tamper(proto: &mut tract_onnx::pb::ModelProto, name: &str) {
     let g = proto.graph.as_mut().unwrap();
-    let t = g.initializer.iter_mut().find(|t| t.name == name).unwrap_or_else(|| panic!("no initializer {name}"));
-    let vals: Vec<f32> = t.raw_data.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap()) + 0.05).collect();
+    let t = g
+        .initializer
+        .iter_mut()
+        .find(|t| t.name == name)
+        .unwrap_or_else(|| panic!("no initializer {name}"));
+    let vals: Vec<f32> = t
+        .raw_data
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()) + 0.05)
+        .collect();
     t.raw_data = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
 }

@@ -144,7 +144,8 @@ struct ReportArgs {
 }
 
 fn parse_variant(s: &str) -> Result<EpnVariant, String> {
-    EpnVariant::parse(s).ok_or_else(|| format!("unknown variant {s:?}: use epn, epn-unet or epn-unet-class"))
+    EpnVariant::parse(s)
+        .ok_or_else(|| format!("unknown variant {s:?}: use epn, epn-unet or epn-unet-class"))
 }
 
 fn parse_loss(s: &str) -> Result<LossKind, String> {
@@ -177,8 +178,11 @@ fn print_state(s: &shapecomplete::train::checkpoint::RunState, out: &std::path::
         s.options.epochs,
         s.steps,
         s.seconds,
-        last.map(|r| format!(", train loss {:.4}", r.train_loss)).unwrap_or_default(),
-        last.and_then(|r| r.test_metric).map(|m| format!(", test metric {m:.4}")).unwrap_or_default(),
+        last.map(|r| format!(", train loss {:.4}", r.train_loss))
+            .unwrap_or_default(),
+        last.and_then(|r| r.test_metric)
+            .map(|m| format!(", test metric {m:.4}"))
+            .unwrap_or_default(),
         out.display()
     );
     if !s.finished() {
@@ -206,6 +210,9 @@ fn main() -> Result<()> {
         }
         Command::TrainEpn(a) => {
             let c = &a.common;
+            if a.classifier.is_some() && !a.variant.has_class_input() {
+                eprintln!("note: --classifier is only used by epn-unet-class; ignored for {}", a.variant);
+            }
             let run = training::EpnRun {
                 data: c.data.clone(),
                 out: c.out.clone(),

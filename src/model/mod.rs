@@ -110,7 +110,10 @@ fn tract_err(e: impl std::fmt::Display) -> ModelError {
 
 fn check_dims(what: &'static str, g: &Grid<f32>) -> Result<(), ModelError> {
     if g.dims() != [COARSE_DIM; 3] {
-        return Err(ModelError::Dims { what, got: g.dims() });
+        return Err(ModelError::Dims {
+            what,
+            got: g.dims(),
+        });
     }
     Ok(())
 }
@@ -134,7 +137,11 @@ pub fn encode_complete(df: &Grid<f32>) -> Result<Vec<f32>, ModelError> {
     check_dims("distance field", df)?;
     let mut out = vec![1.0f32; INPUT_LEN];
     for (dv, &v) in out[..GRID_VOXELS].iter_mut().zip(df.data()) {
-        *dv = if v.is_nan() { TRUNCATION } else { v.clamp(0.0, TRUNCATION) };
+        *dv = if v.is_nan() {
+            TRUNCATION
+        } else {
+            v.clamp(0.0, TRUNCATION)
+        };
     }
     Ok(out)
 }
@@ -148,14 +155,21 @@ struct Loaded {
 }
 
 fn read_bytes(path: &Path) -> Result<Vec<u8>, ModelError> {
-    std::fs::read(path).map_err(|source| ModelError::Io { path: path.display().to_string(), source })
+    std::fs::read(path).map_err(|source| ModelError::Io {
+        path: path.display().to_string(),
+        source,
+    })
 }
 
 fn value_shape(v: &pb::ValueInfoProto) -> Result<Vec<usize>, ModelError> {
     use pb::tensor_shape_proto::dimension::Value;
-    let Some(pb::type_proto::Value::TensorType(t)) = v.r#type.as_ref().and_then(|t| t.value.as_ref())
+    let Some(pb::type_proto::Value::TensorType(t)) =
+        v.r#type.as_ref().and_then(|t| t.value.as_ref())
     else {
-        return Err(ModelError::Interface(format!("{:?} is not a tensor", v.name)));
+        return Err(ModelError::Interface(format!(
+            "{:?} is not a tensor",
+            v.name
+        )));
     };
     let shape = t.shape.as_ref().map(|s| s.dim.as_slice()).unwrap_or(&[]);
     shape
@@ -165,42 +179,80 @@ fn value_shape(v: &pb::ValueInfoProto) -> Result<Vec<usize>, ModelError> {
             Some(Value::DimValue(n)) if n > 0 => Ok(n as usize),
             // A symbolic or missing batch dimension is fixed to 1.
             _ if i == 0 => Ok(1),
-            _ => Err(ModelError::Interface(format!("{:?} has a non-constant dimension {i}", v.name))),
+            _ => Err(ModelError::Interface(format!(
+                "{:?} has a non-constant dimension {i}",
+                v.name
+            ))),
         })
         .collect()
 }
 
 fn load(bytes: &[u8]) -> Result<Loaded, ModelError> {
     let proto = pb::ModelProto::decode(bytes).map_err(|e| ModelError::Decode(e.to_string()))?;
-    let graph = proto.graph.as_ref().ok_or_else(|| ModelError::Decode("no graph".into()))?;
+    let graph = proto
+        .graph
+        .as_ref()
+        .ok_or_else(|| ModelError::Decode("no graph".into()))?;
     let init: std::collections::HashSet<&str> =
         graph.initializer.iter().map(|t| t.name.as_str()).collect();
     let mut inputs = Vec::new();
-    for v in graph.input.iter().filter(|v| !init.contains(v.name.as_str())) {
+    for v in graph
+        .input
+        .iter()
+        .filter(|v| !init.contains(v.name.as_str()))
+    {
         inputs.push((v.name.clone(), value_shape(v)?));
     }
     let mut outputs = Vec::new();
     for v in &graph.output {
         outputs.push((v.name.clone(), value_shape(v)?));
     }
-    let metadata = proto.metadata_props.iter().map(|e| (e.key.clone(), e.value.clone())).collect();
-    let mut model = tract_onnx::onnx().model_for_proto_model(&proto).map_err(tract_err)?;
+    let metadata = proto
+        .metadata_props
+        .iter()
+        .map(|e| (e.key.clone(), e.value.clone()))
+        .collect();
+    let mut model = tract_onnx::onnx()
+        .model_for_proto_model(&proto)
+        .map_err(tract_err)?;
     for (i, (_, shape)) in inputs.iter().enumerate() {
         let fact: InferenceFact = f32::fact(shape.as_slice()).into();
         model = model.with_input_fact(i, fact).map_err(tract_err)?;
     }
-    let plan = model.into_optimized().map_err(tract_err)?.into_runnable().map_err(tract_err)?;
-    Ok(Loaded { plan, inputs, outputs, metadata })
+    let plan = model
+        .into_optimized()
+        .map_err(tract_err)?
+        .into_runnable()
+        .map_err(tract_err)?;
+    Ok(Loaded {
+        plan,
+        inputs,
+        outputs,
+        metadata,
+    })
 }
 
-fn run(plan: &Arc<TypedRunnableModel>, inputs: Vec<(&[usize], &[f32])>) -> Result<Vec<Vec<f32>>, ModelError> {
+fn run(
+    plan: &Arc<TypedRunnableModel>,
+    inputs: Vec<(&[usize], &[f32])>,
+) -> Result<Vec<Vec<f32>>, ModelError> {
     let mut tv = tvec![];
     for (shape, data) in inputs {
-        tv.push(Tensor::from_shape(shape, data).map_err(tract_err)?.into_tvalue());
+        tv.push(
+            Tensor::from_shape(shape, data)
+                .map_err(tract_err)?
+                .into_tvalue(),
+        );
     }
     let out = plan.run(tv).map_err(tract_err)?;
     out.iter()
-        .map(|t| Ok(t.to_plain_array_view::<f32>().map_err(tract_err)?.iter().copied().collect()))
+        .map(|t| {
+            Ok(t.to_plain_array_view::<f32>()
+                .map_err(tract_err)?
+                .iter()
+                .copied()
+                .collect())
+        })
         .collect()
 }
 
@@ -215,7 +267,9 @@ fn parse_classes(metadata: &BTreeMap<String, String>) -> Result<Option<Vec<Strin
 
 fn expect_shape(what: &str, got: &[usize], expected: &[usize]) -> Result<(), ModelError> {
     if got != expected {
-        return Err(ModelError::Interface(format!("{what} has shape {got:?}, expected {expected:?}")));
+        return Err(ModelError::Interface(format!(
+            "{what} has shape {got:?}, expected {expected:?}"
+        )));
     }
     Ok(())
 }
@@ -258,7 +312,11 @@ impl EpnModel {
                 expect_shape(names::INPUT, s, &INPUT_SHAPE)?;
                 match c.as_slice() {
                     [1, n] if *n > 0 => *n,
-                    _ => return Err(ModelError::Interface(format!("class_probs has shape {c:?}"))),
+                    _ => {
+                        return Err(ModelError::Interface(format!(
+                            "class_probs has shape {c:?}"
+                        )));
+                    }
                 }
             }
             other => {
@@ -270,10 +328,19 @@ impl EpnModel {
         };
         match l.outputs.as_slice() {
             [(o, s)] if o == names::DF_LOG => expect_shape(names::DF_LOG, s, &OUTPUT_SHAPE)?,
-            _ => return Err(ModelError::Interface("EPN output must be one \"df_log\"".into())),
+            _ => {
+                return Err(ModelError::Interface(
+                    "EPN output must be one \"df_log\"".into(),
+                ));
+            }
         }
         let classes = parse_classes(&l.metadata)?;
-        Ok(EpnModel { plan: l.plan, n_class_inputs, classes, metadata: l.metadata })
+        Ok(EpnModel {
+            plan: l.plan,
+            n_class_inputs,
+            classes,
+            metadata: l.metadata,
+        })
     }
 
     /// Length of the class vector the model takes (0: a variant without class input).
@@ -305,7 +372,11 @@ impl EpnModel {
     /// ([`encode_partial`]).
     pub fn predict_log(&self, input: &[f32], class_probs: &[f32]) -> Result<Vec<f32>, ModelError> {
         if input.len() != INPUT_LEN {
-            return Err(ModelError::Length { what: "input", expected: INPUT_LEN, got: input.len() });
+            return Err(ModelError::Length {
+                what: "input",
+                expected: INPUT_LEN,
+                got: input.len(),
+            });
         }
         let class_shape = [1, self.n_class_inputs];
         let mut inputs: Vec<(&[usize], &[f32])> = vec![(&INPUT_SHAPE, input)];
@@ -323,7 +394,9 @@ impl EpnModel {
             inputs.push((&class_shape, class_probs));
         }
         let mut out = run(&self.plan, inputs)?;
-        let df = out.pop().ok_or_else(|| ModelError::Tract("no output".into()))?;
+        let df = out
+            .pop()
+            .ok_or_else(|| ModelError::Tract("no output".into()))?;
         if df.len() != GRID_VOXELS {
             return Err(ModelError::Tract(format!("output has {} values", df.len())));
         }
@@ -361,7 +434,11 @@ impl ClassifierModel {
         let l = load(bytes)?;
         match l.inputs.as_slice() {
             [(a, s)] if a == names::INPUT => expect_shape(names::INPUT, s, &INPUT_SHAPE)?,
-            _ => return Err(ModelError::Interface("classifier input must be one \"input\"".into())),
+            _ => {
+                return Err(ModelError::Interface(
+                    "classifier input must be one \"input\"".into(),
+                ));
+            }
         }
         let (n_classes, embedding_dim) = match l.outputs.as_slice() {
             [(p, ps), (e, es)] if p == names::PROBABILITIES && e == names::EMBEDDING => {
@@ -389,7 +466,13 @@ impl ClassifierModel {
                 c.len()
             )));
         }
-        Ok(ClassifierModel { plan: l.plan, n_classes, embedding_dim, classes, metadata: l.metadata })
+        Ok(ClassifierModel {
+            plan: l.plan,
+            n_classes,
+            embedding_dim,
+            classes,
+            metadata: l.metadata,
+        })
     }
 
     /// Number of classes.
@@ -415,15 +498,27 @@ impl ClassifierModel {
     /// Classifies a 32³ grid: a partial scan (TSDF, `complete = false`) or a complete DF
     /// such as the EPN's prediction (`complete = true`). Returns the class probabilities
     /// and the L2-normalised embedding.
-    pub fn classify(&self, grid: &Grid<f32>, complete: bool) -> Result<(Vec<f32>, Vec<f32>), ModelError> {
-        let input = if complete { encode_complete(grid)? } else { encode_partial(grid)? };
+    pub fn classify(
+        &self,
+        grid: &Grid<f32>,
+        complete: bool,
+    ) -> Result<(Vec<f32>, Vec<f32>), ModelError> {
+        let input = if complete {
+            encode_complete(grid)?
+        } else {
+            encode_partial(grid)?
+        };
         self.classify_encoded(&input)
     }
 
     /// [`classify`](Self::classify) on an already encoded 2×32³ input.
     pub fn classify_encoded(&self, input: &[f32]) -> Result<(Vec<f32>, Vec<f32>), ModelError> {
         if input.len() != INPUT_LEN {
-            return Err(ModelError::Length { what: "input", expected: INPUT_LEN, got: input.len() });
+            return Err(ModelError::Length {
+                what: "input",
+                expected: INPUT_LEN,
+                got: input.len(),
+            });
         }
         let mut out = run(&self.plan, vec![(&INPUT_SHAPE, input)])?;
         if out.len() != 2 || out[0].len() != self.n_classes || out[1].len() != self.embedding_dim {
@@ -488,7 +583,10 @@ mod tests {
                     shape: Some(pb::TensorShapeProto {
                         dim: shape
                             .iter()
-                            .map(|&d| Dimension { value: Some(Value::DimValue(d as i64)), ..Default::default() })
+                            .map(|&d| Dimension {
+                                value: Some(Value::DimValue(d as i64)),
+                                ..Default::default()
+                            })
                             .collect(),
                     }),
                 })),
@@ -498,7 +596,10 @@ mod tests {
         };
         pb::ModelProto {
             ir_version: 8,
-            opset_import: vec![pb::OperatorSetIdProto { domain: String::new(), version: 17 }],
+            opset_import: vec![pb::OperatorSetIdProto {
+                domain: String::new(),
+                version: 17,
+            }],
             graph: Some(pb::GraphProto {
                 node: nodes,
                 initializer: inits,
@@ -515,7 +616,12 @@ mod tests {
         .encode_to_vec()
     }
 
-    fn node(op: &str, inputs: &[&str], output: &str, attrs: Vec<pb::AttributeProto>) -> pb::NodeProto {
+    fn node(
+        op: &str,
+        inputs: &[&str],
+        output: &str,
+        attrs: Vec<pb::AttributeProto>,
+    ) -> pb::NodeProto {
         pb::NodeProto {
             input: inputs.iter().map(|s| s.to_string()).collect(),
             output: vec![output.into()],
@@ -527,7 +633,12 @@ mod tests {
     }
 
     fn ints(name: &str, v: &[i64]) -> pb::AttributeProto {
-        pb::AttributeProto { name: name.into(), r#type: 7, ints: v.to_vec(), ..Default::default() }
+        pb::AttributeProto {
+            name: name.into(),
+            r#type: 7,
+            ints: v.to_vec(),
+            ..Default::default()
+        }
     }
 
     fn f32_init(name: &str, dims: &[i64], v: &[f32]) -> pb::TensorProto {
@@ -546,7 +657,12 @@ mod tests {
         let bytes = graph(
             &[(names::INPUT, &INPUT_SHAPE)],
             &[(names::DF_LOG, &OUTPUT_SHAPE)],
-            vec![node("Conv", &[names::INPUT, "w"], names::DF_LOG, vec![ints("kernel_shape", &[1, 1, 1])])],
+            vec![node(
+                "Conv",
+                &[names::INPUT, "w"],
+                names::DF_LOG,
+                vec![ints("kernel_shape", &[1, 1, 1])],
+            )],
             vec![f32_init("w", &[1, 2, 1, 1, 1], &[1.0, 0.0])],
         );
         let m = EpnModel::from_bytes(&bytes).unwrap();
@@ -559,7 +675,10 @@ mod tests {
         assert!((df.get(3, 1, 2) - (0.5f32.exp() - 1.0)).abs() < 1e-6);
         assert!((df.get(0, 0, 31) - (0.25f32.exp() - 1.0)).abs() < 1e-6);
         assert_eq!(*df.get(5, 5, 5), 3.0); // exp(3) − 1 clamped to the truncation
-        assert!(matches!(m.predict(&Grid::cube(31, 0.0), &[]), Err(ModelError::Dims { .. })));
+        assert!(matches!(
+            m.predict(&Grid::cube(31, 0.0), &[]),
+            Err(ModelError::Dims { .. })
+        ));
         assert!(m.predict_log(&[0.0; 7], &[]).is_err());
 
         // Class variant: df_log = channel 0 + Σ class_probs.
@@ -567,15 +686,32 @@ mod tests {
             &[(names::INPUT, &INPUT_SHAPE), (names::CLASS_PROBS, &[1, 3])],
             &[(names::DF_LOG, &OUTPUT_SHAPE)],
             vec![
-                node("Conv", &[names::INPUT, "w"], "c", vec![ints("kernel_shape", &[1, 1, 1])]),
+                node(
+                    "Conv",
+                    &[names::INPUT, "w"],
+                    "c",
+                    vec![ints("kernel_shape", &[1, 1, 1])],
+                ),
                 node("ReduceSum", &[names::CLASS_PROBS, "axes"], "s", vec![]),
                 node("Reshape", &["s", "shape"], "s5", vec![]),
                 node("Add", &["c", "s5"], names::DF_LOG, vec![]),
             ],
             vec![
                 f32_init("w", &[1, 2, 1, 1, 1], &[1.0, 0.0]),
-                pb::TensorProto { name: "axes".into(), dims: vec![1], data_type: 7, int64_data: vec![1], ..Default::default() },
-                pb::TensorProto { name: "shape".into(), dims: vec![5], data_type: 7, int64_data: vec![1, 1, 1, 1, 1], ..Default::default() },
+                pb::TensorProto {
+                    name: "axes".into(),
+                    dims: vec![1],
+                    data_type: 7,
+                    int64_data: vec![1],
+                    ..Default::default()
+                },
+                pb::TensorProto {
+                    name: "shape".into(),
+                    dims: vec![5],
+                    data_type: 7,
+                    int64_data: vec![1, 1, 1, 1, 1],
+                    ..Default::default()
+                },
             ],
         );
         let m = EpnModel::from_bytes(&bytes).unwrap();
@@ -584,8 +720,14 @@ mod tests {
         let out = m.predict_log(&input, &[0.1, 0.2, 0.3]).unwrap();
         assert!((out[sdf.index(3, 1, 2)] - 1.1).abs() < 1e-6);
         assert!((out[0] - 3.6).abs() < 1e-6);
-        assert!(matches!(m.predict_log(&input, &[0.5, 0.5]), Err(ModelError::Length { .. })));
-        assert!(matches!(m.predict_log(&input, &[0.5, f32::INFINITY, 0.0]), Err(ModelError::NonFinite)));
+        assert!(matches!(
+            m.predict_log(&input, &[0.5, 0.5]),
+            Err(ModelError::Length { .. })
+        ));
+        assert!(matches!(
+            m.predict_log(&input, &[0.5, f32::INFINITY, 0.0]),
+            Err(ModelError::NonFinite)
+        ));
         // The EPN wrapper refuses a graph with other tensor names.
         let e = ClassifierModel::from_bytes(&bytes).unwrap_err();
         assert!(matches!(e, ModelError::Interface(_)), "{e}");
@@ -598,7 +740,12 @@ mod tests {
             &[(names::INPUT, &INPUT_SHAPE)],
             &[(names::PROBABILITIES, &[1, 2]), (names::EMBEDDING, &[1, 2])],
             vec![
-                node("ReduceMean", &[names::INPUT], "m", vec![ints("axes", &[2, 3, 4])]),
+                node(
+                    "ReduceMean",
+                    &[names::INPUT],
+                    "m",
+                    vec![ints("axes", &[2, 3, 4])],
+                ),
                 node("Flatten", &["m"], "f", vec![]),
                 node("Softmax", &["f"], names::PROBABILITIES, vec![]),
                 node("Identity", &["f"], names::EMBEDDING, vec![]),
@@ -609,17 +756,27 @@ mod tests {
         assert_eq!((m.n_classes(), m.embedding_dim()), (2, 2));
         // A complete DF of 1 everywhere: means (1, 1) → probabilities (0.5, 0.5).
         let (p, e) = m.classify(&Grid::cube(32, 1.0), true).unwrap();
-        assert!((p[0] - 0.5).abs() < 1e-6 && (e[0] - 1.0).abs() < 1e-6 && (e[1] - 1.0).abs() < 1e-6);
+        assert!(
+            (p[0] - 0.5).abs() < 1e-6 && (e[0] - 1.0).abs() < 1e-6 && (e[1] - 1.0).abs() < 1e-6
+        );
         // A scan, all unknown: means (3, −1).
-        let (_, e) = m.classify(&Grid::cube(32, f32::NEG_INFINITY), false).unwrap();
-        assert!((e[0] - 3.0).abs() < 1e-5 && (e[1] + 1.0).abs() < 1e-6, "{e:?}");
+        let (_, e) = m
+            .classify(&Grid::cube(32, f32::NEG_INFINITY), false)
+            .unwrap();
+        assert!(
+            (e[0] - 3.0).abs() < 1e-5 && (e[1] + 1.0).abs() < 1e-6,
+            "{e:?}"
+        );
         assert!(EpnModel::from_bytes(&bytes).is_err());
     }
 
     #[test]
     fn garbage_is_rejected() {
         let e = EpnModel::from_bytes(b"definitely not onnx").unwrap_err();
-        assert!(matches!(e, ModelError::Decode(_) | ModelError::Tract(_)), "{e}");
+        assert!(
+            matches!(e, ModelError::Decode(_) | ModelError::Tract(_)),
+            "{e}"
+        );
         let dir = tempfile::tempdir().unwrap();
         let e = ClassifierModel::load(dir.path().join("missing.onnx")).unwrap_err();
         assert!(e.to_string().contains("missing.onnx"), "{e}");

@@ -160,10 +160,14 @@ impl RunState {
         let p = dir.join(RUN_FILE);
         let text = std::fs::read_to_string(&p)
             .with_context(|| format!("{} (is this a training run directory?)", p.display()))?;
-        let s: RunState =
-            serde_json::from_str(&text).with_context(|| format!("{}: not a valid run file", p.display()))?;
+        let s: RunState = serde_json::from_str(&text)
+            .with_context(|| format!("{}: not a valid run file", p.display()))?;
         if s.format != RUN_FORMAT {
-            bail!("{}: run format {} is not supported (expected {RUN_FORMAT})", p.display(), s.format);
+            bail!(
+                "{}: run format {} is not supported (expected {RUN_FORMAT})",
+                p.display(),
+                s.format
+            );
         }
         Ok(s)
     }
@@ -190,16 +194,23 @@ pub fn save_tensors<M: Module>(dir: &Path, model: &M, optim: &ModuleOptimizer) -
     // `valid()` synchronises the shared state in place.
     let _ = model.valid();
     let mp = dir.join(MODEL_FILE);
-    model.clone().save_file(&mp).map_err(|e| anyhow::anyhow!("{}: {e}", mp.display()))?;
+    model
+        .clone()
+        .save_file(&mp)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", mp.display()))?;
     let op = dir.join(OPTIM_FILE);
-    optim.save(&op).map_err(|e| anyhow::anyhow!("{}: {e}", op.display()))?;
+    optim
+        .save(&op)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", op.display()))?;
     Ok(())
 }
 
 /// Loads parameters from `dir/model.bpk` into `model`.
 pub fn load_model<M: Module>(dir: &Path, model: M) -> Result<M> {
     let p = dir.join(MODEL_FILE);
-    model.try_load_file(&p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
+    model
+        .try_load_file(&p)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
 }
 
 /// A fresh Adam optimizer (β = 0.9, 0.999), or the run's saved state when `dir` has one.
@@ -208,7 +219,9 @@ pub fn load_optimizer(dir: Option<&Path>) -> Result<ModuleOptimizer> {
     match dir {
         Some(d) => {
             let p = d.join(OPTIM_FILE);
-            optim.load(&p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
+            optim
+                .load(&p)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
         }
         None => Ok(optim),
     }
@@ -218,7 +231,11 @@ pub fn load_optimizer(dir: Option<&Path>) -> Result<ModuleOptimizer> {
 pub fn load_epn(dir: &Path, device: &Device) -> Result<(RunState, Epn)> {
     let state = RunState::load(dir)?;
     let Network::Epn(cfg) = state.network else {
-        bail!("{} is a {} run, not an EPN run", dir.display(), state.network.label());
+        bail!(
+            "{} is a {} run, not an EPN run",
+            dir.display(),
+            state.network.label()
+        );
     };
     let model = load_model(dir, cfg.init(device))?;
     Ok((state, model))
@@ -228,7 +245,11 @@ pub fn load_epn(dir: &Path, device: &Device) -> Result<(RunState, Epn)> {
 pub fn load_classifier(dir: &Path, device: &Device) -> Result<(RunState, Classifier)> {
     let state = RunState::load(dir)?;
     let Network::Classifier(cfg) = state.network else {
-        bail!("{} is a {} run, not a classifier run", dir.display(), state.network.label());
+        bail!(
+            "{} is a {} run, not a classifier run",
+            dir.display(),
+            state.network.label()
+        );
     };
     let model = load_model(dir, cfg.init(device))?;
     Ok((state, model))

@@ -28,10 +28,16 @@ impl ClassifierSource {
     pub fn load(path: &Path, device: &Device) -> Result<(Self, Option<Vec<String>>)> {
         if path.is_dir() {
             if !path.join(RUN_FILE).exists() {
-                bail!("{} is neither an ONNX file nor a classifier run directory", path.display());
+                bail!(
+                    "{} is neither an ONNX file nor a classifier run directory",
+                    path.display()
+                );
             }
             let (state, model) = load_classifier(path, device)?;
-            Ok((ClassifierSource::Burn(model.valid(), device.clone()), Some(state.classes)))
+            Ok((
+                ClassifierSource::Burn(model.valid(), device.clone()),
+                Some(state.classes),
+            ))
         } else {
             let m = ClassifierModel::load(path)
                 .with_context(|| format!("loading classifier {}", path.display()))?;
@@ -62,7 +68,10 @@ impl ClassifierSource {
                 let mut flat = Vec::with_capacity(n * INPUT_LEN);
                 for i in inputs {
                     if i.len() != INPUT_LEN {
-                        bail!("classifier input has {} values, expected {INPUT_LEN}", i.len());
+                        bail!(
+                            "classifier input has {} values, expected {INPUT_LEN}",
+                            i.len()
+                        );
                     }
                     flat.extend_from_slice(i);
                 }
@@ -72,7 +81,12 @@ impl ClassifierSource {
                 let e = to_vec(out.normalized_embedding())?;
                 let (pc, ec) = (p.len() / n, e.len() / n);
                 Ok((0..n)
-                    .map(|k| (p[k * pc..(k + 1) * pc].to_vec(), e[k * ec..(k + 1) * ec].to_vec()))
+                    .map(|k| {
+                        (
+                            p[k * pc..(k + 1) * pc].to_vec(),
+                            e[k * ec..(k + 1) * ec].to_vec(),
+                        )
+                    })
                     .collect())
             }
         }
@@ -81,5 +95,7 @@ impl ClassifierSource {
 
 /// A tensor's values as `f32`.
 pub fn to_vec<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>> {
-    t.into_data().try_into_vec::<f32>().map_err(|e| anyhow::anyhow!("reading tensor data: {e:?}"))
+    t.into_data()
+        .try_into_vec::<f32>()
+        .map_err(|e| anyhow::anyhow!("reading tensor data: {e:?}"))
 }

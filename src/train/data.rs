@@ -36,7 +36,12 @@ pub fn scan_samples(manifest: &Manifest, dir: &Path, split: Split) -> Vec<Sample
     for (shape, e) in manifest.split(split).iter().enumerate() {
         let class = manifest.class_index(&e.class).expect("validated manifest");
         for s in &e.scans {
-            out.push(Sample { df: resolve(dir, &e.df), scan: Some(resolve(dir, s)), class, shape });
+            out.push(Sample {
+                df: resolve(dir, &e.df),
+                scan: Some(resolve(dir, s)),
+                class,
+                shape,
+            });
         }
     }
     out
@@ -66,7 +71,9 @@ pub fn check_files(samples: &[Sample]) -> Result<()> {
             if !seen.insert(p.clone()) {
                 continue;
             }
-            let len = std::fs::metadata(p).with_context(|| format!("{}", p.display()))?.len();
+            let len = std::fs::metadata(p)
+                .with_context(|| format!("{}", p.display()))?
+                .len();
             if len != expected {
                 bail!(
                     "{}: {len} bytes, but a 32³ grid file has {expected} (the trainer works at 32³)",
@@ -82,7 +89,11 @@ pub fn check_files(samples: &[Sample]) -> Result<()> {
 pub fn read_grid32(path: &Path) -> Result<Grid<f32>> {
     let g = read_grid(path)?;
     if g.dims() != [COARSE_DIM; 3] {
-        bail!("{}: dims {:?}, the trainer works at 32³", path.display(), g.dims());
+        bail!(
+            "{}: dims {:?}, the trainer works at 32³",
+            path.display(),
+            g.dims()
+        );
     }
     Ok(g)
 }
@@ -115,7 +126,11 @@ pub fn shift_grid(g: &Grid<f32>, shift: [i32; 3], pad: f32) -> Grid<f32> {
 /// A random shift with each component in `−max..=max`.
 pub fn random_shift(rng: &mut Rng, max: i32) -> [i32; 3] {
     let m = max.max(0) as i64;
-    [rng.int(-m, m) as i32, rng.int(-m, m) as i32, rng.int(-m, m) as i32]
+    [
+        rng.int(-m, m) as i32,
+        rng.int(-m, m) as i32,
+        rng.int(-m, m) as i32,
+    ]
 }
 
 /// A batch in the network's flat layout (`[N, C, Z, Y, X]`, row-major).
@@ -169,7 +184,11 @@ pub fn load_batch(samples: &[&Sample], shifts: &[[i32; 3]], with_target: bool) -
     };
     for (input, target) in parts {
         if with_target {
-            b.unknown.extend(input[GRID_VOXELS..].iter().map(|&k| if k < 0.0 { 1.0 } else { 0.0 }));
+            b.unknown.extend(
+                input[GRID_VOXELS..]
+                    .iter()
+                    .map(|&k| if k < 0.0 { 1.0 } else { 0.0 }),
+            );
             b.target.extend_from_slice(&target);
         }
         b.input.extend_from_slice(&input);
@@ -237,7 +256,10 @@ mod tests {
         // Unknown mask matches the flag channel of sample 1.
         for i in 0..GRID_VOXELS {
             let flag = b.input[INPUT_LEN + GRID_VOXELS + i];
-            assert_eq!(b.unknown[GRID_VOXELS + i], if flag < 0.0 { 1.0 } else { 0.0 });
+            assert_eq!(
+                b.unknown[GRID_VOXELS + i],
+                if flag < 0.0 { 1.0 } else { 0.0 }
+            );
         }
         let c = complete_samples(&m, dir.path(), Split::Train);
         let refs: Vec<&Sample> = c.iter().collect();

@@ -88,7 +88,8 @@ fn bar(len: usize, prefix: &str, show: bool) -> ProgressBar {
     }
     let pb = ProgressBar::new(len as u64);
     pb.set_style(
-        ProgressStyle::with_template("{prefix} [{bar:28}] {pos}/{len} (eta {eta})").expect("valid template"),
+        ProgressStyle::with_template("{prefix} [{bar:28}] {pos}/{len} (eta {eta})")
+            .expect("valid template"),
     );
     pb.set_prefix(prefix.to_string());
     pb
@@ -97,7 +98,11 @@ fn bar(len: usize, prefix: &str, show: bool) -> ProgressBar {
 const CHUNK: usize = 8;
 
 /// Embeds the complete DFs of `samples` (training shapes) with the classifier.
-pub fn embedding_db(classifier: &ClassifierSource, samples: &[Sample], progress: bool) -> Result<EmbeddingDb> {
+pub fn embedding_db(
+    classifier: &ClassifierSource,
+    samples: &[Sample],
+    progress: bool,
+) -> Result<EmbeddingDb> {
     let pb = bar(samples.len(), "retrieval database", progress);
     let mut data = Vec::new();
     let mut dim = 0;
@@ -113,15 +118,27 @@ pub fn embedding_db(classifier: &ClassifierSource, samples: &[Sample], progress:
         pb.inc(chunk.len() as u64);
     }
     pb.finish_and_clear();
-    Ok(EmbeddingDb { dim, data, classes: samples.iter().map(|s| s.class).collect() })
+    Ok(EmbeddingDb {
+        dim,
+        data,
+        classes: samples.iter().map(|s| s.class).collect(),
+    })
 }
 
 /// The classifier on the partial test scans ("3D-CNN on partial input").
-pub fn evaluate_classifier(classifier: &ClassifierSource, samples: &[Sample], db: &EmbeddingDb, progress: bool) -> Result<ClassificationEval> {
+pub fn evaluate_classifier(
+    classifier: &ClassifierSource,
+    samples: &[Sample],
+    db: &EmbeddingDb,
+    progress: bool,
+) -> Result<ClassificationEval> {
     let pb = bar(samples.len(), "classifier on partial scans", progress);
     let mut acc = ClassAcc::default();
     for chunk in samples.chunks(CHUNK) {
-        let inputs: Vec<Vec<f32>> = chunk.iter().map(|s| sample_input(s, [0, 0, 0])).collect::<Result<_>>()?;
+        let inputs: Vec<Vec<f32>> = chunk
+            .iter()
+            .map(|s| sample_input(s, [0, 0, 0]))
+            .collect::<Result<_>>()?;
         for ((p, e), s) in classifier.classify(&inputs)?.iter().zip(chunk) {
             acc.add(p, e, s.class, db);
         }
@@ -161,10 +178,18 @@ pub fn evaluate_epn_run(
     let (state, model) = load_epn(run_dir, &device)?;
     let model = model.valid();
     if state.classes != class_names {
-        bail!("{}: the run's classes {:?} differ from the dataset's", run_dir.display(), state.classes);
+        bail!(
+            "{}: the run's classes {:?} differ from the dataset's",
+            run_dir.display(),
+            state.classes
+        );
     }
     let probs = if model.config.variant.has_class_input() {
-        let path = state.options.classifier.as_deref().context("class variant run without a classifier")?;
+        let path = state
+            .options
+            .classifier
+            .as_deref()
+            .context("class variant run without a classifier")?;
         let (source, _) = ClassifierSource::load(Path::new(path), &device)
             .with_context(|| format!("loading the classifier {path} this run was trained with"))?;
         Some(class_vectors(&source, samples, progress)?)
@@ -172,21 +197,42 @@ pub fn evaluate_epn_run(
         None
     };
     let nc = model.config.n_classes;
-    let pb = bar(samples.len(), run_dir.file_name().and_then(|s| s.to_str()).unwrap_or("epn"), progress);
+    let pb = bar(
+        samples.len(),
+        run_dir
+            .file_name()
+            .and_then(|s| s.to_str())
+            .unwrap_or("epn"),
+        progress,
+    );
     let mut out = EpnEval::default();
     let mut acc = ClassAcc::default();
     let positions: Vec<usize> = (0..samples.len()).collect();
     for chunk in positions.chunks(CHUNK) {
         let refs: Vec<&Sample> = chunk.iter().map(|&i| &samples[i]).collect();
         let b = load_batch(&refs, &vec![[0, 0, 0]; refs.len()], true)?;
-        let p: Option<Vec<f32>> =
-            probs.as_ref().map(|p| chunk.iter().flat_map(|&i| p[i * nc..(i + 1) * nc].iter().copied()).collect());
+        let p: Option<Vec<f32>> = probs.as_ref().map(|p| {
+            chunk
+                .iter()
+                .flat_map(|&i| p[i * nc..(i + 1) * nc].iter().copied())
+                .collect()
+        });
         let pred = to_vec(epn_forward(&model, &b, p.as_deref(), &device))?;
         let mut complete_inputs = Vec::new();
         for (k, s) in refs.iter().enumerate() {
             let sdf = read_grid32(s.scan.as_ref().expect("scan samples"))?;
-            let gt = grid(b.target[k * GRID_VOXELS..(k + 1) * GRID_VOXELS].iter().map(|&v| log_to_df(v)).collect());
-            let pr = grid(pred[k * GRID_VOXELS..(k + 1) * GRID_VOXELS].iter().map(|&v| log_to_df(v)).collect());
+            let gt = grid(
+                b.target[k * GRID_VOXELS..(k + 1) * GRID_VOXELS]
+                    .iter()
+                    .map(|&v| log_to_df(v))
+                    .collect(),
+            );
+            let pr = grid(
+                pred[k * GRID_VOXELS..(k + 1) * GRID_VOXELS]
+                    .iter()
+                    .map(|&v| log_to_df(v))
+                    .collect(),
+            );
             match l1_error(&sdf, &gt, &pr) {
                 Some(e) => out.l1.add(&class_names[s.class], e),
                 None => out.skipped += 1,
@@ -238,7 +284,11 @@ pub fn mean_shape(train_complete: &[Sample]) -> Result<Grid<f32>> {
 }
 
 /// Baseline "mean training shape": the same prediction ([`mean_shape`]) for every scan.
-pub fn baseline_mean_shape(samples: &[Sample], mean: &Grid<f32>, class_names: &[String]) -> Result<(MeanByClass, usize)> {
+pub fn baseline_mean_shape(
+    samples: &[Sample],
+    mean: &Grid<f32>,
+    class_names: &[String],
+) -> Result<(MeanByClass, usize)> {
     let mut m = MeanByClass::new();
     let mut skipped = 0;
     for s in samples {

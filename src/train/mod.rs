@@ -11,6 +11,21 @@
 //!
 //! burn's `Tensor` and tract's `Tensor` never meet in one module: tract lives behind
 //! [`crate::model`].
+//!
+//! # Workflow (`shapecomplete-train`, built with `--features train`)
+//!
+//! ```text
+//! shapecomplete-train train-classifier --data DATA --out runs/cls --width 16 --epochs 20
+//! shapecomplete-train export --checkpoint runs/cls --out models/classifier.onnx
+//! shapecomplete-train train-epn --data DATA --variant epn-unet-class \
+//!     --classifier models/classifier.onnx --out runs/epn-unet-class --width 16 --epochs 40
+//! shapecomplete-train export --checkpoint runs/epn-unet-class --out models/epn.onnx
+//! shapecomplete-train report --data DATA --runs runs/cls runs/epn-unet-class --out report
+//! ```
+//!
+//! Every training command checkpoints after each epoch; `--max-minutes M` stops early
+//! with a checkpoint and `--resume` continues a run exactly where it stopped (also in
+//! the middle of an epoch), with the same result as an uninterrupted run.
 
 pub mod checkpoint;
 pub mod classify;

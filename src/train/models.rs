@@ -135,13 +135,24 @@ fn activate<const D: usize>(x: Tensor<D>, act: Option<f64>) -> Tensor<D> {
 }
 
 impl ConvBlock<Conv3d> {
-    fn down(cin: usize, cout: usize, stride_pad: Option<(usize, usize)>, bn: bool, act: Option<f64>, device: &Device) -> Self {
+    fn down(
+        cin: usize,
+        cout: usize,
+        stride_pad: Option<(usize, usize)>,
+        bn: bool,
+        act: Option<f64>,
+        device: &Device,
+    ) -> Self {
         let (s, p) = stride_pad.unwrap_or((2, 1));
         let conv = Conv3dConfig::new([cin, cout], [4, 4, 4])
             .with_stride([s; 3])
             .with_padding(PaddingConfig3d::Explicit(p, p, p))
             .init(device);
-        ConvBlock { conv, bn: bn.then(|| bn_layer(cout, device)), act }
+        ConvBlock {
+            conv,
+            bn: bn.then(|| bn_layer(cout, device)),
+            act,
+        }
     }
 
     /// Forward pass.
@@ -156,13 +167,24 @@ impl ConvBlock<Conv3d> {
 }
 
 impl ConvBlock<ConvTranspose3d> {
-    fn up(cin: usize, cout: usize, stride_pad: (usize, usize), bn: bool, act: Option<f64>, device: &Device) -> Self {
+    fn up(
+        cin: usize,
+        cout: usize,
+        stride_pad: (usize, usize),
+        bn: bool,
+        act: Option<f64>,
+        device: &Device,
+    ) -> Self {
         let (s, p) = stride_pad;
         let conv = ConvTranspose3dConfig::new([cin, cout], [4, 4, 4])
             .with_stride([s; 3])
             .with_padding([p; 3])
             .init(device);
-        ConvBlock { conv, bn: bn.then(|| bn_layer(cout, device)), act }
+        ConvBlock {
+            conv,
+            bn: bn.then(|| bn_layer(cout, device)),
+            act,
+        }
     }
 
     /// Forward pass.
@@ -177,7 +199,9 @@ impl ConvBlock<ConvTranspose3d> {
 }
 
 fn bn_layer(n: usize, device: &Device) -> BatchNorm {
-    BatchNormConfig::new(n).with_epsilon(BN_EPSILON).init(device)
+    BatchNormConfig::new(n)
+        .with_epsilon(BN_EPSILON)
+        .init(device)
 }
 
 /// The 3D Encoder-Predictor Network (see the module docs for the layers).
@@ -216,7 +240,12 @@ impl EpnConfig {
         let lr = Some(LEAKY_SLOPE);
         let r = Some(0.0);
         let k = if self.variant.has_skips() { 2 } else { 1 };
-        let fc_in = 8 * w + if self.variant.has_class_input() { self.n_classes } else { 0 };
+        let fc_in = 8 * w
+            + if self.variant.has_class_input() {
+                self.n_classes
+            } else {
+                0
+            };
         Epn {
             enc1: ConvBlock::down(2, w, None, false, lr, device),
             enc2: ConvBlock::down(w, 2 * w, None, true, lr, device),
@@ -314,7 +343,12 @@ impl ClassifierOutput {
     /// The L2-normalised embedding (the ONNX `embedding` output).
     pub fn normalized_embedding(&self) -> Tensor<2> {
         let e = self.embedding.clone();
-        let norm = e.clone().powi_scalar(2).sum_dim(1).add_scalar(EMBEDDING_EPS).sqrt();
+        let norm = e
+            .clone()
+            .powi_scalar(2)
+            .sum_dim(1)
+            .add_scalar(EMBEDDING_EPS)
+            .sqrt();
         e / norm
     }
 }
@@ -343,32 +377,62 @@ mod tests {
         let device = Device::flex();
         let x = Tensor::<5>::zeros([2, 2, 32, 32, 32], &device);
         for variant in EpnVariant::ALL {
-            let cfg = EpnConfig { variant, width: 2, n_classes: 3 };
+            let cfg = EpnConfig {
+                variant,
+                width: 2,
+                n_classes: 3,
+            };
             let m = cfg.init(&device);
-            let p = variant.has_class_input().then(|| Tensor::<2>::ones([2, 3], &device).div_scalar(3.0));
-            assert_eq!(m.forward(x.clone(), p).dims(), [2, 1, 32, 32, 32], "{variant}");
+            let p = variant
+                .has_class_input()
+                .then(|| Tensor::<2>::ones([2, 3], &device).div_scalar(3.0));
+            assert_eq!(
+                m.forward(x.clone(), p).dims(),
+                [2, 1, 32, 32, 32],
+                "{variant}"
+            );
             assert_eq!(EpnVariant::parse(variant.name()), Some(variant));
             let json = serde_json::to_string(&variant).unwrap();
             assert_eq!(json, format!("\"{}\"", variant.name()));
         }
         // Skips double the decoder inputs: dec1 takes 16w channels in the U-Net.
-        let unet = EpnConfig { variant: EpnVariant::Unet, width: 2, n_classes: 3 }.init(&device);
+        let unet = EpnConfig {
+            variant: EpnVariant::Unet,
+            width: 2,
+            n_classes: 3,
+        }
+        .init(&device);
         assert_eq!(unet.dec1.conv.weight.dims(), [32, 8, 4, 4, 4]);
-        let plain = EpnConfig { variant: EpnVariant::Plain, width: 2, n_classes: 3 }.init(&device);
+        let plain = EpnConfig {
+            variant: EpnVariant::Plain,
+            width: 2,
+            n_classes: 3,
+        }
+        .init(&device);
         assert_eq!(plain.dec1.conv.weight.dims(), [16, 8, 4, 4, 4]);
-        let class = EpnConfig { variant: EpnVariant::UnetClass, width: 2, n_classes: 3 }.init(&device);
+        let class = EpnConfig {
+            variant: EpnVariant::UnetClass,
+            width: 2,
+            n_classes: 3,
+        }
+        .init(&device);
         assert_eq!(class.fc1.weight.dims(), [19, 16]);
         assert!(plain.enc1.bn.is_none() && plain.dec4.bn.is_none() && plain.dec4.act.is_none());
 
-        let c = ClassifierConfig { width: 2, embedding_dim: 5, n_classes: 3 }.init(&device);
+        let c = ClassifierConfig {
+            width: 2,
+            embedding_dim: 5,
+            n_classes: 3,
+        }
+        .init(&device);
         let out = c.forward(x);
         assert_eq!(out.logits.dims(), [2, 3]);
-        let e = out.normalized_embedding().into_data().to_vec::<f32>().unwrap();
+        let e = crate::train::classify::to_vec(out.normalized_embedding()).unwrap();
         for row in e.chunks(5) {
             let n: f32 = row.iter().map(|v| v * v).sum();
             assert!((n - 1.0).abs() < 1e-4 || n < 1e-6, "norm² {n}");
         }
-        let p = out.probabilities().into_data().to_vec::<f32>().unwrap();
+        let p = crate::train::classify::to_vec(out.probabilities()).unwrap();
         assert!((p[..3].iter().sum::<f32>() - 1.0).abs() < 1e-5);
     }
 }

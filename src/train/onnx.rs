@@ -56,22 +56,40 @@ struct Graph {
 }
 
 fn attr_ints(name: &str, v: &[i64]) -> pb::AttributeProto {
-    pb::AttributeProto { name: name.into(), r#type: AttributeType::Ints as i32, ints: v.to_vec(), ..Default::default() }
+    pb::AttributeProto {
+        name: name.into(),
+        r#type: AttributeType::Ints as i32,
+        ints: v.to_vec(),
+        ..Default::default()
+    }
 }
 
 fn attr_int(name: &str, v: i64) -> pb::AttributeProto {
-    pb::AttributeProto { name: name.into(), r#type: AttributeType::Int as i32, i: v, ..Default::default() }
+    pb::AttributeProto {
+        name: name.into(),
+        r#type: AttributeType::Int as i32,
+        i: v,
+        ..Default::default()
+    }
 }
 
 fn attr_float(name: &str, v: f32) -> pb::AttributeProto {
-    pb::AttributeProto { name: name.into(), r#type: AttributeType::Float as i32, f: v, ..Default::default() }
+    pb::AttributeProto {
+        name: name.into(),
+        r#type: AttributeType::Float as i32,
+        f: v,
+        ..Default::default()
+    }
 }
 
 fn value_info(name: &str, shape: &[usize]) -> pb::ValueInfoProto {
     use pb::tensor_shape_proto::{Dimension, dimension::Value};
     let dim = shape
         .iter()
-        .map(|&d| Dimension { value: Some(Value::DimValue(d as i64)), ..Default::default() })
+        .map(|&d| Dimension {
+            value: Some(Value::DimValue(d as i64)),
+            ..Default::default()
+        })
         .collect();
     pb::ValueInfoProto {
         name: name.into(),
@@ -93,7 +111,11 @@ fn values<const D: usize>(t: Tensor<D>) -> Result<(Vec<f32>, Vec<i64>)> {
 
 impl Graph {
     fn new() -> Self {
-        Graph { nodes: Vec::new(), inits: Vec::new(), next: 0 }
+        Graph {
+            nodes: Vec::new(),
+            inits: Vec::new(),
+            next: 0,
+        }
     }
 
     fn fresh(&mut self, op: &str) -> String {
@@ -131,7 +153,13 @@ impl Graph {
     }
 
     /// Adds a node; its output is `out` or a fresh name.
-    fn node(&mut self, op: &str, inputs: &[&str], attrs: Vec<pb::AttributeProto>, out: Option<&str>) -> String {
+    fn node(
+        &mut self,
+        op: &str,
+        inputs: &[&str],
+        attrs: Vec<pb::AttributeProto>,
+        out: Option<&str>,
+    ) -> String {
         let output = out.map(String::from).unwrap_or_else(|| self.fresh(op));
         self.nodes.push(pb::NodeProto {
             input: inputs.iter().map(|s| s.to_string()).collect(),
@@ -152,7 +180,12 @@ impl Graph {
         let mean = self.init_f32(&format!("{name}.running_mean"), md, &m);
         let var = self.init_f32(&format!("{name}.running_var"), vd, &v);
         let eps = bn.epsilon as f32;
-        Ok(self.node("BatchNormalization", &[x, &scale, &bias, &mean, &var], vec![attr_float("epsilon", eps)], None))
+        Ok(self.node(
+            "BatchNormalization",
+            &[x, &scale, &bias, &mean, &var],
+            vec![attr_float("epsilon", eps)],
+            None,
+        ))
     }
 
     fn activation(&mut self, x: &str, act: Option<f64>, out: Option<&str>) -> String {
@@ -163,7 +196,11 @@ impl Graph {
         }
     }
 
-    fn conv_attrs(kernel: [usize; 3], stride: [usize; 3], pad: [usize; 3]) -> Vec<pb::AttributeProto> {
+    fn conv_attrs(
+        kernel: [usize; 3],
+        stride: [usize; 3],
+        pad: [usize; 3],
+    ) -> Vec<pb::AttributeProto> {
         let k: Vec<i64> = kernel.iter().map(|&v| v as i64).collect();
         let s: Vec<i64> = stride.iter().map(|&v| v as i64).collect();
         let p: Vec<i64> = pad.iter().chain(pad.iter()).map(|&v| v as i64).collect();
@@ -176,7 +213,13 @@ impl Graph {
         ]
     }
 
-    fn conv_block(&mut self, name: &str, x: &str, b: &ConvBlock<Conv3d>, out: Option<&str>) -> Result<String> {
+    fn conv_block(
+        &mut self,
+        name: &str,
+        x: &str,
+        b: &ConvBlock<Conv3d>,
+        out: Option<&str>,
+    ) -> Result<String> {
         let c = &b.conv;
         if c.groups != 1 || c.dilation != [1, 1, 1] {
             bail!("{name}: only ungrouped, undilated convolutions are exported");
@@ -192,11 +235,22 @@ impl Graph {
             inputs.push(self.param(&format!("{name}.bias"), bias)?);
         }
         let refs: Vec<&str> = inputs.iter().map(String::as_str).collect();
-        let y = self.node("Conv", &refs, Self::conv_attrs(c.kernel_size, c.stride, pad), None);
+        let y = self.node(
+            "Conv",
+            &refs,
+            Self::conv_attrs(c.kernel_size, c.stride, pad),
+            None,
+        );
         self.block_tail(name, &y, b.bn.as_ref(), b.act, out)
     }
 
-    fn conv_t_block(&mut self, name: &str, x: &str, b: &ConvBlock<ConvTranspose3d>, out: Option<&str>) -> Result<String> {
+    fn conv_t_block(
+        &mut self,
+        name: &str,
+        x: &str,
+        b: &ConvBlock<ConvTranspose3d>,
+        out: Option<&str>,
+    ) -> Result<String> {
         let c = &b.conv;
         if c.groups != 1 || c.dilation != [1, 1, 1] {
             bail!("{name}: only ungrouped, undilated transposed convolutions are exported");
@@ -214,7 +268,14 @@ impl Graph {
         self.block_tail(name, &y, b.bn.as_ref(), b.act, out)
     }
 
-    fn block_tail(&mut self, name: &str, y: &str, bn: Option<&BatchNorm>, act: Option<f64>, out: Option<&str>) -> Result<String> {
+    fn block_tail(
+        &mut self,
+        name: &str,
+        y: &str,
+        bn: Option<&BatchNorm>,
+        act: Option<f64>,
+        out: Option<&str>,
+    ) -> Result<String> {
         let y = match bn {
             Some(bn) => self.batch_norm(&format!("{name}.bn"), y, bn)?,
             None => y.to_string(),
@@ -232,13 +293,31 @@ impl Graph {
             inputs.push(self.param(&format!("{name}.bias"), b)?);
         }
         let refs: Vec<&str> = inputs.iter().map(String::as_str).collect();
-        Ok(self.node("Gemm", &refs, vec![attr_float("alpha", 1.0), attr_float("beta", 1.0), attr_int("transB", 0)], out))
+        Ok(self.node(
+            "Gemm",
+            &refs,
+            vec![
+                attr_float("alpha", 1.0),
+                attr_float("beta", 1.0),
+                attr_int("transB", 0),
+            ],
+            out,
+        ))
     }
 
-    fn finish(self, name: &str, inputs: Vec<pb::ValueInfoProto>, outputs: Vec<pb::ValueInfoProto>, metadata: Vec<(String, String)>) -> pb::ModelProto {
+    fn finish(
+        self,
+        name: &str,
+        inputs: Vec<pb::ValueInfoProto>,
+        outputs: Vec<pb::ValueInfoProto>,
+        metadata: Vec<(String, String)>,
+    ) -> pb::ModelProto {
         pb::ModelProto {
             ir_version: IR_VERSION,
-            opset_import: vec![pb::OperatorSetIdProto { domain: String::new(), version: OPSET }],
+            opset_import: vec![pb::OperatorSetIdProto {
+                domain: String::new(),
+                version: OPSET,
+            }],
             producer_name: "shapecomplete-train".into(),
             producer_version: env!("CARGO_PKG_VERSION").into(),
             graph: Some(pb::GraphProto {
@@ -264,7 +343,11 @@ const IN_SHAPE: [usize; 5] = [1, 2, 32, 32, 32];
 pub fn epn_to_onnx(model: &Epn, classes: &[String]) -> Result<pb::ModelProto> {
     let cfg = model.config;
     if cfg.variant.has_class_input() && classes.len() != cfg.n_classes {
-        bail!("{} class names for a model with {} classes", classes.len(), cfg.n_classes);
+        bail!(
+            "{} class names for a model with {} classes",
+            classes.len(),
+            cfg.n_classes
+        );
     }
     let skips = cfg.variant.has_skips();
     let mut g = Graph::new();
@@ -274,7 +357,12 @@ pub fn epn_to_onnx(model: &Epn, classes: &[String]) -> Result<pb::ModelProto> {
     let e4 = g.conv_block("enc4", &e3, &model.enc4, None)?;
     let mut z = g.node("Flatten", &[&e4], vec![attr_int("axis", 1)], None);
     if cfg.variant.has_class_input() {
-        z = g.node("Concat", &[&z, names::CLASS_PROBS], vec![attr_int("axis", 1)], None);
+        z = g.node(
+            "Concat",
+            &[&z, names::CLASS_PROBS],
+            vec![attr_int("axis", 1)],
+            None,
+        );
     }
     let z = g.gemm("fc1", &z, &model.fc1, None)?;
     let z = g.node("Relu", &[&z], vec![], None);
@@ -284,7 +372,11 @@ pub fn epn_to_onnx(model: &Epn, classes: &[String]) -> Result<pb::ModelProto> {
     let shape = g.init_i64("bottleneck_shape", &[-1, c, 1, 1, 1]);
     let d = g.node("Reshape", &[&z, &shape], vec![], None);
     let join = |g: &mut Graph, d: String, e: &str| {
-        if skips { g.node("Concat", &[&d, e], vec![attr_int("axis", 1)], None) } else { d }
+        if skips {
+            g.node("Concat", &[&d, e], vec![attr_int("axis", 1)], None)
+        } else {
+            d
+        }
     };
     let d = join(&mut g, d, &e4);
     let d = g.conv_t_block("dec1", &d, &model.dec1, None)?;
@@ -313,7 +405,11 @@ pub fn epn_to_onnx(model: &Epn, classes: &[String]) -> Result<pb::ModelProto> {
 pub fn classifier_to_onnx(model: &Classifier, classes: &[String]) -> Result<pb::ModelProto> {
     let cfg = model.config;
     if classes.len() != cfg.n_classes {
-        bail!("{} class names for a model with {} classes", classes.len(), cfg.n_classes);
+        bail!(
+            "{} class names for a model with {} classes",
+            classes.len(),
+            cfg.n_classes
+        );
     }
     let mut g = Graph::new();
     let x = g.conv_block("conv1", names::INPUT, &model.conv1, None)?;
@@ -324,8 +420,18 @@ pub fn classifier_to_onnx(model: &Classifier, classes: &[String]) -> Result<pb::
     let e = g.gemm("embed", &x, &model.embed, None)?;
     let r = g.node("Relu", &[&e], vec![], None);
     let logits = g.gemm("head", &r, &model.head, None)?;
-    g.node("Softmax", &[&logits], vec![attr_int("axis", 1)], Some(names::PROBABILITIES));
-    let ss = g.node("ReduceSumSquare", &[&e], vec![attr_ints("axes", &[1]), attr_int("keepdims", 1)], None);
+    g.node(
+        "Softmax",
+        &[&logits],
+        vec![attr_int("axis", 1)],
+        Some(names::PROBABILITIES),
+    );
+    let ss = g.node(
+        "ReduceSumSquare",
+        &[&e],
+        vec![attr_ints("axes", &[1]), attr_int("keepdims", 1)],
+        None,
+    );
     let eps = g.init_f32("embedding_eps", vec![1], &[EMBEDDING_EPS as f32]);
     let ss = g.node("Add", &[&ss, &eps], vec![], None);
     let norm = g.node("Sqrt", &[&ss], vec![], None);
@@ -339,7 +445,12 @@ pub fn classifier_to_onnx(model: &Classifier, classes: &[String]) -> Result<pb::
         (meta::CLASSES.to_string(), serde_json::to_string(classes)?),
         (meta::WIDTH.to_string(), cfg.width.to_string()),
     ];
-    Ok(g.finish("classifier", vec![value_info(names::INPUT, &IN_SHAPE)], outputs, metadata))
+    Ok(g.finish(
+        "classifier",
+        vec![value_info(names::INPUT, &IN_SHAPE)],
+        outputs,
+        metadata,
+    ))
 }
 
 /// Random check inputs: `n` inputs with distances uniform in [0, 3] and random known
@@ -396,13 +507,22 @@ fn max_diff(a: &[f32], b: &[f32]) -> Result<f32> {
 /// Compares tract on the ONNX bytes with burn's forward pass of `model` (inference
 /// mode) on `inputs` (with `class_vectors[i]` for the class variant). Fails when
 /// the max |diff| exceeds [`PARITY_TOLERANCE`].
-pub fn verify_epn(onnx: &[u8], model: &Epn, inputs: &[Vec<f32>], class_vectors: &[Vec<f32>]) -> Result<ParityReport> {
+pub fn verify_epn(
+    onnx: &[u8],
+    model: &Epn,
+    inputs: &[Vec<f32>],
+    class_vectors: &[Vec<f32>],
+) -> Result<ParityReport> {
     let tract = EpnModel::from_bytes(onnx).context("tract could not load the exported EPN")?;
     let device = super::training::inference_device();
     let model = model.valid();
     let with_class = model.config.variant.has_class_input();
     if with_class && class_vectors.len() != inputs.len() {
-        bail!("{} class vectors for {} inputs", class_vectors.len(), inputs.len());
+        bail!(
+            "{} class vectors for {} inputs",
+            class_vectors.len(),
+            inputs.len()
+        );
     }
     let mut worst = 0.0f32;
     let mut times = Vec::new();
@@ -412,7 +532,9 @@ pub fn verify_epn(onnx: &[u8], model: &Epn, inputs: &[Vec<f32>], class_vectors: 
         let t = tract.predict_log(input, probs)?;
         times.push(t0.elapsed().as_secs_f32() * 1e3);
         let x = Tensor::<5>::from_data(TensorData::new(input.clone(), IN_SHAPE), &device);
-        let p = with_class.then(|| Tensor::<2>::from_data(TensorData::new(probs.to_vec(), [1, probs.len()]), &device));
+        let p = with_class.then(|| {
+            Tensor::<2>::from_data(TensorData::new(probs.to_vec(), [1, probs.len()]), &device)
+        });
         let b = to_vec(model.forward(x, p))?;
         worst = worst.max(max_diff(&t, &b)?);
     }
@@ -420,8 +542,13 @@ pub fn verify_epn(onnx: &[u8], model: &Epn, inputs: &[Vec<f32>], class_vectors: 
 }
 
 /// [`verify_epn`] for the classifier (both outputs are compared).
-pub fn verify_classifier(onnx: &[u8], model: &Classifier, inputs: &[Vec<f32>]) -> Result<ParityReport> {
-    let tract = ClassifierModel::from_bytes(onnx).context("tract could not load the exported classifier")?;
+pub fn verify_classifier(
+    onnx: &[u8],
+    model: &Classifier,
+    inputs: &[Vec<f32>],
+) -> Result<ParityReport> {
+    let tract = ClassifierModel::from_bytes(onnx)
+        .context("tract could not load the exported classifier")?;
     let device = super::training::inference_device();
     let model = model.valid();
     let mut worst = 0.0f32;
@@ -450,7 +577,11 @@ fn check(worst: f32, mut times: Vec<f32>) -> Result<ParityReport> {
         );
     }
     times.sort_by(f32::total_cmp);
-    Ok(ParityReport { max_abs_diff: worst, cases, tract_ms: times[cases / 2] })
+    Ok(ParityReport {
+        max_abs_diff: worst,
+        cases,
+        tract_ms: times[cases / 2],
+    })
 }
 
 fn write(path: &Path, bytes: &[u8]) -> Result<()> {
@@ -478,7 +609,11 @@ pub fn export_epn(
     inputs.extend_from_slice(real_inputs);
     if model.config.variant.has_class_input() {
         if real_class_vectors.len() != real_inputs.len() {
-            bail!("{} class vectors for {} real inputs", real_class_vectors.len(), real_inputs.len());
+            bail!(
+                "{} class vectors for {} real inputs",
+                real_class_vectors.len(),
+                real_inputs.len()
+            );
         }
         cvs.extend_from_slice(real_class_vectors);
     }
@@ -489,7 +624,12 @@ pub fn export_epn(
 
 /// Exports a classifier to `path` after checking parity on 3 random inputs plus
 /// `real_inputs`.
-pub fn export_classifier(model: &Classifier, classes: &[String], real_inputs: &[Vec<f32>], path: &Path) -> Result<ParityReport> {
+pub fn export_classifier(
+    model: &Classifier,
+    classes: &[String],
+    real_inputs: &[Vec<f32>],
+    path: &Path,
+) -> Result<ParityReport> {
     let model = model.valid();
     let bytes = classifier_to_onnx(&model, classes)?.encode_to_vec();
     let mut inputs = random_inputs(3, 23);

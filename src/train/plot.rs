@@ -39,7 +39,11 @@ const GLYPHS: &[(char, [u8; 5])] = &[
 impl Canvas {
     /// A white canvas.
     pub fn new(w: usize, h: usize) -> Self {
-        Canvas { w, h, px: vec![255; w * h * 3] }
+        Canvas {
+            w,
+            h,
+            px: vec![255; w * h * 3],
+        }
     }
 
     /// Sets one pixel (ignored outside).
@@ -61,7 +65,11 @@ impl Canvas {
         let steps = (x1 - x0).abs().max((y1 - y0).abs()).ceil().max(1.0) as i64;
         for s in 0..=steps {
             let t = s as f64 / steps as f64;
-            self.set((x0 + (x1 - x0) * t).round() as i64, (y0 + (y1 - y0) * t).round() as i64, c);
+            self.set(
+                (x0 + (x1 - x0) * t).round() as i64,
+                (y0 + (y1 - y0) * t).round() as i64,
+                c,
+            );
         }
     }
 
@@ -98,13 +106,18 @@ impl Canvas {
 
     /// Writes the canvas as an 8-bit RGB PNG.
     pub fn save_png(&self, path: &Path) -> Result<()> {
-        let f = std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let f =
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let mut enc = png::Encoder::new(BufWriter::new(f), self.w as u32, self.h as u32);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
-        let mut w = enc.write_header().with_context(|| format!("writing {}", path.display()))?;
-        w.write_image_data(&self.px).with_context(|| format!("writing {}", path.display()))?;
-        w.finish().with_context(|| format!("writing {}", path.display()))?;
+        let mut w = enc
+            .write_header()
+            .with_context(|| format!("writing {}", path.display()))?;
+        w.write_image_data(&self.px)
+            .with_context(|| format!("writing {}", path.display()))?;
+        w.finish()
+            .with_context(|| format!("writing {}", path.display()))?;
         Ok(())
     }
 }
@@ -117,7 +130,15 @@ fn nice_step(range: f64, target: usize) -> f64 {
     }
     let mag = 10f64.powf(raw.log10().floor());
     let norm = raw / mag;
-    let f = if norm < 1.5 { 1.0 } else if norm < 3.0 { 2.0 } else if norm < 7.0 { 5.0 } else { 10.0 };
+    let f = if norm < 1.5 {
+        1.0
+    } else if norm < 3.0 {
+        2.0
+    } else if norm < 7.0 {
+        5.0
+    } else {
+        10.0
+    };
     f * mag
 }
 
@@ -145,7 +166,12 @@ pub fn loss_canvas(state: &RunState, w: usize, h: usize) -> Canvas {
     let (left, right, top, bottom) = (60.0, 15.0, 15.0, 35.0);
     let pw = w as f64 - left - right;
     let ph = h as f64 - top - bottom;
-    let losses: Vec<f64> = state.step_losses.iter().map(|&v| v as f64).filter(|v| v.is_finite()).collect();
+    let losses: Vec<f64> = state
+        .step_losses
+        .iter()
+        .map(|&v| v as f64)
+        .filter(|v| v.is_finite())
+        .collect();
     let steps = losses.len().max(1) as f64;
     let win = (losses.len() / 50).max(1);
     let smooth: Vec<f64> = (0..losses.len())
@@ -179,16 +205,34 @@ pub fn loss_canvas(state: &RunState, w: usize, h: usize) -> Canvas {
         let x = sx(s);
         c.line(x, top + ph, x, top + ph + 4.0, BLACK);
         let label = format!("{}", s.round() as u64);
-        c.text(x as i64 - 4 * label.len() as i64, (top + ph + 10.0) as i64, &label, 2, BLACK);
+        c.text(
+            x as i64 - 4 * label.len() as i64,
+            (top + ph + 10.0) as i64,
+            &label,
+            2,
+            BLACK,
+        );
         s += xstep;
     }
     c.line(left, top, left, top + ph, BLACK);
     c.line(left, top + ph, left + pw, top + ph, BLACK);
     for i in 1..losses.len() {
-        c.line(sx(i as f64 - 0.5), sy(losses[i - 1]), sx(i as f64 + 0.5), sy(losses[i]), LIGHT);
+        c.line(
+            sx(i as f64 - 0.5),
+            sy(losses[i - 1]),
+            sx(i as f64 + 0.5),
+            sy(losses[i]),
+            LIGHT,
+        );
     }
     for i in 1..smooth.len() {
-        c.line(sx(i as f64 - 0.5), sy(smooth[i - 1]), sx(i as f64 + 0.5), sy(smooth[i]), BLUE);
+        c.line(
+            sx(i as f64 - 0.5),
+            sy(smooth[i - 1]),
+            sx(i as f64 + 0.5),
+            sy(smooth[i]),
+            BLUE,
+        );
     }
     let mut prev: Option<(f64, f64)> = None;
     for r in &state.history {

@@ -13,8 +13,8 @@ use super::checkpoint::{Network, RunState};
 use super::classify::ClassifierSource;
 use super::data::{check_files, complete_samples, scan_samples};
 use super::evaluate::{
-    ClassificationEval, EmbeddingDb, baseline_input, baseline_mean_shape, embedding_db, evaluate_classifier,
-    evaluate_epn_run, loss_name, mean_shape,
+    ClassificationEval, EmbeddingDb, baseline_input, baseline_mean_shape, embedding_db,
+    evaluate_classifier, evaluate_epn_run, loss_name, mean_shape,
 };
 use super::plot::plot_losses;
 use super::training::inference_device;
@@ -107,7 +107,10 @@ fn row(method: String, run: Option<String>, m: &MeanByClass, skipped: usize) -> 
 }
 
 fn run_name(dir: &Path) -> String {
-    dir.file_name().and_then(|s| s.to_str()).unwrap_or("run").to_string()
+    dir.file_name()
+        .and_then(|s| s.to_str())
+        .unwrap_or("run")
+        .to_string()
 }
 
 fn summary(dir: &Path, s: &RunState, curve: String) -> RunSummary {
@@ -141,7 +144,10 @@ pub fn write_report(data: &Path, runs: &[PathBuf], out: &Path, progress: bool) -
     let test = scan_samples(&manifest, data, Split::Test);
     let train_complete = complete_samples(&manifest, data, Split::Train);
     if test.is_empty() {
-        bail!("{}: the test split has no scans to evaluate", data.display());
+        bail!(
+            "{}: the test split has no scans to evaluate",
+            data.display()
+        );
     }
     check_files(&test)?;
     check_files(&train_complete)?;
@@ -154,7 +160,12 @@ pub fn write_report(data: &Path, runs: &[PathBuf], out: &Path, progress: bool) -
 
     let mut completion = Vec::new();
     let (m, sk) = baseline_input(&test, &classes)?;
-    completion.push(row("input distances as prediction (baseline)".into(), None, &m, sk));
+    completion.push(row(
+        "input distances as prediction (baseline)".into(),
+        None,
+        &m,
+        sk,
+    ));
     let mean = mean_shape(&train_complete)?;
     let (m, sk) = baseline_mean_shape(&test, &mean, &classes)?;
     completion.push(row("mean training shape (baseline)".into(), None, &m, sk));
@@ -165,7 +176,10 @@ pub fn write_report(data: &Path, runs: &[PathBuf], out: &Path, progress: bool) -
     for (dir, s) in &states {
         if let Network::Classifier(c) = s.network {
             if s.classes != classes {
-                bail!("{}: the run's classes differ from the dataset's", dir.display());
+                bail!(
+                    "{}: the run's classes differ from the dataset's",
+                    dir.display()
+                );
             }
             let (source, _) = ClassifierSource::load(dir, &device)?;
             let db = embedding_db(&source, &train_complete, progress)?;
@@ -182,14 +196,25 @@ pub fn write_report(data: &Path, runs: &[PathBuf], out: &Path, progress: bool) -
     }
     for (dir, s) in &states {
         if let Network::Epn(c) = s.network {
-            let ev = evaluate_epn_run(dir, &test, &classes, classifier.as_ref().map(|(a, b)| (a, b)), progress)?;
+            let ev = evaluate_epn_run(
+                dir,
+                &test,
+                &classes,
+                classifier.as_ref().map(|(a, b)| (a, b)),
+                progress,
+            )?;
             let label = format!(
                 "3D-{} (w{}, {})",
                 c.variant.name().replacen("epn", "EPN", 1),
                 c.width,
                 loss_name(s.options.loss)
             );
-            completion.push(row(label.clone(), Some(dir.display().to_string()), &ev.l1, ev.skipped));
+            completion.push(row(
+                label.clone(),
+                Some(dir.display().to_string()),
+                &ev.l1,
+                ev.skipped,
+            ));
             if let Some(result) = ev.classification {
                 classification.push(ClassificationRow {
                     method: format!("{label} + 3D-CNN on the prediction"),
@@ -217,8 +242,11 @@ pub fn write_report(data: &Path, runs: &[PathBuf], out: &Path, progress: bool) -
         classification,
         runs: summaries,
     };
-    std::fs::write(out.join("report.json"), serde_json::to_string_pretty(&report)?)
-        .with_context(|| format!("writing {}", out.join("report.json").display()))?;
+    std::fs::write(
+        out.join("report.json"),
+        serde_json::to_string_pretty(&report)?,
+    )
+    .with_context(|| format!("writing {}", out.join("report.json").display()))?;
     std::fs::write(out.join("report.md"), markdown(&report))
         .with_context(|| format!("writing {}", out.join("report.md").display()))?;
     Ok(report)
@@ -294,7 +322,10 @@ pub fn markdown(r: &Report) -> String {
         let _ = writeln!(s, "\n");
     }
     let _ = writeln!(s, "## Runs\n");
-    let _ = writeln!(s, "| Run | Network | Width | Loss | Epochs | Steps | Time | Samples/s | Final train loss | Final test loss |");
+    let _ = writeln!(
+        s,
+        "| Run | Network | Width | Loss | Epochs | Steps | Time | Samples/s | Final train loss | Final test loss |"
+    );
     let _ = writeln!(s, "|---|---|---|---|---|---|---|---|---|---|");
     for u in &r.runs {
         let _ = writeln!(
@@ -308,7 +339,9 @@ pub fn markdown(r: &Report) -> String {
             u.epochs[1],
             u.steps,
             u.seconds,
-            u.samples_per_second.map(|v| format!("{v:.1}")).unwrap_or_else(|| "–".into()),
+            u.samples_per_second
+                .map(|v| format!("{v:.1}"))
+                .unwrap_or_else(|| "–".into()),
             f3(u.final_train_loss),
             f3(u.final_test_loss)
         );

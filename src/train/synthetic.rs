@@ -46,8 +46,11 @@ impl Primitive {
             }
             Primitive::Box { c, h } => {
                 let q: Vec<f32> = (0..3).map(|a| (p[a] - c[a]).abs() - h[a]).collect();
-                let outside =
-                    q.iter().map(|v| v.max(0.0) * v.max(0.0)).sum::<f32>().sqrt();
+                let outside = q
+                    .iter()
+                    .map(|v| v.max(0.0) * v.max(0.0))
+                    .sum::<f32>()
+                    .sqrt();
                 outside + q[0].max(q[1]).max(q[2]).min(0.0)
             }
         }
@@ -57,27 +60,48 @@ impl Primitive {
 fn primitives(class: usize, rng: &mut Rng) -> Vec<Primitive> {
     let mid = COARSE_DIM as f32 / 2.0;
     let jitter = |s: f32, rng: &mut Rng| {
-        [mid + rng.range(-s, s), mid + rng.range(-s, s), mid + rng.range(-s, s)]
+        [
+            mid + rng.range(-s, s),
+            mid + rng.range(-s, s),
+            mid + rng.range(-s, s),
+        ]
     };
     match class {
         0 => {
-            let mut v = vec![Primitive::Sphere { c: jitter(1.5, rng), r: rng.range(6.0, 10.0) }];
+            let mut v = vec![Primitive::Sphere {
+                c: jitter(1.5, rng),
+                r: rng.range(6.0, 10.0),
+            }];
             if rng.chance(0.5) {
                 let mut c = jitter(1.0, rng);
                 c[1] += rng.range(5.0, 8.0);
-                v.push(Primitive::Sphere { c, r: rng.range(3.0, 5.0) });
+                v.push(Primitive::Sphere {
+                    c,
+                    r: rng.range(3.0, 5.0),
+                });
             }
             v
         }
         1 => vec![Primitive::Box {
             c: jitter(1.5, rng),
-            h: [rng.range(5.0, 10.0), rng.range(5.0, 10.0), rng.range(5.0, 10.0)],
+            h: [
+                rng.range(5.0, 10.0),
+                rng.range(5.0, 10.0),
+                rng.range(5.0, 10.0),
+            ],
         }],
         _ => {
             let axis = rng.int(0, 2) as usize;
-            let mut h = [rng.range(1.5, 3.0), rng.range(1.5, 3.0), rng.range(1.5, 3.0)];
+            let mut h = [
+                rng.range(1.5, 3.0),
+                rng.range(1.5, 3.0),
+                rng.range(1.5, 3.0),
+            ];
             h[axis] = rng.range(9.0, 12.0);
-            vec![Primitive::Box { c: jitter(1.0, rng), h }]
+            vec![Primitive::Box {
+                c: jitter(1.0, rng),
+                h,
+            }]
         }
     }
 }
@@ -210,7 +234,8 @@ mod tests {
         assert_eq!(m, back);
         assert_eq!(back.split(Split::Train).len(), 6);
         assert_eq!(back.scan_count(Split::Test), 6);
-        let g = crate::grid::io::read_grid(dir.path().join(&back.splits.train[0].scans[1])).unwrap();
+        let g =
+            crate::grid::io::read_grid(dir.path().join(&back.splits.train[0].scans[1])).unwrap();
         assert_eq!(g.dims(), [32, 32, 32]);
     }
 }

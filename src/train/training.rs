@@ -21,8 +21,8 @@ use super::checkpoint::{
 };
 use super::classify::{ClassifierSource, to_vec};
 use super::data::{
-    Batch, Sample, check_files, complete_samples, load_batch, permutation, random_shift, sample_input,
-    scan_samples,
+    Batch, Sample, check_files, complete_samples, load_batch, permutation, random_shift,
+    sample_input, scan_samples,
 };
 use super::models::{Classifier, ClassifierConfig, Epn, EpnConfig, EpnVariant};
 use crate::conventions::{COARSE_DIM, log_to_df};
@@ -97,7 +97,13 @@ fn tensor2(data: Vec<f32>, shape: [usize; 2], device: &Device) -> Tensor<2> {
 
 /// The EPN's loss on a batch (loaded with targets); `class_probs` is `n × n_classes`
 /// for the class variant.
-pub fn epn_loss(model: &Epn, batch: &Batch, class_probs: Option<&[f32]>, kind: LossKind, device: &Device) -> Tensor<1> {
+pub fn epn_loss(
+    model: &Epn,
+    batch: &Batch,
+    class_probs: Option<&[f32]>,
+    kind: LossKind,
+    device: &Device,
+) -> Tensor<1> {
     let pred = epn_forward(model, batch, class_probs, device);
     loss_of(pred, batch, kind, device)
 }
@@ -117,13 +123,21 @@ pub fn loss_of(pred: Tensor<5>, batch: &Batch, kind: LossKind, device: &Device) 
         }
         LossKind::SmoothL1 => {
             let small = diff.clone().clamp_max(1.0);
-            (small.clone() * small).mul_scalar(0.5).add(diff.sub_scalar(1.0).clamp_min(0.0)).mean()
+            (small.clone() * small)
+                .mul_scalar(0.5)
+                .add(diff.sub_scalar(1.0).clamp_min(0.0))
+                .mean()
         }
     }
 }
 
 /// The EPN's raw output `[n, 1, 32, 32, 32]` for a batch.
-pub fn epn_forward(model: &Epn, batch: &Batch, class_probs: Option<&[f32]>, device: &Device) -> Tensor<5> {
+pub fn epn_forward(
+    model: &Epn,
+    batch: &Batch,
+    class_probs: Option<&[f32]>,
+    device: &Device,
+) -> Tensor<5> {
     let n = batch.n;
     let d = COARSE_DIM;
     let input = tensor5(batch.input.clone(), [n, 2, d, d, d], device);
@@ -137,14 +151,20 @@ pub fn epn_forward(model: &Epn, batch: &Batch, class_probs: Option<&[f32]>, devi
 }
 
 /// The classifier's cross-entropy on a batch and its logits.
-pub fn classifier_loss(model: &Classifier, batch: &Batch, device: &Device) -> (Tensor<1>, Tensor<2>) {
+pub fn classifier_loss(
+    model: &Classifier,
+    batch: &Batch,
+    device: &Device,
+) -> (Tensor<1>, Tensor<2>) {
     let n = batch.n;
     let d = COARSE_DIM;
     let input = tensor5(batch.input.clone(), [n, 2, d, d, d], device);
     let out = model.forward(input);
     let labels: Vec<i64> = batch.classes.iter().map(|&c| c as i64).collect();
     let targets = Tensor::<1, Int>::from_data(TensorData::new(labels, [n]), device);
-    let loss = CrossEntropyLossConfig::new().init(device).forward(out.logits.clone(), targets);
+    let loss = CrossEntropyLossConfig::new()
+        .init(device)
+        .forward(out.logits.clone(), targets);
     (loss, out.logits)
 }
 
@@ -168,13 +188,19 @@ fn open_run(out: &Path, resume: bool, fresh: RunState) -> Result<(RunState, bool
     let exists = out.join(RUN_FILE).exists();
     if !resume {
         if exists {
-            bail!("{} already holds a run: pass --resume to continue it, or choose another --out", out.display());
+            bail!(
+                "{} already holds a run: pass --resume to continue it, or choose another --out",
+                out.display()
+            );
         }
         std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         return Ok((fresh, false));
     }
     if !exists {
-        bail!("--resume: {} holds no run ({RUN_FILE} missing)", out.display());
+        bail!(
+            "--resume: {} holds no run ({RUN_FILE} missing)",
+            out.display()
+        );
     }
     let mut saved = RunState::load(out)?;
     if saved.network != fresh.network {
@@ -186,13 +212,21 @@ fn open_run(out: &Path, resume: bool, fresh: RunState) -> Result<(RunState, bool
         );
     }
     let (a, b) = (&saved.options, &fresh.options);
-    if a.batch != b.batch || a.lr != b.lr || a.lr_step != b.lr_step || a.seed != b.seed || a.loss != b.loss || a.max_shift != b.max_shift {
+    if a.batch != b.batch
+        || a.lr != b.lr
+        || a.lr_step != b.lr_step
+        || a.seed != b.seed
+        || a.loss != b.loss
+        || a.max_shift != b.max_shift
+    {
         bail!("--resume: the options differ from the run's ({a:?}); only --epochs may change");
     }
     if saved.classes != fresh.classes {
         bail!("--resume: the dataset's classes differ from the run's");
     }
     saved.options.epochs = b.epochs;
+    // The dataset may have moved; the run continues on (and exports from) the given one.
+    saved.data_dir = fresh.data_dir;
     Ok((saved, true))
 }
 
@@ -224,8 +258,15 @@ fn run_loop<M: Module>(
     while state.next_epoch < o.epochs {
         let epoch = state.next_epoch;
         let lr = o.lr_at(epoch);
-        let perm = permutation(n_train, &mut Rng::derive(o.seed, &[SHUFFLE_KEY, epoch as u64]));
-        let pb = bar(per_epoch, format!("epoch {}/{}", epoch + 1, o.epochs), ctx.progress);
+        let perm = permutation(
+            n_train,
+            &mut Rng::derive(o.seed, &[SHUFFLE_KEY, epoch as u64]),
+        );
+        let pb = bar(
+            per_epoch,
+            format!("epoch {}/{}", epoch + 1, o.epochs),
+            ctx.progress,
+        );
         pb.set_position(state.next_batch as u64);
         let t0 = Instant::now();
         let mut done = 0usize;
@@ -251,13 +292,18 @@ fn run_loop<M: Module>(
             state.next_batch = b + 1;
             done += idx.len();
             let rate = done as f64 / t0.elapsed().as_secs_f64().max(1e-9);
-            pb.set_message(format!("loss {value:.4} | {rate:.1} samples/s | lr {lr:.1e}"));
+            pb.set_message(format!(
+                "loss {value:.4} | {rate:.1} samples/s | lr {lr:.1e}"
+            ));
             pb.inc(1);
             if b + 1 < per_epoch && ctx.deadline.is_some_and(|d| Instant::now() >= d) {
                 state.seconds += t0.elapsed().as_secs_f64();
                 save_tensors(ctx.out, &model, &optim)?;
                 state.save(ctx.out)?;
-                pb.abandon_with_message(format!("time budget reached after batch {}; resume with --resume", b + 1));
+                pb.abandon_with_message(format!(
+                    "time budget reached after batch {}; resume with --resume",
+                    b + 1
+                ));
                 return Ok(model);
             }
         }
@@ -308,29 +354,45 @@ fn fmt_opt(v: Option<f32>) -> String {
 fn load_manifest(data: &Path) -> Result<Manifest> {
     let m = Manifest::load(data)?;
     if m.resolution != COARSE_DIM {
-        bail!("{}: resolution {}, the networks train at 32³", data.display(), m.resolution);
+        bail!(
+            "{}: resolution {}, the networks train at 32³",
+            data.display(),
+            m.resolution
+        );
     }
     Ok(m)
 }
 
 fn abs_string(p: &Path) -> String {
-    std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf()).display().to_string()
+    std::fs::canonicalize(p)
+        .unwrap_or_else(|_| p.to_path_buf())
+        .display()
+        .to_string()
 }
 
 fn deadline(max_minutes: Option<f64>) -> Result<Option<Instant>> {
     match max_minutes {
         None => Ok(None),
-        Some(m) if m.is_finite() && m > 0.0 => Ok(Some(Instant::now() + Duration::from_secs_f64(m * 60.0))),
+        Some(m) if m.is_finite() && m > 0.0 => {
+            Ok(Some(Instant::now() + Duration::from_secs_f64(m * 60.0)))
+        }
         Some(m) => bail!("--max-minutes must be positive, got {m}"),
     }
 }
 
 /// Computes the class probabilities of `samples` (unshifted partial inputs).
-pub fn class_vectors(source: &ClassifierSource, samples: &[Sample], progress: bool) -> Result<Vec<f32>> {
+pub fn class_vectors(
+    source: &ClassifierSource,
+    samples: &[Sample],
+    progress: bool,
+) -> Result<Vec<f32>> {
     let pb = bar(samples.len(), "class vectors".into(), progress);
     let mut out = Vec::with_capacity(samples.len() * source.n_classes());
     for chunk in samples.chunks(16) {
-        let inputs: Vec<Vec<f32>> = chunk.iter().map(|s| sample_input(s, [0, 0, 0])).collect::<Result<_>>()?;
+        let inputs: Vec<Vec<f32>> = chunk
+            .iter()
+            .map(|s| sample_input(s, [0, 0, 0]))
+            .collect::<Result<_>>()?;
         for (p, _) in source.classify(&inputs)? {
             out.extend_from_slice(&p);
         }
@@ -341,7 +403,9 @@ pub fn class_vectors(source: &ClassifierSource, samples: &[Sample], progress: bo
 }
 
 fn gather_rows(table: &[f32], width: usize, rows: &[usize]) -> Vec<f32> {
-    rows.iter().flat_map(|&r| table[r * width..(r + 1) * width].iter().copied()).collect()
+    rows.iter()
+        .flat_map(|&r| table[r * width..(r + 1) * width].iter().copied())
+        .collect()
 }
 
 /// Evaluates an EPN (inference mode) on samples: mean loss and mean ℓ1@32³ over the
@@ -371,8 +435,14 @@ pub fn epn_test(
         batches += 1;
         for k in 0..b.n {
             let flags = b.input[k * INPUT_LEN + GRID_VOXELS..(k + 1) * INPUT_LEN].to_vec();
-            let gt: Vec<f32> = b.target[k * GRID_VOXELS..(k + 1) * GRID_VOXELS].iter().map(|&v| log_to_df(v)).collect();
-            let pr: Vec<f32> = pv[k * GRID_VOXELS..(k + 1) * GRID_VOXELS].iter().map(|&v| log_to_df(v)).collect();
+            let gt: Vec<f32> = b.target[k * GRID_VOXELS..(k + 1) * GRID_VOXELS]
+                .iter()
+                .map(|&v| log_to_df(v))
+                .collect();
+            let pr: Vec<f32> = pv[k * GRID_VOXELS..(k + 1) * GRID_VOXELS]
+                .iter()
+                .map(|&v| log_to_df(v))
+                .collect();
             let g = |v| Grid::from_vec([COARSE_DIM; 3], v).expect("32³");
             if let Some(e) = l1_error(&g(flags), &g(gt), &g(pr)) {
                 l1_sum += e as f64;
@@ -387,7 +457,12 @@ pub fn epn_test(
 }
 
 /// Evaluates a classifier (inference mode) on samples: mean cross-entropy and accuracy.
-pub fn classifier_test(model: &Classifier, samples: &[Sample], batch: usize, device: &Device) -> Result<(Option<f32>, Option<f32>)> {
+pub fn classifier_test(
+    model: &Classifier,
+    samples: &[Sample],
+    batch: usize,
+    device: &Device,
+) -> Result<(Option<f32>, Option<f32>)> {
     if samples.is_empty() {
         return Ok((None, None));
     }
@@ -406,7 +481,10 @@ pub fn classifier_test(model: &Classifier, samples: &[Sample], batch: usize, dev
             }
         }
     }
-    Ok((Some((loss_sum / batches as f64) as f32), Some(correct as f32 / samples.len() as f32)))
+    Ok((
+        Some((loss_sum / batches as f64) as f32),
+        Some(correct as f32 / samples.len() as f32),
+    ))
 }
 
 /// Trains (or resumes training) a 3D-EPN; returns the run's final state.
@@ -417,7 +495,11 @@ pub fn train_epn(run: &EpnRun) -> Result<RunState> {
         bail!("--width must be positive");
     }
     let n_classes = manifest.classes.len();
-    let config = EpnConfig { variant: run.variant, width: run.width, n_classes };
+    let config = EpnConfig {
+        variant: run.variant,
+        width: run.width,
+        n_classes,
+    };
     let mut options = run.options.clone();
     if run.variant.has_class_input() {
         let c = options.classifier.as_deref().context(
@@ -453,12 +535,18 @@ pub fn train_epn(run: &EpnRun) -> Result<RunState> {
         let path = PathBuf::from(state.options.classifier.as_deref().expect("set above"));
         let (source, names) = ClassifierSource::load(&path, &idev)?;
         if source.n_classes() != n_classes {
-            bail!("the classifier has {} classes, the dataset {n_classes}", source.n_classes());
+            bail!(
+                "the classifier has {} classes, the dataset {n_classes}",
+                source.n_classes()
+            );
         }
         if let Some(names) = names
             && names != manifest.classes
         {
-            bail!("the classifier's classes {names:?} differ from the dataset's {:?}", manifest.classes);
+            bail!(
+                "the classifier's classes {names:?} differ from the dataset's {:?}",
+                manifest.classes
+            );
         }
         (
             Some(class_vectors(&source, &train, run.progress)?),
@@ -476,7 +564,12 @@ pub fn train_epn(run: &EpnRun) -> Result<RunState> {
     } else {
         load_optimizer(None)?
     };
-    let ctx = LoopCtx { out: &run.out, device: device.clone(), deadline: deadline(run.max_minutes)?, progress: run.progress };
+    let ctx = LoopCtx {
+        out: &run.out,
+        device: device.clone(),
+        deadline: deadline(run.max_minutes)?,
+        progress: run.progress,
+    };
     let batch = state.options.batch;
     run_loop(
         &ctx,
@@ -502,7 +595,11 @@ pub fn train_classifier(run: &ClassifierRun) -> Result<RunState> {
     if run.width == 0 || run.embedding_dim == 0 {
         bail!("--width and --embedding must be positive");
     }
-    let config = ClassifierConfig { width: run.width, embedding_dim: run.embedding_dim, n_classes: manifest.classes.len() };
+    let config = ClassifierConfig {
+        width: run.width,
+        embedding_dim: run.embedding_dim,
+        n_classes: manifest.classes.len(),
+    };
     let mut options = run.options.clone();
     options.loss = None;
     options.classifier = None;
@@ -537,7 +634,12 @@ pub fn train_classifier(run: &ClassifierRun) -> Result<RunState> {
     } else {
         load_optimizer(None)?
     };
-    let ctx = LoopCtx { out: &run.out, device: device.clone(), deadline: deadline(run.max_minutes)?, progress: run.progress };
+    let ctx = LoopCtx {
+        out: &run.out,
+        device: device.clone(),
+        deadline: deadline(run.max_minutes)?,
+        progress: run.progress,
+    };
     let batch = state.options.batch;
     run_loop(
         &ctx,
@@ -607,7 +709,10 @@ mod tests {
         assert_eq!(a.history[1].lr, 5e-4);
         let b = train_epn(&run(&data, tmp.path().join("b"), 2)).unwrap();
         assert_eq!(a.step_losses, b.step_losses, "same seed, different losses");
-        assert_eq!(weights(&tmp.path().join("a")), weights(&tmp.path().join("b")));
+        assert_eq!(
+            weights(&tmp.path().join("a")),
+            weights(&tmp.path().join("b"))
+        );
 
         // Interrupted by the time budget after every batch, then resumed to the end.
         let c_dir = tmp.path().join("c");
@@ -626,7 +731,10 @@ mod tests {
         let c = RunState::load(&c_dir).unwrap();
         assert!(sessions >= 4, "{sessions} sessions");
         assert_eq!(c.step_losses, a.step_losses);
-        assert_eq!(c.history.iter().map(|h| h.train_loss).collect::<Vec<_>>(), a.history.iter().map(|h| h.train_loss).collect::<Vec<_>>());
+        assert_eq!(
+            c.history.iter().map(|h| h.train_loss).collect::<Vec<_>>(),
+            a.history.iter().map(|h| h.train_loss).collect::<Vec<_>>()
+        );
         assert_eq!(weights(&c_dir), weights(&tmp.path().join("a")));
 
         // Resume with more epochs continues; a different seed or variant is refused.
@@ -636,20 +744,42 @@ mod tests {
         assert_eq!((m.history.len(), m.steps), (3, 9));
         let mut bad = more.clone();
         bad.options.seed = 6;
-        assert!(train_epn(&bad).unwrap_err().to_string().contains("options differ"));
+        assert!(
+            train_epn(&bad)
+                .unwrap_err()
+                .to_string()
+                .contains("options differ")
+        );
         let mut bad = more.clone();
         bad.variant = EpnVariant::Plain;
-        assert!(train_epn(&bad).unwrap_err().to_string().contains("--resume"));
+        assert!(
+            train_epn(&bad)
+                .unwrap_err()
+                .to_string()
+                .contains("--resume")
+        );
         // A fresh run never overwrites one.
-        let e = train_epn(&run(&data, tmp.path().join("a"), 3)).unwrap_err().to_string();
+        let e = train_epn(&run(&data, tmp.path().join("a"), 3))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("already holds a run"), "{e}");
         let mut missing = run(&data, tmp.path().join("nothing"), 1);
         missing.resume = true;
-        assert!(train_epn(&missing).unwrap_err().to_string().contains("holds no run"));
+        assert!(
+            train_epn(&missing)
+                .unwrap_err()
+                .to_string()
+                .contains("holds no run")
+        );
         // The class variant needs a classifier.
         let mut cls = run(&data, tmp.path().join("cls"), 1);
         cls.variant = EpnVariant::UnetClass;
-        assert!(train_epn(&cls).unwrap_err().to_string().contains("--classifier"));
+        assert!(
+            train_epn(&cls)
+                .unwrap_err()
+                .to_string()
+                .contains("--classifier")
+        );
     }
 
     #[test]
@@ -659,7 +789,13 @@ mod tests {
         // One sample: target 0 everywhere, unknown mask on the first 10 voxels.
         let mut unknown = vec![0.0f32; v];
         unknown[..10].iter_mut().for_each(|u| *u = 1.0);
-        let batch = Batch { n: 1, input: vec![0.0; INPUT_LEN], target: vec![0.0; v], unknown, classes: vec![0] };
+        let batch = Batch {
+            n: 1,
+            input: vec![0.0; INPUT_LEN],
+            target: vec![0.0; v],
+            unknown,
+            classes: vec![0],
+        };
         // Prediction: 2 on the masked voxels, 0.5 elsewhere.
         let mut p = vec![0.5f32; v];
         p[..10].iter_mut().for_each(|x| *x = 2.0);
@@ -669,8 +805,18 @@ mod tests {
         let smooth: f32 = loss_of(pred(), &batch, LossKind::SmoothL1, &device).into_scalar();
         // 10 voxels at d = 2 → 1.5; the rest at d = 0.5 → 0.125.
         let expect = (10.0 * 1.5 + (v - 10) as f64 * 0.125) / v as f64;
-        assert!((smooth as f64 - expect).abs() < 1e-5, "{smooth} vs {expect}");
+        assert!(
+            (smooth as f64 - expect).abs() < 1e-5,
+            "{smooth} vs {expect}"
+        );
         assert_eq!(opts(1).lr_at(3), 1e-3 / 8.0);
-        assert_eq!(TrainOptions { lr_step: 0, ..opts(1) }.lr_at(50), 1e-3);
+        assert_eq!(
+            TrainOptions {
+                lr_step: 0,
+                ..opts(1)
+            }
+            .lr_at(50),
+            1e-3
+        );
     }
 }
