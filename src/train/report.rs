@@ -185,7 +185,11 @@ pub fn write_report(data: &Path, runs: &[PathBuf], out: &Path, progress: bool) -
             let db = embedding_db(&source, &train_complete, progress)?;
             let result = evaluate_classifier(&source, &test, &db, progress)?;
             classification.push(ClassificationRow {
-                method: format!("3D-CNN (w{}) on partial input", c.width),
+                method: format!(
+                    "3D-CNN (w{}, {} ep) on partial input",
+                    c.width,
+                    s.history.len()
+                ),
                 run: dir.display().to_string(),
                 result,
             });
@@ -204,10 +208,11 @@ pub fn write_report(data: &Path, runs: &[PathBuf], out: &Path, progress: bool) -
                 progress,
             )?;
             let label = format!(
-                "3D-{} (w{}, {})",
+                "3D-{} (w{}, {}, {} ep)",
                 c.variant.name().replacen("epn", "EPN", 1),
                 c.width,
-                loss_name(s.options.loss)
+                loss_name(s.options.loss),
+                s.history.len()
             );
             completion.push(row(
                 label.clone(),
