@@ -12,7 +12,7 @@ use shapecomplete::train::{onnx, report, synthetic, training};
 /// Train, export and evaluate the 3D-EPN and the 3D classifier on a dataset directory
 /// (a `manifest.json` with `.sdf` scans and `.df` targets at 32³).
 #[derive(Parser)]
-#[command(name = "shapecomplete-train", version, about)]
+#[command(name = "shapecomplete-train", version)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
