@@ -190,8 +190,30 @@ fn print_state(s: &shapecomplete::train::checkpoint::RunState, out: &std::path::
     }
 }
 
-fn main() -> Result<()> {
-    let cli = Cli::parse();
+/// The error and its causes on one line, skipping causes whose text an outer message
+/// already contains (many errors print their source themselves).
+fn describe(e: &anyhow::Error) -> String {
+    let mut out = String::new();
+    for cause in e.chain() {
+        let s = cause.to_string();
+        if !out.contains(&s) {
+            if !out.is_empty() {
+                out.push_str(": ");
+            }
+            out.push_str(&s);
+        }
+    }
+    out
+}
+
+fn main() {
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("error: {}", describe(&e));
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::TrainClassifier(a) => {
             let c = &a.common;
@@ -211,7 +233,10 @@ fn main() -> Result<()> {
         Command::TrainEpn(a) => {
             let c = &a.common;
             if a.classifier.is_some() && !a.variant.has_class_input() {
-                eprintln!("note: --classifier is only used by epn-unet-class; ignored for {}", a.variant);
+                eprintln!(
+                    "note: --classifier is only used by epn-unet-class; ignored for {}",
+                    a.variant
+                );
             }
             let run = training::EpnRun {
                 data: c.data.clone(),
