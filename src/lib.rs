@@ -4,8 +4,13 @@
 //! Each pipeline stage is a module with typed input and output; see `DESIGN.md` §7.
 
 pub mod conventions;
+pub mod dataset;
 pub mod grid;
 pub mod mesh;
+pub mod metrics;
+pub mod model;
 pub mod preview;
 pub mod rng;
 pub mod shapes;
+#[cfg(feature = "train")]
+pub mod train;
