@@ -5,6 +5,7 @@
 
 pub mod conventions;
 pub mod dataset;
+pub mod geometry;
 pub mod grid;
 pub mod mesh;
 pub mod metrics;

@@ -1,0 +1,852 @@
+//! Exact point–triangle distances and exact truncated unsigned distance fields.
+//!
+//! [`exact_df`] computes, for every voxel centre of a `dim³` grid over the object-frame
+//! cube `[0, 32]³`, the Euclidean distance to the nearest point of the mesh surface (not
+//! to a voxelisation of it), in voxel units of that grid, truncated at
+//! [`TRUNCATION`]: a value of exactly [`TRUNCATION`] means "at least that far".
+//!
+//! # Algorithm
+//!
+//! Only voxels inside a triangle's bounding box grown by the truncation radius can get
+//! a value below the truncation. Triangles are bucketed by the z-planes of voxels their
+//! grown boxes touch (a counting sort, so the buckets are deterministic), and the planes
+//! are processed in parallel with rayon, each owning its slice of the output and keeping
+//! the per-voxel minimum of squared distances. Within a plane, each triangle visits only
+//! the rows and the x-run of voxels that lie both within the truncation radius of its
+//! bounding box and within the truncation radius of its supporting plane; every voxel
+//! visited gets an exact distance.
+//!
+//! # Precision
+//!
+//! Inputs are `f32` and converted exactly to `f64`; all distance arithmetic runs in
+//! `f64`. The triangle test classifies the point with the edge half-spaces of the
+//! prism over the triangle (well conditioned even for needles and slivers), returns the
+//! plane distance inside the prism and the distance to the nearest offending edge
+//! segment outside it (Ericson, *Real-Time Collision Detection*, §5.1.5, gives the same
+//! closest points). Triangles with (numerically) zero area fall back to the distance to
+//! their three edge segments, which is exact for collinear or coincident corners.
+
+use rayon::prelude::*;
+
+use crate::conventions::{TRUNCATION, voxel_center, voxel_size};
+use crate::grid::Grid;
+use crate::mesh::{Mesh, MeshError};
+
+/// The largest resolution (voxels per side) [`exact_df`] accepts: 1024³ `f32` values are
+/// already 4 GiB.
+pub const MAX_DF_DIM: usize = 1024;
+
+/// Why a distance field could not be computed.
+#[derive(Debug, thiserror::Error)]
+pub enum ExactDfError {
+    /// The mesh failed [`Mesh::validate`].
+    #[error("cannot compute a distance field of an invalid mesh: {0}")]
+    InvalidMesh(#[from] MeshError),
+    /// The requested resolution is zero or larger than [`MAX_DF_DIM`].
+    #[error("distance field resolution {0} is out of range (1..={MAX_DF_DIM} voxels per side)")]
+    Resolution(usize),
+}
+
+/// Squared Euclidean distance from `p` to the closest point of the triangle `tri`
+/// (interior, edges and corners included).
+///
+/// Exact up to `f64` rounding of the `f32` inputs' arithmetic; robust for needles,
+/// slivers and fully degenerate triangles (collinear or coincident corners, where the
+/// triangle is the segment or point they span).
+pub fn point_triangle_distance_sq(p: [f32; 3], tri: &[[f32; 3]; 3]) -> f32 {
+    PreparedTriangle::new(tri).distance_sq(widen(p)) as f32
+}
+
+/// The exact unsigned distance field of `mesh` (object frame) on the `dim³` grid,
+/// in voxel units of that grid, truncated at [`TRUNCATION`].
+///
+/// Voxel `(i, j, k)` holds the distance from its centre
+/// ([`voxel_center`]`(dim, i, j, k)`) to the nearest triangle, divided by
+/// [`voxel_size`]`(dim)`; values at or above [`TRUNCATION`] are stored as exactly
+/// [`TRUNCATION`]. A mesh without triangles gives an all-[`TRUNCATION`] grid.
+///
+/// Fails when the mesh is invalid ([`Mesh::validate`]) or `dim` is not in
+/// `1..=`[`MAX_DF_DIM`].
+pub fn exact_df(mesh: &Mesh, dim: usize) -> Result<Grid<f32>, ExactDfError> {
+    check_dim(dim)?;
+    mesh.validate()?;
+    let tris = prepare(mesh);
+    Ok(df_of_prepared(&tris, dim))
+}
+
+/// [`exact_df`] at several resolutions (e.g. [`crate::conventions::LEVELS`]), in the
+/// order given. The mesh is validated and its triangles are prepared once.
+pub fn exact_df_levels(mesh: &Mesh, dims: &[usize]) -> Result<Vec<Grid<f32>>, ExactDfError> {
+    for &d in dims {
+        check_dim(d)?;
+    }
+    mesh.validate()?;
+    let tris = prepare(mesh);
+    Ok(dims.iter().map(|&d| df_of_prepared(&tris, d)).collect())
+}
+
+fn check_dim(dim: usize) -> Result<(), ExactDfError> {
+    if dim == 0 || dim > MAX_DF_DIM {
+        Err(ExactDfError::Resolution(dim))
+    } else {
+        Ok(())
+    }
+}
+
+fn prepare(mesh: &Mesh) -> Vec<PreparedTriangle> {
+    (0..mesh.triangle_count())
+        .into_par_iter()
+        .map(|i| PreparedTriangle::new(&mesh.triangle(i)))
+        .collect()
+}
+
+/// Margin, in voxels, by which every index range is widened so that rounding in the
+/// range computation never drops a voxel that is within the truncation radius.
+const RANGE_MARGIN: f64 = 1e-3;
+
+/// Per-level constants shared by all planes.
+struct Level {
+    dim: usize,
+    /// Object-frame coordinate of voxel centre `i` along any axis.
+    centres: Vec<f64>,
+    /// Truncation radius in object-frame units, and its square.
+    radius: f64,
+    radius_sq: f64,
+    /// Voxels per object-frame unit.
+    inv_size: f64,
+}
+
+impl Level {
+    fn new(dim: usize) -> Self {
+        let size = voxel_size(dim) as f64;
+        let radius = TRUNCATION as f64 * size;
+        Level {
+            dim,
+            centres: (0..dim)
+                .map(|i| voxel_center(dim, i, 0, 0)[0] as f64)
+                .collect(),
+            radius,
+            radius_sq: radius * radius,
+            inv_size: 1.0 / size,
+        }
+    }
+
+    /// Indices of the voxels whose centres may lie in `[lo, hi]` (object frame), widened
+    /// by [`RANGE_MARGIN`], clipped to the grid; `None` when empty.
+    #[inline]
+    fn index_range(&self, lo: f64, hi: f64) -> Option<(usize, usize)> {
+        let first = (lo * self.inv_size - 0.5 - RANGE_MARGIN).ceil().max(0.0);
+        let last = (hi * self.inv_size - 0.5 + RANGE_MARGIN)
+            .floor()
+            .min((self.dim - 1) as f64);
+        // `!(first <= last)` also rejects NaN.
+        if !(first <= last) {
+            return None;
+        }
+        Some((first as usize, last as usize))
+    }
+
+    /// Converts a stored squared object-frame distance to truncated voxel units.
+    #[inline]
+    fn to_voxels(&self, d2: f32) -> f32 {
+        if !d2.is_finite() {
+            return TRUNCATION;
+        }
+        let d = ((d2 as f64).sqrt() * self.inv_size) as f32;
+        if d >= TRUNCATION { TRUNCATION } else { d }
+    }
+}
+
+fn df_of_prepared(tris: &[PreparedTriangle], dim: usize) -> Grid<f32> {
+    let level = Level::new(dim);
+    let (offsets, bucket) = bucket_by_plane(tris, &level);
+    let plane_len = dim * dim;
+    let mut data = vec![f32::INFINITY; plane_len * dim];
+    data.par_chunks_mut(plane_len)
+        .enumerate()
+        .for_each(|(z, plane)| {
+            let members = &bucket[offsets[z]..offsets[z + 1]];
+            for &t in members {
+                splat_triangle(&tris[t as usize], z, plane, &level);
+            }
+            for v in plane.iter_mut() {
+                *v = level.to_voxels(*v);
+            }
+        });
+    Grid::from_vec([dim, dim, dim], data).expect("dim³ values for a dim³ grid")
+}
+
+/// Counting sort of triangle ids by the z-planes their grown bounding boxes touch:
+/// plane `z` holds `bucket[offsets[z]..offsets[z + 1]]`, in ascending triangle order.
+fn bucket_by_plane(tris: &[PreparedTriangle], level: &Level) -> (Vec<usize>, Vec<u32>) {
+    let ranges: Vec<Option<(usize, usize)>> = tris
+        .iter()
+        .map(|t| level.index_range(t.lo[2] - level.radius, t.hi[2] + level.radius))
+        .collect();
+    let mut offsets = vec![0usize; level.dim + 1];
+    for &(z0, z1) in ranges.iter().flatten() {
+        for z in z0..=z1 {
+            offsets[z + 1] += 1;
+        }
+    }
+    for z in 0..level.dim {
+        offsets[z + 1] += offsets[z];
+    }
+    let mut fill = offsets.clone();
+    let mut bucket = vec![0u32; offsets[level.dim]];
+    for (t, range) in ranges.iter().enumerate() {
+        if let Some((z0, z1)) = *range {
+            for z in z0..=z1 {
+                bucket[fill[z]] = t as u32;
+                fill[z] += 1;
+            }
+        }
+    }
+    (offsets, bucket)
+}
+
+/// Distance from `c` to the interval `[lo, hi]` (0 inside).
+#[inline]
+fn outside(c: f64, lo: f64, hi: f64) -> f64 {
+    (lo - c).max(c - hi).max(0.0)
+}
+
+/// Lowers the squared distances of plane `z` (x fastest, then y) to those of triangle
+/// `t`, for every voxel that can be within the truncation radius of it.
+fn splat_triangle(t: &PreparedTriangle, z: usize, plane: &mut [f32], level: &Level) {
+    let dim = level.dim;
+    let r2 = level.radius_sq;
+    let cz = level.centres[z];
+    let dz = outside(cz, t.lo[2], t.hi[2]);
+    let rem_z = r2 - dz * dz;
+    if rem_z <= 0.0 {
+        return;
+    }
+    let hz = rem_z.sqrt();
+    let Some((y0, y1)) = level.index_range(t.lo[1] - hz, t.hi[1] + hz) else {
+        return;
+    };
+    for y in y0..=y1 {
+        let cy = level.centres[y];
+        let dy = outside(cy, t.lo[1], t.hi[1]);
+        let rem = rem_z - dy * dy;
+        if rem <= 0.0 {
+            continue;
+        }
+        let hx = rem.sqrt();
+        let mut xlo = t.lo[0] - hx;
+        let mut xhi = t.hi[0] + hx;
+        if !t.degenerate {
+            // Signed distance to the supporting plane along the row:
+            // n·(p − a) = n.x (x − a.x) + k, which must lie in (−r, r).
+            let k = t.n[1] * (cy - t.a[1]) + t.n[2] * (cz - t.a[2]);
+            let nx = t.n[0];
+            if nx.abs() > 1e-12 {
+                let u = t.a[0] + (-level.radius - k) / nx;
+                let v = t.a[0] + (level.radius - k) / nx;
+                xlo = xlo.max(u.min(v));
+                xhi = xhi.min(u.max(v));
+            } else if k.abs() >= level.radius + 1e-9 {
+                continue;
+            }
+        }
+        let Some((x0, x1)) = level.index_range(xlo, xhi) else {
+            continue;
+        };
+        let row = &mut plane[y * dim..(y + 1) * dim];
+        for x in x0..=x1 {
+            let d2 = t.distance_sq([level.centres[x], cy, cz]);
+            if d2 < r2 {
+                let v = d2 as f32;
+                if v < row[x] {
+                    row[x] = v;
+                }
+            }
+        }
+    }
+}
+
+/// A triangle with everything the distance test needs precomputed in `f64`.
+#[derive(Debug, Clone)]
+struct PreparedTriangle {
+    a: [f64; 3],
+    ab: [f64; 3],
+    ac: [f64; 3],
+    bc: [f64; 3],
+    /// `1 / |edge|²` (0 for a zero-length edge).
+    inv_ab: f64,
+    inv_ac: f64,
+    inv_bc: f64,
+    /// Unit normal (zero when degenerate).
+    n: [f64; 3],
+    /// In-plane inward edge normals `n × edge` for AB, BC and CA: a point's projection
+    /// is inside the triangle iff its offsets from the edges dotted with these are ≥ 0.
+    m_ab: [f64; 3],
+    m_bc: [f64; 3],
+    m_ca: [f64; 3],
+    /// Bounding box.
+    lo: [f64; 3],
+    hi: [f64; 3],
+    /// Zero area (up to rounding): the distance is that to the three edge segments.
+    degenerate: bool,
+}
+
+/// A triangle counts as degenerate when twice its area is at most this fraction of its
+/// longest edge squared (its smallest height is then below `1e-10 ×` its longest edge,
+/// which bounds the error of measuring to the edges only, while the normal of any
+/// larger triangle is accurate to about `1e-6` rad in `f64`).
+const DEGENERATE_RATIO: f64 = 1e-10;
+
+impl PreparedTriangle {
+    fn new(tri: &[[f32; 3]; 3]) -> Self {
+        let a = widen(tri[0]);
+        let b = widen(tri[1]);
+        let c = widen(tri[2]);
+        let ab = sub(b, a);
+        let ac = sub(c, a);
+        let bc = sub(c, b);
+        let (lab, lac, lbc) = (dot(ab, ab), dot(ac, ac), dot(bc, bc));
+        let inv = |l: f64| if l > 0.0 { 1.0 / l } else { 0.0 };
+        let cr = cross(ab, ac);
+        let len = dot(cr, cr).sqrt();
+        let longest = lab.max(lac).max(lbc);
+        let degenerate = !(len > DEGENERATE_RATIO * longest);
+        let n = if degenerate {
+            [0.0; 3]
+        } else {
+            scale(cr, 1.0 / len)
+        };
+        let mut lo = [0.0; 3];
+        let mut hi = [0.0; 3];
+        for k in 0..3 {
+            lo[k] = a[k].min(b[k]).min(c[k]);
+            hi[k] = a[k].max(b[k]).max(c[k]);
+        }
+        PreparedTriangle {
+            a,
+            ab,
+            ac,
+            bc,
+            inv_ab: inv(lab),
+            inv_ac: inv(lac),
+            inv_bc: inv(lbc),
+            n,
+            m_ab: cross(n, ab),
+            m_bc: cross(n, bc),
+            m_ca: cross(n, scale(ac, -1.0)),
+            lo,
+            hi,
+            degenerate,
+        }
+    }
+
+    /// Squared distance from `p` to the triangle.
+    #[inline(always)]
+    fn distance_sq(&self, p: [f64; 3]) -> f64 {
+        let ap = sub(p, self.a);
+        let bp = sub(ap, self.ab);
+        if self.degenerate {
+            return segment_sq(ap, self.ab, self.inv_ab)
+                .min(segment_sq(ap, self.ac, self.inv_ac))
+                .min(segment_sq(bp, self.bc, self.inv_bc));
+        }
+        let e_ab = dot(ap, self.m_ab);
+        let e_bc = dot(bp, self.m_bc);
+        let e_ca = dot(ap, self.m_ca);
+        if e_ab >= 0.0 && e_bc >= 0.0 && e_ca >= 0.0 {
+            let h = dot(ap, self.n);
+            return h * h;
+        }
+        // Outside the prism: the closest point lies on an edge whose half-space the
+        // projection violates (for a convex polygon, the nearest boundary point of an
+        // outside point is on such an edge).
+        let mut best = f64::INFINITY;
+        if e_ab < 0.0 {
+            best = best.min(segment_sq(ap, self.ab, self.inv_ab));
+        }
+        if e_bc < 0.0 {
+            best = best.min(segment_sq(bp, self.bc, self.inv_bc));
+        }
+        if e_ca < 0.0 {
+            best = best.min(segment_sq(ap, self.ac, self.inv_ac));
+        }
+        best
+    }
+}
+
+/// Squared distance from a point at offset `d` from a segment's start to the segment
+/// `start + t·e, t ∈ [0, 1]`, with `inv_len_sq = 1/|e|²` (0 for a point segment).
+#[inline(always)]
+fn segment_sq(d: [f64; 3], e: [f64; 3], inv_len_sq: f64) -> f64 {
+    let t = (dot(d, e) * inv_len_sq).clamp(0.0, 1.0);
+    let q = [d[0] - t * e[0], d[1] - t * e[1], d[2] - t * e[2]];
+    dot(q, q)
+}
+
+#[inline(always)]
+fn widen(p: [f32; 3]) -> [f64; 3] {
+    [p[0] as f64, p[1] as f64, p[2] as f64]
+}
+
+#[inline(always)]
+fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline(always)]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+#[inline(always)]
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+#[inline(always)]
+fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::conventions::linear_index;
+    use crate::rng::Rng;
+
+    fn close(a: f32, b: f64, tol: f64) -> bool {
+        (a as f64 - b).abs() <= tol
+    }
+
+    /// Ericson's closest point on a triangle (RTCD §5.1.5), in f64, as an independent
+    /// reference for well-shaped triangles.
+    fn ericson_sq(p: [f32; 3], t: &[[f32; 3]; 3]) -> f64 {
+        let (p, a, b, c) = (widen(p), widen(t[0]), widen(t[1]), widen(t[2]));
+        let ab = sub(b, a);
+        let ac = sub(c, a);
+        let ap = sub(p, a);
+        let d1 = dot(ab, ap);
+        let d2 = dot(ac, ap);
+        let dist = |q: [f64; 3]| {
+            let d = sub(p, q);
+            dot(d, d)
+        };
+        let along =
+            |o: [f64; 3], e: [f64; 3], s: f64| [o[0] + s * e[0], o[1] + s * e[1], o[2] + s * e[2]];
+        if d1 <= 0.0 && d2 <= 0.0 {
+            return dist(a);
+        }
+        let bp = sub(p, b);
+        let d3 = dot(ab, bp);
+        let d4 = dot(ac, bp);
+        if d3 >= 0.0 && d4 <= d3 {
+            return dist(b);
+        }
+        let vc = d1 * d4 - d3 * d2;
+        if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+            return dist(along(a, ab, d1 / (d1 - d3)));
+        }
+        let cp = sub(p, c);
+        let d5 = dot(ab, cp);
+        let d6 = dot(ac, cp);
+        if d6 >= 0.0 && d5 <= d6 {
+            return dist(c);
+        }
+        let vb = d5 * d2 - d1 * d6;
+        if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+            return dist(along(a, ac, d2 / (d2 - d6)));
+        }
+        let va = d3 * d6 - d5 * d4;
+        if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+            let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+            return dist(along(b, sub(c, b), w));
+        }
+        let denom = 1.0 / (va + vb + vc);
+        let (v, w) = (vb * denom, vc * denom);
+        dist([
+            a[0] + ab[0] * v + ac[0] * w,
+            a[1] + ab[1] * v + ac[1] * w,
+            a[2] + ab[2] * v + ac[2] * w,
+        ])
+    }
+
+    #[test]
+    fn point_triangle_regions_by_hand() {
+        let t = [[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [0.0, 4.0, 0.0]];
+        let cases: [([f32; 3], f64); 9] = [
+            ([1.0, 1.0, 3.0], 9.0),   // face, above
+            ([1.0, 2.0, -2.5], 6.25), // face, below
+            ([1.0, 1.0, 0.0], 0.0),   // on the face
+            ([-1.0, -2.0, 2.0], 9.0), // vertex a
+            ([6.0, -1.0, 0.0], 5.0),  // vertex b
+            ([-1.0, 6.0, 1.0], 6.0),  // vertex c
+            ([2.0, -3.0, 4.0], 25.0), // edge ab
+            ([-2.0, 1.0, 0.0], 4.0),  // edge ca
+            ([3.0, 3.0, 1.0], 3.0),   // edge bc: closest (2, 2, 0)
+        ];
+        for (p, want) in cases {
+            let got = point_triangle_distance_sq(p, &t);
+            assert!(close(got, want, 1e-6), "{p:?}: {got} != {want}");
+            // The winding must not matter.
+            let flipped = [t[0], t[2], t[1]];
+            assert!(close(point_triangle_distance_sq(p, &flipped), want, 1e-6));
+        }
+        // A tilted triangle: the plane x + y + z = 3 through its corners.
+        let tilted = [[3.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, 3.0]];
+        let got = point_triangle_distance_sq([2.0, 2.0, 2.0], &tilted);
+        assert!(close(got, 3.0, 1e-6), "{got}"); // (6 − 3)² / 3
+    }
+
+    #[test]
+    fn point_triangle_degenerate_cases() {
+        // Collinear corners: the segment [0, 5] on the x axis.
+        let line = [[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [5.0, 0.0, 0.0]];
+        assert!(close(
+            point_triangle_distance_sq([4.0, 3.0, 0.0], &line),
+            9.0,
+            1e-6
+        ));
+        assert!(close(
+            point_triangle_distance_sq([7.0, 0.0, 0.0], &line),
+            4.0,
+            1e-6
+        ));
+        assert!(close(
+            point_triangle_distance_sq([-1.0, 0.0, 1.0], &line),
+            2.0,
+            1e-6
+        ));
+        // All corners equal: a point.
+        let point = [[1.0, 2.0, 3.0]; 3];
+        assert!(close(
+            point_triangle_distance_sq([1.0, 2.0, 5.0], &point),
+            4.0,
+            1e-6
+        ));
+        // Two corners equal: a segment.
+        let seg = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 2.0]];
+        assert!(close(
+            point_triangle_distance_sq([1.0, 0.0, 1.0], &seg),
+            1.0,
+            1e-6
+        ));
+        assert!(close(
+            point_triangle_distance_sq([0.0, 3.0, -4.0], &seg),
+            25.0,
+            1e-6
+        ));
+        for t in [line, point, seg] {
+            assert!(point_triangle_distance_sq([9.0, -3.0, 0.5], &t).is_finite());
+        }
+    }
+
+    #[test]
+    fn point_triangle_needles_and_slivers() {
+        // Needle: long, with a short edge at b–c.
+        let needle = [[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [10.0, 1e-4, 0.0]];
+        assert!(close(
+            point_triangle_distance_sq([5.0, -1.0, 0.0], &needle),
+            1.0,
+            1e-6
+        ));
+        let want = ((10.0f64 - 5e-4) / (100.0f64 + 1e-8).sqrt()).powi(2);
+        assert!(close(
+            point_triangle_distance_sq([5.0, 1.0, 0.0], &needle),
+            want,
+            1e-6
+        ));
+        assert!(close(
+            point_triangle_distance_sq([5.0, 2e-5, 0.3], &needle),
+            0.09,
+            1e-6
+        ));
+        assert!(close(
+            point_triangle_distance_sq([12.0, 0.0, 0.0], &needle),
+            4.0,
+            1e-6
+        ));
+        // Sliver: nearly collinear, one angle close to 180°.
+        let sliver = [[0.0, 0.0, 0.0], [10.0, 0.0, 0.0], [5.0, 1e-6, 0.0]];
+        assert!(close(
+            point_triangle_distance_sq([5.0, 0.0, 2.0], &sliver),
+            4.0,
+            1e-6
+        ));
+        assert!(close(
+            point_triangle_distance_sq([12.0, 0.0, 0.0], &sliver),
+            4.0,
+            1e-6
+        ));
+        assert!(close(
+            point_triangle_distance_sq([-3.0, 4.0, 0.0], &sliver),
+            25.0,
+            1e-5
+        ));
+        assert!(close(
+            point_triangle_distance_sq([5.0, 3.0, 4.0], &sliver),
+            25.0,
+            1e-4
+        ));
+        // A point in the sliver's plane far beyond its tip along the common line.
+        assert!(close(
+            point_triangle_distance_sq([30.0, 0.0, 0.0], &sliver),
+            400.0,
+            1e-3
+        ));
+    }
+
+    #[test]
+    fn point_triangle_matches_ericson_on_random_triangles() {
+        let mut rng = Rng::new(11);
+        let mut worst = 0.0f64;
+        for _ in 0..20_000 {
+            let mut v = || {
+                [
+                    rng.range(-5.0, 5.0),
+                    rng.range(-5.0, 5.0),
+                    rng.range(-5.0, 5.0),
+                ]
+            };
+            let t = [v(), v(), v()];
+            let p = v();
+            let want = ericson_sq(p, &t);
+            let got = point_triangle_distance_sq(p, &t) as f64;
+            worst = worst.max((got - want).abs() / want.max(1.0));
+        }
+        assert!(worst < 1e-6, "worst relative difference {worst}");
+    }
+
+    fn brute_force(mesh: &Mesh, dim: usize) -> Grid<f32> {
+        let size = voxel_size(dim) as f64;
+        let mut g = Grid::cube(dim, 0.0f32);
+        for z in 0..dim {
+            for y in 0..dim {
+                for x in 0..dim {
+                    let c = voxel_center(dim, x, y, z);
+                    let d2 = (0..mesh.triangle_count())
+                        .map(|t| point_triangle_distance_sq(c, &mesh.triangle(t)))
+                        .fold(f32::INFINITY, f32::min);
+                    let d = ((d2 as f64).sqrt() / size) as f32;
+                    *g.get_mut(x, y, z) = d.min(TRUNCATION);
+                }
+            }
+        }
+        g
+    }
+
+    fn max_abs_diff(a: &Grid<f32>, b: &Grid<f32>) -> f32 {
+        assert_eq!(a.dims(), b.dims());
+        a.data()
+            .iter()
+            .zip(b.data())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f32::max)
+    }
+
+    fn tilted_triangle() -> Mesh {
+        let mut m = Mesh::new();
+        let a = m.push_vertex([5.3, 7.1, 9.2]);
+        let b = m.push_vertex([24.7, 11.0, 13.9]);
+        let c = m.push_vertex([12.2, 26.3, 21.5]);
+        m.push_triangle(a, b, c);
+        m
+    }
+
+    fn box_mesh(lo: [f32; 3], hi: [f32; 3]) -> Mesh {
+        let mut m = Mesh::new();
+        for i in 0..8 {
+            m.push_vertex([
+                if i & 1 == 0 { lo[0] } else { hi[0] },
+                if i & 2 == 0 { lo[1] } else { hi[1] },
+                if i & 4 == 0 { lo[2] } else { hi[2] },
+            ]);
+        }
+        let faces = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
+        for f in faces {
+            m.push_triangle(f[0], f[1], f[2]);
+            m.push_triangle(f[0], f[2], f[3]);
+        }
+        m
+    }
+
+    /// Triangles of mixed sizes (tiny to larger than the cube), some reaching outside
+    /// the cube, plus degenerate ones.
+    fn triangle_soup(seed: u64, count: usize) -> Mesh {
+        let mut rng = Rng::new(seed);
+        let mut m = Mesh::new();
+        for _ in 0..count {
+            let centre = [
+                rng.range(-2.0, 34.0),
+                rng.range(-2.0, 34.0),
+                rng.range(-2.0, 34.0),
+            ];
+            let spread = *rng.pick(&[0.05f32, 1.0, 4.0, 20.0]);
+            let base = m.vertex_count() as u32;
+            for _ in 0..3 {
+                m.push_vertex([
+                    centre[0] + spread * rng.range(-1.0, 1.0),
+                    centre[1] + spread * rng.range(-1.0, 1.0),
+                    centre[2] + spread * rng.range(-1.0, 1.0),
+                ]);
+            }
+            m.push_triangle(base, base + 1, base + 2);
+        }
+        // Collinear corners and a repeated corner.
+        let a = m.push_vertex([10.0, 12.5, 14.0]);
+        let b = m.push_vertex([14.0, 14.5, 15.0]);
+        let c = m.push_vertex([22.0, 18.5, 17.0]);
+        m.push_triangle(a, b, c);
+        m.push_triangle(a, a, c);
+        m
+    }
+
+    #[test]
+    fn exact_df_matches_brute_force() {
+        let meshes = [
+            ("tilted triangle", tilted_triangle()),
+            ("box", box_mesh([8.2, 10.1, 6.7], [22.9, 19.4, 25.3])),
+            ("soup", triangle_soup(7, 40)),
+        ];
+        for (name, mesh) in &meshes {
+            for dim in [16, 21, 32] {
+                let fast = exact_df(mesh, dim).unwrap();
+                let slow = brute_force(mesh, dim);
+                let diff = max_abs_diff(&fast, &slow);
+                assert!(diff < 1e-4, "{name} at {dim}³: max |diff| {diff}");
+                let near = fast.data().iter().filter(|&&v| v < TRUNCATION).count();
+                assert!(near > 0, "{name} at {dim}³ has no voxel near the surface");
+            }
+        }
+    }
+
+    #[test]
+    fn truncation_is_exact_far_away() {
+        let mut mesh = Mesh::new();
+        let a = mesh.push_vertex([2.0, 2.0, 2.0]);
+        let b = mesh.push_vertex([6.0, 2.0, 2.0]);
+        let c = mesh.push_vertex([2.0, 6.0, 2.5]);
+        mesh.push_triangle(a, b, c);
+        let g = exact_df(&mesh, 32).unwrap();
+        let slow = brute_force(&mesh, 32);
+        for (i, (&v, &w)) in g.data().iter().zip(slow.data()).enumerate() {
+            assert!(v <= TRUNCATION && v >= 0.0);
+            if w >= TRUNCATION {
+                assert_eq!(v, TRUNCATION, "voxel {i}");
+            }
+        }
+        assert_eq!(*g.get(31, 31, 31), TRUNCATION);
+        assert_eq!(*g.get(20, 3, 2), TRUNCATION);
+        // Centre (2.5, 2.5, 2.5) is 0.5 − (small tilt) above the plane through z ≈ 2.
+        let v = *g.get(2, 2, 2);
+        assert!(v > 0.3 && v < 0.5, "{v}");
+        // (9.5, 2.5, 2.5) is 3.57 from the nearest corner (6, 2, 2); (8.5, 2.5, 2.5) 2.6.
+        assert_eq!(*g.get(9, 2, 2), TRUNCATION);
+        assert!(*g.get(8, 2, 2) < TRUNCATION);
+    }
+
+    #[test]
+    fn empty_and_invalid_meshes() {
+        let empty = Mesh::new();
+        let g = exact_df(&empty, 16).unwrap();
+        assert_eq!(g.dims(), [16, 16, 16]);
+        assert!(g.data().iter().all(|&v| v == TRUNCATION));
+
+        let mut bad = tilted_triangle();
+        bad.triangles.push([0, 1, 9]);
+        assert!(matches!(
+            exact_df(&bad, 16),
+            Err(ExactDfError::InvalidMesh(_))
+        ));
+        let mut nan = tilted_triangle();
+        nan.positions[1][2] = f32::NAN;
+        assert!(matches!(
+            exact_df(&nan, 16),
+            Err(ExactDfError::InvalidMesh(_))
+        ));
+        assert!(matches!(
+            exact_df(&empty, 0),
+            Err(ExactDfError::Resolution(0))
+        ));
+        assert!(matches!(
+            exact_df_levels(&empty, &[32, MAX_DF_DIM + 1]),
+            Err(ExactDfError::Resolution(_))
+        ));
+        let msg = exact_df(&bad, 16).unwrap_err().to_string();
+        assert!(msg.contains("vertex 9"), "{msg}");
+    }
+
+    /// A square in the plane z = x + 1 that spans the whole cube.
+    fn slanted_plane() -> Mesh {
+        let mut m = Mesh::new();
+        let a = m.push_vertex([-10.0, -10.0, -9.0]);
+        let b = m.push_vertex([42.0, -10.0, 43.0]);
+        let c = m.push_vertex([42.0, 42.0, 43.0]);
+        let d = m.push_vertex([-10.0, 42.0, -9.0]);
+        m.push_triangle(a, b, c);
+        m.push_triangle(a, c, d);
+        m
+    }
+
+    #[test]
+    fn finer_levels_measure_in_their_own_voxels() {
+        // The distance to the plane z = x + 1 is |z − x − 1| / √2; the 32³ centre
+        // (i + .5, j + .5, k + .5) and the 64³ centre of voxel (2i, 2j, 2k), at
+        // (i + .25, j + .25, k + .25), are the same distance from it, which is twice as
+        // many 64³ voxels as 32³ voxels.
+        let mesh = slanted_plane();
+        let levels = exact_df_levels(&mesh, &[32, 64, 128]).unwrap();
+        let (g32, g64, g128) = (&levels[0], &levels[1], &levels[2]);
+        let mut compared = 0;
+        for k in 0..32 {
+            for j in 0..32 {
+                for i in 0..32 {
+                    let want = ((k as f64 - i as f64 - 1.0).abs() / 2f64.sqrt()) as f32;
+                    let d32 = *g32.get(i, j, k);
+                    let d64 = *g64.get(2 * i, 2 * j, 2 * k);
+                    let d128 = *g128.get(4 * i, 4 * j, 4 * k);
+                    assert!(
+                        (d32 - want.min(3.0)).abs() < 1e-5,
+                        "{i} {j} {k}: {d32} vs {want}"
+                    );
+                    assert!(
+                        (d64 - (2.0 * d32).min(3.0)).abs() < 1e-5,
+                        "{d64} vs 2·{d32}"
+                    );
+                    assert!(
+                        (d128 - (4.0 * d32).min(3.0)).abs() < 1e-5,
+                        "{d128} vs 4·{d32}"
+                    );
+                    if d64 < 3.0 && d64 > 0.0 {
+                        compared += 1;
+                    }
+                }
+            }
+        }
+        assert!(compared > 1000, "{compared}");
+    }
+
+    #[test]
+    fn levels_equal_single_calls() {
+        let mesh = box_mesh([4.0, 5.0, 6.0], [20.0, 27.0, 13.5]);
+        let levels = exact_df_levels(&mesh, &[16, 32, 48]).unwrap();
+        for (g, dim) in levels.iter().zip([16, 32, 48]) {
+            assert_eq!(g, &exact_df(&mesh, dim).unwrap());
+        }
+        // The 16³ centre of voxel (4, 3, 6) is (9, 7, 13), inside the box; its nearest
+        // face is z = 13.5, 0.5 away: 0.25 voxels of 16³.
+        let g16 = &levels[0];
+        let i = linear_index([16; 3], 4, 3, 6);
+        assert!((g16.data()[i] - 0.25).abs() < 1e-6, "{}", g16.data()[i]);
+    }
+}

@@ -1,0 +1,10 @@
+//! Geometry on triangle meshes in the object frame (see [`crate::conventions`]).
+//!
+//! * [`distance`]: exact point–triangle distances and the exact truncated unsigned
+//!   distance field of a mesh on the grid of any pyramid level.
+
+pub mod distance;
+
+pub use distance::{
+    ExactDfError, MAX_DF_DIM, exact_df, exact_df_levels, point_triangle_distance_sq,
+};
