@@ -28,7 +28,7 @@
 
 use rayon::prelude::*;
 
-use crate::conventions::{TRUNCATION, voxel_center, voxel_size};
+use crate::conventions::{FRAME_SIZE, TRUNCATION, voxel_center, voxel_size};
 use crate::grid::Grid;
 use crate::mesh::{Mesh, MeshError};
 
@@ -70,19 +70,19 @@ pub fn point_triangle_distance_sq(p: [f32; 3], tri: &[[f32; 3]; 3]) -> f32 {
 pub fn exact_df(mesh: &Mesh, dim: usize) -> Result<Grid<f32>, ExactDfError> {
     check_dim(dim)?;
     mesh.validate()?;
-    let tris = prepare(mesh);
-    Ok(df_of_prepared(&tris, dim))
+    Ok(PreparedMesh::new(mesh).df(dim))
 }
 
 /// [`exact_df`] at several resolutions (e.g. [`crate::conventions::LEVELS`]), in the
-/// order given. The mesh is validated and its triangles are prepared once.
+/// order given. The mesh is validated, and its triangles prepared and organised in a
+/// hierarchy, once.
 pub fn exact_df_levels(mesh: &Mesh, dims: &[usize]) -> Result<Vec<Grid<f32>>, ExactDfError> {
     for &d in dims {
         check_dim(d)?;
     }
     mesh.validate()?;
-    let tris = prepare(mesh);
-    Ok(dims.iter().map(|&d| df_of_prepared(&tris, d)).collect())
+    let prepared = PreparedMesh::new(mesh);
+    Ok(dims.iter().map(|&d| prepared.df(d)).collect())
 }
 
 fn check_dim(dim: usize) -> Result<(), ExactDfError> {
@@ -93,27 +93,209 @@ fn check_dim(dim: usize) -> Result<(), ExactDfError> {
     }
 }
 
-fn prepare(mesh: &Mesh) -> Vec<PreparedTriangle> {
-    (0..mesh.triangle_count())
-        .into_par_iter()
-        .map(|i| PreparedTriangle::new(&mesh.triangle(i)))
-        .collect()
-}
+/// Clusters are the largest hierarchy nodes whose bounding box is at most this many
+/// voxels on its longest side (and that hold at most [`MAX_CLUSTER`] triangles); a
+/// voxel tests a cluster's triangles only when the cluster's box is nearer than its
+/// current minimum.
+const CLUSTER_EXTENT_VOXELS: f64 = 2.0;
+/// The most triangles a cluster holds.
+const MAX_CLUSTER: u32 = 16;
 
 /// Margin, in voxels, by which every index range is widened so that rounding in the
 /// range computation never drops a voxel that is within the truncation radius.
 const RANGE_MARGIN: f64 = 1e-3;
+
+/// The triangles of a mesh, prepared for distance tests, in Morton order of their
+/// centroids, with a binary hierarchy of bounding boxes over them.
+struct PreparedMesh {
+    tris: Vec<PreparedTriangle>,
+    /// Depth-first; `nodes[0]` is the root (when there are triangles).
+    nodes: Vec<Node>,
+}
+
+/// A node of the hierarchy: triangles `first..first + count`, their bounding box, and
+/// (when `count > 1`) two children.
+#[derive(Debug, Clone)]
+struct Node {
+    lo: [f64; 3],
+    hi: [f64; 3],
+    first: u32,
+    count: u32,
+    children: [u32; 2],
+}
+
+impl PreparedMesh {
+    fn new(mesh: &Mesh) -> Self {
+        let Some((lo, hi)) = mesh.bounds() else {
+            return PreparedMesh {
+                tris: Vec::new(),
+                nodes: Vec::new(),
+            };
+        };
+        // Morton cells over the mesh's box, clipped to the object cube grown by the
+        // coarse truncation (far-away triangles share the border cells).
+        let margin = TRUNCATION as f64 * voxel_size(crate::conventions::COARSE_DIM) as f64;
+        let mut origin = [0.0f64; 3];
+        let mut scale = [0.0f64; 3];
+        for a in 0..3 {
+            let (mut l, mut h) = (lo[a] as f64, hi[a] as f64);
+            let (cl, ch) = (fmax(l, -margin), fmin(h, FRAME_SIZE as f64 + margin));
+            if cl < ch {
+                (l, h) = (cl, ch);
+            }
+            origin[a] = l;
+            scale[a] = if h > l { 1023.0 / (h - l) } else { 0.0 };
+        }
+        let mut keyed: Vec<(u32, u32)> = (0..mesh.triangle_count())
+            .into_par_iter()
+            .map(|i| {
+                let t = mesh.triangle(i);
+                let mut cell = [0u32; 3];
+                for a in 0..3 {
+                    let c = (t[0][a] as f64 + t[1][a] as f64 + t[2][a] as f64) / 3.0;
+                    cell[a] = ((c - origin[a]) * scale[a]).clamp(0.0, 1023.0) as u32;
+                }
+                (morton3(cell), i as u32)
+            })
+            .collect();
+        keyed.par_sort_unstable();
+        let tris: Vec<PreparedTriangle> = keyed
+            .par_iter()
+            .map(|&(_, i)| PreparedTriangle::new(&mesh.triangle(i as usize)))
+            .collect();
+        let codes: Vec<u32> = keyed.iter().map(|&(c, _)| c).collect();
+        let mut nodes = Vec::with_capacity(2 * tris.len());
+        build_node(&mut nodes, &tris, &codes, 0, tris.len());
+        PreparedMesh { tris, nodes }
+    }
+
+    /// The hierarchy cut for one level: nodes that are single triangles, or whose box is
+    /// at most `max_extent` on its longest side and that hold at most [`MAX_CLUSTER`]
+    /// triangles.
+    fn clusters(&self, max_extent: f64) -> Vec<u32> {
+        let mut out = Vec::new();
+        if self.nodes.is_empty() {
+            return out;
+        }
+        let mut stack = vec![0u32];
+        while let Some(i) = stack.pop() {
+            let n = &self.nodes[i as usize];
+            let extent = (0..3).map(|a| n.hi[a] - n.lo[a]).fold(0.0, f64::max);
+            if n.count == 1 || (n.count <= MAX_CLUSTER && extent <= max_extent) {
+                out.push(i);
+            } else {
+                stack.push(n.children[1]);
+                stack.push(n.children[0]);
+            }
+        }
+        out
+    }
+
+    fn df(&self, dim: usize) -> Grid<f32> {
+        let level = Level::new(dim);
+        let clusters = self.clusters(CLUSTER_EXTENT_VOXELS * level.size);
+        let (offsets, bucket) = bucket_by_plane(&self.nodes, &clusters, &level);
+        let plane_len = dim * dim;
+        let mut data = vec![f32::INFINITY; plane_len * dim];
+        data.par_chunks_mut(plane_len)
+            .enumerate()
+            .for_each(|(z, plane)| {
+                for &c in &bucket[offsets[z]..offsets[z + 1]] {
+                    let node = &self.nodes[c as usize];
+                    let tris = &self.tris[node.first as usize..(node.first + node.count) as usize];
+                    if let [t] = tris {
+                        splat_triangle(t, z, plane, &level);
+                    } else {
+                        splat_cluster(node, tris, z, plane, &level);
+                    }
+                }
+                for v in plane.iter_mut() {
+                    *v = level.to_voxels(*v);
+                }
+            });
+        Grid::from_vec([dim, dim, dim], data).expect("dim³ values for a dim³ grid")
+    }
+}
+
+/// Builds the subtree over `tris[first..end]` (Morton codes `codes`), splitting at the
+/// highest bit in which the range's codes differ (in the middle where all are equal),
+/// and returns its index.
+fn build_node(
+    nodes: &mut Vec<Node>,
+    tris: &[PreparedTriangle],
+    codes: &[u32],
+    first: usize,
+    end: usize,
+) -> u32 {
+    let index = nodes.len();
+    if end - first == 1 {
+        let t = &tris[first];
+        nodes.push(Node {
+            lo: t.lo,
+            hi: t.hi,
+            first: first as u32,
+            count: 1,
+            children: [0; 2],
+        });
+        return index as u32;
+    }
+    nodes.push(Node {
+        lo: [0.0; 3],
+        hi: [0.0; 3],
+        first: 0,
+        count: 0,
+        children: [0; 2],
+    });
+    let (a, b) = (codes[first], codes[end - 1]);
+    let split = if a == b {
+        (first + end) / 2
+    } else {
+        let bit = 31 - (a ^ b).leading_zeros();
+        first + codes[first..end].partition_point(|&c| (c >> bit) & 1 == 0)
+    };
+    let left = build_node(nodes, tris, codes, first, split);
+    let right = build_node(nodes, tris, codes, split, end);
+    let (l, r) = (&nodes[left as usize], &nodes[right as usize]);
+    let mut lo = [0.0; 3];
+    let mut hi = [0.0; 3];
+    for k in 0..3 {
+        lo[k] = l.lo[k].min(r.lo[k]);
+        hi[k] = l.hi[k].max(r.hi[k]);
+    }
+    nodes[index] = Node {
+        lo,
+        hi,
+        first: first as u32,
+        count: (end - first) as u32,
+        children: [left, right],
+    };
+    index as u32
+}
+
+/// Interleaves the low 10 bits of three coordinates (x lowest).
+fn morton3(c: [u32; 3]) -> u32 {
+    fn spread(v: u32) -> u32 {
+        let mut v = v & 0x3ff;
+        v = (v | (v << 16)) & 0x0300_00ff;
+        v = (v | (v << 8)) & 0x0300_f00f;
+        v = (v | (v << 4)) & 0x030c_30c3;
+        v = (v | (v << 2)) & 0x0924_9249;
+        v
+    }
+    spread(c[0]) | (spread(c[1]) << 1) | (spread(c[2]) << 2)
+}
 
 /// Per-level constants shared by all planes.
 struct Level {
     dim: usize,
     /// Object-frame coordinate of voxel centre `i` along any axis.
     centres: Vec<f64>,
+    /// Voxel size in object-frame units, and its inverse.
+    size: f64,
+    inv_size: f64,
     /// Truncation radius in object-frame units, and its square.
     radius: f64,
     radius_sq: f64,
-    /// Voxels per object-frame unit.
-    inv_size: f64,
 }
 
 impl Level {
@@ -125,9 +307,10 @@ impl Level {
             centres: (0..dim)
                 .map(|i| voxel_center(dim, i, 0, 0)[0] as f64)
                 .collect(),
+            size,
+            inv_size: 1.0 / size,
             radius,
             radius_sq: radius * radius,
-            inv_size: 1.0 / size,
         }
     }
 
@@ -135,15 +318,15 @@ impl Level {
     /// by [`RANGE_MARGIN`], clipped to the grid; `None` when empty.
     #[inline]
     fn index_range(&self, lo: f64, hi: f64) -> Option<(usize, usize)> {
-        let first = (lo * self.inv_size - 0.5 - RANGE_MARGIN).ceil().max(0.0);
-        let last = (hi * self.inv_size - 0.5 + RANGE_MARGIN)
-            .floor()
-            .min((self.dim - 1) as f64);
-        // `!(first <= last)` also rejects NaN.
-        if !(first <= last) {
+        let first = ceil_clamped(lo * self.inv_size - 0.5 - RANGE_MARGIN, self.dim);
+        let last = floor_clamped(hi * self.inv_size - 0.5 + RANGE_MARGIN, self.dim);
+        if first > last || last < 0 || first >= self.dim as i64 {
             return None;
         }
-        Some((first as usize, last as usize))
+        Some((
+            first.max(0) as usize,
+            last.min(self.dim as i64 - 1) as usize,
+        ))
     }
 
     /// Converts a stored squared object-frame distance to truncated voxel units.
@@ -157,31 +340,15 @@ impl Level {
     }
 }
 
-fn df_of_prepared(tris: &[PreparedTriangle], dim: usize) -> Grid<f32> {
-    let level = Level::new(dim);
-    let (offsets, bucket) = bucket_by_plane(tris, &level);
-    let plane_len = dim * dim;
-    let mut data = vec![f32::INFINITY; plane_len * dim];
-    data.par_chunks_mut(plane_len)
-        .enumerate()
-        .for_each(|(z, plane)| {
-            let members = &bucket[offsets[z]..offsets[z + 1]];
-            for &t in members {
-                splat_triangle(&tris[t as usize], z, plane, &level);
-            }
-            for v in plane.iter_mut() {
-                *v = level.to_voxels(*v);
-            }
-        });
-    Grid::from_vec([dim, dim, dim], data).expect("dim³ values for a dim³ grid")
-}
-
-/// Counting sort of triangle ids by the z-planes their grown bounding boxes touch:
-/// plane `z` holds `bucket[offsets[z]..offsets[z + 1]]`, in ascending triangle order.
-fn bucket_by_plane(tris: &[PreparedTriangle], level: &Level) -> (Vec<usize>, Vec<u32>) {
-    let ranges: Vec<Option<(usize, usize)>> = tris
+/// Counting sort of cluster node ids by the z-planes their grown bounding boxes touch:
+/// plane `z` holds `bucket[offsets[z]..offsets[z + 1]]`, in the order of `clusters`.
+fn bucket_by_plane(nodes: &[Node], clusters: &[u32], level: &Level) -> (Vec<usize>, Vec<u32>) {
+    let ranges: Vec<Option<(usize, usize)>> = clusters
         .iter()
-        .map(|t| level.index_range(t.lo[2] - level.radius, t.hi[2] + level.radius))
+        .map(|&c| {
+            let n = &nodes[c as usize];
+            level.index_range(n.lo[2] - level.radius, n.hi[2] + level.radius)
+        })
         .collect();
     let mut offsets = vec![0usize; level.dim + 1];
     for &(z0, z1) in ranges.iter().flatten() {
@@ -194,10 +361,10 @@ fn bucket_by_plane(tris: &[PreparedTriangle], level: &Level) -> (Vec<usize>, Vec
     }
     let mut fill = offsets.clone();
     let mut bucket = vec![0u32; offsets[level.dim]];
-    for (t, range) in ranges.iter().enumerate() {
+    for (&c, range) in clusters.iter().zip(&ranges) {
         if let Some((z0, z1)) = *range {
             for z in z0..=z1 {
-                bucket[fill[z]] = t as u32;
+                bucket[fill[z]] = c;
                 fill[z] += 1;
             }
         }
@@ -205,10 +372,50 @@ fn bucket_by_plane(tris: &[PreparedTriangle], level: &Level) -> (Vec<usize>, Vec
     (offsets, bucket)
 }
 
+/// `ceil(v)` as an integer, saturated to `[-1, dim + 1]` (exact in that range; the
+/// standard `ceil` is a library call without SSE4.1).
+#[inline(always)]
+fn ceil_clamped(v: f64, dim: usize) -> i64 {
+    let v = fmin(fmax(v, -1.0), dim as f64 + 1.0);
+    let t = v as i64; // truncates toward zero
+    if (t as f64) < v { t + 1 } else { t }
+}
+
+/// `floor(v)` as an integer, saturated to `[-1, dim + 1]`.
+#[inline(always)]
+fn floor_clamped(v: f64, dim: usize) -> i64 {
+    let v = fmin(fmax(v, -1.0), dim as f64 + 1.0);
+    let t = v as i64;
+    if (t as f64) > v { t - 1 } else { t }
+}
+
+/// `min` for values known not to be NaN (a single `minsd`, unlike `f64::min`).
+#[inline(always)]
+fn fmin(a: f64, b: f64) -> f64 {
+    if a < b { a } else { b }
+}
+
+/// `max` for values known not to be NaN.
+#[inline(always)]
+fn fmax(a: f64, b: f64) -> f64 {
+    if a > b { a } else { b }
+}
+
 /// Distance from `c` to the interval `[lo, hi]` (0 inside).
-#[inline]
+#[inline(always)]
 fn outside(c: f64, lo: f64, hi: f64) -> f64 {
-    (lo - c).max(c - hi).max(0.0)
+    fmax(fmax(lo - c, c - hi), 0.0)
+}
+
+/// Squared distance from `p` to the box `[lo, hi]`.
+#[inline(always)]
+fn box_distance_sq(p: [f64; 3], lo: [f64; 3], hi: [f64; 3]) -> f64 {
+    let d = [
+        outside(p[0], lo[0], hi[0]),
+        outside(p[1], lo[1], hi[1]),
+        outside(p[2], lo[2], hi[2]),
+    ];
+    dot(d, d)
 }
 
 /// Lowers the squared distances of plane `z` (x fastest, then y) to those of triangle
@@ -236,16 +443,17 @@ fn splat_triangle(t: &PreparedTriangle, z: usize, plane: &mut [f32], level: &Lev
         let hx = rem.sqrt();
         let mut xlo = t.lo[0] - hx;
         let mut xhi = t.hi[0] + hx;
+        // Signed distance to the supporting plane along the row:
+        // n·(p − a) = n.x (x − a.x) + k (identically 0 for a degenerate triangle,
+        // whose normal is zero), which must lie in (−r, r).
+        let k = t.n[1] * (cy - t.a[1]) + t.n[2] * (cz - t.a[2]);
+        let nx = t.n[0];
         if !t.degenerate {
-            // Signed distance to the supporting plane along the row:
-            // n·(p − a) = n.x (x − a.x) + k, which must lie in (−r, r).
-            let k = t.n[1] * (cy - t.a[1]) + t.n[2] * (cz - t.a[2]);
-            let nx = t.n[0];
-            if nx.abs() > 1e-12 {
-                let u = t.a[0] + (-level.radius - k) / nx;
-                let v = t.a[0] + (level.radius - k) / nx;
-                xlo = xlo.max(u.min(v));
-                xhi = xhi.min(u.max(v));
+            if t.inv_nx != 0.0 {
+                let u = t.a[0] + (-level.radius - k) * t.inv_nx;
+                let v = t.a[0] + (level.radius - k) * t.inv_nx;
+                xlo = fmax(xlo, fmin(u, v));
+                xhi = fmin(xhi, fmax(u, v));
             } else if k.abs() >= level.radius + 1e-9 {
                 continue;
             }
@@ -253,12 +461,97 @@ fn splat_triangle(t: &PreparedTriangle, z: usize, plane: &mut [f32], level: &Lev
         let Some((x0, x1)) = level.index_range(xlo, xhi) else {
             continue;
         };
+        let dyz = dy * dy + dz * dz;
         let row = &mut plane[y * dim..(y + 1) * dim];
         for x in x0..=x1 {
-            let d2 = t.distance_sq([level.centres[x], cy, cz]);
+            let cx = level.centres[x];
+            // Lower bounds of the distance: to the bounding box and to the plane. A
+            // triangle that cannot beat the voxel's current minimum is skipped (the
+            // stored minimum is rounded to f32, and so would any value between it and
+            // the bound be).
+            let dx = outside(cx, t.lo[0], t.hi[0]);
+            let sd = nx * (cx - t.a[0]) + k;
+            let bound = fmax(dx * dx + dyz, sd * sd);
+            if bound >= row[x] as f64 {
+                continue;
+            }
+            let d2 = t.distance_sq([cx, cy, cz]);
             if d2 < r2 {
                 let v = d2 as f32;
                 if v < row[x] {
+                    row[x] = v;
+                }
+            }
+        }
+    }
+}
+
+/// Lowers the squared distances of plane `z` to those of the cluster `node` (triangles
+/// `tris`): voxels within the truncation radius of the cluster's box whose current
+/// minimum the box can beat test the triangles, each behind its own lower bounds.
+fn splat_cluster(
+    node: &Node,
+    tris: &[PreparedTriangle],
+    z: usize,
+    plane: &mut [f32],
+    level: &Level,
+) {
+    let dim = level.dim;
+    let r2 = level.radius_sq;
+    let cz = level.centres[z];
+    let dz = outside(cz, node.lo[2], node.hi[2]);
+    let rem_z = r2 - dz * dz;
+    if rem_z <= 0.0 {
+        return;
+    }
+    let hz = rem_z.sqrt();
+    let Some((y0, y1)) = level.index_range(node.lo[1] - hz, node.hi[1] + hz) else {
+        return;
+    };
+    for y in y0..=y1 {
+        let cy = level.centres[y];
+        let dy = outside(cy, node.lo[1], node.hi[1]);
+        let rem = rem_z - dy * dy;
+        if rem <= 0.0 {
+            continue;
+        }
+        let hx = rem.sqrt();
+        let Some((x0, x1)) = level.index_range(node.lo[0] - hx, node.hi[0] + hx) else {
+            continue;
+        };
+        let dyz = dy * dy + dz * dz;
+        let row = &mut plane[y * dim..(y + 1) * dim];
+        for x in x0..=x1 {
+            let cx = level.centres[x];
+            let dx = outside(cx, node.lo[0], node.hi[0]);
+            let stored = row[x];
+            let mut best = stored as f64;
+            if dx * dx + dyz >= best {
+                continue;
+            }
+            let p = [cx, cy, cz];
+            let mut root = best.sqrt();
+            for t in tris {
+                // Lower bounds: the bounding sphere (|p − c| − ρ ≥ √best skips), then
+                // the bounding box and the plane.
+                let dc = sub(p, t.centre);
+                let reach = root + t.radius;
+                if dot(dc, dc) >= reach * reach {
+                    continue;
+                }
+                let sd = dot(sub(p, t.a), t.n);
+                if fmax(box_distance_sq(p, t.lo, t.hi), sd * sd) >= best {
+                    continue;
+                }
+                let d2 = t.distance_sq(p);
+                if d2 < best {
+                    best = d2;
+                    root = d2.sqrt();
+                }
+            }
+            if best < r2 {
+                let v = best as f32;
+                if v < stored {
                     row[x] = v;
                 }
             }
@@ -277,8 +570,9 @@ struct PreparedTriangle {
     inv_ab: f64,
     inv_ac: f64,
     inv_bc: f64,
-    /// Unit normal (zero when degenerate).
+    /// Unit normal (zero when degenerate), and `1 / n.x` (0 when `|n.x| ≤ 1e-12`).
     n: [f64; 3],
+    inv_nx: f64,
     /// In-plane inward edge normals `n × edge` for AB, BC and CA: a point's projection
     /// is inside the triangle iff its offsets from the edges dotted with these are ≥ 0.
     m_ab: [f64; 3],
@@ -287,6 +581,10 @@ struct PreparedTriangle {
     /// Bounding box.
     lo: [f64; 3],
     hi: [f64; 3],
+    /// A bounding sphere: the centroid and (slightly more than) its largest distance
+    /// to a corner.
+    centre: [f64; 3],
+    radius: f64,
     /// Zero area (up to rounding): the distance is that to the three edge segments.
     degenerate: bool,
 }
@@ -322,7 +620,18 @@ impl PreparedTriangle {
             lo[k] = a[k].min(b[k]).min(c[k]);
             hi[k] = a[k].max(b[k]).max(c[k]);
         }
+        let centre = [
+            (a[0] + b[0] + c[0]) / 3.0,
+            (a[1] + b[1] + c[1]) / 3.0,
+            (a[2] + b[2] + c[2]) / 3.0,
+        ];
+        let far = [a, b, c]
+            .iter()
+            .map(|&v| dot(sub(v, centre), sub(v, centre)))
+            .fold(0.0, fmax);
         PreparedTriangle {
+            centre,
+            radius: far.sqrt() * (1.0 + 1e-9),
             a,
             ab,
             ac,
@@ -331,6 +640,7 @@ impl PreparedTriangle {
             inv_ac: inv(lac),
             inv_bc: inv(lbc),
             n,
+            inv_nx: if n[0].abs() > 1e-12 { 1.0 / n[0] } else { 0.0 },
             m_ab: cross(n, ab),
             m_bc: cross(n, bc),
             m_ca: cross(n, scale(ac, -1.0)),
@@ -345,32 +655,22 @@ impl PreparedTriangle {
     fn distance_sq(&self, p: [f64; 3]) -> f64 {
         let ap = sub(p, self.a);
         let bp = sub(ap, self.ab);
-        if self.degenerate {
-            return segment_sq(ap, self.ab, self.inv_ab)
-                .min(segment_sq(ap, self.ac, self.inv_ac))
-                .min(segment_sq(bp, self.bc, self.inv_bc));
-        }
+        // Outside the prism over the triangle the closest point lies on the boundary,
+        // so the distance is the smallest of the three edge distances; inside it is
+        // the distance to the plane. Both are computed (no unpredictable branches).
+        let edges = fmin(
+            fmin(
+                segment_sq(ap, self.ab, self.inv_ab),
+                segment_sq(ap, self.ac, self.inv_ac),
+            ),
+            segment_sq(bp, self.bc, self.inv_bc),
+        );
         let e_ab = dot(ap, self.m_ab);
         let e_bc = dot(bp, self.m_bc);
         let e_ca = dot(ap, self.m_ca);
-        if e_ab >= 0.0 && e_bc >= 0.0 && e_ca >= 0.0 {
-            let h = dot(ap, self.n);
-            return h * h;
-        }
-        // Outside the prism: the closest point lies on an edge whose half-space the
-        // projection violates (for a convex polygon, the nearest boundary point of an
-        // outside point is on such an edge).
-        let mut best = f64::INFINITY;
-        if e_ab < 0.0 {
-            best = best.min(segment_sq(ap, self.ab, self.inv_ab));
-        }
-        if e_bc < 0.0 {
-            best = best.min(segment_sq(bp, self.bc, self.inv_bc));
-        }
-        if e_ca < 0.0 {
-            best = best.min(segment_sq(ap, self.ac, self.inv_ac));
-        }
-        best
+        let h = dot(ap, self.n);
+        let inside = fmin(fmin(e_ab, e_bc), e_ca) >= 0.0 && !self.degenerate;
+        if inside { h * h } else { edges }
     }
 }
 
@@ -378,7 +678,7 @@ impl PreparedTriangle {
 /// `start + t·e, t ∈ [0, 1]`, with `inv_len_sq = 1/|e|²` (0 for a point segment).
 #[inline(always)]
 fn segment_sq(d: [f64; 3], e: [f64; 3], inv_len_sq: f64) -> f64 {
-    let t = (dot(d, e) * inv_len_sq).clamp(0.0, 1.0);
+    let t = fmin(fmax(dot(d, e) * inv_len_sq, 0.0), 1.0);
     let q = [d[0] - t * e[0], d[1] - t * e[1], d[2] - t * e[2]];
     dot(q, q)
 }
@@ -711,6 +1011,78 @@ mod tests {
         m
     }
 
+    /// A latitude–longitude sphere: thin triangles near the poles, and degenerate ones
+    /// at them (the pole row repeats the pole vertex).
+    fn uv_sphere(centre: [f32; 3], r: f32, lat: usize, lon: usize) -> Mesh {
+        let mut m = Mesh::new();
+        for i in 0..=lat {
+            let th = std::f32::consts::PI * i as f32 / lat as f32;
+            for j in 0..lon {
+                let ph = 2.0 * std::f32::consts::PI * j as f32 / lon as f32;
+                m.push_vertex([
+                    centre[0] + r * th.sin() * ph.cos(),
+                    centre[1] + r * th.cos(),
+                    centre[2] + r * th.sin() * ph.sin(),
+                ]);
+            }
+        }
+        let v = |i: usize, j: usize| (i * lon + j % lon) as u32;
+        for i in 0..lat {
+            for j in 0..lon {
+                m.push_triangle(v(i, j), v(i + 1, j), v(i + 1, j + 1));
+                m.push_triangle(v(i, j), v(i + 1, j + 1), v(i, j + 1));
+            }
+        }
+        m
+    }
+
+    /// A wavy height field y = 12 + 2 sin(x/2) cos(z/3) of small triangles.
+    fn wavy_patch(n: usize) -> Mesh {
+        let mut m = Mesh::new();
+        for i in 0..=n {
+            for j in 0..=n {
+                let x = 6.0 + 20.0 * i as f32 / n as f32;
+                let z = 5.0 + 21.0 * j as f32 / n as f32;
+                m.push_vertex([x, 12.0 + 2.0 * (x / 2.0).sin() * (z / 3.0).cos(), z]);
+            }
+        }
+        let v = |i: usize, j: usize| (i * (n + 1) + j) as u32;
+        for i in 0..n {
+            for j in 0..n {
+                m.push_triangle(v(i, j), v(i + 1, j), v(i + 1, j + 1));
+                m.push_triangle(v(i, j), v(i + 1, j + 1), v(i, j + 1));
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn exact_df_matches_brute_force_on_fine_meshes() {
+        let meshes = [
+            ("uv sphere", uv_sphere([15.3, 16.9, 16.2], 9.0, 24, 48)),
+            ("wavy patch", wavy_patch(36)),
+        ];
+        for (name, mesh) in &meshes {
+            let prepared = PreparedMesh::new(mesh);
+            for dim in [16, 20] {
+                // These meshes must exercise the cluster path, not only single triangles.
+                let clusters = prepared.clusters(CLUSTER_EXTENT_VOXELS * voxel_size(dim) as f64);
+                let grouped = clusters
+                    .iter()
+                    .filter(|&&c| prepared.nodes[c as usize].count > 1)
+                    .count();
+                assert!(
+                    grouped > 10,
+                    "{name} at {dim}³: only {grouped} multi-triangle clusters"
+                );
+                let fast = exact_df(mesh, dim).unwrap();
+                let slow = brute_force(mesh, dim);
+                let diff = max_abs_diff(&fast, &slow);
+                assert!(diff < 1e-4, "{name} at {dim}³: max |diff| {diff}");
+            }
+        }
+    }
+
     #[test]
     fn exact_df_matches_brute_force() {
         let meshes = [
@@ -719,7 +1091,12 @@ mod tests {
             ("soup", triangle_soup(7, 40)),
         ];
         for (name, mesh) in &meshes {
-            for dim in [16, 21, 32] {
+            let dims: &[usize] = if mesh.triangle_count() <= 12 {
+                &[16, 21, 32, 64]
+            } else {
+                &[16, 21, 32]
+            };
+            for &dim in dims {
                 let fast = exact_df(mesh, dim).unwrap();
                 let slow = brute_force(mesh, dim);
                 let diff = max_abs_diff(&fast, &slow);
