@@ -101,6 +101,12 @@ const CLUSTER_EXTENT_VOXELS: f64 = 2.0;
 /// The most triangles a cluster holds.
 const MAX_CLUSTER: u32 = 16;
 
+/// Each plane is swept in passes over the voxels within these fractions of the
+/// truncation radius of each cluster: the first, short pass gives voxels near the
+/// surface a tight minimum early, so that the lower bounds skip most triangles in the
+/// full pass.
+const PASSES: [f64; 2] = [0.25, 1.0];
+
 /// Margin, in voxels, by which every index range is widened so that rounding in the
 /// range computation never drops a voxel that is within the truncation radius.
 const RANGE_MARGIN: f64 = 1e-3;
@@ -200,13 +206,16 @@ impl PreparedMesh {
         data.par_chunks_mut(plane_len)
             .enumerate()
             .for_each(|(z, plane)| {
-                for &c in &bucket[offsets[z]..offsets[z + 1]] {
-                    let node = &self.nodes[c as usize];
-                    let tris = &self.tris[node.first as usize..(node.first + node.count) as usize];
-                    if let [t] = tris {
-                        splat_triangle(t, z, plane, &level);
-                    } else {
-                        splat_cluster(node, tris, z, plane, &level);
+                for reach in PASSES.map(|f| f * level.radius) {
+                    for &c in &bucket[offsets[z]..offsets[z + 1]] {
+                        let node = &self.nodes[c as usize];
+                        let tris =
+                            &self.tris[node.first as usize..(node.first + node.count) as usize];
+                        if let [t] = tris {
+                            splat_triangle(t, z, plane, &level, reach);
+                        } else {
+                            splat_cluster(node, tris, z, plane, &level, reach);
+                        }
                     }
                 }
                 for v in plane.iter_mut() {
@@ -420,12 +429,12 @@ fn box_distance_sq(p: [f64; 3], lo: [f64; 3], hi: [f64; 3]) -> f64 {
 
 /// Lowers the squared distances of plane `z` (x fastest, then y) to those of triangle
 /// `t`, for every voxel that can be within the truncation radius of it.
-fn splat_triangle(t: &PreparedTriangle, z: usize, plane: &mut [f32], level: &Level) {
+fn splat_triangle(t: &PreparedTriangle, z: usize, plane: &mut [f32], level: &Level, reach: f64) {
     let dim = level.dim;
     let r2 = level.radius_sq;
     let cz = level.centres[z];
     let dz = outside(cz, t.lo[2], t.hi[2]);
-    let rem_z = r2 - dz * dz;
+    let rem_z = reach * reach - dz * dz;
     if rem_z <= 0.0 {
         return;
     }
@@ -450,11 +459,11 @@ fn splat_triangle(t: &PreparedTriangle, z: usize, plane: &mut [f32], level: &Lev
         let nx = t.n[0];
         if !t.degenerate {
             if t.inv_nx != 0.0 {
-                let u = t.a[0] + (-level.radius - k) * t.inv_nx;
-                let v = t.a[0] + (level.radius - k) * t.inv_nx;
+                let u = t.a[0] + (-reach - k) * t.inv_nx;
+                let v = t.a[0] + (reach - k) * t.inv_nx;
                 xlo = fmax(xlo, fmin(u, v));
                 xhi = fmin(xhi, fmax(u, v));
-            } else if k.abs() >= level.radius + 1e-9 {
+            } else if k.abs() >= reach + 1e-9 {
                 continue;
             }
         }
@@ -495,12 +504,13 @@ fn splat_cluster(
     z: usize,
     plane: &mut [f32],
     level: &Level,
+    reach: f64,
 ) {
     let dim = level.dim;
     let r2 = level.radius_sq;
     let cz = level.centres[z];
     let dz = outside(cz, node.lo[2], node.hi[2]);
-    let rem_z = r2 - dz * dz;
+    let rem_z = reach * reach - dz * dz;
     if rem_z <= 0.0 {
         return;
     }
@@ -560,24 +570,33 @@ fn splat_cluster(
 }
 
 /// A triangle with everything the distance test needs precomputed in `f64`.
+///
+/// A non-degenerate triangle is measured in its own orthonormal frame: `a` at the
+/// origin, `u` along AB, `n` the unit normal and `v = n × u`, in which the corners
+/// are `(0, 0)`, `(b1, 0)` and `(c1, c2)` with `c2 > 0`. The squared distance is the
+/// squared height above the plane plus the squared in-plane distance to the 2D
+/// triangle (zero inside it; otherwise the nearest of its three edges).
 #[derive(Debug, Clone)]
 struct PreparedTriangle {
     a: [f64; 3],
-    ab: [f64; 3],
-    ac: [f64; 3],
-    bc: [f64; 3],
-    /// `1 / |edge|²` (0 for a zero-length edge).
-    inv_ab: f64,
-    inv_ac: f64,
-    inv_bc: f64,
     /// Unit normal (zero when degenerate), and `1 / n.x` (0 when `|n.x| ≤ 1e-12`).
     n: [f64; 3],
     inv_nx: f64,
-    /// In-plane inward edge normals `n × edge` for AB, BC and CA: a point's projection
-    /// is inside the triangle iff its offsets from the edges dotted with these are ≥ 0.
-    m_ab: [f64; 3],
-    m_bc: [f64; 3],
-    m_ca: [f64; 3],
+    /// In-plane axes.
+    u: [f64; 3],
+    v: [f64; 3],
+    /// 2D corners `B = (b1, 0)`, `C = (c1, c2)`.
+    b1: f64,
+    c1: f64,
+    c2: f64,
+    /// `1 / |AB|²`, `1 / |AC|²`, `1 / |BC|²` (0 for a zero-length edge).
+    inv_ab: f64,
+    inv_ac: f64,
+    inv_bc: f64,
+    /// 3D edge vectors, for degenerate triangles (measured to their three segments).
+    ab: [f64; 3],
+    ac: [f64; 3],
+    bc: [f64; 3],
     /// Bounding box.
     lo: [f64; 3],
     hi: [f64; 3],
@@ -607,18 +626,20 @@ impl PreparedTriangle {
         let inv = |l: f64| if l > 0.0 { 1.0 / l } else { 0.0 };
         let cr = cross(ab, ac);
         let len = dot(cr, cr).sqrt();
-        let longest = lab.max(lac).max(lbc);
+        let longest = fmax(fmax(lab, lac), lbc);
         let degenerate = !(len > DEGENERATE_RATIO * longest);
-        let n = if degenerate {
-            [0.0; 3]
+        let (n, u, v) = if degenerate {
+            ([0.0; 3], [0.0; 3], [0.0; 3])
         } else {
-            scale(cr, 1.0 / len)
+            let n = scale(cr, 1.0 / len);
+            let u = scale(ab, 1.0 / lab.sqrt());
+            (n, u, cross(n, u))
         };
         let mut lo = [0.0; 3];
         let mut hi = [0.0; 3];
         for k in 0..3 {
-            lo[k] = a[k].min(b[k]).min(c[k]);
-            hi[k] = a[k].max(b[k]).max(c[k]);
+            lo[k] = fmin(fmin(a[k], b[k]), c[k]);
+            hi[k] = fmax(fmax(a[k], b[k]), c[k]);
         }
         let centre = [
             (a[0] + b[0] + c[0]) / 3.0,
@@ -627,25 +648,27 @@ impl PreparedTriangle {
         ];
         let far = [a, b, c]
             .iter()
-            .map(|&v| dot(sub(v, centre), sub(v, centre)))
+            .map(|&q| dot(sub(q, centre), sub(q, centre)))
             .fold(0.0, fmax);
         PreparedTriangle {
-            centre,
-            radius: far.sqrt() * (1.0 + 1e-9),
             a,
-            ab,
-            ac,
-            bc,
+            n,
+            inv_nx: if n[0].abs() > 1e-12 { 1.0 / n[0] } else { 0.0 },
+            u,
+            v,
+            b1: if degenerate { 0.0 } else { lab.sqrt() },
+            c1: dot(ac, u),
+            c2: dot(ac, v),
             inv_ab: inv(lab),
             inv_ac: inv(lac),
             inv_bc: inv(lbc),
-            n,
-            inv_nx: if n[0].abs() > 1e-12 { 1.0 / n[0] } else { 0.0 },
-            m_ab: cross(n, ab),
-            m_bc: cross(n, bc),
-            m_ca: cross(n, scale(ac, -1.0)),
+            ab,
+            ac,
+            bc,
             lo,
             hi,
+            centre,
+            radius: far.sqrt() * (1.0 + 1e-9),
             degenerate,
         }
     }
@@ -654,31 +677,55 @@ impl PreparedTriangle {
     #[inline(always)]
     fn distance_sq(&self, p: [f64; 3]) -> f64 {
         let ap = sub(p, self.a);
-        let bp = sub(ap, self.ab);
-        // Outside the prism over the triangle the closest point lies on the boundary,
-        // so the distance is the smallest of the three edge distances; inside it is
-        // the distance to the plane. Both are computed (no unpredictable branches).
-        let edges = fmin(
-            fmin(
-                segment_sq(ap, self.ab, self.inv_ab),
-                segment_sq(ap, self.ac, self.inv_ac),
-            ),
-            segment_sq(bp, self.bc, self.inv_bc),
-        );
-        let e_ab = dot(ap, self.m_ab);
-        let e_bc = dot(bp, self.m_bc);
-        let e_ca = dot(ap, self.m_ca);
+        if self.degenerate {
+            return fmin(
+                fmin(
+                    segment_sq(ap, self.ab, self.inv_ab),
+                    segment_sq(ap, self.ac, self.inv_ac),
+                ),
+                segment_sq(sub(ap, self.ab), self.bc, self.inv_bc),
+            );
+        }
+        let x = dot(ap, self.u);
+        let y = dot(ap, self.v);
         let h = dot(ap, self.n);
-        let inside = fmin(fmin(e_ab, e_bc), e_ca) >= 0.0 && !self.degenerate;
-        if inside { h * h } else { edges }
+        let (b1, c1, c2) = (self.b1, self.c1, self.c2);
+        // Inside the 2D triangle iff on the left of AB, BC and CA.
+        let (ex, ey) = (c1 - b1, c2);
+        let left_bc = y * ex - (x - b1) * ey;
+        let left_ca = x * c2 - y * c1;
+        let inside = fmin(fmin(y, left_bc), left_ca) >= 0.0;
+        // Outside, the nearest point is on the boundary: the nearest of the three edges
+        // (all three are computed; no unpredictable branches).
+        let t = clamp01(x * b1 * self.inv_ab);
+        let qx = x - t * b1;
+        let d_ab = qx * qx + y * y;
+        let t = clamp01((x * c1 + y * c2) * self.inv_ac);
+        let (qx, qy) = (x - t * c1, y - t * c2);
+        let d_ac = qx * qx + qy * qy;
+        let dx = x - b1;
+        let t = clamp01((dx * ex + y * ey) * self.inv_bc);
+        let (qx, qy) = (dx - t * ex, y - t * ey);
+        let d_bc = qx * qx + qy * qy;
+        let planar = if inside {
+            0.0
+        } else {
+            fmin(fmin(d_ab, d_ac), d_bc)
+        };
+        h * h + planar
     }
+}
+
+#[inline(always)]
+fn clamp01(t: f64) -> f64 {
+    fmin(fmax(t, 0.0), 1.0)
 }
 
 /// Squared distance from a point at offset `d` from a segment's start to the segment
 /// `start + t·e, t ∈ [0, 1]`, with `inv_len_sq = 1/|e|²` (0 for a point segment).
 #[inline(always)]
 fn segment_sq(d: [f64; 3], e: [f64; 3], inv_len_sq: f64) -> f64 {
-    let t = fmin(fmax(dot(d, e) * inv_len_sq, 0.0), 1.0);
+    let t = clamp01(dot(d, e) * inv_len_sq);
     let q = [d[0] - t * e[0], d[1] - t * e[1], d[2] - t * e[2]];
     dot(q, q)
 }
@@ -897,6 +944,62 @@ mod tests {
             400.0,
             1e-3
         ));
+    }
+
+    #[test]
+    fn point_triangle_random_slivers_stay_between_edge_bounds() {
+        // For a triangle of smallest height `hs`, the distance lies between the
+        // distance to its edges minus `hs` and the distance to its edges.
+        let mut rng = Rng::new(5);
+        for _ in 0..20_000 {
+            let a = [
+                rng.range(0.0, 32.0),
+                rng.range(0.0, 32.0),
+                rng.range(0.0, 32.0),
+            ];
+            let b = [
+                rng.range(0.0, 32.0),
+                rng.range(0.0, 32.0),
+                rng.range(0.0, 32.0),
+            ];
+            let s = rng.f32();
+            let off = *rng.pick(&[0.0f32, 1e-6, 1e-4, 1e-2]);
+            let c = [
+                a[0] + s * (b[0] - a[0]) + off * rng.range(-1.0, 1.0),
+                a[1] + s * (b[1] - a[1]) + off * rng.range(-1.0, 1.0),
+                a[2] + s * (b[2] - a[2]) + off * rng.range(-1.0, 1.0),
+            ];
+            let t = [a, b, c];
+            let p = [
+                rng.range(-4.0, 36.0),
+                rng.range(-4.0, 36.0),
+                rng.range(-4.0, 36.0),
+            ];
+            let (wa, wb, wc, wp) = (widen(a), widen(b), widen(c), widen(p));
+            let seg = |s0: [f64; 3], s1: [f64; 3]| {
+                let e = sub(s1, s0);
+                let l = dot(e, e);
+                segment_sq(sub(wp, s0), e, if l > 0.0 { 1.0 / l } else { 0.0 }).sqrt()
+            };
+            let edges = seg(wa, wb).min(seg(wb, wc)).min(seg(wc, wa));
+            let cr = cross(sub(wb, wa), sub(wc, wa));
+            let longest = [sub(wb, wa), sub(wc, wb), sub(wa, wc)]
+                .iter()
+                .map(|e| dot(*e, *e).sqrt())
+                .fold(0.0, f64::max);
+            let hs = if longest > 0.0 {
+                dot(cr, cr).sqrt() / longest
+            } else {
+                0.0
+            };
+            let d = (point_triangle_distance_sq(p, &t) as f64).sqrt();
+            let tol = 1e-5 * (1.0 + edges);
+            assert!(d <= edges + tol, "{t:?} {p:?}: {d} > edges {edges}");
+            assert!(
+                d >= edges - hs - tol,
+                "{t:?} {p:?}: {d} < edges {edges} − {hs}"
+            );
+        }
     }
 
     #[test]
