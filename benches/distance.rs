@@ -122,7 +122,7 @@ fn cuboid(lo: [f32; 3], hi: [f32; 3]) -> Mesh {
 }
 
 /// A ball on a table, spanning the object frame's 26-voxel extent ([3, 29]).
-pub fn scene() -> Mesh {
+fn scene() -> Mesh {
     let mut mesh = icosphere([16.0, 17.5, 16.0], 6.5, 5);
     mesh.append(&cuboid([3.0, 9.5, 6.0], [29.0, 11.0, 26.0]));
     for (x, z) in [(4.0, 7.0), (26.8, 7.0), (4.0, 23.8), (26.8, 23.8)] {

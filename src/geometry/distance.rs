@@ -7,24 +7,42 @@
 //!
 //! # Algorithm
 //!
-//! Only voxels inside a triangle's bounding box grown by the truncation radius can get
-//! a value below the truncation. Triangles are bucketed by the z-planes of voxels their
-//! grown boxes touch (a counting sort, so the buckets are deterministic), and the planes
-//! are processed in parallel with rayon, each owning its slice of the output and keeping
-//! the per-voxel minimum of squared distances. Within a plane, each triangle visits only
-//! the rows and the x-run of voxels that lie both within the truncation radius of its
-//! bounding box and within the truncation radius of its supporting plane; every voxel
-//! visited gets an exact distance.
+//! Only voxels within the truncation radius `r` of a triangle's bounding box can get a
+//! value below the truncation, so the work is driven by the triangles:
+//!
+//! 1. The triangles are put in Morton order of their centroids and a binary hierarchy
+//!    of bounding boxes is built over that order (once per mesh, shared by all levels
+//!    in [`exact_df_levels`]).
+//! 2. Per level, the hierarchy is cut into *clusters*: single triangles, or nodes of at
+//!    most 16 triangles whose box is at most 2 voxels long. Clusters are bucketed by
+//!    the z-planes their boxes grown by `r` touch (a counting sort, deterministic).
+//! 3. The z-planes are processed in parallel (rayon), each owning its slice of the
+//!    output and keeping per-voxel minima of squared distances. A single triangle
+//!    visits the rows and x-runs of voxels within `r` of both its box and its plane;
+//!    a cluster visits those within `r` of its box and, where the box can beat a
+//!    voxel's current minimum, tests its triangles.
+//! 4. Before a triangle gets an exact test it must pass lower bounds — its bounding
+//!    box, its plane and its bounding sphere must all be nearer than the current
+//!    minimum. Each plane is swept twice, first with a quarter of `r`, so that voxels
+//!    near the surface have a tight minimum before the full sweep and the bounds skip
+//!    most triangles.
+//!
+//! Every value below the truncation is the distance to the nearest triangle (the
+//! bounds only skip triangles that cannot be nearer), and the result is deterministic:
+//! each plane is computed by one thread in a fixed order, whatever the thread count.
 //!
 //! # Precision
 //!
 //! Inputs are `f32` and converted exactly to `f64`; all distance arithmetic runs in
-//! `f64`. The triangle test classifies the point with the edge half-spaces of the
-//! prism over the triangle (well conditioned even for needles and slivers), returns the
-//! plane distance inside the prism and the distance to the nearest offending edge
-//! segment outside it (Ericson, *Real-Time Collision Detection*, §5.1.5, gives the same
-//! closest points). Triangles with (numerically) zero area fall back to the distance to
-//! their three edge segments, which is exact for collinear or coincident corners.
+//! `f64`. A triangle is measured in its own orthonormal frame (in-plane axes and unit
+//! normal): the squared distance is the squared height above its plane plus the squared
+//! in-plane distance to the 2D triangle — zero inside, else the nearest of the three
+//! edge segments. This gives the same closest points as Ericson's Voronoi-region test
+//! (*Real-Time Collision Detection*, §5.1.5, which the tests use as a reference), but
+//! its inside test is a 2D edge test in orthonormal coordinates, well conditioned for
+//! needles and slivers, where the region test's differences of products lose their
+//! sign. Triangles with (numerically) zero area are measured to their three edge
+//! segments, which is exact for collinear or coincident corners.
 
 use rayon::prelude::*;
 
@@ -471,9 +489,8 @@ fn splat_triangle(t: &PreparedTriangle, z: usize, plane: &mut [f32], level: &Lev
             continue;
         };
         let dyz = dy * dy + dz * dz;
-        let row = &mut plane[y * dim..(y + 1) * dim];
-        for x in x0..=x1 {
-            let cx = level.centres[x];
+        let row = &mut plane[y * dim + x0..=y * dim + x1];
+        for (cell, &cx) in row.iter_mut().zip(&level.centres[x0..=x1]) {
             // Lower bounds of the distance: to the bounding box and to the plane. A
             // triangle that cannot beat the voxel's current minimum is skipped (the
             // stored minimum is rounded to f32, and so would any value between it and
@@ -481,14 +498,14 @@ fn splat_triangle(t: &PreparedTriangle, z: usize, plane: &mut [f32], level: &Lev
             let dx = outside(cx, t.lo[0], t.hi[0]);
             let sd = nx * (cx - t.a[0]) + k;
             let bound = fmax(dx * dx + dyz, sd * sd);
-            if bound >= row[x] as f64 {
+            if bound >= *cell as f64 {
                 continue;
             }
             let d2 = t.distance_sq([cx, cy, cz]);
             if d2 < r2 {
                 let v = d2 as f32;
-                if v < row[x] {
-                    row[x] = v;
+                if v < *cell {
+                    *cell = v;
                 }
             }
         }
@@ -530,11 +547,10 @@ fn splat_cluster(
             continue;
         };
         let dyz = dy * dy + dz * dz;
-        let row = &mut plane[y * dim..(y + 1) * dim];
-        for x in x0..=x1 {
-            let cx = level.centres[x];
+        let row = &mut plane[y * dim + x0..=y * dim + x1];
+        for (cell, &cx) in row.iter_mut().zip(&level.centres[x0..=x1]) {
             let dx = outside(cx, node.lo[0], node.hi[0]);
-            let stored = row[x];
+            let stored = *cell;
             let mut best = stored as f64;
             if dx * dx + dyz >= best {
                 continue;
@@ -562,7 +578,7 @@ fn splat_cluster(
             if best < r2 {
                 let v = best as f32;
                 if v < stored {
-                    row[x] = v;
+                    *cell = v;
                 }
             }
         }
@@ -627,7 +643,7 @@ impl PreparedTriangle {
         let cr = cross(ab, ac);
         let len = dot(cr, cr).sqrt();
         let longest = fmax(fmax(lab, lac), lbc);
-        let degenerate = !(len > DEGENERATE_RATIO * longest);
+        let degenerate = len <= DEGENERATE_RATIO * longest;
         let (n, u, v) = if degenerate {
             ([0.0; 3], [0.0; 3], [0.0; 3])
         } else {
@@ -1220,7 +1236,7 @@ mod tests {
         let g = exact_df(&mesh, 32).unwrap();
         let slow = brute_force(&mesh, 32);
         for (i, (&v, &w)) in g.data().iter().zip(slow.data()).enumerate() {
-            assert!(v <= TRUNCATION && v >= 0.0);
+            assert!((0.0..=TRUNCATION).contains(&v));
             if w >= TRUNCATION {
                 assert_eq!(v, TRUNCATION, "voxel {i}");
             }
@@ -1314,6 +1330,19 @@ mod tests {
             }
         }
         assert!(compared > 1000, "{compared}");
+    }
+
+    #[test]
+    fn result_does_not_depend_on_thread_count() {
+        let mut mesh = uv_sphere([16.0, 15.0, 17.0], 8.0, 16, 32);
+        mesh.append(&triangle_soup(3, 30));
+        let default = exact_df_levels(&mesh, &[32, 48]).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let single = pool.install(|| exact_df_levels(&mesh, &[32, 48]).unwrap());
+        assert_eq!(default, single);
     }
 
     #[test]
