@@ -498,7 +498,7 @@ fn splat_triangle(t: &PreparedTriangle, z: usize, plane: &mut [f32], level: &Lev
             let dx = outside(cx, t.lo[0], t.hi[0]);
             let sd = nx * (cx - t.a[0]) + k;
             let bound = fmax(dx * dx + dyz, sd * sd);
-            if bound >= *cell as f64 {
+            if bound >= fmin(*cell as f64, r2) {
                 continue;
             }
             let d2 = t.distance_sq([cx, cy, cz]);
@@ -551,7 +551,9 @@ fn splat_cluster(
         for (cell, &cx) in row.iter_mut().zip(&level.centres[x0..=x1]) {
             let dx = outside(cx, node.lo[0], node.hi[0]);
             let stored = *cell;
-            let mut best = stored as f64;
+            // Nothing at or beyond the truncation radius is stored, so it caps the
+            // minimum a triangle has to beat.
+            let mut best = fmin(stored as f64, r2);
             if dx * dx + dyz >= best {
                 continue;
             }
