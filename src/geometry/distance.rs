@@ -1021,6 +1021,65 @@ mod tests {
     }
 
     #[test]
+    fn point_triangle_just_outside_each_edge() {
+        // Points a small in-plane offset `eps` outside an edge (plus a height `h`) are
+        // sqrt(eps² + h²) away; the inside test must not swallow them.
+        let mut rng = Rng::new(21);
+        let mut checked = 0;
+        for _ in 0..200 {
+            let c0 = [
+                rng.range(8.0, 24.0),
+                rng.range(8.0, 24.0),
+                rng.range(8.0, 24.0),
+            ];
+            let mut corner = || {
+                widen([
+                    c0[0] + rng.range(-2.0, 2.0),
+                    c0[1] + rng.range(-2.0, 2.0),
+                    c0[2] + rng.range(-2.0, 2.0),
+                ])
+            };
+            let (a, b, c) = (corner(), corner(), corner());
+            let cr = cross(sub(b, a), sub(c, a));
+            let area2 = dot(cr, cr).sqrt();
+            let shortest = [sub(b, a), sub(c, b), sub(a, c)]
+                .iter()
+                .map(|e| dot(*e, *e).sqrt())
+                .fold(f64::INFINITY, f64::min);
+            if area2 < 0.5 || shortest < 0.3 {
+                continue;
+            }
+            // The angle-free interior of each edge: its middle third.
+            let n = scale(cr, 1.0 / area2);
+            let tri = [a, b, c].map(|q| [q[0] as f32, q[1] as f32, q[2] as f32]);
+            for (p0, p1, other) in [(a, b, c), (b, c, a), (c, a, b)] {
+                let e = sub(p1, p0);
+                let mut out = cross(e, n);
+                if dot(out, sub(other, p0)) > 0.0 {
+                    out = scale(out, -1.0);
+                }
+                let out = scale(out, 1.0 / dot(out, out).sqrt());
+                for (eps, h) in [
+                    (1e-4, 0.0),
+                    (5e-4, 0.0),
+                    (2e-3, 0.0),
+                    (1e-2, 0.0),
+                    (3e-3, 0.5),
+                ] {
+                    let s = rng.range(0.34, 0.66) as f64;
+                    let q = [0, 1, 2].map(|k| p0[k] + s * e[k] + eps * out[k] + h * n[k]);
+                    let p = q.map(|v| v as f32);
+                    let got = (point_triangle_distance_sq(p, &tri) as f64).sqrt();
+                    let want = (eps * eps + h * h).sqrt();
+                    assert!((got - want).abs() < 2e-5, "{tri:?} {p:?}: {got} vs {want}");
+                    checked += 1;
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked}");
+    }
+
+    #[test]
     fn point_triangle_matches_ericson_on_random_triangles() {
         let mut rng = Rng::new(11);
         let mut worst = 0.0f64;
@@ -1177,11 +1236,37 @@ mod tests {
         m
     }
 
+    /// Many small, randomly oriented triangles packed in a small region: clusters whose
+    /// nearest points are often corners and edges.
+    fn dense_soup(seed: u64, count: usize) -> Mesh {
+        let mut rng = Rng::new(seed);
+        let mut m = Mesh::new();
+        for _ in 0..count {
+            let c = [
+                rng.range(10.0, 22.0),
+                rng.range(10.0, 22.0),
+                rng.range(10.0, 22.0),
+            ];
+            let size = rng.range(0.2, 1.2);
+            let base = m.vertex_count() as u32;
+            for _ in 0..3 {
+                m.push_vertex([
+                    c[0] + size * rng.range(-1.0, 1.0),
+                    c[1] + size * rng.range(-1.0, 1.0),
+                    c[2] + size * rng.range(-1.0, 1.0),
+                ]);
+            }
+            m.push_triangle(base, base + 1, base + 2);
+        }
+        m
+    }
+
     #[test]
     fn exact_df_matches_brute_force_on_fine_meshes() {
         let meshes = [
             ("uv sphere", uv_sphere([15.3, 16.9, 16.2], 9.0, 24, 48)),
             ("wavy patch", wavy_patch(36)),
+            ("dense soup", dense_soup(17, 600)),
         ];
         for (name, mesh) in &meshes {
             let prepared = PreparedMesh::new(mesh);
