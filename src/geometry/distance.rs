@@ -219,9 +219,9 @@ impl PreparedMesh {
         let level = Level::new(dim);
         let clusters = self.clusters(CLUSTER_EXTENT_VOXELS * level.size);
         let (offsets, bucket) = bucket_by_plane(&self.nodes, &clusters, &level);
-        let plane_len = dim * dim;
-        let mut data = vec![f32::INFINITY; plane_len * dim];
-        data.par_chunks_mut(plane_len)
+        let mut grid = Grid::cube(dim, f32::INFINITY);
+        grid.data_mut()
+            .par_chunks_mut(dim * dim)
             .enumerate()
             .for_each(|(z, plane)| {
                 for reach in PASSES.map(|f| f * level.radius) {
@@ -240,7 +240,7 @@ impl PreparedMesh {
                     *v = level.to_voxels(*v);
                 }
             });
-        Grid::from_vec([dim, dim, dim], data).expect("dim³ values for a dim³ grid")
+        grid
     }
 }
 
