@@ -8,4 +8,5 @@ pub mod grid;
 pub mod mesh;
 pub mod preview;
 pub mod rng;
+pub mod scan;
 pub mod shapes;

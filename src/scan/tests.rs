@@ -1,0 +1,301 @@
+//! Tests of the virtual scanner as a whole.
+
+use super::*;
+use crate::conventions::voxel_center;
+use crate::scan::math::{dot, normalize, sub};
+use crate::scan::render::tests::box_mesh;
+
+/// A table in the object frame: a top slab and four legs.
+pub(crate) fn table_mesh() -> Mesh {
+    let mut m = box_mesh([3.0, 20.0, 6.0], [29.0, 22.0, 26.0]);
+    for (x, z) in [(4.0, 7.0), (26.0, 7.0), (4.0, 23.0), (26.0, 23.0)] {
+        m.append(&box_mesh([x, 6.0, z], [x + 2.0, 20.0, z + 2.0]));
+    }
+    m
+}
+
+/// A chair in the object frame: seat, back, four legs.
+pub(crate) fn chair_mesh() -> Mesh {
+    let mut m = box_mesh([9.0, 14.0, 9.0], [23.0, 16.0, 23.0]);
+    m.append(&box_mesh([9.0, 16.0, 21.0], [23.0, 29.0, 23.0]));
+    for (x, z) in [(9.0, 9.0), (21.0, 9.0), (9.0, 21.0), (21.0, 21.0)] {
+        m.append(&box_mesh([x, 3.0, z], [x + 2.0, 14.0, z + 2.0]));
+    }
+    m
+}
+
+/// Faces of the box `[lo, hi]³` as (outward normal, centre).
+fn faces(lo: f32, hi: f32) -> Vec<([f32; 3], [f32; 3])> {
+    let c = 0.5 * (lo + hi);
+    let mut out = Vec::new();
+    for a in 0..3 {
+        for (s, v) in [(-1.0, lo), (1.0, hi)] {
+            let mut n = [0.0; 3];
+            n[a] = s;
+            let mut p = [c; 3];
+            p[a] = v;
+            out.push((n, p));
+        }
+    }
+    out
+}
+
+/// Checks that voxels whose centres lie on camera-facing faces of the box `[lo, hi]³`
+/// (object frame), away from the edges, are near zero; returns how many were checked.
+fn check_faces(scan: &VirtualScan, opts: &ScanOptions, lo: f32, hi: f32, tol: f32) -> usize {
+    let d = opts.resolution;
+    let g = &scan.sdf;
+    let mut checked = 0;
+    for cam in &scan.cameras {
+        let eye = cam.pose.translation();
+        for (n, fc) in faces(lo, hi) {
+            let to_cam = normalize(sub(eye, opts.object_to_world(fc))).unwrap();
+            if dot(n, to_cam) < 0.3 {
+                continue;
+            }
+            for k in 0..d {
+                for j in 0..d {
+                    for i in 0..d {
+                        let p = voxel_center(d, i, j, k);
+                        let a = n.iter().position(|v| *v != 0.0).unwrap();
+                        let on_face = (p[a] - fc[a]).abs() < 1e-4;
+                        let inner = (0..3).filter(|&b| b != a).all(|b| p[b] > lo + 3.0 && p[b] < hi - 3.0);
+                        if on_face && inner {
+                            let v = *g.get(i, j, k);
+                            assert!(v.abs() < tol, "voxel {i},{j},{k} on a visible face: {v}");
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    checked
+}
+
+#[test]
+fn box_scan_has_free_unknown_and_surface_voxels() {
+    let mesh = box_mesh([8.5; 3], [23.5; 3]);
+    for seed in 0..3 {
+        let opts = ScanOptions { views: 1, seed, ..Default::default() };
+        let scan = virtual_scan(&mesh, &opts).unwrap();
+        assert_eq!(scan.sdf.dims(), [32, 32, 32]);
+        assert_eq!(scan.frames.len(), 1);
+        assert_eq!(scan.cameras.len(), 1);
+        let data = scan.sdf.data();
+        let free = data.iter().filter(|&&v| v == 3.0).count();
+        let unknown = data.iter().filter(|&&v| v == f32::NEG_INFINITY).count();
+        assert!(free > 5000, "seed {seed}: {free} free voxels");
+        assert!(unknown > 2000, "seed {seed}: {unknown} unknown voxels");
+        // The interior is never observed.
+        assert_eq!(*scan.sdf.get(16, 16, 16), f32::NEG_INFINITY);
+        assert!(data.iter().all(|v| *v == f32::NEG_INFINITY || (-3.0..=3.0).contains(v)));
+        // Voxels on the faces the camera sees are on the surface.
+        let checked = check_faces(&scan, &opts, 8.5, 23.5, 0.2);
+        assert!(checked >= 64, "seed {seed}: {checked}");
+        // Nothing inside the box is observed as free, nothing far outside as surface.
+        for k in 0..32 {
+            for j in 0..32 {
+                for i in 0..32 {
+                    let p = voxel_center(32, i, j, k);
+                    let inside = p.iter().all(|&c| c > 8.5 && c < 23.5);
+                    let v = *scan.sdf.get(i, j, k);
+                    if inside {
+                        assert!(v <= 0.2, "inside voxel {i},{j},{k} = {v}");
+                    }
+                    let outside = p.iter().any(|&c| c < 8.5 - 4.0 || c > 23.5 + 4.0);
+                    if outside {
+                        assert!(v == 3.0 || v == f32::NEG_INFINITY, "far voxel {i},{j},{k} = {v}");
+                    }
+                }
+            }
+        }
+        // Observed fraction of a cube from one view: one to three faces in perspective.
+        assert!((0.15..0.52).contains(&scan.observed_fraction), "{}", scan.observed_fraction);
+        assert_eq!(scan.stats.len(), 1);
+        assert!(scan.stats[0].near_surface > 0 && scan.stats[0].free > 0);
+    }
+}
+
+#[test]
+fn grid_lines_up_with_the_object_frame_at_64() {
+    // At 64³ voxel centres sit at (i + ½)/2: the box faces 8.25 and 23.75 pass through
+    // centres of voxels 16 and 47.
+    let mesh = box_mesh([8.25; 3], [23.75; 3]);
+    let opts = ScanOptions { views: 3, seed: 11, resolution: 64, ..Default::default() };
+    let scan = virtual_scan(&mesh, &opts).unwrap();
+    assert_eq!(scan.sdf.dims(), [64, 64, 64]);
+    assert!(check_faces(&scan, &opts, 8.25, 23.75, 0.25) > 500);
+    // One 64³ voxel (half a 32³ voxel) outside a camera-facing face: distance 1 in
+    // this grid's units, stretched at most by the projective factor.
+    let eye = scan.cameras[0].pose.translation();
+    for (n, fc) in faces(8.25, 23.75) {
+        let to_cam = normalize(sub(eye, opts.object_to_world(fc))).unwrap();
+        let cos = dot(n, to_cam);
+        if cos < 0.7 {
+            continue;
+        }
+        let a = n.iter().position(|v| *v != 0.0).unwrap();
+        let mut idx = [32usize; 3];
+        idx[a] = if n[a] < 0.0 { 15 } else { 48 };
+        let v = *scan.sdf.get(idx[0], idx[1], idx[2]);
+        assert!(v > 0.8 && v < 1.0 / cos + 0.3, "face {n:?}: {v}");
+    }
+}
+
+#[test]
+fn more_views_observe_more() {
+    let mesh = table_mesh();
+    for seed in 0..3 {
+        let one = virtual_scan(&mesh, &ScanOptions { views: 1, seed, ..Default::default() }).unwrap();
+        let six = virtual_scan(&mesh, &ScanOptions { views: 6, seed, ..Default::default() }).unwrap();
+        assert!(six.known_count() > one.known_count(), "seed {seed}");
+        assert!(six.observed_fraction > one.observed_fraction, "seed {seed}");
+        assert_eq!(six.frames.len(), 6);
+    }
+}
+
+#[test]
+fn observed_fraction_spans_partial_to_mostly_complete() {
+    // Measured with `print_observed_fractions` (8 seeds): chair 1 view 0.23–0.41
+    // (mean 0.36), 12 views mean 0.71, 24 views 0.76.
+    let mesh = chair_mesh();
+    let fraction = |views, seed| {
+        let opts = ScanOptions { views, seed, keep_frames: false, fraction_samples: 10_000, ..Default::default() };
+        virtual_scan(&mesh, &opts).unwrap().observed_fraction
+    };
+    let one: Vec<f32> = (0..6).map(|s| fraction(1, s)).collect();
+    let many: Vec<f32> = (0..6).map(|s| fraction(12, s)).collect();
+    let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len() as f32;
+    assert!((0.25..0.45).contains(&mean(&one)), "{one:?}");
+    assert!((0.6..0.85).contains(&mean(&many)), "{many:?}");
+    assert!(one.iter().all(|&f| f > 0.15 && f < 0.5), "{one:?}");
+    assert!(many.iter().all(|&f| f < 0.9), "{many:?}");
+    for (a, b) in one.iter().zip(&many) {
+        assert!(b >= a, "{one:?} {many:?}");
+    }
+}
+
+#[test]
+fn deterministic_for_a_seed() {
+    let mesh = table_mesh();
+    let opts = ScanOptions { views: 2, seed: 42, noise: Some(NoiseModel::kinect()), ..Default::default() };
+    let a = virtual_scan(&mesh, &opts).unwrap();
+    let b = virtual_scan(&mesh, &opts).unwrap();
+    assert_eq!(a.sdf, b.sdf);
+    assert_eq!(a.frames, b.frames);
+    assert_eq!(a.observed_fraction, b.observed_fraction);
+    let c = virtual_scan(&mesh, &ScanOptions { seed: 43, ..opts.clone() }).unwrap();
+    assert_ne!(a.sdf, c.sdf);
+}
+
+#[test]
+fn noise_perturbs_but_keeps_the_surface() {
+    let mesh = box_mesh([8.5; 3], [23.5; 3]);
+    let clean = ScanOptions { views: 1, seed: 3, ..Default::default() };
+    let noisy = ScanOptions { noise: Some(NoiseModel::kinect()), ..clean.clone() };
+    let a = virtual_scan(&mesh, &clean).unwrap();
+    let b = virtual_scan(&mesh, &noisy).unwrap();
+    assert_ne!(a.frames[0].depth, b.frames[0].depth);
+    // Dropouts at the silhouette.
+    assert!(b.frames[0].depth.valid_pixels() < a.frames[0].depth.valid_pixels());
+    // Surface voxels stay within a fraction of a voxel (σ ≈ 3 mm, disparity steps
+    // ≈ 1 cm at 1.8 m, against 3.1 cm voxels).
+    check_faces(&b, &noisy, 8.5, 23.5, 0.6);
+    let differ = a.sdf.data().iter().zip(b.sdf.data()).filter(|(x, y)| x != y).count();
+    assert!(differ > 50, "{differ}");
+}
+
+#[test]
+fn background_carving_is_optional() {
+    let mesh = table_mesh();
+    let carve = ScanOptions { views: 1, seed: 5, ..Default::default() };
+    let keep = ScanOptions { carve_background: false, ..carve.clone() };
+    let a = virtual_scan(&mesh, &carve).unwrap();
+    let b = virtual_scan(&mesh, &keep).unwrap();
+    // Without carving, only rays that hit the table observe free space.
+    assert!(a.known_count() > b.known_count());
+    for (x, y) in a.sdf.data().iter().zip(b.sdf.data()) {
+        // Carving only adds observations of free space.
+        if y.is_finite() {
+            assert!(x.is_finite());
+        }
+    }
+}
+
+#[test]
+fn fuse_frames_reproduces_the_scan() {
+    let mesh = table_mesh();
+    let opts = ScanOptions { views: 3, seed: 9, carve_background: false, ..Default::default() };
+    let scan = virtual_scan(&mesh, &opts).unwrap();
+    let (origin, size) = scan.world_box;
+    let (grid, stats) = fuse_frames(&scan.frames, origin, size, [32; 3]).unwrap();
+    assert_eq!(grid, scan.sdf);
+    assert_eq!(stats.updated, scan.stats.iter().map(|s| s.updated).sum::<usize>());
+}
+
+#[test]
+fn bad_options_and_meshes_are_errors() {
+    let mesh = table_mesh();
+    let ok = ScanOptions::default();
+    for bad in [
+        ScanOptions { views: 0, ..ok.clone() },
+        ScanOptions { resolution: 0, ..ok.clone() },
+        ScanOptions { resolution: 1000, ..ok.clone() },
+        ScanOptions { world_size_m: 0.0, ..ok.clone() },
+        ScanOptions { world_size_m: f32::NAN, ..ok.clone() },
+        ScanOptions { depth_scale: -1.0, ..ok.clone() },
+        ScanOptions { depth_max: 0.0, ..ok.clone() },
+        ScanOptions { fraction_samples: 0, ..ok.clone() },
+        ScanOptions { max_weight: 0.0, ..ok.clone() },
+        ScanOptions { intrinsics: Intrinsics { fx: 0.0, ..Intrinsics::kinect() }, ..ok.clone() },
+        ScanOptions { noise: Some(NoiseModel { edge_dropout: 2.0, ..NoiseModel::kinect() }), ..ok.clone() },
+        ScanOptions { trajectory: TrajectoryParams { low_probability: 1.5, ..Default::default() }, ..ok.clone() },
+    ] {
+        assert!(virtual_scan(&mesh, &bad).is_err(), "{bad:?}");
+    }
+    let e = virtual_scan(&mesh, &ScanOptions { intrinsics: Intrinsics { fy: -1.0, ..Intrinsics::kinect() }, ..ok.clone() })
+        .unwrap_err();
+    assert!(e.to_string().contains("fy"), "{e}");
+    assert!(matches!(virtual_scan(&Mesh::new(), &ok), Err(ScanError::EmptyMesh)));
+    let mut broken = mesh.clone();
+    broken.triangles.push([0, 1, 1000]);
+    assert!(matches!(virtual_scan(&broken, &ok), Err(ScanError::Mesh(_))));
+    let mut nan = mesh.clone();
+    nan.positions[0][1] = f32::NAN;
+    assert!(virtual_scan(&nan, &ok).is_err());
+}
+
+#[test]
+fn options_roundtrip_through_json_with_defaults() {
+    let opts: ScanOptions = serde_json::from_str(r#"{"views": 4, "resolution": 64}"#).unwrap();
+    assert_eq!(opts.views, 4);
+    assert_eq!(opts.resolution, 64);
+    assert_eq!(opts.intrinsics, Intrinsics::kinect());
+    assert_eq!(opts.noise, None);
+    let back: ScanOptions = serde_json::from_str(&serde_json::to_string(&opts).unwrap()).unwrap();
+    assert_eq!(back, opts);
+    // Object ↔ world.
+    let o = ScanOptions { world_size_m: 2.0, ..Default::default() };
+    assert_eq!(o.object_to_world([16.0; 3]), [0.0; 3]);
+    assert_eq!(o.object_to_world([32.0, 0.0, 16.0]), [1.0, -1.0, 0.0]);
+    assert_eq!(o.world_to_object([1.0, -1.0, 0.0]), [32.0, 0.0, 16.0]);
+    assert_eq!(o.world_box(), ([-1.0; 3], [2.0; 3]));
+}
+
+#[test]
+#[ignore]
+fn print_observed_fractions() {
+    for (name, mesh) in [("chair", chair_mesh()), ("table", table_mesh()), ("box", box_mesh([8.5; 3], [23.5; 3]))] {
+        for views in [1, 2, 3, 6, 12, 24] {
+            let f: Vec<f32> = (0..8)
+                .map(|seed| {
+                    let opts = ScanOptions { views, seed, keep_frames: false, fraction_samples: 10_000, ..Default::default() };
+                    virtual_scan(&mesh, &opts).unwrap().observed_fraction
+                })
+                .collect();
+            let mean = f.iter().sum::<f32>() / f.len() as f32;
+            println!("{name} views {views:2}: mean {mean:.3} {f:.2?}");
+        }
+    }
+}
