@@ -49,7 +49,14 @@ impl Intrinsics {
     /// The customary Kinect v1 / PrimeSense intrinsics: 640×480, `fx = fy = 525`,
     /// principal point at the image centre `(319.5, 239.5)`.
     pub fn kinect() -> Self {
-        Intrinsics { width: 640, height: 480, fx: 525.0, fy: 525.0, cx: 319.5, cy: 239.5 }
+        Intrinsics {
+            width: 640,
+            height: 480,
+            fx: 525.0,
+            fy: 525.0,
+            cx: 319.5,
+            cy: 239.5,
+        }
     }
 
     /// Checks that the image is non-empty (at most [`MAX_IMAGE_SIDE`] per side), the
@@ -57,19 +64,39 @@ impl Intrinsics {
     /// error names the offending field.
     pub fn validate(&self) -> Result<(), ScanError> {
         let bad = |field: &'static str, value: String, reason: &'static str| {
-            Err(ScanError::InvalidIntrinsics { field, value, reason })
+            Err(ScanError::InvalidIntrinsics {
+                field,
+                value,
+                reason,
+            })
         };
         if self.width == 0 || self.width > MAX_IMAGE_SIDE {
-            return bad("width", self.width.to_string(), "must be between 1 and 16384 pixels");
+            return bad(
+                "width",
+                self.width.to_string(),
+                "must be between 1 and 16384 pixels",
+            );
         }
         if self.height == 0 || self.height > MAX_IMAGE_SIDE {
-            return bad("height", self.height.to_string(), "must be between 1 and 16384 pixels");
+            return bad(
+                "height",
+                self.height.to_string(),
+                "must be between 1 and 16384 pixels",
+            );
         }
         if !(self.fx.is_finite() && self.fx > 0.0) {
-            return bad("fx", self.fx.to_string(), "must be a positive, finite focal length");
+            return bad(
+                "fx",
+                self.fx.to_string(),
+                "must be a positive, finite focal length",
+            );
         }
         if !(self.fy.is_finite() && self.fy > 0.0) {
-            return bad("fy", self.fy.to_string(), "must be a positive, finite focal length");
+            return bad(
+                "fy",
+                self.fy.to_string(),
+                "must be a positive, finite focal length",
+            );
         }
         if !self.cx.is_finite() {
             return bad("cx", self.cx.to_string(), "must be finite");
@@ -92,7 +119,10 @@ impl Intrinsics {
         if p[2] <= 0.0 {
             return None;
         }
-        Some((self.fx * p[0] / p[2] + self.cx, self.fy * p[1] / p[2] + self.cy))
+        Some((
+            self.fx * p[0] / p[2] + self.cx,
+            self.fy * p[1] / p[2] + self.cy,
+        ))
     }
 
     /// The pixel `(column, row)` nearest to a camera-space point, when the point is in
@@ -201,12 +231,16 @@ impl Pose {
     /// viewing direction, or a value is not finite.
     pub fn look_at(eye: [f32; 3], target: [f32; 3], up: [f32; 3]) -> Result<Self, ScanError> {
         if eye.iter().chain(&target).chain(&up).any(|v| !v.is_finite()) {
-            return Err(ScanError::InvalidPose("look_at: non-finite eye, target or up".into()));
+            return Err(ScanError::InvalidPose(
+                "look_at: non-finite eye, target or up".into(),
+            ));
         }
         let f = sub(target, eye);
         let fl = norm(f);
         if fl <= 1e-12 {
-            return Err(ScanError::InvalidPose("look_at: eye and target coincide".into()));
+            return Err(ScanError::InvalidPose(
+                "look_at: eye and target coincide".into(),
+            ));
         }
         let z = [f[0] / fl, f[1] / fl, f[2] / fl];
         let ul = norm(up);
@@ -358,16 +392,29 @@ impl Pose {
         let (s, c) = angle.sin_cos();
         let k = 1.0 - c;
         let r = [
-            [c + a[0] * a[0] * k, a[0] * a[1] * k - a[2] * s, a[0] * a[2] * k + a[1] * s],
-            [a[1] * a[0] * k + a[2] * s, c + a[1] * a[1] * k, a[1] * a[2] * k - a[0] * s],
-            [a[2] * a[0] * k - a[1] * s, a[2] * a[1] * k + a[0] * s, c + a[2] * a[2] * k],
+            [
+                c + a[0] * a[0] * k,
+                a[0] * a[1] * k - a[2] * s,
+                a[0] * a[2] * k + a[1] * s,
+            ],
+            [
+                a[1] * a[0] * k + a[2] * s,
+                c + a[1] * a[1] * k,
+                a[1] * a[2] * k - a[0] * s,
+            ],
+            [
+                a[2] * a[0] * k - a[1] * s,
+                a[2] * a[1] * k + a[0] * s,
+                c + a[2] * a[2] * k,
+            ],
         ];
         Self::from_rotation_translation(r, t)
     }
 }
 
 fn det3(r: [[f32; 3]; 3]) -> f32 {
-    r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1]) - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+    r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
+        - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
         + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0])
 }
 
@@ -404,7 +451,13 @@ mod tests {
             ("width", Intrinsics { width: 0, ..k }),
             ("height", Intrinsics { height: 0, ..k }),
             ("cx", Intrinsics { cx: f32::NAN, ..k }),
-            ("fx", Intrinsics { fx: f32::INFINITY, ..k }),
+            (
+                "fx",
+                Intrinsics {
+                    fx: f32::INFINITY,
+                    ..k
+                },
+            ),
         ] {
             let err = intr.validate().unwrap_err();
             match &err {
@@ -422,8 +475,16 @@ mod tests {
         let pose = Pose::look_at(eye, target, [0.0, 1.0, 0.0]).unwrap();
         // Looking down -z world: camera z = (0,0,-1), x = right = +x world, y = down = -y.
         assert!(close(pose.forward(), [0.0, 0.0, -1.0], 1e-6));
-        assert!(close(pose.transform_vector([1.0, 0.0, 0.0]), [1.0, 0.0, 0.0], 1e-6));
-        assert!(close(pose.transform_vector([0.0, 1.0, 0.0]), [0.0, -1.0, 0.0], 1e-6));
+        assert!(close(
+            pose.transform_vector([1.0, 0.0, 0.0]),
+            [1.0, 0.0, 0.0],
+            1e-6
+        ));
+        assert!(close(
+            pose.transform_vector([0.0, 1.0, 0.0]),
+            [0.0, -1.0, 0.0],
+            1e-6
+        ));
         assert!(close(pose.translation(), eye, 0.0));
         // The target is on the optical axis at depth 3.
         let inv = pose.inverse().unwrap();

@@ -35,7 +35,13 @@ impl DepthFrame {
         depth_scale: f32,
         depth_max: f32,
     ) -> Result<Self, ScanError> {
-        let f = DepthFrame { width, height, depth, depth_scale, depth_max };
+        let f = DepthFrame {
+            width,
+            height,
+            depth,
+            depth_scale,
+            depth_max,
+        };
         f.validate()?;
         Ok(f)
     }
@@ -51,7 +57,10 @@ impl DepthFrame {
         depth_scale: f32,
         depth_max: f32,
     ) -> Result<Self, ScanError> {
-        let depth = metres.iter().map(|&z| quantise(z, depth_scale, depth_max)).collect();
+        let depth = metres
+            .iter()
+            .map(|&z| quantise(z, depth_scale, depth_max))
+            .collect();
         Self::new(width, height, depth, depth_scale, depth_max)
     }
 
@@ -65,7 +74,10 @@ impl DepthFrame {
             )));
         }
         let n = self.width.checked_mul(self.height).ok_or_else(|| {
-            ScanError::InvalidDepthFrame(format!("frame size {}×{} overflows", self.width, self.height))
+            ScanError::InvalidDepthFrame(format!(
+                "frame size {}×{} overflows",
+                self.width, self.height
+            ))
         })?;
         if self.depth.len() != n {
             return Err(ScanError::InvalidDepthFrame(format!(
@@ -119,13 +131,37 @@ impl DepthFrame {
 
     /// All depths in metres (row-major), `None` where there is no reading.
     pub fn to_metres(&self) -> Vec<Option<f32>> {
-        (0..self.depth.len()).map(|i| self.metres(i % self.width, i / self.width)).collect()
+        (0..self.depth.len())
+            .map(|i| self.metres(i % self.width, i / self.width))
+            .collect()
     }
 
     /// Number of pixels with a reading.
     pub fn valid_pixels(&self) -> usize {
-        self.depth.iter().filter(|&&r| r != 0 && r as f32 / self.depth_scale <= self.depth_max).count()
+        let max_raw = max_valid_raw(self.depth_scale, self.depth_max);
+        self.depth
+            .iter()
+            .filter(|&&r| r != 0 && r <= max_raw)
+            .count()
     }
+}
+
+/// The largest raw depth that is a reading, i.e. with `raw / depth_scale ≤ depth_max`
+/// exactly as [`DepthFrame::metres`] decides (0 when none is). Raw values `1..=max`
+/// are readings.
+pub(crate) fn max_valid_raw(depth_scale: f32, depth_max: f32) -> u16 {
+    let ok = |r: u32| r as f32 / depth_scale <= depth_max;
+    let guess = (depth_max as f64 * depth_scale as f64)
+        .floor()
+        .clamp(0.0, u16::MAX as f64) as u32;
+    let mut r = guess.saturating_sub(2);
+    while r < u16::MAX as u32 && ok(r + 1) {
+        r += 1;
+    }
+    while r > 0 && !ok(r) {
+        r -= 1;
+    }
+    r as u16
 }
 
 /// Metres → raw value (0 for no reading), see [`DepthFrame::from_metres`].
@@ -135,7 +171,11 @@ pub(crate) fn quantise(z: f32, depth_scale: f32, depth_max: f32) -> u16 {
         return 0;
     }
     let r = (z * depth_scale).round();
-    if r >= 1.0 && r <= u16::MAX as f32 { r as u16 } else { 0 }
+    if r >= 1.0 && r <= u16::MAX as f32 {
+        r as u16
+    } else {
+        0
+    }
 }
 
 #[cfg(test)]

@@ -12,7 +12,7 @@
 //!
 //! * `sdf < −truncation`: the voxel is occluded — not updated;
 //! * otherwise the observation `min(sdf, truncation)` is averaged into the voxel with
-//!   weight 1 (running weighted average; the stored weight is capped at
+//!   weight 1 (running weighted average; the stored integer weight is capped at
 //!   `max_weight`, so old observations fade once it is reached). Free space in front of
 //!   the surface beyond the truncation thus counts as observed free space with the
 //!   value `+truncation`.
@@ -21,23 +21,23 @@
 //! virtual scanner, where a missed ray means the space is empty up to `depth_max`, can
 //! carve it as free space ([`EmptyPixels::Free`], [`EmptyPixels::FreeWhere`]).
 //!
-//! Memory is one value and one weight per voxel (8 bytes); frames are integrated one at
+//! Memory is one `f32` value and one `u16` weight per voxel (6 bytes); frames are integrated one at
 //! a time and not kept. Integration runs in parallel over z-slices.
 
 use rayon::prelude::*;
 
 use super::ScanError;
 use super::camera::{Intrinsics, Pose};
-use super::depth::DepthFrame;
+use super::depth::{DepthFrame, max_valid_raw};
 use crate::conventions::{TRUNCATION, UNKNOWN};
 use crate::grid::Grid;
 
-/// Largest number of voxels a volume may have (2²⁷ = 512³, 1 GiB of values and
+/// Largest number of voxels a volume may have (2²⁷ = 512³, 768 MiB of values and
 /// weights).
 pub const MAX_VOXELS: usize = 1 << 27;
 
 /// Default cap of the per-voxel weight.
-pub const DEFAULT_MAX_WEIGHT: f32 = 128.0;
+pub const DEFAULT_MAX_WEIGHT: u16 = 128;
 
 /// What pixels without a reading (raw 0, or beyond the frame's `depth_max`) mean.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -91,10 +91,10 @@ pub struct TsdfVolume {
     /// Metres per distance unit (the largest voxel side).
     unit: f32,
     truncation: f32,
-    max_weight: f32,
+    max_weight: u16,
     /// Signed distances in voxel units, within `[-truncation, truncation]`.
     tsdf: Vec<f32>,
-    weight: Vec<f32>,
+    weight: Vec<u16>,
 }
 
 impl TsdfVolume {
@@ -111,14 +111,21 @@ impl TsdfVolume {
         truncation_voxels: f32,
     ) -> Result<Self, ScanError> {
         if origin.iter().any(|o| !o.is_finite()) {
-            return Err(ScanError::InvalidVolume(format!("origin {origin:?} is not finite")));
+            return Err(ScanError::InvalidVolume(format!(
+                "origin {origin:?} is not finite"
+            )));
         }
         if size.iter().any(|s| !(s.is_finite() && *s > 0.0)) {
-            return Err(ScanError::InvalidVolume(format!("size {size:?} must be positive and finite")));
+            return Err(ScanError::InvalidVolume(format!(
+                "size {size:?} must be positive and finite"
+            )));
         }
         let n = dims
             .iter()
-            .try_fold(1usize, |acc, &d| if d == 0 { None } else { acc.checked_mul(d) })
+            .try_fold(
+                1usize,
+                |acc, &d| if d == 0 { None } else { acc.checked_mul(d) },
+            )
             .filter(|&n| n <= MAX_VOXELS)
             .ok_or_else(|| {
                 ScanError::InvalidVolume(format!(
@@ -130,7 +137,11 @@ impl TsdfVolume {
                 "truncation must be positive and finite, got {truncation_voxels}"
             )));
         }
-        let voxel = [size[0] / dims[0] as f32, size[1] / dims[1] as f32, size[2] / dims[2] as f32];
+        let voxel = [
+            size[0] / dims[0] as f32,
+            size[1] / dims[1] as f32,
+            size[2] / dims[2] as f32,
+        ];
         let unit = voxel[0].max(voxel[1]).max(voxel[2]);
         Ok(TsdfVolume {
             origin,
@@ -141,19 +152,25 @@ impl TsdfVolume {
             truncation: truncation_voxels,
             max_weight: DEFAULT_MAX_WEIGHT,
             tsdf: vec![0.0; n],
-            weight: vec![0.0; n],
+            weight: vec![0; n],
         })
     }
 
     /// [`TsdfVolume::new`] with the conventional truncation of 3 voxels.
-    pub fn with_default_truncation(origin: [f32; 3], size: [f32; 3], dims: [usize; 3]) -> Result<Self, ScanError> {
+    pub fn with_default_truncation(
+        origin: [f32; 3],
+        size: [f32; 3],
+        dims: [usize; 3],
+    ) -> Result<Self, ScanError> {
         Self::new(origin, size, dims, TRUNCATION)
     }
 
     /// Sets the weight cap (≥ 1; default [`DEFAULT_MAX_WEIGHT`]).
-    pub fn set_max_weight(&mut self, max_weight: f32) -> Result<(), ScanError> {
-        if !(max_weight.is_finite() && max_weight >= 1.0) {
-            return Err(ScanError::InvalidVolume(format!("max_weight must be at least 1, got {max_weight}")));
+    pub fn set_max_weight(&mut self, max_weight: u16) -> Result<(), ScanError> {
+        if max_weight == 0 {
+            return Err(ScanError::InvalidVolume(format!(
+                "max_weight must be at least 1, got {max_weight}"
+            )));
         }
         self.max_weight = max_weight;
         Ok(())
@@ -190,7 +207,7 @@ impl TsdfVolume {
     }
 
     /// The weight cap.
-    pub fn max_weight(&self) -> f32 {
+    pub fn max_weight(&self) -> u16 {
         self.max_weight
     }
 
@@ -211,19 +228,19 @@ impl TsdfVolume {
     }
 
     /// The per-voxel weights (0 = never observed).
-    pub fn weights(&self) -> &[f32] {
+    pub fn weights(&self) -> &[u16] {
         &self.weight
     }
 
     /// Number of voxels with a positive weight.
     pub fn observed_count(&self) -> usize {
-        self.weight.iter().filter(|&&w| w > 0.0).count()
+        self.weight.iter().filter(|&&w| w > 0).count()
     }
 
     /// Forgets all observations.
     pub fn reset(&mut self) {
         self.tsdf.fill(0.0);
-        self.weight.fill(0.0);
+        self.weight.fill(0);
     }
 
     /// Fuses one frame, treating pixels without a reading as unknown (see the module
@@ -265,17 +282,26 @@ impl TsdfVolume {
         let (fx, fy, cx, cy) = (intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy);
         let (w, h) = (frame.width, frame.height);
         let (wf, hf) = (w as f32, h as f32);
-        let depth_scale = frame.depth_scale;
+        let inv_scale = 1.0 / frame.depth_scale;
         let depth_max = frame.depth_max;
+        let max_raw = max_valid_raw(frame.depth_scale, depth_max);
         let inv_unit = 1.0 / self.unit;
         let trunc = self.truncation;
         let max_w = self.max_weight;
+        // 1 / (w + 1) for every stored weight.
+        let recip: Vec<f32> = (0..=max_w as u32).map(|w| 1.0 / (w as f32 + 1.0)).collect();
+        let recip = &recip[..];
         let depth = &frame.depth[..];
-        // Camera-space step per voxel along x, and the camera-space position of the
-        // centre of voxel (0, j, k) computed per row.
-        let step = [r[0][0] * self.voxel[0], r[1][0] * self.voxel[0], r[2][0] * self.voxel[0]];
+        // Camera-space step per voxel along x; the camera-space position of the centre
+        // of voxel (0, j, k) is computed per row.
+        let step = [
+            r[0][0] * self.voxel[0],
+            r[1][0] * self.voxel[0],
+            r[2][0] * self.voxel[0],
+        ];
         let (origin, voxel) = (self.origin, self.voxel);
         let valid_pixels = frame.valid_pixels();
+        let (cu, cv) = (cx + 0.5, cy + 0.5);
 
         let stats = self
             .tsdf
@@ -284,34 +310,74 @@ impl TsdfVolume {
             .enumerate()
             .map(|(k, (tsdf, weight))| {
                 let mut s = FrameStats::default();
+                let mut zbuf = vec![0.0f32; nx];
+                let mut pbuf = vec![0i32; nx];
                 let wz = origin[2] + (k as f32 + 0.5) * voxel[2];
                 for j in 0..ny {
                     let wy = origin[1] + (j as f32 + 0.5) * voxel[1];
                     let wx = origin[0] + 0.5 * voxel[0];
-                    let base = [
+                    let b = [
                         r[0][0] * wx + r[0][1] * wy + r[0][2] * wz + t[0],
                         r[1][0] * wx + r[1][1] * wy + r[1][2] * wz + t[1],
                         r[2][0] * wx + r[2][1] * wy + r[2][2] * wz + t[2],
                     ];
+                    // The voxels of this row inside the view frustum form one interval
+                    // of i (each frustum plane is a linear constraint in i). Clip it
+                    // conservatively; the exact tests below decide.
+                    let mut span = (f32::NEG_INFINITY, f32::INFINITY);
+                    clip(&mut span, b[2], step[2]);
+                    clip(
+                        &mut span,
+                        b[0] * fx + cu * b[2],
+                        step[0] * fx + cu * step[2],
+                    );
+                    clip(
+                        &mut span,
+                        -(b[0] * fx + (cu - wf) * b[2]),
+                        -(step[0] * fx + (cu - wf) * step[2]),
+                    );
+                    clip(
+                        &mut span,
+                        b[1] * fy + cv * b[2],
+                        step[1] * fy + cv * step[2],
+                    );
+                    clip(
+                        &mut span,
+                        -(b[1] * fy + (cv - hf) * b[2]),
+                        -(step[1] * fy + (cv - hf) * step[2]),
+                    );
+                    if !(span.0 <= span.1) {
+                        continue;
+                    }
+                    let i0 = (span.0.floor() - 1.0).max(0.0).min(nx as f32) as usize;
+                    let i1 = (span.1.ceil() + 2.0).max(0.0).min(nx as f32) as usize;
                     let row = j * nx;
-                    for i in 0..nx {
-                        let fi = i as f32;
-                        let z = base[2] + fi * step[2];
-                        if z <= 0.0 {
-                            continue;
-                        }
+                    // Pass 1 (branch-free, vectorisable): each voxel's depth and pixel.
+                    let n = i1 - i0;
+                    let (zs, pix) = (&mut zbuf[..n], &mut pbuf[..n]);
+                    for (q, (zq, pq)) in zs.iter_mut().zip(pix.iter_mut()).enumerate() {
+                        let fi = (i0 + q) as f32;
+                        let z = b[2] + fi * step[2];
                         let iz = 1.0 / z;
-                        let u = ((base[0] + fi * step[0]) * fx * iz + cx + 0.5).floor();
-                        let v = ((base[1] + fi * step[1]) * fy * iz + cy + 0.5).floor();
-                        if !(u >= 0.0 && v >= 0.0 && u < wf && v < hf) {
+                        // Nearest pixel: floor(u + ½), as a truncation once ≥ 0.
+                        let uf = (b[0] + fi * step[0]) * fx * iz + cu;
+                        let vf = (b[1] + fi * step[1]) * fy * iz + cv;
+                        let inside = z > 0.0 && uf >= 0.0 && vf >= 0.0 && uf < wf && vf < hf;
+                        let p = (vf as i32) * w as i32 + uf as i32;
+                        *zq = z;
+                        *pq = if inside { p } else { -1 };
+                    }
+                    // Pass 2: look up the depths and update.
+                    for (q, (&z, &p)) in zs.iter().zip(pix.iter()).enumerate() {
+                        if p < 0 {
                             continue;
                         }
+                        let i = i0 + q;
+                        let p = p as usize;
                         s.in_frustum += 1;
-                        let p = v as usize * w + u as usize;
                         let raw = depth[p];
-                        let d = raw as f32 / depth_scale;
-                        let obs = if raw != 0 && d <= depth_max {
-                            let sdf = (d - z) * inv_unit;
+                        let obs = if raw != 0 && raw <= max_raw {
+                            let sdf = (raw as f32 * inv_scale - z) * inv_unit;
                             if sdf < -trunc {
                                 s.occluded += 1;
                                 continue;
@@ -336,8 +402,8 @@ impl TsdfVolume {
                         s.updated += 1;
                         let idx = row + i;
                         let wt = weight[idx];
-                        tsdf[idx] = (tsdf[idx] * wt + obs) / (wt + 1.0);
-                        weight[idx] = (wt + 1.0).min(max_w);
+                        tsdf[idx] = (tsdf[idx] * wt as f32 + obs) * recip[wt as usize];
+                        weight[idx] = wt.saturating_add(1).min(max_w);
                     }
                 }
                 s
@@ -346,7 +412,10 @@ impl TsdfVolume {
                 a += b;
                 a
             });
-        Ok(FrameStats { valid_pixels, ..stats })
+        Ok(FrameStats {
+            valid_pixels,
+            ..stats
+        })
     }
 
     /// The fused field in the partial-scan convention (see [`crate::conventions`]):
@@ -359,9 +428,27 @@ impl TsdfVolume {
             .tsdf
             .par_iter()
             .zip(self.weight.par_iter())
-            .map(|(&v, &w)| if w > 0.0 { v.clamp(-TRUNCATION, TRUNCATION) } else { UNKNOWN })
+            .map(|(&v, &w)| {
+                if w > 0 {
+                    v.clamp(-TRUNCATION, TRUNCATION)
+                } else {
+                    UNKNOWN
+                }
+            })
             .collect();
         Grid::from_vec(self.dims, data).expect("volume data matches its dims")
+    }
+}
+
+/// Narrows `span` (an interval of `i`) to where `a + b·i ≥ 0`.
+#[inline]
+fn clip(span: &mut (f32, f32), a: f32, b: f32) {
+    if b > 0.0 {
+        span.0 = span.0.max(-a / b);
+    } else if b < 0.0 {
+        span.1 = span.1.min(-a / b);
+    } else if !(a >= 0.0) {
+        *span = (f32::INFINITY, f32::NEG_INFINITY);
     }
 }
 
@@ -382,7 +469,11 @@ mod tests {
         let mut z = vec![0.0f32; intr.pixel_count()];
         for v in 0..intr.height {
             for u in 0..intr.width {
-                let dc = [(u as f32 - intr.cx) / intr.fx, (v as f32 - intr.cy) / intr.fy, 1.0];
+                let dc = [
+                    (u as f32 - intr.cx) / intr.fx,
+                    (v as f32 - intr.cy) / intr.fy,
+                    1.0,
+                ];
                 let l = norm(dc);
                 let dw = normalize(pose.transform_vector(dc)).unwrap();
                 if let Some(t) = hit(eye, dw) {
@@ -439,7 +530,9 @@ mod tests {
         let intr = Intrinsics::kinect();
         let frame = render_analytic(&intr, &pose, 10000.0, plane_hit(center, n));
         let stats = vol.integrate(&frame, &intr, &pose).unwrap();
-        assert!(stats.updated > 0 && stats.near_surface > 0 && stats.free > 0 && stats.occluded > 0);
+        assert!(
+            stats.updated > 0 && stats.near_surface > 0 && stats.free > 0 && stats.occluded > 0
+        );
         assert_eq!(stats.updated, vol.observed_count());
         let grid = vol.to_sdf_grid();
         assert_eq!(grid.dims(), dims);
@@ -476,7 +569,10 @@ mod tests {
                     } else if proj > -3.0 + 0.2 {
                         // Half-pixel rounding of the lookup changes the plane depth by
                         // at most ~0.1 voxel here; 0.1 mm quantisation is negligible.
-                        assert!((g - proj.min(3.0)).abs() < 0.12, "{i},{j},{k}: {g} vs {proj}");
+                        assert!(
+                            (g - proj.min(3.0)).abs() < 0.12,
+                            "{i},{j},{k}: {g} vs {proj}"
+                        );
                         checked += 1;
                         // Projective distance has the Euclidean sign and is no smaller.
                         if euclid.abs() > 0.2 {
@@ -502,7 +598,14 @@ mod tests {
         let mut vol = TsdfVolume::new(origin, size, dims, 3.0).unwrap();
         let c = [1.3, -0.05, 2.375];
         let radius = 0.2;
-        let intr = Intrinsics { width: 320, height: 240, fx: 262.5, fy: 262.5, cx: 159.5, cy: 119.5 };
+        let intr = Intrinsics {
+            width: 320,
+            height: 240,
+            fx: 262.5,
+            fy: 262.5,
+            cx: 159.5,
+            cy: 119.5,
+        };
         let eyes = [[1.3, 0.6, 3.6], [2.4, -0.3, 2.0], [0.1, 0.3, 1.5]];
         let mut poses = Vec::new();
         for (a, &eye) in eyes.iter().enumerate() {
@@ -549,7 +652,11 @@ mod tests {
                         // The analytic depth at the voxel's nearest pixel (the pixel
                         // lookup is part of the definition of projective fusion).
                         let (u, v) = intr.pixel_of(q).unwrap();
-                        let dc = [(u as f32 - intr.cx) / intr.fx, (v as f32 - intr.cy) / intr.fy, 1.0];
+                        let dc = [
+                            (u as f32 - intr.cx) / intr.fx,
+                            (v as f32 - intr.cy) / intr.fy,
+                            1.0,
+                        ];
                         let dw = normalize(pose.transform_vector(dc)).unwrap();
                         let Some(t) = hit(eye, dw) else { continue };
                         let sdf = (t / norm(dc) - q[2]) / unit;
@@ -570,7 +677,10 @@ mod tests {
                     } else {
                         let want = (obs.iter().sum::<f32>() / obs.len() as f32).clamp(-3.0, 3.0);
                         // 1 mm depth quantisation is 0.027 voxels here.
-                        assert!((g - want).abs() < 0.04, "{i},{j},{k}: {g} vs {want} ({obs:?})");
+                        assert!(
+                            (g - want).abs() < 0.04,
+                            "{i},{j},{k}: {g} vs {want} ({obs:?})"
+                        );
                         fused += 1;
                         // Where every observing camera faces the surface within 35°, the
                         // projective distance is close to the Euclidean one.
@@ -596,15 +706,26 @@ mod tests {
                 }
             }
         }
-        assert!(near > 200 && fused > 5000 && deep > 100 && free > 1000, "{near} {fused} {deep} {free}");
+        assert!(
+            near > 200 && fused > 5000 && deep > 100 && free > 1000,
+            "{near} {fused} {deep} {free}"
+        );
     }
 
     #[test]
     fn running_average_weights_and_empty_pixels() {
         // Camera at the origin looking along +z at a wall at z = 1; voxels on the axis.
-        let intr = Intrinsics { width: 20, height: 20, fx: 20.0, fy: 20.0, cx: 9.5, cy: 9.5 };
+        let intr = Intrinsics {
+            width: 20,
+            height: 20,
+            fx: 20.0,
+            fy: 20.0,
+            cx: 9.5,
+            cy: 9.5,
+        };
         let pose = Pose::identity();
-        let mut vol = TsdfVolume::new([-0.005, -0.005, 0.0], [0.01, 0.01, 2.0], [1, 1, 200], 3.0).unwrap();
+        let mut vol =
+            TsdfVolume::new([-0.005, -0.005, 0.0], [0.01, 0.01, 2.0], [1, 1, 200], 3.0).unwrap();
         let wall = |z: f32| DepthFrame::from_metres(20, 20, &vec![z; 400], 1000.0, 5.0).unwrap();
         vol.integrate(&wall(1.0), &intr, &pose).unwrap();
         // Unit = 1 cm; voxel k centred at (k + 0.5) cm. Voxel 95 (z = 0.955): sdf 4.5 → 3.
@@ -619,24 +740,27 @@ mod tests {
         let g = vol.to_sdf_grid();
         assert!((g.get(0, 0, 98) - 2.0).abs() < 1e-3); // (1.5 + 2.5) / 2
         assert!((g.get(0, 0, 101) - (-1.5 + -0.5) / 2.0).abs() < 1e-3);
-        assert_eq!(vol.weights()[98], 2.0);
+        assert_eq!(vol.weights()[98], 2);
         // Voxel 103 was occluded in frame 1, at −2.5 in frame 2: one observation.
         assert!((g.get(0, 0, 103) + 2.5).abs() < 1e-3);
-        assert_eq!(vol.weights()[103], 1.0);
+        assert_eq!(vol.weights()[103], 1);
         // Weight cap: with max 2, a third observation gets weight 1/3 and stays at 2.
-        vol.set_max_weight(2.0).unwrap();
+        vol.set_max_weight(2).unwrap();
         vol.integrate(&wall(1.0), &intr, &pose).unwrap();
-        assert_eq!(vol.weights()[98], 2.0);
+        assert_eq!(vol.weights()[98], 2);
         assert!((vol.values()[98] - (2.0 * 2.0 + 1.5) / 3.0).abs() < 1e-3);
-        assert!(vol.set_max_weight(0.5).is_err());
+        assert!(vol.set_max_weight(0).is_err());
 
         // Empty pixels: unknown by default, free up to depth_max when asked.
         let empty = DepthFrame::new(20, 20, vec![0; 400], 1000.0, 1.5).unwrap();
-        let mut vol = TsdfVolume::new([-0.005, -0.005, 0.0], [0.01, 0.01, 2.0], [1, 1, 200], 3.0).unwrap();
+        let mut vol =
+            TsdfVolume::new([-0.005, -0.005, 0.0], [0.01, 0.01, 2.0], [1, 1, 200], 3.0).unwrap();
         let s = vol.integrate(&empty, &intr, &pose).unwrap();
         assert_eq!((s.updated, s.valid_pixels), (0, 0));
         assert!(s.in_frustum == 200);
-        let s = vol.integrate_with(&empty, &intr, &pose, EmptyPixels::Free).unwrap();
+        let s = vol
+            .integrate_with(&empty, &intr, &pose, EmptyPixels::Free)
+            .unwrap();
         assert_eq!((s.updated, s.free), (150, 150)); // z ≤ 1.5 m
         let g = vol.to_sdf_grid();
         assert_eq!(*g.get(0, 0, 149), 3.0);
@@ -645,23 +769,69 @@ mod tests {
         // pixel nearest (9.5, 9.5) → (10, 10).
         let mut mask = vec![true; 400];
         mask[10 * 20 + 10] = false;
-        let mut vol = TsdfVolume::new([-0.005, -0.005, 0.0], [0.01, 0.01, 2.0], [1, 1, 200], 3.0).unwrap();
-        let s = vol.integrate_with(&empty, &intr, &pose, EmptyPixels::FreeWhere(&mask)).unwrap();
+        let mut vol =
+            TsdfVolume::new([-0.005, -0.005, 0.0], [0.01, 0.01, 2.0], [1, 1, 200], 3.0).unwrap();
+        let s = vol
+            .integrate_with(&empty, &intr, &pose, EmptyPixels::FreeWhere(&mask))
+            .unwrap();
         assert_eq!(s.updated, 0);
-        assert!(vol.integrate_with(&empty, &intr, &pose, EmptyPixels::FreeWhere(&mask[..5])).is_err());
+        assert!(
+            vol.integrate_with(&empty, &intr, &pose, EmptyPixels::FreeWhere(&mask[..5]))
+                .is_err()
+        );
+    }
+
+    #[test]
+    fn reading_threshold_matches_depth_frame() {
+        for (scale, max) in [
+            (1000.0, 4.0),
+            (1000.0, 3.9999),
+            (5000.0, 1.2345),
+            (1.0, 0.5),
+            (1000.0, 100.0),
+            (0.3, 7.0),
+        ] {
+            let r = max_valid_raw(scale, max);
+            let f = DepthFrame::new(2, 1, vec![r, r.saturating_add(1)], scale, max).unwrap();
+            assert_eq!(f.metres(0, 0).is_some(), r > 0, "{scale} {max}");
+            if r < u16::MAX {
+                assert_eq!(f.metres(1, 0), None, "{scale} {max}");
+            }
+        }
+        assert_eq!(max_valid_raw(1000.0, 4.0), 4000);
+        assert_eq!(max_valid_raw(1000.0, f32::INFINITY), u16::MAX);
+        let mut span = (f32::NEG_INFINITY, f32::INFINITY);
+        clip(&mut span, -2.0, 1.0); // i ≥ 2
+        clip(&mut span, 10.0, -2.0); // i ≤ 5
+        assert_eq!(span, (2.0, 5.0));
+        clip(&mut span, -1.0, 0.0);
+        assert!(span.0 > span.1);
     }
 
     #[test]
     fn behind_the_camera_and_bad_input() {
-        let intr = Intrinsics { width: 20, height: 20, fx: 20.0, fy: 20.0, cx: 9.5, cy: 9.5 };
+        let intr = Intrinsics {
+            width: 20,
+            height: 20,
+            fx: 20.0,
+            fy: 20.0,
+            cx: 9.5,
+            cy: 9.5,
+        };
         let frame = DepthFrame::from_metres(20, 20, &vec![1.0; 400], 1000.0, 5.0).unwrap();
         // Box entirely behind the camera (camera looks along +z, box at z < 0).
         let mut vol = TsdfVolume::new([-0.5, -0.5, -2.0], [1.0, 1.0, 1.0], [8, 8, 8], 3.0).unwrap();
         let s = vol.integrate(&frame, &intr, &Pose::identity()).unwrap();
         assert_eq!((s.in_frustum, s.updated), (0, 0));
-        assert!(vol.to_sdf_grid().data().iter().all(|v| *v == f32::NEG_INFINITY));
+        assert!(
+            vol.to_sdf_grid()
+                .data()
+                .iter()
+                .all(|v| *v == f32::NEG_INFINITY)
+        );
         // Turned around, the camera sees it.
-        let turned = Pose::from_axis_angle([0.0, 1.0, 0.0], std::f32::consts::PI, [0.0; 3]).unwrap();
+        let turned =
+            Pose::from_axis_angle([0.0, 1.0, 0.0], std::f32::consts::PI, [0.0; 3]).unwrap();
         assert!(vol.integrate(&frame, &intr, &turned).unwrap().updated > 0);
         vol.reset();
         assert_eq!(vol.observed_count(), 0);
@@ -669,11 +839,20 @@ mod tests {
         let mut m = Pose::identity().to_row_major();
         m[0] = 1.5;
         let scaled = Pose::from_row_major(m).unwrap();
-        assert!(matches!(vol.integrate(&frame, &intr, &scaled), Err(ScanError::PoseNotInvertible(_))));
+        assert!(matches!(
+            vol.integrate(&frame, &intr, &scaled),
+            Err(ScanError::PoseNotInvertible(_))
+        ));
         let small = Intrinsics { width: 10, ..intr };
-        assert!(matches!(vol.integrate(&frame, &small, &Pose::identity()), Err(ScanError::InvalidDepthFrame(_))));
+        assert!(matches!(
+            vol.integrate(&frame, &small, &Pose::identity()),
+            Err(ScanError::InvalidDepthFrame(_))
+        ));
         let bad = Intrinsics { fx: 0.0, ..intr };
-        assert!(matches!(vol.integrate(&frame, &bad, &Pose::identity()), Err(ScanError::InvalidIntrinsics { .. })));
+        assert!(matches!(
+            vol.integrate(&frame, &bad, &Pose::identity()),
+            Err(ScanError::InvalidIntrinsics { .. })
+        ));
         let mut broken = frame.clone();
         broken.depth.pop();
         assert!(vol.integrate(&broken, &intr, &Pose::identity()).is_err());
@@ -686,6 +865,11 @@ mod tests {
         assert!(TsdfVolume::new([0.0; 3], [1.0; 3], [4, 0, 4], 3.0).is_err());
         assert!(TsdfVolume::new([0.0; 3], [1.0; 3], [4096, 4096, 4096], 3.0).is_err());
         assert!(TsdfVolume::new([0.0; 3], [1.0; 3], [4, 4, 4], 0.0).is_err());
-        assert!(TsdfVolume::with_default_truncation([0.0; 3], [1.0; 3], [4, 4, 4]).unwrap().truncation_voxels() == 3.0);
+        assert!(
+            TsdfVolume::with_default_truncation([0.0; 3], [1.0; 3], [4, 4, 4])
+                .unwrap()
+                .truncation_voxels()
+                == 3.0
+        );
     }
 }

@@ -24,7 +24,11 @@ pub(crate) fn dot(a: V3, b: V3) -> f32 {
 
 #[inline]
 pub(crate) fn cross(a: V3, b: V3) -> V3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 #[inline]
@@ -36,5 +40,9 @@ pub(crate) fn norm(a: V3) -> f32 {
 #[inline]
 pub(crate) fn normalize(a: V3) -> Option<V3> {
     let l = norm(a);
-    if l.is_finite() && l > 0.0 { Some(scale(a, 1.0 / l)) } else { None }
+    if l.is_finite() && l > 0.0 {
+        Some(scale(a, 1.0 / l))
+    } else {
+        None
+    }
 }

@@ -20,6 +20,11 @@
 //! `world = (object − 16) · world_size_m / 32` (y stays up), so the box is
 //! `[−world_size_m/2, world_size_m/2]³`.
 
+// `!(a > b)` is deliberate throughout (it is true for NaN, which must be rejected),
+// and the packet code indexes several lane arrays with one loop variable.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
+mod bvh;
 pub mod camera;
 pub mod depth;
 pub mod fusion;
@@ -47,7 +52,11 @@ use crate::rng::Rng;
 pub enum ScanError {
     /// A camera intrinsic is out of range; `field` names it.
     #[error("invalid intrinsics: {field} = {value} {reason}")]
-    InvalidIntrinsics { field: &'static str, value: String, reason: &'static str },
+    InvalidIntrinsics {
+        field: &'static str,
+        value: String,
+        reason: &'static str,
+    },
     /// A pose matrix is malformed.
     #[error("invalid pose: {0}")]
     InvalidPose(String),
@@ -66,9 +75,6 @@ pub enum ScanError {
     /// The mesh has no triangles or no area.
     #[error("the mesh is empty (no triangles or no surface area)")]
     EmptyMesh,
-    /// The mesh cannot be used for ray casting.
-    #[error("invalid mesh: {0}")]
-    InvalidMesh(String),
     /// The mesh failed validation.
     #[error(transparent)]
     Mesh(#[from] MeshError),
@@ -107,7 +113,7 @@ pub struct ScanOptions {
     /// Surface samples for [`VirtualScan::observed_fraction`].
     pub fraction_samples: usize,
     /// Weight cap of the fusion.
-    pub max_weight: f32,
+    pub max_weight: u16,
     /// Trajectory ranges.
     pub trajectory: TrajectoryParams,
 }
@@ -125,7 +131,7 @@ impl Default for ScanOptions {
             depth_max: 10.0,
             carve_background: true,
             keep_frames: true,
-            fraction_samples: 20_000,
+            fraction_samples: 10_000,
             max_weight: fusion::DEFAULT_MAX_WEIGHT,
             trajectory: TrajectoryParams::default(),
         }
@@ -167,9 +173,11 @@ impl ScanOptions {
             )));
         }
         if self.fraction_samples == 0 {
-            return Err(ScanError::InvalidOptions("fraction_samples must be at least 1".into()));
+            return Err(ScanError::InvalidOptions(
+                "fraction_samples must be at least 1".into(),
+            ));
         }
-        if !(self.max_weight.is_finite() && self.max_weight >= 1.0) {
+        if self.max_weight == 0 {
             return Err(ScanError::InvalidOptions(format!(
                 "max_weight must be at least 1, got {}",
                 self.max_weight
@@ -240,7 +248,11 @@ pub struct VirtualScan {
 impl VirtualScan {
     /// Number of known voxels (`sdf > −1`).
     pub fn known_count(&self) -> usize {
-        self.sdf.data().iter().filter(|&&v| crate::conventions::is_known(v)).count()
+        self.sdf
+            .data()
+            .iter()
+            .filter(|&&v| crate::conventions::is_known(v))
+            .count()
     }
 }
 
@@ -260,12 +272,24 @@ pub fn virtual_scan(mesh: &Mesh, opts: &ScanOptions) -> Result<VirtualScan, Scan
         *p = opts.object_to_world(*p);
     }
     let (lo, hi) = world.bounds().ok_or(ScanError::EmptyMesh)?;
-    let center = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.5 * (lo[2] + hi[2])];
-    let half_diag = 0.5 * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt();
+    let center = [
+        0.5 * (lo[0] + hi[0]),
+        0.5 * (lo[1] + hi[1]),
+        0.5 * (lo[2] + hi[2]),
+    ];
+    let half_diag =
+        0.5 * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2) + (hi[2] - lo[2]).powi(2)).sqrt();
     // A degenerate (point-like) mesh still gets a sensible camera distance.
     let radius = half_diag.max(opts.metres_per_unit());
     let intr = opts.intrinsics;
-    let poses = object_trajectory(center, radius, &intr, opts.views, opts.seed, &opts.trajectory)?;
+    let poses = object_trajectory(
+        center,
+        radius,
+        &intr,
+        opts.views,
+        opts.seed,
+        &opts.trajectory,
+    )?;
     let renderer = DepthRenderer::new(&world)?;
 
     let (origin, size) = opts.world_box();
@@ -284,15 +308,39 @@ pub fn virtual_scan(mesh: &Mesh, opts: &ScanOptions) -> Result<VirtualScan, Scan
             let seed = Rng::derive(opts.seed, &[0x6e6f_6973, i as u64]).next_u64();
             noise.apply(&mut z, intr.width, intr.height, intr.fx, seed)?;
         }
-        let frame = DepthFrame::from_metres(intr.width, intr.height, &z, opts.depth_scale, opts.depth_max)?;
-        let empty = if opts.carve_background { EmptyPixels::FreeWhere(&background) } else { EmptyPixels::Unknown };
+        let frame = DepthFrame::from_metres(
+            intr.width,
+            intr.height,
+            &z,
+            opts.depth_scale,
+            opts.depth_max,
+        )?;
+        let empty = if opts.carve_background {
+            EmptyPixels::FreeWhere(&background)
+        } else {
+            EmptyPixels::Unknown
+        };
         stats.push(volume.integrate_with(&frame, &intr, pose, empty)?);
         if opts.keep_frames {
-            frames.push(ScanFrame { intrinsics: intr, pose: *pose, depth: frame });
+            frames.push(ScanFrame {
+                intrinsics: intr,
+                pose: *pose,
+                depth: frame,
+            });
         }
     }
-    let cameras: Vec<Camera> = poses.iter().map(|&pose| Camera { intrinsics: intr, pose }).collect();
-    let vis = VisibilityOptions { depth_max: opts.depth_max, samples: opts.fraction_samples, seed: opts.seed };
+    let cameras: Vec<Camera> = poses
+        .iter()
+        .map(|&pose| Camera {
+            intrinsics: intr,
+            pose,
+        })
+        .collect();
+    let vis = VisibilityOptions {
+        depth_max: opts.depth_max,
+        samples: opts.fraction_samples,
+        seed: opts.seed,
+    };
     let observed_fraction = trajectory::observed_fraction_with(&renderer, &world, &cameras, &vis)?;
     Ok(VirtualScan {
         sdf: volume.to_sdf_grid(),

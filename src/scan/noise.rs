@@ -93,7 +93,9 @@ impl NoiseModel {
     /// Checks that all parameters are finite and in range.
     pub fn validate(&self) -> Result<(), ScanError> {
         let bad = |what: &str, v: f32| {
-            Err(ScanError::InvalidOptions(format!("noise model: {what}, got {v}")))
+            Err(ScanError::InvalidOptions(format!(
+                "noise model: {what}, got {v}"
+            )))
         };
         if !(self.sigma_base.is_finite() && self.sigma_base >= 0.0) {
             return bad("sigma_base must be ≥ 0", self.sigma_base);
@@ -113,7 +115,10 @@ impl NoiseModel {
             }
         }
         if !(0.0..=1.0).contains(&self.edge_dropout) {
-            return bad("edge_dropout must be a probability in [0, 1]", self.edge_dropout);
+            return bad(
+                "edge_dropout must be a probability in [0, 1]",
+                self.edge_dropout,
+            );
         }
         if !(self.edge_jump_m.is_finite() && self.edge_jump_m >= 0.0) {
             return bad("edge_jump_m must be ≥ 0", self.edge_jump_m);
@@ -149,7 +154,9 @@ impl NoiseModel {
             )));
         }
         if !(fx.is_finite() && fx > 0.0) {
-            return Err(ScanError::InvalidOptions(format!("noise: fx must be positive, got {fx}")));
+            return Err(ScanError::InvalidOptions(format!(
+                "noise: fx must be positive, got {fx}"
+            )));
         }
         let valid = |z: f32| z.is_finite() && z > 0.0;
 
@@ -182,7 +189,8 @@ impl NoiseModel {
                 let (v0, v1) = (v.saturating_sub(r), (v + r).min(height - 1));
                 for (u, d) in row.iter_mut().enumerate() {
                     let (u0, u1) = (u.saturating_sub(r), (u + r).min(width - 1));
-                    let near = (v0..=v1).any(|vv| edge[vv * width + u0..=vv * width + u1].contains(&true));
+                    let near =
+                        (v0..=v1).any(|vv| edge[vv * width + u0..=vv * width + u1].contains(&true));
                     // Draw for every pixel so the stream does not depend on the content.
                     let p = rng.f32();
                     *d = near && p < self.edge_dropout;
@@ -195,26 +203,29 @@ impl NoiseModel {
 
         // 2–3. Axial noise and disparity quantisation.
         let fb = self.disparity_baseline_m.map(|b| fx * b);
-        depth.par_chunks_mut(width).enumerate().for_each(|(v, row)| {
-            let mut rng = Rng::derive(seed, &[2, v as u64]);
-            for (u, z) in row.iter_mut().enumerate() {
-                let n = rng.normal();
-                if !valid(*z) {
-                    continue;
+        depth
+            .par_chunks_mut(width)
+            .enumerate()
+            .for_each(|(v, row)| {
+                let mut rng = Rng::derive(seed, &[2, v as u64]);
+                for (u, z) in row.iter_mut().enumerate() {
+                    let n = rng.normal();
+                    if !valid(*z) {
+                        continue;
+                    }
+                    if !drop.is_empty() && drop[v * width + u] {
+                        *z = f32::NAN;
+                        continue;
+                    }
+                    let mut d = *z + self.sigma(*z) * n;
+                    if let Some(fb) = fb {
+                        let disp = fb / d;
+                        let q = (disp / self.disparity_step).round() * self.disparity_step;
+                        d = if q > 0.0 { fb / q } else { f32::NAN };
+                    }
+                    *z = if valid(d) { d } else { f32::NAN };
                 }
-                if !drop.is_empty() && drop[v * width + u] {
-                    *z = f32::NAN;
-                    continue;
-                }
-                let mut d = *z + self.sigma(*z) * n;
-                if let Some(fb) = fb {
-                    let disp = fb / d;
-                    let q = (disp / self.disparity_step).round() * self.disparity_step;
-                    d = if q > 0.0 { fb / q } else { f32::NAN };
-                }
-                *z = if valid(d) { d } else { f32::NAN };
-            }
-        });
+            });
         Ok(())
     }
 }
@@ -233,7 +244,11 @@ mod tests {
 
     #[test]
     fn gaussian_noise_has_the_model_spread_and_is_deterministic() {
-        let model = NoiseModel { disparity_baseline_m: None, edge_dropout: 0.0, ..NoiseModel::kinect() };
+        let model = NoiseModel {
+            disparity_baseline_m: None,
+            edge_dropout: 0.0,
+            ..NoiseModel::kinect()
+        };
         let (w, h) = (200, 100);
         let mut a = vec![2.0f32; w * h];
         model.apply(&mut a, w, h, 525.0, 7).unwrap();
@@ -247,13 +262,19 @@ mod tests {
         let mean = a.iter().sum::<f32>() / n;
         let sd = (a.iter().map(|z| (z - mean) * (z - mean)).sum::<f32>() / n).sqrt();
         let want = model.sigma(2.0);
-        assert!((mean - 2.0).abs() < 3.0 * want / n.sqrt() + 1e-5, "mean {mean}");
+        assert!(
+            (mean - 2.0).abs() < 3.0 * want / n.sqrt() + 1e-5,
+            "mean {mean}"
+        );
         assert!((sd / want - 1.0).abs() < 0.03, "sd {sd} vs {want}");
     }
 
     #[test]
     fn disparity_quantisation_snaps_to_steps() {
-        let model = NoiseModel { disparity_baseline_m: Some(0.075), ..NoiseModel::none() };
+        let model = NoiseModel {
+            disparity_baseline_m: Some(0.075),
+            ..NoiseModel::none()
+        };
         let fb = 525.0 * 0.075;
         let mut z: Vec<f32> = (0..100).map(|i| 1.0 + i as f32 * 0.01).collect();
         let orig = z.clone();
@@ -282,13 +303,16 @@ mod tests {
             }
         }
         z[0] = f32::INFINITY;
-        let model = NoiseModel { edge_dropout: 1.0, edge_radius: 1, ..NoiseModel::none() };
+        let model = NoiseModel {
+            edge_dropout: 1.0,
+            edge_radius: 1,
+            ..NoiseModel::none()
+        };
         model.apply(&mut z, w, h, 525.0, 3).unwrap();
         // Discontinuities: columns 19 | 20 (the jump) and the corner's neighbours (1, 0),
         // (0, 1). Candidates: within Chebyshev distance 1 of those.
-        let candidate = |u: usize, v: usize| {
-            (18..=21).contains(&u) || (u <= 2 && v <= 1) || (u <= 1 && v <= 2)
-        };
+        let candidate =
+            |u: usize, v: usize| (18..=21).contains(&u) || (u <= 2 && v <= 1) || (u <= 1 && v <= 2);
         for v in 0..h {
             for u in 0..w {
                 let d = z[v * w + u];
@@ -308,20 +332,49 @@ mod tests {
                 z[v * w + u] = if u < 20 { 1.0 } else { 2.0 };
             }
         }
-        let model = NoiseModel { edge_dropout: 0.5, edge_radius: 0, ..NoiseModel::none() };
+        let model = NoiseModel {
+            edge_dropout: 0.5,
+            edge_radius: 0,
+            ..NoiseModel::none()
+        };
         model.apply(&mut z, w, h, 525.0, 4).unwrap();
         let dropped = z.iter().filter(|d| d.is_nan()).count();
         // 2 edge columns × 30 rows = 60 candidates.
         assert!((15..=45).contains(&dropped), "{dropped}");
-        assert!(z.iter().enumerate().all(|(i, d)| d.is_nan() == false || (19..=20).contains(&(i % w))));
+        assert!(
+            z.iter()
+                .enumerate()
+                .all(|(i, d)| !d.is_nan() || (19..=20).contains(&(i % w)))
+        );
     }
 
     #[test]
     fn bad_parameters_are_rejected() {
         let mut z = vec![1.0f32; 4];
-        assert!(NoiseModel { sigma_base: -1.0, ..NoiseModel::kinect() }.apply(&mut z, 2, 2, 525.0, 0).is_err());
-        assert!(NoiseModel { edge_dropout: 1.5, ..NoiseModel::kinect() }.validate().is_err());
-        assert!(NoiseModel { disparity_baseline_m: Some(0.0), ..NoiseModel::kinect() }.validate().is_err());
+        assert!(
+            NoiseModel {
+                sigma_base: -1.0,
+                ..NoiseModel::kinect()
+            }
+            .apply(&mut z, 2, 2, 525.0, 0)
+            .is_err()
+        );
+        assert!(
+            NoiseModel {
+                edge_dropout: 1.5,
+                ..NoiseModel::kinect()
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            NoiseModel {
+                disparity_baseline_m: Some(0.0),
+                ..NoiseModel::kinect()
+            }
+            .validate()
+            .is_err()
+        );
         assert!(NoiseModel::kinect().apply(&mut z, 3, 2, 525.0, 0).is_err());
         assert!(NoiseModel::kinect().apply(&mut z, 2, 2, 0.0, 0).is_err());
         NoiseModel::kinect().validate().unwrap();

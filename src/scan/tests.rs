@@ -59,7 +59,9 @@ fn check_faces(scan: &VirtualScan, opts: &ScanOptions, lo: f32, hi: f32, tol: f3
                         let p = voxel_center(d, i, j, k);
                         let a = n.iter().position(|v| *v != 0.0).unwrap();
                         let on_face = (p[a] - fc[a]).abs() < 1e-4;
-                        let inner = (0..3).filter(|&b| b != a).all(|b| p[b] > lo + 3.0 && p[b] < hi - 3.0);
+                        let inner = (0..3)
+                            .filter(|&b| b != a)
+                            .all(|b| p[b] > lo + 3.0 && p[b] < hi - 3.0);
                         if on_face && inner {
                             let v = *g.get(i, j, k);
                             assert!(v.abs() < tol, "voxel {i},{j},{k} on a visible face: {v}");
@@ -77,7 +79,11 @@ fn check_faces(scan: &VirtualScan, opts: &ScanOptions, lo: f32, hi: f32, tol: f3
 fn box_scan_has_free_unknown_and_surface_voxels() {
     let mesh = box_mesh([8.5; 3], [23.5; 3]);
     for seed in 0..3 {
-        let opts = ScanOptions { views: 1, seed, ..Default::default() };
+        let opts = ScanOptions {
+            views: 1,
+            seed,
+            ..Default::default()
+        };
         let scan = virtual_scan(&mesh, &opts).unwrap();
         assert_eq!(scan.sdf.dims(), [32, 32, 32]);
         assert_eq!(scan.frames.len(), 1);
@@ -89,7 +95,10 @@ fn box_scan_has_free_unknown_and_surface_voxels() {
         assert!(unknown > 2000, "seed {seed}: {unknown} unknown voxels");
         // The interior is never observed.
         assert_eq!(*scan.sdf.get(16, 16, 16), f32::NEG_INFINITY);
-        assert!(data.iter().all(|v| *v == f32::NEG_INFINITY || (-3.0..=3.0).contains(v)));
+        assert!(
+            data.iter()
+                .all(|v| *v == f32::NEG_INFINITY || (-3.0..=3.0).contains(v))
+        );
         // Voxels on the faces the camera sees are on the surface.
         let checked = check_faces(&scan, &opts, 8.5, 23.5, 0.2);
         assert!(checked >= 64, "seed {seed}: {checked}");
@@ -103,15 +112,22 @@ fn box_scan_has_free_unknown_and_surface_voxels() {
                     if inside {
                         assert!(v <= 0.2, "inside voxel {i},{j},{k} = {v}");
                     }
-                    let outside = p.iter().any(|&c| c < 8.5 - 4.0 || c > 23.5 + 4.0);
+                    let outside = p.iter().any(|&c| !(8.5 - 4.0..=23.5 + 4.0).contains(&c));
                     if outside {
-                        assert!(v == 3.0 || v == f32::NEG_INFINITY, "far voxel {i},{j},{k} = {v}");
+                        assert!(
+                            v == 3.0 || v == f32::NEG_INFINITY,
+                            "far voxel {i},{j},{k} = {v}"
+                        );
                     }
                 }
             }
         }
         // Observed fraction of a cube from one view: one to three faces in perspective.
-        assert!((0.15..0.52).contains(&scan.observed_fraction), "{}", scan.observed_fraction);
+        assert!(
+            (0.15..0.52).contains(&scan.observed_fraction),
+            "{}",
+            scan.observed_fraction
+        );
         assert_eq!(scan.stats.len(), 1);
         assert!(scan.stats[0].near_surface > 0 && scan.stats[0].free > 0);
     }
@@ -122,7 +138,12 @@ fn grid_lines_up_with_the_object_frame_at_64() {
     // At 64³ voxel centres sit at (i + ½)/2: the box faces 8.25 and 23.75 pass through
     // centres of voxels 16 and 47.
     let mesh = box_mesh([8.25; 3], [23.75; 3]);
-    let opts = ScanOptions { views: 3, seed: 11, resolution: 64, ..Default::default() };
+    let opts = ScanOptions {
+        views: 3,
+        seed: 11,
+        resolution: 64,
+        ..Default::default()
+    };
     let scan = virtual_scan(&mesh, &opts).unwrap();
     assert_eq!(scan.sdf.dims(), [64, 64, 64]);
     assert!(check_faces(&scan, &opts, 8.25, 23.75, 0.25) > 500);
@@ -147,8 +168,24 @@ fn grid_lines_up_with_the_object_frame_at_64() {
 fn more_views_observe_more() {
     let mesh = table_mesh();
     for seed in 0..3 {
-        let one = virtual_scan(&mesh, &ScanOptions { views: 1, seed, ..Default::default() }).unwrap();
-        let six = virtual_scan(&mesh, &ScanOptions { views: 6, seed, ..Default::default() }).unwrap();
+        let one = virtual_scan(
+            &mesh,
+            &ScanOptions {
+                views: 1,
+                seed,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let six = virtual_scan(
+            &mesh,
+            &ScanOptions {
+                views: 6,
+                seed,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         assert!(six.known_count() > one.known_count(), "seed {seed}");
         assert!(six.observed_fraction > one.observed_fraction, "seed {seed}");
         assert_eq!(six.frames.len(), 6);
@@ -161,7 +198,13 @@ fn observed_fraction_spans_partial_to_mostly_complete() {
     // (mean 0.36), 12 views mean 0.71, 24 views 0.76.
     let mesh = chair_mesh();
     let fraction = |views, seed| {
-        let opts = ScanOptions { views, seed, keep_frames: false, fraction_samples: 10_000, ..Default::default() };
+        let opts = ScanOptions {
+            views,
+            seed,
+            keep_frames: false,
+            fraction_samples: 10_000,
+            ..Default::default()
+        };
         virtual_scan(&mesh, &opts).unwrap().observed_fraction
     };
     let one: Vec<f32> = (0..6).map(|s| fraction(1, s)).collect();
@@ -179,21 +222,40 @@ fn observed_fraction_spans_partial_to_mostly_complete() {
 #[test]
 fn deterministic_for_a_seed() {
     let mesh = table_mesh();
-    let opts = ScanOptions { views: 2, seed: 42, noise: Some(NoiseModel::kinect()), ..Default::default() };
+    let opts = ScanOptions {
+        views: 2,
+        seed: 42,
+        noise: Some(NoiseModel::kinect()),
+        ..Default::default()
+    };
     let a = virtual_scan(&mesh, &opts).unwrap();
     let b = virtual_scan(&mesh, &opts).unwrap();
     assert_eq!(a.sdf, b.sdf);
     assert_eq!(a.frames, b.frames);
     assert_eq!(a.observed_fraction, b.observed_fraction);
-    let c = virtual_scan(&mesh, &ScanOptions { seed: 43, ..opts.clone() }).unwrap();
+    let c = virtual_scan(
+        &mesh,
+        &ScanOptions {
+            seed: 43,
+            ..opts.clone()
+        },
+    )
+    .unwrap();
     assert_ne!(a.sdf, c.sdf);
 }
 
 #[test]
 fn noise_perturbs_but_keeps_the_surface() {
     let mesh = box_mesh([8.5; 3], [23.5; 3]);
-    let clean = ScanOptions { views: 1, seed: 3, ..Default::default() };
-    let noisy = ScanOptions { noise: Some(NoiseModel::kinect()), ..clean.clone() };
+    let clean = ScanOptions {
+        views: 1,
+        seed: 3,
+        ..Default::default()
+    };
+    let noisy = ScanOptions {
+        noise: Some(NoiseModel::kinect()),
+        ..clean.clone()
+    };
     let a = virtual_scan(&mesh, &clean).unwrap();
     let b = virtual_scan(&mesh, &noisy).unwrap();
     assert_ne!(a.frames[0].depth, b.frames[0].depth);
@@ -202,15 +264,28 @@ fn noise_perturbs_but_keeps_the_surface() {
     // Surface voxels stay within a fraction of a voxel (σ ≈ 3 mm, disparity steps
     // ≈ 1 cm at 1.8 m, against 3.1 cm voxels).
     check_faces(&b, &noisy, 8.5, 23.5, 0.6);
-    let differ = a.sdf.data().iter().zip(b.sdf.data()).filter(|(x, y)| x != y).count();
+    let differ = a
+        .sdf
+        .data()
+        .iter()
+        .zip(b.sdf.data())
+        .filter(|(x, y)| x != y)
+        .count();
     assert!(differ > 50, "{differ}");
 }
 
 #[test]
 fn background_carving_is_optional() {
     let mesh = table_mesh();
-    let carve = ScanOptions { views: 1, seed: 5, ..Default::default() };
-    let keep = ScanOptions { carve_background: false, ..carve.clone() };
+    let carve = ScanOptions {
+        views: 1,
+        seed: 5,
+        ..Default::default()
+    };
+    let keep = ScanOptions {
+        carve_background: false,
+        ..carve.clone()
+    };
     let a = virtual_scan(&mesh, &carve).unwrap();
     let b = virtual_scan(&mesh, &keep).unwrap();
     // Without carving, only rays that hit the table observe free space.
@@ -226,12 +301,20 @@ fn background_carving_is_optional() {
 #[test]
 fn fuse_frames_reproduces_the_scan() {
     let mesh = table_mesh();
-    let opts = ScanOptions { views: 3, seed: 9, carve_background: false, ..Default::default() };
+    let opts = ScanOptions {
+        views: 3,
+        seed: 9,
+        carve_background: false,
+        ..Default::default()
+    };
     let scan = virtual_scan(&mesh, &opts).unwrap();
     let (origin, size) = scan.world_box;
     let (grid, stats) = fuse_frames(&scan.frames, origin, size, [32; 3]).unwrap();
     assert_eq!(grid, scan.sdf);
-    assert_eq!(stats.updated, scan.stats.iter().map(|s| s.updated).sum::<usize>());
+    assert_eq!(
+        stats.updated,
+        scan.stats.iter().map(|s| s.updated).sum::<usize>()
+    );
 }
 
 #[test]
@@ -239,28 +322,88 @@ fn bad_options_and_meshes_are_errors() {
     let mesh = table_mesh();
     let ok = ScanOptions::default();
     for bad in [
-        ScanOptions { views: 0, ..ok.clone() },
-        ScanOptions { resolution: 0, ..ok.clone() },
-        ScanOptions { resolution: 1000, ..ok.clone() },
-        ScanOptions { world_size_m: 0.0, ..ok.clone() },
-        ScanOptions { world_size_m: f32::NAN, ..ok.clone() },
-        ScanOptions { depth_scale: -1.0, ..ok.clone() },
-        ScanOptions { depth_max: 0.0, ..ok.clone() },
-        ScanOptions { fraction_samples: 0, ..ok.clone() },
-        ScanOptions { max_weight: 0.0, ..ok.clone() },
-        ScanOptions { intrinsics: Intrinsics { fx: 0.0, ..Intrinsics::kinect() }, ..ok.clone() },
-        ScanOptions { noise: Some(NoiseModel { edge_dropout: 2.0, ..NoiseModel::kinect() }), ..ok.clone() },
-        ScanOptions { trajectory: TrajectoryParams { low_probability: 1.5, ..Default::default() }, ..ok.clone() },
+        ScanOptions {
+            views: 0,
+            ..ok.clone()
+        },
+        ScanOptions {
+            resolution: 0,
+            ..ok.clone()
+        },
+        ScanOptions {
+            resolution: 1000,
+            ..ok.clone()
+        },
+        ScanOptions {
+            world_size_m: 0.0,
+            ..ok.clone()
+        },
+        ScanOptions {
+            world_size_m: f32::NAN,
+            ..ok.clone()
+        },
+        ScanOptions {
+            depth_scale: -1.0,
+            ..ok.clone()
+        },
+        ScanOptions {
+            depth_max: 0.0,
+            ..ok.clone()
+        },
+        ScanOptions {
+            fraction_samples: 0,
+            ..ok.clone()
+        },
+        ScanOptions {
+            max_weight: 0,
+            ..ok.clone()
+        },
+        ScanOptions {
+            intrinsics: Intrinsics {
+                fx: 0.0,
+                ..Intrinsics::kinect()
+            },
+            ..ok.clone()
+        },
+        ScanOptions {
+            noise: Some(NoiseModel {
+                edge_dropout: 2.0,
+                ..NoiseModel::kinect()
+            }),
+            ..ok.clone()
+        },
+        ScanOptions {
+            trajectory: TrajectoryParams {
+                low_probability: 1.5,
+                ..Default::default()
+            },
+            ..ok.clone()
+        },
     ] {
         assert!(virtual_scan(&mesh, &bad).is_err(), "{bad:?}");
     }
-    let e = virtual_scan(&mesh, &ScanOptions { intrinsics: Intrinsics { fy: -1.0, ..Intrinsics::kinect() }, ..ok.clone() })
-        .unwrap_err();
+    let e = virtual_scan(
+        &mesh,
+        &ScanOptions {
+            intrinsics: Intrinsics {
+                fy: -1.0,
+                ..Intrinsics::kinect()
+            },
+            ..ok.clone()
+        },
+    )
+    .unwrap_err();
     assert!(e.to_string().contains("fy"), "{e}");
-    assert!(matches!(virtual_scan(&Mesh::new(), &ok), Err(ScanError::EmptyMesh)));
+    assert!(matches!(
+        virtual_scan(&Mesh::new(), &ok),
+        Err(ScanError::EmptyMesh)
+    ));
     let mut broken = mesh.clone();
     broken.triangles.push([0, 1, 1000]);
-    assert!(matches!(virtual_scan(&broken, &ok), Err(ScanError::Mesh(_))));
+    assert!(matches!(
+        virtual_scan(&broken, &ok),
+        Err(ScanError::Mesh(_))
+    ));
     let mut nan = mesh.clone();
     nan.positions[0][1] = f32::NAN;
     assert!(virtual_scan(&nan, &ok).is_err());
@@ -276,7 +419,10 @@ fn options_roundtrip_through_json_with_defaults() {
     let back: ScanOptions = serde_json::from_str(&serde_json::to_string(&opts).unwrap()).unwrap();
     assert_eq!(back, opts);
     // Object ↔ world.
-    let o = ScanOptions { world_size_m: 2.0, ..Default::default() };
+    let o = ScanOptions {
+        world_size_m: 2.0,
+        ..Default::default()
+    };
     assert_eq!(o.object_to_world([16.0; 3]), [0.0; 3]);
     assert_eq!(o.object_to_world([32.0, 0.0, 16.0]), [1.0, -1.0, 0.0]);
     assert_eq!(o.world_to_object([1.0, -1.0, 0.0]), [32.0, 0.0, 16.0]);
@@ -286,11 +432,21 @@ fn options_roundtrip_through_json_with_defaults() {
 #[test]
 #[ignore]
 fn print_observed_fractions() {
-    for (name, mesh) in [("chair", chair_mesh()), ("table", table_mesh()), ("box", box_mesh([8.5; 3], [23.5; 3]))] {
+    for (name, mesh) in [
+        ("chair", chair_mesh()),
+        ("table", table_mesh()),
+        ("box", box_mesh([8.5; 3], [23.5; 3])),
+    ] {
         for views in [1, 2, 3, 6, 12, 24] {
             let f: Vec<f32> = (0..8)
                 .map(|seed| {
-                    let opts = ScanOptions { views, seed, keep_frames: false, fraction_samples: 10_000, ..Default::default() };
+                    let opts = ScanOptions {
+                        views,
+                        seed,
+                        keep_frames: false,
+                        fraction_samples: 10_000,
+                        ..Default::default()
+                    };
                     virtual_scan(&mesh, &opts).unwrap().observed_fraction
                 })
                 .collect();

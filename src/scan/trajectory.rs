@@ -135,8 +135,11 @@ pub fn object_trajectory(
     let sign = if rng.chance(0.5) { 1.0 } else { -1.0 };
     let arc = (step * (views - 1) as f32).min(params.max_arc_deg);
     let mut elevation = || {
-        let (lo, hi) =
-            if rng.chance(params.low_probability) { params.low_elevation_deg } else { params.high_elevation_deg };
+        let (lo, hi) = if rng.chance(params.low_probability) {
+            params.low_elevation_deg
+        } else {
+            params.high_elevation_deg
+        };
         rng.range(lo, hi)
     };
     let (e0, e1) = (elevation(), elevation());
@@ -144,7 +147,11 @@ pub fn object_trajectory(
     let mut poses = Vec::with_capacity(views);
     for i in 0..views {
         let mut r = Rng::derive(seed, &[0x7669_6577, i as u64]);
-        let t = if views > 1 { i as f32 / (views - 1) as f32 } else { 0.0 };
+        let t = if views > 1 {
+            i as f32 / (views - 1) as f32
+        } else {
+            0.0
+        };
         let az = (azimuth0 + sign * arc * t).to_radians();
         let el = (e0 + (e1 - e0) * t).to_radians();
         let d = base_distance * (1.0 + r.range(-params.distance_jitter, params.distance_jitter));
@@ -170,7 +177,11 @@ pub struct VisibilityOptions {
 
 impl Default for VisibilityOptions {
     fn default() -> Self {
-        VisibilityOptions { depth_max: f32::INFINITY, samples: 20_000, seed: 0 }
+        VisibilityOptions {
+            depth_max: f32::INFINITY,
+            samples: 10_000,
+            seed: 0,
+        }
     }
 }
 
@@ -192,7 +203,9 @@ pub fn sample_surface(mesh: &Mesh, samples: usize, seed: u64) -> Result<Vec<[f32
     let mut out = Vec::with_capacity(samples);
     for _ in 0..samples {
         let x = rng.f32() as f64 * total;
-        let i = cumulative.partition_point(|&c| c <= x).min(cumulative.len() - 1);
+        let i = cumulative
+            .partition_point(|&c| c <= x)
+            .min(cumulative.len() - 1);
         let [a, b, c] = mesh.triangle(i);
         let (r1, r2) = (rng.f32().sqrt(), rng.f32());
         let (wa, wb, wc) = (1.0 - r1, r1 * (1.0 - r2), r1 * r2);
@@ -209,7 +222,11 @@ pub fn sample_surface(mesh: &Mesh, samples: usize, seed: u64) -> Result<Vec<[f32
 /// the share of area-weighted surface samples that lie in front of a camera within
 /// `depth_max`, project inside its image, and are the first thing the ray from the
 /// camera centre reaches. Builds a [`DepthRenderer`]; see [`observed_fraction_with`].
-pub fn observed_fraction(mesh: &Mesh, cameras: &[Camera], opts: &VisibilityOptions) -> Result<f32, ScanError> {
+pub fn observed_fraction(
+    mesh: &Mesh,
+    cameras: &[Camera],
+    opts: &VisibilityOptions,
+) -> Result<f32, ScanError> {
     let renderer = DepthRenderer::new(mesh)?;
     observed_fraction_with(&renderer, mesh, cameras, opts)
 }
@@ -222,10 +239,15 @@ pub fn observed_fraction_with(
     opts: &VisibilityOptions,
 ) -> Result<f32, ScanError> {
     if opts.samples == 0 {
-        return Err(ScanError::InvalidOptions("observed_fraction needs at least one sample".into()));
+        return Err(ScanError::InvalidOptions(
+            "observed_fraction needs at least one sample".into(),
+        ));
     }
     if !(opts.depth_max > 0.0) {
-        return Err(ScanError::InvalidOptions(format!("depth_max must be positive, got {}", opts.depth_max)));
+        return Err(ScanError::InvalidOptions(format!(
+            "depth_max must be positive, got {}",
+            opts.depth_max
+        )));
     }
     let mut views = Vec::with_capacity(cameras.len());
     for c in cameras {
@@ -255,7 +277,13 @@ mod tests {
     use crate::scan::render::tests::box_mesh;
 
     fn cameras(poses: &[Pose]) -> Vec<Camera> {
-        poses.iter().map(|&pose| Camera { intrinsics: Intrinsics::kinect(), pose }).collect()
+        poses
+            .iter()
+            .map(|&pose| Camera {
+                intrinsics: Intrinsics::kinect(),
+                pose,
+            })
+            .collect()
     }
 
     #[test]
@@ -273,7 +301,10 @@ mod tests {
                 let d = norm(sub(eye, c));
                 let (lo, hi) = params.distance_factor;
                 let j = params.distance_jitter;
-                assert!(d >= fit * lo * (1.0 - j) - 1e-4 && d <= fit * hi * (1.0 + j) + 1e-4, "{d}");
+                assert!(
+                    d >= fit * lo * (1.0 - j) - 1e-4 && d <= fit * hi * (1.0 + j) + 1e-4,
+                    "{d}"
+                );
                 assert!(d > radius, "the camera is outside the bounding sphere");
                 // Elevation within [-15°, 60°].
                 let el = ((eye[1] - c[1]) / d).asin().to_degrees();
@@ -283,21 +314,35 @@ mod tests {
                 let q = p.inverse().unwrap().transform_point(c);
                 let (u, v) = intr.project(q).unwrap();
                 let max_px = 525.0 * (3f32.sqrt() * 0.1 * radius) / (0.68 * fit);
-                assert!((u - 319.5).abs() < max_px && (v - 239.5).abs() < max_px, "{u},{v}");
+                assert!(
+                    (u - 319.5).abs() < max_px && (v - 239.5).abs() < max_px,
+                    "{u},{v}"
+                );
                 // Up is up: camera y (down) has a negative world-y component.
                 assert!(p.transform_vector([0.0, 1.0, 0.0])[1] < 0.0);
             }
         }
         // Deterministic and seed-dependent.
         let a = object_trajectory(c, radius, &intr, 3, 5, &params).unwrap();
-        assert_eq!(a, object_trajectory(c, radius, &intr, 3, 5, &params).unwrap());
-        assert_ne!(a, object_trajectory(c, radius, &intr, 3, 6, &params).unwrap());
+        assert_eq!(
+            a,
+            object_trajectory(c, radius, &intr, 3, 5, &params).unwrap()
+        );
+        assert_ne!(
+            a,
+            object_trajectory(c, radius, &intr, 3, 6, &params).unwrap()
+        );
         // Errors.
         assert!(object_trajectory(c, radius, &intr, 0, 0, &params).is_err());
         assert!(object_trajectory(c, 0.0, &intr, 1, 0, &params).is_err());
-        let bad = TrajectoryParams { high_elevation_deg: (60.0, 10.0), ..params };
+        let bad = TrajectoryParams {
+            high_elevation_deg: (60.0, 10.0),
+            ..params
+        };
         assert!(object_trajectory(c, radius, &intr, 1, 0, &bad).is_err());
-        assert!(object_trajectory(c, radius, &Intrinsics { fy: -1.0, ..intr }, 1, 0, &params).is_err());
+        assert!(
+            object_trajectory(c, radius, &Intrinsics { fy: -1.0, ..intr }, 1, 0, &params).is_err()
+        );
     }
 
     #[test]
@@ -333,7 +378,10 @@ mod tests {
                 }
                 let uncapped = (n - 1) as f32 * d;
                 let want = uncapped.min(params.max_arc_deg);
-                assert!((total.abs() - want).abs() < 0.5, "n {n} seed {seed}: {total} vs {want}");
+                assert!(
+                    (total.abs() - want).abs() < 0.5,
+                    "n {n} seed {seed}: {total} vs {want}"
+                );
             }
         }
     }
@@ -341,7 +389,10 @@ mod tests {
     #[test]
     fn observed_fraction_of_a_box() {
         let mesh = box_mesh([-0.3, -0.3, -0.3], [0.3, 0.3, 0.3]);
-        let opts = VisibilityOptions { samples: 30_000, ..Default::default() };
+        let opts = VisibilityOptions {
+            samples: 30_000,
+            ..Default::default()
+        };
         // Straight on a face from far away: exactly one face of six.
         let one = Pose::look_at([0.0, 0.0, 3.0], [0.0; 3], [0.0, 1.0, 0.0]).unwrap();
         let f = observed_fraction(&mesh, &cameras(&[one]), &opts).unwrap();
@@ -355,10 +406,16 @@ mod tests {
         let f = observed_fraction(&mesh, &cameras(&[corner, other]), &opts).unwrap();
         assert!(f > 0.999, "{f}");
         // Too close for the depth range, or looking away: nothing.
-        let o = VisibilityOptions { depth_max: 1.0, ..opts };
+        let o = VisibilityOptions {
+            depth_max: 1.0,
+            ..opts
+        };
         assert_eq!(observed_fraction(&mesh, &cameras(&[one]), &o).unwrap(), 0.0);
         let away = Pose::look_at([0.0, 0.0, 3.0], [0.0, 0.0, 6.0], [0.0, 1.0, 0.0]).unwrap();
-        assert_eq!(observed_fraction(&mesh, &cameras(&[away]), &opts).unwrap(), 0.0);
+        assert_eq!(
+            observed_fraction(&mesh, &cameras(&[away]), &opts).unwrap(),
+            0.0
+        );
         assert!(observed_fraction(&mesh, &[], &VisibilityOptions { samples: 0, ..opts }).is_err());
     }
 
@@ -385,7 +442,10 @@ mod tests {
         for p in pts.iter().filter(|p| p[0] < 4.0) {
             // On the unit cube's surface.
             let on = p.iter().any(|&c| c.abs() < 1e-5 || (c - 1.0).abs() < 1e-5);
-            assert!(on && p.iter().all(|&c| (-1e-5..=1.0 + 1e-5).contains(&c)), "{p:?}");
+            assert!(
+                on && p.iter().all(|&c| (-1e-5..=1.0 + 1e-5).contains(&c)),
+                "{p:?}"
+            );
         }
         assert_eq!(pts, sample_surface(&mesh, 20_000, 1).unwrap());
     }
