@@ -455,3 +455,20 @@ fn print_observed_fractions() {
         }
     }
 }
+
+#[test]
+fn fusion_voxels_are_the_object_frame_voxels() {
+    for (res, size) in [(32usize, 1.0f32), (64, 0.5), (128, 2.0)] {
+        let o = ScanOptions { resolution: res, world_size_m: size, ..Default::default() };
+        let (origin, side) = o.world_box();
+        let vol = TsdfVolume::new(origin, side, [res; 3], 3.0).unwrap();
+        for (i, j, k) in [(0, 0, 0), (res - 1, 3, res / 2), (5, res - 1, 7)] {
+            let a = vol.voxel_center(i, j, k);
+            let b = o.object_to_world(voxel_center(res, i, j, k));
+            for ax in 0..3 {
+                assert!((a[ax] - b[ax]).abs() < 1e-5 * size, "{res}: {a:?} vs {b:?}");
+            }
+        }
+        assert!((vol.distance_unit() - size / res as f32).abs() < 1e-7);
+    }
+}
