@@ -12,6 +12,7 @@ pub mod metrics;
 pub mod model;
 pub mod preview;
 pub mod rng;
+pub mod scan;
 pub mod shapes;
 #[cfg(feature = "train")]
 pub mod train;
