@@ -9,8 +9,13 @@
 //! Generated meshes are unions of closed, outward-oriented parts that may
 //! interpenetrate; they carry no normals.
 
+pub mod airplane;
+pub mod boat;
 pub mod cabinet;
+pub mod car;
 pub mod chair;
+pub mod extra;
+pub mod lamp;
 pub mod primitives;
 pub mod sofa;
 pub mod table;
@@ -91,11 +96,11 @@ fn build(name: &str, rng: &mut Rng) -> Option<Mesh> {
         "chair" => Some(chair::generate(rng)),
         "table" => Some(table::generate(rng)),
         "sofa" => Some(sofa::generate(rng)),
-        "lamp" => None,
-        "airplane" => None,
-        "car" => None,
+        "lamp" => Some(lamp::generate(rng)),
+        "airplane" => Some(airplane::generate(rng)),
+        "car" => Some(car::generate(rng)),
         "cabinet" => Some(cabinet::generate(rng)),
-        "boat" => None,
+        "boat" => Some(boat::generate(rng)),
         _ => None,
     }
 }
