@@ -6,7 +6,7 @@
 //! wells (so the wheels sit in proper arches), and a narrower greenhouse (windscreen,
 //! roof, rear window) on top whose height follows a side profile.
 
-use super::extra::pick_weighted;
+use super::extra::{pick_weighted, plate};
 use super::primitives::{self as p, Builder, V3, vec3::*};
 use crate::mesh::Mesh;
 use crate::rng::Rng;
@@ -318,7 +318,7 @@ fn add_wheels(b: &mut Builder, body: &Body, dual_rear: bool) {
 /// Side mirrors at the windscreen base.
 fn add_mirrors(b: &mut Builder, body: &Body, u: f32) {
     let z = body.z(u);
-    let y = body.lower_top(u) + 0.08;
+    let y = body.lower_top(u) + 0.03;
     let w = body.half_width(u);
     let m = p::rounded_box([w + 0.02, y, z], [0.2, 0.1, 0.07], 0.02, 1);
     b.add_mirrored_x(m);
@@ -478,6 +478,54 @@ fn finish_car(rng: &mut Rng, b: &mut Builder, body: &Body, dual: bool) {
     }
 }
 
+/// The cockpit of a convertible (roof down): a raked windscreen on its frame, two seat
+/// backs with head rests and, sometimes, a roll hoop, where the greenhouse `g` would
+/// have been.
+fn add_open_cockpit(rng: &mut Rng, b: &mut Builder, body: &Body, g: &Greenhouse) {
+    let uf = g.front_base;
+    let zf = body.z(uf);
+    let belt = body.lower_top(uf);
+    let w = body.half_width(uf) * 0.85;
+    let h = rng.range(0.3, 0.45);
+    let rake = rng.range(0.8, 1.6);
+    let up = normalize([0.0, 1.0, -rake]);
+    b.add(plate(
+        [0.0, belt - 0.02, zf],
+        [1.0, 0.0, 0.0],
+        up,
+        &[[-w, 0.0], [w, 0.0], [0.9 * w, h], [-0.9 * w, h]],
+        0.02,
+    ));
+    for s in [-1.0f32, 1.0] {
+        let a = [s * w, belt - 0.02, zf];
+        b.add(p::cylinder(a, add_scaled(a, up, h), 0.02, 6));
+    }
+    add_mirrors(b, body, uf - 0.02);
+    let us = 0.5 * (g.roof_rear + g.roof_front) - 0.05;
+    let zs = body.z(us);
+    let ys = body.lower_top(us);
+    for s in [-1.0f32, 1.0] {
+        let x = s * body.hw * 0.42;
+        b.add(p::rounded_box([x, ys + 0.2, zs], [0.5, 0.5, 0.12], 0.05, 2));
+        b.add(p::rounded_box(
+            [x, ys + 0.52, zs],
+            [0.26, 0.16, 0.1],
+            0.04,
+            2,
+        ));
+    }
+    if rng.chance(0.3) {
+        let zr = zs - 0.25;
+        let path = super::extra::bezier2(
+            [-body.hw * 0.75, ys - 0.02, zr],
+            [0.0, ys + 1.1, zr],
+            [body.hw * 0.75, ys - 0.02, zr],
+            12,
+        );
+        b.add(p::tube(&path, 0.03, 8));
+    }
+}
+
 fn sedan(rng: &mut Rng, b: &mut Builder) {
     let len = rng.range(4.3, 5.1);
     let belt = rng.range(0.9, 1.0);
@@ -504,8 +552,15 @@ fn sedan(rng: &mut Rng, b: &mut Builder) {
     let v2 = rng.range(0.2, 0.25);
     let v3 = rng.range(0.17, 0.21);
     let v4 = rng.range(0.72, 0.82);
-    let body = car_body(rng, len, v0, v1, r, (v2, v3), lower, g, v4);
+    let mut body = car_body(rng, len, v0, v1, r, (v2, v3), lower, g, v4);
+    let open = rng.chance(0.1);
+    if open {
+        body.greenhouse = None;
+    }
     finish_car(rng, b, &body, false);
+    if open {
+        add_open_cockpit(rng, b, &body, &g);
+    }
     if rng.chance(0.2) {
         add_spoiler(rng, b, &body, 0.04);
     }
@@ -812,7 +867,14 @@ fn sports_car(rng: &mut Rng, b: &mut Builder) {
     let mut body = car_body(rng, len, v0, v1, r, (v2, v3), lower, g, v4);
     body.corner = rng.range(0.12, 0.2);
     body.wheel_w = r * rng.range(0.75, 0.9);
+    let open = rng.chance(0.3);
+    if open {
+        body.greenhouse = None;
+    }
     finish_car(rng, b, &body, false);
+    if open {
+        add_open_cockpit(rng, b, &body, &g);
+    }
     if rng.chance(0.55) {
         add_spoiler(rng, b, &body, 0.05);
     }

@@ -778,8 +778,8 @@ fn add_desk_head(rng: &mut Rng, b: &mut Builder, at: V3, dir: V3) {
     match rng.int(0, 3) {
         0 => {
             // Cone shade with a socket housing at its apex.
-            let h = rng.range(0.1, 0.18);
-            let rb = h * rng.range(0.6, 1.0);
+            let h = rng.range(0.09, 0.16);
+            let rb = h * rng.range(0.5, 0.8);
             let back = at;
             let rim = add_scaled(back, dir, h);
             add_shade(
@@ -802,7 +802,7 @@ fn add_desk_head(rng: &mut Rng, b: &mut Builder, at: V3, dir: V3) {
         }
         1 => {
             // Dome shade.
-            let r = rng.range(0.07, 0.11);
+            let r = rng.range(0.06, 0.09);
             let h = r * rng.range(0.7, 1.0);
             let rim = add_scaled(at, dir, h);
             add_shade(
