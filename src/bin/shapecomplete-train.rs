@@ -20,7 +20,9 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    // Dataset generation (`dataset`) is its own subcommand, added beside these.
+    /// Generate training pairs: virtual scans (.sdf) and exact distance fields (.df) of
+    /// procedural shapes or of a mesh library, with disjoint train/test splits.
+    Dataset(DatasetArgs),
     /// Train the 3D classifier on partial scans and complete shapes together.
     TrainClassifier(TrainClassifierArgs),
     /// Train a 3D-EPN variant.
@@ -31,6 +33,36 @@ enum Command {
     Report(ReportArgs),
     /// Write a tiny synthetic dataset (balls, boxes, rods) for smoke tests of the trainer.
     SyntheticDataset(SyntheticArgs),
+}
+
+#[derive(Args)]
+struct DatasetArgs {
+    /// Output directory (manifest.json, train/<class>/..., test/<class>/...).
+    #[arg(long)]
+    out: PathBuf,
+    /// Training shapes per class.
+    #[arg(long, default_value_t = 100)]
+    train_per_class: usize,
+    /// Test shapes per class (never the same shapes as training).
+    #[arg(long, default_value_t = 10)]
+    test_per_class: usize,
+    /// Partial scans (camera trajectories) per shape; trajectory t has 1, 2, 3, 4, 6 or 9
+    /// views (t mod 6).
+    #[arg(long, default_value_t = 6)]
+    trajectories: usize,
+    /// Dataset seed: fixes the shapes (disjoint seed ranges per split) and trajectories.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Use the meshes of this library (<class>/<model>.{obj,ply,off,stl}) instead of the
+    /// procedural generator.
+    #[arg(long)]
+    mesh_library: Option<PathBuf>,
+    /// Grid resolution of the pairs.
+    #[arg(long, default_value_t = 32)]
+    resolution: usize,
+    /// Simulate Kinect-like sensor noise in the scans.
+    #[arg(long)]
+    noise: bool,
 }
 
 #[derive(Args)]
@@ -267,6 +299,41 @@ fn run(cli: Cli) -> Result<()> {
             let r = report::write_report(&a.data, &a.runs, &a.out, !a.quiet)?;
             print!("{}", report::markdown(&r));
             println!("wrote {}", a.out.join("report.md").display());
+        }
+        Command::Dataset(a) => {
+            let spec = shapecomplete::datagen::DatasetSpec {
+                out: a.out.clone(),
+                train_per_class: a.train_per_class,
+                test_per_class: a.test_per_class,
+                trajectories: a.trajectories,
+                seed: a.seed,
+                resolution: a.resolution,
+                mesh_library: a.mesh_library.clone(),
+                noise: a.noise,
+            };
+            let n = shapecomplete::datagen::planned_models(&spec)?;
+            let pb = indicatif::ProgressBar::new(n as u64);
+            pb.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "dataset {bar:40} {pos}/{len} shapes [{elapsed_precise} < {eta_precise}]",
+                )
+                .expect("valid template"),
+            );
+            let g = shapecomplete::datagen::generate_dataset(&spec, &|| pb.inc(1))?;
+            pb.finish();
+            for s in &g.skipped {
+                eprintln!("skipped: {s}");
+            }
+            let m = &g.manifest;
+            println!(
+                "wrote {}: {} training shapes ({} scans) and {} test shapes ({} scans), classes {:?}",
+                a.out.display(),
+                m.splits.train.len(),
+                m.splits.train.iter().map(|e| e.scans.len()).sum::<usize>(),
+                m.splits.test.len(),
+                m.splits.test.iter().map(|e| e.scans.len()).sum::<usize>(),
+                m.classes
+            );
         }
         Command::SyntheticDataset(a) => {
             let m = synthetic::write_synthetic_dataset(
