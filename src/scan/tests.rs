@@ -432,12 +432,43 @@ fn options_roundtrip_through_json_with_defaults() {
 #[test]
 #[ignore]
 fn print_observed_fractions() {
-    for (name, mesh) in [
-        ("chair", chair_mesh()),
-        ("table", table_mesh()),
-        ("box", box_mesh([8.5; 3], [23.5; 3])),
-    ] {
-        for views in [1, 2, 3, 6, 12, 24] {
+    let mut meshes = vec![
+        ("box-chair".to_string(), chair_mesh()),
+        ("box-table".to_string(), table_mesh()),
+        ("cube".to_string(), box_mesh([8.5; 3], [23.5; 3])),
+    ];
+    for class in ["chair", "table", "sofa", "cabinet"] {
+        for seed in 0..2 {
+            if let Ok(m) = crate::shapes::generate(class, seed) {
+                meshes.push((format!("{class}#{seed} ({} tris)", m.triangle_count()), m));
+            }
+        }
+    }
+    for (name, mesh) in meshes {
+        // The observable part: 200 cameras all around (Fibonacci sphere, 2.5 m away).
+        let o = ScanOptions::default();
+        let mut world = mesh.clone();
+        world.transform(|p| o.object_to_world(p));
+        let cams: Vec<Camera> = (0..200)
+            .map(|i| {
+                let y = 1.0 - 2.0 * (i as f32 + 0.5) / 200.0;
+                let r = (1.0 - y * y).sqrt();
+                let a = i as f32 * 2.399_963;
+                let eye = [2.5 * r * a.cos(), 2.5 * y, 2.5 * r * a.sin()];
+                let up = if y.abs() > 0.99 {
+                    [1.0, 0.0, 0.0]
+                } else {
+                    [0.0, 1.0, 0.0]
+                };
+                Camera {
+                    intrinsics: o.intrinsics,
+                    pose: Pose::look_at(eye, [0.0; 3], up).unwrap(),
+                }
+            })
+            .collect();
+        let all = observed_fraction(&world, &cams, &VisibilityOptions::default()).unwrap();
+        println!("{name}: observable from all around {all:.3}");
+        for views in [1, 3, 6, 12, 24] {
             let f: Vec<f32> = (0..8)
                 .map(|seed| {
                     let opts = ScanOptions {
@@ -459,7 +490,11 @@ fn print_observed_fractions() {
 #[test]
 fn fusion_voxels_are_the_object_frame_voxels() {
     for (res, size) in [(32usize, 1.0f32), (64, 0.5), (128, 2.0)] {
-        let o = ScanOptions { resolution: res, world_size_m: size, ..Default::default() };
+        let o = ScanOptions {
+            resolution: res,
+            world_size_m: size,
+            ..Default::default()
+        };
         let (origin, side) = o.world_box();
         let vol = TsdfVolume::new(origin, side, [res; 3], 3.0).unwrap();
         for (i, j, k) in [(0, 0, 0), (res - 1, 3, res / 2), (5, res - 1, 7)] {

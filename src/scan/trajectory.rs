@@ -8,11 +8,15 @@
 //! linearly between two random values — mostly above the object, sometimes low
 //! (near or slightly below its equator). Everything is deterministic from the seed.
 //!
-//! With the defaults, one view observes roughly 20–50 % of an object's surface and
-//! long arcs 60–80 % (the bottom and concavities are rarely seen); see
-//! [`observed_fraction`]. Measured over 8 seeds (mean, range): a chair (seat, back,
-//! legs) 36 % (23–41 %) with 1 view, 52 % with 6, 71 % with 12, 76 % with 24; a table
-//! 43 % → 62 % (24 views); a cube 43 % (33–50 %) → 83 % (all but the bottom face).
+//! With the defaults, one view observes roughly 15–50 % of an object's surface and
+//! long arcs 60–80 % of closed simple objects (the bottom and concavities are rarely
+//! seen); see [`observed_fraction`]. Measured over 8 seeds (mean of 1 view → 24 views;
+//! `cargo test --release --lib print_observed_fractions -- --ignored --nocapture`):
+//! a cube 43 % → 83 % (all but the bottom face); a box chair (seat, back, legs)
+//! 36 % → 76 %; procedural chairs 31–38 % → 61–71 %, tables 22–34 % → 41–49 %, sofas
+//! 24 % → 44–46 %, cabinets 15–19 % → 31–38 %. The procedural shapes are unions of
+//! interpenetrating parts whose hidden faces count as surface: seen from 200 cameras
+//! all around, only 38–94 % of their area is observable at all (cabinet 38 %, sofa 65 %).
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
