@@ -159,7 +159,9 @@ impl Intrinsics {
 /// A camera: intrinsics plus camera-to-world pose.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Camera {
+    /// Pinhole intrinsics.
     pub intrinsics: Intrinsics,
+    /// Camera-to-world pose.
     pub pose: Pose,
 }
 

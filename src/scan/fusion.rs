@@ -21,8 +21,10 @@
 //! virtual scanner, where a missed ray means the space is empty up to `depth_max`, can
 //! carve it as free space ([`EmptyPixels::Free`], [`EmptyPixels::FreeWhere`]).
 //!
-//! Memory is one `f32` value and one `u16` weight per voxel (6 bytes); frames are integrated one at
-//! a time and not kept. Integration runs in parallel over z-slices.
+//! Memory is one `f32` value and one `u16` weight per voxel (6 bytes); frames are
+//! integrated one at a time and not kept. Integration runs in parallel over z-slices;
+//! each row of voxels is first clipped to the view frustum analytically, then
+//! projected in a branch-free (vectorisable) pass, then updated.
 
 use rayon::prelude::*;
 

@@ -53,8 +53,11 @@ pub enum ScanError {
     /// A camera intrinsic is out of range; `field` names it.
     #[error("invalid intrinsics: {field} = {value} {reason}")]
     InvalidIntrinsics {
+        /// The field's name (`width`, `height`, `fx`, `fy`, `cx`, `cy`).
         field: &'static str,
+        /// Its value as given.
         value: String,
+        /// What it must be.
         reason: &'static str,
     },
     /// A pose matrix is malformed.
@@ -219,9 +222,11 @@ impl ScanOptions {
 /// One rendered view.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ScanFrame {
+    /// The camera's intrinsics (the frame's size).
     pub intrinsics: Intrinsics,
     /// Camera-to-world pose (world = the metric frame of the module docs).
     pub pose: Pose,
+    /// The rendered (and possibly noisy) depth.
     pub depth: DepthFrame,
 }
 
