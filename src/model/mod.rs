@@ -27,7 +27,9 @@ use prost::Message;
 use tract_onnx::pb;
 use tract_onnx::prelude::*;
 
-use crate::conventions::{COARSE_DIM, TRUNCATION, input_distance, input_known_flag, log_to_df};
+use crate::conventions::{
+    COARSE_DIM, TRUNCATION, input_distance, input_known_flag, is_known, log_to_df,
+};
 use crate::grid::Grid;
 
 /// Tensor names of the exported graphs.
@@ -144,6 +146,22 @@ pub fn encode_complete(df: &Grid<f32>) -> Result<Vec<f32>, ModelError> {
         };
     }
     Ok(out)
+}
+
+/// The completed DF of a scan: the input's distances where the scan observed the
+/// voxel (`min(|sdf|, 3)`), the prediction where it did not. The EPN is trained with a
+/// loss on unknown voxels only (paper §5: known voxels "are enforced to match up the
+/// input"), so its raw output in known voxels is not meaningful on its own.
+pub fn compose_prediction(sdf: &Grid<f32>, pred: &Grid<f32>) -> Result<Grid<f32>, ModelError> {
+    check_dims("partial scan", sdf)?;
+    check_dims("prediction", pred)?;
+    let data = sdf
+        .data()
+        .iter()
+        .zip(pred.data())
+        .map(|(&s, &p)| if is_known(s) { input_distance(s) } else { p })
+        .collect();
+    Ok(Grid::from_vec(sdf.dims(), data).expect("same dims"))
 }
 
 /// A decoded, checked ONNX graph ready for tract.
@@ -780,5 +798,20 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let e = ClassifierModel::load(dir.path().join("missing.onnx")).unwrap_err();
         assert!(e.to_string().contains("missing.onnx"), "{e}");
+    }
+
+    #[test]
+    fn compose_takes_known_voxels_from_the_input() {
+        let mut sdf = Grid::cube(COARSE_DIM, f32::NEG_INFINITY);
+        *sdf.get_mut(1, 2, 3) = 0.25;
+        *sdf.get_mut(2, 2, 3) = -0.5;
+        *sdf.get_mut(3, 2, 3) = -1.5;
+        let pred = Grid::cube(COARSE_DIM, 2.0f32);
+        let c = compose_prediction(&sdf, &pred).unwrap();
+        assert_eq!(*c.get(1, 2, 3), 0.25);
+        assert_eq!(*c.get(2, 2, 3), 0.5);
+        assert_eq!(*c.get(3, 2, 3), 2.0);
+        assert_eq!(*c.get(0, 0, 0), 2.0);
+        assert!(compose_prediction(&Grid::cube(16, 0.0), &Grid::cube(16, 0.0)).is_err());
     }
 }

@@ -20,7 +20,7 @@ use super::training::{class_vectors, epn_forward, inference_device};
 use crate::conventions::{COARSE_DIM, input_distance, log_to_df};
 use crate::grid::Grid;
 use crate::metrics::{MeanByClass, argmax, l1_error, nearest_neighbours, retrieval_precision};
-use crate::model::{GRID_VOXELS, encode_complete};
+use crate::model::{GRID_VOXELS, compose_prediction, encode_complete};
 
 /// Neighbours used for the retrieval accuracy.
 pub const RETRIEVAL_K: usize = 3;
@@ -238,7 +238,7 @@ pub fn evaluate_epn_run(
                 None => out.skipped += 1,
             }
             if classifier.is_some() {
-                complete_inputs.push(encode_complete(&pr)?);
+                complete_inputs.push(encode_complete(&compose_prediction(&sdf, &pr)?)?);
             }
         }
         if let Some((c, db)) = classifier {

@@ -306,8 +306,9 @@ pub fn markdown(r: &Report) -> String {
             s,
             "Classification: share of partial test scans whose most probable class is right. \
              Retrieval: share of the 3 nearest training shapes (classifier embedding of their \
-             complete DFs) that have the query's class. The same partial test inputs in every \
-             column.\n"
+             complete DFs) that have the query's class. An EPN column classifies the completed \
+             scan: the input's distances where it observed the voxel, the EPN's prediction \
+             elsewhere. The same partial test inputs in every column.\n"
         );
         let _ = write!(s, "| |");
         for c in &r.classification {
