@@ -46,17 +46,27 @@ fn main() {
         .iter()
         .flat_map(|c| (0..seeds_per_class).map(move |s| (*c, s, (s as usize * 2) % 6)))
         .collect();
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    let times: Vec<[f64; 3]> = pool.install(|| jobs.iter().map(|&(c, s, t)| pair(c, s, t)).collect());
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let times: Vec<[f64; 3]> =
+        pool.install(|| jobs.iter().map(|&(c, s, t)| pair(c, s, t)).collect());
     let mut col = |i: usize| median(&mut times.iter().map(|t| t[i]).collect::<Vec<_>>());
     let (g, d, s) = (col(0), col(1), col(2));
     let mut total: Vec<f64> = times.iter().map(|t| t[0] + t[1] + t[2]).collect();
     let tot = median(&mut total);
-    println!("pairs at 32³, {} shapes (8 classes × {seeds_per_class}), one thread, median ms:", jobs.len());
+    println!(
+        "pairs at 32³, {} shapes (8 classes × {seeds_per_class}), one thread, median ms:",
+        jobs.len()
+    );
     println!("  generate shape   {g:8.2}");
     println!("  exact DF 32³     {d:8.2}");
     println!("  virtual scan     {s:8.2}");
-    println!("  whole pair       {tot:8.2}  ({:.1} pairs/s on one thread)", 1e3 / tot);
+    println!(
+        "  whole pair       {tot:8.2}  ({:.1} pairs/s on one thread)",
+        1e3 / tot
+    );
     let t = Instant::now();
     let n = jobs.len() * 2;
     (0..n).into_par_iter().for_each(|i| {

@@ -91,7 +91,11 @@ pub fn is_known(sdf: f32) -> bool {
 #[inline]
 pub fn input_distance(sdf: f32) -> f32 {
     let a = sdf.abs();
-    if a.is_nan() { TRUNCATION } else { a.min(TRUNCATION) }
+    if a.is_nan() {
+        TRUNCATION
+    } else {
+        a.min(TRUNCATION)
+    }
 }
 
 /// The network's second input channel: +1 known, −1 unknown.
@@ -126,7 +130,10 @@ impl ObjectFrame {
     /// The identity-like frame: world coordinates already are object coordinates.
     pub fn identity() -> Self {
         let c = FRAME_SIZE / 2.0;
-        ObjectFrame { world_center: [c, c, c], scale: 1.0 }
+        ObjectFrame {
+            world_center: [c, c, c],
+            scale: 1.0,
+        }
     }
 
     /// Fits an axis-aligned world box `[min, max]` into the cube: its largest side spans

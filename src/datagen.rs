@@ -33,7 +33,10 @@ pub const RANGE_SPAN: u64 = 1 << 20;
 /// `base · 2²² + range · 2²⁰ + index`. Distinct (range, index) never collide for the
 /// same base, and bases never overlap while `index < 2²⁰`.
 pub fn model_seed(base: u64, range: SeedRange, index: u64) -> u64 {
-    assert!(index < RANGE_SPAN, "model index {index} exceeds the seed range");
+    assert!(
+        index < RANGE_SPAN,
+        "model index {index} exceeds the seed range"
+    );
     let r = match range {
         SeedRange::Train => 0,
         SeedRange::Test => 1,
@@ -140,7 +143,10 @@ pub fn generate_dataset(spec: &DatasetSpec, tick: &(dyn Fn() + Sync)) -> Result<
 /// The models to make, in a deterministic order.
 fn plan_jobs(spec: &DatasetSpec) -> Result<Vec<Job>> {
     let mut jobs = Vec::new();
-    let splits = [("train", spec.train_per_class, SeedRange::Train), ("test", spec.test_per_class, SeedRange::Test)];
+    let splits = [
+        ("train", spec.train_per_class, SeedRange::Train),
+        ("test", spec.test_per_class, SeedRange::Test),
+    ];
     match &spec.mesh_library {
         None => {
             for (split, n, range) in splits {
@@ -162,7 +168,8 @@ fn plan_jobs(spec: &DatasetSpec) -> Result<Vec<Job>> {
             // `test_per_class` go to test, the next `train_per_class` to train.
             let lib = MeshLibrary::open(root)?;
             for class in lib.classes() {
-                let mut entries: Vec<LibraryEntry> = lib.entries_of(class).into_iter().cloned().collect();
+                let mut entries: Vec<LibraryEntry> =
+                    lib.entries_of(class).into_iter().cloned().collect();
                 let mut rng = crate::rng::Rng::derive(spec.seed, &[0x11b]);
                 for i in (1..entries.len()).rev() {
                     let j = rng.int(0, i as i64) as usize;
@@ -224,7 +231,9 @@ fn make_model(spec: &DatasetSpec, job: &Job, library: Option<&MeshLibrary>) -> R
 /// FNV-1a of a model id: trajectory seeds depend on the model, not on its position in
 /// the job list.
 fn name_hash(s: &str) -> u64 {
-    s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x0100_0000_01b3))
+    s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+    })
 }
 
 #[cfg(test)]

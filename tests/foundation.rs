@@ -14,7 +14,11 @@ fn scans_of_every_class_have_free_unknown_and_surface_where_the_mesh_is() {
         let m = shapes::generate(class, 100 + ci as u64).unwrap();
         let df = geometry::exact_df(&m, 32).unwrap();
         for views in [1, 4] {
-            let opts = scan::ScanOptions { views, seed: 7 + ci as u64, ..Default::default() };
+            let opts = scan::ScanOptions {
+                views,
+                seed: 7 + ci as u64,
+                ..Default::default()
+            };
             let s = scan::virtual_scan(&m, &opts).unwrap();
             assert_eq!(s.sdf.dims(), [32, 32, 32]);
             let (mut free, mut unknown, mut surface, mut surface_near_mesh) = (0, 0, 0, 0);
@@ -40,19 +44,31 @@ fn scans_of_every_class_have_free_unknown_and_surface_where_the_mesh_is() {
                     }
                 }
             }
-            assert!(free > 1000, "{class} ({views} views): only {free} known-free voxels");
-            assert!(unknown > 100, "{class} ({views} views): only {unknown} unknown voxels");
+            assert!(
+                free > 1000,
+                "{class} ({views} views): only {free} known-free voxels"
+            );
+            assert!(
+                unknown > 100,
+                "{class} ({views} views): only {unknown} unknown voxels"
+            );
             assert!(
                 free_near_mesh * 16 < free,
                 "{class}: {free_near_mesh} of {free} free voxels lie within 1 voxel of the mesh"
             );
-            assert!(surface > 20, "{class} ({views} views): only {surface} surface voxels");
+            assert!(
+                surface > 20,
+                "{class} ({views} views): only {surface} surface voxels"
+            );
             let frac = surface_near_mesh as f32 / surface as f32;
             // One view: the observed surface is on the mesh. Several views: the weighted
             // average mixes a face's zero crossing with free space carved by rays that
             // graze it in another view (measured 0.78-1.0 on these seeds).
             let min_frac = if views == 1 { 0.98 } else { 0.75 };
-            assert!(frac > min_frac, "{class}: only {frac} of the observed surface is on the mesh");
+            assert!(
+                frac > min_frac,
+                "{class}: only {frac} of the observed surface is on the mesh"
+            );
             assert!(
                 (0.05..=0.95).contains(&s.observed_fraction),
                 "{class}: observed fraction {}",
@@ -66,7 +82,11 @@ fn scans_of_every_class_have_free_unknown_and_surface_where_the_mesh_is() {
 fn more_views_observe_more() {
     let m = shapes::generate("chair", 3).unwrap();
     let frac = |views| {
-        let opts = scan::ScanOptions { views, seed: 11, ..Default::default() };
+        let opts = scan::ScanOptions {
+            views,
+            seed: 11,
+            ..Default::default()
+        };
         scan::virtual_scan(&m, &opts).unwrap().observed_fraction
     };
     let (one, nine) = (frac(1), frac(9));
@@ -79,11 +99,17 @@ fn cli_shapes_scan_preview() {
     let dir = tempfile::tempdir().unwrap();
     let lib = dir.path().join("lib");
     let out = Command::new(exe)
-        .args(["shapes", "--class", "table", "--count", "2", "--seed", "5", "--out"])
+        .args([
+            "shapes", "--class", "table", "--count", "2", "--seed", "5", "--out",
+        ])
         .arg(&lib)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let obj = lib.join("table").join("table_000006.obj");
     let m = mesh::io::load_mesh(&obj).unwrap();
     let g = shapes::generate("table", 6).unwrap();
@@ -106,7 +132,11 @@ fn cli_shapes_scan_preview() {
         .arg(&df)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let s = grid::io::read_grid(&sdf).unwrap();
     let d = grid::io::read_grid(&df).unwrap();
     assert_eq!(s.dims(), [32, 32, 32]);
@@ -123,10 +153,19 @@ fn cli_shapes_scan_preview() {
         .arg(&png)
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let img = preview::Image::read_png(&png).unwrap();
     // Three tiles of 128 px: two columns, two rows (auto layout), plus captions.
-    assert!(img.width >= 2 * 128 && img.height >= 2 * 128, "{}x{}", img.width, img.height);
+    assert!(
+        img.width >= 2 * 128 && img.height >= 2 * 128,
+        "{}x{}",
+        img.width,
+        img.height
+    );
 
     // Bad input: a clear error, not a panic.
     let out = Command::new(exe)
@@ -138,7 +177,13 @@ fn cli_shapes_scan_preview() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown class"));
     let bad = dir.path().join("bad.sdf");
     std::fs::write(&bad, b"definitely not a grid").unwrap();
-    let out = Command::new(exe).arg("preview").arg(&bad).arg("--out").arg(&png).output().unwrap();
+    let out = Command::new(exe)
+        .arg("preview")
+        .arg(&bad)
+        .arg("--out")
+        .arg(&png)
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("bad.sdf"));
 }

@@ -82,12 +82,40 @@ enum Command {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
-        Command::Shapes { class, count, seed, out } => cmd_shapes(&class, count, seed, &out),
-        Command::Scan { mesh, views, seed, out, target, resolution, noise } => {
-            cmd_scan(&mesh, views, seed, &out, target.as_deref(), resolution, noise)
-        }
-        Command::Preview { inputs, out, tile, columns } => {
-            let opts = preview::PreviewOptions { tile_size: tile, columns, ..Default::default() };
+        Command::Shapes {
+            class,
+            count,
+            seed,
+            out,
+        } => cmd_shapes(&class, count, seed, &out),
+        Command::Scan {
+            mesh,
+            views,
+            seed,
+            out,
+            target,
+            resolution,
+            noise,
+        } => cmd_scan(
+            &mesh,
+            views,
+            seed,
+            &out,
+            target.as_deref(),
+            resolution,
+            noise,
+        ),
+        Command::Preview {
+            inputs,
+            out,
+            tile,
+            columns,
+        } => {
+            let opts = preview::PreviewOptions {
+                tile_size: tile,
+                columns,
+                ..Default::default()
+            };
             preview::preview_files_with(&inputs, &out, &opts, &|p: &Path| {
                 Ok(mesh::io::load_mesh(p)?)
             })?;
@@ -114,10 +142,15 @@ fn cmd_shapes(class: &str, count: u64, seed: u64, out: &Path) -> Result<()> {
     } else if CLASSES.contains(&class) {
         vec![class]
     } else {
-        bail!("unknown class {class:?}: expected one of {} or `all`", CLASSES.join(", "));
+        bail!(
+            "unknown class {class:?}: expected one of {} or `all`",
+            CLASSES.join(", ")
+        );
     };
-    let jobs: Vec<(&str, u64)> =
-        classes.iter().flat_map(|c| (0..count).map(move |i| (*c, seed + i))).collect();
+    let jobs: Vec<(&str, u64)> = classes
+        .iter()
+        .flat_map(|c| (0..count).map(move |i| (*c, seed + i)))
+        .collect();
     let pb = progress(jobs.len() as u64, "shapes");
     jobs.par_iter().try_for_each(|&(c, s)| -> Result<()> {
         let m = shapes::generate(c, s)?;
@@ -149,8 +182,12 @@ fn cmd_scan(
         bail!("--views must be at least 1");
     }
     let mut m = mesh::io::load_mesh(mesh_path)?;
-    m.normalize_to_object_frame()
-        .with_context(|| format!("{}: cannot fit the mesh into the object frame", mesh_path.display()))?;
+    m.normalize_to_object_frame().with_context(|| {
+        format!(
+            "{}: cannot fit the mesh into the object frame",
+            mesh_path.display()
+        )
+    })?;
     let opts = scan::ScanOptions {
         views,
         seed,
@@ -160,7 +197,12 @@ fn cmd_scan(
     };
     let s = scan::virtual_scan(&m, &opts)?;
     grid::io::write_grid(out, &s.sdf)?;
-    let known = s.sdf.data().iter().filter(|&&v| shapecomplete::conventions::is_known(v)).count();
+    let known = s
+        .sdf
+        .data()
+        .iter()
+        .filter(|&&v| shapecomplete::conventions::is_known(v))
+        .count();
     eprintln!(
         "wrote {} ({resolution}³, {views} views, {:.0}% of the surface observed, {:.0}% of voxels known)",
         out.display(),

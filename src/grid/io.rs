@@ -19,7 +19,10 @@ const HEADER_BYTES: usize = 24;
 #[derive(Debug, thiserror::Error)]
 pub enum GridFileError {
     #[error("{path}: {source}")]
-    Io { path: String, source: std::io::Error },
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
     #[error("grid file is {len} bytes, shorter than its 24-byte header")]
     TooShort { len: usize },
     #[error("grid file header has dims {dims:?}: each must be between 1 and {max}")]
@@ -28,7 +31,12 @@ pub enum GridFileError {
         "grid file with dims {dims:?} needs {expected} bytes of voxels but has {actual} \
          (file {kind})"
     )]
-    SizeMismatch { dims: [u64; 3], expected: usize, actual: usize, kind: &'static str },
+    SizeMismatch {
+        dims: [u64; 3],
+        expected: usize,
+        actual: usize,
+        kind: &'static str,
+    },
     #[error("grid file has a NaN voxel at index {index}")]
     NaN { index: usize },
 }
@@ -44,8 +52,17 @@ pub fn parse_grid(bytes: &[u8]) -> Result<Grid<f32>, GridFileError> {
     let expected = n * 4;
     let actual = bytes.len() - HEADER_BYTES;
     if actual != expected {
-        let kind = if actual < expected { "truncated" } else { "has trailing bytes" };
-        return Err(GridFileError::SizeMismatch { dims, expected, actual, kind });
+        let kind = if actual < expected {
+            "truncated"
+        } else {
+            "has trailing bytes"
+        };
+        return Err(GridFileError::SizeMismatch {
+            dims,
+            expected,
+            actual,
+            kind,
+        });
     }
     let mut data = Vec::with_capacity(n);
     for (i, c) in bytes[HEADER_BYTES..].chunks_exact(4).enumerate() {
@@ -95,7 +112,10 @@ pub fn read_grid(path: impl AsRef<Path>) -> Result<Grid<f32>, GridFileError> {
             source: std::io::Error::new(std::io::ErrorKind::InvalidData, e.to_string()),
         },
     };
-    let io = |source| GridFileError::Io { path: name(), source };
+    let io = |source| GridFileError::Io {
+        path: name(),
+        source,
+    };
     let mut f = std::fs::File::open(path).map_err(io)?;
     let len = f.metadata().map_err(io)?.len() as usize;
     let mut head = [0u8; HEADER_BYTES];
@@ -107,8 +127,17 @@ pub fn read_grid(path: impl AsRef<Path>) -> Result<Grid<f32>, GridFileError> {
     let expected = (dims[0] * dims[1] * dims[2]) as usize * 4;
     let actual = len - HEADER_BYTES;
     if actual != expected {
-        let kind = if actual < expected { "truncated" } else { "has trailing bytes" };
-        return Err(wrap(GridFileError::SizeMismatch { dims, expected, actual, kind }));
+        let kind = if actual < expected {
+            "truncated"
+        } else {
+            "has trailing bytes"
+        };
+        return Err(wrap(GridFileError::SizeMismatch {
+            dims,
+            expected,
+            actual,
+            kind,
+        }));
     }
     let mut bytes = head.to_vec();
     bytes.reserve_exact(expected);
@@ -119,7 +148,10 @@ pub fn read_grid(path: impl AsRef<Path>) -> Result<Grid<f32>, GridFileError> {
 /// Writes a grid as a `.sdf` / `.df` file.
 pub fn write_grid(path: impl AsRef<Path>, grid: &Grid<f32>) -> Result<(), GridFileError> {
     let path = path.as_ref();
-    let io = |source| GridFileError::Io { path: path.display().to_string(), source };
+    let io = |source| GridFileError::Io {
+        path: path.display().to_string(),
+        source,
+    };
     let mut f = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
     f.write_all(&encode_grid(grid)).map_err(io)?;
     f.flush().map_err(io)
@@ -151,8 +183,15 @@ mod tests {
     fn round_trip_through_a_file() {
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("a.sdf");
-        let data: Vec<f32> =
-            (0..4 * 5 * 6).map(|i| if i % 7 == 0 { f32::NEG_INFINITY } else { i as f32 * 0.1 }).collect();
+        let data: Vec<f32> = (0..4 * 5 * 6)
+            .map(|i| {
+                if i % 7 == 0 {
+                    f32::NEG_INFINITY
+                } else {
+                    i as f32 * 0.1
+                }
+            })
+            .collect();
         let g = Grid::from_vec([4, 5, 6], data).unwrap();
         write_grid(&p, &g).unwrap();
         assert_eq!(std::fs::metadata(&p).unwrap().len(), 24 + 120 * 4);
@@ -161,7 +200,10 @@ mod tests {
 
     #[test]
     fn bad_files_are_rejected_with_reasons() {
-        assert!(matches!(parse_grid(&[1, 2, 3]), Err(GridFileError::TooShort { .. })));
+        assert!(matches!(
+            parse_grid(&[1, 2, 3]),
+            Err(GridFileError::TooShort { .. })
+        ));
         let e = parse_grid(&header([0, 4, 4])).unwrap_err();
         assert!(e.to_string().contains("between 1 and"), "{e}");
         let e = parse_grid(&header([u64::MAX, 1, 1])).unwrap_err();
@@ -175,12 +217,20 @@ mod tests {
         assert!(parse_grid(&o).unwrap_err().to_string().contains("trailing"));
         let mut n = header([1, 1, 1]);
         n.extend_from_slice(&f32::NAN.to_le_bytes());
-        assert!(matches!(parse_grid(&n), Err(GridFileError::NaN { index: 0 })));
+        assert!(matches!(
+            parse_grid(&n),
+            Err(GridFileError::NaN { index: 0 })
+        ));
         // Garbage: random text is read as absurd dims.
         let g = b"this is not a grid file at all, just some text".to_vec();
         assert!(parse_grid(&g).is_err());
         let dir = tempfile::tempdir().unwrap();
         let missing = dir.path().join("nope.df");
-        assert!(read_grid(&missing).unwrap_err().to_string().contains("nope.df"));
+        assert!(
+            read_grid(&missing)
+                .unwrap_err()
+                .to_string()
+                .contains("nope.df")
+        );
     }
 }

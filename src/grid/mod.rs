@@ -15,7 +15,10 @@ pub struct Grid<T> {
 impl<T: Clone> Grid<T> {
     /// A grid of `dims` filled with `value`.
     pub fn new(dims: [usize; 3], value: T) -> Self {
-        Grid { dims, data: vec![value; dims[0] * dims[1] * dims[2]] }
+        Grid {
+            dims,
+            data: vec![value; dims[0] * dims[1] * dims[2]],
+        }
     }
 
     /// A cube grid with `dim` voxels per side.
@@ -25,7 +28,10 @@ impl<T: Clone> Grid<T> {
 
     /// Applies `f` to every value.
     pub fn map<U, F: FnMut(&T) -> U>(&self, f: F) -> Grid<U> {
-        Grid { dims: self.dims, data: self.data.iter().map(f).collect() }
+        Grid {
+            dims: self.dims,
+            data: self.data.iter().map(f).collect(),
+        }
     }
 }
 
@@ -37,7 +43,10 @@ impl<T> Grid<T> {
             .and_then(|v| v.checked_mul(dims[2]))
             .ok_or(GridError::TooLarge(dims))?;
         if data.len() != n {
-            return Err(GridError::LengthMismatch { dims, len: data.len() });
+            return Err(GridError::LengthMismatch {
+                dims,
+                len: data.len(),
+            });
         }
         Ok(Grid { dims, data })
     }

@@ -55,8 +55,12 @@ impl Mesh {
         } else {
             self.normals.clear();
         }
-        self.triangles
-            .extend(other.triangles.iter().map(|t| [t[0] + base, t[1] + base, t[2] + base]));
+        self.triangles.extend(
+            other
+                .triangles
+                .iter()
+                .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
+        );
     }
 
     /// The three corners of triangle `i`.
@@ -84,7 +88,11 @@ impl Mesh {
                 }
             }
         }
-        if self.triangles.is_empty() { None } else { Some((min, max)) }
+        if self.triangles.is_empty() {
+            None
+        } else {
+            Some((min, max))
+        }
     }
 
     /// Applies `f` to every position (normals are dropped: recompute them).
@@ -151,15 +159,31 @@ impl Mesh {
 
     /// Checks that every index is in range and every position finite.
     pub fn validate(&self) -> Result<(), MeshError> {
-        if let Some(i) = self.positions.iter().position(|p| p.iter().any(|v| !v.is_finite())) {
+        if let Some(i) = self
+            .positions
+            .iter()
+            .position(|p| p.iter().any(|v| !v.is_finite()))
+        {
             return Err(MeshError::NonFinite { vertex: i });
         }
         let n = self.positions.len() as u32;
-        if let Some((i, t)) = self.triangles.iter().enumerate().find(|(_, t)| t.iter().any(|&v| v >= n)) {
-            return Err(MeshError::IndexOutOfRange { triangle: i, index: *t.iter().max().unwrap(), vertices: n as usize });
+        if let Some((i, t)) = self
+            .triangles
+            .iter()
+            .enumerate()
+            .find(|(_, t)| t.iter().any(|&v| v >= n))
+        {
+            return Err(MeshError::IndexOutOfRange {
+                triangle: i,
+                index: *t.iter().max().unwrap(),
+                vertices: n as usize,
+            });
         }
         if !self.normals.is_empty() && self.normals.len() != self.positions.len() {
-            return Err(MeshError::NormalCount { normals: self.normals.len(), vertices: self.positions.len() });
+            return Err(MeshError::NormalCount {
+                normals: self.normals.len(),
+                vertices: self.positions.len(),
+            });
         }
         Ok(())
     }
@@ -172,7 +196,11 @@ pub(crate) fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
 
 #[inline]
 pub(crate) fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 
 /// Errors about a mesh's content.
@@ -183,7 +211,11 @@ pub enum MeshError {
     #[error("mesh vertex {vertex} has a non-finite coordinate")]
     NonFinite { vertex: usize },
     #[error("mesh triangle {triangle} refers to vertex {index} but there are only {vertices}")]
-    IndexOutOfRange { triangle: usize, index: u32, vertices: usize },
+    IndexOutOfRange {
+        triangle: usize,
+        index: u32,
+        vertices: usize,
+    },
     #[error("mesh has {normals} normals for {vertices} vertices")]
     NormalCount { normals: usize, vertices: usize },
 }
@@ -203,7 +235,9 @@ mod tests {
         let (lo, hi) = m.bounds().unwrap();
         assert!((lo[2] - 3.0).abs() < 1e-5 && (hi[2] - 29.0).abs() < 1e-5);
         assert!(((lo[0] + hi[0]) / 2.0 - 16.0).abs() < 1e-5);
-        assert!((m.area() - 0.5 * (1.0f32 * 1.0 + 2.0 * 2.0f32).sqrt() * 4.0 * 6.5 * 6.5).abs() < 1e-2);
+        assert!(
+            (m.area() - 0.5 * (1.0f32 * 1.0 + 2.0 * 2.0f32).sqrt() * 4.0 * 6.5 * 6.5).abs() < 1e-2
+        );
         m.triangles.push([0, 1, 7]);
         assert!(m.validate().is_err());
     }
