@@ -2,6 +2,8 @@
 //! pyramid levels.
 
 pub mod io;
+pub mod pyramid;
+pub use pyramid::Pyramid;
 
 use crate::conventions::linear_index;
 
