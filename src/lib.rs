@@ -11,6 +11,7 @@ pub mod grid;
 pub mod mesh;
 pub mod metrics;
 pub mod model;
+pub mod pipeline;
 pub mod preview;
 pub mod rng;
 pub mod scan;

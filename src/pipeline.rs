@@ -1,0 +1,542 @@
+//! The whole completion, stage by stage (DESIGN.md §1):
+//!
+//! ```text
+//! PartialScan (32³ TSDF) ─► classify ─► predict (3D-EPN) ─► retrieve (k-NN) ─►
+//!     synthesize 64³ ─► synthesize 128³ ─► mesh (marching cubes at DF = 1 voxel)
+//! ```
+//!
+//! [`Completer`] owns the models (and, once opened with one, the shape database); it is
+//! `Send + Sync` and meant to be shared behind an `Arc` by the CLI, the evaluation and the
+//! service. It knows nothing of HTTP or gRPC: the server translates wire formats into a
+//! [`PartialScan`] and [`CompletionOptions`] and a [`Completion`] back.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use crate::conventions::{CLASSES, COARSE_DIM, ISO_LEVEL, LEVELS, ObjectFrame, TRUNCATION};
+use crate::grid::Grid;
+use crate::mesh::Mesh;
+use crate::mesh::isosurface::marching_cubes_in_frame;
+use crate::model::{ClassifierModel, EpnModel, ModelError, compose_prediction};
+
+/// File names of the models inside a models directory.
+pub const CLASSIFIER_FILE: &str = "classifier.onnx";
+/// See [`CLASSIFIER_FILE`].
+pub const EPN_FILE: &str = "epn.onnx";
+
+/// Errors of a completion. [`PipelineError::InvalidInput`] is the caller's fault (a 4xx
+/// on the wire); everything else is the service's.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The request is malformed: the message names what is wrong.
+    #[error("{0}")]
+    InvalidInput(String),
+    /// A model failed to load or run.
+    #[error("model: {0}")]
+    Model(#[from] ModelError),
+    /// Anything else that went wrong inside the pipeline.
+    #[error("{0}")]
+    Internal(String),
+}
+
+/// A partial scan ready for completion: a 32³ truncated signed distance field in the
+/// conventions of [`crate::conventions`] (positive = observed free space, unknown
+/// voxels negative or −∞), and the frame mapping the object frame to the client's world
+/// units when the client gave one.
+#[derive(Debug, Clone)]
+pub struct PartialScan {
+    sdf: Grid<f32>,
+    frame: Option<ObjectFrame>,
+}
+
+impl PartialScan {
+    /// Checks a TSDF: dims must be 32³ and no value NaN or +∞ (−∞ means unknown).
+    pub fn new(sdf: Grid<f32>, frame: Option<ObjectFrame>) -> Result<Self, PipelineError> {
+        let d = COARSE_DIM;
+        if sdf.dims() != [d, d, d] {
+            return Err(PipelineError::InvalidInput(format!(
+                "dims: the TSDF must be {d}×{d}×{d}, got {:?}",
+                sdf.dims()
+            )));
+        }
+        if let Some((i, v)) = sdf
+            .data()
+            .iter()
+            .enumerate()
+            .find(|(_, v)| v.is_nan() || **v == f32::INFINITY)
+        {
+            let [x, y, z] = crate::conventions::unlinear_index(sdf.dims(), i);
+            return Err(PipelineError::InvalidInput(format!(
+                "data: voxel ({x}, {y}, {z}) is {v}; values must be finite (or -inf for unknown)"
+            )));
+        }
+        Ok(Self { sdf, frame })
+    }
+
+    /// The TSDF.
+    pub fn sdf(&self) -> &Grid<f32> {
+        &self.sdf
+    }
+
+    /// The world frame, if any.
+    pub fn frame(&self) -> Option<&ObjectFrame> {
+        self.frame.as_ref()
+    }
+
+    /// Number of observed (known) voxels.
+    pub fn known_voxels(&self) -> usize {
+        self.sdf
+            .data()
+            .iter()
+            .filter(|&&v| crate::conventions::is_known(v))
+            .count()
+    }
+}
+
+/// What to compute and return.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompletionOptions {
+    /// Resolution of the final DF and mesh: 32 (EPN only), 64 or 128.
+    pub resolution: usize,
+    /// Also return the mesh of the coarse (32³) EPN result.
+    pub include_coarse: bool,
+    /// Also return the meshes of the retrieved neighbours (their ids always come back).
+    pub include_neighbours: bool,
+    /// Also return the observed surface of the input.
+    pub include_input: bool,
+    /// Neighbours to retrieve (the paper uses 3).
+    pub k: usize,
+}
+
+impl Default for CompletionOptions {
+    fn default() -> Self {
+        Self {
+            resolution: 128,
+            include_coarse: false,
+            include_neighbours: false,
+            include_input: false,
+            k: 3,
+        }
+    }
+}
+
+/// Largest `k` a request may ask for.
+pub const MAX_K: usize = 10;
+
+impl CompletionOptions {
+    /// Checks the options; the message names the field.
+    pub fn validate(&self) -> Result<(), PipelineError> {
+        if !LEVELS.contains(&self.resolution) {
+            return Err(PipelineError::InvalidInput(format!(
+                "resolution: must be one of {LEVELS:?}, got {}",
+                self.resolution
+            )));
+        }
+        if self.k == 0 || self.k > MAX_K {
+            return Err(PipelineError::InvalidInput(format!(
+                "k: must be between 1 and {MAX_K}, got {}",
+                self.k
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// A pipeline stage, in order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Stage {
+    /// Classifier on the partial scan → class probabilities.
+    Classify,
+    /// 3D-EPN → coarse complete DF at 32³.
+    Predict,
+    /// Classifier embedding of the prediction → k nearest database shapes.
+    Retrieve,
+    /// Patch synthesis to 64³.
+    Synthesize64,
+    /// Patch synthesis to 128³.
+    Synthesize128,
+    /// Isosurface extraction (and the optional extra meshes).
+    Mesh,
+}
+
+impl Stage {
+    /// All stages, in pipeline order.
+    pub const ALL: [Stage; 6] = [
+        Stage::Classify,
+        Stage::Predict,
+        Stage::Retrieve,
+        Stage::Synthesize64,
+        Stage::Synthesize128,
+        Stage::Mesh,
+    ];
+
+    /// The stage's name on the wire and in metrics.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stage::Classify => "classify",
+            Stage::Predict => "predict",
+            Stage::Retrieve => "retrieve",
+            Stage::Synthesize64 => "synthesize_64",
+            Stage::Synthesize128 => "synthesize_128",
+            Stage::Mesh => "mesh",
+        }
+    }
+}
+
+/// How long one stage took.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StageTiming {
+    /// The stage.
+    pub stage: Stage,
+    /// Wall time in milliseconds.
+    pub millis: f64,
+}
+
+/// A retrieved database shape.
+#[derive(Debug, Clone)]
+pub struct Neighbour {
+    /// Index in the database.
+    pub index: usize,
+    /// The shape's id.
+    pub id: String,
+    /// The shape's class.
+    pub class: String,
+    /// Euclidean distance between the embeddings.
+    pub distance: f32,
+    /// Its mesh at the requested resolution, when asked for (same frame as the result).
+    pub mesh: Option<Mesh>,
+}
+
+/// The result of a completion.
+#[derive(Debug, Clone)]
+pub struct Completion {
+    /// Resolution of [`Completion::df`] and [`Completion::mesh`].
+    pub resolution: usize,
+    /// The final mesh, in the client's world units when the scan had a frame, else in
+    /// the object frame (the cube `[0, 32]³`).
+    pub mesh: Mesh,
+    /// The final DF at `resolution` (object frame, voxel units of that level).
+    pub df: Grid<f32>,
+    /// The coarse DF at 32³: the input's distances where observed, the EPN elsewhere.
+    pub coarse_df: Grid<f32>,
+    /// The coarse mesh, when asked for.
+    pub coarse_mesh: Option<Mesh>,
+    /// The input's observed surface, when asked for.
+    pub input_mesh: Option<Mesh>,
+    /// Class names with their probabilities, in the classifier's order.
+    pub class_probabilities: Vec<(String, f32)>,
+    /// The most probable class.
+    pub class: String,
+    /// The retrieved neighbours, nearest first.
+    pub neighbours: Vec<Neighbour>,
+    /// Per-stage wall times, in pipeline order.
+    pub timings: Vec<StageTiming>,
+}
+
+impl Completion {
+    /// The time of one stage, if it ran.
+    pub fn stage_millis(&self, stage: Stage) -> Option<f64> {
+        self.timings
+            .iter()
+            .find(|t| t.stage == stage)
+            .map(|t| t.millis)
+    }
+
+    /// Sum of the stage times.
+    pub fn total_millis(&self) -> f64 {
+        self.timings.iter().map(|t| t.millis).sum()
+    }
+}
+
+/// What a completer runs with (for `GET /v1/models` and logs).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ModelInfo {
+    /// Class names, in the order of the class vector.
+    pub classes: Vec<String>,
+    /// Resolutions a completion can be asked for.
+    pub resolutions: Vec<usize>,
+    /// Shapes in the retrieval database.
+    pub database_shapes: usize,
+    /// Metadata of the EPN model (variant, width, …) and its file fingerprint.
+    pub epn: std::collections::BTreeMap<String, String>,
+    /// Metadata of the classifier and its file fingerprint.
+    pub classifier: std::collections::BTreeMap<String, String>,
+}
+
+/// Where a completer finds its models and database.
+#[derive(Debug, Clone)]
+pub struct CompleterConfig {
+    /// Directory holding `classifier.onnx` and `epn.onnx`.
+    pub models_dir: PathBuf,
+    /// Directory of the shape database.
+    pub database_dir: PathBuf,
+}
+
+/// The completion pipeline; see the module docs.
+pub struct Completer {
+    classifier: ClassifierModel,
+    epn: EpnModel,
+    classes: Vec<String>,
+    info: ModelInfo,
+}
+
+impl std::fmt::Debug for Completer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Completer")
+            .field("classes", &self.classes)
+            .finish_non_exhaustive()
+    }
+}
+
+fn model_path(dir: &Path, file: &str) -> Result<PathBuf, PipelineError> {
+    let p = dir.join(file);
+    if !p.is_file() {
+        return Err(PipelineError::Internal(format!(
+            "model file {} not found",
+            p.display()
+        )));
+    }
+    Ok(p)
+}
+
+impl Completer {
+    /// Loads the models (and opens the database) named by `config`.
+    pub fn open(config: &CompleterConfig) -> Result<Self, PipelineError> {
+        let classifier = ClassifierModel::load(model_path(&config.models_dir, CLASSIFIER_FILE)?)?;
+        let epn = EpnModel::load(model_path(&config.models_dir, EPN_FILE)?)?;
+        Self::from_models(classifier, epn)
+    }
+
+    /// A completer over already loaded models.
+    pub fn from_models(classifier: ClassifierModel, epn: EpnModel) -> Result<Self, PipelineError> {
+        let classes: Vec<String> = match classifier.classes() {
+            Some(c) => c.to_vec(),
+            None => CLASSES.iter().map(|s| s.to_string()).collect(),
+        };
+        if classes.len() != classifier.n_classes() {
+            return Err(PipelineError::Internal(format!(
+                "the classifier names {} classes but outputs {}",
+                classes.len(),
+                classifier.n_classes()
+            )));
+        }
+        if epn.class_inputs() != 0 && epn.class_inputs() != classes.len() {
+            return Err(PipelineError::Internal(format!(
+                "the EPN takes {} class probabilities but the classifier has {} classes",
+                epn.class_inputs(),
+                classes.len()
+            )));
+        }
+        let info = ModelInfo {
+            classes: classes.clone(),
+            resolutions: LEVELS.to_vec(),
+            database_shapes: 0,
+            epn: epn.metadata().clone(),
+            classifier: classifier.metadata().clone(),
+        };
+        Ok(Self {
+            classifier,
+            epn,
+            classes,
+            info,
+        })
+    }
+
+    /// What this completer runs with.
+    pub fn info(&self) -> &ModelInfo {
+        &self.info
+    }
+
+    /// The class names.
+    pub fn classes(&self) -> &[String] {
+        &self.classes
+    }
+
+    /// Completes a scan.
+    pub fn complete(
+        &self,
+        scan: &PartialScan,
+        opts: &CompletionOptions,
+    ) -> Result<Completion, PipelineError> {
+        self.complete_with_progress(scan, opts, &mut |_| {})
+    }
+
+    /// Completes a scan, calling `progress` after each stage with its timing.
+    pub fn complete_with_progress(
+        &self,
+        scan: &PartialScan,
+        opts: &CompletionOptions,
+        progress: &mut dyn FnMut(&StageTiming),
+    ) -> Result<Completion, PipelineError> {
+        opts.validate()?;
+        let mut timings = Vec::with_capacity(Stage::ALL.len());
+        let mut done = |stage: Stage, t0: Instant, timings: &mut Vec<StageTiming>| {
+            let t = StageTiming {
+                stage,
+                millis: t0.elapsed().as_secs_f64() * 1e3,
+            };
+            progress(&t);
+            timings.push(t);
+        };
+
+        let t0 = Instant::now();
+        let (probs, _partial_embedding) = self.classifier.classify(scan.sdf(), false)?;
+        done(Stage::Classify, t0, &mut timings);
+
+        let t0 = Instant::now();
+        let epn_probs: &[f32] = if self.epn.class_inputs() > 0 {
+            &probs
+        } else {
+            &[]
+        };
+        let raw = self.epn.predict(scan.sdf(), epn_probs)?;
+        let coarse_df = compose_prediction(scan.sdf(), &raw)?;
+        done(Stage::Predict, t0, &mut timings);
+
+        let df = if opts.resolution == COARSE_DIM {
+            coarse_df.clone()
+        } else {
+            let d = opts.resolution;
+            coarse_df.resample_distance([d, d, d], TRUNCATION)
+        };
+
+        let t0 = Instant::now();
+        let frame = scan.frame().copied();
+        let mesh = to_frame(marching_cubes_in_frame(&df, ISO_LEVEL), frame.as_ref());
+        let coarse_mesh = opts
+            .include_coarse
+            .then(|| to_frame(marching_cubes_in_frame(&coarse_df, ISO_LEVEL), frame.as_ref()));
+        let input_mesh = opts
+            .include_input
+            .then(|| to_frame(observed_surface(scan.sdf()), frame.as_ref()));
+        done(Stage::Mesh, t0, &mut timings);
+
+        let best = crate::metrics::argmax(&probs).unwrap_or(0);
+        Ok(Completion {
+            resolution: opts.resolution,
+            mesh,
+            df,
+            coarse_df,
+            coarse_mesh,
+            input_mesh,
+            class_probabilities: self.classes.iter().cloned().zip(probs.iter().copied()).collect(),
+            class: self.classes[best].clone(),
+            neighbours: Vec::new(),
+            timings,
+        })
+    }
+}
+
+/// The observed surface of a TSDF as a mesh in the object frame: the isosurface at
+/// [`ISO_LEVEL`] of `min(|sdf|, 3)` over the known voxels (unknown voxels count as far).
+pub fn observed_surface(sdf: &Grid<f32>) -> Mesh {
+    let g = sdf.map(|&v| {
+        if crate::conventions::is_known(v) {
+            crate::conventions::input_distance(v)
+        } else {
+            TRUNCATION
+        }
+    });
+    marching_cubes_in_frame(&g, ISO_LEVEL)
+}
+
+/// Maps an object-frame mesh into world units (uniform scale: normals unchanged).
+fn to_frame(mut mesh: Mesh, frame: Option<&ObjectFrame>) -> Mesh {
+    if let Some(f) = frame {
+        for p in &mut mesh.positions {
+            *p = f.to_world(*p);
+        }
+    }
+    mesh
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn completer() -> Completer {
+        Completer::open(&CompleterConfig {
+            models_dir: PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models")),
+            database_dir: PathBuf::from("unused"),
+        })
+        .unwrap()
+    }
+
+    fn scan_of(class: &str, seed: u64) -> PartialScan {
+        let mesh = crate::shapes::generate(class, seed).unwrap();
+        let opts = crate::scan::ScanOptions::default();
+        let vs = crate::scan::virtual_scan(&mesh, &opts).unwrap();
+        PartialScan::new(vs.sdf, None).unwrap()
+    }
+
+    #[test]
+    fn rejects_bad_scans_and_options() {
+        let e = PartialScan::new(Grid::cube(16, 1.0), None).unwrap_err();
+        assert!(e.to_string().starts_with("dims:"), "{e}");
+        let mut g = Grid::cube(32, 1.0);
+        *g.get_mut(1, 2, 3) = f32::NAN;
+        let e = PartialScan::new(g, None).unwrap_err();
+        assert!(e.to_string().contains("(1, 2, 3)"), "{e}");
+        let mut g = Grid::cube(32, 1.0);
+        g.data_mut()[5] = f32::INFINITY;
+        assert!(PartialScan::new(g, None).is_err());
+        let mut g = Grid::cube(32, 1.0);
+        g.data_mut()[5] = f32::NEG_INFINITY;
+        assert!(PartialScan::new(g, None).is_ok());
+        let o = CompletionOptions {
+            resolution: 48,
+            ..Default::default()
+        };
+        assert!(o.validate().unwrap_err().to_string().starts_with("resolution:"));
+        let o = CompletionOptions {
+            k: 0,
+            ..Default::default()
+        };
+        assert!(o.validate().unwrap_err().to_string().starts_with("k:"));
+    }
+
+    #[test]
+    fn completes_a_scan_in_world_units() {
+        let c = completer();
+        let scan = scan_of("chair", crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 0));
+        let plain = c
+            .complete(
+                &scan,
+                &CompletionOptions {
+                    resolution: 32,
+                    include_coarse: true,
+                    include_input: true,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+        assert_eq!(plain.class, "chair");
+        assert!(plain.mesh.triangles.len() > 200);
+        assert!(plain.input_mesh.as_ref().unwrap().triangles.len() > 50);
+        assert_eq!(plain.coarse_mesh.as_ref().unwrap().triangles.len(), plain.mesh.triangles.len());
+        let p: f32 = plain.class_probabilities.iter().map(|(_, p)| p).sum();
+        assert!((p - 1.0).abs() < 1e-3);
+        assert!(plain.stage_millis(Stage::Predict).is_some());
+
+        let frame = ObjectFrame::from_grid_box([1.0, 2.0, 3.0], [0.5, 0.5, 0.5]).unwrap();
+        let scan_w = PartialScan::new(scan.sdf().clone(), Some(frame)).unwrap();
+        let world = c
+            .complete(
+                &scan_w,
+                &CompletionOptions {
+                    resolution: 32,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+        for (a, b) in plain.mesh.positions.iter().zip(&world.mesh.positions) {
+            let back = frame.to_object(*b);
+            for k in 0..3 {
+                assert!((a[k] - back[k]).abs() < 1e-3);
+            }
+            for k in 0..3 {
+                assert!(b[k] >= [1.0, 2.0, 3.0][k] - 1e-3 && b[k] <= [1.5, 2.5, 3.5][k] + 1e-3);
+            }
+        }
+    }
+}
