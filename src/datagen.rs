@@ -45,6 +45,9 @@ pub fn model_seed(base: u64, range: SeedRange, index: u64) -> u64 {
     base.wrapping_mul(4 * RANGE_SPAN) + r * RANGE_SPAN + index
 }
 
+/// Resolution of the extra target written for test shapes (`<model>__0__.128.df`).
+pub const HIRES_DIM: usize = 128;
+
 /// The number of views of trajectory `traj` (0-based): the six trajectories per model
 /// range from a single view to a long arc, so partialness varies as in the paper.
 pub fn trajectory_views(traj: usize) -> usize {
@@ -201,7 +204,23 @@ fn make_model(spec: &DatasetSpec, job: &Job, library: Option<&MeshLibrary>) -> R
     let dir_rel = Path::new(job.split).join(&job.class);
     let dir = spec.out.join(&dir_rel);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-    let df = geometry::exact_df(&mesh, spec.resolution)?;
+    // Test shapes also get their 128³ target, for the evaluation of the synthesis.
+    let hires = job.split == "test" && spec.resolution < HIRES_DIM;
+    let levels: Vec<usize> = if hires {
+        vec![spec.resolution, HIRES_DIM]
+    } else {
+        vec![spec.resolution]
+    };
+    let mut dfs = geometry::exact_df_levels(&mesh, &levels)?;
+    let df_hi = if hires {
+        let g = dfs.pop().expect("two levels");
+        let rel = dir_rel.join(format!("{}__0__.{HIRES_DIM}.df", job.model));
+        grid::io::write_grid(spec.out.join(&rel), &g)?;
+        Some(rel.to_string_lossy().into_owned())
+    } else {
+        None
+    };
+    let df = dfs.pop().expect("one level");
     let df_rel = dir_rel.join(format!("{}__0__.df", job.model));
     grid::io::write_grid(spec.out.join(&df_rel), &df)?;
     let mut scans = Vec::with_capacity(spec.trajectories);
@@ -224,6 +243,7 @@ fn make_model(spec: &DatasetSpec, job: &Job, library: Option<&MeshLibrary>) -> R
         class: job.class.clone(),
         model: job.model.clone(),
         df: df_rel.to_string_lossy().into_owned(),
+        df_hi,
         scans,
     })
 }

@@ -62,6 +62,10 @@ pub struct ShapeEntry {
     pub model: String,
     /// Relative path of the complete (unsigned) distance field, `.df`.
     pub df: String,
+    /// Relative path of the complete DF at 128³ (test shapes of datasets made since the
+    /// synthesis evaluation; absent in older datasets and in the train split).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub df_hi: Option<String>,
     /// Relative paths of the partial scans (truncated signed distance fields), `.sdf`.
     pub scans: Vec<String>,
 }
@@ -189,7 +193,7 @@ impl Manifest {
                 if e.model.is_empty() || !models.insert(e.model.as_str()) {
                     return bad(format!("{}: model id is empty or used twice", at()));
                 }
-                for p in std::iter::once(&e.df).chain(&e.scans) {
+                for p in std::iter::once(&e.df).chain(&e.df_hi).chain(&e.scans) {
                     if !is_inside_relative(p) {
                         return bad(format!(
                             "{}: path {p:?} must be relative and stay inside the dataset",
@@ -252,6 +256,7 @@ mod tests {
             class: "chair".into(),
             model: "chair_000017".into(),
             df: "train/chair/chair_000017__0__.df".into(),
+            df_hi: None,
             scans: vec![
                 "train/chair/chair_000017__0__.sdf".into(),
                 "train/chair/chair_000017__1__.sdf".into(),
@@ -261,6 +266,7 @@ mod tests {
             class: "table".into(),
             model: "table_000001".into(),
             df: "test/table/table_000001__0__.df".into(),
+            df_hi: Some("test/table/table_000001__0__.128.df".into()),
             scans: vec!["test/table/table_000001__0__.sdf".into()],
         });
         m

@@ -186,6 +186,7 @@ pub fn write_synthetic_dataset(
                     class: name.to_string(),
                     model,
                     df,
+                    df_hi: None,
                     scans,
                 });
             }
