@@ -1,9 +1,12 @@
 //! Indexed triangle meshes. File formats live in [`io`].
 
+pub mod format;
 pub mod glb;
 pub mod io;
 pub mod isosurface;
 pub mod library;
+
+pub use format::MeshFormat;
 
 use crate::conventions::ObjectFrame;
 
