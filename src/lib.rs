@@ -4,6 +4,7 @@
 //! Each pipeline stage is a module with typed input and output; see `DESIGN.md` §7.
 
 pub mod conventions;
+pub mod database;
 pub mod datagen;
 pub mod dataset;
 pub mod geometry;

@@ -1,0 +1,660 @@
+//! Building databases: [`build`] (procedural shapes or a mesh library → exact DF
+//! pyramids → classifier embeddings) and the lower-level [`DatabaseWriter`].
+
+use std::collections::HashSet;
+use std::fs::File;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use rayon::prelude::*;
+
+use super::format::{self, Header, LEVEL_COUNT, MAX_EMBEDDING_DIM, MAX_NAME_LEN, Record};
+use super::{
+    DATA_FILE, DatabaseError, DbEntry, DbInfo, DbSource, FORMAT_VERSION, MANIFEST_FILE,
+    fingerprint_file,
+};
+use crate::conventions::{CLASSES, LEVELS, class_id};
+use crate::datagen::{RANGE_SPAN, SeedRange, model_seed};
+use crate::grid::Pyramid;
+use crate::mesh::library::{LibraryEntry, MeshLibrary};
+use crate::model::ClassifierModel;
+use crate::{geometry, shapes};
+
+/// Shapes per class of the default database.
+pub const DEFAULT_PER_CLASS: usize = 32;
+/// Seed of the default database.
+pub const DEFAULT_SEED: u64 = 1;
+/// Procedural shape `i` of class id `c` uses index `c · CLASS_SEED_STRIDE + i` of the
+/// database seed range, so classes never share a seed.
+pub const CLASS_SEED_STRIDE: u64 = RANGE_SPAN / CLASSES.len() as u64;
+
+/// The generator seed of procedural database shape `i` of class id `class_id` for the
+/// build seed `seed`: [`model_seed`]`(seed, SeedRange::Database, class_id · 2¹⁷ + i)`.
+/// The database range is disjoint from every train and test split, and a database
+/// with more shapes per class extends one with fewer (same seeds first).
+pub fn procedural_seed(seed: u64, class_id: usize, i: usize) -> u64 {
+    model_seed(
+        seed,
+        SeedRange::Database,
+        class_id as u64 * CLASS_SEED_STRIDE + i as u64,
+    )
+}
+
+/// What [`build`] makes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BuildSpec {
+    /// Database folder (created if missing; an existing database there is replaced).
+    pub out: PathBuf,
+    /// Shapes per class (a mesh library class with fewer models gives all it has).
+    pub per_class: usize,
+    /// Build seed: procedural seeds, and the choice of library models.
+    pub seed: u64,
+    /// Use the meshes of this library (`<class>/<model>.{obj,ply,off,stl}`) instead of
+    /// the procedural generator.
+    pub mesh_library: Option<PathBuf>,
+    /// Restrict to these classes (default: all built-in classes, or all library
+    /// classes).
+    pub classes: Option<Vec<String>>,
+}
+
+impl BuildSpec {
+    /// The default database in `out`: [`DEFAULT_PER_CLASS`] procedural shapes of every
+    /// class, seed [`DEFAULT_SEED`].
+    pub fn default_in(out: impl Into<PathBuf>) -> Self {
+        BuildSpec {
+            out: out.into(),
+            per_class: DEFAULT_PER_CLASS,
+            seed: DEFAULT_SEED,
+            mesh_library: None,
+            classes: None,
+        }
+    }
+}
+
+/// The result of [`build`].
+#[derive(Debug, Clone)]
+pub struct BuildReport {
+    /// The manifest written (shapes, classes, fingerprint, file length, skipped).
+    pub info: DbInfo,
+    /// Path of `database.bin`.
+    pub data_path: PathBuf,
+    /// Path of `database.json`.
+    pub manifest_path: PathBuf,
+}
+
+#[derive(Debug, Clone)]
+enum Source {
+    Procedural { class_id: usize, seed: u64 },
+    Library(LibraryEntry),
+}
+
+#[derive(Debug, Clone)]
+struct Job {
+    id: String,
+    class: String,
+    source: Source,
+}
+
+struct Plan {
+    jobs: Vec<Job>,
+    classes: Vec<String>,
+    library: Option<MeshLibrary>,
+    source: DbSource,
+}
+
+fn invalid(msg: impl Into<String>) -> DatabaseError {
+    DatabaseError::Invalid(msg.into())
+}
+
+fn plan(spec: &BuildSpec) -> Result<Plan, DatabaseError> {
+    if spec.per_class == 0 {
+        return Err(invalid("shapes per class must be at least 1"));
+    }
+    match &spec.mesh_library {
+        None => {
+            if spec.per_class as u64 > CLASS_SEED_STRIDE {
+                return Err(invalid(format!(
+                    "at most {CLASS_SEED_STRIDE} procedural shapes per class, asked for {}",
+                    spec.per_class
+                )));
+            }
+            let ids: Vec<usize> = match &spec.classes {
+                None => (0..CLASSES.len()).collect(),
+                Some(list) => {
+                    let mut ids = Vec::new();
+                    for c in list {
+                        let id = class_id(c).ok_or_else(|| {
+                            invalid(format!(
+                                "unknown class {c:?}: the generator has {}",
+                                CLASSES.join(", ")
+                            ))
+                        })?;
+                        ids.push(id);
+                    }
+                    ids.sort_unstable();
+                    ids.dedup();
+                    ids
+                }
+            };
+            if ids.is_empty() {
+                return Err(invalid("the class list is empty"));
+            }
+            let mut jobs = Vec::new();
+            for &c in &ids {
+                for i in 0..spec.per_class {
+                    let seed = procedural_seed(spec.seed, c, i);
+                    jobs.push(Job {
+                        id: format!("{}_{seed:010}", CLASSES[c]),
+                        class: CLASSES[c].to_string(),
+                        source: Source::Procedural { class_id: c, seed },
+                    });
+                }
+            }
+            Ok(Plan {
+                jobs,
+                classes: ids.iter().map(|&c| CLASSES[c].to_string()).collect(),
+                library: None,
+                source: DbSource::Procedural,
+            })
+        }
+        Some(root) => {
+            let lib = MeshLibrary::open(root).map_err(|e| DatabaseError::Build(e.to_string()))?;
+            let classes: Vec<String> = match &spec.classes {
+                None => lib.classes().to_vec(),
+                Some(list) => {
+                    let mut out: Vec<String> = Vec::new();
+                    for c in list {
+                        if !lib.classes().contains(c) {
+                            return Err(invalid(format!(
+                                "class {c:?} has no models in mesh library {} (it has: {})",
+                                root.display(),
+                                lib.classes().join(", ")
+                            )));
+                        }
+                        if !out.contains(c) {
+                            out.push(c.clone());
+                        }
+                    }
+                    out.sort();
+                    out
+                }
+            };
+            if classes.is_empty() {
+                return Err(invalid(format!(
+                    "mesh library {} has no models",
+                    root.display()
+                )));
+            }
+            let mut jobs = Vec::new();
+            for (ci, class) in classes.iter().enumerate() {
+                // A deterministic shuffle per class, then the first `per_class`.
+                let mut entries: Vec<LibraryEntry> = lib.entries_of(class).to_vec();
+                let mut rng = crate::rng::Rng::derive(spec.seed, &[0xdb, ci as u64]);
+                for i in (1..entries.len()).rev() {
+                    let j = rng.int(0, i as i64) as usize;
+                    entries.swap(i, j);
+                }
+                entries.truncate(spec.per_class);
+                for e in entries {
+                    jobs.push(Job {
+                        id: e.model_id.clone(),
+                        class: e.class.clone(),
+                        source: Source::Library(e),
+                    });
+                }
+            }
+            Ok(Plan {
+                jobs,
+                classes,
+                source: DbSource::MeshLibrary {
+                    path: root.display().to_string(),
+                },
+                library: Some(lib),
+            })
+        }
+    }
+}
+
+/// The number of shapes [`build`] will try to make (for a progress bar).
+pub fn planned_shapes(spec: &BuildSpec) -> Result<usize, DatabaseError> {
+    Ok(plan(spec)?.jobs.len())
+}
+
+/// Builds the database of `spec` into `spec.out`: for every planned shape its exact DF
+/// pyramid ([`geometry::exact_df_levels`] at 32³, 64³, 128³) and the embedding of its
+/// 32³ DF by `classifier` (whose `.onnx` has fingerprint `classifier_fingerprint`, see
+/// [`fingerprint_file`]). Shapes are made in parallel (rayon) and written in plan
+/// order, so the files are the same bytes for the same spec and classifier whatever
+/// the thread count. `tick` is called once per finished shape.
+///
+/// Procedural shape `i` of class `c` uses the generator seed [`procedural_seed`]`(seed, c,
+/// i)` and gets the id `<class>_<seed:010>`. Library meshes are fitted into the object
+/// frame; those that cannot be loaded or measured are skipped and listed in
+/// [`DbInfo::skipped`] (a procedural shape failing is an error).
+pub fn build(
+    spec: &BuildSpec,
+    classifier: &ClassifierModel,
+    classifier_fingerprint: u64,
+    tick: &(dyn Fn() + Sync),
+) -> Result<BuildReport, DatabaseError> {
+    let plan = plan(spec)?;
+    let embedding_dim = classifier.embedding_dim();
+    let mut writer = DatabaseWriter::create(
+        &spec.out,
+        DbMeta {
+            seed: spec.seed,
+            per_class: spec.per_class,
+            classes: plan.classes.clone(),
+            source: plan.source.clone(),
+            classifier_fingerprint,
+            embedding_dim,
+        },
+    )?;
+    let mut skipped: Vec<String> = plan
+        .library
+        .iter()
+        .flat_map(|l| l.problems())
+        .map(|(p, why)| format!("{}: {why}", p.display()))
+        .collect();
+    let chunk = (4 * rayon::current_num_threads()).max(16);
+    for jobs in plan.jobs.chunks(chunk) {
+        let made: Vec<Result<EncodedShape, DatabaseError>> = jobs
+            .par_iter()
+            .map(|job| {
+                let r = make_shape(job, plan.library.as_ref(), classifier);
+                tick();
+                r
+            })
+            .collect();
+        for r in made {
+            match r {
+                Ok(e) => writer.push_encoded(e)?,
+                Err(e) if plan.library.is_some() => skipped.push(e.to_string()),
+                Err(e) => return Err(e),
+            }
+        }
+    }
+    if writer.len() == 0 {
+        return Err(DatabaseError::Build(format!(
+            "no shape could be built ({} skipped): {}",
+            skipped.len(),
+            skipped.first().map(String::as_str).unwrap_or("")
+        )));
+    }
+    writer.set_skipped(skipped);
+    let info = writer.finish()?;
+    Ok(BuildReport {
+        info,
+        data_path: spec.out.join(DATA_FILE),
+        manifest_path: spec.out.join(MANIFEST_FILE),
+    })
+}
+
+fn make_shape(
+    job: &Job,
+    library: Option<&MeshLibrary>,
+    classifier: &ClassifierModel,
+) -> Result<EncodedShape, DatabaseError> {
+    let fail = |what: &str, e: &dyn std::fmt::Display| {
+        DatabaseError::Build(format!("{} ({}): {what}: {e}", job.id, job.class))
+    };
+    let mesh = match &job.source {
+        Source::Procedural { class_id, seed } => {
+            shapes::generate_class(*class_id, *seed).map_err(|e| fail("generating", &e))?
+        }
+        Source::Library(entry) => library
+            .expect("library plan has a library")
+            .load(entry)
+            .map_err(|e| fail("loading", &e))?,
+    };
+    let levels = geometry::exact_df_levels(&mesh, &LEVELS).map_err(|e| fail("distance field", &e))?;
+    let levels: [_; LEVEL_COUNT] = levels.try_into().expect("three levels asked for");
+    let pyramid = Pyramid::new(levels).map_err(|e| fail("distance field", &e))?;
+    let (_, embedding) = classifier
+        .classify(&pyramid.levels()[0], true)
+        .map_err(|e| fail("classifier", &e))?;
+    encode_shape(&ShapeRecord {
+        id: job.id.clone(),
+        class: job.class.clone(),
+        pyramid,
+        embedding,
+    })
+}
+
+/// Everything a [`DatabaseWriter`] needs besides the shapes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DbMeta {
+    /// Build seed (recorded in the manifest).
+    pub seed: u64,
+    /// Shapes per class asked for (recorded in the manifest).
+    pub per_class: usize,
+    /// The classes; every shape's class must be one of them.
+    pub classes: Vec<String>,
+    /// Where the shapes come from.
+    pub source: DbSource,
+    /// FNV-1a 64 of the classifier `.onnx` that computed the embeddings.
+    pub classifier_fingerprint: u64,
+    /// Length of every embedding (1..=128).
+    pub embedding_dim: usize,
+}
+
+/// One shape to write: id, class, DF pyramid and classifier embedding.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShapeRecord {
+    /// Shape id (non-empty, at most 65535 bytes).
+    pub id: String,
+    /// Class name (one of [`DbMeta::classes`]).
+    pub class: String,
+    /// The exact DF pyramid.
+    pub pyramid: Pyramid,
+    /// The classifier embedding of the 32³ level.
+    pub embedding: Vec<f32>,
+}
+
+/// A shape quantised and encoded, ready to append.
+#[derive(Debug)]
+pub(crate) struct EncodedShape {
+    id: String,
+    class: String,
+    blobs: [(Vec<u8>, u32); LEVEL_COUNT],
+    embedding: Vec<f32>,
+}
+
+fn encode_shape(rec: &ShapeRecord) -> Result<EncodedShape, DatabaseError> {
+    for (what, s) in [("id", &rec.id), ("class", &rec.class)] {
+        if s.is_empty() || s.len() > MAX_NAME_LEN {
+            return Err(invalid(format!(
+                "shape {what} {s:?} must be 1..={MAX_NAME_LEN} bytes"
+            )));
+        }
+    }
+    if let Some(i) = rec.embedding.iter().position(|v| !v.is_finite()) {
+        return Err(invalid(format!(
+            "shape {}: embedding value {i} is not finite",
+            rec.id
+        )));
+    }
+    let blobs = std::array::from_fn(|l| {
+        let layout = format::LevelLayout {
+            dim: LEVELS[l],
+            brick: format::WRITER_BRICKS[l] as usize,
+        };
+        format::encode_level(&rec.pyramid.levels()[l], layout)
+    });
+    Ok(EncodedShape {
+        id: rec.id.clone(),
+        class: rec.class.clone(),
+        blobs,
+        embedding: rec.embedding.clone(),
+    })
+}
+
+static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
+
+fn temp_path(dir: &Path, name: &str) -> PathBuf {
+    let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
+    dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()))
+}
+
+/// Writes a database folder shape by shape: `database.bin` goes to a temporary file
+/// that [`finish`](Self::finish) completes and renames into place, then
+/// `database.json` likewise. Dropping an unfinished writer removes its temporary file.
+pub struct DatabaseWriter {
+    dir: PathBuf,
+    tmp: PathBuf,
+    file: Option<BufWriter<File>>,
+    meta: DbMeta,
+    names: Vec<u8>,
+    embeddings: Vec<u8>,
+    index: Vec<u8>,
+    shapes: Vec<DbEntry>,
+    seen: HashSet<(String, String)>,
+    data_len: u64,
+    skipped: Vec<String>,
+}
+
+impl std::fmt::Debug for DatabaseWriter {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DatabaseWriter")
+            .field("dir", &self.dir)
+            .field("shapes", &self.shapes.len())
+            .finish()
+    }
+}
+
+impl DatabaseWriter {
+    /// Starts a database in folder `dir` (created if missing).
+    pub fn create(dir: impl AsRef<Path>, meta: DbMeta) -> Result<Self, DatabaseError> {
+        let dir = dir.as_ref().to_path_buf();
+        if meta.embedding_dim == 0 || meta.embedding_dim > MAX_EMBEDDING_DIM {
+            return Err(invalid(format!(
+                "embedding length {} is out of range (the database holds 1..={MAX_EMBEDDING_DIM})",
+                meta.embedding_dim
+            )));
+        }
+        if meta.classes.is_empty() {
+            return Err(invalid("the class list is empty"));
+        }
+        std::fs::create_dir_all(&dir).map_err(|source| DatabaseError::Io {
+            path: dir.clone(),
+            source,
+        })?;
+        let tmp = temp_path(&dir, DATA_FILE);
+        let io = |source| DatabaseError::Io {
+            path: tmp.clone(),
+            source,
+        };
+        let mut file = BufWriter::with_capacity(1 << 20, File::create(&tmp).map_err(io)?);
+        file.write_all(&[0u8; format::HEADER_LEN]).map_err(io)?;
+        Ok(DatabaseWriter {
+            dir,
+            tmp,
+            file: Some(file),
+            meta,
+            names: Vec::new(),
+            embeddings: Vec::new(),
+            index: Vec::new(),
+            shapes: Vec::new(),
+            seen: HashSet::new(),
+            data_len: 0,
+            skipped: Vec::new(),
+        })
+    }
+
+    /// Number of shapes written so far.
+    pub fn len(&self) -> usize {
+        self.shapes.len()
+    }
+
+    /// Whether no shape was written yet.
+    pub fn is_empty(&self) -> bool {
+        self.shapes.is_empty()
+    }
+
+    /// Records skipped inputs in the manifest.
+    pub fn set_skipped(&mut self, skipped: Vec<String>) {
+        self.skipped = skipped;
+    }
+
+    /// Quantises and appends one shape.
+    pub fn push(&mut self, shape: &ShapeRecord) -> Result<(), DatabaseError> {
+        let e = encode_shape(shape)?;
+        self.push_encoded(e)
+    }
+
+    pub(crate) fn push_encoded(&mut self, e: EncodedShape) -> Result<(), DatabaseError> {
+        if e.embedding.len() != self.meta.embedding_dim {
+            return Err(invalid(format!(
+                "shape {}: embedding has {} values, the database's have {}",
+                e.id,
+                e.embedding.len(),
+                self.meta.embedding_dim
+            )));
+        }
+        if !self.meta.classes.contains(&e.class) {
+            return Err(invalid(format!(
+                "shape {}: class {:?} is not one of the database's classes {:?}",
+                e.id, e.class, self.meta.classes
+            )));
+        }
+        if !self.seen.insert((e.class.clone(), e.id.clone())) {
+            return Err(invalid(format!(
+                "shape {} of class {} is already in the database",
+                e.id, e.class
+            )));
+        }
+        if self.shapes.len() >= u32::MAX as usize {
+            return Err(invalid("too many shapes for one database"));
+        }
+        let file = self.file.as_mut().expect("writer not finished");
+        let tmp = &self.tmp;
+        for (blob, bricks) in &e.blobs {
+            let rec = Record {
+                offset: format::HEADER_LEN as u64 + self.data_len,
+                len: u32::try_from(blob.len()).expect("a level blob is at most 2 MiB"),
+                bricks: *bricks,
+                checksum: format::checksum(blob),
+            };
+            file.write_all(blob).map_err(|source| DatabaseError::Io {
+                path: tmp.clone(),
+                source,
+            })?;
+            self.data_len += blob.len() as u64;
+            self.index.extend_from_slice(&rec.encode());
+        }
+        format::encode_names(&mut self.names, &e.id, &e.class);
+        for v in &e.embedding {
+            self.embeddings.extend_from_slice(&v.to_le_bytes());
+        }
+        self.shapes.push(DbEntry {
+            id: e.id,
+            class: e.class,
+        });
+        Ok(())
+    }
+
+    /// Writes the names, embeddings, index and header, syncs the file and renames it to
+    /// `database.bin`, then writes `database.json` the same way. Returns the manifest.
+    pub fn finish(mut self) -> Result<DbInfo, DatabaseError> {
+        let mut file = self.file.take().expect("writer not finished");
+        let tmp = self.tmp.clone();
+        let io = |source| DatabaseError::Io {
+            path: tmp.clone(),
+            source,
+        };
+        let mut header = Header::layout(
+            self.shapes.len() as u32,
+            self.meta.embedding_dim as u32,
+            self.meta.classifier_fingerprint,
+            self.data_len,
+            self.names.len() as u64,
+        );
+        let head = header.encode();
+        header.meta_checksum =
+            Header::compute_checksum(&head, &self.names, &self.embeddings, &self.index);
+        file.write_all(&self.names).map_err(io)?;
+        file.write_all(&self.embeddings).map_err(io)?;
+        file.write_all(&self.index).map_err(io)?;
+        file.seek(SeekFrom::Start(0)).map_err(io)?;
+        file.write_all(&header.encode()).map_err(io)?;
+        let file = file.into_inner().map_err(|e| io(e.into_error()))?;
+        file.sync_all().map_err(io)?;
+        let written = file.metadata().map_err(io)?.len();
+        if written != header.file_len {
+            return Err(DatabaseError::Build(format!(
+                "{}: wrote {written} bytes, the layout needs {}",
+                tmp.display(),
+                header.file_len
+            )));
+        }
+        drop(file);
+        let info = DbInfo {
+            version: FORMAT_VERSION,
+            seed: self.meta.seed,
+            per_class: self.meta.per_class,
+            classes: self.meta.classes.clone(),
+            source: self.meta.source.clone(),
+            classifier_fingerprint: self.meta.classifier_fingerprint,
+            embedding_dim: self.meta.embedding_dim,
+            levels: LEVELS.to_vec(),
+            file_len: header.file_len,
+            meta_checksum: header.meta_checksum,
+            shapes: std::mem::take(&mut self.shapes),
+            skipped: std::mem::take(&mut self.skipped),
+        };
+        let mut json = serde_json::to_string_pretty(&info).expect("manifest serialises");
+        json.push('\n');
+        let tmp_json = temp_path(&self.dir, MANIFEST_FILE);
+        let write_json = || -> std::io::Result<()> {
+            let mut f = File::create(&tmp_json)?;
+            f.write_all(json.as_bytes())?;
+            f.sync_all()
+        };
+        if let Err(source) = write_json() {
+            let _ = std::fs::remove_file(&tmp_json);
+            return Err(DatabaseError::Io {
+                path: tmp_json,
+                source,
+            });
+        }
+        let bin = self.dir.join(DATA_FILE);
+        std::fs::rename(&self.tmp, &bin).map_err(|source| {
+            let _ = std::fs::remove_file(&tmp_json);
+            DatabaseError::Io {
+                path: bin.clone(),
+                source,
+            }
+        })?;
+        let manifest = self.dir.join(MANIFEST_FILE);
+        std::fs::rename(&tmp_json, &manifest).map_err(|source| {
+            let _ = std::fs::remove_file(&tmp_json);
+            DatabaseError::Io {
+                path: manifest.clone(),
+                source,
+            }
+        })?;
+        // Make the renames durable; some filesystems cannot sync a folder, which only
+        // weakens durability after a crash, so that is not an error.
+        if let Ok(d) = File::open(&self.dir) {
+            let _ = d.sync_all();
+        }
+        Ok(info)
+    }
+}
+
+impl Drop for DatabaseWriter {
+    fn drop(&mut self) {
+        // After a successful finish the file was renamed away and this is a no-op.
+        let _ = std::fs::remove_file(&self.tmp);
+    }
+}
+
+/// Builds the default database ([`BuildSpec::default_in`]) in `dir` with the classifier
+/// at `classifier_path` when `dir` holds none (no `database.json`); returns whether it
+/// built one. An existing database is left alone, whatever it holds: opening it
+/// ([`Database::open`](super::Database::open)) checks it, and
+/// [`check_classifier`](super::Database::check_classifier) whether it matches.
+pub fn ensure_default(
+    dir: impl AsRef<Path>,
+    classifier_path: impl AsRef<Path>,
+    tick: &(dyn Fn() + Sync),
+) -> Result<bool, DatabaseError> {
+    let dir = dir.as_ref();
+    let manifest = dir.join(MANIFEST_FILE);
+    let exists = manifest.try_exists().map_err(|source| DatabaseError::Io {
+        path: manifest.clone(),
+        source,
+    })?;
+    if exists {
+        return Ok(false);
+    }
+    let path = classifier_path.as_ref();
+    let classifier = ClassifierModel::load(path).map_err(|e| DatabaseError::Build(e.to_string()))?;
+    let fingerprint = fingerprint_file(path).map_err(|source| DatabaseError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    build(&BuildSpec::default_in(dir), &classifier, fingerprint, tick)?;
+    Ok(true)
+}
