@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use shapecomplete::conventions::{CLASSES, LEVELS};
-use shapecomplete::{geometry, grid, mesh, preview, scan, shapes};
+use shapecomplete::{database, geometry, grid, mesh, model, preview, scan, shapes};
 
 /// shapecomplete: complete partial 3D scans into meshes.
 #[derive(Parser)]
@@ -77,6 +77,30 @@ enum Command {
         #[arg(long)]
         columns: Option<usize>,
     },
+    /// Build the shape database: exact DF pyramids (32³, 64³, 128³) and classifier
+    /// embeddings of procedural shapes (seeds disjoint from every train/test split) or of
+    /// a mesh library, written to OUT/database.bin + OUT/database.json.
+    BuildDb {
+        /// Output folder (an existing database there is replaced).
+        #[arg(long)]
+        out: PathBuf,
+        /// Shapes per class.
+        #[arg(long, default_value_t = database::DEFAULT_PER_CLASS)]
+        per_class: usize,
+        /// Build seed.
+        #[arg(long, default_value_t = database::DEFAULT_SEED)]
+        seed: u64,
+        /// Use the meshes of this library (<class>/<model>.{obj,ply,off,stl}) instead of
+        /// the procedural generator.
+        #[arg(long)]
+        mesh_library: Option<PathBuf>,
+        /// Only these classes (comma separated; default: all).
+        #[arg(long, value_delimiter = ',')]
+        classes: Option<Vec<String>>,
+        /// Folder with classifier.onnx (its embeddings index the database).
+        #[arg(long, default_value = "models")]
+        models: PathBuf,
+    },
 }
 
 fn main() -> Result<()> {
@@ -122,6 +146,23 @@ fn main() -> Result<()> {
             eprintln!("wrote {}", out.display());
             Ok(())
         }
+        Command::BuildDb {
+            out,
+            per_class,
+            seed,
+            mesh_library,
+            classes,
+            models,
+        } => cmd_build_db(
+            &database::BuildSpec {
+                out,
+                per_class,
+                seed,
+                mesh_library,
+                classes,
+            },
+            &models,
+        ),
     }
 }
 
@@ -214,5 +255,33 @@ fn cmd_scan(
         grid::io::write_grid(t, &df)?;
         eprintln!("wrote {}", t.display());
     }
+    Ok(())
+}
+
+fn cmd_build_db(spec: &database::BuildSpec, models: &Path) -> Result<()> {
+    let classifier_path = models.join("classifier.onnx");
+    let classifier = model::ClassifierModel::load(&classifier_path)
+        .with_context(|| format!("loading the classifier {}", classifier_path.display()))?;
+    let fingerprint = database::fingerprint_file(&classifier_path)
+        .with_context(|| format!("reading {}", classifier_path.display()))?;
+    let planned = database::planned_shapes(spec)?;
+    let pb = progress(planned as u64, "build-db");
+    let start = std::time::Instant::now();
+    let report = database::build(spec, &classifier, fingerprint, &|| pb.inc(1))?;
+    pb.finish();
+    let info = &report.info;
+    for s in &info.skipped {
+        eprintln!("skipped {s}");
+    }
+    eprintln!(
+        "wrote {} shapes of {} classes ({} skipped) to {}: {:.1} MiB ({:.0} KiB per shape), {:.1} s",
+        info.shapes.len(),
+        info.classes.len(),
+        info.skipped.len(),
+        spec.out.display(),
+        info.file_len as f64 / (1 << 20) as f64,
+        info.file_len as f64 / 1024.0 / info.shapes.len() as f64,
+        start.elapsed().as_secs_f64()
+    );
     Ok(())
 }

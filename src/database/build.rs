@@ -308,7 +308,8 @@ fn make_shape(
             .load(entry)
             .map_err(|e| fail("loading", &e))?,
     };
-    let levels = geometry::exact_df_levels(&mesh, &LEVELS).map_err(|e| fail("distance field", &e))?;
+    let levels =
+        geometry::exact_df_levels(&mesh, &LEVELS).map_err(|e| fail("distance field", &e))?;
     let levels: [_; LEVEL_COUNT] = levels.try_into().expect("three levels asked for");
     let pyramid = Pyramid::new(levels).map_err(|e| fail("distance field", &e))?;
     let (_, embedding) = classifier
@@ -650,7 +651,8 @@ pub fn ensure_default(
         return Ok(false);
     }
     let path = classifier_path.as_ref();
-    let classifier = ClassifierModel::load(path).map_err(|e| DatabaseError::Build(e.to_string()))?;
+    let classifier =
+        ClassifierModel::load(path).map_err(|e| DatabaseError::Build(e.to_string()))?;
     let fingerprint = fingerprint_file(path).map_err(|source| DatabaseError::Io {
         path: path.to_path_buf(),
         source,

@@ -343,7 +343,9 @@ impl Header {
         let expect = |at: usize, what: &str, want: u32| -> Result<(), FormatError> {
             let got = get_u32(b, at);
             if got != want {
-                return Err(corrupt(format!("header field {what} is {got}, expected {want}")));
+                return Err(corrupt(format!(
+                    "header field {what} is {got}, expected {want}"
+                )));
             }
             Ok(())
         };
@@ -494,7 +496,11 @@ pub struct LevelLayout {
 impl LevelLayout {
     /// Bricks per side (1 for a dense level).
     pub fn bricks_per_side(&self) -> usize {
-        if self.brick == 0 { 1 } else { self.dim / self.brick }
+        if self.brick == 0 {
+            1
+        } else {
+            self.dim / self.brick
+        }
     }
 
     /// Number of bricks in the level (0 for a dense level).
@@ -571,7 +577,11 @@ pub fn encode_level(grid: &Grid<f32>, layout: LevelLayout) -> (Vec<u8>, u32) {
 
 /// Decodes one level blob (already length- and checksum-checked by the caller) into a
 /// dense DF. Fails on an unused code or a bitmap whose population is not `bricks`.
-pub fn decode_level(blob: &[u8], layout: LevelLayout, bricks: u32) -> Result<Grid<f32>, FormatError> {
+pub fn decode_level(
+    blob: &[u8],
+    layout: LevelLayout,
+    bricks: u32,
+) -> Result<Grid<f32>, FormatError> {
     let table = decode_table();
     let d = layout.dim;
     if blob.len() != layout.blob_len(bricks as usize) {
@@ -591,7 +601,10 @@ pub fn decode_level(blob: &[u8], layout: LevelLayout, bricks: u32) -> Result<Gri
             out.push(v);
         }
         if !ok {
-            let c = *blob.iter().find(|&&c| dequantize(c).is_none()).expect("bad code");
+            let c = *blob
+                .iter()
+                .find(|&&c| dequantize(c).is_none())
+                .expect("bad code");
             return Err(bad_code(c));
         }
         return Ok(Grid::from_vec([d; 3], out).expect("dense level size"));
@@ -632,7 +645,10 @@ pub fn decode_level(blob: &[u8], layout: LevelLayout, bricks: u32) -> Result<Gri
         }
     }
     if !ok {
-        let c = *data.iter().find(|&&c| dequantize(c).is_none()).expect("bad code");
+        let c = *data
+            .iter()
+            .find(|&&c| dequantize(c).is_none())
+            .expect("bad code");
         return Err(bad_code(c));
     }
     Ok(grid)
@@ -727,7 +743,9 @@ pub fn decode_names(bytes: &[u8], n: usize) -> Result<Vec<(String, String)>, For
     let mut out = Vec::with_capacity(n);
     let mut take = |i: usize, what: &str| -> Result<String, FormatError> {
         if at + 2 > bytes.len() {
-            return Err(corrupt(format!("names table ends inside the {what} of shape {i}")));
+            return Err(corrupt(format!(
+                "names table ends inside the {what} of shape {i}"
+            )));
         }
         let len = get_u16(bytes, at) as usize;
         at += 2;

@@ -507,6 +507,12 @@ impl Database {
         self.header.file_len
     }
 
+    /// Bytes that level `dim`³ of shape `i` takes in the file.
+    pub fn level_bytes(&self, i: usize, dim: usize) -> Option<usize> {
+        let l = LEVELS.iter().position(|&d| d == dim)?;
+        self.index.get(i).map(|row| row[l].len as usize)
+    }
+
     /// Shape `i`'s stored embedding.
     pub fn embedding(&self, i: usize) -> Option<&[f32]> {
         let d = self.info.embedding_dim;
@@ -554,7 +560,11 @@ impl Database {
                 distance: r.distance.max(0.0).sqrt(),
             })
             .collect();
-        hits.sort_by(|a, b| a.distance.total_cmp(&b.distance).then(a.index.cmp(&b.index)));
+        hits.sort_by(|a, b| {
+            a.distance
+                .total_cmp(&b.distance)
+                .then(a.index.cmp(&b.index))
+        });
         Ok(hits)
     }
 

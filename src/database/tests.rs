@@ -6,7 +6,7 @@ use std::sync::OnceLock;
 
 use super::format::{self, LevelLayout, TRUNCATED};
 use super::*;
-use crate::conventions::{TRUNCATION, voxel_center};
+use crate::conventions::{CLASSES, TRUNCATION, voxel_center};
 use crate::model::ClassifierModel;
 use crate::rng::Rng;
 
@@ -117,7 +117,12 @@ fn reseal(dir: &Path, b: &mut [u8]) {
     let names = (u64_at(b, 88) as usize, u64_at(b, 96) as usize);
     let emb = u64_at(b, 104) as usize;
     let idx = u64_at(b, 112) as usize;
-    if names.0 + names.1 > b.len() || emb > b.len() || idx > b.len() || names.0 + names.1 > emb || emb > idx {
+    if names.0 + names.1 > b.len()
+        || emb > b.len()
+        || idx > b.len()
+        || names.0 + names.1 > emb
+        || emb > idx
+    {
         return;
     }
     let head: [u8; format::HEADER_LEN] = b[..format::HEADER_LEN].try_into().unwrap();
@@ -169,7 +174,10 @@ fn quantisation_round_trip_is_within_half_a_step() {
         worst = worst.max((back - v).abs());
     }
     assert!(worst <= 1.0 / 128.0 + 1e-6, "worst error {worst}");
-    assert!(worst > 1.0 / 128.0 - 1e-3, "the test should reach the bound: {worst}");
+    assert!(
+        worst > 1.0 / 128.0 - 1e-3,
+        "the test should reach the bound: {worst}"
+    );
     assert_eq!(format::quantize(0.0), 0);
     assert_eq!(format::quantize(1.0), 64);
     assert_eq!(format::quantize(2.99), 191);
@@ -191,7 +199,10 @@ fn levels_round_trip_dense_and_bricked() {
         let (blob, bricks) = format::encode_level(&g, layout);
         assert_eq!(blob.len(), layout.blob_len(bricks as usize));
         let back = format::decode_level(&blob, layout, bricks).unwrap();
-        assert!(max_abs_diff(&g, &back) <= 1.0 / 128.0 + 1e-6, "brick {brick}");
+        assert!(
+            max_abs_diff(&g, &back) <= 1.0 / 128.0 + 1e-6,
+            "brick {brick}"
+        );
         if brick > 0 {
             // Exactly the bricks that hold a non-truncated voxel are stored.
             let nb = 64 / brick;
@@ -202,8 +213,11 @@ fn levels_round_trip_dense_and_bricked() {
                         let any = (0..brick).any(|z| {
                             (0..brick).any(|y| {
                                 (0..brick).any(|x| {
-                                    format::quantize(*g.get(bx * brick + x, by * brick + y, bz * brick + z))
-                                        != TRUNCATED
+                                    format::quantize(*g.get(
+                                        bx * brick + x,
+                                        by * brick + y,
+                                        bz * brick + z,
+                                    )) != TRUNCATED
                                 })
                             })
                         });
@@ -300,10 +314,19 @@ fn synthetic_database_round_trips() {
     assert_eq!(info.classifier_fingerprint, 0x0123_4567_89ab_cdef);
     assert_eq!(info.embedding_dim, SYN_DIM);
     assert_eq!(info.levels, LEVELS.to_vec());
-    assert_eq!(info.file_len, std::fs::metadata(dir.path().join(DATA_FILE)).unwrap().len());
+    assert_eq!(
+        info.file_len,
+        std::fs::metadata(dir.path().join(DATA_FILE)).unwrap().len()
+    );
     assert_eq!(db.file_len(), info.file_len);
     for (i, r) in recs.iter().enumerate() {
-        assert_eq!(db.entry(i).unwrap(), &DbEntry { id: r.id.clone(), class: r.class.clone() });
+        assert_eq!(
+            db.entry(i).unwrap(),
+            &DbEntry {
+                id: r.id.clone(),
+                class: r.class.clone()
+            }
+        );
         assert_eq!(db.find(&r.id), Some(i));
         assert_eq!(db.embedding(i).unwrap(), r.embedding.as_slice());
         let p = db.pyramid(i).unwrap();
@@ -316,18 +339,31 @@ fn synthetic_database_round_trips() {
     }
     assert!(db.entry(3).is_none());
     assert!(db.embedding(3).is_none());
-    assert!(matches!(db.pyramid(3), Err(DatabaseError::ShapeIndex { index: 3, len: 3 })));
-    assert!(matches!(db.level(0, 48), Err(DatabaseError::Level { dim: 48 })));
+    assert!(matches!(
+        db.pyramid(3),
+        Err(DatabaseError::ShapeIndex { index: 3, len: 3 })
+    ));
+    assert!(matches!(
+        db.level(0, 48),
+        Err(DatabaseError::Level { dim: 48 })
+    ));
     db.check_classifier(0x0123_4567_89ab_cdef).unwrap();
     let e = db.check_classifier(1).unwrap_err();
     assert!(matches!(e, DatabaseError::ClassifierMismatch { .. }));
     assert!(e.to_string().contains("0000000000000001"), "{e}");
     // The manifest stores the fingerprint as hex.
     let text = std::fs::read_to_string(dir.path().join(MANIFEST_FILE)).unwrap();
-    assert!(text.contains("\"classifier_fingerprint\": \"0123456789abcdef\""), "{text}");
+    assert!(
+        text.contains("\"classifier_fingerprint\": \"0123456789abcdef\""),
+        "{text}"
+    );
     // Most 128³ bricks are far from the sphere and take no space.
     let full = 3 * (32usize.pow(3) + 64usize.pow(3) + 128usize.pow(3));
-    assert!((info.file_len as usize) < full / 3, "{} bytes", info.file_len);
+    assert!(
+        (info.file_len as usize) < full / 3,
+        "{} bytes",
+        info.file_len
+    );
 }
 
 #[test]
@@ -349,7 +385,12 @@ fn nearest_finds_each_shape_and_matches_brute_force() {
             .iter()
             .enumerate()
             .map(|(i, r)| {
-                let d2: f32 = r.embedding.iter().zip(&q).map(|(a, b)| (a - b).powi(2)).sum();
+                let d2: f32 = r
+                    .embedding
+                    .iter()
+                    .zip(&q)
+                    .map(|(a, b)| (a - b).powi(2))
+                    .sum();
                 (d2.sqrt(), i)
             })
             .collect();
@@ -361,12 +402,24 @@ fn nearest_finds_each_shape_and_matches_brute_force() {
     }
     assert!(db.nearest(&recs[0].embedding, 0).unwrap().is_empty());
     let e = db.nearest(&[0.0; 15], 3).unwrap_err();
-    assert!(matches!(e, DatabaseError::EmbeddingDim { expected: 16, got: 15 }), "{e}");
+    assert!(
+        matches!(
+            e,
+            DatabaseError::EmbeddingDim {
+                expected: 16,
+                got: 15
+            }
+        ),
+        "{e}"
+    );
     let e = db.nearest(&vec![0.5; 128], 3).unwrap_err();
     assert!(e.to_string().contains("128 values"), "{e}");
     let mut bad = recs[0].embedding.clone();
     bad[4] = f32::NAN;
-    assert!(matches!(db.nearest(&bad, 1), Err(DatabaseError::NonFinite { index: 4 })));
+    assert!(matches!(
+        db.nearest(&bad, 1),
+        Err(DatabaseError::NonFinite { index: 4 })
+    ));
 }
 
 #[test]
@@ -378,7 +431,12 @@ fn nearest_is_exact_on_many_full_length_embeddings() {
     meta.classes = vec!["ball".into()];
     let mut w = DatabaseWriter::create(dir.path(), meta).unwrap();
     let mut rng = Rng::new(77);
-    let p = Pyramid::new([Grid::cube(32, 3.0), Grid::cube(64, 3.0), Grid::cube(128, 3.0)]).unwrap();
+    let p = Pyramid::new([
+        Grid::cube(32, 3.0),
+        Grid::cube(64, 3.0),
+        Grid::cube(128, 3.0),
+    ])
+    .unwrap();
     let mut embs = Vec::new();
     for i in 0..300 {
         let e = random_unit(&mut rng, 128);
@@ -399,7 +457,16 @@ fn nearest_is_exact_on_many_full_length_embeddings() {
         let mut brute: Vec<(f32, usize)> = embs
             .iter()
             .enumerate()
-            .map(|(i, e)| (e.iter().zip(&q).map(|(a, b)| (a - b).powi(2)).sum::<f32>().sqrt(), i))
+            .map(|(i, e)| {
+                (
+                    e.iter()
+                        .zip(&q)
+                        .map(|(a, b)| (a - b).powi(2))
+                        .sum::<f32>()
+                        .sqrt(),
+                    i,
+                )
+            })
             .collect();
         brute.sort_by(|a, b| a.0.total_cmp(&b.0));
         let got: Vec<usize> = hits.iter().map(|h| h.index).collect();
@@ -428,7 +495,12 @@ fn writer_rejects_bad_shapes_and_leaves_no_temp_file() {
     r.embedding[0] = f32::INFINITY;
     assert!(w.push(&r).is_err());
     w.push(&recs[0]).unwrap();
-    assert!(w.push(&recs[0]).unwrap_err().to_string().contains("already"));
+    assert!(
+        w.push(&recs[0])
+            .unwrap_err()
+            .to_string()
+            .contains("already")
+    );
     assert_eq!(w.len(), 1);
     drop(w);
     let left: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
@@ -467,9 +539,24 @@ fn wrong_magic_version_and_truncation_are_errors_naming_the_file() {
     b[8..12].copy_from_slice(&2u32.to_le_bytes());
     write_bin(d.path(), &b);
     let e = expect_open_error(d.path(), DATA_FILE, "version 2");
-    assert!(matches!(e, DatabaseError::Version { found: 2, expected: 1, .. }));
+    assert!(matches!(
+        e,
+        DatabaseError::Version {
+            found: 2,
+            expected: 1,
+            ..
+        }
+    ));
 
-    for len in [0, 5, 10, 100, format::HEADER_LEN, good.len() / 2, good.len() - 1] {
+    for len in [
+        0,
+        5,
+        10,
+        100,
+        format::HEADER_LEN,
+        good.len() / 2,
+        good.len() - 1,
+    ] {
         write_bin(d.path(), &good[..len]);
         let e = Database::open(d.path()).expect_err("truncated file opened");
         assert!(matches!(e, DatabaseError::Corrupt { .. }), "{len}: {e}");
@@ -578,7 +665,10 @@ fn damaged_level_data_fails_when_decoded() {
     db.level(1, 64).unwrap();
     let e = db.level(1, 128).unwrap_err();
     let msg = e.to_string();
-    assert!(msg.contains(&d.path().join(DATA_FILE).display().to_string()), "{msg}");
+    assert!(
+        msg.contains(&d.path().join(DATA_FILE).display().to_string()),
+        "{msg}"
+    );
     assert!(msg.contains("ball_b") && msg.contains("checksum"), "{msg}");
     assert!(db.pyramid(1).is_err());
     drop(db);
@@ -601,13 +691,17 @@ fn every_single_byte_change_of_the_metadata_is_handled() {
     // A small database (two small spheres, 4-d embeddings). Flip each byte of the
     // header, names, embeddings and index, with and without a recomputed checksum:
     // opening must return (never panic); without the recomputed checksum every change
-    // is refused, and with it only changed embedding values (or the checksum field,
-    // which the recomputation restores) can pass the structural checks.
+    // is refused, and with it only changed embedding values, the checksum field (which
+    // the recomputation restores) or a blob checksum (then that level fails to decode)
+    // pass the structural checks.
     let d = tempfile::tempdir().unwrap();
     let mut meta = syn_meta();
     meta.embedding_dim = 4;
     let mut w = DatabaseWriter::create(d.path(), meta).unwrap();
-    for (i, (id, class)) in [("ball_a", "ball"), ("bubble_a", "bubble")].into_iter().enumerate() {
+    for (i, (id, class)) in [("ball_a", "ball"), ("bubble_a", "bubble")]
+        .into_iter()
+        .enumerate()
+    {
         w.push(&ShapeRecord {
             id: id.into(),
             class: class.into(),
@@ -620,8 +714,11 @@ fn every_single_byte_change_of_the_metadata_is_handled() {
     let good = read_bin(d.path());
     let manifest = std::fs::read_to_string(d.path().join(MANIFEST_FILE)).unwrap();
     let names_at = u64_at(&good, 88) as usize;
-    let emb = u64_at(&good, 104) as usize..u64_at(&good, 112) as usize;
-    let positions: Vec<usize> = (0..format::HEADER_LEN).chain(names_at..good.len()).collect();
+    let idx = u64_at(&good, 112) as usize;
+    let emb = u64_at(&good, 104) as usize..idx;
+    let positions: Vec<usize> = (0..format::HEADER_LEN)
+        .chain(names_at..good.len())
+        .collect();
     for &p in &positions {
         for resealed in [false, true] {
             let mut b = good.clone();
@@ -634,16 +731,27 @@ fn every_single_byte_change_of_the_metadata_is_handled() {
             match Database::open(d.path()) {
                 Err(e) => {
                     let m = e.to_string();
-                    assert!(m.contains(DATA_FILE) || m.contains(MANIFEST_FILE), "{p}: {m}");
+                    assert!(
+                        m.contains(DATA_FILE) || m.contains(MANIFEST_FILE),
+                        "{p}: {m}"
+                    );
                 }
                 Ok(db) => {
                     assert!(resealed, "byte {p} changed and the file still opened");
+                    // A blob checksum in the index: the file opens, that level fails.
+                    let blob_sum = (p >= idx && (p - idx) % 24 >= 16).then(|| (p - idx) / 72);
                     assert!(
-                        emb.contains(&p) || (128..136).contains(&p),
+                        emb.contains(&p) || (128..136).contains(&p) || blob_sum.is_some(),
                         "byte {p} changed behind a valid checksum and the file opened"
                     );
                     for i in 0..db.len() {
-                        db.pyramid(i).unwrap();
+                        let r = db.pyramid(i);
+                        if blob_sum == Some(i) {
+                            let e = r.unwrap_err().to_string();
+                            assert!(e.contains("checksum mismatch"), "{p}: {e}");
+                        } else {
+                            r.unwrap();
+                        }
                     }
                 }
             }
@@ -719,10 +827,17 @@ fn build_stores_exact_pyramids_ids_and_embeddings() {
     let dir = built();
     let db = Database::open(dir.path()).unwrap();
     let info = db.info();
-    assert_eq!(info.classes, ["chair", "lamp"], "classes in generator order");
+    assert_eq!(
+        info.classes,
+        ["chair", "lamp"],
+        "classes in generator order"
+    );
     assert_eq!(info.source, DbSource::Procedural);
     assert_eq!((info.seed, info.per_class), (3, 1));
-    assert_eq!(info.classifier_fingerprint, fingerprint_file(classifier_path()).unwrap());
+    assert_eq!(
+        info.classifier_fingerprint,
+        fingerprint_file(classifier_path()).unwrap()
+    );
     assert_eq!(info.embedding_dim, classifier().embedding_dim());
     assert!(info.skipped.is_empty());
     assert_eq!(db.len(), 2);
@@ -736,7 +851,11 @@ fn build_stores_exact_pyramids_ids_and_embeddings() {
         let p = db.pyramid(i).unwrap();
         for (l, g) in exact.iter().enumerate() {
             let err = max_abs_diff(g, &p.levels()[l]);
-            assert!(err <= 1.0 / 128.0 + 1e-6, "{class} level {}: {err}", LEVELS[l]);
+            assert!(
+                err <= 1.0 / 128.0 + 1e-6,
+                "{class} level {}: {err}",
+                LEVELS[l]
+            );
         }
         let (_, emb) = classifier().classify(&exact[0], true).unwrap();
         assert_eq!(db.embedding(i).unwrap(), emb.as_slice());
@@ -748,7 +867,10 @@ fn build_stores_exact_pyramids_ids_and_embeddings() {
         assert!(hits[1].distance > hits[0].distance);
     }
     let e = db.nearest(&[0.0; 3], 1).unwrap_err();
-    assert!(matches!(e, DatabaseError::EmbeddingDim { got: 3, .. }), "{e}");
+    assert!(
+        matches!(e, DatabaseError::EmbeddingDim { got: 3, .. }),
+        "{e}"
+    );
 }
 
 #[test]
@@ -756,7 +878,10 @@ fn builds_are_deterministic_across_thread_counts() {
     let a = built();
     let b = tempfile::tempdir().unwrap();
     let fp = fingerprint_file(classifier_path()).unwrap();
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let ticks = std::sync::atomic::AtomicUsize::new(0);
     pool.install(|| {
         build(&small_spec(b.path()), classifier(), fp, &|| {
@@ -796,14 +921,32 @@ fn build_from_a_mesh_library_skips_broken_meshes() {
     let report = build(&spec, classifier(), 99, &|| {}).unwrap();
     assert_eq!(report.info.shapes.len(), 2);
     assert_eq!(report.info.skipped.len(), 1, "{:?}", report.info.skipped);
-    assert!(report.info.skipped[0].contains("broken"), "{:?}", report.info.skipped);
+    assert!(
+        report.info.skipped[0].contains("broken"),
+        "{:?}",
+        report.info.skipped
+    );
     assert_eq!(
         report.info.source,
-        DbSource::MeshLibrary { path: lib.path().display().to_string() }
+        DbSource::MeshLibrary {
+            path: lib.path().display().to_string()
+        }
     );
     let db = Database::open(out.path()).unwrap();
-    assert_eq!(db.entry(0).unwrap(), &DbEntry { id: "m11".into(), class: "chair".into() });
-    assert_eq!(db.entry(1).unwrap(), &DbEntry { id: "m12".into(), class: "table".into() });
+    assert_eq!(
+        db.entry(0).unwrap(),
+        &DbEntry {
+            id: "m11".into(),
+            class: "chair".into()
+        }
+    );
+    assert_eq!(
+        db.entry(1).unwrap(),
+        &DbEntry {
+            id: "m12".into(),
+            class: "table".into()
+        }
+    );
     assert_eq!(db.info().classifier_fingerprint, 99);
     let mut chair = crate::shapes::generate("chair", 11).unwrap();
     chair.normalize_to_object_frame().unwrap();
@@ -814,7 +957,12 @@ fn build_from_a_mesh_library_skips_broken_meshes() {
         classes: Some(vec!["boat".into()]),
         ..spec.clone()
     };
-    assert!(build(&bad, classifier(), 99, &|| {}).unwrap_err().to_string().contains("boat"));
+    assert!(
+        build(&bad, classifier(), 99, &|| {})
+            .unwrap_err()
+            .to_string()
+            .contains("boat")
+    );
 }
 
 #[test]
@@ -822,12 +970,20 @@ fn specs_are_validated_and_seeds_never_collide() {
     let out = Path::new("/nonexistent/never-created");
     let mut spec = small_spec(out);
     spec.per_class = 0;
-    assert!(matches!(planned_shapes(&spec), Err(DatabaseError::Invalid(_))));
+    assert!(matches!(
+        planned_shapes(&spec),
+        Err(DatabaseError::Invalid(_))
+    ));
     spec.per_class = CLASS_SEED_STRIDE as usize + 1;
     assert!(planned_shapes(&spec).is_err());
     spec.per_class = 2;
     spec.classes = Some(vec!["dragon".into()]);
-    assert!(planned_shapes(&spec).unwrap_err().to_string().contains("dragon"));
+    assert!(
+        planned_shapes(&spec)
+            .unwrap_err()
+            .to_string()
+            .contains("dragon")
+    );
     spec.classes = Some(vec![]);
     assert!(planned_shapes(&spec).is_err());
     spec.classes = None;
@@ -841,7 +997,10 @@ fn specs_are_validated_and_seeds_never_collide() {
                 assert!(seen.insert(procedural_seed(base, c, i)), "{base} {c} {i}");
             }
         }
-        for range in [crate::datagen::SeedRange::Train, crate::datagen::SeedRange::Test] {
+        for range in [
+            crate::datagen::SeedRange::Train,
+            crate::datagen::SeedRange::Test,
+        ] {
             for i in [0u64, 1, 1000, crate::datagen::RANGE_SPAN - 1] {
                 let s = crate::datagen::model_seed(base, range, i);
                 assert!(!seen.contains(&s), "train/test seed {s} is a database seed");
@@ -859,6 +1018,9 @@ fn ensure_default_leaves_an_existing_database_alone() {
     // With no database it needs the classifier; a missing one is an error naming it.
     let empty = tempfile::tempdir().unwrap();
     let e = ensure_default(empty.path(), "/nonexistent/classifier.onnx", &|| {}).unwrap_err();
-    assert!(e.to_string().contains("/nonexistent/classifier.onnx"), "{e}");
+    assert!(
+        e.to_string().contains("/nonexistent/classifier.onnx"),
+        "{e}"
+    );
     assert!(!empty.path().join(MANIFEST_FILE).exists());
 }
