@@ -14,8 +14,9 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use shapecomplete::database::format::{LevelLayout, encode_level};
+use shapecomplete::database::format::{LevelLayout, decode_level, encode_level};
 use shapecomplete::database::{self, BuildSpec, Database};
+use shapecomplete::grid::Pyramid;
 use shapecomplete::model::ClassifierModel;
 use shapecomplete::rng::Rng;
 
@@ -138,23 +139,42 @@ fn main() {
         median(&mut brute)
     );
 
-    // Storage of the fine levels at other brick sizes (from the decoded levels: the
-    // quantised values re-encode to the same codes).
+    // Storage and decode time of the fine levels at other brick sizes (re-encoded from
+    // the decoded levels: quantised values re-encode to the same codes).
+    let bricks = [4usize, 8, 16, 0];
     let mut sizes = [[0usize; 4]; 2];
+    let mut decode = [
+        [Vec::new(), Vec::new(), Vec::new(), Vec::new()],
+        [Vec::new(), Vec::new(), Vec::new(), Vec::new()],
+    ];
+    let mut validate = Vec::new();
     for i in 0..n {
         let p = db.pyramid(i).expect("pyramid");
         for (k, dim) in [64usize, 128].into_iter().enumerate() {
-            for (j, brick) in [4usize, 8, 16, 0].into_iter().enumerate() {
-                let (blob, _) = encode_level(p.level(dim).unwrap(), LevelLayout { dim, brick });
+            for (j, brick) in bricks.into_iter().enumerate() {
+                let layout = LevelLayout { dim, brick };
+                let (blob, stored) = encode_level(p.level(dim).unwrap(), layout);
                 sizes[k][j] += blob.len();
+                let t = Instant::now();
+                black_box(decode_level(&blob, layout, stored).expect("decode"));
+                decode[k][j].push(ms(t));
             }
         }
+        let levels = p.into_levels();
+        let t = Instant::now();
+        black_box(Pyramid::new(levels).expect("valid"));
+        validate.push(ms(t));
     }
     for (k, dim) in [64, 128].into_iter().enumerate() {
         let s = sizes[k].map(|b| b as f64 / 1024.0 / n as f64);
+        let d: Vec<f64> = decode[k].iter_mut().map(|v| median(v)).collect();
         println!(
-            "  {dim:>3}³ per shape: 4³ bricks {:.1} KiB, 8³ bricks {:.1} KiB, 16³ bricks {:.1} KiB, dense {:.1} KiB",
-            s[0], s[1], s[2], s[3]
+            "  {dim:>3}³ per shape: 4³ bricks {:.1} KiB / {:.2} ms, 8³ bricks {:.1} KiB / {:.2} ms, 16³ bricks {:.1} KiB / {:.2} ms, dense {:.1} KiB / {:.2} ms",
+            s[0], d[0], s[1], d[1], s[2], d[2], s[3], d[3]
         );
     }
+    println!(
+        "  of pyramid(i), Pyramid::new's value checks take {:.2} ms (median)",
+        median(&mut validate)
+    );
 }
