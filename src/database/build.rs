@@ -275,7 +275,7 @@ pub fn build(
             }
         }
     }
-    if writer.len() == 0 {
+    if writer.is_empty() {
         return Err(DatabaseError::Build(format!(
             "no shape could be built ({} skipped): {}",
             skipped.len(),

@@ -496,11 +496,7 @@ pub struct LevelLayout {
 impl LevelLayout {
     /// Bricks per side (1 for a dense level).
     pub fn bricks_per_side(&self) -> usize {
-        if self.brick == 0 {
-            1
-        } else {
-            self.dim / self.brick
-        }
+        self.dim.checked_div(self.brick).unwrap_or(1)
     }
 
     /// Number of bricks in the level (0 for a dense level).

@@ -203,9 +203,8 @@ fn levels_round_trip_dense_and_bricked() {
             max_abs_diff(&g, &back) <= 1.0 / 128.0 + 1e-6,
             "brick {brick}"
         );
-        if brick > 0 {
+        if let Some(nb) = 64usize.checked_div(brick) {
             // Exactly the bricks that hold a non-truncated voxel are stored.
-            let nb = 64 / brick;
             let mut want = 0;
             for bz in 0..nb {
                 for by in 0..nb {
@@ -1023,4 +1022,51 @@ fn ensure_default_leaves_an_existing_database_alone() {
         "{e}"
     );
     assert!(!empty.path().join(MANIFEST_FILE).exists());
+}
+
+#[test]
+fn identical_embeddings_and_empty_databases_work() {
+    // 100 shapes with one embedding (more than a k-d tree bucket): ties by index.
+    let dir = tempfile::tempdir().unwrap();
+    let mut meta = syn_meta();
+    meta.embedding_dim = 8;
+    let p = Pyramid::new([
+        Grid::cube(32, 3.0),
+        Grid::cube(64, 3.0),
+        Grid::cube(128, 3.0),
+    ])
+    .unwrap();
+    let mut w = DatabaseWriter::create(dir.path(), meta.clone()).unwrap();
+    for i in 0..100 {
+        w.push(&ShapeRecord {
+            id: format!("same{i}"),
+            class: "ball".into(),
+            pyramid: p.clone(),
+            embedding: vec![0.25; 8],
+        })
+        .unwrap();
+    }
+    w.finish().unwrap();
+    let db = Database::open(dir.path()).unwrap();
+    let hits = db.nearest(&[0.25; 8], 5).unwrap();
+    assert_eq!(hits.len(), 5);
+    assert!(hits.iter().all(|h| h.distance == 0.0));
+    assert!(hits.windows(2).all(|w| w[0].index < w[1].index), "{hits:?}");
+    let far = db.nearest(&[1.0; 8], 100).unwrap();
+    assert_eq!(far.len(), 100);
+    assert!((far[0].distance - (8.0f32 * 0.75 * 0.75).sqrt()).abs() < 1e-5);
+
+    // A writer finished without shapes gives a valid, empty database.
+    let empty = tempfile::tempdir().unwrap();
+    DatabaseWriter::create(empty.path(), meta)
+        .unwrap()
+        .finish()
+        .unwrap();
+    let db = Database::open(empty.path()).unwrap();
+    assert!(db.is_empty());
+    assert!(db.nearest(&[0.0; 8], 3).unwrap().is_empty());
+    assert!(matches!(
+        db.pyramid(0),
+        Err(DatabaseError::ShapeIndex { .. })
+    ));
 }
