@@ -9,7 +9,9 @@
 //! * `pyramid(i)` and `level(i, 128)` decode times — medians over every shape;
 //! * `nearest(k = 3)` — median over queries near the stored embeddings, with a
 //!   brute-force scan of the same matrix for comparison;
-//! * how large the 64³ and 128³ levels would be with 4³, 8³ or 16³ bricks, or dense.
+//! * the kiddo tree's build time from 256, 4096 and 16384 random 128-d embeddings;
+//! * how large the 64³ and 128³ levels would be with 4³, 8³ or 16³ bricks, or dense,
+//!   and how long they take to decode.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -138,6 +140,29 @@ fn main() {
         median(&mut knn),
         median(&mut brute)
     );
+
+    // The k-d tree is built on open from the stored matrix: its cost at larger sizes.
+    for count in [256usize, 4096, 16384] {
+        let points: Vec<[f32; 128]> = (0..count)
+            .map(|_| {
+                let mut p = [0f32; 128];
+                p.iter_mut().for_each(|v| *v = rng.normal());
+                let norm = p.iter().map(|x| x * x).sum::<f32>().sqrt();
+                p.iter_mut().for_each(|v| *v /= norm);
+                p
+            })
+            .collect();
+        let mut t_build = Vec::new();
+        for _ in 0..5 {
+            let t = Instant::now();
+            black_box(kiddo::ImmutableKdTree::<f32, 128>::new_from_slice(&points).expect("tree"));
+            t_build.push(ms(t));
+        }
+        println!(
+            "  kiddo tree over {count} 128-d embeddings: build {:.2} ms (median of 5)",
+            median(&mut t_build)
+        );
+    }
 
     // Storage and decode time of the fine levels at other brick sizes (re-encoded from
     // the decoded levels: quantised values re-encode to the same codes).

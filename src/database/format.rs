@@ -25,9 +25,12 @@ pub const TRUNCATION_CODE: u32 = (TRUNCATION as u32) * STEPS_PER_VOXEL;
 /// The code of a truncated voxel (distance ≥ [`TRUNCATION`], decoded as exactly
 /// [`TRUNCATION`]).
 pub const TRUNCATED: u8 = 255;
-/// Brick edge the writer uses per level (0 = dense): 32³ dense, 64³ and 128³ in 8³
-/// bricks.
-pub const WRITER_BRICKS: [u32; LEVEL_COUNT] = [0, 8, 8];
+/// Brick edge the writer uses per level (0 = dense): 32³ dense, 64³ and 128³ in 4³
+/// bricks. Measured on the default database (`cargo bench --bench database`): 4³ bricks
+/// store the 128³ level in ~155–162 KiB per shape against ~220–229 KiB for 8³ and
+/// ~400 KiB for 16³, and decode as fast (~1.4 ms; filling the dense 8 MiB grid
+/// dominates); at 64³, 38 KiB against 59 KiB for +0.04 ms.
+pub const WRITER_BRICKS: [u32; LEVEL_COUNT] = [0, 4, 4];
 /// Bytes of one index record: offset u64, length u32, bricks u32, checksum u64.
 pub const RECORD_LEN: usize = 24;
 /// The largest embedding length the file (and the k-d tree) holds.

@@ -41,7 +41,7 @@
 //! | 16..20  | shape count `n`, u32                                              |
 //! | 20..24  | level count, u32 = 3                                              |
 //! | 24..36  | voxels per side of each level, 3 × u32 = 32, 64, 128              |
-//! | 36..48  | brick edge of each level, 3 × u32 (0 = dense) = 0, 8, 8           |
+//! | 36..48  | brick edge of each level, 3 × u32 (0 = dense) = 0, 4, 4           |
 //! | 48..52  | quantisation steps per voxel, u32 = 64                            |
 //! | 52..56  | truncation code, u32 = 192 (codes `0..192` are distances)         |
 //! | 56..60  | truncated code, u32 = 255                                         |
@@ -65,8 +65,8 @@
 //!
 //! * a dense level (brick edge 0, the 32³ level): `D³` codes, x fastest
 //!   (`index = (z·D + y)·D + x`);
-//! * a bricked level (edge `B` = 8 at 64³ and 128³): the level is cut into `(D/B)³`
-//!   bricks, numbered x fastest over brick coordinates. First an occupancy bitmap of
+//! * a bricked level (edge `B` = 4 at 64³ and 128³, see [`format::WRITER_BRICKS`]
+//!   for the measurements behind that choice): the level is cut into `(D/B)³` bricks, numbered x fastest over brick coordinates. First an occupancy bitmap of
 //!   `ceil((D/B)³ / 8)` bytes (brick `b` is bit `b % 8` of byte `b / 8`; unused high
 //!   bits zero), then, for every set bit in order, the brick's `B³` codes (x fastest
 //!   within the brick). Bricks whose voxels are all truncated are not stored: the DF is
@@ -100,11 +100,14 @@
 //!
 //! The embedding matrix is stored in `database.bin` (n · E · 4 bytes: 128 KiB for the
 //! default 256 shapes) and the kiddo tree ([`kiddo::ImmutableKdTree`], exact queries) is
-//! built from it on open. Building it takes well under a millisecond for a few
-//! thousand shapes (`cargo bench --bench database`), less than decoding a serialised
-//! tree would, and the file stays one self-checked unit: there is no second index file
-//! that could go stale. Embeddings shorter than 128 are zero-padded to the tree's 128
-//! dimensions, which leaves Euclidean distances unchanged.
+//! built from it on open: 0.04 ms for 256 embeddings of 128 dimensions, 0.9 ms for 4096,
+//! 9 ms for 16384 (`cargo bench --bench database`). That is cheaper than reading back a
+//! serialised tree (serde through JSON would store every coordinate as text, larger
+//! than the matrix itself), and the file stays one self-checked unit with no second
+//! index file that could go stale. Embeddings shorter than 128 are zero-padded to the
+//! tree's 128 dimensions, which leaves Euclidean distances unchanged. (At 128
+//! dimensions a k-d tree prunes little; a query over the default database takes about
+//! as long as a brute-force scan, ~15 µs.)
 
 mod build;
 pub mod format;

@@ -657,7 +657,12 @@ fn damaged_level_data_fails_when_decoded() {
     let rec = idx + (3 + 2) * 24;
     let off = u64_at(&good, rec) as usize;
     let mut b = good.clone();
-    b[off + 4096 / 8 + 10] ^= 0x01;
+    let bitmap = LevelLayout {
+        dim: 128,
+        brick: format::WRITER_BRICKS[2] as usize,
+    }
+    .bitmap_len();
+    b[off + bitmap + 10] ^= 0x01;
     write_bin(d.path(), &b);
     let db = Database::open(d.path()).expect("metadata is intact");
     db.pyramid(0).unwrap();
