@@ -84,23 +84,35 @@ fn main() {
     }
     println!("open: median {:.2} ms", median(&mut open));
 
-    // Decode every shape once (warm page cache after the build), twice over.
+    // Decode every shape, twice over (page cache warm after the build). The three
+    // levels alone versus `pyramid(i)`, which adds `Pyramid::new`'s value checks.
     let mut pyr = Vec::new();
     let mut l128 = Vec::new();
+    let mut levels = Vec::new();
+    let mut checks = Vec::new();
     for _ in 0..2 {
         for i in 0..n {
             let t = Instant::now();
             black_box(db.pyramid(i).expect("pyramid"));
             pyr.push(ms(t));
             let t = Instant::now();
-            black_box(db.level(i, 128).expect("level"));
-            l128.push(ms(t));
+            let g32 = db.level(i, 32).expect("level");
+            let g64 = db.level(i, 64).expect("level");
+            let t128 = Instant::now();
+            let g128 = db.level(i, 128).expect("level");
+            l128.push(ms(t128));
+            levels.push(ms(t));
+            let t = Instant::now();
+            black_box(Pyramid::new([g32, g64, g128]).expect("valid levels"));
+            checks.push(ms(t));
         }
     }
     println!(
-        "pyramid(i): median {:.2} ms; level(i, 128): median {:.2} ms",
+        "pyramid(i): median {:.2} ms = the three level(i, dim) decodes {:.2} ms (level(i, 128) {:.2} ms) + Pyramid::new's value checks {:.2} ms",
         median(&mut pyr),
-        median(&mut l128)
+        median(&mut levels),
+        median(&mut l128),
+        median(&mut checks)
     );
 
     // Queries: stored embeddings plus noise, renormalised.
@@ -172,7 +184,6 @@ fn main() {
         [Vec::new(), Vec::new(), Vec::new(), Vec::new()],
         [Vec::new(), Vec::new(), Vec::new(), Vec::new()],
     ];
-    let mut validate = Vec::new();
     for i in 0..n {
         let p = db.pyramid(i).expect("pyramid");
         for (k, dim) in [64usize, 128].into_iter().enumerate() {
@@ -185,10 +196,6 @@ fn main() {
                 decode[k][j].push(ms(t));
             }
         }
-        let levels = p.into_levels();
-        let t = Instant::now();
-        black_box(Pyramid::new(levels).expect("valid"));
-        validate.push(ms(t));
     }
     for (k, dim) in [64, 128].into_iter().enumerate() {
         let s = sizes[k].map(|b| b as f64 / 1024.0 / n as f64);
@@ -198,8 +205,4 @@ fn main() {
             s[0], d[0], s[1], d[1], s[2], d[2], s[3], d[3]
         );
     }
-    println!(
-        "  of pyramid(i), Pyramid::new's value checks take {:.2} ms (median)",
-        median(&mut validate)
-    );
 }

@@ -581,13 +581,22 @@ impl Database {
         self.decode(i, l)
     }
 
-    /// Decodes the whole pyramid of shape `i`.
+    /// Decodes the whole pyramid of shape `i`. [`Pyramid::new`] re-checks every value
+    /// (about 2.5 ms for the 2.4 M voxels, twice the decode itself); [`levels`](Self::levels)
+    /// gives the same grids without that scan.
     pub fn pyramid(&self, i: usize) -> Result<Pyramid, DatabaseError> {
-        let levels = [self.decode(i, 0)?, self.decode(i, 1)?, self.decode(i, 2)?];
+        let levels = self.levels(i)?;
         Pyramid::new(levels).map_err(|e| DatabaseError::Corrupt {
             path: self.bin.clone(),
             what: format!("shape {i}: {e}"),
         })
+    }
+
+    /// Decodes all levels of shape `i` (32³, 64³, 128³): the grids of
+    /// [`pyramid`](Self::pyramid), whose values the decoder already guarantees to be in
+    /// `[0, 3]`, without [`Pyramid::new`]'s scan.
+    pub fn levels(&self, i: usize) -> Result<[Grid<f32>; LEVEL_COUNT], DatabaseError> {
+        Ok([self.decode(i, 0)?, self.decode(i, 1)?, self.decode(i, 2)?])
     }
 
     fn decode(&self, i: usize, l: usize) -> Result<Grid<f32>, DatabaseError> {

@@ -334,6 +334,7 @@ fn synthetic_database_round_trips() {
             let err = max_abs_diff(want, &p.levels()[l]);
             assert!(err <= 1.0 / 128.0 + 1e-6, "shape {i} level {dim}: {err}");
             assert_eq!(&db.level(i, dim).unwrap(), &p.levels()[l]);
+            assert_eq!(&db.levels(i).unwrap()[l], &p.levels()[l]);
         }
     }
     assert!(db.entry(3).is_none());
