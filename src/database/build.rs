@@ -54,7 +54,8 @@ pub struct BuildSpec {
     /// the procedural generator.
     pub mesh_library: Option<PathBuf>,
     /// Restrict to these classes (default: all built-in classes, or all library
-    /// classes).
+    /// classes). The database lists them in the generator's class order
+    /// ([`CLASSES`]), or sorted by name for a library, whatever the order given.
     pub classes: Option<Vec<String>>,
 }
 
