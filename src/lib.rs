@@ -15,5 +15,6 @@ pub mod preview;
 pub mod rng;
 pub mod scan;
 pub mod shapes;
+pub mod synthesis;
 #[cfg(feature = "train")]
 pub mod train;

@@ -1,0 +1,524 @@
+//! Quality and speed of the shape synthesis (paper §7):
+//! `cargo bench --bench synthesis [-- --quick] [-- --sweep]`.
+//!
+//! Builds an in-memory shape database (procedural shapes from the database seed range,
+//! their exact DF pyramids 32³/64³/128³ and classifier embeddings) and a validation set
+//! (shapes from a train seed range the committed models never saw, with base seed
+//! 1000 — never the test split), virtually scanned from 1–4 views and completed by the
+//! committed 3D-EPN. The 3 database shapes nearest to the completed scan's embedding
+//! are the neighbours. Prints the paper's ℓ1 at 128³ of the EPN prediction merely
+//! upsampled to 128³ against the synthesized 128³ DF, per class and overall, and the
+//! median time of each level (≥ 20 runs after a warm-up).
+//!
+//! * `--quick`: 4 database shapes and 1 validation shape per class, fewer timing runs.
+//! * `--sweep`: also evaluates alternative options (the tuning table).
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+use shapecomplete::conventions::{CLASSES, ISO_LEVEL, TRUNCATION, input_distance};
+use shapecomplete::datagen::{SeedRange, model_seed, trajectory_views};
+use shapecomplete::grid::{Grid, Pyramid};
+use shapecomplete::metrics::{MeanByClass, nearest_neighbours, try_l1_error};
+use shapecomplete::model::{ClassifierModel, EpnModel, compose_prediction};
+use shapecomplete::rng::Rng;
+use shapecomplete::synthesis::{Combine, LevelOptions, SynthesisOptions, synthesize};
+use shapecomplete::{geometry, scan, shapes};
+
+/// One database shape.
+struct DbShape {
+    class: usize,
+    pyramid: Pyramid,
+}
+
+/// One validation scan with its completion and neighbours.
+struct Case {
+    class: usize,
+    sdf: Grid<f32>,
+    coarse: Grid<f32>,
+    gt128: Grid<f32>,
+    /// The ground truth's own pyramid (for the oracle row of the sweep).
+    gt_pyramid: Pyramid,
+    neighbours: Vec<usize>,
+}
+
+fn pyramid_of(class: &str, seed: u64) -> Pyramid {
+    let mesh = shapes::generate(class, seed).expect("procedural shape");
+    let levels = geometry::exact_df_levels(&mesh, &[32, 64, 128]).expect("exact DF");
+    let [a, b, c]: [Grid<f32>; 3] = levels.try_into().expect("three levels");
+    Pyramid::new([a, b, c]).expect("valid pyramid")
+}
+
+fn build_database(per_class: u64) -> Vec<DbShape> {
+    let jobs: Vec<(usize, u64)> = (0..CLASSES.len())
+        .flat_map(|c| (0..per_class).map(move |i| (c, i)))
+        .collect();
+    jobs.par_iter()
+        .map(|&(c, i)| DbShape {
+            class: c,
+            pyramid: pyramid_of(CLASSES[c], model_seed(1, SeedRange::Database, i)),
+        })
+        .collect()
+}
+
+fn build_cases(
+    per_class: u64,
+    cls: &ClassifierModel,
+    epn: &EpnModel,
+    db_embeddings: &[f32],
+) -> Vec<Case> {
+    let jobs: Vec<(usize, u64)> = (0..CLASSES.len())
+        .flat_map(|c| (0..per_class).map(move |i| (c, i)))
+        .collect();
+    jobs.par_iter()
+        .map(|&(c, i)| {
+            let seed = model_seed(1000, SeedRange::Train, c as u64 * per_class + i);
+            let gt_pyramid = pyramid_of(CLASSES[c], seed);
+            let mesh = shapes::generate(CLASSES[c], seed).expect("procedural shape");
+            let t = (c + i as usize) % 4;
+            let opts = scan::ScanOptions {
+                views: trajectory_views(t),
+                seed: Rng::derive(seed, &[t as u64]).next_u64(),
+                keep_frames: false,
+                ..Default::default()
+            };
+            let sdf = scan::virtual_scan(&mesh, &opts).expect("scan").sdf;
+            let (probs, _) = cls.classify(&sdf, false).expect("classify scan");
+            let pred = epn.predict(&sdf, &probs).expect("EPN");
+            let coarse = compose_prediction(&sdf, &pred).expect("compose");
+            let (_, emb) = cls.classify(&coarse, true).expect("embed");
+            let neighbours = nearest_neighbours(&emb, db_embeddings, emb.len(), 3);
+            Case {
+                class: c,
+                sdf,
+                coarse,
+                gt128: gt_pyramid.levels()[2].clone(),
+                gt_pyramid,
+                neighbours,
+            }
+        })
+        .collect()
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v[v.len() / 2]
+}
+
+/// Quality and timing of one configuration.
+struct Evaluation {
+    l1: MeanByClass,
+    surface: f32,
+    ms64: f64,
+    ms128: f64,
+    total: f64,
+    active64: f64,
+    active128: f64,
+}
+
+/// Synthesizes every case (quality) and repeats until `min_runs` timed runs.
+fn evaluate(
+    cases: &[Case],
+    db: &[DbShape],
+    opts: &SynthesisOptions,
+    min_runs: usize,
+    oracle: bool,
+) -> Evaluation {
+    fn neighbours_of<'a>(case: &'a Case, db: &'a [DbShape], oracle: bool) -> Vec<&'a Pyramid> {
+        if oracle {
+            vec![&case.gt_pyramid]
+        } else {
+            case.neighbours.iter().map(|&i| &db[i].pyramid).collect()
+        }
+    }
+    let nbrs = |case| neighbours_of(case, db, oracle);
+    // Warm-up.
+    synthesize(&cases[0].coarse, &nbrs(&cases[0]), opts).expect("synthesis");
+    let mut l1 = MeanByClass::new();
+    let mut surface = 0.0f32;
+    let (mut t64, mut t128, mut tot, mut a64, mut a128) = (vec![], vec![], vec![], vec![], vec![]);
+    let mut runs = 0;
+    let mut pass = 0;
+    while runs < min_runs || pass == 0 {
+        for case in cases {
+            let n = nbrs(case);
+            let t = Instant::now();
+            let s = synthesize(&case.coarse, &n, opts).expect("synthesis");
+            tot.push(t.elapsed().as_secs_f64() * 1e3);
+            t64.push(s.stats[0].millis);
+            t128.push(s.stats[1].millis);
+            a64.push(s.stats[0].active_voxels as f64);
+            a128.push(s.stats[1].active_voxels as f64);
+            if pass == 0 {
+                let e = try_l1_error(&case.sdf, &case.gt128, &s.df128)
+                    .expect("consistent grids")
+                    .expect("unknown voxels in the band");
+                l1.add(CLASSES[case.class], e);
+                surface += surface_error(&case.gt128, &s.df128) / cases.len() as f32;
+            }
+            runs += 1;
+        }
+        pass += 1;
+    }
+    Evaluation {
+        l1,
+        surface,
+        ms64: median(&mut t64),
+        ms128: median(&mut t128),
+        total: median(&mut tot),
+        active64: median(&mut a64),
+        active128: median(&mut a128),
+    }
+}
+
+fn baseline(cases: &[Case]) -> MeanByClass {
+    let mut m = MeanByClass::new();
+    for case in cases {
+        let up = case.coarse.resample_distance([128; 3], TRUNCATION);
+        let e = try_l1_error(&case.sdf, &case.gt128, &up)
+            .expect("consistent grids")
+            .expect("unknown voxels in the band");
+        m.add(CLASSES[case.class], e);
+    }
+    m
+}
+
+fn input_only(cases: &[Case]) -> MeanByClass {
+    let mut m = MeanByClass::new();
+    for case in cases {
+        let input = case.sdf.map(|&v| input_distance(v));
+        let up = input.resample_distance([128; 3], TRUNCATION);
+        let e = try_l1_error(&case.sdf, &case.gt128, &up)
+            .expect("consistent grids")
+            .expect("unknown voxels in the band");
+        m.add(CLASSES[case.class], e);
+    }
+    m
+}
+
+/// The alternatives of the tuning table, against the default.
+fn variants() -> Vec<(&'static str, SynthesisOptions)> {
+    let d = SynthesisOptions::default();
+    let with = |f: &dyn Fn(&mut SynthesisOptions)| {
+        let mut o = d.clone();
+        f(&mut o);
+        o
+    };
+    let both = |f: &dyn Fn(&mut LevelOptions)| {
+        with(&|o: &mut SynthesisOptions| {
+            f(&mut o.level64);
+            f(&mut o.level128);
+        })
+    };
+    let hedge = |f: &dyn Fn(&mut SynthesisOptions)| {
+        with(&|o: &mut SynthesisOptions| {
+            for l in [&mut o.level64, &mut o.level128] {
+                l.per_neighbour = true;
+                l.neighbour_band = true;
+                l.matches = 4;
+            }
+            f(o);
+        })
+    };
+    vec![
+        ("default", d.clone()),
+        ("paper: best match, r=2", both(&|l| {
+            l.per_neighbour = false;
+            l.neighbour_band = false;
+            l.matches = 1;
+        })),
+        ("hedge m4", hedge(&|_| {})),
+        ("hedge m4 median", hedge(&|o| {
+            o.level64.combine = Combine::Median;
+            o.level128.combine = Combine::Median;
+        })),
+        ("hedge m4 self 1", hedge(&|o| {
+            o.level64.self_weight = 1.0;
+            o.level128.self_weight = 1.0;
+        })),
+        ("hedge m4 self 3", hedge(&|o| {
+            o.level64.self_weight = 3.0;
+            o.level128.self_weight = 3.0;
+        })),
+        ("hedge m4 median self 3", hedge(&|o| {
+            o.level64.self_weight = 3.0;
+            o.level128.self_weight = 3.0;
+            o.level64.combine = Combine::Median;
+            o.level128.combine = Combine::Median;
+        })),
+        ("hedge m2", hedge(&|o| {
+            o.level64.matches = 2;
+            o.level128.matches = 2;
+        })),
+        ("hedge m8", hedge(&|o| {
+            o.level64.matches = 8;
+            o.level128.matches = 8;
+        })),
+        ("hedge m4 blurred", hedge(&|o| {
+            o.blurred_passes = 2;
+            o.level64.iterations = 1;
+            o.level128.iterations = 1;
+        })),
+        ("hedge m4 it 1/1", hedge(&|o| {
+            o.level64.iterations = 1;
+            o.level128.iterations = 1;
+        })),
+        ("hedge m4 vote 1", hedge(&|o| {
+            o.level64.vote_radius = 1;
+            o.level128.vote_radius = 1;
+        })),
+        ("hedge m4 r=1", hedge(&|o| {
+            o.level64.window_radius = 1;
+            o.level128.window_radius = 1;
+        })),
+        ("hedge m4 r=3", hedge(&|o| {
+            o.level64.window_radius = 3;
+            o.level128.window_radius = 3;
+        })),
+        ("hedge m4 pw 0.1", hedge(&|o| o.position_weight = 0.1)),
+        ("hedge m4 pw 2", hedge(&|o| o.position_weight = 2.0)),
+        ("hedge m4 128 stride 2", hedge(&|o| o.level128.patch_stride = 2)),
+        ("hedge m4 pca 8", hedge(&|o| o.pca_dims = 8)),
+        ("hedge m4 band 2", hedge(&|o| o.band = 2.0)),
+        ("hedge m4 cons 0.5", hedge(&|o| o.consistency_slack = Some(0.5))),
+    ]
+}
+
+/// A mesh-level check: the mean ground-truth distance (128³ voxels, clamped at the
+/// truncation) over the voxels inside the predicted isosurface shell (DF < 1), plus the
+/// mean predicted distance over the ground truth's shell: 0 when the two DF = 1
+/// isosurfaces coincide, large when surfaces are misplaced, missing or spurious.
+fn surface_error(gt: &Grid<f32>, pred: &Grid<f32>) -> f32 {
+    let (mut a, mut na, mut b, mut nb) = (0.0f64, 0usize, 0.0f64, 0usize);
+    for (&g, &p) in gt.data().iter().zip(pred.data()) {
+        if p < ISO_LEVEL {
+            a += g.min(TRUNCATION) as f64;
+            na += 1;
+        }
+        if g < ISO_LEVEL {
+            b += p.min(TRUNCATION) as f64;
+            nb += 1;
+        }
+    }
+    let acc = if na > 0 { a / na as f64 } else { TRUNCATION as f64 };
+    let comp = if nb > 0 { b / nb as f64 } else { 0.0 };
+    (acc + comp) as f32
+}
+
+/// Error split by region: mean |gt − pred| where only gt is near (< 2.5), where both
+/// are, and where only the prediction is; and the share of each region.
+fn regions(case: &Case, pred: &Grid<f32>) -> [f64; 6] {
+    let (mut s, mut n) = ([0.0f64; 3], [0usize; 3]);
+    for z in 0..128 {
+        for y in 0..128 {
+            for x in 0..128 {
+                if shapecomplete::conventions::is_known(*case.sdf.get(x / 4, y / 4, z / 4)) {
+                    continue;
+                }
+                let g = case.gt128.get(x, y, z).min(3.0);
+                let p = pred.get(x, y, z).clamp(0.0, 3.0);
+                let r = match (g < 2.5, p < 2.5) {
+                    (true, false) => 0,
+                    (true, true) => 1,
+                    (false, true) => 2,
+                    _ => continue,
+                };
+                s[r] += (g - p).abs() as f64;
+                n[r] += 1;
+            }
+        }
+    }
+    let tot = (n[0] + n[1] + n[2]) as f64;
+    [
+        s[0] / n[0].max(1) as f64,
+        s[1] / n[1].max(1) as f64,
+        s[2] / n[2].max(1) as f64,
+        n[0] as f64 / tot,
+        n[1] as f64 / tot,
+        n[2] as f64 / tot,
+    ]
+}
+
+/// Where the error comes from: the EPN's prediction against a perfect 32³ prediction
+/// (the ground truth's own 32³ DF), upsampled and synthesized with each of `variants`.
+fn diagnose(cases: &[Case], db: &[DbShape], variants: &[(&str, SynthesisOptions)]) {
+    println!();
+    println!(
+        "{:<40}{:>8}{:>8}{:>8}{:>8}{:>8}{:>8}{:>8}{:>8}",
+        "diagnosis (mean over scans)", "ℓ1@128", "gt-only", "both", "pr-only", "%gt", "%both", "%pr", "surface"
+    );
+    println!("(last column: surface error, see surface_error)");
+    let row = |name: &str, f: &dyn Fn(&Case) -> Grid<f32>| {
+        let mut acc = [0.0f64; 7];
+        let mut surf = 0.0f64;
+        for c in cases {
+            let p = f(c);
+            surf += surface_error(&c.gt128, &p) as f64;
+            let e = try_l1_error(&c.sdf, &c.gt128, &p).unwrap().unwrap();
+            acc[0] += e as f64;
+            for (a, r) in acc[1..].iter_mut().zip(regions(c, &p)) {
+                *a += r;
+            }
+        }
+        let n = cases.len() as f64;
+        print!("{name:<40}");
+        for (k, a) in acc.iter().enumerate() {
+            if k >= 4 {
+                print!("{:>7.1}%", 100.0 * a / n);
+            } else {
+                print!("{:>8.3}", a / n);
+            }
+        }
+        println!("{:>8.3}", surf / n);
+    };
+    let nb = |c: &Case| -> Vec<&Pyramid> { c.neighbours.iter().map(|&i| &db[i].pyramid).collect() };
+    row("EPN upsampled", &|c| c.coarse.resample_distance([128; 3], TRUNCATION));
+    row("gt32 upsampled", &|c| c.gt_pyramid.levels()[0].resample_distance([128; 3], TRUNCATION));
+    row("gt64 upsampled", &|c| c.gt_pyramid.levels()[1].resample_distance([128; 3], TRUNCATION));
+    for alpha in [0.5f32, 0.6, 0.7, 0.8, 0.9] {
+        row(&format!("EPN x{alpha} upsampled"), &|c| {
+            c.coarse.map(|v| v * alpha).resample_distance([128; 3], TRUNCATION)
+        });
+        row(&format!("gt32 x{alpha} upsampled"), &|c| {
+            c.gt_pyramid.levels()[0].map(|v| v * alpha).resample_distance([128; 3], TRUNCATION)
+        });
+    }
+    for (name, o) in variants {
+        row(&format!("EPN + {name}"), &|c| synthesize(&c.coarse, &nb(c), o).unwrap().df128);
+        row(&format!("EPN + {name}, oracle"), &|c| {
+            synthesize(&c.coarse, &[&c.gt_pyramid], o).unwrap().df128
+        });
+        row(&format!("gt32 + {name}"), &|c| {
+            synthesize(&c.gt_pyramid.levels()[0], &nb(c), o).unwrap().df128
+        });
+        row(&format!("gt32 + {name}, oracle"), &|c| {
+            synthesize(&c.gt_pyramid.levels()[0], &[&c.gt_pyramid], o).unwrap().df128
+        });
+    }
+}
+
+fn print_classes(rows: &[(&str, &MeanByClass)]) {
+    print!("{:<26}", "ℓ1@128");
+    for c in CLASSES {
+        print!("{c:>9}");
+    }
+    println!("{:>9}", "all");
+    for (name, m) in rows {
+        print!("{name:<26}");
+        for c in CLASSES {
+            match m.class_mean(c) {
+                Some(v) => print!("{v:>9.3}"),
+                None => print!("{:>9}", "-"),
+            }
+        }
+        println!("{:>9.3}", m.overall().unwrap_or(f32::NAN));
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let quick = args.iter().any(|a| a == "--quick");
+    let sweep = args.iter().any(|a| a == "--sweep");
+    let (db_per_class, val_per_class, min_runs) = if quick { (4, 1, 8) } else { (16, 3, 24) };
+    let root = env!("CARGO_MANIFEST_DIR");
+    let cls = ClassifierModel::load(format!("{root}/models/classifier.onnx")).expect("classifier");
+    let epn = EpnModel::load(format!("{root}/models/epn.onnx")).expect("EPN");
+
+    let t = Instant::now();
+    let db = build_database(db_per_class);
+    let embeddings: Vec<f32> = db
+        .iter()
+        .flat_map(|s| {
+            cls.classify(&s.pyramid.levels()[0], true)
+                .expect("embedding")
+                .1
+        })
+        .collect();
+    let cases = build_cases(val_per_class, &cls, &epn, &embeddings);
+    let retrieved_right = cases
+        .iter()
+        .map(|c| c.neighbours.iter().filter(|&&n| db[n].class == c.class).count())
+        .sum::<usize>();
+    println!(
+        "database {} shapes ({db_per_class}/class), validation {} scans ({val_per_class}/class, \
+         1-4 views), built in {:.1} s; neighbours of the right class: {retrieved_right}/{}; \
+         {} threads",
+        db.len(),
+        cases.len(),
+        t.elapsed().as_secs_f64(),
+        cases.len() * 3,
+        rayon::current_num_threads()
+    );
+
+    let base = baseline(&cases);
+    let base_surface = cases
+        .iter()
+        .map(|c| surface_error(&c.gt128, &c.coarse.resample_distance([128; 3], TRUNCATION)))
+        .sum::<f32>()
+        / cases.len() as f32;
+    let input = input_only(&cases);
+    let opts = SynthesisOptions::default();
+    let ev = evaluate(&cases, &db, &opts, min_runs, false);
+    print_classes(&[
+        ("input distances, upsampled", &input),
+        ("EPN upsampled (baseline)", &base),
+        ("EPN + synthesis", &ev.l1),
+    ]);
+    let (b, s) = (base.overall().unwrap(), ev.l1.overall().unwrap());
+    println!(
+        "synthesis vs upsampled EPN: {:+.1}% ℓ1@128 (all shapes); surface error {:.3} vs {:.3}",
+        100.0 * (s - b) / b,
+        ev.surface,
+        base_surface
+    );
+    println!(
+        "time, median over {} runs: level 64 {:.1} ms, level 128 {:.1} ms, both {:.1} ms \
+         (median active voxels {:.0} / {:.0})",
+        min_runs.max(cases.len()),
+        ev.ms64,
+        ev.ms128,
+        ev.total,
+        ev.active64,
+        ev.active128
+    );
+
+    if args.iter().any(|a| a == "--diagnose") {
+        let picked: Vec<(&str, SynthesisOptions)> = variants()
+            .into_iter()
+            .filter(|(n, _)| args.iter().any(|a| a == n) || *n == "default")
+            .collect();
+        diagnose(&cases, &db, &picked);
+    }
+
+    if sweep {
+        println!();
+        println!(
+            "{:<26}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}",
+            "variant", "ℓ1@128", "vs base", "surface", "ms 64", "ms 128", "ms both"
+        );
+        println!(
+            "{:<26}{b:>9.3}{:>9}{base_surface:>9.3}",
+            "EPN upsampled", ""
+        );
+        let runs = cases.len();
+        let mut rows: Vec<(&str, Evaluation)> = variants()
+            .into_iter()
+            .map(|(name, o)| (name, evaluate(&cases, &db, &o, runs, false)))
+            .collect();
+        rows.push(("oracle: gt as neighbour", evaluate(&cases, &db, &opts, runs, true)));
+        for (name, e) in &rows {
+            let l = e.l1.overall().unwrap();
+            println!(
+                "{name:<26}{l:>9.3}{:>8.1}%{:>9.3}{:>9.1}{:>9.1}{:>9.1}",
+                100.0 * (l - b) / b,
+                e.surface,
+                e.ms64,
+                e.ms128,
+                e.total
+            );
+        }
+    }
+}
