@@ -22,7 +22,7 @@ use shapecomplete::grid::{Grid, Pyramid};
 use shapecomplete::metrics::{MeanByClass, nearest_neighbours, try_l1_error};
 use shapecomplete::model::{ClassifierModel, EpnModel, compose_prediction};
 use shapecomplete::rng::Rng;
-use shapecomplete::synthesis::{Combine, LevelOptions, SynthesisOptions, synthesize};
+use shapecomplete::synthesis::{LevelOptions, SynthesisOptions, synthesize};
 use shapecomplete::{geometry, scan, shapes};
 
 /// One database shape.
@@ -207,103 +207,78 @@ fn variants() -> Vec<(&'static str, SynthesisOptions)> {
         f(&mut o);
         o
     };
-    let both = |f: &dyn Fn(&mut LevelOptions)| {
+    let lv = |f: &dyn Fn(&mut LevelOptions)| {
         with(&|o: &mut SynthesisOptions| {
             f(&mut o.level64);
             f(&mut o.level128);
         })
     };
-    let hedge = |f: &dyn Fn(&mut SynthesisOptions)| {
-        with(&|o: &mut SynthesisOptions| {
-            for l in [&mut o.level64, &mut o.level128] {
-                l.per_neighbour = true;
-                l.neighbour_band = true;
-                l.matches = 4;
-            }
-            f(o);
-        })
-    };
     vec![
         ("default", d.clone()),
-        ("paper: best match, r=2", both(&|l| {
-            l.per_neighbour = false;
-            l.neighbour_band = false;
-            l.matches = 1;
+        ("paper", SynthesisOptions::paper()),
+        ("no neighbour band", with(&|o| o.neighbour_band = false)),
+        ("matches over all nbrs", with(&|o| o.per_neighbour = false)),
+        ("estimate weight 0", with(&|o| o.estimate_weight = 0.0)),
+        ("estimate weight 1", with(&|o| o.estimate_weight = 1.0)),
+        ("estimate weight 4", with(&|o| o.estimate_weight = 4.0)),
+        ("matches 1", lv(&|l| l.matches = 1)),
+        ("matches 2", lv(&|l| l.matches = 2)),
+        ("matches 8", lv(&|l| l.matches = 8)),
+        ("window 0", lv(&|l| l.window_radius = 0)),
+        ("window 2", lv(&|l| l.window_radius = 2)),
+        ("patch 5³", lv(&|l| l.patch_radius = 2)),
+        ("patch 5³ stride 2", lv(&|l| {
+            l.patch_radius = 2;
+            l.patch_stride = 2;
         })),
-        ("hedge m4", hedge(&|_| {})),
-        ("hedge m4 median", hedge(&|o| {
-            o.level64.combine = Combine::Median;
-            o.level128.combine = Combine::Median;
-        })),
-        ("hedge m4 self 1", hedge(&|o| {
-            o.level64.self_weight = 1.0;
-            o.level128.self_weight = 1.0;
-        })),
-        ("hedge m4 self 3", hedge(&|o| {
-            o.level64.self_weight = 3.0;
-            o.level128.self_weight = 3.0;
-        })),
-        ("hedge m4 median self 3", hedge(&|o| {
-            o.level64.self_weight = 3.0;
-            o.level128.self_weight = 3.0;
-            o.level64.combine = Combine::Median;
-            o.level128.combine = Combine::Median;
-        })),
-        ("hedge m2", hedge(&|o| {
-            o.level64.matches = 2;
-            o.level128.matches = 2;
-        })),
-        ("hedge m8", hedge(&|o| {
-            o.level64.matches = 8;
-            o.level128.matches = 8;
-        })),
-        ("hedge m4 blurred", hedge(&|o| {
-            o.blurred_passes = 2;
-            o.level64.iterations = 1;
-            o.level128.iterations = 1;
-        })),
-        ("hedge m4 it 1/1", hedge(&|o| {
-            o.level64.iterations = 1;
-            o.level128.iterations = 1;
-        })),
-        ("hedge m4 vote 1", hedge(&|o| {
+        ("pca 4", with(&|o| o.pca_dims = 4)),
+        ("pca 12", with(&|o| o.pca_dims = 12)),
+        ("position weight 0", with(&|o| o.position_weight = 0.0)),
+        ("position weight 2", with(&|o| o.position_weight = 2.0)),
+        ("coarse weight 0", with(&|o| o.coarse_weight = 0.0)),
+        ("coarse weight 3", with(&|o| o.coarse_weight = 3.0)),
+        ("vote 1", with(&|o| {
             o.level64.vote_radius = 1;
             o.level128.vote_radius = 1;
+            o.estimate_weight *= 27.0;
         })),
-        ("hedge m4 r=1", hedge(&|o| {
-            o.level64.window_radius = 1;
-            o.level128.window_radius = 1;
-        })),
-        ("hedge m4 r=3", hedge(&|o| {
-            o.level64.window_radius = 3;
-            o.level128.window_radius = 3;
-        })),
-        ("hedge m4 pw 0.1", hedge(&|o| o.position_weight = 0.1)),
-        ("hedge m4 pw 2", hedge(&|o| o.position_weight = 2.0)),
-        ("hedge m4 128 stride 2", hedge(&|o| o.level128.patch_stride = 2)),
-        ("hedge m4 pca 8", hedge(&|o| o.pca_dims = 8)),
-        ("hedge m4 band 2", hedge(&|o| o.band = 2.0)),
-        ("hedge m4 cons 0.5", hedge(&|o| o.consistency_slack = Some(0.5))),
+        ("blurred pass", with(&|o| o.blurred_passes = 1)),
+        ("iterations 2", lv(&|l| l.iterations = 2)),
+        ("band 1.5", with(&|o| o.band = 1.5)),
     ]
 }
 
-/// A mesh-level check: the mean ground-truth distance (128³ voxels, clamped at the
-/// truncation) over the voxels inside the predicted isosurface shell (DF < 1), plus the
-/// mean predicted distance over the ground truth's shell: 0 when the two DF = 1
-/// isosurfaces coincide, large when surfaces are misplaced, missing or spurious.
+/// A mesh-level check: the voxels on the DF = 1 isosurface of one grid (inside, with a
+/// 6-neighbour outside) should lie on the other's: the mean of `min(|other − 1|, 2)`
+/// over the predicted surface voxels (accuracy) plus the same over the ground truth's
+/// (completeness), in 128³ voxels. 0 when the isosurfaces coincide.
 fn surface_error(gt: &Grid<f32>, pred: &Grid<f32>) -> f32 {
-    let (mut a, mut na, mut b, mut nb) = (0.0f64, 0usize, 0.0f64, 0usize);
-    for (&g, &p) in gt.data().iter().zip(pred.data()) {
-        if p < ISO_LEVEL {
-            a += g.min(TRUNCATION) as f64;
-            na += 1;
+    let boundary = |g: &Grid<f32>, x: usize, y: usize, z: usize| {
+        if *g.get(x, y, z) >= ISO_LEVEL {
+            return false;
         }
-        if g < ISO_LEVEL {
-            b += p.min(TRUNCATION) as f64;
-            nb += 1;
+        let (x, y, z) = (x as isize, y as isize, z as isize);
+        [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
+            .iter()
+            .any(|&(dx, dy, dz)| g.get_checked(x + dx, y + dy, z + dz).is_none_or(|&v| v >= ISO_LEVEL))
+    };
+    let (mut a, mut na, mut b, mut nb) = (0.0f64, 0usize, 0.0f64, 0usize);
+    let d = gt.dims()[0];
+    for z in 0..d {
+        for y in 0..d {
+            for x in 0..d {
+                if boundary(pred, x, y, z) {
+                    a += (gt.get(x, y, z) - ISO_LEVEL).abs().min(2.0) as f64;
+                    na += 1;
+                }
+                if boundary(gt, x, y, z) {
+                    b += (pred.get(x, y, z) - ISO_LEVEL).abs().min(2.0) as f64;
+                    nb += 1;
+                }
+            }
         }
     }
-    let acc = if na > 0 { a / na as f64 } else { TRUNCATION as f64 };
+    let acc = if na > 0 { a / na as f64 } else { 2.0 };
     let comp = if nb > 0 { b / nb as f64 } else { 0.0 };
     (acc + comp) as f32
 }
@@ -461,6 +436,16 @@ fn main() {
         / cases.len() as f32;
     let input = input_only(&cases);
     let opts = SynthesisOptions::default();
+    if let Ok(name) = std::env::var("SYNTH_PROFILE") {
+        let o = variants().into_iter().find(|(n, _)| *n == name).map(|v| v.1).unwrap_or_default();
+        for c in cases.iter().take(4) {
+            let n: Vec<&Pyramid> = c.neighbours.iter().map(|&i| &db[i].pyramid).collect();
+            eprintln!("{}:", CLASSES[c.class]);
+            let s = synthesize(&c.coarse, &n, &o).unwrap();
+            eprintln!("{:?}", s.stats);
+        }
+        return;
+    }
     let ev = evaluate(&cases, &db, &opts, min_runs, false);
     print_classes(&[
         ("input distances, upsampled", &input),
@@ -504,8 +489,14 @@ fn main() {
             "EPN upsampled", ""
         );
         let runs = cases.len();
+        // `--only=a,b`: just these variants.
+        let only: Option<Vec<String>> = args
+            .iter()
+            .find_map(|a| a.strip_prefix("--only="))
+            .map(|v| v.split(',').map(str::to_string).collect());
         let mut rows: Vec<(&str, Evaluation)> = variants()
             .into_iter()
+            .filter(|(n, _)| only.as_ref().is_none_or(|o| o.iter().any(|x| x == n)))
             .map(|(name, o)| (name, evaluate(&cases, &db, &o, runs, false)))
             .collect();
         rows.push(("oracle: gt as neighbour", evaluate(&cases, &db, &opts, runs, true)));

@@ -1,57 +1,7 @@
-//! Grid helpers of the synthesis: padded copies for branch-free patch reads, the ×2
-//! upsampling that initialises a level, and the near-surface mask that selects the
-//! voxels to synthesize.
+//! Dense-grid helpers of the synthesis: the ×2 upsampling that initialises a level,
+//! the near-surface mask that selects the voxels to synthesize, and index lists.
 
 use rayon::prelude::*;
-
-/// A cube grid copied into a larger one with `pad` voxels of `fill` on every side, so
-/// that patches around any voxel can be read without bounds checks.
-#[derive(Debug, Clone)]
-pub(crate) struct Padded {
-    pad: usize,
-    side: usize,
-    data: Vec<f32>,
-}
-
-impl Padded {
-    /// Pads the `dim`³ grid `src` (x fastest).
-    pub fn new(src: &[f32], dim: usize, pad: usize, fill: f32) -> Self {
-        debug_assert_eq!(src.len(), dim * dim * dim);
-        let side = dim + 2 * pad;
-        let mut data = vec![fill; side * side * side];
-        data.par_chunks_mut(side * side)
-            .enumerate()
-            .skip(pad)
-            .take(dim)
-            .for_each(|(pz, plane)| {
-                let z = pz - pad;
-                for y in 0..dim {
-                    let dst = (y + pad) * side + pad;
-                    let src_row = &src[(z * dim + y) * dim..][..dim];
-                    plane[dst..dst + dim].copy_from_slice(src_row);
-                }
-            });
-        Padded { pad, side, data }
-    }
-
-    /// Index in the padded data of the unpadded voxel `(x, y, z)`.
-    #[inline]
-    pub fn at(&self, x: usize, y: usize, z: usize) -> usize {
-        ((z + self.pad) * self.side + y + self.pad) * self.side + x + self.pad
-    }
-
-    /// Linear offset of a displacement `(dx, dy, dz)` in the padded data.
-    #[inline]
-    pub fn rel(&self, dx: isize, dy: isize, dz: isize) -> isize {
-        (dz * self.side as isize + dy) * self.side as isize + dx
-    }
-
-    /// The padded values.
-    #[inline]
-    pub fn data(&self) -> &[f32] {
-        &self.data
-    }
-}
 
 /// Interpolation of one axis of a ×2 upsampling: for every fine index, the two coarse
 /// indices and the weight of the second, exactly as [`Grid::sample_trilinear`] computes
@@ -61,9 +11,8 @@ impl Padded {
 /// [`Grid::sample_trilinear`]: crate::grid::Grid::sample_trilinear
 /// [`Grid::resample_distance`]: crate::grid::Grid::resample_distance
 fn axis_weights(coarse: usize) -> Vec<(usize, usize, f32)> {
-    let fine = 2 * coarse;
     let max = (coarse - 1) as f32;
-    (0..fine)
+    (0..2 * coarse)
         .map(|x| {
             let p = (x as f32 + 0.5) * 0.5;
             let c = (p - 0.5).clamp(0.0, max);
@@ -118,68 +67,88 @@ pub(crate) fn upsample2(src: &[f32], coarse: usize, truncation: f32) -> Vec<f32>
 const BELOW: u8 = 1;
 const ABOVE: u8 = 2;
 
-/// Dilates the bit flags of a `dim`³ grid by `radius` along the axis whose index stride
-/// is `stride` (1, dim or dim²). Positions outside the grid count as [`ABOVE`] (the
-/// outside is far from any surface).
-fn dilate_axis(src: &[u8], dim: usize, stride: usize, radius: usize) -> Vec<u8> {
-    let mut out = vec![0u8; src.len()];
-    if stride == 1 {
-        out.par_chunks_mut(dim)
-            .zip(src.par_chunks(dim))
-            .for_each(|(o, s)| {
-                for (x, ov) in o.iter_mut().enumerate() {
-                    let lo = x.saturating_sub(radius);
-                    let hi = (x + radius).min(dim - 1);
-                    let mut v = if x < radius || x + radius >= dim { ABOVE } else { 0 };
-                    for &sv in &s[lo..=hi] {
-                        v |= sv;
+/// `dst` = the flags of `src` dilated by `radius` along the axis whose index stride is
+/// `stride` (1, dim or dim²) in a `dim`³ grid. Positions outside the grid count as
+/// [`ABOVE`] (the outside is far from any surface).
+fn dilate_axis(src: &[u8], dst: &mut [u8], dim: usize, stride: usize, radius: usize) {
+    // A run is `stride` contiguous voxels sharing the axis coordinate; a period holds
+    // the `dim` runs of one line bundle.
+    let period = stride * dim;
+    dst.par_chunks_mut(period)
+        .zip(src.par_chunks(period))
+        .for_each(|(o, s)| {
+            if stride == 1 {
+                // One row: OR of shifted copies.
+                o.copy_from_slice(s);
+                for k in 1..=radius.min(dim - 1) {
+                    for (ov, &sv) in o[k..].iter_mut().zip(&s[..dim - k]) {
+                        *ov |= sv;
                     }
-                    *ov = v;
-                }
-            });
-    } else {
-        // Runs of `stride` contiguous voxels share the axis coordinate; OR whole runs.
-        let period = stride * dim;
-        out.par_chunks_mut(period)
-            .zip(src.par_chunks(period))
-            .for_each(|(o, s)| {
-                for c in 0..dim {
-                    let run = &mut o[c * stride..][..stride];
-                    if c < radius || c + radius >= dim {
-                        run.fill(ABOVE);
-                    }
-                    for k in c.saturating_sub(radius)..=(c + radius).min(dim - 1) {
-                        for (ov, &sv) in run.iter_mut().zip(&s[k * stride..][..stride]) {
-                            *ov |= sv;
-                        }
+                    for (ov, &sv) in o[..dim - k].iter_mut().zip(&s[k..]) {
+                        *ov |= sv;
                     }
                 }
-            });
-    }
-    out
+                for x in (0..radius.min(dim)).chain(dim.saturating_sub(radius)..dim) {
+                    o[x] |= ABOVE;
+                }
+                return;
+            }
+            for c in 0..dim {
+                let run = &mut o[c * stride..][..stride];
+                run.copy_from_slice(&s[c * stride..][..stride]);
+                for k in c.saturating_sub(radius)..=(c + radius).min(dim - 1) {
+                    if k == c {
+                        continue;
+                    }
+                    for (ov, &sv) in run.iter_mut().zip(&s[k * stride..][..stride]) {
+                        *ov |= sv;
+                    }
+                }
+                if c < radius || c + radius >= dim {
+                    for ov in run.iter_mut() {
+                        *ov |= ABOVE;
+                    }
+                }
+            }
+        });
 }
 
 /// The near-surface voxels of a `dim`³ DF: those whose `(2·radius + 1)³` neighbourhood
 /// holds a value below `band` and a value at or above `iso` (with `band = iso`: the
 /// neighbourhood touches the isosurface). Outside the grid counts as far (at or above
 /// `iso`). Returns one flag per voxel (x fastest).
-pub(crate) fn near_surface(values: &[f32], dim: usize, radius: usize, band: f32, iso: f32) -> Vec<bool> {
-    let bits: Vec<u8> = values
+pub(crate) fn near_surface(
+    values: &[f32],
+    dim: usize,
+    radius: usize,
+    band: f32,
+    iso: f32,
+) -> Vec<bool> {
+    let mut a: Vec<u8> = values
         .par_iter()
         .map(|&v| (if v < band { BELOW } else { 0 }) | (if v >= iso { ABOVE } else { 0 }))
         .collect();
-    let bits = dilate_axis(&bits, dim, 1, radius);
-    let bits = dilate_axis(&bits, dim, dim, radius);
-    let bits = dilate_axis(&bits, dim, dim * dim, radius);
-    bits.into_par_iter().map(|b| b == BELOW | ABOVE).collect()
+    let mut b = vec![0u8; a.len()];
+    dilate_axis(&a, &mut b, dim, 1, radius);
+    dilate_axis(&b, &mut a, dim, dim, radius);
+    dilate_axis(&a, &mut b, dim, dim * dim, radius);
+    b.into_par_iter().map(|f| f == BELOW | ABOVE).collect()
 }
 
 /// Linear indices of the set flags, in order.
 pub(crate) fn flagged(mask: &[bool]) -> Vec<u32> {
-    mask.iter()
+    const CHUNK: usize = 1 << 16;
+    let parts: Vec<Vec<u32>> = mask
+        .par_chunks(CHUNK)
         .enumerate()
-        .filter_map(|(i, &m)| m.then_some(i as u32))
-        .collect()
+        .map(|(c, m)| {
+            m.iter()
+                .enumerate()
+                .filter_map(|(i, &f)| f.then_some((c * CHUNK + i) as u32))
+                .collect()
+        })
+        .collect();
+    parts.concat()
 }
 
 #[cfg(test)]
@@ -189,25 +158,17 @@ mod tests {
 
     #[test]
     fn upsample2_equals_resample_distance() {
-        let d = 6;
-        let mut rng = crate::rng::Rng::new(5);
-        let g = Grid::from_vec([d; 3], (0..d * d * d).map(|_| rng.range(0.0, 3.0)).collect())
+        for d in [1usize, 2, 6] {
+            let mut rng = crate::rng::Rng::new(5);
+            let g = Grid::from_vec(
+                [d; 3],
+                (0..d * d * d).map(|_| rng.range(0.0, 3.0)).collect(),
+            )
             .unwrap();
-        let a = upsample2(g.data(), d, 3.0);
-        let b = g.resample_distance([2 * d; 3], 3.0);
-        assert_eq!(a.as_slice(), b.data());
-    }
-
-    #[test]
-    fn padded_reads_patches_and_fill() {
-        let d = 3;
-        let src: Vec<f32> = (0..27).map(|v| v as f32).collect();
-        let p = Padded::new(&src, d, 2, -1.0);
-        let i = p.at(1, 2, 0);
-        assert_eq!(p.data()[i], 7.0);
-        assert_eq!(p.data()[(i as isize + p.rel(1, 0, 1)) as usize], 17.0);
-        assert_eq!(p.data()[(i as isize + p.rel(0, 1, 0)) as usize], -1.0);
-        assert_eq!(p.data()[(i as isize + p.rel(-2, -2, -2)) as usize], -1.0);
+            let a = upsample2(g.data(), d, 3.0);
+            let b = g.resample_distance([2 * d; 3], 3.0);
+            assert_eq!(a.as_slice(), b.data(), "d = {d}");
+        }
     }
 
     #[test]
@@ -216,23 +177,29 @@ mod tests {
         let mut rng = crate::rng::Rng::new(11);
         // Mostly far, a few near values.
         let v: Vec<f32> = (0..d * d * d)
-            .map(|_| if rng.chance(0.03) { rng.range(0.0, 1.0) } else { 3.0 })
+            .map(|_| {
+                if rng.chance(0.03) {
+                    rng.range(0.0, 1.0)
+                } else if rng.chance(0.05) {
+                    rng.range(1.0, 2.0)
+                } else {
+                    3.0
+                }
+            })
             .collect();
-        for (radius, band) in [(2usize, 1.0f32), (1, 1.0), (2, 2.0)] {
+        for (radius, band) in [(2usize, 1.0f32), (1, 1.0), (2, 2.0), (0, 1.5)] {
             let m = near_surface(&v, d, radius, band, 1.0);
+            let r = radius as isize;
             for z in 0..d {
                 for y in 0..d {
                     for x in 0..d {
                         let (mut lo, mut hi) = (false, false);
-                        let r = radius as isize;
                         for dz in -r..=r {
                             for dy in -r..=r {
                                 for dx in -r..=r {
                                     let (a, b, c) =
                                         (x as isize + dx, y as isize + dy, z as isize + dz);
-                                    let inside = (0..d as isize).contains(&a)
-                                        && (0..d as isize).contains(&b)
-                                        && (0..d as isize).contains(&c);
+                                    let inside = [a, b, c].iter().all(|&q| (0..d as isize).contains(&q));
                                     let val = if inside {
                                         v[(c as usize * d + b as usize) * d + a as usize]
                                     } else {
@@ -248,5 +215,14 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn flagged_lists_set_flags_in_order() {
+        let mut m = vec![false; 200_000];
+        for i in [0usize, 7, 65_535, 65_536, 131_073, 199_999] {
+            m[i] = true;
+        }
+        assert_eq!(flagged(&m), vec![0, 7, 65_535, 65_536, 131_073, 199_999]);
     }
 }

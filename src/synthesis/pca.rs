@@ -81,11 +81,6 @@ impl Pca {
         })
     }
 
-    /// Input feature length.
-    pub fn input_len(&self) -> usize {
-        self.n
-    }
-
     /// Length of one projected feature (the kept axes, padded to a multiple of 4).
     pub fn stride(&self) -> usize {
         self.stride
