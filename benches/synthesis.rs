@@ -1,5 +1,5 @@
 //! Quality and speed of the shape synthesis (paper §7):
-//! `cargo bench --bench synthesis [-- --quick] [-- --sweep]`.
+//! `cargo bench --bench synthesis [-- --quick] [--sweep [--only=NAME,NAME]] [--diagnose [NAME...]]`.
 //!
 //! Builds an in-memory shape database (procedural shapes from the database seed range,
 //! their exact DF pyramids 32³/64³/128³ and classifier embeddings) and a validation set
@@ -7,11 +7,19 @@
 //! 1000 — never the test split), virtually scanned from 1–4 views and completed by the
 //! committed 3D-EPN. The 3 database shapes nearest to the completed scan's embedding
 //! are the neighbours. Prints the paper's ℓ1 at 128³ of the EPN prediction merely
-//! upsampled to 128³ against the synthesized 128³ DF, per class and overall, and the
-//! median time of each level (≥ 20 runs after a warm-up).
+//! upsampled to 128³ against the synthesized 128³ DF, per class and overall, a
+//! mesh-level surface error (see [`surface_error`]), and the median time of each level
+//! over the validation scans (48 runs after a warm-up; 8 with `--quick`).
 //!
-//! * `--quick`: 4 database shapes and 1 validation shape per class, fewer timing runs.
-//! * `--sweep`: also evaluates alternative options (the tuning table).
+//! * `--quick`: 4 database shapes and 1 validation shape per class.
+//! * `--sweep`: also evaluates the alternatives of [`variants`] (the tuning table);
+//!   `--only=a,b` restricts it to the variants named.
+//! * `--diagnose [NAME...]`: splits the error by region (ground truth near the surface
+//!   only, both, prediction only) for the default and the named variants, against a
+//!   perfect 32³ prediction (the ground truth's own 32³ DF) and with the ground truth
+//!   itself as the neighbour, and for the EPN prediction merely scaled before the
+//!   upsampling (which shows how much the ℓ1 at 128³ rewards lower distances where the
+//!   prediction is unsure).
 
 use std::time::Instant;
 
@@ -227,21 +235,27 @@ fn variants() -> Vec<(&'static str, SynthesisOptions)> {
         ("window 0", lv(&|l| l.window_radius = 0)),
         ("window 2", lv(&|l| l.window_radius = 2)),
         ("patch 5³", lv(&|l| l.patch_radius = 2)),
-        ("patch 5³ stride 2", lv(&|l| {
-            l.patch_radius = 2;
-            l.patch_stride = 2;
-        })),
+        (
+            "patch 5³ stride 2",
+            lv(&|l| {
+                l.patch_radius = 2;
+                l.patch_stride = 2;
+            }),
+        ),
         ("pca 4", with(&|o| o.pca_dims = 4)),
         ("pca 12", with(&|o| o.pca_dims = 12)),
         ("position weight 0", with(&|o| o.position_weight = 0.0)),
         ("position weight 2", with(&|o| o.position_weight = 2.0)),
         ("coarse weight 0", with(&|o| o.coarse_weight = 0.0)),
         ("coarse weight 3", with(&|o| o.coarse_weight = 3.0)),
-        ("vote 1", with(&|o| {
-            o.level64.vote_radius = 1;
-            o.level128.vote_radius = 1;
-            o.estimate_weight *= 27.0;
-        })),
+        (
+            "vote 1",
+            with(&|o| {
+                o.level64.vote_radius = 1;
+                o.level128.vote_radius = 1;
+                o.estimate_weight *= 27.0;
+            }),
+        ),
         ("blurred pass", with(&|o| o.blurred_passes = 1)),
         ("iterations 2", lv(&|l| l.iterations = 2)),
         ("band 1.5", with(&|o| o.band = 1.5)),
@@ -258,9 +272,19 @@ fn surface_error(gt: &Grid<f32>, pred: &Grid<f32>) -> f32 {
             return false;
         }
         let (x, y, z) = (x as isize, y as isize, z as isize);
-        [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
-            .iter()
-            .any(|&(dx, dy, dz)| g.get_checked(x + dx, y + dy, z + dz).is_none_or(|&v| v >= ISO_LEVEL))
+        [
+            (1, 0, 0),
+            (-1, 0, 0),
+            (0, 1, 0),
+            (0, -1, 0),
+            (0, 0, 1),
+            (0, 0, -1),
+        ]
+        .iter()
+        .any(|&(dx, dy, dz)| {
+            g.get_checked(x + dx, y + dy, z + dz)
+                .is_none_or(|&v| v >= ISO_LEVEL)
+        })
     };
     let (mut a, mut na, mut b, mut nb) = (0.0f64, 0usize, 0.0f64, 0usize);
     let d = gt.dims()[0];
@@ -323,7 +347,15 @@ fn diagnose(cases: &[Case], db: &[DbShape], variants: &[(&str, SynthesisOptions)
     println!();
     println!(
         "{:<40}{:>8}{:>8}{:>8}{:>8}{:>8}{:>8}{:>8}{:>8}",
-        "diagnosis (mean over scans)", "ℓ1@128", "gt-only", "both", "pr-only", "%gt", "%both", "%pr", "surface"
+        "diagnosis (mean over scans)",
+        "ℓ1@128",
+        "gt-only",
+        "both",
+        "pr-only",
+        "%gt",
+        "%both",
+        "%pr",
+        "surface"
     );
     println!("(last column: surface error, see surface_error)");
     let row = |name: &str, f: &dyn Fn(&Case) -> Grid<f32>| {
@@ -350,27 +382,43 @@ fn diagnose(cases: &[Case], db: &[DbShape], variants: &[(&str, SynthesisOptions)
         println!("{:>8.3}", surf / n);
     };
     let nb = |c: &Case| -> Vec<&Pyramid> { c.neighbours.iter().map(|&i| &db[i].pyramid).collect() };
-    row("EPN upsampled", &|c| c.coarse.resample_distance([128; 3], TRUNCATION));
-    row("gt32 upsampled", &|c| c.gt_pyramid.levels()[0].resample_distance([128; 3], TRUNCATION));
-    row("gt64 upsampled", &|c| c.gt_pyramid.levels()[1].resample_distance([128; 3], TRUNCATION));
+    row("EPN upsampled", &|c| {
+        c.coarse.resample_distance([128; 3], TRUNCATION)
+    });
+    row("gt32 upsampled", &|c| {
+        c.gt_pyramid.levels()[0].resample_distance([128; 3], TRUNCATION)
+    });
+    row("gt64 upsampled", &|c| {
+        c.gt_pyramid.levels()[1].resample_distance([128; 3], TRUNCATION)
+    });
     for alpha in [0.5f32, 0.6, 0.7, 0.8, 0.9] {
         row(&format!("EPN x{alpha} upsampled"), &|c| {
-            c.coarse.map(|v| v * alpha).resample_distance([128; 3], TRUNCATION)
+            c.coarse
+                .map(|v| v * alpha)
+                .resample_distance([128; 3], TRUNCATION)
         });
         row(&format!("gt32 x{alpha} upsampled"), &|c| {
-            c.gt_pyramid.levels()[0].map(|v| v * alpha).resample_distance([128; 3], TRUNCATION)
+            c.gt_pyramid.levels()[0]
+                .map(|v| v * alpha)
+                .resample_distance([128; 3], TRUNCATION)
         });
     }
     for (name, o) in variants {
-        row(&format!("EPN + {name}"), &|c| synthesize(&c.coarse, &nb(c), o).unwrap().df128);
+        row(&format!("EPN + {name}"), &|c| {
+            synthesize(&c.coarse, &nb(c), o).unwrap().df128
+        });
         row(&format!("EPN + {name}, oracle"), &|c| {
             synthesize(&c.coarse, &[&c.gt_pyramid], o).unwrap().df128
         });
         row(&format!("gt32 + {name}"), &|c| {
-            synthesize(&c.gt_pyramid.levels()[0], &nb(c), o).unwrap().df128
+            synthesize(&c.gt_pyramid.levels()[0], &nb(c), o)
+                .unwrap()
+                .df128
         });
         row(&format!("gt32 + {name}, oracle"), &|c| {
-            synthesize(&c.gt_pyramid.levels()[0], &[&c.gt_pyramid], o).unwrap().df128
+            synthesize(&c.gt_pyramid.levels()[0], &[&c.gt_pyramid], o)
+                .unwrap()
+                .df128
         });
     }
 }
@@ -397,7 +445,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
     let sweep = args.iter().any(|a| a == "--sweep");
-    let (db_per_class, val_per_class, min_runs) = if quick { (4, 1, 8) } else { (16, 3, 24) };
+    let (db_per_class, val_per_class, min_runs) = if quick { (4, 1, 8) } else { (16, 3, 48) };
     let root = env!("CARGO_MANIFEST_DIR");
     let cls = ClassifierModel::load(format!("{root}/models/classifier.onnx")).expect("classifier");
     let epn = EpnModel::load(format!("{root}/models/epn.onnx")).expect("EPN");
@@ -415,7 +463,12 @@ fn main() {
     let cases = build_cases(val_per_class, &cls, &epn, &embeddings);
     let retrieved_right = cases
         .iter()
-        .map(|c| c.neighbours.iter().filter(|&&n| db[n].class == c.class).count())
+        .map(|c| {
+            c.neighbours
+                .iter()
+                .filter(|&&n| db[n].class == c.class)
+                .count()
+        })
         .sum::<usize>();
     println!(
         "database {} shapes ({db_per_class}/class), validation {} scans ({val_per_class}/class, \
@@ -436,16 +489,6 @@ fn main() {
         / cases.len() as f32;
     let input = input_only(&cases);
     let opts = SynthesisOptions::default();
-    if let Ok(name) = std::env::var("SYNTH_PROFILE") {
-        let o = variants().into_iter().find(|(n, _)| *n == name).map(|v| v.1).unwrap_or_default();
-        for c in cases.iter().take(4) {
-            let n: Vec<&Pyramid> = c.neighbours.iter().map(|&i| &db[i].pyramid).collect();
-            eprintln!("{}:", CLASSES[c.class]);
-            let s = synthesize(&c.coarse, &n, &o).unwrap();
-            eprintln!("{:?}", s.stats);
-        }
-        return;
-    }
     let ev = evaluate(&cases, &db, &opts, min_runs, false);
     print_classes(&[
         ("input distances, upsampled", &input),
@@ -499,7 +542,10 @@ fn main() {
             .filter(|(n, _)| only.as_ref().is_none_or(|o| o.iter().any(|x| x == n)))
             .map(|(name, o)| (name, evaluate(&cases, &db, &o, runs, false)))
             .collect();
-        rows.push(("oracle: gt as neighbour", evaluate(&cases, &db, &opts, runs, true)));
+        rows.push((
+            "oracle: gt as neighbour",
+            evaluate(&cases, &db, &opts, runs, true),
+        ));
         for (name, e) in &rows {
             let l = e.l1.overall().unwrap();
             println!(

@@ -32,123 +32,163 @@ pub(crate) fn upsample2(src: &[f32], coarse: usize, truncation: f32) -> Vec<f32>
     let f = 2 * d;
     debug_assert_eq!(src.len(), d * d * d);
     let w = axis_weights(d);
-    // Along x: (f, d, d).
-    let mut ax = vec![0.0f32; f * d * d];
-    ax.par_chunks_mut(f).enumerate().for_each(|(row, out)| {
-        let s = &src[row * d..][..d];
-        for (o, &(i0, i1, t)) in out.iter_mut().zip(&w) {
-            *o = s[i0] * (1.0 - t) + s[i1] * t;
-        }
-    });
-    // Along y: (f, f, d).
+    // Each coarse plane upsampled in x, then in y: (f, f, d).
     let mut ay = vec![0.0f32; f * f * d];
-    ay.par_chunks_mut(f * f).enumerate().for_each(|(z, plane)| {
-        let s = &ax[z * f * d..][..f * d];
-        for (y, &(i0, i1, t)) in w.iter().enumerate() {
-            let (r0, r1) = (&s[i0 * f..][..f], &s[i1 * f..][..f]);
-            for ((o, &a), &b) in plane[y * f..][..f].iter_mut().zip(r0).zip(r1) {
-                *o = a * (1.0 - t) + b * t;
+    ay.par_chunks_mut(f * f).enumerate().for_each_init(
+        || vec![0.0f32; f * d],
+        |ax, (z, plane)| {
+            let s = &src[z * d * d..][..d * d];
+            for (out, row) in ax.chunks_exact_mut(f).zip(s.chunks_exact(d)) {
+                for (o, &(i0, i1, t)) in out.iter_mut().zip(&w) {
+                    *o = row[i0] * (1.0 - t) + row[i1] * t;
+                }
             }
-        }
-    });
-    drop(ax);
+            for (y, &(i0, i1, t)) in w.iter().enumerate() {
+                let (r0, r1) = (&ax[i0 * f..][..f], &ax[i1 * f..][..f]);
+                for ((o, &a), &b) in plane[y * f..][..f].iter_mut().zip(r0).zip(r1) {
+                    *o = a * (1.0 - t) + b * t;
+                }
+            }
+        },
+    );
     // Along z, then the unit change and the truncation: (f, f, f).
     let mut out = vec![0.0f32; f * f * f];
-    out.par_chunks_mut(f * f).enumerate().for_each(|(z, plane)| {
-        let (i0, i1, t) = w[z];
-        let (p0, p1) = (&ay[i0 * f * f..][..f * f], &ay[i1 * f * f..][..f * f]);
-        for ((o, &a), &b) in plane.iter_mut().zip(p0).zip(p1) {
-            *o = ((a * (1.0 - t) + b * t) * 2.0).min(truncation);
-        }
-    });
+    out.par_chunks_mut(f * f)
+        .enumerate()
+        .for_each(|(z, plane)| {
+            let (i0, i1, t) = w[z];
+            let (p0, p1) = (&ay[i0 * f * f..][..f * f], &ay[i1 * f * f..][..f * f]);
+            for ((o, &a), &b) in plane.iter_mut().zip(p0).zip(p1) {
+                *o = ((a * (1.0 - t) + b * t) * 2.0).min(truncation);
+            }
+        });
     out
 }
 
 const BELOW: u8 = 1;
 const ABOVE: u8 = 2;
 
-/// `dst` = the flags of `src` dilated by `radius` along the axis whose index stride is
-/// `stride` (1, dim or dim²) in a `dim`³ grid. Positions outside the grid count as
-/// [`ABOVE`] (the outside is far from any surface).
-fn dilate_axis(src: &[u8], dst: &mut [u8], dim: usize, stride: usize, radius: usize) {
-    // A run is `stride` contiguous voxels sharing the axis coordinate; a period holds
-    // the `dim` runs of one line bundle.
-    let period = stride * dim;
-    dst.par_chunks_mut(period)
-        .zip(src.par_chunks(period))
-        .for_each(|(o, s)| {
-            if stride == 1 {
-                // One row: OR of shifted copies.
-                o.copy_from_slice(s);
-                for k in 1..=radius.min(dim - 1) {
-                    for (ov, &sv) in o[k..].iter_mut().zip(&s[..dim - k]) {
-                        *ov |= sv;
-                    }
-                    for (ov, &sv) in o[..dim - k].iter_mut().zip(&s[k..]) {
-                        *ov |= sv;
-                    }
-                }
-                for x in (0..radius.min(dim)).chain(dim.saturating_sub(radius)..dim) {
-                    o[x] |= ABOVE;
-                }
-                return;
+/// Dilates the flags of one `dim`² plane by `radius` in x (into `tmp`) and then in y
+/// (into `out`). Positions outside the plane count as [`ABOVE`] (the outside is far
+/// from any surface).
+fn dilate_plane(bits: &[u8], tmp: &mut [u8], out: &mut [u8], dim: usize, radius: usize) {
+    let r = radius.min(dim - 1);
+    for (o, s) in tmp.chunks_exact_mut(dim).zip(bits.chunks_exact(dim)) {
+        o.copy_from_slice(s);
+        for k in 1..=r {
+            for (ov, &sv) in o[k..].iter_mut().zip(&s[..dim - k]) {
+                *ov |= sv;
             }
-            for c in 0..dim {
-                let run = &mut o[c * stride..][..stride];
-                run.copy_from_slice(&s[c * stride..][..stride]);
-                for k in c.saturating_sub(radius)..=(c + radius).min(dim - 1) {
-                    if k == c {
-                        continue;
-                    }
-                    for (ov, &sv) in run.iter_mut().zip(&s[k * stride..][..stride]) {
-                        *ov |= sv;
-                    }
-                }
-                if c < radius || c + radius >= dim {
-                    for ov in run.iter_mut() {
-                        *ov |= ABOVE;
-                    }
+            for (ov, &sv) in o[..dim - k].iter_mut().zip(&s[k..]) {
+                *ov |= sv;
+            }
+        }
+        for x in (0..radius.min(dim)).chain(dim.saturating_sub(radius)..dim) {
+            o[x] |= ABOVE;
+        }
+    }
+    for y in 0..dim {
+        let row = &mut out[y * dim..][..dim];
+        row.copy_from_slice(&tmp[y * dim..][..dim]);
+        for k in y.saturating_sub(radius)..=(y + radius).min(dim - 1) {
+            if k != y {
+                for (ov, &sv) in row.iter_mut().zip(&tmp[k * dim..][..dim]) {
+                    *ov |= sv;
                 }
             }
-        });
+        }
+        if y < radius || y + radius >= dim {
+            for ov in row.iter_mut() {
+                *ov |= ABOVE;
+            }
+        }
+    }
 }
 
 /// The near-surface voxels of a `dim`³ DF: those whose `(2·radius + 1)³` neighbourhood
 /// holds a value below `band` and a value at or above `iso` (with `band = iso`: the
 /// neighbourhood touches the isosurface). Outside the grid counts as far (at or above
-/// `iso`). Returns one flag per voxel (x fastest).
+/// `iso`). Returns their linear indices (x fastest), ascending.
 pub(crate) fn near_surface(
     values: &[f32],
     dim: usize,
     radius: usize,
     band: f32,
     iso: f32,
-) -> Vec<bool> {
-    let mut a: Vec<u8> = values
-        .par_iter()
-        .map(|&v| (if v < band { BELOW } else { 0 }) | (if v >= iso { ABOVE } else { 0 }))
+) -> Vec<u32> {
+    let plane = dim * dim;
+    // Per z-plane: the flags dilated in x and y, and whether any value is below `band`.
+    let mut xy = vec![0u8; dim * plane];
+    let below: Vec<bool> = xy
+        .par_chunks_mut(plane)
+        .zip(values.par_chunks(plane))
+        .map_init(
+            || (vec![0u8; plane], vec![0u8; plane]),
+            |(bits, tmp), (out, vals)| {
+                let mut any = false;
+                for (b, &v) in bits.iter_mut().zip(vals) {
+                    let lo = v < band;
+                    any |= lo;
+                    *b = (if lo { BELOW } else { 0 }) | (if v >= iso { ABOVE } else { 0 });
+                }
+                dilate_plane(bits, tmp, out, dim, radius);
+                any
+            },
+        )
         .collect();
-    let mut b = vec![0u8; a.len()];
-    dilate_axis(&a, &mut b, dim, 1, radius);
-    dilate_axis(&b, &mut a, dim, dim, radius);
-    dilate_axis(&a, &mut b, dim, dim * dim, radius);
-    b.into_par_iter().map(|f| f == BELOW | ABOVE).collect()
+    // Per output plane: OR the planes within `radius` in z and list the voxels with both
+    // flags. Planes with nothing below `band` within reach are skipped.
+    let lists: Vec<Vec<u32>> = (0..dim)
+        .into_par_iter()
+        .map_init(
+            || vec![0u8; plane],
+            |acc, z| {
+                let lo = z.saturating_sub(radius);
+                let hi = (z + radius).min(dim - 1);
+                if !below[lo..=hi].iter().any(|&b| b) {
+                    return Vec::new();
+                }
+                acc.copy_from_slice(&xy[lo * plane..][..plane]);
+                for k in lo + 1..=hi {
+                    for (a, &b) in acc.iter_mut().zip(&xy[k * plane..][..plane]) {
+                        *a |= b;
+                    }
+                }
+                let edge = z < radius || z + radius >= dim;
+                acc.iter()
+                    .enumerate()
+                    .filter(|&(_, &f)| (if edge { f | ABOVE } else { f }) == BELOW | ABOVE)
+                    .map(|(i, _)| (z * plane + i) as u32)
+                    .collect()
+            },
+        )
+        .collect();
+    lists.concat()
 }
 
-/// Linear indices of the set flags, in order.
-pub(crate) fn flagged(mask: &[bool]) -> Vec<u32> {
-    const CHUNK: usize = 1 << 16;
-    let parts: Vec<Vec<u32>> = mask
-        .par_chunks(CHUNK)
-        .enumerate()
-        .map(|(c, m)| {
-            m.iter()
-                .enumerate()
-                .filter_map(|(i, &f)| f.then_some((c * CHUNK + i) as u32))
-                .collect()
-        })
-        .collect();
-    parts.concat()
+/// The union of ascending, duplicate-free index lists, ascending.
+pub(crate) fn union_sorted(lists: &[&[u32]]) -> Vec<u32> {
+    let mut pos = vec![0usize; lists.len()];
+    let mut out = Vec::with_capacity(lists.iter().map(|l| l.len()).max().unwrap_or(0));
+    loop {
+        let mut next = u32::MAX;
+        let mut any = false;
+        for (l, &p) in lists.iter().zip(&pos) {
+            if let Some(&v) = l.get(p) {
+                any = true;
+                next = next.min(v);
+            }
+        }
+        if !any {
+            return out;
+        }
+        out.push(next);
+        for (l, p) in lists.iter().zip(pos.iter_mut()) {
+            if l.get(*p) == Some(&next) {
+                *p += 1;
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -188,7 +228,12 @@ mod tests {
             })
             .collect();
         for (radius, band) in [(2usize, 1.0f32), (1, 1.0), (2, 2.0), (0, 1.5)] {
-            let m = near_surface(&v, d, radius, band, 1.0);
+            let list = near_surface(&v, d, radius, band, 1.0);
+            let mut m = vec![false; d * d * d];
+            for &i in &list {
+                m[i as usize] = true;
+            }
+            assert!(list.windows(2).all(|w| w[0] < w[1]), "ascending");
             let r = radius as isize;
             for z in 0..d {
                 for y in 0..d {
@@ -199,7 +244,8 @@ mod tests {
                                 for dx in -r..=r {
                                     let (a, b, c) =
                                         (x as isize + dx, y as isize + dy, z as isize + dz);
-                                    let inside = [a, b, c].iter().all(|&q| (0..d as isize).contains(&q));
+                                    let inside =
+                                        [a, b, c].iter().all(|&q| (0..d as isize).contains(&q));
                                     let val = if inside {
                                         v[(c as usize * d + b as usize) * d + a as usize]
                                     } else {
@@ -218,11 +264,11 @@ mod tests {
     }
 
     #[test]
-    fn flagged_lists_set_flags_in_order() {
-        let mut m = vec![false; 200_000];
-        for i in [0usize, 7, 65_535, 65_536, 131_073, 199_999] {
-            m[i] = true;
-        }
-        assert_eq!(flagged(&m), vec![0, 7, 65_535, 65_536, 131_073, 199_999]);
+    fn union_merges_sorted_lists() {
+        let a = [1u32, 4, 9];
+        let b = [0u32, 4, 10, 11];
+        let c: [u32; 0] = [];
+        assert_eq!(union_sorted(&[&a, &b, &c]), vec![0, 1, 4, 9, 10, 11]);
+        assert_eq!(union_sorted(&[]), Vec::<u32>::new());
     }
 }

@@ -2,7 +2,7 @@
 
 use rayon::prelude::*;
 
-use super::grids::{flagged, near_surface};
+use super::grids::near_surface;
 use super::pca::Pca;
 use super::{LevelOptions, MAX_PCA_DIMS, SynthesisOptions};
 use crate::conventions::{ISO_LEVEL, TRUNCATION, linear_index, unlinear_index};
@@ -164,8 +164,8 @@ impl Window {
 pub(crate) struct NeighbourCandidates<'a> {
     /// The neighbour's DF at this level: the values copied.
     values: &'a [f32],
-    /// Whether each voxel is near the neighbour's surface (has a feature).
-    pub near: Vec<bool>,
+    /// The voxels near the neighbour's surface (those with a feature), ascending.
+    pub near: Vec<u32>,
     /// Per voxel: 0, or 1 + the index of its feature.
     index: Vec<u32>,
     /// Projected features, `stride` values each.
@@ -195,13 +195,10 @@ pub(crate) fn build_candidates<'a>(
 ) -> Option<CandidateSet<'a>> {
     let dim = layout.dim;
     let n = layout.len();
-    let prof = super::Prof::new();
-    let near: Vec<Vec<bool>> = feature_fine
+    let lists: Vec<Vec<u32>> = feature_fine
         .iter()
         .map(|g| near_surface(g, dim, level.patch_radius, opts.band, ISO_LEVEL))
         .collect();
-    let lists: Vec<Vec<u32>> = near.iter().map(|m| flagged(m)).collect();
-    prof.mark("nbr masks+lists");
     let total: usize = lists.iter().map(|l| l.len()).sum();
     let samples = opts.pca_samples.min(total);
     if samples < 2 {
@@ -224,12 +221,10 @@ pub(crate) fn build_candidates<'a>(
             let v = unlinear_index([dim; 3], lists[nb][g - starts[nb]] as usize);
             layout.gather(feature_fine[nb], coarse[nb], v, out);
         });
-    prof.mark("pca samples");
     let pca = Pca::fit(&sample_feats, n, opts.pca_dims)?;
-    prof.mark("pca fit");
     let stride = pca.stride();
     let mut neighbours = Vec::with_capacity(lists.len());
-    for (nb, (list, near)) in lists.iter().zip(near).enumerate() {
+    for (nb, list) in lists.into_iter().enumerate() {
         let mut feats = vec![0.0f32; list.len() * stride];
         feats
             .par_chunks_mut(BLOCK * stride)
@@ -242,15 +237,13 @@ pub(crate) fn build_candidates<'a>(
                 }
                 pca.project(buf, out);
             });
-        prof.mark("nbr feats");
         let mut index = vec![0u32; dim * dim * dim];
         for (k, &i) in list.iter().enumerate() {
             index[i as usize] = k as u32 + 1;
         }
-        prof.mark("nbr index");
         neighbours.push(NeighbourCandidates {
             values: values[nb],
-            near,
+            near: list,
             index,
             feats,
         });
@@ -361,7 +354,7 @@ impl Search<'_, '_> {
                 (&mut best_all[..], &mut dist_all[..])
             };
             let worst = best.len() - 1;
-            if !c.near[vi] {
+            if c.index[vi] == 0 {
                 // The neighbour has no surface here: its far patch is a candidate.
                 let d = dist::<K>(q, &self.set.empty);
                 if d < best_d[worst] {

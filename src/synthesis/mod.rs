@@ -65,7 +65,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::conventions::{ISO_LEVEL, TRUNCATION};
 use crate::grid::{Grid, Pyramid};
-use grids::{flagged, near_surface, upsample2};
+use grids::{near_surface, union_sorted, upsample2};
 use matching::{Layout, Search, Window, build_candidates};
 
 /// The levels [`synthesize_level`] produces.
@@ -123,10 +123,16 @@ impl LevelOptions {
     fn validate(&self, dim: usize) -> Result<(), SynthesisError> {
         let bad = |m: String| Err(SynthesisError::InvalidOptions(format!("level {dim}: {m}")));
         if self.iterations > 8 {
-            return bad(format!("iterations must be at most 8, got {}", self.iterations));
+            return bad(format!(
+                "iterations must be at most 8, got {}",
+                self.iterations
+            ));
         }
         if self.patch_radius == 0 || self.patch_radius > 3 {
-            return bad(format!("patch_radius must be 1..=3, got {}", self.patch_radius));
+            return bad(format!(
+                "patch_radius must be 1..=3, got {}",
+                self.patch_radius
+            ));
         }
         if self.patch_stride == 0 || self.patch_stride > self.patch_radius {
             return bad(format!(
@@ -135,16 +141,28 @@ impl LevelOptions {
             ));
         }
         if self.coarse_radius > 2 {
-            return bad(format!("coarse_radius must be at most 2, got {}", self.coarse_radius));
+            return bad(format!(
+                "coarse_radius must be at most 2, got {}",
+                self.coarse_radius
+            ));
         }
         if self.window_radius > 4 {
-            return bad(format!("window_radius must be at most 4, got {}", self.window_radius));
+            return bad(format!(
+                "window_radius must be at most 4, got {}",
+                self.window_radius
+            ));
         }
         if self.matches == 0 || self.matches > MAX_MATCHES {
-            return bad(format!("matches must be 1..={MAX_MATCHES}, got {}", self.matches));
+            return bad(format!(
+                "matches must be 1..={MAX_MATCHES}, got {}",
+                self.matches
+            ));
         }
         if self.vote_radius > 2 {
-            return bad(format!("vote_radius must be at most 2, got {}", self.vote_radius));
+            return bad(format!(
+                "vote_radius must be at most 2, got {}",
+                self.vote_radius
+            ));
         }
         Ok(())
     }
@@ -271,7 +289,10 @@ impl SynthesisOptions {
             }
         }
         if !(self.band.is_finite() && self.band > 0.0 && self.band <= TRUNCATION) {
-            return bad(format!("band must be in (0, {TRUNCATION}], got {}", self.band));
+            return bad(format!(
+                "band must be in (0, {TRUNCATION}], got {}",
+                self.band
+            ));
         }
         if self.threads > 256 {
             return bad(format!("threads must be at most 256, got {}", self.threads));
@@ -362,7 +383,12 @@ pub fn synthesize_level(
         });
     }
     check_neighbours(neighbours)?;
-    let slots = level.matches * if opts.per_neighbour { neighbours.len() } else { 1 };
+    let slots = level.matches
+        * if opts.per_neighbour {
+            neighbours.len()
+        } else {
+            1
+        };
     if level.vote_radius > 0 && slots > MAX_VOTE_SLOTS {
         return Err(SynthesisError::InvalidOptions(format!(
             "level {dim}: voting keeps at most {MAX_VOTE_SLOTS} matches per voxel, got {slots}"
@@ -372,11 +398,13 @@ pub fn synthesize_level(
         .data()
         .iter()
         .enumerate()
-        .find(|(_, v)| !(**v >= 0.0))
+        .find(|(_, v)| v.is_nan() || **v < 0.0)
     {
         return Err(SynthesisError::InvalidDistance { index, value });
     }
-    in_pool(opts.threads, || Ok(run_level(previous, neighbours, dim, level, opts)))
+    in_pool(opts.threads, || {
+        Ok(run_level(previous, neighbours, dim, level, opts))
+    })
 }
 
 /// Both levels: 32³ → 64³ → 128³ from the coarse prediction `coarse32` (32³).
@@ -418,22 +446,7 @@ fn in_pool<R: Send>(
         .install(f)
 }
 
-
 type LevelResult = (Grid<f32>, LevelStats);
-
-/// Development timing (`SYNTH_PROFILE=1`), removed before merge.
-pub(crate) struct Prof(Option<std::cell::Cell<Instant>>);
-impl Prof {
-    pub(crate) fn new() -> Self {
-        Prof(std::env::var_os("SYNTH_PROFILE").map(|_| std::cell::Cell::new(Instant::now())))
-    }
-    pub(crate) fn mark(&self, what: &str) {
-        if let Some(c) = &self.0 {
-            eprintln!("  {what:<24} {:7.2} ms", c.get().elapsed().as_secs_f64() * 1e3);
-            c.set(Instant::now());
-        }
-    }
-}
 
 fn run_level(
     previous: &Grid<f32>,
@@ -443,7 +456,6 @@ fn run_level(
     opts: &SynthesisOptions,
 ) -> LevelResult {
     let start = Instant::now();
-    let prof = Prof::new();
     let coarse = dim / 2;
     let prev: Vec<f32> = previous.data().iter().map(|v| v.min(TRUNCATION)).collect();
     let init = upsample2(&prev, coarse, TRUNCATION);
@@ -462,7 +474,6 @@ fn run_level(
     if level.iterations == 0 {
         return finish(init.clone(), stats);
     }
-    prof.mark("upsample");
     let layout = Layout::new(dim, level, opts.coarse_weight);
     let window = Window::new(dim, level.window_radius, opts.position_weight);
     fn level_of<'p>(p: &&'p Pyramid, d: usize) -> &'p [f32] {
@@ -483,7 +494,6 @@ fn run_level(
             build_candidates(&refs, &nb_coarse, &nb_fine, &layout, level, opts)
         })
         .flatten();
-    prof.mark("candidates");
     let mut cur = init.clone();
     for pass in 0..level.iterations {
         let set = match (&blurred, &sharp) {
@@ -493,17 +503,14 @@ fn run_level(
             // No neighbour has any surface at this level: nothing to copy from.
             (None, None) => break,
         };
-        let mut mask = near_surface(&cur, dim, level.patch_radius, opts.band, ISO_LEVEL);
-        if opts.neighbour_band {
-            for c in &set.neighbours {
-                mask.par_iter_mut()
-                    .zip(&c.near)
-                    .for_each(|(a, &b)| *a |= b);
-            }
-        }
-        let ids = flagged(&mask);
-        drop(mask);
-        prof.mark("query mask");
+        let own = near_surface(&cur, dim, level.patch_radius, opts.band, ISO_LEVEL);
+        let ids = if opts.neighbour_band {
+            let mut lists: Vec<&[u32]> = vec![&own];
+            lists.extend(set.neighbours.iter().map(|c| c.near.as_slice()));
+            union_sorted(&lists)
+        } else {
+            own
+        };
         stats.active_voxels = ids.len();
         stats.iterations = pass + 1;
         let search = Search {
@@ -516,7 +523,6 @@ fn run_level(
             vote_radius: level.vote_radius,
         };
         let values = search.run(&ids, &cur, &prev);
-        prof.mark("search");
         let mut changed = 0usize;
         for (&i, &v) in ids.iter().zip(&values) {
             if cur[i as usize] != v {
@@ -528,7 +534,5 @@ fn run_level(
             break;
         }
     }
-    let r = finish(cur, stats);
-    prof.mark("finish");
-    r
+    finish(cur, stats)
 }

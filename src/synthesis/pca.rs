@@ -55,7 +55,10 @@ impl Pca {
                 .then(a.cmp(&b))
         });
         let total: f64 = eig.eigenvalues.iter().map(|v| v.max(0.0)).sum();
-        let kept: f64 = order[..k].iter().map(|&i| eig.eigenvalues[i].max(0.0)).sum();
+        let kept: f64 = order[..k]
+            .iter()
+            .map(|&i| eig.eigenvalues[i].max(0.0))
+            .sum();
         let stride = k.div_ceil(4) * 4;
         let mut basis = DMatrix::<f32>::zeros(stride, n);
         for (row, &i) in order[..k].iter().enumerate() {
@@ -77,7 +80,11 @@ impl Pca {
             stride,
             basis,
             offset,
-            explained: if total > 0.0 { (kept / total) as f32 } else { 1.0 },
+            explained: if total > 0.0 {
+                (kept / total) as f32
+            } else {
+                1.0
+            },
         })
     }
 
