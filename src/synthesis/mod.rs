@@ -1,0 +1,538 @@
+//! Multi-resolution shape synthesis (paper §7, `DESIGN.md` §5): the coarse 32³ DF the
+//! 3D-EPN predicts is refined to 64³ and then 128³ by copying distances from the
+//! retrieved database shapes (their [`Pyramid`]s).
+//!
+//! # Algorithm (one level, `dim` = 64 or 128)
+//!
+//! 1. Initialise the level by upsampling the previous estimate (`dim / 2`) trilinearly
+//!    (distances doubled into this level's voxel units, clamped at [`TRUNCATION`]).
+//! 2. Select the voxels near the surface: their `(2·patch_radius + 1)³` neighbourhood
+//!    holds a value below [`SynthesisOptions::band`] and one at or above [`ISO_LEVEL`]
+//!    (with `band = ISO_LEVEL`: the paper's "the neighbourhood touches the
+//!    isosurface"). With [`SynthesisOptions::neighbour_band`], the voxels near the
+//!    surface of any neighbour (at the same position: the shapes share one object
+//!    frame) are synthesized too, so that structure the estimate misses can come in.
+//! 3. The feature of a voxel is its patch at this level
+//!    ([`LevelOptions::patch_radius`]) plus the patch around its parent at the level
+//!    below ([`LevelOptions::coarse_radius`], weighted by
+//!    [`SynthesisOptions::coarse_weight`]). The same features are computed for the
+//!    near-surface voxels of every neighbour; a PCA fitted on an even sample of them
+//!    projects all features to [`SynthesisOptions::pca_dims`] dimensions.
+//! 4. The shapes are aligned, so the matches of a voxel are searched in a window of
+//!    [`LevelOptions::window_radius`] voxels around the same position in each
+//!    neighbour, by `‖feature distance‖² + position_weight · ‖offset‖²`. Where a
+//!    neighbour has no surface at the voxel's position, its flat "far" patch is a
+//!    candidate too (with that neighbour's distance there as value), so surface can
+//!    also be removed.
+//! 5. The voxel's new value is the mean of the distances of its
+//!    [`LevelOptions::matches`] best matches — kept per neighbour with
+//!    [`SynthesisOptions::per_neighbour`] — and of its current value, weighted
+//!    [`SynthesisOptions::estimate_weight`]. With [`LevelOptions::vote_radius`] > 0,
+//!    each match copies its whole patch and the voxel averages everything the matches
+//!    of the voxels around it propose (texture-optimisation style voting).
+//! 6. Steps 2–5 repeat [`LevelOptions::iterations`] times.
+//!
+//! [`SynthesisOptions::paper`] is the paper's choice: one best match over all
+//! neighbours copied as is, 5³ + 3³ features, the estimate's own band only, two passes.
+//! `Default` is what measured best on the validation harness
+//! (`cargo bench --bench synthesis`; see the README of the bench output in the module
+//! docs below): the paper's choice makes the ℓ1 error at 128³ *worse* than merely
+//! upsampling the EPN prediction (+8%), because the EPN's surfaces are off by about two
+//! 128³ voxels — a sharp copy at the wrong place costs more than the blurry upsampling
+//! does at the 3-voxel truncation. Averaging several matches per neighbour with the
+//! estimate, over the union of the estimate's and the neighbours' bands, fuses the
+//! priors' geometry with the prediction and lowers the ℓ1 error by about 15%.
+//!
+//! With [`SynthesisOptions::blurred_passes`] = n, the first n passes compare the
+//! query's (upsampled, hence smooth) patches with the neighbours' *upsampled coarse*
+//! levels rather than with their sharp fine levels, and copy the sharp fine value of
+//! the match (an image analogy: like is compared with like).
+//!
+//! Every output value is a mean of neighbour distances and of the upsampled estimate,
+//! so it stays in `[0, TRUNCATION]`. The result does not depend on the number of
+//! threads: every voxel is computed independently and reductions run in a fixed order.
+
+mod grids;
+mod matching;
+mod pca;
+#[cfg(test)]
+mod tests;
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::conventions::{ISO_LEVEL, TRUNCATION};
+use crate::grid::{Grid, Pyramid};
+use grids::{near_surface, union_sorted, upsample2};
+use matching::{Layout, Search, Window, build_candidates};
+
+/// The levels [`synthesize_level`] produces.
+pub const SYNTHESIS_LEVELS: [usize; 2] = [64, 128];
+/// Largest number of PCA dimensions.
+pub const MAX_PCA_DIMS: usize = 32;
+/// Largest number of neighbour shapes.
+pub const MAX_NEIGHBOURS: usize = 16;
+/// Largest number of matches kept per voxel (over all neighbours, or per neighbour).
+pub const MAX_MATCHES: usize = 16;
+
+/// Largest number of matches kept per voxel when voting.
+pub const MAX_VOTE_SLOTS: usize = 64;
+
+/// Options of one synthesis level.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LevelOptions {
+    /// Synthesis passes (0: the level is the upsampled previous estimate).
+    pub iterations: usize,
+    /// Radius of the patch at this level (1: a 3³ patch, 2: the paper's 5³). Also the
+    /// radius of the near-surface test.
+    pub patch_radius: usize,
+    /// Step between the patch samples (1: every voxel of the patch; 2: every other voxel,
+    /// a cheaper feature over the same extent).
+    pub patch_stride: usize,
+    /// Radius of the patch at the level below (1: the paper's 3³ patch).
+    pub coarse_radius: usize,
+    /// Radius (Chebyshev, voxels of this level) of the search window around the same
+    /// position in each neighbour (0: that voxel only).
+    pub window_radius: usize,
+    /// Matches kept per voxel (per neighbour with
+    /// [`SynthesisOptions::per_neighbour`]); their distances are averaged.
+    pub matches: usize,
+    /// 0: a voxel combines its own matches. r > 0: each match copies its patch, and a
+    /// voxel combines what the matches of the synthesized voxels within `r` propose.
+    pub vote_radius: usize,
+}
+
+impl Default for LevelOptions {
+    fn default() -> Self {
+        LevelOptions {
+            iterations: 1,
+            patch_radius: 1,
+            patch_stride: 1,
+            coarse_radius: 1,
+            window_radius: 1,
+            matches: 4,
+            vote_radius: 0,
+        }
+    }
+}
+
+impl LevelOptions {
+    fn validate(&self, dim: usize) -> Result<(), SynthesisError> {
+        let bad = |m: String| Err(SynthesisError::InvalidOptions(format!("level {dim}: {m}")));
+        if self.iterations > 8 {
+            return bad(format!(
+                "iterations must be at most 8, got {}",
+                self.iterations
+            ));
+        }
+        if self.patch_radius == 0 || self.patch_radius > 3 {
+            return bad(format!(
+                "patch_radius must be 1..=3, got {}",
+                self.patch_radius
+            ));
+        }
+        if self.patch_stride == 0 || self.patch_stride > self.patch_radius {
+            return bad(format!(
+                "patch_stride must be 1..=patch_radius, got {}",
+                self.patch_stride
+            ));
+        }
+        if self.coarse_radius > 2 {
+            return bad(format!(
+                "coarse_radius must be at most 2, got {}",
+                self.coarse_radius
+            ));
+        }
+        if self.window_radius > 4 {
+            return bad(format!(
+                "window_radius must be at most 4, got {}",
+                self.window_radius
+            ));
+        }
+        if self.matches == 0 || self.matches > MAX_MATCHES {
+            return bad(format!(
+                "matches must be 1..={MAX_MATCHES}, got {}",
+                self.matches
+            ));
+        }
+        if self.vote_radius > 2 {
+            return bad(format!(
+                "vote_radius must be at most 2, got {}",
+                self.vote_radius
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Options of the synthesis. `Default` is the configuration measured best on the
+/// validation harness (`cargo bench --bench synthesis`); [`SynthesisOptions::paper`]
+/// is the paper's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SynthesisOptions {
+    /// The 32³ → 64³ level.
+    pub level64: LevelOptions,
+    /// The 64³ → 128³ level.
+    pub level128: LevelOptions,
+    /// Dimensions kept by the PCA (1..=[`MAX_PCA_DIMS`]).
+    pub pca_dims: usize,
+    /// Neighbour features the PCA is fitted on (evenly spaced over all near-surface
+    /// neighbour voxels).
+    pub pca_samples: usize,
+    /// Weight of the coarse patch's values in the feature (0: no coarse patch).
+    pub coarse_weight: f32,
+    /// Weight of the squared offset (voxels of the level) added to the squared feature
+    /// distance of a candidate.
+    pub position_weight: f32,
+    /// Near-surface test: a voxel is synthesized when its neighbourhood holds a value
+    /// below `band` and one at or above [`ISO_LEVEL`]. `band = ISO_LEVEL` is the paper's
+    /// test; larger values widen the band outwards.
+    pub band: f32,
+    /// Also synthesize the voxels near the surface of any neighbour.
+    pub neighbour_band: bool,
+    /// Keep [`LevelOptions::matches`] matches per neighbour (rather than over all
+    /// neighbours), so that every neighbour has its say.
+    pub per_neighbour: bool,
+    /// Weight of a voxel's current value in the mean with its matches' distances (each
+    /// match weighs 1; 0: the matches alone decide, as in the paper).
+    pub estimate_weight: f32,
+    /// Passes (from the first) that compare the query with the neighbours' upsampled
+    /// coarse levels instead of their fine levels (see the module docs).
+    pub blurred_passes: usize,
+    /// Worker threads; 0 runs in the caller's rayon pool.
+    pub threads: usize,
+}
+
+impl Default for SynthesisOptions {
+    fn default() -> Self {
+        SynthesisOptions {
+            level64: LevelOptions::default(),
+            level128: LevelOptions::default(),
+            pca_dims: 8,
+            pca_samples: 2048,
+            coarse_weight: 1.0,
+            position_weight: 0.5,
+            band: ISO_LEVEL,
+            neighbour_band: true,
+            per_neighbour: true,
+            estimate_weight: 2.0,
+            blurred_passes: 0,
+            threads: 0,
+        }
+    }
+}
+
+impl SynthesisOptions {
+    /// The paper's synthesis (§7): 5³ + 3³ features, the single most similar neighbour
+    /// voxel's distance copied as is, only near the estimate's own surface, two passes
+    /// per level (a window of 2 voxels stands in for the global search).
+    pub fn paper() -> Self {
+        let level = LevelOptions {
+            iterations: 2,
+            patch_radius: 2,
+            patch_stride: 1,
+            coarse_radius: 1,
+            window_radius: 2,
+            matches: 1,
+            vote_radius: 0,
+        };
+        SynthesisOptions {
+            level64: level.clone(),
+            level128: level,
+            pca_dims: 12,
+            neighbour_band: false,
+            per_neighbour: false,
+            estimate_weight: 0.0,
+            ..Self::default()
+        }
+    }
+
+    /// The options of level `dim` (64 or 128).
+    pub fn level(&self, dim: usize) -> Option<&LevelOptions> {
+        match dim {
+            64 => Some(&self.level64),
+            128 => Some(&self.level128),
+            _ => None,
+        }
+    }
+
+    /// Checks every option.
+    pub fn validate(&self) -> Result<(), SynthesisError> {
+        self.level64.validate(64)?;
+        self.level128.validate(128)?;
+        let bad = |m: String| Err(SynthesisError::InvalidOptions(m));
+        if self.pca_dims == 0 || self.pca_dims > MAX_PCA_DIMS {
+            return bad(format!(
+                "pca_dims must be 1..={MAX_PCA_DIMS}, got {}",
+                self.pca_dims
+            ));
+        }
+        let min_samples = 2 * self.pca_dims.max(16);
+        if self.pca_samples < min_samples || self.pca_samples > 1 << 20 {
+            return bad(format!(
+                "pca_samples must be {min_samples}..={}, got {}",
+                1 << 20,
+                self.pca_samples
+            ));
+        }
+        for (name, v) in [
+            ("coarse_weight", self.coarse_weight),
+            ("position_weight", self.position_weight),
+            ("estimate_weight", self.estimate_weight),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(format!("{name} must be finite and >= 0, got {v}"));
+            }
+        }
+        if !(self.band.is_finite() && self.band > 0.0 && self.band <= TRUNCATION) {
+            return bad(format!(
+                "band must be in (0, {TRUNCATION}], got {}",
+                self.band
+            ));
+        }
+        if self.threads > 256 {
+            return bad(format!("threads must be at most 256, got {}", self.threads));
+        }
+        Ok(())
+    }
+}
+
+/// What one level did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LevelStats {
+    /// Voxels per side of the level.
+    pub dim: usize,
+    /// Voxels synthesized in the last pass (near the surface).
+    pub active_voxels: usize,
+    /// Voxels whose final value differs from the upsampled initialisation.
+    pub changed_voxels: usize,
+    /// Passes run (fewer than asked when a pass changed nothing).
+    pub iterations: usize,
+    /// Wall time of the level, milliseconds.
+    pub millis: f64,
+}
+
+/// The synthesized levels.
+#[derive(Debug, Clone)]
+pub struct Synthesis {
+    /// The DF at 64³ (64³ voxel units).
+    pub df64: Grid<f32>,
+    /// The DF at 128³ (128³ voxel units): the one to mesh.
+    pub df128: Grid<f32>,
+    /// Per level, coarse to fine.
+    pub stats: Vec<LevelStats>,
+}
+
+/// Why a synthesis could not run.
+#[derive(thiserror::Error, Debug)]
+pub enum SynthesisError {
+    /// The requested level is not 64 or 128.
+    #[error("synthesis level must be 64 or 128, got {0}")]
+    Level(usize),
+    /// The previous estimate does not have half the level's resolution.
+    #[error("the previous estimate has dims {got:?}, expected {expected}³")]
+    PreviousDims {
+        /// Dims of the grid passed.
+        got: [usize; 3],
+        /// Voxels per side expected.
+        expected: usize,
+    },
+    /// No neighbour shapes were given.
+    #[error("synthesis needs at least one neighbour shape")]
+    NoNeighbours,
+    /// More than [`MAX_NEIGHBOURS`] neighbours.
+    #[error("synthesis takes at most {MAX_NEIGHBOURS} neighbour shapes, got {0}")]
+    TooManyNeighbours(usize),
+    /// The previous estimate holds a NaN or a negative distance.
+    #[error("the previous estimate has an invalid distance {value} at voxel {index}")]
+    InvalidDistance {
+        /// Linear index of the voxel.
+        index: usize,
+        /// The value.
+        value: f32,
+    },
+    /// An option is out of range.
+    #[error("invalid synthesis options: {0}")]
+    InvalidOptions(String),
+    /// The worker pool could not be built.
+    #[error("cannot build the synthesis thread pool: {0}")]
+    ThreadPool(String),
+}
+
+/// Synthesizes one level: `previous` is the current estimate at `dim / 2` (the EPN
+/// output for 64, the synthesized 64³ for 128; distances above the truncation are
+/// clamped), `neighbours` give their pyramids; returns the DF at `dim` (64 or 128) and
+/// what the level did.
+pub fn synthesize_level(
+    previous: &Grid<f32>,
+    neighbours: &[&Pyramid],
+    dim: usize,
+    opts: &SynthesisOptions,
+) -> Result<(Grid<f32>, LevelStats), SynthesisError> {
+    opts.validate()?;
+    let level = opts.level(dim).ok_or(SynthesisError::Level(dim))?;
+    let coarse = dim / 2;
+    if previous.dims() != [coarse; 3] {
+        return Err(SynthesisError::PreviousDims {
+            got: previous.dims(),
+            expected: coarse,
+        });
+    }
+    check_neighbours(neighbours)?;
+    let slots = level.matches
+        * if opts.per_neighbour {
+            neighbours.len()
+        } else {
+            1
+        };
+    if level.vote_radius > 0 && slots > MAX_VOTE_SLOTS {
+        return Err(SynthesisError::InvalidOptions(format!(
+            "level {dim}: voting keeps at most {MAX_VOTE_SLOTS} matches per voxel, got {slots}"
+        )));
+    }
+    if let Some((index, &value)) = previous
+        .data()
+        .iter()
+        .enumerate()
+        .find(|(_, v)| v.is_nan() || **v < 0.0)
+    {
+        return Err(SynthesisError::InvalidDistance { index, value });
+    }
+    in_pool(opts.threads, || {
+        Ok(run_level(previous, neighbours, dim, level, opts))
+    })
+}
+
+/// Both levels: 32³ → 64³ → 128³ from the coarse prediction `coarse32` (32³).
+pub fn synthesize(
+    coarse32: &Grid<f32>,
+    neighbours: &[&Pyramid],
+    opts: &SynthesisOptions,
+) -> Result<Synthesis, SynthesisError> {
+    let (df64, s64) = synthesize_level(coarse32, neighbours, 64, opts)?;
+    let (df128, s128) = synthesize_level(&df64, neighbours, 128, opts)?;
+    Ok(Synthesis {
+        df64,
+        df128,
+        stats: vec![s64, s128],
+    })
+}
+
+fn check_neighbours(neighbours: &[&Pyramid]) -> Result<(), SynthesisError> {
+    if neighbours.is_empty() {
+        return Err(SynthesisError::NoNeighbours);
+    }
+    if neighbours.len() > MAX_NEIGHBOURS {
+        return Err(SynthesisError::TooManyNeighbours(neighbours.len()));
+    }
+    Ok(())
+}
+
+fn in_pool<R: Send>(
+    threads: usize,
+    f: impl FnOnce() -> Result<R, SynthesisError> + Send,
+) -> Result<R, SynthesisError> {
+    if threads == 0 {
+        return f();
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| SynthesisError::ThreadPool(e.to_string()))?
+        .install(f)
+}
+
+type LevelResult = (Grid<f32>, LevelStats);
+
+fn run_level(
+    previous: &Grid<f32>,
+    neighbours: &[&Pyramid],
+    dim: usize,
+    level: &LevelOptions,
+    opts: &SynthesisOptions,
+) -> LevelResult {
+    let start = Instant::now();
+    let coarse = dim / 2;
+    let prev: Vec<f32> = previous.data().iter().map(|v| v.min(TRUNCATION)).collect();
+    let init = upsample2(&prev, coarse, TRUNCATION);
+    let mut stats = LevelStats {
+        dim,
+        active_voxels: 0,
+        changed_voxels: 0,
+        iterations: 0,
+        millis: 0.0,
+    };
+    let finish = |data: Vec<f32>, mut stats: LevelStats| {
+        stats.changed_voxels = data.par_iter().zip(&init).filter(|(a, b)| a != b).count();
+        stats.millis = start.elapsed().as_secs_f64() * 1e3;
+        (Grid::from_vec([dim; 3], data).expect("dim³ values"), stats)
+    };
+    if level.iterations == 0 {
+        return finish(init.clone(), stats);
+    }
+    let layout = Layout::new(dim, level, opts.coarse_weight);
+    let window = Window::new(dim, level.window_radius, opts.position_weight);
+    fn level_of<'p>(p: &&'p Pyramid, d: usize) -> &'p [f32] {
+        p.level(d).expect("a pyramid holds every level").data()
+    }
+    let nb_fine: Vec<&[f32]> = neighbours.iter().map(|p| level_of(p, dim)).collect();
+    let nb_coarse: Vec<&[f32]> = neighbours.iter().map(|p| level_of(p, coarse)).collect();
+    let sharp = (level.iterations > opts.blurred_passes)
+        .then(|| build_candidates(&nb_fine, &nb_coarse, &nb_fine, &layout, level, opts))
+        .flatten();
+    let blurred = (opts.blurred_passes > 0)
+        .then(|| {
+            let up: Vec<Vec<f32>> = nb_coarse
+                .iter()
+                .map(|g| upsample2(g, coarse, TRUNCATION))
+                .collect();
+            let refs: Vec<&[f32]> = up.iter().map(|v| v.as_slice()).collect();
+            build_candidates(&refs, &nb_coarse, &nb_fine, &layout, level, opts)
+        })
+        .flatten();
+    let mut cur = init.clone();
+    for pass in 0..level.iterations {
+        let set = match (&blurred, &sharp) {
+            (Some(b), _) if pass < opts.blurred_passes => b,
+            (_, Some(s)) => s,
+            (Some(b), None) => b,
+            // No neighbour has any surface at this level: nothing to copy from.
+            (None, None) => break,
+        };
+        let own = near_surface(&cur, dim, level.patch_radius, opts.band, ISO_LEVEL);
+        let ids = if opts.neighbour_band {
+            let mut lists: Vec<&[u32]> = vec![&own];
+            lists.extend(set.neighbours.iter().map(|c| c.near.as_slice()));
+            union_sorted(&lists)
+        } else {
+            own
+        };
+        stats.active_voxels = ids.len();
+        stats.iterations = pass + 1;
+        let search = Search {
+            set,
+            layout: &layout,
+            window: &window,
+            matches: level.matches,
+            per_neighbour: opts.per_neighbour,
+            estimate_weight: opts.estimate_weight,
+            vote_radius: level.vote_radius,
+        };
+        let values = search.run(&ids, &cur, &prev);
+        let mut changed = 0usize;
+        for (&i, &v) in ids.iter().zip(&values) {
+            if cur[i as usize] != v {
+                cur[i as usize] = v;
+                changed += 1;
+            }
+        }
+        if changed == 0 {
+            break;
+        }
+    }
+    finish(cur, stats)
+}
