@@ -30,6 +30,22 @@ pub const OBJECT_EXTENT: f32 = COARSE_DIM as f32 - 2.0 * MARGIN_VOXELS;
 pub const FRAME_SIZE: f32 = COARSE_DIM as f32;
 /// Isosurface level at which meshes are extracted from a DF, in voxels.
 pub const ISO_LEVEL: f32 = 1.0;
+
+/// The isosurface level (voxels of that level) at which the service meshes a completed
+/// DF of `dim` voxels per side: [`ISO_LEVEL`] at 32³, 1.5 at 64³ and 2 at 128³.
+///
+/// A synthesized fine level starts from the trilinear upsampling of the coarser one,
+/// which over-estimates distances near the surface (the DF's kink is interpolated
+/// away), and the synthesis keeps part of that estimate; its 1-voxel shell is broken
+/// up at 128³ while the 2-voxel shell (half a 32³ voxel) is closed and carries the
+/// synthesized detail. The ℓ1 metric does not depend on this choice, only the mesh.
+pub fn mesh_iso_level(dim: usize) -> f32 {
+    match dim {
+        0..=32 => ISO_LEVEL,
+        33..=64 => 1.5,
+        _ => 2.0,
+    }
+}
 /// A TSDF voxel is *known* when `sdf > KNOWN_THRESHOLD` (observed free space or
 /// surface); anything at or below is unknown (never observed, or behind a surface).
 pub const KNOWN_THRESHOLD: f32 = -1.0;

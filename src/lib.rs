@@ -6,6 +6,7 @@
 pub mod conventions;
 pub mod database;
 pub mod datagen;
+pub mod eval;
 pub mod dataset;
 pub mod geometry;
 pub mod grid;

@@ -14,10 +14,12 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::conventions::{CLASSES, COARSE_DIM, ISO_LEVEL, LEVELS, ObjectFrame, TRUNCATION};
-use crate::grid::Grid;
+use crate::database::{Database, DatabaseError};
+use crate::grid::{Grid, Pyramid};
 use crate::mesh::Mesh;
 use crate::mesh::isosurface::marching_cubes_in_frame;
 use crate::model::{ClassifierModel, EpnModel, ModelError, compose_prediction};
+use crate::synthesis::{SynthesisError, SynthesisOptions, synthesize_level};
 
 /// File names of the models inside a models directory.
 pub const CLASSIFIER_FILE: &str = "classifier.onnx";
@@ -34,6 +36,12 @@ pub enum PipelineError {
     /// A model failed to load or run.
     #[error("model: {0}")]
     Model(#[from] ModelError),
+    /// The shape database failed to open or read.
+    #[error("database: {0}")]
+    Database(#[from] DatabaseError),
+    /// The synthesis failed.
+    #[error("synthesis: {0}")]
+    Synthesis(#[from] SynthesisError),
     /// Anything else that went wrong inside the pipeline.
     #[error("{0}")]
     Internal(String),
@@ -268,7 +276,7 @@ pub struct ModelInfo {
 pub struct CompleterConfig {
     /// Directory holding `classifier.onnx` and `epn.onnx`.
     pub models_dir: PathBuf,
-    /// Directory of the shape database.
+    /// Directory of the shape database (`database.json` + `database.bin`).
     pub database_dir: PathBuf,
 }
 
@@ -278,6 +286,8 @@ pub struct Completer {
     epn: EpnModel,
     classes: Vec<String>,
     info: ModelInfo,
+    database: Option<Database>,
+    synthesis: SynthesisOptions,
 }
 
 impl std::fmt::Debug for Completer {
@@ -300,15 +310,27 @@ fn model_path(dir: &Path, file: &str) -> Result<PathBuf, PipelineError> {
 }
 
 impl Completer {
-    /// Loads the models (and opens the database) named by `config`.
+    /// Loads the models and opens the database named by `config`. The database must
+    /// have been built with this classifier (its embeddings are the retrieval keys).
     pub fn open(config: &CompleterConfig) -> Result<Self, PipelineError> {
-        let classifier = ClassifierModel::load(model_path(&config.models_dir, CLASSIFIER_FILE)?)?;
+        let classifier_path = model_path(&config.models_dir, CLASSIFIER_FILE)?;
+        let classifier = ClassifierModel::load(&classifier_path)?;
         let epn = EpnModel::load(model_path(&config.models_dir, EPN_FILE)?)?;
-        Self::from_models(classifier, epn)
+        let database = Database::open(&config.database_dir)?;
+        let fingerprint = crate::database::fingerprint_file(&classifier_path).map_err(|e| {
+            PipelineError::Internal(format!("reading {}: {e}", classifier_path.display()))
+        })?;
+        database.check_classifier(fingerprint)?;
+        Self::from_parts(classifier, epn, Some(database))
     }
 
-    /// A completer over already loaded models.
-    pub fn from_models(classifier: ClassifierModel, epn: EpnModel) -> Result<Self, PipelineError> {
+    /// A completer over already loaded models, with or without a database (without
+    /// one, only resolution 32 is available and no neighbours are retrieved).
+    pub fn from_parts(
+        classifier: ClassifierModel,
+        epn: EpnModel,
+        database: Option<Database>,
+    ) -> Result<Self, PipelineError> {
         let classes: Vec<String> = match classifier.classes() {
             Some(c) => c.to_vec(),
             None => CLASSES.iter().map(|s| s.to_string()).collect(),
@@ -327,11 +349,26 @@ impl Completer {
                 classes.len()
             )));
         }
+        if let Some(db) = &database
+            && db.info().embedding_dim != classifier.embedding_dim()
+        {
+            return Err(PipelineError::Internal(format!(
+                "the database holds {}-d embeddings but the classifier makes {}-d ones",
+                db.info().embedding_dim,
+                classifier.embedding_dim()
+            )));
+        }
+        let mut epn_meta = epn.metadata().clone();
+        epn_meta.retain(|k, _| !k.is_empty());
         let info = ModelInfo {
             classes: classes.clone(),
-            resolutions: LEVELS.to_vec(),
-            database_shapes: 0,
-            epn: epn.metadata().clone(),
+            resolutions: if database.is_some() {
+                LEVELS.to_vec()
+            } else {
+                vec![COARSE_DIM]
+            },
+            database_shapes: database.as_ref().map_or(0, |d| d.len()),
+            epn: epn_meta,
             classifier: classifier.metadata().clone(),
         };
         Ok(Self {
@@ -339,7 +376,26 @@ impl Completer {
             epn,
             classes,
             info,
+            database,
+            synthesis: SynthesisOptions::default(),
         })
+    }
+
+    /// Replaces the synthesis options (default: the measured best).
+    pub fn with_synthesis_options(mut self, opts: SynthesisOptions) -> Result<Self, PipelineError> {
+        opts.validate()?;
+        self.synthesis = opts;
+        Ok(self)
+    }
+
+    /// The synthesis options in use.
+    pub fn synthesis_options(&self) -> &SynthesisOptions {
+        &self.synthesis
+    }
+
+    /// The shape database, if any.
+    pub fn database(&self) -> Option<&Database> {
+        self.database.as_ref()
     }
 
     /// What this completer runs with.
@@ -361,6 +417,93 @@ impl Completer {
         self.complete_with_progress(scan, opts, &mut |_| {})
     }
 
+    /// Stage 1: class probabilities and embedding of a partial scan.
+    pub fn classify(&self, sdf: &Grid<f32>) -> Result<(Vec<f32>, Vec<f32>), PipelineError> {
+        Ok(self.classifier.classify(sdf, false)?)
+    }
+
+    /// Stage 2: the coarse complete DF at 32³ — the EPN's prediction in unknown voxels,
+    /// the input's distances in observed ones.
+    pub fn predict(&self, sdf: &Grid<f32>, class_probs: &[f32]) -> Result<Grid<f32>, PipelineError> {
+        let probs: &[f32] = if self.epn.class_inputs() > 0 {
+            class_probs
+        } else {
+            &[]
+        };
+        let raw = self.epn.predict(sdf, probs)?;
+        Ok(compose_prediction(sdf, &raw)?)
+    }
+
+    /// The retrieval key of a complete 32³ DF: the classifier's embedding of it.
+    pub fn embed_complete(&self, df: &Grid<f32>) -> Result<Vec<f32>, PipelineError> {
+        Ok(self.classifier.classify(df, true)?.1)
+    }
+
+    /// Stage 3: the `k` database shapes nearest to an embedding (meshes not filled in).
+    pub fn retrieve(&self, embedding: &[f32], k: usize) -> Result<Vec<Neighbour>, PipelineError> {
+        let db = self.require_database()?;
+        let hits = db.nearest(embedding, k)?;
+        hits.into_iter()
+            .map(|h| {
+                let e = db.entry(h.index).ok_or_else(|| {
+                    PipelineError::Internal(format!("database hit {} out of range", h.index))
+                })?;
+                Ok(Neighbour {
+                    index: h.index,
+                    id: e.id.clone(),
+                    class: e.class.clone(),
+                    distance: h.distance,
+                    mesh: None,
+                })
+            })
+            .collect()
+    }
+
+    /// Stages 4–5: synthesis of `coarse` (32³) up to `resolution` (32 returns it as it
+    /// is) with the neighbours' pyramids; returns the DF and the per-level timings.
+    pub fn synthesize(
+        &self,
+        coarse: &Grid<f32>,
+        neighbours: &[Neighbour],
+        resolution: usize,
+    ) -> Result<(Grid<f32>, Vec<StageTiming>), PipelineError> {
+        let mut timings = Vec::new();
+        if resolution == COARSE_DIM {
+            return Ok((coarse.clone(), timings));
+        }
+        let db = self.require_database()?;
+        let t0 = Instant::now();
+        let pyramids: Vec<Pyramid> = neighbours
+            .iter()
+            .map(|n| db.pyramid(n.index))
+            .collect::<Result<_, _>>()?;
+        let refs: Vec<&Pyramid> = pyramids.iter().collect();
+        let load_ms = t0.elapsed().as_secs_f64() * 1e3;
+        let mut current = coarse.clone();
+        for (dim, stage) in [(64, Stage::Synthesize64), (128, Stage::Synthesize128)] {
+            if dim > resolution {
+                break;
+            }
+            let t0 = Instant::now();
+            let (next, _stats) = synthesize_level(&current, &refs, dim, &self.synthesis)?;
+            current = next;
+            let mut ms = t0.elapsed().as_secs_f64() * 1e3;
+            if dim == 64 {
+                ms += load_ms;
+            }
+            timings.push(StageTiming { stage, millis: ms });
+        }
+        Ok((current, timings))
+    }
+
+    fn require_database(&self) -> Result<&Database, PipelineError> {
+        self.database.as_ref().ok_or_else(|| {
+            PipelineError::InvalidInput(
+                "resolution: this completer has no shape database; only 32 is available".into(),
+            )
+        })
+    }
+
     /// Completes a scan, calling `progress` after each stage with its timing.
     pub fn complete_with_progress(
         &self,
@@ -369,47 +512,61 @@ impl Completer {
         progress: &mut dyn FnMut(&StageTiming),
     ) -> Result<Completion, PipelineError> {
         opts.validate()?;
+        if opts.resolution > COARSE_DIM {
+            self.require_database()?;
+        }
         let mut timings = Vec::with_capacity(Stage::ALL.len());
-        let mut done = |stage: Stage, t0: Instant, timings: &mut Vec<StageTiming>| {
-            let t = StageTiming {
-                stage,
-                millis: t0.elapsed().as_secs_f64() * 1e3,
-            };
+        let mut done = |t: StageTiming, timings: &mut Vec<StageTiming>| {
             progress(&t);
             timings.push(t);
         };
+        let since = |stage: Stage, t0: Instant| StageTiming {
+            stage,
+            millis: t0.elapsed().as_secs_f64() * 1e3,
+        };
 
         let t0 = Instant::now();
-        let (probs, _partial_embedding) = self.classifier.classify(scan.sdf(), false)?;
-        done(Stage::Classify, t0, &mut timings);
+        let (probs, _partial_embedding) = self.classify(scan.sdf())?;
+        done(since(Stage::Classify, t0), &mut timings);
 
         let t0 = Instant::now();
-        let epn_probs: &[f32] = if self.epn.class_inputs() > 0 {
-            &probs
-        } else {
-            &[]
-        };
-        let raw = self.epn.predict(scan.sdf(), epn_probs)?;
-        let coarse_df = compose_prediction(scan.sdf(), &raw)?;
-        done(Stage::Predict, t0, &mut timings);
+        let coarse_df = self.predict(scan.sdf(), &probs)?;
+        done(since(Stage::Predict, t0), &mut timings);
 
-        let df = if opts.resolution == COARSE_DIM {
-            coarse_df.clone()
-        } else {
-            let d = opts.resolution;
-            coarse_df.resample_distance([d, d, d], TRUNCATION)
-        };
+        let mut neighbours = Vec::new();
+        if self.database.is_some() {
+            let t0 = Instant::now();
+            let key = self.embed_complete(&coarse_df)?;
+            neighbours = self.retrieve(&key, opts.k)?;
+            done(since(Stage::Retrieve, t0), &mut timings);
+        }
+
+        let (df, synth_timings) = self.synthesize(&coarse_df, &neighbours, opts.resolution)?;
+        for t in synth_timings {
+            done(t, &mut timings);
+        }
 
         let t0 = Instant::now();
         let frame = scan.frame().copied();
-        let mesh = to_frame(marching_cubes_in_frame(&df, ISO_LEVEL), frame.as_ref());
+        let mesh = to_frame(
+            marching_cubes_in_frame(&df, crate::conventions::mesh_iso_level(opts.resolution)),
+            frame.as_ref(),
+        );
         let coarse_mesh = opts
             .include_coarse
             .then(|| to_frame(marching_cubes_in_frame(&coarse_df, ISO_LEVEL), frame.as_ref()));
         let input_mesh = opts
             .include_input
             .then(|| to_frame(observed_surface(scan.sdf()), frame.as_ref()));
-        done(Stage::Mesh, t0, &mut timings);
+        if opts.include_neighbours
+            && let Some(db) = &self.database
+        {
+            for n in &mut neighbours {
+                let g = db.level(n.index, opts.resolution)?;
+                n.mesh = Some(to_frame(marching_cubes_in_frame(&g, ISO_LEVEL), frame.as_ref()));
+            }
+        }
+        done(since(Stage::Mesh, t0), &mut timings);
 
         let best = crate::metrics::argmax(&probs).unwrap_or(0);
         Ok(Completion {
@@ -421,7 +578,7 @@ impl Completer {
             input_mesh,
             class_probabilities: self.classes.iter().cloned().zip(probs.iter().copied()).collect(),
             class: self.classes[best].clone(),
-            neighbours: Vec::new(),
+            neighbours,
             timings,
         })
     }
@@ -454,12 +611,36 @@ fn to_frame(mut mesh: Mesh, frame: Option<&ObjectFrame>) -> Mesh {
 mod tests {
     use super::*;
 
+    fn models() -> (ClassifierModel, EpnModel) {
+        let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"));
+        (
+            ClassifierModel::load(dir.join(CLASSIFIER_FILE)).unwrap(),
+            EpnModel::load(dir.join(EPN_FILE)).unwrap(),
+        )
+    }
+
     fn completer() -> Completer {
-        Completer::open(&CompleterConfig {
-            models_dir: PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models")),
-            database_dir: PathBuf::from("unused"),
+        let (c, e) = models();
+        Completer::from_parts(c, e, None).unwrap()
+    }
+
+    /// A completer over a small database (2 shapes per class) built in a temp dir.
+    fn completer_with_database() -> (tempfile::TempDir, Completer) {
+        let dir = tempfile::tempdir().unwrap();
+        let models_dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"));
+        let (classifier, _) = models();
+        let fp = crate::database::fingerprint_file(models_dir.join(CLASSIFIER_FILE)).unwrap();
+        let spec = crate::database::BuildSpec {
+            per_class: 2,
+            ..crate::database::BuildSpec::default_in(dir.path())
+        };
+        crate::database::build(&spec, &classifier, fp, &|| {}).unwrap();
+        let c = Completer::open(&CompleterConfig {
+            models_dir,
+            database_dir: dir.path().to_path_buf(),
         })
-        .unwrap()
+        .unwrap();
+        (dir, c)
     }
 
     fn scan_of(class: &str, seed: u64) -> PartialScan {
@@ -538,5 +719,52 @@ mod tests {
                 assert!(b[k] >= [1.0, 2.0, 3.0][k] - 1e-3 && b[k] <= [1.5, 2.5, 3.5][k] + 1e-3);
             }
         }
+    }
+
+    #[test]
+    fn without_a_database_only_32_is_available() {
+        let c = completer();
+        assert_eq!(c.info().resolutions, vec![32]);
+        let scan = scan_of("table", 5);
+        let e = c
+            .complete(&scan, &CompletionOptions::default())
+            .unwrap_err();
+        assert!(matches!(e, PipelineError::InvalidInput(_)), "{e}");
+    }
+
+    #[test]
+    fn full_pipeline_retrieves_and_synthesizes_to_128() {
+        let (_dir, c) = completer_with_database();
+        assert_eq!(c.info().database_shapes, 16);
+        let scan = scan_of("airplane", crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 3));
+        let mut seen = Vec::new();
+        let done = c
+            .complete_with_progress(
+                &scan,
+                &CompletionOptions {
+                    include_neighbours: true,
+                    ..Default::default()
+                },
+                &mut |t| seen.push(t.stage),
+            )
+            .unwrap();
+        assert_eq!(seen, Stage::ALL.to_vec());
+        assert_eq!(done.df.dims(), [128, 128, 128]);
+        assert_eq!(done.neighbours.len(), 3);
+        // An airplane's nearest database shapes are airplanes.
+        assert_eq!(done.neighbours[0].class, "airplane");
+        assert!(done.neighbours.windows(2).all(|w| w[0].distance <= w[1].distance));
+        for n in &done.neighbours {
+            assert!(n.mesh.as_ref().unwrap().triangles.len() > 1000);
+        }
+        // The 128³ mesh is much finer than the coarse one and lies in the object cube.
+        let coarse_tris = marching_cubes_in_frame(&done.coarse_df, ISO_LEVEL).triangles.len();
+        assert!(
+            done.mesh.triangles.len() > 4 * coarse_tris,
+            "{} vs {coarse_tris}",
+            done.mesh.triangles.len()
+        );
+        let (lo, hi) = done.mesh.bounds().unwrap();
+        assert!(lo.iter().all(|&v| v >= 0.0) && hi.iter().all(|&v| v <= 32.0));
     }
 }

@@ -8,7 +8,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
 use shapecomplete::conventions::{CLASSES, LEVELS};
-use shapecomplete::{database, geometry, grid, mesh, model, preview, scan, shapes};
+use shapecomplete::mesh::MeshFormat;
+use shapecomplete::pipeline::{Completer, CompleterConfig, CompletionOptions, PartialScan};
+use shapecomplete::{database, eval, geometry, grid, mesh, model, preview, scan, shapes};
 
 /// shapecomplete: complete partial 3D scans into meshes.
 #[derive(Parser)]
@@ -20,6 +22,65 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Complete a partial scan (.sdf, 32³) into a mesh: classifier → 3D-EPN → retrieval of
+    /// the nearest database shapes → synthesis to 64³/128³ → marching cubes.
+    Complete {
+        /// The partial scan (.sdf: 3 little-endian u64 dims, then f32, x fastest, -inf unknown).
+        input: PathBuf,
+        /// Output mesh file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Mesh format: ply, obj or glb (default: from the extension of --out, else ply).
+        #[arg(long)]
+        format: Option<String>,
+        /// Resolution of the result: 32 (3D-EPN only), 64 or 128.
+        #[arg(long, default_value_t = 128)]
+        resolution: usize,
+        /// Neighbours to retrieve from the database.
+        #[arg(long, default_value_t = 3)]
+        k: usize,
+        /// Isosurface level of the written mesh, in voxels of the result (default: the
+        /// pipeline's, conventions::mesh_iso_level: 1 at 32³, 1.5 at 64³, 2 at 128³).
+        #[arg(long)]
+        iso: Option<f32>,
+        /// Also write every stage here: input.ply, coarse.ply, neighbours.json and their
+        /// meshes, final.df, final.ply and a contact sheet preview.png.
+        #[arg(long)]
+        stages: Option<PathBuf>,
+        /// Directory with classifier.onnx and epn.onnx.
+        #[arg(long, env = "SHAPECOMPLETE_MODELS", default_value = "models")]
+        models: PathBuf,
+        /// Shape database directory (built with `build-db`; built here when missing).
+        #[arg(long, env = "SHAPECOMPLETE_DATABASE", default_value = "data/database")]
+        database: PathBuf,
+    },
+    /// Evaluate the pipeline on a dataset's test split (the paper's Tables 1 and 2):
+    /// ℓ1 at 32³ and 128³ of input-only, synth-only, epn-unet-class and final, per class;
+    /// classification and retrieval accuracy; median time per stage.
+    Eval {
+        /// Dataset directory (from `shapecomplete-train dataset`; test shapes need their
+        /// 128³ targets).
+        #[arg(long)]
+        dataset: PathBuf,
+        /// Write the report as JSON here.
+        #[arg(long)]
+        json: PathBuf,
+        /// Also write it as Markdown here.
+        #[arg(long)]
+        markdown: Option<PathBuf>,
+        /// Evaluate at most this many test scans (round-robin over the classes).
+        #[arg(long)]
+        limit: Option<usize>,
+        /// Neighbours to retrieve.
+        #[arg(long, default_value_t = 3)]
+        k: usize,
+        /// Directory with classifier.onnx and epn.onnx.
+        #[arg(long, env = "SHAPECOMPLETE_MODELS", default_value = "models")]
+        models: PathBuf,
+        /// Shape database directory (built when missing).
+        #[arg(long, env = "SHAPECOMPLETE_DATABASE", default_value = "data/database")]
+        database: PathBuf,
+    },
     /// Write procedural meshes (OBJ) of one class or of all classes, laid out as a mesh
     /// library: OUT/<class>/<class>_<seed>.obj.
     Shapes {
@@ -129,6 +190,46 @@ fn main() -> Result<()> {
             resolution,
             noise,
         ),
+        Command::Complete {
+            input,
+            out,
+            format,
+            resolution,
+            k,
+            iso,
+            stages,
+            models,
+            database,
+        } => cmd_complete(
+            &input,
+            &out,
+            format.as_deref(),
+            resolution,
+            k,
+            iso,
+            stages.as_deref(),
+            &models,
+            &database,
+        ),
+        Command::Eval {
+            dataset,
+            json,
+            markdown,
+            limit,
+            k,
+            models,
+            database,
+        } => {
+            let completer = open_completer(&models, &database)?;
+            let spec = eval::EvalSpec { dataset, limit, k };
+            let pb = progress(eval::planned_scans(&spec)? as u64, "eval");
+            let report = eval::evaluate(&completer, &spec, &|| pb.inc(1))?;
+            pb.finish();
+            eval::write_report(&report, &json, markdown.as_deref())?;
+            println!("{}", report.to_markdown());
+            eprintln!("wrote {}", json.display());
+            Ok(())
+        }
         Command::Preview {
             inputs,
             out,
@@ -284,4 +385,155 @@ fn cmd_build_db(spec: &database::BuildSpec, models: &Path) -> Result<()> {
         start.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// Opens the completer, building the default database first when `database` has none.
+fn open_completer(models: &Path, database: &Path) -> Result<Completer> {
+    let classifier = models.join(shapecomplete::pipeline::CLASSIFIER_FILE);
+    let dir_has_db = database.join(database::MANIFEST_FILE).exists();
+    if !dir_has_db {
+        eprintln!(
+            "no shape database in {}: building the default one ({} shapes per class)",
+            database.display(),
+            database::DEFAULT_PER_CLASS
+        );
+        let spec = database::BuildSpec::default_in(database);
+        let pb = progress(database::planned_shapes(&spec)? as u64, "database");
+        database::ensure_default(database, &classifier, &|| pb.inc(1))?;
+        pb.finish();
+    }
+    Ok(Completer::open(&CompleterConfig {
+        models_dir: models.to_path_buf(),
+        database_dir: database.to_path_buf(),
+    })?)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_complete(
+    input: &Path,
+    out: &Path,
+    format: Option<&str>,
+    resolution: usize,
+    k: usize,
+    iso: Option<f32>,
+    stages: Option<&Path>,
+    models: &Path,
+    database: &Path,
+) -> Result<()> {
+    if let Some(l) = iso
+        && !(l > 0.0 && l < shapecomplete::conventions::TRUNCATION)
+    {
+        bail!("--iso must be in (0, 3) voxels, got {l}");
+    }
+    let format = match format {
+        Some(f) => MeshFormat::from_name(f)
+            .with_context(|| format!("--format must be ply, obj or glb, got {f:?}"))?,
+        None => MeshFormat::from_path(out).unwrap_or_default(),
+    };
+    let sdf = grid::io::read_grid(input)?;
+    let scan = PartialScan::new(sdf, None).with_context(|| format!("{}", input.display()))?;
+    let opts = CompletionOptions {
+        resolution,
+        k,
+        include_coarse: stages.is_some(),
+        include_neighbours: stages.is_some(),
+        include_input: stages.is_some(),
+    };
+    opts.validate()?;
+    let completer = open_completer(models, database)?;
+    let mut done = completer.complete(&scan, &opts)?;
+    if let Some(l) = iso {
+        done.mesh = mesh::isosurface::marching_cubes_in_frame(&done.df, l);
+    }
+    std::fs::write(out, format.encode(&done.mesh))
+        .with_context(|| format!("writing {}", out.display()))?;
+    let mut probs = done.class_probabilities.clone();
+    probs.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let top: Vec<String> = probs
+        .iter()
+        .take(3)
+        .map(|(c, p)| format!("{c} {:.0}%", 100.0 * p))
+        .collect();
+    eprintln!(
+        "wrote {} ({resolution}³, {} vertices, {} triangles); class: {}",
+        out.display(),
+        done.mesh.positions.len(),
+        done.mesh.triangles.len(),
+        top.join(", ")
+    );
+    let nn: Vec<String> = done
+        .neighbours
+        .iter()
+        .map(|n| format!("{} ({:.3})", n.id, n.distance))
+        .collect();
+    eprintln!("neighbours: {}", nn.join(", "));
+    let times: Vec<String> = done
+        .timings
+        .iter()
+        .map(|t| format!("{} {:.1} ms", t.stage.name(), t.millis))
+        .collect();
+    eprintln!("timings: {}; total {:.1} ms", times.join(", "), done.total_millis());
+    if let Some(dir) = stages {
+        write_stages(dir, &scan, &done)?;
+        eprintln!("wrote the stages to {}", dir.display());
+    }
+    Ok(())
+}
+
+/// The `--stages` output of `complete`.
+fn write_stages(dir: &Path, scan: &PartialScan, done: &shapecomplete::pipeline::Completion) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let write_mesh = |name: &str, m: &mesh::Mesh| -> Result<()> {
+        mesh::io::write_ply_binary(dir.join(name), m)?;
+        Ok(())
+    };
+    let view = preview::View {
+        width: 320,
+        height: 320,
+        ..Default::default()
+    };
+    let mut tiles = Vec::new();
+    tiles.push((preview::render_sdf(scan.sdf(), &view)?, "input scan 32^3".to_string()));
+    grid::io::write_grid(dir.join("input.sdf"), scan.sdf())?;
+    if let Some(m) = &done.input_mesh {
+        write_mesh("input.ply", m)?;
+    }
+    if let Some(m) = &done.coarse_mesh {
+        write_mesh("coarse.ply", m)?;
+        tiles.push((render_or_blank(m, &view)?, "3D-EPN 32^3".to_string()));
+    }
+    grid::io::write_grid(dir.join("coarse.df"), &done.coarse_df)?;
+    let mut listed = Vec::new();
+    for (i, n) in done.neighbours.iter().enumerate() {
+        let file = format!("neighbour_{}_{}.ply", i + 1, n.id);
+        if let Some(m) = &n.mesh {
+            write_mesh(&file, m)?;
+            tiles.push((render_or_blank(m, &view)?, format!("#{} {}", i + 1, n.id)));
+        }
+        listed.push(serde_json::json!({
+            "rank": i + 1, "id": n.id, "class": n.class, "distance": n.distance, "mesh": file,
+        }));
+    }
+    std::fs::write(
+        dir.join("neighbours.json"),
+        serde_json::to_string_pretty(&serde_json::json!({
+            "class": done.class,
+            "class_probabilities": done.class_probabilities.iter().map(|(c, p)| (c.clone(), *p)).collect::<std::collections::BTreeMap<_, _>>(),
+            "neighbours": listed,
+        }))?,
+    )?;
+    grid::io::write_grid(dir.join("final.df"), &done.df)?;
+    write_mesh("final.ply", &done.mesh)?;
+    tiles.push((render_or_blank(&done.mesh, &view)?, format!("final {}^3", done.resolution)));
+    let sheet = preview::contact_sheet(&tiles, tiles.len())?;
+    sheet.write_png(dir.join("preview.png"))?;
+    Ok(())
+}
+
+/// Renders a mesh, or an empty tile when the mesh is empty (nothing to show).
+fn render_or_blank(m: &mesh::Mesh, view: &preview::View) -> Result<preview::Image> {
+    if m.triangles.is_empty() {
+        return Ok(preview::Image::new(view.width, view.height, preview::BACK_COLOUR)?);
+    }
+    Ok(preview::render_mesh(m, view)?)
 }

@@ -1,0 +1,413 @@
+//! The paper's evaluation (Table 1 and 2, DESIGN.md §2) of the whole pipeline on a
+//! dataset's test split:
+//!
+//! * `input-only`: the input's distances where observed, the truncation elsewhere;
+//! * `synth-only`: the synthesis applied to the input directly (neighbours retrieved
+//!   by the embedding of the partial scan), no 3D-EPN;
+//! * `epn-unet-class`: the 3D-EPN's completion, upsampled to 128³;
+//! * `final`: the 3D-EPN's completion refined by the synthesis to 128³.
+//!
+//! For each, the ℓ1 error at 32³ (results at 128³ are resampled to 32³) and at 128³
+//! (known/unknown looked up at `voxel / 4`), per class and over all shapes; the
+//! classification accuracy of the partial scans, the top-k retrieval precision of the
+//! completed scans, and the median time of every pipeline stage.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use serde::Serialize;
+
+use crate::conventions::{COARSE_DIM, TRUNCATION};
+use crate::dataset::{Manifest, Split, resolve};
+use crate::datagen::HIRES_DIM;
+use crate::grid::Grid;
+use crate::grid::io::read_grid;
+use crate::metrics::{MeanByClass, argmax, try_l1_error};
+use crate::pipeline::{Completer, CompletionOptions, PartialScan, Stage};
+
+/// The methods of the quality table, in order.
+pub const METHODS: [&str; 4] = ["input-only", "synth-only", "epn-unet-class", "final"];
+
+/// One row of the quality table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct QualityRow {
+    /// One of [`METHODS`].
+    pub method: String,
+    /// A class name or `all`.
+    pub class: String,
+    /// ℓ1 at 32³ (voxels of 32³).
+    pub l1_32: Option<f32>,
+    /// ℓ1 at 128³ (voxels of 128³).
+    pub l1_128: Option<f32>,
+    /// Scans evaluated.
+    pub scans: usize,
+}
+
+/// Accuracy per class and overall.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Accuracy {
+    /// Over all scans.
+    pub all: f32,
+    /// Per class.
+    pub per_class: BTreeMap<String, f32>,
+}
+
+/// The evaluation's result (the JSON of `shapecomplete eval`).
+#[derive(Debug, Clone, Serialize)]
+pub struct EvalReport {
+    /// Dataset directory.
+    pub dataset: String,
+    /// Test scans evaluated.
+    pub scans: usize,
+    /// Test shapes they belong to.
+    pub shapes: usize,
+    /// Shapes in the retrieval database.
+    pub database_shapes: usize,
+    /// Neighbours retrieved per scan.
+    pub k: usize,
+    /// The quality table.
+    pub rows: Vec<QualityRow>,
+    /// Classification accuracy of the partial scans.
+    pub classification: Accuracy,
+    /// Fraction of the k retrieved neighbours of the completed scan in its true class.
+    pub retrieval: Accuracy,
+    /// Median wall time per stage of the `final` pipeline, plus `total`.
+    pub timing_ms: BTreeMap<String, f64>,
+}
+
+/// What to evaluate.
+#[derive(Debug, Clone)]
+pub struct EvalSpec {
+    /// Dataset directory (with `manifest.json`).
+    pub dataset: PathBuf,
+    /// At most this many test scans, taken round-robin over the classes.
+    pub limit: Option<usize>,
+    /// Neighbours per scan.
+    pub k: usize,
+}
+
+/// The test scans to evaluate: `(shape index, scan index)`, round-robin over classes so
+/// that a limit keeps every class.
+fn plan(manifest: &Manifest, limit: Option<usize>) -> Vec<(usize, usize)> {
+    let test = manifest.split(Split::Test);
+    let mut by_class: BTreeMap<usize, Vec<(usize, usize)>> = BTreeMap::new();
+    for (si, e) in test.iter().enumerate() {
+        let c = manifest.class_index(&e.class).unwrap_or(usize::MAX);
+        let list = by_class.entry(c).or_default();
+        for k in 0..e.scans.len() {
+            list.push((si, k));
+        }
+    }
+    let mut out = Vec::new();
+    let mut cursor = vec![0usize; by_class.len()];
+    loop {
+        let mut any = false;
+        for (ci, list) in by_class.values().enumerate() {
+            if cursor[ci] < list.len() {
+                out.push(list[cursor[ci]]);
+                cursor[ci] += 1;
+                any = true;
+            }
+        }
+        if !any || limit.is_some_and(|l| out.len() >= l) {
+            break;
+        }
+    }
+    if let Some(l) = limit {
+        out.truncate(l);
+    }
+    out.sort_unstable();
+    out
+}
+
+/// Number of scans [`evaluate`] will run (for a progress bar).
+pub fn planned_scans(spec: &EvalSpec) -> Result<usize> {
+    let m = Manifest::load(&spec.dataset)?;
+    Ok(plan(&m, spec.limit).len())
+}
+
+/// The input-only baseline: observed distances, the truncation where unknown.
+pub fn input_only(sdf: &Grid<f32>) -> Grid<f32> {
+    sdf.map(|&v| {
+        if crate::conventions::is_known(v) {
+            crate::conventions::input_distance(v)
+        } else {
+            TRUNCATION
+        }
+    })
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+struct Sums {
+    l1_32: MeanByClass,
+    l1_128: MeanByClass,
+}
+
+impl Sums {
+    fn new() -> Self {
+        Self {
+            l1_32: MeanByClass::new(),
+            l1_128: MeanByClass::new(),
+        }
+    }
+}
+
+/// Evaluates the pipeline on the dataset's test split; `tick` is called per scan.
+pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Result<EvalReport> {
+    let manifest = Manifest::load(&spec.dataset)?;
+    if manifest.resolution != COARSE_DIM {
+        bail!(
+            "{}: the dataset's resolution is {}, the pipeline needs {COARSE_DIM}",
+            spec.dataset.display(),
+            manifest.resolution
+        );
+    }
+    let test = manifest.split(Split::Test);
+    if test.is_empty() {
+        bail!("{}: the dataset has no test split", spec.dataset.display());
+    }
+    let jobs = plan(&manifest, spec.limit);
+    let dir = spec.dataset.as_path();
+    let mut sums: Vec<Sums> = METHODS.iter().map(|_| Sums::new()).collect();
+    let mut class_hits = MeanByClass::new();
+    let mut retrieval = MeanByClass::new();
+    let mut times: BTreeMap<&'static str, Vec<f64>> = BTreeMap::new();
+    let mut shapes = std::collections::BTreeSet::new();
+    let opts = CompletionOptions {
+        resolution: HIRES_DIM,
+        k: spec.k,
+        ..Default::default()
+    };
+
+    let mut current: Option<(usize, Grid<f32>, Grid<f32>)> = None;
+    for &(si, k) in &jobs {
+        let entry = &test[si];
+        if current.as_ref().map(|c| c.0) != Some(si) {
+            let gt32 = read_grid(resolve(dir, &entry.df))?;
+            let hi = entry.df_hi.as_ref().with_context(|| {
+                format!(
+                    "{}: test shape {} has no 128³ target (df_hi); regenerate the dataset \
+                     with this version of `shapecomplete-train dataset`",
+                    dir.display(),
+                    entry.model
+                )
+            })?;
+            let gt128 = read_grid(resolve(dir, hi))?;
+            check_dims(&gt32, COARSE_DIM, &entry.df)?;
+            check_dims(&gt128, HIRES_DIM, hi)?;
+            current = Some((si, gt32, gt128));
+            shapes.insert(si);
+        }
+        let (_, gt32, gt128) = current.as_ref().expect("loaded");
+        let sdf_path = &entry.scans[k];
+        let sdf = read_grid(resolve(dir, sdf_path))?;
+        let scan = PartialScan::new(sdf, None).with_context(|| format!("{sdf_path}"))?;
+        let sdf = scan.sdf();
+        let class = entry.class.as_str();
+        let mut record = |m: usize, p32: &Grid<f32>, p128: &Grid<f32>| -> Result<()> {
+            if let Some(v) = try_l1_error(sdf, gt32, p32)? {
+                sums[m].l1_32.add(class, v);
+            }
+            if let Some(v) = try_l1_error(sdf, gt128, p128)? {
+                sums[m].l1_128.add(class, v);
+            }
+            Ok(())
+        };
+        let down = |g: &Grid<f32>| g.resample_distance([COARSE_DIM; 3], TRUNCATION);
+        let up = |g: &Grid<f32>| g.resample_distance([HIRES_DIM; 3], TRUNCATION);
+
+        // input-only
+        let inp = input_only(sdf);
+        record(0, &inp, &up(&inp))?;
+
+        // synth-only: retrieval by the partial scan's embedding, synthesis on the input.
+        let (_, partial_embedding) = completer.classify(sdf)?;
+        let nn = completer.retrieve(&partial_embedding, spec.k)?;
+        let (s128, _) = completer.synthesize(&inp, &nn, HIRES_DIM)?;
+        record(1, &down(&s128), &s128)?;
+
+        // epn-unet-class and final (the full pipeline, timed).
+        let t0 = Instant::now();
+        let done = completer.complete(&scan, &opts)?;
+        let total = t0.elapsed().as_secs_f64() * 1e3;
+        record(2, &done.coarse_df, &up(&done.coarse_df))?;
+        record(3, &down(&done.df), &done.df)?;
+
+        let probs: Vec<f32> = done.class_probabilities.iter().map(|(_, p)| *p).collect();
+        let predicted = argmax(&probs).map(|i| done.class_probabilities[i].0.as_str());
+        class_hits.add(class, if predicted == Some(class) { 1.0 } else { 0.0 });
+        if !done.neighbours.is_empty() {
+            let same = done.neighbours.iter().filter(|n| n.class == class).count();
+            retrieval.add(class, same as f32 / done.neighbours.len() as f32);
+        }
+        for t in &done.timings {
+            times.entry(t.stage.name()).or_default().push(t.millis);
+        }
+        times.entry("total").or_default().push(total);
+        tick();
+    }
+
+    let mut rows = Vec::new();
+    let classes: Vec<String> = manifest
+        .classes
+        .iter()
+        .filter(|c| sums[0].l1_128.class_mean(c).is_some() || sums[0].l1_32.class_mean(c).is_some())
+        .cloned()
+        .collect();
+    for (m, name) in METHODS.iter().enumerate() {
+        let count = |c: Option<&str>| -> usize {
+            match c {
+                Some(c) => sums[m]
+                    .l1_128
+                    .per_class()
+                    .iter()
+                    .find(|(n, _, _)| n == c)
+                    .map_or(0, |x| x.2),
+                None => sums[m].l1_128.count(),
+            }
+        };
+        for c in &classes {
+            rows.push(QualityRow {
+                method: name.to_string(),
+                class: c.clone(),
+                l1_32: sums[m].l1_32.class_mean(c),
+                l1_128: sums[m].l1_128.class_mean(c),
+                scans: count(Some(c)),
+            });
+        }
+        rows.push(QualityRow {
+            method: name.to_string(),
+            class: "all".into(),
+            l1_32: sums[m].l1_32.overall(),
+            l1_128: sums[m].l1_128.overall(),
+            scans: count(None),
+        });
+    }
+    let accuracy = |m: &MeanByClass| Accuracy {
+        all: m.overall().unwrap_or(f32::NAN),
+        per_class: m.per_class().into_iter().map(|(c, v, _)| (c, v)).collect(),
+    };
+    Ok(EvalReport {
+        dataset: dir.display().to_string(),
+        scans: jobs.len(),
+        shapes: shapes.len(),
+        database_shapes: completer.info().database_shapes,
+        k: spec.k,
+        rows,
+        classification: accuracy(&class_hits),
+        retrieval: accuracy(&retrieval),
+        timing_ms: times
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), median(v)))
+            .collect(),
+    })
+}
+
+fn check_dims(g: &Grid<f32>, d: usize, path: &str) -> Result<()> {
+    if g.dims() != [d, d, d] {
+        bail!("{path}: expected a {d}³ distance field, got {:?}", g.dims());
+    }
+    Ok(())
+}
+
+impl EvalReport {
+    /// The row of `method` and `class`.
+    pub fn row(&self, method: &str, class: &str) -> Option<&QualityRow> {
+        self.rows
+            .iter()
+            .find(|r| r.method == method && r.class == class)
+    }
+
+    /// The report as Markdown tables.
+    pub fn to_markdown(&self) -> String {
+        use std::fmt::Write;
+        let f = |v: Option<f32>| v.map_or("–".to_string(), |v| format!("{v:.3}"));
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            "# Evaluation\n\nDataset `{}`: {} test scans of {} shapes; database of {} shapes; k = {}.\n",
+            self.dataset, self.scans, self.shapes, self.database_shapes, self.k
+        );
+        let classes: Vec<&str> = {
+            let mut v: Vec<&str> = Vec::new();
+            for r in &self.rows {
+                if !v.contains(&r.class.as_str()) {
+                    v.push(&r.class);
+                }
+            }
+            v
+        };
+        for (title, pick) in [
+            ("ℓ1 at 128³ (voxels of 128³)", 1usize),
+            ("ℓ1 at 32³ (voxels of 32³)", 0),
+        ] {
+            let _ = writeln!(s, "## {title}\n");
+            let _ = write!(s, "| method |");
+            for c in &classes {
+                let _ = write!(s, " {c} |");
+            }
+            let _ = write!(s, "\n|---|");
+            for _ in &classes {
+                let _ = write!(s, "---:|");
+            }
+            let _ = writeln!(s);
+            for m in METHODS {
+                let _ = write!(s, "| {m} |");
+                for c in &classes {
+                    let v = self
+                        .row(m, c)
+                        .and_then(|r| if pick == 1 { r.l1_128 } else { r.l1_32 });
+                    let _ = write!(s, " {} |", f(v));
+                }
+                let _ = writeln!(s);
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(s, "## Classification and retrieval\n");
+        let _ = writeln!(s, "| | all | {} |", self.classification.per_class.keys().cloned().collect::<Vec<_>>().join(" | "));
+        let _ = writeln!(s, "|---|---:|{}", "---:|".repeat(self.classification.per_class.len()));
+        for (name, a) in [
+            ("classification (partial scan)", &self.classification),
+            ("retrieval precision@k (completed scan)", &self.retrieval),
+        ] {
+            let _ = write!(s, "| {name} | {:.3} |", a.all);
+            for c in self.classification.per_class.keys() {
+                let _ = write!(s, " {} |", a.per_class.get(c).map_or("–".into(), |v| format!("{v:.3}")));
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(s, "\n## Median time per stage (ms)\n");
+        let _ = writeln!(s, "| stage | p50 ms |\n|---|---:|");
+        let order: Vec<&str> = Stage::ALL.iter().map(|s| s.name()).chain(["total"]).collect();
+        for k in order {
+            if let Some(v) = self.timing_ms.get(k) {
+                let _ = writeln!(s, "| {k} | {v:.1} |");
+            }
+        }
+        s
+    }
+}
+
+/// Writes the report as JSON to `path` (and Markdown to `markdown` if given).
+pub fn write_report(report: &EvalReport, json: &Path, markdown: Option<&Path>) -> Result<()> {
+    let text = serde_json::to_string_pretty(report)?;
+    std::fs::write(json, text).with_context(|| format!("writing {}", json.display()))?;
+    if let Some(md) = markdown {
+        std::fs::write(md, report.to_markdown()).with_context(|| format!("writing {}", md.display()))?;
+    }
+    Ok(())
+}
