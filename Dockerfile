@@ -1,0 +1,91 @@
+# shapecomplete service image: `shapecomplete serve` (HTTP + gRPC on port 8080).
+#
+#   docker build -t shapecomplete:0.1.0 .
+#   docker run --rm -p 8080:8080 shapecomplete:0.1.0
+#
+# The image holds the binary, the committed models (models/) and the default shape
+# database, built here by `shapecomplete build-db` so a container is ready within
+# seconds. The database is deterministic (same models + same seed = same bytes), so
+# every replica of this image serves the same shapes. Alternative: mount a volume at
+# another path and point SHAPECOMPLETE_DATABASE at it; with an empty volume the service
+# builds the default database there on first start (~15-20 s, ~60 MB, the volume must be
+# writable by uid 10001; /var/lib/shapecomplete is prepared for that). See
+# deploy/README.md.
+
+ARG RUST_IMAGE=rust:1.95-slim-bookworm
+ARG RUNTIME_IMAGE=debian:bookworm-slim
+
+# ---------------------------------------------------------------------------------------
+FROM ${RUST_IMAGE} AS builder
+WORKDIR /build
+ENV CARGO_TERM_COLOR=never \
+    CARGO_INCREMENTAL=0
+
+# 1. Dependencies only, in their own layer: the manifests, the build script and the
+#    protobuf API (build.rs compiles it with protox, no protoc), the benches (the
+#    manifest names them) and placeholder sources. This layer is rebuilt only when
+#    Cargo.toml, Cargo.lock, build.rs, proto/ or benches/ change.
+COPY Cargo.toml Cargo.lock build.rs ./
+COPY proto/ proto/
+COPY benches/ benches/
+RUN mkdir -p src/bin \
+    && echo '// placeholder for the dependency layer' > src/lib.rs \
+    && echo 'fn main() {}' > src/bin/shapecomplete.rs \
+    && echo 'fn main() {}' > src/bin/shapecomplete-train.rs \
+    && cargo build --release --locked --bin shapecomplete \
+    && rm -rf src
+
+# 2. The crate itself. COPY keeps the files' own modification times, which may be older
+#    than the placeholder build: touch them so cargo rebuilds the crate.
+COPY src/ src/
+RUN find src -name '*.rs' -exec touch {} + \
+    && cargo build --release --locked --bin shapecomplete \
+    && install -D -m 0755 target/release/shapecomplete /out/usr/local/bin/shapecomplete
+
+# 3. The default shape database, built with the committed classifier (its fingerprint is
+#    recorded in the database and checked at start-up).
+COPY models/ /out/opt/shapecomplete/models/
+RUN /out/usr/local/bin/shapecomplete build-db \
+        --models /out/opt/shapecomplete/models \
+        --out /out/opt/shapecomplete/database \
+    && chmod -R a+rX,go-w /out/opt/shapecomplete
+
+# ---------------------------------------------------------------------------------------
+FROM ${RUNTIME_IMAGE} AS runtime
+
+LABEL org.opencontainers.image.title="shapecomplete" \
+      org.opencontainers.image.description="Shape completion service: 3D-EPN + shape-prior synthesis for partial 3D scans (HTTP + gRPC)" \
+      org.opencontainers.image.licenses="MIT OR Apache-2.0"
+
+# The service makes no outbound connections, so no ca-certificates; the health check
+# below uses bash's /dev/tcp (bash and coreutils are in the base image), so no curl.
+# /var/lib/shapecomplete is the writable home for an optional database volume.
+RUN groupadd --system --gid 10001 shapecomplete \
+    && useradd --system --uid 10001 --gid 10001 --no-create-home \
+        --home-dir /nonexistent --shell /usr/sbin/nologin shapecomplete \
+    && install -d -o 10001 -g 10001 -m 0750 /var/lib/shapecomplete
+
+COPY --from=builder /out/ /
+
+WORKDIR /opt/shapecomplete
+ENV SHAPECOMPLETE_LISTEN=0.0.0.0:8080 \
+    SHAPECOMPLETE_MODELS=/opt/shapecomplete/models \
+    SHAPECOMPLETE_DATABASE=/opt/shapecomplete/database \
+    SHAPECOMPLETE_LOG_FORMAT=json \
+    RUST_LOG=info
+
+USER 10001:10001
+EXPOSE 8080
+
+# Healthy once the models and the database are loaded (GET /v2/health/ready is 503
+# until then, and again while draining). The start period covers a first-start database
+# build when the database lives on an empty volume.
+HEALTHCHECK --interval=10s --timeout=3s --start-period=90s --retries=3 \
+    CMD ["bash", "-c", "exec 3<>/dev/tcp/127.0.0.1/8080 && printf 'GET /v2/health/ready HTTP/1.1\\r\\nHost: localhost\\r\\nConnection: close\\r\\n\\r\\n' >&3 && read -r -t 2 _ status _ <&3 && [ \"$status\" = 200 ]"]
+
+# SIGTERM stops accepting connections, drains in-flight requests (at most
+# SHAPECOMPLETE_SHUTDOWN_GRACE_SECS, default 30) and exits 0. Exec form: the server is
+# PID 1 and receives the signal itself, no shell in between.
+STOPSIGNAL SIGTERM
+ENTRYPOINT ["shapecomplete"]
+CMD ["serve"]
