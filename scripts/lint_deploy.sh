@@ -8,8 +8,9 @@
 #   - deploy/kubernetes/kustomization.yaml lists exactly the manifests there;
 #   - deploy/compose.yaml parses and has the expected service, healthcheck, ports,
 #     restart and stop settings;
-#   - the shutdown timing is consistent: drain grace < stop period (Compose) and
-#     drain grace + preStop sleep < terminationGracePeriodSeconds (Kubernetes).
+#   - the shutdown timing is consistent: request timeout <= drain grace, drain grace <
+#     stop period (Compose) and drain grace + preStop sleep <
+#     terminationGracePeriodSeconds (Kubernetes).
 #
 #   scripts/lint_deploy.sh
 #
@@ -145,6 +146,10 @@ if "ConfigMap" in by_kind:
     if data.get("SHAPECOMPLETE_LOG_FORMAT", "json") not in ("text", "json"):
         err("configmap: SHAPECOMPLETE_LOG_FORMAT must be text or json")
     grace_env = number(data.get("SHAPECOMPLETE_SHUTDOWN_GRACE_SECS", 30), "configmap SHAPECOMPLETE_SHUTDOWN_GRACE_SECS")
+    timeout_env = number(data.get("SHAPECOMPLETE_TIMEOUT_SECS", 60), "configmap SHAPECOMPLETE_TIMEOUT_SECS")
+    if grace_env is not None and timeout_env is not None and timeout_env > grace_env:
+        err(f"configmap: SHAPECOMPLETE_TIMEOUT_SECS {timeout_env} exceeds SHAPECOMPLETE_SHUTDOWN_GRACE_SECS "
+            f"{grace_env}: a request admitted just before SIGTERM could be cut off")
 
 if "Deployment" in by_kind:
     path, dep = by_kind["Deployment"][0]
@@ -257,6 +262,9 @@ else:
     if isinstance(env, list):
         env = dict(e.split("=", 1) for e in env if "=" in e)
     grace = number(env.get("SHAPECOMPLETE_SHUTDOWN_GRACE_SECS", 30), f"{compose_path} SHAPECOMPLETE_SHUTDOWN_GRACE_SECS")
+    timeout = number(env.get("SHAPECOMPLETE_TIMEOUT_SECS", 60), f"{compose_path} SHAPECOMPLETE_TIMEOUT_SECS")
+    if grace is not None and timeout is not None and timeout > grace:
+        err(f"{compose_path}: SHAPECOMPLETE_TIMEOUT_SECS {timeout} exceeds SHAPECOMPLETE_SHUTDOWN_GRACE_SECS {grace}")
     stop = seconds(svc.get("stop_grace_period", "10s"), f"{compose_path} stop_grace_period")
     if grace is not None and stop is not None and not stop > grace:
         err(f"{compose_path}: stop_grace_period {stop} s must exceed SHAPECOMPLETE_SHUTDOWN_GRACE_SECS {grace} s")

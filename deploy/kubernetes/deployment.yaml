@@ -67,14 +67,15 @@ spec:
           envFrom:
             - configMapRef:
                 name: shapecomplete
-          # Peak RSS measured at ~0.6 GiB under full load (deploy/README.md); the limit
-          # leaves room for larger requests (128^3 outputs, many depth frames).
-          # requests == limits: Guaranteed QoS, and the server's default thread counts
-          # follow the CPU limit (the Rust runtime reads the cgroup quota).
+          # Memory: the binary, the models and the mmap'd database (~80 MiB, page cache)
+          # plus per-completion grids; peak RSS is expected below 1.5 GiB at
+          # MAX_CONCURRENT=2 (deploy/README.md, "Resources"). CPU request == limit: the
+          # server's default thread counts follow the CPU limit (Rust reads the cgroup
+          # quota), and HPA utilisation is measured against the request.
           resources:
             requests:
               cpu: "2"
-              memory: 2Gi
+              memory: 1536Mi
             limits:
               cpu: "2"
               memory: 2Gi
