@@ -14,8 +14,8 @@ data:
   RUST_LOG: "info"
   # Async I/O threads; completions run on separate blocking threads.
   SHAPECOMPLETE_WORKERS: "2"
-  # Completions running at once: about the pod's CPU limit (one completion keeps ~2
-  # cores busy for 0.3-0.5 s, so more slots than cores only adds latency).
+  # Completions running at once: about the pod's CPU limit (a 128^3 completion costs
+  # ~0.34 CPU-seconds; more slots than cores only add latency).
   SHAPECOMPLETE_MAX_CONCURRENT: "2"
   # Requests that may wait for a slot; any more get 503 + Retry-After at once, so the
   # load balancer / client retries on another replica instead of queueing here.

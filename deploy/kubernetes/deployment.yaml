@@ -67,15 +67,15 @@ spec:
           envFrom:
             - configMapRef:
                 name: shapecomplete
-          # Memory: the binary, the models and the mmap'd database (~80 MiB, page cache)
-          # plus per-completion grids; peak RSS is expected below 1.5 GiB at
-          # MAX_CONCURRENT=2 (deploy/README.md, "Resources"). CPU request == limit: the
-          # server's default thread counts follow the CPU limit (Rust reads the cgroup
-          # quota), and HPA utilisation is measured against the request.
+          # Memory: peak RSS measured 361 MiB at 2 running + 4 queued 128^3 completions
+          # (deploy/README.md, "Resources"); the limit leaves room for large JSON bodies
+          # (32 MiB, 64 depth frames). CPU request == limit: the server's default thread
+          # counts follow the CPU limit (Rust reads the cgroup quota), and HPA
+          # utilisation is measured against the request.
           resources:
             requests:
               cpu: "2"
-              memory: 1536Mi
+              memory: 1Gi
             limits:
               cpu: "2"
               memory: 2Gi
