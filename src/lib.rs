@@ -16,6 +16,7 @@ pub mod pipeline;
 pub mod preview;
 pub mod rng;
 pub mod scan;
+pub mod server;
 pub mod shapes;
 pub mod synthesis;
 #[cfg(feature = "train")]

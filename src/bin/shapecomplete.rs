@@ -101,6 +101,9 @@ enum Command {
         #[arg(long, default_value = "models")]
         models: PathBuf,
     },
+    /// Serve completions over HTTP and gRPC on one port (see docs/openapi.yaml and
+    /// proto/shapecomplete/v1/shapecomplete.proto).
+    Serve(shapecomplete::server::ServeArgs),
 }
 
 fn main() -> Result<()> {
@@ -163,6 +166,7 @@ fn main() -> Result<()> {
             },
             &models,
         ),
+        Command::Serve(args) => shapecomplete::server::run(args.into_config()?),
     }
 }
 

@@ -1,0 +1,391 @@
+openapi: 3.1.0
+info:
+  title: shapecomplete
+  version: 0.1.0
+  summary: Shape completion — a partial 3D scan in, a complete mesh out.
+  description: |
+    The HTTP API of `shapecomplete serve`. The same port also serves gRPC
+    (`proto/shapecomplete/v1/shapecomplete.proto`, package `shapecomplete.v1`), the gRPC
+    health service (`grpc.health.v1.Health`) and gRPC server reflection (v1 and v1alpha);
+    HTTP/1.1 and h2c (HTTP/2 without TLS, prior knowledge) are both accepted.
+
+    Conventions (DESIGN.md §2): grids are dense, dims `[X, Y, Z]`, x fastest
+    (`index = (z * Y + y) * X + x`). A partial scan is a 32³ truncated signed distance
+    field in voxel units, truncated at 3: positive = observed free space, 0 = surface,
+    negative or `-inf` = unknown (a voxel is known when its value is > −1). Depth frames
+    are 16-bit (`raw / depth_scale` metres of camera-space z; 0 = no reading), pinhole
+    intrinsics in pixels (OpenCV: x right, y down, z forward) and a row-major 4×4
+    camera-to-world pose that must be rigid.
+
+    Without a world box, meshes come back in the object frame (the cube [0, 32]³, y up);
+    with one (a TSDF's `box`, or depth frames), in the client's world units.
+
+    Every error answer is JSON `{"error": "<message>"}`; for input errors the message
+    starts with the path of the offending field (`frames.frames[2].pose: …`,
+    `options.resolution: …`, `body.dims: …`).
+
+    Limits (see `GET /v1/models`): body size (413), depth frames per request (422),
+    completions at once plus a bounded queue (503 at once when both are full, with
+    `Retry-After`), and a time limit per request, queueing included (504).
+  license:
+    name: MIT OR Apache-2.0
+servers:
+  - url: http://127.0.0.1:8080
+paths:
+  /v1/complete:
+    post:
+      operationId: complete
+      summary: Complete a partial scan.
+      description: |
+        The body is either the bytes of a `.sdf` file (`application/octet-stream`; the
+        options are query parameters) or JSON (`application/json`; the options are the
+        body's `options`, and query parameters are refused).
+
+        The answer is the completed mesh in the requested format, or, with
+        `Accept: application/json`, the JSON document `CompleteResponse` (which can also
+        carry the coarse mesh, the observed input surface and the retrieved shapes'
+        meshes).
+      parameters:
+        - name: format
+          in: query
+          description: Mesh encoding (`.sdf` bodies only).
+          schema: { type: string, enum: [ply, obj, glb], default: ply }
+        - name: resolution
+          in: query
+          description: Resolution of the result (32 = the 3D-EPN alone).
+          schema: { type: integer, enum: [32, 64, 128], default: 128 }
+        - name: include_coarse
+          in: query
+          description: Also return the coarse 32³ mesh (JSON answer). A flag without a value means true.
+          schema: { type: boolean, default: false }
+          allowEmptyValue: true
+        - name: include_neighbours
+          in: query
+          description: Also return the retrieved database shapes' meshes (JSON answer).
+          schema: { type: boolean, default: false }
+          allowEmptyValue: true
+        - name: include_input
+          in: query
+          description: Also return the observed surface of the input (JSON answer).
+          schema: { type: boolean, default: false }
+          allowEmptyValue: true
+        - name: k
+          in: query
+          description: Neighbours to retrieve.
+          schema: { type: integer, minimum: 1, maximum: 10, default: 3 }
+        - name: Accept
+          in: header
+          description: "`application/json` for the JSON answer; anything else gets the mesh bytes."
+          schema: { type: string }
+      requestBody:
+        required: true
+        content:
+          application/octet-stream:
+            schema:
+              type: string
+              format: binary
+              description: |
+                A `.sdf` file: three little-endian u64 (X, Y, Z) = (32, 32, 32), then X·Y·Z
+                little-endian f32, x fastest; unknown voxels `-inf`.
+          application/json:
+            schema: { $ref: '#/components/schemas/CompleteRequest' }
+            examples:
+              tsdf:
+                summary: A TSDF
+                value:
+                  tsdf: { dims: [32, 32, 32], data_base64: "AACAfwAAgH8A…" }
+                  options: { resolution: 128, format: glb }
+              frames:
+                summary: Depth frames
+                value:
+                  frames:
+                    intrinsics: { width: 640, height: 480, fx: 525, fy: 525, cx: 319.5, cy: 239.5 }
+                    depth_scale: 1000
+                    depth_max: 4.0
+                    box: { origin: [-0.5, -0.5, -0.5], size: [1, 1, 1] }
+                    frames:
+                      - depth_png_base64: "iVBORw0KGgo…"
+                        pose: [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, -1.5, 0, 0, 0, 1]
+                  options: { resolution: 64, include_input: true }
+      responses:
+        '200':
+          description: The completed mesh (or the JSON answer).
+          headers:
+            X-Shapecomplete-Class: { description: The most probable class., schema: { type: string } }
+            X-Shapecomplete-Resolution: { description: Resolution of the mesh., schema: { type: integer } }
+            X-Shapecomplete-Vertices: { description: Vertices of the mesh., schema: { type: integer } }
+            X-Shapecomplete-Triangles: { description: Triangles of the mesh., schema: { type: integer } }
+            X-Shapecomplete-Total-Ms: { description: Server time of the request., schema: { type: number } }
+            Server-Timing:
+              description: Per-stage times, e.g. `fuse;dur=1.2, classify;dur=2.9, predict;dur=11.0, mesh;dur=20.4, total;dur=40.1`.
+              schema: { type: string }
+            Content-Disposition: { description: 'attachment; filename="completion_<resolution>.<format>"', schema: { type: string } }
+          content:
+            application/octet-stream:
+              schema: { type: string, format: binary, description: Binary little-endian PLY (format=ply). }
+            text/plain:
+              schema: { type: string, description: Wavefront OBJ (format=obj). }
+            model/gltf-binary:
+              schema: { type: string, format: binary, description: glTF 2.0 binary (format=glb). }
+            application/json:
+              schema: { $ref: '#/components/schemas/CompleteResponse' }
+        '400': { $ref: '#/components/responses/Malformed' }
+        '413': { $ref: '#/components/responses/TooLarge' }
+        '415': { $ref: '#/components/responses/UnsupportedMediaType' }
+        '422': { $ref: '#/components/responses/Invalid' }
+        '500': { $ref: '#/components/responses/Internal' }
+        '503': { $ref: '#/components/responses/Unavailable' }
+        '504': { $ref: '#/components/responses/Timeout' }
+  /v1/models:
+    get:
+      operationId: models
+      summary: The models, classes, resolutions, formats and limits of this server.
+      responses:
+        '200':
+          description: Model information.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Models' }
+        '503': { $ref: '#/components/responses/Unavailable' }
+  /v2/health/live:
+    get:
+      operationId: live
+      summary: Liveness — 200 as soon as the server listens.
+      responses:
+        '200':
+          description: Live.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Status' }
+              example: { status: live }
+  /v2/health/ready:
+    get:
+      operationId: ready
+      summary: Readiness — 200 once the models (and database) are loaded; 503 while loading, after a failed load, and while draining.
+      responses:
+        '200':
+          description: Ready.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Status' }
+              example: { status: ready }
+        '503':
+          description: Not ready.
+          content:
+            application/json:
+              schema: { $ref: '#/components/schemas/Status' }
+              examples:
+                loading: { value: { status: loading } }
+                draining: { value: { status: draining } }
+                failed: { value: { status: failed, error: "opening the models in models: model file models/classifier.onnx not found" } }
+  /metrics:
+    get:
+      operationId: metrics
+      summary: Prometheus metrics (text exposition format 0.0.4).
+      description: |
+        * `shapecomplete_requests_total{protocol, route, status}` — counter; `protocol` is
+          `http` or `grpc`, `route` the matched path (`/v1/complete`, …, `unmatched`) or the
+          gRPC method, `status` the HTTP status or the gRPC code name (`Ok`,
+          `InvalidArgument`, …).
+        * `shapecomplete_request_duration_seconds{protocol, route}` — histogram.
+        * `shapecomplete_stage_duration_seconds{stage}` — histogram; stages `fuse`,
+          `classify`, `predict`, `retrieve`, `synthesize_64`, `synthesize_128`, `mesh`.
+        * `shapecomplete_rejected_total{reason}` — counter; `overloaded`, `timeout`,
+          `unavailable`.
+        * `shapecomplete_in_flight`, `shapecomplete_queued`, `shapecomplete_ready` — gauges.
+      responses:
+        '200':
+          description: Metrics.
+          content:
+            text/plain:
+              schema: { type: string }
+components:
+  responses:
+    Malformed:
+      description: "Malformed request: bad JSON, bad base64, a PNG that does not decode, a truncated or garbled `.sdf`, a TSDF byte count that does not match its dims."
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+          example: { error: "body: not a valid .sdf file: grid file with dims [32, 32, 32] needs 131072 bytes of voxels but has 131062 (file truncated)" }
+    Invalid:
+      description: "Well-formed but invalid: dims other than 32³, NaN or +inf voxels, a pose that is not rigid or not 4×4, zero or negative intrinsics, a box side of 0, a frame of the wrong size or bit depth, too many frames, bad option values, unknown fields or query parameters, JSON values of the wrong type."
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+          example: { error: "frames.frames[1].pose: pose is not invertible as a rigid transform: the 3×3 part is not a rotation (|RᵀR − I| = 3.00e0, det = 2.0000); poses must be rigid camera-to-world transforms" }
+    TooLarge:
+      description: The body is over the configured limit (`limits.body_limit_bytes`).
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    UnsupportedMediaType:
+      description: The content type is neither `application/octet-stream` nor `application/json`.
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    Internal:
+      description: The server failed (a model error or a caught panic); it keeps serving.
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    Unavailable:
+      description: Overloaded (all completion slots and the queue are full), or not ready (loading, failed load). Retry after `Retry-After` seconds.
+      headers:
+        Retry-After: { schema: { type: integer } }
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+    Timeout:
+      description: The request did not finish within the time limit (`limits.timeout_secs`, queueing included).
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+  schemas:
+    Error:
+      type: object
+      required: [error]
+      properties:
+        error: { type: string, description: What is wrong; input errors start with the field's path. }
+    Status:
+      type: object
+      required: [status]
+      properties:
+        status: { type: string, enum: [live, ready, loading, draining, failed] }
+        error: { type: string, description: Why loading failed (status failed). }
+    Options:
+      type: object
+      additionalProperties: false
+      properties:
+        format: { type: string, enum: [ply, obj, glb], default: ply }
+        resolution: { type: integer, enum: [32, 64, 128], default: 128 }
+        include_coarse: { type: boolean, default: false }
+        include_neighbours: { type: boolean, default: false }
+        include_input: { type: boolean, default: false }
+        k: { type: integer, minimum: 1, maximum: 10, default: 3 }
+    Box:
+      type: object
+      additionalProperties: false
+      required: [origin, size]
+      description: An axis-aligned world box; the 32³ grid covers the cube of its largest side, centred on it.
+      properties:
+        origin: { type: array, items: { type: number }, minItems: 3, maxItems: 3 }
+        size: { type: array, items: { type: number, exclusiveMinimum: 0 }, minItems: 3, maxItems: 3 }
+    Tsdf:
+      type: object
+      additionalProperties: false
+      required: [dims, data_base64]
+      properties:
+        dims: { type: array, items: { type: integer }, description: "Must be [32, 32, 32]." }
+        data_base64: { type: string, contentEncoding: base64, description: "X·Y·Z little-endian f32, x fastest (-inf = unknown)." }
+        box: { $ref: '#/components/schemas/Box' }
+    Intrinsics:
+      type: object
+      additionalProperties: false
+      required: [width, height, fx, fy, cx, cy]
+      properties:
+        width: { type: integer, minimum: 1 }
+        height: { type: integer, minimum: 1 }
+        fx: { type: number, exclusiveMinimum: 0 }
+        fy: { type: number, exclusiveMinimum: 0 }
+        cx: { type: number }
+        cy: { type: number }
+    Frame:
+      type: object
+      additionalProperties: false
+      required: [pose]
+      description: Exactly one of the two depth fields.
+      properties:
+        depth_png_base64: { type: string, contentEncoding: base64, description: A 16-bit grayscale PNG of width × height. }
+        depth_u16_base64: { type: string, contentEncoding: base64, description: width · height little-endian u16, row-major. }
+        pose: { type: array, items: { type: number }, minItems: 16, maxItems: 16, description: Camera-to-world, row-major 4×4, rigid. }
+    Frames:
+      type: object
+      additionalProperties: false
+      required: [intrinsics, frames]
+      properties:
+        intrinsics: { $ref: '#/components/schemas/Intrinsics' }
+        depth_scale: { type: number, default: 1000, description: Raw units per metre. }
+        depth_max: { type: number, description: Readings beyond this depth (metres) are ignored; default none. }
+        box:
+          $ref: '#/components/schemas/Box'
+          description: The world box of the grid. When absent it is estimated from the observed points (their bounds, ignoring 0.5 % at each end of each axis, fitted with the object frame's 3-voxel margin).
+        empty_pixels:
+          type: string
+          enum: [unknown, free]
+          default: unknown
+          description: What pixels without a reading mean — nothing (a real sensor) or free space up to depth_max.
+        frames: { type: array, items: { $ref: '#/components/schemas/Frame' }, minItems: 1 }
+    CompleteRequest:
+      type: object
+      additionalProperties: false
+      description: Exactly one of `tsdf` and `frames`.
+      properties:
+        tsdf: { $ref: '#/components/schemas/Tsdf' }
+        frames: { $ref: '#/components/schemas/Frames' }
+        options: { $ref: '#/components/schemas/Options' }
+    Mesh:
+      type: object
+      required: [format, content_type, data_base64, vertices, triangles]
+      properties:
+        format: { type: string, enum: [ply, obj, glb] }
+        content_type: { type: string, examples: [application/octet-stream, "text/plain; charset=utf-8", model/gltf-binary] }
+        data_base64: { type: string, contentEncoding: base64 }
+        vertices: { type: integer }
+        triangles: { type: integer }
+    Neighbour:
+      type: object
+      required: [index, id, class, distance, mesh]
+      properties:
+        index: { type: integer }
+        id: { type: string }
+        class: { type: string }
+        distance: { type: number, description: Euclidean distance between the retrieval embeddings. }
+        mesh: { oneOf: [ { $ref: '#/components/schemas/Mesh' }, { type: 'null' } ] }
+    Timings:
+      type: object
+      description: Milliseconds per stage; null for a stage that did not run. `total` is the request's server time (queueing, decoding and encoding included).
+      required: [fuse, classify, predict, retrieve, synthesize_64, synthesize_128, mesh, total]
+      properties:
+        fuse: { type: [number, 'null'] }
+        classify: { type: [number, 'null'] }
+        predict: { type: [number, 'null'] }
+        retrieve: { type: [number, 'null'] }
+        synthesize_64: { type: [number, 'null'] }
+        synthesize_128: { type: [number, 'null'] }
+        mesh: { type: [number, 'null'] }
+        total: { type: number }
+    CompleteResponse:
+      type: object
+      required: [resolution, format, mesh, coarse_mesh, input_mesh, class, class_probabilities, neighbours, timings_ms, known_voxels, frames]
+      properties:
+        resolution: { type: integer, enum: [32, 64, 128] }
+        format: { type: string, enum: [ply, obj, glb] }
+        mesh: { $ref: '#/components/schemas/Mesh' }
+        coarse_mesh: { oneOf: [ { $ref: '#/components/schemas/Mesh' }, { type: 'null' } ] }
+        input_mesh: { oneOf: [ { $ref: '#/components/schemas/Mesh' }, { type: 'null' } ] }
+        class: { type: string }
+        class_probabilities: { type: object, additionalProperties: { type: number } }
+        neighbours: { type: array, items: { $ref: '#/components/schemas/Neighbour' }, description: Nearest first. }
+        timings_ms: { $ref: '#/components/schemas/Timings' }
+        known_voxels: { type: integer, description: Observed voxels of the (fused) input. }
+        frames: { type: integer, description: Depth frames fused (0 for a TSDF). }
+    Models:
+      type: object
+      required: [classes, resolutions, database_shapes, epn, classifier, formats, limits]
+      properties:
+        classes: { type: array, items: { type: string } }
+        resolutions: { type: array, items: { type: integer } }
+        database_shapes: { type: integer }
+        epn: { type: object, additionalProperties: { type: string } }
+        classifier: { type: object, additionalProperties: { type: string } }
+        formats: { type: array, items: { type: string } }
+        limits:
+          type: object
+          properties:
+            body_limit_bytes: { type: integer }
+            max_frames: { type: integer }
+            max_frame_pixels: { type: integer }
+            max_k: { type: integer }
+            max_concurrent: { type: integer }
+            queue: { type: integer }
+            timeout_secs: { type: number }

@@ -1,0 +1,220 @@
+//! Service configuration: a plain [`Config`] (tests build it directly) and the
+//! `shapecomplete serve` flags ([`ServeArgs`]), each with its environment variable.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Result, bail};
+
+/// Log output format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum LogFormat {
+    /// Human-readable lines.
+    #[default]
+    Text,
+    /// One JSON object per event.
+    Json,
+}
+
+/// Everything the service runs with.
+#[derive(Debug, Clone)]
+pub struct Config {
+    /// Address to listen on (HTTP/1.1, h2c and gRPC on the same port); port 0 picks a
+    /// free port ([`super::Handle::addr`] tells which).
+    pub listen: SocketAddr,
+    /// Directory holding `classifier.onnx` and `epn.onnx`.
+    pub models_dir: PathBuf,
+    /// Directory of the shape database (built at start-up when missing).
+    pub database_dir: PathBuf,
+    /// Threads of the async runtime (network I/O and protocol work) in [`super::run`].
+    pub workers: usize,
+    /// Completions running at once (each on a blocking thread).
+    pub max_concurrent: usize,
+    /// Requests allowed to wait for a free slot beyond `max_concurrent`; any more are
+    /// refused at once (HTTP 503 + Retry-After, gRPC RESOURCE_EXHAUSTED).
+    pub queue: usize,
+    /// Time limit of one request, queueing included (HTTP 504, gRPC DEADLINE_EXCEEDED).
+    pub timeout: Duration,
+    /// Largest request body (HTTP) or message (gRPC), in bytes (HTTP 413).
+    pub body_limit_bytes: usize,
+    /// Largest number of depth frames in one request or stream.
+    pub max_frames: usize,
+    /// How long a shutdown waits for in-flight requests before it gives up on them.
+    pub shutdown_grace: Duration,
+    /// Log output format (used by [`super::run`], which installs the subscriber).
+    pub log_format: LogFormat,
+    /// Test hooks: when set, a request carrying the header (or gRPC metadata)
+    /// `x-shapecomplete-test-panic` panics inside its handler (so tests can check that a
+    /// panic becomes a 500 / INTERNAL and the server keeps serving), and one carrying
+    /// `x-shapecomplete-test-delay-ms: N` sleeps N ms in its completion slot before the
+    /// work (so tests can hold slots deterministically). Never set it in production; no
+    /// flag or environment variable sets it.
+    #[doc(hidden)]
+    pub test_hooks: bool,
+}
+
+/// The number of CPU cores (at least 1).
+pub fn cores() -> usize {
+    std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1)
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        let cores = cores();
+        Config {
+            listen: SocketAddr::from(([127, 0, 0, 1], 8080)),
+            models_dir: PathBuf::from("models"),
+            database_dir: PathBuf::from("data/database"),
+            workers: cores,
+            max_concurrent: cores,
+            queue: 4 * cores,
+            timeout: Duration::from_secs(60),
+            body_limit_bytes: 32 << 20,
+            max_frames: 64,
+            shutdown_grace: Duration::from_secs(30),
+            log_format: LogFormat::Text,
+            test_hooks: false,
+        }
+    }
+}
+
+impl Config {
+    /// Checks the values; the message names the setting.
+    pub fn validate(&self) -> Result<()> {
+        if self.workers == 0 {
+            bail!("workers must be at least 1");
+        }
+        if self.max_concurrent == 0 {
+            bail!("max_concurrent must be at least 1");
+        }
+        if self.timeout.is_zero() {
+            bail!("timeout must be positive");
+        }
+        if self.body_limit_bytes < 1024 {
+            bail!(
+                "body_limit_bytes must be at least 1024, got {}",
+                self.body_limit_bytes
+            );
+        }
+        if self.max_frames == 0 {
+            bail!("max_frames must be at least 1");
+        }
+        Ok(())
+    }
+}
+
+/// Flags of `shapecomplete serve`; every flag also reads an environment variable.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServeArgs {
+    /// Address to listen on (HTTP and gRPC share it).
+    #[arg(long, env = "SHAPECOMPLETE_LISTEN", default_value = "127.0.0.1:8080")]
+    pub listen: SocketAddr,
+    /// Directory with classifier.onnx and epn.onnx.
+    #[arg(long, env = "SHAPECOMPLETE_MODELS", default_value = "models")]
+    pub models: PathBuf,
+    /// Directory of the shape database (built on first start when missing).
+    #[arg(long, env = "SHAPECOMPLETE_DATABASE", default_value = "data/database")]
+    pub database: PathBuf,
+    /// Async runtime threads [default: CPU cores].
+    #[arg(long, env = "SHAPECOMPLETE_WORKERS")]
+    pub workers: Option<usize>,
+    /// Completions running at once [default: CPU cores].
+    #[arg(long, env = "SHAPECOMPLETE_MAX_CONCURRENT")]
+    pub max_concurrent: Option<usize>,
+    /// Requests that may wait beyond max-concurrent; more get 503 at once [default: 4 ×
+    /// CPU cores].
+    #[arg(long, env = "SHAPECOMPLETE_QUEUE")]
+    pub queue: Option<usize>,
+    /// Time limit of one request in seconds (queueing included).
+    #[arg(long, env = "SHAPECOMPLETE_TIMEOUT_SECS", default_value_t = 60.0)]
+    pub timeout_secs: f64,
+    /// Largest request body / gRPC message in bytes.
+    #[arg(long, env = "SHAPECOMPLETE_BODY_LIMIT_BYTES", default_value_t = 32 << 20)]
+    pub body_limit_bytes: usize,
+    /// Largest number of depth frames per request.
+    #[arg(long, env = "SHAPECOMPLETE_MAX_FRAMES", default_value_t = 64)]
+    pub max_frames: usize,
+    /// Seconds a shutdown waits for in-flight requests.
+    #[arg(long, env = "SHAPECOMPLETE_SHUTDOWN_GRACE_SECS", default_value_t = 30.0)]
+    pub shutdown_grace_secs: f64,
+    /// Log format (the level comes from RUST_LOG, default info).
+    #[arg(long, env = "SHAPECOMPLETE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
+}
+
+fn seconds(name: &str, s: f64) -> Result<Duration> {
+    if !(s.is_finite() && s > 0.0 && s < 1e9) {
+        bail!("{name} must be a positive number of seconds, got {s}");
+    }
+    Ok(Duration::from_secs_f64(s))
+}
+
+impl ServeArgs {
+    /// The configuration these flags describe (validated).
+    pub fn into_config(self) -> Result<Config> {
+        let d = Config::default();
+        let max_concurrent = self.max_concurrent.unwrap_or(d.max_concurrent);
+        let config = Config {
+            listen: self.listen,
+            models_dir: self.models,
+            database_dir: self.database,
+            workers: self.workers.unwrap_or(d.workers),
+            max_concurrent,
+            queue: self.queue.unwrap_or(4 * max_concurrent),
+            timeout: seconds("timeout-secs", self.timeout_secs)?,
+            body_limit_bytes: self.body_limit_bytes,
+            max_frames: self.max_frames,
+            shutdown_grace: seconds("shutdown-grace-secs", self.shutdown_grace_secs)?,
+            log_format: self.log_format,
+            test_hooks: false,
+        };
+        config.validate()?;
+        Ok(config)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        serve: ServeArgs,
+    }
+
+    #[test]
+    fn flags_become_a_config() {
+        let cli = Cli::try_parse_from([
+            "x",
+            "--listen",
+            "0.0.0.0:0",
+            "--max-concurrent",
+            "3",
+            "--timeout-secs",
+            "2.5",
+            "--log-format",
+            "json",
+        ])
+        .unwrap();
+        let c = cli.serve.into_config().unwrap();
+        assert_eq!(c.listen.port(), 0);
+        assert_eq!(c.max_concurrent, 3);
+        assert_eq!(c.queue, 12);
+        assert_eq!(c.timeout, Duration::from_millis(2500));
+        assert_eq!(c.log_format, LogFormat::Json);
+        assert_eq!(c.models_dir, PathBuf::from("models"));
+        assert!(!c.test_hooks);
+
+        let bad = Cli::try_parse_from(["x", "--timeout-secs", "0"]).unwrap();
+        let e = bad.serve.into_config().unwrap_err().to_string();
+        assert!(e.contains("timeout-secs"), "{e}");
+        let bad = Cli::try_parse_from(["x", "--max-concurrent", "0"]).unwrap();
+        assert!(bad.serve.into_config().is_err());
+        assert!(Cli::try_parse_from(["x", "--listen", "nowhere"]).is_err());
+    }
+}

@@ -1,0 +1,188 @@
+//! One completion, wire-independent: fuse the frames (if any), run the pipeline, encode
+//! the meshes. Runs on a blocking thread (see [`super::AppState::run`]).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use super::decode::{EncodedMesh, FramesSpec, Fused, OutputFormat, RawFrame, fuse_frames};
+use super::error::{ApiError, ErrorKind};
+use super::metrics::record_stage;
+use crate::pipeline::{Completer, CompletionOptions, PartialScan};
+
+/// The scan of a request, in whatever state the front end could bring it.
+#[derive(Debug)]
+pub enum ScanInput {
+    /// A checked partial scan (TSDF or `.sdf` input).
+    Scan(PartialScan),
+    /// Depth frames still to be fused (`path` prefixes the frames' errors).
+    Frames {
+        /// What the frames share.
+        spec: FramesSpec,
+        /// The frames.
+        frames: Vec<RawFrame>,
+        /// Path of the frame list in errors (e.g. `frames.frames`).
+        path: String,
+    },
+    /// Frames fused already (the gRPC stream).
+    Fused(Fused),
+}
+
+/// A decoded completion request.
+#[derive(Debug)]
+pub struct Job {
+    /// The scan.
+    pub input: ScanInput,
+    /// What to compute.
+    pub options: CompletionOptions,
+    /// How to encode the meshes.
+    pub format: OutputFormat,
+}
+
+/// Something that finished while a job runs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ProgressEvent {
+    /// The depth frames were fused.
+    Fused {
+        /// Frames fused.
+        frames: usize,
+        /// Observed voxels.
+        known_voxels: usize,
+        /// Milliseconds spent.
+        millis: f64,
+    },
+    /// A pipeline stage finished.
+    Stage {
+        /// Its name ([`crate::pipeline::Stage::name`]).
+        name: &'static str,
+        /// Milliseconds spent.
+        millis: f64,
+    },
+}
+
+/// A retrieved neighbour, ready for the wire.
+#[derive(Debug, Clone)]
+pub struct NeighbourOut {
+    /// Index in the database.
+    pub index: usize,
+    /// Shape id.
+    pub id: String,
+    /// Class name.
+    pub class: String,
+    /// Embedding distance.
+    pub distance: f32,
+    /// Its mesh, when asked for.
+    pub mesh: Option<EncodedMesh>,
+}
+
+/// The result of a job, ready for the wire.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// Resolution of the mesh.
+    pub resolution: usize,
+    /// The format of every mesh.
+    pub format: OutputFormat,
+    /// The completed mesh.
+    pub mesh: EncodedMesh,
+    /// The coarse 32³ mesh, when asked for.
+    pub coarse_mesh: Option<EncodedMesh>,
+    /// The observed input surface, when asked for.
+    pub input_mesh: Option<EncodedMesh>,
+    /// The most probable class.
+    pub class: String,
+    /// Class probabilities in the classifier's order.
+    pub class_probabilities: Vec<(String, f32)>,
+    /// Retrieved shapes, nearest first.
+    pub neighbours: Vec<NeighbourOut>,
+    /// Stage name → milliseconds, in order (`fuse` first when frames were fused).
+    pub timings: Vec<(&'static str, f64)>,
+    /// Observed voxels of the input.
+    pub known_voxels: usize,
+    /// Depth frames fused (0 for a TSDF input).
+    pub frames: usize,
+}
+
+impl Outcome {
+    /// The time of a stage, if it ran.
+    pub fn stage_millis(&self, name: &str) -> Option<f64> {
+        self.timings.iter().find(|(n, _)| *n == name).map(|(_, m)| *m)
+    }
+}
+
+fn check_cancel(cancel: &AtomicBool) -> Result<(), ApiError> {
+    if cancel.load(Ordering::Relaxed) {
+        return Err(ApiError::new(ErrorKind::Timeout, "the request ran out of time"));
+    }
+    Ok(())
+}
+
+/// Runs a job to the end. `progress` hears of the fusion and of every stage as it
+/// finishes.
+pub fn execute(
+    completer: &Completer,
+    job: Job,
+    max_frames: usize,
+    cancel: &AtomicBool,
+    progress: &mut dyn FnMut(ProgressEvent),
+) -> Result<Outcome, ApiError> {
+    let Job {
+        input,
+        options,
+        format,
+    } = job;
+    let mut timings: Vec<(&'static str, f64)> = Vec::new();
+    let fused = match input {
+        ScanInput::Scan(scan) => Err(scan),
+        ScanInput::Frames { spec, frames, path } => {
+            Ok(fuse_frames(spec, &frames, max_frames, &path, cancel)?)
+        }
+        ScanInput::Fused(f) => Ok(f),
+    };
+    let (scan, frames) = match fused {
+        Ok(f) => {
+            record_stage("fuse", f.millis);
+            timings.push(("fuse", f.millis));
+            progress(ProgressEvent::Fused {
+                frames: f.frames,
+                known_voxels: f.known_voxels,
+                millis: f.millis,
+            });
+            (f.scan, f.frames)
+        }
+        Err(scan) => (scan, 0),
+    };
+    check_cancel(cancel)?;
+    let known_voxels = scan.known_voxels();
+    let completion = completer.complete_with_progress(&scan, &options, &mut |t| {
+        let name = t.stage.name();
+        record_stage(name, t.millis);
+        progress(ProgressEvent::Stage {
+            name,
+            millis: t.millis,
+        });
+    })?;
+    check_cancel(cancel)?;
+    timings.extend(completion.timings.iter().map(|t| (t.stage.name(), t.millis)));
+    let neighbours = completion
+        .neighbours
+        .iter()
+        .map(|n| NeighbourOut {
+            index: n.index,
+            id: n.id.clone(),
+            class: n.class.clone(),
+            distance: n.distance,
+            mesh: n.mesh.as_ref().map(|m| format.encode(m)),
+        })
+        .collect();
+    Ok(Outcome {
+        resolution: completion.resolution,
+        format,
+        mesh: format.encode(&completion.mesh),
+        coarse_mesh: completion.coarse_mesh.as_ref().map(|m| format.encode(m)),
+        input_mesh: completion.input_mesh.as_ref().map(|m| format.encode(m)),
+        class: completion.class,
+        class_probabilities: completion.class_probabilities,
+        neighbours,
+        timings,
+        known_voxels,
+        frames,
+    })
+}

@@ -1,0 +1,143 @@
+//! Prometheus metrics of the service (served as text at `GET /metrics`).
+//!
+//! | name | kind | labels |
+//! |---|---|---|
+//! | `shapecomplete_requests_total` | counter | `protocol` (http, grpc), `route`, `status` (HTTP code or gRPC code name) |
+//! | `shapecomplete_request_duration_seconds` | histogram | `protocol`, `route` |
+//! | `shapecomplete_stage_duration_seconds` | histogram | `stage` (fuse, classify, predict, retrieve, synthesize_64, synthesize_128, mesh) |
+//! | `shapecomplete_rejected_total` | counter | `reason` (overloaded, timeout, unavailable) |
+//! | `shapecomplete_in_flight` | gauge | completions running now |
+//! | `shapecomplete_queued` | gauge | requests admitted and waiting for a slot (or streaming frames) |
+//! | `shapecomplete_ready` | gauge | 1 when the models are loaded and the server is not draining |
+//!
+//! The counters and histograms go through the process-wide `metrics` recorder (several
+//! servers in one process, as in tests, share them); the gauges are read from the
+//! serving server's own state at each scrape.
+
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
+
+/// Requests by protocol, route and status.
+pub const REQUESTS: &str = "shapecomplete_requests_total";
+/// Request latency.
+pub const REQUEST_SECONDS: &str = "shapecomplete_request_duration_seconds";
+/// Per-stage latency.
+pub const STAGE_SECONDS: &str = "shapecomplete_stage_duration_seconds";
+/// Requests refused or cut off by a limit.
+pub const REJECTED: &str = "shapecomplete_rejected_total";
+/// Completions running.
+pub const IN_FLIGHT: &str = "shapecomplete_in_flight";
+/// Requests waiting for a slot.
+pub const QUEUED: &str = "shapecomplete_queued";
+/// Readiness.
+pub const READY: &str = "shapecomplete_ready";
+
+/// Histogram buckets in seconds (1 ms … 2 min).
+const BUCKETS: [f64; 16] = [
+    0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0,
+    120.0,
+];
+
+static HANDLE: OnceLock<Option<PrometheusHandle>> = OnceLock::new();
+
+/// The process-wide Prometheus handle, installing the recorder on first use. `None`
+/// when another global recorder was installed first (then `/metrics` says so).
+pub fn handle() -> Option<&'static PrometheusHandle> {
+    HANDLE
+        .get_or_init(|| {
+            let recorder = PrometheusBuilder::new()
+                .set_buckets_for_metric(Matcher::Suffix("_seconds".into()), &BUCKETS)
+                .expect("static, non-empty buckets")
+                .build_recorder();
+            let handle = recorder.handle();
+            if metrics::set_global_recorder(recorder).is_err() {
+                tracing::warn!("a metrics recorder is already installed; /metrics stays empty");
+                return None;
+            }
+            describe();
+            let upkeep = handle.clone();
+            // Histograms are drained into their buckets by the upkeep; without it they
+            // would grow with every sample.
+            let spawned = std::thread::Builder::new()
+                .name("metrics-upkeep".into())
+                .spawn(move || {
+                    loop {
+                        std::thread::sleep(Duration::from_secs(5));
+                        upkeep.run_upkeep();
+                    }
+                });
+            if let Err(e) = spawned {
+                tracing::warn!("could not start the metrics upkeep thread: {e}");
+            }
+            Some(handle)
+        })
+        .as_ref()
+}
+
+fn describe() {
+    metrics::describe_counter!(REQUESTS, "Requests by protocol, route and status.");
+    metrics::describe_histogram!(
+        REQUEST_SECONDS,
+        metrics::Unit::Seconds,
+        "Request latency by protocol and route."
+    );
+    metrics::describe_histogram!(
+        STAGE_SECONDS,
+        metrics::Unit::Seconds,
+        "Latency of each pipeline stage."
+    );
+    metrics::describe_counter!(
+        REJECTED,
+        "Requests refused or cut off by a limit (overloaded, timeout, unavailable)."
+    );
+}
+
+/// Counts one finished request.
+pub fn record_request(protocol: &'static str, route: String, status: String, elapsed: Duration) {
+    metrics::counter!(REQUESTS, "protocol" => protocol, "route" => route.clone(), "status" => status)
+        .increment(1);
+    metrics::histogram!(REQUEST_SECONDS, "protocol" => protocol, "route" => route)
+        .record(elapsed.as_secs_f64());
+}
+
+/// Records the time of one pipeline stage.
+pub fn record_stage(stage: &'static str, millis: f64) {
+    metrics::histogram!(STAGE_SECONDS, "stage" => stage).record(millis / 1e3);
+}
+
+/// Counts one rejection.
+pub fn record_rejection(reason: &'static str) {
+    metrics::counter!(REJECTED, "reason" => reason).increment(1);
+}
+
+/// The load of one server at scrape time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Gauges {
+    /// Completions running.
+    pub in_flight: usize,
+    /// Requests waiting for a slot.
+    pub queued: usize,
+    /// Whether the server is ready.
+    pub ready: bool,
+}
+
+/// The Prometheus text exposition: the recorded counters and histograms, then this
+/// server's gauges.
+pub fn render(g: Gauges) -> String {
+    let mut out = match handle() {
+        Some(h) => h.render(),
+        None => "# metrics unavailable: another recorder is installed in this process\n".into(),
+    };
+    if !out.is_empty() && !out.ends_with('\n') {
+        out.push('\n');
+    }
+    let mut gauge = |name: &str, help: &str, v: usize| {
+        out.push_str(&format!("# HELP {name} {help}\n# TYPE {name} gauge\n{name} {v}\n"));
+    };
+    gauge(IN_FLIGHT, "Completions running now.", g.in_flight);
+    gauge(QUEUED, "Requests waiting for a free completion slot.", g.queued);
+    gauge(READY, "1 when the server is ready to complete scans.", g.ready as usize);
+    out
+}

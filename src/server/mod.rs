@@ -1,0 +1,548 @@
+//! The completion service: HTTP (axum) and gRPC (tonic) on one port (HTTP/1.1, h2c and
+//! gRPC share the listener), with limits, metrics, health and graceful shutdown
+//! (DESIGN.md §6).
+//!
+//! * [`spawn`] binds the listener at once (liveness answers from the first moment), then
+//!   loads the models (and builds/opens the database) in the background;
+//!   `GET /v2/health/ready` and the gRPC health service report SERVING only once that
+//!   is done, and NOT_SERVING again while draining.
+//! * Every completion runs on a blocking thread behind a global limit
+//!   ([`limits::Limiter`]): `max_concurrent` at once, `queue` waiting, anything more is
+//!   refused at once (HTTP 503 + Retry-After, gRPC RESOURCE_EXHAUSTED).
+//! * [`Handle::shutdown`] (and SIGTERM / SIGINT in [`run`]) stops accepting connections,
+//!   lets in-flight requests finish within the grace period, and returns.
+//!
+//! The wire formats live in [`wire`] (HTTP JSON), [`pb`] (protobuf, generated from
+//! `proto/shapecomplete/v1/shapecomplete.proto`) and [`decode`] (shared decoding);
+//! the handlers are thin translations around [`job::execute`].
+
+pub mod config;
+pub mod decode;
+pub mod error;
+mod grpc;
+mod http;
+pub mod job;
+pub mod limits;
+pub mod metrics;
+pub mod wire;
+
+/// Protobuf types and tonic client/server code of `shapecomplete.v1`.
+#[allow(missing_docs, clippy::all, clippy::pedantic)]
+pub mod pb {
+    tonic::include_proto!("shapecomplete.v1");
+
+    /// The encoded file descriptor set of the API (for reflection).
+    pub const FILE_DESCRIPTOR_SET: &[u8] =
+        tonic::include_file_descriptor_set!("shapecomplete_descriptor");
+}
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, anyhow};
+use axum::Router;
+use axum::http::{HeaderMap, Method, Uri, header};
+use axum::response::{IntoResponse, Response};
+use tokio::sync::{oneshot, watch};
+use tokio::task::JoinHandle;
+use tonic_health::ServingStatus;
+use tonic_health::server::HealthReporter;
+use tracing::{error, info, warn};
+
+pub use config::{Config, LogFormat, ServeArgs};
+pub use error::{ApiError, ErrorKind};
+
+use crate::pipeline::{Completer, CompleterConfig};
+use limits::{Admission, Limiter};
+
+/// Header (HTTP) or metadata key (gRPC) that makes a handler panic when
+/// [`Config::test_hooks`] is set.
+#[doc(hidden)]
+pub const TEST_PANIC_HEADER: &str = "x-shapecomplete-test-panic";
+
+/// Header (HTTP) or metadata key (gRPC) that makes a completion sleep this many
+/// milliseconds in its slot when [`Config::test_hooks`] is set.
+#[doc(hidden)]
+pub const TEST_DELAY_HEADER: &str = "x-shapecomplete-test-delay-ms";
+
+/// The test delay a request asks for (0 unless test hooks are on), at most 60 s.
+pub(crate) fn test_delay(config: &Config, value: Option<&str>) -> Duration {
+    if !config.test_hooks {
+        return Duration::ZERO;
+    }
+    let ms = value.and_then(|v| v.trim().parse::<u64>().ok()).unwrap_or(0);
+    Duration::from_millis(ms.min(60_000))
+}
+
+/// Where the model loading stands.
+#[derive(Clone)]
+enum LoadState {
+    Loading,
+    Ready(Arc<Completer>),
+    Failed(String),
+}
+
+/// What `GET /v2/health/ready` says.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Readiness {
+    /// Models (and database) still loading.
+    Loading,
+    /// Serving completions.
+    Ready,
+    /// Loading failed (the message says why).
+    Failed(String),
+    /// Shutting down: finishing in-flight requests.
+    Draining,
+}
+
+/// State shared by all handlers.
+pub(crate) struct AppState {
+    config: Config,
+    load: watch::Sender<LoadState>,
+    draining: AtomicBool,
+    limiter: Limiter,
+    health: HealthReporter,
+}
+
+/// The text of a panic payload.
+pub(crate) fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        (*s).to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "(non-text panic payload)".to_string()
+    }
+}
+
+impl AppState {
+    fn readiness(&self) -> Readiness {
+        if self.draining.load(Ordering::Acquire) {
+            return Readiness::Draining;
+        }
+        match &*self.load.borrow() {
+            LoadState::Loading => Readiness::Loading,
+            LoadState::Ready(_) => Readiness::Ready,
+            LoadState::Failed(e) => Readiness::Failed(e.clone()),
+        }
+    }
+
+    /// The completer, or UNAVAILABLE while loading / after a failed load.
+    fn completer(&self) -> Result<Arc<Completer>, ApiError> {
+        match &*self.load.borrow() {
+            LoadState::Ready(c) => Ok(c.clone()),
+            LoadState::Loading => {
+                metrics::record_rejection("unavailable");
+                Err(ApiError::new(
+                    ErrorKind::Unavailable,
+                    "not ready: the models are still loading; retry shortly",
+                ))
+            }
+            LoadState::Failed(e) => {
+                metrics::record_rejection("unavailable");
+                Err(ApiError::new(
+                    ErrorKind::Unavailable,
+                    format!("not ready: loading the models failed: {e}"),
+                ))
+            }
+        }
+    }
+
+    /// A place in the limiter, or OVERLOADED at once.
+    fn admit(&self) -> Result<Admission, ApiError> {
+        self.limiter.try_admit().ok_or_else(|| {
+            metrics::record_rejection("overloaded");
+            ApiError::new(
+                ErrorKind::Overloaded,
+                format!(
+                    "overloaded: {} completions are running and {} waiting; retry later",
+                    self.config.max_concurrent, self.config.queue
+                ),
+            )
+        })
+    }
+
+    /// Runs `f` on a blocking thread once a running slot is free; the slot is held
+    /// until `f` returns (even when the caller stopped waiting). A panic in `f` becomes
+    /// an internal error.
+    async fn blocking<T, F>(&self, admission: &Admission, f: F) -> Result<T, ApiError>
+    where
+        T: Send + 'static,
+        F: FnOnce(&Completer) -> Result<T, ApiError> + Send + 'static,
+    {
+        let completer = self.completer()?;
+        let slot = admission.slot().await;
+        let joined = tokio::task::spawn_blocking(move || {
+            let _slot = slot;
+            f(&completer)
+        })
+        .await;
+        match joined {
+            Ok(r) => r,
+            Err(e) if e.is_panic() => {
+                let what = panic_message(e.into_panic().as_ref());
+                error!(panic = %what, "a completion panicked");
+                Err(ApiError::internal(
+                    "internal error: the completion panicked (see the server log)",
+                ))
+            }
+            Err(e) => Err(ApiError::internal(format!("the completion was cancelled: {e}"))),
+        }
+    }
+
+    /// `fut` cut off at `deadline` (TIMEOUT; `cancel` is then set so that running work
+    /// stops at its next check).
+    async fn with_deadline<T>(
+        &self,
+        deadline: Instant,
+        cancel: &AtomicBool,
+        fut: impl Future<Output = Result<T, ApiError>>,
+    ) -> Result<T, ApiError> {
+        match tokio::time::timeout_at(deadline.into(), fut).await {
+            Ok(r) => r,
+            Err(_) => {
+                cancel.store(true, Ordering::Relaxed);
+                metrics::record_rejection("timeout");
+                Err(ApiError::new(
+                    ErrorKind::Timeout,
+                    format!(
+                        "timeout: the request did not finish within {:.1} s",
+                        self.config.timeout.as_secs_f64()
+                    ),
+                ))
+            }
+        }
+    }
+
+    /// One admitted, limited, time-bounded blocking job (see [`AppState::blocking`]).
+    async fn run<T, F>(&self, deadline: Instant, f: F) -> Result<T, ApiError>
+    where
+        T: Send + 'static,
+        F: FnOnce(&Completer, &AtomicBool) -> Result<T, ApiError> + Send + 'static,
+    {
+        self.completer()?;
+        let admission = self.admit()?;
+        let cancel = Arc::new(AtomicBool::new(false));
+        let flag = cancel.clone();
+        let work = self.blocking(&admission, move |c| f(c, &flag));
+        self.with_deadline(deadline, &cancel, work).await
+    }
+
+    async fn set_health(&self, status: ServingStatus) {
+        self.health
+            .set_service_status(grpc::SERVICE_NAME, status)
+            .await;
+        self.health.set_service_status("", status).await;
+    }
+}
+
+/// A running server (see [`spawn`]). Dropping it also starts a graceful shutdown.
+pub struct Handle {
+    addr: SocketAddr,
+    state: Arc<AppState>,
+    stop: Option<oneshot::Sender<()>>,
+    server: JoinHandle<std::io::Result<()>>,
+    loader: JoinHandle<()>,
+}
+
+impl std::fmt::Debug for Handle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Handle")
+            .field("addr", &self.addr)
+            .finish_non_exhaustive()
+    }
+}
+
+/// How a shutdown ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ShutdownReport {
+    /// Whether every connection finished within the grace period.
+    pub drained: bool,
+    /// How long the drain took.
+    pub elapsed: Duration,
+}
+
+impl Handle {
+    /// The bound address (the real port when the config asked for port 0).
+    pub fn addr(&self) -> SocketAddr {
+        self.addr
+    }
+
+    /// The current readiness.
+    pub fn readiness(&self) -> Readiness {
+        self.state.readiness()
+    }
+
+    /// Waits until the models are loaded (`Ok`) or loading failed (`Err` with why).
+    pub async fn wait_ready(&self) -> Result<(), String> {
+        let mut rx = self.state.load.subscribe();
+        let s = rx
+            .wait_for(|s| !matches!(s, LoadState::Loading))
+            .await
+            .map_err(|_| "the loader stopped".to_string())?;
+        match &*s {
+            LoadState::Ready(_) => Ok(()),
+            LoadState::Failed(e) => Err(e.clone()),
+            LoadState::Loading => Err("still loading".to_string()),
+        }
+    }
+
+    /// Graceful shutdown: readiness and gRPC health turn NOT_SERVING, the listener
+    /// closes (new connections are refused), in-flight requests finish, and idle
+    /// connections close. Gives up on what is still running after the configured grace
+    /// period.
+    pub async fn shutdown(mut self) -> ShutdownReport {
+        let t0 = Instant::now();
+        self.state.draining.store(true, Ordering::Release);
+        self.state.set_health(ServingStatus::NotServing).await;
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+        let grace = self.state.config.shutdown_grace;
+        let drained = match tokio::time::timeout(grace, &mut self.server).await {
+            Ok(Ok(Ok(()))) => true,
+            Ok(Ok(Err(e))) => {
+                warn!("the server stopped with an error: {e}");
+                true
+            }
+            Ok(Err(e)) => {
+                warn!("the server task failed: {e}");
+                true
+            }
+            Err(_) => {
+                warn!(
+                    grace_secs = grace.as_secs_f64(),
+                    "requests still running after the grace period; closing anyway"
+                );
+                self.server.abort();
+                false
+            }
+        };
+        self.loader.abort();
+        ShutdownReport {
+            drained,
+            elapsed: t0.elapsed(),
+        }
+    }
+}
+
+impl Drop for Handle {
+    fn drop(&mut self) {
+        self.state.draining.store(true, Ordering::Release);
+        if let Some(stop) = self.stop.take() {
+            let _ = stop.send(());
+        }
+    }
+}
+
+/// The start-up work before the first completion: the shape database (built when
+/// missing), then the models. Runs on a blocking thread.
+fn load_completer(config: &Config) -> Result<Completer> {
+    // START-UP HOOK (database): once `crate::database` is on main, build the default
+    // database here when it is missing, before opening the completer:
+    //     crate::database::ensure_default(&config.database_dir,
+    //         config.models_dir.join(crate::pipeline::CLASSIFIER_FILE), &|| {})?;
+    let completer = Completer::open(&CompleterConfig {
+        models_dir: config.models_dir.clone(),
+        database_dir: config.database_dir.clone(),
+    })
+    .with_context(|| format!("opening the models in {}", config.models_dir.display()))?;
+    Ok(completer)
+}
+
+/// The whole router: HTTP routes, gRPC services, and the fallbacks.
+fn app<H>(state: Arc<AppState>, health: H) -> Result<Router>
+where
+    H: tower::Service<axum::http::Request<tonic::body::Body>, Error = std::convert::Infallible>
+        + tonic::server::NamedService
+        + Clone
+        + Send
+        + Sync
+        + 'static,
+    H::Response: IntoResponse,
+    H::Future: Send + 'static,
+{
+    let app = http::router(state.clone())
+        .merge(grpc::router(state, health)?)
+        .fallback(fallback);
+    // Browser viewer (src/web/): when `crate::web` is on main, merge it here:
+    //     let app = app.merge(crate::web::router());
+    Ok(app)
+}
+
+/// Unknown paths: UNIMPLEMENTED for gRPC calls, a JSON 404 for everything else.
+async fn fallback(method: Method, uri: Uri, headers: HeaderMap) -> Response {
+    let grpc = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with("application/grpc"));
+    if grpc {
+        return grpc::unimplemented(uri.path());
+    }
+    let e = ApiError::new(
+        ErrorKind::NotFound,
+        format!("no route for {method} {}", uri.path()),
+    );
+    let route = "unmatched".to_string();
+    metrics::record_request("http", route, "404".into(), Duration::ZERO);
+    e.into_response()
+}
+
+/// Starts a server on the current tokio runtime: binds `config.listen` (port 0 picks
+/// one; see [`Handle::addr`]), serves at once, and loads the models in the background.
+pub async fn spawn(config: Config) -> Result<Handle> {
+    config.validate()?;
+    metrics::handle();
+    let listener = tokio::net::TcpListener::bind(config.listen)
+        .await
+        .with_context(|| format!("binding {}", config.listen))?;
+    let addr = listener.local_addr()?;
+    let (health, health_service) = tonic_health::server::health_reporter();
+    let (load, _) = watch::channel(LoadState::Loading);
+    let state = Arc::new(AppState {
+        limiter: Limiter::new(config.max_concurrent, config.queue),
+        config,
+        load,
+        draining: AtomicBool::new(false),
+        health,
+    });
+    state.set_health(ServingStatus::NotServing).await;
+    let router = app(state.clone(), health_service)?;
+    let (stop, stopped) = oneshot::channel::<()>();
+    let server = tokio::spawn(async move {
+        axum::serve(listener, router)
+            .with_graceful_shutdown(async move {
+                let _ = stopped.await;
+            })
+            .await
+    });
+    info!(%addr, "listening (HTTP/1.1, h2c and gRPC)");
+    let loader_state = state.clone();
+    let loader = tokio::spawn(async move {
+        let t0 = Instant::now();
+        let config = loader_state.config.clone();
+        let r = tokio::task::spawn_blocking(move || load_completer(&config)).await;
+        match r {
+            Ok(Ok(completer)) => {
+                let shapes = completer.info().database_shapes;
+                loader_state.load.send_replace(LoadState::Ready(Arc::new(completer)));
+                if !loader_state.draining.load(Ordering::Acquire) {
+                    loader_state.set_health(ServingStatus::Serving).await;
+                }
+                info!(
+                    secs = t0.elapsed().as_secs_f64(),
+                    database_shapes = shapes,
+                    "ready"
+                );
+            }
+            Ok(Err(e)) => {
+                error!("loading failed: {e:#}");
+                loader_state.load.send_replace(LoadState::Failed(format!("{e:#}")));
+            }
+            Err(e) => {
+                error!("the loader failed: {e}");
+                loader_state.load.send_replace(LoadState::Failed(e.to_string()));
+            }
+        }
+    });
+    Ok(Handle {
+        addr,
+        state,
+        stop: Some(stop),
+        server,
+        loader,
+    })
+}
+
+/// Installs the log subscriber (format from the config, level from `RUST_LOG`,
+/// default `info`). Does nothing when one is installed already.
+pub fn init_logging(format: LogFormat) {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt().with_env_filter(filter);
+    let _ = match format {
+        LogFormat::Text => builder.try_init(),
+        LogFormat::Json => builder.json().flatten_event(true).try_init(),
+    };
+}
+
+/// Waits for SIGINT or SIGTERM and names it.
+async fn shutdown_signal() -> &'static str {
+    let ctrl_c = async {
+        match tokio::signal::ctrl_c().await {
+            Ok(()) => "SIGINT",
+            Err(_) => std::future::pending().await,
+        }
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+                "SIGTERM"
+            }
+            Err(_) => std::future::pending().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<&'static str>();
+    tokio::select! {
+        s = ctrl_c => s,
+        s = term => s,
+    }
+}
+
+/// `shapecomplete serve`: installs logging, runs the server on a runtime of
+/// `config.workers` threads until SIGINT / SIGTERM, drains, and returns `Ok` (exit 0).
+/// Fails when the port cannot be bound or the models cannot be loaded. A second signal
+/// during the drain stops at once.
+pub fn run(config: Config) -> Result<()> {
+    init_logging(config.log_format);
+    config.validate()?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(config.workers)
+        .thread_name("shapecomplete-io")
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    let result = runtime.block_on(async move {
+        let handle = spawn(config).await?;
+        let first = {
+            let failed = async {
+                match handle.wait_ready().await {
+                    Ok(()) => std::future::pending::<String>().await,
+                    Err(e) => e,
+                }
+            };
+            tokio::select! {
+                sig = shutdown_signal() => Ok(sig),
+                e = failed => Err(e),
+            }
+        };
+        match first {
+            Ok(sig) => info!(signal = sig, "shutting down: draining in-flight requests"),
+            Err(e) => {
+                let _ = handle.shutdown().await;
+                return Err(anyhow!("start-up failed: {e}"));
+            }
+        }
+        tokio::select! {
+            report = handle.shutdown() => {
+                info!(
+                    drained = report.drained,
+                    secs = report.elapsed.as_secs_f64(),
+                    "stopped"
+                );
+            }
+            sig = shutdown_signal() => {
+                warn!(signal = sig, "second signal: stopping without waiting");
+            }
+        }
+        Ok(())
+    });
+    // Completions still running on blocking threads are not waited for.
+    runtime.shutdown_timeout(Duration::from_secs(1));
+    result
+}

@@ -1,0 +1,561 @@
+//! The HTTP wire format: completion options from query parameters or JSON, the JSON
+//! request bodies, and the JSON answer (which the browser viewer in `src/web/` reads).
+//! See `docs/openapi.yaml` for the schema.
+
+use std::collections::BTreeMap;
+
+use serde::{Deserialize, Serialize};
+
+use super::decode::{
+    DepthImage, EmptyMode, EncodedMesh, FramesSpec, OutputFormat, RawFrame, decode_base64,
+    encode_base64, frame_from_box, parse_sdf_file, partial_scan, pipeline_error,
+    tsdf_from_le_bytes,
+};
+use super::error::ApiError;
+use super::job::{Job, Outcome, ScanInput};
+use crate::pipeline::CompletionOptions;
+use crate::scan::Intrinsics;
+
+/// Completion options as they arrive (every field optional; defaults: format ply,
+/// resolution 128, k 3, nothing extra).
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OptionsJson {
+    /// `ply`, `obj` or `glb`.
+    pub format: Option<String>,
+    /// 32, 64 or 128.
+    pub resolution: Option<usize>,
+    /// Also return the coarse 32³ mesh.
+    pub include_coarse: Option<bool>,
+    /// Also return the retrieved shapes' meshes.
+    pub include_neighbours: Option<bool>,
+    /// Also return the observed input surface.
+    pub include_input: Option<bool>,
+    /// Neighbours to retrieve (1..=10).
+    pub k: Option<usize>,
+}
+
+/// The names of the options (query parameters and JSON fields).
+pub const OPTION_NAMES: [&str; 6] = [
+    "format",
+    "resolution",
+    "include_coarse",
+    "include_neighbours",
+    "include_input",
+    "k",
+];
+
+impl OptionsJson {
+    /// Reads options from URL query pairs (`?format=glb&resolution=64&include_coarse`);
+    /// a flag without a value means true. Unknown names and bad values are
+    /// [`super::error::ErrorKind::Invalid`] naming the parameter.
+    pub fn from_query(pairs: &[(String, String)]) -> Result<Self, ApiError> {
+        let mut o = OptionsJson::default();
+        for (k, v) in pairs {
+            let flag = |v: &str| -> Result<bool, ApiError> {
+                match v.to_ascii_lowercase().as_str() {
+                    "" | "true" | "1" | "yes" => Ok(true),
+                    "false" | "0" | "no" => Ok(false),
+                    _ => Err(ApiError::invalid(format!("must be true or false, got {v:?}")).at(k)),
+                }
+            };
+            let number = |v: &str| -> Result<usize, ApiError> {
+                v.parse::<usize>().map_err(|_| {
+                    ApiError::invalid(format!("must be a non-negative integer, got {v:?}")).at(k)
+                })
+            };
+            match k.as_str() {
+                "format" => o.format = Some(v.clone()),
+                "resolution" => o.resolution = Some(number(v)?),
+                "k" => o.k = Some(number(v)?),
+                "include_coarse" => o.include_coarse = Some(flag(v)?),
+                "include_neighbours" => o.include_neighbours = Some(flag(v)?),
+                "include_input" => o.include_input = Some(flag(v)?),
+                _ => {
+                    return Err(ApiError::invalid(format!(
+                        "unknown query parameter {k:?}; the options are {}",
+                        OPTION_NAMES.join(", ")
+                    )));
+                }
+            }
+        }
+        Ok(o)
+    }
+
+    /// The checked options and mesh format; errors name the field under `path` (empty
+    /// for query parameters, `options` for a JSON body).
+    pub fn resolve(&self, path: &str) -> Result<(CompletionOptions, OutputFormat), ApiError> {
+        let d = CompletionOptions::default();
+        let opts = CompletionOptions {
+            resolution: self.resolution.unwrap_or(d.resolution),
+            include_coarse: self.include_coarse.unwrap_or(d.include_coarse),
+            include_neighbours: self.include_neighbours.unwrap_or(d.include_neighbours),
+            include_input: self.include_input.unwrap_or(d.include_input),
+            k: self.k.unwrap_or(d.k),
+        };
+        opts.validate().map_err(|e| pipeline_error(e, path))?;
+        let format = match &self.format {
+            Some(f) => OutputFormat::parse(f).map_err(|e| {
+                let field = if path.is_empty() { "format".to_string() } else { format!("{path}.format") };
+                e.at(&field)
+            })?,
+            None => OutputFormat::default(),
+        };
+        Ok((opts, format))
+    }
+}
+
+/// A world box in JSON.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxJson {
+    /// Minimum corner.
+    pub origin: Vec<f32>,
+    /// Side lengths.
+    pub size: Vec<f32>,
+}
+
+/// A TSDF in JSON.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TsdfJson {
+    /// `[32, 32, 32]`.
+    pub dims: Vec<usize>,
+    /// Little-endian f32 voxels, x fastest, base64.
+    pub data_base64: String,
+    /// Optional world box of the grid (the mesh then comes back in world units).
+    #[serde(rename = "box")]
+    pub world_box: Option<BoxJson>,
+}
+
+/// Pinhole intrinsics in JSON.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntrinsicsJson {
+    /// Image width (pixels).
+    pub width: usize,
+    /// Image height (pixels).
+    pub height: usize,
+    /// Focal length x (pixels).
+    pub fx: f32,
+    /// Focal length y (pixels).
+    pub fy: f32,
+    /// Principal point x.
+    pub cx: f32,
+    /// Principal point y.
+    pub cy: f32,
+}
+
+/// One depth frame in JSON: exactly one of the depth fields, and the pose.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FrameJson {
+    /// A 16-bit grayscale PNG, base64.
+    pub depth_png_base64: Option<String>,
+    /// `width · height` little-endian u16, row-major, base64.
+    pub depth_u16_base64: Option<String>,
+    /// Camera-to-world, 16 values row-major.
+    pub pose: Vec<f32>,
+}
+
+/// Depth frames in JSON.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FramesJson {
+    /// The camera.
+    pub intrinsics: IntrinsicsJson,
+    /// Raw units per metre (default 1000).
+    pub depth_scale: Option<f32>,
+    /// Cut-off in metres (default none).
+    pub depth_max: Option<f32>,
+    /// World box of the grid; estimated from the points when absent.
+    #[serde(rename = "box")]
+    pub world_box: Option<BoxJson>,
+    /// `unknown` (default) or `free`.
+    pub empty_pixels: Option<String>,
+    /// The frames.
+    pub frames: Vec<FrameJson>,
+}
+
+/// The JSON body of `POST /v1/complete`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompleteRequestJson {
+    /// A TSDF (give this or `frames`).
+    pub tsdf: Option<TsdfJson>,
+    /// Depth frames (give this or `tsdf`).
+    pub frames: Option<FramesJson>,
+    /// Options.
+    #[serde(default)]
+    pub options: OptionsJson,
+}
+
+/// Parses JSON with the failing field's path in the message: a syntax error is
+/// [`super::error::ErrorKind::Malformed`] (400), a value that does not fit the schema
+/// [`super::error::ErrorKind::Invalid`] (422).
+pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    let mut de = serde_json::Deserializer::from_slice(bytes);
+    let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        match inner.classify() {
+            serde_json::error::Category::Data => {
+                let path = if path == "." { "body".to_string() } else { path };
+                ApiError::invalid(inner.to_string()).at(&path)
+            }
+            _ => ApiError::malformed(format!("not valid JSON: {inner}")).at("body"),
+        }
+    })?;
+    de.end()
+        .map_err(|e| ApiError::malformed(format!("not valid JSON: {e}")).at("body"))?;
+    Ok(value)
+}
+
+/// Decodes a `POST /v1/complete` JSON body into a job.
+pub fn job_from_json(bytes: &[u8], max_frames: usize) -> Result<Job, ApiError> {
+    let req: CompleteRequestJson = parse_json(bytes)?;
+    let (options, format) = req.options.resolve("options")?;
+    let input = match (req.tsdf, req.frames) {
+        (Some(t), None) => {
+            let data = decode_base64(&t.data_base64, "tsdf.data_base64")?;
+            let grid = tsdf_from_le_bytes(&t.dims, &data, "tsdf", "data_base64")?;
+            let frame = match &t.world_box {
+                Some(b) => Some(frame_from_box(&b.origin, &b.size, "tsdf.box")?),
+                None => None,
+            };
+            ScanInput::Scan(partial_scan(grid, frame, "tsdf")?)
+        }
+        (None, Some(f)) => frames_input(f, max_frames)?,
+        (Some(_), Some(_)) => {
+            return Err(ApiError::invalid(
+                "give either tsdf or frames, not both",
+            )
+            .at("body"));
+        }
+        (None, None) => {
+            return Err(ApiError::invalid("give a tsdf or frames").at("body"));
+        }
+    };
+    Ok(Job {
+        input,
+        options,
+        format,
+    })
+}
+
+fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError> {
+    let i = f.intrinsics;
+    let intrinsics = Intrinsics {
+        width: i.width,
+        height: i.height,
+        fx: i.fx,
+        fy: i.fy,
+        cx: i.cx,
+        cy: i.cy,
+    };
+    let empty = match &f.empty_pixels {
+        Some(s) => EmptyMode::parse(s).map_err(|e| e.at("frames.empty_pixels"))?,
+        None => EmptyMode::Unknown,
+    };
+    let spec = FramesSpec::new(
+        intrinsics,
+        f.depth_scale,
+        f.depth_max,
+        f.world_box
+            .as_ref()
+            .map(|b| (b.origin.as_slice(), b.size.as_slice())),
+        empty,
+        "frames",
+    )?;
+    if f.frames.len() > max_frames {
+        return Err(ApiError::invalid(format!(
+            "{} frames, but the server takes at most {max_frames} per request",
+            f.frames.len()
+        ))
+        .at("frames.frames"));
+    }
+    let frames = f
+        .frames
+        .into_iter()
+        .enumerate()
+        .map(|(n, fr)| {
+            let path = format!("frames.frames[{n}]");
+            let (image, depth_field) = match (fr.depth_png_base64, fr.depth_u16_base64) {
+                (Some(p), None) => (
+                    DepthImage::Png(decode_base64(&p, &format!("{path}.depth_png_base64"))?),
+                    "depth_png_base64",
+                ),
+                (None, Some(u)) => (
+                    DepthImage::U16Le(decode_base64(&u, &format!("{path}.depth_u16_base64"))?),
+                    "depth_u16_base64",
+                ),
+                _ => {
+                    return Err(ApiError::invalid(
+                        "give exactly one of depth_png_base64 and depth_u16_base64",
+                    )
+                    .at(&path));
+                }
+            };
+            Ok(RawFrame {
+                image,
+                pose: fr.pose,
+                path,
+                depth_field,
+            })
+        })
+        .collect::<Result<Vec<_>, ApiError>>()?;
+    Ok(ScanInput::Frames {
+        spec,
+        frames,
+        path: "frames.frames".into(),
+    })
+}
+
+/// Decodes a `.sdf` body (options from the query) into a job.
+pub fn job_from_sdf(bytes: &[u8], options: CompletionOptions, format: OutputFormat) -> Result<Job, ApiError> {
+    let grid = parse_sdf_file(bytes, "body")?;
+    Ok(Job {
+        input: ScanInput::Scan(partial_scan(grid, None, "body")?),
+        options,
+        format,
+    })
+}
+
+/// A mesh in the JSON answer.
+#[derive(Debug, Clone, Serialize)]
+pub struct MeshJson {
+    /// `ply`, `obj` or `glb`.
+    pub format: &'static str,
+    /// MIME type of the decoded data.
+    pub content_type: &'static str,
+    /// The encoded mesh, base64.
+    pub data_base64: String,
+    /// Vertex count.
+    pub vertices: usize,
+    /// Triangle count.
+    pub triangles: usize,
+}
+
+impl From<&EncodedMesh> for MeshJson {
+    fn from(m: &EncodedMesh) -> Self {
+        MeshJson {
+            format: m.format.name(),
+            content_type: m.format.content_type(),
+            data_base64: encode_base64(&m.data),
+            vertices: m.vertices,
+            triangles: m.triangles,
+        }
+    }
+}
+
+/// A retrieved shape in the JSON answer.
+#[derive(Debug, Clone, Serialize)]
+pub struct NeighbourJson {
+    /// Index in the database.
+    pub index: usize,
+    /// Shape id.
+    pub id: String,
+    /// Class.
+    pub class: String,
+    /// Embedding distance.
+    pub distance: f32,
+    /// Its mesh (with `include_neighbours`), else null.
+    pub mesh: Option<MeshJson>,
+}
+
+/// Stage times in the JSON answer (milliseconds; null for a stage that did not run).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct TimingsJson {
+    /// Decoding and fusing depth frames.
+    pub fuse: Option<f64>,
+    /// Classifier on the input.
+    pub classify: Option<f64>,
+    /// 3D-EPN.
+    pub predict: Option<f64>,
+    /// k-NN retrieval.
+    pub retrieve: Option<f64>,
+    /// Synthesis to 64³.
+    pub synthesize_64: Option<f64>,
+    /// Synthesis to 128³.
+    pub synthesize_128: Option<f64>,
+    /// Isosurface extraction.
+    pub mesh: Option<f64>,
+    /// The whole request on the server (queueing, decoding, encoding included).
+    pub total: f64,
+}
+
+/// The JSON answer of `POST /v1/complete` (with `Accept: application/json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct CompleteResponseJson {
+    /// Resolution of `mesh`.
+    pub resolution: usize,
+    /// Format of every mesh.
+    pub format: &'static str,
+    /// The completed mesh.
+    pub mesh: MeshJson,
+    /// The coarse 32³ mesh (with `include_coarse`), else null.
+    pub coarse_mesh: Option<MeshJson>,
+    /// The observed input surface (with `include_input`), else null.
+    pub input_mesh: Option<MeshJson>,
+    /// The most probable class.
+    pub class: String,
+    /// Class → probability.
+    pub class_probabilities: BTreeMap<String, f32>,
+    /// Retrieved shapes, nearest first.
+    pub neighbours: Vec<NeighbourJson>,
+    /// Stage times.
+    pub timings_ms: TimingsJson,
+    /// Observed voxels of the (fused) input.
+    pub known_voxels: usize,
+    /// Depth frames fused (0 for a TSDF).
+    pub frames: usize,
+}
+
+impl CompleteResponseJson {
+    /// The answer for an outcome; `total_ms` is the request's server time.
+    pub fn new(o: &Outcome, total_ms: f64) -> Self {
+        let mut t = TimingsJson {
+            total: total_ms,
+            ..Default::default()
+        };
+        for &(name, ms) in &o.timings {
+            let slot = match name {
+                "fuse" => &mut t.fuse,
+                "classify" => &mut t.classify,
+                "predict" => &mut t.predict,
+                "retrieve" => &mut t.retrieve,
+                "synthesize_64" => &mut t.synthesize_64,
+                "synthesize_128" => &mut t.synthesize_128,
+                "mesh" => &mut t.mesh,
+                _ => continue,
+            };
+            *slot = Some(ms);
+        }
+        CompleteResponseJson {
+            resolution: o.resolution,
+            format: o.format.name(),
+            mesh: (&o.mesh).into(),
+            coarse_mesh: o.coarse_mesh.as_ref().map(Into::into),
+            input_mesh: o.input_mesh.as_ref().map(Into::into),
+            class: o.class.clone(),
+            class_probabilities: o.class_probabilities.iter().cloned().collect(),
+            neighbours: o
+                .neighbours
+                .iter()
+                .map(|n| NeighbourJson {
+                    index: n.index,
+                    id: n.id.clone(),
+                    class: n.class.clone(),
+                    distance: n.distance,
+                    mesh: n.mesh.as_ref().map(Into::into),
+                })
+                .collect(),
+            timings_ms: t,
+            known_voxels: o.known_voxels,
+            frames: o.frames,
+        }
+    }
+}
+
+/// The JSON body of every error answer.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct ErrorJson {
+    /// What is wrong (naming the field for input errors).
+    pub error: String,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::server::error::ErrorKind;
+
+    fn q(pairs: &[(&str, &str)]) -> Vec<(String, String)> {
+        pairs
+            .iter()
+            .map(|(a, b)| (a.to_string(), b.to_string()))
+            .collect()
+    }
+
+    #[test]
+    fn query_options() {
+        let o = OptionsJson::from_query(&q(&[
+            ("format", "glb"),
+            ("resolution", "64"),
+            ("include_coarse", ""),
+            ("include_input", "false"),
+            ("k", "5"),
+        ]))
+        .unwrap();
+        let (c, f) = o.resolve("").unwrap();
+        assert_eq!(f, OutputFormat::Glb);
+        assert_eq!((c.resolution, c.k), (64, 5));
+        assert!(c.include_coarse && !c.include_input && !c.include_neighbours);
+        let (d, f) = OptionsJson::default().resolve("").unwrap();
+        assert_eq!((d.resolution, d.k, f), (128, 3, OutputFormat::Ply));
+
+        let e = OptionsJson::from_query(&q(&[("resolution", "big")])).unwrap_err();
+        assert!(e.message.starts_with("resolution: must be a non-negative"), "{e}");
+        let e = OptionsJson::from_query(&q(&[("include_coarse", "maybe")])).unwrap_err();
+        assert!(e.message.starts_with("include_coarse:"), "{e}");
+        let e = OptionsJson::from_query(&q(&[("colour", "red")])).unwrap_err();
+        assert!(e.message.contains("unknown query parameter \"colour\""), "{e}");
+        let o = OptionsJson::from_query(&q(&[("resolution", "48")])).unwrap();
+        let e = o.resolve("").unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Invalid);
+        assert!(e.message.starts_with("resolution:"), "{e}");
+        let o = OptionsJson {
+            k: Some(11),
+            ..Default::default()
+        };
+        assert!(o.resolve("options").unwrap_err().message.starts_with("options.k:"));
+        let o = OptionsJson {
+            format: Some("stl".into()),
+            ..Default::default()
+        };
+        assert!(o.resolve("options").unwrap_err().message.starts_with("options.format:"));
+    }
+
+    #[test]
+    fn json_errors_name_the_field() {
+        let e = job_from_json(b"{\"tsdf\": ", 4).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Malformed);
+        assert!(e.message.starts_with("body: not valid JSON"), "{e}");
+        let e = job_from_json(b"{\"tsdf\": {}} trailing", 4).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Malformed, "{e}");
+        let e = job_from_json(br#"{"options": {"resolution": "x"}}"#, 4).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Invalid);
+        assert!(e.message.starts_with("options.resolution:"), "{e}");
+        let e = job_from_json(br#"{"tsdf": {"dims": [32,32,32], "data_base64": "", "colour": 1}}"#, 4)
+            .unwrap_err();
+        assert!(e.message.contains("colour"), "{e}");
+        let e = job_from_json(b"{}", 4).unwrap_err();
+        assert!(e.message.starts_with("body: give a tsdf or frames"), "{e}");
+        let e = job_from_json(br#"{"tsdf": {"dims": [32,32,32], "data_base64": "!!"}}"#, 4).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Malformed);
+        assert!(e.message.starts_with("tsdf.data_base64:"), "{e}");
+        let frame = r#"{"depth_u16_base64": "AAAA", "pose": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]}"#;
+        let body = format!(
+            r#"{{"frames": {{"intrinsics": {{"width": 2, "height": 1, "fx": 1, "fy": 1, "cx": 0.5, "cy": 0}},
+                "frames": [{frame}, {frame}]}}}}"#
+        );
+        let job = job_from_json(body.as_bytes(), 4).unwrap();
+        match job.input {
+            ScanInput::Frames { frames, spec, .. } => {
+                assert_eq!(frames.len(), 2);
+                assert_eq!(frames[1].path, "frames.frames[1]");
+                assert_eq!(spec.depth_scale, 1000.0);
+            }
+            other => panic!("{other:?}"),
+        }
+        let e = job_from_json(body.as_bytes(), 1).unwrap_err();
+        assert!(e.message.starts_with("frames.frames: 2 frames"), "{e}");
+        let e = job_from_json(body.replace("\"fx\": 1", "\"fx\": 0").as_bytes(), 4).unwrap_err();
+        assert!(e.message.starts_with("frames.intrinsics.fx:"), "{e}");
+        let e = job_from_json(body.replace("\"width\": 2", "\"width\": -2").as_bytes(), 4).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Invalid);
+        assert!(e.message.starts_with("frames.intrinsics.width:"), "{e}");
+        let both = body.replace("\"pose\"", "\"depth_png_base64\": \"AAAA\", \"pose\"");
+        let e = job_from_json(both.as_bytes(), 4).unwrap_err();
+        assert!(e.message.starts_with("frames.frames[0]: give exactly one"), "{e}");
+    }
+}

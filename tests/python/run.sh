@@ -1,0 +1,88 @@
+#!/usr/bin/env bash
+# Runs the Python gRPC client against a real `shapecomplete serve`.
+#
+#   SHAPECOMPLETE_BIN=target/release/shapecomplete tests/python/run.sh
+#
+# Installs grpcio, grpcio-tools and grpcio-health-checking (pinned) into a virtual
+# environment (VENV, default: a temporary one), starts the server on a free port with the
+# committed models and a temporary database directory, waits for readiness, runs
+# tests/python/grpc_client.py, then stops the server with SIGTERM and checks that it
+# drains and exits 0.
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+
+BIN=${SHAPECOMPLETE_BIN:-target/debug/shapecomplete}
+PYTHON=${PYTHON:-python3}
+GRPC_VERSION=1.85.4
+HEALTH_VERSION=1.85.1
+if [[ ! -x "$BIN" ]]; then
+  echo "no server binary at $BIN (build it, or set SHAPECOMPLETE_BIN)" >&2
+  exit 1
+fi
+
+WORK=$(mktemp -d)
+VENV=${VENV:-$WORK/venv}
+SERVER_PID=
+cleanup() {
+  if [[ -n "$SERVER_PID" ]] && kill -0 "$SERVER_PID" 2>/dev/null; then
+    kill -KILL "$SERVER_PID" 2>/dev/null || true
+  fi
+  rm -rf "$WORK"
+}
+trap cleanup EXIT
+
+if [[ ! -x "$VENV/bin/python" ]]; then
+  "$PYTHON" -m venv "$VENV"
+fi
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
+  "grpcio==$GRPC_VERSION" "grpcio-tools==$GRPC_VERSION" "grpcio-health-checking==$HEALTH_VERSION"
+
+PORT=$("$VENV/bin/python" -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+ADDR=127.0.0.1:$PORT
+"$BIN" serve --listen "$ADDR" --models models --database "$WORK/database" \
+  --log-format json >"$WORK/server.log" 2>&1 &
+SERVER_PID=$!
+
+ready=0
+for _ in $(seq 1 600); do
+  if ! kill -0 "$SERVER_PID" 2>/dev/null; then
+    echo "the server exited during start-up:" >&2
+    cat "$WORK/server.log" >&2
+    exit 1
+  fi
+  if "$VENV/bin/python" - "$ADDR" <<'PY' 2>/dev/null
+import sys, urllib.request
+with urllib.request.urlopen(f"http://{sys.argv[1]}/v2/health/ready", timeout=2) as r:
+    sys.exit(0 if r.status == 200 else 1)
+PY
+  then
+    ready=1
+    break
+  fi
+  sleep 0.5
+done
+if [[ $ready != 1 ]]; then
+  echo "the server did not become ready:" >&2
+  cat "$WORK/server.log" >&2
+  exit 1
+fi
+
+status=0
+"$VENV/bin/python" tests/python/grpc_client.py --addr "$ADDR" || status=$?
+
+kill -TERM "$SERVER_PID"
+server_status=0
+wait "$SERVER_PID" || server_status=$?
+SERVER_PID=
+if [[ $status != 0 ]]; then
+  echo "the client failed ($status); server log:" >&2
+  cat "$WORK/server.log" >&2
+  exit "$status"
+fi
+if [[ $server_status != 0 ]]; then
+  echo "the server exited with $server_status after SIGTERM; log:" >&2
+  cat "$WORK/server.log" >&2
+  exit 1
+fi
+grep -q '"stopped"' "$WORK/server.log" || { echo "no drain in the server log" >&2; cat "$WORK/server.log" >&2; exit 1; }
+echo "python gRPC test passed; the server drained and exited 0"

@@ -1,0 +1,1287 @@
+//! The service end to end: a real server on 127.0.0.1 (port 0) with the committed models,
+//! spoken to over HTTP/1.1 (hyper), h2c gRPC (the generated tonic client over hyper) and
+//! raw TCP. Most tests share one server; the limit, readiness and drain tests start their
+//! own.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::OnceLock;
+use std::time::{Duration, Instant};
+
+use http_body_util::{BodyExt, Full};
+use hyper::body::Bytes;
+use hyper_util::client::legacy::Client;
+use hyper_util::client::legacy::connect::HttpConnector;
+use hyper_util::rt::TokioExecutor;
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+use shapecomplete::conventions::CLASSES;
+use shapecomplete::datagen::{SeedRange, model_seed};
+use shapecomplete::grid::Grid;
+use shapecomplete::mesh::Mesh;
+use shapecomplete::pipeline::{Completer, CompleterConfig, CompletionOptions, PartialScan};
+use shapecomplete::scan::fusion::EmptyPixels;
+use shapecomplete::scan::{DepthFrame, DepthRenderer, Intrinsics, Pose, ScanOptions, TsdfVolume};
+use shapecomplete::server::pb::shape_completion_client::ShapeCompletionClient;
+use shapecomplete::server::pb::{self, complete_request, depth_frame, frames_message, progress};
+use shapecomplete::server::{self, Config, Handle};
+
+const SHARED_BODY_LIMIT: usize = 6 << 20;
+const SHARED_MAX_FRAMES: usize = 8;
+
+fn models_dir() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"))
+}
+
+fn database_dir() -> PathBuf {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| tempfile::tempdir().expect("temp dir"))
+        .path()
+        .join("database")
+}
+
+fn test_config() -> Config {
+    Config {
+        listen: "127.0.0.1:0".parse().unwrap(),
+        models_dir: models_dir(),
+        database_dir: database_dir(),
+        workers: 2,
+        max_concurrent: 2,
+        queue: 16,
+        timeout: Duration::from_secs(120),
+        body_limit_bytes: SHARED_BODY_LIMIT,
+        max_frames: SHARED_MAX_FRAMES,
+        shutdown_grace: Duration::from_secs(10),
+        test_hooks: true,
+        ..Config::default()
+    }
+}
+
+/// The shared server, on its own runtime thread for the whole test binary.
+fn shared() -> SocketAddr {
+    static ADDR: OnceLock<SocketAddr> = OnceLock::new();
+    *ADDR.get_or_init(|| {
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(2)
+                .enable_all()
+                .build()
+                .unwrap();
+            rt.block_on(async move {
+                let h = server::spawn(test_config()).await.expect("server starts");
+                h.wait_ready().await.expect("models load");
+                tx.send(h.addr()).unwrap();
+                std::future::pending::<()>().await;
+            });
+        });
+        rx.recv_timeout(Duration::from_secs(300))
+            .expect("shared server ready")
+    })
+}
+
+/// The local completer, to compare the server's answers with.
+fn local() -> &'static Completer {
+    static C: OnceLock<Completer> = OnceLock::new();
+    C.get_or_init(|| {
+        Completer::open(&CompleterConfig {
+            models_dir: models_dir(),
+            database_dir: database_dir(),
+        })
+        .unwrap()
+    })
+}
+
+// ---------------------------------------------------------------- inputs
+
+/// A partial scan (one virtual view) of a procedural shape, 32³.
+fn partial(class: &str, i: u64) -> Grid<f32> {
+    let mesh = shapecomplete::shapes::generate(class, model_seed(5, SeedRange::Train, i)).unwrap();
+    shapecomplete::scan::virtual_scan(&mesh, &ScanOptions::default())
+        .unwrap()
+        .sdf
+}
+
+fn sdf_file(g: &Grid<f32>) -> Vec<u8> {
+    shapecomplete::grid::io::encode_grid(g)
+}
+
+fn le_bytes(g: &Grid<f32>) -> Vec<u8> {
+    g.data().iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+fn b64(b: &[u8]) -> String {
+    use base64::Engine as _;
+    base64::engine::general_purpose::STANDARD.encode(b)
+}
+
+fn unb64(s: &str) -> Vec<u8> {
+    use base64::Engine as _;
+    base64::engine::general_purpose::STANDARD.decode(s).unwrap()
+}
+
+fn small_intrinsics() -> Intrinsics {
+    Intrinsics {
+        width: 160,
+        height: 120,
+        fx: 140.0,
+        fy: 140.0,
+        cx: 79.5,
+        cy: 59.5,
+    }
+}
+
+/// Depth frames of a procedural shape placed in the world box [-0.5, 0.5]³ (metres),
+/// seen from `n` cameras on a circle.
+fn render_frames(class: &str, n: usize) -> Vec<(DepthFrame, Pose)> {
+    let mut mesh = shapecomplete::shapes::generate(class, model_seed(9, SeedRange::Train, 1)).unwrap();
+    for p in &mut mesh.positions {
+        *p = [(p[0] - 16.0) / 32.0, (p[1] - 16.0) / 32.0, (p[2] - 16.0) / 32.0];
+    }
+    mesh.normals.clear();
+    let r = DepthRenderer::new(&mesh).unwrap();
+    (0..n)
+        .map(|i| {
+            let a = 0.4 + i as f32 * 0.7;
+            let eye = [1.3 * a.sin(), 0.6, 1.3 * a.cos()];
+            let pose = Pose::look_at(eye, [0.0; 3], [0.0, 1.0, 0.0]).unwrap();
+            (r.render(&small_intrinsics(), &pose, 1000.0, 4.0).unwrap(), pose)
+        })
+        .collect()
+}
+
+fn png16(f: &DepthFrame) -> Vec<u8> {
+    let mut out = Vec::new();
+    let mut enc = png::Encoder::new(&mut out, f.width as u32, f.height as u32);
+    enc.set_color(png::ColorType::Grayscale);
+    enc.set_depth(png::BitDepth::Sixteen);
+    let mut w = enc.write_header().unwrap();
+    let be: Vec<u8> = f.depth.iter().flat_map(|v| v.to_be_bytes()).collect();
+    w.write_image_data(&be).unwrap();
+    w.finish().unwrap();
+    out
+}
+
+fn u16_bytes(f: &DepthFrame) -> Vec<u8> {
+    f.depth.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// The known voxels of the same frames fused locally over the box.
+fn local_known(frames: &[(DepthFrame, Pose)], empty_free: bool) -> usize {
+    let mut v = TsdfVolume::new([-0.5; 3], [1.0; 3], [32; 3], 3.0).unwrap();
+    for (f, p) in frames {
+        let e = if empty_free { EmptyPixels::Free } else { EmptyPixels::Unknown };
+        v.integrate_with(f, &small_intrinsics(), p, e).unwrap();
+    }
+    PartialScan::new(v.to_sdf_grid(), None).unwrap().known_voxels()
+}
+
+fn frames_json(frames: &[(DepthFrame, Pose)], with_box: bool, extra: &str) -> serde_json::Value {
+    let list: Vec<serde_json::Value> = frames
+        .iter()
+        .enumerate()
+        .map(|(i, (f, p))| {
+            if i % 2 == 0 {
+                serde_json::json!({"depth_png_base64": b64(&png16(f)), "pose": p.to_row_major()})
+            } else {
+                serde_json::json!({"depth_u16_base64": b64(&u16_bytes(f)), "pose": p.to_row_major()})
+            }
+        })
+        .collect();
+    let i = small_intrinsics();
+    let mut v = serde_json::json!({
+        "frames": {
+            "intrinsics": {"width": i.width, "height": i.height, "fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy},
+            "depth_scale": 1000.0,
+            "depth_max": 4.0,
+            "frames": list,
+        },
+        "options": {"resolution": 32, "include_input": true},
+    });
+    if with_box {
+        v["frames"]["box"] = serde_json::json!({"origin": [-0.5, -0.5, -0.5], "size": [1.0, 1.0, 1.0]});
+    }
+    if !extra.is_empty() {
+        v["frames"]["empty_pixels"] = serde_json::Value::String(extra.into());
+    }
+    v
+}
+
+// ---------------------------------------------------------------- HTTP client
+
+struct Reply {
+    status: u16,
+    headers: hyper::HeaderMap,
+    body: Vec<u8>,
+    elapsed: Duration,
+}
+
+impl Reply {
+    fn json(&self) -> serde_json::Value {
+        serde_json::from_slice(&self.body).unwrap_or_else(|e| {
+            panic!("not JSON ({e}): {}", String::from_utf8_lossy(&self.body))
+        })
+    }
+
+    fn error(&self) -> String {
+        self.json()["error"].as_str().expect("an error message").to_string()
+    }
+
+    fn header(&self, name: &str) -> &str {
+        self.headers
+            .get(name)
+            .unwrap_or_else(|| panic!("no {name} header"))
+            .to_str()
+            .unwrap()
+    }
+}
+
+async fn request(
+    addr: SocketAddr,
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: Vec<u8>,
+) -> Reply {
+    let client = Client::builder(TokioExecutor::new()).build_http::<Full<Bytes>>();
+    let mut b = hyper::Request::builder()
+        .method(method)
+        .uri(format!("http://{addr}{path}"));
+    for (k, v) in headers {
+        b = b.header(*k, *v);
+    }
+    let t0 = Instant::now();
+    let resp = client
+        .request(b.body(Full::new(Bytes::from(body))).unwrap())
+        .await
+        .expect("HTTP request");
+    let status = resp.status().as_u16();
+    let headers = resp.headers().clone();
+    let body = resp.into_body().collect().await.unwrap().to_bytes().to_vec();
+    Reply {
+        status,
+        headers,
+        body,
+        elapsed: t0.elapsed(),
+    }
+}
+
+async fn get(addr: SocketAddr, path: &str) -> Reply {
+    request(addr, "GET", path, &[], Vec::new()).await
+}
+
+async fn post_sdf(addr: SocketAddr, query: &str, body: Vec<u8>, extra: &[(&str, &str)]) -> Reply {
+    let mut h = vec![("content-type", "application/octet-stream")];
+    h.extend_from_slice(extra);
+    request(addr, "POST", &format!("/v1/complete{query}"), &h, body).await
+}
+
+async fn post_json(addr: SocketAddr, body: &serde_json::Value) -> Reply {
+    request(
+        addr,
+        "POST",
+        "/v1/complete",
+        &[("content-type", "application/json"), ("accept", "application/json")],
+        serde_json::to_vec(body).unwrap(),
+    )
+    .await
+}
+
+fn metric_sum(text: &str, name: &str, label: &str) -> f64 {
+    text.lines()
+        .filter(|l| l.starts_with(name) && l.contains(label))
+        .filter_map(|l| l.rsplit(' ').next()?.parse::<f64>().ok())
+        .sum()
+}
+
+// ---------------------------------------------------------------- gRPC client
+
+type Grpc = ShapeCompletionClient<Client<HttpConnector, tonic::body::Body>>;
+
+fn h2() -> Client<HttpConnector, tonic::body::Body> {
+    Client::builder(TokioExecutor::new())
+        .http2_only(true)
+        .build_http()
+}
+
+fn origin(addr: SocketAddr) -> tonic::codegen::http::Uri {
+    format!("http://{addr}").parse().unwrap()
+}
+
+fn grpc(addr: SocketAddr) -> Grpc {
+    ShapeCompletionClient::with_origin(h2(), origin(addr))
+        .max_decoding_message_size(256 << 20)
+        .max_encoding_message_size(256 << 20)
+}
+
+fn tsdf_request(g: &Grid<f32>, options: pb::Options) -> pb::CompleteRequest {
+    pb::CompleteRequest {
+        scan: Some(complete_request::Scan::Tsdf(pb::Tsdf {
+            dims: vec![32, 32, 32],
+            values: g.data().to_vec(),
+            ..Default::default()
+        })),
+        options: Some(options),
+    }
+}
+
+fn res32() -> pb::Options {
+    pb::Options {
+        resolution: 32,
+        ..Default::default()
+    }
+}
+
+fn header_pb(with_box: bool) -> pb::FramesHeader {
+    let i = small_intrinsics();
+    pb::FramesHeader {
+        intrinsics: Some(pb::Intrinsics {
+            width: i.width as u32,
+            height: i.height as u32,
+            fx: i.fx,
+            fy: i.fy,
+            cx: i.cx,
+            cy: i.cy,
+        }),
+        depth_scale: 1000.0,
+        depth_max: 4.0,
+        r#box: with_box.then(|| pb::WorldBox {
+            origin: vec![-0.5; 3],
+            size: vec![1.0; 3],
+        }),
+        empty_pixels: pb::EmptyPixels::Free as i32,
+    }
+}
+
+fn frame_pb(f: &DepthFrame, p: &Pose, png: bool) -> pb::DepthFrame {
+    pb::DepthFrame {
+        depth: Some(if png {
+            depth_frame::Depth::DepthPng(png16(f))
+        } else {
+            depth_frame::Depth::DepthU16(u16_bytes(f))
+        }),
+        pose: p.to_row_major().to_vec(),
+    }
+}
+
+fn assert_invalid(r: Result<impl std::fmt::Debug, tonic::Status>, field: &str) {
+    let s = r.expect_err("an error");
+    assert_eq!(s.code(), tonic::Code::InvalidArgument, "{s:?}");
+    assert!(s.message().contains(field), "{field} not in {:?}", s.message());
+}
+
+fn ply_mesh(bytes: &[u8]) -> Mesh {
+    shapecomplete::mesh::io::parse_ply(bytes).expect("a valid PLY")
+}
+
+// ================================================================ HTTP
+
+#[tokio::test]
+async fn health_models_metrics_and_unknown_routes() {
+    let addr = shared();
+    let live = get(addr, "/v2/health/live").await;
+    assert_eq!(live.status, 200);
+    assert_eq!(live.json()["status"], "live");
+    let ready = get(addr, "/v2/health/ready").await;
+    assert_eq!(ready.status, 200);
+    assert_eq!(ready.json()["status"], "ready");
+
+    let m = get(addr, "/v1/models").await;
+    assert_eq!(m.status, 200);
+    let j = m.json();
+    let classes: Vec<&str> = j["classes"].as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
+    assert_eq!(classes, CLASSES);
+    assert_eq!(j["resolutions"], serde_json::json!([32, 64, 128]));
+    assert_eq!(j["limits"]["body_limit_bytes"], SHARED_BODY_LIMIT);
+    assert_eq!(j["limits"]["max_frames"], SHARED_MAX_FRAMES);
+    assert_eq!(j["limits"]["max_k"], 10);
+    assert_eq!(j["formats"], serde_json::json!(["ply", "obj", "glb"]));
+    assert!(j["epn"].is_object() && j["classifier"].is_object());
+
+    let nf = get(addr, "/v1/nothing").await;
+    assert_eq!(nf.status, 404);
+    assert!(nf.error().contains("/v1/nothing"));
+    let na = get(addr, "/v1/complete").await;
+    assert_eq!(na.status, 405);
+    assert!(na.error().contains("GET"));
+
+    // A completion, then its traces in /metrics.
+    let ok = post_sdf(addr, "?resolution=32", sdf_file(&partial("table", 0)), &[]).await;
+    assert_eq!(ok.status, 200);
+    let text = String::from_utf8(get(addr, "/metrics").await.body).unwrap();
+    assert!(
+        metric_sum(&text, "shapecomplete_requests_total", "route=\"/v1/complete\"") >= 1.0,
+        "{text}"
+    );
+    assert!(text.contains("status=\"200\""));
+    for stage in ["classify", "predict", "mesh"] {
+        assert!(
+            metric_sum(
+                &text,
+                "shapecomplete_stage_duration_seconds_count",
+                &format!("stage=\"{stage}\"")
+            ) >= 1.0,
+            "{stage}: {text}"
+        );
+    }
+    assert!(text.contains("shapecomplete_request_duration_seconds_bucket"));
+    assert!(text.contains("shapecomplete_in_flight"));
+    assert!(text.contains("shapecomplete_ready 1"));
+}
+
+#[tokio::test]
+async fn sdf_body_in_every_format_matches_the_library() {
+    let addr = shared();
+    let g = partial("chair", 1);
+    let expected = local()
+        .complete(
+            &PartialScan::new(g.clone(), None).unwrap(),
+            &CompletionOptions {
+                resolution: 32,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+
+    let ply = post_sdf(addr, "?resolution=32", sdf_file(&g), &[]).await;
+    assert_eq!(ply.status, 200, "{}", String::from_utf8_lossy(&ply.body));
+    assert_eq!(ply.header("content-type"), "application/octet-stream");
+    assert_eq!(ply.header("x-shapecomplete-class"), expected.class);
+    assert_eq!(ply.header("x-shapecomplete-resolution"), "32");
+    assert!(ply.header("server-timing").contains("predict;dur="));
+    assert!(ply.header("content-disposition").contains("completion_32.ply"));
+    let mesh = ply_mesh(&ply.body);
+    assert_eq!(mesh.vertex_count(), expected.mesh.vertex_count());
+    assert_eq!(mesh.triangle_count(), expected.mesh.triangle_count());
+    assert_eq!(
+        ply.header("x-shapecomplete-triangles"),
+        expected.mesh.triangle_count().to_string()
+    );
+    for (a, b) in mesh.positions.iter().zip(&expected.mesh.positions) {
+        assert_eq!(a, b);
+    }
+
+    let obj = post_sdf(addr, "?format=obj&resolution=32", sdf_file(&g), &[]).await;
+    assert_eq!(obj.status, 200);
+    assert!(obj.header("content-type").starts_with("text/plain"));
+    let m = shapecomplete::mesh::io::parse_obj(&obj.body).unwrap();
+    assert_eq!(m.triangle_count(), expected.mesh.triangle_count());
+
+    let glb = post_sdf(addr, "?format=glb&resolution=64", sdf_file(&g), &[]).await;
+    assert_eq!(glb.status, 200);
+    assert_eq!(glb.header("content-type"), "model/gltf-binary");
+    assert_eq!(&glb.body[0..4], b"glTF");
+    assert_eq!(u32::from_le_bytes(glb.body[4..8].try_into().unwrap()), 2);
+    assert_eq!(
+        u32::from_le_bytes(glb.body[8..12].try_into().unwrap()) as usize,
+        glb.body.len()
+    );
+    assert_eq!(glb.header("x-shapecomplete-resolution"), "64");
+    // 64³ gives a finer mesh than 32³.
+    let tris64: usize = glb.header("x-shapecomplete-triangles").parse().unwrap();
+    assert!(tris64 > expected.mesh.triangle_count(), "{tris64}");
+}
+
+#[tokio::test]
+async fn json_answer_has_the_documented_shape() {
+    let addr = shared();
+    let g = partial("sofa", 2);
+    let r = post_sdf(
+        addr,
+        "?resolution=32&include_coarse=true&include_input&include_neighbours=false&k=2",
+        sdf_file(&g),
+        &[("accept", "application/json")],
+    )
+    .await;
+    assert_eq!(r.status, 200);
+    assert!(r.header("content-type").starts_with("application/json"));
+    let j = r.json();
+    assert_eq!(j["resolution"], 32);
+    assert_eq!(j["format"], "ply");
+    let mesh = &j["mesh"];
+    assert_eq!(mesh["format"], "ply");
+    assert_eq!(mesh["content_type"], "application/octet-stream");
+    let decoded = ply_mesh(&unb64(mesh["data_base64"].as_str().unwrap()));
+    assert_eq!(mesh["vertices"], decoded.vertex_count());
+    assert_eq!(mesh["triangles"], decoded.triangle_count());
+    assert!(decoded.triangle_count() > 100);
+    // The coarse mesh at 32³ is the result itself.
+    assert_eq!(j["coarse_mesh"]["triangles"], mesh["triangles"]);
+    assert!(j["input_mesh"]["triangles"].as_u64().unwrap() > 0);
+    let probs = j["class_probabilities"].as_object().unwrap();
+    assert_eq!(probs.len(), 8);
+    let sum: f64 = probs.values().map(|p| p.as_f64().unwrap()).sum();
+    assert!((sum - 1.0).abs() < 1e-3, "{sum}");
+    let best = probs
+        .iter()
+        .max_by(|a, b| a.1.as_f64().partial_cmp(&b.1.as_f64()).unwrap())
+        .unwrap()
+        .0;
+    assert_eq!(j["class"], best.as_str());
+    assert!(j["neighbours"].is_array());
+    let t = &j["timings_ms"];
+    for k in ["classify", "predict", "mesh", "total"] {
+        assert!(t[k].as_f64().unwrap() >= 0.0, "{k}: {t}");
+    }
+    assert!(t["fuse"].is_null());
+    let stages: f64 = ["classify", "predict", "mesh"].iter().map(|k| t[*k].as_f64().unwrap()).sum();
+    assert!(t["total"].as_f64().unwrap() >= stages);
+    assert_eq!(
+        j["known_voxels"],
+        PartialScan::new(g, None).unwrap().known_voxels()
+    );
+    assert_eq!(j["frames"], 0);
+}
+
+#[tokio::test]
+async fn json_tsdf_with_a_box_answers_in_world_units() {
+    let addr = shared();
+    let g = partial("car", 3);
+    let body = serde_json::json!({
+        "tsdf": {"dims": [32, 32, 32], "data_base64": b64(&le_bytes(&g)),
+                 "box": {"origin": [10.0, 20.0, 30.0], "size": [2.0, 2.0, 2.0]}},
+        "options": {"resolution": 32, "format": "ply"},
+    });
+    let r = post_json(addr, &body).await;
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let mesh = ply_mesh(&unb64(r.json()["mesh"]["data_base64"].as_str().unwrap()));
+    let (lo, hi) = mesh.bounds().unwrap();
+    for a in 0..3 {
+        let o = [10.0, 20.0, 30.0][a];
+        assert!(lo[a] >= o - 1e-3 && hi[a] <= o + 2.0 + 1e-3, "{lo:?} {hi:?}");
+        // The object fills most of the box.
+        assert!(hi[a] - lo[a] > 0.3, "{lo:?} {hi:?}");
+    }
+}
+
+#[tokio::test]
+async fn json_depth_frames_are_fused_like_the_library() {
+    let addr = shared();
+    let frames = render_frames("chair", 3);
+    for (empty, free) in [("", false), ("free", true)] {
+        let r = post_json(addr, &frames_json(&frames, true, empty)).await;
+        assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+        let j = r.json();
+        assert_eq!(j["frames"], 3);
+        assert_eq!(j["known_voxels"], local_known(&frames, free), "empty {empty:?}");
+        assert!(j["timings_ms"]["fuse"].as_f64().unwrap() > 0.0);
+        let mesh = ply_mesh(&unb64(j["mesh"]["data_base64"].as_str().unwrap()));
+        let (lo, hi) = mesh.bounds().unwrap();
+        for a in 0..3 {
+            assert!(lo[a] >= -0.5 - 1e-3 && hi[a] <= 0.5 + 1e-3, "{lo:?} {hi:?}");
+        }
+        assert!(j["input_mesh"]["triangles"].as_u64().unwrap() > 20);
+    }
+    // Without a box the server estimates one from the points: the mesh still comes back
+    // in world units, around the object.
+    let r = post_json(addr, &frames_json(&frames, false, "free")).await;
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let mesh = ply_mesh(&unb64(r.json()["mesh"]["data_base64"].as_str().unwrap()));
+    let (lo, hi) = mesh.bounds().unwrap();
+    for a in 0..3 {
+        assert!(lo[a] > -0.8 && hi[a] < 0.8 && hi[a] > lo[a], "{lo:?} {hi:?}");
+    }
+}
+
+#[tokio::test]
+async fn bad_http_input_gets_the_right_status_and_names_the_field() {
+    let addr = shared();
+    let g = partial("lamp", 4);
+    let good = sdf_file(&g);
+    let frames = render_frames("table", 1);
+    let (f0, p0) = &frames[0];
+
+    // 415: content type.
+    let r = request(addr, "POST", "/v1/complete", &[("content-type", "text/plain")], good.clone()).await;
+    assert_eq!(r.status, 415);
+    assert!(r.error().contains("content-type"));
+    let r = request(addr, "POST", "/v1/complete", &[], good.clone()).await;
+    assert_eq!(r.status, 415);
+
+    // 400: malformed.
+    let r = post_sdf(addr, "", good[..good.len() - 10].to_vec(), &[]).await;
+    assert_eq!(r.status, 400);
+    assert!(r.error().contains("truncated"), "{}", r.error());
+    let r = post_sdf(addr, "", b"garbage".to_vec(), &[]).await;
+    assert_eq!(r.status, 400);
+    let r = request(addr, "POST", "/v1/complete", &[("content-type", "application/json")], b"{\"tsdf\":".to_vec()).await;
+    assert_eq!(r.status, 400);
+    assert!(r.error().starts_with("body: not valid JSON"), "{}", r.error());
+    let bad64 = serde_json::json!({"tsdf": {"dims": [32, 32, 32], "data_base64": "@@@"}});
+    let r = post_json(addr, &bad64).await;
+    assert_eq!(r.status, 400);
+    assert!(r.error().starts_with("tsdf.data_base64:"), "{}", r.error());
+    let mut badpng = frames_json(&frames, true, "");
+    badpng["frames"]["frames"][0]["depth_png_base64"] = b64(b"\x89PNG\r\n\x1a\nnot really").into();
+    let r = post_json(addr, &badpng).await;
+    assert_eq!(r.status, 400);
+    assert!(r.error().starts_with("frames.frames[0].depth_png_base64: not a valid PNG"), "{}", r.error());
+
+    // 422: well-formed but invalid.
+    let r = post_sdf(addr, "", sdf_file(&Grid::cube(16, 1.0)), &[]).await;
+    assert_eq!(r.status, 422);
+    assert!(r.error().starts_with("body.dims:"), "{}", r.error());
+    let mut nan = g.clone();
+    *nan.get_mut(3, 4, 5) = f32::NAN;
+    let body = serde_json::json!({"tsdf": {"dims": [32, 32, 32], "data_base64": b64(&le_bytes(&nan))}});
+    let r = post_json(addr, &body).await;
+    assert_eq!(r.status, 422);
+    assert!(r.error().starts_with("tsdf.data: voxel (3, 4, 5) is NaN"), "{}", r.error());
+    let mut inf = g.clone();
+    inf.data_mut()[0] = f32::INFINITY;
+    let r = post_sdf(addr, "", sdf_file(&inf), &[]).await;
+    assert_eq!(r.status, 422);
+    assert!(r.error().contains("inf"), "{}", r.error());
+    let body = serde_json::json!({"tsdf": {"dims": [32, 32], "data_base64": b64(&le_bytes(&g))}});
+    assert_eq!(post_json(addr, &body).await.status, 422);
+
+    let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>)> = vec![
+        ("frames.frames[0].pose", Box::new(|v| v["frames"]["frames"][0]["pose"][0] = 2.0.into())),
+        ("frames.frames[0].pose", Box::new(|v| v["frames"]["frames"][0]["pose"] = serde_json::json!([1, 0, 0]))),
+        ("frames.intrinsics.fx", Box::new(|v| v["frames"]["intrinsics"]["fx"] = 0.0.into())),
+        ("frames.intrinsics.fy", Box::new(|v| v["frames"]["intrinsics"]["fy"] = (-5.0).into())),
+        ("frames.intrinsics.width", Box::new(|v| v["frames"]["intrinsics"]["width"] = 0.into())),
+        ("frames.box.size", Box::new(|v| v["frames"]["box"]["size"] = serde_json::json!([1.0, 0.0, 1.0]))),
+        ("frames.depth_scale", Box::new(|v| v["frames"]["depth_scale"] = (-1.0).into())),
+        ("frames.empty_pixels", Box::new(|v| v["frames"]["empty_pixels"] = "sometimes".into())),
+        ("options.resolution", Box::new(|v| v["options"]["resolution"] = 48.into())),
+        ("options.k", Box::new(|v| v["options"]["k"] = 0.into())),
+        ("options.format", Box::new(|v| v["options"]["format"] = "stl".into())),
+        ("options", Box::new(|v| v["options"]["colour"] = "red".into())),
+    ];
+    for (field, edit) in cases {
+        let mut v = frames_json(&frames, true, "");
+        edit(&mut v);
+        let r = post_json(addr, &v).await;
+        assert_eq!(r.status, 422, "{field}: {}", String::from_utf8_lossy(&r.body));
+        assert!(r.error().starts_with(field), "{field}: {}", r.error());
+    }
+    // A frame of the wrong size (raw and PNG).
+    let mut v = frames_json(&frames, true, "");
+    v["frames"]["frames"][0] = serde_json::json!({"depth_u16_base64": b64(&u16_bytes(f0)[..1000]), "pose": p0.to_row_major()});
+    let r = post_json(addr, &v).await;
+    assert_eq!(r.status, 422);
+    assert!(r.error().starts_with("frames.frames[0].depth_u16_base64: 1000 bytes"), "{}", r.error());
+    let small = DepthFrame::new(80, 60, vec![1000; 4800], 1000.0, 4.0).unwrap();
+    v["frames"]["frames"][0] = serde_json::json!({"depth_png_base64": b64(&png16(&small)), "pose": p0.to_row_major()});
+    let r = post_json(addr, &v).await;
+    assert_eq!(r.status, 422);
+    assert!(r.error().contains("80×60"), "{}", r.error());
+    // Too many frames.
+    let many: Vec<(DepthFrame, Pose)> = (0..SHARED_MAX_FRAMES + 1).map(|_| (f0.clone(), *p0)).collect();
+    let r = post_json(addr, &frames_json(&many, true, "")).await;
+    assert_eq!(r.status, 422);
+    assert!(r.error().starts_with("frames.frames: 9 frames"), "{}", r.error());
+    // Query options.
+    for (q, field) in [
+        ("?resolution=48", "resolution:"),
+        ("?k=11", "k:"),
+        ("?format=stl", "format:"),
+        ("?include_coarse=maybe", "include_coarse:"),
+        ("?colour=red", "unknown query parameter"),
+    ] {
+        let r = post_sdf(addr, q, good.clone(), &[]).await;
+        assert_eq!(r.status, 422, "{q}");
+        assert!(r.error().contains(field), "{q}: {}", r.error());
+    }
+    // Query parameters with a JSON body are refused rather than ignored.
+    let r = request(
+        addr,
+        "POST",
+        "/v1/complete?resolution=32",
+        &[("content-type", "application/json")],
+        serde_json::to_vec(&frames_json(&frames, true, "")).unwrap(),
+    )
+    .await;
+    assert_eq!(r.status, 422);
+}
+
+/// Writes a raw HTTP/1.1 request and reads the whole answer (the server closes).
+async fn raw_http(addr: SocketAddr, head: &str, body: &[u8]) -> String {
+    let mut s = tokio::net::TcpStream::connect(addr).await.unwrap();
+    s.write_all(head.as_bytes()).await.unwrap();
+    s.write_all(body).await.unwrap();
+    let mut out = Vec::new();
+    let _ = tokio::time::timeout(Duration::from_secs(60), s.read_to_end(&mut out)).await;
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+#[tokio::test]
+async fn bodies_over_the_limit_get_413() {
+    let addr = shared();
+    // Declared too large: refused before reading.
+    let head = format!(
+        "POST /v1/complete HTTP/1.1\r\nhost: x\r\ncontent-type: application/octet-stream\r\n\
+         content-length: {}\r\nconnection: close\r\n\r\n",
+        SHARED_BODY_LIMIT + 1
+    );
+    let a = raw_http(addr, &head, b"").await;
+    assert!(a.starts_with("HTTP/1.1 413"), "{a}");
+    assert!(a.contains("larger than the limit"), "{a}");
+    // Chunked, no length: cut off once the limit is passed.
+    let chunk = vec![0u8; 1 << 20];
+    let mut body = Vec::new();
+    for _ in 0..(SHARED_BODY_LIMIT >> 20) + 1 {
+        body.extend_from_slice(format!("{:x}\r\n", chunk.len()).as_bytes());
+        body.extend_from_slice(&chunk);
+        body.extend_from_slice(b"\r\n");
+    }
+    body.extend_from_slice(b"0\r\n\r\n");
+    let head = "POST /v1/complete HTTP/1.1\r\nhost: x\r\ncontent-type: application/octet-stream\r\n\
+                transfer-encoding: chunked\r\nconnection: close\r\n\r\n";
+    let a = raw_http(addr, head, &body).await;
+    assert!(a.starts_with("HTTP/1.1 413"), "{}", &a[..a.len().min(300)]);
+}
+
+#[tokio::test]
+async fn a_panic_is_a_500_and_the_server_keeps_serving() {
+    let addr = shared();
+    let g = sdf_file(&partial("boat", 5));
+    let r = post_sdf(addr, "?resolution=32", g.clone(), &[("x-shapecomplete-test-panic", "1")]).await;
+    assert_eq!(r.status, 500);
+    assert!(r.error().contains("panicked"), "{}", r.error());
+    let r = post_sdf(addr, "?resolution=32", g, &[]).await;
+    assert_eq!(r.status, 200);
+
+    let mut c = grpc(addr);
+    let mut req = tonic::Request::new(tsdf_request(&partial("boat", 5), res32()));
+    req.metadata_mut()
+        .insert("x-shapecomplete-test-panic", "1".parse().unwrap());
+    let s = c.complete(req).await.unwrap_err();
+    assert_eq!(s.code(), tonic::Code::Internal, "{s:?}");
+    assert!(c.complete(tsdf_request(&partial("boat", 5), res32())).await.is_ok());
+}
+
+// ================================================================ gRPC
+
+#[tokio::test]
+async fn grpc_complete_tsdf_sdf_file_and_info() {
+    let addr = shared();
+    let mut c = grpc(addr);
+    let g = partial("cabinet", 6);
+    let expected = local()
+        .complete(
+            &PartialScan::new(g.clone(), None).unwrap(),
+            &CompletionOptions {
+                resolution: 32,
+                include_coarse: true,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+    let r = c
+        .complete(tsdf_request(
+            &g,
+            pb::Options {
+                resolution: 32,
+                include_coarse: true,
+                ..Default::default()
+            },
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(r.resolution, 32);
+    assert_eq!(r.class_name, expected.class);
+    assert_eq!(r.class_probabilities.len(), 8);
+    let mesh = r.mesh.unwrap();
+    assert_eq!(mesh.format, pb::MeshFormat::Ply as i32);
+    assert_eq!(mesh.triangles as usize, expected.mesh.triangle_count());
+    assert_eq!(ply_mesh(&mesh.data).vertex_count(), mesh.vertices as usize);
+    assert!(r.coarse_mesh.is_some() && r.input_mesh.is_none());
+    let stages: Vec<&str> = r.timings.iter().map(|t| t.stage.as_str()).collect();
+    assert_eq!(stages.first(), Some(&"classify"));
+    assert!(stages.contains(&"predict") && stages.contains(&"mesh"));
+    assert_eq!(r.frames, 0);
+
+    // The same scan as little-endian bytes and as a .sdf file, in GLB.
+    let as_bytes = pb::CompleteRequest {
+        scan: Some(complete_request::Scan::Tsdf(pb::Tsdf {
+            dims: vec![32, 32, 32],
+            data: le_bytes(&g),
+            ..Default::default()
+        })),
+        options: Some(res32()),
+    };
+    let b = c.complete(as_bytes).await.unwrap().into_inner();
+    assert_eq!(b.mesh.unwrap().triangles, mesh.triangles);
+    let file = pb::CompleteRequest {
+        scan: Some(complete_request::Scan::SdfFile(sdf_file(&g))),
+        options: Some(pb::Options {
+            resolution: 32,
+            format: pb::MeshFormat::Glb as i32,
+            ..Default::default()
+        }),
+    };
+    let f = c.complete(file).await.unwrap().into_inner().mesh.unwrap();
+    assert_eq!(f.content_type, "model/gltf-binary");
+    assert_eq!(&f.data[..4], b"glTF");
+    assert_eq!(f.triangles, mesh.triangles);
+
+    let info = c.get_info(pb::GetInfoRequest {}).await.unwrap().into_inner();
+    assert_eq!(info.classes, CLASSES);
+    assert_eq!(info.resolutions, vec![32, 64, 128]);
+    assert_eq!(info.max_message_bytes as usize, SHARED_BODY_LIMIT);
+    assert_eq!(info.max_frames as usize, SHARED_MAX_FRAMES);
+}
+
+#[tokio::test]
+async fn grpc_messages_above_tonics_default_limit_are_accepted() {
+    // Two 1280×960 raw frames are 4.9 MB: over tonic's 4 MiB default, under the 6 MiB
+    // configured here. Empty frames observe nothing; the completion still runs.
+    let addr = shared();
+    let mut c = grpc(addr);
+    let mut header = header_pb(true);
+    header.intrinsics = Some(pb::Intrinsics {
+        width: 1280,
+        height: 960,
+        fx: 1000.0,
+        fy: 1000.0,
+        cx: 639.5,
+        cy: 479.5,
+    });
+    let empty = pb::DepthFrame {
+        depth: Some(depth_frame::Depth::DepthU16(vec![0; 1280 * 960 * 2])),
+        pose: Pose::look_at([0.0, 0.0, 2.0], [0.0; 3], [0.0, 1.0, 0.0])
+            .unwrap()
+            .to_row_major()
+            .to_vec(),
+    };
+    let req = pb::CompleteRequest {
+        scan: Some(complete_request::Scan::Frames(pb::Frames {
+            header: Some(header),
+            frames: vec![empty.clone(), empty],
+        })),
+        options: Some(res32()),
+    };
+    let r = c.complete(req).await.unwrap().into_inner();
+    assert_eq!(r.frames, 2);
+    // Over the configured limit: tonic refuses the message.
+    let big = pb::CompleteRequest {
+        scan: Some(complete_request::Scan::SdfFile(vec![0; SHARED_BODY_LIMIT + 10])),
+        options: None,
+    };
+    let s = c.complete(big).await.unwrap_err();
+    assert_eq!(s.code(), tonic::Code::OutOfRange, "{s:?}");
+}
+
+#[tokio::test]
+async fn grpc_streams_frames_and_progress() {
+    let addr = shared();
+    let mut c = grpc(addr);
+    let frames = render_frames("chair", 3);
+    let mut msgs = vec![pb::FramesMessage {
+        message: Some(frames_message::Message::Start(pb::FramesStart {
+            header: Some(header_pb(true)),
+            options: Some(pb::Options {
+                resolution: 32,
+                include_input: true,
+                ..Default::default()
+            }),
+        })),
+    }];
+    for (i, (f, p)) in frames.iter().enumerate() {
+        msgs.push(pb::FramesMessage {
+            message: Some(frames_message::Message::Frame(frame_pb(f, p, i == 1))),
+        });
+    }
+    let r = c
+        .complete_frames(tokio_stream::iter(msgs.clone()))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(r.frames, 3);
+    assert_eq!(r.known_voxels as usize, local_known(&frames, true));
+    assert_eq!(r.timings[0].stage, "fuse");
+    let m = ply_mesh(&r.mesh.unwrap().data);
+    let (lo, hi) = m.bounds().unwrap();
+    for a in 0..3 {
+        assert!(lo[a] >= -0.5 - 1e-3 && hi[a] <= 0.5 + 1e-3);
+    }
+    assert!(r.input_mesh.unwrap().triangles > 20);
+
+    // Stream errors.
+    let no_start = msgs[1..].to_vec();
+    assert_invalid(c.complete_frames(tokio_stream::iter(no_start)).await, "first message must be start");
+    let mut no_box = msgs.clone();
+    if let Some(frames_message::Message::Start(s)) = &mut no_box[0].message {
+        s.header.as_mut().unwrap().r#box = None;
+    }
+    assert_invalid(c.complete_frames(tokio_stream::iter(no_box)).await, "start.header.box");
+    let mut too_many = vec![msgs[0].clone()];
+    for _ in 0..SHARED_MAX_FRAMES + 1 {
+        too_many.push(msgs[1].clone());
+    }
+    assert_invalid(c.complete_frames(tokio_stream::iter(too_many)).await, "frame[8]");
+    let mut bad_pose = msgs.clone();
+    if let Some(frames_message::Message::Frame(f)) = &mut bad_pose[2].message {
+        f.pose[5] = 3.0;
+    }
+    assert_invalid(c.complete_frames(tokio_stream::iter(bad_pose)).await, "frame[1].pose");
+    let mut twice = msgs.clone();
+    twice.push(msgs[0].clone());
+    assert_invalid(c.complete_frames(tokio_stream::iter(twice)).await, "start may only be the first");
+    assert_invalid(c.complete_frames(tokio_stream::iter(Vec::new())).await, "ended before");
+
+    // Progress: fused, then the stages in order, then the result.
+    let req = pb::CompleteRequest {
+        scan: Some(complete_request::Scan::Frames(pb::Frames {
+            header: Some(header_pb(true)),
+            frames: frames.iter().map(|(f, p)| frame_pb(f, p, true)).collect(),
+        })),
+        options: Some(pb::Options {
+            resolution: 64,
+            ..Default::default()
+        }),
+    };
+    let mut s = c.complete_with_progress(req).await.unwrap().into_inner();
+    let mut events = Vec::new();
+    while let Some(e) = s.message().await.unwrap() {
+        events.push(e.event.unwrap());
+    }
+    match &events[0] {
+        progress::Event::Fused(f) => {
+            assert_eq!(f.frames, 3);
+            assert_eq!(f.known_voxels as usize, local_known(&frames, true));
+        }
+        e => panic!("first event {e:?}"),
+    }
+    let stages: Vec<&str> = events
+        .iter()
+        .filter_map(|e| match e {
+            progress::Event::Stage(s) => Some(s.stage.as_str()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(stages.first(), Some(&"classify"));
+    assert_eq!(stages.last(), Some(&"mesh"));
+    match events.last().unwrap() {
+        progress::Event::Result(r) => {
+            assert_eq!(r.resolution, 64);
+            assert!(r.mesh.as_ref().unwrap().triangles > 100);
+        }
+        e => panic!("last event {e:?}"),
+    }
+    // An invalid request ends the progress stream with INVALID_ARGUMENT.
+    let mut s = c
+        .complete_with_progress(tsdf_request(
+            &Grid::cube(32, 1.0),
+            pb::Options {
+                resolution: 33,
+                ..Default::default()
+            },
+        ))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_invalid(s.message().await, "options.resolution");
+}
+
+#[tokio::test]
+async fn bad_grpc_input_is_invalid_argument_naming_the_field() {
+    let addr = shared();
+    let mut c = grpc(addr);
+    let g = partial("airplane", 7);
+    let mut nan = g.clone();
+    nan.data_mut()[40] = f32::NAN;
+    assert_invalid(c.complete(tsdf_request(&nan, res32())).await, "tsdf.data: voxel (8, 1, 0)");
+    let wrong_dims = pb::CompleteRequest {
+        scan: Some(complete_request::Scan::Tsdf(pb::Tsdf {
+            dims: vec![16, 16, 16],
+            values: vec![1.0; 4096],
+            ..Default::default()
+        })),
+        options: None,
+    };
+    assert_invalid(c.complete(wrong_dims).await, "tsdf.dims");
+    let short = pb::CompleteRequest {
+        scan: Some(complete_request::Scan::Tsdf(pb::Tsdf {
+            dims: vec![32, 32, 32],
+            data: vec![0; 100],
+            ..Default::default()
+        })),
+        options: None,
+    };
+    assert_invalid(c.complete(short).await, "tsdf.data: 100 bytes");
+    assert_invalid(
+        c.complete(pb::CompleteRequest {
+            scan: Some(complete_request::Scan::SdfFile(b"short".to_vec())),
+            options: None,
+        })
+        .await,
+        "sdf_file",
+    );
+    assert_invalid(c.complete(pb::CompleteRequest::default()).await, "scan");
+    assert_invalid(
+        c.complete(tsdf_request(&g, pb::Options { k: 20, ..Default::default() })).await,
+        "options.k",
+    );
+
+    let frames = render_frames("table", 1);
+    let (f, p) = &frames[0];
+    let frames_req = |header: pb::FramesHeader, frame: pb::DepthFrame| pb::CompleteRequest {
+        scan: Some(complete_request::Scan::Frames(pb::Frames {
+            header: Some(header),
+            frames: vec![frame],
+        })),
+        options: Some(res32()),
+    };
+    let mut h = header_pb(true);
+    h.intrinsics.as_mut().unwrap().fx = 0.0;
+    assert_invalid(c.complete(frames_req(h, frame_pb(f, p, true))).await, "frames.header.intrinsics.fx");
+    let mut h = header_pb(true);
+    h.r#box.as_mut().unwrap().size = vec![0.0, 1.0, 1.0];
+    assert_invalid(c.complete(frames_req(h, frame_pb(f, p, true))).await, "frames.header.box.size");
+    let mut fr = frame_pb(f, p, false);
+    fr.pose[0] = 0.5;
+    assert_invalid(c.complete(frames_req(header_pb(true), fr)).await, "frames.frames[0].pose");
+    let mut fr = frame_pb(f, p, false);
+    fr.depth = Some(depth_frame::Depth::DepthU16(vec![0; 10]));
+    assert_invalid(c.complete(frames_req(header_pb(true), fr)).await, "frames.frames[0].depth_u16: 10 bytes");
+    let mut fr = frame_pb(f, p, false);
+    fr.depth = Some(depth_frame::Depth::DepthPng(b"not a png".to_vec()));
+    assert_invalid(c.complete(frames_req(header_pb(true), fr)).await, "frames.frames[0].depth_png");
+    let mut fr = frame_pb(f, p, false);
+    fr.depth = None;
+    assert_invalid(c.complete(frames_req(header_pb(true), fr)).await, "frames.frames[0]");
+}
+
+#[tokio::test]
+async fn grpc_client_deadline_is_deadline_exceeded() {
+    let addr = shared();
+    let mut c = grpc(addr);
+    let mut req = tonic::Request::new(tsdf_request(&partial("chair", 8), res32()));
+    req.set_timeout(Duration::from_millis(150));
+    req.metadata_mut()
+        .insert("x-shapecomplete-test-delay-ms", "600".parse().unwrap());
+    let t0 = Instant::now();
+    let s = c.complete(req).await.unwrap_err();
+    assert_eq!(s.code(), tonic::Code::DeadlineExceeded, "{s:?}");
+    assert!(t0.elapsed() < Duration::from_millis(550), "{:?}", t0.elapsed());
+}
+
+#[tokio::test]
+async fn grpc_health_and_reflection() {
+    use tonic_health::pb::health_check_response::ServingStatus;
+    use tonic_health::pb::health_client::HealthClient;
+    let addr = shared();
+    let mut h = HealthClient::with_origin(h2(), origin(addr));
+    for service in ["", "shapecomplete.v1.ShapeCompletion"] {
+        let r = h
+            .check(tonic_health::pb::HealthCheckRequest {
+                service: service.into(),
+            })
+            .await
+            .unwrap()
+            .into_inner();
+        assert_eq!(r.status, ServingStatus::Serving as i32, "{service:?}");
+    }
+
+    {
+        use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
+        use tonic_reflection::pb::v1::server_reflection_request::MessageRequest;
+        use tonic_reflection::pb::v1::server_reflection_response::MessageResponse;
+        use tonic_reflection::pb::v1::ServerReflectionRequest;
+        let mut r = ServerReflectionClient::with_origin(h2(), origin(addr));
+        let req = ServerReflectionRequest {
+            host: String::new(),
+            message_request: Some(MessageRequest::ListServices(String::new())),
+        };
+        let mut s = r.server_reflection_info(tokio_stream::iter(vec![req])).await.unwrap().into_inner();
+        let resp = s.message().await.unwrap().unwrap();
+        let Some(MessageResponse::ListServicesResponse(list)) = resp.message_response else {
+            panic!("{resp:?}")
+        };
+        let names: Vec<String> = list.service.into_iter().map(|s| s.name).collect();
+        assert!(names.contains(&"shapecomplete.v1.ShapeCompletion".to_string()), "{names:?}");
+        assert!(names.contains(&"grpc.health.v1.Health".to_string()), "{names:?}");
+        // The schema of a message type is served too.
+        let req = ServerReflectionRequest {
+            host: String::new(),
+            message_request: Some(MessageRequest::FileContainingSymbol(
+                "shapecomplete.v1.CompleteRequest".into(),
+            )),
+        };
+        let mut s = r.server_reflection_info(tokio_stream::iter(vec![req])).await.unwrap().into_inner();
+        let resp = s.message().await.unwrap().unwrap();
+        assert!(matches!(
+            resp.message_response,
+            Some(MessageResponse::FileDescriptorResponse(ref f)) if !f.file_descriptor_proto.is_empty()
+        ));
+    }
+    {
+        use tonic_reflection::pb::v1alpha::server_reflection_client::ServerReflectionClient;
+        use tonic_reflection::pb::v1alpha::server_reflection_request::MessageRequest;
+        use tonic_reflection::pb::v1alpha::server_reflection_response::MessageResponse;
+        use tonic_reflection::pb::v1alpha::ServerReflectionRequest;
+        let mut r = ServerReflectionClient::with_origin(h2(), origin(addr));
+        let req = ServerReflectionRequest {
+            host: String::new(),
+            message_request: Some(MessageRequest::ListServices(String::new())),
+        };
+        let mut s = r.server_reflection_info(tokio_stream::iter(vec![req])).await.unwrap().into_inner();
+        let resp = s.message().await.unwrap().unwrap();
+        let Some(MessageResponse::ListServicesResponse(list)) = resp.message_response else {
+            panic!("{resp:?}")
+        };
+        assert!(list.service.iter().any(|s| s.name == "shapecomplete.v1.ShapeCompletion"));
+    }
+    // An unknown gRPC service is UNIMPLEMENTED (trailers-only), not an HTTP 404.
+    let req = hyper::Request::builder()
+        .method("POST")
+        .uri(format!("http://{addr}/no.such.Service/Call"))
+        .header("content-type", "application/grpc")
+        .header("te", "trailers")
+        .body(tonic::body::Body::empty())
+        .unwrap();
+    let resp = h2().request(req).await.unwrap();
+    assert_eq!(resp.status().as_u16(), 200);
+    assert_eq!(resp.headers().get("grpc-status").unwrap(), "12");
+}
+
+// ================================================================ limits, readiness, drain
+
+async fn own_server(edit: impl FnOnce(&mut Config)) -> Handle {
+    let mut c = test_config();
+    edit(&mut c);
+    server::spawn(c).await.expect("server starts")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn over_the_limit_is_refused_at_once_and_timeouts_are_504() {
+    let h = own_server(|c| {
+        c.max_concurrent = 1;
+        c.queue = 1;
+        c.timeout = Duration::from_secs(2);
+    })
+    .await;
+    h.wait_ready().await.unwrap();
+    let addr = h.addr();
+    let body = sdf_file(&partial("table", 9));
+    let slow = [("x-shapecomplete-test-delay-ms", "1200")];
+    // A runs, B waits, C is refused at once (HTTP and gRPC).
+    let a = tokio::spawn(post_sdf(addr, "?resolution=32", body.clone(), &slow));
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let b = tokio::spawn(post_sdf(addr, "?resolution=32", body.clone(), &[]));
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let c = post_sdf(addr, "?resolution=32", body.clone(), &[]).await;
+    assert_eq!(c.status, 503, "{}", String::from_utf8_lossy(&c.body));
+    assert_eq!(c.header("retry-after"), "1");
+    assert!(c.error().starts_with("overloaded"), "{}", c.error());
+    assert!(c.elapsed < Duration::from_millis(400), "{:?}", c.elapsed);
+    let s = grpc(addr)
+        .complete(tsdf_request(&partial("table", 9), res32()))
+        .await
+        .unwrap_err();
+    assert_eq!(s.code(), tonic::Code::ResourceExhausted, "{s:?}");
+    let metrics = String::from_utf8(get(addr, "/metrics").await.body).unwrap();
+    assert!(metric_sum(&metrics, "shapecomplete_rejected_total", "reason=\"overloaded\"") >= 2.0);
+    assert!(metrics.contains("shapecomplete_in_flight 1"), "{metrics}");
+    assert!(metrics.contains("shapecomplete_queued 1"), "{metrics}");
+    let (a, b) = (a.await.unwrap(), b.await.unwrap());
+    assert_eq!((a.status, b.status), (200, 200));
+    // B waited for A.
+    assert!(b.elapsed > Duration::from_millis(500), "{:?}", b.elapsed);
+
+    // Over the time limit: 504, and the server goes on serving.
+    let t = post_sdf(addr, "?resolution=32", body.clone(), &[("x-shapecomplete-test-delay-ms", "3000")]).await;
+    assert_eq!(t.status, 504);
+    assert!(t.error().starts_with("timeout"), "{}", t.error());
+    assert!(t.elapsed < Duration::from_millis(2900), "{:?}", t.elapsed);
+    let ok = post_sdf(addr, "?resolution=32", body, &[]).await;
+    assert_eq!(ok.status, 200);
+    let report = h.shutdown().await;
+    assert!(report.drained);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn not_ready_until_loaded_and_failed_loads_are_reported() {
+    use tonic_health::pb::health_check_response::ServingStatus;
+    use tonic_health::pb::health_client::HealthClient;
+    // A good server is live at once and ready only after loading.
+    let h = own_server(|_| {}).await;
+    let addr = h.addr();
+    assert_eq!(get(addr, "/v2/health/live").await.status, 200);
+    let r = get(addr, "/v2/health/ready").await;
+    assert_eq!(r.status, 503, "the models load in the background");
+    assert_eq!(r.json()["status"], "loading");
+    h.wait_ready().await.unwrap();
+    assert_eq!(get(addr, "/v2/health/ready").await.status, 200);
+    h.shutdown().await;
+
+    // Missing models: live, never ready, completions 503 / UNAVAILABLE.
+    let h = own_server(|c| c.models_dir = PathBuf::from("/nonexistent/models")).await;
+    let addr = h.addr();
+    let e = h.wait_ready().await.unwrap_err();
+    assert!(e.contains("/nonexistent/models"), "{e}");
+    assert_eq!(get(addr, "/v2/health/live").await.status, 200);
+    let r = get(addr, "/v2/health/ready").await;
+    assert_eq!(r.status, 503);
+    assert_eq!(r.json()["status"], "failed");
+    assert!(r.json()["error"].as_str().unwrap().contains("classifier.onnx"));
+    let r = post_sdf(addr, "", sdf_file(&Grid::cube(32, 1.0)), &[]).await;
+    assert_eq!(r.status, 503);
+    assert_eq!(r.header("retry-after"), "1");
+    assert!(r.error().starts_with("not ready"), "{}", r.error());
+    assert_eq!(get(addr, "/v1/models").await.status, 503);
+    let s = grpc(addr)
+        .complete(tsdf_request(&Grid::cube(32, 1.0), res32()))
+        .await
+        .unwrap_err();
+    assert_eq!(s.code(), tonic::Code::Unavailable);
+    let mut health = HealthClient::with_origin(h2(), origin(addr));
+    let st = health
+        .check(tonic_health::pb::HealthCheckRequest { service: String::new() })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(st.status, ServingStatus::NotServing as i32);
+    h.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn shutdown_drains_in_flight_requests_and_refuses_new_connections() {
+    use tonic_health::pb::health_check_response::ServingStatus;
+    use tonic_health::pb::health_client::HealthClient;
+    let h = own_server(|_| {}).await;
+    h.wait_ready().await.unwrap();
+    let addr = h.addr();
+    // A gRPC health watcher on its own connection sees NOT_SERVING when the drain starts.
+    let mut health = HealthClient::with_origin(h2(), origin(addr));
+    let mut watch = health
+        .watch(tonic_health::pb::HealthCheckRequest { service: String::new() })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(watch.message().await.unwrap().unwrap().status, ServingStatus::Serving as i32);
+
+    let body = sdf_file(&partial("chair", 10));
+    let inflight = tokio::spawn(post_sdf(
+        addr,
+        "?resolution=32",
+        body,
+        &[("x-shapecomplete-test-delay-ms", "1000")],
+    ));
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let t0 = Instant::now();
+    let shutdown = tokio::spawn(h.shutdown());
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    assert!(
+        tokio::net::TcpStream::connect(addr).await.is_err(),
+        "new connections are refused while draining"
+    );
+    let next = tokio::time::timeout(Duration::from_secs(5), watch.message())
+        .await
+        .expect("a health update");
+    if let Ok(Some(m)) = next {
+        assert_eq!(m.status, ServingStatus::NotServing as i32);
+    }
+    let r = inflight.await.unwrap();
+    assert_eq!(r.status, 200, "the in-flight request completes");
+    assert!(!ply_mesh(&r.body).is_empty());
+    drop(watch);
+    drop(health);
+    let report = shutdown.await.unwrap();
+    assert!(report.drained, "{report:?}");
+    assert!(t0.elapsed() >= Duration::from_millis(400), "it waited for the request");
+}
