@@ -1158,9 +1158,9 @@ async fn over_the_limit_is_refused_at_once_and_timeouts_are_504() {
     h.wait_ready().await.unwrap();
     let addr = h.addr();
     let body = sdf_file(&partial("table", 9));
-    let slow = [("x-shapecomplete-test-delay-ms", "1200")];
+    const SLOW: &[(&str, &str)] = &[("x-shapecomplete-test-delay-ms", "1200")];
     // A runs, B waits, C is refused at once (HTTP and gRPC).
-    let a = tokio::spawn(post_sdf(addr, "?resolution=32", body.clone(), &slow));
+    let a = tokio::spawn(post_sdf(addr, "?resolution=32", body.clone(), SLOW));
     tokio::time::sleep(Duration::from_millis(300)).await;
     let b = tokio::spawn(post_sdf(addr, "?resolution=32", body.clone(), &[]));
     tokio::time::sleep(Duration::from_millis(300)).await;

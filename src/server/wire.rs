@@ -520,7 +520,7 @@ mod tests {
         let e = job_from_json(b"{\"tsdf\": ", 4).unwrap_err();
         assert_eq!(e.kind, ErrorKind::Malformed);
         assert!(e.message.starts_with("body: not valid JSON"), "{e}");
-        let e = job_from_json(b"{\"tsdf\": {}} trailing", 4).unwrap_err();
+        let e = job_from_json(b"{\"options\": {}} trailing", 4).unwrap_err();
         assert_eq!(e.kind, ErrorKind::Malformed, "{e}");
         let e = job_from_json(br#"{"options": {"resolution": "x"}}"#, 4).unwrap_err();
         assert_eq!(e.kind, ErrorKind::Invalid);
