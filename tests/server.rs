@@ -134,9 +134,14 @@ fn small_intrinsics() -> Intrinsics {
 /// Depth frames of a procedural shape placed in the world box [-0.5, 0.5]³ (metres),
 /// seen from `n` cameras on a circle.
 fn render_frames(class: &str, n: usize) -> Vec<(DepthFrame, Pose)> {
-    let mut mesh = shapecomplete::shapes::generate(class, model_seed(9, SeedRange::Train, 1)).unwrap();
+    let mut mesh =
+        shapecomplete::shapes::generate(class, model_seed(9, SeedRange::Train, 1)).unwrap();
     for p in &mut mesh.positions {
-        *p = [(p[0] - 16.0) / 32.0, (p[1] - 16.0) / 32.0, (p[2] - 16.0) / 32.0];
+        *p = [
+            (p[0] - 16.0) / 32.0,
+            (p[1] - 16.0) / 32.0,
+            (p[2] - 16.0) / 32.0,
+        ];
     }
     mesh.normals.clear();
     let r = DepthRenderer::new(&mesh).unwrap();
@@ -145,7 +150,10 @@ fn render_frames(class: &str, n: usize) -> Vec<(DepthFrame, Pose)> {
             let a = 0.4 + i as f32 * 0.7;
             let eye = [1.3 * a.sin(), 0.6, 1.3 * a.cos()];
             let pose = Pose::look_at(eye, [0.0; 3], [0.0, 1.0, 0.0]).unwrap();
-            (r.render(&small_intrinsics(), &pose, 1000.0, 4.0).unwrap(), pose)
+            (
+                r.render(&small_intrinsics(), &pose, 1000.0, 4.0).unwrap(),
+                pose,
+            )
         })
         .collect()
 }
@@ -170,10 +178,16 @@ fn u16_bytes(f: &DepthFrame) -> Vec<u8> {
 fn local_known(frames: &[(DepthFrame, Pose)], empty_free: bool) -> usize {
     let mut v = TsdfVolume::new([-0.5; 3], [1.0; 3], [32; 3], 3.0).unwrap();
     for (f, p) in frames {
-        let e = if empty_free { EmptyPixels::Free } else { EmptyPixels::Unknown };
+        let e = if empty_free {
+            EmptyPixels::Free
+        } else {
+            EmptyPixels::Unknown
+        };
         v.integrate_with(f, &small_intrinsics(), p, e).unwrap();
     }
-    PartialScan::new(v.to_sdf_grid(), None).unwrap().known_voxels()
+    PartialScan::new(v.to_sdf_grid(), None)
+        .unwrap()
+        .known_voxels()
 }
 
 fn frames_json(frames: &[(DepthFrame, Pose)], with_box: bool, extra: &str) -> serde_json::Value {
@@ -199,7 +213,8 @@ fn frames_json(frames: &[(DepthFrame, Pose)], with_box: bool, extra: &str) -> se
         "options": {"resolution": 32, "include_input": true},
     });
     if with_box {
-        v["frames"]["box"] = serde_json::json!({"origin": [-0.5, -0.5, -0.5], "size": [1.0, 1.0, 1.0]});
+        v["frames"]["box"] =
+            serde_json::json!({"origin": [-0.5, -0.5, -0.5], "size": [1.0, 1.0, 1.0]});
     }
     if !extra.is_empty() {
         v["frames"]["empty_pixels"] = serde_json::Value::String(extra.into());
@@ -218,13 +233,15 @@ struct Reply {
 
 impl Reply {
     fn json(&self) -> serde_json::Value {
-        serde_json::from_slice(&self.body).unwrap_or_else(|e| {
-            panic!("not JSON ({e}): {}", String::from_utf8_lossy(&self.body))
-        })
+        serde_json::from_slice(&self.body)
+            .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&self.body)))
     }
 
     fn error(&self) -> String {
-        self.json()["error"].as_str().expect("an error message").to_string()
+        self.json()["error"]
+            .as_str()
+            .expect("an error message")
+            .to_string()
     }
 
     fn header(&self, name: &str) -> &str {
@@ -257,7 +274,13 @@ async fn request(
         .expect("HTTP request");
     let status = resp.status().as_u16();
     let headers = resp.headers().clone();
-    let body = resp.into_body().collect().await.unwrap().to_bytes().to_vec();
+    let body = resp
+        .into_body()
+        .collect()
+        .await
+        .unwrap()
+        .to_bytes()
+        .to_vec();
     Reply {
         status,
         headers,
@@ -281,7 +304,10 @@ async fn post_json(addr: SocketAddr, body: &serde_json::Value) -> Reply {
         addr,
         "POST",
         "/v1/complete",
-        &[("content-type", "application/json"), ("accept", "application/json")],
+        &[
+            ("content-type", "application/json"),
+            ("accept", "application/json"),
+        ],
         serde_json::to_vec(body).unwrap(),
     )
     .await
@@ -367,7 +393,11 @@ fn frame_pb(f: &DepthFrame, p: &Pose, png: bool) -> pb::DepthFrame {
 fn assert_invalid(r: Result<impl std::fmt::Debug, tonic::Status>, field: &str) {
     let s = r.expect_err("an error");
     assert_eq!(s.code(), tonic::Code::InvalidArgument, "{s:?}");
-    assert!(s.message().contains(field), "{field} not in {:?}", s.message());
+    assert!(
+        s.message().contains(field),
+        "{field} not in {:?}",
+        s.message()
+    );
 }
 
 fn ply_mesh(bytes: &[u8]) -> Mesh {
@@ -389,7 +419,12 @@ async fn health_models_metrics_and_unknown_routes() {
     let m = get(addr, "/v1/models").await;
     assert_eq!(m.status, 200);
     let j = m.json();
-    let classes: Vec<&str> = j["classes"].as_array().unwrap().iter().map(|c| c.as_str().unwrap()).collect();
+    let classes: Vec<&str> = j["classes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_str().unwrap())
+        .collect();
     assert_eq!(classes, CLASSES);
     assert_eq!(j["resolutions"], serde_json::json!([32, 64, 128]));
     assert_eq!(j["limits"]["body_limit_bytes"], SHARED_BODY_LIMIT);
@@ -410,7 +445,11 @@ async fn health_models_metrics_and_unknown_routes() {
     assert_eq!(ok.status, 200);
     let text = String::from_utf8(get(addr, "/metrics").await.body).unwrap();
     assert!(
-        metric_sum(&text, "shapecomplete_requests_total", "route=\"/v1/complete\"") >= 1.0,
+        metric_sum(
+            &text,
+            "shapecomplete_requests_total",
+            "route=\"/v1/complete\""
+        ) >= 1.0,
         "{text}"
     );
     assert!(text.contains("status=\"200\""));
@@ -449,7 +488,10 @@ async fn sdf_body_in_every_format_matches_the_library() {
     assert_eq!(ply.header("x-shapecomplete-class"), expected.class);
     assert_eq!(ply.header("x-shapecomplete-resolution"), "32");
     assert!(ply.header("server-timing").contains("predict;dur="));
-    assert!(ply.header("content-disposition").contains("completion_32.ply"));
+    assert!(
+        ply.header("content-disposition")
+            .contains("completion_32.ply")
+    );
     let mesh = ply_mesh(&ply.body);
     assert_eq!(mesh.vertex_count(), expected.mesh.vertex_count());
     assert_eq!(mesh.triangle_count(), expected.mesh.triangle_count());
@@ -524,7 +566,10 @@ async fn json_answer_has_the_documented_shape() {
         assert!(t[k].as_f64().unwrap() >= 0.0, "{k}: {t}");
     }
     assert!(t["fuse"].is_null());
-    let stages: f64 = ["classify", "predict", "mesh"].iter().map(|k| t[*k].as_f64().unwrap()).sum();
+    let stages: f64 = ["classify", "predict", "mesh"]
+        .iter()
+        .map(|k| t[*k].as_f64().unwrap())
+        .sum();
     assert!(t["total"].as_f64().unwrap() >= stages);
     assert_eq!(
         j["known_voxels"],
@@ -548,7 +593,10 @@ async fn json_tsdf_with_a_box_answers_in_world_units() {
     let (lo, hi) = mesh.bounds().unwrap();
     for a in 0..3 {
         let o = [10.0, 20.0, 30.0][a];
-        assert!(lo[a] >= o - 1e-3 && hi[a] <= o + 2.0 + 1e-3, "{lo:?} {hi:?}");
+        assert!(
+            lo[a] >= o - 1e-3 && hi[a] <= o + 2.0 + 1e-3,
+            "{lo:?} {hi:?}"
+        );
         // The object fills most of the box.
         assert!(hi[a] - lo[a] > 0.3, "{lo:?} {hi:?}");
     }
@@ -563,7 +611,11 @@ async fn json_depth_frames_are_fused_like_the_library() {
         assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
         let j = r.json();
         assert_eq!(j["frames"], 3);
-        assert_eq!(j["known_voxels"], local_known(&frames, free), "empty {empty:?}");
+        assert_eq!(
+            j["known_voxels"],
+            local_known(&frames, free),
+            "empty {empty:?}"
+        );
         assert!(j["timings_ms"]["fuse"].as_f64().unwrap() > 0.0);
         let mesh = ply_mesh(&unb64(j["mesh"]["data_base64"].as_str().unwrap()));
         let (lo, hi) = mesh.bounds().unwrap();
@@ -579,7 +631,10 @@ async fn json_depth_frames_are_fused_like_the_library() {
     let mesh = ply_mesh(&unb64(r.json()["mesh"]["data_base64"].as_str().unwrap()));
     let (lo, hi) = mesh.bounds().unwrap();
     for a in 0..3 {
-        assert!(lo[a] > -0.8 && hi[a] < 0.8 && hi[a] > lo[a], "{lo:?} {hi:?}");
+        assert!(
+            lo[a] > -0.8 && hi[a] < 0.8 && hi[a] > lo[a],
+            "{lo:?} {hi:?}"
+        );
     }
 }
 
@@ -592,7 +647,14 @@ async fn bad_http_input_gets_the_right_status_and_names_the_field() {
     let (f0, p0) = &frames[0];
 
     // 415: content type.
-    let r = request(addr, "POST", "/v1/complete", &[("content-type", "text/plain")], good.clone()).await;
+    let r = request(
+        addr,
+        "POST",
+        "/v1/complete",
+        &[("content-type", "text/plain")],
+        good.clone(),
+    )
+    .await;
     assert_eq!(r.status, 415);
     assert!(r.error().contains("content-type"));
     let r = request(addr, "POST", "/v1/complete", &[], good.clone()).await;
@@ -604,9 +666,20 @@ async fn bad_http_input_gets_the_right_status_and_names_the_field() {
     assert!(r.error().contains("truncated"), "{}", r.error());
     let r = post_sdf(addr, "", b"garbage".to_vec(), &[]).await;
     assert_eq!(r.status, 400);
-    let r = request(addr, "POST", "/v1/complete", &[("content-type", "application/json")], b"{\"tsdf\":".to_vec()).await;
+    let r = request(
+        addr,
+        "POST",
+        "/v1/complete",
+        &[("content-type", "application/json")],
+        b"{\"tsdf\":".to_vec(),
+    )
+    .await;
     assert_eq!(r.status, 400);
-    assert!(r.error().starts_with("body: not valid JSON"), "{}", r.error());
+    assert!(
+        r.error().starts_with("body: not valid JSON"),
+        "{}",
+        r.error()
+    );
     let bad64 = serde_json::json!({"tsdf": {"dims": [32, 32, 32], "data_base64": "@@@"}});
     let r = post_json(addr, &bad64).await;
     assert_eq!(r.status, 400);
@@ -615,7 +688,12 @@ async fn bad_http_input_gets_the_right_status_and_names_the_field() {
     badpng["frames"]["frames"][0]["depth_png_base64"] = b64(b"\x89PNG\r\n\x1a\nnot really").into();
     let r = post_json(addr, &badpng).await;
     assert_eq!(r.status, 400);
-    assert!(r.error().starts_with("frames.frames[0].depth_png_base64: not a valid PNG"), "{}", r.error());
+    assert!(
+        r.error()
+            .starts_with("frames.frames[0].depth_png_base64: not a valid PNG"),
+        "{}",
+        r.error()
+    );
 
     // 422: well-formed but invalid.
     let r = post_sdf(addr, "", sdf_file(&Grid::cube(16, 1.0)), &[]).await;
@@ -623,10 +701,15 @@ async fn bad_http_input_gets_the_right_status_and_names_the_field() {
     assert!(r.error().starts_with("body.dims:"), "{}", r.error());
     let mut nan = g.clone();
     *nan.get_mut(3, 4, 5) = f32::NAN;
-    let body = serde_json::json!({"tsdf": {"dims": [32, 32, 32], "data_base64": b64(&le_bytes(&nan))}});
+    let body =
+        serde_json::json!({"tsdf": {"dims": [32, 32, 32], "data_base64": b64(&le_bytes(&nan))}});
     let r = post_json(addr, &body).await;
     assert_eq!(r.status, 422);
-    assert!(r.error().starts_with("tsdf.data: voxel (3, 4, 5) is NaN"), "{}", r.error());
+    assert!(
+        r.error().starts_with("tsdf.data: voxel (3, 4, 5) is NaN"),
+        "{}",
+        r.error()
+    );
     let mut inf = g.clone();
     inf.data_mut()[0] = f32::INFINITY;
     let r = post_sdf(addr, "", sdf_file(&inf), &[]).await;
@@ -636,24 +719,62 @@ async fn bad_http_input_gets_the_right_status_and_names_the_field() {
     assert_eq!(post_json(addr, &body).await.status, 422);
 
     let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>)> = vec![
-        ("frames.frames[0].pose", Box::new(|v| v["frames"]["frames"][0]["pose"][0] = 2.0.into())),
-        ("frames.frames[0].pose", Box::new(|v| v["frames"]["frames"][0]["pose"] = serde_json::json!([1, 0, 0]))),
-        ("frames.intrinsics.fx", Box::new(|v| v["frames"]["intrinsics"]["fx"] = 0.0.into())),
-        ("frames.intrinsics.fy", Box::new(|v| v["frames"]["intrinsics"]["fy"] = (-5.0).into())),
-        ("frames.intrinsics.width", Box::new(|v| v["frames"]["intrinsics"]["width"] = 0.into())),
-        ("frames.box.size", Box::new(|v| v["frames"]["box"]["size"] = serde_json::json!([1.0, 0.0, 1.0]))),
-        ("frames.depth_scale", Box::new(|v| v["frames"]["depth_scale"] = (-1.0).into())),
-        ("frames.empty_pixels", Box::new(|v| v["frames"]["empty_pixels"] = "sometimes".into())),
-        ("options.resolution", Box::new(|v| v["options"]["resolution"] = 48.into())),
+        (
+            "frames.frames[0].pose",
+            Box::new(|v| v["frames"]["frames"][0]["pose"][0] = 2.0.into()),
+        ),
+        (
+            "frames.frames[0].pose",
+            Box::new(|v| v["frames"]["frames"][0]["pose"] = serde_json::json!([1, 0, 0])),
+        ),
+        (
+            "frames.intrinsics.fx",
+            Box::new(|v| v["frames"]["intrinsics"]["fx"] = 0.0.into()),
+        ),
+        (
+            "frames.intrinsics.fy",
+            Box::new(|v| v["frames"]["intrinsics"]["fy"] = (-5.0).into()),
+        ),
+        (
+            "frames.intrinsics.width",
+            Box::new(|v| v["frames"]["intrinsics"]["width"] = 0.into()),
+        ),
+        (
+            "frames.box.size",
+            Box::new(|v| v["frames"]["box"]["size"] = serde_json::json!([1.0, 0.0, 1.0])),
+        ),
+        (
+            "frames.depth_scale",
+            Box::new(|v| v["frames"]["depth_scale"] = (-1.0).into()),
+        ),
+        (
+            "frames.empty_pixels",
+            Box::new(|v| v["frames"]["empty_pixels"] = "sometimes".into()),
+        ),
+        (
+            "options.resolution",
+            Box::new(|v| v["options"]["resolution"] = 48.into()),
+        ),
         ("options.k", Box::new(|v| v["options"]["k"] = 0.into())),
-        ("options.format", Box::new(|v| v["options"]["format"] = "stl".into())),
-        ("options", Box::new(|v| v["options"]["colour"] = "red".into())),
+        (
+            "options.format",
+            Box::new(|v| v["options"]["format"] = "stl".into()),
+        ),
+        (
+            "options",
+            Box::new(|v| v["options"]["colour"] = "red".into()),
+        ),
     ];
     for (field, edit) in cases {
         let mut v = frames_json(&frames, true, "");
         edit(&mut v);
         let r = post_json(addr, &v).await;
-        assert_eq!(r.status, 422, "{field}: {}", String::from_utf8_lossy(&r.body));
+        assert_eq!(
+            r.status,
+            422,
+            "{field}: {}",
+            String::from_utf8_lossy(&r.body)
+        );
         assert!(r.error().starts_with(field), "{field}: {}", r.error());
     }
     // A frame of the wrong size (raw and PNG).
@@ -661,17 +782,29 @@ async fn bad_http_input_gets_the_right_status_and_names_the_field() {
     v["frames"]["frames"][0] = serde_json::json!({"depth_u16_base64": b64(&u16_bytes(f0)[..1000]), "pose": p0.to_row_major()});
     let r = post_json(addr, &v).await;
     assert_eq!(r.status, 422);
-    assert!(r.error().starts_with("frames.frames[0].depth_u16_base64: 1000 bytes"), "{}", r.error());
+    assert!(
+        r.error()
+            .starts_with("frames.frames[0].depth_u16_base64: 1000 bytes"),
+        "{}",
+        r.error()
+    );
     let small = DepthFrame::new(80, 60, vec![1000; 4800], 1000.0, 4.0).unwrap();
-    v["frames"]["frames"][0] = serde_json::json!({"depth_png_base64": b64(&png16(&small)), "pose": p0.to_row_major()});
+    v["frames"]["frames"][0] =
+        serde_json::json!({"depth_png_base64": b64(&png16(&small)), "pose": p0.to_row_major()});
     let r = post_json(addr, &v).await;
     assert_eq!(r.status, 422);
     assert!(r.error().contains("80×60"), "{}", r.error());
     // Too many frames.
-    let many: Vec<(DepthFrame, Pose)> = (0..SHARED_MAX_FRAMES + 1).map(|_| (f0.clone(), *p0)).collect();
+    let many: Vec<(DepthFrame, Pose)> = (0..SHARED_MAX_FRAMES + 1)
+        .map(|_| (f0.clone(), *p0))
+        .collect();
     let r = post_json(addr, &frames_json(&many, true, "")).await;
     assert_eq!(r.status, 422);
-    assert!(r.error().starts_with("frames.frames: 9 frames"), "{}", r.error());
+    assert!(
+        r.error().starts_with("frames.frames: 9 frames"),
+        "{}",
+        r.error()
+    );
     // Query options.
     for (q, field) in [
         ("?resolution=48", "resolution:"),
@@ -737,7 +870,13 @@ async fn bodies_over_the_limit_get_413() {
 async fn a_panic_is_a_500_and_the_server_keeps_serving() {
     let addr = shared();
     let g = sdf_file(&partial("boat", 5));
-    let r = post_sdf(addr, "?resolution=32", g.clone(), &[("x-shapecomplete-test-panic", "1")]).await;
+    let r = post_sdf(
+        addr,
+        "?resolution=32",
+        g.clone(),
+        &[("x-shapecomplete-test-panic", "1")],
+    )
+    .await;
     assert_eq!(r.status, 500);
     assert!(r.error().contains("panicked"), "{}", r.error());
     let r = post_sdf(addr, "?resolution=32", g, &[]).await;
@@ -749,7 +888,11 @@ async fn a_panic_is_a_500_and_the_server_keeps_serving() {
         .insert("x-shapecomplete-test-panic", "1".parse().unwrap());
     let s = c.complete(req).await.unwrap_err();
     assert_eq!(s.code(), tonic::Code::Internal, "{s:?}");
-    assert!(c.complete(tsdf_request(&partial("boat", 5), res32())).await.is_ok());
+    assert!(
+        c.complete(tsdf_request(&partial("boat", 5), res32()))
+            .await
+            .is_ok()
+    );
 }
 
 // ================================================================ gRPC
@@ -818,7 +961,11 @@ async fn grpc_complete_tsdf_sdf_file_and_info() {
     assert_eq!(&f.data[..4], b"glTF");
     assert_eq!(f.triangles, mesh.triangles);
 
-    let info = c.get_info(pb::GetInfoRequest {}).await.unwrap().into_inner();
+    let info = c
+        .get_info(pb::GetInfoRequest {})
+        .await
+        .unwrap()
+        .into_inner();
     assert_eq!(info.classes, CLASSES);
     assert_eq!(info.resolutions, vec![32, 64, 128]);
     assert_eq!(info.max_message_bytes as usize, SHARED_BODY_LIMIT);
@@ -858,7 +1005,10 @@ async fn grpc_messages_above_tonics_default_limit_are_accepted() {
     assert_eq!(r.frames, 2);
     // Over the configured limit: tonic refuses the message.
     let big = pb::CompleteRequest {
-        scan: Some(complete_request::Scan::SdfFile(vec![0; SHARED_BODY_LIMIT + 10])),
+        scan: Some(complete_request::Scan::SdfFile(vec![
+            0;
+            SHARED_BODY_LIMIT + 10
+        ])),
         options: None,
     };
     let s = c.complete(big).await.unwrap_err();
@@ -902,26 +1052,44 @@ async fn grpc_streams_frames_and_progress() {
 
     // Stream errors.
     let no_start = msgs[1..].to_vec();
-    assert_invalid(c.complete_frames(tokio_stream::iter(no_start)).await, "first message must be start");
+    assert_invalid(
+        c.complete_frames(tokio_stream::iter(no_start)).await,
+        "first message must be start",
+    );
     let mut no_box = msgs.clone();
     if let Some(frames_message::Message::Start(s)) = &mut no_box[0].message {
         s.header.as_mut().unwrap().r#box = None;
     }
-    assert_invalid(c.complete_frames(tokio_stream::iter(no_box)).await, "start.header.box");
+    assert_invalid(
+        c.complete_frames(tokio_stream::iter(no_box)).await,
+        "start.header.box",
+    );
     let mut too_many = vec![msgs[0].clone()];
     for _ in 0..SHARED_MAX_FRAMES + 1 {
         too_many.push(msgs[1].clone());
     }
-    assert_invalid(c.complete_frames(tokio_stream::iter(too_many)).await, "frame[8]");
+    assert_invalid(
+        c.complete_frames(tokio_stream::iter(too_many)).await,
+        "frame[8]",
+    );
     let mut bad_pose = msgs.clone();
     if let Some(frames_message::Message::Frame(f)) = &mut bad_pose[2].message {
         f.pose[5] = 3.0;
     }
-    assert_invalid(c.complete_frames(tokio_stream::iter(bad_pose)).await, "frame[1].pose");
+    assert_invalid(
+        c.complete_frames(tokio_stream::iter(bad_pose)).await,
+        "frame[1].pose",
+    );
     let mut twice = msgs.clone();
     twice.push(msgs[0].clone());
-    assert_invalid(c.complete_frames(tokio_stream::iter(twice)).await, "start may only be the first");
-    assert_invalid(c.complete_frames(tokio_stream::iter(Vec::new())).await, "ended before");
+    assert_invalid(
+        c.complete_frames(tokio_stream::iter(twice)).await,
+        "start may only be the first",
+    );
+    assert_invalid(
+        c.complete_frames(tokio_stream::iter(Vec::new())).await,
+        "ended before",
+    );
 
     // Progress: fused, then the stages in order, then the result.
     let req = pb::CompleteRequest {
@@ -984,7 +1152,10 @@ async fn bad_grpc_input_is_invalid_argument_naming_the_field() {
     let g = partial("airplane", 7);
     let mut nan = g.clone();
     nan.data_mut()[40] = f32::NAN;
-    assert_invalid(c.complete(tsdf_request(&nan, res32())).await, "tsdf.data: voxel (8, 1, 0)");
+    assert_invalid(
+        c.complete(tsdf_request(&nan, res32())).await,
+        "tsdf.data: voxel (8, 1, 0)",
+    );
     let wrong_dims = pb::CompleteRequest {
         scan: Some(complete_request::Scan::Tsdf(pb::Tsdf {
             dims: vec![16, 16, 16],
@@ -1013,7 +1184,14 @@ async fn bad_grpc_input_is_invalid_argument_naming_the_field() {
     );
     assert_invalid(c.complete(pb::CompleteRequest::default()).await, "scan");
     assert_invalid(
-        c.complete(tsdf_request(&g, pb::Options { k: 20, ..Default::default() })).await,
+        c.complete(tsdf_request(
+            &g,
+            pb::Options {
+                k: 20,
+                ..Default::default()
+            },
+        ))
+        .await,
         "options.k",
     );
 
@@ -1028,22 +1206,40 @@ async fn bad_grpc_input_is_invalid_argument_naming_the_field() {
     };
     let mut h = header_pb(true);
     h.intrinsics.as_mut().unwrap().fx = 0.0;
-    assert_invalid(c.complete(frames_req(h, frame_pb(f, p, true))).await, "frames.header.intrinsics.fx");
+    assert_invalid(
+        c.complete(frames_req(h, frame_pb(f, p, true))).await,
+        "frames.header.intrinsics.fx",
+    );
     let mut h = header_pb(true);
     h.r#box.as_mut().unwrap().size = vec![0.0, 1.0, 1.0];
-    assert_invalid(c.complete(frames_req(h, frame_pb(f, p, true))).await, "frames.header.box.size");
+    assert_invalid(
+        c.complete(frames_req(h, frame_pb(f, p, true))).await,
+        "frames.header.box.size",
+    );
     let mut fr = frame_pb(f, p, false);
     fr.pose[0] = 0.5;
-    assert_invalid(c.complete(frames_req(header_pb(true), fr)).await, "frames.frames[0].pose");
+    assert_invalid(
+        c.complete(frames_req(header_pb(true), fr)).await,
+        "frames.frames[0].pose",
+    );
     let mut fr = frame_pb(f, p, false);
     fr.depth = Some(depth_frame::Depth::DepthU16(vec![0; 10]));
-    assert_invalid(c.complete(frames_req(header_pb(true), fr)).await, "frames.frames[0].depth_u16: 10 bytes");
+    assert_invalid(
+        c.complete(frames_req(header_pb(true), fr)).await,
+        "frames.frames[0].depth_u16: 10 bytes",
+    );
     let mut fr = frame_pb(f, p, false);
     fr.depth = Some(depth_frame::Depth::DepthPng(b"not a png".to_vec()));
-    assert_invalid(c.complete(frames_req(header_pb(true), fr)).await, "frames.frames[0].depth_png");
+    assert_invalid(
+        c.complete(frames_req(header_pb(true), fr)).await,
+        "frames.frames[0].depth_png",
+    );
     let mut fr = frame_pb(f, p, false);
     fr.depth = None;
-    assert_invalid(c.complete(frames_req(header_pb(true), fr)).await, "frames.frames[0]");
+    assert_invalid(
+        c.complete(frames_req(header_pb(true), fr)).await,
+        "frames.frames[0]",
+    );
 }
 
 #[tokio::test]
@@ -1057,7 +1253,11 @@ async fn grpc_client_deadline_is_deadline_exceeded() {
     let t0 = Instant::now();
     let s = c.complete(req).await.unwrap_err();
     assert_eq!(s.code(), tonic::Code::DeadlineExceeded, "{s:?}");
-    assert!(t0.elapsed() < Duration::from_millis(550), "{:?}", t0.elapsed());
+    assert!(
+        t0.elapsed() < Duration::from_millis(550),
+        "{:?}",
+        t0.elapsed()
+    );
 }
 
 #[tokio::test]
@@ -1078,23 +1278,33 @@ async fn grpc_health_and_reflection() {
     }
 
     {
+        use tonic_reflection::pb::v1::ServerReflectionRequest;
         use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
         use tonic_reflection::pb::v1::server_reflection_request::MessageRequest;
         use tonic_reflection::pb::v1::server_reflection_response::MessageResponse;
-        use tonic_reflection::pb::v1::ServerReflectionRequest;
         let mut r = ServerReflectionClient::with_origin(h2(), origin(addr));
         let req = ServerReflectionRequest {
             host: String::new(),
             message_request: Some(MessageRequest::ListServices(String::new())),
         };
-        let mut s = r.server_reflection_info(tokio_stream::iter(vec![req])).await.unwrap().into_inner();
+        let mut s = r
+            .server_reflection_info(tokio_stream::iter(vec![req]))
+            .await
+            .unwrap()
+            .into_inner();
         let resp = s.message().await.unwrap().unwrap();
         let Some(MessageResponse::ListServicesResponse(list)) = resp.message_response else {
             panic!("{resp:?}")
         };
         let names: Vec<String> = list.service.into_iter().map(|s| s.name).collect();
-        assert!(names.contains(&"shapecomplete.v1.ShapeCompletion".to_string()), "{names:?}");
-        assert!(names.contains(&"grpc.health.v1.Health".to_string()), "{names:?}");
+        assert!(
+            names.contains(&"shapecomplete.v1.ShapeCompletion".to_string()),
+            "{names:?}"
+        );
+        assert!(
+            names.contains(&"grpc.health.v1.Health".to_string()),
+            "{names:?}"
+        );
         // The schema of a message type is served too.
         let req = ServerReflectionRequest {
             host: String::new(),
@@ -1102,7 +1312,11 @@ async fn grpc_health_and_reflection() {
                 "shapecomplete.v1.CompleteRequest".into(),
             )),
         };
-        let mut s = r.server_reflection_info(tokio_stream::iter(vec![req])).await.unwrap().into_inner();
+        let mut s = r
+            .server_reflection_info(tokio_stream::iter(vec![req]))
+            .await
+            .unwrap()
+            .into_inner();
         let resp = s.message().await.unwrap().unwrap();
         assert!(matches!(
             resp.message_response,
@@ -1110,21 +1324,29 @@ async fn grpc_health_and_reflection() {
         ));
     }
     {
+        use tonic_reflection::pb::v1alpha::ServerReflectionRequest;
         use tonic_reflection::pb::v1alpha::server_reflection_client::ServerReflectionClient;
         use tonic_reflection::pb::v1alpha::server_reflection_request::MessageRequest;
         use tonic_reflection::pb::v1alpha::server_reflection_response::MessageResponse;
-        use tonic_reflection::pb::v1alpha::ServerReflectionRequest;
         let mut r = ServerReflectionClient::with_origin(h2(), origin(addr));
         let req = ServerReflectionRequest {
             host: String::new(),
             message_request: Some(MessageRequest::ListServices(String::new())),
         };
-        let mut s = r.server_reflection_info(tokio_stream::iter(vec![req])).await.unwrap().into_inner();
+        let mut s = r
+            .server_reflection_info(tokio_stream::iter(vec![req]))
+            .await
+            .unwrap()
+            .into_inner();
         let resp = s.message().await.unwrap().unwrap();
         let Some(MessageResponse::ListServicesResponse(list)) = resp.message_response else {
             panic!("{resp:?}")
         };
-        assert!(list.service.iter().any(|s| s.name == "shapecomplete.v1.ShapeCompletion"));
+        assert!(
+            list.service
+                .iter()
+                .any(|s| s.name == "shapecomplete.v1.ShapeCompletion")
+        );
     }
     // An unknown gRPC service is UNIMPLEMENTED (trailers-only), not an HTTP 404.
     let req = hyper::Request::builder()
@@ -1175,7 +1397,13 @@ async fn over_the_limit_is_refused_at_once_and_timeouts_are_504() {
         .unwrap_err();
     assert_eq!(s.code(), tonic::Code::ResourceExhausted, "{s:?}");
     let metrics = String::from_utf8(get(addr, "/metrics").await.body).unwrap();
-    assert!(metric_sum(&metrics, "shapecomplete_rejected_total", "reason=\"overloaded\"") >= 2.0);
+    assert!(
+        metric_sum(
+            &metrics,
+            "shapecomplete_rejected_total",
+            "reason=\"overloaded\""
+        ) >= 2.0
+    );
     assert!(metrics.contains("shapecomplete_in_flight 1"), "{metrics}");
     assert!(metrics.contains("shapecomplete_queued 1"), "{metrics}");
     let (a, b) = (a.await.unwrap(), b.await.unwrap());
@@ -1184,7 +1412,13 @@ async fn over_the_limit_is_refused_at_once_and_timeouts_are_504() {
     assert!(b.elapsed > Duration::from_millis(500), "{:?}", b.elapsed);
 
     // Over the time limit: 504, and the server goes on serving.
-    let t = post_sdf(addr, "?resolution=32", body.clone(), &[("x-shapecomplete-test-delay-ms", "3000")]).await;
+    let t = post_sdf(
+        addr,
+        "?resolution=32",
+        body.clone(),
+        &[("x-shapecomplete-test-delay-ms", "3000")],
+    )
+    .await;
     assert_eq!(t.status, 504);
     assert!(t.error().starts_with("timeout"), "{}", t.error());
     assert!(t.elapsed < Duration::from_millis(2900), "{:?}", t.elapsed);
@@ -1218,7 +1452,12 @@ async fn not_ready_until_loaded_and_failed_loads_are_reported() {
     let r = get(addr, "/v2/health/ready").await;
     assert_eq!(r.status, 503);
     assert_eq!(r.json()["status"], "failed");
-    assert!(r.json()["error"].as_str().unwrap().contains("classifier.onnx"));
+    assert!(
+        r.json()["error"]
+            .as_str()
+            .unwrap()
+            .contains("classifier.onnx")
+    );
     let r = post_sdf(addr, "", sdf_file(&Grid::cube(32, 1.0)), &[]).await;
     assert_eq!(r.status, 503);
     assert_eq!(r.header("retry-after"), "1");
@@ -1231,7 +1470,9 @@ async fn not_ready_until_loaded_and_failed_loads_are_reported() {
     assert_eq!(s.code(), tonic::Code::Unavailable);
     let mut health = HealthClient::with_origin(h2(), origin(addr));
     let st = health
-        .check(tonic_health::pb::HealthCheckRequest { service: String::new() })
+        .check(tonic_health::pb::HealthCheckRequest {
+            service: String::new(),
+        })
         .await
         .unwrap()
         .into_inner();
@@ -1249,11 +1490,16 @@ async fn shutdown_drains_in_flight_requests_and_refuses_new_connections() {
     // A gRPC health watcher on its own connection sees NOT_SERVING when the drain starts.
     let mut health = HealthClient::with_origin(h2(), origin(addr));
     let mut watch = health
-        .watch(tonic_health::pb::HealthCheckRequest { service: String::new() })
+        .watch(tonic_health::pb::HealthCheckRequest {
+            service: String::new(),
+        })
         .await
         .unwrap()
         .into_inner();
-    assert_eq!(watch.message().await.unwrap().unwrap().status, ServingStatus::Serving as i32);
+    assert_eq!(
+        watch.message().await.unwrap().unwrap().status,
+        ServingStatus::Serving as i32
+    );
 
     let body = sdf_file(&partial("chair", 10));
     let inflight = tokio::spawn(post_sdf(
@@ -1283,5 +1529,8 @@ async fn shutdown_drains_in_flight_requests_and_refuses_new_connections() {
     drop(health);
     let report = shutdown.await.unwrap();
     assert!(report.drained, "{report:?}");
-    assert!(t0.elapsed() >= Duration::from_millis(400), "it waited for the request");
+    assert!(
+        t0.elapsed() >= Duration::from_millis(400),
+        "it waited for the request"
+    );
 }

@@ -138,7 +138,11 @@ pub struct ServeArgs {
     #[arg(long, env = "SHAPECOMPLETE_MAX_FRAMES", default_value_t = 64)]
     pub max_frames: usize,
     /// Seconds a shutdown waits for in-flight requests.
-    #[arg(long, env = "SHAPECOMPLETE_SHUTDOWN_GRACE_SECS", default_value_t = 30.0)]
+    #[arg(
+        long,
+        env = "SHAPECOMPLETE_SHUTDOWN_GRACE_SECS",
+        default_value_t = 30.0
+    )]
     pub shutdown_grace_secs: f64,
     /// Log format (the level comes from RUST_LOG, default info).
     #[arg(long, env = "SHAPECOMPLETE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]

@@ -14,7 +14,7 @@ use super::error::{ApiError, ErrorKind};
 use crate::conventions::{COARSE_DIM, ObjectFrame, TRUNCATION};
 use crate::grid::Grid;
 use crate::grid::io::{GridFileError, parse_grid};
-use crate::mesh::Mesh;
+use crate::mesh::{Mesh, MeshFormat};
 use crate::pipeline::PartialScan;
 use crate::scan::fusion::EmptyPixels;
 use crate::scan::{DepthFrame, Intrinsics, Pose, ScanError, TsdfVolume};
@@ -47,65 +47,19 @@ pub fn encode_base64(bytes: &[u8]) -> String {
     base64::engine::general_purpose::STANDARD.encode(bytes)
 }
 
-/// Encodings of a returned mesh.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum OutputFormat {
-    /// Binary little-endian PLY.
-    #[default]
-    Ply,
-    /// Wavefront OBJ.
-    Obj,
-    /// glTF 2.0 binary.
-    Glb,
+/// Parses a mesh format name (`ply`, `obj`, `glb`, case-insensitive).
+pub fn parse_format(s: &str) -> Result<MeshFormat, ApiError> {
+    MeshFormat::from_name(s)
+        .ok_or_else(|| ApiError::invalid(format!("must be one of ply, obj, glb, got {s:?}")))
 }
 
-impl OutputFormat {
-    /// All formats.
-    pub const ALL: [OutputFormat; 3] = [OutputFormat::Ply, OutputFormat::Obj, OutputFormat::Glb];
-
-    /// Parses `ply`, `obj` or `glb` (case-insensitive).
-    pub fn parse(s: &str) -> Result<Self, ApiError> {
-        match s.to_ascii_lowercase().as_str() {
-            "ply" => Ok(OutputFormat::Ply),
-            "obj" => Ok(OutputFormat::Obj),
-            "glb" => Ok(OutputFormat::Glb),
-            _ => Err(ApiError::invalid(format!(
-                "must be one of ply, obj, glb, got {s:?}"
-            ))),
-        }
-    }
-
-    /// The name on the wire (`ply`, `obj`, `glb`), also the file extension.
-    pub fn name(self) -> &'static str {
-        match self {
-            OutputFormat::Ply => "ply",
-            OutputFormat::Obj => "obj",
-            OutputFormat::Glb => "glb",
-        }
-    }
-
-    /// The MIME type of the encoded mesh.
-    pub fn content_type(self) -> &'static str {
-        match self {
-            OutputFormat::Ply => "application/octet-stream",
-            OutputFormat::Obj => "text/plain; charset=utf-8",
-            OutputFormat::Glb => "model/gltf-binary",
-        }
-    }
-
-    /// Encodes a mesh.
-    pub fn encode(self, mesh: &Mesh) -> EncodedMesh {
-        let data = match self {
-            OutputFormat::Ply => crate::mesh::io::encode_ply_binary(mesh),
-            OutputFormat::Obj => crate::mesh::io::encode_obj(mesh),
-            OutputFormat::Glb => crate::mesh::glb::encode_glb(mesh),
-        };
-        EncodedMesh {
-            format: self,
-            data,
-            vertices: mesh.vertex_count(),
-            triangles: mesh.triangle_count(),
-        }
+/// Encodes a mesh for the wire.
+pub fn encode_mesh(format: MeshFormat, mesh: &Mesh) -> EncodedMesh {
+    EncodedMesh {
+        format,
+        data: format.encode(mesh),
+        vertices: mesh.vertex_count(),
+        triangles: mesh.triangle_count(),
     }
 }
 
@@ -113,7 +67,7 @@ impl OutputFormat {
 #[derive(Debug, Clone, PartialEq)]
 pub struct EncodedMesh {
     /// Its format.
-    pub format: OutputFormat,
+    pub format: MeshFormat,
     /// The encoded bytes.
     pub data: Vec<u8>,
     /// Vertices of the mesh.
@@ -149,10 +103,10 @@ fn checked_voxels(dims: &[usize], path: &str) -> Result<[usize; 3], ApiError> {
     })?;
     let c = COARSE_DIM;
     if d != [c, c, c] {
-        return Err(ApiError::invalid(format!(
-            "the TSDF must be {c}×{c}×{c}, got {d:?}"
-        ))
-        .at(&format!("{path}.dims")));
+        return Err(
+            ApiError::invalid(format!("the TSDF must be {c}×{c}×{c}, got {d:?}"))
+                .at(&format!("{path}.dims")),
+        );
     }
     Ok(d)
 }
@@ -224,13 +178,15 @@ pub fn frame_from_box(origin: &[f32], size: &[f32], path: &str) -> Result<Object
     let o = three(origin, "origin")?;
     let s = three(size, "size")?;
     if o.iter().any(|v| !v.is_finite()) {
-        return Err(ApiError::invalid(format!("must be finite, got {o:?}")).at(&format!("{path}.origin")));
+        return Err(
+            ApiError::invalid(format!("must be finite, got {o:?}")).at(&format!("{path}.origin"))
+        );
     }
     if s.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
-        return Err(
-            ApiError::invalid(format!("every side must be positive and finite, got {s:?}"))
-                .at(&format!("{path}.size")),
-        );
+        return Err(ApiError::invalid(format!(
+            "every side must be positive and finite, got {s:?}"
+        ))
+        .at(&format!("{path}.size")));
     }
     ObjectFrame::from_grid_box(o, s).ok_or_else(|| {
         ApiError::invalid(format!("origin {o:?} and size {s:?} do not describe a box")).at(path)
@@ -313,10 +269,10 @@ impl FramesSpec {
         }
         let depth_max = depth_max.unwrap_or(f32::INFINITY);
         if !(depth_max > 0.0) {
-            return Err(ApiError::invalid(format!(
-                "must be positive (metres), got {depth_max}"
-            ))
-            .at(&format!("{path}.depth_max")));
+            return Err(
+                ApiError::invalid(format!("must be positive (metres), got {depth_max}"))
+                    .at(&format!("{path}.depth_max")),
+            );
         }
         let frame = match world_box {
             Some((o, s)) => Some(frame_from_box(o, s, &format!("{path}.box"))?),
@@ -357,7 +313,11 @@ pub struct RawFrame {
 /// Decodes a depth image to a frame of the spec's size. Undecodable PNG data is
 /// [`ErrorKind::Malformed`]; a wrong size, bit depth or colour type is
 /// [`ErrorKind::Invalid`].
-pub fn decode_depth(spec: &FramesSpec, image: &DepthImage, path: &str) -> Result<DepthFrame, ApiError> {
+pub fn decode_depth(
+    spec: &FramesSpec,
+    image: &DepthImage,
+    path: &str,
+) -> Result<DepthFrame, ApiError> {
     let (w, h) = (spec.intrinsics.width, spec.intrinsics.height);
     let n = w * h;
     let depth: Vec<u16> = match image {
@@ -666,18 +626,23 @@ mod tests {
         assert_eq!(e.kind, ErrorKind::Malformed);
         assert!(e.message.starts_with("tsdf.data_base64: "), "{e}");
         assert_eq!(encode_base64(&[0, 1]), "AAE=");
-        assert_eq!(OutputFormat::parse("GLB").unwrap(), OutputFormat::Glb);
-        assert!(OutputFormat::parse("stl").is_err());
+        assert_eq!(parse_format("GLB").unwrap(), MeshFormat::Glb);
+        assert!(
+            parse_format("stl")
+                .unwrap_err()
+                .message
+                .contains("ply, obj, glb")
+        );
         let mut m = Mesh::new();
         let a = m.push_vertex([0.0, 0.0, 0.0]);
         let b = m.push_vertex([1.0, 0.0, 0.0]);
         let c = m.push_vertex([0.0, 1.0, 0.0]);
         m.push_triangle(a, b, c);
-        let ply = OutputFormat::Ply.encode(&m);
+        let ply = encode_mesh(MeshFormat::Ply, &m);
         assert!(ply.data.starts_with(b"ply\n"));
         assert_eq!((ply.vertices, ply.triangles), (3, 1));
-        assert!(OutputFormat::Glb.encode(&m).data.starts_with(b"glTF"));
-        let obj = String::from_utf8(OutputFormat::Obj.encode(&m).data).unwrap();
+        assert!(encode_mesh(MeshFormat::Glb, &m).data.starts_with(b"glTF"));
+        let obj = String::from_utf8(encode_mesh(MeshFormat::Obj, &m).data).unwrap();
         assert_eq!(obj.lines().filter(|l| l.starts_with("f ")).count(), 1);
     }
 
@@ -687,7 +652,8 @@ mod tests {
         let bytes: Vec<u8> = g.data().iter().flat_map(|v| v.to_le_bytes()).collect();
         let back = tsdf_from_le_bytes(&[32, 32, 32], &bytes, "tsdf", "data_base64").unwrap();
         assert_eq!(back.data(), g.data());
-        let e = tsdf_from_le_bytes(&[32, 32, 32], &bytes[..100], "tsdf", "data_base64").unwrap_err();
+        let e =
+            tsdf_from_le_bytes(&[32, 32, 32], &bytes[..100], "tsdf", "data_base64").unwrap_err();
         assert_eq!(e.kind, ErrorKind::Malformed);
         assert!(e.message.starts_with("tsdf.data_base64: 100 bytes"), "{e}");
         let e = tsdf_from_le_bytes(&[16, 16, 16], &bytes, "tsdf", "data_base64").unwrap_err();
@@ -705,7 +671,10 @@ mod tests {
         assert!(e.message.contains("truncated"), "{e}");
         let mut nan = file.clone();
         nan[24..28].copy_from_slice(&f32::NAN.to_le_bytes());
-        assert_eq!(parse_sdf_file(&nan, "body").unwrap_err().kind, ErrorKind::Invalid);
+        assert_eq!(
+            parse_sdf_file(&nan, "body").unwrap_err().kind,
+            ErrorKind::Invalid
+        );
         let mut inf = g.clone();
         inf.data_mut()[7] = f32::INFINITY;
         let e = partial_scan(inf, None, "tsdf").unwrap_err();
@@ -721,7 +690,10 @@ mod tests {
         let e = frame_from_box(&[0.0; 3], &[1.0, 0.0, 1.0], "frames.box").unwrap_err();
         assert!(e.message.starts_with("frames.box.size:"), "{e}");
         let e = frame_from_box(&[0.0; 2], &[1.0; 3], "frames.box").unwrap_err();
-        assert!(e.message.starts_with("frames.box.origin: must have 3"), "{e}");
+        assert!(
+            e.message.starts_with("frames.box.origin: must have 3"),
+            "{e}"
+        );
 
         let bad = Intrinsics {
             fx: -1.0,
@@ -735,16 +707,27 @@ mod tests {
             ..Intrinsics::kinect()
         };
         assert!(FramesSpec::new(huge, None, None, None, EmptyMode::Unknown, "f").is_err());
-        let e = FramesSpec::new(Intrinsics::kinect(), Some(0.0), None, None, EmptyMode::Unknown, "frames")
-            .unwrap_err();
+        let e = FramesSpec::new(
+            Intrinsics::kinect(),
+            Some(0.0),
+            None,
+            None,
+            EmptyMode::Unknown,
+            "frames",
+        )
+        .unwrap_err();
         assert!(e.message.starts_with("frames.depth_scale:"), "{e}");
-        let s = FramesSpec::new(Intrinsics::kinect(), None, None, None, EmptyMode::Free, "f").unwrap();
+        let s =
+            FramesSpec::new(Intrinsics::kinect(), None, None, None, EmptyMode::Free, "f").unwrap();
         assert_eq!((s.depth_scale, s.depth_max), (1000.0, f32::INFINITY));
 
         let id = Pose::identity().to_row_major();
         assert!(decode_pose(&id, "p").is_ok());
         let e = decode_pose(&id[..12], "frames.frames[0].pose").unwrap_err();
-        assert!(e.message.starts_with("frames.frames[0].pose: must have 16"), "{e}");
+        assert!(
+            e.message.starts_with("frames.frames[0].pose: must have 16"),
+            "{e}"
+        );
         let mut scaled = id;
         scaled[0] = 2.0;
         let e = decode_pose(&scaled, "pose").unwrap_err();
@@ -754,7 +737,12 @@ mod tests {
         assert!(decode_pose(&singular, "pose").is_err());
         let mut bottom = id;
         bottom[12] = 1.0;
-        assert!(decode_pose(&bottom, "pose").unwrap_err().message.contains("last row"));
+        assert!(
+            decode_pose(&bottom, "pose")
+                .unwrap_err()
+                .message
+                .contains("last row")
+        );
     }
 
     #[test]
@@ -765,8 +753,14 @@ mod tests {
         let f = decode_depth(&s, &DepthImage::Png(png), "d").unwrap();
         assert_eq!(f.depth, px);
         let raw: Vec<u8> = px.iter().flat_map(|v| v.to_le_bytes()).collect();
-        assert_eq!(decode_depth(&s, &DepthImage::U16Le(raw.clone()), "d").unwrap().depth, px);
-        let e = decode_depth(&s, &DepthImage::U16Le(raw[..20].to_vec()), "f.depth_u16").unwrap_err();
+        assert_eq!(
+            decode_depth(&s, &DepthImage::U16Le(raw.clone()), "d")
+                .unwrap()
+                .depth,
+            px
+        );
+        let e =
+            decode_depth(&s, &DepthImage::U16Le(raw[..20].to_vec()), "f.depth_u16").unwrap_err();
         assert_eq!(e.kind, ErrorKind::Invalid);
         assert!(e.message.starts_with("f.depth_u16: 20 bytes"), "{e}");
         let e = decode_depth(&s, &DepthImage::Png(png16(3, 4, &px)), "d").unwrap_err();
@@ -803,19 +797,30 @@ mod tests {
         let est = estimate_frame(&s, std::slice::from_ref(&frame), &never).unwrap();
         // The wall spans x, y in ±0.39 m × ±0.29 m at z = 1; the box is fitted to it.
         let c = est.world_center;
-        assert!(c[0].abs() < 0.02 && c[1].abs() < 0.02 && (c[2] - 1.0).abs() < 1e-3, "{c:?}");
-        let fused = fuse_frames(s.clone(), std::slice::from_ref(&frame), 4, "frames", &never).unwrap();
+        assert!(
+            c[0].abs() < 0.02 && c[1].abs() < 0.02 && (c[2] - 1.0).abs() < 1e-3,
+            "{c:?}"
+        );
+        let fused =
+            fuse_frames(s.clone(), std::slice::from_ref(&frame), 4, "frames", &never).unwrap();
         assert_eq!(fused.frames, 1);
         assert!(fused.known_voxels > 1000, "{}", fused.known_voxels);
         // The surface is observed: some voxels are near zero distance.
         assert!(fused.scan.sdf().data().iter().any(|v| v.abs() < 0.5));
 
-        let e = fuse_frames(s.clone(), &[frame.clone(), frame.clone()], 1, "frames.frames", &never)
-            .unwrap_err();
+        let e = fuse_frames(
+            s.clone(),
+            &[frame.clone(), frame.clone()],
+            1,
+            "frames.frames",
+            &never,
+        )
+        .unwrap_err();
         assert!(e.message.starts_with("frames.frames: 2 frames"), "{e}");
         assert!(fuse_frames(s.clone(), &[], 4, "frames.frames", &never).is_err());
         let stop = AtomicBool::new(true);
-        let e = fuse_frames(s.clone(), std::slice::from_ref(&frame), 4, "frames", &stop).unwrap_err();
+        let e =
+            fuse_frames(s.clone(), std::slice::from_ref(&frame), 4, "frames", &stop).unwrap_err();
         assert_eq!(e.kind, ErrorKind::Timeout);
         let mut bad = frame.clone();
         bad.pose[3] = f32::NAN;

@@ -18,8 +18,8 @@ use tower::{Service, ServiceExt};
 use tower_http::catch_panic::CatchPanicLayer;
 
 use super::decode::{
-    DepthImage, EmptyMode, EncodedMesh, FramesSpec, Fusion, OutputFormat, RawFrame,
-    frame_from_box, parse_sdf_file, partial_scan, tsdf_from_le_bytes, tsdf_from_values,
+    DepthImage, EmptyMode, EncodedMesh, FramesSpec, Fusion, RawFrame, frame_from_box,
+    parse_sdf_file, partial_scan, tsdf_from_le_bytes, tsdf_from_values,
 };
 use super::error::{ApiError, ErrorKind};
 use super::job::{Job, Outcome, ProgressEvent, ScanInput, execute};
@@ -27,12 +27,12 @@ use super::pb::shape_completion_server::{ShapeCompletion, ShapeCompletionServer}
 use super::pb::{self, complete_request, depth_frame, frames_message, progress};
 use super::wire::OptionsJson;
 use super::{AppState, TEST_DELAY_HEADER, TEST_PANIC_HEADER, metrics, test_delay};
+use crate::mesh::MeshFormat;
 use crate::pipeline::{CompletionOptions, MAX_K};
 use crate::scan::Intrinsics;
 
 /// The gRPC service name (also the health service name).
-pub(crate) const SERVICE_NAME: &str =
-    <ShapeCompletionServer<Completion> as NamedService>::NAME;
+pub(crate) const SERVICE_NAME: &str = <ShapeCompletionServer<Completion> as NamedService>::NAME;
 
 /// The gRPC routes: the completion service, health, reflection v1 and v1alpha. A panic
 /// in a handler becomes an INTERNAL status.
@@ -81,7 +81,9 @@ where
 {
     router.route_service(
         &format!("/{}/{{*rest}}", S::NAME),
-        svc.map_request(|req: axum::http::Request<axum::body::Body>| req.map(tonic::body::Body::new)),
+        svc.map_request(|req: axum::http::Request<axum::body::Body>| {
+            req.map(tonic::body::Body::new)
+        }),
     )
 }
 
@@ -174,7 +176,12 @@ impl Call {
             Ok(_) => tonic::Code::Ok,
             Err(e) => e.grpc_code(),
         };
-        metrics::record_request("grpc", self.route.to_string(), format!("{code:?}"), self.t0.elapsed());
+        metrics::record_request(
+            "grpc",
+            self.route.to_string(),
+            format!("{code:?}"),
+            self.t0.elapsed(),
+        );
         r.map_err(|e| {
             if e.kind == ErrorKind::Internal {
                 tracing::error!(route = self.route, error = %e.message, "gRPC call failed");
@@ -188,15 +195,20 @@ impl Call {
     }
 }
 
-fn options_from_proto(o: Option<pb::Options>, path: &str) -> Result<(CompletionOptions, OutputFormat), ApiError> {
+fn options_from_proto(
+    o: Option<pb::Options>,
+    path: &str,
+) -> Result<(CompletionOptions, MeshFormat), ApiError> {
     let o = o.unwrap_or_default();
     let format = match pb::MeshFormat::try_from(o.format) {
         Ok(pb::MeshFormat::Unspecified | pb::MeshFormat::Ply) => "ply",
         Ok(pb::MeshFormat::Obj) => "obj",
         Ok(pb::MeshFormat::Glb) => "glb",
         Err(_) => {
-            return Err(ApiError::invalid(format!("unknown mesh format {}", o.format))
-                .at(&format!("{path}.format")));
+            return Err(
+                ApiError::invalid(format!("unknown mesh format {}", o.format))
+                    .at(&format!("{path}.format")),
+            );
         }
     };
     OptionsJson {
@@ -227,8 +239,10 @@ fn spec_from_header(h: Option<pb::FramesHeader>, path: &str) -> Result<FramesSpe
         Ok(pb::EmptyPixels::Unspecified | pb::EmptyPixels::Unknown) => EmptyMode::Unknown,
         Ok(pb::EmptyPixels::Free) => EmptyMode::Free,
         Err(_) => {
-            return Err(ApiError::invalid(format!("unknown value {}", h.empty_pixels))
-                .at(&format!("{path}.empty_pixels")));
+            return Err(
+                ApiError::invalid(format!("unknown value {}", h.empty_pixels))
+                    .at(&format!("{path}.empty_pixels")),
+            );
         }
     };
     FramesSpec::new(
@@ -279,9 +293,11 @@ fn job_from_proto(req: pb::CompleteRequest, max_frames: usize) -> Result<Job, Ap
             };
             ScanInput::Scan(partial_scan(grid, frame, "tsdf")?)
         }
-        Some(complete_request::Scan::SdfFile(bytes)) => {
-            ScanInput::Scan(partial_scan(parse_sdf_file(&bytes, "sdf_file")?, None, "sdf_file")?)
-        }
+        Some(complete_request::Scan::SdfFile(bytes)) => ScanInput::Scan(partial_scan(
+            parse_sdf_file(&bytes, "sdf_file")?,
+            None,
+            "sdf_file",
+        )?),
         Some(complete_request::Scan::Frames(f)) => {
             let spec = spec_from_header(f.header, "frames.header")?;
             if f.frames.len() > max_frames {
@@ -316,9 +332,9 @@ fn job_from_proto(req: pb::CompleteRequest, max_frames: usize) -> Result<Job, Ap
 
 fn mesh_to_proto(m: &EncodedMesh) -> pb::EncodedMesh {
     let format = match m.format {
-        OutputFormat::Ply => pb::MeshFormat::Ply,
-        OutputFormat::Obj => pb::MeshFormat::Obj,
-        OutputFormat::Glb => pb::MeshFormat::Glb,
+        MeshFormat::Ply => pb::MeshFormat::Ply,
+        MeshFormat::Obj => pb::MeshFormat::Obj,
+        MeshFormat::Glb => pb::MeshFormat::Glb,
     };
     pb::EncodedMesh {
         format: format as i32,
@@ -477,7 +493,11 @@ impl ShapeCompletion for Completion {
         &self,
         request: Request<pb::CompleteRequest>,
     ) -> Result<tonic::Response<pb::CompleteResponse>, Status> {
-        let call = Call::new(&self.state, &request, "/shapecomplete.v1.ShapeCompletion/Complete");
+        let call = Call::new(
+            &self.state,
+            &request,
+            "/shapecomplete.v1.ShapeCompletion/Complete",
+        );
         let req = request.into_inner();
         let max_frames = self.state.config.max_frames;
         let delay = call.delay;
@@ -536,7 +556,10 @@ impl ShapeCompletion for Completion {
                 })
                 .await
                 .map(|o| pb::Progress {
-                    event: Some(progress::Event::Result(response_to_proto(&o, call.total_ms()))),
+                    event: Some(progress::Event::Result(response_to_proto(
+                        &o,
+                        call.total_ms(),
+                    ))),
                 });
             let last = call.finish(r);
             let _ = tx.send(last).await;
@@ -548,7 +571,11 @@ impl ShapeCompletion for Completion {
         &self,
         request: Request<pb::GetInfoRequest>,
     ) -> Result<tonic::Response<pb::ServerInfo>, Status> {
-        let call = Call::new(&self.state, &request, "/shapecomplete.v1.ShapeCompletion/GetInfo");
+        let call = Call::new(
+            &self.state,
+            &request,
+            "/shapecomplete.v1.ShapeCompletion/GetInfo",
+        );
         let r = self.state.completer().map(|completer| {
             let info = completer.info();
             let c = &self.state.config;
@@ -605,13 +632,23 @@ mod tests {
         };
         let job = job_from_proto(req.clone(), 4).unwrap();
         assert_eq!((job.options.resolution, job.options.k), (64, 3));
-        assert_eq!(job.format, OutputFormat::Glb);
+        assert_eq!(job.format, MeshFormat::Glb);
         let mut bad = req.clone();
         bad.options.as_mut().unwrap().format = 9;
-        assert!(job_from_proto(bad, 4).unwrap_err().message.starts_with("options.format:"));
+        assert!(
+            job_from_proto(bad, 4)
+                .unwrap_err()
+                .message
+                .starts_with("options.format:")
+        );
         let mut bad = req.clone();
         bad.options.as_mut().unwrap().k = 11;
-        assert!(job_from_proto(bad, 4).unwrap_err().message.starts_with("options.k:"));
+        assert!(
+            job_from_proto(bad, 4)
+                .unwrap_err()
+                .message
+                .starts_with("options.k:")
+        );
         let frames = pb::CompleteRequest {
             scan: Some(complete_request::Scan::Frames(pb::Frames {
                 header: Some(pb::FramesHeader {

@@ -39,8 +39,10 @@ impl IntoResponse for ApiError {
         )
             .into_response();
         if status == StatusCode::SERVICE_UNAVAILABLE {
-            resp.headers_mut()
-                .insert(header::RETRY_AFTER, HeaderValue::from_static(RETRY_AFTER_SECS));
+            resp.headers_mut().insert(
+                header::RETRY_AFTER,
+                HeaderValue::from_static(RETRY_AFTER_SECS),
+            );
         }
         resp
     }
@@ -74,7 +76,12 @@ async fn track(req: Request, next: Next) -> Response {
         .unwrap_or_else(|| "unmatched".to_owned());
     let t0 = Instant::now();
     let resp = next.run(req).await;
-    metrics::record_request("http", route, resp.status().as_u16().to_string(), t0.elapsed());
+    metrics::record_request(
+        "http",
+        route,
+        resp.status().as_u16().to_string(),
+        t0.elapsed(),
+    );
     resp
 }
 
@@ -166,7 +173,9 @@ fn parse_query_pairs(q: &str) -> Result<Vec<(String, String)>, ApiError> {
                     .get(i + 1..i + 3)
                     .and_then(|h| std::str::from_utf8(h).ok())
                     .and_then(|h| u8::from_str_radix(h, 16).ok())
-                    .ok_or_else(|| ApiError::malformed(format!("query: bad percent-escape in {q:?}")))?;
+                    .ok_or_else(|| {
+                        ApiError::malformed(format!("query: bad percent-escape in {q:?}"))
+                    })?;
                 out.push(hex);
                 i += 3;
             } else {
@@ -264,7 +273,10 @@ async fn complete_inner(
         .await
         .map_err(|_| {
             metrics::record_rejection("timeout");
-            ApiError::new(ErrorKind::Timeout, "body: not received within the time limit")
+            ApiError::new(
+                ErrorKind::Timeout,
+                "body: not received within the time limit",
+            )
         })??;
     let max_frames = state.config.max_frames;
     let delay = test_delay(
@@ -405,11 +417,17 @@ mod tests {
     fn content_negotiation_and_query() {
         let mut h = HeaderMap::new();
         assert!(body_kind(&h).is_err());
-        h.insert(header::CONTENT_TYPE, HeaderValue::from_static("Application/JSON; charset=utf-8"));
+        h.insert(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("Application/JSON; charset=utf-8"),
+        );
         assert_eq!(body_kind(&h).unwrap(), BodyKind::Json);
         h.insert(header::CONTENT_TYPE, HeaderValue::from_static("text/plain"));
         assert_eq!(body_kind(&h).unwrap_err().http_status().as_u16(), 415);
-        h.insert(header::ACCEPT, HeaderValue::from_static("text/html, application/json;q=0.9"));
+        h.insert(
+            header::ACCEPT,
+            HeaderValue::from_static("text/html, application/json;q=0.9"),
+        );
         assert!(wants_json(&h));
         h.insert(header::ACCEPT, HeaderValue::from_static("*/*"));
         assert!(!wants_json(&h));

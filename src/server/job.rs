@@ -3,9 +3,10 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use super::decode::{EncodedMesh, FramesSpec, Fused, OutputFormat, RawFrame, fuse_frames};
+use super::decode::{EncodedMesh, FramesSpec, Fused, RawFrame, encode_mesh, fuse_frames};
 use super::error::{ApiError, ErrorKind};
 use super::metrics::record_stage;
+use crate::mesh::MeshFormat;
 use crate::pipeline::{Completer, CompletionOptions, PartialScan};
 
 /// The scan of a request, in whatever state the front end could bring it.
@@ -34,7 +35,7 @@ pub struct Job {
     /// What to compute.
     pub options: CompletionOptions,
     /// How to encode the meshes.
-    pub format: OutputFormat,
+    pub format: MeshFormat,
 }
 
 /// Something that finished while a job runs.
@@ -79,7 +80,7 @@ pub struct Outcome {
     /// Resolution of the mesh.
     pub resolution: usize,
     /// The format of every mesh.
-    pub format: OutputFormat,
+    pub format: MeshFormat,
     /// The completed mesh.
     pub mesh: EncodedMesh,
     /// The coarse 32³ mesh, when asked for.
@@ -103,13 +104,19 @@ pub struct Outcome {
 impl Outcome {
     /// The time of a stage, if it ran.
     pub fn stage_millis(&self, name: &str) -> Option<f64> {
-        self.timings.iter().find(|(n, _)| *n == name).map(|(_, m)| *m)
+        self.timings
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, m)| *m)
     }
 }
 
 fn check_cancel(cancel: &AtomicBool) -> Result<(), ApiError> {
     if cancel.load(Ordering::Relaxed) {
-        return Err(ApiError::new(ErrorKind::Timeout, "the request ran out of time"));
+        return Err(ApiError::new(
+            ErrorKind::Timeout,
+            "the request ran out of time",
+        ));
     }
     Ok(())
 }
@@ -160,7 +167,12 @@ pub fn execute(
         });
     })?;
     check_cancel(cancel)?;
-    timings.extend(completion.timings.iter().map(|t| (t.stage.name(), t.millis)));
+    timings.extend(
+        completion
+            .timings
+            .iter()
+            .map(|t| (t.stage.name(), t.millis)),
+    );
     let neighbours = completion
         .neighbours
         .iter()
@@ -169,15 +181,21 @@ pub fn execute(
             id: n.id.clone(),
             class: n.class.clone(),
             distance: n.distance,
-            mesh: n.mesh.as_ref().map(|m| format.encode(m)),
+            mesh: n.mesh.as_ref().map(|m| encode_mesh(format, m)),
         })
         .collect();
     Ok(Outcome {
         resolution: completion.resolution,
         format,
-        mesh: format.encode(&completion.mesh),
-        coarse_mesh: completion.coarse_mesh.as_ref().map(|m| format.encode(m)),
-        input_mesh: completion.input_mesh.as_ref().map(|m| format.encode(m)),
+        mesh: encode_mesh(format, &completion.mesh),
+        coarse_mesh: completion
+            .coarse_mesh
+            .as_ref()
+            .map(|m| encode_mesh(format, m)),
+        input_mesh: completion
+            .input_mesh
+            .as_ref()
+            .map(|m| encode_mesh(format, m)),
         class: completion.class,
         class_probabilities: completion.class_probabilities,
         neighbours,

@@ -36,8 +36,7 @@ pub const READY: &str = "shapecomplete_ready";
 
 /// Histogram buckets in seconds (1 ms … 2 min).
 const BUCKETS: [f64; 16] = [
-    0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0,
-    120.0,
+    0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0, 10.0, 30.0, 60.0, 120.0,
 ];
 
 static HANDLE: OnceLock<Option<PrometheusHandle>> = OnceLock::new();
@@ -134,10 +133,20 @@ pub fn render(g: Gauges) -> String {
         out.push('\n');
     }
     let mut gauge = |name: &str, help: &str, v: usize| {
-        out.push_str(&format!("# HELP {name} {help}\n# TYPE {name} gauge\n{name} {v}\n"));
+        out.push_str(&format!(
+            "# HELP {name} {help}\n# TYPE {name} gauge\n{name} {v}\n"
+        ));
     };
     gauge(IN_FLIGHT, "Completions running now.", g.in_flight);
-    gauge(QUEUED, "Requests waiting for a free completion slot.", g.queued);
-    gauge(READY, "1 when the server is ready to complete scans.", g.ready as usize);
+    gauge(
+        QUEUED,
+        "Requests waiting for a free completion slot.",
+        g.queued,
+    );
+    gauge(
+        READY,
+        "1 when the server is ready to complete scans.",
+        g.ready as usize,
+    );
     out
 }

@@ -72,7 +72,9 @@ pub(crate) fn test_delay(config: &Config, value: Option<&str>) -> Duration {
     if !config.test_hooks {
         return Duration::ZERO;
     }
-    let ms = value.and_then(|v| v.trim().parse::<u64>().ok()).unwrap_or(0);
+    let ms = value
+        .and_then(|v| v.trim().parse::<u64>().ok())
+        .unwrap_or(0);
     Duration::from_millis(ms.min(60_000))
 }
 
@@ -188,7 +190,9 @@ impl AppState {
                     "internal error: the completion panicked (see the server log)",
                 ))
             }
-            Err(e) => Err(ApiError::internal(format!("the completion was cancelled: {e}"))),
+            Err(e) => Err(ApiError::internal(format!(
+                "the completion was cancelled: {e}"
+            ))),
         }
     }
 
@@ -427,7 +431,9 @@ pub async fn spawn(config: Config) -> Result<Handle> {
         match r {
             Ok(Ok(completer)) => {
                 let shapes = completer.info().database_shapes;
-                loader_state.load.send_replace(LoadState::Ready(Arc::new(completer)));
+                loader_state
+                    .load
+                    .send_replace(LoadState::Ready(Arc::new(completer)));
                 if !loader_state.draining.load(Ordering::Acquire) {
                     loader_state.set_health(ServingStatus::Serving).await;
                 }
@@ -439,11 +445,15 @@ pub async fn spawn(config: Config) -> Result<Handle> {
             }
             Ok(Err(e)) => {
                 error!("loading failed: {e:#}");
-                loader_state.load.send_replace(LoadState::Failed(format!("{e:#}")));
+                loader_state
+                    .load
+                    .send_replace(LoadState::Failed(format!("{e:#}")));
             }
             Err(e) => {
                 error!("the loader failed: {e}");
-                loader_state.load.send_replace(LoadState::Failed(e.to_string()));
+                loader_state
+                    .load
+                    .send_replace(LoadState::Failed(e.to_string()));
             }
         }
     });

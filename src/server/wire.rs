@@ -7,12 +7,12 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use super::decode::{
-    DepthImage, EmptyMode, EncodedMesh, FramesSpec, OutputFormat, RawFrame, decode_base64,
-    encode_base64, frame_from_box, parse_sdf_file, partial_scan, pipeline_error,
-    tsdf_from_le_bytes,
+    DepthImage, EmptyMode, EncodedMesh, FramesSpec, RawFrame, decode_base64, encode_base64,
+    frame_from_box, parse_format, parse_sdf_file, partial_scan, pipeline_error, tsdf_from_le_bytes,
 };
 use super::error::ApiError;
 use super::job::{Job, Outcome, ScanInput};
+use crate::mesh::MeshFormat;
 use crate::pipeline::CompletionOptions;
 use crate::scan::Intrinsics;
 
@@ -84,7 +84,7 @@ impl OptionsJson {
 
     /// The checked options and mesh format; errors name the field under `path` (empty
     /// for query parameters, `options` for a JSON body).
-    pub fn resolve(&self, path: &str) -> Result<(CompletionOptions, OutputFormat), ApiError> {
+    pub fn resolve(&self, path: &str) -> Result<(CompletionOptions, MeshFormat), ApiError> {
         let d = CompletionOptions::default();
         let opts = CompletionOptions {
             resolution: self.resolution.unwrap_or(d.resolution),
@@ -95,11 +95,15 @@ impl OptionsJson {
         };
         opts.validate().map_err(|e| pipeline_error(e, path))?;
         let format = match &self.format {
-            Some(f) => OutputFormat::parse(f).map_err(|e| {
-                let field = if path.is_empty() { "format".to_string() } else { format!("{path}.format") };
+            Some(f) => parse_format(f).map_err(|e| {
+                let field = if path.is_empty() {
+                    "format".to_string()
+                } else {
+                    format!("{path}.format")
+                };
                 e.at(&field)
             })?,
-            None => OutputFormat::default(),
+            None => MeshFormat::default(),
         };
         Ok((opts, format))
     }
@@ -200,7 +204,11 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, Api
         let inner = e.into_inner();
         match inner.classify() {
             serde_json::error::Category::Data => {
-                let path = if path == "." { "body".to_string() } else { path };
+                let path = if path == "." {
+                    "body".to_string()
+                } else {
+                    path
+                };
                 ApiError::invalid(inner.to_string()).at(&path)
             }
             _ => ApiError::malformed(format!("not valid JSON: {inner}")).at("body"),
@@ -227,10 +235,7 @@ pub fn job_from_json(bytes: &[u8], max_frames: usize) -> Result<Job, ApiError> {
         }
         (None, Some(f)) => frames_input(f, max_frames)?,
         (Some(_), Some(_)) => {
-            return Err(ApiError::invalid(
-                "give either tsdf or frames, not both",
-            )
-            .at("body"));
+            return Err(ApiError::invalid("give either tsdf or frames, not both").at("body"));
         }
         (None, None) => {
             return Err(ApiError::invalid("give a tsdf or frames").at("body"));
@@ -312,7 +317,11 @@ fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError>
 }
 
 /// Decodes a `.sdf` body (options from the query) into a job.
-pub fn job_from_sdf(bytes: &[u8], options: CompletionOptions, format: OutputFormat) -> Result<Job, ApiError> {
+pub fn job_from_sdf(
+    bytes: &[u8],
+    options: CompletionOptions,
+    format: MeshFormat,
+) -> Result<Job, ApiError> {
     let grid = parse_sdf_file(bytes, "body")?;
     Ok(Job {
         input: ScanInput::Scan(partial_scan(grid, None, "body")?),
@@ -487,18 +496,24 @@ mod tests {
         ]))
         .unwrap();
         let (c, f) = o.resolve("").unwrap();
-        assert_eq!(f, OutputFormat::Glb);
+        assert_eq!(f, MeshFormat::Glb);
         assert_eq!((c.resolution, c.k), (64, 5));
         assert!(c.include_coarse && !c.include_input && !c.include_neighbours);
         let (d, f) = OptionsJson::default().resolve("").unwrap();
-        assert_eq!((d.resolution, d.k, f), (128, 3, OutputFormat::Ply));
+        assert_eq!((d.resolution, d.k, f), (128, 3, MeshFormat::Ply));
 
         let e = OptionsJson::from_query(&q(&[("resolution", "big")])).unwrap_err();
-        assert!(e.message.starts_with("resolution: must be a non-negative"), "{e}");
+        assert!(
+            e.message.starts_with("resolution: must be a non-negative"),
+            "{e}"
+        );
         let e = OptionsJson::from_query(&q(&[("include_coarse", "maybe")])).unwrap_err();
         assert!(e.message.starts_with("include_coarse:"), "{e}");
         let e = OptionsJson::from_query(&q(&[("colour", "red")])).unwrap_err();
-        assert!(e.message.contains("unknown query parameter \"colour\""), "{e}");
+        assert!(
+            e.message.contains("unknown query parameter \"colour\""),
+            "{e}"
+        );
         let o = OptionsJson::from_query(&q(&[("resolution", "48")])).unwrap();
         let e = o.resolve("").unwrap_err();
         assert_eq!(e.kind, ErrorKind::Invalid);
@@ -507,12 +522,22 @@ mod tests {
             k: Some(11),
             ..Default::default()
         };
-        assert!(o.resolve("options").unwrap_err().message.starts_with("options.k:"));
+        assert!(
+            o.resolve("options")
+                .unwrap_err()
+                .message
+                .starts_with("options.k:")
+        );
         let o = OptionsJson {
             format: Some("stl".into()),
             ..Default::default()
         };
-        assert!(o.resolve("options").unwrap_err().message.starts_with("options.format:"));
+        assert!(
+            o.resolve("options")
+                .unwrap_err()
+                .message
+                .starts_with("options.format:")
+        );
     }
 
     #[test]
@@ -525,12 +550,16 @@ mod tests {
         let e = job_from_json(br#"{"options": {"resolution": "x"}}"#, 4).unwrap_err();
         assert_eq!(e.kind, ErrorKind::Invalid);
         assert!(e.message.starts_with("options.resolution:"), "{e}");
-        let e = job_from_json(br#"{"tsdf": {"dims": [32,32,32], "data_base64": "", "colour": 1}}"#, 4)
-            .unwrap_err();
+        let e = job_from_json(
+            br#"{"tsdf": {"dims": [32,32,32], "data_base64": "", "colour": 1}}"#,
+            4,
+        )
+        .unwrap_err();
         assert!(e.message.contains("colour"), "{e}");
         let e = job_from_json(b"{}", 4).unwrap_err();
         assert!(e.message.starts_with("body: give a tsdf or frames"), "{e}");
-        let e = job_from_json(br#"{"tsdf": {"dims": [32,32,32], "data_base64": "!!"}}"#, 4).unwrap_err();
+        let e = job_from_json(br#"{"tsdf": {"dims": [32,32,32], "data_base64": "!!"}}"#, 4)
+            .unwrap_err();
         assert_eq!(e.kind, ErrorKind::Malformed);
         assert!(e.message.starts_with("tsdf.data_base64:"), "{e}");
         let frame = r#"{"depth_u16_base64": "AAAA", "pose": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]}"#;
@@ -551,11 +580,15 @@ mod tests {
         assert!(e.message.starts_with("frames.frames: 2 frames"), "{e}");
         let e = job_from_json(body.replace("\"fx\": 1", "\"fx\": 0").as_bytes(), 4).unwrap_err();
         assert!(e.message.starts_with("frames.intrinsics.fx:"), "{e}");
-        let e = job_from_json(body.replace("\"width\": 2", "\"width\": -2").as_bytes(), 4).unwrap_err();
+        let e =
+            job_from_json(body.replace("\"width\": 2", "\"width\": -2").as_bytes(), 4).unwrap_err();
         assert_eq!(e.kind, ErrorKind::Invalid);
         assert!(e.message.starts_with("frames.intrinsics.width:"), "{e}");
         let both = body.replace("\"pose\"", "\"depth_png_base64\": \"AAAA\", \"pose\"");
         let e = job_from_json(both.as_bytes(), 4).unwrap_err();
-        assert!(e.message.starts_with("frames.frames[0]: give exactly one"), "{e}");
+        assert!(
+            e.message.starts_with("frames.frames[0]: give exactly one"),
+            "{e}"
+        );
     }
 }
