@@ -33,11 +33,26 @@ fn models_dir() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"))
 }
 
+/// A small shape database (one procedural shape per class), built once per test binary
+/// into a temporary folder, so that no server builds the default one.
 fn database_dir() -> PathBuf {
-    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
-    DIR.get_or_init(|| tempfile::tempdir().expect("temp dir"))
-        .path()
-        .join("database")
+    static DIR: OnceLock<(tempfile::TempDir, PathBuf)> = OnceLock::new();
+    DIR.get_or_init(|| {
+        use shapecomplete::database;
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let out = tmp.path().join("database");
+        let path = models_dir().join("classifier.onnx");
+        let classifier = shapecomplete::model::ClassifierModel::load(&path).unwrap();
+        let fingerprint = database::fingerprint_file(&path).unwrap();
+        let spec = database::BuildSpec {
+            per_class: 1,
+            ..database::BuildSpec::default_in(&out)
+        };
+        database::build(&spec, &classifier, fingerprint, &|| {}).unwrap();
+        (tmp, out)
+    })
+    .1
+    .clone()
 }
 
 fn test_config() -> Config {

@@ -341,13 +341,36 @@ impl Drop for Handle {
     }
 }
 
-/// The start-up work before the first completion: the shape database (built when
-/// missing), then the models. Runs on a blocking thread.
+/// The start-up work before the first completion: the shape database (the default one
+/// is built when `database_dir` holds none), then the models. Runs on a blocking thread.
 fn load_completer(config: &Config) -> Result<Completer> {
-    // START-UP HOOK (database): once `crate::database` is on main, build the default
-    // database here when it is missing, before opening the completer:
-    //     crate::database::ensure_default(&config.database_dir,
-    //         config.models_dir.join(crate::pipeline::CLASSIFIER_FILE), &|| {})?;
+    let classifier = config.models_dir.join(crate::pipeline::CLASSIFIER_FILE);
+    if !classifier.is_file() {
+        anyhow::bail!("model file {} not found", classifier.display());
+    }
+    let built = std::sync::atomic::AtomicUsize::new(0);
+    let t0 = Instant::now();
+    let tick = || {
+        let n = built.fetch_add(1, Ordering::Relaxed) + 1;
+        if n % 16 == 0 {
+            info!(shapes = n, "building the default shape database");
+        }
+    };
+    let created = crate::database::ensure_default(&config.database_dir, &classifier, &tick)
+        .with_context(|| {
+            format!(
+                "preparing the shape database in {}",
+                config.database_dir.display()
+            )
+        })?;
+    if created {
+        info!(
+            dir = %config.database_dir.display(),
+            shapes = built.load(Ordering::Relaxed),
+            secs = t0.elapsed().as_secs_f64(),
+            "built the default shape database"
+        );
+    }
     let completer = Completer::open(&CompleterConfig {
         models_dir: config.models_dir.clone(),
         database_dir: config.database_dir.clone(),

@@ -4,8 +4,9 @@
 #   SHAPECOMPLETE_BIN=target/release/shapecomplete tests/python/run.sh
 #
 # Installs grpcio, grpcio-tools and grpcio-health-checking (pinned) into a virtual
-# environment (VENV, default: a temporary one), starts the server on a free port with the
-# committed models and a temporary database directory, waits for readiness, runs
+# environment (VENV, default: a temporary one), builds a small shape database (2 shapes
+# per class) in a temporary folder, starts the server on a free port with the committed
+# models and that database, waits for readiness, runs
 # tests/python/grpc_client.py, then stops the server with SIGTERM and checks that it
 # drains and exits 0.
 set -euo pipefail
@@ -36,6 +37,10 @@ if [[ ! -x "$VENV/bin/python" ]]; then
 fi
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
   "grpcio==$GRPC_VERSION" "grpcio-tools==$GRPC_VERSION" "grpcio-health-checking==$HEALTH_VERSION"
+
+# A small database (so that the server does not build the default one).
+"$BIN" build-db --out "$WORK/database" --per-class 2 --models models >"$WORK/build-db.log" 2>&1 \
+  || { cat "$WORK/build-db.log" >&2; exit 1; }
 
 PORT=$("$VENV/bin/python" -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
 ADDR=127.0.0.1:$PORT
