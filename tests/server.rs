@@ -1549,3 +1549,61 @@ async fn shutdown_drains_in_flight_requests_and_refuses_new_connections() {
         "it waited for the request"
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_binary_logs_its_address_and_exits_0_on_sigterm() {
+    use std::io::BufRead;
+    use std::process::{Command, Stdio};
+    let mut child = Command::new(env!("CARGO_BIN_EXE_shapecomplete"))
+        .args(["serve", "--listen", "127.0.0.1:0", "--log-format", "json"])
+        .arg("--models")
+        .arg(models_dir())
+        .arg("--database")
+        .arg(database_dir())
+        .env("RUST_LOG", "info")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("the server binary starts");
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel::<serde_json::Value>();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+        {
+            if let Ok(v) = serde_json::from_str::<serde_json::Value>(&line) {
+                let _ = tx.send(v);
+            }
+        }
+    });
+    let next_with = |field: &str| -> serde_json::Value {
+        loop {
+            let v = rx
+                .recv_timeout(Duration::from_secs(120))
+                .expect("a log line");
+            if v.get(field).is_some() || v["message"] == field {
+                return v;
+            }
+        }
+    };
+    let listening = next_with("addr");
+    let addr: SocketAddr = listening["addr"].as_str().unwrap().parse().unwrap();
+    assert_ne!(addr.port(), 0);
+    let ready = next_with("ready");
+    assert_eq!(ready["level"], "INFO");
+    assert_eq!(get(addr, "/v2/health/ready").await.status, 200);
+    let r = post_sdf(addr, "?resolution=32", sdf_file(&partial("lamp", 11)), &[]).await;
+    assert_eq!(r.status, 200);
+
+    let status = Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let stopped = next_with("stopped");
+    assert_eq!(stopped["drained"], true);
+    let exit = child.wait().unwrap();
+    assert_eq!(exit.code(), Some(0), "{exit:?}");
+    assert!(tokio::net::TcpStream::connect(addr).await.is_err());
+}

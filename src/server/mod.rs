@@ -99,6 +99,20 @@ pub enum Readiness {
     Draining,
 }
 
+/// Sets a job's cancel flag when dropped while armed.
+struct CancelOnDrop {
+    flag: Arc<AtomicBool>,
+    armed: bool,
+}
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        if self.armed {
+            self.flag.store(true, Ordering::Relaxed);
+        }
+    }
+}
+
 /// State shared by all handlers.
 pub(crate) struct AppState {
     config: Config,
@@ -230,8 +244,16 @@ impl AppState {
         let admission = self.admit()?;
         let cancel = Arc::new(AtomicBool::new(false));
         let flag = cancel.clone();
+        // A client that goes away drops this future: the job then stops at its next
+        // check instead of finishing work nobody waits for.
+        let mut abandoned = CancelOnDrop {
+            flag: cancel.clone(),
+            armed: true,
+        };
         let work = self.blocking(&admission, move |c| f(c, &flag));
-        self.with_deadline(deadline, &cancel, work).await
+        let r = self.with_deadline(deadline, &cancel, work).await;
+        abandoned.armed = false;
+        r
     }
 
     async fn set_health(&self, status: ServingStatus) {
