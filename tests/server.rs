@@ -534,9 +534,18 @@ async fn sdf_body_in_every_format_matches_the_library() {
         glb.body.len()
     );
     assert_eq!(glb.header("x-shapecomplete-resolution"), "64");
-    // 64³ gives a finer mesh than 32³.
+    let expected64 = local()
+        .complete(
+            &PartialScan::new(g.clone(), None).unwrap(),
+            &CompletionOptions {
+                resolution: 64,
+                ..Default::default()
+            },
+        )
+        .unwrap();
     let tris64: usize = glb.header("x-shapecomplete-triangles").parse().unwrap();
-    assert!(tris64 > expected.mesh.triangle_count(), "{tris64}");
+    assert_eq!(tris64, expected64.mesh.triangle_count());
+    assert!(tris64 > 0);
 }
 
 #[tokio::test]
@@ -733,7 +742,8 @@ async fn bad_http_input_gets_the_right_status_and_names_the_field() {
     let body = serde_json::json!({"tsdf": {"dims": [32, 32], "data_base64": b64(&le_bytes(&g))}});
     assert_eq!(post_json(addr, &body).await.status, 422);
 
-    let cases: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>)> = vec![
+    type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: Vec<(&str, Edit)> = vec![
         (
             "frames.frames[0].pose",
             Box::new(|v| v["frames"]["frames"][0]["pose"][0] = 2.0.into()),

@@ -268,7 +268,8 @@ impl FramesSpec {
             .at(&format!("{path}.depth_scale")));
         }
         let depth_max = depth_max.unwrap_or(f32::INFINITY);
-        if !(depth_max > 0.0) {
+        // NaN is refused too.
+        if depth_max.is_nan() || depth_max <= 0.0 {
             return Err(
                 ApiError::invalid(format!("must be positive (metres), got {depth_max}"))
                     .at(&format!("{path}.depth_max")),

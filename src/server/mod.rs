@@ -374,7 +374,7 @@ fn load_completer(config: &Config) -> Result<Completer> {
     let t0 = Instant::now();
     let tick = || {
         let n = built.fetch_add(1, Ordering::Relaxed) + 1;
-        if n % 16 == 0 {
+        if n.is_multiple_of(16) {
             info!(shapes = n, "building the default shape database");
         }
     };
