@@ -162,6 +162,9 @@ enum Command {
         #[arg(long, default_value = "models")]
         models: PathBuf,
     },
+    /// Serve completions over HTTP and gRPC on one port (see docs/openapi.yaml and
+    /// proto/shapecomplete/v1/shapecomplete.proto).
+    Serve(shapecomplete::server::ServeArgs),
 }
 
 fn main() -> Result<()> {
@@ -264,6 +267,7 @@ fn main() -> Result<()> {
             },
             &models,
         ),
+        Command::Serve(args) => shapecomplete::server::run(args.into_config()?),
     }
 }
 
