@@ -9,12 +9,13 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 target="${CARGO_TARGET_DIR:-$PWD/target}"
+case "$target" in /*) ;; *) target="$PWD/$target" ;; esac
 
 echo "== cargo test"
 cargo test --locked --features train
 
-# The server binary the tests below talk to: the debug build that cargo test made.
-cargo build --locked --bin shapecomplete
+# The server binary the tests below talk to: the debug build that cargo test made for
+# the integration tests (same features, so nothing is rebuilt).
 export SHAPECOMPLETE_BIN="$target/debug/shapecomplete"
 # One small shape database for the end-to-end tests (deterministic, ~1 min).
 db="$target/e2e-database"

@@ -7,8 +7,11 @@
 //! * `epn-unet-class`: the 3D-EPN's completion, upsampled to 128³;
 //! * `final`: the 3D-EPN's completion refined by the synthesis to 128³.
 //!
-//! For each, the ℓ1 error at 32³ (results at 128³ are resampled to 32³) and at 128³
-//! (known/unknown looked up at `voxel / 4`), per class and over all shapes; the
+//! For each, the ℓ1 error at 32³ and at 128³ (known/unknown looked up at `voxel / 4`),
+//! per class and over all shapes. The synthesis rows have no 32³ value: the synthesis
+//! works at 64³ and 128³, and a 128³ DF truncated at 3 of its voxels holds only 0.75
+//! voxels of 32³, so resampling it to 32³ would measure the truncation, not the shape
+//! (their 32³ level is the input's, respectively the 3D-EPN's). Also the
 //! classification accuracy of the partial scans, the top-k retrieval precision of the
 //! completed scans, and the median time of every pipeline stage.
 
@@ -218,8 +221,10 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         let scan = PartialScan::new(sdf, None).with_context(|| format!("{sdf_path}"))?;
         let sdf = scan.sdf();
         let class = entry.class.as_str();
-        let mut record = |m: usize, p32: &Grid<f32>, p128: &Grid<f32>| -> Result<()> {
-            if let Some(v) = try_l1_error(sdf, gt32, p32)? {
+        let mut record = |m: usize, p32: Option<&Grid<f32>>, p128: &Grid<f32>| -> Result<()> {
+            if let Some(p32) = p32
+                && let Some(v) = try_l1_error(sdf, gt32, p32)?
+            {
                 sums[m].l1_32.add(class, v);
             }
             if let Some(v) = try_l1_error(sdf, gt128, p128)? {
@@ -227,25 +232,24 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
             }
             Ok(())
         };
-        let down = |g: &Grid<f32>| g.resample_distance([COARSE_DIM; 3], TRUNCATION);
         let up = |g: &Grid<f32>| g.resample_distance([HIRES_DIM; 3], TRUNCATION);
 
         // input-only
         let inp = input_only(sdf);
-        record(0, &inp, &up(&inp))?;
+        record(0, Some(&inp), &up(&inp))?;
 
         // synth-only: retrieval by the partial scan's embedding, synthesis on the input.
         let (_, partial_embedding) = completer.classify(sdf)?;
         let nn = completer.retrieve(&partial_embedding, spec.k)?;
         let (s128, _) = completer.synthesize(&inp, &nn, HIRES_DIM)?;
-        record(1, &down(&s128), &s128)?;
+        record(1, None, &s128)?;
 
         // epn-unet-class and final (the full pipeline, timed).
         let t0 = Instant::now();
         let done = completer.complete(&scan, &opts)?;
         let total = t0.elapsed().as_secs_f64() * 1e3;
-        record(2, &done.coarse_df, &up(&done.coarse_df))?;
-        record(3, &down(&done.df), &done.df)?;
+        record(2, Some(&done.coarse_df), &up(&done.coarse_df))?;
+        record(3, None, &done.df)?;
 
         let probs: Vec<f32> = done.class_probabilities.iter().map(|(_, p)| *p).collect();
         let predicted = argmax(&probs).map(|i| done.class_probabilities[i].0.as_str());
@@ -410,4 +414,84 @@ pub fn write_report(report: &EvalReport, json: &Path, markdown: Option<&Path>) -
         std::fs::write(md, report.to_markdown()).with_context(|| format!("writing {}", md.display()))?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::{CLASSIFIER_FILE, CompleterConfig};
+
+    #[test]
+    fn plan_is_round_robin_and_limited() {
+        let mut m = Manifest::new(1, 32, vec!["a".into(), "b".into()]);
+        for (c, n) in [("a", 3), ("b", 1)] {
+            m.splits.test.push(crate::dataset::ShapeEntry {
+                class: c.into(),
+                model: format!("{c}0"),
+                df: format!("{c}.df"),
+                df_hi: None,
+                scans: (0..n).map(|i| format!("{c}{i}.sdf")).collect(),
+            });
+        }
+        assert_eq!(plan(&m, None).len(), 4);
+        // A limit of 2 keeps one scan of each class.
+        assert_eq!(plan(&m, Some(2)), vec![(0, 0), (1, 0)]);
+    }
+
+    #[test]
+    fn evaluates_a_small_test_split() {
+        let dir = tempfile::tempdir().unwrap();
+        let data = dir.path().join("data");
+        let spec = crate::datagen::DatasetSpec {
+            out: data.clone(),
+            train_per_class: 0,
+            test_per_class: 1,
+            trajectories: 1,
+            seed: 91,
+            resolution: 32,
+            mesh_library: None,
+            noise: false,
+        };
+        crate::datagen::generate_dataset(&spec, &|| {}).unwrap();
+        let models = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"));
+        let classifier = crate::model::ClassifierModel::load(models.join(CLASSIFIER_FILE)).unwrap();
+        let fp = crate::database::fingerprint_file(models.join(CLASSIFIER_FILE)).unwrap();
+        let db = dir.path().join("db");
+        let bspec = crate::database::BuildSpec {
+            per_class: 2,
+            ..crate::database::BuildSpec::default_in(&db)
+        };
+        crate::database::build(&bspec, &classifier, fp, &|| {}).unwrap();
+        let c = Completer::open(&CompleterConfig {
+            models_dir: models,
+            database_dir: db,
+        })
+        .unwrap();
+        let spec = EvalSpec {
+            dataset: data,
+            limit: Some(4),
+            k: 3,
+        };
+        assert_eq!(planned_scans(&spec).unwrap(), 4);
+        let r = evaluate(&c, &spec, &|| {}).unwrap();
+        assert_eq!(r.scans, 4);
+        let all = |m: &str| r.row(m, "all").unwrap().clone();
+        // The 3D-EPN is far better than the input alone at 32³, and the synthesis rows
+        // have 128³ values only.
+        assert!(all("epn-unet-class").l1_32.unwrap() < 0.7 * all("input-only").l1_32.unwrap());
+        assert!(all("final").l1_32.is_none() && all("final").l1_128.is_some());
+        assert!(all("final").l1_128.unwrap() < all("input-only").l1_128.unwrap());
+        assert!(r.timing_ms.contains_key("synthesize_128") && r.timing_ms.contains_key("total"));
+        let json = serde_json::to_value(&r).unwrap();
+        assert_eq!(json["rows"].as_array().unwrap().len(), 4 * 5);
+        assert!(r.to_markdown().contains("| final |"));
+        // A dataset without 128³ targets is refused with a reason.
+        let mut m = Manifest::load(&spec.dataset).unwrap();
+        for e in &mut m.splits.test {
+            e.df_hi = None;
+        }
+        m.save(&spec.dataset).unwrap();
+        let e = evaluate(&c, &spec, &|| {}).unwrap_err();
+        assert!(format!("{e:#}").contains("128³ target"), "{e:#}");
+    }
 }
