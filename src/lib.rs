@@ -20,5 +20,6 @@ pub mod scan;
 pub mod server;
 pub mod shapes;
 pub mod synthesis;
+pub mod web;
 #[cfg(feature = "train")]
 pub mod train;
