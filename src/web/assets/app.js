@@ -647,7 +647,7 @@
     state.input = input;
     state.result = null;
     const info = inspectSdf(input.bytes, input.label);
-    $('#input-summary').textContent = `${input.label}: ${info.dims.join(' × ')} voxels, ${fmt(info.known * 100, 0)}% observed${input.views ? `, ${input.views} depth views` : ''}.`;
+    $('#input-summary').textContent = `${input.label}: ${info.dims.join(' × ')} voxels, ${fmt(info.known * 100, 0)}% of the voxels known${input.views ? `, ${input.views} depth views` : ''}.`;
     $('#input-summary').classList.remove('muted');
     $('#complete').disabled = state.busy;
     setStatus('Ready: press Complete.');
@@ -824,7 +824,7 @@
     const list = $('#neighbours');
     list.replaceChildren();
     if (!neighbours.length) {
-      list.append(el('li', { class: 'muted', textContent: 'The service returned no neighbours.' }));
+      list.append(el('li', { class: 'empty muted', textContent: 'The service returned no neighbours.' }));
       return;
     }
     neighbours.forEach((n, i) => {
