@@ -242,10 +242,37 @@ async function main() {
       check(!failure, `download of ${name} failed: ${failure}`);
       const buf = readFileSync(await dl.path());
       saved[format] = parse(buf);
+      if (format === 'ply') saved.plyBytes = buf;
       log(`${name}: ${buf.length} bytes, ${JSON.stringify(saved[format])}`);
     }
     const shown = Number(await page.getAttribute('#view-final canvas', 'data-triangles'));
     check(saved.ply.faces === shown, `the PLY has ${saved.ply.faces} triangles, the view shows ${shown}`);
+
+    step = 'ply reader';
+    // The page's own PLY reader on the downloaded file, whole and cut short.
+    const parsed = await page.evaluate((b64) => {
+      const bin = atob(b64);
+      const bytes = new Uint8Array(bin.length);
+      for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
+      const m = window.shapecomplete.parsePly(bytes.buffer);
+      let truncated = null;
+      try {
+        window.shapecomplete.parsePly(bytes.slice(0, bytes.length - 7).buffer);
+      } catch (e) {
+        truncated = e.message;
+      }
+      let notPly = null;
+      try {
+        window.shapecomplete.parsePly(new TextEncoder().encode('solid cube').buffer);
+      } catch (e) {
+        notPly = e.message;
+      }
+      return { vertices: m.vertexCount, triangles: m.triangleCount, normals: !!m.normals, truncated, notPly };
+    }, saved.plyBytes.toString('base64'));
+    check(parsed.vertices === saved.ply.vertices && parsed.triangles === saved.ply.faces,
+      `the page's reader gives ${parsed.vertices} vertices / ${parsed.triangles} triangles, the file declares ${saved.ply.vertices} / ${saved.ply.faces}`);
+    check(/truncated/.test(parsed.truncated || ''), `a truncated PLY gives "${parsed.truncated}"`);
+    check(/not a PLY file/.test(parsed.notPly || ''), `a non-PLY file gives "${parsed.notPly}"`);
 
     step = 'bad upload';
     await page.setInputFiles('#file', { name: 'garbage.sdf', mimeType: 'application/octet-stream', buffer: Buffer.from('this is not a grid file at all') });
@@ -278,6 +305,7 @@ async function main() {
 }
 
 main().catch((e) => {
-  console.error(`[viewer] FAILED: ${e.message}`);
+  const msg = e.message.startsWith(`${step}:`) ? e.message : `${step}: ${e.message}`;
+  console.error(`[viewer] FAILED at ${msg}`);
   process.exit(1);
 });
