@@ -175,10 +175,13 @@ pub fn generate_sample(sample: &Sample) -> Result<Grid<f32>, SampleError> {
     scan_sample(sample).map(|s| s.sdf)
 }
 
+/// A sample's `.sdf` bytes, or why it could not be made (shared: both are cached).
+pub type SampleBytes = Result<Arc<[u8]>, Arc<SampleError>>;
+
 /// The `.sdf` bytes of a sample, generated on first use and kept (an error is kept too:
 /// generation is deterministic, so retrying cannot help).
-pub fn sample_bytes(sample: &Sample) -> Result<Arc<[u8]>, Arc<SampleError>> {
-    static CACHE: [OnceLock<Result<Arc<[u8]>, Arc<SampleError>>>; SAMPLES.len()] =
+pub fn sample_bytes(sample: &Sample) -> SampleBytes {
+    static CACHE: [OnceLock<SampleBytes>; SAMPLES.len()] =
         [const { OnceLock::new() }; SAMPLES.len()];
     let slot = SAMPLES.iter().position(|s| s == sample).map(|i| &CACHE[i]);
     match slot {
@@ -188,7 +191,7 @@ pub fn sample_bytes(sample: &Sample) -> Result<Arc<[u8]>, Arc<SampleError>> {
     }
 }
 
-fn encode_sample(sample: &Sample) -> Result<Arc<[u8]>, Arc<SampleError>> {
+fn encode_sample(sample: &Sample) -> SampleBytes {
     generate_sample(sample)
         .map(|g| Arc::from(grid::io::encode_grid(&g)))
         .map_err(Arc::new)
@@ -442,7 +445,7 @@ mod tests {
         get_with(uri, &[]).await
     }
 
-    fn header<'a>(h: &'a HeaderMap, name: header::HeaderName) -> &'a str {
+    fn header(h: &HeaderMap, name: header::HeaderName) -> &str {
         h.get(name).map(|v| v.to_str().unwrap()).unwrap_or("")
     }
 
