@@ -778,9 +778,14 @@
       views[2].setMesh(final.mesh);
       if (!observed) views[0].setPlaceholder('The service sent no input mesh.');
       if (!coarse) views[1].setPlaceholder('The service sent no coarse mesh.');
-      document.querySelector('#view-input .meta').textContent = meta(observed && observed.mesh);
-      document.querySelector('#view-coarse .meta').textContent = meta(coarse && coarse.mesh);
-      document.querySelector('#view-final .meta').textContent = `${resolution}³ · ${meta(final.mesh)}`;
+      const setMeta = (id, text) => {
+        const m = document.querySelector(`${id} .meta`);
+        m.textContent = text;
+        m.title = text;
+      };
+      setMeta('#view-input', meta(observed && observed.mesh));
+      setMeta('#view-coarse', meta(coarse && coarse.mesh));
+      setMeta('#view-final', `${resolution}³ · ${meta(final.mesh)}`);
       renderClasses(json, input);
       renderNeighbours(neighbours);
       renderTimings(json.timings_ms || {}, rtt);
