@@ -416,8 +416,8 @@ where
     let app = http::router(state.clone())
         .merge(grpc::router(state, health)?)
         .fallback(fallback);
-    // Browser viewer (src/web/): when `crate::web` is on main, merge it here:
-    //     let app = app.merge(crate::web::router());
+    // Browser viewer (src/web/): the page, its assets and the sample scans.
+    let app = app.merge(crate::web::router());
     Ok(app)
 }
 
