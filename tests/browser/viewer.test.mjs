@@ -203,8 +203,11 @@ async function main() {
     const timings = await page.$$eval('#timings tr', (rs) => rs.map((r) => r.textContent));
     check(timings.length >= 3, `${timings.length} timing rows`);
     check(timings.some((t) => t.startsWith('total')), 'no total timing');
-    const neighbours = await page.$$eval('#neighbours li', (ls) => ls.map((l) => l.textContent));
-    check(neighbours.length >= 1, 'no neighbours row');
+    const neighbours = await page.$$eval('#neighbours li:not(.empty)', (ls) => ls.map((l) => l.textContent));
+    check(neighbours.length >= 1, `no retrieved neighbours shown: "${await page.textContent('#neighbours')}"`);
+    for (const [i, t] of (await page.$$eval('#neighbours canvas', (cs) => cs.map((c) => Number(c.dataset.triangles)))).entries()) {
+      check(t > 0, `neighbour ${i}'s thumbnail has no mesh`);
+    }
     log(`class: ${verdict}; neighbours: ${neighbours.join(' | ')}`);
     log(`timings: ${timings.join(' | ')}`);
     check(pageErrors.length === 0, `page errors: ${pageErrors.join('; ')}`);
@@ -273,6 +276,24 @@ async function main() {
       `the page's reader gives ${parsed.vertices} vertices / ${parsed.triangles} triangles, the file declares ${saved.ply.vertices} / ${saved.ply.faces}`);
     check(/truncated/.test(parsed.truncated || ''), `a truncated PLY gives "${parsed.truncated}"`);
     check(/not a PLY file/.test(parsed.notPly || ''), `a non-PLY file gives "${parsed.notPly}"`);
+
+    step = 'every sample';
+    // Each bundled sample completes (at 32³, quickly) and fills the three views.
+    await page.selectOption('#resolution', '32');
+    const predicted = [];
+    for (const name of samples) {
+      await page.click(`.sample[data-sample="${name}"]`);
+      await page.waitForSelector('body[data-state="ready"]', { timeout: 30000 });
+      await page.click('#complete');
+      await page.waitForSelector('body[data-state="done"], body[data-state="error"]', { timeout: COMPLETE_TIMEOUT_MS });
+      check((await page.getAttribute('body', 'data-state')) === 'done', `${name}: ${await page.textContent('#error')}`);
+      for (const s of stages) {
+        const triangles = Number(await page.getAttribute(s, 'data-triangles'));
+        check(triangles > 0, `${name}: ${s} has no mesh`);
+      }
+      predicted.push(`${name}→${(await page.textContent('#class-verdict')).replace(/^Predicted: (\S+).*$/, '$1')}`);
+    }
+    log(`every sample completed at 32³; predicted classes: ${predicted.join(', ')}`);
 
     step = 'bad upload';
     await page.setInputFiles('#file', { name: 'garbage.sdf', mimeType: 'application/octet-stream', buffer: Buffer.from('this is not a grid file at all') });
