@@ -23,8 +23,8 @@ use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
 use crate::conventions::{COARSE_DIM, TRUNCATION};
-use crate::dataset::{Manifest, Split, resolve};
 use crate::datagen::HIRES_DIM;
+use crate::dataset::{Manifest, Split, resolve};
 use crate::grid::Grid;
 use crate::grid::io::read_grid;
 use crate::metrics::{MeanByClass, argmax, try_l1_error};
@@ -382,21 +382,42 @@ impl EvalReport {
             let _ = writeln!(s);
         }
         let _ = writeln!(s, "## Classification and retrieval\n");
-        let _ = writeln!(s, "| | all | {} |", self.classification.per_class.keys().cloned().collect::<Vec<_>>().join(" | "));
-        let _ = writeln!(s, "|---|---:|{}", "---:|".repeat(self.classification.per_class.len()));
+        let _ = writeln!(
+            s,
+            "| | all | {} |",
+            self.classification
+                .per_class
+                .keys()
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
+        let _ = writeln!(
+            s,
+            "|---|---:|{}",
+            "---:|".repeat(self.classification.per_class.len())
+        );
         for (name, a) in [
             ("classification (partial scan)", &self.classification),
             ("retrieval precision@k (completed scan)", &self.retrieval),
         ] {
             let _ = write!(s, "| {name} | {:.3} |", a.all);
             for c in self.classification.per_class.keys() {
-                let _ = write!(s, " {} |", a.per_class.get(c).map_or("–".into(), |v| format!("{v:.3}")));
+                let _ = write!(
+                    s,
+                    " {} |",
+                    a.per_class.get(c).map_or("–".into(), |v| format!("{v:.3}"))
+                );
             }
             let _ = writeln!(s);
         }
         let _ = writeln!(s, "\n## Median time per stage (ms)\n");
         let _ = writeln!(s, "| stage | p50 ms |\n|---|---:|");
-        let order: Vec<&str> = Stage::ALL.iter().map(|s| s.name()).chain(["total"]).collect();
+        let order: Vec<&str> = Stage::ALL
+            .iter()
+            .map(|s| s.name())
+            .chain(["total"])
+            .collect();
         for k in order {
             if let Some(v) = self.timing_ms.get(k) {
                 let _ = writeln!(s, "| {k} | {v:.1} |");
@@ -411,7 +432,8 @@ pub fn write_report(report: &EvalReport, json: &Path, markdown: Option<&Path>) -
     let text = serde_json::to_string_pretty(report)?;
     std::fs::write(json, text).with_context(|| format!("writing {}", json.display()))?;
     if let Some(md) = markdown {
-        std::fs::write(md, report.to_markdown()).with_context(|| format!("writing {}", md.display()))?;
+        std::fs::write(md, report.to_markdown())
+            .with_context(|| format!("writing {}", md.display()))?;
     }
     Ok(())
 }

@@ -6,8 +6,8 @@
 pub mod conventions;
 pub mod database;
 pub mod datagen;
-pub mod eval;
 pub mod dataset;
+pub mod eval;
 pub mod geometry;
 pub mod grid;
 pub mod mesh;
@@ -20,6 +20,6 @@ pub mod scan;
 pub mod server;
 pub mod shapes;
 pub mod synthesis;
-pub mod web;
 #[cfg(feature = "train")]
 pub mod train;
+pub mod web;

@@ -424,7 +424,11 @@ impl Completer {
 
     /// Stage 2: the coarse complete DF at 32³ — the EPN's prediction in unknown voxels,
     /// the input's distances in observed ones.
-    pub fn predict(&self, sdf: &Grid<f32>, class_probs: &[f32]) -> Result<Grid<f32>, PipelineError> {
+    pub fn predict(
+        &self,
+        sdf: &Grid<f32>,
+        class_probs: &[f32],
+    ) -> Result<Grid<f32>, PipelineError> {
         let probs: &[f32] = if self.epn.class_inputs() > 0 {
             class_probs
         } else {
@@ -552,9 +556,12 @@ impl Completer {
             marching_cubes_in_frame(&df, crate::conventions::mesh_iso_level(opts.resolution)),
             frame.as_ref(),
         );
-        let coarse_mesh = opts
-            .include_coarse
-            .then(|| to_frame(marching_cubes_in_frame(&coarse_df, ISO_LEVEL), frame.as_ref()));
+        let coarse_mesh = opts.include_coarse.then(|| {
+            to_frame(
+                marching_cubes_in_frame(&coarse_df, ISO_LEVEL),
+                frame.as_ref(),
+            )
+        });
         let input_mesh = opts
             .include_input
             .then(|| to_frame(observed_surface(scan.sdf()), frame.as_ref()));
@@ -563,7 +570,10 @@ impl Completer {
         {
             for n in &mut neighbours {
                 let g = db.level(n.index, opts.resolution)?;
-                n.mesh = Some(to_frame(marching_cubes_in_frame(&g, ISO_LEVEL), frame.as_ref()));
+                n.mesh = Some(to_frame(
+                    marching_cubes_in_frame(&g, ISO_LEVEL),
+                    frame.as_ref(),
+                ));
             }
         }
         done(since(Stage::Mesh, t0), &mut timings);
@@ -576,7 +586,12 @@ impl Completer {
             coarse_df,
             coarse_mesh,
             input_mesh,
-            class_probabilities: self.classes.iter().cloned().zip(probs.iter().copied()).collect(),
+            class_probabilities: self
+                .classes
+                .iter()
+                .cloned()
+                .zip(probs.iter().copied())
+                .collect(),
             class: self.classes[best].clone(),
             neighbours,
             timings,
@@ -668,7 +683,12 @@ mod tests {
             resolution: 48,
             ..Default::default()
         };
-        assert!(o.validate().unwrap_err().to_string().starts_with("resolution:"));
+        assert!(
+            o.validate()
+                .unwrap_err()
+                .to_string()
+                .starts_with("resolution:")
+        );
         let o = CompletionOptions {
             k: 0,
             ..Default::default()
@@ -679,7 +699,10 @@ mod tests {
     #[test]
     fn completes_a_scan_in_world_units() {
         let c = completer();
-        let scan = scan_of("chair", crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 0));
+        let scan = scan_of(
+            "chair",
+            crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 0),
+        );
         let plain = c
             .complete(
                 &scan,
@@ -694,7 +717,10 @@ mod tests {
         assert_eq!(plain.class, "chair");
         assert!(plain.mesh.triangles.len() > 200);
         assert!(plain.input_mesh.as_ref().unwrap().triangles.len() > 50);
-        assert_eq!(plain.coarse_mesh.as_ref().unwrap().triangles.len(), plain.mesh.triangles.len());
+        assert_eq!(
+            plain.coarse_mesh.as_ref().unwrap().triangles.len(),
+            plain.mesh.triangles.len()
+        );
         let p: f32 = plain.class_probabilities.iter().map(|(_, p)| p).sum();
         assert!((p - 1.0).abs() < 1e-3);
         assert!(plain.stage_millis(Stage::Predict).is_some());
@@ -736,7 +762,10 @@ mod tests {
     fn full_pipeline_retrieves_and_synthesizes_to_128() {
         let (_dir, c) = completer_with_database();
         assert_eq!(c.info().database_shapes, 16);
-        let scan = scan_of("airplane", crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 3));
+        let scan = scan_of(
+            "airplane",
+            crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 3),
+        );
         let mut seen = Vec::new();
         let done = c
             .complete_with_progress(
@@ -753,12 +782,18 @@ mod tests {
         assert_eq!(done.neighbours.len(), 3);
         // An airplane's nearest database shapes are airplanes.
         assert_eq!(done.neighbours[0].class, "airplane");
-        assert!(done.neighbours.windows(2).all(|w| w[0].distance <= w[1].distance));
+        assert!(
+            done.neighbours
+                .windows(2)
+                .all(|w| w[0].distance <= w[1].distance)
+        );
         for n in &done.neighbours {
             assert!(n.mesh.as_ref().unwrap().triangles.len() > 1000);
         }
         // The 128³ mesh is much finer than the coarse one and lies in the object cube.
-        let coarse_tris = marching_cubes_in_frame(&done.coarse_df, ISO_LEVEL).triangles.len();
+        let coarse_tris = marching_cubes_in_frame(&done.coarse_df, ISO_LEVEL)
+            .triangles
+            .len();
         assert!(
             done.mesh.triangles.len() > 4 * coarse_tris,
             "{} vs {coarse_tris}",

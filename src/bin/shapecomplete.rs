@@ -476,7 +476,11 @@ fn cmd_complete(
         .iter()
         .map(|t| format!("{} {:.1} ms", t.stage.name(), t.millis))
         .collect();
-    eprintln!("timings: {}; total {:.1} ms", times.join(", "), done.total_millis());
+    eprintln!(
+        "timings: {}; total {:.1} ms",
+        times.join(", "),
+        done.total_millis()
+    );
     if let Some(dir) = stages {
         write_stages(dir, &scan, &done)?;
         eprintln!("wrote the stages to {}", dir.display());
@@ -485,7 +489,11 @@ fn cmd_complete(
 }
 
 /// The `--stages` output of `complete`.
-fn write_stages(dir: &Path, scan: &PartialScan, done: &shapecomplete::pipeline::Completion) -> Result<()> {
+fn write_stages(
+    dir: &Path,
+    scan: &PartialScan,
+    done: &shapecomplete::pipeline::Completion,
+) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let write_mesh = |name: &str, m: &mesh::Mesh| -> Result<()> {
         mesh::io::write_ply_binary(dir.join(name), m)?;
@@ -497,7 +505,10 @@ fn write_stages(dir: &Path, scan: &PartialScan, done: &shapecomplete::pipeline::
         ..Default::default()
     };
     let mut tiles = Vec::new();
-    tiles.push((preview::render_sdf(scan.sdf(), &view)?, "input scan 32^3".to_string()));
+    tiles.push((
+        preview::render_sdf(scan.sdf(), &view)?,
+        "input scan 32^3".to_string(),
+    ));
     grid::io::write_grid(dir.join("input.sdf"), scan.sdf())?;
     if let Some(m) = &done.input_mesh {
         write_mesh("input.ply", m)?;
@@ -528,7 +539,10 @@ fn write_stages(dir: &Path, scan: &PartialScan, done: &shapecomplete::pipeline::
     )?;
     grid::io::write_grid(dir.join("final.df"), &done.df)?;
     write_mesh("final.ply", &done.mesh)?;
-    tiles.push((render_or_blank(&done.mesh, &view)?, format!("final {}^3", done.resolution)));
+    tiles.push((
+        render_or_blank(&done.mesh, &view)?,
+        format!("final {}^3", done.resolution),
+    ));
     let sheet = preview::contact_sheet(&tiles, tiles.len())?;
     sheet.write_png(dir.join("preview.png"))?;
     Ok(())
@@ -537,7 +551,11 @@ fn write_stages(dir: &Path, scan: &PartialScan, done: &shapecomplete::pipeline::
 /// Renders a mesh, or an empty tile when the mesh is empty (nothing to show).
 fn render_or_blank(m: &mesh::Mesh, view: &preview::View) -> Result<preview::Image> {
     if m.triangles.is_empty() {
-        return Ok(preview::Image::new(view.width, view.height, preview::BACK_COLOUR)?);
+        return Ok(preview::Image::new(
+            view.width,
+            view.height,
+            preview::BACK_COLOUR,
+        )?);
     }
     Ok(preview::render_mesh(m, view)?)
 }

@@ -66,7 +66,10 @@ impl Pyramid {
 
     /// The level with `dim` voxels per side (32, 64 or 128), if it is one of [`LEVELS`].
     pub fn level(&self, dim: usize) -> Option<&Grid<f32>> {
-        LEVELS.iter().position(|&d| d == dim).map(|l| &self.levels[l])
+        LEVELS
+            .iter()
+            .position(|&d| d == dim)
+            .map(|l| &self.levels[l])
     }
 
     /// All levels, coarse to fine.
@@ -103,7 +106,17 @@ mod tests {
         let mut g = grids(1.0);
         g[2].data_mut()[7] = f32::NAN;
         let e = Pyramid::new(g).unwrap_err();
-        assert!(matches!(e, PyramidError::Value { level: 2, index: 7, .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                PyramidError::Value {
+                    level: 2,
+                    index: 7,
+                    ..
+                }
+            ),
+            "{e}"
+        );
         let mut g = grids(1.0);
         g[0].data_mut()[0] = 3.5;
         assert!(Pyramid::new(g).is_err());

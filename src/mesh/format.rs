@@ -5,7 +5,9 @@ use std::path::Path;
 use super::Mesh;
 
 /// An output mesh format.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum MeshFormat {
     /// Binary little-endian PLY with normals.
@@ -80,7 +82,10 @@ mod tests {
     fn names_paths_and_encodings() {
         for f in MeshFormat::ALL {
             assert_eq!(MeshFormat::from_name(f.name()), Some(f));
-            assert_eq!(MeshFormat::from_path(Path::new(&format!("a/b.{}", f.name()))), Some(f));
+            assert_eq!(
+                MeshFormat::from_path(Path::new(&format!("a/b.{}", f.name()))),
+                Some(f)
+            );
         }
         assert_eq!(MeshFormat::from_name("STL"), None);
         assert_eq!(MeshFormat::from_path(Path::new("x")), None);
@@ -89,6 +94,9 @@ mod tests {
         assert!(ply.starts_with(b"ply\nformat binary_little_endian"));
         assert!(MeshFormat::Glb.encode(&mesh).starts_with(b"glTF"));
         let obj = String::from_utf8(MeshFormat::Obj.encode(&mesh)).unwrap();
-        assert_eq!(obj.lines().filter(|l| l.starts_with("f ")).count(), mesh.triangles.len());
+        assert_eq!(
+            obj.lines().filter(|l| l.starts_with("f ")).count(),
+            mesh.triangles.len()
+        );
     }
 }
