@@ -358,8 +358,6 @@ impl Completer {
                 classifier.embedding_dim()
             )));
         }
-        let mut epn_meta = epn.metadata().clone();
-        epn_meta.retain(|k, _| !k.is_empty());
         let info = ModelInfo {
             classes: classes.clone(),
             resolutions: if database.is_some() {
@@ -368,7 +366,7 @@ impl Completer {
                 vec![COARSE_DIM]
             },
             database_shapes: database.as_ref().map_or(0, |d| d.len()),
-            epn: epn_meta,
+            epn: epn.metadata().clone(),
             classifier: classifier.metadata().clone(),
         };
         Ok(Self {
