@@ -17,6 +17,7 @@ import { chromium } from 'playwright-core';
 import { mkdirSync, readFileSync } from 'node:fs';
 import { dirname, join, resolve } from 'node:path';
 import { fileURLToPath } from 'node:url';
+import { inflateSync } from 'node:zlib';
 
 const here = dirname(fileURLToPath(import.meta.url));
 const BASE_URL = process.env.BASE_URL;
@@ -36,7 +37,8 @@ if (!BASE_URL) {
 }
 
 let step = 'start';
-const log = (msg) => console.log(`[viewer] ${msg}`);
+const started = Date.now();
+const log = (msg) => console.log(`[viewer +${((Date.now() - started) / 1000).toFixed(1)}s] ${msg}`);
 function check(cond, msg) {
   if (!cond) throw new Error(`${step}: ${msg}`);
 }
@@ -89,6 +91,53 @@ function checkGlb(buf) {
   return { meshes: gltf.meshes.length };
 }
 
+/** Decodes an 8-bit, non-interlaced RGB or RGBA PNG (what Chromium's screenshots are). */
+function decodePng(buf) {
+  check(buf.readUInt32BE(0) === 0x89504e47, 'screenshot is not a PNG');
+  let off = 8, width = 0, height = 0, channels = 0;
+  const idat = [];
+  while (off < buf.length) {
+    const len = buf.readUInt32BE(off);
+    const type = buf.toString('ascii', off + 4, off + 8);
+    const data = buf.subarray(off + 8, off + 8 + len);
+    if (type === 'IHDR') {
+      width = data.readUInt32BE(0);
+      height = data.readUInt32BE(4);
+      const [depth, color, , , interlace] = data.subarray(8, 13);
+      check(depth === 8 && (color === 2 || color === 6) && interlace === 0, `unsupported PNG (depth ${depth}, colour type ${color}, interlace ${interlace})`);
+      channels = color === 6 ? 4 : 3;
+    } else if (type === 'IDAT') {
+      idat.push(data);
+    } else if (type === 'IEND') {
+      break;
+    }
+    off += 12 + len;
+  }
+  const raw = inflateSync(Buffer.concat(idat));
+  const stride = width * channels;
+  const pixels = Buffer.alloc(stride * height);
+  for (let y = 0; y < height; y++) {
+    const filter = raw[y * (stride + 1)];
+    const src = raw.subarray(y * (stride + 1) + 1, (y + 1) * (stride + 1));
+    const row = y * stride;
+    for (let x = 0; x < stride; x++) {
+      const a = x >= channels ? pixels[row + x - channels] : 0;
+      const b = y > 0 ? pixels[row - stride + x] : 0;
+      const c = x >= channels && y > 0 ? pixels[row - stride + x - channels] : 0;
+      let v = src[x];
+      if (filter === 1) v += a;
+      else if (filter === 2) v += b;
+      else if (filter === 3) v += (a + b) >> 1;
+      else if (filter === 4) {
+        const p = a + b - c, pa = Math.abs(p - a), pb = Math.abs(p - b), pc = Math.abs(p - c);
+        v += pa <= pb && pa <= pc ? a : pb <= pc ? b : c;
+      } else check(filter === 0, `PNG row ${y} has filter ${filter}`);
+      pixels[row + x] = v & 255;
+    }
+  }
+  return { width, height, channels, pixels };
+}
+
 async function main() {
   const browser = await chromium.launch({
     executablePath: CHROMIUM,
@@ -107,38 +156,25 @@ async function main() {
     const page = await context.newPage();
     page.on('pageerror', (e) => pageErrors.push(String(e)));
     page.on('console', (m) => { if (m.type() === 'error') log(`console error: ${m.text()}`); });
-    // A blank page decodes screenshots into pixels.
-    const scratch = await context.newPage();
-
     /** Mesh-pixel statistics of a canvas: coverage and the mean colour of its mesh pixels. */
     async function canvasStats(selector) {
       // The canvas's box, less a few pixels that may catch its frame's border.
       const box = await page.locator(selector).boundingBox();
       const clip = { x: Math.ceil(box.x) + 3, y: Math.ceil(box.y) + 3, width: Math.floor(box.width) - 6, height: Math.floor(box.height) - 6 };
-      const png = await page.screenshot({ clip });
-      return scratch.evaluate(async ({ b64, threshold }) => {
-        const img = new Image();
-        img.src = `data:image/png;base64,${b64}`;
-        await img.decode();
-        const c = document.createElement('canvas');
-        c.width = img.width;
-        c.height = img.height;
-        const g = c.getContext('2d');
-        g.drawImage(img, 0, 0);
-        const d = g.getImageData(0, 0, c.width, c.height).data;
-        // The background is the colour of the corners (the mesh never fills them).
-        const bg = [d[4 * (2 * c.width + 2)], d[4 * (2 * c.width + 2) + 1], d[4 * (2 * c.width + 2) + 2]];
-        let n = 0, r = 0, gr = 0, b = 0, sig = 0;
-        for (let i = 0; i < d.length; i += 4) {
-          const diff = Math.abs(d[i] - bg[0]) + Math.abs(d[i + 1] - bg[1]) + Math.abs(d[i + 2] - bg[2]);
-          if (diff > threshold) {
-            n++; r += d[i]; gr += d[i + 1]; b += d[i + 2];
-          }
-          sig = (sig * 31 + d[i] + 7 * d[i + 1] + 13 * d[i + 2]) % 1000000007;
+      const { width, height, channels, pixels: d } = decodePng(await page.screenshot({ clip }));
+      // The background is the colour of a corner (the mesh never fills it).
+      const c0 = channels * (2 * width + 2);
+      const bg = [d[c0], d[c0 + 1], d[c0 + 2]];
+      let n = 0, r = 0, g = 0, b = 0, sig = 0;
+      for (let i = 0; i < d.length; i += channels) {
+        const diff = Math.abs(d[i] - bg[0]) + Math.abs(d[i + 1] - bg[1]) + Math.abs(d[i + 2] - bg[2]);
+        if (diff > PIXEL_THRESHOLD) {
+          n++; r += d[i]; g += d[i + 1]; b += d[i + 2];
         }
-        const total = c.width * c.height;
-        return { coverage: n / total, pixels: n, total, bg, mean: n ? [r / n, gr / n, b / n] : null, signature: sig };
-      }, { b64: png.toString('base64'), threshold: PIXEL_THRESHOLD });
+        sig = (sig * 31 + d[i] + 7 * d[i + 1] + 13 * d[i + 2]) % 1000000007;
+      }
+      const total = width * height;
+      return { coverage: n / total, pixels: n, total, bg, mean: n ? [r / n, g / n, b / n] : null, signature: sig };
     }
 
     step = 'load';
