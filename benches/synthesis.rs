@@ -7,8 +7,9 @@
 //! 1000 — never the test split), virtually scanned from 1–4 views and completed by the
 //! committed 3D-EPN. The 3 database shapes nearest to the completed scan's embedding
 //! are the neighbours. Prints the paper's ℓ1 at 128³ of the EPN prediction merely
-//! upsampled to 128³ against the synthesized 128³ DF, per class and overall, a
-//! mesh-level surface error (see [`surface_error`]), and the median time of each level
+//! upsampled to 128³ against the synthesized 128³ DF, per class and overall, the quality
+//! of the DF = 1 isosurface the pipeline meshes (see [`surface_quality`]), and the
+//! median time of each level
 //! over the validation scans (48 runs after a warm-up; 8 with `--quick`).
 //!
 //! * `--quick`: 4 database shapes and 1 validation shape per class.
@@ -119,7 +120,8 @@ fn median(v: &mut [f64]) -> f64 {
 /// Quality and timing of one configuration.
 struct Evaluation {
     l1: MeanByClass,
-    surface: f32,
+    fscore: f32,
+    chamfer: f32,
     ms64: f64,
     ms128: f64,
     total: f64,
@@ -146,7 +148,7 @@ fn evaluate(
     // Warm-up.
     synthesize(&cases[0].coarse, &nbrs(&cases[0]), opts).expect("synthesis");
     let mut l1 = MeanByClass::new();
-    let mut surface = 0.0f32;
+    let (mut fscore, mut chamfer) = (0.0f32, 0.0f32);
     let (mut t64, mut t128, mut tot, mut a64, mut a128) = (vec![], vec![], vec![], vec![], vec![]);
     let mut runs = 0;
     let mut pass = 0;
@@ -165,7 +167,9 @@ fn evaluate(
                     .expect("consistent grids")
                     .expect("unknown voxels in the band");
                 l1.add(CLASSES[case.class], e);
-                surface += surface_error(&case.gt128, &s.df128) / cases.len() as f32;
+                let (f, c) = surface_quality(&case.gt128, &s.df128);
+                fscore += f / cases.len() as f32;
+                chamfer += c / cases.len() as f32;
             }
             runs += 1;
         }
@@ -173,7 +177,8 @@ fn evaluate(
     }
     Evaluation {
         l1,
-        surface,
+        fscore,
+        chamfer,
         ms64: median(&mut t64),
         ms128: median(&mut t128),
         total: median(&mut tot),
@@ -224,87 +229,130 @@ fn variants() -> Vec<(&'static str, SynthesisOptions)> {
     vec![
         ("default", d.clone()),
         ("paper", SynthesisOptions::paper()),
+        // Tuned for the ℓ1 alone: every neighbour's 4 best matches averaged with the
+        // estimate — the lowest ℓ1, but too blurry to mesh at DF = 1.
+        ("l1-only tuning", with(&|o| {
+            o.per_neighbour = true;
+            o.estimate_weight = 2.0;
+            o.coarse_weight = 1.0;
+            o.blurred_passes = 0;
+        })),
         ("no neighbour band", with(&|o| o.neighbour_band = false)),
-        ("matches over all nbrs", with(&|o| o.per_neighbour = false)),
+        ("matches per neighbour", with(&|o| o.per_neighbour = true)),
+        ("sharp pass (no blurred)", with(&|o| o.blurred_passes = 0)),
+        ("+ a sharp pass", lv(&|l| l.iterations = 2)),
         ("estimate weight 0", with(&|o| o.estimate_weight = 0.0)),
-        ("estimate weight 1", with(&|o| o.estimate_weight = 1.0)),
-        ("estimate weight 4", with(&|o| o.estimate_weight = 4.0)),
-        ("matches 1", lv(&|l| l.matches = 1)),
+        ("estimate weight 2", with(&|o| o.estimate_weight = 2.0)),
+        ("coarse weight 1", with(&|o| o.coarse_weight = 1.0)),
+        ("coarse weight 3", with(&|o| o.coarse_weight = 3.0)),
         ("matches 2", lv(&|l| l.matches = 2)),
         ("matches 8", lv(&|l| l.matches = 8)),
         ("window 0", lv(&|l| l.window_radius = 0)),
         ("window 2", lv(&|l| l.window_radius = 2)),
         ("patch 5³", lv(&|l| l.patch_radius = 2)),
-        (
-            "patch 5³ stride 2",
-            lv(&|l| {
-                l.patch_radius = 2;
-                l.patch_stride = 2;
-            }),
-        ),
+        ("patch 5³ stride 2", lv(&|l| {
+            l.patch_radius = 2;
+            l.patch_stride = 2;
+        })),
         ("pca 4", with(&|o| o.pca_dims = 4)),
         ("pca 12", with(&|o| o.pca_dims = 12)),
         ("position weight 0", with(&|o| o.position_weight = 0.0)),
-        ("position weight 2", with(&|o| o.position_weight = 2.0)),
-        ("coarse weight 0", with(&|o| o.coarse_weight = 0.0)),
-        ("coarse weight 3", with(&|o| o.coarse_weight = 3.0)),
-        (
-            "vote 1",
-            with(&|o| {
-                o.level64.vote_radius = 1;
-                o.level128.vote_radius = 1;
-                o.estimate_weight *= 27.0;
-            }),
-        ),
-        ("blurred pass", with(&|o| o.blurred_passes = 1)),
-        ("iterations 2", lv(&|l| l.iterations = 2)),
+        ("vote 1", with(&|o| {
+            o.level64.vote_radius = 1;
+            o.level128.vote_radius = 1;
+            o.estimate_weight *= 27.0;
+        })),
         ("band 1.5", with(&|o| o.band = 1.5)),
     ]
 }
 
-/// A mesh-level check: the voxels on the DF = 1 isosurface of one grid (inside, with a
-/// 6-neighbour outside) should lie on the other's: the mean of `min(|other − 1|, 2)`
-/// over the predicted surface voxels (accuracy) plus the same over the ground truth's
-/// (completeness), in 128³ voxels. 0 when the isosurfaces coincide.
-fn surface_error(gt: &Grid<f32>, pred: &Grid<f32>) -> f32 {
-    let boundary = |g: &Grid<f32>, x: usize, y: usize, z: usize| {
-        if *g.get(x, y, z) >= ISO_LEVEL {
-            return false;
-        }
-        let (x, y, z) = (x as isize, y as isize, z as isize);
-        [
-            (1, 0, 0),
-            (-1, 0, 0),
-            (0, 1, 0),
-            (0, -1, 0),
-            (0, 0, 1),
-            (0, 0, -1),
-        ]
-        .iter()
-        .any(|&(dx, dy, dz)| {
-            g.get_checked(x + dx, y + dy, z + dz)
-                .is_none_or(|&v| v >= ISO_LEVEL)
-        })
-    };
-    let (mut a, mut na, mut b, mut nb) = (0.0f64, 0usize, 0.0f64, 0usize);
-    let d = gt.dims()[0];
+/// The voxels on the DF = 1 isosurface of a grid: inside (DF < 1) with a 6-neighbour
+/// outside.
+fn surface_voxels(g: &Grid<f32>) -> Vec<[i32; 3]> {
+    let d = g.dims()[0];
+    let mut out = Vec::new();
     for z in 0..d {
         for y in 0..d {
             for x in 0..d {
-                if boundary(pred, x, y, z) {
-                    a += (gt.get(x, y, z) - ISO_LEVEL).abs().min(2.0) as f64;
-                    na += 1;
+                if *g.get(x, y, z) >= ISO_LEVEL {
+                    continue;
                 }
-                if boundary(gt, x, y, z) {
-                    b += (pred.get(x, y, z) - ISO_LEVEL).abs().min(2.0) as f64;
-                    nb += 1;
+                let (a, b, c) = (x as isize, y as isize, z as isize);
+                let edge = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
+                    .iter()
+                    .any(|&(dx, dy, dz)| {
+                        g.get_checked(a + dx, b + dy, c + dz)
+                            .is_none_or(|&v| v >= ISO_LEVEL)
+                    });
+                if edge {
+                    out.push([x as i32, y as i32, z as i32]);
                 }
             }
         }
     }
-    let acc = if na > 0 { a / na as f64 } else { 2.0 };
-    let comp = if nb > 0 { b / nb as f64 } else { 0.0 };
-    (acc + comp) as f32
+    out
+}
+
+/// Largest distance (128³ voxels) the surface metrics look for a counterpart.
+const SURFACE_CAP: i32 = 6;
+
+/// For every voxel of `from`, the distance to the nearest voxel of `to` (capped at
+/// [`SURFACE_CAP`]).
+fn nearest(from: &[[i32; 3]], to: &[[i32; 3]], dim: usize) -> Vec<f32> {
+    let mut occupied = vec![false; dim * dim * dim];
+    for p in to {
+        occupied[(p[2] as usize * dim + p[1] as usize) * dim + p[0] as usize] = true;
+    }
+    let r = SURFACE_CAP;
+    let mut offsets: Vec<(f32, [i32; 3])> = Vec::new();
+    for dz in -r..=r {
+        for dy in -r..=r {
+            for dx in -r..=r {
+                let d = ((dx * dx + dy * dy + dz * dz) as f32).sqrt();
+                if d <= r as f32 {
+                    offsets.push((d, [dx, dy, dz]));
+                }
+            }
+        }
+    }
+    offsets.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let n = dim as i32;
+    from.par_iter()
+        .map(|p| {
+            for (d, o) in &offsets {
+                let q = [p[0] + o[0], p[1] + o[1], p[2] + o[2]];
+                if q.iter().all(|&c| c >= 0 && c < n)
+                    && occupied[(q[2] as usize * dim + q[1] as usize) * dim + q[0] as usize]
+                {
+                    return *d;
+                }
+            }
+            r as f32
+        })
+        .collect()
+}
+
+/// Mesh-level quality of a 128³ DF against the ground truth, on their DF = 1
+/// isosurfaces (what the pipeline meshes): the F-score at 2 voxels (harmonic mean of
+/// the share of predicted surface within 2 voxels of the true one and the reverse) and
+/// the symmetric chamfer distance (mean of both directions, capped at
+/// [`SURFACE_CAP`] voxels: an empty prediction scores 0 and 6).
+fn surface_quality(gt: &Grid<f32>, pred: &Grid<f32>) -> (f32, f32) {
+    let dim = gt.dims()[0];
+    let (sg, sp) = (surface_voxels(gt), surface_voxels(pred));
+    if sp.is_empty() || sg.is_empty() {
+        return (0.0, SURFACE_CAP as f32);
+    }
+    let (dp, dg) = (nearest(&sp, &sg, dim), nearest(&sg, &sp, dim));
+    let share = |v: &[f32]| v.iter().filter(|&&d| d <= 2.0).count() as f32 / v.len() as f32;
+    let mean = |v: &[f32]| v.iter().sum::<f32>() / v.len() as f32;
+    let (precision, recall) = (share(&dp), share(&dg));
+    let f = if precision + recall > 0.0 {
+        2.0 * precision * recall / (precision + recall)
+    } else {
+        0.0
+    };
+    (f, 0.5 * (mean(&dp) + mean(&dg)))
 }
 
 /// Error split by region: mean |gt − pred| where only gt is near (< 2.5), where both
@@ -363,7 +411,7 @@ fn diagnose(cases: &[Case], db: &[DbShape], variants: &[(&str, SynthesisOptions)
         let mut surf = 0.0f64;
         for c in cases {
             let p = f(c);
-            surf += surface_error(&c.gt128, &p) as f64;
+            surf += surface_quality(&c.gt128, &p).0 as f64;
             let e = try_l1_error(&c.sdf, &c.gt128, &p).unwrap().unwrap();
             acc[0] += e as f64;
             for (a, r) in acc[1..].iter_mut().zip(regions(c, &p)) {
@@ -482,11 +530,12 @@ fn main() {
     );
 
     let base = baseline(&cases);
-    let base_surface = cases
-        .iter()
-        .map(|c| surface_error(&c.gt128, &c.coarse.resample_distance([128; 3], TRUNCATION)))
-        .sum::<f32>()
-        / cases.len() as f32;
+    let (mut base_f, mut base_c) = (0.0f32, 0.0f32);
+    for c in &cases {
+        let (f, ch) = surface_quality(&c.gt128, &c.coarse.resample_distance([128; 3], TRUNCATION));
+        base_f += f / cases.len() as f32;
+        base_c += ch / cases.len() as f32;
+    }
     let input = input_only(&cases);
     let opts = SynthesisOptions::default();
     let ev = evaluate(&cases, &db, &opts, min_runs, false);
@@ -497,10 +546,13 @@ fn main() {
     ]);
     let (b, s) = (base.overall().unwrap(), ev.l1.overall().unwrap());
     println!(
-        "synthesis vs upsampled EPN: {:+.1}% ℓ1@128 (all shapes); surface error {:.3} vs {:.3}",
+        "synthesis vs upsampled EPN: {:+.1}% ℓ1@128 (all shapes); DF=1 surface F-score@2 \
+         {:.3} vs {:.3}, chamfer {:.2} vs {:.2} voxels",
         100.0 * (s - b) / b,
-        ev.surface,
-        base_surface
+        ev.fscore,
+        base_f,
+        ev.chamfer,
+        base_c
     );
     println!(
         "time, median over {} runs: level 64 {:.1} ms, level 128 {:.1} ms, both {:.1} ms \
@@ -513,6 +565,27 @@ fn main() {
         ev.active128
     );
 
+    // `--dump=DIR`: the 128³ DFs of the first scan of every class (ground truth, EPN
+    // upsampled, paper's synthesis, default synthesis) as .df files, for
+    // `shapecomplete preview`.
+    if let Some(dir) = args.iter().find_map(|a| a.strip_prefix("--dump=")) {
+        std::fs::create_dir_all(dir).expect("dump directory");
+        for case in cases.iter().step_by(val_per_class as usize) {
+            let n: Vec<&Pyramid> = case.neighbours.iter().map(|&i| &db[i].pyramid).collect();
+            let name = CLASSES[case.class];
+            let grids = [
+                ("1gt", case.gt128.clone()),
+                ("2epn", case.coarse.resample_distance([128; 3], TRUNCATION)),
+                ("3paper", synthesize(&case.coarse, &n, &SynthesisOptions::paper()).unwrap().df128),
+                ("4synth", synthesize(&case.coarse, &n, &opts).unwrap().df128),
+            ];
+            for (tag, g) in grids {
+                let path = format!("{dir}/{name}_{tag}.df");
+                shapecomplete::grid::io::write_grid(&path, &g).expect("write");
+            }
+        }
+    }
+
     if args.iter().any(|a| a == "--diagnose") {
         let picked: Vec<(&str, SynthesisOptions)> = variants()
             .into_iter()
@@ -524,11 +597,11 @@ fn main() {
     if sweep {
         println!();
         println!(
-            "{:<26}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}",
-            "variant", "ℓ1@128", "vs base", "surface", "ms 64", "ms 128", "ms both"
+            "{:<26}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}",
+            "variant", "ℓ1@128", "vs base", "F@2", "chamfer", "ms 64", "ms 128", "ms both"
         );
         println!(
-            "{:<26}{b:>9.3}{:>9}{base_surface:>9.3}",
+            "{:<26}{b:>9.3}{:>9}{base_f:>9.3}{base_c:>9.2}",
             "EPN upsampled", ""
         );
         let runs = cases.len();
@@ -549,9 +622,10 @@ fn main() {
         for (name, e) in &rows {
             let l = e.l1.overall().unwrap();
             println!(
-                "{name:<26}{l:>9.3}{:>8.1}%{:>9.3}{:>9.1}{:>9.1}{:>9.1}",
+                "{name:<26}{l:>9.3}{:>8.1}%{:>9.3}{:>9.2}{:>9.1}{:>9.1}{:>9.1}",
                 100.0 * (l - b) / b,
-                e.surface,
+                e.fscore,
+                e.chamfer,
                 e.ms64,
                 e.ms128,
                 e.total

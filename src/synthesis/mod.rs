@@ -214,13 +214,13 @@ impl Default for SynthesisOptions {
             level128: LevelOptions::default(),
             pca_dims: 8,
             pca_samples: 2048,
-            coarse_weight: 1.0,
+            coarse_weight: 5.0,
             position_weight: 0.5,
             band: ISO_LEVEL,
             neighbour_band: true,
-            per_neighbour: true,
-            estimate_weight: 2.0,
-            blurred_passes: 0,
+            per_neighbour: false,
+            estimate_weight: 1.0,
+            blurred_passes: 1,
             threads: 0,
         }
     }
@@ -244,9 +244,11 @@ impl SynthesisOptions {
             level64: level.clone(),
             level128: level,
             pca_dims: 12,
+            coarse_weight: 1.0,
             neighbour_band: false,
             per_neighbour: false,
             estimate_weight: 0.0,
+            blurred_passes: 0,
             ..Self::default()
         }
     }
