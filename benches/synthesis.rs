@@ -231,12 +231,15 @@ fn variants() -> Vec<(&'static str, SynthesisOptions)> {
         ("paper", SynthesisOptions::paper()),
         // Tuned for the ℓ1 alone: every neighbour's 4 best matches averaged with the
         // estimate — the lowest ℓ1, but too blurry to mesh at DF = 1.
-        ("l1-only tuning", with(&|o| {
-            o.per_neighbour = true;
-            o.estimate_weight = 2.0;
-            o.coarse_weight = 1.0;
-            o.blurred_passes = 0;
-        })),
+        (
+            "l1-only tuning",
+            with(&|o| {
+                o.per_neighbour = true;
+                o.estimate_weight = 2.0;
+                o.coarse_weight = 1.0;
+                o.blurred_passes = 0;
+            }),
+        ),
         ("no neighbour band", with(&|o| o.neighbour_band = false)),
         ("matches per neighbour", with(&|o| o.per_neighbour = true)),
         ("sharp pass (no blurred)", with(&|o| o.blurred_passes = 0)),
@@ -250,18 +253,24 @@ fn variants() -> Vec<(&'static str, SynthesisOptions)> {
         ("window 0", lv(&|l| l.window_radius = 0)),
         ("window 2", lv(&|l| l.window_radius = 2)),
         ("patch 5³", lv(&|l| l.patch_radius = 2)),
-        ("patch 5³ stride 2", lv(&|l| {
-            l.patch_radius = 2;
-            l.patch_stride = 2;
-        })),
+        (
+            "patch 5³ stride 2",
+            lv(&|l| {
+                l.patch_radius = 2;
+                l.patch_stride = 2;
+            }),
+        ),
         ("pca 4", with(&|o| o.pca_dims = 4)),
         ("pca 12", with(&|o| o.pca_dims = 12)),
         ("position weight 0", with(&|o| o.position_weight = 0.0)),
-        ("vote 1", with(&|o| {
-            o.level64.vote_radius = 1;
-            o.level128.vote_radius = 1;
-            o.estimate_weight *= 27.0;
-        })),
+        (
+            "vote 1",
+            with(&|o| {
+                o.level64.vote_radius = 1;
+                o.level128.vote_radius = 1;
+                o.estimate_weight *= 27.0;
+            }),
+        ),
         ("band 1.5", with(&|o| o.band = 1.5)),
     ]
 }
@@ -278,12 +287,19 @@ fn surface_voxels(g: &Grid<f32>) -> Vec<[i32; 3]> {
                     continue;
                 }
                 let (a, b, c) = (x as isize, y as isize, z as isize);
-                let edge = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1)]
-                    .iter()
-                    .any(|&(dx, dy, dz)| {
-                        g.get_checked(a + dx, b + dy, c + dz)
-                            .is_none_or(|&v| v >= ISO_LEVEL)
-                    });
+                let edge = [
+                    (1, 0, 0),
+                    (-1, 0, 0),
+                    (0, 1, 0),
+                    (0, -1, 0),
+                    (0, 0, 1),
+                    (0, 0, -1),
+                ]
+                .iter()
+                .any(|&(dx, dy, dz)| {
+                    g.get_checked(a + dx, b + dy, c + dz)
+                        .is_none_or(|&v| v >= ISO_LEVEL)
+                });
                 if edge {
                     out.push([x as i32, y as i32, z as i32]);
                 }
@@ -576,7 +592,12 @@ fn main() {
             let grids = [
                 ("1gt", case.gt128.clone()),
                 ("2epn", case.coarse.resample_distance([128; 3], TRUNCATION)),
-                ("3paper", synthesize(&case.coarse, &n, &SynthesisOptions::paper()).unwrap().df128),
+                (
+                    "3paper",
+                    synthesize(&case.coarse, &n, &SynthesisOptions::paper())
+                        .unwrap()
+                        .df128,
+                ),
                 ("4synth", synthesize(&case.coarse, &n, &opts).unwrap().df128),
             ];
             for (tag, g) in grids {

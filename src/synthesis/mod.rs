@@ -32,23 +32,44 @@
 //!    of the voxels around it propose (texture-optimisation style voting).
 //! 6. Steps 2–5 repeat [`LevelOptions::iterations`] times.
 //!
-//! [`SynthesisOptions::paper`] is the paper's choice: one best match over all
-//! neighbours copied as is, 5³ + 3³ features, the estimate's own band only, two passes.
-//! `Default` is what measured best on the validation harness
-//! (`cargo bench --bench synthesis`; see the README of the bench output in the module
-//! docs below): the paper's choice makes the ℓ1 error at 128³ *worse* than merely
-//! upsampling the EPN prediction (+8%), because the EPN's surfaces are off by about two
-//! 128³ voxels — a sharp copy at the wrong place costs more than the blurry upsampling
-//! does at the 3-voxel truncation. Averaging several matches per neighbour with the
-//! estimate, over the union of the estimate's and the neighbours' bands, fuses the
-//! priors' geometry with the prediction and lowers the ℓ1 error by about 15%.
-//!
 //! With [`SynthesisOptions::blurred_passes`] = n, the first n passes compare the
 //! query's (upsampled, hence smooth) patches with the neighbours' *upsampled coarse*
 //! levels rather than with their sharp fine levels, and copy the sharp fine value of
-//! the match (an image analogy: like is compared with like).
+//! the match (an image analogy: like is compared with like); later passes compare the
+//! synthesized level with the neighbours' fine levels.
 //!
-//! Every output value is a mean of neighbour distances and of the upsampled estimate,
+//! # Choices and measurements
+//!
+//! [`SynthesisOptions::paper`] is the paper's choice: the single most similar
+//! neighbour voxel (over all neighbours) copied as is, 5³ + 3³ features, only near the
+//! estimate's own surface, two passes. `Default` is what measured best on the
+//! validation harness (`cargo bench --bench synthesis -- --sweep`: 24 scans of unseen
+//! procedural shapes, 1–4 views, completed by the committed EPN, 3 neighbours from a
+//! 128-shape database), judged both on the paper's ℓ1 at 128³ and on the DF = 1
+//! isosurface the pipeline meshes (F-score at 2 voxels against the ground truth's):
+//!
+//! | 128³ result                      | ℓ1@128 | vs upsampled | F-score@2 |
+//! |----------------------------------|-------:|-------------:|----------:|
+//! | EPN prediction upsampled         |  1.422 |              |     0.181 |
+//! | `paper()`                        |  1.529 |        +7.5% |     0.381 |
+//! | `Default`                        |  1.224 |       −14.0% |     0.509 |
+//! | per-neighbour matches, weight 2  |  1.197 |       −15.8% |     0.238 |
+//!
+//! * The paper's choice is *worse* than the upsampling on the ℓ1: the EPN's surfaces
+//!   are off by about two 128³ voxels, and a sharp copy at the wrong place costs more
+//!   at the 3-voxel truncation than the blurry upsampling does. It does give a surface
+//!   to mesh, which the upsampling hardly has (its distances rarely drop below 1).
+//! * Synthesizing the neighbours' bands too is what lowers the ℓ1 (without it: +5%):
+//!   structure the prediction misses comes from the priors.
+//! * Averaging more matches (or every neighbour's, with a larger weight of the
+//!   estimate) lowers the ℓ1 slightly further but blurs the field until the DF = 1
+//!   isosurface falls apart (last row); 4 matches over all neighbours, compared like
+//!   with like (blurred pass) on a coarse-weighted 3³ + 3³ feature, keep both.
+//! * 3³ patches beat 5³ ones here (ℓ1 −6.6% with 5³), a window of 1 voxel is as good
+//!   as 2 at half the cost, and PCA dimensions (4–12) and the position weight barely
+//!   matter.
+//!
+//! //! Every output value is a mean of neighbour distances and of the upsampled estimate,
 //! so it stays in `[0, TRUNCATION]`. The result does not depend on the number of
 //! threads: every voxel is computed independently and reductions run in a fixed order.
 

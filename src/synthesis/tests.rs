@@ -389,6 +389,7 @@ fn invalid_options_are_rejected() {
     }
     // Voting keeps every match of every voxel: bounded.
     let mut o = d();
+    o.per_neighbour = true;
     o.level64.vote_radius = 1;
     o.level64.matches = 16;
     let many = vec![&n; 5];
@@ -408,4 +409,72 @@ fn options_round_trip_through_json() {
     let partial: SynthesisOptions = serde_json::from_str(r#"{"pca_dims": 4}"#).unwrap();
     assert_eq!(partial.pca_dims, 4);
     assert_eq!(partial.level128, LevelOptions::default());
+}
+
+#[test]
+fn every_option_path_gives_valid_distances() {
+    let est = sphere(32, [16.0, 15.5, 16.0], 8.0);
+    let nbrs = [
+        sphere_pyramid([16.0, 16.0, 16.0], 8.0),
+        sphere_pyramid([15.5, 16.0, 16.5], 7.5),
+    ];
+    let refs: Vec<&Pyramid> = nbrs.iter().collect();
+    let truth = sphere(64, [16.0, 15.5, 16.0], 8.0);
+    // The farther neighbour copied as is: every variant must do better than that.
+    let worst = band_l1(nbrs[1].level(64).unwrap(), &truth);
+    let d = SynthesisOptions::default;
+    let lv = |f: &dyn Fn(&mut LevelOptions)| {
+        let mut o = d();
+        f(&mut o.level64);
+        o
+    };
+    let variants = vec![
+        ("paper", SynthesisOptions::paper()),
+        (
+            "per neighbour",
+            SynthesisOptions {
+                per_neighbour: true,
+                ..d()
+            },
+        ),
+        (
+            "sharp",
+            SynthesisOptions {
+                blurred_passes: 0,
+                ..d()
+            },
+        ),
+        ("blurred then sharp", lv(&|l| l.iterations = 3)),
+        (
+            "no coarse patch",
+            SynthesisOptions {
+                coarse_weight: 0.0,
+                ..d()
+            },
+        ),
+        (
+            "stride 2",
+            lv(&|l| {
+                l.patch_radius = 2;
+                l.patch_stride = 2;
+            }),
+        ),
+        ("vote", lv(&|l| l.vote_radius = 2)),
+        ("window 0", lv(&|l| l.window_radius = 0)),
+        ("one pca axis", SynthesisOptions { pca_dims: 1, ..d() }),
+        ("wide band", SynthesisOptions { band: 2.5, ..d() }),
+    ];
+    for (name, o) in variants {
+        let (g, s) = synthesize_level(&est, &refs, 64, &o).unwrap();
+        assert!(
+            g.data().iter().all(|v| (0.0..=TRUNCATION).contains(v)),
+            "{name}: out of range"
+        );
+        assert!(s.active_voxels > 0 && s.changed_voxels > 0, "{name}: {s:?}");
+        let e = band_l1(&g, &truth);
+        assert!(
+            e < 0.8 * worst,
+            "{name}: {e} vs the farther neighbour {worst}"
+        );
+    }
 }
