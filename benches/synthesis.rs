@@ -25,7 +25,7 @@
 use std::time::Instant;
 
 use rayon::prelude::*;
-use shapecomplete::conventions::{CLASSES, ISO_LEVEL, TRUNCATION, input_distance};
+use shapecomplete::conventions::{CLASSES, ISO_LEVEL, TRUNCATION, input_distance, mesh_iso_level};
 use shapecomplete::datagen::{SeedRange, model_seed, trajectory_views};
 use shapecomplete::grid::{Grid, Pyramid};
 use shapecomplete::metrics::{MeanByClass, nearest_neighbours, try_l1_error};
@@ -122,6 +122,8 @@ struct Evaluation {
     l1: MeanByClass,
     fscore: f32,
     chamfer: f32,
+    /// F-score on the isosurface the pipeline meshes at 128³.
+    fscore_mesh: f32,
     ms64: f64,
     ms128: f64,
     total: f64,
@@ -148,7 +150,7 @@ fn evaluate(
     // Warm-up.
     synthesize(&cases[0].coarse, &nbrs(&cases[0]), opts).expect("synthesis");
     let mut l1 = MeanByClass::new();
-    let (mut fscore, mut chamfer) = (0.0f32, 0.0f32);
+    let (mut fscore, mut chamfer, mut fscore_mesh) = (0.0f32, 0.0f32, 0.0f32);
     let (mut t64, mut t128, mut tot, mut a64, mut a128) = (vec![], vec![], vec![], vec![], vec![]);
     let mut runs = 0;
     let mut pass = 0;
@@ -167,9 +169,11 @@ fn evaluate(
                     .expect("consistent grids")
                     .expect("unknown voxels in the band");
                 l1.add(CLASSES[case.class], e);
-                let (f, c) = surface_quality(&case.gt128, &s.df128);
+                let (f, c) = surface_quality(&case.gt128, &s.df128, ISO_LEVEL);
                 fscore += f / cases.len() as f32;
                 chamfer += c / cases.len() as f32;
+                let fm = surface_quality(&case.gt128, &s.df128, mesh_iso_level(128)).0;
+                fscore_mesh += fm / cases.len() as f32;
             }
             runs += 1;
         }
@@ -179,6 +183,7 @@ fn evaluate(
         l1,
         fscore,
         chamfer,
+        fscore_mesh,
         ms64: median(&mut t64),
         ms128: median(&mut t128),
         total: median(&mut tot),
@@ -275,15 +280,15 @@ fn variants() -> Vec<(&'static str, SynthesisOptions)> {
     ]
 }
 
-/// The voxels on the DF = 1 isosurface of a grid: inside (DF < 1) with a 6-neighbour
-/// outside.
-fn surface_voxels(g: &Grid<f32>) -> Vec<[i32; 3]> {
+/// The voxels on the DF = `iso` isosurface of a grid: inside (DF < iso) with a
+/// 6-neighbour outside.
+fn surface_voxels(g: &Grid<f32>, iso: f32) -> Vec<[i32; 3]> {
     let d = g.dims()[0];
     let mut out = Vec::new();
     for z in 0..d {
         for y in 0..d {
             for x in 0..d {
-                if *g.get(x, y, z) >= ISO_LEVEL {
+                if *g.get(x, y, z) >= iso {
                     continue;
                 }
                 let (a, b, c) = (x as isize, y as isize, z as isize);
@@ -348,14 +353,14 @@ fn nearest(from: &[[i32; 3]], to: &[[i32; 3]], dim: usize) -> Vec<f32> {
         .collect()
 }
 
-/// Mesh-level quality of a 128³ DF against the ground truth, on their DF = 1
+/// Mesh-level quality of a 128³ DF against the ground truth, on their DF = `iso`
 /// isosurfaces (what the pipeline meshes): the F-score at 2 voxels (harmonic mean of
 /// the share of predicted surface within 2 voxels of the true one and the reverse) and
 /// the symmetric chamfer distance (mean of both directions, capped at
 /// [`SURFACE_CAP`] voxels: an empty prediction scores 0 and 6).
-fn surface_quality(gt: &Grid<f32>, pred: &Grid<f32>) -> (f32, f32) {
+fn surface_quality(gt: &Grid<f32>, pred: &Grid<f32>, iso: f32) -> (f32, f32) {
     let dim = gt.dims()[0];
-    let (sg, sp) = (surface_voxels(gt), surface_voxels(pred));
+    let (sg, sp) = (surface_voxels(gt, iso), surface_voxels(pred, iso));
     if sp.is_empty() || sg.is_empty() {
         return (0.0, SURFACE_CAP as f32);
     }
@@ -427,7 +432,7 @@ fn diagnose(cases: &[Case], db: &[DbShape], variants: &[(&str, SynthesisOptions)
         let mut surf = 0.0f64;
         for c in cases {
             let p = f(c);
-            surf += surface_quality(&c.gt128, &p).0 as f64;
+            surf += surface_quality(&c.gt128, &p, ISO_LEVEL).0 as f64;
             let e = try_l1_error(&c.sdf, &c.gt128, &p).unwrap().unwrap();
             acc[0] += e as f64;
             for (a, r) in acc[1..].iter_mut().zip(regions(c, &p)) {
@@ -546,11 +551,13 @@ fn main() {
     );
 
     let base = baseline(&cases);
-    let (mut base_f, mut base_c) = (0.0f32, 0.0f32);
+    let (mut base_f, mut base_c, mut base_fm) = (0.0f32, 0.0f32, 0.0f32);
     for c in &cases {
-        let (f, ch) = surface_quality(&c.gt128, &c.coarse.resample_distance([128; 3], TRUNCATION));
+        let up = c.coarse.resample_distance([128; 3], TRUNCATION);
+        let (f, ch) = surface_quality(&c.gt128, &up, ISO_LEVEL);
         base_f += f / cases.len() as f32;
         base_c += ch / cases.len() as f32;
+        base_fm += surface_quality(&c.gt128, &up, mesh_iso_level(128)).0 / cases.len() as f32;
     }
     let input = input_only(&cases);
     let opts = SynthesisOptions::default();
@@ -563,12 +570,16 @@ fn main() {
     let (b, s) = (base.overall().unwrap(), ev.l1.overall().unwrap());
     println!(
         "synthesis vs upsampled EPN: {:+.1}% ℓ1@128 (all shapes); DF=1 surface F-score@2 \
-         {:.3} vs {:.3}, chamfer {:.2} vs {:.2} voxels",
+         {:.3} vs {:.3}, chamfer {:.2} vs {:.2} voxels; F-score@2 of the DF = {} \
+         surfaces (the pipeline's mesh level) {:.3} vs {:.3}",
         100.0 * (s - b) / b,
         ev.fscore,
         base_f,
         ev.chamfer,
-        base_c
+        base_c,
+        mesh_iso_level(128),
+        ev.fscore_mesh,
+        base_fm
     );
     println!(
         "time, median over {} runs: level 64 {:.1} ms, level 128 {:.1} ms, both {:.1} ms \
@@ -618,11 +629,19 @@ fn main() {
     if sweep {
         println!();
         println!(
-            "{:<26}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}",
-            "variant", "ℓ1@128", "vs base", "F@2", "chamfer", "ms 64", "ms 128", "ms both"
+            "{:<26}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}{:>9}",
+            "variant",
+            "ℓ1@128",
+            "vs base",
+            "F@2",
+            "chamfer",
+            "F@2 mesh",
+            "ms 64",
+            "ms 128",
+            "ms both"
         );
         println!(
-            "{:<26}{b:>9.3}{:>9}{base_f:>9.3}{base_c:>9.2}",
+            "{:<26}{b:>9.3}{:>9}{base_f:>9.3}{base_c:>9.2}{base_fm:>9.3}",
             "EPN upsampled", ""
         );
         let runs = cases.len();
@@ -643,10 +662,11 @@ fn main() {
         for (name, e) in &rows {
             let l = e.l1.overall().unwrap();
             println!(
-                "{name:<26}{l:>9.3}{:>8.1}%{:>9.3}{:>9.2}{:>9.1}{:>9.1}{:>9.1}",
+                "{name:<26}{l:>9.3}{:>8.1}%{:>9.3}{:>9.2}{:>9.3}{:>9.1}{:>9.1}{:>9.1}",
                 100.0 * (l - b) / b,
                 e.fscore,
                 e.chamfer,
+                e.fscore_mesh,
                 e.ms64,
                 e.ms128,
                 e.total

@@ -45,15 +45,16 @@
 //! estimate's own surface, two passes. `Default` is what measured best on the
 //! validation harness (`cargo bench --bench synthesis -- --sweep`: 24 scans of unseen
 //! procedural shapes, 1–4 views, completed by the committed EPN, 3 neighbours from a
-//! 128-shape database), judged both on the paper's ℓ1 at 128³ and on the DF = 1
-//! isosurface the pipeline meshes (F-score at 2 voxels against the ground truth's):
+//! 128-shape database), judged both on the paper's ℓ1 at 128³ and on the isosurfaces
+//! the pipeline meshes (F-score at 2 voxels against the ground truth's isosurface at the
+//! same level, DF = 1 and the pipeline's DF = 2 at 128³):
 //!
-//! | 128³ result                      | ℓ1@128 | vs upsampled | F-score@2 |
-//! |----------------------------------|-------:|-------------:|----------:|
-//! | EPN prediction upsampled         |  1.422 |              |     0.181 |
-//! | `paper()`                        |  1.529 |        +7.5% |     0.381 |
-//! | `Default`                        |  1.224 |       −14.0% |     0.509 |
-//! | per-neighbour matches, weight 2  |  1.197 |       −15.8% |     0.238 |
+//! | 128³ result                      | ℓ1@128 | vs upsampled | F@2, DF=1 | F@2, DF=2 |
+//! |----------------------------------|-------:|-------------:|----------:|----------:|
+//! | EPN prediction upsampled         |  1.422 |              |     0.181 |     0.511 |
+//! | `paper()`                        |  1.529 |        +7.5% |     0.381 |     0.471 |
+//! | `Default`                        |  1.224 |       −14.0% |     0.509 |     0.646 |
+//! | per-neighbour matches, weight 2  |  1.197 |       −15.8% |     0.238 |     0.547 |
 //!
 //! * The paper's choice is *worse* than the upsampling on the ℓ1: the EPN's surfaces
 //!   are off by about two 128³ voxels, and a sharp copy at the wrong place costs more
