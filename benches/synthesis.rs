@@ -8,9 +8,9 @@
 //! committed 3D-EPN. The 3 database shapes nearest to the completed scan's embedding
 //! are the neighbours. Prints the paper's ℓ1 at 128³ of the EPN prediction merely
 //! upsampled to 128³ against the synthesized 128³ DF, per class and overall, the quality
-//! of the DF = 1 isosurface the pipeline meshes (see [`surface_quality`]), and the
-//! median time of each level
-//! over the validation scans (48 runs after a warm-up; 8 with `--quick`).
+//! of the isosurfaces that get meshed (DF = 1, and the pipeline's level at 128³; see
+//! [`surface_quality`]), and the median time of each level over the validation scans
+//! (48 runs after a warm-up; 8 with `--quick`).
 //!
 //! * `--quick`: 4 database shapes and 1 validation shape per class.
 //! * `--sweep`: also evaluates the alternatives of [`variants`] (the tuning table);
@@ -21,6 +21,8 @@
 //!   itself as the neighbour, and for the EPN prediction merely scaled before the
 //!   upsampling (which shows how much the ℓ1 at 128³ rewards lower distances where the
 //!   prediction is unsure).
+//! * `--dump=DIR`: writes the 128³ DFs of one scan per class (ground truth, EPN
+//!   upsampled, `paper()`, default) as `.df` files, for `shapecomplete preview`.
 
 use std::time::Instant;
 
