@@ -38,7 +38,11 @@ pub const ISO_LEVEL: f32 = 1.0;
 /// which over-estimates distances near the surface (the DF's kink is interpolated
 /// away), and the synthesis keeps part of that estimate; its 1-voxel shell is broken
 /// up at 128³ while the 2-voxel shell (half a 32³ voxel) is closed and carries the
-/// synthesized detail. The ℓ1 metric does not depend on this choice, only the mesh.
+/// synthesized detail. Re-checked with the re-tuned synthesis defaults (whose DF = 1
+/// surface is far more complete, F-score 0.51 against 0.24 on the validation harness)
+/// on fresh procedural shapes: at 1 and 1.5 voxels chair legs, lamp stems and wings
+/// still break up, at 2 they hold. The ℓ1 metric does not depend on this choice, only
+/// the mesh.
 pub fn mesh_iso_level(dim: usize) -> f32 {
     match dim {
         0..=32 => ISO_LEVEL,

@@ -3,6 +3,7 @@
 //!
 //! Each pipeline stage is a module with typed input and output; see `DESIGN.md` §7.
 
+pub mod bench;
 pub mod conventions;
 pub mod database;
 pub mod datagen;

@@ -81,6 +81,31 @@ enum Command {
         #[arg(long, env = "SHAPECOMPLETE_DATABASE", default_value = "data/database")]
         database: PathBuf,
     },
+    /// Speed benchmark: complete the bundled sample scans round-robin and print the
+    /// median (p10, p90) time of every stage and of the whole completion.
+    Bench {
+        /// Measured completions.
+        #[arg(long, default_value_t = 30)]
+        runs: usize,
+        /// Unmeasured completions first.
+        #[arg(long, default_value_t = 3)]
+        warmup: usize,
+        /// Resolution of the result: 32, 64 or 128.
+        #[arg(long, default_value_t = 128)]
+        resolution: usize,
+        /// Neighbours to retrieve.
+        #[arg(long, default_value_t = 3)]
+        k: usize,
+        /// Also write the report as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Directory with classifier.onnx and epn.onnx.
+        #[arg(long, env = "SHAPECOMPLETE_MODELS", default_value = "models")]
+        models: PathBuf,
+        /// Shape database directory (built when missing).
+        #[arg(long, env = "SHAPECOMPLETE_DATABASE", default_value = "data/database")]
+        database: PathBuf,
+    },
     /// Write procedural meshes (OBJ) of one class or of all classes, laid out as a mesh
     /// library: OUT/<class>/<class>_<seed>.obj.
     Shapes {
@@ -231,6 +256,36 @@ fn main() -> Result<()> {
             eval::write_report(&report, &json, markdown.as_deref())?;
             println!("{}", report.to_markdown());
             eprintln!("wrote {}", json.display());
+            Ok(())
+        }
+        Command::Bench {
+            runs,
+            warmup,
+            resolution,
+            k,
+            json,
+            models,
+            database,
+        } => {
+            let spec = shapecomplete::bench::BenchSpec {
+                runs,
+                warmup,
+                resolution,
+                k,
+            };
+            if runs == 0 {
+                bail!("--runs must be at least 1");
+            }
+            let completer = open_completer(&models, &database)?;
+            let pb = progress((runs + warmup) as u64, "bench");
+            let report = shapecomplete::bench::run(&completer, &spec, &|| pb.inc(1))?;
+            pb.finish();
+            println!("{}", report.to_markdown());
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&report)?)
+                    .with_context(|| format!("writing {}", path.display()))?;
+                eprintln!("wrote {}", path.display());
+            }
             Ok(())
         }
         Command::Preview {

@@ -71,7 +71,7 @@ impl Default for Config {
             workers: cores,
             max_concurrent: cores,
             queue: 4 * cores,
-            timeout: Duration::from_secs(60),
+            timeout: Duration::from_secs(30),
             body_limit_bytes: 32 << 20,
             max_frames: 64,
             shutdown_grace: Duration::from_secs(30),
@@ -128,8 +128,9 @@ pub struct ServeArgs {
     /// CPU cores].
     #[arg(long, env = "SHAPECOMPLETE_QUEUE")]
     pub queue: Option<usize>,
-    /// Time limit of one request in seconds (queueing included).
-    #[arg(long, env = "SHAPECOMPLETE_TIMEOUT_SECS", default_value_t = 60.0)]
+    /// Time limit of one request in seconds (queueing included); keep it at most the
+    /// shutdown grace, so that a drain never cuts off a request that is within its time.
+    #[arg(long, env = "SHAPECOMPLETE_TIMEOUT_SECS", default_value_t = 30.0)]
     pub timeout_secs: f64,
     /// Largest request body / gRPC message in bytes.
     #[arg(long, env = "SHAPECOMPLETE_BODY_LIMIT_BYTES", default_value_t = 32 << 20)]

@@ -411,6 +411,18 @@ pub struct Fused {
     pub millis: f64,
 }
 
+/// Refuses a request that carries more than `max_frames` depth frames (the error is
+/// at `path`, the list's field path).
+pub fn check_frame_count(count: usize, max_frames: usize, path: &str) -> Result<(), ApiError> {
+    if count > max_frames {
+        return Err(ApiError::invalid(format!(
+            "{count} frames, but the server takes at most {max_frames} per request"
+        ))
+        .at(path));
+    }
+    Ok(())
+}
+
 /// Incremental fusion of depth frames into the 32³ grid of a world frame; frames are
 /// added one at a time and not kept.
 #[derive(Debug)]

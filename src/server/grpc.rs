@@ -300,13 +300,7 @@ fn job_from_proto(req: pb::CompleteRequest, max_frames: usize) -> Result<Job, Ap
         )?),
         Some(complete_request::Scan::Frames(f)) => {
             let spec = spec_from_header(f.header, "frames.header")?;
-            if f.frames.len() > max_frames {
-                return Err(ApiError::invalid(format!(
-                    "{} frames, but the server takes at most {max_frames} per request",
-                    f.frames.len()
-                ))
-                .at("frames.frames"));
-            }
+            super::decode::check_frame_count(f.frames.len(), max_frames, "frames.frames")?;
             let frames = f
                 .frames
                 .into_iter()

@@ -15,7 +15,7 @@ use axum::routing::{get, post};
 use http_body_util::{BodyExt, LengthLimitError, Limited};
 use serde::Serialize;
 use tower_http::catch_panic::CatchPanicLayer;
-use tower_http::trace::{DefaultMakeSpan, DefaultOnResponse, TraceLayer};
+use tower_http::trace::{DefaultMakeSpan, TraceLayer};
 use tracing::Level;
 
 use super::decode::MAX_FRAME_PIXELS;
@@ -48,7 +48,8 @@ impl IntoResponse for ApiError {
     }
 }
 
-/// The HTTP routes with their layers (panics → 500, access log, request metrics).
+/// The HTTP routes with their layers (panics → 500, a span per request, request
+/// metrics and the access log of [`track`]).
 pub(crate) fn router(state: Arc<AppState>) -> Router {
     Router::new()
         .route("/v1/complete", post(complete))
@@ -62,27 +63,50 @@ pub(crate) fn router(state: Arc<AppState>) -> Router {
         .layer(
             TraceLayer::new_for_http()
                 .make_span_with(DefaultMakeSpan::new().level(Level::INFO))
-                .on_response(DefaultOnResponse::new().level(Level::INFO)),
+                .on_request(())
+                .on_response(())
+                .on_failure(()),
         )
         .layer(axum::middleware::from_fn(track))
 }
 
-/// Counts every HTTP request by route (the matched pattern) and status.
+/// Counts every HTTP request by route (the matched pattern) and status, and writes
+/// the access log line at [`access_log_level`].
 async fn track(req: Request, next: Next) -> Response {
     let route = req
         .extensions()
         .get::<MatchedPath>()
         .map(|m| m.as_str().to_owned())
         .unwrap_or_else(|| "unmatched".to_owned());
+    let method = req.method().clone();
     let t0 = Instant::now();
     let resp = next.run(req).await;
-    metrics::record_request(
-        "http",
-        route,
-        resp.status().as_u16().to_string(),
-        t0.elapsed(),
-    );
+    let status = resp.status();
+    let elapsed = t0.elapsed();
+    let ms = elapsed.as_secs_f64() * 1e3;
+    match access_log_level(&route, status) {
+        Level::ERROR => tracing::error!(%method, route, status = status.as_u16(), ms, "request failed"),
+        Level::INFO => tracing::info!(%method, route, status = status.as_u16(), ms, "request"),
+        _ => tracing::debug!(%method, route, status = status.as_u16(), ms, "request"),
+    }
+    metrics::record_request("http", route, status.as_u16().to_string(), elapsed);
     resp
+}
+
+/// The level of a request's access log line: DEBUG for the probes and the metrics
+/// scrape (every few seconds from every kubelet and Prometheus) and for a 503 (load
+/// shedding and draining answer thousands a second under overload; the rejections are
+/// counted in `shapecomplete_rejected_total` and warned about at most every few
+/// seconds), ERROR for any other server error, INFO otherwise.
+pub(crate) fn access_log_level(route: &str, status: StatusCode) -> Level {
+    let probe = matches!(route, "/v2/health/live" | "/v2/health/ready" | "/metrics");
+    if probe || status == StatusCode::SERVICE_UNAVAILABLE {
+        Level::DEBUG
+    } else if status.is_server_error() {
+        Level::ERROR
+    } else {
+        Level::INFO
+    }
 }
 
 fn panic_response(err: Box<dyn std::any::Any + Send + 'static>) -> Response {
@@ -442,5 +466,20 @@ mod tests {
             ]
         );
         assert!(query_pairs(Some("a=%zz")).is_err());
+    }
+
+    #[test]
+    fn probes_and_load_shedding_log_at_debug() {
+        let ok = StatusCode::OK;
+        assert_eq!(access_log_level("/v2/health/ready", ok), Level::DEBUG);
+        assert_eq!(access_log_level("/v2/health/live", ok), Level::DEBUG);
+        assert_eq!(access_log_level("/metrics", ok), Level::DEBUG);
+        let busy = StatusCode::SERVICE_UNAVAILABLE;
+        assert_eq!(access_log_level("/v1/complete", busy), Level::DEBUG);
+        assert_eq!(access_log_level("/v1/complete", ok), Level::INFO);
+        let bad = StatusCode::UNPROCESSABLE_ENTITY;
+        assert_eq!(access_log_level("/v1/complete", bad), Level::INFO);
+        let err = StatusCode::INTERNAL_SERVER_ERROR;
+        assert_eq!(access_log_level("/v1/complete", err), Level::ERROR);
     }
 }

@@ -14,8 +14,8 @@
 //! servers in one process, as in tests, share them); the gauges are read from the
 //! serving server's own state at each scrape.
 
-use std::sync::OnceLock;
-use std::time::Duration;
+use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
 
 use metrics_exporter_prometheus::{Matcher, PrometheusBuilder, PrometheusHandle};
 
@@ -106,9 +106,62 @@ pub fn record_stage(stage: &'static str, millis: f64) {
     metrics::histogram!(STAGE_SECONDS, "stage" => stage).record(millis / 1e3);
 }
 
-/// Counts one rejection.
+/// Counts one rejection, and warns in the log at most once every
+/// [`REJECTION_WARN_EVERY`] (with the number refused since the last warning), so an
+/// overload does not flood the log.
 pub fn record_rejection(reason: &'static str) {
     metrics::counter!(REJECTED, "reason" => reason).increment(1);
+    if let Some(n) = REJECTION_LOG.tick(Instant::now()) {
+        tracing::warn!(
+            refused = n,
+            last_reason = reason,
+            "refusing requests (overloaded, unavailable or timed out); see {REJECTED}"
+        );
+    }
+}
+
+/// How often at most [`record_rejection`] warns.
+pub const REJECTION_WARN_EVERY: Duration = Duration::from_secs(10);
+
+static REJECTION_LOG: Throttle = Throttle::new(REJECTION_WARN_EVERY);
+
+/// Lets one event through per period and counts the ones held back.
+#[derive(Debug)]
+pub struct Throttle {
+    period: Duration,
+    state: Mutex<Option<(Instant, u64)>>,
+}
+
+impl Throttle {
+    /// A throttle letting one event through per `period`.
+    pub const fn new(period: Duration) -> Self {
+        Self {
+            period,
+            state: Mutex::new(None),
+        }
+    }
+
+    /// Counts an event at `now`; `Some(n)` when it should be reported, `n` being the
+    /// events since the last report (this one included).
+    pub fn tick(&self, now: Instant) -> Option<u64> {
+        let mut st = self.state.lock().unwrap_or_else(|p| p.into_inner());
+        match &mut *st {
+            Some((last, n)) if now.duration_since(*last) < self.period => {
+                *n += 1;
+                None
+            }
+            Some((last, n)) => {
+                let total = *n + 1;
+                *last = now;
+                *n = 0;
+                Some(total)
+            }
+            None => {
+                *st = Some((now, 0));
+                Some(1)
+            }
+        }
+    }
 }
 
 /// The load of one server at scrape time.
@@ -149,4 +202,22 @@ pub fn render(g: Gauges) -> String {
         g.ready as usize,
     );
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn throttle_reports_once_per_period_with_the_count() {
+        let t = Throttle::new(Duration::from_secs(10));
+        let t0 = Instant::now();
+        assert_eq!(t.tick(t0), Some(1));
+        for i in 1..=5 {
+            assert_eq!(t.tick(t0 + Duration::from_secs(i)), None);
+        }
+        assert_eq!(t.tick(t0 + Duration::from_secs(10)), Some(6));
+        assert_eq!(t.tick(t0 + Duration::from_secs(11)), None);
+        assert_eq!(t.tick(t0 + Duration::from_secs(25)), Some(2));
+    }
 }

@@ -468,6 +468,14 @@ pub async fn spawn(config: Config) -> Result<Handle> {
             .await
     });
     info!(%addr, "listening (HTTP/1.1, h2c and gRPC)");
+    if state.config.timeout > state.config.shutdown_grace {
+        warn!(
+            timeout_secs = state.config.timeout.as_secs_f64(),
+            shutdown_grace_secs = state.config.shutdown_grace.as_secs_f64(),
+            "the request timeout is longer than the shutdown grace: a drain can cut off \
+             requests that are still within their time"
+        );
+    }
     let loader_state = state.clone();
     let loader = tokio::spawn(async move {
         let t0 = Instant::now();

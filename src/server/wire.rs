@@ -272,13 +272,7 @@ fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError>
         empty,
         "frames",
     )?;
-    if f.frames.len() > max_frames {
-        return Err(ApiError::invalid(format!(
-            "{} frames, but the server takes at most {max_frames} per request",
-            f.frames.len()
-        ))
-        .at("frames.frames"));
-    }
+    super::decode::check_frame_count(f.frames.len(), max_frames, "frames.frames")?;
     let frames = f
         .frames
         .into_iter()
