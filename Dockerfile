@@ -21,6 +21,11 @@ WORKDIR /build
 ENV CARGO_TERM_COLOR=never \
     CARGO_INCREMENTAL=0
 
+# The image ships the `release-lto` profile (fat LTO, one codegen unit; Cargo.toml):
+# measured by scripts/bench_profiles.sh against `release`, completions are 8% faster
+# and the binary 21% smaller, for a crate-only rebuild of ~5 min instead of ~40 s.
+ARG CARGO_PROFILE=release-lto
+
 # 1. Dependencies only, in their own layer: the manifests, the build script and the
 #    protobuf API (build.rs compiles it with protox, no protoc), the benches (the
 #    manifest names them) and placeholder sources. This layer is rebuilt only when
@@ -32,15 +37,15 @@ RUN mkdir -p src/bin \
     && echo '// placeholder for the dependency layer' > src/lib.rs \
     && echo 'fn main() {}' > src/bin/shapecomplete.rs \
     && echo 'fn main() {}' > src/bin/shapecomplete-train.rs \
-    && cargo build --release --locked --bin shapecomplete \
+    && cargo build --profile "${CARGO_PROFILE}" --locked --bin shapecomplete \
     && rm -rf src
 
 # 2. The crate itself. COPY keeps the files' own modification times, which may be older
 #    than the placeholder build: touch them so cargo rebuilds the crate.
 COPY src/ src/
 RUN find src -name '*.rs' -exec touch {} + \
-    && cargo build --release --locked --bin shapecomplete \
-    && install -D -m 0755 target/release/shapecomplete /out/usr/local/bin/shapecomplete
+    && cargo build --profile "${CARGO_PROFILE}" --locked --bin shapecomplete \
+    && install -D -m 0755 "target/${CARGO_PROFILE}/shapecomplete" /out/usr/local/bin/shapecomplete
 
 # 3. The default shape database, built with the committed classifier (its fingerprint is
 #    recorded in the database and checked at start-up).

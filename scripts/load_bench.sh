@@ -9,7 +9,8 @@
 # chair made with the same binary (`shapes` + `scan`) unless SDF names a file. Prints,
 # per concurrency: requests, throughput, p50 / p99 latency, non-200 answers and errors,
 # and the server's peak RSS during that run (VmHWM from /proc, reset between runs when
-# the kernel allows). Extra server flags go in SERVER_ARGS.
+# the kernel allows), and the server's log lines written during that run (RUST_LOG,
+# default info). Extra server flags go in SERVER_ARGS.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -55,7 +56,8 @@ BYTES=$(curl -s -o "$WORK/out.$FORMAT" -w '%{size_download}' -H 'content-type: a
   --data-binary "@$SDF" "$URL")
 echo "server $BIN on $ADDR ($(nproc) cores); body $(stat -c %s "$SDF") B .sdf; answer $BYTES B $FORMAT at ${RESOLUTION}³"
 echo "models: $(curl -s "http://$ADDR/v1/models" | python3 -c 'import json,sys; j=json.load(sys.stdin); print("max_concurrent", j["limits"]["max_concurrent"], "queue", j["limits"]["queue"], "database_shapes", j["database_shapes"])')"
-printf '%-12s %9s %10s %10s %10s %10s %12s\n' concurrency requests 'req/s' 'p50 ms' 'p99 ms' 'non-200' 'peak RSS MB'
+printf '%-12s %9s %10s %10s %10s %10s %12s %9s\n' concurrency requests 'req/s' 'p50 ms' 'p99 ms' 'non-200' 'peak RSS MB' 'log lines'
+lines_before=$(wc -l <"$WORK/server.log")
 for c in $CONCURRENCY; do
   echo 5 >"/proc/$SERVER_PID/clear_refs" 2>/dev/null || true
   hey -z "$DURATION" -c "$c" -m POST -T application/octet-stream -D "$SDF" "$URL" >"$WORK/hey_$c.txt"
@@ -66,7 +68,9 @@ for c in $CONCURRENCY; do
   total=$(awk '/^Status code distribution:/ {on=1; next} on && /\[[0-9]+\]/ {n += $2} END {print n + 0}' "$WORK/hey_$c.txt")
   errors=$(awk '/^Error distribution:/ {on=1; next} on && /\[[0-9]+\]/ {n += $1} END {print n + 0}' "$WORK/hey_$c.txt" | tr -d '[]')
   rss=$(awk '/VmHWM/ {printf "%.0f", $2 / 1024}' "/proc/$SERVER_PID/status")
-  printf '%-12s %9s %10s %10s %10s %10s %12s\n' "$c" "$total" "$rps" "$p50" "$p99" "$(( total - ${ok:-0} + errors ))" "$rss"
+  lines=$(wc -l <"$WORK/server.log")
+  printf '%-12s %9s %10s %10s %10s %10s %12s %9s\n' "$c" "$total" "$rps" "$p50" "$p99" "$(( total - ${ok:-0} + errors ))" "$rss" "$(( lines - ${last_lines:-$lines_before} ))"
+  last_lines=$lines
 done
 kill -TERM "$SERVER_PID"
 wait "$SERVER_PID" && echo "server drained and exited 0"

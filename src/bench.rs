@@ -234,6 +234,44 @@ mod tests {
     }
 
     #[test]
+    fn runs_the_samples_and_summarises_every_stage() {
+        use crate::model::{ClassifierModel, EpnModel};
+        let dir = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/models"));
+        let completer = Completer::from_parts(
+            ClassifierModel::load(dir.join(crate::pipeline::CLASSIFIER_FILE)).unwrap(),
+            EpnModel::load(dir.join(crate::pipeline::EPN_FILE)).unwrap(),
+            None,
+        )
+        .unwrap();
+        let spec = BenchSpec {
+            runs: 2,
+            warmup: 1,
+            resolution: 32,
+            k: 3,
+        };
+        let ticks = std::sync::atomic::AtomicUsize::new(0);
+        let r = run(&completer, &spec, &|| {
+            ticks.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        })
+        .unwrap();
+        assert_eq!(ticks.into_inner(), 3);
+        assert_eq!(r.samples.len(), SAMPLES.len());
+        // At 32³ without a database: no retrieval, no synthesis.
+        let names: Vec<&str> = r.stages.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["classify", "predict", "mesh"]);
+        for (_, t) in &r.stages {
+            assert!(t.min_ms > 0.0 && t.min_ms <= t.median_ms && t.median_ms <= t.max_ms);
+        }
+        let stage_sum: f64 = r.stages.iter().map(|(_, t)| t.min_ms).sum();
+        assert!(r.total.max_ms >= stage_sum, "{r:?}");
+        assert!(r.to_markdown().contains("| total |"));
+        let no_runs = BenchSpec { runs: 0, ..spec.clone() };
+        assert!(matches!(run(&completer, &no_runs, &|| {}), Err(BenchError::NoRuns)));
+        let bad = BenchSpec { resolution: 48, ..spec };
+        assert!(matches!(run(&completer, &bad, &|| {}), Err(BenchError::Pipeline(_))));
+    }
+
+    #[test]
     fn profile_is_recorded() {
         let p = build_profile();
         assert!(!p.is_empty() && !p.contains('/'), "{p:?}");
