@@ -7,7 +7,8 @@
 # environment (VENV, default: a temporary one), builds a small shape database (2 shapes
 # per class) in a temporary folder, starts the server on a free port with the committed
 # models and that database, waits for readiness, runs
-# tests/python/grpc_client.py, then stops the server with SIGTERM and checks that it
+# tests/python/grpc_client.py and tests/python/examples_test.py (the README's examples),
+# then stops the server with SIGTERM and checks that it
 # drains and exits 0.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -74,6 +75,15 @@ fi
 
 status=0
 "$VENV/bin/python" tests/python/grpc_client.py --addr "$ADDR" || status=$?
+# The README's examples (examples/python/*.py and the grpcurl requests) on a scan.
+if [[ $status == 0 ]]; then
+  mkdir -p "$WORK/examples"
+  "$BIN" shapes --class chair --count 1 --seed 31 --out "$WORK/examples/shapes" >/dev/null 2>&1
+  "$BIN" scan "$WORK/examples/shapes/chair/chair_000031.obj" --views 3 \
+    --out "$WORK/examples/chair.sdf" >/dev/null 2>&1
+  "$VENV/bin/python" tests/python/examples_test.py --addr "$ADDR" \
+    --sdf "$WORK/examples/chair.sdf" --work "$WORK/examples" || status=$?
+fi
 
 kill -TERM "$SERVER_PID"
 server_status=0
