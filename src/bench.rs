@@ -265,10 +265,22 @@ mod tests {
         let stage_sum: f64 = r.stages.iter().map(|(_, t)| t.min_ms).sum();
         assert!(r.total.max_ms >= stage_sum, "{r:?}");
         assert!(r.to_markdown().contains("| total |"));
-        let no_runs = BenchSpec { runs: 0, ..spec.clone() };
-        assert!(matches!(run(&completer, &no_runs, &|| {}), Err(BenchError::NoRuns)));
-        let bad = BenchSpec { resolution: 48, ..spec };
-        assert!(matches!(run(&completer, &bad, &|| {}), Err(BenchError::Pipeline(_))));
+        let no_runs = BenchSpec {
+            runs: 0,
+            ..spec.clone()
+        };
+        assert!(matches!(
+            run(&completer, &no_runs, &|| {}),
+            Err(BenchError::NoRuns)
+        ));
+        let bad = BenchSpec {
+            resolution: 48,
+            ..spec
+        };
+        assert!(matches!(
+            run(&completer, &bad, &|| {}),
+            Err(BenchError::Pipeline(_))
+        ));
     }
 
     #[test]

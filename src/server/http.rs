@@ -85,7 +85,9 @@ async fn track(req: Request, next: Next) -> Response {
     let elapsed = t0.elapsed();
     let ms = elapsed.as_secs_f64() * 1e3;
     match access_log_level(&route, status) {
-        Level::ERROR => tracing::error!(%method, route, status = status.as_u16(), ms, "request failed"),
+        Level::ERROR => {
+            tracing::error!(%method, route, status = status.as_u16(), ms, "request failed")
+        }
         Level::INFO => tracing::info!(%method, route, status = status.as_u16(), ms, "request"),
         _ => tracing::debug!(%method, route, status = status.as_u16(), ms, "request"),
     }
