@@ -1028,7 +1028,8 @@ async fn grpc_messages_above_tonics_default_limit_are_accepted() {
     };
     let r = c.complete(req).await.unwrap().into_inner();
     assert_eq!(r.frames, 2);
-    // Over the configured limit: tonic refuses the message.
+    // Over the configured limit: refused before any handler runs, as RESOURCE_EXHAUSTED
+    // (tonic's own OUT_OF_RANGE is mapped; see grpc::oversized_is_resource_exhausted).
     let big = pb::CompleteRequest {
         scan: Some(complete_request::Scan::SdfFile(vec![
             0;
@@ -1037,7 +1038,8 @@ async fn grpc_messages_above_tonics_default_limit_are_accepted() {
         options: None,
     };
     let s = c.complete(big).await.unwrap_err();
-    assert_eq!(s.code(), tonic::Code::OutOfRange, "{s:?}");
+    assert_eq!(s.code(), tonic::Code::ResourceExhausted, "{s:?}");
+    assert!(s.message().contains("too large"), "{s:?}");
 }
 
 #[tokio::test]
@@ -1096,6 +1098,26 @@ async fn grpc_streams_frames_and_progress() {
     assert_invalid(
         c.complete_frames(tokio_stream::iter(too_many)).await,
         "frame[8]",
+    );
+    // A streamed message over the size limit: RESOURCE_EXHAUSTED, like a unary one.
+    let mut oversized = msgs[..2].to_vec();
+    oversized.push(pb::FramesMessage {
+        message: Some(frames_message::Message::Frame(pb::DepthFrame {
+            depth: Some(depth_frame::Depth::DepthU16(vec![
+                0;
+                SHARED_BODY_LIMIT + 10
+            ])),
+            pose: frames[0].1.to_row_major().to_vec(),
+        })),
+    });
+    let s = c
+        .complete_frames(tokio_stream::iter(oversized))
+        .await
+        .unwrap_err();
+    assert_eq!(s.code(), tonic::Code::ResourceExhausted, "{s:?}");
+    assert!(
+        s.message().contains("message 2") && s.message().contains("too large"),
+        "{s:?}"
     );
     let mut bad_pose = msgs.clone();
     if let Some(frames_message::Message::Frame(f)) = &mut bad_pose[2].message {

@@ -63,7 +63,10 @@ where
     let r = add(r, health);
     let r = add(r, v1);
     let r = add(r, v1alpha);
-    Ok(r.layer(CatchPanicLayer::custom(panic_response)))
+    Ok(r.layer(CatchPanicLayer::custom(panic_response))
+        .layer(axum::middleware::map_response(
+            oversized_is_resource_exhausted,
+        )))
 }
 
 /// Routes `/<service>/*` to a tonic service (as `tonic::service::Routes` does, without
@@ -399,10 +402,43 @@ fn progress_to_proto(e: ProgressEvent) -> pb::Progress {
 }
 
 fn stream_error(status: Status, n: usize) -> ApiError {
-    ApiError::malformed(format!(
-        "message {n}: the stream failed: {}",
-        status.message()
-    ))
+    // tonic reports a message over the size limit as OUT_OF_RANGE; it is a
+    // RESOURCE_EXHAUSTED in the gRPC status-code spec.
+    let kind = if status.code() == tonic::Code::OutOfRange {
+        ErrorKind::TooLarge
+    } else {
+        ErrorKind::Malformed
+    };
+    ApiError::new(
+        kind,
+        format!("message {n}: the stream failed: {}", status.message()),
+    )
+}
+
+/// tonic answers a unary request message over `max_decoding_message_size` with
+/// OUT_OF_RANGE before any handler runs (a trailers-only response); the gRPC
+/// status-code spec, grpc-go and grpc-java say RESOURCE_EXHAUSTED for it, as this
+/// server does for a too-large HTTP body (413) and for streamed messages.
+async fn oversized_is_resource_exhausted(
+    mut resp: axum::response::Response,
+) -> axum::response::Response {
+    if is_oversized_message_status(resp.headers()) {
+        resp.headers_mut()
+            .insert("grpc-status", axum::http::HeaderValue::from_static("8"));
+    }
+    resp
+}
+
+/// Whether `headers` carry tonic's "decoded message length too large" OUT_OF_RANGE.
+fn is_oversized_message_status(headers: &axum::http::HeaderMap) -> bool {
+    let code = headers.get("grpc-status").map(|v| v.as_bytes());
+    let message = headers
+        .get("grpc-message")
+        .map(|v| v.as_bytes())
+        .unwrap_or_default();
+    // grpc-message is percent-encoded (tonic encodes spaces as %20).
+    let text = String::from_utf8_lossy(message).replace("%20", " ");
+    code == Some(b"11") && text.contains("decoded message length too large")
 }
 
 impl Completion {
