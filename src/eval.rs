@@ -131,6 +131,22 @@ pub fn planned_scans(spec: &EvalSpec) -> Result<usize> {
     Ok(plan(&m, spec.limit).len())
 }
 
+/// The test models (`class/model`) that are also shapes of the database (same class and
+/// id): an evaluation with them would retrieve the ground truth itself.
+pub fn database_overlap(
+    test: &[crate::dataset::ShapeEntry],
+    database: &[crate::database::DbEntry],
+) -> Vec<String> {
+    let db: std::collections::HashSet<(&str, &str)> = database
+        .iter()
+        .map(|e| (e.class.as_str(), e.id.as_str()))
+        .collect();
+    test.iter()
+        .filter(|e| db.contains(&(e.class.as_str(), e.model.as_str())))
+        .map(|e| format!("{}/{}", e.class, e.model))
+        .collect()
+}
+
 /// The input-only baseline: observed distances, the truncation where unknown.
 pub fn input_only(sdf: &Grid<f32>) -> Grid<f32> {
     sdf.map(|&v| {
@@ -182,6 +198,23 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
     let test = manifest.split(Split::Test);
     if test.is_empty() {
         bail!("{}: the dataset has no test split", spec.dataset.display());
+    }
+    if let Some(db) = completer.database() {
+        let overlap = database_overlap(test, db.entries());
+        if !overlap.is_empty() {
+            bail!(
+                "the database {} holds {} of the {} test models of {} ({}{}): retrieval \
+                 would find the very shape being completed; build one without them \
+                 (`shapecomplete build-db --exclude-test-of {} …`)",
+                db.dir().display(),
+                overlap.len(),
+                test.len(),
+                spec.dataset.display(),
+                overlap[..overlap.len().min(3)].join(", "),
+                if overlap.len() > 3 { ", …" } else { "" },
+                spec.dataset.display()
+            );
+        }
     }
     let jobs = plan(&manifest, spec.limit);
     let dir = spec.dataset.as_path();
@@ -441,6 +474,32 @@ pub fn write_report(report: &EvalReport, json: &Path, markdown: Option<&Path>) -
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn test_models_in_the_database_are_found() {
+        use crate::database::DbEntry;
+        use crate::dataset::ShapeEntry;
+        let entry = |class: &str, model: &str| ShapeEntry {
+            class: class.into(),
+            model: model.into(),
+            df: String::new(),
+            df_hi: None,
+            scans: Vec::new(),
+        };
+        let test = [entry("chair", "a"), entry("table", "b"), entry("lamp", "c")];
+        let db = [
+            DbEntry {
+                id: "b".into(),
+                class: "table".into(),
+            },
+            DbEntry {
+                id: "a".into(),
+                class: "sofa".into(),
+            },
+        ];
+        assert_eq!(database_overlap(&test, &db), ["table/b"]);
+        assert!(database_overlap(&test, &[]).is_empty());
+    }
     use crate::pipeline::{CLASSIFIER_FILE, CompleterConfig};
 
     #[test]

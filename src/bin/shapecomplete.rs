@@ -183,6 +183,11 @@ enum Command {
         /// Only these classes (comma separated; default: all).
         #[arg(long, value_delimiter = ',')]
         classes: Option<Vec<String>>,
+        /// Leave out the library models of this dataset's test split (so that
+        /// `eval` on it never retrieves the shape it completes; `eval` refuses a
+        /// database holding test models).
+        #[arg(long)]
+        exclude_test_of: Option<PathBuf>,
         /// Folder with classifier.onnx (its embeddings index the database).
         #[arg(long, default_value = "models")]
         models: PathBuf,
@@ -311,6 +316,7 @@ fn main() -> Result<()> {
             seed,
             mesh_library,
             classes,
+            exclude_test_of,
             models,
         } => cmd_build_db(
             &database::BuildSpec {
@@ -319,6 +325,10 @@ fn main() -> Result<()> {
                 seed,
                 mesh_library,
                 classes,
+                exclude: match &exclude_test_of {
+                    Some(d) => database::test_models_of(d)?,
+                    None => Vec::new(),
+                },
             },
             &models,
         ),
@@ -432,6 +442,13 @@ fn cmd_build_db(spec: &database::BuildSpec, models: &Path) -> Result<()> {
     let info = &report.info;
     for s in &info.skipped {
         eprintln!("skipped {s}");
+    }
+    if !spec.exclude.is_empty() {
+        eprintln!(
+            "left out {} library models named by --exclude-test-of ({} listed)",
+            report.excluded,
+            spec.exclude.len()
+        );
     }
     eprintln!(
         "wrote {} shapes of {} classes ({} skipped) to {}: {:.1} MiB ({:.0} KiB per shape), {:.1} s",

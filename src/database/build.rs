@@ -57,6 +57,22 @@ pub struct BuildSpec {
     /// classes). The database lists them in the generator's class order
     /// ([`CLASSES`]), or sorted by name for a library, whatever the order given.
     pub classes: Option<Vec<String>>,
+    /// Library models to leave out, as `(class, model id)` pairs: typically a dataset's
+    /// test split ([`test_models_of`]), so that an evaluation never retrieves the very
+    /// shape it is completing. Procedural databases draw their seeds from a range no
+    /// dataset uses, so there is nothing to leave out there and this is ignored.
+    pub exclude: Vec<(String, String)>,
+}
+
+/// The `(class, model id)` pairs of the test split of the dataset in `dir` (for
+/// [`BuildSpec::exclude`]).
+pub fn test_models_of(dir: &Path) -> Result<Vec<(String, String)>, DatabaseError> {
+    let m = crate::dataset::Manifest::load(dir)
+        .map_err(|e| DatabaseError::Build(format!("reading the dataset {}: {e}", dir.display())))?;
+    Ok(m.split(crate::dataset::Split::Test)
+        .iter()
+        .map(|e| (e.class.clone(), e.model.clone()))
+        .collect())
 }
 
 impl BuildSpec {
@@ -69,6 +85,7 @@ impl BuildSpec {
             seed: DEFAULT_SEED,
             mesh_library: None,
             classes: None,
+            exclude: Vec::new(),
         }
     }
 }
@@ -82,6 +99,8 @@ pub struct BuildReport {
     pub data_path: PathBuf,
     /// Path of `database.json`.
     pub manifest_path: PathBuf,
+    /// Library models left out because [`BuildSpec::exclude`] names them.
+    pub excluded: usize,
 }
 
 #[derive(Debug, Clone)]
@@ -102,6 +121,8 @@ struct Plan {
     classes: Vec<String>,
     library: Option<MeshLibrary>,
     source: DbSource,
+    /// Library models left out by [`BuildSpec::exclude`].
+    excluded: usize,
 }
 
 fn invalid(msg: impl Into<String>) -> DatabaseError {
@@ -157,6 +178,7 @@ fn plan(spec: &BuildSpec) -> Result<Plan, DatabaseError> {
                 classes: ids.iter().map(|&c| CLASSES[c].to_string()).collect(),
                 library: None,
                 source: DbSource::Procedural,
+                excluded: 0,
             })
         }
         Some(root) => {
@@ -187,10 +209,20 @@ fn plan(spec: &BuildSpec) -> Result<Plan, DatabaseError> {
                     root.display()
                 )));
             }
+            let exclude: HashSet<(&str, &str)> = spec
+                .exclude
+                .iter()
+                .map(|(c, m)| (c.as_str(), m.as_str()))
+                .collect();
+            let mut excluded = 0usize;
             let mut jobs = Vec::new();
             for (ci, class) in classes.iter().enumerate() {
-                // A deterministic shuffle per class, then the first `per_class`.
+                // Without the excluded models, a deterministic shuffle per class, then
+                // the first `per_class`.
                 let mut entries: Vec<LibraryEntry> = lib.entries_of(class).to_vec();
+                let before = entries.len();
+                entries.retain(|e| !exclude.contains(&(e.class.as_str(), e.model_id.as_str())));
+                excluded += before - entries.len();
                 let mut rng = crate::rng::Rng::derive(spec.seed, &[0xdb, ci as u64]);
                 for i in (1..entries.len()).rev() {
                     let j = rng.int(0, i as i64) as usize;
@@ -212,6 +244,7 @@ fn plan(spec: &BuildSpec) -> Result<Plan, DatabaseError> {
                     path: root.display().to_string(),
                 },
                 library: Some(lib),
+                excluded,
             })
         }
     }
@@ -289,6 +322,7 @@ pub fn build(
         info,
         data_path: spec.out.join(DATA_FILE),
         manifest_path: spec.out.join(MANIFEST_FILE),
+        excluded: plan.excluded,
     })
 }
 

@@ -116,7 +116,7 @@ mod tests;
 
 pub use build::{
     BuildReport, BuildSpec, CLASS_SEED_STRIDE, DEFAULT_PER_CLASS, DEFAULT_SEED, DatabaseWriter,
-    DbMeta, ShapeRecord, build, ensure_default, planned_shapes, procedural_seed,
+    DbMeta, ShapeRecord, build, ensure_default, planned_shapes, procedural_seed, test_models_of,
 };
 
 use std::fs::File;

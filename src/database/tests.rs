@@ -813,6 +813,7 @@ fn small_spec(out: &Path) -> BuildSpec {
         seed: 3,
         mesh_library: None,
         classes: Some(vec!["lamp".into(), "chair".into()]),
+        exclude: Vec::new(),
     }
 }
 
@@ -921,6 +922,7 @@ fn build_from_a_mesh_library_skips_broken_meshes() {
         seed: 1,
         mesh_library: Some(lib.path().to_path_buf()),
         classes: None,
+        exclude: Vec::new(),
     };
     assert_eq!(planned_shapes(&spec).unwrap(), 3);
     let report = build(&spec, classifier(), 99, &|| {}).unwrap();
@@ -957,6 +959,24 @@ fn build_from_a_mesh_library_skips_broken_meshes() {
     chair.normalize_to_object_frame().unwrap();
     let want = crate::geometry::exact_df(&chair, 32).unwrap();
     assert!(max_abs_diff(&want, &db.level(0, 32).unwrap()) <= 1.0 / 128.0 + 1e-4);
+
+    // Leaving out a model (as `build-db --exclude-test-of` does for a dataset's test
+    // split): the other class is unaffected, names of other classes do not match.
+    let out2 = tempfile::tempdir().unwrap();
+    let without = BuildSpec {
+        out: out2.path().to_path_buf(),
+        exclude: vec![
+            ("chair".into(), "m11".into()),
+            ("chair".into(), "m12".into()),
+        ],
+        ..spec.clone()
+    };
+    assert_eq!(planned_shapes(&without).unwrap(), 2);
+    let report = build(&without, classifier(), 99, &|| {}).unwrap();
+    assert_eq!(report.excluded, 1);
+    let db = Database::open(out2.path()).unwrap();
+    assert_eq!(db.len(), 1);
+    assert_eq!(db.entry(0).unwrap().id, "m12");
 
     let bad = BuildSpec {
         classes: Some(vec!["boat".into()]),
