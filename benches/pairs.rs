@@ -52,7 +52,7 @@ fn main() {
         .unwrap();
     let times: Vec<[f64; 3]> =
         pool.install(|| jobs.iter().map(|&(c, s, t)| pair(c, s, t)).collect());
-    let mut col = |i: usize| median(&mut times.iter().map(|t| t[i]).collect::<Vec<_>>());
+    let col = |i: usize| median(&mut times.iter().map(|t| t[i]).collect::<Vec<_>>());
     let (g, d, s) = (col(0), col(1), col(2));
     let mut total: Vec<f64> = times.iter().map(|t| t[0] + t[1] + t[2]).collect();
     let tot = median(&mut total);
