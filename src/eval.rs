@@ -474,6 +474,7 @@ pub fn write_report(report: &EvalReport, json: &Path, markdown: Option<&Path>) -
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::pipeline::{CLASSIFIER_FILE, CompleterConfig};
 
     #[test]
     fn test_models_in_the_database_are_found() {
@@ -500,7 +501,6 @@ mod tests {
         assert_eq!(database_overlap(&test, &db), ["table/b"]);
         assert!(database_overlap(&test, &[]).is_empty());
     }
-    use crate::pipeline::{CLASSIFIER_FILE, CompleterConfig};
 
     #[test]
     fn plan_is_round_robin_and_limited() {

@@ -412,7 +412,7 @@ pub struct Fused {
 }
 
 /// Refuses a request that carries more than `max_frames` depth frames (the error is
-/// at `path`, the list's field path).
+/// at `path`: the list's field path, or the first frame too many of a stream).
 pub fn check_frame_count(count: usize, max_frames: usize, path: &str) -> Result<(), ApiError> {
     if count > max_frames {
         return Err(ApiError::invalid(format!(
@@ -458,13 +458,7 @@ impl Fusion {
 
     /// Decodes and fuses one frame; errors name its fields under `frame.path`.
     pub fn add(&mut self, frame: &RawFrame) -> Result<(), ApiError> {
-        if self.frames >= self.max_frames {
-            return Err(ApiError::invalid(format!(
-                "more than {} frames; the server takes at most {} per request",
-                self.max_frames, self.max_frames
-            ))
-            .at(&frame.path));
-        }
+        check_frame_count(self.frames + 1, self.max_frames, &frame.path)?;
         let t0 = Instant::now();
         let depth = decode_depth(
             &self.spec,
