@@ -23,6 +23,10 @@
 //!   prediction is unsure).
 //! * `--dump=DIR`: writes the 128³ DFs of one scan per class (ground truth, EPN
 //!   upsampled, `paper()`, default) as `.df` files, for `shapecomplete preview`.
+//! * `--real=LIB`: the validation scans are the validation part of a real mesh library
+//!   (`shapecomplete-train import-catalog`, [`shapecomplete::mesh::split`]) instead of
+//!   procedural shapes: every validation model, one scan each with the same
+//!   trajectories (1–4 views); the database stays procedural.
 
 use std::time::Instant;
 
@@ -93,20 +97,73 @@ fn build_cases(
                 keep_frames: false,
                 ..Default::default()
             };
-            let sdf = scan::virtual_scan(&mesh, &opts).expect("scan").sdf;
-            let (probs, _) = cls.classify(&sdf, false).expect("classify scan");
-            let pred = epn.predict(&sdf, &probs).expect("EPN");
-            let coarse = compose_prediction(&sdf, &pred).expect("compose");
-            let (_, emb) = cls.classify(&coarse, true).expect("embed");
-            let neighbours = nearest_neighbours(&emb, db_embeddings, emb.len(), 3);
-            Case {
-                class: c,
-                sdf,
-                coarse,
-                gt128: gt_pyramid.levels()[2].clone(),
-                gt_pyramid,
-                neighbours,
-            }
+            scan_case(c, &mesh, gt_pyramid, &opts, cls, epn, db_embeddings)
+        })
+        .collect()
+}
+
+/// One validation case: scan `mesh` with `opts`, classify, predict and retrieve.
+fn scan_case(
+    class: usize,
+    mesh: &shapecomplete::mesh::Mesh,
+    gt_pyramid: Pyramid,
+    opts: &scan::ScanOptions,
+    cls: &ClassifierModel,
+    epn: &EpnModel,
+    db_embeddings: &[f32],
+) -> Case {
+    let sdf = scan::virtual_scan(mesh, opts).expect("scan").sdf;
+    let (probs, _) = cls.classify(&sdf, false).expect("classify scan");
+    let pred = epn.predict(&sdf, &probs).expect("EPN");
+    let coarse = compose_prediction(&sdf, &pred).expect("compose");
+    let (_, emb) = cls.classify(&coarse, true).expect("embed");
+    let neighbours = nearest_neighbours(&emb, db_embeddings, emb.len(), 3);
+    Case {
+        class,
+        sdf,
+        coarse,
+        gt128: gt_pyramid.levels()[2].clone(),
+        gt_pyramid,
+        neighbours,
+    }
+}
+
+/// `--real=LIB`: the validation part of a real mesh library, one scan per model.
+fn build_real_cases(
+    root: &str,
+    cls: &ClassifierModel,
+    epn: &EpnModel,
+    db_embeddings: &[f32],
+) -> Vec<Case> {
+    use shapecomplete::mesh::library::MeshLibrary;
+    use shapecomplete::mesh::split::{LibraryPart, part_of};
+    let lib = MeshLibrary::open(root).expect("mesh library");
+    let entries: Vec<_> = lib
+        .entries()
+        .iter()
+        .filter(|e| part_of(&e.model_id) == LibraryPart::Validation)
+        .filter_map(|e| shapecomplete::conventions::class_id(&e.class).map(|c| (c, e)))
+        .collect();
+    assert!(!entries.is_empty(), "{root}: no validation models");
+    entries
+        .par_iter()
+        .enumerate()
+        .map(|(i, &(c, e))| {
+            let mesh = lib.load(e).expect("library mesh");
+            let levels = geometry::exact_df_levels(&mesh, &[32, 64, 128]).expect("exact DF");
+            let [a, b, g]: [Grid<f32>; 3] = levels.try_into().expect("three levels");
+            let gt_pyramid = Pyramid::new([a, b, g]).expect("valid pyramid");
+            let t = (c + i) % 4;
+            let key = e.model_id.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
+                (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
+            });
+            let opts = scan::ScanOptions {
+                views: trajectory_views(t),
+                seed: Rng::derive(key, &[t as u64]).next_u64(),
+                keep_frames: false,
+                ..Default::default()
+            };
+            scan_case(c, &mesh, gt_pyramid, &opts, cls, epn, db_embeddings)
         })
         .collect()
 }
@@ -531,7 +588,11 @@ fn main() {
                 .1
         })
         .collect();
-    let cases = build_cases(val_per_class, &cls, &epn, &embeddings);
+    let real = args.iter().find_map(|a| a.strip_prefix("--real="));
+    let cases = match real {
+        Some(lib) => build_real_cases(lib, &cls, &epn, &embeddings),
+        None => build_cases(val_per_class, &cls, &epn, &embeddings),
+    };
     let retrieved_right = cases
         .iter()
         .map(|c| {
@@ -542,11 +603,15 @@ fn main() {
         })
         .sum::<usize>();
     println!(
-        "database {} shapes ({db_per_class}/class), validation {} scans ({val_per_class}/class, \
+        "database {} shapes ({db_per_class}/class), validation {} scans ({}, \
          1-4 views), built in {:.1} s; neighbours of the right class: {retrieved_right}/{}; \
          {} threads",
         db.len(),
         cases.len(),
+        match real {
+            Some(lib) => format!("validation part of the real library {lib}"),
+            None => format!("{val_per_class}/class"),
+        },
         t.elapsed().as_secs_f64(),
         cases.len() * 3,
         rayon::current_num_threads()

@@ -13,9 +13,17 @@ info:
     (`index = (z * Y + y) * X + x`). A partial scan is a 32³ truncated signed distance
     field in voxel units, truncated at 3: positive = observed free space, 0 = surface,
     negative or `-inf` = unknown (a voxel is known when its value is > −1). Depth frames
-    are 16-bit (`raw / depth_scale` metres of camera-space z; 0 = no reading), pinhole
-    intrinsics in pixels (OpenCV: x right, y down, z forward) and a row-major 4×4
-    camera-to-world pose that must be rigid.
+    are 16-bit (`raw / depth_scale` metres of camera-space z; 0 = no reading) or float32
+    metres (ARKit's depth maps), pinhole intrinsics in pixels (origin at the top-left
+    pixel, v down; scale them to the depth map's resolution, e.g. 256×192) and a
+    row-major 4×4 camera-to-world pose that must be rigid, in OpenCV camera axes (x
+    right, y down, z forward; the default) or OpenGL/ARKit axes (x right, y up, looking
+    along −z) as `camera_convention` says. The world's `up` axis (default +y) may be any
+    of ±x, ±y, ±z: the service rotates the world so that up is the object frame's +y,
+    and returns meshes in the client's world. Before fusion the floor under the object
+    (a horizontal plane perpendicular to up, found on the back-projected points) is
+    removed unless `floor` is `keep`; the answer says what was removed
+    (`floor_removed`, `floor`) and the box it estimated (`estimated_box`).
 
     Without a world box, meshes come back in the object frame (the cube [0, 32]³, y up);
     with one (a TSDF's `box`, or depth frames), in the client's world units.
@@ -293,10 +301,11 @@ components:
       type: object
       additionalProperties: false
       required: [pose]
-      description: Exactly one of the two depth fields.
+      description: Exactly one of the three depth fields.
       properties:
         depth_png_base64: { type: string, contentEncoding: base64, description: A 16-bit grayscale PNG of width × height. }
         depth_u16_base64: { type: string, contentEncoding: base64, description: width · height little-endian u16, row-major. }
+        depth_f32_base64: { type: string, contentEncoding: base64, description: "width · height little-endian float32 metres, row-major (ARKit's sceneDepth); 0, NaN and infinity mean no reading, negative values are refused (422). depth_scale does not apply." }
         pose: { type: array, items: { type: number }, minItems: 16, maxItems: 16, description: Camera-to-world, row-major 4×4, rigid. }
     Frames:
       type: object
@@ -308,12 +317,29 @@ components:
         depth_max: { type: number, description: Readings beyond this depth (metres) are ignored; default none. }
         box:
           $ref: '#/components/schemas/Box'
-          description: The world box of the grid. When absent it is estimated from the observed points (their bounds, ignoring 0.5 % at each end of each axis, fitted with the object frame's 3-voxel margin).
+          description: The world box of the grid (the cube of its largest side, centred), used as given. When absent it is estimated from the observed points above the floor — the connected cluster nearest the centre of the views, its bounds ignoring 0.5 % at each end of each axis, fitted with the object frame's 3-voxel margin — and returned as `estimated_box`.
         empty_pixels:
           type: string
           enum: [unknown, free]
           default: unknown
           description: What pixels without a reading mean — nothing (a real sensor) or free space up to depth_max.
+        camera_convention:
+          type: string
+          enum: [opencv, opengl, arkit]
+          default: opencv
+          description: "The poses' camera axes: opencv (x right, y down, z forward) or opengl / arkit (x right, y up, looking along −z; pose_cv = pose_gl · diag(1, −1, −1, 1)). Images are read the same way in both."
+        up:
+          type: array
+          items: { type: number }
+          minItems: 3
+          maxItems: 3
+          default: [0, 1, 0]
+          description: The world's up axis, along one of ±x, ±y, ±z (any length, within 0.5°), e.g. [0, 0, 1] for a z-up world. Other directions are refused (a box axis-aligned in the client's world would not stay axis-aligned).
+        floor:
+          type: string
+          enum: [remove, keep]
+          default: remove
+          description: "remove: find the support plane under the object (perpendicular to up, the lowest dense horizontal layer with almost nothing below it, wider than what stands on it, every camera above it; with a box, looked for around the box) and drop its readings and those below it; their rays count as observed free space. A client's box stays as given; floor readings inside it are dropped too. keep: fuse every reading."
         frames: { type: array, items: { $ref: '#/components/schemas/Frame' }, minItems: 1 }
     CompleteRequest:
       type: object
@@ -356,7 +382,7 @@ components:
         total: { type: number }
     CompleteResponse:
       type: object
-      required: [resolution, format, mesh, coarse_mesh, input_mesh, class, class_probabilities, neighbours, timings_ms, known_voxels, frames]
+      required: [resolution, format, mesh, coarse_mesh, input_mesh, class, class_probabilities, neighbours, timings_ms, known_voxels, frames, floor_removed, floor, estimated_box]
       properties:
         resolution: { type: integer, enum: [32, 64, 128] }
         format: { type: string, enum: [ply, obj, glb] }
@@ -369,6 +395,26 @@ components:
         timings_ms: { $ref: '#/components/schemas/Timings' }
         known_voxels: { type: integer, description: Observed voxels of the (fused) input. }
         frames: { type: integer, description: Depth frames fused (0 for a TSDF). }
+        floor_removed: { type: boolean, description: Whether a floor was found and its readings dropped before fusion. }
+        floor:
+          description: The removed floor, or null.
+          oneOf:
+            - type: 'null'
+            - type: object
+              required: [plane, tolerance, removed_points]
+              properties:
+                plane: { type: array, items: { type: number }, minItems: 4, maxItems: 4, description: "[nx, ny, nz, d] with n · p + d = 0 in the client's world; n is the up axis." }
+                tolerance: { type: number, description: Readings up to this far above the plane (metres) counted as floor. }
+                removed_points: { type: integer, description: Readings dropped over all frames (on the floor or below it). }
+        estimated_box:
+          description: The object's box estimated from the points (client's world; the grid covers it with the 3-voxel margin), or null when the request named the box or sent a TSDF.
+          oneOf:
+            - type: 'null'
+            - type: object
+              required: [origin, size]
+              properties:
+                origin: { type: array, items: { type: number }, minItems: 3, maxItems: 3 }
+                size: { type: array, items: { type: number }, minItems: 3, maxItems: 3 }
     Models:
       type: object
       required: [classes, resolutions, database_shapes, epn, classifier, formats, limits]

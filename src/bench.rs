@@ -3,7 +3,10 @@
 //! Completes the bundled sample scans (the viewer's, [`crate::web::SAMPLES`]: one per
 //! class family, generated deterministically from Test-range seeds of their own base)
 //! round-robin with one [`Completer`], after a few warm-up runs, and reports the median,
-//! 10th and 90th percentile of every stage and of the whole completion. Nothing here
+//! 10th and 90th percentile of every stage and of the whole completion. With
+//! `frames > 0` the input is depth frames of the same shapes on a floor instead
+//! ([`sample_frames`]), and the capture stage ([`crate::capture`]) is timed too: as a
+//! whole, its estimation part, and its fusion per frame at each level. Nothing here
 //! measures quality: that is `shapecomplete eval`.
 //!
 //! `scripts/bench_profiles.sh` runs this command alternately with binaries of two
@@ -29,6 +32,11 @@ pub struct BenchSpec {
     pub resolution: usize,
     /// Neighbours to retrieve.
     pub k: usize,
+    /// 0: complete the sample TSDFs. N > 0: complete from N depth frames (640×480,
+    /// Kinect intrinsics) of each sample's shape standing on a floor, no box: the
+    /// capture stage (floor, box estimation, fusion at 32³, 64³ and 128³) is timed as
+    /// part of every completion.
+    pub frames: usize,
 }
 
 impl Default for BenchSpec {
@@ -38,6 +46,7 @@ impl Default for BenchSpec {
             warmup: 3,
             resolution: crate::conventions::LEVELS[2],
             k: 3,
+            frames: 0,
         }
     }
 }
@@ -88,6 +97,9 @@ pub struct BenchReport {
     pub warmup: usize,
     pub resolution: usize,
     pub k: usize,
+    /// Depth frames per completion (0: TSDF input).
+    #[serde(default)]
+    pub frames: usize,
     /// Worker threads of the synthesis (rayon's global pool).
     pub threads: usize,
     /// Names of the sample scans, completed round-robin.
@@ -104,13 +116,18 @@ impl BenchReport {
     /// A Markdown table of the report.
     pub fn to_markdown(&self) -> String {
         let mut s = format!(
-            "profile `{}`, {} runs after {} warm-up, {}³, k = {}, {} threads, samples: {}\n\n\
+            "profile `{}`, {} runs after {} warm-up, {}³, k = {}, {}, {} threads, samples: {}\n\n\
              | stage | median ms | p10 | p90 |\n|---|---:|---:|---:|\n",
             self.profile,
             self.runs,
             self.warmup,
             self.resolution,
             self.k,
+            if self.frames == 0 {
+                "TSDF input".to_string()
+            } else {
+                format!("{} depth frames 640×480 in", self.frames)
+            },
             self.threads,
             self.samples.join(", ")
         );
@@ -138,6 +155,75 @@ pub enum BenchError {
     Sample { name: String, message: String },
     #[error(transparent)]
     Pipeline(#[from] PipelineError),
+    #[error("capture: {0}")]
+    Capture(#[from] crate::capture::CaptureError),
+    #[error("--frames must be at most {max}, got {got}")]
+    TooManyFrames { max: usize, got: usize },
+}
+
+/// Largest `frames` of a [`BenchSpec`].
+pub const MAX_BENCH_FRAMES: usize = 16;
+
+/// Depth frames (640×480, Kinect intrinsics, millimetres) of a sample's shape, its
+/// object cube mapped to [−0.5, 0.5]³ m, standing on a 5 m floor, from `n` cameras on a
+/// circle 1.6 m away and 0.8 m above the centre.
+pub fn sample_frames(
+    sample: &crate::web::Sample,
+    n: usize,
+) -> Result<
+    (
+        crate::capture::CaptureSpec,
+        Vec<crate::capture::CaptureFrame>,
+    ),
+    BenchError,
+> {
+    use crate::capture::{CaptureFrame, CaptureSpec, Depth};
+    use crate::scan::{DepthRenderer, Intrinsics, Pose};
+    let fail = |e: &dyn std::fmt::Display| BenchError::Sample {
+        name: sample.name.to_string(),
+        message: e.to_string(),
+    };
+    let mut mesh =
+        crate::shapes::generate(sample.class, sample.shape_seed()).map_err(|e| fail(&e))?;
+    mesh.transform(|p| {
+        [
+            (p[0] - 16.0) / 32.0,
+            (p[1] - 16.0) / 32.0,
+            (p[2] - 16.0) / 32.0,
+        ]
+    });
+    let y = mesh.bounds().map_or(-0.4, |(lo, _)| lo[1]);
+    let q = [
+        mesh.push_vertex([-2.5, y, -2.5]),
+        mesh.push_vertex([2.5, y, -2.5]),
+        mesh.push_vertex([2.5, y, 2.5]),
+        mesh.push_vertex([-2.5, y, 2.5]),
+    ];
+    mesh.push_triangle(q[0], q[1], q[2]);
+    mesh.push_triangle(q[0], q[2], q[3]);
+    let r = DepthRenderer::new(&mesh).map_err(|e| fail(&e))?;
+    let intr = Intrinsics::kinect();
+    let frames = (0..n)
+        .map(|i| {
+            let a = 0.4 + i as f32 * 0.8;
+            let pose = Pose::look_at(
+                [1.6 * a.sin(), 0.8, 1.6 * a.cos()],
+                [0.0; 3],
+                [0.0, 1.0, 0.0],
+            )
+            .map_err(|e| fail(&e))?;
+            let f = r.render(&intr, &pose, 1000.0, 6.0).map_err(|e| fail(&e))?;
+            Ok(CaptureFrame {
+                depth: Depth::Raw(f.depth),
+                pose,
+            })
+        })
+        .collect::<Result<Vec<_>, BenchError>>()?;
+    let spec = CaptureSpec {
+        depth_max: 6.0,
+        ..CaptureSpec::new(intr)
+    };
+    Ok((spec, frames))
 }
 
 /// The cargo profile this crate was built with: the name of the target sub-folder
@@ -177,19 +263,59 @@ pub fn run(
         ..Default::default()
     };
     opts.validate()?;
+    if spec.frames > MAX_BENCH_FRAMES {
+        return Err(BenchError::TooManyFrames {
+            max: MAX_BENCH_FRAMES,
+            got: spec.frames,
+        });
+    }
     let samples = sample_scans()?;
     let scans: Vec<PartialScan> = samples
         .iter()
         .map(|(_, g)| PartialScan::new(g.clone(), None))
         .collect::<Result<_, _>>()?;
+    let framed = if spec.frames > 0 {
+        SAMPLES
+            .iter()
+            .map(|s| sample_frames(s, spec.frames))
+            .collect::<Result<Vec<_>, _>>()?
+    } else {
+        Vec::new()
+    };
+    // Capture series: the whole stage, its estimation part, and per frame each level.
+    const CAPTURE_SERIES: [&str; 5] = [
+        "capture",
+        "capture_estimate",
+        "fuse_32_per_frame",
+        "fuse_64_per_frame",
+        "fuse_128_per_frame",
+    ];
+    let mut capture_series: Vec<Vec<f64>> = vec![Vec::new(); CAPTURE_SERIES.len()];
     let mut per_stage: Vec<Vec<f64>> = vec![Vec::new(); Stage::ALL.len()];
     let mut totals = Vec::with_capacity(spec.runs);
     for i in 0..spec.warmup + spec.runs {
-        let scan = &scans[i % scans.len()];
         let start = Instant::now();
+        let captured = match framed.get(i % framed.len().max(1)) {
+            Some((cs, frames)) => Some(crate::capture::capture(cs, frames, None)?),
+            None => None,
+        };
+        let scan = match &captured {
+            Some(c) => &c.scan,
+            None => &scans[i % scans.len()],
+        };
         let done = completer.complete(scan, &opts)?;
         let total = start.elapsed().as_secs_f64() * 1e3;
         if i >= spec.warmup {
+            if let Some(c) = &captured {
+                let t = &c.timings;
+                capture_series[0].push(t.total);
+                capture_series[1].push(t.estimate);
+                for (level, ms) in &t.fuse {
+                    if let Some(j) = [32, 64, 128].iter().position(|l| l == level) {
+                        capture_series[2 + j].push(ms / spec.frames as f64);
+                    }
+                }
+            }
             totals.push(total);
             for t in &done.timings {
                 if let Some(j) = Stage::ALL.iter().position(|s| *s == t.stage) {
@@ -199,10 +325,12 @@ pub fn run(
         }
         tick();
     }
-    let stages = Stage::ALL
+    let stages = CAPTURE_SERIES
         .iter()
-        .zip(&per_stage)
-        .filter_map(|(s, v)| Summary::of(v).map(|t| (s.name().to_string(), t)))
+        .copied()
+        .zip(&capture_series)
+        .chain(Stage::ALL.iter().map(|s| s.name()).zip(&per_stage))
+        .filter_map(|(s, v)| Summary::of(v).map(|t| (s.to_string(), t)))
         .collect();
     Ok(BenchReport {
         profile: build_profile().to_string(),
@@ -210,6 +338,7 @@ pub fn run(
         warmup: spec.warmup,
         resolution: spec.resolution,
         k: spec.k,
+        frames: spec.frames,
         threads: rayon::current_num_threads(),
         samples: samples.into_iter().map(|(n, _)| n).collect(),
         stages,
@@ -248,6 +377,7 @@ mod tests {
             warmup: 1,
             resolution: 32,
             k: 3,
+            frames: 0,
         };
         let ticks = std::sync::atomic::AtomicUsize::new(0);
         let r = run(&completer, &spec, &|| {
@@ -275,12 +405,35 @@ mod tests {
         ));
         let bad = BenchSpec {
             resolution: 48,
-            ..spec
+            ..spec.clone()
         };
         assert!(matches!(
             run(&completer, &bad, &|| {}),
             Err(BenchError::Pipeline(_))
         ));
+        // From depth frames: the capture stage is timed per level.
+        let framed = BenchSpec {
+            runs: 1,
+            warmup: 0,
+            frames: 1,
+            ..spec
+        };
+        let r = run(&completer, &framed, &|| {}).unwrap();
+        let names: Vec<&str> = r.stages.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "capture",
+                "capture_estimate",
+                "fuse_32_per_frame",
+                "fuse_64_per_frame",
+                "fuse_128_per_frame",
+                "classify",
+                "predict",
+                "mesh"
+            ]
+        );
+        assert!(r.to_markdown().contains("1 depth frames 640×480 in"));
     }
 
     #[test]

@@ -5,6 +5,13 @@
 //!
 //! Splits are disjoint by construction: every procedural model's seed comes from
 //! [`model_seed`], whose ranges for train, test and the database never overlap.
+//!
+//! A mesh library with a fixed split ([`crate::mesh::split`], the real library of
+//! `shapecomplete-train import-catalog`) is scanned one part at a time
+//! ([`DatasetSpec::library_part`]): `database` models go to the train split, `validation`
+//! or `test` models to the test split (with their 128³ targets, for `eval`), with the
+//! same trajectories as every other dataset. Such a library is refused without a part,
+//! so its validation and test models never end up in a training split.
 
 use std::path::{Path, PathBuf};
 
@@ -12,9 +19,10 @@ use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 
 use crate::conventions::CLASSES;
-use crate::dataset::{Manifest, ShapeEntry};
+use crate::dataset::{HeadingSampling, Manifest, SceneOptions, ShapeEntry};
 use crate::mesh::Mesh;
 use crate::mesh::library::{LibraryEntry, MeshLibrary};
+use crate::mesh::split::{LibraryPart, SPLIT_FILE, SplitFile, part_of};
 use crate::{geometry, grid, scan, shapes};
 
 /// Which set a procedural model belongs to. Each owns a disjoint seed range.
@@ -68,6 +76,11 @@ pub struct DatasetSpec {
     pub mesh_library: Option<PathBuf>,
     /// Simulate sensor noise in the scans.
     pub noise: bool,
+    /// Scan only this part of the mesh library's fixed split
+    /// ([`crate::mesh::split::part_of`]): `Database` → the train split (at most
+    /// `train_per_class` per class), `Validation` / `Test` → the test split (at most
+    /// `test_per_class` per class). Required for a library with a `split.json`.
+    pub library_part: Option<LibraryPart>,
 }
 
 /// Where a model comes from.
@@ -101,8 +114,30 @@ pub fn planned_models(spec: &DatasetSpec) -> Result<usize> {
 
 /// Generates the dataset in parallel, calling `tick` once per finished model. Library
 /// models that fail to load are skipped (and listed); a procedural one failing is an
-/// error.
+/// error. Objects at the canonical heading, no floor: [`generate_dataset_with`] for
+/// other scenes.
 pub fn generate_dataset(spec: &DatasetSpec, tick: &(dyn Fn() + Sync)) -> Result<Generated> {
+    generate_dataset_with(spec, &SceneOptions::default(), tick)
+}
+
+/// The yaw (degrees, in `[0, 360)`) of model `model` in a dataset of seed `seed` at a
+/// random heading: deterministic from both, independent of the job order.
+pub fn model_yaw_degrees(seed: u64, model: &str) -> f32 {
+    let mut rng = crate::rng::Rng::derive(name_hash(model), &[seed, 0x0079_6177]);
+    rng.range(0.0, 360.0) % 360.0
+}
+
+/// [`generate_dataset`] in a given scene: with [`HeadingSampling::Random`] every model
+/// is turned about +y by [`model_yaw_degrees`] (about its box centre) and fitted into
+/// the object frame again before its target DFs and scans are made, as a client's
+/// axis-aligned box would fit it; the yaw is recorded in
+/// [`Manifest::yaw_degrees`]. With `floor`, the scans see a floor under the object
+/// ([`scan::ScanOptions::floor`]); the targets hold the object alone.
+pub fn generate_dataset_with(
+    spec: &DatasetSpec,
+    scene: &SceneOptions,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Generated> {
     if spec.trajectories == 0 {
         bail!("--trajectories must be at least 1");
     }
@@ -116,12 +151,12 @@ pub fn generate_dataset(spec: &DatasetSpec, tick: &(dyn Fn() + Sync)) -> Result<
         Some(p) => Some(MeshLibrary::open(p)?),
         None => None,
     };
-    let results: Vec<Result<(&'static str, ShapeEntry)>> = jobs
+    let results: Vec<Result<(&'static str, ShapeEntry, Option<f32>)>> = jobs
         .par_iter()
         .map(|job| {
-            let r = make_model(spec, job, library.as_ref());
+            let r = make_model(spec, scene, job, library.as_ref());
             tick();
-            r.map(|e| (job.split, e))
+            r.map(|(e, yaw)| (job.split, e, yaw))
         })
         .collect();
     let classes: Vec<String> = match &library {
@@ -129,11 +164,15 @@ pub fn generate_dataset(spec: &DatasetSpec, tick: &(dyn Fn() + Sync)) -> Result<
         None => CLASSES.iter().map(|s| s.to_string()).collect(),
     };
     let mut manifest = Manifest::new(spec.seed, spec.resolution, classes);
+    manifest.scene = *scene;
     let mut skipped = Vec::new();
     for r in results {
+        if let Ok((_, e, Some(yaw))) = &r {
+            manifest.yaw_degrees.insert(e.model.clone(), *yaw);
+        }
         match r {
-            Ok(("train", e)) => manifest.splits.train.push(e),
-            Ok((_, e)) => manifest.splits.test.push(e),
+            Ok(("train", e, _)) => manifest.splits.train.push(e),
+            Ok((_, e, _)) => manifest.splits.test.push(e),
             Err(e) if spec.mesh_library.is_some() => skipped.push(format!("{e:#}")),
             Err(e) => return Err(e),
         }
@@ -152,6 +191,9 @@ fn plan_jobs(spec: &DatasetSpec) -> Result<Vec<Job>> {
     ];
     match &spec.mesh_library {
         None => {
+            if let Some(p) = spec.library_part {
+                bail!("a library split ({p}) needs a mesh library (--mesh-library)");
+            }
             for (split, n, range) in splits {
                 for class in CLASSES {
                     for i in 0..n as u64 {
@@ -168,18 +210,37 @@ fn plan_jobs(spec: &DatasetSpec) -> Result<Vec<Job>> {
         }
         Some(root) => {
             // Library models are split per class by a deterministic shuffle: the first
-            // `test_per_class` go to test, the next `train_per_class` to train.
+            // `test_per_class` go to test, the next `train_per_class` to train. With a
+            // library part, only that part's models are taken, all into one split.
             let lib = MeshLibrary::open(root)?;
+            let has_split = SplitFile::load(root)?.is_some();
+            if has_split && spec.library_part.is_none() {
+                bail!(
+                    "mesh library {} has a fixed split ({SPLIT_FILE}): choose the part to scan \
+                     with --split database|validation|test (validation and test models are \
+                     never trained on)",
+                    root.display()
+                );
+            }
             for class in lib.classes() {
-                let mut entries: Vec<LibraryEntry> =
-                    lib.entries_of(class).into_iter().cloned().collect();
+                let mut entries: Vec<LibraryEntry> = lib
+                    .entries_of(class)
+                    .iter()
+                    .filter(|e| spec.library_part.is_none_or(|p| part_of(&e.model_id) == p))
+                    .cloned()
+                    .collect();
                 let mut rng = crate::rng::Rng::derive(spec.seed, &[0x11b]);
                 for i in (1..entries.len()).rev() {
                     let j = rng.int(0, i as i64) as usize;
                     entries.swap(i, j);
                 }
-                let (test, rest) = entries.split_at(spec.test_per_class.min(entries.len()));
-                let train = &rest[..spec.train_per_class.min(rest.len())];
+                let (n_test, n_train) = match spec.library_part {
+                    None => (spec.test_per_class, spec.train_per_class),
+                    Some(LibraryPart::Database) => (0, spec.train_per_class),
+                    Some(_) => (spec.test_per_class, 0),
+                };
+                let (test, rest) = entries.split_at(n_test.min(entries.len()));
+                let train = &rest[..n_train.min(rest.len())];
                 for (split, set) in [("train", train), ("test", test)] {
                     for e in set {
                         jobs.push(Job {
@@ -196,10 +257,26 @@ fn plan_jobs(spec: &DatasetSpec) -> Result<Vec<Job>> {
     Ok(jobs)
 }
 
-fn make_model(spec: &DatasetSpec, job: &Job, library: Option<&MeshLibrary>) -> Result<ShapeEntry> {
-    let mesh: Mesh = match &job.source {
+/// Makes one model's files; returns its entry and its yaw (degrees) when turned.
+fn make_model(
+    spec: &DatasetSpec,
+    scene: &SceneOptions,
+    job: &Job,
+    library: Option<&MeshLibrary>,
+) -> Result<(ShapeEntry, Option<f32>)> {
+    let mut mesh: Mesh = match &job.source {
         Source::Procedural { class, seed } => shapes::generate(class, *seed)?,
         Source::Library(e) => library.expect("library opened").load(e)?,
+    };
+    let yaw = match scene.heading {
+        HeadingSampling::Canonical => None,
+        HeadingSampling::Random => {
+            let yaw = model_yaw_degrees(spec.seed, &job.model);
+            crate::heading::rotate_mesh_yaw(&mut mesh, yaw.to_radians());
+            mesh.normalize_to_object_frame()
+                .with_context(|| format!("fitting {} after turning it", job.model))?;
+            Some(yaw)
+        }
     };
     let dir_rel = Path::new(job.split).join(&job.class);
     let dir = spec.out.join(&dir_rel);
@@ -231,6 +308,7 @@ fn make_model(spec: &DatasetSpec, job: &Job, library: Option<&MeshLibrary>) -> R
             seed: crate::rng::Rng::derive(model_key, &[spec.seed, t as u64]).next_u64(),
             resolution: spec.resolution,
             noise: spec.noise.then(scan::NoiseModel::default),
+            floor: scene.floor,
             ..Default::default()
         };
         let s = scan::virtual_scan(&mesh, &opts)
@@ -239,13 +317,14 @@ fn make_model(spec: &DatasetSpec, job: &Job, library: Option<&MeshLibrary>) -> R
         grid::io::write_grid(spec.out.join(&rel), &s.sdf)?;
         scans.push(rel.to_string_lossy().into_owned());
     }
-    Ok(ShapeEntry {
+    let entry = ShapeEntry {
         class: job.class.clone(),
         model: job.model.clone(),
         df: df_rel.to_string_lossy().into_owned(),
         df_hi,
         scans,
-    })
+    };
+    Ok((entry, yaw))
 }
 
 /// FNV-1a of a model id: trajectory seeds depend on the model, not on its position in
@@ -259,6 +338,132 @@ fn name_hash(s: &str) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn small_spec(out: &Path, seed: u64) -> DatasetSpec {
+        DatasetSpec {
+            out: out.to_path_buf(),
+            train_per_class: 0,
+            test_per_class: 1,
+            trajectories: 1,
+            seed,
+            resolution: 32,
+            mesh_library: None,
+            noise: false,
+            library_part: None,
+        }
+    }
+
+    fn read(dir: &Path, rel: &str) -> crate::grid::Grid<f32> {
+        grid::io::read_grid(dir.join(rel)).unwrap()
+    }
+
+    #[test]
+    fn random_heading_turns_scans_and_targets_alike_and_records_the_yaw() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (canon, turned) = (tmp.path().join("c"), tmp.path().join("r"));
+        let g0 = generate_dataset(&small_spec(&canon, 5), &|| {}).unwrap();
+        let scene = SceneOptions {
+            heading: HeadingSampling::Random,
+            floor: false,
+        };
+        let g1 = generate_dataset_with(&small_spec(&turned, 5), &scene, &|| {}).unwrap();
+        assert!(g0.manifest.yaw_degrees.is_empty());
+        let m = Manifest::load(&turned).unwrap();
+        assert_eq!(m, g1.manifest);
+        assert_eq!(m.scene, scene);
+        assert_eq!(m.yaw_degrees.len(), m.splits.test.len());
+        let mut differ = 0;
+        for (e0, e1) in g0.manifest.splits.test.iter().zip(&m.splits.test) {
+            assert_eq!(e0.model, e1.model);
+            let yaw = m.yaw_of(&e1.model);
+            assert!((0.0..360.0).contains(&yaw));
+            assert_eq!(yaw, model_yaw_degrees(5, &e1.model));
+            let (df0, df1) = (read(&canon, &e0.df), read(&turned, &e1.df));
+            if df0
+                .data()
+                .iter()
+                .zip(df1.data())
+                .any(|(a, b)| (a - b).abs() > 1.0)
+            {
+                differ += 1;
+            }
+            // Scan and target agree: the observed surface lies on the target's surface.
+            let sdf = read(&turned, &e1.scans[0]);
+            let (mut near, mut n) = (0, 0);
+            for (&s, &d) in sdf.data().iter().zip(df1.data()) {
+                if crate::conventions::is_known(s) && s.abs() < 0.5 {
+                    n += 1;
+                    near += (d < 1.5) as usize;
+                }
+            }
+            // (A thin lamp seen edge-on shows only ~20 surface voxels.)
+            assert!(
+                n >= 10 && near as f32 > 0.95 * n as f32,
+                "{}: {near}/{n}",
+                e1.model
+            );
+        }
+        // Yaws are spread, so (nearly) every turned target differs from its canonical one.
+        assert!(differ >= 6, "{differ} of 8 targets changed");
+        let mut yaws: Vec<f32> = m.yaw_degrees.values().copied().collect();
+        yaws.sort_by(f32::total_cmp);
+        assert!(yaws.last().unwrap() - yaws[0] > 90.0, "{yaws:?}");
+    }
+
+    #[test]
+    fn a_floor_shows_in_the_scan_but_not_in_the_target() {
+        let tmp = tempfile::tempdir().unwrap();
+        let (plain, floor) = (tmp.path().join("p"), tmp.path().join("f"));
+        let g0 = generate_dataset(&small_spec(&plain, 6), &|| {}).unwrap();
+        let scene = SceneOptions {
+            heading: HeadingSampling::Canonical,
+            floor: true,
+        };
+        let g1 = generate_dataset_with(&small_spec(&floor, 6), &scene, &|| {}).unwrap();
+        assert!(Manifest::load(&floor).unwrap().scene.floor);
+        for (e0, e1) in g0.manifest.splits.test.iter().zip(&g1.manifest.splits.test) {
+            // The target is the object alone, the same with or without the floor.
+            assert_eq!(read(&plain, &e0.df).data(), read(&floor, &e1.df).data());
+            let df = read(&floor, &e1.df);
+            // Observed surface far from the object: the floor's slab.
+            let far_surface = |sdf: &crate::grid::Grid<f32>| {
+                sdf.data()
+                    .iter()
+                    .zip(df.data())
+                    .filter(|&(&s, &d)| {
+                        crate::conventions::is_known(s) && s.abs() < 1.0 && d >= 2.5
+                    })
+                    .count()
+            };
+            let (a, b) = (
+                far_surface(&read(&plain, &e0.scans[0])),
+                far_surface(&read(&floor, &e1.scans[0])),
+            );
+            assert!(
+                a < 10,
+                "{}: {a} far surface voxels without a floor",
+                e0.model
+            );
+            assert!(b > 100, "{}: only {b} floor voxels", e1.model);
+            // ... and it is horizontal: one or two layers of y.
+            let sdf = read(&floor, &e1.scans[0]);
+            let mut ys = std::collections::BTreeSet::new();
+            for z in 0..32 {
+                for y in 0..32 {
+                    for x in 0..32 {
+                        let s = *sdf.get(x, y, z);
+                        if crate::conventions::is_known(s)
+                            && s.abs() < 1.0
+                            && *df.get(x, y, z) >= 2.5
+                        {
+                            ys.insert(y);
+                        }
+                    }
+                }
+            }
+            assert!(ys.len() <= 2, "{}: floor voxels at y {ys:?}", e1.model);
+        }
+    }
 
     #[test]
     fn seed_ranges_are_disjoint() {

@@ -40,6 +40,57 @@ pub struct Manifest {
     pub classes: Vec<String>,
     /// The train and test splits.
     pub splits: Splits,
+    /// How the scans were made beyond the defaults (heading, floor); absent in older
+    /// manifests and for the default (canonical heading, no floor).
+    #[serde(default, skip_serializing_if = "SceneOptions::is_default")]
+    pub scene: SceneOptions,
+    /// The yaw (degrees about +y, see [`crate::heading`]) each model was turned by
+    /// before it was fitted into the object frame, scanned and given its target DF, by
+    /// model id; empty at the canonical heading.
+    #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub yaw_degrees: std::collections::BTreeMap<String, f32>,
+}
+
+/// The heading of the objects in a dataset's scans.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HeadingSampling {
+    /// Every object at its canonical heading (front towards +z).
+    #[default]
+    Canonical,
+    /// Every model turned by its own random yaw about +y (deterministic from the
+    /// dataset seed and the model id; recorded in [`Manifest::yaw_degrees`]); its
+    /// target DFs and all its scans share that yaw.
+    Random,
+}
+
+impl HeadingSampling {
+    /// Parses `canonical` or `random`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "canonical" => Some(Self::Canonical),
+            "random" => Some(Self::Random),
+            _ => None,
+        }
+    }
+}
+
+/// The scene a dataset's scans were made in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SceneOptions {
+    /// The objects' heading.
+    pub heading: HeadingSampling,
+    /// A floor under the object was visible to the scanner
+    /// ([`crate::scan::ScanOptions::floor`]); the target DFs hold the object alone.
+    pub floor: bool,
+}
+
+impl SceneOptions {
+    /// Canonical heading and no floor.
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
 }
 
 /// The splits of a dataset.
@@ -122,6 +173,8 @@ impl Manifest {
             resolution,
             classes,
             splits: Splits::default(),
+            scene: SceneOptions::default(),
+            yaw_degrees: Default::default(),
         }
     }
 
@@ -179,6 +232,9 @@ impl Manifest {
                 return bad(format!("class name {c:?} is empty or listed twice"));
             }
         }
+        if self.scene.heading == HeadingSampling::Canonical && !self.yaw_degrees.is_empty() {
+            return bad("yaw_degrees: given for a dataset at the canonical heading".into());
+        }
         let mut models = BTreeSet::new();
         for split in [Split::Train, Split::Test] {
             for (i, e) in self.split(split).iter().enumerate() {
@@ -193,6 +249,11 @@ impl Manifest {
                 if e.model.is_empty() || !models.insert(e.model.as_str()) {
                     return bad(format!("{}: model id is empty or used twice", at()));
                 }
+                if let Some(y) = self.yaw_degrees.get(&e.model)
+                    && !y.is_finite()
+                {
+                    return bad(format!("yaw_degrees.{}: must be finite, got {y}", e.model));
+                }
                 for p in std::iter::once(&e.df).chain(&e.df_hi).chain(&e.scans) {
                     if !is_inside_relative(p) {
                         return bad(format!(
@@ -203,7 +264,19 @@ impl Manifest {
                 }
             }
         }
+        if let Some(m) = self
+            .yaw_degrees
+            .keys()
+            .find(|m| !models.contains(m.as_str()))
+        {
+            return bad(format!("yaw_degrees.{m}: no such model in the splits"));
+        }
         Ok(())
+    }
+
+    /// The yaw (degrees) model `model` was turned by; 0 at the canonical heading.
+    pub fn yaw_of(&self, model: &str) -> f32 {
+        self.yaw_degrees.get(model).copied().unwrap_or(0.0)
     }
 
     /// The entries of a split.

@@ -14,6 +14,14 @@
 //! (their 32³ level is the input's, respectively the 3D-EPN's). Also the
 //! classification accuracy of the partial scans, the top-k retrieval precision of the
 //! completed scans, and the median time of every pipeline stage.
+//!
+//! Beside the ℓ1 (which looks at unknown voxels only), every method gets the surface
+//! metrics of [`crate::quality`] at 128³, against the test shape's 128³ DF and the
+//! scan's observation (DESIGN.md §5a): `fidelity` (the observed surface kept),
+//! `free_violation` (surface in observed free space), `f1_1`, `f1_2` and `chamfer`.
+//! The synthesis rows (`synth-only`, `final`) run under the observation's constraint
+//! and the completer's retrieval class filter, as the service does; `synth-only` without
+//! the confidence rule ([`SynthesisOptions::max_departure`]), which needs an estimate.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -22,13 +30,16 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
+use crate::conventions::mesh_iso_level;
 use crate::conventions::{COARSE_DIM, TRUNCATION};
 use crate::datagen::HIRES_DIM;
 use crate::dataset::{Manifest, Split, resolve};
 use crate::grid::Grid;
 use crate::grid::io::read_grid;
 use crate::metrics::{MeanByClass, argmax, try_l1_error};
-use crate::pipeline::{Completer, CompletionOptions, PartialScan, Stage};
+use crate::pipeline::{Completer, CompletionOptions, PartialScan, Stage, observed_level};
+use crate::quality::{Reference, SurfaceScores};
+use crate::synthesis::SynthesisOptions;
 
 /// The methods of the quality table, in order.
 pub const METHODS: [&str; 4] = ["input-only", "synth-only", "epn-unet-class", "final"];
@@ -44,8 +55,49 @@ pub struct QualityRow {
     pub l1_32: Option<f32>,
     /// ℓ1 at 128³ (voxels of 128³).
     pub l1_128: Option<f32>,
+    /// F-score at τ = 1 voxel of 128³ ([`crate::quality`]).
+    pub f1_1: Option<f32>,
+    /// F-score at τ = 2 voxels of 128³.
+    pub f1_2: Option<f32>,
+    /// Symmetric chamfer distance, voxels of 128³, clamped at the truncation.
+    pub chamfer: Option<f32>,
+    /// Share of the observed surface within 2 voxels of the output surface (1 is perfect).
+    pub fidelity: Option<f32>,
+    /// Share of the output surface in observed free space (0 is perfect).
+    pub free_violation: Option<f32>,
     /// Scans evaluated.
     pub scans: usize,
+}
+
+/// The columns of [`QualityRow`] after the ℓ1, in order, with their titles.
+pub const SURFACE_METRICS: [(&str, &str); 5] = [
+    (
+        "fidelity",
+        "fidelity: observed surface kept within 2 voxels (1 is perfect)",
+    ),
+    (
+        "free_violation",
+        "free_violation: output surface in observed free space (0 is perfect)",
+    ),
+    ("f1_1", "F-score at τ = 1 voxel"),
+    ("f1_2", "F-score at τ = 2 voxels"),
+    ("chamfer", "chamfer distance (voxels, clamped at 3)"),
+];
+
+impl QualityRow {
+    /// A metric by its name in [`SURFACE_METRICS`] (or `l1_32`, `l1_128`).
+    pub fn metric(&self, name: &str) -> Option<f32> {
+        match name {
+            "l1_32" => self.l1_32,
+            "l1_128" => self.l1_128,
+            "f1_1" => self.f1_1,
+            "f1_2" => self.f1_2,
+            "chamfer" => self.chamfer,
+            "fidelity" => self.fidelity,
+            "free_violation" => self.free_violation,
+            _ => None,
+        }
+    }
 }
 
 /// Accuracy per class and overall.
@@ -174,6 +226,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 struct Sums {
     l1_32: MeanByClass,
     l1_128: MeanByClass,
+    /// In the order of [`SURFACE_METRICS`].
+    surface: [MeanByClass; 5],
 }
 
 impl Sums {
@@ -181,6 +235,14 @@ impl Sums {
         Self {
             l1_32: MeanByClass::new(),
             l1_128: MeanByClass::new(),
+            surface: std::array::from_fn(|_| MeanByClass::new()),
+        }
+    }
+
+    fn add_surface(&mut self, class: &str, s: &SurfaceScores) {
+        let values = [s.fidelity, s.free_violation, s.f1_1, s.f1_2, s.chamfer];
+        for (m, v) in self.surface.iter_mut().zip(values) {
+            m.add(class, v);
         }
     }
 }
@@ -229,6 +291,12 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         ..Default::default()
     };
 
+    // synth-only starts from the input alone: there is no 3D-EPN estimate whose
+    // disagreement with the neighbours could mean anything, so the confidence rule is off.
+    let synth_only = SynthesisOptions {
+        max_departure: 0.0,
+        ..completer.synthesis_options().clone()
+    };
     let mut current: Option<(usize, Grid<f32>, Grid<f32>)> = None;
     for &(si, k) in &jobs {
         let entry = &test[si];
@@ -254,6 +322,8 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         let scan = PartialScan::new(sdf, None).with_context(|| format!("{sdf_path}"))?;
         let sdf = scan.sdf();
         let class = entry.class.as_str();
+        let observed = observed_level(&scan, HIRES_DIM)?;
+        let reference = Reference::new(gt128, &observed, mesh_iso_level(HIRES_DIM));
         let mut record = |m: usize, p32: Option<&Grid<f32>>, p128: &Grid<f32>| -> Result<()> {
             if let Some(p32) = p32
                 && let Some(v) = try_l1_error(sdf, gt32, p32)?
@@ -263,6 +333,7 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
             if let Some(v) = try_l1_error(sdf, gt128, p128)? {
                 sums[m].l1_128.add(class, v);
             }
+            sums[m].add_surface(class, &reference.score(p128, &observed));
             Ok(())
         };
         let up = |g: &Grid<f32>| g.resample_distance([HIRES_DIM; 3], TRUNCATION);
@@ -272,9 +343,15 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         record(0, Some(&inp), &up(&inp))?;
 
         // synth-only: retrieval by the partial scan's embedding, synthesis on the input.
-        let (_, partial_embedding) = completer.classify(sdf)?;
-        let nn = completer.retrieve(&partial_embedding, spec.k)?;
-        let (s128, _) = completer.synthesize(&inp, &nn, HIRES_DIM)?;
+        let (partial_probs, partial_embedding) = completer.classify(sdf)?;
+        let nn = completer.retrieve_filtered(
+            &partial_embedding,
+            spec.k,
+            &partial_probs,
+            completer.class_filter(),
+        )?;
+        let (s128, _) =
+            completer.synthesize_with_options(&inp, &nn, HIRES_DIM, Some(&scan), &synth_only)?;
         record(1, None, &s128)?;
 
         // epn-unet-class and final (the full pipeline, timed).
@@ -317,22 +394,29 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
                 None => sums[m].l1_128.count(),
             }
         };
-        for c in &classes {
-            rows.push(QualityRow {
+        let row = |c: Option<&str>| {
+            let get = |mean: &MeanByClass| match c {
+                Some(c) => mean.class_mean(c),
+                None => mean.overall(),
+            };
+            let surface = |k: usize| get(&sums[m].surface[k]);
+            QualityRow {
                 method: name.to_string(),
-                class: c.clone(),
-                l1_32: sums[m].l1_32.class_mean(c),
-                l1_128: sums[m].l1_128.class_mean(c),
-                scans: count(Some(c)),
-            });
+                class: c.unwrap_or("all").to_string(),
+                l1_32: get(&sums[m].l1_32),
+                l1_128: get(&sums[m].l1_128),
+                fidelity: surface(0),
+                free_violation: surface(1),
+                f1_1: surface(2),
+                f1_2: surface(3),
+                chamfer: surface(4),
+                scans: count(c),
+            }
+        };
+        for c in &classes {
+            rows.push(row(Some(c)));
         }
-        rows.push(QualityRow {
-            method: name.to_string(),
-            class: "all".into(),
-            l1_32: sums[m].l1_32.overall(),
-            l1_128: sums[m].l1_128.overall(),
-            scans: count(None),
-        });
+        rows.push(row(None));
     }
     let accuracy = |m: &MeanByClass| Accuracy {
         all: m.overall().unwrap_or(f32::NAN),
@@ -388,10 +472,18 @@ impl EvalReport {
             }
             v
         };
-        for (title, pick) in [
-            ("ℓ1 at 128³ (voxels of 128³)", 1usize),
-            ("ℓ1 at 32³ (voxels of 32³)", 0),
-        ] {
+        let _ = writeln!(
+            s,
+            "Surface metrics at 128³ in voxels of 128³, on the isosurfaces at the pipeline's \
+             mesh level (output, truth and observed surface alike; see `quality` in the \
+             code docs).\n"
+        );
+        let mut tables = vec![
+            ("ℓ1 at 128³ (voxels of 128³)".to_string(), "l1_128"),
+            ("ℓ1 at 32³ (voxels of 32³)".to_string(), "l1_32"),
+        ];
+        tables.extend(SURFACE_METRICS.iter().map(|(k, t)| (t.to_string(), *k)));
+        for (title, pick) in tables {
             let _ = writeln!(s, "## {title}\n");
             let _ = write!(s, "| method |");
             for c in &classes {
@@ -405,9 +497,7 @@ impl EvalReport {
             for m in METHODS {
                 let _ = write!(s, "| {m} |");
                 for c in &classes {
-                    let v = self
-                        .row(m, c)
-                        .and_then(|r| if pick == 1 { r.l1_128 } else { r.l1_32 });
+                    let v = self.row(m, c).and_then(|r| r.metric(pick));
                     let _ = write!(s, " {} |", f(v));
                 }
                 let _ = writeln!(s);
@@ -532,6 +622,7 @@ mod tests {
             resolution: 32,
             mesh_library: None,
             noise: false,
+            library_part: None,
         };
         crate::datagen::generate_dataset(&spec, &|| {}).unwrap();
         let models = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"));
@@ -563,9 +654,29 @@ mod tests {
         assert!(all("final").l1_32.is_none() && all("final").l1_128.is_some());
         assert!(all("final").l1_128.unwrap() < all("input-only").l1_128.unwrap());
         assert!(r.timing_ms.contains_key("synthesize_128") && r.timing_ms.contains_key("total"));
+        // The surface metrics are there for every method; the constrained final answer
+        // keeps the observation.
+        for m in METHODS {
+            let row = all(m);
+            for (k, _) in SURFACE_METRICS {
+                let v = row.metric(k).unwrap_or_else(|| panic!("{m}: no {k}"));
+                assert!(v.is_finite() && v >= 0.0, "{m} {k} = {v}");
+            }
+        }
+        // (The input alone, upsampled with unknown voxels as far, loses the observed
+        // surface next to the unknown: its fidelity is low.)
+        assert!(all("final").fidelity.unwrap() > 0.9, "{:?}", all("final"));
+        assert!(all("final").fidelity.unwrap() > all("input-only").fidelity.unwrap());
+        assert!(
+            all("final").free_violation.unwrap() < 0.02,
+            "{:?}",
+            all("final")
+        );
+        assert!(all("final").f1_2.unwrap() > all("input-only").f1_2.unwrap());
         let json = serde_json::to_value(&r).unwrap();
         assert_eq!(json["rows"].as_array().unwrap().len(), 4 * 5);
-        assert!(r.to_markdown().contains("| final |"));
+        let md = r.to_markdown();
+        assert!(md.contains("| final |") && md.contains("fidelity"), "{md}");
         // A dataset without 128³ targets is refused with a reason.
         let mut m = Manifest::load(&spec.dataset).unwrap();
         for e in &mut m.splits.test {

@@ -4,6 +4,7 @@
 //! Each pipeline stage is a module with typed input and output; see `DESIGN.md` §7.
 
 pub mod bench;
+pub mod capture;
 pub mod conventions;
 pub mod database;
 pub mod datagen;
@@ -11,11 +12,14 @@ pub mod dataset;
 pub mod eval;
 pub mod geometry;
 pub mod grid;
+pub mod heading;
 pub mod mesh;
 pub mod metrics;
 pub mod model;
+pub mod observation;
 pub mod pipeline;
 pub mod preview;
+pub mod quality;
 pub mod rng;
 pub mod scan;
 pub mod server;

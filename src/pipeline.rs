@@ -2,8 +2,17 @@
 //!
 //! ```text
 //! PartialScan (32³ TSDF) ─► classify ─► predict (3D-EPN) ─► retrieve (k-NN) ─►
-//!     synthesize 64³ ─► synthesize 128³ ─► mesh (marching cubes at DF = 1 voxel)
+//!     synthesize 64³ ─► synthesize 128³ ─► mesh (marching cubes at
+//!     `conventions::mesh_iso_level`: 1 voxel at 32³, 1.5 at 64³, 2 at 128³)
 //! ```
+//!
+//! The faithfulness contract (DESIGN.md §5a) holds at every level: the 3D-EPN's
+//! prediction is composed with the observed voxels at 32³ ([`compose_prediction`]),
+//! and each synthesis level is constrained by what the scan observed there
+//! ([`observed_level`]: the scan's own observation of that level when depth frames were
+//! fused at it, else its coarser one resampled; see [`crate::observation`]). The
+//! neighbours come from the classes the [`ClassFilter`] allows for the class
+//! probabilities ([`DEFAULT_CLASS_FILTER`]).
 //!
 //! [`Completer`] owns the models (and, once opened with one, the shape database); it is
 //! `Send + Sync` and meant to be shared behind an `Arc` by the CLI, the evaluation and the
@@ -16,10 +25,12 @@ use std::time::Instant;
 use crate::conventions::{CLASSES, COARSE_DIM, ISO_LEVEL, LEVELS, ObjectFrame, TRUNCATION};
 use crate::database::{Database, DatabaseError};
 use crate::grid::{Grid, Pyramid};
+use crate::heading::{HeadingMode, HeadingSearch};
 use crate::mesh::Mesh;
 use crate::mesh::isosurface::marching_cubes_in_frame;
 use crate::model::{ClassifierModel, EpnModel, ModelError, compose_prediction};
-use crate::synthesis::{SynthesisError, SynthesisOptions, synthesize_level};
+use crate::observation::ObservedLevel;
+use crate::synthesis::{SynthesisError, SynthesisOptions, synthesize_level_observed};
 
 /// File names of the models inside a models directory.
 pub const CLASSIFIER_FILE: &str = "classifier.onnx";
@@ -54,6 +65,10 @@ pub enum PipelineError {
 #[derive(Debug, Clone)]
 pub struct PartialScan {
     sdf: Grid<f32>,
+    /// Observations of the same box at finer levels (64³, 128³), ascending: TSDFs in
+    /// the same sign convention, distances in voxels of their own level (depth-frame
+    /// input fused at every level; a TSDF input has none).
+    fine: Vec<Grid<f32>>,
     frame: Option<ObjectFrame>,
 }
 
@@ -67,23 +82,51 @@ impl PartialScan {
                 sdf.dims()
             )));
         }
-        if let Some((i, v)) = sdf
-            .data()
-            .iter()
-            .enumerate()
-            .find(|(_, v)| v.is_nan() || **v == f32::INFINITY)
-        {
-            let [x, y, z] = crate::conventions::unlinear_index(sdf.dims(), i);
+        check_tsdf_values(&sdf, "data")?;
+        Ok(Self {
+            sdf,
+            fine: Vec::new(),
+            frame,
+        })
+    }
+
+    /// Adds an observation of the same box at a finer level (64³ or 128³: the depth
+    /// frames fused again at that resolution), distances in that level's voxels. The
+    /// synthesis keeps it as the constraint of its level (DESIGN.md §5a). An
+    /// observation of a level given twice replaces the first.
+    pub fn with_observation(mut self, sdf: Grid<f32>) -> Result<Self, PipelineError> {
+        let dims = sdf.dims();
+        let dim = dims[0];
+        if dims != [dim; 3] || !LEVELS[1..].contains(&dim) {
             return Err(PipelineError::InvalidInput(format!(
-                "data: voxel ({x}, {y}, {z}) is {v}; values must be finite (or -inf for unknown)"
+                "dims: a fine observation must be one of {:?} per side (a cube), got {dims:?}",
+                &LEVELS[1..]
             )));
         }
-        Ok(Self { sdf, frame })
+        check_tsdf_values(&sdf, "data")?;
+        self.fine.retain(|g| g.dims()[0] != dim);
+        self.fine.push(sdf);
+        self.fine.sort_by_key(|g| g.dims()[0]);
+        Ok(self)
     }
 
     /// The TSDF.
     pub fn sdf(&self) -> &Grid<f32> {
         &self.sdf
+    }
+
+    /// The observation at `dim` voxels per side: the 32³ TSDF for 32, a fused finer
+    /// level when the scan has one ([`PartialScan::with_observation`]).
+    pub fn observation(&self, dim: usize) -> Option<&Grid<f32>> {
+        if dim == COARSE_DIM {
+            return Some(&self.sdf);
+        }
+        self.fine.iter().find(|g| g.dims()[0] == dim)
+    }
+
+    /// The finest level observed (32 for a TSDF input).
+    pub fn finest_observed(&self) -> usize {
+        self.fine.last().map_or(COARSE_DIM, |g| g.dims()[0])
     }
 
     /// The world frame, if any.
@@ -128,6 +171,11 @@ impl Default for CompletionOptions {
     }
 }
 
+/// The retrieval's class filter unless a completer is given another: `predicted` and
+/// `mass:0.8` measured alike on the validation split and better than `any` (the table in
+/// [`crate::synthesis`]); the mass rule also admits a close second class.
+pub const DEFAULT_CLASS_FILTER: ClassFilter = ClassFilter::Mass(0.8);
+
 /// Largest `k` a request may ask for.
 pub const MAX_K: usize = 10;
 
@@ -153,6 +201,9 @@ impl CompletionOptions {
 /// A pipeline stage, in order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Stage {
+    /// Heading estimate and turn into the canonical frame ([`crate::heading`]; only
+    /// with [`HeadingMode::Estimate`]).
+    Heading,
     /// Classifier on the partial scan → class probabilities.
     Classify,
     /// 3D-EPN → coarse complete DF at 32³.
@@ -165,17 +216,22 @@ pub enum Stage {
     Synthesize128,
     /// Isosurface extraction (and the optional extra meshes).
     Mesh,
+    /// The answer turned back into the scan's frame (only with
+    /// [`HeadingMode::Estimate`]).
+    HeadingRestore,
 }
 
 impl Stage {
     /// All stages, in pipeline order.
-    pub const ALL: [Stage; 6] = [
+    pub const ALL: [Stage; 8] = [
+        Stage::Heading,
         Stage::Classify,
         Stage::Predict,
         Stage::Retrieve,
         Stage::Synthesize64,
         Stage::Synthesize128,
         Stage::Mesh,
+        Stage::HeadingRestore,
     ];
 
     /// The stage's name on the wire and in metrics.
@@ -187,6 +243,8 @@ impl Stage {
             Stage::Synthesize64 => "synthesize_64",
             Stage::Synthesize128 => "synthesize_128",
             Stage::Mesh => "mesh",
+            Stage::Heading => "heading",
+            Stage::HeadingRestore => "heading_restore",
         }
     }
 }
@@ -288,6 +346,65 @@ pub struct Completer {
     info: ModelInfo,
     database: Option<Database>,
     synthesis: SynthesisOptions,
+    retrieval: ClassFilter,
+    heading: HeadingMode,
+    heading_search: HeadingSearch,
+}
+
+/// Which database classes the neighbours may come from (DESIGN.md §5a: "neighbours
+/// come from the predicted class").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ClassFilter {
+    /// The nearest shapes of any class (the paper's retrieval).
+    Any,
+    /// Only shapes of the most probable class.
+    Predicted,
+    /// Only shapes of the most probable classes that together hold at least this share
+    /// of the probability (in `(0, 1]`).
+    Mass(f32),
+}
+
+impl ClassFilter {
+    /// The class indices allowed for these class probabilities (all of them for
+    /// [`ClassFilter::Any`]).
+    pub fn allowed(&self, probs: &[f32]) -> Vec<usize> {
+        let mut order: Vec<usize> = (0..probs.len()).collect();
+        order.sort_by(|&a, &b| probs[b].total_cmp(&probs[a]).then(a.cmp(&b)));
+        match *self {
+            ClassFilter::Any => (0..probs.len()).collect(),
+            ClassFilter::Predicted => order.into_iter().take(1).collect(),
+            ClassFilter::Mass(m) => {
+                let mut sum = 0.0;
+                let mut out = Vec::new();
+                for c in order {
+                    out.push(c);
+                    sum += probs[c];
+                    if sum >= m {
+                        break;
+                    }
+                }
+                out
+            }
+        }
+    }
+}
+
+impl std::str::FromStr for ClassFilter {
+    type Err = String;
+
+    /// `any`, `predicted` or `mass:P` (e.g. `mass:0.8`).
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "any" => Ok(ClassFilter::Any),
+            "predicted" => Ok(ClassFilter::Predicted),
+            _ => match s.strip_prefix("mass:").map(str::parse::<f32>) {
+                Some(Ok(m)) if m > 0.0 && m <= 1.0 => Ok(ClassFilter::Mass(m)),
+                _ => Err(format!(
+                    "retrieval class filter: expected any, predicted or mass:P with P in (0, 1], got {s:?}"
+                )),
+            },
+        }
+    }
 }
 
 impl std::fmt::Debug for Completer {
@@ -376,7 +493,27 @@ impl Completer {
             info,
             database,
             synthesis: SynthesisOptions::default(),
+            retrieval: DEFAULT_CLASS_FILTER,
+            heading: HeadingMode::default(),
+            heading_search: HeadingSearch::default(),
         })
+    }
+
+    /// Sets the heading stage ([`crate::heading`]; default: the measured best).
+    pub fn with_heading(
+        mut self,
+        mode: HeadingMode,
+        search: HeadingSearch,
+    ) -> Result<Self, PipelineError> {
+        search.validate()?;
+        self.heading = mode;
+        self.heading_search = search;
+        Ok(self)
+    }
+
+    /// The heading mode and search in use.
+    pub fn heading(&self) -> (HeadingMode, &HeadingSearch) {
+        (self.heading, &self.heading_search)
     }
 
     /// Replaces the synthesis options (default: the measured best).
@@ -389,6 +526,17 @@ impl Completer {
     /// The synthesis options in use.
     pub fn synthesis_options(&self) -> &SynthesisOptions {
         &self.synthesis
+    }
+
+    /// Replaces the retrieval's class filter (default: [`DEFAULT_CLASS_FILTER`]).
+    pub fn with_class_filter(mut self, filter: ClassFilter) -> Self {
+        self.retrieval = filter;
+        self
+    }
+
+    /// The retrieval's class filter in use.
+    pub fn class_filter(&self) -> ClassFilter {
+        self.retrieval
     }
 
     /// The shape database, if any.
@@ -427,13 +575,22 @@ impl Completer {
         sdf: &Grid<f32>,
         class_probs: &[f32],
     ) -> Result<Grid<f32>, PipelineError> {
+        let raw = self.predict_raw(sdf, class_probs)?;
+        Ok(compose_prediction(sdf, &raw)?)
+    }
+
+    /// The EPN's raw DF for a partial scan (not composed with the input; for scoring).
+    pub fn predict_raw(
+        &self,
+        sdf: &Grid<f32>,
+        class_probs: &[f32],
+    ) -> Result<Grid<f32>, PipelineError> {
         let probs: &[f32] = if self.epn.class_inputs() > 0 {
             class_probs
         } else {
             &[]
         };
-        let raw = self.epn.predict(sdf, probs)?;
-        Ok(compose_prediction(sdf, &raw)?)
+        Ok(self.epn.predict(sdf, probs)?)
     }
 
     /// The retrieval key of a complete 32³ DF: the classifier's embedding of it.
@@ -441,10 +598,41 @@ impl Completer {
         Ok(self.classifier.classify(df, true)?.1)
     }
 
-    /// Stage 3: the `k` database shapes nearest to an embedding (meshes not filled in).
+    /// Stage 3: the `k` database shapes nearest to an embedding (meshes not filled in),
+    /// of any class.
     pub fn retrieve(&self, embedding: &[f32], k: usize) -> Result<Vec<Neighbour>, PipelineError> {
+        self.retrieve_filtered(embedding, k, &[], ClassFilter::Any)
+    }
+
+    /// Stage 3 with the class filter: the `k` nearest shapes among the classes `filter`
+    /// allows for `class_probs` (the classifier's class order). When the database holds
+    /// fewer than `k` shapes of those classes, the nearest of the others fill up.
+    pub fn retrieve_filtered(
+        &self,
+        embedding: &[f32],
+        k: usize,
+        class_probs: &[f32],
+        filter: ClassFilter,
+    ) -> Result<Vec<Neighbour>, PipelineError> {
         let db = self.require_database()?;
-        let hits = db.nearest(embedding, k)?;
+        let hits = if filter == ClassFilter::Any || class_probs.len() != self.classes.len() {
+            db.nearest(embedding, k)?
+        } else {
+            let allowed: Vec<&str> = filter
+                .allowed(class_probs)
+                .into_iter()
+                .map(|c| self.classes[c].as_str())
+                .collect();
+            let all = db.nearest(embedding, db.len())?;
+            let (mut keep, rest): (Vec<_>, Vec<_>) = all.into_iter().partition(|h| {
+                db.entry(h.index)
+                    .is_some_and(|e| allowed.contains(&e.class.as_str()))
+            });
+            keep.truncate(k);
+            let missing = k.saturating_sub(keep.len());
+            keep.extend(rest.into_iter().take(missing));
+            keep
+        };
         hits.into_iter()
             .map(|h| {
                 let e = db.entry(h.index).ok_or_else(|| {
@@ -462,13 +650,40 @@ impl Completer {
     }
 
     /// Stages 4–5: synthesis of `coarse` (32³) up to `resolution` (32 returns it as it
-    /// is) with the neighbours' pyramids; returns the DF and the per-level timings.
+    /// is) with the neighbours' pyramids; returns the DF and the per-level timings. No
+    /// observation constrains it: see [`Completer::synthesize_observed`].
     pub fn synthesize(
         &self,
         coarse: &Grid<f32>,
         neighbours: &[Neighbour],
         resolution: usize,
     ) -> Result<(Grid<f32>, Vec<StageTiming>), PipelineError> {
+        self.synthesize_observed(coarse, neighbours, resolution, None)
+    }
+
+    /// [`Completer::synthesize`] under the faithfulness contract: each level is
+    /// constrained by what `scan` observed at it ([`observed_level`]).
+    pub fn synthesize_observed(
+        &self,
+        coarse: &Grid<f32>,
+        neighbours: &[Neighbour],
+        resolution: usize,
+        scan: Option<&PartialScan>,
+    ) -> Result<(Grid<f32>, Vec<StageTiming>), PipelineError> {
+        self.synthesize_with_options(coarse, neighbours, resolution, scan, &self.synthesis)
+    }
+
+    /// [`Completer::synthesize_observed`] with other synthesis options than the
+    /// completer's (the evaluation's synth-only row has no 3D-EPN estimate to trust).
+    pub fn synthesize_with_options(
+        &self,
+        coarse: &Grid<f32>,
+        neighbours: &[Neighbour],
+        resolution: usize,
+        scan: Option<&PartialScan>,
+        synthesis: &SynthesisOptions,
+    ) -> Result<(Grid<f32>, Vec<StageTiming>), PipelineError> {
+        synthesis.validate()?;
         let mut timings = Vec::new();
         if resolution == COARSE_DIM {
             return Ok((coarse.clone(), timings));
@@ -487,7 +702,9 @@ impl Completer {
                 break;
             }
             let t0 = Instant::now();
-            let (next, _stats) = synthesize_level(&current, &refs, dim, &self.synthesis)?;
+            let observed = scan.map(|s| observed_level(s, dim)).transpose()?;
+            let (next, _stats) =
+                synthesize_level_observed(&current, &refs, dim, synthesis, observed.as_ref())?;
             current = next;
             let mut ms = t0.elapsed().as_secs_f64() * 1e3;
             if dim == 64 {
@@ -527,6 +744,15 @@ impl Completer {
             millis: t0.elapsed().as_secs_f64() * 1e3,
         };
 
+        // The heading stage: complete in the canonical frame, turn the answer back.
+        let original = scan;
+        let t0 = Instant::now();
+        let turned = crate::heading::canonicalize(self, scan, self.heading, &self.heading_search)?;
+        if turned.is_some() {
+            done(since(Stage::Heading, t0), &mut timings);
+        }
+        let scan = turned.as_ref().map_or(scan, |(s, _)| s);
+
         let t0 = Instant::now();
         let (probs, _partial_embedding) = self.classify(scan.sdf())?;
         done(since(Stage::Classify, t0), &mut timings);
@@ -539,11 +765,12 @@ impl Completer {
         if self.database.is_some() {
             let t0 = Instant::now();
             let key = self.embed_complete(&coarse_df)?;
-            neighbours = self.retrieve(&key, opts.k)?;
+            neighbours = self.retrieve_filtered(&key, opts.k, &probs, self.retrieval)?;
             done(since(Stage::Retrieve, t0), &mut timings);
         }
 
-        let (df, synth_timings) = self.synthesize(&coarse_df, &neighbours, opts.resolution)?;
+        let (df, synth_timings) =
+            self.synthesize_observed(&coarse_df, &neighbours, opts.resolution, Some(scan))?;
         for t in synth_timings {
             done(t, &mut timings);
         }
@@ -577,7 +804,7 @@ impl Completer {
         done(since(Stage::Mesh, t0), &mut timings);
 
         let best = crate::metrics::argmax(&probs).unwrap_or(0);
-        Ok(Completion {
+        let mut completion = Completion {
             resolution: opts.resolution,
             mesh,
             df,
@@ -592,9 +819,45 @@ impl Completer {
                 .collect(),
             class: self.classes[best].clone(),
             neighbours,
-            timings,
-        })
+            timings: Vec::new(),
+        };
+        if let Some((_, t)) = &turned {
+            let t0 = Instant::now();
+            crate::heading::restore(&mut completion, original, t)?;
+            done(since(Stage::HeadingRestore, t0), &mut timings);
+        }
+        completion.timings = timings;
+        Ok(completion)
     }
+}
+
+/// What `scan` observed at level `dim`: its own observation of that level when it has
+/// one (depth frames fused at `dim`), else the finest coarser one, resampled
+/// ([`ObservedLevel::from_tsdf`]).
+pub fn observed_level(scan: &PartialScan, dim: usize) -> Result<ObservedLevel, PipelineError> {
+    let source = LEVELS
+        .iter()
+        .rev()
+        .filter(|&&d| d <= dim)
+        .find_map(|&d| scan.observation(d))
+        .unwrap_or(scan.sdf());
+    ObservedLevel::from_tsdf(source, dim).map_err(|e| PipelineError::Internal(e.to_string()))
+}
+
+/// Rejects NaN and +∞ (−∞ means unknown); the message names the voxel under `field`.
+fn check_tsdf_values(sdf: &Grid<f32>, field: &str) -> Result<(), PipelineError> {
+    if let Some((i, v)) = sdf
+        .data()
+        .iter()
+        .enumerate()
+        .find(|(_, v)| v.is_nan() || **v == f32::INFINITY)
+    {
+        let [x, y, z] = crate::conventions::unlinear_index(sdf.dims(), i);
+        return Err(PipelineError::InvalidInput(format!(
+            "{field}: voxel ({x}, {y}, {z}) is {v}; values must be finite (or -inf for unknown)"
+        )));
+    }
+    Ok(())
 }
 
 /// The observed surface of a TSDF as a mesh in the object frame: the isosurface at
@@ -661,6 +924,56 @@ mod tests {
         let opts = crate::scan::ScanOptions::default();
         let vs = crate::scan::virtual_scan(&mesh, &opts).unwrap();
         PartialScan::new(vs.sdf, None).unwrap()
+    }
+
+    #[test]
+    fn class_filters_allow_the_probable_classes() {
+        let p = [0.05, 0.6, 0.25, 0.1];
+        assert_eq!(ClassFilter::Any.allowed(&p), vec![0, 1, 2, 3]);
+        assert_eq!(ClassFilter::Predicted.allowed(&p), vec![1]);
+        assert_eq!(ClassFilter::Mass(0.8).allowed(&p), vec![1, 2]);
+        assert_eq!(ClassFilter::Mass(0.5).allowed(&p), vec![1]);
+        assert_eq!(ClassFilter::Mass(1.0).allowed(&p), vec![1, 2, 3, 0]);
+        assert_eq!("any".parse::<ClassFilter>(), Ok(ClassFilter::Any));
+        assert_eq!(
+            "predicted".parse::<ClassFilter>(),
+            Ok(ClassFilter::Predicted)
+        );
+        assert_eq!(
+            "mass:0.9".parse::<ClassFilter>(),
+            Ok(ClassFilter::Mass(0.9))
+        );
+        for bad in ["mass:0", "mass:1.5", "mass:x", "top"] {
+            let e = bad.parse::<ClassFilter>().unwrap_err();
+            assert!(e.contains("expected any, predicted or mass:P"), "{e}");
+        }
+    }
+
+    #[test]
+    fn fine_observations_are_checked_and_looked_up_by_level() {
+        let scan = PartialScan::new(Grid::cube(32, 1.0), None).unwrap();
+        assert_eq!(scan.finest_observed(), 32);
+        assert!(scan.observation(64).is_none());
+        assert_eq!(scan.observation(32).unwrap().dims(), [32; 3]);
+        let e = scan
+            .clone()
+            .with_observation(Grid::cube(48, 1.0))
+            .unwrap_err();
+        assert!(e.to_string().starts_with("dims:"), "{e}");
+        let mut bad = Grid::cube(64, 1.0);
+        *bad.get_mut(4, 5, 6) = f32::NAN;
+        let e = scan.clone().with_observation(bad).unwrap_err();
+        assert!(e.to_string().contains("(4, 5, 6)"), "{e}");
+        let scan = scan
+            .with_observation(Grid::cube(128, 2.0))
+            .unwrap()
+            .with_observation(Grid::cube(64, 1.0))
+            .unwrap()
+            .with_observation(Grid::cube(64, 0.5))
+            .unwrap();
+        assert_eq!(scan.finest_observed(), 128);
+        assert_eq!(scan.observation(64).unwrap().data()[0], 0.5);
+        assert_eq!(scan.observation(128).unwrap().dims(), [128; 3]);
     }
 
     #[test]
@@ -775,7 +1088,12 @@ mod tests {
                 &mut |t| seen.push(t.stage),
             )
             .unwrap();
-        assert_eq!(seen, Stage::ALL.to_vec());
+        // Every stage but the heading stage's two (off by default) ran, in order.
+        let without_heading: Vec<Stage> = Stage::ALL
+            .into_iter()
+            .filter(|s| !matches!(s, Stage::Heading | Stage::HeadingRestore))
+            .collect();
+        assert_eq!(seen, without_heading);
         assert_eq!(done.df.dims(), [128, 128, 128]);
         assert_eq!(done.neighbours.len(), 3);
         // An airplane's nearest database shapes are airplanes.
@@ -799,5 +1117,37 @@ mod tests {
         );
         let (lo, hi) = done.mesh.bounds().unwrap();
         assert!(lo.iter().all(|&v| v >= 0.0) && hi.iter().all(|&v| v <= 32.0));
+        // The answer keeps the observation: no surface where the scan saw free space.
+        let observed = observed_level(&scan, 128).unwrap();
+        for (i, &v) in done.df.data().iter().enumerate() {
+            if observed.is_free(i) {
+                assert_eq!(v, TRUNCATION, "voxel {i} was observed free");
+            }
+        }
+    }
+
+    #[test]
+    fn retrieval_keeps_to_the_allowed_classes_and_fills_up() {
+        let (_dir, c) = completer_with_database();
+        let scan = scan_of("chair", 11);
+        let (_, embedding) = c.classify(scan.sdf()).unwrap();
+        // Pretend the classifier is sure of "boat": only boats come back, nearest first.
+        let mut probs = vec![0.0f32; c.classes().len()];
+        probs[crate::conventions::class_id("boat").unwrap()] = 1.0;
+        let hits = c
+            .retrieve_filtered(&embedding, 2, &probs, ClassFilter::Predicted)
+            .unwrap();
+        assert_eq!(hits.len(), 2);
+        assert!(hits.iter().all(|h| h.class == "boat"), "{hits:?}");
+        assert!(hits[0].distance <= hits[1].distance);
+        // More than the database holds of the class: the nearest others fill up.
+        let hits = c
+            .retrieve_filtered(&embedding, 5, &probs, ClassFilter::Predicted)
+            .unwrap();
+        assert_eq!(hits.len(), 5);
+        assert_eq!(hits.iter().filter(|h| h.class == "boat").count(), 2);
+        assert_eq!(c.class_filter(), DEFAULT_CLASS_FILTER);
+        let any = c.retrieve(&embedding, 3).unwrap();
+        assert_eq!(any.len(), 3);
     }
 }

@@ -391,6 +391,7 @@ fn header_pb(with_box: bool) -> pb::FramesHeader {
             size: vec![1.0; 3],
         }),
         empty_pixels: pb::EmptyPixels::Free as i32,
+        ..Default::default()
     }
 }
 
@@ -775,6 +776,45 @@ async fn bad_http_input_gets_the_right_status_and_names_the_field() {
         (
             "frames.empty_pixels",
             Box::new(|v| v["frames"]["empty_pixels"] = "sometimes".into()),
+        ),
+        (
+            "frames.camera_convention",
+            Box::new(|v| v["frames"]["camera_convention"] = "directx".into()),
+        ),
+        (
+            "frames.up",
+            Box::new(|v| v["frames"]["up"] = serde_json::json!([0.3, 1.0, 0.0])),
+        ),
+        (
+            "frames.up",
+            Box::new(|v| v["frames"]["up"] = serde_json::json!([0.0, 0.0, 0.0])),
+        ),
+        (
+            "frames.up",
+            Box::new(|v| v["frames"]["up"] = serde_json::json!([0.0, 1.0])),
+        ),
+        (
+            "frames.floor",
+            Box::new(|v| v["frames"]["floor"] = "sometimes".into()),
+        ),
+        (
+            "frames.frames[0].depth_f32_base64",
+            Box::new(|v| {
+                let bytes: Vec<u8> = std::iter::repeat_n(-1.0f32, 160 * 120)
+                    .flat_map(|z| z.to_le_bytes())
+                    .collect();
+                v["frames"]["frames"][0] = serde_json::json!({"depth_f32_base64": b64(&bytes), "pose": v["frames"]["frames"][0]["pose"].clone()});
+            }),
+        ),
+        (
+            "frames.frames[0].depth_f32_base64: 8 bytes",
+            Box::new(|v| {
+                v["frames"]["frames"][0] = serde_json::json!({"depth_f32_base64": b64(&[0u8; 8]), "pose": v["frames"]["frames"][0]["pose"].clone()});
+            }),
+        ),
+        (
+            "frames.frames[0]: give exactly one",
+            Box::new(|v| v["frames"]["frames"][0]["depth_f32_base64"] = "AAAA".into()),
         ),
         (
             "options.resolution",
@@ -1638,4 +1678,202 @@ async fn the_binary_logs_its_address_and_exits_0_on_sigterm() {
     let exit = child.wait().unwrap();
     assert_eq!(exit.code(), Some(0), "{exit:?}");
     assert!(tokio::net::TcpStream::connect(addr).await.is_err());
+}
+
+/// Frames of a procedural shape standing on a 5 m floor quad (the floor is added here,
+/// not by the scanner), box [-0.5, 0.5]³, seen from `n` cameras above it.
+fn render_frames_on_floor(class: &str, n: usize) -> (Vec<(DepthFrame, Pose)>, f32) {
+    let mut mesh =
+        shapecomplete::shapes::generate(class, model_seed(9, SeedRange::Train, 1)).unwrap();
+    mesh.transform(|p| {
+        [
+            (p[0] - 16.0) / 32.0,
+            (p[1] - 16.0) / 32.0,
+            (p[2] - 16.0) / 32.0,
+        ]
+    });
+    let y = mesh.bounds().unwrap().0[1];
+    let q = [
+        mesh.push_vertex([-2.5, y, -2.5]),
+        mesh.push_vertex([2.5, y, -2.5]),
+        mesh.push_vertex([2.5, y, 2.5]),
+        mesh.push_vertex([-2.5, y, 2.5]),
+    ];
+    mesh.push_triangle(q[0], q[1], q[2]);
+    mesh.push_triangle(q[0], q[2], q[3]);
+    let r = DepthRenderer::new(&mesh).unwrap();
+    let frames = (0..n)
+        .map(|i| {
+            let a = 0.4 + i as f32 * 0.9;
+            let eye = [1.6 * a.sin(), 0.8, 1.6 * a.cos()];
+            let pose = Pose::look_at(eye, [0.0, -0.1, 0.0], [0.0, 1.0, 0.0]).unwrap();
+            (
+                r.render(&small_intrinsics(), &pose, 1000.0, 6.0).unwrap(),
+                pose,
+            )
+        })
+        .collect();
+    (frames, y)
+}
+
+fn f32_bytes(f: &DepthFrame) -> Vec<u8> {
+    f.depth
+        .iter()
+        .flat_map(|&d| (d as f32 / 1000.0).to_le_bytes())
+        .collect()
+}
+
+/// The OpenGL/ARKit pose of an OpenCV camera: its y and z axes flipped.
+fn gl_pose(p: &Pose) -> Pose {
+    let flip = Pose::from_rotation_translation(
+        [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]],
+        [0.0; 3],
+    )
+    .unwrap();
+    p.compose(&flip)
+}
+
+#[tokio::test]
+async fn arkit_float_frames_on_a_floor_match_the_opencv_request() {
+    let addr = shared();
+    let (frames, floor_y) = render_frames_on_floor("chair", 3);
+    let i = small_intrinsics();
+    let intr = serde_json::json!({"width": i.width, "height": i.height, "fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy});
+    let opts = serde_json::json!({"resolution": 32, "include_input": true});
+    // OpenCV, raw millimetres, no box.
+    let cv = serde_json::json!({"frames": {
+        "intrinsics": intr, "depth_max": 6.0,
+        "frames": frames.iter().map(|(f, p)| serde_json::json!({"depth_u16_base64": b64(&u16_bytes(f)), "pose": p.to_row_major()})).collect::<Vec<_>>(),
+    }, "options": opts});
+    // ARKit: float metres, OpenGL camera axes.
+    let ar = serde_json::json!({"frames": {
+        "intrinsics": intr, "depth_max": 6.0, "camera_convention": "arkit",
+        "frames": frames.iter().map(|(f, p)| serde_json::json!({"depth_f32_base64": b64(&f32_bytes(f)), "pose": gl_pose(p).to_row_major()})).collect::<Vec<_>>(),
+    }, "options": opts});
+    // A z-up world: the same scene turned so that +y becomes +z.
+    let to_z = Pose::from_rotation_translation(
+        [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]],
+        [0.0; 3],
+    )
+    .unwrap();
+    let zup = serde_json::json!({"frames": {
+        "intrinsics": intr, "depth_max": 6.0, "up": [0, 0, 1],
+        "frames": frames.iter().map(|(f, p)| serde_json::json!({"depth_u16_base64": b64(&u16_bytes(f)), "pose": to_z.compose(p).to_row_major()})).collect::<Vec<_>>(),
+    }, "options": opts});
+    let mut answers = Vec::new();
+    for body in [&cv, &ar, &zup] {
+        let r = post_json(addr, body).await;
+        assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+        answers.push(r.json());
+    }
+    let (a, b, z) = (&answers[0], &answers[1], &answers[2]);
+    assert_eq!(a["floor_removed"], true, "{}", a["floor"]);
+    let plane = &a["floor"]["plane"];
+    assert_eq!(plane[1], 1.0);
+    assert!(
+        (plane[3].as_f64().unwrap() + floor_y as f64).abs() < 0.01,
+        "{plane}"
+    );
+    assert!(a["floor"]["removed_points"].as_u64().unwrap() > 1000);
+    // The estimated box is the chair's (about 1 m at most), not the floor's 5 m.
+    let size = &a["estimated_box"]["size"];
+    for k in 0..3 {
+        assert!(size[k].as_f64().unwrap() < 1.1, "{size}");
+    }
+    assert_eq!(a["known_voxels"], b["known_voxels"]);
+    assert_eq!(a["known_voxels"], z["known_voxels"]);
+    assert_eq!(a["class"], b["class"]);
+    assert_eq!(a["floor"]["removed_points"], b["floor"]["removed_points"]);
+    let close = |x: &serde_json::Value, y: &serde_json::Value| {
+        (0..3).all(|k| (x[k].as_f64().unwrap() - y[k].as_f64().unwrap()).abs() < 1e-3)
+    };
+    assert!(close(
+        &a["estimated_box"]["origin"],
+        &b["estimated_box"]["origin"]
+    ));
+    // In the z-up world the floor's normal is +z and the box's y extent is its z.
+    assert_eq!(z["floor"]["plane"][2], 1.0);
+    let (sa, sz) = (&a["estimated_box"]["size"], &z["estimated_box"]["size"]);
+    assert!(
+        (sa[1].as_f64().unwrap() - sz[2].as_f64().unwrap()).abs() < 1e-3,
+        "{sa} {sz}"
+    );
+    // Meshes come back in each client's world: the z-up mesh is the y-up one turned.
+    let mesh = |j: &serde_json::Value| ply_mesh(&unb64(j["mesh"]["data_base64"].as_str().unwrap()));
+    let (la, ha) = mesh(a).bounds().unwrap();
+    let (lz, hz) = mesh(z).bounds().unwrap();
+    assert!((la[1] - lz[2]).abs() < 1e-3 && (ha[1] - hz[2]).abs() < 1e-3);
+    assert!((la[0] - lz[0]).abs() < 1e-3 && (la[2] + hz[1]).abs() < 1e-3);
+    // The mesh stays off the floor's 5 m.
+    assert!(ha[0] - la[0] < 1.2 && ha[2] - la[2] < 1.2, "{la:?} {ha:?}");
+    // "floor": "keep" fuses the floor too (and says nothing was removed).
+    let mut keep = cv.clone();
+    keep["frames"]["floor"] = "keep".into();
+    keep["frames"]["box"] =
+        serde_json::json!({"origin": [-0.5, -0.5, -0.5], "size": [1.0, 1.0, 1.0]});
+    let r = post_json(addr, &keep).await;
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let k = r.json();
+    assert_eq!(k["floor_removed"], false);
+    assert!(k["floor"].is_null() && k["estimated_box"].is_null());
+}
+
+#[tokio::test]
+async fn grpc_frames_report_the_floor_and_the_estimated_box() {
+    let addr = shared();
+    let mut c = grpc(addr);
+    let (frames, floor_y) = render_frames_on_floor("table", 2);
+    let req = |header: pb::FramesHeader, f32_depth: bool| pb::CompleteRequest {
+        scan: Some(complete_request::Scan::Frames(pb::Frames {
+            header: Some(header),
+            frames: frames
+                .iter()
+                .map(|(f, p)| pb::DepthFrame {
+                    depth: Some(if f32_depth {
+                        depth_frame::Depth::DepthF32(f32_bytes(f))
+                    } else {
+                        depth_frame::Depth::DepthU16(u16_bytes(f))
+                    }),
+                    pose: if f32_depth { gl_pose(p) } else { *p }
+                        .to_row_major()
+                        .to_vec(),
+                })
+                .collect(),
+        })),
+        options: Some(res32()),
+    };
+    let mut header = header_pb(false);
+    header.depth_max = 6.0;
+    header.empty_pixels = 0;
+    let r = c
+        .complete(req(header.clone(), false))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(r.floor_removed);
+    let fl = r.floor.unwrap();
+    assert_eq!(fl.normal, vec![0.0, 1.0, 0.0]);
+    assert!((fl.offset + floor_y).abs() < 0.01, "{fl:?}");
+    assert!(fl.removed_points > 1000);
+    let b = r.estimated_box.unwrap();
+    assert!(b.size.iter().all(|s| *s < 1.1), "{b:?}");
+    // The same frames as ARKit sends them.
+    let mut gl = header.clone();
+    gl.camera_convention = pb::CameraConvention::Opengl as i32;
+    let g = c.complete(req(gl, true)).await.unwrap().into_inner();
+    assert_eq!(g.known_voxels, r.known_voxels);
+    assert_eq!(g.floor.unwrap().removed_points, fl.removed_points);
+    // Bad values name the field.
+    let mut bad = header.clone();
+    bad.up = vec![1.0, 1.0, 0.0];
+    assert_invalid(c.complete(req(bad, false)).await, "frames.header.up");
+    let mut bad = header.clone();
+    bad.camera_convention = 7;
+    assert_invalid(
+        c.complete(req(bad, false)).await,
+        "frames.header.camera_convention",
+    );
+    let mut bad = header;
+    bad.floor = 9;
+    assert_invalid(c.complete(req(bad, false)).await, "frames.header.floor");
 }

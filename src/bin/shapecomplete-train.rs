@@ -33,6 +33,33 @@ enum Command {
     Report(ReportArgs),
     /// Write a tiny synthetic dataset (balls, boxes, rods) for smoke tests of the trainer.
     SyntheticDataset(SyntheticArgs),
+    /// Import Sweet Home 3D catalogs (the default catalog of Debian's sweethome3d and the
+    /// BlendSwap-CC-0 pack of sweethome3d-furniture) into a <class>/<model>.obj mesh
+    /// library with a fixed database / validation / test split (split.json).
+    ImportCatalog(ImportCatalogArgs),
+}
+
+#[derive(Args)]
+struct ImportCatalogArgs {
+    /// Output library folder (must be new or empty unless --replace).
+    #[arg(long)]
+    out: PathBuf,
+    /// A catalog source: an unpacked package (dpkg-deb -x), sweethome3d.jar,
+    /// BlendSwap-CC-0.sh3f, or a folder with the catalog .properties and its models.
+    /// Repeat for several.
+    #[arg(long = "source", required_unless_present = "fetch")]
+    sources: Vec<PathBuf>,
+    /// Download the two Debian packages into this folder first (apt-get download, then
+    /// dpkg-deb -x into FOLDER/root; run apt-get update before) and import from there.
+    #[arg(long)]
+    fetch: Option<PathBuf>,
+    /// Mapping table (catalog id <TAB> class or -); default: the committed
+    /// src/train/catalog_map.tsv.
+    #[arg(long)]
+    map: Option<PathBuf>,
+    /// Remove the class folders, split.json and catalog.json in --out first.
+    #[arg(long)]
+    replace: bool,
 }
 
 #[derive(Args)]
@@ -63,6 +90,24 @@ struct DatasetArgs {
     /// Simulate Kinect-like sensor noise in the scans.
     #[arg(long)]
     noise: bool,
+    /// Heading of the objects: canonical (front towards +z) or random (each model
+    /// turned about +y by its own yaw, recorded in the manifest; targets turned alike).
+    #[arg(long, default_value = "canonical", value_parser = parse_heading)]
+    heading: shapecomplete::dataset::HeadingSampling,
+    /// Put a floor under the objects in the scans (the targets hold the object alone).
+    #[arg(long)]
+    floor: bool,
+    /// Scan one part of the mesh library's fixed split (see `import-catalog`):
+    /// database (into the train split, at most --train-per-class per class), validation
+    /// or test (into the test split, at most --test-per-class per class). Required for a
+    /// library with a split.json.
+    #[arg(long, value_parser = shapecomplete::mesh::split::LibraryPart::parse, requires = "mesh_library")]
+    split: Option<shapecomplete::mesh::split::LibraryPart>,
+}
+
+fn parse_heading(s: &str) -> Result<shapecomplete::dataset::HeadingSampling, String> {
+    shapecomplete::dataset::HeadingSampling::parse(s)
+        .ok_or_else(|| format!("unknown heading {s:?}: use canonical or random"))
 }
 
 #[derive(Args)]
@@ -238,6 +283,62 @@ fn describe(e: &anyhow::Error) -> String {
     out
 }
 
+fn import_catalog(a: &ImportCatalogArgs) -> Result<()> {
+    use shapecomplete::mesh::split::LibraryPart;
+    use shapecomplete::train::catalog;
+    let map = match &a.map {
+        None => catalog::CatalogMap::default_map(),
+        Some(p) => catalog::CatalogMap::parse(
+            &std::fs::read_to_string(p)
+                .map_err(|e| anyhow::anyhow!("--map {}: {e}", p.display()))?,
+        )
+        .map_err(|e| anyhow::anyhow!("--map {}: {e:#}", p.display()))?,
+    };
+    let mut roots = a.sources.clone();
+    if let Some(dir) = &a.fetch {
+        roots.push(catalog::fetch_packages(dir)?);
+    }
+    let mut sources = Vec::new();
+    for r in &roots {
+        sources.extend(catalog::find_sources(r)?);
+    }
+    let report = catalog::import_catalogs(&sources, &map, &a.out, a.replace)?;
+    for e in report.failed() {
+        eprintln!(
+            "failed: {} ({}): {}",
+            e.catalog_id,
+            e.name,
+            e.left_out.as_deref().unwrap_or("")
+        );
+    }
+    for e in report.unmapped() {
+        eprintln!(
+            "unmapped (left out; add it to the mapping table): {} ({})",
+            e.catalog_id, e.name
+        );
+    }
+    println!("class     database validation test");
+    let mut total = [0usize; 3];
+    for (class, c) in &report.counts {
+        let n: Vec<usize> = LibraryPart::ALL.iter().map(|p| c[p]).collect();
+        for i in 0..3 {
+            total[i] += n[i];
+        }
+        println!("{class:<9} {:>8} {:>10} {:>4}", n[0], n[1], n[2]);
+    }
+    println!(
+        "{:<9} {:>8} {:>10} {:>4}",
+        "all", total[0], total[1], total[2]
+    );
+    println!(
+        "wrote {} ({} models of {} catalog entries; split.json, catalog.json)",
+        a.out.display(),
+        report.imported().count(),
+        report.entries.len()
+    );
+    Ok(())
+}
+
 fn main() {
     if let Err(e) = run(Cli::parse()) {
         eprintln!("error: {}", describe(&e));
@@ -310,6 +411,7 @@ fn run(cli: Cli) -> Result<()> {
                 resolution: a.resolution,
                 mesh_library: a.mesh_library.clone(),
                 noise: a.noise,
+                library_part: a.split,
             };
             let n = shapecomplete::datagen::planned_models(&spec)?;
             let pb = indicatif::ProgressBar::new(n as u64);
@@ -319,7 +421,11 @@ fn run(cli: Cli) -> Result<()> {
                 )
                 .expect("valid template"),
             );
-            let g = shapecomplete::datagen::generate_dataset(&spec, &|| pb.inc(1))?;
+            let scene = shapecomplete::dataset::SceneOptions {
+                heading: a.heading,
+                floor: a.floor,
+            };
+            let g = shapecomplete::datagen::generate_dataset_with(&spec, &scene, &|| pb.inc(1))?;
             pb.finish();
             for s in &g.skipped {
                 eprintln!("skipped: {s}");
@@ -335,6 +441,7 @@ fn run(cli: Cli) -> Result<()> {
                 m.classes
             );
         }
+        Command::ImportCatalog(a) => import_catalog(&a)?,
         Command::SyntheticDataset(a) => {
             let m = synthetic::write_synthetic_dataset(
                 &a.out,

@@ -47,6 +47,8 @@ enum Command {
         /// meshes, final.df, final.ply and a contact sheet preview.png.
         #[arg(long)]
         stages: Option<PathBuf>,
+        #[command(flatten)]
+        heading: HeadingArgs,
         /// Directory with classifier.onnx and epn.onnx.
         #[arg(long, env = "SHAPECOMPLETE_MODELS", default_value = "models")]
         models: PathBuf,
@@ -74,12 +76,22 @@ enum Command {
         /// Neighbours to retrieve.
         #[arg(long, default_value_t = 3)]
         k: usize,
+        #[command(flatten)]
+        heading: HeadingArgs,
         /// Directory with classifier.onnx and epn.onnx.
         #[arg(long, env = "SHAPECOMPLETE_MODELS", default_value = "models")]
         models: PathBuf,
         /// Shape database directory (built when missing).
         #[arg(long, env = "SHAPECOMPLETE_DATABASE", default_value = "data/database")]
         database: PathBuf,
+        /// Synthesis options as JSON (fields of `SynthesisOptions`; missing ones keep
+        /// their defaults), e.g. `{"max_departure": 1.5}`: for tuning on a validation split.
+        #[arg(long)]
+        synthesis: Option<String>,
+        /// Classes the neighbours may come from: `any`, `predicted` or `mass:P` (the most
+        /// probable classes holding a share P of the probability). Default: the service's.
+        #[arg(long)]
+        class_filter: Option<shapecomplete::pipeline::ClassFilter>,
     },
     /// Speed benchmark: complete the bundled sample scans round-robin and print the
     /// median (p10, p90) time of every stage and of the whole completion.
@@ -96,6 +108,10 @@ enum Command {
         /// Neighbours to retrieve.
         #[arg(long, default_value_t = 3)]
         k: usize,
+        /// Complete from this many depth frames (640×480) of each sample on a floor,
+        /// timing the capture stage too (0: the sample TSDFs).
+        #[arg(long, default_value_t = 0)]
+        frames: usize,
         /// Also write the report as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -107,20 +123,27 @@ enum Command {
         database: PathBuf,
     },
     /// Write procedural meshes (OBJ) of one class or of all classes, laid out as a mesh
-    /// library: OUT/<class>/<class>_<seed>.obj.
+    /// library: OUT/<class>/<class>_<seed>.obj; with --subtypes one mesh of every
+    /// sub-type: OUT/<class>/<subtype>.obj. --list prints the sub-types per class.
     Shapes {
         /// A class name (chair, table, sofa, lamp, airplane, car, cabinet, boat) or `all`.
+        #[arg(long, required_unless_present = "list")]
+        class: Option<String>,
+        /// Meshes per class (default 8), or with --subtypes per sub-type (default 1).
         #[arg(long)]
-        class: String,
-        /// Meshes per class.
-        #[arg(long, default_value_t = 8)]
-        count: u64,
+        count: Option<u64>,
         /// Seed of the first mesh; mesh i uses seed + i.
         #[arg(long, default_value_t = 0)]
         seed: u64,
         /// Output directory.
+        #[arg(long, required_unless_present = "list")]
+        out: Option<PathBuf>,
+        /// One mesh per sub-type of each class instead of the class's random mix.
         #[arg(long)]
-        out: PathBuf,
+        subtypes: bool,
+        /// Print each class's sub-types with their frequencies in the mix, and exit.
+        #[arg(long)]
+        list: bool,
     },
     /// Virtually scan a mesh with a depth camera and write the fused partial TSDF (.sdf)
     /// and, with --target, the exact distance field (.df) of the same object frame.
@@ -205,7 +228,13 @@ fn main() -> Result<()> {
             count,
             seed,
             out,
-        } => cmd_shapes(&class, count, seed, &out),
+            subtypes,
+            list,
+        } => match (list, class, out) {
+            (true, class, _) => cmd_shapes_list(class.as_deref().unwrap_or("all")),
+            (false, Some(class), Some(out)) => cmd_shapes(&class, count, seed, &out, subtypes),
+            _ => bail!("shapes needs --class and --out (or --list)"),
+        },
         Command::Scan {
             mesh,
             views,
@@ -231,6 +260,7 @@ fn main() -> Result<()> {
             k,
             iso,
             stages,
+            heading,
             models,
             database,
         } => cmd_complete(
@@ -241,6 +271,7 @@ fn main() -> Result<()> {
             k,
             iso,
             stages.as_deref(),
+            &heading,
             &models,
             &database,
         ),
@@ -250,10 +281,21 @@ fn main() -> Result<()> {
             markdown,
             limit,
             k,
+            heading,
             models,
             database,
+            synthesis,
+            class_filter,
         } => {
-            let completer = open_completer(&models, &database)?;
+            let mut completer = heading.apply(open_completer(&models, &database)?)?;
+            if let Some(json) = synthesis {
+                let opts: shapecomplete::synthesis::SynthesisOptions =
+                    serde_json::from_str(&json).context("--synthesis: not valid options")?;
+                completer = completer.with_synthesis_options(opts)?;
+            }
+            if let Some(f) = class_filter {
+                completer = completer.with_class_filter(f);
+            }
             let spec = eval::EvalSpec { dataset, limit, k };
             let pb = progress(eval::planned_scans(&spec)? as u64, "eval");
             let report = eval::evaluate(&completer, &spec, &|| pb.inc(1))?;
@@ -268,6 +310,7 @@ fn main() -> Result<()> {
             warmup,
             resolution,
             k,
+            frames,
             json,
             models,
             database,
@@ -277,6 +320,7 @@ fn main() -> Result<()> {
                 warmup,
                 resolution,
                 k,
+                frames,
             };
             if runs == 0 {
                 bail!("--runs must be at least 1");
@@ -347,33 +391,82 @@ fn progress(len: u64, what: &str) -> ProgressBar {
     pb
 }
 
-fn cmd_shapes(class: &str, count: u64, seed: u64, out: &Path) -> Result<()> {
-    let classes: Vec<&str> = if class == "all" {
-        CLASSES.to_vec()
-    } else if CLASSES.contains(&class) {
-        vec![class]
+/// The classes named by a `--class` value (a class or `all`).
+fn classes_arg(class: &str) -> Result<Vec<&'static str>> {
+    if class == "all" {
+        Ok(CLASSES.to_vec())
+    } else if let Some(c) = CLASSES.iter().copied().find(|c| *c == class) {
+        Ok(vec![c])
     } else {
         bail!(
             "unknown class {class:?}: expected one of {} or `all`",
             CLASSES.join(", ")
         );
-    };
-    let jobs: Vec<(&str, u64)> = classes
-        .iter()
-        .flat_map(|c| (0..count).map(move |i| (*c, seed + i)))
-        .collect();
+    }
+}
+
+fn cmd_shapes_list(class: &str) -> Result<()> {
+    for c in classes_arg(class)? {
+        let names = shapes::subtypes(c)?;
+        let freq = shapes::subtype_frequencies(c)?;
+        let items: Vec<String> = names
+            .iter()
+            .zip(&freq)
+            .map(|(n, f)| format!("{n} {:.1}%", 100.0 * f))
+            .collect();
+        println!("{c} ({} sub-types): {}", names.len(), items.join(", "));
+    }
+    Ok(())
+}
+
+fn cmd_shapes(
+    class: &str,
+    count: Option<u64>,
+    seed: u64,
+    out: &Path,
+    subtypes: bool,
+) -> Result<()> {
+    let classes = classes_arg(class)?;
+    // (class, sub-type or none, seed)
+    let mut jobs: Vec<(&str, Option<&str>, u64)> = Vec::new();
+    for &c in &classes {
+        if subtypes {
+            for &st in shapes::subtypes(c)? {
+                for i in 0..count.unwrap_or(1) {
+                    jobs.push((c, Some(st), seed + i));
+                }
+            }
+        } else {
+            for i in 0..count.unwrap_or(8) {
+                jobs.push((c, None, seed + i));
+            }
+        }
+    }
+    let single = count.unwrap_or(1) == 1;
     let pb = progress(jobs.len() as u64, "shapes");
-    jobs.par_iter().try_for_each(|&(c, s)| -> Result<()> {
-        let m = shapes::generate(c, s)?;
+    let start = std::time::Instant::now();
+    jobs.par_iter().try_for_each(|&(c, st, s)| -> Result<()> {
+        let (m, name) = match st {
+            Some(st) if single => (shapes::generate_subtype(c, st, s)?, format!("{st}.obj")),
+            Some(st) => (
+                shapes::generate_subtype(c, st, s)?,
+                format!("{st}_{s:06}.obj"),
+            ),
+            None => (shapes::generate(c, s)?, format!("{c}_{s:06}.obj")),
+        };
         let dir = out.join(c);
         std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
-        let path = dir.join(format!("{c}_{s:06}.obj"));
-        mesh::io::write_obj(&path, &m)?;
+        mesh::io::write_obj(dir.join(name), &m)?;
         pb.inc(1);
         Ok(())
     })?;
     pb.finish();
-    eprintln!("wrote {} meshes under {}", jobs.len(), out.display());
+    eprintln!(
+        "wrote {} meshes under {} in {:.2} s",
+        jobs.len(),
+        out.display(),
+        start.elapsed().as_secs_f64()
+    );
     Ok(())
 }
 
@@ -464,6 +557,47 @@ fn cmd_build_db(spec: &database::BuildSpec, models: &Path) -> Result<()> {
 }
 
 /// Opens the completer, building the default database first when `database` has none.
+/// The heading stage's options (`shapecomplete::heading`).
+#[derive(clap::Args, Debug)]
+struct HeadingArgs {
+    /// Heading stage: `estimate` (search the yaw, complete in the canonical frame, turn
+    /// the answer back) or `canonical` (the scan is at the canonical heading). Default:
+    /// the pipeline's.
+    #[arg(long)]
+    heading: Option<String>,
+    /// Yaw bins of the heading search.
+    #[arg(long)]
+    heading_bins: Option<usize>,
+    /// Refinement steps of the heading search.
+    #[arg(long)]
+    heading_refine: Option<usize>,
+    /// Best bins re-ranked by the EPN's agreement with the observation (0: classifier only).
+    #[arg(long)]
+    heading_epn_top: Option<usize>,
+    /// Estimate the box scale of the turned object (true/false).
+    #[arg(long)]
+    heading_scale: Option<bool>,
+}
+
+impl HeadingArgs {
+    fn apply(&self, completer: Completer) -> Result<Completer> {
+        use shapecomplete::heading::HeadingMode;
+        let (mode, search) = completer.heading();
+        let mut search = *search;
+        let mode = match &self.heading {
+            None => mode,
+            Some(s) => HeadingMode::parse(s).ok_or_else(|| {
+                anyhow::anyhow!("--heading: use canonical or estimate, got {s:?}")
+            })?,
+        };
+        search.bins = self.heading_bins.unwrap_or(search.bins);
+        search.refine = self.heading_refine.unwrap_or(search.refine);
+        search.epn_top = self.heading_epn_top.unwrap_or(search.epn_top);
+        search.scale = self.heading_scale.unwrap_or(search.scale);
+        Ok(completer.with_heading(mode, search)?)
+    }
+}
+
 fn open_completer(models: &Path, database: &Path) -> Result<Completer> {
     let classifier = models.join(shapecomplete::pipeline::CLASSIFIER_FILE);
     let dir_has_db = database.join(database::MANIFEST_FILE).exists();
@@ -493,6 +627,7 @@ fn cmd_complete(
     k: usize,
     iso: Option<f32>,
     stages: Option<&Path>,
+    heading: &HeadingArgs,
     models: &Path,
     database: &Path,
 ) -> Result<()> {
@@ -516,7 +651,7 @@ fn cmd_complete(
         include_input: stages.is_some(),
     };
     opts.validate()?;
-    let completer = open_completer(models, database)?;
+    let completer = heading.apply(open_completer(models, database)?)?;
     let mut done = completer.complete(&scan, &opts)?;
     if let Some(l) = iso {
         done.mesh = mesh::isosurface::marching_cubes_in_frame(&done.df, l);

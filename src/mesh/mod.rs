@@ -5,6 +5,7 @@ pub mod glb;
 pub mod io;
 pub mod isosurface;
 pub mod library;
+pub mod split;
 
 pub use format::MeshFormat;
 

@@ -119,7 +119,21 @@ pub struct ScanOptions {
     pub max_weight: u16,
     /// Trajectory ranges.
     pub trajectory: TrajectoryParams,
+    /// Put a floor under the object: a horizontal square of side
+    /// [`FLOOR_SIDE_FACTOR`] × `world_size_m`, centred under the object at its lowest
+    /// `y`, rendered into the depth frames and fused like a real floor (the TSDF then
+    /// holds the slab the truncation band leaves of it). Low trajectory elevations are
+    /// raised to at least [`FLOOR_MIN_ELEVATION_DEG`] so that no camera looks from
+    /// below the floor. [`VirtualScan::observed_fraction`] still counts the object's
+    /// surface only (the floor may hide parts of it).
+    pub floor: bool,
 }
+
+/// Side of the floor square of [`ScanOptions::floor`], in multiples of the object
+/// cube's metric side.
+pub const FLOOR_SIDE_FACTOR: f32 = 20.0;
+/// Lowest camera elevation (degrees) of a scan with a floor.
+pub const FLOOR_MIN_ELEVATION_DEG: f32 = 2.0;
 
 impl Default for ScanOptions {
     fn default() -> Self {
@@ -137,6 +151,7 @@ impl Default for ScanOptions {
             fraction_samples: 10_000,
             max_weight: fusion::DEFAULT_MAX_WEIGHT,
             trajectory: TrajectoryParams::default(),
+            floor: false,
         }
     }
 }
@@ -287,15 +302,32 @@ pub fn virtual_scan(mesh: &Mesh, opts: &ScanOptions) -> Result<VirtualScan, Scan
     // A degenerate (point-like) mesh still gets a sensible camera distance.
     let radius = half_diag.max(opts.metres_per_unit());
     let intr = opts.intrinsics;
-    let poses = object_trajectory(
-        center,
-        radius,
-        &intr,
-        opts.views,
-        opts.seed,
-        &opts.trajectory,
-    )?;
-    let renderer = DepthRenderer::new(&world)?;
+    let mut params = opts.trajectory;
+    if opts.floor {
+        let raise = |(lo, hi): (f32, f32)| {
+            (
+                lo.max(FLOOR_MIN_ELEVATION_DEG),
+                hi.max(FLOOR_MIN_ELEVATION_DEG),
+            )
+        };
+        params.low_elevation_deg = raise(params.low_elevation_deg);
+        params.high_elevation_deg = raise(params.high_elevation_deg);
+    }
+    let poses = object_trajectory(center, radius, &intr, opts.views, opts.seed, &params)?;
+    // The object alone: what the observed fraction is measured on.
+    let object_renderer = DepthRenderer::new(&world)?;
+    let renderer = if opts.floor {
+        let mut scene = world.clone();
+        scene.append(&floor_quad(
+            center,
+            lo[1],
+            opts.world_size_m * FLOOR_SIDE_FACTOR,
+        ));
+        Some(DepthRenderer::new(&scene)?)
+    } else {
+        None
+    };
+    let renderer = renderer.as_ref().unwrap_or(&object_renderer);
 
     let (origin, size) = opts.world_box();
     let mut volume = TsdfVolume::new(origin, size, [opts.resolution; 3], TRUNCATION)?;
@@ -346,7 +378,7 @@ pub fn virtual_scan(mesh: &Mesh, opts: &ScanOptions) -> Result<VirtualScan, Scan
         samples: opts.fraction_samples,
         seed: opts.seed,
     };
-    let observed_fraction = trajectory::observed_fraction_with(&renderer, &world, &cameras, &vis)?;
+    let observed_fraction = trajectory::observed_fraction_with(renderer, &world, &cameras, &vis)?;
     Ok(VirtualScan {
         sdf: volume.to_sdf_grid(),
         cameras,
@@ -355,6 +387,21 @@ pub fn virtual_scan(mesh: &Mesh, opts: &ScanOptions) -> Result<VirtualScan, Scan
         observed_fraction,
         world_box: (origin, size),
     })
+}
+
+/// A horizontal square (two triangles, facing +y) of side `side` centred at
+/// `(center.x, y, center.z)`: the floor of [`ScanOptions::floor`].
+pub fn floor_quad(center: [f32; 3], y: f32, side: f32) -> Mesh {
+    let h = 0.5 * side;
+    let (cx, cz) = (center[0], center[2]);
+    let mut m = Mesh::new();
+    let a = m.push_vertex([cx - h, y, cz - h]);
+    let b = m.push_vertex([cx + h, y, cz - h]);
+    let c = m.push_vertex([cx + h, y, cz + h]);
+    let d = m.push_vertex([cx - h, y, cz + h]);
+    m.push_triangle(a, c, b);
+    m.push_triangle(a, d, c);
+    m
 }
 
 /// Fuses frames (each with its intrinsics and camera-to-world pose) into a partial-scan

@@ -1,33 +1,29 @@
 //! Wire-independent decoding of completion requests into typed values: TSDF bytes,
-//! `.sdf` files, world boxes, depth images (16-bit PNG or raw little-endian u16), poses,
-//! and the fusion of depth frames into a [`PartialScan`]. The HTTP and gRPC front ends
+//! `.sdf` files, world boxes, depth images (16-bit PNG, raw little-endian u16 or f32
+//! metres), poses, and the hand-over of depth frames to the capture stage
+//! ([`crate::capture`]), which fuses them into a [`PartialScan`]. The HTTP and gRPC front ends
 //! translate their messages into these calls; every error names the field by the path
 //! the caller passes in.
 
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Instant;
 
 use base64::Engine as _;
 use base64::engine::{DecodePaddingMode, GeneralPurpose, GeneralPurposeConfig};
 
 use super::error::{ApiError, ErrorKind};
-use crate::conventions::{COARSE_DIM, ObjectFrame, TRUNCATION};
+use crate::capture::{
+    CameraConvention, Capture, CaptureError, CaptureFrame, CaptureFusion, CaptureSpec, Depth,
+    FloorMode, UpAxis, WorldBox, capture,
+};
+use crate::conventions::{COARSE_DIM, ObjectFrame};
 use crate::grid::Grid;
 use crate::grid::io::{GridFileError, parse_grid};
 use crate::mesh::{Mesh, MeshFormat};
 use crate::pipeline::PartialScan;
-use crate::scan::fusion::EmptyPixels;
-use crate::scan::{DepthFrame, Intrinsics, Pose, ScanError, TsdfVolume};
+use crate::scan::{Intrinsics, Pose, ScanError};
 
 /// Largest depth image accepted, in pixels (`width · height`): 4096² (32 MiB decoded).
 pub const MAX_FRAME_PIXELS: usize = 4096 * 4096;
-
-/// Points per frame used to estimate a missing world box.
-const BOX_SAMPLES_PER_FRAME: usize = 40_000;
-
-/// Fraction of the sampled points ignored at each end of every axis when a box is
-/// estimated (flying pixels, stray background readings).
-const BOX_TRIM: f64 = 0.005;
 
 /// Standard base64, padding optional.
 const BASE64: GeneralPurpose = GeneralPurpose::new(
@@ -193,27 +189,42 @@ pub fn frame_from_box(origin: &[f32], size: &[f32], path: &str) -> Result<Object
     })
 }
 
-/// What empty depth pixels mean (see [`EmptyPixels`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum EmptyMode {
-    /// Nothing is known along their rays.
-    #[default]
-    Unknown,
-    /// Their rays are free space up to `depth_max`.
-    Free,
+/// What empty depth pixels mean (the capture stage's [`EmptyMode`]).
+pub use crate::capture::EmptyMode;
+
+/// Parses `unknown` or `free`.
+pub fn parse_empty_mode(s: &str) -> Result<EmptyMode, ApiError> {
+    match s {
+        "unknown" => Ok(EmptyMode::Unknown),
+        "free" => Ok(EmptyMode::Free),
+        _ => Err(ApiError::invalid(format!(
+            "must be \"unknown\" or \"free\", got {s:?}"
+        ))),
+    }
 }
 
-impl EmptyMode {
-    /// Parses `unknown` or `free`.
-    pub fn parse(s: &str) -> Result<Self, ApiError> {
-        match s {
-            "unknown" => Ok(EmptyMode::Unknown),
-            "free" => Ok(EmptyMode::Free),
-            _ => Err(ApiError::invalid(format!(
-                "must be \"unknown\" or \"free\", got {s:?}"
-            ))),
-        }
+/// Parses a camera convention (`opencv`, `opengl`, `arkit`).
+pub fn parse_convention(s: &str) -> Result<CameraConvention, ApiError> {
+    CameraConvention::parse(s).map_err(ApiError::invalid)
+}
+
+/// Parses a floor policy (`remove`, `keep`).
+pub fn parse_floor(s: &str) -> Result<FloorMode, ApiError> {
+    match s {
+        "remove" => Ok(FloorMode::Remove),
+        "keep" => Ok(FloorMode::Keep),
+        _ => Err(ApiError::invalid(format!(
+            "must be \"remove\" or \"keep\", got {s:?}"
+        ))),
     }
+}
+
+/// Parses an up vector (3 values along one world axis, see [`UpAxis`]).
+pub fn parse_up(v: &[f32], path: &str) -> Result<UpAxis, ApiError> {
+    let a: [f32; 3] = v
+        .try_into()
+        .map_err(|_| ApiError::invalid(format!("must have 3 values, got {}", v.len())).at(path))?;
+    UpAxis::from_vector(a).map_err(|e| ApiError::invalid(e).at(path))
 }
 
 /// What all depth frames of one request share, checked.
@@ -225,16 +236,25 @@ pub struct FramesSpec {
     pub depth_scale: f32,
     /// Cut-off in metres (`f32::INFINITY` for none).
     pub depth_max: f32,
-    /// The world frame of the grid, when the client named its box.
-    pub frame: Option<ObjectFrame>,
+    /// The object's box in the client's world, when the client named it.
+    pub world_box: Option<WorldBox>,
     /// What empty pixels mean.
     pub empty: EmptyMode,
+    /// The poses' camera axes (OpenCV unless set).
+    pub convention: CameraConvention,
+    /// The world's up axis (+y unless set).
+    pub up: UpAxis,
+    /// The floor policy (remove unless set).
+    pub floor: FloorMode,
+    /// Path of these fields in errors (e.g. `frames`, `frames.header`).
+    pub path: String,
 }
 
 impl FramesSpec {
     /// Checks the shared values. `depth_scale` defaults to 1000 and `depth_max` to no
     /// cut-off (a value of 0 from protobuf counts as absent). `path` is the prefix of
-    /// the fields in errors (e.g. `frames`).
+    /// the fields in errors (e.g. `frames`). The convention, up axis and floor policy
+    /// start at their defaults; set the fields after.
     pub fn new(
         intrinsics: Intrinsics,
         depth_scale: Option<f32>,
@@ -275,17 +295,43 @@ impl FramesSpec {
                     .at(&format!("{path}.depth_max")),
             );
         }
-        let frame = match world_box {
-            Some((o, s)) => Some(frame_from_box(o, s, &format!("{path}.box"))?),
+        let world_box = match world_box {
+            Some((o, s)) => {
+                let bpath = format!("{path}.box");
+                frame_from_box(o, s, &bpath)?;
+                let three = |v: &[f32]| [v[0], v[1], v[2]];
+                Some(WorldBox {
+                    origin: three(o),
+                    size: three(s),
+                })
+            }
             None => None,
         };
         Ok(FramesSpec {
             intrinsics,
             depth_scale,
             depth_max,
-            frame,
+            world_box,
             empty,
+            convention: CameraConvention::OpenCv,
+            up: UpAxis::PosY,
+            floor: FloorMode::Remove,
+            path: path.to_string(),
         })
+    }
+
+    /// The capture stage's spec (all levels fused).
+    pub fn capture_spec(&self) -> CaptureSpec {
+        CaptureSpec {
+            depth_scale: self.depth_scale,
+            depth_max: self.depth_max,
+            convention: self.convention,
+            up: self.up,
+            world_box: self.world_box,
+            empty: self.empty,
+            floor: self.floor,
+            ..CaptureSpec::new(self.intrinsics)
+        }
     }
 }
 
@@ -296,6 +342,8 @@ pub enum DepthImage {
     Png(Vec<u8>),
     /// `width · height` little-endian u16, row-major.
     U16Le(Vec<u8>),
+    /// `width · height` little-endian f32 metres, row-major (ARKit's depth maps).
+    F32Le(Vec<u8>),
 }
 
 /// One frame as it arrived: its depth, its pose and where it sits in the request.
@@ -311,17 +359,14 @@ pub struct RawFrame {
     pub depth_field: &'static str,
 }
 
-/// Decodes a depth image to a frame of the spec's size. Undecodable PNG data is
-/// [`ErrorKind::Malformed`]; a wrong size, bit depth or colour type is
-/// [`ErrorKind::Invalid`].
-pub fn decode_depth(
-    spec: &FramesSpec,
-    image: &DepthImage,
-    path: &str,
-) -> Result<DepthFrame, ApiError> {
+/// Decodes a depth image of the spec's size. Undecodable PNG data is
+/// [`ErrorKind::Malformed`]; a wrong size, bit depth, colour type or a negative float
+/// depth is [`ErrorKind::Invalid`]. Float depths that are 0, NaN or infinite mean no
+/// reading.
+pub fn decode_depth(spec: &FramesSpec, image: &DepthImage, path: &str) -> Result<Depth, ApiError> {
     let (w, h) = (spec.intrinsics.width, spec.intrinsics.height);
     let n = w * h;
-    let depth: Vec<u16> = match image {
+    let depth = match image {
         DepthImage::U16Le(bytes) => {
             if bytes.len() != 2 * n {
                 return Err(ApiError::invalid(format!(
@@ -331,15 +376,41 @@ pub fn decode_depth(
                 ))
                 .at(path));
             }
-            bytes
-                .chunks_exact(2)
-                .map(|c| u16::from_le_bytes([c[0], c[1]]))
-                .collect()
+            Depth::Raw(
+                bytes
+                    .chunks_exact(2)
+                    .map(|c| u16::from_le_bytes([c[0], c[1]]))
+                    .collect(),
+            )
         }
-        DepthImage::Png(bytes) => decode_png16(bytes, w, h).map_err(|e| e.at(path))?,
+        DepthImage::Png(bytes) => Depth::Raw(decode_png16(bytes, w, h).map_err(|e| e.at(path))?),
+        DepthImage::F32Le(bytes) => {
+            if bytes.len() != 4 * n {
+                return Err(ApiError::invalid(format!(
+                    "{} bytes, but a {w}×{h} frame of f32 needs {}",
+                    bytes.len(),
+                    4 * n
+                ))
+                .at(path));
+            }
+            let m: Vec<f32> = bytes
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+                .collect();
+            if let Some(i) = m.iter().position(|z| *z < 0.0 && z.is_finite()) {
+                return Err(ApiError::invalid(format!(
+                    "pixel ({}, {}) is {} m; depths must be ≥ 0 metres (0, NaN or ∞ = no \
+                     reading), little-endian",
+                    i % w,
+                    i / w,
+                    m[i]
+                ))
+                .at(path));
+            }
+            Depth::Metres(m)
+        }
     };
-    DepthFrame::new(w, h, depth, spec.depth_scale, spec.depth_max)
-        .map_err(|e| ApiError::invalid(e.to_string()).at(path))
+    Ok(depth)
 }
 
 fn decode_png16(bytes: &[u8], w: usize, h: usize) -> Result<Vec<u16>, ApiError> {
@@ -398,17 +469,47 @@ pub fn decode_pose(values: &[f32], path: &str) -> Result<Pose, ApiError> {
     Ok(pose)
 }
 
-/// A fused depth-frame scan.
-#[derive(Debug, Clone)]
-pub struct Fused {
-    /// The partial scan (with its world frame).
-    pub scan: PartialScan,
-    /// Frames fused.
-    pub frames: usize,
-    /// Observed voxels.
-    pub known_voxels: usize,
-    /// Wall time of decoding and fusing, in milliseconds.
-    pub millis: f64,
+/// Decodes one frame for the capture stage; errors name its fields.
+pub fn decode_frame(spec: &FramesSpec, frame: &RawFrame) -> Result<CaptureFrame, ApiError> {
+    let depth = decode_depth(
+        spec,
+        &frame.image,
+        &format!("{}.{}", frame.path, frame.depth_field),
+    )?;
+    let pose = decode_pose(&frame.pose, &format!("{}.pose", frame.path))?;
+    Ok(CaptureFrame { depth, pose })
+}
+
+/// Maps a capture-stage error to the wire: spec fields under `spec.path`, frame fields
+/// under the frame's path, whole-list errors at `list_path`.
+pub fn capture_error(
+    e: CaptureError,
+    spec: &FramesSpec,
+    frames: &[RawFrame],
+    list_path: &str,
+) -> ApiError {
+    match e {
+        CaptureError::Spec { field, message } => {
+            ApiError::invalid(message).at(&format!("{}.{field}", spec.path))
+        }
+        CaptureError::Frame {
+            index,
+            field,
+            message,
+        } => {
+            let (path, depth_field) = frames
+                .get(index)
+                .map(|f| (f.path.clone(), f.depth_field))
+                .unwrap_or_else(|| (format!("{list_path}[{index}]"), "depth"));
+            let field = if field == "depth" { depth_field } else { field };
+            ApiError::invalid(message).at(&format!("{path}.{field}"))
+        }
+        CaptureError::Frames(message) => ApiError::invalid(message).at(list_path),
+        CaptureError::Cancelled => ApiError::new(
+            ErrorKind::Timeout,
+            "the request ran out of time while fusing depth frames",
+        ),
+    }
 }
 
 /// Refuses a request that carries more than `max_frames` depth frames (the error is
@@ -423,76 +524,55 @@ pub fn check_frame_count(count: usize, max_frames: usize, path: &str) -> Result<
     Ok(())
 }
 
-/// Incremental fusion of depth frames into the 32³ grid of a world frame; frames are
-/// added one at a time and not kept.
+/// Incremental fusion of depth frames into a box the client named (the gRPC stream);
+/// frames are added one at a time and not kept (see [`CaptureFusion`]).
 #[derive(Debug)]
 pub struct Fusion {
-    volume: TsdfVolume,
-    frame: ObjectFrame,
+    inner: CaptureFusion,
     spec: FramesSpec,
-    frames: usize,
     max_frames: usize,
-    millis: f64,
 }
 
 impl Fusion {
-    /// An empty fusion over the grid cube of `frame`, taking at most `max_frames`.
-    pub fn new(spec: FramesSpec, frame: ObjectFrame, max_frames: usize) -> Result<Self, ApiError> {
-        let (corner, side) = frame.world_cube();
-        let volume = TsdfVolume::new(corner, [side; 3], [COARSE_DIM; 3], TRUNCATION)
-            .map_err(|e| ApiError::invalid(e.to_string()).at("box"))?;
+    /// An empty fusion over the spec's box (which must be named), taking at most
+    /// `max_frames`.
+    pub fn new(spec: FramesSpec, max_frames: usize) -> Result<Self, ApiError> {
+        let inner = CaptureFusion::new(spec.capture_spec())
+            .map_err(|e| capture_error(e, &spec, &[], "frames"))?;
         Ok(Fusion {
-            volume,
-            frame,
+            inner,
             spec,
-            frames: 0,
             max_frames,
-            millis: 0.0,
         })
     }
 
     /// Frames fused so far.
     pub fn frames(&self) -> usize {
-        self.frames
+        self.inner.frames()
     }
 
     /// Decodes and fuses one frame; errors name its fields under `frame.path`.
     pub fn add(&mut self, frame: &RawFrame) -> Result<(), ApiError> {
-        check_frame_count(self.frames + 1, self.max_frames, &frame.path)?;
-        let t0 = Instant::now();
-        let depth = decode_depth(
-            &self.spec,
-            &frame.image,
-            &format!("{}.{}", frame.path, frame.depth_field),
-        )?;
-        let pose = decode_pose(&frame.pose, &format!("{}.pose", frame.path))?;
-        let empty = match self.spec.empty {
-            EmptyMode::Unknown => EmptyPixels::Unknown,
-            EmptyMode::Free => EmptyPixels::Free,
-        };
-        self.volume
-            .integrate_with(&depth, &self.spec.intrinsics, &pose, empty)
-            .map_err(|e| ApiError::invalid(e.to_string()).at(&frame.path))?;
-        self.frames += 1;
-        self.millis += t0.elapsed().as_secs_f64() * 1e3;
-        Ok(())
+        check_frame_count(self.frames() + 1, self.max_frames, &frame.path)?;
+        let f = decode_frame(&self.spec, frame)?;
+        self.inner
+            .add(&f)
+            .map_err(|e| match e {
+                CaptureError::Frame { field, message, .. } => CaptureError::Frame {
+                    index: 0,
+                    field,
+                    message,
+                },
+                e => e,
+            })
+            .map_err(|e| capture_error(e, &self.spec, std::slice::from_ref(frame), "frames"))
     }
 
     /// The fused scan. Fails when no frame was added.
-    pub fn finish(self) -> Result<Fused, ApiError> {
-        if self.frames == 0 {
-            return Err(ApiError::invalid("at least one depth frame is needed").at("frames"));
-        }
-        let t0 = Instant::now();
-        let grid = self.volume.to_sdf_grid();
-        let scan = partial_scan(grid, Some(self.frame), "frames")?;
-        let known_voxels = scan.known_voxels();
-        Ok(Fused {
-            scan,
-            frames: self.frames,
-            known_voxels,
-            millis: self.millis + t0.elapsed().as_secs_f64() * 1e3,
-        })
+    pub fn finish(self) -> Result<Capture, ApiError> {
+        self.inner
+            .finish()
+            .map_err(|e| capture_error(e, &self.spec, &[], "frames"))
     }
 }
 
@@ -507,94 +587,29 @@ fn cancelled(cancel: &AtomicBool) -> Result<(), ApiError> {
     }
 }
 
-/// Fuses the frames of one request. When the spec names no box, it is estimated from
-/// the observed points first ([`estimate_frame`]; the frames are decoded twice so that
-/// only one is in memory at a time). Stops with [`ErrorKind::Timeout`] once `cancel`
-/// is set.
+/// Decodes the frames of one request and runs the capture stage on them (floor,
+/// box estimation when the spec names none, fusion at every level). Stops with
+/// [`ErrorKind::Timeout`] once `cancel` is set.
 pub fn fuse_frames(
     spec: FramesSpec,
     frames: &[RawFrame],
     max_frames: usize,
     path: &str,
     cancel: &AtomicBool,
-) -> Result<Fused, ApiError> {
+) -> Result<Capture, ApiError> {
     if frames.is_empty() {
         return Err(ApiError::invalid("at least one depth frame is needed").at(path));
     }
-    if frames.len() > max_frames {
-        return Err(ApiError::invalid(format!(
-            "{} frames, but the server takes at most {max_frames} per request",
-            frames.len()
-        ))
-        .at(path));
-    }
-    let t0 = Instant::now();
-    let frame = match spec.frame {
-        Some(f) => f,
-        None => estimate_frame(&spec, frames, cancel)?,
-    };
-    let estimate_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let mut fusion = Fusion::new(spec, frame, max_frames)?;
-    for f in frames {
-        cancelled(cancel)?;
-        fusion.add(f)?;
-    }
-    let mut fused = fusion.finish()?;
-    fused.millis += estimate_ms;
-    Ok(fused)
-}
-
-/// Estimates the world frame from the observed points of the frames: their bounds
-/// (ignoring 0.5 % of the points at each end of every axis) are fitted into the object
-/// frame's 26-voxel extent with the 3-voxel margin, as for a training shape. Only the
-/// observed part of the object counts, so an unseen part that sticks out further than
-/// the margin is cut off: name the box when you know it.
-pub fn estimate_frame(
-    spec: &FramesSpec,
-    frames: &[RawFrame],
-    cancel: &AtomicBool,
-) -> Result<ObjectFrame, ApiError> {
-    let intr = spec.intrinsics;
-    let n = intr.pixel_count();
-    let stride = n.div_ceil(BOX_SAMPLES_PER_FRAME).max(1);
-    let mut axes: [Vec<f32>; 3] = Default::default();
-    for f in frames {
-        cancelled(cancel)?;
-        let depth = decode_depth(spec, &f.image, &format!("{}.{}", f.path, f.depth_field))?;
-        let pose = decode_pose(&f.pose, &format!("{}.pose", f.path))?;
-        for i in (0..n).step_by(stride) {
-            let (u, v) = (i % intr.width, i / intr.width);
-            if let Some(z) = depth.metres(u, v) {
-                let p = pose.transform_point(intr.unproject(u as f32, v as f32, z));
-                for a in 0..3 {
-                    axes[a].push(p[a]);
-                }
-            }
-        }
-    }
-    if axes[0].len() < 16 {
-        return Err(ApiError::invalid(format!(
-            "the frames have {} depth readings, too few to estimate the box from; \
-             name it in box",
-            axes[0].len()
-        ))
-        .at("frames"));
-    }
-    let mut lo = [0.0f32; 3];
-    let mut hi = [0.0f32; 3];
-    for a in 0..3 {
-        let v = &mut axes[a];
-        let last = v.len() - 1;
-        let k = ((v.len() as f64) * BOX_TRIM) as usize;
-        lo[a] = *v.select_nth_unstable_by(k, f32::total_cmp).1;
-        hi[a] = *v.select_nth_unstable_by(last - k, f32::total_cmp).1;
-    }
-    ObjectFrame::fit_box(lo, hi).ok_or_else(|| {
-        ApiError::invalid(format!(
-            "the observed points span a degenerate box {lo:?}..{hi:?}; name it in box"
-        ))
-        .at("frames")
-    })
+    check_frame_count(frames.len(), max_frames, path)?;
+    let decoded = frames
+        .iter()
+        .map(|f| {
+            cancelled(cancel)?;
+            decode_frame(&spec, f)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    capture(&spec.capture_spec(), &decoded, Some(cancel))
+        .map_err(|e| capture_error(e, &spec, frames, path))
 }
 
 #[cfg(test)]
@@ -758,13 +773,11 @@ mod tests {
         let px: Vec<u16> = (0..12).map(|i| 1000 + i).collect();
         let png = png16(4, 3, &px);
         let f = decode_depth(&s, &DepthImage::Png(png), "d").unwrap();
-        assert_eq!(f.depth, px);
+        assert_eq!(f, Depth::Raw(px.clone()));
         let raw: Vec<u8> = px.iter().flat_map(|v| v.to_le_bytes()).collect();
         assert_eq!(
-            decode_depth(&s, &DepthImage::U16Le(raw.clone()), "d")
-                .unwrap()
-                .depth,
-            px
+            decode_depth(&s, &DepthImage::U16Le(raw.clone()), "d").unwrap(),
+            Depth::Raw(px.clone())
         );
         let e =
             decode_depth(&s, &DepthImage::U16Le(raw[..20].to_vec()), "f.depth_u16").unwrap_err();
@@ -801,19 +814,22 @@ mod tests {
             depth_field: "depth_u16",
         };
         let never = AtomicBool::new(false);
-        let est = estimate_frame(&s, std::slice::from_ref(&frame), &never).unwrap();
+        let fused =
+            fuse_frames(s.clone(), std::slice::from_ref(&frame), 4, "frames", &never).unwrap();
         // The wall spans x, y in ±0.39 m × ±0.29 m at z = 1; the box is fitted to it.
-        let c = est.world_center;
+        let c = fused.scan.frame().unwrap().world_center;
         assert!(
             c[0].abs() < 0.02 && c[1].abs() < 0.02 && (c[2] - 1.0).abs() < 1e-3,
             "{c:?}"
         );
-        let fused =
-            fuse_frames(s.clone(), std::slice::from_ref(&frame), 4, "frames", &never).unwrap();
+        let b = fused.estimated_box.unwrap();
+        assert!((b.size[0] - 0.78).abs() < 0.05, "{b:?}");
+        assert!(fused.floor.is_none(), "a wall is no floor");
         assert_eq!(fused.frames, 1);
         assert!(fused.known_voxels > 1000, "{}", fused.known_voxels);
-        // The surface is observed: some voxels are near zero distance.
+        // The surface is observed: some voxels are near zero distance, at every level.
         assert!(fused.scan.sdf().data().iter().any(|v| v.abs() < 0.5));
+        assert_eq!(fused.scan.finest_observed(), 128);
 
         let e = fuse_frames(
             s.clone(),
@@ -835,9 +851,51 @@ mod tests {
         assert!(e.message.starts_with("frames.frames[0].pose:"), "{e}");
         let empty = RawFrame {
             image: DepthImage::U16Le(vec![0; 2400]),
+            ..frame.clone()
+        };
+        let e = fuse_frames(s.clone(), &[empty], 4, "frames.frames", &never).unwrap_err();
+        assert!(
+            e.message.starts_with("frames.frames: the frames have 0"),
+            "{e}"
+        );
+        assert!(e.message.contains("too few"), "{e}");
+
+        // Float metres: negative depths are refused with the pixel; a wrong size names
+        // the field.
+        let mut metres: Vec<u8> = std::iter::repeat_n(1.0f32, 1200)
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        metres[4 * 41..4 * 42].copy_from_slice(&(-2.0f32).to_le_bytes());
+        let neg = RawFrame {
+            image: DepthImage::F32Le(metres.clone()),
+            depth_field: "depth_f32_base64",
+            ..frame.clone()
+        };
+        let e = fuse_frames(s.clone(), &[neg], 4, "frames.frames", &never).unwrap_err();
+        assert!(
+            e.message
+                .starts_with("frames.frames[0].depth_f32_base64: pixel (1, 1) is -2"),
+            "{e}"
+        );
+        let short = RawFrame {
+            image: DepthImage::F32Le(metres[..400].to_vec()),
+            depth_field: "depth_f32_base64",
             ..frame
         };
-        let e = estimate_frame(&s, &[empty], &never).unwrap_err();
-        assert!(e.message.contains("too few"), "{e}");
+        let e = fuse_frames(s, &[short], 4, "frames.frames", &never).unwrap_err();
+        assert!(
+            e.message
+                .starts_with("frames.frames[0].depth_f32_base64: 400 bytes"),
+            "{e}"
+        );
+        assert!(parse_up(&[0.0, 0.0, 2.0], "up").unwrap() == UpAxis::PosZ);
+        let e = parse_up(&[0.0, 1.0], "frames.up").unwrap_err();
+        assert!(e.message.starts_with("frames.up: must have 3"), "{e}");
+        let e = parse_up(&[0.3, 1.0, 0.0], "frames.up").unwrap_err();
+        assert!(e.message.starts_with("frames.up: must point along"), "{e}");
+        assert!(parse_convention("ARKit").unwrap() == CameraConvention::OpenGl);
+        assert!(parse_convention("vulkan").is_err());
+        assert!(parse_floor("keep").unwrap() == FloorMode::Keep);
+        assert!(parse_floor("maybe").is_err());
     }
 }

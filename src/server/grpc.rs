@@ -19,7 +19,7 @@ use tower_http::catch_panic::CatchPanicLayer;
 
 use super::decode::{
     DepthImage, EmptyMode, EncodedMesh, FramesSpec, Fusion, RawFrame, frame_from_box,
-    parse_sdf_file, partial_scan, tsdf_from_le_bytes, tsdf_from_values,
+    parse_sdf_file, parse_up, partial_scan, tsdf_from_le_bytes, tsdf_from_values,
 };
 use super::error::{ApiError, ErrorKind};
 use super::job::{Job, Outcome, ProgressEvent, ScanInput, execute};
@@ -27,6 +27,7 @@ use super::pb::shape_completion_server::{ShapeCompletion, ShapeCompletionServer}
 use super::pb::{self, complete_request, depth_frame, frames_message, progress};
 use super::wire::OptionsJson;
 use super::{AppState, TEST_DELAY_HEADER, TEST_PANIC_HEADER, metrics, test_delay};
+use crate::capture::{CameraConvention, FloorMode};
 use crate::mesh::MeshFormat;
 use crate::pipeline::{CompletionOptions, MAX_K};
 use crate::scan::Intrinsics;
@@ -248,7 +249,7 @@ fn spec_from_header(h: Option<pb::FramesHeader>, path: &str) -> Result<FramesSpe
             );
         }
     };
-    FramesSpec::new(
+    let mut spec = FramesSpec::new(
         intrinsics,
         (h.depth_scale != 0.0).then_some(h.depth_scale),
         (h.depth_max != 0.0).then_some(h.depth_max),
@@ -257,15 +258,40 @@ fn spec_from_header(h: Option<pb::FramesHeader>, path: &str) -> Result<FramesSpe
             .map(|b| (b.origin.as_slice(), b.size.as_slice())),
         empty,
         path,
-    )
+    )?;
+    spec.convention = match pb::CameraConvention::try_from(h.camera_convention) {
+        Ok(pb::CameraConvention::Unspecified | pb::CameraConvention::Opencv) => {
+            CameraConvention::OpenCv
+        }
+        Ok(pb::CameraConvention::Opengl) => CameraConvention::OpenGl,
+        Err(_) => {
+            return Err(
+                ApiError::invalid(format!("unknown value {}", h.camera_convention))
+                    .at(&format!("{path}.camera_convention")),
+            );
+        }
+    };
+    if !h.up.is_empty() {
+        spec.up = parse_up(&h.up, &format!("{path}.up"))?;
+    }
+    spec.floor = match pb::FloorMode::try_from(h.floor) {
+        Ok(pb::FloorMode::Unspecified | pb::FloorMode::Remove) => FloorMode::Remove,
+        Ok(pb::FloorMode::Keep) => FloorMode::Keep,
+        Err(_) => {
+            return Err(ApiError::invalid(format!("unknown value {}", h.floor))
+                .at(&format!("{path}.floor")));
+        }
+    };
+    Ok(spec)
 }
 
 fn raw_frame(f: pb::DepthFrame, path: String) -> Result<RawFrame, ApiError> {
     let (image, depth_field) = match f.depth {
         Some(depth_frame::Depth::DepthPng(b)) => (DepthImage::Png(b), "depth_png"),
         Some(depth_frame::Depth::DepthU16(b)) => (DepthImage::U16Le(b), "depth_u16"),
+        Some(depth_frame::Depth::DepthF32(b)) => (DepthImage::F32Le(b), "depth_f32"),
         None => {
-            return Err(ApiError::invalid("give depth_png or depth_u16").at(&path));
+            return Err(ApiError::invalid("give depth_png, depth_u16 or depth_f32").at(&path));
         }
     };
     Ok(RawFrame {
@@ -379,6 +405,17 @@ fn response_to_proto(o: &Outcome, total_ms: f64) -> pb::CompleteResponse {
         total_millis: total_ms,
         known_voxels: o.known_voxels as u32,
         frames: o.frames as u32,
+        floor_removed: o.floor.is_some(),
+        floor: o.floor.map(|f| pb::FloorReport {
+            normal: f.normal.to_vec(),
+            offset: f.offset,
+            tolerance: f.tolerance,
+            removed_points: f.removed_points as u32,
+        }),
+        estimated_box: o.estimated_box.map(|b| pb::WorldBox {
+            origin: b.origin.to_vec(),
+            size: b.size.to_vec(),
+        }),
     }
 }
 
@@ -469,14 +506,14 @@ impl Completion {
             };
             let (options, format) = options_from_proto(start.options, "start.options")?;
             let spec = spec_from_header(start.header, "start.header")?;
-            let frame = spec.frame.ok_or_else(|| {
-                ApiError::invalid(
+            if spec.world_box.is_none() {
+                return Err(ApiError::invalid(
                     "required for streamed frames (they are fused as they arrive); \
                      Complete with frames can estimate it",
                 )
-                .at("start.header.box")
-            })?;
-            let mut fusion = Fusion::new(spec, frame, max_frames)?;
+                .at("start.header.box"));
+            }
+            let mut fusion = Fusion::new(spec, max_frames)?;
             let mut n = 0usize;
             while let Some(msg) = stream.message().await.map_err(|s| stream_error(s, n + 1))? {
                 n += 1;

@@ -1,11 +1,12 @@
-//! One completion, wire-independent: fuse the frames (if any), run the pipeline, encode
-//! the meshes. Runs on a blocking thread (see [`super::AppState::run`]).
+//! One completion, wire-independent: run the capture stage on the frames (if any), run
+//! the pipeline, turn the meshes back into the client's world and encode them. Runs on a blocking thread (see [`super::AppState::run`]).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use super::decode::{EncodedMesh, FramesSpec, Fused, RawFrame, encode_mesh, fuse_frames};
+use super::decode::{EncodedMesh, FramesSpec, RawFrame, encode_mesh, fuse_frames};
 use super::error::{ApiError, ErrorKind};
 use super::metrics::record_stage;
+use crate::capture::{Capture, FloorReport, UpAxis, WorldBox, mesh_to_client_world};
 use crate::mesh::MeshFormat;
 use crate::pipeline::{Completer, CompletionOptions, PartialScan};
 
@@ -24,7 +25,7 @@ pub enum ScanInput {
         path: String,
     },
     /// Frames fused already (the gRPC stream).
-    Fused(Fused),
+    Fused(Capture),
 }
 
 /// A decoded completion request.
@@ -99,6 +100,10 @@ pub struct Outcome {
     pub known_voxels: usize,
     /// Depth frames fused (0 for a TSDF input).
     pub frames: usize,
+    /// The floor the capture stage removed, if any.
+    pub floor: Option<FloorReport>,
+    /// The box the capture stage estimated (client's world), when none was given.
+    pub estimated_box: Option<WorldBox>,
 }
 
 impl Outcome {
@@ -143,22 +148,29 @@ pub fn execute(
         }
         ScanInput::Fused(f) => Ok(f),
     };
+    let mut up = UpAxis::PosY;
+    let mut floor = None;
+    let mut estimated_box = None;
     let (scan, frames) = match fused {
-        Ok(f) => {
-            record_stage("fuse", f.millis);
-            timings.push(("fuse", f.millis));
+        Ok(c) => {
+            let millis = c.timings.total;
+            record_stage("fuse", millis);
+            timings.push(("fuse", millis));
             progress(ProgressEvent::Fused {
-                frames: f.frames,
-                known_voxels: f.known_voxels,
-                millis: f.millis,
+                frames: c.frames,
+                known_voxels: c.known_voxels,
+                millis,
             });
-            (f.scan, f.frames)
+            up = c.up;
+            floor = c.floor;
+            estimated_box = c.estimated_box;
+            (c.scan, c.frames)
         }
         Err(scan) => (scan, 0),
     };
     check_cancel(cancel)?;
     let known_voxels = scan.known_voxels();
-    let completion = completer.complete_with_progress(&scan, &options, &mut |t| {
+    let mut completion = completer.complete_with_progress(&scan, &options, &mut |t| {
         let name = t.stage.name();
         record_stage(name, t.millis);
         progress(ProgressEvent::Stage {
@@ -167,6 +179,19 @@ pub fn execute(
         });
     })?;
     check_cancel(cancel)?;
+    // The scan's world is y-up; the client's may not be.
+    mesh_to_client_world(up, &mut completion.mesh);
+    for m in [&mut completion.coarse_mesh, &mut completion.input_mesh]
+        .into_iter()
+        .flatten()
+    {
+        mesh_to_client_world(up, m);
+    }
+    for n in &mut completion.neighbours {
+        if let Some(m) = &mut n.mesh {
+            mesh_to_client_world(up, m);
+        }
+    }
     timings.extend(
         completion
             .timings
@@ -202,5 +227,7 @@ pub fn execute(
         timings,
         known_voxels,
         frames,
+        floor,
+        estimated_box,
     })
 }

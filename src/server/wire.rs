@@ -8,7 +8,8 @@ use serde::{Deserialize, Serialize};
 
 use super::decode::{
     DepthImage, EmptyMode, EncodedMesh, FramesSpec, RawFrame, decode_base64, encode_base64,
-    frame_from_box, parse_format, parse_sdf_file, partial_scan, pipeline_error, tsdf_from_le_bytes,
+    frame_from_box, parse_convention, parse_empty_mode, parse_floor, parse_format, parse_sdf_file,
+    parse_up, partial_scan, pipeline_error, tsdf_from_le_bytes,
 };
 use super::error::ApiError;
 use super::job::{Job, Outcome, ScanInput};
@@ -158,6 +159,8 @@ pub struct FrameJson {
     pub depth_png_base64: Option<String>,
     /// `width · height` little-endian u16, row-major, base64.
     pub depth_u16_base64: Option<String>,
+    /// `width · height` little-endian f32 metres, row-major, base64 (ARKit).
+    pub depth_f32_base64: Option<String>,
     /// Camera-to-world, 16 values row-major.
     pub pose: Vec<f32>,
 }
@@ -177,6 +180,12 @@ pub struct FramesJson {
     pub world_box: Option<BoxJson>,
     /// `unknown` (default) or `free`.
     pub empty_pixels: Option<String>,
+    /// `opencv` (default), `opengl` or `arkit`.
+    pub camera_convention: Option<String>,
+    /// The world's up axis, 3 values along ±x, ±y or ±z (default `[0, 1, 0]`).
+    pub up: Option<Vec<f32>>,
+    /// `remove` (default) or `keep`.
+    pub floor: Option<String>,
     /// The frames.
     pub frames: Vec<FrameJson>,
 }
@@ -259,10 +268,10 @@ fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError>
         cy: i.cy,
     };
     let empty = match &f.empty_pixels {
-        Some(s) => EmptyMode::parse(s).map_err(|e| e.at("frames.empty_pixels"))?,
+        Some(s) => parse_empty_mode(s).map_err(|e| e.at("frames.empty_pixels"))?,
         None => EmptyMode::Unknown,
     };
-    let spec = FramesSpec::new(
+    let mut spec = FramesSpec::new(
         intrinsics,
         f.depth_scale,
         f.depth_max,
@@ -272,6 +281,15 @@ fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError>
         empty,
         "frames",
     )?;
+    if let Some(c) = &f.camera_convention {
+        spec.convention = parse_convention(c).map_err(|e| e.at("frames.camera_convention"))?;
+    }
+    if let Some(u) = &f.up {
+        spec.up = parse_up(u, "frames.up")?;
+    }
+    if let Some(fl) = &f.floor {
+        spec.floor = parse_floor(fl).map_err(|e| e.at("frames.floor"))?;
+    }
     super::decode::check_frame_count(f.frames.len(), max_frames, "frames.frames")?;
     let frames = f
         .frames
@@ -279,18 +297,27 @@ fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError>
         .enumerate()
         .map(|(n, fr)| {
             let path = format!("frames.frames[{n}]");
-            let (image, depth_field) = match (fr.depth_png_base64, fr.depth_u16_base64) {
-                (Some(p), None) => (
+            let (image, depth_field) = match (
+                fr.depth_png_base64,
+                fr.depth_u16_base64,
+                fr.depth_f32_base64,
+            ) {
+                (Some(p), None, None) => (
                     DepthImage::Png(decode_base64(&p, &format!("{path}.depth_png_base64"))?),
                     "depth_png_base64",
                 ),
-                (None, Some(u)) => (
+                (None, Some(u), None) => (
                     DepthImage::U16Le(decode_base64(&u, &format!("{path}.depth_u16_base64"))?),
                     "depth_u16_base64",
                 ),
+                (None, None, Some(f)) => (
+                    DepthImage::F32Le(decode_base64(&f, &format!("{path}.depth_f32_base64"))?),
+                    "depth_f32_base64",
+                ),
                 _ => {
                     return Err(ApiError::invalid(
-                        "give exactly one of depth_png_base64 and depth_u16_base64",
+                        "give exactly one of depth_png_base64, depth_u16_base64 and \
+                             depth_f32_base64",
                     )
                     .at(&path));
                 }
@@ -366,6 +393,26 @@ pub struct NeighbourJson {
     pub mesh: Option<MeshJson>,
 }
 
+/// A box in the JSON answer.
+#[derive(Debug, Clone, Serialize)]
+pub struct BoxOutJson {
+    /// Minimum corner.
+    pub origin: [f32; 3],
+    /// Side lengths.
+    pub size: [f32; 3],
+}
+
+/// The removed floor in the JSON answer.
+#[derive(Debug, Clone, Serialize)]
+pub struct FloorJson {
+    /// The plane `[nx, ny, nz, d]` with `n · p + d = 0` in the client's world (`n` = up).
+    pub plane: [f32; 4],
+    /// Readings within this distance above the plane (metres) counted as floor.
+    pub tolerance: f32,
+    /// Readings dropped over all frames (on the floor or below it).
+    pub removed_points: usize,
+}
+
 /// Stage times in the JSON answer (milliseconds; null for a stage that did not run).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct TimingsJson {
@@ -412,6 +459,13 @@ pub struct CompleteResponseJson {
     pub known_voxels: usize,
     /// Depth frames fused (0 for a TSDF).
     pub frames: usize,
+    /// Whether a floor was found and its readings removed before fusion.
+    pub floor_removed: bool,
+    /// The removed floor, else null.
+    pub floor: Option<FloorJson>,
+    /// The object's box estimated from the points (client's world; the grid covers it
+    /// with the 3-voxel margin), null when the request named the box or sent a TSDF.
+    pub estimated_box: Option<BoxOutJson>,
 }
 
 impl CompleteResponseJson {
@@ -456,6 +510,16 @@ impl CompleteResponseJson {
             timings_ms: t,
             known_voxels: o.known_voxels,
             frames: o.frames,
+            floor_removed: o.floor.is_some(),
+            floor: o.floor.map(|f| FloorJson {
+                plane: [f.normal[0], f.normal[1], f.normal[2], f.offset],
+                tolerance: f.tolerance,
+                removed_points: f.removed_points,
+            }),
+            estimated_box: o.estimated_box.map(|b| BoxOutJson {
+                origin: b.origin,
+                size: b.size,
+            }),
         }
     }
 }

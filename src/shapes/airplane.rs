@@ -1,14 +1,16 @@
-//! Airplanes: airliners (two, three or four engines, conventional or T-tail), business
-//! jets with rear engines, turboprops (regional and four-engine military transports),
-//! light single- and twin-engine aircraft (high or low wing, wheels or floats),
-//! gliders, fighters (delta or swept wings, single or twin fins, canards), biplanes and
-//! V-tail drones with pusher propellers.
+//! Airplanes ([`SUBTYPES`]): narrow- and wide-body airliners, four-engine jets (with
+//! a 747 hump or an A380 double deck), regional jets (rear engines and T-tail, or under
+//! the wing), business jets, regional turboprops, military transports (high wing, rear
+//! ramp), light aircraft (high wing with struts, or low wing), seaplanes on floats,
+//! gliders, fighters (single or twin fins, deltas with canards), straight-wing and
+//! swept-wing bombers, propeller warbirds, biplanes, flying wings and V-tail drones,
+//! with proportions from real ranges documented at each generator.
 //!
 //! Built in metres, y up, nose towards +z, span along x. The fuselage is a loft of
 //! superelliptic sections along a radius law; wings and tail surfaces are lofts of
 //! symmetric airfoil sections ([`lifting_surface`]).
 
-use super::extra::{Surface, lifting_surface, pick_weighted, surface_station};
+use super::extra::{Surface, lifting_surface, pick_weighted, plate, surface_station};
 use super::primitives::{self as p, Builder, MeshExt, V3, vec3::*};
 use crate::mesh::Mesh;
 use crate::rng::Rng;
@@ -21,19 +23,35 @@ const AFT: V3 = [0.0, 0.0, -1.0];
 const UP: V3 = [0.0, 1.0, 0.0];
 
 /// Names of the structurally distinct sub-types, in [`generate_kind`] order.
-pub const SUBTYPES: [&str; 8] = [
+pub const SUBTYPES: [&str; 20] = [
     "airliner",
+    "wide_body",
+    "quad_jet",
+    "regional_jet",
     "business_jet",
     "turboprop",
-    "light_aircraft",
+    "transport",
+    "light_high_wing",
+    "light_low_wing",
+    "seaplane",
     "glider",
     "fighter",
+    "twin_tail_fighter",
+    "delta_wing",
+    "bomber",
+    "swept_bomber",
+    "warbird",
     "biplane",
+    "flying_wing",
     "drone",
 ];
 
-/// Relative frequency of each sub-type in [`generate`].
-const WEIGHTS: [f32; 8] = [3.0, 1.2, 1.5, 2.0, 1.0, 2.0, 1.0, 0.8];
+/// Relative frequency of each sub-type in [`generate`]: balanced, airliners (the most
+/// common airplane models) somewhat more often.
+pub(crate) const WEIGHTS: [f32; 20] = [
+    1.6, 1.2, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.8, 0.9, 1.0, 1.0, 1.0, 0.8, 0.8, 0.9, 0.9, 0.8,
+    0.8,
+];
 
 /// Generates one airplane in world units (metres, y up, front +z), its sub-type drawn
 /// from `rng` (see [`SUBTYPES`]).
@@ -47,16 +65,52 @@ pub fn generate(rng: &mut Rng) -> Mesh {
 pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
     let mut b = Builder::new();
     match kind % SUBTYPES.len() {
-        0 => airliner(rng, &mut b),
-        1 => business_jet(rng, &mut b),
-        2 => turboprop(rng, &mut b),
-        3 => light_aircraft(rng, &mut b),
-        4 => glider(rng, &mut b),
-        5 => fighter(rng, &mut b),
-        6 => biplane(rng, &mut b),
+        0 => airliner(rng, &mut b, Liner::Narrow),
+        1 => airliner(rng, &mut b, Liner::Wide),
+        2 => airliner(rng, &mut b, Liner::Quad),
+        3 => airliner(rng, &mut b, Liner::Regional),
+        4 => business_jet(rng, &mut b),
+        5 => turboprop(rng, &mut b, false),
+        6 => turboprop(rng, &mut b, true),
+        7 => light_aircraft(rng, &mut b, true, false),
+        8 => light_aircraft(rng, &mut b, false, false),
+        9 => light_aircraft(rng, &mut b, true, true),
+        10 => glider(rng, &mut b),
+        11 => fighter(rng, &mut b, Fighter::Single),
+        12 => fighter(rng, &mut b, Fighter::Twin),
+        13 => fighter(rng, &mut b, Fighter::Delta),
+        14 => bomber(rng, &mut b),
+        15 => swept_bomber(rng, &mut b),
+        16 => warbird(rng, &mut b),
+        17 => biplane(rng, &mut b),
+        18 => flying_wing(rng, &mut b),
         _ => drone(rng, &mut b),
     }
     b.finish()
+}
+
+/// Jet airliner families.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Liner {
+    /// Narrow body, two engines under the wing (A320, 737).
+    Narrow,
+    /// Wide body twin (777, A350, 787).
+    Wide,
+    /// Four engines (747, A380, A340).
+    Quad,
+    /// Regional jet (CRJ with rear engines and a T-tail, or E-Jet).
+    Regional,
+}
+
+/// Fighter layouts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Fighter {
+    /// Swept wing, one fin, tailplane (F-16, Gripen without canards).
+    Single,
+    /// Two canted fins (F-15, F-18, F-22).
+    Twin,
+    /// Delta wing, tailless or with canards (Mirage, Rafale, Typhoon).
+    Delta,
 }
 
 /// A fuselage: a radius law along its length and superelliptic sections.
@@ -442,18 +496,31 @@ fn pick_tail(rng: &mut Rng, w: [f32; 5]) -> Tail {
     ][pick_weighted(rng, &w)]
 }
 
-fn airliner(rng: &mut Rng, b: &mut Builder) {
-    let len = rng.range(30.0, 70.0);
-    let wide = rng.chance(0.4);
+/// Jet airliners. Real ranges: narrow bodies 30–45 m long with fuselage diameter ≈ 0.1 of
+/// the length and span ≈ 0.9–1.0 of the length; wide bodies 55–76 m, diameter ≈ 0.085–0.1
+/// of the length, span ≈ 0.9–1.0; regional jets 26–36 m, diameter ≈ 0.075–0.085, span
+/// ≈ 0.7–0.85; wing sweep 25–37° (regional 20–27°).
+fn airliner(rng: &mut Rng, b: &mut Builder, kind: Liner) {
+    let len = match kind {
+        Liner::Narrow => rng.range(30.0, 45.0),
+        Liner::Wide => rng.range(55.0, 75.0),
+        Liner::Quad => rng.range(60.0, 76.0),
+        Liner::Regional => rng.range(26.0, 36.0),
+    };
+    let double_deck = kind == Liner::Quad && rng.chance(0.3);
     let f = Fuselage {
         len,
         r: len
-            * if wide {
-                rng.range(0.055, 0.07)
-            } else {
-                rng.range(0.045, 0.056)
+            * match kind {
+                Liner::Narrow => rng.range(0.048, 0.055),
+                Liner::Regional => rng.range(0.038, 0.043),
+                _ => rng.range(0.044, 0.05),
             },
-        width: rng.range(0.95, 1.05),
+        width: if double_deck {
+            rng.range(0.8, 0.86)
+        } else {
+            rng.range(0.95, 1.05)
+        },
         nose: rng.range(0.07, 0.11),
         nose_exp: rng.range(1.8, 2.6),
         tail: rng.range(0.22, 0.32),
@@ -463,9 +530,16 @@ fn airliner(rng: &mut Rng, b: &mut Builder) {
         boom: 1.0,
     };
     b.add(f.mesh(32, 24));
-    let span = len * rng.range(0.85, 1.1);
+    let span = len
+        * match kind {
+            Liner::Regional => rng.range(0.7, 0.85),
+            _ => rng.range(0.88, 1.05),
+        };
     let chord = len * rng.range(0.14, 0.2);
-    let sweep = rng.range(22.0, 36.0);
+    let sweep = match kind {
+        Liner::Regional => rng.range(20.0, 27.0),
+        _ => rng.range(25.0, 37.0),
+    };
     let t_w = rng.range(0.5, 0.6);
     let (yc, _, rh) = f.section(t_w);
     let root = [0.0, yc - rng.range(0.45, 0.7) * rh, f.z(t_w)];
@@ -482,19 +556,24 @@ fn airliner(rng: &mut Rng, b: &mut Builder) {
     if rng.chance(0.5) {
         add_winglets(b, &w);
     }
-    let rear_engines = rng.chance(0.2);
+    let rear_engines = kind == Liner::Regional && rng.chance(0.6);
     let tail = if rear_engines {
         Tail::T
     } else {
         pick_tail(rng, [8.0, 1.0, 0.0, 0.0, 0.0])
     };
     add_tail(rng, b, &f, tail, span, chord * 0.8, sweep);
-    let nac_r = f.r * rng.range(0.32, 0.5);
+    let nac_r = f.r
+        * match kind {
+            Liner::Wide => rng.range(0.45, 0.6),
+            Liner::Quad => rng.range(0.3, 0.4),
+            _ => rng.range(0.38, 0.5),
+        };
     let nac_len = nac_r * rng.range(3.0, 4.5);
     if rear_engines {
         add_rear_engines(b, &f, nac_r * 0.85, nac_len, rng.range(0.22, 0.32));
     } else {
-        let four = len > 50.0 && rng.chance(0.5);
+        let four = kind == Liner::Quad;
         let fracs: &[f32] = if four {
             &[0.3, 0.6]
         } else {
@@ -518,20 +597,14 @@ fn airliner(rng: &mut Rng, b: &mut Builder) {
             b.add_mirrored_x(n);
             b.add_mirrored_x(py);
         }
-        if four && rng.chance(0.4) {
-            // Upper-deck hump.
+        if four && !double_deck && rng.chance(0.6) {
+            // Upper-deck hump (747).
             let (yc, hw, rh) = f.section(0.85);
             b.add(p::ellipsoid(
                 [0.0, yc + 0.75 * rh, f.z(0.84)],
                 [0.7 * hw, 0.5 * rh, 0.13 * len],
                 SEG,
             ));
-        }
-        if rng.chance(0.12) {
-            // Trijet: a third engine at the fin root.
-            let z = f.z(f.tail * 0.6);
-            let y = f.top(f.tail * 0.6) + 0.2 * f.r;
-            b.add(nacelle([0.0, y, z], nac_r * 0.9, nac_len));
         }
     }
     if rng.chance(0.4) {
@@ -544,7 +617,7 @@ fn airliner(rng: &mut Rng, b: &mut Builder) {
             root[1],
             ground,
             f.r * 0.25,
-            true,
+            kind != Liner::Regional,
         );
     }
 }
@@ -620,8 +693,10 @@ fn business_jet(rng: &mut Rng, b: &mut Builder) {
     }
 }
 
-fn turboprop(rng: &mut Rng, b: &mut Builder) {
-    let military = rng.chance(0.35);
+/// Turboprops: regional airliners (ATR, Dash 8: 18–30 m, span ≈ 1.05–1.3 of the length,
+/// high wing) or, with `military`, transports (C-130, A400M: 28–45 m, span ≈ 1.1–1.3,
+/// a fat fuselage with an upswept tail over a loading ramp and four engines).
+fn turboprop(rng: &mut Rng, b: &mut Builder, military: bool) {
     let len = if military {
         rng.range(28.0, 40.0)
     } else {
@@ -660,6 +735,24 @@ fn turboprop(rng: &mut Rng, b: &mut Builder) {
     );
     add_pair(b, &w);
     if military {
+        // The rear loading ramp under the upswept tail, slightly lowered.
+        let (t0, t1) = (f.tail * 0.15, f.tail * 0.95);
+        let a = [0.0, f.bottom(t1) + 0.05 * f.r, f.z(t1)];
+        let e = [0.0, f.bottom(t0) - 0.25 * f.r, f.z(t0)];
+        let d = sub(e, a);
+        let hw = f.r * f.width * 0.8;
+        b.add(plate(
+            a,
+            [1.0, 0.0, 0.0],
+            normalize(d),
+            &[
+                [-hw, 0.0],
+                [hw, 0.0],
+                [0.8 * hw, length(d)],
+                [-0.8 * hw, length(d)],
+            ],
+            0.08 * f.r,
+        ));
         // Fairing on top for the wing box, and sponsons for the gear.
         b.add(p::ellipsoid(
             [0.0, top, f.z(t_w) - 0.5 * chord],
@@ -673,7 +766,7 @@ fn turboprop(rng: &mut Rng, b: &mut Builder) {
         ));
     }
     let tail = if military {
-        Tail::Conventional
+        pick_tail(rng, [2.0, 1.0, 0.0, 0.0, 0.0])
     } else {
         pick_tail(rng, [1.5, 1.5, 0.0, 0.0, 0.0])
     };
@@ -717,7 +810,10 @@ fn turboprop(rng: &mut Rng, b: &mut Builder) {
     }
 }
 
-fn light_aircraft(rng: &mut Rng, b: &mut Builder) {
+/// Light aircraft (Cessna 172: 8.3 m long, 11 m span; Piper PA-28: 7.3 m, 10.7 m):
+/// 7–10 m long, span 1.2–1.45 lengths; a strut-braced high wing or a low wing with
+/// dihedral; a seaplane (`floats`) stands on two floats ≈ 0.75 of the length.
+fn light_aircraft(rng: &mut Rng, b: &mut Builder, high: bool, floats: bool) {
     let len = rng.range(7.0, 10.0);
     let twin = rng.chance(0.25);
     let f = Fuselage {
@@ -735,7 +831,6 @@ fn light_aircraft(rng: &mut Rng, b: &mut Builder) {
     b.add(f.mesh(30, 20));
     let span = len * rng.range(1.2, 1.45);
     let chord = span * rng.range(0.13, 0.16);
-    let high = rng.chance(0.5);
     let t_w = rng.range(0.55, 0.65);
     let (yc, _, rh) = f.section(t_w);
     let root_y = if high {
@@ -807,7 +902,7 @@ fn light_aircraft(rng: &mut Rng, b: &mut Builder) {
         );
     }
     let ground = f.bottom(0.6) - f.r * rng.range(0.6, 0.9);
-    if rng.chance(0.2) {
+    if floats {
         // Floats.
         for s in [-1.0f32, 1.0] {
             let x = s * f.r * 1.6;
@@ -913,9 +1008,10 @@ fn glider(rng: &mut Rng, b: &mut Builder) {
     ));
 }
 
-fn fighter(rng: &mut Rng, b: &mut Builder) {
+/// Jet fighters: 14–20 m long, span ≈ 0.55–0.75 of the length (F-16: 15 m, 9.5 m).
+fn fighter(rng: &mut Rng, b: &mut Builder, style: Fighter) {
     let len = rng.range(14.0, 20.0);
-    let delta = rng.chance(0.45);
+    let delta = style == Fighter::Delta;
     let f = Fuselage {
         len,
         r: len * rng.range(0.045, 0.06),
@@ -968,7 +1064,7 @@ fn fighter(rng: &mut Rng, b: &mut Builder) {
         0.05,
     );
     add_pair(b, &w);
-    let twin_fins = rng.chance(0.5);
+    let twin_fins = style == Fighter::Twin;
     let fin_h = len * rng.range(0.12, 0.17);
     let fin_c = len * rng.range(0.16, 0.22);
     if twin_fins {
@@ -994,7 +1090,7 @@ fn fighter(rng: &mut Rng, b: &mut Builder) {
         );
         b.add(lifting_surface(&fs, 18, 3));
     }
-    if !delta || rng.chance(0.2) {
+    if !delta {
         let hc = len * rng.range(0.12, 0.16);
         let hs = wing(
             [0.0, yc, f.z(0.02) + hc],
@@ -1006,7 +1102,7 @@ fn fighter(rng: &mut Rng, b: &mut Builder) {
             0.05,
         );
         add_pair(b, &hs);
-    } else if rng.chance(0.5) {
+    } else if rng.chance(0.65) {
         // Canards.
         let cc = len * 0.08;
         let cs = wing(
@@ -1301,6 +1397,314 @@ fn drone(rng: &mut Rng, b: &mut Builder) {
             f.r * 0.3,
             false,
         );
+    }
+}
+
+/// Propeller engines in nacelles along the leading edge of wing half `w` at span
+/// fractions `fracs` (mirrored).
+fn add_wing_props(
+    rng: &mut Rng,
+    b: &mut Builder,
+    w: &Surface,
+    fracs: &[f32],
+    pr: f32,
+    blades: usize,
+) {
+    for &fr in fracs {
+        let (le, c) = surface_station(w, fr);
+        let nr = 0.16 * c;
+        let nlen = c * rng.range(1.0, 1.3);
+        let nc = [le[0], le[1] - 0.05 * c, le[2] + 0.5 * nlen - 0.45 * c];
+        let mut pb = Builder::new();
+        pb.add(nacelle(nc, nr, nlen));
+        add_propeller(
+            rng,
+            &mut pb,
+            [nc[0], nc[1], nc[2] + 0.5 * nlen],
+            FORWARD,
+            pr,
+            blades,
+        );
+        b.add_mirrored_x(pb.finish());
+    }
+}
+
+/// Tail-wheel landing gear: two main legs ahead of the wing's centre of pressure and a
+/// small tail wheel.
+fn add_taildragger_gear(b: &mut Builder, f: &Fuselage, t: f32, x: f32, wr: f32, drop: f32) {
+    let ground = f.bottom(t) - drop;
+    for s in [-1.0f32, 1.0] {
+        b.add(p::cylinder(
+            [s * 0.5 * x, f.bottom(t) + 0.1 * f.r, f.z(t)],
+            [s * x, ground + wr, f.z(t) + 0.3 * wr],
+            0.12 * wr,
+            6,
+        ));
+        b.add(wheel([s * x, ground + wr, f.z(t) + 0.3 * wr], wr, 0.4 * wr));
+    }
+    b.add(wheel(
+        [0.0, f.bottom(0.03) - 0.2 * wr, f.z(0.03)],
+        0.3 * wr,
+        0.2 * wr,
+    ));
+}
+
+/// Second-world-war heavy bomber (B-17: 22.7 m long, 31.6 m span; Lancaster: 21.1 m,
+/// 31.1 m): a straight tapered wing ≈ 1.35–1.5 lengths in span with four propeller
+/// engines, a glazed nose, gun turrets, a conventional or twin-fin tail, tail-wheel gear.
+fn bomber(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(20.0, 30.0);
+    let f = Fuselage {
+        len,
+        r: len * rng.range(0.05, 0.06),
+        width: rng.range(0.85, 1.0),
+        nose: rng.range(0.08, 0.12),
+        nose_exp: rng.range(2.0, 2.6),
+        tail: rng.range(0.3, 0.4),
+        tail_r: rng.range(0.15, 0.25),
+        upsweep: rng.range(0.5, 0.8),
+        exponent: 2.2,
+        boom: 1.0,
+    };
+    b.add(f.mesh(30, 20));
+    let span = len * rng.range(1.35, 1.5);
+    let chord = span * rng.range(0.1, 0.13);
+    let t_w = rng.range(0.58, 0.66);
+    let high = rng.chance(0.4);
+    let y = if high {
+        f.top(t_w) - 0.2 * f.r
+    } else {
+        f.section(t_w).0 - 0.3 * f.r
+    };
+    let w = wing(
+        [0.0, y, f.z(t_w)],
+        0.5 * span,
+        chord,
+        rng.range(0.35, 0.5),
+        rng.range(2.0, 8.0),
+        rng.range(2.0, 5.0),
+        0.15,
+    );
+    add_pair(b, &w);
+    let blades = *rng.pick(&[3usize, 4]);
+    let pr = chord * rng.range(0.55, 0.7);
+    add_wing_props(rng, b, &w, &[0.22, 0.45], pr, blades);
+    let tail = if rng.chance(0.45) {
+        Tail::Twin
+    } else {
+        Tail::Conventional
+    };
+    add_tail(rng, b, &f, tail, span * 0.85, chord * 0.9, 5.0);
+    // Glazed nose, dorsal and ventral turrets.
+    b.add(p::sphere(
+        [0.0, f.section(0.95).0, f.z(0.95)],
+        0.75 * f.r,
+        SEG,
+    ));
+    b.add(p::sphere(
+        [0.0, f.top(0.72), f.z(0.72)],
+        0.4 * f.r,
+        SEG_S + 4,
+    ));
+    if rng.chance(0.6) {
+        b.add(p::sphere(
+            [0.0, f.bottom(0.5), f.z(0.5)],
+            0.35 * f.r,
+            SEG_S + 4,
+        ));
+    }
+    if rng.chance(0.6) {
+        add_taildragger_gear(
+            b,
+            &f,
+            t_w + 0.02,
+            0.2 * span * 0.5,
+            f.r * 0.45,
+            f.r * rng.range(1.2, 1.6),
+        );
+    }
+}
+
+/// Jet strategic bomber (B-52: 48.5 m long, 56.4 m span, 35° sweep): a slim fuselage, a
+/// drooping high swept wing ≈ 1.1–1.2 lengths in span with paired engine pods on
+/// pylons, a very tall fin.
+fn swept_bomber(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(40.0, 50.0);
+    let f = Fuselage {
+        len,
+        r: len * rng.range(0.04, 0.05),
+        width: rng.range(0.85, 1.0),
+        nose: rng.range(0.1, 0.14),
+        nose_exp: rng.range(1.6, 2.2),
+        tail: rng.range(0.25, 0.32),
+        tail_r: rng.range(0.15, 0.25),
+        upsweep: rng.range(0.7, 1.0),
+        exponent: 2.4,
+        boom: 1.0,
+    };
+    b.add(f.mesh(32, 20));
+    let span = len * rng.range(1.1, 1.2);
+    let chord = len * rng.range(0.16, 0.2);
+    let sweep = rng.range(33.0, 38.0);
+    let t_w = rng.range(0.55, 0.62);
+    let w = wing(
+        [0.0, f.top(t_w) - 0.15 * f.r, f.z(t_w)],
+        0.5 * span,
+        chord,
+        rng.range(0.3, 0.4),
+        sweep,
+        rng.range(-4.0, -1.0),
+        0.11,
+    );
+    add_pair(b, &w);
+    let paired = rng.chance(0.7);
+    let nr = f.r * if paired { 0.28 } else { 0.35 };
+    let nl = nr * 5.0;
+    for fr in [0.3f32, 0.55] {
+        let (le, c) = surface_station(&w, fr);
+        let nc = [le[0], le[1] - 1.6 * nr - 0.05 * c, le[2] + 0.3 * nl];
+        let xs: &[f32] = if paired { &[-1.05, 1.05] } else { &[0.0] };
+        for &dx in xs {
+            b.add_mirrored_x(nacelle(add(nc, [dx * nr, 0.0, 0.0]), nr, nl));
+        }
+        b.add_mirrored_x(p::beam(
+            add(nc, [0.0, 0.8 * nr, -0.2 * nl]),
+            add(le, [0.0, 0.0, -0.4 * c]),
+            0.3 * nr,
+            0.5 * c,
+            UP,
+        ));
+    }
+    // Very tall fin and a tailplane.
+    let fc = chord * rng.range(0.9, 1.1);
+    let fs = fin(
+        [0.0, f.top(0.1) - 0.1 * f.r, f.z(0.02) + fc],
+        len * rng.range(0.22, 0.28),
+        fc,
+        0.45,
+        rng.range(35.0, 45.0),
+        0.0,
+    );
+    b.add(lifting_surface(&fs, 18, 3));
+    let hc = chord * 0.6;
+    add_pair(
+        b,
+        &wing(
+            [0.0, f.section(0.06).0, f.z(0.02) + hc],
+            span * 0.2,
+            hc,
+            0.4,
+            sweep,
+            0.0,
+            0.1,
+        ),
+    );
+}
+
+/// Propeller fighter of the 1940s (P-51: 9.8 m long, 11.3 m span; Spitfire: 9.1 m,
+/// 11.2 m): a long nose with a big three- or four-blade propeller (radius ≈ 0.17 of
+/// the length), a low tapered or elliptical wing ≈ 1.15–1.25 lengths in span, a
+/// bubble or framed canopy, a belly radiator scoop and a tail wheel.
+fn warbird(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(8.5, 10.5);
+    let f = Fuselage {
+        len,
+        r: len * rng.range(0.06, 0.075),
+        width: rng.range(0.75, 0.9),
+        nose: rng.range(0.14, 0.2),
+        nose_exp: rng.range(2.0, 3.0),
+        tail: rng.range(0.4, 0.5),
+        tail_r: rng.range(0.08, 0.15),
+        upsweep: rng.range(0.3, 0.6),
+        exponent: 2.2,
+        boom: 1.0,
+    };
+    b.add(f.mesh(30, 20));
+    let span = len * rng.range(1.15, 1.25);
+    let chord = span * rng.range(0.16, 0.19);
+    let t_w = rng.range(0.6, 0.68);
+    let (yc, _, rh) = f.section(t_w);
+    let w = wing(
+        [0.0, yc - 0.6 * rh, f.z(t_w)],
+        0.5 * span,
+        chord,
+        rng.range(0.35, 0.5),
+        rng.range(0.0, 5.0),
+        rng.range(4.0, 7.0),
+        0.14,
+    );
+    add_pair(b, &w);
+    b.add(p::ellipsoid(
+        [0.0, f.top(0.55), f.z(0.55)],
+        [0.55 * f.r * f.width, 0.55 * f.r, 0.1 * len],
+        SEG,
+    ));
+    if rng.chance(0.6) {
+        b.add(p::ellipsoid(
+            [0.0, f.bottom(0.45), f.z(0.45)],
+            [0.45 * f.r, 0.4 * f.r, 0.12 * len],
+            SEG_S + 4,
+        ));
+    }
+    add_tail(rng, b, &f, Tail::Conventional, span * 1.3, chord * 0.8, 5.0);
+    let blades = *rng.pick(&[3usize, 4, 4]);
+    let pr = len * rng.range(0.16, 0.19);
+    add_propeller(
+        rng,
+        b,
+        [0.0, f.section(1.0).0, 0.5 * len],
+        FORWARD,
+        pr,
+        blades,
+    );
+    if rng.chance(0.6) {
+        add_taildragger_gear(b, &f, t_w + 0.05, 0.25 * span * 0.5, f.r * 0.5, f.r * 1.8);
+    }
+}
+
+/// Flying wing (B-2: 21 m long, 52.4 m span, 33° leading-edge sweep): no fuselage or
+/// tail, a span of ≈ 2.3–2.6 lengths, a saw-tooth (W) trailing edge made of three
+/// panels per side, a cockpit hump and engine humps with intakes on top.
+fn flying_wing(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(18.0, 24.0);
+    let half = 0.5 * len * rng.range(2.3, 2.6);
+    let sweep = rng.range(30.0, 36.0);
+    let ts = sweep.to_radians().tan();
+    let x1 = half * rng.range(0.3, 0.38);
+    let x2 = half * rng.range(0.6, 0.7);
+    let z_nose = 0.5 * len;
+    let le = |x: f32| z_nose - x * ts;
+    // Chords chosen so the trailing edge zig-zags: forward at x1, aft at x2.
+    let c0 = len;
+    let c1 = le(x1) - (z_nose - len * rng.range(0.6, 0.7));
+    let c2 = le(x2) - (z_nose - len * rng.range(0.78, 0.88));
+    let c3 = len * rng.range(0.05, 0.08);
+    let seg = |x0: f32, x1: f32, ca: f32, cb: f32, t: f32| Surface {
+        root: [x0, 0.0, le(x0)],
+        span_dir: [1.0, 0.0, 0.0],
+        chord_dir: AFT,
+        span: x1 - x0,
+        root_chord: ca,
+        tip_chord: cb,
+        sweep: (x1 - x0) * ts,
+        thickness: t,
+    };
+    add_pair(b, &seg(0.0, x1, c0, c1.max(0.1 * len), 0.13));
+    add_pair(b, &seg(x1, x2, c1.max(0.1 * len), c2.max(0.08 * len), 0.1));
+    add_pair(b, &seg(x2, half, c2.max(0.08 * len), c3, 0.08));
+    // Cockpit and engine humps.
+    b.add(p::ellipsoid(
+        [0.0, 0.04 * len, z_nose - 0.3 * len],
+        [0.08 * len, 0.07 * len, 0.3 * len],
+        SEG,
+    ));
+    for s in [-1.0f32, 1.0] {
+        let x = s * x1 * 0.55;
+        b.add(p::ellipsoid(
+            [x, 0.03 * len, le(x.abs()) - 0.4 * len],
+            [0.07 * len, 0.055 * len, 0.28 * len],
+            SEG_S + 4,
+        ));
     }
 }
 

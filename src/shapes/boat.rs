@@ -1,7 +1,9 @@
-//! Boats and ships: rowing dinghies, canoes, kayaks, sailing yachts (sloops and
-//! ketches), speedboats, motor yachts, cargo ships (container, tanker, bulk), cruise
-//! ships and warships, tugs and trawlers, catamarans, outrigger canoes, square-rigged
-//! tall ships and pontoon boats.
+//! Boats and ships ([`SUBTYPES`]): rowing boats, sailing dinghies, canoes, kayaks,
+//! outrigger canoes, gondolas, sloops and ketches, catamarans, speedboats, cabin
+//! cruisers, motor yachts, fishing trawlers, tugs, ferries, cruise liners, container
+//! ships, tankers, freighters with cranes, warships, aircraft carriers, landing craft,
+//! submarines, paddle steamers, pontoon boats and square-rigged tall ships, with
+//! proportions from real ranges documented at each generator.
 //!
 //! Built in metres, keel at y ≈ 0, bow towards +z. A hull is a loft of sections along
 //! its length: an outer skin (round, V or flat-bottomed with chines, or a ship's box
@@ -18,23 +20,41 @@ use std::f32::consts::{FRAC_PI_2, PI};
 const UP: V3 = [0.0, 1.0, 0.0];
 
 /// Names of the structurally distinct sub-types, in [`generate_kind`] order.
-pub const SUBTYPES: [&str; 12] = [
+pub const SUBTYPES: [&str; 26] = [
     "rowboat",
+    "dinghy",
     "canoe",
     "kayak",
-    "sailboat",
-    "speedboat",
-    "motor_yacht",
-    "ship",
-    "tug",
-    "catamaran",
     "outrigger",
-    "tall_ship",
+    "gondola",
+    "sloop",
+    "ketch",
+    "catamaran",
+    "speedboat",
+    "cabin_cruiser",
+    "motor_yacht",
+    "trawler",
+    "tug",
+    "ferry",
+    "cruise_liner",
+    "container_ship",
+    "tanker",
+    "freighter",
+    "warship",
+    "carrier",
+    "landing_craft",
+    "submarine",
+    "paddle_steamer",
     "pontoon",
+    "tall_ship",
 ];
 
-/// Relative frequency of each sub-type in [`generate`].
-const WEIGHTS: [f32; 12] = [1.5, 1.2, 1.0, 2.5, 1.5, 1.5, 2.0, 1.0, 1.2, 0.8, 1.0, 0.6];
+/// Relative frequency of each sub-type in [`generate`]: balanced, the common small
+/// craft and yachts a little more often.
+pub(crate) const WEIGHTS: [f32; 26] = [
+    1.0, 0.9, 1.0, 1.0, 0.7, 0.7, 1.3, 0.9, 1.0, 1.2, 1.0, 1.1, 0.9, 0.9, 0.9, 0.9, 1.0, 0.9, 0.9,
+    1.0, 0.8, 0.8, 0.9, 0.8, 0.8, 0.9,
+];
 
 /// Generates one boat in world units (metres, y up, front +z), its sub-type drawn
 /// from `rng` (see [`SUBTYPES`]).
@@ -49,19 +69,44 @@ pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
     let mut b = Builder::new();
     match kind % SUBTYPES.len() {
         0 => rowboat(rng, &mut b),
-        1 => canoe(rng, &mut b),
-        2 => kayak(rng, &mut b),
-        3 => sailboat(rng, &mut b),
-        4 => speedboat(rng, &mut b),
-        5 => motor_yacht(rng, &mut b),
-        6 => ship(rng, &mut b),
-        7 => tug(rng, &mut b),
+        1 => dinghy(rng, &mut b),
+        2 => canoe(rng, &mut b),
+        3 => kayak(rng, &mut b),
+        4 => outrigger(rng, &mut b),
+        5 => gondola(rng, &mut b),
+        6 => sailboat(rng, &mut b, false),
+        7 => sailboat(rng, &mut b, true),
         8 => catamaran(rng, &mut b),
-        9 => outrigger(rng, &mut b),
-        10 => tall_ship(rng, &mut b),
-        _ => pontoon(rng, &mut b),
+        9 => speedboat(rng, &mut b),
+        10 => cabin_cruiser(rng, &mut b),
+        11 => motor_yacht(rng, &mut b),
+        12 => tug(rng, &mut b, true),
+        13 => tug(rng, &mut b, false),
+        14 => ship(rng, &mut b, ShipKind::Ferry),
+        15 => ship(rng, &mut b, ShipKind::Cruise),
+        16 => ship(rng, &mut b, ShipKind::Container),
+        17 => ship(rng, &mut b, ShipKind::Tanker),
+        18 => ship(rng, &mut b, ShipKind::Freighter),
+        19 => ship(rng, &mut b, ShipKind::Warship),
+        20 => carrier(rng, &mut b),
+        21 => landing_craft(rng, &mut b),
+        22 => submarine(rng, &mut b),
+        23 => paddle_steamer(rng, &mut b),
+        24 => pontoon(rng, &mut b),
+        _ => tall_ship(rng, &mut b),
     }
     b.finish()
+}
+
+/// The large-ship families sharing one hull.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum ShipKind {
+    Container,
+    Tanker,
+    Freighter,
+    Cruise,
+    Ferry,
+    Warship,
 }
 
 /// Hull section families.
@@ -600,7 +645,7 @@ fn add_keel_rudder(rng: &mut Rng, b: &mut Builder, hull: &Hull) {
     b.add(p::extrude(&rp, p::Plane::YZ, -0.6 * t, 0.6 * t));
 }
 
-fn sailboat(rng: &mut Rng, b: &mut Builder) {
+fn sailboat(rng: &mut Rng, b: &mut Builder, ketch: bool) {
     let len = rng.range(6.0, 15.0);
     let hull = Hull {
         len,
@@ -643,7 +688,6 @@ fn sailboat(rng: &mut Rng, b: &mut Builder) {
         rng.range(0.0, 0.3),
     ));
     let deck_y = y + hull.camber;
-    let ketch = rng.chance(0.25);
     let mast_u = rng.range(0.55, 0.62);
     let mast_h = len * rng.range(1.1, 1.5);
     let boom = len * rng.range(0.32, 0.42);
@@ -872,36 +916,66 @@ fn add_funnel(rng: &mut Rng, b: &mut Builder, z: f32, y: f32, h: f32, r: f32) {
     b.add(p::loft(&secs));
 }
 
-fn ship(rng: &mut Rng, b: &mut Builder) {
-    let kind = rng.int(0, 4);
-    let len = rng.range(80.0, 250.0);
+/// Large ships. Real proportions (beam / length, depth to the main deck / length):
+/// container ships 200–400 m, 0.13–0.16 and ≈ 0.075–0.09; tankers 180–330 m, 0.17–0.19
+/// and ≈ 0.085–0.095 (very full hulls); bulk freighters 150–300 m, ≈ 0.16–0.17 and
+/// ≈ 0.09; cruise ships 200–360 m, ≈ 0.12–0.14 (hull) with 6–10 decks above;
+/// ro-pax ferries 100–200 m, ≈ 0.15; destroyers and frigates 120–175 m, ≈ 0.12–0.13
+/// with a fine bow.
+fn ship(rng: &mut Rng, b: &mut Builder, kind: ShipKind) {
+    use ShipKind::*;
+    let len = match kind {
+        Container => rng.range(200.0, 400.0),
+        Tanker => rng.range(180.0, 330.0),
+        Freighter => rng.range(150.0, 300.0),
+        Cruise => rng.range(200.0, 360.0),
+        Ferry => rng.range(100.0, 200.0),
+        Warship => rng.range(120.0, 175.0),
+    };
+    let half_beam = match kind {
+        Container => rng.range(0.065, 0.08),
+        Tanker => rng.range(0.085, 0.095),
+        Freighter => rng.range(0.08, 0.086),
+        Cruise => rng.range(0.06, 0.07),
+        Ferry => rng.range(0.07, 0.08),
+        Warship => rng.range(0.06, 0.066),
+    };
+    let fine = matches!(kind, Cruise | Ferry | Warship);
     let hull = Hull {
         len,
-        beam: len
-            * if kind == 3 {
-                rng.range(0.06, 0.075)
-            } else {
-                rng.range(0.065, 0.085)
+        beam: len * half_beam,
+        depth: len
+            * match kind {
+                Cruise => rng.range(0.06, 0.07),
+                Warship => rng.range(0.075, 0.085),
+                _ => rng.range(0.075, 0.095),
             },
-        depth: len * rng.range(0.07, 0.1),
-        section: Section::Round(if kind == 3 {
+        section: Section::Round(if fine {
             rng.range(2.5, 4.0)
         } else {
             rng.range(5.0, 10.0)
         }),
         max_at: rng.range(0.4, 0.55),
-        bow_full: rng.range(1.8, 3.5),
+        bow_full: match kind {
+            Tanker => rng.range(3.0, 3.8),
+            Warship => rng.range(1.5, 1.9),
+            _ => rng.range(1.8, 3.0),
+        },
         transom: Some(rng.range(0.55, 0.85)),
         sheer_bow: len * rng.range(0.005, 0.02),
         sheer_stern: len * rng.range(0.0, 0.005),
-        stem_rake: rng.range(0.1, 0.4),
+        stem_rake: if kind == Warship {
+            rng.range(0.4, 0.7)
+        } else {
+            rng.range(0.1, 0.4)
+        },
         stern_rise: rng.range(0.2, 0.5),
         open: None,
         wall: 0.5,
         camber: 0.0,
     };
     b.add(hull.mesh(44, 10));
-    if rng.chance(0.5) && kind != 3 {
+    if rng.chance(0.5) && !matches!(kind, Cruise | Ferry) {
         // Bulbous bow.
         let z = hull.z(0.985);
         b.add(p::ellipsoid(
@@ -914,7 +988,7 @@ fn ship(rng: &mut Rng, b: &mut Builder) {
     let w = hull.beam;
     match kind {
         // Container ship: stacks of boxes, bridge aft.
-        0 => {
+        Container => {
             let bridge_u = rng.range(0.1, 0.2);
             add_bridge_block(rng, b, &hull, bridge_u, deck);
             let rows = rng.int(5, 12);
@@ -939,7 +1013,7 @@ fn ship(rng: &mut Rng, b: &mut Builder) {
             );
         }
         // Tanker: flat deck with a catwalk and pipes, bridge aft.
-        1 => {
+        Tanker => {
             let bridge_u = rng.range(0.08, 0.15);
             add_bridge_block(rng, b, &hull, bridge_u, deck);
             let (za, zf) = (hull.z(bridge_u + 0.08), hull.z(0.9));
@@ -969,7 +1043,7 @@ fn ship(rng: &mut Rng, b: &mut Builder) {
             );
         }
         // Bulk carrier: hatch covers and deck cranes.
-        2 => {
+        Freighter => {
             let bridge_u = rng.range(0.08, 0.14);
             add_bridge_block(rng, b, &hull, bridge_u, deck);
             let n = rng.int(4, 8);
@@ -1009,12 +1083,21 @@ fn ship(rng: &mut Rng, b: &mut Builder) {
             );
         }
         // Cruise ship / ferry: long tiered superstructure with funnels.
-        3 => {
-            let decks = rng.int(3, 8);
+        Cruise | Ferry => {
+            let decks = if kind == Ferry {
+                rng.int(3, 5)
+            } else {
+                rng.int(6, 10)
+            };
             let mut ua = rng.range(0.04, 0.1);
             let mut uf = rng.range(0.72, 0.82);
             let mut y = deck;
-            let dh = hull.depth * rng.range(0.25, 0.35);
+            let dh = hull.depth
+                * if kind == Ferry {
+                    rng.range(0.3, 0.4)
+                } else {
+                    rng.range(0.22, 0.3)
+                };
             let mut hw = w * 0.98;
             for _ in 0..decks {
                 b.add(cabin(
@@ -1062,7 +1145,7 @@ fn ship(rng: &mut Rng, b: &mut Builder) {
             }
         }
         // Warship: angular superstructure, gun turrets, masts.
-        _ => {
+        Warship => {
             let (ua, uf) = (rng.range(0.25, 0.35), rng.range(0.55, 0.65));
             let h = hull.depth * rng.range(0.6, 0.9);
             b.add(cabin(hull.z(ua), hull.z(uf), deck, h, w * 0.7, 0.6, 0.6));
@@ -1141,8 +1224,7 @@ fn add_bridge_block(rng: &mut Rng, b: &mut Builder, hull: &Hull, u: f32, deck: f
     add_mast(b, [0.0, y, z], hull.depth * 0.5, 0.01 * hull.len);
 }
 
-fn tug(rng: &mut Rng, b: &mut Builder) {
-    let trawler = rng.chance(0.5);
+fn tug(rng: &mut Rng, b: &mut Builder, trawler: bool) {
     let len = rng.range(15.0, 35.0);
     let hull = Hull {
         len,
@@ -1626,6 +1708,562 @@ fn pontoon(rng: &mut Rng, b: &mut Builder) {
     b.add(p::cuboid([-0.07, 0.0, z - 0.08], [0.07, deck, z + 0.08]));
 }
 
+/// Sailing dinghy (Optimist to Laser / 420 size): 2.3–4.7 m, beam ≈ 0.35–0.45 of the
+/// length, open, with a single mast 1.3–1.6 lengths tall, a cat-rigged (una) sail on
+/// a boom, a daggerboard and a kick-up rudder.
+fn dinghy(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(2.3, 4.7);
+    let hull = Hull {
+        len,
+        beam: len * rng.range(0.17, 0.22),
+        depth: len * rng.range(0.1, 0.13),
+        section: if rng.chance(0.5) {
+            Section::Round(rng.range(2.2, 3.0))
+        } else {
+            Section::Vee(rng.range(0.15, 0.3))
+        },
+        max_at: rng.range(0.35, 0.45),
+        bow_full: rng.range(1.6, 2.4),
+        transom: Some(rng.range(0.6, 0.85)),
+        sheer_bow: len * rng.range(0.01, 0.03),
+        sheer_stern: 0.0,
+        stem_rake: rng.range(0.4, 0.7),
+        stern_rise: rng.range(0.05, 0.15),
+        open: Some((0.05, rng.range(0.6, 0.8), 0.75)),
+        wall: 0.02,
+        camber: 0.01,
+    };
+    b.add(hull.mesh(36, 8));
+    let mast_u = rng.range(0.68, 0.78);
+    let mz = hull.z(mast_u);
+    let deck = hull.sheer(mast_u);
+    let mh = len * rng.range(1.3, 1.6);
+    add_mast(b, [0.0, hull.keel(mast_u) + 0.02, mz], mh, 0.025);
+    let boom = len * rng.range(0.6, 0.75);
+    let by = deck + rng.range(0.3, 0.5);
+    let swing = rng.range(-0.35, 0.35);
+    let dir = rotate([0.0, 0.0, -1.0], UP, swing);
+    b.add(p::cylinder(
+        [0.0, by, mz],
+        add([0.0, by, mz], scale(dir, boom)),
+        0.02,
+        6,
+    ));
+    // Una sail with a curved (roached) leech: a quadrilateral from the boom up the mast.
+    let top = hull.keel(mast_u) + mh * 0.97 - by;
+    b.add(plate(
+        [0.0, by, mz],
+        dir,
+        UP,
+        &[
+            [0.0, 0.0],
+            [boom, 0.0],
+            [0.45 * boom, 0.55 * top],
+            [0.0, top],
+        ],
+        0.01,
+    ));
+    // Daggerboard and rudder.
+    let zc = hull.z(0.55);
+    let kd = len * rng.range(0.2, 0.3);
+    b.add(p::cuboid([-0.01, -kd, zc - 0.15], [0.01, 0.1, zc + 0.15]));
+    let zt = hull.z(0.0);
+    b.add(p::extrude(
+        &[
+            [hull.sheer(0.0) + 0.1, zt + 0.05],
+            [hull.sheer(0.0) + 0.1, zt - 0.1],
+            [-0.7 * kd, zt - 0.2],
+            [-0.7 * kd, zt],
+        ],
+        p::Plane::YZ,
+        -0.012,
+        0.012,
+    ));
+}
+
+/// Venetian gondola: ≈ 11 m long, 1.4 m beam (L/B ≈ 8), flat-bottomed, both ends swept
+/// high out of the water (bow ≈ 0.7–1 m, stern ≈ 0.5 m above the sheer), the toothed
+/// iron (fèro) on the bow, a rowing post (fórcola) and the standing gondolier's oar.
+fn gondola(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(10.5, 11.2);
+    let hull = Hull {
+        len,
+        beam: len * rng.range(0.06, 0.068),
+        depth: rng.range(0.45, 0.55),
+        section: Section::Flat,
+        max_at: rng.range(0.45, 0.55),
+        bow_full: rng.range(1.5, 2.0),
+        transom: None,
+        sheer_bow: rng.range(0.7, 1.0),
+        sheer_stern: rng.range(0.45, 0.6),
+        stem_rake: 0.95,
+        stern_rise: 0.9,
+        open: Some((0.15, 0.85, 0.8)),
+        wall: 0.03,
+        camber: 0.0,
+    };
+    b.add(hull.mesh(40, 8));
+    // Fèro: a flat iron blade rising from the stem, six teeth forward and a curved top.
+    let zb = hull.z(1.0);
+    let yb = hull.sheer(1.0);
+    let h = rng.range(0.55, 0.75);
+    let mut comb: Vec<[f32; 2]> = vec![[yb - 0.1, zb - 0.25], [yb - 0.1, zb]];
+    for k in 0..6 {
+        let y = yb + 0.06 + k as f32 * 0.065;
+        comb.push([y - 0.02, zb + 0.02]);
+        comb.push([y, zb + 0.2]);
+        comb.push([y + 0.025, zb + 0.02]);
+    }
+    comb.push([yb + h, zb + 0.15]);
+    comb.push([yb + h + 0.08, zb - 0.05]);
+    comb.push([yb + h - 0.05, zb - 0.25]);
+    b.add(p::extrude(&comb, p::Plane::YZ, -0.015, 0.015));
+    // Passenger seats amidships.
+    for u in [0.45f32, 0.58] {
+        let w = hull.half_breadth(u) * 0.9;
+        let y = hull.deck(u) + 0.25;
+        b.add(p::rounded_box(
+            [0.0, y, hull.z(u)],
+            [2.0 * w, 0.15, 0.5],
+            0.05,
+            2,
+        ));
+    }
+    // The gondolier on the stern deck with the oar on its post.
+    let zs = hull.z(0.16);
+    let ys = hull.sheer(0.16);
+    b.add(p::capsule(
+        [0.0, ys + 0.3, zs],
+        [0.0, ys + 1.4, zs],
+        0.18,
+        10,
+    ));
+    b.add(p::sphere([0.0, ys + 1.7, zs], 0.12, 10));
+    let zf = hull.z(0.22);
+    b.add(p::cylinder([0.0, ys, zf], [0.0, ys + 0.7, zf], 0.05, 8));
+    let oar_top = [0.0, ys + 1.2, zs + 0.6];
+    let blade = [0.0, -0.3, zs - 2.8];
+    b.add(p::cylinder(oar_top, blade, 0.035, 6));
+}
+
+/// Cabin cruiser (8–13 m): a planing V hull, a raised cabin forward with a raked
+/// windscreen, an open cockpit aft, a swim platform on the transom and often a
+/// flybridge. Beam ≈ 0.3–0.35 of the length.
+fn cabin_cruiser(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(8.0, 13.0);
+    let hull = Hull {
+        len,
+        beam: len * rng.range(0.15, 0.17),
+        depth: len * rng.range(0.11, 0.13),
+        section: Section::Vee(rng.range(0.3, 0.4)),
+        max_at: rng.range(0.35, 0.45),
+        bow_full: rng.range(1.6, 2.4),
+        transom: Some(rng.range(0.8, 0.92)),
+        sheer_bow: len * rng.range(0.015, 0.03),
+        sheer_stern: 0.0,
+        stem_rake: rng.range(0.55, 0.8),
+        stern_rise: 0.0,
+        open: Some((0.04, rng.range(0.3, 0.38), 0.45)),
+        wall: 0.05,
+        camber: len * 0.004,
+    };
+    b.add(hull.mesh(40, 8));
+    let ua = hull.open.map(|o| o.1).unwrap_or(0.35) - 0.02;
+    let uf = rng.range(0.68, 0.76);
+    let y = hull.sheer(0.5);
+    let ch = hull.depth * rng.range(0.5, 0.7);
+    let hw = hull.half_breadth(0.5) * rng.range(0.85, 0.95);
+    b.add(cabin(
+        hull.z(ua),
+        hull.z(uf),
+        y,
+        ch,
+        hw,
+        rng.range(1.5, 2.5),
+        rng.range(-0.2, 0.1),
+    ));
+    // Swim platform.
+    let zt = hull.z(0.0);
+    let wt = hull.half_breadth(0.0);
+    b.add(p::cuboid(
+        [-wt, 0.35 * hull.depth, zt - 0.06 * len],
+        [wt, 0.42 * hull.depth, zt + 0.05],
+    ));
+    if rng.chance(0.5) {
+        // Flybridge: a console and a bimini on the cabin roof.
+        let yt = y + ch;
+        let zc = hull.z(ua + 0.08);
+        b.add(p::rounded_box(
+            [0.0, yt + 0.4, zc],
+            [1.2 * hw, 0.8, 0.12 * len],
+            0.05,
+            1,
+        ));
+        b.add(p::rounded_box(
+            [0.0, yt + 1.9, zc],
+            [1.6 * hw, 0.06, 0.2 * len],
+            0.02,
+            1,
+        ));
+        for s in [-1.0f32, 1.0] {
+            b.add(p::cylinder(
+                [s * 0.75 * hw, yt, zc - 0.08 * len],
+                [s * 0.75 * hw, yt + 1.9, zc - 0.08 * len],
+                0.03,
+                6,
+            ));
+        }
+    } else {
+        add_mast(b, [0.0, y + ch, hull.z(0.5 * (ua + uf))], 0.12 * len, 0.03);
+    }
+    if rng.chance(0.7) {
+        add_rail(b, &hull, 0.55, 0.97, 0.6, 0.08);
+    }
+}
+
+/// Aircraft carrier: a 250–335 m hull (waterline beam ≈ 0.12 of the length) under a
+/// much wider flat flight deck (≈ 0.23 of the length) with an angled landing deck to
+/// port, the island on the starboard edge, and aircraft parked on deck.
+fn carrier(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(250.0, 335.0);
+    let hull = Hull {
+        len,
+        beam: len * rng.range(0.058, 0.065),
+        depth: len * rng.range(0.07, 0.085),
+        section: Section::Round(rng.range(3.0, 5.0)),
+        max_at: rng.range(0.4, 0.5),
+        bow_full: rng.range(1.6, 2.2),
+        transom: Some(rng.range(0.7, 0.85)),
+        sheer_bow: len * rng.range(0.005, 0.012),
+        sheer_stern: 0.0,
+        stem_rake: rng.range(0.3, 0.5),
+        stern_rise: rng.range(0.2, 0.4),
+        open: None,
+        wall: 0.5,
+        camber: 0.0,
+    };
+    b.add(hull.mesh(44, 10));
+    let d0 = hull.depth * 1.05;
+    let dt = hull.depth * rng.range(0.12, 0.18);
+    let hw = len * rng.range(0.1, 0.12);
+    let z0 = hull.z(0.0) - 0.01 * len;
+    let z1 = hull.z(1.0) + 0.01 * len;
+    // Flight deck: the straight deck, widened to port by the angled deck aft.
+    let ang = len * rng.range(0.06, 0.09);
+    let deck = [
+        [-hw * 0.7, z1],
+        [-hw * 0.85, hull.z(0.75)],
+        [-hw - ang, hull.z(0.45)],
+        [-hw - 0.6 * ang, hull.z(0.02)],
+        [-hw * 0.6, z0],
+        [hw * 0.9, z0],
+        [hw, hull.z(0.2)],
+        [hw, hull.z(0.7)],
+        [hw * 0.5, z1],
+    ];
+    b.add(p::extrude(&deck, p::Plane::XZ, d0, d0 + dt));
+    // The supporting hangar sides between the hull and the deck.
+    b.add(p::cuboid(
+        [-hull.beam * 0.95, hull.depth * 0.8, hull.z(0.08)],
+        [hull.beam * 0.95, d0, hull.z(0.88)],
+    ));
+    // Island on the starboard side.
+    let iz = hull.z(rng.range(0.35, 0.55));
+    let ih = hull.depth * rng.range(0.9, 1.3);
+    let il = len * rng.range(0.06, 0.09);
+    let ix = hw * 0.85;
+    let top = d0 + dt;
+    b.add(p::cuboid(
+        [ix - 0.03 * len, top, iz - 0.5 * il],
+        [ix + 0.02 * len, top + ih, iz + 0.5 * il],
+    ));
+    b.add(p::cuboid(
+        [ix - 0.025 * len, top + ih, iz - 0.3 * il],
+        [ix + 0.015 * len, top + 1.3 * ih, iz + 0.2 * il],
+    ));
+    add_mast(
+        b,
+        [ix - 0.005 * len, top + 1.3 * ih, iz],
+        0.7 * ih,
+        0.004 * len,
+    );
+    // Parked aircraft: small delta shapes along the deck edges.
+    let n = rng.int(3, 8);
+    for k in 0..n {
+        let z = hull.z(0.6 + 0.35 * k as f32 / n as f32);
+        let x = hw * 0.55;
+        let s = 0.045 * len;
+        b.add(p::extrude(
+            &[
+                [x, z + 0.5 * s],
+                [x - 0.35 * s, z - 0.4 * s],
+                [x + 0.35 * s, z - 0.4 * s],
+            ],
+            p::Plane::XZ,
+            top,
+            top + 0.05 * s,
+        ));
+        b.add(p::cuboid(
+            [x - 0.05 * s, top, z - 0.5 * s],
+            [x + 0.05 * s, top + 0.12 * s, z + 0.5 * s],
+        ));
+    }
+}
+
+/// Landing craft (LCM / LCU): a box-shaped, flat-bottomed hull (L/B ≈ 3.5–4.5, 15–40 m),
+/// an open well deck between high side walls, a full-width bow ramp (raised or
+/// lowered) and the wheelhouse aft.
+fn landing_craft(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(15.0, 40.0);
+    let hw = 0.5 * len / rng.range(3.5, 4.5);
+    let d = len * rng.range(0.09, 0.12);
+    let (z0, z1) = (-0.5 * len, 0.5 * len);
+    let floor = 0.4 * d;
+    let rake = len * rng.range(0.08, 0.12);
+    // Lower hull: flat bottom rising at the bow.
+    b.add(p::extrude(
+        &[[0.0, z0], [0.0, z1 - rake], [floor, z1], [floor, z0]],
+        p::Plane::YZ,
+        -hw,
+        hw,
+    ));
+    // Side walls up to the gunwale.
+    let t = hw * 0.08;
+    let side = [[floor, z0], [floor, z1], [d, z1 - 0.02 * len], [d, z0]];
+    b.add(p::extrude(&side, p::Plane::YZ, hw - t, hw));
+    b.add(p::extrude(&side, p::Plane::YZ, -hw, -hw + t));
+    // Stern block with the wheelhouse on it.
+    let zs = z0 + len * rng.range(0.18, 0.25);
+    b.add(p::cuboid([-hw, floor, z0], [hw, d, zs]));
+    let wh = d * rng.range(0.6, 0.9);
+    let ww = hw * rng.range(0.45, 0.7);
+    b.add(p::cuboid(
+        [-ww, d, z0 + 0.03 * len],
+        [ww, d + wh, zs - 0.02 * len],
+    ));
+    add_mast(b, [0.0, d + wh, z0 + 0.08 * len], 0.8 * d, 0.008 * len);
+    // Guard rails along both walls.
+    for s in [-1.0f32, 1.0] {
+        let rail: Vec<V3> = (0..=12)
+            .map(|k| {
+                [
+                    s * (hw - 0.5 * t),
+                    d + 0.04 * d,
+                    z0 + len * k as f32 / 12.0 * 0.95,
+                ]
+            })
+            .collect();
+        b.add(p::tube(&rail, 0.01 * d + 0.02, 8));
+    }
+    // Bow ramp: raised (near vertical) or lowered towards the water.
+    let lowered = rng.chance(0.3);
+    let angle: f32 = if lowered {
+        rng.range(0.9, 1.3)
+    } else {
+        rng.range(0.05, 0.25)
+    };
+    let rl = d * 1.1;
+    let dir = [0.0, angle.cos(), angle.sin()];
+    b.add(plate(
+        [0.0, floor, z1],
+        [1.0, 0.0, 0.0],
+        dir,
+        &[[-hw, 0.0], [hw, 0.0], [hw, rl], [-hw, rl]],
+        0.06 * d,
+    ));
+    if rng.chance(0.5) {
+        // A vehicle in the well.
+        let zc = 0.5 * (zs + z1);
+        b.add(p::rounded_box(
+            [0.0, floor + 0.7 * d, zc],
+            [hw * 0.9, 1.1 * d, 0.3 * len],
+            0.05 * d,
+            1,
+        ));
+    }
+}
+
+/// Submarine on the surface: a body of revolution with L/D ≈ 10–13 (Virginia 115 m ×
+/// 10.4 m, Ohio 170 m × 12.8 m), a sail (fin) ≈ 0.6–0.9 D tall at 0.6–0.75 of the length
+/// from the stern with planes, cruciform stern control surfaces and a propulsor.
+fn submarine(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(70.0, 170.0);
+    let r = 0.5 * len / rng.range(10.0, 13.0);
+    let z0 = -0.5 * len;
+    let nose = rng.range(0.12, 0.18) * len;
+    let tail = rng.range(0.25, 0.32) * len;
+    let mut prof: Vec<[f32; 2]> = Vec::new();
+    // (radius, distance from the stern) along the axis.
+    prof.push([0.04 * r, 0.0]);
+    for k in 1..=8 {
+        let f = k as f32 / 8.0;
+        prof.push([r * (0.08 + 0.92 * (1.0 - (1.0 - f).powi(2))), tail * f]);
+    }
+    prof.push([r, len - nose]);
+    for k in 1..8 {
+        let f = k as f32 / 8.0;
+        prof.push([r * (1.0 - f * f).sqrt(), len - nose + nose * f]);
+    }
+    prof.push([0.0, len]);
+    let c = [0.0, r, z0];
+    b.add(p::lathe(c, [0.0, 0.0, 1.0], &prof, 24));
+    // Sail with fairwater planes.
+    let sz = z0 + len * rng.range(0.6, 0.75);
+    let sh = 2.0 * r * rng.range(0.6, 0.9);
+    let sc = len * rng.range(0.07, 0.1);
+    let st = r * 0.22;
+    b.add(p::extrude(
+        &[
+            [1.6 * r, sz - 0.5 * sc],
+            [1.6 * r, sz + 0.5 * sc],
+            [2.0 * r + sh, sz + 0.35 * sc],
+            [2.0 * r + sh, sz - 0.4 * sc],
+        ],
+        p::Plane::YZ,
+        -st,
+        st,
+    ));
+    if rng.chance(0.6) {
+        let py = 2.0 * r + 0.6 * sh;
+        b.add(p::cuboid(
+            [-2.0 * r, py - 0.03 * r, sz],
+            [2.0 * r, py + 0.03 * r, sz + 0.25 * sc],
+        ));
+    } else {
+        // Bow planes instead.
+        let pz = z0 + len - 0.8 * nose;
+        b.add(p::cuboid(
+            [-1.9 * r, 1.2 * r, pz - 0.04 * len],
+            [1.9 * r, 1.26 * r, pz],
+        ));
+    }
+    b.add(p::cylinder(
+        [0.0, 2.0 * r + sh, sz - 0.1 * sc],
+        [0.0, 2.0 * r + sh * 1.25, sz - 0.1 * sc],
+        0.03 * r,
+        6,
+    ));
+    // Cruciform stern planes and rudder.
+    let fz = z0 + 0.06 * len;
+    let fs = 1.1 * r;
+    let fc = 0.08 * len;
+    let ft = 0.05 * r;
+    b.add(p::cuboid(
+        [-r - fs * 0.6, r - ft, fz - 0.5 * fc],
+        [r + fs * 0.6, r + ft, fz + 0.5 * fc],
+    ));
+    b.add(p::cuboid(
+        [-ft, 0.05 * r, fz - 0.5 * fc],
+        [ft, 2.0 * r + 0.6 * fs, fz + 0.5 * fc],
+    ));
+    // Propulsor.
+    b.add(p::cylinder(
+        [0.0, r, z0 - 0.02 * len],
+        [0.0, r, z0 + 0.03 * len],
+        0.45 * r,
+        16,
+    ));
+}
+
+/// Paddle steamer (river side-wheeler or stern-wheeler): a long, shallow hull (L/B ≈
+/// 5–7), two or three decks of superstructure over most of the length, tall thin
+/// twin funnels, and big paddle wheels (radius ≈ 0.06–0.09 of the length) in boxes on
+/// the sides or one across the stern.
+fn paddle_steamer(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(40.0, 90.0);
+    let hull = Hull {
+        len,
+        beam: len * rng.range(0.075, 0.095),
+        depth: len * rng.range(0.04, 0.055),
+        section: Section::Round(rng.range(3.0, 5.0)),
+        max_at: rng.range(0.4, 0.5),
+        bow_full: rng.range(1.6, 2.2),
+        transom: Some(rng.range(0.7, 0.9)),
+        sheer_bow: len * rng.range(0.005, 0.015),
+        sheer_stern: 0.0,
+        stem_rake: rng.range(0.3, 0.6),
+        stern_rise: rng.range(0.1, 0.3),
+        open: None,
+        wall: 0.2,
+        camber: 0.0,
+    };
+    b.add(hull.mesh(40, 8));
+    let stern_wheel = rng.chance(0.4);
+    let deck = hull.sheer(0.5);
+    let decks = rng.int(2, 3);
+    let dh = len * rng.range(0.03, 0.04);
+    let mut y = deck;
+    let (mut ua, mut uf) = (if stern_wheel { 0.08 } else { 0.06 }, rng.range(0.75, 0.85));
+    let mut hw = hull.beam * rng.range(0.95, 1.1);
+    for _ in 0..decks {
+        b.add(cabin(hull.z(ua), hull.z(uf), y, dh, hw, 0.0, 0.0));
+        // Overhanging deck roof.
+        b.add(p::cuboid(
+            [-hw * 1.05, y + dh, hull.z(ua) - 0.01 * len],
+            [hw * 1.05, y + dh + 0.004 * len, hull.z(uf) + 0.01 * len],
+        ));
+        y += dh + 0.004 * len;
+        ua += rng.range(0.03, 0.08);
+        uf -= rng.range(0.05, 0.12);
+        hw *= rng.range(0.75, 0.9);
+    }
+    // Pilot house.
+    let up = uf - 0.04;
+    b.add(cabin(
+        hull.z(up - 0.06),
+        hull.z(up),
+        y,
+        dh * 0.9,
+        hw * 0.5,
+        0.0,
+        0.0,
+    ));
+    // Twin tall funnels side by side forward of the wheels.
+    let fz = hull.z(uf - 0.02);
+    let fh = len * rng.range(0.15, 0.25);
+    let fr = len * 0.012;
+    for s in [-1.0f32, 1.0] {
+        let x = s * hull.beam * 0.45;
+        b.add(p::cylinder([x, deck, fz], [x, y + fh, fz], fr, 12));
+        b.add(p::frustum(
+            [x, y + fh, fz],
+            [x, y + fh + 0.04 * fh, fz],
+            fr * 1.6,
+            fr * 1.9,
+            12,
+        ));
+    }
+    let wr = len * rng.range(0.06, 0.09);
+    let ww = len * rng.range(0.05, 0.08);
+    if stern_wheel {
+        let z = hull.z(0.0) - wr * 0.9;
+        let hwb = hull.half_breadth(0.0) * 0.9;
+        b.add(p::cylinder([-hwb, wr * 0.7, z], [hwb, wr * 0.7, z], wr, 20));
+        for s in [-1.0f32, 1.0] {
+            b.add(p::cuboid(
+                [s * hwb - 0.01 * len, 0.0, z],
+                [s * hwb + 0.01 * len, deck + dh, hull.z(0.0) + 0.05 * len],
+            ));
+        }
+    } else {
+        let z = hull.z(rng.range(0.45, 0.55));
+        let x = hull.beam + 0.5 * ww;
+        for s in [-1.0f32, 1.0] {
+            // Wheel and its semicircular box.
+            b.add(p::cylinder(
+                [s * (x - 0.5 * ww), deck * 0.9, z],
+                [s * (x + 0.5 * ww), deck * 0.9, z],
+                wr,
+                20,
+            ));
+            b.add(p::cuboid(
+                [s * hull.beam * 0.9, deck - 0.02 * len, z - 1.3 * wr],
+                [s * (x + 0.5 * ww), deck, z + 1.3 * wr],
+            ));
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::extra::testing::*;
@@ -1645,8 +2283,12 @@ mod tests {
                 // Oars reach far out; everything else is longer than wide.
                 assert!(l > w, "{what}: {w} wide, {l} long");
             }
-            if name != "outrigger" && name != "canoe" {
-                // (A single outrigger float, or a paddle lying across, breaks symmetry.)
+            if !matches!(
+                name,
+                "outrigger" | "canoe" | "carrier" | "dinghy" | "sloop" | "ketch"
+            ) {
+                // (A single outrigger float, a paddle lying across, a carrier's angled
+                // deck and island or a sailing rig's boom swung out break symmetry.)
                 assert!(
                     (lo[0] + hi[0]).abs() < 0.03 * w.max(1.0),
                     "{what}: asymmetric {lo:?} {hi:?}"

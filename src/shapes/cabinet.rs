@@ -1,12 +1,13 @@
-//! Cabinets (metres, y up, front facing +z).
+//! Cabinets (metres, y up, front facing +z; [`SUBTYPES`]).
 //!
 //! One carcass builder (side, top, bottom and back panels, row and column dividers) with
 //! a front layout of rows of cells — doors, glazed doors, drawers or open compartments
 //! with shelves — gives the sub-types: wardrobes, dressers and tall chests of drawers,
-//! bookshelves (open, or with lower doors), nightstands, sideboards, low media units and
-//! display cabinets. Fronts overlay the carcass with small gaps (the grooves between
-//! doors and drawers), carry knobs or bar handles and optional raised panels; bases are
-//! plinths, legs, bun feet or nothing; tops may overhang or carry a cornice.
+//! bookcases (open, or with lower doors), nightstands, sideboards, low TV stands, china
+//! (display) cabinets, filing cabinets, lockers and kitchen base units. Fronts overlay the
+//! carcass with small gaps (the grooves between doors and drawers), carry knobs or bar
+//! handles and optional raised panels; bases are plinths, legs, bun feet or nothing;
+//! tops may overhang or carry a cornice.
 
 use super::choose_weighted;
 use super::primitives::*;
@@ -70,9 +71,36 @@ struct Spec {
     gap: f32,
 }
 
-/// Generates one cabinet.
+/// Names of the structurally distinct sub-types, in [`generate_kind`] order.
+pub const SUBTYPES: [&str; 11] = [
+    "wardrobe",
+    "dresser",
+    "tall_chest",
+    "bookcase",
+    "nightstand",
+    "sideboard",
+    "tv_stand",
+    "china_cabinet",
+    "file_cabinet",
+    "locker",
+    "kitchen_cabinet",
+];
+
+/// Relative frequency of each sub-type in [`generate`].
+pub(crate) const WEIGHTS: [f32; 11] = [
+    0.11, 0.12, 0.07, 0.13, 0.09, 0.1, 0.08, 0.07, 0.08, 0.07, 0.08,
+];
+
+/// Generates one cabinet, its sub-type drawn from `rng` (see [`SUBTYPES`]).
 pub fn generate(rng: &mut Rng) -> Mesh {
-    let spec = match choose_weighted(rng, &[0.15, 0.17, 0.08, 0.18, 0.12, 0.13, 0.09, 0.08]) {
+    let kind = choose_weighted(rng, &WEIGHTS);
+    generate_kind(kind, rng)
+}
+
+/// Generates one cabinet of sub-type `kind` (index into [`SUBTYPES`]; larger values are
+/// taken modulo the count).
+pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
+    let spec = match kind % SUBTYPES.len() {
         0 => wardrobe(rng),
         1 => dresser(rng),
         2 => tall_chest(rng),
@@ -80,7 +108,10 @@ pub fn generate(rng: &mut Rng) -> Mesh {
         4 => nightstand(rng),
         5 => sideboard(rng),
         6 => media_unit(rng),
-        _ => display_cabinet(rng),
+        7 => display_cabinet(rng),
+        8 => file_cabinet(rng),
+        9 => locker(rng),
+        _ => kitchen_cabinet(rng),
     };
     build(rng, &spec)
 }
@@ -379,6 +410,73 @@ fn display_cabinet(rng: &mut Rng) -> Spec {
     let base = random_base(rng, [0.1, 0.4, 0.3, 0.2]);
     let mut s = common(rng, w, h, d, base, rows);
     s.cornice = rng.chance(0.5);
+    s
+}
+
+/// Vertical filing cabinet: narrow (0.38–0.47 m, letter / legal), deep (0.6–0.7 m), two
+/// to five full-width drawers with bar pulls; 0.7 m (two drawers) to 1.35 m (five).
+fn file_cabinet(rng: &mut Rng) -> Spec {
+    let drawers = rng.int(2, 5) as usize;
+    let w = rng.range(0.38, 0.47);
+    let h = 0.1 + drawers as f32 * rng.range(0.28, 0.31);
+    let d = rng.range(0.6, 0.7);
+    let rows = (0..drawers)
+        .map(|_| Row {
+            weight: 1.0,
+            cells: vec![Cell::Drawer],
+        })
+        .collect();
+    let base = random_base(rng, [0.6, 0.4, 0.0, 0.0]);
+    let mut s = common(rng, w, h, d, base, rows);
+    s.handle = Handle::Bar;
+    s.overhang = 0.0;
+    s.raised_panels = false;
+    s
+}
+
+/// Locker bank: one to four narrow (0.3–0.4 m) full-height or two-tier doors, 1.8–1.95
+/// m tall, 0.45–0.5 m deep, on a plinth or legs.
+fn locker(rng: &mut Rng) -> Spec {
+    let n = rng.int(1, 4) as usize;
+    let w = n as f32 * rng.range(0.3, 0.4);
+    let h = rng.range(1.8, 1.95);
+    let d = rng.range(0.45, 0.5);
+    let tiers = if rng.chance(0.35) { 2 } else { 1 };
+    let rows = (0..tiers)
+        .map(|_| Row {
+            weight: 1.0,
+            cells: (0..n).map(|_| Cell::Door(true)).collect(),
+        })
+        .collect();
+    let base = random_base(rng, [0.3, 0.5, 0.2, 0.0]);
+    let mut s = common(rng, w, h, d, base, rows);
+    s.handle = Handle::Bar;
+    s.overhang = 0.0;
+    s.raised_panels = rng.chance(0.5);
+    s
+}
+
+/// Kitchen base unit: counter height 0.87–0.92 m, 0.58–0.62 m deep, 0.6–2.4 m of doors
+/// under a row of drawers, a worktop overhanging 2–4 cm and a recessed plinth.
+fn kitchen_cabinet(rng: &mut Rng) -> Spec {
+    let cols = rng.int(1, 4) as usize;
+    let w = cols as f32 * rng.range(0.5, 0.6);
+    let h = rng.range(0.87, 0.92);
+    let d = rng.range(0.58, 0.62);
+    let rows = vec![
+        Row {
+            weight: 0.22,
+            cells: vec![Cell::Drawer; cols],
+        },
+        Row {
+            weight: 1.0,
+            cells: doors(rng, cols),
+        },
+    ];
+    let base = Base::Plinth(rng.range(0.1, 0.15));
+    let mut s = common(rng, w, h, d, base, rows);
+    s.overhang = rng.range(0.02, 0.04);
+    s.t = s.t.max(0.025);
     s
 }
 

@@ -1,5 +1,9 @@
-//! Cars and other road vehicles: sedans, hatchbacks, estates, SUVs and off-roaders,
-//! pickups with open beds, vans, sports cars, buses and trucks (box, tanker, flatbed).
+//! Cars and other road vehicles ([`SUBTYPES`]): sedans, coupés, convertibles and
+//! roadsters, hatchbacks, estates, SUVs, open jeeps, pickups with open beds, minivans,
+//! vans, stretch limousines, sports cars, closed race cars with wings, open-wheel
+//! single-seaters, stock cars, hot rods, dune buggies, taxis and police cars (roof
+//! parts), buses and trucks (box, tanker, flatbed). Each sub-type's dimensions are drawn
+//! from real ranges documented at its generator.
 //!
 //! Built in metres, wheels on y = 0, front towards +z. A body is one loft of
 //! cross-sections along z: a rounded lower body up to the belt line with notched wheel
@@ -15,20 +19,36 @@ use std::f32::consts::PI;
 const SEG: usize = 24;
 
 /// Names of the structurally distinct sub-types, in [`generate_kind`] order.
-pub const SUBTYPES: [&str; 9] = [
+pub const SUBTYPES: [&str; 21] = [
     "sedan",
+    "coupe",
+    "convertible",
     "hatchback",
     "estate",
     "suv",
+    "jeep",
     "pickup",
+    "minivan",
     "van",
+    "limousine",
     "sports_car",
+    "race_car",
+    "open_wheel",
+    "stock_car",
+    "hot_rod",
+    "buggy",
+    "taxi",
+    "police",
     "bus",
     "truck",
 ];
 
-/// Relative frequency of each sub-type in [`generate`].
-const WEIGHTS: [f32; 9] = [3.0, 2.0, 1.0, 2.5, 1.5, 1.5, 2.0, 1.0, 1.0];
+/// Relative frequency of each sub-type in [`generate`]: balanced, everyday cars
+/// (sedan, hatchback, SUV) a little more often than the rarer body styles.
+pub(crate) const WEIGHTS: [f32; 21] = [
+    1.5, 1.0, 1.0, 1.3, 1.0, 1.3, 1.0, 1.0, 1.0, 1.0, 0.8, 1.0, 0.9, 0.9, 0.8, 0.8, 0.8, 0.8, 0.8,
+    1.0, 1.0,
+];
 
 /// Generates one vehicle in world units (metres, y up, front +z), its sub-type drawn
 /// from `rng` (see [`SUBTYPES`]).
@@ -43,13 +63,25 @@ pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
     let mut b = Builder::new();
     match kind % SUBTYPES.len() {
         0 => sedan(rng, &mut b),
-        1 => hatchback(rng, &mut b),
-        2 => estate(rng, &mut b),
-        3 => suv(rng, &mut b),
-        4 => pickup(rng, &mut b),
-        5 => van(rng, &mut b),
-        6 => sports_car(rng, &mut b),
-        7 => bus(rng, &mut b),
+        1 => coupe(rng, &mut b),
+        2 => convertible(rng, &mut b),
+        3 => hatchback(rng, &mut b),
+        4 => estate(rng, &mut b),
+        5 => suv(rng, &mut b),
+        6 => jeep(rng, &mut b),
+        7 => pickup(rng, &mut b),
+        8 => minivan(rng, &mut b),
+        9 => van(rng, &mut b),
+        10 => limousine(rng, &mut b),
+        11 => sports_car(rng, &mut b),
+        12 => race_car(rng, &mut b),
+        13 => open_wheel(rng, &mut b),
+        14 => stock_car(rng, &mut b),
+        15 => hot_rod(rng, &mut b),
+        16 => buggy(rng, &mut b),
+        17 => taxi(rng, &mut b),
+        18 => police(rng, &mut b),
+        19 => bus(rng, &mut b),
         _ => truck(rng, &mut b),
     }
     b.finish()
@@ -526,16 +558,22 @@ fn add_open_cockpit(rng: &mut Rng, b: &mut Builder, body: &Body, g: &Greenhouse)
     }
 }
 
-fn sedan(rng: &mut Rng, b: &mut Builder) {
-    let len = rng.range(4.3, 5.1);
+/// A three-box saloon body. Real ranges: length 4.3–5.1 m, width 1.75–1.9 m, height
+/// 1.38–1.5 m, wheel radius ≈ 0.31–0.34 m (16–18″ wheels), wheelbase ≈ 58–63 % of the
+/// length; `stretch` lengthens the cabin (limousines: 1.0 = none).
+fn sedan_body(rng: &mut Rng, stretch: f32) -> Body {
+    let len = rng.range(4.3, 5.1) * stretch;
     let belt = rng.range(0.9, 1.0);
     let hood = belt - rng.range(0.0, 0.08);
     let deck = belt + rng.range(-0.05, 0.02);
+    // The cabin's share of the length grows with the stretch (the hood and boot keep
+    // their metres).
+    let k = 1.0 - 1.0 / stretch;
     let g = Greenhouse {
-        rear_base: rng.range(0.17, 0.25),
-        roof_rear: rng.range(0.33, 0.4),
-        roof_front: rng.range(0.58, 0.64),
-        front_base: rng.range(0.7, 0.74),
+        rear_base: rng.range(0.17, 0.25) * (1.0 - 0.5 * k),
+        roof_rear: rng.range(0.33, 0.4) * (1.0 - 0.55 * k),
+        roof_front: rng.range(0.58, 0.64) + 0.2 * k,
+        front_base: rng.range(0.7, 0.74) + 0.16 * k,
         roof: rng.range(1.38, 1.5),
         rear_curve: rng.range(0.7, 1.0),
     };
@@ -549,23 +587,195 @@ fn sedan(rng: &mut Rng, b: &mut Builder) {
     let r = rng.range(0.3, 0.34);
     let v0 = rng.range(0.87, 0.94);
     let v1 = rng.range(0.13, 0.18);
-    let v2 = rng.range(0.2, 0.25);
-    let v3 = rng.range(0.17, 0.21);
+    let v2 = rng.range(0.2, 0.25) / stretch;
+    let v3 = rng.range(0.17, 0.21) / stretch;
     let v4 = rng.range(0.72, 0.82);
-    let mut body = car_body(rng, len, v0, v1, r, (v2, v3), lower, g, v4);
-    let open = rng.chance(0.1);
-    if open {
-        body.greenhouse = None;
-    }
+    car_body(rng, len, v0, v1, r, (v2, v3), lower, g, v4)
+}
+
+fn sedan(rng: &mut Rng, b: &mut Builder) {
+    let body = sedan_body(rng, 1.0);
     finish_car(rng, b, &body, false);
-    if open {
-        add_open_cockpit(rng, b, &body, &g);
-    }
     if rng.chance(0.2) {
         add_spoiler(rng, b, &body, 0.04);
     }
     if rng.chance(0.1) {
         add_roof_rack(rng, b, &body, 0.0, 1.0);
+    }
+}
+
+/// Stretch limousine: a saloon lengthened to 6–7.5 m (typical 120″ stretch on a 5.2 m
+/// car), the extra length all in the cabin, with a long row of side windows.
+fn limousine(rng: &mut Rng, b: &mut Builder) {
+    let stretch = rng.range(1.3, 1.55);
+    let mut body = sedan_body(rng, stretch);
+    body.corner = rng.range(0.06, 0.1);
+    // Sometimes a third axle (long stretches), always a roof antenna pod.
+    if stretch > 1.45 && rng.chance(0.5) {
+        let (zr, r) = body.wheels[1];
+        body.wheels.push((zr + 2.4 * r, r));
+    }
+    finish_car(rng, b, &body, false);
+    if let Some(g) = body.greenhouse {
+        let z = body.z(0.5 * (g.roof_rear + g.roof_front));
+        b.add(p::rounded_box(
+            [0.0, g.roof + 0.02, z],
+            [0.4, 0.05, 0.25],
+            0.02,
+            1,
+        ));
+    }
+}
+
+/// Taxi: a saloon with a roof sign (typically 0.6–1.0 m wide, 0.15–0.3 m tall).
+fn taxi(rng: &mut Rng, b: &mut Builder) {
+    let body = sedan_body(rng, 1.0);
+    finish_car(rng, b, &body, false);
+    let Some(g) = body.greenhouse else { return };
+    let u = 0.5 * (g.roof_rear + g.roof_front) + rng.range(-0.03, 0.03);
+    let w = rng.range(0.6, 1.0);
+    let h = rng.range(0.15, 0.3);
+    let z = body.z(u);
+    if rng.chance(0.5) {
+        // Box sign across the roof.
+        b.add(p::rounded_box(
+            [0.0, g.roof + 0.5 * h, z],
+            [w, h, rng.range(0.2, 0.3)],
+            0.03,
+            1,
+        ));
+    } else {
+        // Triangular (ridge) sign along the roof.
+        let t = rng.range(0.35, 0.5);
+        b.add(p::extrude(
+            &[[-0.5 * t, g.roof], [0.5 * t, g.roof], [0.0, g.roof + h]],
+            p::Plane::XY,
+            z - 0.5 * w,
+            z + 0.5 * w,
+        ));
+    }
+}
+
+/// Police car: a saloon (or estate) with a roof light bar (≈ 1.1–1.3 m × 0.1 m × 0.3 m)
+/// and a push bar over the front bumper.
+fn police(rng: &mut Rng, b: &mut Builder) {
+    let body = sedan_body(rng, 1.0);
+    finish_car(rng, b, &body, false);
+    if let Some(g) = body.greenhouse {
+        let u = g.roof_front - rng.range(0.05, 0.1);
+        let z = body.z(u);
+        let w = rng.range(1.1, 1.3).min(2.0 * body.tumble * body.hw);
+        let h = rng.range(0.08, 0.14);
+        for s in [-1.0f32, 1.0] {
+            b.add(p::cuboid(
+                [s * 0.35 * w - 0.03, g.roof - 0.02, z - 0.05],
+                [s * 0.35 * w + 0.03, g.roof + 0.04, z + 0.05],
+            ));
+        }
+        b.add(p::rounded_box(
+            [0.0, g.roof + 0.04 + 0.5 * h, z],
+            [w, h, rng.range(0.25, 0.33)],
+            0.04,
+            2,
+        ));
+    }
+    if rng.chance(0.7) {
+        // Push bar: two uprights and a top rail ahead of the grille.
+        let zf = body.z(1.0) + 0.08;
+        let y0 = body.bottom(1.0) + 0.1;
+        let y1 = body.lower_top(0.97) + 0.05;
+        let x = 0.45 * body.hw;
+        for s in [-1.0f32, 1.0] {
+            b.add(p::cylinder([s * x, y0, zf], [s * x, y1, zf], 0.03, 8));
+        }
+        b.add(p::cylinder([-x, y1, zf], [x, y1, zf], 0.03, 8));
+        b.add(p::cylinder([-x, y0 + 0.1, zf], [x, y0 + 0.1, zf], 0.025, 8));
+    }
+}
+
+/// Two-door coupé: lower (1.3–1.42 m) than the saloon it derives from, a shorter cabin
+/// and a long, fast rear window.
+fn coupe(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(4.2, 4.8);
+    let belt = rng.range(0.85, 0.95);
+    let hood = belt - rng.range(0.02, 0.1);
+    let g = Greenhouse {
+        rear_base: rng.range(0.12, 0.18),
+        roof_rear: rng.range(0.38, 0.44),
+        roof_front: rng.range(0.55, 0.6),
+        front_base: rng.range(0.67, 0.71),
+        roof: rng.range(1.3, 1.42),
+        rear_curve: rng.range(0.5, 0.75),
+    };
+    let lower = vec![
+        [0.0, belt - 0.15],
+        [0.05, belt],
+        [g.front_base, belt],
+        [0.95, hood - 0.12],
+        [1.0, hood - 0.28],
+    ];
+    let r = rng.range(0.31, 0.35);
+    let v0 = rng.range(0.88, 0.95);
+    let v1 = rng.range(0.11, 0.15);
+    let v2 = rng.range(0.19, 0.24);
+    let v3 = rng.range(0.16, 0.2);
+    let v4 = rng.range(0.68, 0.76);
+    let body = car_body(rng, len, v0, v1, r, (v2, v3), lower, g, v4);
+    finish_car(rng, b, &body, false);
+    if rng.chance(0.3) {
+        add_spoiler(rng, b, &body, 0.04);
+    }
+}
+
+/// Convertible / roadster, roof down: a long hood, a short open cockpit with a raked
+/// windscreen and seats, sometimes roll hoops. Real: length 3.9–4.7 m, height at the
+/// windscreen 1.2–1.35 m.
+fn convertible(rng: &mut Rng, b: &mut Builder) {
+    let roadster = rng.chance(0.5);
+    let len = if roadster {
+        rng.range(3.9, 4.4)
+    } else {
+        rng.range(4.4, 4.9)
+    };
+    let belt = rng.range(0.82, 0.95);
+    let hood = belt - rng.range(0.02, 0.1);
+    let g = Greenhouse {
+        rear_base: if roadster {
+            rng.range(0.25, 0.3)
+        } else {
+            rng.range(0.15, 0.2)
+        },
+        roof_rear: rng.range(0.36, 0.42),
+        roof_front: rng.range(0.52, 0.58),
+        front_base: rng.range(0.62, 0.68),
+        roof: rng.range(1.25, 1.35),
+        rear_curve: 0.8,
+    };
+    let lower = vec![
+        [0.0, belt - 0.12],
+        [0.05, belt],
+        [g.front_base, belt - 0.02],
+        [0.94, hood - 0.12],
+        [1.0, hood - 0.28],
+    ];
+    let r = rng.range(0.31, 0.34);
+    let v0 = rng.range(0.86, 0.92);
+    let v1 = rng.range(0.11, 0.15);
+    let v2 = rng.range(0.17, 0.22);
+    let v3 = rng.range(0.16, 0.2);
+    let mut body = car_body(rng, len, v0, v1, r, (v2, v3), lower, g, 0.75);
+    body.greenhouse = None;
+    finish_car(rng, b, &body, false);
+    add_open_cockpit(rng, b, &body, &g);
+    if !roadster && rng.chance(0.6) {
+        // The folded soft top behind the rear seats.
+        let u = g.rear_base + 0.02;
+        b.add(p::rounded_box(
+            [0.0, body.lower_top(u) + 0.08, body.z(u)],
+            [1.5 * body.hw, 0.18, 0.45],
+            0.08,
+            2,
+        ));
     }
 }
 
@@ -1084,6 +1294,580 @@ fn truck(rng: &mut Rng, b: &mut Builder) {
     }
 }
 
+/// A wing on two pylons at body fraction `u`: `h` above the top, half span `w`,
+/// chord `c`, with end plates.
+fn add_wing(b: &mut Builder, body: &Body, u: f32, h: f32, w: f32, c: f32) {
+    let z = body.z(u);
+    let y0 = body.top(u);
+    for s in [-1.0f32, 1.0] {
+        b.add(p::beam(
+            [s * 0.4 * w, y0 - 0.02, z],
+            [s * 0.4 * w, y0 + h, z - 0.1],
+            0.03,
+            0.14,
+            [0.0, 0.0, 1.0],
+        ));
+    }
+    b.add(p::oriented_box(
+        [0.0, y0 + h, z - 0.1],
+        [w, 0.02, 0.5 * c],
+        [
+            [1.0, 0.0, 0.0],
+            normalize([0.0, 1.0, 0.25]),
+            normalize([0.0, -0.25, 1.0]),
+        ],
+    ));
+    b.add_mirrored_x(p::cuboid(
+        [w - 0.01, y0 + h - 0.15, z - 0.1 - 0.6 * c],
+        [w + 0.01, y0 + h + 0.06, z - 0.1 + 0.6 * c],
+    ));
+}
+
+/// Jeep / open off-roader: short (3.7–4.3 m), boxy, 1.75–1.9 m over the roll cage, big
+/// tyres (r 0.38–0.42 m), ground clearance 0.25–0.3 m, a flat near-vertical
+/// windscreen, no roof, a roll cage and a spare wheel on the tailgate.
+fn jeep(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(3.7, 4.3);
+    let belt = rng.range(1.0, 1.12);
+    let fb = rng.range(0.62, 0.68);
+    let top = rng.range(1.75, 1.9);
+    let g = Greenhouse {
+        rear_base: 0.0,
+        roof_rear: 0.02,
+        roof_front: fb - 0.04,
+        front_base: fb,
+        roof: top,
+        rear_curve: 1.0,
+    };
+    let lower = vec![
+        [0.0, belt],
+        [fb, belt],
+        [0.96, belt - 0.04],
+        [1.0, belt - 0.16],
+    ];
+    let r = rng.range(0.38, 0.42);
+    let v0 = rng.range(0.86, 0.93);
+    let v1 = rng.range(0.3, 0.38);
+    let v2 = rng.range(0.13, 0.17);
+    let v3 = rng.range(0.13, 0.17);
+    let mut body = car_body(rng, len, v0, v1, r, (v2, v3), lower, g, 0.9);
+    body.greenhouse = None;
+    body.plan_taper = rng.range(0.93, 0.97);
+    body.corner = rng.range(0.03, 0.06);
+    body.wheel_w = r * rng.range(0.75, 0.85);
+    finish_car(rng, b, &body, false);
+    // Flat windscreen in its frame, nearly upright.
+    let zf = body.z(fb);
+    let w = body.half_width(fb) * 0.95;
+    let wh = rng.range(0.45, 0.55);
+    let up = normalize([0.0, 1.0, -rng.range(0.1, 0.3)]);
+    b.add(plate(
+        [0.0, belt - 0.02, zf],
+        [1.0, 0.0, 0.0],
+        up,
+        &[[-w, 0.0], [w, 0.0], [w, wh], [-w, wh]],
+        0.04,
+    ));
+    // Roll cage: a hoop behind the front seats, one at the rear, rails between them
+    // and to the windscreen top.
+    let x = w * 0.92;
+    let ws_top = add_scaled([0.0, belt - 0.02, zf], up, wh);
+    let hoops = [body.z(rng.range(0.38, 0.45)), body.z(0.06)];
+    for &z in &hoops {
+        let path = [
+            [-x, belt, z],
+            [-x, top - 0.1, z],
+            [-x + 0.1, top, z],
+            [x - 0.1, top, z],
+            [x, top - 0.1, z],
+            [x, belt, z],
+        ];
+        b.add(p::tube(&path, 0.035, 8));
+    }
+    for s in [-1.0f32, 1.0] {
+        b.add(p::tube(
+            &[
+                [s * (x - 0.1), top, hoops[1]],
+                [s * (x - 0.1), top, hoops[0]],
+                [s * (x - 0.05), ws_top[1], ws_top[2]],
+            ],
+            0.03,
+            8,
+        ));
+    }
+    // Seats.
+    let us = rng.range(0.45, 0.5);
+    for s in [-1.0f32, 1.0] {
+        b.add(p::rounded_box(
+            [s * 0.4 * body.hw, belt + 0.2, body.z(us)],
+            [0.45, 0.55, 0.12],
+            0.05,
+            2,
+        ));
+    }
+    add_spare(b, &body);
+}
+
+/// Minivan / MPV: a one-box body 4.6–5.2 m long and 1.68–1.8 m high, a long raked
+/// windscreen flowing into a short, sloping hood.
+fn minivan(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(4.6, 5.2);
+    let belt = rng.range(0.95, 1.05);
+    let fb = rng.range(0.82, 0.86);
+    let g = Greenhouse {
+        rear_base: 0.0,
+        roof_rear: rng.range(0.02, 0.05),
+        roof_front: rng.range(0.6, 0.66),
+        front_base: fb,
+        roof: rng.range(1.68, 1.8),
+        rear_curve: 0.8,
+    };
+    let lower = vec![
+        [0.0, belt - 0.05],
+        [0.04, belt],
+        [fb, belt],
+        [0.95, belt - 0.15],
+        [1.0, belt - 0.32],
+    ];
+    let r = rng.range(0.32, 0.35);
+    let v0 = rng.range(0.93, 0.98);
+    let v1 = rng.range(0.14, 0.17);
+    let v2 = rng.range(0.16, 0.2);
+    let v3 = rng.range(0.15, 0.19);
+    let v4 = rng.range(0.8, 0.88);
+    let mut body = car_body(rng, len, v0, v1, r, (v2, v3), lower, g, v4);
+    body.corner = rng.range(0.1, 0.16);
+    finish_car(rng, b, &body, false);
+    if rng.chance(0.35) {
+        add_roof_rack(rng, b, &body, 0.0, 1.0);
+    }
+}
+
+/// Closed racing car (GT / Le Mans prototype): very low (1.0–1.12 m), about 2 m wide,
+/// 4.6–5.0 m long, a small central canopy, a big rear wing on pylons, a front splitter
+/// and a dorsal fin on the engine cover.
+fn race_car(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(4.6, 5.0);
+    let belt = rng.range(0.72, 0.82);
+    let g = Greenhouse {
+        rear_base: rng.range(0.3, 0.34),
+        roof_rear: rng.range(0.43, 0.47),
+        roof_front: rng.range(0.54, 0.58),
+        front_base: rng.range(0.64, 0.68),
+        roof: rng.range(1.0, 1.12),
+        rear_curve: rng.range(0.5, 0.7),
+    };
+    let lower = vec![
+        [0.0, belt - 0.05],
+        [0.08, belt],
+        [0.3, belt],
+        [g.front_base, belt - 0.1],
+        [0.9, belt - 0.32],
+        [1.0, belt - 0.45],
+    ];
+    let r = rng.range(0.33, 0.36);
+    let v0 = rng.range(0.97, 1.02);
+    let v1 = rng.range(0.06, 0.08);
+    let v2 = rng.range(0.18, 0.22);
+    let v3 = rng.range(0.2, 0.24);
+    let v4 = rng.range(0.45, 0.55);
+    let mut body = car_body(rng, len, v0, v1, r, (v2, v3), lower, g, v4);
+    body.corner = rng.range(0.15, 0.22);
+    body.wheel_w = r * rng.range(0.85, 1.0);
+    body.bottom_rise = [0.05, 0.03];
+    b.add(body.mesh(56));
+    add_wheels(b, &body, false);
+    add_mirrors(b, &body, g.front_base - 0.02);
+    let h = rng.range(0.22, 0.38);
+    let c = rng.range(0.3, 0.45);
+    add_wing(b, &body, 0.04, h, body.hw * rng.range(0.85, 0.98), c);
+    // Front splitter.
+    let zf = body.z(1.0);
+    b.add(p::cuboid(
+        [-body.hw * 0.95, body.clearance - 0.02, zf - 0.4],
+        [body.hw * 0.95, body.clearance + 0.01, zf + 0.1],
+    ));
+    if rng.chance(0.7) {
+        // Dorsal fin from the roof to the tail.
+        let (ua, uf) = (0.08, g.roof_rear);
+        let (za, zr) = (body.z(ua), body.z(uf));
+        let fh = rng.range(0.12, 0.22);
+        b.add(p::extrude(
+            &[
+                [body.top(uf) - 0.05, zr],
+                [body.top(ua) - 0.05, za],
+                [body.top(ua) + fh, za],
+                [body.top(uf), zr],
+            ],
+            p::Plane::YZ,
+            -0.01,
+            0.01,
+        ));
+    }
+}
+
+/// Stock car (NASCAR style): a coupé-shaped body 5.0–5.3 m long, about 1.95 m wide
+/// and 1.3 m high, close to the ground, wide tyres, a full-width rear blade spoiler, a
+/// deep front air dam and roof flaps.
+fn stock_car(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(5.0, 5.3);
+    let belt = rng.range(0.85, 0.92);
+    let g = Greenhouse {
+        rear_base: rng.range(0.12, 0.16),
+        roof_rear: rng.range(0.36, 0.4),
+        roof_front: rng.range(0.55, 0.58),
+        front_base: rng.range(0.66, 0.7),
+        roof: rng.range(1.26, 1.32),
+        rear_curve: rng.range(0.6, 0.8),
+    };
+    let lower = vec![
+        [0.0, belt - 0.05],
+        [0.05, belt],
+        [g.front_base, belt],
+        [0.95, belt - 0.18],
+        [1.0, belt - 0.32],
+    ];
+    let r = rng.range(0.33, 0.35);
+    let v0 = rng.range(0.96, 1.0);
+    let v1 = rng.range(0.08, 0.1);
+    let v2 = rng.range(0.18, 0.21);
+    let v3 = rng.range(0.16, 0.19);
+    let v4 = rng.range(0.72, 0.8);
+    let mut body = car_body(rng, len, v0, v1, r, (v2, v3), lower, g, v4);
+    body.wheel_w = r * rng.range(0.9, 1.0);
+    body.bottom_rise = [0.04, 0.02];
+    b.add(body.mesh(56));
+    add_wheels(b, &body, false);
+    // Rear blade spoiler across the deck lid, raked back.
+    let zr = body.z(0.02);
+    let yd = body.lower_top(0.02);
+    let sh = rng.range(0.15, 0.25);
+    let w = body.half_width(0.02) * 0.95;
+    b.add(plate(
+        [0.0, yd - 0.02, zr],
+        [1.0, 0.0, 0.0],
+        normalize([0.0, 1.0, -0.5]),
+        &[[-w, 0.0], [w, 0.0], [w, sh], [-w, sh]],
+        0.015,
+    ));
+    // Front air dam.
+    let zf = body.z(1.0);
+    b.add(p::cuboid(
+        [-body.hw * 0.95, 0.05, zf - 0.3],
+        [body.hw * 0.95, body.clearance + 0.1, zf - 0.05],
+    ));
+    // Roof flaps.
+    let u = g.roof_rear + 0.05;
+    for s in [-1.0f32, 1.0] {
+        b.add(p::cuboid(
+            [s * 0.25 - 0.12, g.roof - 0.02, body.z(u) - 0.1],
+            [s * 0.25 + 0.12, g.roof + 0.02, body.z(u) + 0.1],
+        ));
+    }
+}
+
+/// Hot rod (1930s roadster or coupé, hot-rodded): a narrow body, open front wheels on
+/// a dropped axle ahead of an upright grille, much bigger rear tyres (r 0.36–0.42 m vs
+/// 0.28–0.32 m in front), an exposed engine with a blower and stacks, a chopped roof
+/// (1.25–1.4 m) or none, and cycle fenders over the rear wheels. Length 3.6–4.2 m.
+fn hot_rod(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(3.6, 4.2);
+    let hw = rng.range(0.55, 0.65);
+    let rf = rng.range(0.28, 0.32);
+    let rr = rng.range(0.36, 0.42);
+    let belt = rng.range(0.95, 1.05);
+    let coupe = rng.chance(0.6);
+    let blen = len - rng.range(0.35, 0.5);
+    let g = Greenhouse {
+        rear_base: 0.04,
+        roof_rear: 0.1,
+        roof_front: rng.range(0.34, 0.38),
+        front_base: rng.range(0.42, 0.46),
+        roof: rng.range(1.25, 1.4),
+        rear_curve: 1.0,
+    };
+    let body = Body {
+        len: blen,
+        hw,
+        clearance: rng.range(0.28, 0.35),
+        lower: vec![
+            [0.0, belt - 0.08],
+            [0.05, belt],
+            [0.45, belt],
+            [0.55, belt - 0.06],
+            [1.0, belt - 0.1],
+        ],
+        bottom_rise: [0.1, 0.05],
+        greenhouse: if coupe { Some(g) } else { None },
+        tumble: 0.92,
+        wheels: Vec::new(),
+        wheel_w: 0.25,
+        plan_taper: 0.9,
+        corner: 0.06,
+        span: [0.0, 1.0],
+    };
+    // The body runs from the rear (z = −blen/2) to the grille; the front axle sits
+    // ahead of it.
+    b.add(body.mesh(36));
+    if !coupe {
+        add_open_cockpit(rng, b, &body, &g);
+    }
+    let len_front = 0.5 * blen + (len - blen);
+    // Wheels outside the body: small fronts ahead of the grille, big rears.
+    let (wf, wr) = (rng.range(0.16, 0.2), rng.range(0.3, 0.38));
+    let zf = len_front - rf - 0.02;
+    let zr = -0.5 * blen + rr + rng.range(0.15, 0.3);
+    let xf = hw + 0.05 + 0.5 * wf;
+    let xr = hw + 0.02 + 0.5 * wr;
+    for s in [-1.0f32, 1.0] {
+        b.add(wheel([s * xf, rf, zf], rf, wf, s));
+        b.add(wheel([s * xr, rr, zr], rr, wr, s));
+        // Cycle fender over the rear wheel.
+        b.add(p::ellipsoid(
+            [s * xr, rr * 1.3, zr],
+            [0.6 * wr + 0.03, 0.5 * rr, 1.15 * rr],
+            16,
+        ));
+    }
+    b.add(p::cylinder(
+        [-xf, rf + 0.05, zf],
+        [xf, rf + 0.05, zf],
+        0.035,
+        8,
+    ));
+    // Upright grille shell at the body's front and the exposed engine behind it.
+    let zg = 0.5 * blen;
+    let gy = belt - 0.1;
+    b.add(p::rounded_box(
+        [0.0, 0.5 * (gy + body.clearance + 0.1), zg - 0.05],
+        [1.2 * hw, gy - body.clearance, 0.12],
+        0.06,
+        2,
+    ));
+    let ze = zg - rng.range(0.45, 0.6);
+    b.add(p::rounded_box(
+        [0.0, gy + 0.12, ze],
+        [0.6, 0.28, 0.55],
+        0.04,
+        1,
+    ));
+    if rng.chance(0.6) {
+        // Supercharger with intake stacks.
+        b.add(p::rounded_box(
+            [0.0, gy + 0.33, ze],
+            [0.3, 0.16, 0.5],
+            0.03,
+            1,
+        ));
+        for k in 0..3 {
+            let z = ze - 0.15 + 0.15 * k as f32;
+            b.add(p::cylinder(
+                [0.0, gy + 0.4, z],
+                [0.0, gy + 0.55, z],
+                0.04,
+                8,
+            ));
+        }
+    }
+    for s in [-1.0f32, 1.0] {
+        // Headers down the engine sides and headlights on stalks.
+        b.add(p::tube(
+            &[
+                [s * 0.3, gy + 0.12, ze + 0.15],
+                [s * (hw + 0.05), gy, ze + 0.1],
+                [s * (hw + 0.05), body.clearance, ze - 0.5],
+            ],
+            0.04,
+            8,
+        ));
+        b.add(p::sphere([s * (hw + 0.05), gy + 0.05, zg + 0.05], 0.1, 12));
+    }
+}
+
+/// Dune buggy / sand rail: an exposed tube frame and roll cage over two seats, long-
+/// travel suspension arms, big balloon tyres (r 0.33–0.4 m, rears larger), a rear
+/// engine; 3.2–3.9 m long, 1.6–1.9 m wide, 1.5–1.8 m high.
+fn buggy(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(3.2, 3.9);
+    let rf = rng.range(0.32, 0.36);
+    let rr = rng.range(0.36, 0.42);
+    let (wf, wr) = (rng.range(0.25, 0.3), rng.range(0.32, 0.4));
+    let half = rng.range(0.8, 0.95);
+    let zf = 0.5 * len - rf - 0.05;
+    let zr = -0.5 * len + rr + 0.05;
+    let floor = rng.range(0.35, 0.45);
+    let top = rng.range(1.5, 1.75);
+    let fw = 0.45;
+    // Floor pan and the lower frame rails.
+    b.add(p::cuboid(
+        [-fw, floor - 0.04, zr + 0.2],
+        [fw, floor, zf - 0.4],
+    ));
+    let tr = 0.03;
+    for s in [-1.0f32, 1.0] {
+        let x = s * fw;
+        b.add(p::tube(
+            &[
+                [x, floor, zr - 0.1],
+                [x, floor, zf - 0.5],
+                [x * 0.5, floor + 0.2, zf + 0.15],
+            ],
+            tr,
+            8,
+        ));
+        // Cage side: from the floor behind the seats up over the cockpit to the nose.
+        b.add(p::tube(
+            &[
+                [x, floor, zr + 0.3],
+                [x * 0.9, top - 0.05, zr + 0.55],
+                [x * 0.9, top, zr + 0.9],
+                [x * 0.85, top - 0.05, zf - 0.9],
+                [x * 0.6, floor + 0.45, zf - 0.1],
+                [x * 0.5, floor + 0.2, zf + 0.15],
+            ],
+            tr,
+            8,
+        ));
+    }
+    for z in [zr + 0.9, zf - 0.9] {
+        b.add(p::cylinder([-0.9 * fw, top, z], [0.9 * fw, top, z], tr, 8));
+    }
+    b.add(p::cylinder(
+        [-0.5 * fw, floor + 0.2, zf + 0.15],
+        [0.5 * fw, floor + 0.2, zf + 0.15],
+        tr,
+        8,
+    ));
+    // Seats and the rear engine.
+    let zs = zr + rng.range(0.9, 1.1);
+    for s in [-1.0f32, 1.0] {
+        b.add(p::rounded_box(
+            [s * 0.22, floor + 0.1, zs],
+            [0.38, 0.16, 0.4],
+            0.05,
+            1,
+        ));
+        b.add(p::rounded_box(
+            [s * 0.22, floor + 0.4, zs - 0.22],
+            [0.38, 0.6, 0.1],
+            0.04,
+            1,
+        ));
+    }
+    b.add(p::rounded_box(
+        [0.0, floor + 0.25, zr + 0.05],
+        [0.6, 0.45, 0.5],
+        0.05,
+        1,
+    ));
+    if rng.chance(0.5) {
+        // Front fibreglass nose panel (Manx style).
+        b.add(p::ellipsoid(
+            [0.0, floor + 0.25, zf - 0.2],
+            [fw * 0.9, 0.22, 0.55],
+            16,
+        ));
+    }
+    // Wheels on suspension arms.
+    for (z, r, w) in [(zf, rf, wf), (zr, rr, wr)] {
+        let x = half + 0.5 * w - 0.1;
+        for s in [-1.0f32, 1.0] {
+            b.add(wheel([s * x, r, z], r, w, s));
+            for dy in [-0.05f32, 0.08] {
+                b.add(p::cylinder(
+                    [s * 0.9 * fw, floor + dy, z],
+                    [s * (x - 0.5 * w), r + dy, z],
+                    0.025,
+                    6,
+                ));
+            }
+        }
+    }
+}
+
+/// Open-wheel single-seater (formula style): a needle nose, a narrow monocoque with
+/// side pods, fully exposed wheels (front r ≈ 0.33 m, rear ≈ 0.36 m, overall width
+/// 1.9–2.0 m), front and rear wings; length 4.8–5.6 m, height ≈ 0.95 m at the airbox.
+fn open_wheel(rng: &mut Rng, b: &mut Builder) {
+    let len = rng.range(4.8, 5.6);
+    let rf = rng.range(0.32, 0.34);
+    let rr = rng.range(0.35, 0.37);
+    let (wf, wr) = (rng.range(0.28, 0.32), rng.range(0.36, 0.42));
+    let width = rng.range(1.9, 2.0);
+    let zf = 0.5 * len - rng.range(0.65, 0.85);
+    let zr = -0.5 * len + rng.range(0.5, 0.7);
+    let pod = rng.range(0.45, 0.6);
+    let e = rng.range(2.4, 3.2);
+    // Monocoque stations from the tail to the nose: (z, centre y, half height, half width).
+    let stations = [
+        (-0.5 * len + 0.3, 0.33, 0.08, 0.1),
+        (zr + 0.1, 0.35, 0.14, 0.2),
+        (zr + 0.8, 0.36, 0.2, pod * 0.8),
+        (zf - 1.6, 0.36, 0.22, pod),
+        (zf - 1.0, 0.4, 0.2, 0.28),
+        (zf, 0.32, 0.1, 0.14),
+        (0.5 * len - 0.15, 0.22, 0.05, 0.08),
+    ];
+    let mut secs: Vec<Vec<V3>> = stations
+        .iter()
+        .map(|&(z, y, hh, hw)| {
+            p::superellipse([0.0, y, z], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], hh, hw, e, 20)
+        })
+        .collect();
+    secs.push(vec![[0.0, 0.2, 0.5 * len - 0.05]]);
+    b.add(p::loft(&secs));
+    // Engine cover / airbox behind the driver, and the helmet.
+    let zc = zf - rng.range(1.35, 1.5);
+    b.add(p::ellipsoid(
+        [0.0, 0.55, zc - 0.6],
+        [0.14, rng.range(0.3, 0.38), 0.75],
+        16,
+    ));
+    b.add(p::sphere([0.0, 0.62, zc], 0.13, 12));
+    if rng.chance(0.6) {
+        // Halo.
+        let path = [
+            [-0.25, 0.5, zc - 0.15],
+            [-0.2, 0.72, zc + 0.1],
+            [0.0, 0.75, zc + 0.35],
+            [0.2, 0.72, zc + 0.1],
+            [0.25, 0.5, zc - 0.15],
+        ];
+        b.add(p::tube(&path, 0.025, 8));
+    }
+    // Front wing with end plates ahead of the front wheels.
+    let hw = 0.5 * width;
+    let (fz0, fz1) = (zf + rf + 0.05, 0.5 * len);
+    b.add(p::cuboid([-hw, 0.07, fz0], [hw, 0.1, fz1]));
+    b.add_mirrored_x(p::cuboid([hw - 0.02, 0.05, fz0], [hw, 0.25, fz1]));
+    // Rear wing with end plates behind the rear axle.
+    let rw = rng.range(0.45, 0.52);
+    let (rz0, rz1) = (-0.5 * len, -0.5 * len + rng.range(0.3, 0.4));
+    let ry = rng.range(0.82, 0.92);
+    b.add(p::cuboid([-rw, ry - 0.03, rz0], [rw, ry, rz1]));
+    b.add(p::cuboid(
+        [-rw, ry - 0.2, rz0 + 0.05],
+        [rw, ry - 0.17, rz1 - 0.05],
+    ));
+    b.add_mirrored_x(p::cuboid([rw, 0.45, rz0], [rw + 0.02, ry + 0.05, rz1]));
+    b.add(p::cuboid([-0.03, 0.35, rz0 + 0.05], [0.03, ry - 0.03, rz1]));
+    // Wheels on wishbones.
+    for (z, r, w) in [(zf, rf, wf), (zr, rr, wr)] {
+        let x = hw - 0.5 * w;
+        for s in [-1.0f32, 1.0] {
+            b.add(wheel([s * x, r, z], r, w, s));
+            for dy in [-0.08f32, 0.08] {
+                b.add(p::cylinder(
+                    [s * 0.12, 0.33 + dy, z],
+                    [s * (x - 0.5 * w), r + dy, z],
+                    0.02,
+                    6,
+                ));
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::extra::testing::*;
@@ -1108,10 +1892,13 @@ mod tests {
             assert!((1.5..=3.3).contains(&w), "{what}: width {w}");
             assert!((lo[0] + hi[0]).abs() < 0.05, "{what}: asymmetric");
             match SUBTYPES[kind] {
-                "sports_car" => assert!(h < 1.45, "{what}: sports car {h} m high"),
+                "sports_car" | "race_car" | "open_wheel" | "stock_car" => {
+                    assert!(h < 1.45, "{what}: {h} m high")
+                }
+                "limousine" => assert!(l > 5.5 && l < 8.2, "{what}: limousine {l} m long"),
                 "bus" | "truck" => assert!(h > 2.4 && l > 6.0, "{what}: {h} × {l}"),
                 _ => assert!(
-                    (1.0..=2.9).contains(&h) && (3.4..=6.5).contains(&l),
+                    (0.9..=2.9).contains(&h) && (3.1..=6.5).contains(&l),
                     "{what}: {h} × {l}"
                 ),
             }

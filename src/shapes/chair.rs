@@ -1,10 +1,12 @@
-//! Chairs and stools (metres, y up, seat front facing +z).
+//! Chairs and stools (metres, y up, seat front facing +z; [`SUBTYPES`]).
 //!
 //! Sub-types: four-leg side / arm chairs with several back styles (solid, arched, vertical
-//! slats, ladder rails, spindles, upholstered frame), stools (round or square, three or
-//! four splayed legs, low / counter / bar height, foot rings, or a pedestal), office
-//! chairs (gas column on a five-star base with casters), cantilever and sled tube-frame
-//! chairs, tulip pedestal chairs with a shell back, and upholstered club armchairs.
+//! slats, ladder rails, Windsor-like spindles, upholstered frame), stools (round or
+//! square, three or four splayed legs, low / counter / bar height, foot rings, or a
+//! pedestal), office chairs (gas column on a five-star base with casters), cantilever
+//! and sled tube-frame chairs, tulip pedestal chairs with a shell back, upholstered club
+//! armchairs, rocking chairs, wingback chairs, folding chairs, children's high chairs
+//! with a tray and Adirondack lawn chairs.
 
 use std::f32::consts::PI;
 
@@ -26,16 +28,49 @@ struct Seat {
     t: f32,
 }
 
-/// Generates one chair or stool.
+/// Names of the structurally distinct sub-types, in [`generate_kind`] order.
+pub const SUBTYPES: [&str; 12] = [
+    "side_chair",
+    "arm_chair",
+    "stool",
+    "office_chair",
+    "cantilever",
+    "tulip",
+    "club_chair",
+    "rocking_chair",
+    "wing_chair",
+    "folding_chair",
+    "high_chair",
+    "lawn_chair",
+];
+
+/// Relative frequency of each sub-type in [`generate`].
+pub(crate) const WEIGHTS: [f32; 12] = [
+    0.16, 0.1, 0.1, 0.09, 0.08, 0.07, 0.07, 0.07, 0.07, 0.07, 0.06, 0.06,
+];
+
+/// Generates one chair or stool, its sub-type drawn from `rng` (see [`SUBTYPES`]).
 pub fn generate(rng: &mut Rng) -> Mesh {
-    match choose_weighted(rng, &[0.34, 0.16, 0.14, 0.11, 0.09, 0.08, 0.08]) {
+    let kind = choose_weighted(rng, &WEIGHTS);
+    generate_kind(kind, rng)
+}
+
+/// Generates one chair of sub-type `kind` (index into [`SUBTYPES`]; larger values are
+/// taken modulo the count).
+pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
+    match kind % SUBTYPES.len() {
         0 => four_leg_chair(rng, false),
         1 => four_leg_chair(rng, true),
         2 => stool(rng),
         3 => office_chair(rng),
         4 => tube_frame_chair(rng),
         5 => tulip_chair(rng),
-        _ => club_chair(rng),
+        6 => club_chair(rng),
+        7 => rocking_chair(rng),
+        8 => wing_chair(rng),
+        9 => folding_chair(rng),
+        10 => high_chair(rng),
+        _ => lawn_chair(rng),
     }
 }
 
@@ -987,6 +1022,291 @@ fn club_chair(rng: &mut Rng) -> Mesh {
             [sx * hx, 0.0, sz * hz],
             2.0 * foot,
             foot,
+        ));
+    }
+    b.finish()
+}
+/// Rocking chair: a four-leg chair with a tall, reclined back (0.5–0.7 m above the
+/// seat), usually arms, on two curved runners.
+fn rocking_chair(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let seat = Seat {
+        w: rng.range(0.45, 0.58),
+        d: rng.range(0.42, 0.5),
+        top: rng.range(0.38, 0.45),
+        t: rng.range(0.025, 0.05),
+    };
+    seat_slab(rng, &mut b, seat);
+    let inset = rng.range(0.0, 0.02);
+    let (tops, feet, wt) = four_legs(rng, &mut b, seat, inset, 0.0, seat.top - seat.t + 0.005);
+    stretchers(rng, &mut b, tops, feet, wt);
+    let height = rng.range(0.5, 0.7);
+    let tilt = rng.range(0.15, 0.3);
+    let back_w = seat.w * rng.range(0.85, 1.0);
+    let back = back_local(rng, back_w, height);
+    b.add(place_back(back, seat, tilt, 0.02));
+    if rng.chance(0.75) {
+        armrests(rng, &mut b, seat, tilt);
+    }
+    rocking(rng, b, feet)
+}
+
+/// Wingback armchair: an upholstered chair 1.0–1.2 m tall whose high back carries two
+/// forward "wings" from the arms up to its top, on short legs.
+fn wing_chair(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let w = rng.range(0.75, 0.9);
+    let d = rng.range(0.75, 0.9);
+    let leg_h = rng.range(0.12, 0.22);
+    let base_h = rng.range(0.15, 0.22);
+    let seat_top = leg_h + base_h + rng.range(0.08, 0.12);
+    let arm_top = seat_top + rng.range(0.18, 0.25);
+    let back_top = rng.range(1.0, 1.2);
+    let back_t = rng.range(0.12, 0.18);
+    let arm_w = rng.range(0.08, 0.13);
+    b.add(rounded_box(
+        [0.0, leg_h + 0.5 * base_h, 0.0],
+        [w, base_h, d],
+        0.03,
+        2,
+    ));
+    let ch = seat_top - leg_h - base_h;
+    b.add(rounded_box(
+        [0.0, leg_h + base_h + 0.5 * ch - 0.005, 0.5 * back_t],
+        [w - 2.0 * arm_w, ch + 0.01, d - back_t],
+        0.4 * ch,
+        2,
+    ));
+    let bh = back_top - leg_h - base_h;
+    let tilt = rng.range(0.05, 0.15);
+    let zb = -0.5 * d + 0.5 * back_t;
+    b.add(
+        rounded_box([0.0, 0.5 * bh, 0.0], [w - 0.04, bh, back_t], 0.04, 2)
+            .rotated_x(-tilt)
+            .translated([0.0, leg_h + base_h, zb]),
+    );
+    // Arms (rolled fronts) and the wings above them.
+    let x = 0.5 * w - 0.5 * arm_w;
+    let ah = arm_top - leg_h - base_h;
+    b.add_mirrored_x(rounded_box(
+        [x, leg_h + base_h + 0.5 * ah, 0.02],
+        [arm_w, ah, d - 0.04],
+        0.04,
+        2,
+    ));
+    let wing_d = rng.range(0.25, 0.38);
+    let wh = back_top - arm_top;
+    let flare = rng.range(0.05, 0.2);
+    let wing = rounded_box([0.0, 0.5 * wh, 0.5 * wing_d], [0.08, wh, wing_d], 0.035, 2)
+        .rotated_y(-flare)
+        .translated([0.5 * w - 0.05, arm_top - 0.03, -0.5 * d + back_t * 0.5]);
+    b.add_mirrored_x(wing);
+    // Short legs (often cabriole-like tapered).
+    let (hx, hz) = (0.5 * w - 0.06, 0.5 * d - 0.06);
+    let style = *rng.pick(&[
+        LegStyle::TaperedRound,
+        LegStyle::Turned,
+        LegStyle::TaperedSquare,
+    ]);
+    for (sx, sz) in [(-1.0f32, -1.0f32), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
+        b.add(leg(
+            style,
+            [sx * hx, leg_h + 0.01, sz * hz],
+            [sx * hx, 0.0, sz * hz],
+            0.05,
+            0.03,
+        ));
+    }
+    b.finish()
+}
+
+/// Folding chair (metal or wooden): the front legs run on up as the back uprights, the
+/// rear legs cross them to the seat front; seat ≈ 0.44 m high, back panel at the top,
+/// overall ≈ 0.8 m.
+fn folding_chair(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let w = rng.range(0.38, 0.46);
+    let seat_y = rng.range(0.42, 0.47);
+    let top = rng.range(0.78, 0.86);
+    let r = rng.range(0.01, 0.016);
+    let x = 0.5 * w;
+    let zf = rng.range(0.22, 0.28);
+    let zb = -rng.range(0.12, 0.18);
+    let zr = -rng.range(0.28, 0.34);
+    for s in [-1.0f32, 1.0] {
+        // Front leg + back upright, rear leg.
+        b.add(cylinder([s * x, 0.0, zf], [s * x, top, zb], r, 8));
+        b.add(cylinder(
+            [s * (x - 2.5 * r), 0.0, zr],
+            [s * (x - 2.5 * r), seat_y, 0.12],
+            r,
+            8,
+        ));
+    }
+    let t = 0.02;
+    let zc = 0.5 * (0.12 + zb) + 0.03;
+    b.add(rounded_box(
+        [0.0, seat_y, zc],
+        [w - 4.0 * r, t, 0.36],
+        0.008,
+        1,
+    ));
+    // Back panel, following the uprights' slope.
+    let slope = (zf - zb) / top;
+    let by = top - rng.range(0.06, 0.1);
+    let bz = zf - slope * by;
+    b.add(
+        rounded_box([0.0, 0.0, 0.0], [w, rng.range(0.1, 0.16), 0.015], 0.005, 1)
+            .rotated_x(-slope.atan())
+            .translated([0.0, by, bz - 0.01]),
+    );
+    // Cross bars between the legs.
+    b.add(cylinder(
+        [-x, 0.12, zf - slope * 0.12],
+        [x, 0.12, zf - slope * 0.12],
+        0.7 * r,
+        6,
+    ));
+    b.add(cylinder(
+        [-x + 2.5 * r, 0.1, zr + 0.05],
+        [x - 2.5 * r, 0.1, zr + 0.05],
+        0.7 * r,
+        6,
+    ));
+    b.finish()
+}
+
+/// Child's high chair: a small seat 0.55–0.7 m up on four strongly splayed legs, a tall
+/// back, arms carrying a tray in front and a foot rest.
+fn high_chair(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let seat = Seat {
+        w: rng.range(0.3, 0.38),
+        d: rng.range(0.28, 0.34),
+        top: rng.range(0.55, 0.7),
+        t: rng.range(0.02, 0.035),
+    };
+    seat_slab(rng, &mut b, seat);
+    let splay = rng.range(0.08, 0.13);
+    let (tops, feet, _) = four_legs(rng, &mut b, seat, 0.01, splay, seat.top - seat.t + 0.005);
+    // Foot rest between the front legs, a rung between the back legs.
+    let f = rng.range(0.3, 0.4);
+    let a = lerp(feet[3], tops[3], f);
+    let c = lerp(feet[2], tops[2], f);
+    b.add(beam(
+        add(a, [0.0, 0.0, 0.03]),
+        add(c, [0.0, 0.0, 0.03]),
+        0.08,
+        0.02,
+        [0.0, 1.0, 0.0],
+    ));
+    b.add(cylinder(
+        lerp(feet[0], tops[0], 0.3),
+        lerp(feet[1], tops[1], 0.3),
+        0.012,
+        8,
+    ));
+    let height = rng.range(0.3, 0.42);
+    let tilt = rng.range(0.05, 0.15);
+    let back = back_local(rng, seat.w, height);
+    b.add(place_back(back, seat, tilt, 0.01));
+    // Arms and the tray.
+    let ay = seat.top + rng.range(0.16, 0.22);
+    let x = 0.5 * seat.w;
+    for s in [-1.0f32, 1.0] {
+        b.add(cuboid(
+            [s * x - 0.02, ay - 0.02, -0.5 * seat.d],
+            [s * x + 0.02, ay, 0.5 * seat.d + 0.05],
+        ));
+        b.add(cuboid(
+            [s * x - 0.015, seat.top, 0.5 * seat.d - 0.02],
+            [s * x + 0.015, ay, 0.5 * seat.d + 0.01],
+        ));
+    }
+    let tw = seat.w + rng.range(0.1, 0.2);
+    let td = rng.range(0.22, 0.3);
+    b.add(rounded_box(
+        [0.0, ay + 0.02, 0.5 * seat.d + 0.5 * td - 0.02],
+        [tw, 0.03, td],
+        0.012,
+        1,
+    ));
+    b.finish()
+}
+
+/// Adirondack lawn chair: a low seat of slats sloping down to the back (front ≈ 0.38 m,
+/// rear ≈ 0.28 m), a tall reclined back of fanned vertical slats with a rounded top,
+/// and wide flat arms (0.12–0.16 m) on the front legs.
+fn lawn_chair(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let w = rng.range(0.6, 0.72);
+    let d = rng.range(0.7, 0.82);
+    let yf = rng.range(0.36, 0.4);
+    let yr = rng.range(0.25, 0.3);
+    let zf = 0.5 * d;
+    let zr = -0.5 * d + 0.1;
+    let x = 0.5 * w;
+    for s in [-1.0f32, 1.0] {
+        // Side stringer from the front foot line down to the rear ground contact.
+        b.add(beam(
+            [s * x, yf - 0.05, zf],
+            [s * x, 0.06, zr - 0.1],
+            0.025,
+            0.1,
+            [0.0, 1.0, 0.0],
+        ));
+        // Front leg.
+        b.add(cuboid(
+            [s * x - 0.035, 0.0, zf - 0.12],
+            [s * x + 0.035, 0.6, zf - 0.05],
+        ));
+    }
+    // Seat slats across, sloping down to the back.
+    let n = rng.int(5, 7);
+    for k in 0..n {
+        let t = k as f32 / (n - 1) as f32;
+        let z = zf - 0.05 - t * (zf - zr - 0.1);
+        let y = yf + (yr - yf) * t;
+        b.add(cuboid(
+            [-x + 0.01, y, z - 0.035],
+            [x - 0.01, y + 0.02, z + 0.035],
+        ));
+    }
+    // Fanned back slats, reclined 25–35°.
+    let rec = rng.range(0.45, 0.6);
+    let bh = rng.range(0.65, 0.8);
+    let base = [0.0, yr, zr - 0.02];
+    let m = rng.int(5, 7);
+    let spread = w * 0.8;
+    for k in 0..m {
+        let t = k as f32 / (m - 1) as f32 * 2.0 - 1.0;
+        let hk = bh * (1.0 - 0.12 * t * t);
+        let top = [
+            t * 0.5 * spread,
+            yr + hk * rec.cos(),
+            zr - 0.02 - hk * rec.sin(),
+        ];
+        let foot = [t * 0.25 * spread, base[1], base[2]];
+        b.add(beam(foot, top, 0.07, 0.018, [0.0, 0.0, 1.0]));
+    }
+    // Two back cross rails.
+    for f in [0.35f32, 0.75] {
+        let y = yr + f * bh * rec.cos();
+        let z = zr - 0.04 - f * bh * rec.sin();
+        let hw = 0.25 * spread + f * 0.25 * spread;
+        b.add(cuboid(
+            [-hw, y - 0.03, z - 0.012],
+            [hw, y + 0.03, z + 0.012],
+        ));
+    }
+    // Wide flat arms from the back to past the front legs.
+    let aw = rng.range(0.12, 0.16);
+    let ay = 0.6;
+    for s in [-1.0f32, 1.0] {
+        let xc = s * (x + 0.5 * aw - 0.05);
+        b.add(cuboid(
+            [xc - 0.5 * aw, ay, zr - 0.1],
+            [xc + 0.5 * aw, ay + 0.02, zf + 0.05],
         ));
     }
     b.finish()

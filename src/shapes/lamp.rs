@@ -1,6 +1,7 @@
-//! Lamps: table lamps with turned (lathe) bases, floor lamps, arc lamps, torchieres,
-//! tripods, articulated desk lamps, pendants and chandeliers, with drum, empire (cone),
-//! bell, dome, globe and square shades.
+//! Lamps ([`SUBTYPES`]): table lamps with turned (lathe) bases, floor lamps, arc
+//! lamps, torchieres, tripods, articulated desk lamps, pendants, chandeliers, street
+//! lamps (arm and cobra head, or post-top lantern), wall sconces, hurricane lanterns and
+//! spotlights on a yoke, with drum, empire (cone), bell, dome, globe and square shades.
 //!
 //! Built in metres, standing on (or, for ceiling lamps, hanging down to) y = 0, front
 //! facing +z.
@@ -19,7 +20,7 @@ const SEG_S: usize = 16;
 const UP: V3 = [0.0, 1.0, 0.0];
 
 /// Names of the structurally distinct sub-types, in [`generate_kind`] order.
-pub const SUBTYPES: [&str; 8] = [
+pub const SUBTYPES: [&str; 12] = [
     "table",
     "floor",
     "arc",
@@ -28,10 +29,14 @@ pub const SUBTYPES: [&str; 8] = [
     "desk",
     "pendant",
     "chandelier",
+    "street_lamp",
+    "wall_sconce",
+    "lantern",
+    "spotlight",
 ];
 
 /// Relative frequency of each sub-type in [`generate`].
-const WEIGHTS: [f32; 8] = [3.0, 2.0, 1.0, 1.0, 1.0, 2.5, 2.0, 1.5];
+pub(crate) const WEIGHTS: [f32; 12] = [2.0, 1.5, 1.0, 1.0, 1.0, 2.0, 1.5, 1.2, 0.9, 0.9, 0.9, 0.9];
 
 /// Generates one lamp in world units (metres, y up, front +z), its sub-type drawn
 /// from `rng` (see [`SUBTYPES`]).
@@ -52,7 +57,11 @@ pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
         4 => tripod_lamp(rng, &mut b),
         5 => desk_lamp(rng, &mut b),
         6 => pendant(rng, &mut b),
-        _ => chandelier(rng, &mut b),
+        7 => chandelier(rng, &mut b),
+        8 => street_lamp(rng, &mut b),
+        9 => wall_sconce(rng, &mut b),
+        10 => lantern(rng, &mut b),
+        _ => spotlight(rng, &mut b),
     }
     b.finish()
 }
@@ -1274,6 +1283,245 @@ fn chandelier(rng: &mut Rng, b: &mut Builder) {
     }
 }
 
+/// Street lamp: a tapered pole 4–8 m tall on a plinth, either with an arm curving out
+/// over the road to a flat "cobra head" luminaire (≈ 0.6–0.8 m long) or topped by a
+/// four-sided post lantern.
+fn street_lamp(rng: &mut Rng, b: &mut Builder) {
+    let h = rng.range(4.0, 8.0);
+    let r0 = rng.range(0.07, 0.12);
+    let plinth = rng.range(0.3, 0.6);
+    b.add(p::cylinder([0.0; 3], [0.0, plinth, 0.0], r0 * 1.6, SEG));
+    b.add(p::frustum(
+        [0.0, plinth, 0.0],
+        [0.0, h, 0.0],
+        r0,
+        r0 * 0.5,
+        SEG,
+    ));
+    if rng.chance(0.6) {
+        let reach = rng.range(1.2, 2.2);
+        let arm = bezier2(
+            [0.0, h - 0.05, 0.0],
+            [0.0, h + 0.5, 0.3 * reach],
+            [0.0, h + 0.3, reach],
+            12,
+        );
+        b.add(p::tube(&arm, r0 * 0.45, 10));
+        let l = rng.range(0.6, 0.8);
+        b.add(p::ellipsoid(
+            [0.0, h + 0.25, reach + 0.35 * l],
+            [rng.range(0.18, 0.25), 0.1, 0.5 * l],
+            SEG_S + 4,
+        ));
+    } else {
+        // Post-top lantern: a tapered glass box under a pyramid roof with a finial.
+        let w = rng.range(0.35, 0.5);
+        let lh = rng.range(0.5, 0.8);
+        b.add(p::cylinder(
+            [0.0, h, 0.0],
+            [0.0, h + 0.08, 0.0],
+            0.5 * w,
+            SEG_S,
+        ));
+        b.add(p::loft(&[
+            p::superellipse(
+                [0.0, h + 0.08, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 0.0, 1.0],
+                0.35 * w,
+                0.35 * w,
+                8.0,
+                16,
+            ),
+            p::superellipse(
+                [0.0, h + 0.08 + lh, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 0.0, 1.0],
+                0.5 * w,
+                0.5 * w,
+                8.0,
+                16,
+            ),
+        ]));
+        b.add(p::cone(
+            [0.0, h + 0.08 + lh, 0.0],
+            [0.0, h + 0.08 + lh + 0.4 * w, 0.0],
+            0.65 * w,
+            4,
+        ));
+        b.add(p::sphere([0.0, h + 0.12 + lh + 0.4 * w, 0.0], 0.05, 8));
+    }
+}
+
+/// Wall sconce: a back plate on the wall (z = 0, facing +z) from y = 0, an arm reaching
+/// 0.1–0.3 m out and a small shade (up- or down-light) or a bare candle-style cup.
+fn wall_sconce(rng: &mut Rng, b: &mut Builder) {
+    let ph = rng.range(0.12, 0.25);
+    let pw = rng.range(0.08, 0.14);
+    if rng.chance(0.5) {
+        b.add(p::cylinder(
+            [0.0, 0.5 * ph, 0.0],
+            [0.0, 0.5 * ph, 0.025],
+            0.5 * ph.max(pw),
+            SEG,
+        ));
+    } else {
+        b.add(p::rounded_box(
+            [0.0, 0.5 * ph, 0.0125],
+            [pw, ph, 0.025],
+            0.008,
+            1,
+        ));
+    }
+    let reach = rng.range(0.1, 0.3);
+    let rise = rng.range(0.05, 0.2);
+    let arm = bezier2(
+        [0.0, 0.5 * ph, 0.02],
+        [0.0, 0.5 * ph, 0.8 * reach],
+        [0.0, 0.5 * ph + rise, reach],
+        10,
+    );
+    b.add(p::tube(&arm, 0.008, 8));
+    let top = [0.0, 0.5 * ph + rise, reach];
+    let style = pick_shade(rng, [1.0, 1.5, 1.0, 0.5, 1.0, 0.5]);
+    let sh = rng.range(0.1, 0.2);
+    let rb = rng.range(0.06, 0.12);
+    if rng.chance(0.6) {
+        // Up-light: shade opening upwards above the arm.
+        add_shade(
+            b,
+            style,
+            add(top, [0.0, 0.02 + sh, 0.0]),
+            [0.0, -1.0, 0.0],
+            sh,
+            rb,
+            rb * 0.6,
+            0.004,
+            SEG,
+        );
+    } else {
+        add_shade(
+            b,
+            style,
+            add(top, [0.0, -0.02 - sh, 0.0]),
+            UP,
+            sh,
+            rb,
+            rb * 0.6,
+            0.004,
+            SEG,
+        );
+    }
+}
+
+/// Hurricane / storm lantern: a round base (fuel tank), a glass globe in a wire guard
+/// frame, a vented cap and a wire bail handle; 0.25–0.4 m tall.
+fn lantern(rng: &mut Rng, b: &mut Builder) {
+    let r = rng.range(0.07, 0.11);
+    let h = rng.range(0.25, 0.4);
+    let base_h = 0.2 * h;
+    b.add(p::lathe(
+        [0.0; 3],
+        UP,
+        &[
+            [r, 0.0],
+            [r * 1.05, 0.5 * base_h],
+            [r * 0.9, base_h],
+            [0.0, base_h],
+        ],
+        SEG,
+    ));
+    let gh = 0.55 * h;
+    let prof: Vec<[f32; 2]> = (0..=8)
+        .map(|k| {
+            let t = k as f32 / 8.0;
+            [r * (0.55 + 0.35 * (PI * t).sin()), base_h + gh * t]
+        })
+        .collect();
+    b.add(shell_of_revolution([0.0; 3], UP, &prof, 0.004, SEG));
+    // Guard wires.
+    for k in 0..4 {
+        let a = TAU * k as f32 / 4.0 + 0.3;
+        let (s, c) = a.sin_cos();
+        let path: Vec<V3> = prof
+            .iter()
+            .map(|q| [c * (q[0] + 0.01), q[1], s * (q[0] + 0.01)])
+            .collect();
+        b.add(p::tube(&path, 0.003, 6));
+    }
+    let yc = base_h + gh;
+    b.add(p::frustum(
+        [0.0, yc, 0.0],
+        [0.0, yc + 0.15 * h, 0.0],
+        r * 0.8,
+        r * 0.35,
+        SEG,
+    ));
+    b.add(p::cylinder(
+        [0.0, yc + 0.15 * h, 0.0],
+        [0.0, yc + 0.19 * h, 0.0],
+        r * 0.2,
+        SEG_S,
+    ));
+    // Bail handle.
+    let hr = r * 0.95;
+    let bail = bezier2([-hr, yc, 0.0], [0.0, yc + 0.7 * h, 0.0], [hr, yc, 0.0], 12);
+    b.add(p::tube(&bail, 0.0035, 6));
+}
+
+/// Spotlight (stage or floor spot): a cylindrical can 0.2–0.4 m long tilted in a U
+/// yoke on a short stand with a round base, sometimes with barn doors.
+fn spotlight(rng: &mut Rng, b: &mut Builder) {
+    let base_r = rng.range(0.1, 0.16);
+    b.add(p::cylinder([0.0; 3], [0.0, 0.03, 0.0], base_r, SEG));
+    let stand = rng.range(0.05, 0.5);
+    b.add(p::cylinder(
+        [0.0, 0.03, 0.0],
+        [0.0, 0.03 + stand, 0.0],
+        0.012,
+        SEG_S,
+    ));
+    let cr = rng.range(0.06, 0.11);
+    let cl = rng.range(0.2, 0.4);
+    let yy = 0.03 + stand + cr + 0.04;
+    // Yoke.
+    let yw = cr + 0.02;
+    b.add(p::tube(
+        &[
+            [-yw, yy, 0.0],
+            [-yw, 0.03 + stand, 0.0],
+            [yw, 0.03 + stand, 0.0],
+            [yw, yy, 0.0],
+        ],
+        0.008,
+        8,
+    ));
+    let tilt = rng.range(0.2, 0.8);
+    let dir = [0.0, tilt.sin(), tilt.cos()];
+    let c = [0.0, yy, 0.0];
+    let back = add_scaled(c, dir, -0.4 * cl);
+    let front = add_scaled(c, dir, 0.6 * cl);
+    b.add(p::cylinder(back, front, cr, SEG));
+    b.add(p::torus(front, dir, cr * 1.02, 0.01, SEG));
+    if rng.chance(0.5) {
+        // Barn doors: four flaps around the front.
+        let u = [1.0, 0.0, 0.0];
+        let v = normalize(cross(dir, u));
+        for (a, e) in [(u, v), (scale(u, -1.0), v), (v, u), (scale(v, -1.0), u)] {
+            let o = add_scaled(front, a, cr);
+            let out = normalize(add(dir, scale(a, 0.5)));
+            b.add(plate_flap(o, e, out, cr));
+        }
+    }
+}
+
+/// A thin square flap at `o`, spanning `±r` along `e` and `r` along `out`.
+fn plate_flap(o: V3, e: V3, out: V3, r: f32) -> Mesh {
+    let c = add_scaled(o, out, 0.5 * r);
+    let n = normalize(cross(e, out));
+    p::oriented_box(c, [r, 0.5 * r, 0.003], [e, out, n])
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::extra::testing::*;
@@ -1289,8 +1537,17 @@ mod tests {
         check_subtypes(&SUBTYPES, generate_kind, |kind, _m, lo, hi, what| {
             let h = ext(lo, hi, 1);
             let w = ext(lo, hi, 0).max(ext(lo, hi, 2));
-            assert!((0.15..=3.0).contains(&h), "{what}: height {h}");
-            assert!(w < 2.5, "{what}: width {w}");
+            let tallest = if SUBTYPES[kind] == "street_lamp" {
+                9.5
+            } else {
+                3.0
+            };
+            assert!((0.15..=tallest).contains(&h), "{what}: height {h}");
+            // (A street lamp's arm reaches out over the road.)
+            assert!(
+                w < if tallest > 3.0 { 3.5 } else { 2.5 },
+                "{what}: width {w}"
+            );
             if SUBTYPES[kind] != "pendant" && SUBTYPES[kind] != "chandelier" {
                 // Standing lamps rest on the floor (the clamp of a desk lamp reaches
                 // below the table top).

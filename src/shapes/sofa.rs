@@ -120,9 +120,29 @@ fn random_params(rng: &mut Rng, seats: usize) -> Params {
     }
 }
 
-/// Generates one sofa.
+/// Names of the structurally distinct sub-types, in [`generate_kind`] order.
+pub const SUBTYPES: [&str; 6] = [
+    "couch",
+    "loveseat",
+    "sectional",
+    "chesterfield",
+    "daybed",
+    "mid_century",
+];
+
+/// Relative frequency of each sub-type in [`generate`].
+pub(crate) const WEIGHTS: [f32; 6] = [0.36, 0.16, 0.16, 0.1, 0.11, 0.11];
+
+/// Generates one sofa, its sub-type drawn from `rng` (see [`SUBTYPES`]).
 pub fn generate(rng: &mut Rng) -> Mesh {
-    match choose_weighted(rng, &[0.36, 0.16, 0.16, 0.1, 0.11, 0.11]) {
+    let kind = choose_weighted(rng, &WEIGHTS);
+    generate_kind(kind, rng)
+}
+
+/// Generates one sofa of sub-type `kind` (index into [`SUBTYPES`]; larger values are
+/// taken modulo the count).
+pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
+    match kind % SUBTYPES.len() {
         0 => {
             let seats = *rng.pick(&[1, 2, 3, 3, 4]);
             let p = random_params(rng, seats);

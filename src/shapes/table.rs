@@ -134,9 +134,30 @@ fn random_top_shape(rng: &mut Rng, allow_round: bool) -> TopShape {
     }
 }
 
-/// Generates one table.
+/// Names of the structurally distinct sub-types, in [`generate_kind`] order.
+pub const SUBTYPES: [&str; 7] = [
+    "four_leg",
+    "pedestal",
+    "trestle",
+    "splayed_round",
+    "desk",
+    "waterfall",
+    "hairpin",
+];
+
+/// Relative frequency of each sub-type in [`generate`].
+pub(crate) const WEIGHTS: [f32; 7] = [0.3, 0.16, 0.1, 0.1, 0.14, 0.1, 0.1];
+
+/// Generates one table, its sub-type drawn from `rng` (see [`SUBTYPES`]).
 pub fn generate(rng: &mut Rng) -> Mesh {
-    match choose_weighted(rng, &[0.3, 0.16, 0.1, 0.1, 0.14, 0.1, 0.1]) {
+    let kind = choose_weighted(rng, &WEIGHTS);
+    generate_kind(kind, rng)
+}
+
+/// Generates one table of sub-type `kind` (index into [`SUBTYPES`]; larger values are
+/// taken modulo the count).
+pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
+    match kind % SUBTYPES.len() {
         0 => four_leg_table(rng),
         1 => pedestal_table(rng),
         2 => trestle_table(rng),

@@ -170,7 +170,15 @@ fn the_neighbour_band_brings_in_structure_the_estimate_lacks() {
     let n = sphere_pyramid([16.0, 16.0, 16.0], 8.0);
     let on_surface = (16.0f32 + 8.0) * 2.0; // 64³ voxel coordinate of a surface point
     let probe = |g: &Grid<f32>| *g.get(32, 32, on_surface as usize);
-    let (g, s) = synthesize_level(&empty, &[&n], 64, &SynthesisOptions::default()).unwrap();
+    // With the default confidence rule the estimate (far) wins over a neighbour that
+    // disagrees by more than `max_departure`: nothing comes in that far from it.
+    let (g, _) = synthesize_level(&empty, &[&n], 64, &SynthesisOptions::default()).unwrap();
+    assert!(probe(&g) >= TRUNCATION - SynthesisOptions::default().max_departure);
+    let trusting = SynthesisOptions {
+        max_departure: 0.0,
+        ..SynthesisOptions::default()
+    };
+    let (g, s) = synthesize_level(&empty, &[&n], 64, &trusting).unwrap();
     assert!(s.changed_voxels > 0);
     // The estimate (3, weight 2) and the neighbour's 4 matches in the window (within a
     // voxel or two of its surface) are averaged: lowered into the evaluation band.
@@ -179,7 +187,7 @@ fn the_neighbour_band_brings_in_structure_the_estimate_lacks() {
     // Without the neighbour band nothing is near the estimate's (absent) surface.
     let o = SynthesisOptions {
         neighbour_band: false,
-        ..SynthesisOptions::default()
+        ..trusting
     };
     let (g, s) = synthesize_level(&empty, &[&n], 64, &o).unwrap();
     assert_eq!(s.changed_voxels, 0);
@@ -477,4 +485,108 @@ fn every_option_path_gives_valid_distances() {
             "{name}: {e} vs the farther neighbour {worst}"
         );
     }
+}
+
+/// A 32³ TSDF that observed the half `x < 16` (object-frame x) of `df` (a 32³ DF), as a
+/// one-sided scan from −x would leave it: the distances there, unknown beyond.
+fn half_observed(df: &Grid<f32>) -> Grid<f32> {
+    let mut g = df.clone();
+    for z in 0..32 {
+        for y in 0..32 {
+            for x in 16..32 {
+                *g.get_mut(x, y, z) = crate::conventions::UNKNOWN;
+            }
+        }
+    }
+    g
+}
+
+#[test]
+fn an_observation_constrains_the_level_and_the_unknown_part_is_synthesized() {
+    use crate::observation::{ObservedLevel, VoxelState};
+    // The estimate and the scan: a sphere of radius 8; the neighbour: a sphere of
+    // radius 10, which the unconstrained synthesis pulls the surface towards.
+    let c = [16.0, 16.0, 16.0];
+    let est = sphere(32, c, 8.0);
+    let n = sphere_pyramid(c, 10.0);
+    let observed = ObservedLevel::from_tsdf(&half_observed(&est), 64).unwrap();
+    let o = SynthesisOptions::default();
+    let (free, _) = synthesize_level(&est, &[&n], 64, &o).unwrap();
+    let (kept, _) = synthesize_level_observed(&est, &[&n], 64, &o, Some(&observed)).unwrap();
+    let tol = o.observed_tolerance * observed.factor() as f32;
+    let up = est.resample_distance([64; 3], TRUNCATION);
+    let (mut unknown_changed, mut known_moved) = (0usize, 0usize);
+    for i in 0..kept.len() {
+        let (v, f) = (kept.data()[i], free.data()[i]);
+        match observed.state(i) {
+            VoxelState::Unknown => unknown_changed += usize::from(v != up.data()[i]),
+            VoxelState::Front if observed.is_free(i) => assert_eq!(v, TRUNCATION),
+            VoxelState::Front => {
+                let d = observed.distance(i);
+                assert!(
+                    (v - d).abs() <= tol + 1e-5,
+                    "voxel {i}: {v} vs observed {d}"
+                );
+                known_moved += usize::from((f - d).abs() > tol);
+            }
+            VoxelState::Behind => assert!(v <= observed.distance(i) + tol + 1e-5),
+        }
+    }
+    // Without the observation the neighbour moved the observed surface; with it, the
+    // unknown half is still synthesized as before.
+    assert!(known_moved > 100, "{known_moved}");
+    assert!(unknown_changed > 100, "{unknown_changed}");
+    // Everything observed as free space: nothing is left to mesh.
+    let all_free = ObservedLevel::from_tsdf(&Grid::cube(32, TRUNCATION), 64).unwrap();
+    let (g, _) = synthesize_level_observed(&est, &[&n], 64, &o, Some(&all_free)).unwrap();
+    assert!(g.data().iter().all(|&v| v == TRUNCATION));
+    // An observation of another level is refused.
+    let e = synthesize_level_observed(
+        &est,
+        &[&n],
+        64,
+        &o,
+        Some(&ObservedLevel::from_tsdf(&est, 128).unwrap()),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("128"), "{e}");
+}
+
+#[test]
+fn where_the_neighbours_disagree_the_estimate_wins() {
+    // The neighbour is far from the estimate everywhere near its surface: with a small
+    // max_departure the level stays the upsampled estimate.
+    let c = [16.0, 16.0, 16.0];
+    let est = sphere(32, c, 6.0);
+    let n = sphere_pyramid(c, 10.0);
+    let up = est.resample_distance([64; 3], TRUNCATION);
+    let o = SynthesisOptions {
+        max_departure: 0.25,
+        neighbour_band: false,
+        ..SynthesisOptions::default()
+    };
+    let (g, _) = synthesize_level(&est, &[&n], 64, &o).unwrap();
+    let moved = g
+        .data()
+        .iter()
+        .zip(up.data())
+        .filter(|(a, b)| (*a - *b).abs() > 0.25 + 1e-6)
+        .count();
+    assert_eq!(moved, 0);
+    let (g, _) = synthesize_level(
+        &est,
+        &[&n],
+        64,
+        &SynthesisOptions {
+            neighbour_band: false,
+            ..SynthesisOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        g.data()
+            .iter()
+            .zip(up.data())
+            .any(|(a, b)| (*a - *b).abs() > 0.25)
+    );
 }

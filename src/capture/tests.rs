@@ -1,0 +1,570 @@
+//! Tests of the capture stage on rendered scenes: a procedural shape standing on a
+//! floor quad (the floor is added here, not in the scanner), seen by a few cameras.
+
+use super::*;
+use crate::conventions::is_known;
+use crate::datagen::{SeedRange, model_seed};
+use crate::scan::DepthRenderer;
+
+/// A procedural shape in metres: its object-frame cube mapped to [-0.5, 0.5]³.
+fn shape(class: &str) -> Mesh {
+    let mut m = crate::shapes::generate(class, model_seed(9, SeedRange::Train, 1)).unwrap();
+    m.transform(|p| {
+        [
+            (p[0] - 16.0) / 32.0,
+            (p[1] - 16.0) / 32.0,
+            (p[2] - 16.0) / 32.0,
+        ]
+    });
+    m
+}
+
+/// The mesh with a square floor (side `side` m, centred under the origin) at its lowest
+/// point, so that the shape stands on it.
+fn with_floor(mesh: &Mesh, side: f32) -> (Mesh, f32) {
+    let (lo, _) = mesh.bounds().unwrap();
+    let y = lo[1];
+    let mut m = mesh.clone();
+    let h = side / 2.0;
+    let a = m.push_vertex([-h, y, -h]);
+    let b = m.push_vertex([h, y, -h]);
+    let c = m.push_vertex([h, y, h]);
+    let d = m.push_vertex([-h, y, h]);
+    m.push_triangle(a, b, c);
+    m.push_triangle(a, c, d);
+    m.normals.clear();
+    (m, y)
+}
+
+fn intrinsics(w: usize, h: usize, f: f32) -> Intrinsics {
+    Intrinsics {
+        width: w,
+        height: h,
+        fx: f,
+        fy: f,
+        cx: (w as f32 - 1.0) / 2.0,
+        cy: (h as f32 - 1.0) / 2.0,
+    }
+}
+
+/// OpenCV camera-to-world poses on a circle, above the object, looking at it.
+fn poses(n: usize) -> Vec<Pose> {
+    (0..n)
+        .map(|i| {
+            let a = 0.4 + i as f32 * 0.9;
+            let eye = [1.6 * a.sin(), 0.8, 1.6 * a.cos()];
+            Pose::look_at(eye, [0.0, -0.1, 0.0], [0.0, 1.0, 0.0]).unwrap()
+        })
+        .collect()
+}
+
+/// Frames of `mesh` as raw millimetres (`metres = false`) or f32 metres.
+fn render(mesh: &Mesh, intr: &Intrinsics, poses: &[Pose], metres: bool) -> Vec<CaptureFrame> {
+    let r = DepthRenderer::new(mesh).unwrap();
+    poses
+        .iter()
+        .map(|p| {
+            let f = r.render(intr, p, 1000.0, 6.0).unwrap();
+            let depth = if metres {
+                Depth::Metres(
+                    f.depth
+                        .iter()
+                        .map(|&d| if d == 0 { 0.0 } else { d as f32 / 1000.0 })
+                        .collect(),
+                )
+            } else {
+                Depth::Raw(f.depth)
+            };
+            CaptureFrame { depth, pose: *p }
+        })
+        .collect()
+}
+
+fn spec(intr: Intrinsics) -> CaptureSpec {
+    CaptureSpec {
+        depth_max: 6.0,
+        ..CaptureSpec::new(intr)
+    }
+}
+
+fn unit_box() -> WorldBox {
+    WorldBox {
+        origin: [-0.5; 3],
+        size: [1.0; 3],
+    }
+}
+
+/// Largest difference of two grids, and whether their known masks agree.
+fn compare(a: &crate::grid::Grid<f32>, b: &crate::grid::Grid<f32>) -> (f32, usize) {
+    let mut worst = 0.0f32;
+    let mut mask_diff = 0;
+    for (x, y) in a.data().iter().zip(b.data()) {
+        if is_known(*x) != is_known(*y) {
+            mask_diff += 1;
+        } else if x.is_finite() && y.is_finite() {
+            worst = worst.max((x - y).abs());
+        }
+    }
+    (worst, mask_diff)
+}
+
+fn surface_voxels(g: &crate::grid::Grid<f32>) -> usize {
+    g.data().iter().filter(|v| v.abs() < 0.5).count()
+}
+
+#[test]
+fn a_floor_is_found_and_removed_and_the_box_never_spans_it() {
+    let intr = intrinsics(160, 120, 140.0);
+    let obj = shape("chair");
+    let (lo, hi) = obj.bounds().unwrap();
+    let (scene, floor_y) = with_floor(&obj, 5.0);
+    let ps = poses(3);
+    let frames = render(&scene, &intr, &ps, false);
+    let c = capture(&spec(intr), &frames, None).unwrap();
+    let fl = c.floor.expect("the floor is found");
+    assert!((fl.height - floor_y).abs() < 0.01, "{fl:?} vs {floor_y}");
+    assert_eq!(fl.normal, [0.0, 1.0, 0.0]);
+    assert!(fl.removed_points > 1000, "{fl:?}");
+    // The estimated box is the chair's, not the 5 m floor's.
+    let b = c.estimated_box.unwrap();
+    for a in 0..3 {
+        assert!(
+            b.origin[a] > lo[a] - 0.05 && b.max()[a] < hi[a] + 0.05,
+            "axis {a}: {b:?} vs {lo:?}..{hi:?}"
+        );
+        assert!(b.size[a] > 0.6 * (hi[a] - lo[a]), "axis {a}: {b:?}");
+    }
+    assert!(
+        (b.origin[1] - floor_y).abs() < 0.02,
+        "stands on the floor: {b:?}"
+    );
+
+    // The same chair without a floor: about the same box, no floor found.
+    let alone = capture(&spec(intr), &render(&obj, &intr, &ps, false), None).unwrap();
+    assert!(alone.floor.is_none(), "{:?}", alone.floor);
+    let ba = alone.estimated_box.unwrap();
+    for a in 0..3 {
+        assert!((ba.origin[a] - b.origin[a]).abs() < 0.04, "{ba:?} vs {b:?}");
+        assert!((ba.size[a] - b.size[a]).abs() < 0.06, "{ba:?} vs {b:?}");
+    }
+    // The observed surface is the chair's in both (the floor's rays are carved free
+    // instead, so more voxels are known); with the floor kept, the box spans it.
+    let (sf, sa) = (
+        surface_voxels(c.scan.sdf()),
+        surface_voxels(alone.scan.sdf()),
+    );
+    assert!(sf.abs_diff(sa) * 4 < sa, "{sf} vs {sa}");
+    assert!(c.known_voxels > alone.known_voxels);
+    let kept = capture(
+        &CaptureSpec {
+            floor: FloorMode::Keep,
+            ..spec(intr)
+        },
+        &frames,
+        None,
+    )
+    .unwrap();
+    assert!(kept.floor.is_none());
+    assert!(
+        kept.estimated_box.unwrap().size[0] > 1.5,
+        "{:?}",
+        kept.estimated_box
+    );
+}
+
+#[test]
+fn shapes_alone_have_no_floor() {
+    let intr = intrinsics(160, 120, 140.0);
+    for class in ["chair", "table", "lamp", "sofa", "cabinet", "car"] {
+        let c = capture(
+            &spec(intr),
+            &render(&shape(class), &intr, &poses(3), false),
+            None,
+        )
+        .unwrap();
+        assert!(c.floor.is_none(), "{class}: {:?}", c.floor);
+    }
+}
+
+#[test]
+fn a_client_box_is_kept_and_its_floor_slab_removed() {
+    let intr = intrinsics(160, 120, 140.0);
+    let obj = shape("table");
+    let (scene, floor_y) = with_floor(&obj, 5.0);
+    let frames = render(&scene, &intr, &poses(3), false);
+    let s = CaptureSpec {
+        world_box: Some(unit_box()),
+        ..spec(intr)
+    };
+    let c = capture(&s, &frames, None).unwrap();
+    assert!(c.estimated_box.is_none());
+    let f = *c.scan.frame().unwrap();
+    assert_eq!(f, ObjectFrame::from_grid_box([-0.5; 3], [1.0; 3]).unwrap());
+    let fl = c.floor.expect("floor");
+    assert!((fl.height - floor_y).abs() < 0.01);
+    let kept = capture(
+        &CaptureSpec {
+            floor: FloorMode::Keep,
+            ..s.clone()
+        },
+        &frames,
+        None,
+    )
+    .unwrap();
+    // The floor layer (32³ voxel row at the floor height, outside the table's legs):
+    // a surface with the floor kept, free or unknown with it removed.
+    let g = 128usize;
+    let k = ((floor_y + 0.5) * g as f32) as usize;
+    let slab = |scan: &PartialScan| {
+        let grid = scan.observation(g).unwrap();
+        (0..g)
+            .flat_map(|z| (0..g).map(move |x| (x, z)))
+            .filter(|&(x, z)| grid.get(x, k, z).abs() < 0.5)
+            .count()
+    };
+    let (with, without) = (slab(&kept.scan), slab(&c.scan));
+    assert!(with > 2000, "{with}");
+    assert!(without * 10 < with, "{without} vs {with}");
+    // The table itself is still there.
+    assert!(surface_voxels(c.scan.sdf()) > 100);
+}
+
+#[test]
+fn opengl_poses_give_the_opencv_scan() {
+    let intr = intrinsics(160, 120, 140.0);
+    let frames = render(&shape("sofa"), &intr, &poses(2), false);
+    let cv = capture(&spec(intr), &frames, None).unwrap();
+    let flip = Pose::from_rotation_translation(
+        [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]],
+        [0.0; 3],
+    )
+    .unwrap();
+    let gl_frames: Vec<CaptureFrame> = frames
+        .iter()
+        .map(|f| CaptureFrame {
+            depth: f.depth.clone(),
+            pose: f.pose.compose(&flip),
+        })
+        .collect();
+    // A GL camera looks along its −z.
+    let fwd = gl_frames[0].pose.transform_vector([0.0, 0.0, -1.0]);
+    let want = frames[0].pose.forward();
+    assert!((0..3).all(|a| (fwd[a] - want[a]).abs() < 1e-5));
+    let gl = capture(
+        &CaptureSpec {
+            convention: CameraConvention::OpenGl,
+            ..spec(intr)
+        },
+        &gl_frames,
+        None,
+    )
+    .unwrap();
+    for level in LEVELS {
+        let (worst, mask) = compare(
+            cv.scan.observation(level).unwrap(),
+            gl.scan.observation(level).unwrap(),
+        );
+        assert!(worst < 1e-3 && mask == 0, "{level}: {worst} {mask}");
+    }
+    assert_eq!(cv.estimated_box, gl.estimated_box);
+    // Read as OpenCV, the same GL poses look away from the object.
+    let wrong = capture(&spec(intr), &gl_frames, None);
+    assert!(wrong.map_or(true, |w| w.known_voxels != cv.known_voxels));
+}
+
+#[test]
+fn float_metres_equal_the_u16_path() {
+    let intr = intrinsics(160, 120, 140.0);
+    let (scene, _) = with_floor(&shape("chair"), 5.0);
+    let ps = poses(2);
+    let raw = capture(&spec(intr), &render(&scene, &intr, &ps, false), None).unwrap();
+    let flt = capture(&spec(intr), &render(&scene, &intr, &ps, true), None).unwrap();
+    for level in LEVELS {
+        let (worst, mask) = compare(
+            raw.scan.observation(level).unwrap(),
+            flt.scan.observation(level).unwrap(),
+        );
+        assert!(worst < 2e-3 && mask == 0, "{level}: {worst} {mask}");
+    }
+    assert_eq!(
+        raw.floor.unwrap().removed_points,
+        flt.floor.unwrap().removed_points
+    );
+    let (a, b) = (raw.estimated_box.unwrap(), flt.estimated_box.unwrap());
+    assert!((0..3).all(|i| (a.origin[i] - b.origin[i]).abs() < 1e-3));
+    // NaN and ∞ mean no reading, like 0.
+    let mut frames = render(&scene, &intr, &ps, true);
+    if let Depth::Metres(m) = &mut frames[0].depth {
+        for z in m.iter_mut().filter(|z| **z == 0.0) {
+            *z = f32::NAN;
+        }
+    }
+    let nan = capture(&spec(intr), &frames, None).unwrap();
+    assert_eq!(compare(flt.scan.sdf(), nan.scan.sdf()).1, 0);
+}
+
+#[test]
+fn another_up_axis_gives_the_same_scan_in_the_client_world() {
+    let intr = intrinsics(160, 120, 140.0);
+    let (scene, _) = with_floor(&shape("table"), 5.0);
+    let ps = poses(2);
+    let frames = render(&scene, &intr, &ps, false);
+    let base = capture(&spec(intr), &frames, None).unwrap();
+    for up in [UpAxis::PosZ, UpAxis::NegX, UpAxis::NegY] {
+        // The same scene in a world where `up` is up: p_client = from_y_up(p).
+        let r = Pose::from_rotation_translation(transpose(up.rotation()), [0.0; 3]).unwrap();
+        let moved: Vec<CaptureFrame> = frames
+            .iter()
+            .map(|f| CaptureFrame {
+                depth: f.depth.clone(),
+                pose: r.compose(&f.pose),
+            })
+            .collect();
+        let c = capture(&CaptureSpec { up, ..spec(intr) }, &moved, None).unwrap();
+        let (worst, mask) = compare(base.scan.sdf(), c.scan.sdf());
+        assert!(worst < 1e-3 && mask == 0, "{up:?}: {worst} {mask}");
+        let fl = c.floor.expect("floor");
+        assert_eq!(fl.normal, up.vector());
+        // The estimated box is the base one, in the client's axes.
+        let want = base.estimated_box.unwrap().map(|p| up.from_y_up(p));
+        let got = c.estimated_box.unwrap();
+        assert!(
+            (0..3).all(|a| (want.origin[a] - got.origin[a]).abs() < 1e-4),
+            "{up:?}: {want:?} vs {got:?}"
+        );
+        // A client box given in its axes is the same grid.
+        let boxed = capture(
+            &CaptureSpec {
+                up,
+                world_box: Some(unit_box().map(|p| up.from_y_up(p))),
+                ..spec(intr)
+            },
+            &moved,
+            None,
+        )
+        .unwrap();
+        let base_boxed = capture(
+            &CaptureSpec {
+                world_box: Some(unit_box()),
+                ..spec(intr)
+            },
+            &frames,
+            None,
+        )
+        .unwrap();
+        assert!(compare(base_boxed.scan.sdf(), boxed.scan.sdf()).0 < 1e-3);
+        // Meshes go back into the client's world.
+        let mut m = Mesh::new();
+        m.push_vertex([0.0, 1.0, 0.0]);
+        c.to_client_world(&mut m);
+        let v = up.vector();
+        assert!((0..3).all(|a| (m.positions[0][a] - v[a]).abs() < 1e-6));
+    }
+}
+
+#[test]
+fn an_arkit_frame_at_phone_resolution() {
+    // 256×192 float metres, OpenGL poses, a floor, no box: the ARKit case.
+    let intr = intrinsics(256, 192, 212.0);
+    let (scene, floor_y) = with_floor(&shape("chair"), 5.0);
+    let flip = Pose::from_rotation_translation(
+        [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]],
+        [0.0; 3],
+    )
+    .unwrap();
+    let ps = poses(3);
+    let frames: Vec<CaptureFrame> = render(&scene, &intr, &ps, true)
+        .into_iter()
+        .map(|f| CaptureFrame {
+            pose: f.pose.compose(&flip),
+            ..f
+        })
+        .collect();
+    let c = capture(
+        &CaptureSpec {
+            convention: CameraConvention::OpenGl,
+            ..spec(intr)
+        },
+        &frames,
+        None,
+    )
+    .unwrap();
+    assert!((c.floor.unwrap().height - floor_y).abs() < 0.01);
+    assert!(c.estimated_box.unwrap().size[0] < 1.0);
+    assert!(c.known_voxels > 2000, "{}", c.known_voxels);
+    assert_eq!(c.scan.finest_observed(), 128);
+    assert_eq!(c.timings.fuse.len(), 3);
+}
+
+#[test]
+fn fine_levels_are_in_their_own_voxels() {
+    let intr = intrinsics(160, 120, 140.0);
+    let c = capture(
+        &CaptureSpec {
+            world_box: Some(unit_box()),
+            ..spec(intr)
+        },
+        &render(&shape("cabinet"), &intr, &poses(2), false),
+        None,
+    )
+    .unwrap();
+    let s32 = surface_voxels(c.scan.sdf());
+    let s64 = surface_voxels(c.scan.observation(64).unwrap());
+    let s128 = surface_voxels(c.scan.observation(128).unwrap());
+    // A surface layer of half a voxel: ~4× more voxels per level.
+    assert!(s64 > 3 * s32 && s128 > 3 * s64, "{s32} {s64} {s128}");
+    for l in LEVELS {
+        let g = c.scan.observation(l).unwrap();
+        assert!(
+            g.data()
+                .iter()
+                .all(|v| *v <= 3.0 && (*v >= -3.0 || *v == f32::NEG_INFINITY))
+        );
+        // Observed free space far from the cabinet at every level.
+        assert!(g.data().contains(&3.0));
+    }
+    // Only the 32³ level when asked.
+    let coarse = capture(
+        &CaptureSpec {
+            world_box: Some(unit_box()),
+            levels: vec![32],
+            ..spec(intr)
+        },
+        &render(&shape("cabinet"), &intr, &poses(2), false),
+        None,
+    )
+    .unwrap();
+    assert_eq!(coarse.scan.finest_observed(), 32);
+    assert_eq!(compare(coarse.scan.sdf(), c.scan.sdf()), (0.0, 0));
+}
+
+#[test]
+fn streamed_frames_fuse_like_the_batch() {
+    let intr = intrinsics(160, 120, 140.0);
+    let (scene, _) = with_floor(&shape("chair"), 5.0);
+    let frames = render(&scene, &intr, &poses(3), false);
+    let s = CaptureSpec {
+        world_box: Some(unit_box()),
+        ..spec(intr)
+    };
+    let batch = capture(&s, &frames, None).unwrap();
+    let mut f = CaptureFusion::new(s.clone()).unwrap();
+    for fr in &frames {
+        f.add(fr).unwrap();
+    }
+    let streamed = f.finish().unwrap();
+    assert_eq!(streamed.frames, 3);
+    assert!(streamed.floor.is_some());
+    // The floor comes from the first frame alone there: the same plane within a mm.
+    assert!((streamed.floor.unwrap().height - batch.floor.unwrap().height).abs() < 2e-3);
+    assert!(compare(batch.scan.sdf(), streamed.scan.sdf()).1 < 50);
+    let e = CaptureFusion::new(spec(intr)).unwrap_err();
+    assert!(e.to_string().starts_with("box: required"), "{e}");
+    assert!(CaptureFusion::new(s).unwrap().finish().is_err());
+}
+
+#[test]
+fn bad_values_name_the_field() {
+    let intr = intrinsics(8, 6, 10.0);
+    let frame = CaptureFrame {
+        depth: Depth::Raw(vec![1000; 48]),
+        pose: Pose::identity(),
+    };
+    let err = |s: CaptureSpec| capture(&s, std::slice::from_ref(&frame), None).unwrap_err();
+    let field = |e: CaptureError| match e {
+        CaptureError::Spec { field, .. } => field,
+        e => panic!("{e}"),
+    };
+    let mut bad = spec(intr);
+    bad.intrinsics.fx = -1.0;
+    assert_eq!(field(err(bad)), "intrinsics.fx");
+    assert_eq!(
+        field(err(CaptureSpec {
+            depth_scale: 0.0,
+            ..spec(intr)
+        })),
+        "depth_scale"
+    );
+    assert_eq!(
+        field(err(CaptureSpec {
+            depth_max: f32::NAN,
+            ..spec(intr)
+        })),
+        "depth_max"
+    );
+    assert_eq!(
+        field(err(CaptureSpec {
+            world_box: Some(WorldBox {
+                origin: [0.0; 3],
+                size: [1.0, 0.0, 1.0]
+            }),
+            ..spec(intr)
+        })),
+        "box.size"
+    );
+    assert_eq!(
+        field(err(CaptureSpec {
+            levels: vec![64, 128],
+            ..spec(intr)
+        })),
+        "levels"
+    );
+    let short = CaptureFrame {
+        depth: Depth::Metres(vec![1.0; 47]),
+        pose: Pose::identity(),
+    };
+    match capture(&spec(intr), &[frame.clone(), short], None).unwrap_err() {
+        CaptureError::Frame { index, field, .. } => assert_eq!((index, field), (1, "depth")),
+        e => panic!("{e}"),
+    }
+    let mut m = Pose::identity().to_row_major();
+    m[0] = 2.0;
+    let skew = CaptureFrame {
+        pose: Pose::from_row_major(m).unwrap(),
+        ..frame.clone()
+    };
+    match capture(&spec(intr), &[skew], None).unwrap_err() {
+        CaptureError::Frame { index, field, .. } => assert_eq!((index, field), (0, "pose")),
+        e => panic!("{e}"),
+    }
+    assert!(matches!(
+        capture(&spec(intr), &[], None),
+        Err(CaptureError::Frames(_))
+    ));
+    let stop = AtomicBool::new(true);
+    assert_eq!(
+        capture(&spec(intr), std::slice::from_ref(&frame), Some(&stop)).unwrap_err(),
+        CaptureError::Cancelled
+    );
+    assert!(UpAxis::from_vector([0.0, 0.0, 0.0]).is_err());
+    assert!(UpAxis::from_vector([f32::NAN, 1.0, 0.0]).is_err());
+    assert!(UpAxis::from_vector([0.1, 1.0, 0.0]).is_err());
+    assert_eq!(UpAxis::from_vector([0.0, -3.0, 0.0]), Ok(UpAxis::NegY));
+    assert_eq!(UpAxis::from_vector([0.0, 0.0, 0.5]), Ok(UpAxis::PosZ));
+    assert!(CameraConvention::parse("directx").is_err());
+    assert_eq!(
+        CameraConvention::parse("OpenGL"),
+        Ok(CameraConvention::OpenGl)
+    );
+}
+
+#[test]
+fn up_rotations_are_proper_and_take_up_to_y() {
+    for up in [
+        UpAxis::PosX,
+        UpAxis::NegX,
+        UpAxis::PosY,
+        UpAxis::NegY,
+        UpAxis::PosZ,
+        UpAxis::NegZ,
+    ] {
+        assert_eq!(up.to_y_up(up.vector()), [0.0, 1.0, 0.0], "{up:?}");
+        let r = up.rotation();
+        let det = r[0][0] * (r[1][1] * r[2][2] - r[1][2] * r[2][1])
+            - r[0][1] * (r[1][0] * r[2][2] - r[1][2] * r[2][0])
+            + r[0][2] * (r[1][0] * r[2][1] - r[1][1] * r[2][0]);
+        assert_eq!(det, 1.0, "{up:?}");
+        let p = [0.3, -1.2, 2.5];
+        assert_eq!(up.from_y_up(up.to_y_up(p)), p);
+    }
+}

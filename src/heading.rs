@@ -1,0 +1,982 @@
+//! The heading stage: completes an object standing at any rotation about the gravity
+//! axis (+y) with networks and a database that know only the canonical heading.
+//!
+//! ```text
+//! PartialScan (scan frame) ─► estimate_heading ─► HeadingTransform (yaw, scale)
+//!     ─► to_canonical ─► [classify … synthesize … mesh] ─► restore ─► Completion (scan frame)
+//! ```
+//!
+//! # Frames
+//!
+//! A scan arrives in its own object frame: the client's axis-aligned box (or the
+//! scanner's) fitted into the cube `[0, 32]³`, y up, but the object's front anywhere
+//! about y. The canonical frame is the one the networks were trained in (front towards
+//! +z). A [`HeadingTransform`] maps the scan frame into the canonical one about the
+//! cube's vertical centre axis `C = (16, ·, 16)`:
+//!
+//! `canonical = C + scale · R_y(−yaw) (scan − C)` (and `y` scaled about 16 too),
+//!
+//! where `R_y(θ)` turns `(x, z)` by `θ` about +y (`x' = x cos θ + z sin θ`,
+//! `z' = −x sin θ + z cos θ`): an object turned by `R_y(yaw)` from its canonical
+//! heading comes back to it. `scale` compensates the box: a box fitted to the turned
+//! object is larger than the canonical one (up to √2 at 45° for a square footprint),
+//! so the object looks smaller in the scan frame than the networks know it. It is
+//! estimated as the ratio of the largest side of the observed surface's bounding box
+//! in the scan frame to the same in the candidate canonical frame (exact for a fully
+//! observed object; clamped to `[1/√2, √2]`).
+//!
+//! # Estimation
+//!
+//! [`estimate_heading`] searches the yaw: every bin of [`HeadingSearch::bins`], then a
+//! refinement around the best one (half and quarter bin steps). A candidate is scored
+//! by turning the TSDF into its canonical frame ([`transform_tsdf`]) and running the
+//! committed classifier: the score is its top class probability
+//! ([`HeadingScore::Classifier`]); optionally the best [`HeadingSearch::epn_top`]
+//! bins are re-ranked by the agreement of the EPN's raw output with the observed
+//! voxels ([`HeadingScore::Epn`]).
+//!
+//! # Resampling and faithfulness
+//!
+//! Grids are turned by trilinear resampling. A TSDF keeps its conventions: only finite
+//! corners are interpolated (their weights renormalised), a voxel whose finite corners
+//! weigh less than one half stays unknown (−∞), and distances are scaled by `scale`
+//! (truncated values stay at the truncation). The completed DFs are turned back the
+//! same way (outside the source cube reads as the truncation), then the observed
+//! voxels of the original scan get their observed distances back (at 32³, and at the
+//! final resolution when the scan has a fine observation there), as
+//! [`crate::model::compose_prediction`] does in the canonical frame. Meshes are turned
+//! back exactly (vertex by vertex); the input mesh is taken from the original scan.
+//!
+//! # Measured (README "Any heading" has the full table and commands)
+//!
+//! Fresh procedural test splits (seed 31, 24 shapes, 48 scans), committed models:
+//!
+//! | scans | stage | classification | retrieval p@3 | EPN ℓ1@32³ | final ℓ1@128³ |
+//! | --- | --- | ---: | ---: | ---: | ---: |
+//! | canonical | off | 1.000 | 0.958 | 0.565 | 1.229 |
+//! | canonical | estimate | 0.875 | 0.854 | 0.597 | 1.225 |
+//! | random yaw | off | 0.646 | 0.542 | 0.705 | 1.435 |
+//! | random yaw | estimate | 0.833 | 0.812 | 0.598 | 1.225 |
+//!
+//! The search was chosen on a validation split (seed 41): the classifier score beat
+//! the EPN re-ranking (classification at random yaw 0.854 vs 0.667), the scale
+//! estimate helps (0.792 without), 16 bins beat 8 (0.812) and equal 24. Because the
+//! stage costs accuracy at the canonical heading (and ~20 classifier runs plus the
+//! 128³ turn back), [`HeadingMode::Canonical`] stays the default; callers whose scans
+//! come at any heading turn it on ([`Completer::with_heading`], `--heading estimate`).
+//! Classification and retrieval at random yaw stay >10% below canonical with the
+//! committed (canonical-only) classifier: that needs retraining with random yaw.
+//! Known weakness: front/back of nearly symmetric classes (cars, airplanes) is
+//! often half a turn off (the test `estimates_a_known_yaw` shows both).
+//!
+//! Resampling error (tests): a TSDF turned by 0.6 rad and back keeps 99.7% of its
+//! known and 99.8% of its unknown voxels inside the cylinder a turn keeps in the cube,
+//! with a mean |Δsdf| of 0.085 voxels at the observed surface; a DF turned and scaled
+//! (2.2 rad, 0.9) and back differs by 0.16 voxels on average within 2 voxels of the
+//! surface. The observed voxels of the answer's 32³ DF are exactly the original
+//! observation's distances (they are put back after the turn).
+
+use rayon::prelude::*;
+
+use crate::conventions::{COARSE_DIM, FRAME_SIZE, TRUNCATION, UNKNOWN, is_known};
+use crate::grid::Grid;
+use crate::mesh::Mesh;
+use crate::model::compose_prediction;
+use crate::pipeline::{Completer, Completion, PartialScan, PipelineError};
+
+/// Whether a completion estimates the object's heading first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HeadingMode {
+    /// The scan is at the canonical heading (front towards +z): no heading stage.
+    #[default]
+    Canonical,
+    /// Estimate the yaw ([`estimate_heading`]), complete in the canonical frame and
+    /// turn the answer back into the scan's frame.
+    Estimate,
+}
+
+impl HeadingMode {
+    /// Parses `canonical` or `estimate`.
+    pub fn parse(s: &str) -> Option<Self> {
+        match s {
+            "canonical" => Some(Self::Canonical),
+            "estimate" => Some(Self::Estimate),
+            _ => None,
+        }
+    }
+
+    /// The mode's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Canonical => "canonical",
+            Self::Estimate => "estimate",
+        }
+    }
+}
+
+/// How a candidate heading is scored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HeadingScore {
+    /// The classifier's top probability on the turned scan (one classifier run).
+    Classifier,
+    /// The negated mean |EPN raw output − observation| (in `ln(df + 1)`) over the
+    /// observed voxels within the band (one classifier and one EPN run).
+    Epn,
+}
+
+/// The search of [`estimate_heading`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingSearch {
+    /// Yaw bins over the full turn (at least 1; 1 = no search).
+    pub bins: usize,
+    /// Refinement steps around the best bin (each halves the step: ±bin/2, ±bin/4, …).
+    pub refine: usize,
+    /// Bins re-ranked by the EPN score (0: the classifier alone decides).
+    pub epn_top: usize,
+    /// Estimate the box scale ([`HeadingTransform::scale`]); off: scale 1.
+    pub scale: bool,
+}
+
+impl Default for HeadingSearch {
+    fn default() -> Self {
+        HeadingSearch {
+            bins: 16,
+            refine: 2,
+            epn_top: 0,
+            scale: true,
+        }
+    }
+}
+
+impl HeadingSearch {
+    /// Checks the search; the message names the field.
+    pub fn validate(&self) -> Result<(), PipelineError> {
+        if self.bins == 0 || self.bins > 360 {
+            return Err(PipelineError::InvalidInput(format!(
+                "heading.bins: must be between 1 and 360, got {}",
+                self.bins
+            )));
+        }
+        if self.refine > 8 {
+            return Err(PipelineError::InvalidInput(format!(
+                "heading.refine: must be at most 8, got {}",
+                self.refine
+            )));
+        }
+        if self.epn_top > self.bins {
+            return Err(PipelineError::InvalidInput(format!(
+                "heading.epn_top: must be at most bins ({}), got {}",
+                self.bins, self.epn_top
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// The similarity about the cube's vertical centre axis that maps a scan's frame into
+/// the canonical frame (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingTransform {
+    /// The object's yaw in the scan frame (radians, `[0, 2π)`): the scan frame is the
+    /// canonical one turned by `R_y(yaw)`.
+    pub yaw: f32,
+    /// Canonical size / scan-frame size.
+    pub scale: f32,
+}
+
+impl HeadingTransform {
+    /// No turn, no scale.
+    pub const IDENTITY: HeadingTransform = HeadingTransform {
+        yaw: 0.0,
+        scale: 1.0,
+    };
+
+    /// Whether this maps every point to itself.
+    pub fn is_identity(&self) -> bool {
+        self.yaw == 0.0 && self.scale == 1.0
+    }
+
+    /// Scan frame → canonical frame (object-frame units).
+    pub fn to_canonical(&self, p: [f32; 3]) -> [f32; 3] {
+        let c = FRAME_SIZE / 2.0;
+        let q = yaw_point(p, -self.yaw);
+        [
+            c + self.scale * (q[0] - c),
+            c + self.scale * (q[1] - c),
+            c + self.scale * (q[2] - c),
+        ]
+    }
+
+    /// Canonical frame → scan frame.
+    pub fn to_scan(&self, p: [f32; 3]) -> [f32; 3] {
+        let c = FRAME_SIZE / 2.0;
+        let q = [
+            c + (p[0] - c) / self.scale,
+            c + (p[1] - c) / self.scale,
+            c + (p[2] - c) / self.scale,
+        ];
+        yaw_point(q, self.yaw)
+    }
+
+    /// Fails unless the yaw is finite and the scale positive and finite.
+    fn check(&self) -> Result<(), PipelineError> {
+        if !(self.yaw.is_finite() && self.scale.is_finite() && self.scale > 0.0) {
+            return Err(PipelineError::Internal(format!(
+                "heading transform must be finite with a positive scale, got {self:?}"
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Turns `p` (object frame) by `R_y(yaw)` about the cube's vertical centre axis.
+pub fn yaw_point(p: [f32; 3], yaw: f32) -> [f32; 3] {
+    let c = FRAME_SIZE / 2.0;
+    let (s, co) = yaw.sin_cos();
+    let (x, z) = (p[0] - c, p[2] - c);
+    [c + x * co + z * s, p[1], c - x * s + z * co]
+}
+
+/// Turns a mesh (object frame) by `R_y(yaw)` about the cube's vertical centre axis
+/// (normals are recomputed when the mesh had them).
+pub fn rotate_mesh_yaw(mesh: &mut Mesh, yaw: f32) {
+    let had_normals = !mesh.normals.is_empty();
+    mesh.transform(|p| yaw_point(p, yaw));
+    if had_normals {
+        mesh.compute_normals();
+    }
+}
+
+/// Maps a mesh with `f`, a similarity whose rotation is `R_y(yaw)`: normals (when
+/// present) are turned by that rotation rather than recomputed.
+fn map_mesh(mesh: &mut Mesh, yaw: f32, f: impl Fn([f32; 3]) -> [f32; 3]) {
+    let c = FRAME_SIZE / 2.0;
+    let normals: Vec<[f32; 3]> = mesh
+        .normals
+        .iter()
+        .map(|&n| {
+            let q = yaw_point([n[0] + c, n[1], n[2] + c], yaw);
+            [q[0] - c, q[1], q[2] - c]
+        })
+        .collect();
+    mesh.transform(f);
+    mesh.normals = normals;
+}
+
+/// Turns a TSDF (partial-scan convention) by `R_y(yaw)` about the cube's vertical
+/// centre axis, keeping unknown voxels unknown (see the module docs).
+pub fn rotate_tsdf_yaw(grid: &Grid<f32>, yaw: f32) -> Grid<f32> {
+    // Turning by R(yaw) reads the source at R(−yaw): the scan → canonical map of a
+    // transform with that yaw.
+    let t = HeadingTransform { yaw, scale: 1.0 };
+    resample(grid, &Affine::of(|p| t.to_canonical(p)), 1.0, Kind::Tsdf)
+}
+
+/// A TSDF in the scan frame → the canonical frame of `t` (same dims; distances in the
+/// grid's voxels, scaled).
+pub fn transform_tsdf(grid: &Grid<f32>, t: &HeadingTransform) -> Grid<f32> {
+    if t.is_identity() {
+        return grid.clone();
+    }
+    resample(grid, &Affine::of(|p| t.to_scan(p)), t.scale, Kind::Tsdf)
+}
+
+/// A complete (unsigned, truncated) DF in the canonical frame of `t` → the scan frame.
+pub fn untransform_df(df: &Grid<f32>, t: &HeadingTransform) -> Grid<f32> {
+    if t.is_identity() {
+        return df.clone();
+    }
+    resample(
+        df,
+        &Affine::of(|p| t.to_canonical(p)),
+        1.0 / t.scale,
+        Kind::Df,
+    )
+}
+
+/// An affine map of the object frame, `q = m · p + b`, read off a function that is one.
+struct Affine {
+    m: [[f32; 3]; 3],
+    b: [f32; 3],
+}
+
+impl Affine {
+    fn of(f: impl Fn([f32; 3]) -> [f32; 3]) -> Self {
+        let b = f([0.0; 3]);
+        let mut m = [[0.0f32; 3]; 3];
+        for col in 0..3 {
+            let mut e = [0.0f32; 3];
+            e[col] = 1.0;
+            let q = f(e);
+            for row in 0..3 {
+                m[row][col] = q[row] - b[row];
+            }
+        }
+        Affine { m, b }
+    }
+
+    #[inline]
+    fn apply(&self, p: [f32; 3]) -> [f32; 3] {
+        let m = &self.m;
+        [
+            m[0][0] * p[0] + m[0][1] * p[1] + m[0][2] * p[2] + self.b[0],
+            m[1][0] * p[0] + m[1][1] * p[1] + m[1][2] * p[2] + self.b[1],
+            m[2][0] * p[0] + m[2][1] * p[1] + m[2][2] * p[2] + self.b[2],
+        ]
+    }
+}
+
+#[derive(Clone, Copy, PartialEq)]
+enum Kind {
+    Tsdf,
+    Df,
+}
+
+/// Resamples a cube grid: output voxel centre `p` (object frame) reads the source at
+/// `source(p)`; values are multiplied by `unit` (truncated ones kept at ±truncation).
+fn resample(grid: &Grid<f32>, source: &Affine, unit: f32, kind: Kind) -> Grid<f32> {
+    let dims = grid.dims();
+    let d = dims[0];
+    let to_voxel = d as f32 / FRAME_SIZE;
+    let plane = dims[0] * dims[1];
+    let mut out = vec![0.0f32; grid.len()];
+    out.par_chunks_mut(plane).enumerate().for_each(|(z, slab)| {
+        for y in 0..dims[1] {
+            for x in 0..dims[0] {
+                let p = [
+                    (x as f32 + 0.5) / to_voxel,
+                    (y as f32 + 0.5) / to_voxel,
+                    (z as f32 + 0.5) / to_voxel,
+                ];
+                let q = source.apply(p);
+                let v = [q[0] * to_voxel, q[1] * to_voxel, q[2] * to_voxel];
+                slab[y * dims[0] + x] = sample(grid, v, unit, kind);
+            }
+        }
+    });
+    Grid::from_vec(dims, out).expect("same dims")
+}
+
+/// One trilinear sample at continuous voxel coordinates (centres at `i + 0.5`).
+fn sample(grid: &Grid<f32>, v: [f32; 3], unit: f32, kind: Kind) -> f32 {
+    let dims = grid.dims();
+    let mut i0 = [0isize; 3];
+    let mut t = [0f32; 3];
+    for a in 0..3 {
+        let c = v[a] - 0.5;
+        let f = c.floor();
+        i0[a] = f as isize;
+        t[a] = c - f;
+    }
+    // Fast path: every corner inside and finite (most voxels).
+    if (0..3).all(|a| i0[a] >= 0 && ((i0[a] + 1) as usize) < dims[a]) {
+        let (x, y, z) = (i0[0] as usize, i0[1] as usize, i0[2] as usize);
+        let v = |dx: usize, dy: usize, dz: usize| *grid.get(x + dx, y + dy, z + dz);
+        let c = [
+            v(0, 0, 0),
+            v(1, 0, 0),
+            v(0, 1, 0),
+            v(1, 1, 0),
+            v(0, 0, 1),
+            v(1, 0, 1),
+            v(0, 1, 1),
+            v(1, 1, 1),
+        ];
+        if c.iter().all(|v| v.is_finite()) {
+            let lx = |a: f32, b: f32| a + (b - a) * t[0];
+            let c0 = lx(c[0], c[1]) + (lx(c[2], c[3]) - lx(c[0], c[1])) * t[1];
+            let c1 = lx(c[4], c[5]) + (lx(c[6], c[7]) - lx(c[4], c[5])) * t[1];
+            let val = c0 + (c1 - c0) * t[2];
+            return match kind {
+                Kind::Tsdf => scale_truncated(val, unit),
+                Kind::Df => scale_truncated(val.clamp(0.0, TRUNCATION), unit).max(0.0),
+            };
+        }
+    }
+    let mut acc = 0.0f32;
+    let mut weight = 0.0f32;
+    for corner in 0..8 {
+        let o = [corner & 1, (corner >> 1) & 1, (corner >> 2) & 1];
+        let mut w = 1.0f32;
+        let mut idx = [0isize; 3];
+        for a in 0..3 {
+            idx[a] = i0[a] + o[a] as isize;
+            w *= if o[a] == 1 { t[a] } else { 1.0 - t[a] };
+        }
+        if w == 0.0 {
+            continue;
+        }
+        let inside = (0..3).all(|a| idx[a] >= 0 && (idx[a] as usize) < dims[a]);
+        let value = if inside {
+            Some(*grid.get(idx[0] as usize, idx[1] as usize, idx[2] as usize))
+        } else {
+            None
+        };
+        match (kind, value) {
+            (Kind::Tsdf, Some(val)) if val.is_finite() => {
+                acc += w * val;
+                weight += w;
+            }
+            (Kind::Tsdf, _) => {}
+            (Kind::Df, Some(val)) => {
+                acc += w * val.clamp(0.0, TRUNCATION);
+                weight += w;
+            }
+            (Kind::Df, None) => {
+                acc += w * TRUNCATION;
+                weight += w;
+            }
+        }
+    }
+    match kind {
+        Kind::Tsdf => {
+            if weight < 0.5 {
+                return UNKNOWN;
+            }
+            let val = acc / weight;
+            scale_truncated(val, unit)
+        }
+        Kind::Df => scale_truncated(acc / weight.max(1e-12), unit).max(0.0),
+    }
+}
+
+/// `value · unit`, clamped to ±truncation; values at the truncation stay there.
+fn scale_truncated(value: f32, unit: f32) -> f32 {
+    if value.abs() >= TRUNCATION - 1e-4 {
+        return value.clamp(-TRUNCATION, TRUNCATION);
+    }
+    (value * unit).clamp(-TRUNCATION, TRUNCATION)
+}
+
+/// The result of [`estimate_heading`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct HeadingEstimate {
+    /// The estimated yaw (radians, `[0, 2π)`).
+    pub yaw: f32,
+    /// The estimated box scale ([`HeadingTransform::scale`]).
+    pub scale: f32,
+    /// The winning candidate's score (higher is better).
+    pub score: f32,
+    /// Every candidate scored: `(yaw, score)`, in the order tried (bins, then the
+    /// refinement). Classifier scores for the bins, EPN scores where re-ranked.
+    pub candidates: Vec<(f32, f32)>,
+}
+
+impl HeadingEstimate {
+    /// The transform into the canonical frame.
+    pub fn transform(&self) -> HeadingTransform {
+        HeadingTransform {
+            yaw: self.yaw,
+            scale: self.scale,
+        }
+    }
+}
+
+/// Observed surface points of a 32³ TSDF (voxel centres with `|sdf| < 1`, known), in
+/// the object frame.
+fn surface_points(sdf: &Grid<f32>) -> Vec<[f32; 3]> {
+    let [dx, dy, dz] = sdf.dims();
+    let unit = FRAME_SIZE / dx as f32;
+    let mut pts = Vec::new();
+    for z in 0..dz {
+        for y in 0..dy {
+            for x in 0..dx {
+                let v = *sdf.get(x, y, z);
+                if is_known(v) && v.abs() < 1.0 {
+                    pts.push([
+                        (x as f32 + 0.5) * unit,
+                        (y as f32 + 0.5) * unit,
+                        (z as f32 + 0.5) * unit,
+                    ]);
+                }
+            }
+        }
+    }
+    pts
+}
+
+fn largest_side(pts: impl Iterator<Item = [f32; 3]>) -> Option<f32> {
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    let mut any = false;
+    for p in pts {
+        any = true;
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    any.then(|| (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f32::max))
+}
+
+/// The box scale of a candidate yaw (see the module docs).
+fn scale_for(points: &[[f32; 3]], yaw: f32) -> f32 {
+    let scan = largest_side(points.iter().copied());
+    let canon = largest_side(points.iter().map(|&p| yaw_point(p, -yaw)));
+    match (scan, canon) {
+        (Some(s), Some(c)) if s > 1.0 && c > 1.0 => {
+            (s / c).clamp(std::f32::consts::FRAC_1_SQRT_2, std::f32::consts::SQRT_2)
+        }
+        _ => 1.0,
+    }
+}
+
+/// Estimates the heading of a partial 32³ scan by a search over yaws scored by the
+/// completer's models (see the module docs). Fails when the search is invalid or a
+/// model fails.
+pub fn estimate_heading(
+    completer: &Completer,
+    scan: &PartialScan,
+    search: &HeadingSearch,
+) -> Result<HeadingEstimate, PipelineError> {
+    search.validate()?;
+    let sdf = scan.sdf();
+    let points = if search.scale {
+        surface_points(sdf)
+    } else {
+        Vec::new()
+    };
+    let transform_of = |yaw: f32| HeadingTransform {
+        yaw: yaw.rem_euclid(std::f32::consts::TAU),
+        scale: if search.scale {
+            scale_for(&points, yaw)
+        } else {
+            1.0
+        },
+    };
+    let turned = |yaw: f32| transform_tsdf(sdf, &transform_of(yaw));
+    let classifier_score = |yaw: f32| -> Result<f32, PipelineError> {
+        let (probs, _) = completer.classify(&turned(yaw))?;
+        Ok(probs.iter().copied().fold(0.0, f32::max))
+    };
+    let epn_score = |yaw: f32| -> Result<f32, PipelineError> {
+        let g = turned(yaw);
+        let (probs, _) = completer.classify(&g)?;
+        let raw = completer.predict_raw(&g, &probs)?;
+        Ok(-observation_disagreement(&g, &raw))
+    };
+    let step = std::f32::consts::TAU / search.bins as f32;
+    let mut candidates = Vec::with_capacity(search.bins + 2 * search.refine);
+    let mut scored: Vec<(f32, f32)> = Vec::with_capacity(search.bins);
+    for b in 0..search.bins {
+        let yaw = b as f32 * step;
+        let s = classifier_score(yaw)?;
+        candidates.push((yaw, s));
+        scored.push((yaw, s));
+    }
+    let use_epn = search.epn_top > 0;
+    let score: &dyn Fn(f32) -> Result<f32, PipelineError> = if use_epn {
+        &epn_score
+    } else {
+        &classifier_score
+    };
+    if use_epn {
+        scored.sort_by(|a, b| b.1.total_cmp(&a.1));
+        scored.truncate(search.epn_top);
+        for c in &mut scored {
+            c.1 = epn_score(c.0)?;
+            candidates.push(*c);
+        }
+    }
+    let mut best = *scored
+        .iter()
+        .max_by(|a, b| a.1.total_cmp(&b.1))
+        .expect("at least one bin");
+    let mut delta = step / 2.0;
+    for _ in 0..search.refine {
+        let centre = best.0;
+        for yaw in [centre - delta, centre + delta] {
+            let s = score(yaw)?;
+            candidates.push((yaw.rem_euclid(std::f32::consts::TAU), s));
+            if s > best.1 {
+                best = (yaw, s);
+            }
+        }
+        delta /= 2.0;
+    }
+    let t = transform_of(best.0);
+    Ok(HeadingEstimate {
+        yaw: t.yaw,
+        scale: t.scale,
+        score: best.1,
+        candidates,
+    })
+}
+
+/// Mean |raw − observed| in `ln(df + 1)` over the known voxels where either is inside
+/// the evaluation band (the EPN's agreement with the observation).
+fn observation_disagreement(sdf: &Grid<f32>, raw: &Grid<f32>) -> f32 {
+    let band = crate::conventions::EVAL_BAND;
+    let mut sum = 0.0f64;
+    let mut n = 0usize;
+    for (&s, &p) in sdf.data().iter().zip(raw.data()) {
+        if !is_known(s) {
+            continue;
+        }
+        let o = crate::conventions::input_distance(s);
+        if o < band || p < band {
+            sum +=
+                (crate::conventions::df_to_log(o) - crate::conventions::df_to_log(p)).abs() as f64;
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return 0.0;
+    }
+    (sum / n as f64) as f32
+}
+
+/// The heading stage's first half: with [`HeadingMode::Estimate`], the estimated
+/// transform and the scan turned into its canonical frame; `None` with
+/// [`HeadingMode::Canonical`].
+pub fn canonicalize(
+    completer: &Completer,
+    scan: &PartialScan,
+    mode: HeadingMode,
+    search: &HeadingSearch,
+) -> Result<Option<(PartialScan, HeadingTransform)>, PipelineError> {
+    match mode {
+        HeadingMode::Canonical => Ok(None),
+        HeadingMode::Estimate => {
+            let t = estimate_heading(completer, scan, search)?.transform();
+            Ok(Some((scan_to_canonical(scan, &t)?, t)))
+        }
+    }
+}
+
+/// A scan in the canonical frame of `t`: the TSDF and every fine observation turned.
+pub fn scan_to_canonical(
+    scan: &PartialScan,
+    t: &HeadingTransform,
+) -> Result<PartialScan, PipelineError> {
+    t.check()?;
+    let mut out = PartialScan::new(transform_tsdf(scan.sdf(), t), None)?;
+    for dim in crate::conventions::LEVELS[1..].iter().copied() {
+        if let Some(g) = scan.observation(dim) {
+            out = out.with_observation(transform_tsdf(g, t))?;
+        }
+    }
+    Ok(out)
+}
+
+/// Turns a completion made in the canonical frame of `t` (from
+/// [`scan_to_canonical`], so its meshes are in the object frame) back into the frame
+/// of `original`: DFs resampled with the original observation put back, meshes turned
+/// exactly and mapped into the scan's world frame when it has one, the input mesh taken
+/// from the original scan.
+pub fn restore(
+    completion: &mut Completion,
+    original: &PartialScan,
+    t: &HeadingTransform,
+) -> Result<(), PipelineError> {
+    t.check()?;
+    let frame = original.frame().copied();
+    let to_world = |p: [f32; 3]| {
+        let q = t.to_scan(p);
+        match &frame {
+            Some(f) => f.to_world(q),
+            None => q,
+        }
+    };
+    let coarse = untransform_df(&completion.coarse_df, t);
+    completion.coarse_df = compose_prediction(original.sdf(), &coarse)?;
+    let mut df = untransform_df(&completion.df, t);
+    if completion.resolution > COARSE_DIM
+        && let Some(obs) = original.observation(completion.resolution)
+    {
+        for (d, &s) in df.data_mut().iter_mut().zip(obs.data()) {
+            if is_known(s) {
+                *d = crate::conventions::input_distance(s);
+            }
+        }
+    } else if completion.resolution == COARSE_DIM {
+        df = completion.coarse_df.clone();
+    }
+    completion.df = df;
+    map_mesh(&mut completion.mesh, t.yaw, to_world);
+    if let Some(m) = &mut completion.coarse_mesh {
+        map_mesh(m, t.yaw, to_world);
+    }
+    if completion.input_mesh.is_some() {
+        let mut m = crate::pipeline::observed_surface(original.sdf());
+        if let Some(f) = &frame {
+            m.transform(|p| f.to_world(p));
+        }
+        completion.input_mesh = Some(m);
+    }
+    for n in &mut completion.neighbours {
+        if let Some(m) = &mut n.mesh {
+            map_mesh(m, t.yaw, to_world);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::{CLASSIFIER_FILE, CompletionOptions, EPN_FILE};
+
+    fn completer() -> Completer {
+        let dir = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"));
+        let c = crate::model::ClassifierModel::load(dir.join(CLASSIFIER_FILE)).unwrap();
+        let e = crate::model::EpnModel::load(dir.join(EPN_FILE)).unwrap();
+        Completer::from_parts(c, e, None).unwrap()
+    }
+
+    /// A procedural test-range shape turned by `yaw_deg` and fitted again (as
+    /// `dataset --heading random` makes it), its scan and its exact 32³ DF.
+    /// A scan of the class's first sub-type: one the committed classifier was trained on
+    /// (the sub-types added since are new to it until the models are retrained).
+    fn turned_scan(class: &str, index: u64, yaw_deg: f32, views: usize) -> (Grid<f32>, Grid<f32>) {
+        let subtype = crate::shapes::subtypes(class).unwrap()[0];
+        turned_scan_of(class, subtype, index, yaw_deg, views)
+    }
+
+    fn turned_scan_of(
+        class: &str,
+        subtype: &str,
+        index: u64,
+        yaw_deg: f32,
+        views: usize,
+    ) -> (Grid<f32>, Grid<f32>) {
+        let seed = crate::datagen::model_seed(61, crate::datagen::SeedRange::Test, index);
+        let mut mesh = crate::shapes::generate_subtype(class, subtype, seed).unwrap();
+        rotate_mesh_yaw(&mut mesh, yaw_deg.to_radians());
+        mesh.normalize_to_object_frame().unwrap();
+        let opts = crate::scan::ScanOptions {
+            views,
+            seed: 3,
+            keep_frames: false,
+            fraction_samples: 100,
+            ..Default::default()
+        };
+        let sdf = crate::scan::virtual_scan(&mesh, &opts).unwrap().sdf;
+        let df = crate::geometry::exact_df_levels(&mesh, &[32])
+            .unwrap()
+            .pop()
+            .unwrap();
+        (sdf, df)
+    }
+
+    fn angle_error_deg(a: f32, b: f32) -> f32 {
+        let d = (a - b).rem_euclid(std::f32::consts::TAU).to_degrees();
+        d.min(360.0 - d)
+    }
+
+    #[test]
+    fn transforms_round_trip() {
+        for (yaw, scale) in [(0.3f32, 1.0f32), (2.0, 0.8), (5.5, 1.3)] {
+            let t = HeadingTransform { yaw, scale };
+            for p in [[1.0f32, 2.0, 3.0], [16.0, 16.0, 16.0], [30.0, 5.0, 0.5]] {
+                let back = t.to_scan(t.to_canonical(p));
+                let there = t.to_canonical(t.to_scan(p));
+                for a in 0..3 {
+                    assert!((back[a] - p[a]).abs() < 1e-4, "{back:?} {p:?}");
+                    assert!((there[a] - p[a]).abs() < 1e-4, "{there:?} {p:?}");
+                }
+            }
+        }
+        // R_y(90°) turns +x into −z (right-handed about +y).
+        let q = yaw_point([26.0, 7.0, 16.0], std::f32::consts::FRAC_PI_2);
+        assert!((q[0] - 16.0).abs() < 1e-4 && q[1] == 7.0 && (q[2] - 6.0).abs() < 1e-4);
+        let mut m = crate::shapes::generate("chair", 5).unwrap();
+        let before = m.positions.clone();
+        rotate_mesh_yaw(&mut m, 1.1);
+        assert!(
+            m.positions
+                .iter()
+                .zip(&before)
+                .any(|(a, b)| (a[0] - b[0]).abs() > 1.0)
+        );
+        rotate_mesh_yaw(&mut m, -1.1);
+        for (a, b) in m.positions.iter().zip(&before) {
+            for k in 0..3 {
+                assert!((a[k] - b[k]).abs() < 1e-3);
+            }
+        }
+    }
+
+    #[test]
+    fn a_quarter_turn_permutes_voxels_exactly() {
+        let (sdf, _) = turned_scan("table", 0, 0.0, 2);
+        let r = rotate_tsdf_yaw(&sdf, std::f32::consts::FRAC_PI_2);
+        // Output voxel (x, y, z) reads the source at R(−90°) of its centre: (31 − z, y, x).
+        for z in 0..32 {
+            for y in 0..32 {
+                for x in 0..32 {
+                    let want = *sdf.get(31 - z, y, x);
+                    let got = *r.get(x, y, z);
+                    assert!(
+                        want == got || (want - got).abs() < 1e-4,
+                        "({x},{y},{z}): {got} vs {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn tsdf_turn_keeps_unknown_unknown_and_round_trips() {
+        // A bulky shape: parts thinner than a voxel (legs) lose their surface in any
+        // resampling, which is not what this measures.
+        let (sdf, _) = turned_scan_of("chair", "club_chair", 1, 0.0, 1);
+        let yaw = 0.6;
+        let there = rotate_tsdf_yaw(&sdf, yaw);
+        let back = rotate_tsdf_yaw(&there, -yaw);
+        let (mut known, mut kept, mut unknown, mut stayed) = (0, 0, 0, 0);
+        let mut surface_err = Vec::new();
+        // Inside the cylinder a turn keeps in the cube (the cube's corners leave it).
+        let inside = |i: usize| {
+            let [x, _, z] = crate::conventions::unlinear_index(sdf.dims(), i);
+            let (dx, dz) = (x as f32 + 0.5 - 16.0, z as f32 + 0.5 - 16.0);
+            dx * dx + dz * dz < 14.0 * 14.0
+        };
+        for (i, (&a, &b)) in sdf.data().iter().zip(back.data()).enumerate() {
+            if !inside(i) {
+                continue;
+            }
+            if is_known(a) {
+                known += 1;
+                kept += is_known(b) as usize;
+                if a.abs() < 1.0 && b.is_finite() {
+                    surface_err.push((a - b).abs());
+                }
+            } else if a == UNKNOWN {
+                unknown += 1;
+                stayed += (!is_known(b)) as usize;
+            }
+        }
+        assert!(known > 1000 && unknown > 1000, "{known} {unknown}");
+        assert!(kept as f32 > 0.95 * known as f32, "{kept}/{known}");
+        assert!(stayed as f32 > 0.97 * unknown as f32, "{stayed}/{unknown}");
+        let mean = surface_err.iter().sum::<f32>() / surface_err.len() as f32;
+        eprintln!(
+            "TSDF round trip ±{yaw} rad: known kept {kept}/{known}, unknown kept \
+             {stayed}/{unknown}, mean |Δsdf| at the surface {mean:.3} voxels"
+        );
+        assert!(
+            mean < 0.25,
+            "mean surface error {mean} voxels after a round trip"
+        );
+        // The sign convention: free space stays positive, −∞ is the only unknown code.
+        assert!(there.data().iter().all(|v| !v.is_nan() && *v <= TRUNCATION));
+    }
+
+    #[test]
+    fn df_turn_round_trips() {
+        // Bulky, as above.
+        let (_, df) = turned_scan_of("sofa", "chesterfield", 0, 0.0, 1);
+        let t = HeadingTransform {
+            yaw: 2.2,
+            scale: 0.9,
+        };
+        // canonical → scan frame (untransform), then back with the inverse resampling.
+        let scan_frame = untransform_df(&df, &t);
+        let back = resample(
+            &scan_frame,
+            &Affine::of(|p| t.to_scan(p)),
+            t.scale,
+            Kind::Df,
+        );
+        let mut err = 0.0;
+        let mut n = 0;
+        for (&a, &b) in df.data().iter().zip(back.data()) {
+            if a < 2.0 {
+                err += (a - b).abs();
+                n += 1;
+            }
+        }
+        let mean = err / n as f32;
+        eprintln!("DF round trip (yaw 2.2, scale 0.9): mean |Δdf| within 2 voxels {mean:.3}");
+        assert!(mean < 0.2, "mean DF round-trip error {mean}");
+        assert!(
+            scan_frame
+                .data()
+                .iter()
+                .all(|v| (0.0..=TRUNCATION).contains(v))
+        );
+    }
+
+    #[test]
+    fn estimates_a_known_yaw() {
+        let c = completer();
+        let search = HeadingSearch::default();
+        let mut errors = Vec::new();
+        // The classifier score cannot always tell the front of a car or an airplane
+        // from its back (measured: both came out half a turn off): for them the yaw
+        // half a turn away counts too. Chairs and sofas have no such symmetry.
+        for (class, yaw, flip_ok) in [
+            ("chair", 90.0f32, false),
+            ("car", 200.0, true),
+            ("sofa", 300.0, false),
+            ("airplane", 45.0, true),
+        ] {
+            let (sdf, _) = turned_scan(class, 2, yaw, 4);
+            let scan = PartialScan::new(sdf, None).unwrap();
+            let e = estimate_heading(&c, &scan, &search).unwrap();
+            assert_eq!(e.candidates.len(), search.bins + 2 * search.refine);
+            let mut err = angle_error_deg(e.yaw, yaw.to_radians());
+            if flip_ok {
+                err = err.min(angle_error_deg(e.yaw, (yaw + 180.0).to_radians()));
+            }
+            errors.push((class, yaw, e.yaw.to_degrees(), err));
+        }
+        eprintln!("heading estimates (class, true, estimated, error): {errors:?}");
+        assert!(errors.iter().all(|e| e.3 < 30.0), "{errors:?}");
+        let bad = HeadingSearch { bins: 0, ..search };
+        let scan = PartialScan::new(Grid::cube(32, 1.0), None).unwrap();
+        let e = estimate_heading(&c, &scan, &bad).unwrap_err();
+        assert!(e.to_string().starts_with("heading.bins:"), "{e}");
+    }
+
+    #[test]
+    fn a_turned_scan_comes_back_in_its_own_orientation() {
+        let c = completer()
+            .with_heading(HeadingMode::Estimate, HeadingSearch::default())
+            .unwrap();
+        let (sdf, df_turned) = turned_scan("chair", 3, 120.0, 4);
+        let (_, df_canonical) = turned_scan("chair", 3, 0.0, 4);
+        let scan = PartialScan::new(sdf.clone(), None).unwrap();
+        let opts = CompletionOptions {
+            resolution: 32,
+            include_input: true,
+            include_coarse: true,
+            ..Default::default()
+        };
+        let mut stages = Vec::new();
+        let done = c
+            .complete_with_progress(&scan, &opts, &mut |t| stages.push(t.stage))
+            .unwrap();
+        assert_eq!(stages.first(), Some(&crate::pipeline::Stage::Heading));
+        assert_eq!(stages.last(), Some(&crate::pipeline::Stage::HeadingRestore));
+        // Observed voxels keep their observed distances exactly.
+        for (&s, &d) in sdf.data().iter().zip(done.coarse_df.data()) {
+            if is_known(s) {
+                assert_eq!(d, crate::conventions::input_distance(s));
+            }
+        }
+        // The completion matches the turned object, not the canonical one.
+        let l1 = |gt: &Grid<f32>| crate::metrics::l1_error(&sdf, gt, &done.coarse_df).unwrap();
+        let (turned, canonical) = (l1(&df_turned), l1(&df_canonical));
+        assert!(
+            turned < 0.8 * canonical,
+            "ℓ1 {turned} vs the canonical pose {canonical}"
+        );
+        let m = &done.mesh;
+        assert!(m.normals.is_empty() || m.normals.len() == m.positions.len());
+        // The input mesh is the original observation's surface.
+        let input = crate::pipeline::observed_surface(&sdf);
+        assert_eq!(done.input_mesh.as_ref().unwrap().positions, input.positions);
+        // The final mesh lies where the turned object is: its box matches the target's.
+        let target = crate::mesh::isosurface::marching_cubes_in_frame(&df_turned, 1.0);
+        let (lo, hi) = done.mesh.bounds().unwrap();
+        let (tlo, thi) = target.bounds().unwrap();
+        for a in [0, 2] {
+            assert!(
+                (lo[a] - tlo[a]).abs() < 3.0 && (hi[a] - thi[a]).abs() < 3.0,
+                "{lo:?} {hi:?} vs {tlo:?} {thi:?}"
+            );
+        }
+    }
+}
