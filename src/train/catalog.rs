@@ -764,12 +764,43 @@ fn import_one(
     out: &Path,
 ) -> Result<usize> {
     let bytes = reader.read(&e.model)?;
+    let (bytes, dropped) = drop_short_faces(&bytes);
+    if dropped > 0 {
+        eprintln!(
+            "{}: left out {dropped} face(s) with fewer than 3 vertices (line elements)",
+            e.model
+        );
+    }
     let mesh = parse_obj(&bytes).with_context(|| format!("{}: parsing the OBJ", e.model))?;
     let mesh = place_model(mesh, e)?;
     let dir = out.join(class);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
     write_obj(dir.join(format!("{id}.obj")), &mesh)?;
     Ok(mesh.triangle_count())
+}
+
+/// The catalog OBJ without its `f` lines of fewer than 3 vertices (some catalog models
+/// carry line elements written as two-vertex faces; they have no area), and how many
+/// were left out. Everything else is kept byte for byte.
+fn drop_short_faces(bytes: &[u8]) -> (std::borrow::Cow<'_, [u8]>, usize) {
+    let short = |line: &[u8]| {
+        let mut words = line
+            .split(|b| b.is_ascii_whitespace())
+            .filter(|w| !w.is_empty());
+        words.next() == Some(b"f".as_slice()) && words.count() < 3
+    };
+    let dropped = bytes.split(|&b| b == b'\n').filter(|l| short(l)).count();
+    if dropped == 0 {
+        return (std::borrow::Cow::Borrowed(bytes), 0);
+    }
+    let mut out = Vec::with_capacity(bytes.len());
+    for line in bytes.split(|&b| b == b'\n') {
+        if !short(line) {
+            out.extend_from_slice(line);
+            out.push(b'\n');
+        }
+    }
+    (std::borrow::Cow::Owned(out), dropped)
 }
 
 fn prepare_out(out: &Path, replace: bool) -> Result<()> {
@@ -810,6 +841,18 @@ fn prepare_out(out: &Path, replace: bool) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn two_vertex_faces_are_left_out_and_counted() {
+        let obj = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2\nf 1 2 3\nf 2 3\r\n";
+        let (clean, n) = drop_short_faces(obj);
+        assert_eq!(n, 2);
+        let m = parse_obj(&clean).unwrap();
+        assert_eq!(m.triangle_count(), 1);
+        let whole = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+        assert_eq!(drop_short_faces(whole), (std::borrow::Cow::Borrowed(&whole[..]), 0));
+        assert!(parse_obj(obj).is_err(), "the plain reader still refuses them");
+    }
     use crate::mesh::library::MeshLibrary;
     use std::fs;
 
