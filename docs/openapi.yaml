@@ -370,15 +370,17 @@ components:
     Timings:
       type: object
       description: Milliseconds per stage; null for a stage that did not run. `total` is the request's server time (queueing, decoding and encoding included).
-      required: [fuse, classify, predict, retrieve, synthesize_64, synthesize_128, mesh, total]
+      required: [fuse, heading, classify, predict, retrieve, synthesize_64, synthesize_128, mesh, heading_restore, total]
       properties:
         fuse: { type: [number, 'null'] }
+        heading: { type: [number, 'null'], description: "Yaw search and turn into the canonical frame (serve --heading estimate)." }
         classify: { type: [number, 'null'] }
         predict: { type: [number, 'null'] }
         retrieve: { type: [number, 'null'] }
         synthesize_64: { type: [number, 'null'] }
         synthesize_128: { type: [number, 'null'] }
         mesh: { type: [number, 'null'] }
+        heading_restore: { type: [number, 'null'], description: "The answer turned back into the scan's frame (serve --heading estimate)." }
         total: { type: number }
     CompleteResponse:
       type: object

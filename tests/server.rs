@@ -591,6 +591,10 @@ async fn json_answer_has_the_documented_shape() {
         assert!(t[k].as_f64().unwrap() >= 0.0, "{k}: {t}");
     }
     assert!(t["fuse"].is_null());
+    assert!(
+        t["heading"].is_null() && t["heading_restore"].is_null(),
+        "{t}"
+    );
     let stages: f64 = ["classify", "predict", "mesh"]
         .iter()
         .map(|k| t[*k].as_f64().unwrap())
@@ -1454,6 +1458,25 @@ async fn own_server(edit: impl FnOnce(&mut Config)) -> Handle {
     let mut c = test_config();
     edit(&mut c);
     server::spawn(c).await.expect("server starts")
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn serve_heading_estimate_runs_the_heading_stage_and_reports_its_time() {
+    let h = own_server(|c| c.heading = shapecomplete::heading::HeadingMode::Estimate).await;
+    h.wait_ready().await.unwrap();
+    let r = post_sdf(
+        h.addr(),
+        "?resolution=32",
+        sdf_file(&partial("chair", 3)),
+        &[("accept", "application/json")],
+    )
+    .await;
+    assert_eq!(r.status, 200);
+    let t = &r.json()["timings_ms"];
+    for k in ["heading", "heading_restore", "classify", "predict"] {
+        assert!(t[k].as_f64().unwrap() >= 0.0, "{k}: {t}");
+    }
+    h.shutdown().await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

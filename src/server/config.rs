@@ -7,6 +7,8 @@ use std::time::Duration;
 
 use anyhow::{Result, bail};
 
+use crate::heading::HeadingMode;
+
 /// Log output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum LogFormat {
@@ -44,6 +46,11 @@ pub struct Config {
     pub shutdown_grace: Duration,
     /// Log output format (used by [`super::run`], which installs the subscriber).
     pub log_format: LogFormat,
+    /// Heading stage of every completion: [`HeadingMode::Estimate`] for scans at any
+    /// rotation about the up axis (the committed models reach 83% classification at a
+    /// random yaw with it; see docs/eval.md), [`HeadingMode::Canonical`] (default) when
+    /// the apps send scans at the canonical heading.
+    pub heading: HeadingMode,
     /// Test hooks: when set, a request carrying the header (or gRPC metadata)
     /// `x-shapecomplete-test-panic` panics inside its handler (so tests can check that a
     /// panic becomes a 500 / INTERNAL and the server keeps serving), and one carrying
@@ -76,6 +83,7 @@ impl Default for Config {
             max_frames: 64,
             shutdown_grace: Duration::from_secs(30),
             log_format: LogFormat::Text,
+            heading: HeadingMode::Canonical,
             test_hooks: false,
         }
     }
@@ -148,6 +156,15 @@ pub struct ServeArgs {
     /// Log format (the level comes from RUST_LOG, default info).
     #[arg(long, env = "SHAPECOMPLETE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
+    /// Heading stage: `estimate` (search the object's yaw about the up axis, complete in
+    /// the canonical frame, turn the answer back) or `canonical` (scans arrive with the
+    /// object's front towards +z).
+    #[arg(long, env = "SHAPECOMPLETE_HEADING", default_value = "canonical", value_parser = parse_heading)]
+    pub heading: HeadingMode,
+}
+
+fn parse_heading(s: &str) -> Result<HeadingMode, String> {
+    HeadingMode::parse(s).ok_or_else(|| format!("use canonical or estimate, got {s:?}"))
 }
 
 fn seconds(name: &str, s: f64) -> Result<Duration> {
@@ -174,6 +191,7 @@ impl ServeArgs {
             max_frames: self.max_frames,
             shutdown_grace: seconds("shutdown-grace-secs", self.shutdown_grace_secs)?,
             log_format: self.log_format,
+            heading: self.heading,
             test_hooks: false,
         };
         config.validate()?;
@@ -214,6 +232,17 @@ mod tests {
         assert_eq!(c.log_format, LogFormat::Json);
         assert_eq!(c.models_dir, PathBuf::from("models"));
         assert!(!c.test_hooks);
+        assert_eq!(c.heading, HeadingMode::Canonical);
+        let c = Cli::try_parse_from(["x", "--heading", "estimate"]).unwrap();
+        assert_eq!(
+            c.serve.into_config().unwrap().heading,
+            HeadingMode::Estimate
+        );
+        let e = Cli::try_parse_from(["x", "--heading", "sideways"])
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(e.contains("canonical or estimate"), "{e}");
 
         let bad = Cli::try_parse_from(["x", "--timeout-secs", "0"]).unwrap();
         let e = bad.serve.into_config().unwrap_err().to_string();

@@ -398,6 +398,10 @@ fn load_completer(config: &Config) -> Result<Completer> {
         database_dir: config.database_dir.clone(),
     })
     .with_context(|| format!("opening the models in {}", config.models_dir.display()))?;
+    let search = *completer.heading().1;
+    let completer = completer
+        .with_heading(config.heading, search)
+        .context("heading stage")?;
     Ok(completer)
 }
 

@@ -418,6 +418,8 @@ pub struct FloorJson {
 pub struct TimingsJson {
     /// Decoding and fusing depth frames.
     pub fuse: Option<f64>,
+    /// Heading estimate and turn into the canonical frame (`serve --heading estimate`).
+    pub heading: Option<f64>,
     /// Classifier on the input.
     pub classify: Option<f64>,
     /// 3D-EPN.
@@ -430,6 +432,8 @@ pub struct TimingsJson {
     pub synthesize_128: Option<f64>,
     /// Isosurface extraction.
     pub mesh: Option<f64>,
+    /// The answer turned back into the scan's frame (`serve --heading estimate`).
+    pub heading_restore: Option<f64>,
     /// The whole request on the server (queueing, decoding, encoding included).
     pub total: f64,
 }
@@ -478,6 +482,8 @@ impl CompleteResponseJson {
         for &(name, ms) in &o.timings {
             let slot = match name {
                 "fuse" => &mut t.fuse,
+                "heading" => &mut t.heading,
+                "heading_restore" => &mut t.heading_restore,
                 "classify" => &mut t.classify,
                 "predict" => &mut t.predict,
                 "retrieve" => &mut t.retrieve,

@@ -850,8 +850,14 @@ mod tests {
         let m = parse_obj(&clean).unwrap();
         assert_eq!(m.triangle_count(), 1);
         let whole = b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
-        assert_eq!(drop_short_faces(whole), (std::borrow::Cow::Borrowed(&whole[..]), 0));
-        assert!(parse_obj(obj).is_err(), "the plain reader still refuses them");
+        assert_eq!(
+            drop_short_faces(whole),
+            (std::borrow::Cow::Borrowed(&whole[..]), 0)
+        );
+        assert!(
+            parse_obj(obj).is_err(),
+            "the plain reader still refuses them"
+        );
     }
     use crate::mesh::library::MeshLibrary;
     use std::fs;
