@@ -242,6 +242,23 @@ impl ObservedLevel {
         }
     }
 
+    /// Whether the contract fixes voxel `i` whatever is proposed:
+    /// [`ObservedLevel::constrain`] with `tolerance` returns the same value for every
+    /// proposal (observed free space, and with a zero tolerance the whole observed front
+    /// side). The synthesis does not search such voxels.
+    #[inline]
+    pub fn fixes(&self, i: usize, tolerance: f32) -> bool {
+        self.state[i] == VoxelState::Front && (tolerance <= 0.0 || self.dist[i] >= TRUNCATION)
+    }
+
+    /// Per voxel (linear index): [`ObservedLevel::fixes`] with `tolerance`.
+    pub fn fixed_mask(&self, tolerance: f32) -> Vec<bool> {
+        (0..self.state.len())
+            .into_par_iter()
+            .map(|i| self.fixes(i, tolerance))
+            .collect()
+    }
+
     /// Applies [`ObservedLevel::constrain`] to a whole level.
     pub fn constrain_all(&self, values: &mut [f32], tolerance: f32) {
         assert_eq!(values.len(), self.state.len(), "a level of {}³", self.dim);

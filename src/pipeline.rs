@@ -22,6 +22,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use rayon::prelude::*;
+
 use crate::conventions::{CLASSES, COARSE_DIM, ISO_LEVEL, LEVELS, ObjectFrame, TRUNCATION};
 use crate::database::{Database, DatabaseError};
 use crate::grid::{Grid, Pyramid};
@@ -691,7 +693,7 @@ impl Completer {
         let db = self.require_database()?;
         let t0 = Instant::now();
         let pyramids: Vec<Pyramid> = neighbours
-            .iter()
+            .par_iter()
             .map(|n| db.pyramid(n.index))
             .collect::<Result<_, _>>()?;
         let refs: Vec<&Pyramid> = pyramids.iter().collect();

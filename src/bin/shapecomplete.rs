@@ -222,6 +222,15 @@ enum Command {
 
 fn main() -> Result<()> {
     let cli = Cli::parse();
+    // Diagnostics of the offline commands (e.g. `RUST_LOG=shapecomplete::synthesis=debug
+    // shapecomplete bench` for the synthesis phases) go to stderr; `serve` installs its
+    // own subscriber.
+    if std::env::var_os("RUST_LOG").is_some() && !matches!(cli.command, Command::Serve(_)) {
+        let _ = tracing_subscriber::fmt()
+            .with_env_filter(tracing_subscriber::EnvFilter::from_default_env())
+            .with_writer(std::io::stderr)
+            .try_init();
+    }
     match cli.command {
         Command::Shapes {
             class,

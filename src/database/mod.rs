@@ -581,12 +581,13 @@ impl Database {
         self.decode(i, l)
     }
 
-    /// Decodes the whole pyramid of shape `i`. [`Pyramid::new`] re-checks every value
-    /// (about 2.5 ms for the 2.4 M voxels, twice the decode itself); [`levels`](Self::levels)
-    /// gives the same grids without that scan.
+    /// Decodes the whole pyramid of shape `i`. The decoder already guarantees every
+    /// value to be in `[0, 3]`, so [`Pyramid::new`]'s re-check of every value (about
+    /// 2.5 ms for the 2.4 M voxels, twice the decode itself) is skipped; the dims are
+    /// still checked.
     pub fn pyramid(&self, i: usize) -> Result<Pyramid, DatabaseError> {
         let levels = self.levels(i)?;
-        Pyramid::new(levels).map_err(|e| DatabaseError::Corrupt {
+        Pyramid::from_checked_values(levels).map_err(|e| DatabaseError::Corrupt {
             path: self.bin.clone(),
             what: format!("shape {i}: {e}"),
         })
@@ -596,7 +597,11 @@ impl Database {
     /// [`pyramid`](Self::pyramid), whose values the decoder already guarantees to be in
     /// `[0, 3]`, without [`Pyramid::new`]'s scan.
     pub fn levels(&self, i: usize) -> Result<[Grid<f32>; LEVEL_COUNT], DatabaseError> {
-        Ok([self.decode(i, 0)?, self.decode(i, 1)?, self.decode(i, 2)?])
+        let (l0, (l1, l2)) = rayon::join(
+            || self.decode(i, 0),
+            || rayon::join(|| self.decode(i, 1), || self.decode(i, 2)),
+        );
+        Ok([l0?, l1?, l2?])
     }
 
     fn decode(&self, i: usize, l: usize) -> Result<Grid<f32>, DatabaseError> {

@@ -34,19 +34,28 @@ pub enum PyramidError {
     },
 }
 
+/// Every level has its side of [`LEVELS`].
+fn check_dims(levels: &[Grid<f32>; 3]) -> Result<(), PyramidError> {
+    for (l, g) in levels.iter().enumerate() {
+        let d = LEVELS[l];
+        if g.dims() != [d, d, d] {
+            return Err(PyramidError::Dims {
+                level: l,
+                got: g.dims(),
+                expected: d,
+            });
+        }
+    }
+    Ok(())
+}
+
 impl Pyramid {
     /// Builds a pyramid from its three levels, coarse to fine; checks dims and that every
     /// distance is finite and within `[0, TRUNCATION]`.
     pub fn new(levels: [Grid<f32>; 3]) -> Result<Self, PyramidError> {
+        check_dims(&levels)?;
         for (l, g) in levels.iter().enumerate() {
             let d = LEVELS[l];
-            if g.dims() != [d, d, d] {
-                return Err(PyramidError::Dims {
-                    level: l,
-                    got: g.dims(),
-                    expected: d,
-                });
-            }
             if let Some((i, &v)) = g
                 .data()
                 .iter()
@@ -61,6 +70,18 @@ impl Pyramid {
                 });
             }
         }
+        Ok(Self { levels })
+    }
+
+    /// [`Pyramid::new`] for levels whose values are known to be in `[0, TRUNCATION]`
+    /// (the database decoder guarantees it): checks the dims only, not every value.
+    pub(crate) fn from_checked_values(levels: [Grid<f32>; 3]) -> Result<Self, PyramidError> {
+        check_dims(&levels)?;
+        debug_assert!(
+            levels
+                .iter()
+                .all(|g| g.data().iter().all(|v| (0.0..=TRUNCATION).contains(v)))
+        );
         Ok(Self { levels })
     }
 

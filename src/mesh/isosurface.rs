@@ -221,12 +221,103 @@ const NONE: u32 = u32::MAX;
 /// values. A grid with a side shorter than 2, or without a sign change, gives an empty
 /// mesh. Surfaces that reach the grid's border are left open there; see
 /// [`marching_cubes_closed`].
+///
+/// Slabs of cells along z run in parallel and are welded at the slices they share; the
+/// mesh (vertex and triangle order included) is the same as one pass over the grid.
 pub fn marching_cubes(grid: &Grid<f32>, level: f32) -> Mesh {
+    let cells = grid.dims()[2].saturating_sub(1);
+    let slabs = 2 * rayon::current_num_threads();
+    marching_cubes_chunked(grid, level, cells.div_ceil(slabs).max(MIN_SLAB_CELLS))
+}
+
+/// Fewest cells along z of a parallel slab.
+const MIN_SLAB_CELLS: usize = 12;
+
+/// [`marching_cubes`] in slabs of `slab` cells along z.
+fn marching_cubes_chunked(grid: &Grid<f32>, level: f32, slab: usize) -> Mesh {
     let [nx, ny, nz] = grid.dims();
-    let mut mesh = Mesh::new();
     if nx < 2 || ny < 2 || nz < 2 {
-        return mesh;
+        return Mesh::new();
     }
+    let sxy = nx * ny;
+    let bounds: Vec<(usize, usize)> = (0..nz - 1)
+        .step_by(slab.max(1))
+        .map(|z0| (z0, (z0 + slab.max(1)).min(nz - 1)))
+        .collect();
+    let mut slabs: Vec<Slab> = if bounds.len() == 1 {
+        vec![marching_cubes_slab(grid, level, 0, nz - 1)]
+    } else {
+        use rayon::prelude::*;
+        bounds
+            .par_iter()
+            .map(|&(z0, z1)| marching_cubes_slab(grid, level, z0, z1))
+            .collect()
+    };
+    let mut first = slabs.remove(0);
+    let mut mesh = std::mem::take(&mut first.mesh);
+    // Global ids of the vertices on the x- and y-edges of the last slice so far.
+    let (mut last_x, mut last_y) = (first.last_x, first.last_y);
+    let mut map = Vec::new();
+    for s in slabs {
+        // The slab's first slice is the previous slab's last: its vertices (the slab's
+        // first `shared` ones) are the previous slab's.
+        let shared = s
+            .first_x
+            .iter()
+            .chain(&s.first_y)
+            .filter(|&&v| v != NONE)
+            .count();
+        let offset = mesh.positions.len() as u32;
+        map.clear();
+        map.resize(shared, NONE);
+        for i in 0..sxy {
+            for (own, prev) in [(s.first_x[i], last_x[i]), (s.first_y[i], last_y[i])] {
+                if own != NONE {
+                    map[own as usize] = prev;
+                }
+            }
+        }
+        let global = |v: u32| -> u32 {
+            if (v as usize) < shared {
+                map[v as usize]
+            } else {
+                v - shared as u32 + offset
+            }
+        };
+        mesh.positions
+            .extend_from_slice(&s.mesh.positions[shared..]);
+        mesh.normals.extend_from_slice(&s.mesh.normals[shared..]);
+        mesh.triangles
+            .extend(s.mesh.triangles.iter().map(|t| t.map(global)));
+        last_x = s
+            .last_x
+            .iter()
+            .map(|&v| if v == NONE { NONE } else { global(v) })
+            .collect();
+        last_y = s
+            .last_y
+            .iter()
+            .map(|&v| if v == NONE { NONE } else { global(v) })
+            .collect();
+    }
+    debug_assert!(mesh.triangles.iter().flatten().all(|&v| v != NONE));
+    mesh
+}
+
+/// The isosurface of the cells `z0..z1` (sample slices `z0..=z1`) with slab-local
+/// vertex ids, the first slice's vertices first.
+struct Slab {
+    mesh: Mesh,
+    /// Vertex ids on the x- and y-edges of slice `z0` and of slice `z1`.
+    first_x: Vec<u32>,
+    first_y: Vec<u32>,
+    last_x: Vec<u32>,
+    last_y: Vec<u32>,
+}
+
+fn marching_cubes_slab(grid: &Grid<f32>, level: f32, z0: usize, z1: usize) -> Slab {
+    let [nx, ny, _] = grid.dims();
+    let mut mesh = Mesh::new();
     let data = grid.data();
     let sxy = nx * ny;
     let mut b = Builder {
@@ -243,10 +334,12 @@ pub fn marching_cubes(grid: &Grid<f32>, level: f32) -> Mesh {
     let mut ye = [vec![NONE; sxy], vec![NONE; sxy]];
     let mut ze = vec![NONE; sxy];
 
-    fill_mask(&mut masks[0], &data[..sxy], level);
-    slice_edges(&mut b, 0, &masks[0], &mut xe[0], &mut ye[0]);
+    let r0 = z0 & 1;
+    fill_mask(&mut masks[r0], &data[z0 * sxy..(z0 + 1) * sxy], level);
+    slice_edges(&mut b, z0, &masks[r0], &mut xe[r0], &mut ye[r0]);
+    let (first_x, first_y) = (xe[r0].clone(), ye[r0].clone());
     let mut triangles = Vec::new();
-    for z in 0..nz - 1 {
+    for z in z0..z1 {
         let (s0, s1) = (z & 1, 1 - (z & 1));
         let (m0, m1) = {
             let (lo, hi) = masks.split_at_mut(1);
@@ -303,7 +396,15 @@ pub fn marching_cubes(grid: &Grid<f32>, level: f32) -> Mesh {
         }
     }
     mesh.triangles = triangles;
-    mesh
+    let r1 = z1 & 1;
+    let [last_x, last_y] = [&mut xe[r1], &mut ye[r1]].map(std::mem::take);
+    Slab {
+        mesh,
+        first_x,
+        first_y,
+        last_x,
+        last_y,
+    }
 }
 
 /// `mask[i] = 1` where `values[i]` is inside (below `level`).
@@ -450,6 +551,30 @@ fn gradient(grid: &Grid<f32>, p: [usize; 3]) -> [f32; 3] {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn slabs_give_the_mesh_of_one_pass() {
+        // A wavy surface with many sign changes across slab borders.
+        let n = 40;
+        let mut g = Grid::new([n, n + 3, n - 5], 0.0f32);
+        for z in 0..n - 5 {
+            for y in 0..n + 3 {
+                for x in 0..n {
+                    let (fx, fy, fz) = (x as f32, y as f32, z as f32);
+                    *g.get_mut(x, y, z) = (fx * 0.37).sin() + (fy * 0.23).cos() + (fz * 0.41).sin();
+                }
+            }
+        }
+        let one = marching_cubes_chunked(&g, 0.2, usize::MAX);
+        assert!(one.triangle_count() > 1000);
+        for slab in [1, 2, 3, 7, 12, 34] {
+            let m = marching_cubes_chunked(&g, 0.2, slab);
+            assert_eq!(m.positions, one.positions, "slab {slab}");
+            assert_eq!(m.normals, one.normals, "slab {slab}");
+            assert_eq!(m.triangles, one.triangles, "slab {slab}");
+        }
+        assert_eq!(marching_cubes(&g, 0.2).triangles, one.triangles);
+    }
+
     use super::*;
     use crate::mesh::{cross, sub};
     use crate::rng::Rng;

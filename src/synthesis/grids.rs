@@ -166,6 +166,54 @@ pub(crate) fn near_surface(
     lists.concat()
 }
 
+/// The voxels of a `dim`³ grid within Chebyshev distance `radius` of a voxel set in
+/// `mask` (a separable dilation; the grid's outside is never set).
+pub(crate) fn dilate_mask(mask: &[bool], dim: usize, radius: usize) -> Vec<bool> {
+    debug_assert_eq!(mask.len(), dim * dim * dim);
+    if radius == 0 {
+        return mask.to_vec();
+    }
+    let plane = dim * dim;
+    // Along x and y, per z-plane.
+    let mut xy = vec![false; mask.len()];
+    xy.par_chunks_mut(plane)
+        .zip(mask.par_chunks(plane))
+        .for_each_init(
+            || vec![false; plane],
+            |tmp, (out, src)| {
+                for (o, s) in tmp.chunks_exact_mut(dim).zip(src.chunks_exact(dim)) {
+                    for x in 0..dim {
+                        let lo = x.saturating_sub(radius);
+                        let hi = (x + radius).min(dim - 1);
+                        o[x] = s[lo..=hi].iter().any(|&b| b);
+                    }
+                }
+                for y in 0..dim {
+                    let lo = y.saturating_sub(radius);
+                    let hi = (y + radius).min(dim - 1);
+                    let row = &mut out[y * dim..][..dim];
+                    for k in lo..=hi {
+                        for (o, &t) in row.iter_mut().zip(&tmp[k * dim..][..dim]) {
+                            *o |= t;
+                        }
+                    }
+                }
+            },
+        );
+    // Along z.
+    let mut out = vec![false; mask.len()];
+    out.par_chunks_mut(plane).enumerate().for_each(|(z, o)| {
+        let lo = z.saturating_sub(radius);
+        let hi = (z + radius).min(dim - 1);
+        for k in lo..=hi {
+            for (a, &b) in o.iter_mut().zip(&xy[k * plane..][..plane]) {
+                *a |= b;
+            }
+        }
+    });
+    out
+}
+
 /// The union of ascending, duplicate-free index lists, ascending.
 pub(crate) fn union_sorted(lists: &[&[u32]]) -> Vec<u32> {
     let mut pos = vec![0usize; lists.len()];
@@ -195,6 +243,26 @@ pub(crate) fn union_sorted(lists: &[&[u32]]) -> Vec<u32> {
 mod tests {
     use super::*;
     use crate::grid::Grid;
+
+    #[test]
+    fn dilate_mask_equals_a_brute_force_chebyshev_dilation() {
+        let dim = 9;
+        let mut mask = vec![false; dim * dim * dim];
+        for &(x, y, z) in &[(0usize, 0usize, 0usize), (4, 5, 3), (8, 2, 7)] {
+            mask[(z * dim + y) * dim + x] = true;
+        }
+        for radius in 0..3 {
+            let got = dilate_mask(&mask, dim, radius);
+            for i in 0..mask.len() {
+                let p = [i % dim, (i / dim) % dim, i / (dim * dim)];
+                let want = (0..mask.len()).any(|j| {
+                    let q = [j % dim, (j / dim) % dim, j / (dim * dim)];
+                    mask[j] && (0..3).all(|a| p[a].abs_diff(q[a]) <= radius)
+                });
+                assert_eq!(got[i], want, "radius {radius}, voxel {p:?}");
+            }
+        }
+    }
 
     #[test]
     fn upsample2_equals_resample_distance() {

@@ -183,8 +183,10 @@ pub(crate) struct CandidateSet<'a> {
 /// Builds the candidates of every neighbour: its near-surface voxels and their
 /// projected features. `feature_fine[n]` is the grid the fine part of neighbour `n`'s
 /// features is read from (its fine level, or its upsampled coarse level for a blurred
-/// pass), `coarse[n]` its level below, `values[n]` its fine level. `None` when the
-/// neighbours have too few near-surface voxels to fit a PCA.
+/// pass), `coarse[n]` its level below, `values[n]` its fine level. With `needed`
+/// (per voxel), only the near-surface voxels it marks get a feature (the others are
+/// never within a query's window); the PCA is fitted on all of them alike. `None` when
+/// the neighbours have too few near-surface voxels to fit a PCA.
 pub(crate) fn build_candidates<'a>(
     feature_fine: &[&[f32]],
     coarse: &[&[f32]],
@@ -192,6 +194,7 @@ pub(crate) fn build_candidates<'a>(
     layout: &Layout,
     level: &LevelOptions,
     opts: &SynthesisOptions,
+    needed: Option<&[bool]>,
 ) -> Option<CandidateSet<'a>> {
     let dim = layout.dim;
     let n = layout.len();
@@ -225,10 +228,14 @@ pub(crate) fn build_candidates<'a>(
     let stride = pca.stride();
     let mut neighbours = Vec::with_capacity(lists.len());
     for (nb, list) in lists.into_iter().enumerate() {
-        let mut feats = vec![0.0f32; list.len() * stride];
+        let featured: Vec<u32> = match needed {
+            Some(m) => list.iter().copied().filter(|&i| m[i as usize]).collect(),
+            None => list.clone(),
+        };
+        let mut feats = vec![0.0f32; featured.len() * stride];
         feats
             .par_chunks_mut(BLOCK * stride)
-            .zip(list.par_chunks(BLOCK))
+            .zip(featured.par_chunks(BLOCK))
             .for_each_init(Vec::new, |buf, (out, ids)| {
                 buf.resize(ids.len() * n, 0.0);
                 for (f, &i) in buf.chunks_exact_mut(n).zip(ids) {
@@ -238,7 +245,7 @@ pub(crate) fn build_candidates<'a>(
                 pca.project(buf, out);
             });
         let mut index = vec![0u32; dim * dim * dim];
-        for (k, &i) in list.iter().enumerate() {
+        for (k, &i) in featured.iter().enumerate() {
             index[i as usize] = k as u32 + 1;
         }
         neighbours.push(NeighbourCandidates {

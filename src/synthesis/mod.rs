@@ -80,10 +80,15 @@
 //! the observed distance — so only the unknown part is synthesized. There, a proposal
 //! that departs from the estimate by more than [`SynthesisOptions::max_departure`] is
 //! dropped for the estimate (the neighbours disagree with the 3D-EPN: the estimate
-//! wins). Tuned with `shapecomplete eval --dataset VAL --limit 32 --synthesis JSON
-//! [--class-filter F]` on a validation split (`shapecomplete-train dataset --seed 2001
-//! --train-per-class 0 --test-per-class 3`: procedural shapes of a seed used for nothing
-//! else, never a test split); the `final` row, surface metrics at 128³ (see
+//! wins). Voxels whose value the contract fixes whatever is proposed (observed free
+//! space; with a zero tolerance the whole observed front side,
+//! [`ObservedLevel::fixes`]) are not searched at all, and the neighbours' candidates
+//! get features only within a search window of the voxels left open: the result is the
+//! same, at a fraction of the cost where the scan saw much of the object. Tuned with
+//! `shapecomplete eval --dataset VAL --limit 32 --synthesis JSON [--class-filter F]` on
+//! a validation split (`shapecomplete-train dataset --seed 2001 --train-per-class 0
+//! --test-per-class 3`: procedural shapes of a seed used for nothing else, never a test
+//! split); the `final` row, surface metrics at 128³ (see
 //! [`crate::quality`]):
 //!
 //! | constraint | fidelity | free viol. | F@1 | F@2 | chamfer | ℓ1@128 |
@@ -108,6 +113,14 @@
 //! `predicted` and `mass:0.8` here (every validation scan was classified right) and
 //! better than `any` (retrieval precision 1.000 vs 0.979, F@2 0.571 vs 0.565).
 //!
+//! The search window was measured again under the contract, on a fresh validation split
+//! of today's generator (same command and seed, 32 scans; the rows above are of the
+//! generator before its sub-types): at 128³ the same position alone (`window_radius` 0)
+//! beats a window of 1 on every metric (ℓ1@128 1.224 vs 1.289, F@2 0.598 vs 0.587, F@1
+//! 0.296 vs 0.279, chamfer 1.695 vs 1.721, fidelity 1.000 and no free-space violation
+//! for both) and takes a third of the level's time less; at 64³ a window of 0 is worse
+//! (ℓ1@128 1.279 with both levels at 0), so the default keeps 1 there.
+//!
 //! Every output value is a mean of neighbour distances and of the upsampled estimate,
 //! so it stays in `[0, TRUNCATION]`. The result does not depend on the number of
 //! threads: every voxel is computed independently and reductions run in a fixed order.
@@ -118,7 +131,7 @@ mod pca;
 #[cfg(test)]
 mod tests;
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -126,7 +139,7 @@ use serde::{Deserialize, Serialize};
 use crate::conventions::{ISO_LEVEL, TRUNCATION};
 use crate::grid::{Grid, Pyramid};
 use crate::observation::{ObservedLevel, VoxelState};
-use grids::{near_surface, union_sorted, upsample2};
+use grids::{dilate_mask, near_surface, union_sorted, upsample2};
 use matching::{Layout, Search, Window, build_candidates};
 
 /// The levels [`synthesize_level`] produces.
@@ -237,7 +250,9 @@ impl LevelOptions {
 pub struct SynthesisOptions {
     /// The 32³ → 64³ level.
     pub level64: LevelOptions,
-    /// The 64³ → 128³ level.
+    /// The 64³ → 128³ level. Its default differs from [`LevelOptions::default`]
+    /// (`window_radius` 0); a `level128` object given in JSON takes its missing fields
+    /// from `LevelOptions::default`, so name `window_radius` there to keep 0.
     pub level128: LevelOptions,
     /// Dimensions kept by the PCA (1..=[`MAX_PCA_DIMS`]).
     pub pca_dims: usize,
@@ -283,7 +298,12 @@ impl Default for SynthesisOptions {
     fn default() -> Self {
         SynthesisOptions {
             level64: LevelOptions::default(),
-            level128: LevelOptions::default(),
+            // At 128³ the same position alone (window 0) measured better than a window
+            // of 1 on the validation split, at a third of the level's time (module docs).
+            level128: LevelOptions {
+                window_radius: 0,
+                ..LevelOptions::default()
+            },
             pca_dims: 8,
             pca_samples: 2048,
             coarse_weight: 5.0,
@@ -385,7 +405,8 @@ impl SynthesisOptions {
 pub struct LevelStats {
     /// Voxels per side of the level.
     pub dim: usize,
-    /// Voxels synthesized in the last pass (near the surface).
+    /// Voxels synthesized in the last pass (near the surface and not fixed by the
+    /// observation).
     pub active_voxels: usize,
     /// Voxels whose final value differs from the upsampled initialisation.
     pub changed_voxels: usize,
@@ -510,7 +531,9 @@ pub fn synthesize_level_observed(
     }
     let observed = observed.filter(|_| opts.faithful);
     in_pool(opts.threads, || {
-        Ok(run_level(previous, neighbours, dim, level, opts, observed))
+        Ok(run_level(
+            previous, neighbours, dim, level, opts, observed, true,
+        ))
     })
 }
 
@@ -562,6 +585,7 @@ fn run_level(
     level: &LevelOptions,
     opts: &SynthesisOptions,
     observed: Option<&ObservedLevel>,
+    skip_fixed: bool,
 ) -> LevelResult {
     let start = Instant::now();
     let coarse = dim / 2;
@@ -599,15 +623,38 @@ fn run_level(
     if level.iterations == 0 {
         return finish(init.clone(), stats);
     }
+    let prepared = start.elapsed();
     let layout = Layout::new(dim, level, opts.coarse_weight);
     let window = Window::new(dim, level.window_radius, opts.position_weight);
     fn level_of<'p>(p: &&'p Pyramid, d: usize) -> &'p [f32] {
         p.level(d).expect("a pyramid holds every level").data()
     }
+    // Voxels the observation fixes whatever is proposed are not searched, and the
+    // neighbours' candidates are only featured within a window of the others (the
+    // result is the same; with voting, every voxel's matches count, so all are).
+    let fixed = observed
+        .filter(|_| skip_fixed && level.vote_radius == 0)
+        .map(|o| o.fixed_mask(opts.observed_tolerance));
+    let needed = fixed.as_ref().map(|f| {
+        let open: Vec<bool> = f.iter().map(|&x| !x).collect();
+        dilate_mask(&open, dim, level.window_radius)
+    });
     let nb_fine: Vec<&[f32]> = neighbours.iter().map(|p| level_of(p, dim)).collect();
     let nb_coarse: Vec<&[f32]> = neighbours.iter().map(|p| level_of(p, coarse)).collect();
+    // Candidates whose features read their fine part from `feature_fine`.
+    let build = |feature_fine: &[&[f32]]| {
+        build_candidates(
+            feature_fine,
+            &nb_coarse,
+            &nb_fine,
+            &layout,
+            level,
+            opts,
+            needed.as_deref(),
+        )
+    };
     let sharp = (level.iterations > opts.blurred_passes)
-        .then(|| build_candidates(&nb_fine, &nb_coarse, &nb_fine, &layout, level, opts))
+        .then(|| build(&nb_fine))
         .flatten();
     let blurred = (opts.blurred_passes > 0)
         .then(|| {
@@ -616,9 +663,11 @@ fn run_level(
                 .map(|g| upsample2(g, coarse, TRUNCATION))
                 .collect();
             let refs: Vec<&[f32]> = up.iter().map(|v| v.as_slice()).collect();
-            build_candidates(&refs, &nb_coarse, &nb_fine, &layout, level, opts)
+            build(&refs)
         })
         .flatten();
+    let candidates = start.elapsed() - prepared;
+    let (mut band_time, mut search_time) = (Duration::ZERO, Duration::ZERO);
     let mut cur = init.clone();
     for pass in 0..level.iterations {
         let set = match (&blurred, &sharp) {
@@ -628,16 +677,22 @@ fn run_level(
             // No neighbour has any surface at this level: nothing to copy from.
             (None, None) => break,
         };
+        let t0 = Instant::now();
         let own = near_surface(&cur, dim, level.patch_radius, opts.band, ISO_LEVEL);
-        let ids = if opts.neighbour_band {
+        let mut ids = if opts.neighbour_band {
             let mut lists: Vec<&[u32]> = vec![&own];
             lists.extend(set.neighbours.iter().map(|c| c.near.as_slice()));
             union_sorted(&lists)
         } else {
             own
         };
+        if let Some(f) = &fixed {
+            ids.retain(|&i| !f[i as usize]);
+        }
         stats.active_voxels = ids.len();
         stats.iterations = pass + 1;
+        band_time += t0.elapsed();
+        let t0 = Instant::now();
         let search = Search {
             set,
             layout: &layout,
@@ -656,9 +711,20 @@ fn run_level(
                 changed += 1;
             }
         }
+        search_time += t0.elapsed();
         if changed == 0 {
             break;
         }
     }
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    tracing::debug!(
+        dim,
+        active = stats.active_voxels,
+        prepare_ms = ms(prepared),
+        candidates_ms = ms(candidates),
+        band_ms = ms(band_time),
+        search_ms = ms(search_time),
+        "synthesis level"
+    );
     finish(cur, stats)
 }

@@ -11,8 +11,9 @@ fn pyramid64(l32: Grid<f32>, l64: Grid<f32>) -> Pyramid {
 }
 
 /// The exact DF of a procedural shape at 32³ and 64³.
-fn shape(class: &str, seed: u64) -> Pyramid {
-    let m = shapes::generate(class, seed).unwrap();
+/// A shape of one sub-type (so that a change of the class mix leaves the tests alone).
+fn shape(class: &str, subtype: &str, seed: u64) -> Pyramid {
+    let m = shapes::generate_subtype(class, subtype, seed).unwrap();
     let l = exact_df_levels(&m, &[32, 64]).unwrap();
     let [a, b]: [Grid<f32>; 2] = l.try_into().unwrap();
     pyramid64(a, b)
@@ -56,7 +57,7 @@ fn band_l1(a: &Grid<f32>, b: &Grid<f32>) -> f32 {
 
 #[test]
 fn the_shape_itself_as_neighbour_reproduces_it() {
-    let p = shape("chair", 77);
+    let p = shape("chair", "arm_chair", 77);
     let (l32, l64) = (p.level(32).unwrap(), p.level(64).unwrap());
     let up = band_l1(&l32.resample_distance([64; 3], TRUNCATION), l64);
     // The paper's choice (one best match copied): nearly exact.
@@ -141,8 +142,8 @@ fn full_synthesis_has_the_right_dims_range_and_stats() {
 
 #[test]
 fn synthesis_is_deterministic_and_independent_of_threads() {
-    let est = shape("table", 5);
-    let nbrs = [shape("table", 6), shape("table", 7)];
+    let est = shape("table", "four_leg", 5);
+    let nbrs = [shape("table", "four_leg", 6), shape("table", "four_leg", 7)];
     let refs: Vec<&Pyramid> = nbrs.iter().collect();
     let prev = est.level(32).unwrap();
     let mut o = SynthesisOptions::default();
@@ -416,7 +417,14 @@ fn options_round_trip_through_json() {
     // Missing fields take their defaults.
     let partial: SynthesisOptions = serde_json::from_str(r#"{"pca_dims": 4}"#).unwrap();
     assert_eq!(partial.pca_dims, 4);
-    assert_eq!(partial.level128, LevelOptions::default());
+    assert_eq!(partial.level128, SynthesisOptions::default().level128);
+    // A level given takes the missing fields of that level from `LevelOptions::default`.
+    let level: SynthesisOptions = serde_json::from_str(r#"{"level128": {"matches": 2}}"#).unwrap();
+    assert_eq!(level.level128.matches, 2);
+    assert_eq!(
+        level.level128.window_radius,
+        LevelOptions::default().window_radius
+    );
 }
 
 #[test]
@@ -550,6 +558,30 @@ fn an_observation_constrains_the_level_and_the_unknown_part_is_synthesized() {
     )
     .unwrap_err();
     assert!(e.to_string().contains("128"), "{e}");
+}
+
+#[test]
+fn skipping_the_voxels_the_observation_fixes_changes_nothing() {
+    use crate::observation::ObservedLevel;
+    let c = [16.0, 16.0, 16.0];
+    let est = sphere(32, c, 8.0);
+    let n1 = sphere_pyramid(c, 10.0);
+    let n2 = sphere_pyramid([15.0, 17.0, 16.0], 7.0);
+    let observed = ObservedLevel::from_tsdf(&half_observed(&est), 64).unwrap();
+    for tolerance in [0.0, 0.25] {
+        let o = SynthesisOptions {
+            observed_tolerance: tolerance,
+            ..SynthesisOptions::default()
+        };
+        let level = o.level(64).unwrap();
+        let run = |skip| super::run_level(&est, &[&n1, &n2], 64, level, &o, Some(&observed), skip);
+        let ((fast, fs), (full, ss)) = (run(true), run(false));
+        assert_eq!(fast.data(), full.data(), "tolerance {tolerance}");
+        assert_eq!(fs.changed_voxels, ss.changed_voxels);
+        // Only the voxels whose value the observation leaves open were searched.
+        assert!(fs.active_voxels < ss.active_voxels, "{fs:?} vs {ss:?}");
+        assert!(fs.active_voxels > 0);
+    }
 }
 
 #[test]
