@@ -4,7 +4,9 @@
 //! a front layout of rows of cells — doors, glazed doors, drawers or open compartments
 //! with shelves — gives the sub-types: wardrobes, dressers and tall chests of drawers,
 //! bookcases (open, or with lower doors), nightstands, sideboards, low TV stands, china
-//! (display) cabinets, filing cabinets, lockers and kitchen base units. Fronts overlay the
+//! (display) cabinets, filing cabinets, lockers and kitchen base units; free-standing
+//! kitchen / pantry cupboards stack two such carcasses (a deep lower one under a counter,
+//! a shallow upper one) over an open shelf band or a counter ledge. Fronts overlay the
 //! carcass with small gaps (the grooves between doors and drawers), carry knobs or bar
 //! handles and optional raised panels; bases are plinths, legs, bun feet or nothing;
 //! tops may overhang or carry a cornice.
@@ -72,7 +74,7 @@ struct Spec {
 }
 
 /// Names of the structurally distinct sub-types, in [`generate_kind`] order.
-pub const SUBTYPES: [&str; 11] = [
+pub const SUBTYPES: [&str; 12] = [
     "wardrobe",
     "dresser",
     "tall_chest",
@@ -84,11 +86,12 @@ pub const SUBTYPES: [&str; 11] = [
     "file_cabinet",
     "locker",
     "kitchen_cabinet",
+    "cupboard",
 ];
 
 /// Relative frequency of each sub-type in [`generate`].
-pub(crate) const WEIGHTS: [f32; 11] = [
-    0.11, 0.12, 0.07, 0.13, 0.09, 0.1, 0.08, 0.07, 0.08, 0.07, 0.08,
+pub(crate) const WEIGHTS: [f32; 12] = [
+    0.11, 0.12, 0.07, 0.13, 0.09, 0.1, 0.08, 0.07, 0.08, 0.07, 0.08, 0.08,
 ];
 
 /// Generates one cabinet, its sub-type drawn from `rng` (see [`SUBTYPES`]).
@@ -100,7 +103,11 @@ pub fn generate(rng: &mut Rng) -> Mesh {
 /// Generates one cabinet of sub-type `kind` (index into [`SUBTYPES`]; larger values are
 /// taken modulo the count).
 pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
-    let spec = match kind % SUBTYPES.len() {
+    let kind = kind % SUBTYPES.len();
+    if kind == 11 {
+        return cupboard(rng);
+    }
+    let spec = match kind {
         0 => wardrobe(rng),
         1 => dresser(rng),
         2 => tall_chest(rng),
@@ -478,6 +485,87 @@ fn kitchen_cabinet(rng: &mut Rng) -> Spec {
     s.overhang = rng.range(0.02, 0.04);
     s.t = s.t.max(0.025);
     s
+}
+
+/// Free-standing kitchen / pantry cupboard 1.8–2.2 m tall and 0.8–1.4 m wide: a lower
+/// cabinet 0.8–0.95 m high and 0.45–0.6 m deep with two doors (half with a row of two
+/// drawers above them) under a counter top overhanging 2–4 cm; above it either an open
+/// shelf band 0.25–0.4 m high (the upper carcass's sides and back carried down to the
+/// counter, sometimes with a shelf) or nothing, leaving a counter ledge in front of the
+/// upper cabinet; the upper cabinet 0.28–0.4 m deep, set flush at the back, with two
+/// doors (a third of them glazed) and often a cornice.
+fn cupboard(rng: &mut Rng) -> Mesh {
+    let total = rng.range(1.8, 2.2);
+    let w = rng.range(0.8, 1.4);
+    let d_low = rng.range(0.45, 0.6);
+    let d_up = rng.range(0.28, 0.4).min(d_low - 0.08);
+    let h_low = rng.range(0.8, 0.95);
+    let band = if rng.chance(0.6) {
+        rng.range(0.25, 0.4)
+    } else {
+        0.0
+    };
+    let mut rows = Vec::new();
+    if rng.chance(0.5) {
+        rows.push(Row {
+            weight: 0.22,
+            cells: vec![Cell::Drawer; 2],
+        });
+    }
+    rows.push(Row {
+        weight: 1.0,
+        cells: doors(rng, 2),
+    });
+    let base = random_base(rng, [0.2, 0.5, 0.05, 0.25]);
+    let mut lower = common(rng, w, h_low, d_low, base, rows);
+    lower.overhang = rng.range(0.02, 0.04);
+    lower.t = lower.t.max(0.02);
+    let glass = rng.chance(0.33);
+    let up_cells = if glass {
+        vec![Cell::GlassDoor(true), Cell::GlassDoor(false)]
+    } else {
+        doors(rng, 2)
+    };
+    let h_up = total - h_low - band;
+    let mut upper = common(
+        rng,
+        w,
+        h_up,
+        d_up,
+        Base::None,
+        vec![Row {
+            weight: 1.0,
+            cells: up_cells,
+        }],
+    );
+    upper.handle = lower.handle;
+    upper.raised_panels = lower.raised_panels;
+    upper.overhang = 0.0;
+    upper.cornice = rng.chance(0.55);
+    let mut b = Builder::new();
+    b.add(build(rng, &lower));
+    let counter = h_low;
+    let zb = -0.5 * d_low;
+    let shift = zb + 0.5 * d_up;
+    b.add(build(rng, &upper).translated([0.0, counter + band, shift]));
+    if band > 0.0 {
+        // Sides and back of the open band, and maybe a shelf in it.
+        let t = upper.t;
+        let (x0, x1) = (-0.5 * w, 0.5 * w);
+        let (y0, y1) = (counter - 0.005, counter + band + 0.005);
+        let z1 = zb + d_up;
+        b.add(cuboid([x0, y0, zb], [x0 + t, y1, z1]));
+        b.add(cuboid([x1 - t, y0, zb], [x1, y1, z1]));
+        b.add(cuboid([x0 + t, y0, zb], [x1 - t, y1, zb + 0.6 * t]));
+        if rng.chance(0.35) {
+            let y = counter + band * rng.range(0.45, 0.6);
+            b.add(cuboid(
+                [x0 + t, y - 0.5 * t, zb],
+                [x1 - t, y + 0.5 * t, zb + 0.7 * d_up],
+            ));
+        }
+    }
+    b.finish()
 }
 
 /// Builds the mesh for a spec.

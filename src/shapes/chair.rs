@@ -6,7 +6,9 @@
 //! pedestal), office chairs (gas column on a five-star base with casters), cantilever
 //! and sled tube-frame chairs, tulip pedestal chairs with a shell back, upholstered club
 //! armchairs, rocking chairs, wingback chairs, folding chairs, children's high chairs
-//! with a tray and Adirondack lawn chairs.
+//! with a tray, Adirondack lawn chairs, ladder-back chairs (tall rear posts carrying
+//! horizontal slats) and Windsor chairs (a solid saddle seat, splayed legs and a back of
+//! thin spindles under a bow or a comb rail).
 
 use std::f32::consts::PI;
 
@@ -29,7 +31,7 @@ struct Seat {
 }
 
 /// Names of the structurally distinct sub-types, in [`generate_kind`] order.
-pub const SUBTYPES: [&str; 12] = [
+pub const SUBTYPES: [&str; 14] = [
     "side_chair",
     "arm_chair",
     "stool",
@@ -42,11 +44,13 @@ pub const SUBTYPES: [&str; 12] = [
     "folding_chair",
     "high_chair",
     "lawn_chair",
+    "ladder_back",
+    "windsor",
 ];
 
 /// Relative frequency of each sub-type in [`generate`].
-pub(crate) const WEIGHTS: [f32; 12] = [
-    0.16, 0.1, 0.1, 0.09, 0.08, 0.07, 0.07, 0.07, 0.07, 0.07, 0.06, 0.06,
+pub(crate) const WEIGHTS: [f32; 14] = [
+    0.16, 0.1, 0.1, 0.09, 0.08, 0.07, 0.07, 0.07, 0.07, 0.07, 0.06, 0.06, 0.07, 0.07,
 ];
 
 /// Generates one chair or stool, its sub-type drawn from `rng` (see [`SUBTYPES`]).
@@ -70,7 +74,9 @@ pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
         8 => wing_chair(rng),
         9 => folding_chair(rng),
         10 => high_chair(rng),
-        _ => lawn_chair(rng),
+        11 => lawn_chair(rng),
+        12 => ladder_back_chair(rng),
+        _ => windsor_chair(rng),
     }
 }
 
@@ -1308,6 +1314,421 @@ fn lawn_chair(rng: &mut Rng) -> Mesh {
             [xc - 0.5 * aw, ay, zr - 0.1],
             [xc + 0.5 * aw, ay + 0.02, zf + 0.05],
         ));
+    }
+    b.finish()
+}
+
+/// A trapezoid in plan (x, z): front half width `hf` at `zf`, back half width `hb` at
+/// `zb`, as a horizontal section at height `y` (4 points, consistent start and sense).
+fn trapezoid_section(hf: f32, hb: f32, zf: f32, zb: f32, y: f32) -> Vec<V3> {
+    vec![[-hb, y, zb], [hb, y, zb], [hf, y, zf], [-hf, y, zf]]
+}
+
+/// Ladder-back chair: two tall rear posts (0.93–1.12 m overall, 0.5–0.64 m above the
+/// seat, raked back 4–10° above it, Ø 32–44 mm, with turned or ball finials) carrying
+/// 3–5 horizontal slats from 0.1–0.18 m above the seat to the top (0.045–0.07 m tall
+/// where they fit in 35–60 % of that height, even or graduated 20 % per slat upwards,
+/// curved 1–5 cm in plan, the top one sometimes arched); a trapezoidal seat 0.43–0.48
+/// m high (front 0.44–0.52 m wide, the back 80–90 % of it, 0.38–0.45 m deep), woven
+/// rush (a pad 30–45 mm thick wrapping the seat rails) or a flat board on aprons;
+/// turned or round front legs; double rungs at the front and the sides, one or two at
+/// the back; a third of them with arms 0.2–0.25 m above the seat on the front posts
+/// carried up.
+fn ladder_back_chair(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let top_y = rng.range(0.43, 0.48);
+    let hf = 0.5 * rng.range(0.44, 0.52);
+    let hb = hf * rng.range(0.8, 0.9);
+    let d = rng.range(0.38, 0.45);
+    let (zf, zb) = (0.5 * d, -0.5 * d);
+    let height = top_y + rng.range(0.5, 0.64);
+    let rake = rng.range(0.07, 0.17);
+    let pr = 0.5 * rng.range(0.032, 0.044);
+    let lw = rng.range(0.034, 0.044);
+    let rush = rng.chance(0.6);
+    let pad_t = if rush {
+        rng.range(0.03, 0.045)
+    } else {
+        rng.range(0.02, 0.03)
+    };
+    let arms = rng.chance(0.33);
+    // Leg and post centres.
+    let (xf, zlf) = (hf - 0.5 * lw, zf - 0.5 * lw);
+    let (xr, zr) = (hb - pr, zb + pr);
+    let back_splay = rng.range(0.0, 0.025);
+    // Rear post z at height y: straight (slightly splayed) below the seat, raked above.
+    let post_z = move |y: f32| -> f32 {
+        if y <= top_y {
+            zr - back_splay * (1.0 - y / top_y)
+        } else {
+            zr - (y - top_y) * rake.tan()
+        }
+    };
+    let post_top = height - 0.04;
+    for s in [-1.0f32, 1.0] {
+        let path = [
+            [s * xr, 0.0, post_z(0.0)],
+            [s * xr, top_y, post_z(top_y)],
+            [s * xr, post_top, post_z(post_top)],
+        ];
+        b.add(tube_radii(&path, &[pr * 0.9, pr, pr * 0.88], 12));
+    }
+    // Finials.
+    let ball = rng.chance(0.4);
+    for s in [-1.0f32, 1.0] {
+        let c = [s * xr, post_top, post_z(post_top)];
+        if ball {
+            b.add(cylinder(
+                add(c, [0.0, -0.01, 0.0]),
+                add(c, [0.0, 0.012, 0.0]),
+                pr * 0.7,
+                10,
+            ));
+            b.add(sphere(add(c, [0.0, 0.025, 0.0]), pr * 1.15, 12));
+        } else {
+            let r = pr * 0.88;
+            b.add(lathe(
+                [c[0], 0.0, c[2]],
+                [0.0, 1.0, 0.0],
+                &[
+                    [r, post_top - 0.005],
+                    [r * 1.2, post_top + 0.006],
+                    [r * 0.65, post_top + 0.014],
+                    [r * 1.05, post_top + 0.026],
+                    [r * 0.9, post_top + 0.034],
+                    [0.0, post_top + 0.04],
+                ],
+                12,
+            ));
+        }
+    }
+    // Front legs (carried up as arm posts on arm chairs).
+    let style = *rng.pick(&[
+        LegStyle::Turned,
+        LegStyle::Turned,
+        LegStyle::Round,
+        LegStyle::TaperedRound,
+    ]);
+    let arm_y = top_y + rng.range(0.2, 0.25);
+    for s in [-1.0f32, 1.0] {
+        b.add(leg(
+            style,
+            [s * xf, top_y - pad_t + 0.005, zlf],
+            [s * xf, 0.0, zlf],
+            lw,
+            lw * 0.8,
+        ));
+        if arms {
+            b.add(tube_radii(
+                &[[s * xf, top_y - 0.02, zlf], [s * xf, arm_y, zlf]],
+                &[0.45 * lw, 0.35 * lw],
+                10,
+            ));
+        }
+    }
+    // Seat.
+    if rush {
+        // Rush pad wrapping the rails: rounded over its top edges.
+        let y0 = top_y - pad_t;
+        let e = 0.012;
+        b.add(loft(&[
+            trapezoid_section(hf + 0.004, hb + 0.004, zf + 0.004, zb - 0.004, y0),
+            trapezoid_section(hf + 0.006, hb + 0.006, zf + 0.006, zb - 0.006, top_y - e),
+            trapezoid_section(hf - e, hb - e, zf - e, zb + e, top_y),
+        ]));
+    } else {
+        let o = rng.range(0.005, 0.02);
+        b.add(loft(&[
+            trapezoid_section(hf + o, hb + o * 0.5, zf + o, zb - 0.005, top_y - pad_t),
+            trapezoid_section(hf + o, hb + o * 0.5, zf + o, zb - 0.005, top_y),
+        ]));
+        // Aprons under the board.
+        let ah = rng.range(0.04, 0.06);
+        let y = top_y - pad_t - 0.5 * ah + 0.002;
+        let ya = [0.0, y, 0.0];
+        b.add(beam(
+            add(ya, [-xf, 0.0, zlf]),
+            add(ya, [xf, 0.0, zlf]),
+            0.018,
+            ah,
+            [0.0, 1.0, 0.0],
+        ));
+        b.add(beam(
+            add(ya, [-xr, 0.0, zr]),
+            add(ya, [xr, 0.0, zr]),
+            0.018,
+            ah,
+            [0.0, 1.0, 0.0],
+        ));
+        for s in [-1.0f32, 1.0] {
+            b.add(beam(
+                [s * xf, y, zlf],
+                [s * xr, y, post_z(y)],
+                0.018,
+                ah,
+                [0.0, 1.0, 0.0],
+            ));
+        }
+    }
+    // Rungs: double at the front and the sides, one or two at the back.
+    let rr = rng.range(0.009, 0.012);
+    let y1 = rng.range(0.1, 0.16);
+    let y2 = y1 + rng.range(0.1, 0.14);
+    for (k, y) in [y1, y2].into_iter().enumerate() {
+        let yf = y + 0.03;
+        b.add(cylinder([-xf, yf, zlf], [xf, yf, zlf], rr, 8));
+        for s in [-1.0f32, 1.0] {
+            b.add(cylinder([s * xf, y, zlf], [s * xr, y, post_z(y)], rr, 8));
+        }
+        if k == 0 || rng.chance(0.5) {
+            b.add(cylinder([-xr, yf, post_z(yf)], [xr, yf, post_z(yf)], rr, 8));
+        }
+    }
+    // Slats between the rear posts.
+    let n = rng.int(3, 5) as usize;
+    let lo = top_y + rng.range(0.1, 0.18);
+    let hi = post_top - rng.range(0.01, 0.04);
+    let graduated = rng.chance(0.5);
+    let factor = |k: usize| if graduated { 1.0 + 0.2 * k as f32 } else { 1.0 };
+    let sum: f32 = (0..n).map(factor).sum();
+    // Slats fill 35–60 % of the slatted height.
+    let sh0 = rng
+        .range(0.045, 0.07)
+        .min(rng.range(0.35, 0.6) * (hi - lo) / sum);
+    let heights: Vec<f32> = (0..n).map(|k| sh0 * factor(k)).collect();
+    let total: f32 = heights.iter().sum();
+    let gap = ((hi - lo - total) / (n as f32 - 1.0)).max(0.02);
+    let st = rng.range(0.012, 0.018);
+    let radius = rng.range(0.5, 1.2);
+    let alpha = (xr / radius).min(0.95).asin();
+    let arched = rng.chance(0.4);
+    let mut y = lo;
+    for (k, &sh) in heights.iter().enumerate() {
+        let yc = y + 0.5 * sh;
+        let zp = post_z(yc);
+        if arched && k + 1 == n {
+            let arch = rng.range(0.02, 0.05);
+            let mut poly = vec![[-xr, y], [xr, y]];
+            for j in 0..=10 {
+                let u = j as f32 / 10.0;
+                poly.push([xr - 2.0 * xr * u, y + sh + arch * (PI * u).sin()]);
+            }
+            b.add(extrude(&poly, Plane::XY, zp - 0.5 * st, zp + 0.5 * st));
+        } else {
+            let cz = zp + radius * alpha.cos();
+            b.add(curved_wall(
+                [0.0, 0.0, cz],
+                radius,
+                st,
+                PI - alpha,
+                PI + alpha,
+                y,
+                y + sh,
+                10,
+            ));
+        }
+        y += sh + gap;
+    }
+    if arms {
+        let aw = rng.range(0.045, 0.06);
+        for s in [-1.0f32, 1.0] {
+            b.add(beam(
+                [s * xr, arm_y, post_z(arm_y)],
+                [s * xf, arm_y, zlf + 0.05],
+                aw,
+                0.022,
+                [0.0, 1.0, 0.0],
+            ));
+        }
+    }
+    b.finish()
+}
+
+/// Horizontal section of a Windsor seat at height `y`: a superellipse of half width `a`
+/// and half depth `c` (exponent `e`), widened towards the back by `k`, shrunk by `inset`.
+fn windsor_outline(a: f32, c: f32, e: f32, k: f32, inset: f32, y: f32) -> Vec<V3> {
+    let n = 32;
+    let (a, c) = ((a - inset).max(0.05), (c - inset).max(0.05));
+    (0..n)
+        .map(|i| {
+            let t = std::f32::consts::TAU * i as f32 / n as f32;
+            let (st, ct) = t.sin_cos();
+            let x = a * ct.signum() * ct.abs().powf(2.0 / e);
+            let z = c * st.signum() * st.abs().powf(2.0 / e);
+            [x * (1.0 - k * z / c), y, z]
+        })
+        .collect()
+}
+
+/// Windsor chair: a solid saddle seat 0.04–0.055 m thick with chamfered edges, its top
+/// 0.43–0.47 m high, 0.42–0.5 m wide and 0.38–0.46 m deep (shield-shaped, wider at the
+/// back); four turned or tapered legs (Ø 40–50 mm) socketed into its underside and
+/// splayed 0.05–0.1 m outwards, joined by an H (or box) stretcher; a back of thin
+/// tapering spindles (Ø 11–17 mm) raked 6–14°: 5–9 under a hooped bow 0.42–0.6 m above
+/// the seat (bow-back), or 7–11 fanning out to a comb rail curved in plan 0.45–0.62 m
+/// above it (comb-back); 40 % with an arm bow 0.2–0.26 m above the seat, wrapped around
+/// the back on two arm stumps.
+fn windsor_chair(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let top = rng.range(0.43, 0.47);
+    let t = rng.range(0.04, 0.055);
+    let a = 0.5 * rng.range(0.42, 0.5);
+    let c = 0.5 * rng.range(0.38, 0.46);
+    let e = rng.range(2.3, 3.2);
+    let k = rng.range(0.0, 0.12);
+    b.add(loft(&[
+        windsor_outline(a, c, e, k, 0.03, top - t),
+        windsor_outline(a, c, e, k, 0.0, top - 0.4 * t),
+        windsor_outline(a, c, e, k, 0.01, top),
+    ]));
+    // Legs into the underside.
+    let style = *rng.pick(&[LegStyle::Turned, LegStyle::Turned, LegStyle::TaperedRound]);
+    let lw = rng.range(0.04, 0.05);
+    let splay = rng.range(0.05, 0.1);
+    let rake = rng.range(0.03, 0.07);
+    let (lx, lzf, lzb) = (a * rng.range(0.5, 0.62), c * 0.5, -c * 0.45);
+    let under = top - t + 0.012;
+    let mut tops = [[0.0f32; 3]; 4];
+    let mut feet = [[0.0f32; 3]; 4];
+    for (i, (sx, front)) in [(-1.0f32, false), (1.0, false), (1.0, true), (-1.0, true)]
+        .into_iter()
+        .enumerate()
+    {
+        let (z, dz) = if front {
+            (lzf, rake)
+        } else {
+            (lzb, -rake - 0.02)
+        };
+        tops[i] = [sx * lx, under, z];
+        feet[i] = [sx * (lx + splay), 0.0, z + dz];
+        b.add(leg(style, tops[i], feet[i], lw, lw * 0.65));
+    }
+    let sr = rng.range(0.011, 0.014);
+    let f = rng.range(0.33, 0.45);
+    let p: Vec<V3> = (0..4).map(|i| lerp(feet[i], tops[i], f)).collect();
+    if rng.chance(0.75) {
+        // H stretcher.
+        b.add(frustum(p[0], lerp(p[0], p[3], 0.5), sr, sr * 1.2, 8));
+        b.add(frustum(lerp(p[0], p[3], 0.5), p[3], sr * 1.2, sr, 8));
+        b.add(frustum(p[1], lerp(p[1], p[2], 0.5), sr, sr * 1.2, 8));
+        b.add(frustum(lerp(p[1], p[2], 0.5), p[2], sr * 1.2, sr, 8));
+        b.add(cylinder(
+            lerp(p[0], p[3], 0.5),
+            lerp(p[1], p[2], 0.5),
+            sr,
+            8,
+        ));
+    } else {
+        for i in 0..4 {
+            let lift = if i % 2 == 0 { 0.025 } else { 0.0 };
+            b.add(cylinder(
+                add(p[i], [0.0, lift, 0.0]),
+                add(p[(i + 1) % 4], [0.0, lift, 0.0]),
+                sr,
+                8,
+            ));
+        }
+    }
+    // The spindle line along the back of the seat.
+    let (ra, rc) = (a * 0.85, c * 0.72);
+    let zline = move |x: f32| -> f32 {
+        let u = (x / ra).clamp(-0.98, 0.98);
+        -rc * (1.0 - u * u).sqrt()
+    };
+    let back_rake = rng.range(0.1, 0.24);
+    let tan = back_rake.tan();
+    let spr = rng.range(0.0055, 0.0085);
+    let base_y = top - 0.015;
+    let bow_back = rng.chance(0.55);
+    if bow_back {
+        let ab = a * rng.range(0.68, 0.8);
+        let hb = rng.range(0.42, 0.6);
+        let balloon = rng.range(0.0, 0.25);
+        let bow = move |th: f32| -> V3 {
+            let x = ab * th.sin() * (1.0 + balloon * th.cos());
+            let y = top + hb * th.cos();
+            [x, y, zline(x) - (y - top) * tan]
+        };
+        let steps = 24;
+        let mut path = vec![add(bow(-0.5 * PI), [0.0, -0.025, 0.0])];
+        for i in 0..=steps {
+            path.push(bow(-0.5 * PI + PI * i as f32 / steps as f32));
+        }
+        path.push(add(bow(0.5 * PI), [0.0, -0.025, 0.0]));
+        b.add(tube(&path, rng.range(0.013, 0.018), 10));
+        let n = rng.int(5, 9) as usize;
+        let thm = rng.range(0.62, 0.78) * 0.5 * PI;
+        for i in 0..n {
+            let th = -thm + 2.0 * thm * i as f32 / (n - 1) as f32;
+            let tp = add(bow(th), [0.0, 0.01, 0.0]);
+            let bx = tp[0] * 0.85;
+            b.add(frustum(
+                [bx, base_y, zline(bx)],
+                tp,
+                spr * 1.2,
+                spr * 0.85,
+                8,
+            ));
+        }
+    } else {
+        let hc = rng.range(0.45, 0.62);
+        let n = rng.int(7, 11) as usize;
+        let base_half = a * rng.range(0.5, 0.65);
+        let fan = rng.range(1.1, 1.45);
+        let rr = rng.range(0.4, 0.8);
+        let zmid = zline(0.0) - hc * tan;
+        let zc = zmid + rr;
+        let comb_z = move |x: f32| zc - (rr * rr - x * x).max(0.0).sqrt();
+        let ch = rng.range(0.06, 0.1);
+        let yc = top + hc;
+        for i in 0..n {
+            let u = -1.0 + 2.0 * i as f32 / (n - 1) as f32;
+            let bx = u * base_half;
+            let tx = bx * fan;
+            b.add(frustum(
+                [bx, base_y, zline(bx)],
+                [tx, yc + 0.3 * ch, comb_z(tx)],
+                spr * 1.2,
+                spr * 0.85,
+                8,
+            ));
+        }
+        let half = base_half * fan + rng.range(0.04, 0.09);
+        let beta = (half / rr).min(0.95).asin();
+        b.add(curved_wall(
+            [0.0, 0.0, zc],
+            rr,
+            rng.range(0.022, 0.03),
+            PI - beta,
+            PI + beta,
+            yc,
+            yc + ch,
+            14,
+        ));
+    }
+    if rng.chance(0.4) {
+        // Arm bow wrapped around the back, on two arm stumps.
+        let ya = top + rng.range(0.2, 0.26);
+        let rx = a * rng.range(0.95, 1.05);
+        let rz = -zline(0.0) + (ya - top) * tan + 0.005;
+        let zfront = c * rng.range(0.3, 0.5);
+        let mut path = vec![[-rx, ya, zfront + 0.04]];
+        let steps = 16;
+        for i in 0..=steps {
+            let psi = -0.5 * PI + PI * i as f32 / steps as f32;
+            path.push([rx * psi.sin(), ya, -rz * psi.cos()]);
+        }
+        path.push([rx, ya, zfront + 0.04]);
+        b.add(tube(&path, rng.range(0.012, 0.016), 10));
+        for s in [-1.0f32, 1.0] {
+            b.add(leg(
+                LegStyle::TaperedRound,
+                [s * rx, ya + 0.005, zfront],
+                [s * a * 0.8, top - 0.012, zfront - 0.02],
+                0.026,
+                0.034,
+            ));
+        }
     }
     b.finish()
 }

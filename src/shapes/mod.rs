@@ -7,10 +7,11 @@
 //! the 32³ cube). A `(class, seed)` pair determines the shape exactly.
 //!
 //! Every class is a mix of named sub-types ([`subtypes`], `shapecomplete shapes --list`;
-//! one of each: `shapes --class all --subtypes`, contact sheet `docs/shapes.png`): 20
-//! airplanes, 21 cars, 26 boats (the classes with no real-mesh data), 12 chairs,
-//! 7 tables, 6 sofas, 12 lamps and 11 cabinets, drawn with balanced frequencies
-//! ([`subtype_frequencies`]); [`generate_subtype`] builds one sub-type directly.
+//! one of each: `shapes --class all --subtypes`, contact sheet `docs/shapes.png`): 128
+//! in all, 20 airplanes, 21 cars, 26 boats (the classes with no real-mesh data), 14
+//! chairs, 15 tables, 8 sofas, 12 lamps and 12 cabinets, drawn with balanced
+//! frequencies ([`subtype_frequencies`]); [`generate_subtype`] builds one sub-type
+//! directly.
 //!
 //! Generated meshes are unions of closed, outward-oriented parts that may
 //! interpenetrate; they carry no normals.
@@ -337,10 +338,11 @@ mod tests {
 
     #[test]
     fn world_shapes_stand_on_the_floor_at_real_sizes() {
-        // (class, smallest and largest plausible longest side in metres)
+        // (class, smallest and largest plausible longest side in metres; high-back
+        // office chairs reach 1.36 m, pool tables 2.8 m)
         let sizes = [
-            ("chair", 0.35, 1.3),
-            ("table", 0.4, 2.5),
+            ("chair", 0.35, 1.4),
+            ("table", 0.4, 2.85),
             ("sofa", 0.6, 3.8),
             ("cabinet", 0.4, 2.4),
         ];

@@ -2,10 +2,15 @@
 //!
 //! Sub-types: standard sofas with 1–4 seat cushions (armchair-width to long sofas),
 //! loveseats, L-shaped sectionals with a chaise or a corner return, Chesterfield-style
-//! sofas with rolled arms and a back at arm height, armless futons / daybeds, and
-//! mid-century sofas on tall tapered legs with a thin frame. Arms are none, box, rounded,
-//! sloped or rolled; backs are solid or cushioned; the base stands on legs, bun feet or a
-//! plinth; throw pillows appear at random.
+//! sofas with rolled arms and a back at arm height, armless futons / daybeds,
+//! mid-century sofas on tall tapered legs with a thin frame, boxy deep-seated sofa beds
+//! (a trundle mattress pulled out from under the base, or opened with the mattress
+//! unfolded forward on its frame), and small settees on tall legs with thin arms and a
+//! camel back. Arms are none, box, rounded, sloped or rolled; backs are solid or
+//! cushioned; the base stands on legs, bun feet or a plinth; throw pillows appear at
+//! random.
+
+use std::f32::consts::PI;
 
 use super::choose_weighted;
 use super::primitives::*;
@@ -121,17 +126,19 @@ fn random_params(rng: &mut Rng, seats: usize) -> Params {
 }
 
 /// Names of the structurally distinct sub-types, in [`generate_kind`] order.
-pub const SUBTYPES: [&str; 6] = [
+pub const SUBTYPES: [&str; 8] = [
     "couch",
     "loveseat",
     "sectional",
     "chesterfield",
     "daybed",
     "mid_century",
+    "sofa_bed",
+    "settee",
 ];
 
 /// Relative frequency of each sub-type in [`generate`].
-pub(crate) const WEIGHTS: [f32; 6] = [0.36, 0.16, 0.16, 0.1, 0.11, 0.11];
+pub(crate) const WEIGHTS: [f32; 8] = [0.3, 0.15, 0.15, 0.1, 0.1, 0.1, 0.1, 0.1];
 
 /// Generates one sofa, its sub-type drawn from `rng` (see [`SUBTYPES`]).
 pub fn generate(rng: &mut Rng) -> Mesh {
@@ -173,7 +180,7 @@ pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
             p.back_t = rng.range(0.08, 0.15);
             straight(rng, p)
         }
-        _ => {
+        5 => {
             let seats = rng.int(2, 3) as usize;
             let mut p = random_params(rng, seats);
             p.support = Support::Legs(LegStyle::TaperedRound);
@@ -184,6 +191,8 @@ pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
             p.round = 0.01;
             straight(rng, p)
         }
+        6 => sofa_bed(rng),
+        _ => settee(rng),
     }
 }
 
@@ -536,5 +545,303 @@ fn sectional(rng: &mut Rng) -> Mesh {
         (xe0 - arm_w, xe1)
     };
     supports(rng, &mut b, &p, ex0, ex1, -0.5 * p.depth, zf + ext_len);
+    b.finish()
+}
+
+/// Sofa bed: a boxy two- or three-seat sofa (seats 0.6–0.75 m) with a deep seat
+/// (0.95–1.1 m overall depth), square or slightly rounded box arms 0.15–0.25 m wide, a
+/// deep base 0.2–0.28 m that houses the mechanism, on a low plinth, bun feet or short
+/// legs (0.04–0.1 m). Shown as a trundle sofa bed (35 %): a second mattress 0.08–0.12
+/// m thick on a low box on casters, pulled 0.35–0.9 m out from under the base; or
+/// opened (65 %): seat cushions off and a mattress 0.1–0.16 m thick unfolded 0.9–1.4 m
+/// beyond the front on a steel frame with U-shaped folding legs, sometimes with two
+/// pillows at its head.
+fn sofa_bed(rng: &mut Rng) -> Mesh {
+    let seats = rng.int(2, 3) as usize;
+    let mut p = random_params(rng, seats);
+    p.seat_w = rng.range(0.6, 0.75);
+    p.depth = rng.range(0.95, 1.1);
+    p.arm = if rng.chance(0.7) {
+        Arm::Box
+    } else {
+        Arm::Rounded
+    };
+    p.arm_w = rng.range(0.15, 0.25);
+    p.arm_rise = rng.range(0.12, 0.2);
+    p.base_h = rng.range(0.2, 0.28);
+    p.round = rng.range(0.01, 0.03);
+    p.tilt = rng.range(0.0, 0.12);
+    p.back_rise = rng.range(0.35, 0.5);
+    if p.support != Support::Plinth {
+        p.leg_h = rng.range(0.04, 0.1);
+    }
+    if rng.chance(0.35) {
+        // Trundle: a second mattress on a low box pulled out from under the base.
+        let mut b = Builder::new();
+        b.add(straight(rng, p));
+        let hx = 0.5 * p.seats as f32 * p.seat_w - 0.03;
+        let zf = 0.5 * p.depth;
+        let pull = rng.range(0.35, 0.9);
+        let mt = rng.range(0.08, 0.12);
+        let yt = p.leg_h + p.base_h - mt - 0.01;
+        b.add(cuboid([-hx, 0.03, zf - 0.2], [hx, yt, zf + pull]));
+        b.add(rounded_box(
+            [0.0, yt + 0.5 * mt - 0.005, zf + 0.5 * pull - 0.05],
+            [2.0 * hx - 0.04, mt, pull + 0.04],
+            0.3 * mt,
+            2,
+        ));
+        b.add(bar_handle(
+            [0.0, 0.5 * (0.03 + yt), zf + pull],
+            0.3,
+            true,
+            0.025,
+        ));
+        for sx in [-1.0f32, 1.0] {
+            b.add(cylinder(
+                [sx * (hx - 0.05), 0.0, zf + pull - 0.05],
+                [sx * (hx - 0.05), 0.03, zf + pull - 0.05],
+                0.025,
+                10,
+            ));
+        }
+        b.finish()
+    } else {
+        open_sofa_bed(rng, p)
+    }
+}
+
+/// The opened sofa bed of [`sofa_bed`]: base, back, arms and the unfolded mattress.
+fn open_sofa_bed(rng: &mut Rng, p: Params) -> Mesh {
+    let mut b = Builder::new();
+    let inner = p.seats as f32 * p.seat_w;
+    let (x0, x1) = (-0.5 * inner, 0.5 * inner);
+    let (z0, z1) = (-0.5 * p.depth, 0.5 * p.depth);
+    let seat_y = p.leg_h + p.base_h;
+    b.add(rounded_box(
+        [0.0, p.leg_h + 0.5 * p.base_h, 0.0],
+        [inner, p.base_h, p.depth],
+        p.round.min(0.4 * p.base_h),
+        2,
+    ));
+    let bh = p.back_top() - seat_y;
+    b.add(
+        rounded_box(
+            [0.0, 0.5 * bh, 0.0],
+            [inner, bh, p.back_t],
+            p.round.min(0.4 * p.back_t),
+            2,
+        )
+        .rotated_x(-p.tilt)
+        .translated([0.0, seat_y, z0 + 0.5 * p.back_t]),
+    );
+    arm(&mut b, &p, x1 + 0.5 * p.arm_w, z0, z1, 1.0);
+    arm(&mut b, &p, x0 - 0.5 * p.arm_w, z0, z1, -1.0);
+    supports(rng, &mut b, &p, x0 - p.arm_w, x1 + p.arm_w, z0, z1);
+    // Mattress on its frame, from the back to beyond the front.
+    let ext = rng.range(0.9, 1.4);
+    let mt = rng.range(0.1, 0.16);
+    let my0 = seat_y - 0.04;
+    let (mz0, mz1) = (z0 + p.back_t + 0.02, z1 + ext);
+    let mx = 0.5 * inner - 0.03;
+    b.add(rounded_box(
+        [0.0, my0 + 0.5 * mt, 0.5 * (mz0 + mz1)],
+        [2.0 * mx, mt, mz1 - mz0],
+        (0.4 * mt).min(0.04),
+        2,
+    ));
+    let fr = 0.012;
+    let fy = my0 - fr;
+    b.add(tube_loop(
+        &[
+            [-mx, fy, z1 - 0.1],
+            [mx, fy, z1 - 0.1],
+            [mx, fy, mz1 - 0.02],
+            [-mx, fy, mz1 - 0.02],
+        ],
+        fr,
+        8,
+    ));
+    let lx = mx - 0.05;
+    for z in [z1 + 0.45 * ext, mz1 - 0.06] {
+        b.add(tube(
+            &[[-lx, fy, z], [-lx, fr, z], [lx, fr, z], [lx, fy, z]],
+            fr,
+            8,
+        ));
+    }
+    if rng.chance(0.5) {
+        let pw = (0.45 * inner).min(0.65);
+        for s in [-1.0f32, 1.0] {
+            b.add(rounded_box(
+                [s * 0.25 * inner, my0 + mt + 0.05, mz0 + 0.25],
+                [pw, 0.12, 0.4],
+                0.05,
+                2,
+            ));
+        }
+    }
+    b.finish()
+}
+
+/// Settee: a small two-seat sofa 1.2–1.5 m wide and 0.6–0.78 m deep on tall legs
+/// (0.22–0.37 m: turned or tapered, the rear ones raked back 2–6 cm), a slim seat (a
+/// frame 0.06–0.1 m under one bench cushion or two cushions 0.05–0.09 m, its top
+/// 0.42–0.48 m high), often a show-wood apron with a shaped lower edge, thin arms
+/// (0.05–0.1 m: upholstered panels, some scrolled, or open wooden arms on front posts)
+/// 0.15–0.22 m above the seat, and a camel back 0.35–0.5 m above the seat rising from
+/// the arms to one central hump or a serpentine double hump.
+fn settee(rng: &mut Rng) -> Mesh {
+    let mut b = Builder::new();
+    let w = rng.range(1.2, 1.5);
+    let d = rng.range(0.6, 0.78);
+    let seat_top = rng.range(0.42, 0.48);
+    let frame_h = rng.range(0.06, 0.1);
+    let cush = rng.range(0.05, 0.09);
+    let leg_h = seat_top - frame_h - cush;
+    let arm_w = rng.range(0.05, 0.1);
+    let back_t = rng.range(0.08, 0.13);
+    let round = rng.range(0.008, 0.025);
+    let (hw, hd) = (0.5 * w, 0.5 * d);
+    b.add(rounded_box(
+        [0.0, leg_h + 0.5 * frame_h, 0.0],
+        [w, frame_h, d],
+        round,
+        2,
+    ));
+    if rng.chance(0.5) {
+        // Show-wood apron with a shaped lower edge.
+        let drop = rng.range(0.02, 0.05);
+        let ax = hw - 0.04;
+        let ytop = leg_h + 0.5 * frame_h;
+        let mut poly = vec![[ax, ytop], [-ax, ytop]];
+        for j in 0..=12 {
+            let u = j as f32 / 12.0;
+            poly.push([-ax + 2.0 * ax * u, leg_h + 0.005 - drop * (PI * u).sin()]);
+        }
+        b.add(extrude(&poly, Plane::XY, hd - 0.01, hd + 0.008));
+    }
+    // Seat cushions.
+    let inner = w - 2.0 * arm_w;
+    let cd = d - back_t - 0.02;
+    let n = if rng.chance(0.65) { 1 } else { 2 };
+    let cw = inner / n as f32;
+    for k in 0..n {
+        let cx = -0.5 * inner + cw * (k as f32 + 0.5);
+        b.add(rounded_box(
+            [cx, leg_h + frame_h + 0.5 * cush - 0.005, hd - 0.5 * cd],
+            [cw - 0.006, cush + 0.01, cd],
+            0.4 * cush,
+            2,
+        ));
+    }
+    // Camel back.
+    let y_end = seat_top + rng.range(0.15, 0.22);
+    let y_peak = seat_top + rng.range(0.35, 0.5);
+    let serpentine = rng.chance(0.4);
+    let dip = rng.range(0.25, 0.45);
+    let pointed = rng.range(1.0, 2.2);
+    let shape = |u: f32| -> f32 {
+        if serpentine {
+            (1.0 - u * u) * (1.0 - dip * (0.9 * PI * u).cos().powi(2))
+        } else {
+            (0.5 * PI * u).cos().max(0.0).powf(pointed)
+        }
+    };
+    let steps = 24;
+    let us: Vec<f32> = (0..=steps)
+        .map(|j| 1.0 - 2.0 * j as f32 / steps as f32)
+        .collect();
+    let peak = us.iter().map(|&u| shape(u)).fold(1e-3, f32::max);
+    let yb = leg_h + 0.5 * frame_h;
+    let mut poly = vec![[hw, yb]];
+    for &u in &us {
+        poly.push([hw * u, y_end + (y_peak - y_end) * shape(u) / peak]);
+    }
+    poly.push([-hw, yb]);
+    let tilt = rng.range(0.05, 0.18);
+    b.add(
+        extrude(&poly, Plane::XY, -0.5 * back_t, 0.5 * back_t)
+            .rotated_about([0.0, yb, 0.0], [1.0, 0.0, 0.0], -tilt)
+            .translated([0.0, 0.0, -hd + 0.5 * back_t]),
+    );
+    // Thin arms.
+    let zb = -hd + 0.5 * back_t;
+    if rng.chance(0.55) {
+        let ah = y_end - leg_h;
+        let scroll = rng.chance(0.5);
+        for s in [-1.0f32, 1.0] {
+            let x = s * (hw - 0.5 * arm_w);
+            b.add(rounded_box(
+                [x, leg_h + 0.5 * ah, 0.5 * (zb + hd)],
+                [arm_w, ah, hd - zb],
+                (0.45 * arm_w).min(0.03),
+                2,
+            ));
+            if scroll {
+                let r = 0.5 * arm_w + 0.015;
+                b.add(cylinder(
+                    [x + s * 0.01, y_end - r + 0.01, zb],
+                    [x + s * 0.01, y_end - r + 0.01, hd + 0.01],
+                    r,
+                    16,
+                ));
+            }
+        }
+    } else {
+        let post = *rng.pick(&[LegStyle::Turned, LegStyle::TaperedRound]);
+        for s in [-1.0f32, 1.0] {
+            let x = s * (hw - 0.03);
+            b.add(rounded_box(
+                [x, y_end, 0.5 * (zb + hd + 0.03)],
+                [0.055, 0.035, hd + 0.03 - zb],
+                0.012,
+                2,
+            ));
+            b.add(rounded_box(
+                [x, y_end + 0.025, 0.5 * (zb + hd) - 0.03],
+                [0.05, 0.03, 0.6 * (hd - zb)],
+                0.012,
+                2,
+            ));
+            b.add(leg(
+                post,
+                [x, y_end, hd - 0.04],
+                [x, leg_h + frame_h - 0.01, hd - 0.05],
+                0.04,
+                0.035,
+            ));
+        }
+    }
+    // Tall legs, the rear ones raked back.
+    let style = *rng.pick(&[
+        LegStyle::Turned,
+        LegStyle::TaperedRound,
+        LegStyle::TaperedSquare,
+    ]);
+    let lw = rng.range(0.04, 0.055);
+    let rake = rng.range(0.02, 0.06);
+    let mut xs = vec![-(hw - 0.06), hw - 0.06];
+    if w > 1.35 && rng.chance(0.3) {
+        xs.push(0.0);
+    }
+    for &x in &xs {
+        let zf = hd - 0.06;
+        b.add(leg(
+            style,
+            [x, leg_h + 0.01, zf],
+            [x, 0.0, zf],
+            lw,
+            0.6 * lw,
+        ));
+        let zr = -hd + 0.06;
+        b.add(leg(
+            style,
+            [x, leg_h + 0.01, zr],
+            [x, 0.0, zr - rake],
+            lw,
+            0.6 * lw,
+        ));
+    }
     b.finish()
 }
