@@ -8,7 +8,9 @@
 # per class) in a temporary folder, starts the server on a free port with the committed
 # models and that database, waits for readiness, runs
 # tests/python/grpc_client.py and tests/python/examples_test.py (the README's examples),
-# then stops the server with SIGTERM and checks that it
+# then installs the Python client package (clients/python, with its [grpc] extra) into
+# the same environment and runs clients/python/tests/test_client.py against the same
+# server, then stops the server with SIGTERM and checks that it
 # drains and exits 0.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -84,6 +86,19 @@ if [[ $status == 0 ]]; then
   "$VENV/bin/python" tests/python/examples_test.py --addr "$ADDR" \
     --sdf "$WORK/examples/chair.sdf" --work "$WORK/examples" || status=$?
 fi
+# The client package (clients/python), installed as a user would (pip install
+# './clients/python[grpc]'; from a copy, so that no build/ or egg-info lands in the
+# checkout), with grpcio kept at the pins above; its tests use the same server and scan.
+if [[ $status == 0 ]]; then
+  cp -R clients/python "$WORK/client"
+  rm -rf "$WORK/client/build" "$WORK/client"/src/*.egg-info
+  "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
+    "$WORK/client[grpc]" "grpcio==$GRPC_VERSION" "grpcio-tools==$GRPC_VERSION" || status=$?
+  if [[ $status == 0 ]]; then
+    "$VENV/bin/python" clients/python/tests/test_client.py --addr "$ADDR" \
+      --sdf "$WORK/examples/chair.sdf" || status=$?
+  fi
+fi
 
 kill -TERM "$SERVER_PID"
 server_status=0
@@ -100,4 +115,4 @@ if [[ $server_status != 0 ]]; then
   exit 1
 fi
 grep -q '"stopped"' "$WORK/server.log" || { echo "no drain in the server log" >&2; cat "$WORK/server.log" >&2; exit 1; }
-echo "python gRPC test passed; the server drained and exited 0"
+echo "python gRPC, examples and client package tests passed; the server drained and exited 0"
