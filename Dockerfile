@@ -5,7 +5,10 @@
 #
 # The image holds the binary, the committed models (models/) and the default shape
 # database, built here by `shapecomplete build-db` so a container is ready within
-# seconds. The database is deterministic (same models + same seed = same bytes), so
+# seconds: procedural shapes plus the database part of the real-mesh library, imported
+# here from Debian's sweethome3d packages (the default furniture catalog and the
+# BlendSwap-CC-0 pack, nothing else; pinned versions, so every build imports the same
+# models). The database is deterministic (same models + same seed = same bytes), so
 # every replica of this image serves the same shapes. Alternative: mount a volume at
 # another path and point SHAPECOMPLETE_DATABASE at it; with an empty volume the service
 # builds the default database there on first start (~15-20 s, ~60 MB, the volume must be
@@ -37,22 +40,45 @@ RUN mkdir -p src/bin \
     && echo '// placeholder for the dependency layer' > src/lib.rs \
     && echo 'fn main() {}' > src/bin/shapecomplete.rs \
     && echo 'fn main() {}' > src/bin/shapecomplete-train.rs \
-    && cargo build --profile "${CARGO_PROFILE}" --locked --bin shapecomplete \
+    && cargo build --profile "${CARGO_PROFILE}" --locked --features catalog --bin shapecomplete \
     && rm -rf src
 
 # 2. The crate itself. COPY keeps the files' own modification times, which may be older
 #    than the placeholder build: touch them so cargo rebuilds the crate.
 COPY src/ src/
 RUN find src -name '*.rs' -exec touch {} + \
-    && cargo build --profile "${CARGO_PROFILE}" --locked --bin shapecomplete \
+    && cargo build --profile "${CARGO_PROFILE}" --locked --features catalog --bin shapecomplete \
     && install -D -m 0755 "target/${CARGO_PROFILE}/shapecomplete" /out/usr/local/bin/shapecomplete
 
-# 3. The default shape database, built with the committed classifier (its fingerprint is
-#    recorded in the database and checked at start-up).
+# 3. The real-mesh library: the two Debian packages downloaded, unpacked, every furniture
+#    pack but BlendSwap-CC-0 deleted at once, imported (its fixed split decides which
+#    models may go into a database), the packages removed again.
+ARG SWEETHOME3D_VERSION=7.0.2+dfsg-3
+ARG SWEETHOME3D_FURNITURE_VERSION=1.8-1
+WORKDIR /build/sh3d
+RUN apt-get update \
+    && apt-get download "sweethome3d=${SWEETHOME3D_VERSION}" \
+        "sweethome3d-furniture=${SWEETHOME3D_FURNITURE_VERSION}" \
+    && rm -rf /var/lib/apt/lists/* \
+    && for deb in ./*.deb; do dpkg-deb -x "$deb" root; done \
+    && find root -name '*.sh3f' ! -name 'BlendSwap-CC-0.sh3f' -delete \
+    && mkdir -p /out/opt/shapecomplete \
+    && ln -s /out/opt/shapecomplete /opt/shapecomplete \
+    && /out/usr/local/bin/shapecomplete import-catalog --source root \
+        --out /opt/shapecomplete/real-lib \
+    && rm -rf /build/sh3d
+WORKDIR /build
+
+# 4. The default shape database, built with the committed classifier (its fingerprint is
+#    recorded in the database and checked at start-up): procedural shapes plus the
+#    library's database part (never its validation or test models). The paths are the
+#    runtime ones (/opt/shapecomplete links to /out/opt/shapecomplete here), so a first
+#    start on an empty volume (SHAPECOMPLETE_DATABASE_LIBRARY below) builds the same bytes.
 COPY models/ /out/opt/shapecomplete/models/
 RUN /out/usr/local/bin/shapecomplete build-db \
-        --models /out/opt/shapecomplete/models \
-        --out /out/opt/shapecomplete/database \
+        --models /opt/shapecomplete/models \
+        --out /opt/shapecomplete/database \
+        --mesh-library /opt/shapecomplete/real-lib --with-procedural \
     && chmod -R a+rX,go-w /out/opt/shapecomplete
 
 # ---------------------------------------------------------------------------------------
@@ -76,6 +102,7 @@ WORKDIR /opt/shapecomplete
 ENV SHAPECOMPLETE_LISTEN=0.0.0.0:8080 \
     SHAPECOMPLETE_MODELS=/opt/shapecomplete/models \
     SHAPECOMPLETE_DATABASE=/opt/shapecomplete/database \
+    SHAPECOMPLETE_DATABASE_LIBRARY=/opt/shapecomplete/real-lib \
     SHAPECOMPLETE_LOG_FORMAT=json \
     RUST_LOG=info
 

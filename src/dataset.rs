@@ -49,6 +49,9 @@ pub struct Manifest {
     /// model id; empty at the canonical heading.
     #[serde(default, skip_serializing_if = "std::collections::BTreeMap::is_empty")]
     pub yaw_degrees: std::collections::BTreeMap<String, f32>,
+    /// The sources of a merged dataset ([`merge`]); empty for a generated one.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub parts: Vec<MergedPart>,
 }
 
 /// The heading of the objects in a dataset's scans.
@@ -175,6 +178,7 @@ impl Manifest {
             splits: Splits::default(),
             scene: SceneOptions::default(),
             yaw_degrees: Default::default(),
+            parts: Vec::new(),
         }
     }
 
@@ -306,6 +310,141 @@ impl Manifest {
     }
 }
 
+/// One source of a merged dataset ([`merge`]), recorded in the merged manifest.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MergedPart {
+    /// The source directory as given.
+    pub source: String,
+    /// The folder inside the merged dataset that holds the source's files.
+    pub prefix: String,
+    /// The source's dataset seed.
+    pub seed: u64,
+    /// How the source's scans were made.
+    #[serde(default)]
+    pub scene: SceneOptions,
+    /// Training shapes taken from it.
+    pub train: usize,
+    /// Test shapes taken from it.
+    pub test: usize,
+}
+
+/// What [`merge`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MergeReport {
+    /// Files hard-linked into the merged dataset.
+    pub linked: usize,
+    /// Files copied (the source is on another file system).
+    pub copied: usize,
+    /// Model ids renamed because an earlier source used them (`<id>~<k>`).
+    pub renamed: usize,
+}
+
+/// Merges dataset directories into `out` (which must be new or empty): each source's
+/// files go to `out/<k>/...` (hard links where the file system allows, copies
+/// otherwise), its train and test entries to the merged splits, in source order. The
+/// sources must share the resolution. The class list is the first source's (its order
+/// is the networks' class order: put a dataset with every class first), with the
+/// classes it lacks appended in the order the later sources list them. A model id an earlier source already used is renamed
+/// `<id>~<k>`; yaws keep their model. The merged [`Manifest::scene`] is random heading
+/// if any source is, floor if any source has one; [`Manifest::parts`] records each
+/// source. The merged seed is the first source's.
+pub fn merge(sources: &[PathBuf], out: &Path) -> Result<(Manifest, MergeReport), DatasetError> {
+    let io = |path: &Path| {
+        let path = path.display().to_string();
+        move |source| DatasetError::Io { path, source }
+    };
+    if sources.is_empty() {
+        return Err(DatasetError::Invalid("merge: no source datasets given".into()));
+    }
+    if out.exists() {
+        let mut entries = std::fs::read_dir(out).map_err(io(out))?;
+        if entries.next().is_some() {
+            return Err(DatasetError::Invalid(format!(
+                "merge: {} exists and is not empty",
+                out.display()
+            )));
+        }
+    }
+    let loaded = sources
+        .iter()
+        .map(|s| Manifest::load(s).map(|m| (s, m)))
+        .collect::<Result<Vec<_>, _>>()?;
+    let first = &loaded[0].1;
+    let mut merged = Manifest::new(first.seed, first.resolution, first.classes.clone());
+    let mut report = MergeReport {
+        linked: 0,
+        copied: 0,
+        renamed: 0,
+    };
+    let mut used = BTreeSet::new();
+    for (k, (src, m)) in loaded.iter().enumerate() {
+        if m.resolution != first.resolution {
+            return Err(DatasetError::Invalid(format!(
+                "merge: {} has resolution {}, but {} has {} (sources must agree)",
+                src.display(),
+                m.resolution,
+                loaded[0].0.display(),
+                first.resolution
+            )));
+        }
+        for c in &m.classes {
+            if !merged.classes.contains(c) {
+                merged.classes.push(c.clone());
+            }
+        }
+        let prefix = k.to_string();
+        let mut place = |rel: &str| -> Result<String, DatasetError> {
+            let from = resolve(src, rel);
+            let to = out.join(&prefix).join(rel);
+            if let Some(parent) = to.parent() {
+                std::fs::create_dir_all(parent).map_err(io(parent))?;
+            }
+            if std::fs::hard_link(&from, &to).is_ok() {
+                report.linked += 1;
+            } else {
+                std::fs::copy(&from, &to).map_err(io(&from))?;
+                report.copied += 1;
+            }
+            Ok(format!("{prefix}/{rel}"))
+        };
+        for split in [Split::Train, Split::Test] {
+            for e in m.split(split) {
+                let mut model = e.model.clone();
+                if used.contains(&model) {
+                    model = format!("{}~{k}", e.model);
+                    report.renamed += 1;
+                }
+                used.insert(model.clone());
+                let entry = ShapeEntry {
+                    class: e.class.clone(),
+                    model: model.clone(),
+                    df: place(&e.df)?,
+                    df_hi: e.df_hi.as_deref().map(&mut place).transpose()?,
+                    scans: e.scans.iter().map(|s| place(s)).collect::<Result<_, _>>()?,
+                };
+                if let Some(y) = m.yaw_degrees.get(&e.model) {
+                    merged.yaw_degrees.insert(model, *y);
+                }
+                merged.split_mut(split).push(entry);
+            }
+        }
+        if m.scene.heading == HeadingSampling::Random {
+            merged.scene.heading = HeadingSampling::Random;
+        }
+        merged.scene.floor |= m.scene.floor;
+        merged.parts.push(MergedPart {
+            source: src.display().to_string(),
+            prefix,
+            seed: m.seed,
+            scene: m.scene,
+            train: m.splits.train.len(),
+            test: m.splits.test.len(),
+        });
+    }
+    merged.save(out)?;
+    Ok((merged, report))
+}
+
 /// The absolute path of a manifest-relative path.
 pub fn resolve(dir: impl AsRef<Path>, relative: &str) -> PathBuf {
     dir.as_ref().join(relative)
@@ -414,5 +553,63 @@ mod tests {
             e.to_string().contains("not a valid dataset manifest"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn merges_datasets_into_one() {
+        let root = tempfile::tempdir().unwrap();
+        let a = root.path().join("a");
+        let b = root.path().join("b");
+        for (dir, m) in [(&a, sample()), (&b, sample())] {
+            m.save(dir).unwrap();
+            for e in m.splits.train.iter().chain(&m.splits.test) {
+                for p in std::iter::once(&e.df).chain(&e.df_hi).chain(&e.scans) {
+                    let f = dir.join(p);
+                    std::fs::create_dir_all(f.parent().unwrap()).unwrap();
+                    std::fs::write(&f, format!("{}:{p}", dir.display())).unwrap();
+                }
+            }
+        }
+        let mut mb = Manifest::load(&b).unwrap();
+        mb.scene.floor = true;
+        mb.seed = 9;
+        mb.save(&b).unwrap();
+        let out = root.path().join("m");
+        let (m, r) = merge(&[a.clone(), b.clone()], &out).unwrap();
+        assert_eq!(r.renamed, 2, "b's two model ids collide with a's");
+        assert_eq!(r.linked + r.copied, 12, "3 files per entry, 2 entries per source");
+        assert_eq!(m.splits.train.len(), 2);
+        assert_eq!(m.splits.test.len(), 2);
+        assert_eq!(m.splits.train[1].model, "chair_000017~1");
+        assert!(m.scene.floor);
+        assert_eq!(m.parts.len(), 2);
+        assert_eq!((m.parts[1].seed, m.parts[1].train, m.parts[1].test), (9, 1, 1));
+        let back = Manifest::load(&out).unwrap();
+        assert_eq!(back, m);
+        let f = resolve(&out, &back.splits.test[1].scans[0]);
+        assert_eq!(
+            std::fs::read_to_string(f).unwrap(),
+            format!("{}:test/table/table_000001__0__.sdf", b.display())
+        );
+        // Not into a non-empty folder; sources must agree on the resolution; the class
+        // list keeps the first source's order and appends what it lacks.
+        assert!(merge(&[a.clone()], &out).unwrap_err().to_string().contains("not empty"));
+        let mut mc = sample();
+        mc.classes = vec!["lamp".into(), "table".into(), "chair".into()];
+        let c = root.path().join("c");
+        mc.save(&c).unwrap();
+        for e in mc.splits.train.iter().chain(&mc.splits.test) {
+            for p in std::iter::once(&e.df).chain(&e.df_hi).chain(&e.scans) {
+                let f = c.join(p);
+                std::fs::create_dir_all(f.parent().unwrap()).unwrap();
+                std::fs::write(&f, "x").unwrap();
+            }
+        }
+        let (m, _) = merge(&[a.clone(), c.clone()], &root.path().join("m2")).unwrap();
+        assert_eq!(m.classes, ["chair", "table", "lamp"]);
+        mc.resolution = 64;
+        mc.save(&c).unwrap();
+        let e = merge(&[a, c], &root.path().join("m3")).unwrap_err();
+        assert!(e.to_string().contains("resolution 64"), "{e}");
     }
 }

@@ -41,11 +41,17 @@
 //! corners are interpolated (their weights renormalised), a voxel whose finite corners
 //! weigh less than one half stays unknown (−∞), and distances are scaled by `scale`
 //! (truncated values stay at the truncation). The completed DFs are turned back the
-//! same way (outside the source cube reads as the truncation), then the observed
-//! voxels of the original scan get their observed distances back (at 32³, and at the
-//! final resolution when the scan has a fine observation there), as
-//! [`crate::model::compose_prediction`] does in the canonical frame. Meshes are turned
-//! back exactly (vertex by vertex); the input mesh is taken from the original scan.
+//! same way (outside the source cube reads as the truncation), then held to the original
+//! scan's observation at their own level, as in the canonical frame: the 32³ DF takes
+//! the observed distances back ([`crate::model::compose_prediction`]); the final DF is
+//! constrained by the observation contract ([`crate::observation::ObservedLevel`], the
+//! synthesis' tolerance), from the scan's own observation at that level when it has one,
+//! else its 32³ TSDF resampled. The final mesh is made again from that DF in the scan's
+//! frame, so what the scan saw is in it where the scan saw it (a mesh turned back from
+//! the canonical frame would carry the resampling error of the turned scan: fidelity
+//! 0.935 and 1.9% of the surface in observed free space on the real validation split at
+//! random yaw, before this). The coarse and neighbour meshes are turned back exactly
+//! (vertex by vertex); the input mesh is taken from the original scan.
 //!
 //! # Measured (README "Any heading" has the full table and commands)
 //!
@@ -661,13 +667,19 @@ pub fn scan_to_canonical(
 
 /// Turns a completion made in the canonical frame of `t` (from
 /// [`scan_to_canonical`], so its meshes are in the object frame) back into the frame
-/// of `original`: DFs resampled with the original observation put back, meshes turned
-/// exactly and mapped into the scan's world frame when it has one, the input mesh taken
-/// from the original scan.
+/// of `original`: DFs resampled, then held to the original observation at their own
+/// level (the 32³ one by [`compose_prediction`], the final one by the observation
+/// contract with `observed_tolerance`, as the synthesis holds it: the scan's own
+/// surface where it saw one, no surface in space it saw empty), the final mesh made
+/// again from that DF (so it keeps what the scan saw in the scan's frame, where the
+/// canonical mesh carried the resampling error of the turned scan), the other meshes
+/// turned exactly and mapped into the scan's world frame when it has one, the input
+/// mesh taken from the original scan.
 pub fn restore(
     completion: &mut Completion,
     original: &PartialScan,
     t: &HeadingTransform,
+    observed_tolerance: f32,
 ) -> Result<(), PipelineError> {
     t.check()?;
     let frame = original.frame().copied();
@@ -680,20 +692,23 @@ pub fn restore(
     };
     let coarse = untransform_df(&completion.coarse_df, t);
     completion.coarse_df = compose_prediction(original.sdf(), &coarse)?;
-    let mut df = untransform_df(&completion.df, t);
-    if completion.resolution > COARSE_DIM
-        && let Some(obs) = original.observation(completion.resolution)
-    {
-        for (d, &s) in df.data_mut().iter_mut().zip(obs.data()) {
-            if is_known(s) {
-                *d = crate::conventions::input_distance(s);
-            }
-        }
-    } else if completion.resolution == COARSE_DIM {
-        df = completion.coarse_df.clone();
+    let df = if completion.resolution > COARSE_DIM {
+        let mut df = untransform_df(&completion.df, t);
+        let observed = crate::pipeline::observed_level(original, completion.resolution)?;
+        observed.constrain_all(df.data_mut(), observed_tolerance);
+        df
+    } else {
+        completion.coarse_df.clone()
+    };
+    let mut mesh = crate::mesh::isosurface::marching_cubes_in_frame(
+        &df,
+        crate::conventions::mesh_iso_level(completion.resolution),
+    );
+    if let Some(f) = &frame {
+        mesh.transform(|p| f.to_world(p));
     }
+    completion.mesh = mesh;
     completion.df = df;
-    map_mesh(&mut completion.mesh, t.yaw, to_world);
     if let Some(m) = &mut completion.coarse_mesh {
         map_mesh(m, t.yaw, to_world);
     }

@@ -825,7 +825,12 @@ impl Completer {
         };
         if let Some((_, t)) = &turned {
             let t0 = Instant::now();
-            crate::heading::restore(&mut completion, original, t)?;
+            crate::heading::restore(
+                &mut completion,
+                original,
+                t,
+                self.synthesis.observed_tolerance,
+            )?;
             done(since(Stage::HeadingRestore, t0), &mut timings);
         }
         completion.timings = timings;
@@ -1151,5 +1156,44 @@ mod tests {
         assert_eq!(c.class_filter(), DEFAULT_CLASS_FILTER);
         let any = c.retrieve(&embedding, 3).unwrap();
         assert_eq!(any.len(), 3);
+    }
+
+    #[test]
+    fn the_heading_stage_keeps_what_a_turned_scan_saw() {
+        // A TSDF-only scan of a turned object, completed at 128³ with the heading stage:
+        // the answer is held to the original observation in the scan's frame (before
+        // the fix, the resampled canonical answer lost 6.5% of the observed surface and
+        // put 1.9% of its surface in observed free space on the real validation split).
+        let (_dir, c) = completer_with_database();
+        let c = c
+            .with_heading(
+                crate::heading::HeadingMode::Estimate,
+                crate::heading::HeadingSearch::default(),
+            )
+            .unwrap();
+        let seed = crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 5);
+        let mut mesh = crate::shapes::generate("sofa", seed).unwrap();
+        crate::heading::rotate_mesh_yaw(&mut mesh, 0.7);
+        mesh.normalize_to_object_frame().unwrap();
+        let opts = crate::scan::ScanOptions {
+            views: 3,
+            ..Default::default()
+        };
+        let scan = PartialScan::new(crate::scan::virtual_scan(&mesh, &opts).unwrap().sdf, None)
+            .unwrap();
+        let done = c.complete(&scan, &CompletionOptions::default()).unwrap();
+        assert_eq!(done.df.dims(), [128, 128, 128]);
+        let observed = observed_level(&scan, 128).unwrap();
+        let truth = crate::geometry::exact_df_levels(&mesh, &[128])
+            .unwrap()
+            .pop()
+            .unwrap();
+        let iso = crate::conventions::mesh_iso_level(128);
+        let s = crate::quality::surface_scores(&done.df, &truth, &observed, iso);
+        assert!(s.fidelity > 0.99, "{s:?}");
+        assert!(s.free_violation < 0.002, "{s:?}");
+        // The mesh is the answer's DF's surface, in the scan's frame.
+        let again = marching_cubes_in_frame(&done.df, iso);
+        assert_eq!(done.mesh.positions, again.positions);
     }
 }

@@ -36,30 +36,20 @@ enum Command {
     /// Import Sweet Home 3D catalogs (the default catalog of Debian's sweethome3d and the
     /// BlendSwap-CC-0 pack of sweethome3d-furniture) into a <class>/<model>.obj mesh
     /// library with a fixed database / validation / test split (split.json).
-    ImportCatalog(ImportCatalogArgs),
+    ImportCatalog(shapecomplete::mesh::catalog::ImportArgs),
+    /// Merge dataset directories (same resolution and class order) into one: their files
+    /// are hard-linked (or copied) under <out>/<k>/, their splits concatenated.
+    MergeDatasets(MergeDatasetsArgs),
 }
 
 #[derive(Args)]
-struct ImportCatalogArgs {
-    /// Output library folder (must be new or empty unless --replace).
+struct MergeDatasetsArgs {
+    /// Output dataset directory (must be new or empty).
     #[arg(long)]
     out: PathBuf,
-    /// A catalog source: an unpacked package (dpkg-deb -x), sweethome3d.jar,
-    /// BlendSwap-CC-0.sh3f, or a folder with the catalog .properties and its models.
-    /// Repeat for several.
-    #[arg(long = "source", required_unless_present = "fetch")]
-    sources: Vec<PathBuf>,
-    /// Download the two Debian packages into this folder first (apt-get download, then
-    /// dpkg-deb -x into FOLDER/root; run apt-get update before) and import from there.
-    #[arg(long)]
-    fetch: Option<PathBuf>,
-    /// Mapping table (catalog id <TAB> class or -); default: the committed
-    /// src/train/catalog_map.tsv.
-    #[arg(long)]
-    map: Option<PathBuf>,
-    /// Remove the class folders, split.json and catalog.json in --out first.
-    #[arg(long)]
-    replace: bool,
+    /// A source dataset directory (with manifest.json); repeat, in order.
+    #[arg(long = "from", required = true, num_args = 1..)]
+    from: Vec<PathBuf>,
 }
 
 #[derive(Args)]
@@ -283,62 +273,6 @@ fn describe(e: &anyhow::Error) -> String {
     out
 }
 
-fn import_catalog(a: &ImportCatalogArgs) -> Result<()> {
-    use shapecomplete::mesh::split::LibraryPart;
-    use shapecomplete::train::catalog;
-    let map = match &a.map {
-        None => catalog::CatalogMap::default_map(),
-        Some(p) => catalog::CatalogMap::parse(
-            &std::fs::read_to_string(p)
-                .map_err(|e| anyhow::anyhow!("--map {}: {e}", p.display()))?,
-        )
-        .map_err(|e| anyhow::anyhow!("--map {}: {e:#}", p.display()))?,
-    };
-    let mut roots = a.sources.clone();
-    if let Some(dir) = &a.fetch {
-        roots.push(catalog::fetch_packages(dir)?);
-    }
-    let mut sources = Vec::new();
-    for r in &roots {
-        sources.extend(catalog::find_sources(r)?);
-    }
-    let report = catalog::import_catalogs(&sources, &map, &a.out, a.replace)?;
-    for e in report.failed() {
-        eprintln!(
-            "failed: {} ({}): {}",
-            e.catalog_id,
-            e.name,
-            e.left_out.as_deref().unwrap_or("")
-        );
-    }
-    for e in report.unmapped() {
-        eprintln!(
-            "unmapped (left out; add it to the mapping table): {} ({})",
-            e.catalog_id, e.name
-        );
-    }
-    println!("class     database validation test");
-    let mut total = [0usize; 3];
-    for (class, c) in &report.counts {
-        let n: Vec<usize> = LibraryPart::ALL.iter().map(|p| c[p]).collect();
-        for i in 0..3 {
-            total[i] += n[i];
-        }
-        println!("{class:<9} {:>8} {:>10} {:>4}", n[0], n[1], n[2]);
-    }
-    println!(
-        "{:<9} {:>8} {:>10} {:>4}",
-        "all", total[0], total[1], total[2]
-    );
-    println!(
-        "wrote {} ({} models of {} catalog entries; split.json, catalog.json)",
-        a.out.display(),
-        report.imported().count(),
-        report.entries.len()
-    );
-    Ok(())
-}
-
 fn main() {
     if let Err(e) = run(Cli::parse()) {
         eprintln!("error: {}", describe(&e));
@@ -441,7 +375,28 @@ fn run(cli: Cli) -> Result<()> {
                 m.classes
             );
         }
-        Command::ImportCatalog(a) => import_catalog(&a)?,
+        Command::ImportCatalog(a) => shapecomplete::mesh::catalog::run_import(&a)?,
+        Command::MergeDatasets(a) => {
+            let (m, r) = shapecomplete::dataset::merge(&a.from, &a.out)?;
+            for p in &m.parts {
+                println!(
+                    "{}/  <- {} (seed {}, {} train, {} test shapes)",
+                    p.prefix, p.source, p.seed, p.train, p.test
+                );
+            }
+            println!(
+                "wrote {}: {} train shapes ({} scans), {} test shapes ({} scans); \
+                 {} files linked, {} copied, {} model ids renamed",
+                a.out.display(),
+                m.splits.train.len(),
+                m.scan_count(shapecomplete::dataset::Split::Train),
+                m.splits.test.len(),
+                m.scan_count(shapecomplete::dataset::Split::Test),
+                r.linked,
+                r.copied,
+                r.renamed
+            );
+        }
         Command::SyntheticDataset(a) => {
             let m = synthetic::write_synthetic_dataset(
                 &a.out,

@@ -186,6 +186,12 @@ enum Command {
         #[arg(long)]
         columns: Option<usize>,
     },
+    /// Import Sweet Home 3D catalogs (the default catalog of Debian's sweethome3d and the
+    /// BlendSwap-CC-0 pack of sweethome3d-furniture) into a <class>/<model>.obj mesh
+    /// library with a fixed database / validation / test split (split.json); the same
+    /// command as `shapecomplete-train import-catalog` (built with feature `catalog`).
+    #[cfg(feature = "catalog")]
+    ImportCatalog(shapecomplete::mesh::catalog::ImportArgs),
     /// Build the shape database: exact DF pyramids (32³, 64³, 128³) and classifier
     /// embeddings of procedural shapes (seeds disjoint from every train/test split) or of
     /// a mesh library, written to OUT/database.bin + OUT/database.json.
@@ -200,9 +206,17 @@ enum Command {
         #[arg(long, default_value_t = database::DEFAULT_SEED)]
         seed: u64,
         /// Use the meshes of this library (<class>/<model>.{obj,ply,off,stl}) instead of
-        /// the procedural generator.
+        /// the procedural generator (with --with-procedural: besides it). Your own
+        /// library: one folder per class of meshes, fronts towards +z, y up (see
+        /// `shapecomplete-train import-catalog`); a library with a split.json gives its
+        /// database part only.
         #[arg(long)]
         mesh_library: Option<PathBuf>,
+        /// With --mesh-library: also --per-class procedural shapes of every class (the
+        /// default database's mix: procedural shapes plus the real library's database
+        /// part).
+        #[arg(long, requires = "mesh_library")]
+        with_procedural: bool,
         /// Only these classes (comma separated; default: all).
         #[arg(long, value_delimiter = ',')]
         classes: Option<Vec<String>>,
@@ -368,6 +382,7 @@ fn main() -> Result<()> {
             per_class,
             seed,
             mesh_library,
+            with_procedural,
             classes,
             exclude_test_of,
             models,
@@ -382,10 +397,13 @@ fn main() -> Result<()> {
                     Some(d) => database::test_models_of(d)?,
                     None => Vec::new(),
                 },
+                with_procedural,
             },
             &models,
         ),
         Command::Serve(args) => shapecomplete::server::run(args.into_config()?),
+        #[cfg(feature = "catalog")]
+        Command::ImportCatalog(a) => shapecomplete::mesh::catalog::run_import(&a),
     }
 }
 
@@ -618,7 +636,7 @@ fn open_completer(models: &Path, database: &Path) -> Result<Completer> {
         );
         let spec = database::BuildSpec::default_in(database);
         let pb = progress(database::planned_shapes(&spec)? as u64, "database");
-        database::ensure_default(database, &classifier, &|| pb.inc(1))?;
+        database::ensure_default(database, &classifier, None, &|| pb.inc(1))?;
         pb.finish();
     }
     Ok(Completer::open(&CompleterConfig {

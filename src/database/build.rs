@@ -62,6 +62,10 @@ pub struct BuildSpec {
     /// shape it is completing. Procedural databases draw their seeds from a range no
     /// dataset uses, so there is nothing to leave out there and this is ignored.
     pub exclude: Vec<(String, String)>,
+    /// With a mesh library: also `per_class` procedural shapes of every built-in class
+    /// (the library's classes must be built-in ones); the database lists the built-in
+    /// classes in the generator's order.
+    pub with_procedural: bool,
 }
 
 /// The `(class, model id)` pairs of the test split of the dataset in `dir` (for
@@ -86,6 +90,7 @@ impl BuildSpec {
             mesh_library: None,
             classes: None,
             exclude: Vec::new(),
+            with_procedural: false,
         }
     }
 }
@@ -129,52 +134,63 @@ fn invalid(msg: impl Into<String>) -> DatabaseError {
     DatabaseError::Invalid(msg.into())
 }
 
+/// The built-in class ids a procedural build makes (all, or the spec's list).
+fn procedural_class_ids(spec: &BuildSpec) -> Result<Vec<usize>, DatabaseError> {
+    if spec.per_class as u64 > CLASS_SEED_STRIDE {
+        return Err(invalid(format!(
+            "at most {CLASS_SEED_STRIDE} procedural shapes per class, asked for {}",
+            spec.per_class
+        )));
+    }
+    let ids: Vec<usize> = match &spec.classes {
+        None => (0..CLASSES.len()).collect(),
+        Some(list) => {
+            let mut ids = Vec::new();
+            for c in list {
+                let id = class_id(c).ok_or_else(|| {
+                    invalid(format!(
+                        "unknown class {c:?}: the generator has {}",
+                        CLASSES.join(", ")
+                    ))
+                })?;
+                ids.push(id);
+            }
+            ids.sort_unstable();
+            ids.dedup();
+            ids
+        }
+    };
+    if ids.is_empty() {
+        return Err(invalid("the class list is empty"));
+    }
+    Ok(ids)
+}
+
+/// `per_class` procedural shapes of each class in `ids`.
+fn procedural_jobs(spec: &BuildSpec, ids: &[usize]) -> Vec<Job> {
+    let mut jobs = Vec::new();
+    for &c in ids {
+        for i in 0..spec.per_class {
+            let seed = procedural_seed(spec.seed, c, i);
+            jobs.push(Job {
+                id: format!("{}_{seed:010}", CLASSES[c]),
+                class: CLASSES[c].to_string(),
+                source: Source::Procedural { class_id: c, seed },
+            });
+        }
+    }
+    jobs
+}
+
 fn plan(spec: &BuildSpec) -> Result<Plan, DatabaseError> {
     if spec.per_class == 0 {
         return Err(invalid("shapes per class must be at least 1"));
     }
     match &spec.mesh_library {
         None => {
-            if spec.per_class as u64 > CLASS_SEED_STRIDE {
-                return Err(invalid(format!(
-                    "at most {CLASS_SEED_STRIDE} procedural shapes per class, asked for {}",
-                    spec.per_class
-                )));
-            }
-            let ids: Vec<usize> = match &spec.classes {
-                None => (0..CLASSES.len()).collect(),
-                Some(list) => {
-                    let mut ids = Vec::new();
-                    for c in list {
-                        let id = class_id(c).ok_or_else(|| {
-                            invalid(format!(
-                                "unknown class {c:?}: the generator has {}",
-                                CLASSES.join(", ")
-                            ))
-                        })?;
-                        ids.push(id);
-                    }
-                    ids.sort_unstable();
-                    ids.dedup();
-                    ids
-                }
-            };
-            if ids.is_empty() {
-                return Err(invalid("the class list is empty"));
-            }
-            let mut jobs = Vec::new();
-            for &c in &ids {
-                for i in 0..spec.per_class {
-                    let seed = procedural_seed(spec.seed, c, i);
-                    jobs.push(Job {
-                        id: format!("{}_{seed:010}", CLASSES[c]),
-                        class: CLASSES[c].to_string(),
-                        source: Source::Procedural { class_id: c, seed },
-                    });
-                }
-            }
+            let ids = procedural_class_ids(spec)?;
             Ok(Plan {
-                jobs,
+                jobs: procedural_jobs(spec, &ids),
                 classes: ids.iter().map(|&c| CLASSES[c].to_string()).collect(),
                 library: None,
                 source: DbSource::Procedural,
@@ -185,6 +201,14 @@ fn plan(spec: &BuildSpec) -> Result<Plan, DatabaseError> {
             let lib = MeshLibrary::open(root).map_err(|e| DatabaseError::Build(e.to_string()))?;
             let classes: Vec<String> = match &spec.classes {
                 None => lib.classes().to_vec(),
+                // A mixed build: the listed classes the library has (the generator
+                // makes the others).
+                Some(list) if spec.with_procedural => lib
+                    .classes()
+                    .iter()
+                    .filter(|c| list.contains(c))
+                    .cloned()
+                    .collect(),
                 Some(list) => {
                     let mut out: Vec<String> = Vec::new();
                     for c in list {
@@ -203,12 +227,21 @@ fn plan(spec: &BuildSpec) -> Result<Plan, DatabaseError> {
                     out
                 }
             };
-            if classes.is_empty() {
+            if classes.is_empty() && !spec.with_procedural {
                 return Err(invalid(format!(
                     "mesh library {} has no models",
                     root.display()
                 )));
             }
+            // A library with a fixed split (the real library): its database part only;
+            // validation and test models never go into a retrieval database.
+            let split = crate::mesh::split::SplitFile::load(root)
+                .map_err(|e| DatabaseError::Build(e.to_string()))?;
+            let database_part = |e: &LibraryEntry| {
+                split.is_none()
+                    || crate::mesh::split::part_of(&e.model_id)
+                        == crate::mesh::split::LibraryPart::Database
+            };
             let exclude: HashSet<(&str, &str)> = spec
                 .exclude
                 .iter()
@@ -223,6 +256,7 @@ fn plan(spec: &BuildSpec) -> Result<Plan, DatabaseError> {
                 let before = entries.len();
                 entries.retain(|e| !exclude.contains(&(e.class.as_str(), e.model_id.as_str())));
                 excluded += before - entries.len();
+                entries.retain(database_part);
                 let mut rng = crate::rng::Rng::derive(spec.seed, &[0xdb, ci as u64]);
                 for i in (1..entries.len()).rev() {
                     let j = rng.int(0, i as i64) as usize;
@@ -237,12 +271,34 @@ fn plan(spec: &BuildSpec) -> Result<Plan, DatabaseError> {
                     });
                 }
             }
+            let path = root.display().to_string();
+            if spec.with_procedural {
+                let ids = procedural_class_ids(spec)?;
+                if let Some(c) = classes
+                    .iter()
+                    .find(|c| class_id(c).is_none_or(|id| !ids.contains(&id)))
+                {
+                    return Err(invalid(format!(
+                        "mesh library class {c:?} is not one of the procedural classes built \
+                         ({}); a mixed database needs the library's classes among them \
+                         (restrict them with --classes)",
+                        ids.iter().map(|&i| CLASSES[i]).collect::<Vec<_>>().join(", ")
+                    )));
+                }
+                let mut all = procedural_jobs(spec, &ids);
+                all.extend(jobs);
+                return Ok(Plan {
+                    jobs: all,
+                    classes: ids.iter().map(|&c| CLASSES[c].to_string()).collect(),
+                    source: DbSource::ProceduralAndLibrary { path },
+                    library: Some(lib),
+                    excluded,
+                });
+            }
             Ok(Plan {
                 jobs,
                 classes,
-                source: DbSource::MeshLibrary {
-                    path: root.display().to_string(),
-                },
+                source: DbSource::MeshLibrary { path },
                 library: Some(lib),
                 excluded,
             })
@@ -668,12 +724,16 @@ impl Drop for DatabaseWriter {
 
 /// Builds the default database ([`BuildSpec::default_in`]) in `dir` with the classifier
 /// at `classifier_path` when `dir` holds none (no `database.json`); returns whether it
-/// built one. An existing database is left alone, whatever it holds: opening it
+/// built one. With `library`, the default database also holds that mesh library's
+/// models ([`BuildSpec::with_procedural`]; of a library with a fixed split, its
+/// database part: the real library of `shapecomplete-train import-catalog`). An
+/// existing database is left alone, whatever it holds: opening it
 /// ([`Database::open`](super::Database::open)) checks it, and
 /// [`check_classifier`](super::Database::check_classifier) whether it matches.
 pub fn ensure_default(
     dir: impl AsRef<Path>,
     classifier_path: impl AsRef<Path>,
+    library: Option<&Path>,
     tick: &(dyn Fn() + Sync),
 ) -> Result<bool, DatabaseError> {
     let dir = dir.as_ref();
@@ -692,6 +752,16 @@ pub fn ensure_default(
         path: path.to_path_buf(),
         source,
     })?;
-    build(&BuildSpec::default_in(dir), &classifier, fingerprint, tick)?;
+    build(&default_spec(dir, library), &classifier, fingerprint, tick)?;
     Ok(true)
+}
+
+/// The spec [`ensure_default`] builds: [`BuildSpec::default_in`], plus `library`'s
+/// models when given.
+pub fn default_spec(dir: &Path, library: Option<&Path>) -> BuildSpec {
+    BuildSpec {
+        mesh_library: library.map(Path::to_path_buf),
+        with_procedural: library.is_some(),
+        ..BuildSpec::default_in(dir)
+    }
 }

@@ -116,7 +116,7 @@ mod tests;
 
 pub use build::{
     BuildReport, BuildSpec, CLASS_SEED_STRIDE, DEFAULT_PER_CLASS, DEFAULT_SEED, DatabaseWriter,
-    DbMeta, ShapeRecord, build, ensure_default, planned_shapes, procedural_seed, test_models_of,
+    DbMeta, ShapeRecord, build, default_spec, ensure_default, planned_shapes, procedural_seed, test_models_of,
 };
 
 use std::fs::File;
@@ -240,6 +240,12 @@ pub enum DbSource {
     Procedural,
     /// A mesh library on disk ([`crate::mesh::library::MeshLibrary`]).
     MeshLibrary {
+        /// The library root, as given to the build.
+        path: String,
+    },
+    /// Procedural shapes of every class plus the models of a mesh library (of a library
+    /// with a fixed split, its `database` part only).
+    ProceduralAndLibrary {
         /// The library root, as given to the build.
         path: String,
     },

@@ -814,6 +814,7 @@ fn small_spec(out: &Path) -> BuildSpec {
         mesh_library: None,
         classes: Some(vec!["lamp".into(), "chair".into()]),
         exclude: Vec::new(),
+        with_procedural: false,
     }
 }
 
@@ -923,6 +924,7 @@ fn build_from_a_mesh_library_skips_broken_meshes() {
         mesh_library: Some(lib.path().to_path_buf()),
         classes: None,
         exclude: Vec::new(),
+        with_procedural: false,
     };
     assert_eq!(planned_shapes(&spec).unwrap(), 3);
     let report = build(&spec, classifier(), 99, &|| {}).unwrap();
@@ -991,6 +993,86 @@ fn build_from_a_mesh_library_skips_broken_meshes() {
 }
 
 #[test]
+fn a_mixed_build_adds_the_library_database_part_to_procedural_shapes() {
+    use crate::mesh::split::{LibraryPart, SplitFile, part_of};
+    // A library with a fixed split: two chair models of its database part, one of its
+    // validation part (which must never go into a database).
+    let lib = tempfile::tempdir().unwrap();
+    let pick = |part: LibraryPart, n: usize| -> Vec<String> {
+        (0..200)
+            .map(|i| format!("m{i}"))
+            .filter(|m| part_of(m) == part)
+            .take(n)
+            .collect()
+    };
+    let (db_models, val_models) = (pick(LibraryPart::Database, 2), pick(LibraryPart::Validation, 1));
+    let dir = lib.path().join("chair");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (i, m) in db_models.iter().chain(&val_models).enumerate() {
+        let mesh = crate::shapes::generate("chair", 40 + i as u64).unwrap();
+        crate::mesh::io::write_obj(dir.join(format!("{m}.obj")), &mesh).unwrap();
+    }
+    SplitFile::new(
+        db_models
+            .iter()
+            .chain(&val_models)
+            .map(|m| ("chair".to_string(), m.clone(), None)),
+    )
+    .save(lib.path())
+    .unwrap();
+    let out = tempfile::tempdir().unwrap();
+    let spec = BuildSpec {
+        out: out.path().to_path_buf(),
+        per_class: 1,
+        seed: 1,
+        mesh_library: Some(lib.path().to_path_buf()),
+        classes: Some(vec!["table".into(), "chair".into()]),
+        exclude: Vec::new(),
+        with_procedural: true,
+    };
+    // 1 procedural shape per class (chair, table) + 1 library chair (per_class caps the
+    // library too), never the validation model.
+    assert_eq!(planned_shapes(&spec).unwrap(), 3);
+    let report = build(&spec, classifier(), 99, &|| {}).unwrap();
+    let info = &report.info;
+    assert_eq!(info.classes, ["chair", "table"]);
+    assert_eq!(
+        info.source,
+        DbSource::ProceduralAndLibrary {
+            path: lib.path().display().to_string()
+        }
+    );
+    let db = Database::open(out.path()).unwrap();
+    let ids: Vec<String> = (0..db.len()).map(|i| db.entry(i).unwrap().id.clone()).collect();
+    assert!(ids[0].starts_with("chair_") && ids[1].starts_with("table_"), "{ids:?}");
+    assert!(db_models.contains(&ids[2]), "{ids:?}");
+    assert!(!ids.contains(&val_models[0]));
+    // per_class caps each class of both sources; --classes restricts both.
+    let more = BuildSpec {
+        per_class: 5,
+        ..spec.clone()
+    };
+    assert_eq!(planned_shapes(&more).unwrap(), 5 + 5 + 2);
+    let tables = BuildSpec {
+        classes: Some(vec!["table".into()]),
+        ..spec.clone()
+    };
+    assert_eq!(planned_shapes(&tables).unwrap(), 1);
+    // A library class the generator does not have is refused in a mixed build.
+    let lib2 = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(lib2.path().join("bench")).unwrap();
+    let mesh = crate::shapes::generate("table", 5).unwrap();
+    crate::mesh::io::write_obj(lib2.path().join("bench/b1.obj"), &mesh).unwrap();
+    let bad = BuildSpec {
+        mesh_library: Some(lib2.path().to_path_buf()),
+        classes: None,
+        ..spec.clone()
+    };
+    let e = planned_shapes(&bad).unwrap_err().to_string();
+    assert!(e.contains("\"bench\""), "{e}");
+}
+
+#[test]
 fn specs_are_validated_and_seeds_never_collide() {
     let out = Path::new("/nonexistent/never-created");
     let mut spec = small_spec(out);
@@ -1038,11 +1120,11 @@ fn specs_are_validated_and_seeds_never_collide() {
 fn ensure_default_leaves_an_existing_database_alone() {
     let d = syn_copy();
     let before = read_bin(d.path());
-    assert!(!ensure_default(d.path(), "/nonexistent/classifier.onnx", &|| {}).unwrap());
+    assert!(!ensure_default(d.path(), "/nonexistent/classifier.onnx", None, &|| {}).unwrap());
     assert_eq!(read_bin(d.path()), before);
     // With no database it needs the classifier; a missing one is an error naming it.
     let empty = tempfile::tempdir().unwrap();
-    let e = ensure_default(empty.path(), "/nonexistent/classifier.onnx", &|| {}).unwrap_err();
+    let e = ensure_default(empty.path(), "/nonexistent/classifier.onnx", None, &|| {}).unwrap_err();
     assert!(
         e.to_string().contains("/nonexistent/classifier.onnx"),
         "{e}"

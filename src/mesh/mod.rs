@@ -1,5 +1,7 @@
 //! Indexed triangle meshes. File formats live in [`io`].
 
+#[cfg(feature = "catalog")]
+pub mod catalog;
 pub mod format;
 pub mod glb;
 pub mod io;

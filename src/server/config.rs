@@ -29,6 +29,10 @@ pub struct Config {
     pub models_dir: PathBuf,
     /// Directory of the shape database (built at start-up when missing).
     pub database_dir: PathBuf,
+    /// A mesh library whose models the default database also holds when it is built at
+    /// start-up (procedural shapes plus the library's database part); `None`: procedural
+    /// shapes only.
+    pub database_library: Option<PathBuf>,
     /// Threads of the async runtime (network I/O and protocol work) in [`super::run`].
     pub workers: usize,
     /// Completions running at once (each on a blocking thread).
@@ -75,6 +79,7 @@ impl Default for Config {
             listen: SocketAddr::from(([127, 0, 0, 1], 8080)),
             models_dir: PathBuf::from("models"),
             database_dir: PathBuf::from("data/database"),
+            database_library: None,
             workers: cores,
             max_concurrent: cores,
             queue: 4 * cores,
@@ -126,6 +131,11 @@ pub struct ServeArgs {
     /// Directory of the shape database (built on first start when missing).
     #[arg(long, env = "SHAPECOMPLETE_DATABASE", default_value = "data/database")]
     pub database: PathBuf,
+    /// When the default database is built on first start: also the models of this mesh
+    /// library (of the real library of `shapecomplete-train import-catalog`, its
+    /// database part). Without it: procedural shapes only.
+    #[arg(long, env = "SHAPECOMPLETE_DATABASE_LIBRARY")]
+    pub database_library: Option<PathBuf>,
     /// Async runtime threads [default: CPU cores].
     #[arg(long, env = "SHAPECOMPLETE_WORKERS")]
     pub workers: Option<usize>,
@@ -183,6 +193,7 @@ impl ServeArgs {
             listen: self.listen,
             models_dir: self.models,
             database_dir: self.database,
+            database_library: self.database_library,
             workers: self.workers.unwrap_or(d.workers),
             max_concurrent,
             queue: self.queue.unwrap_or(4 * max_concurrent),

@@ -378,7 +378,19 @@ fn load_completer(config: &Config) -> Result<Completer> {
             info!(shapes = n, "building the default shape database");
         }
     };
-    let created = crate::database::ensure_default(&config.database_dir, &classifier, &tick)
+    if !config.database_dir.join(crate::database::MANIFEST_FILE).exists() {
+        info!(
+            dir = %config.database_dir.display(),
+            library = ?config.database_library,
+            "no shape database: building the default one"
+        );
+    }
+    let created = crate::database::ensure_default(
+        &config.database_dir,
+        &classifier,
+        config.database_library.as_deref(),
+        &tick,
+    )
         .with_context(|| {
             format!(
                 "preparing the shape database in {}",

@@ -8,7 +8,8 @@
 //! * [`onnx`]: graph construction, parity check, [`onnx::export_run`].
 //! * [`evaluate`], [`report`], [`plot`]: test metrics, tables and loss curves.
 //! * [`synthetic`]: a tiny synthetic dataset for tests and smoke runs.
-//! * [`catalog`]: Sweet Home 3D catalogs → a real-mesh library with its fixed split.
+//! * [`catalog`]: Sweet Home 3D catalogs → a real-mesh library with its fixed split
+//!   (re-exported from [`crate::mesh::catalog`], feature `catalog`).
 //!
 //! burn's `Tensor` and tract's `Tensor` never meet in one module: tract lives behind
 //! [`crate::model`].
@@ -28,7 +29,7 @@
 //! with a checkpoint and `--resume` continues a run exactly where it stopped (also in
 //! the middle of an epoch), with the same result as an uninterrupted run.
 
-pub mod catalog;
+pub use crate::mesh::catalog;
 pub mod checkpoint;
 pub mod classify;
 pub mod data;

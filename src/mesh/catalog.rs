@@ -18,7 +18,7 @@
 //! # Classes: a reviewed mapping table
 //!
 //! Each catalog entry is mapped to one of the eight classes or left out by
-//! [`DEFAULT_MAP`] (`src/train/catalog_map.tsv`, keyed by catalog id: `id<TAB>class<TAB>name`,
+//! [`DEFAULT_MAP`] (`src/mesh/catalog_map.tsv`, keyed by catalog id: `id<TAB>class<TAB>name`,
 //! class `-` = left out). An entry the table does not list is left out and reported as
 //! unmapped, so a new catalog version has to be reviewed before its models are used.
 //! The table was checked against a contact sheet of every class (`docs/real-library.png`).
@@ -835,6 +835,87 @@ fn prepare_out(out: &Path, replace: bool) -> Result<()> {
             std::fs::remove_file(&p).with_context(|| format!("removing {}", p.display()))?;
         }
     }
+    Ok(())
+}
+
+/// The flags of `import-catalog` (both binaries: `shapecomplete-train` and, with the
+/// `catalog` feature, `shapecomplete`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct ImportArgs {
+    /// Output library folder (must be new or empty unless --replace).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// A catalog source: an unpacked package (dpkg-deb -x), sweethome3d.jar,
+    /// BlendSwap-CC-0.sh3f, or a folder with the catalog .properties and its models.
+    /// Repeat for several.
+    #[arg(long = "source", required_unless_present = "fetch")]
+    pub sources: Vec<PathBuf>,
+    /// Download the two Debian packages into this folder first (apt-get download, then
+    /// dpkg-deb -x into FOLDER/root; run apt-get update before) and import from there.
+    #[arg(long)]
+    pub fetch: Option<PathBuf>,
+    /// Mapping table (catalog id <TAB> class or -); default: the committed
+    /// src/mesh/catalog_map.tsv.
+    #[arg(long)]
+    pub map: Option<PathBuf>,
+    /// Remove the class folders, split.json and catalog.json in --out first.
+    #[arg(long)]
+    pub replace: bool,
+}
+
+/// Runs `import-catalog`: imports the sources into `a.out` and prints the per-class
+/// counts of each part (unmapped and failed entries to stderr).
+pub fn run_import(a: &ImportArgs) -> Result<()> {
+    let map = match &a.map {
+        None => CatalogMap::default_map(),
+        Some(p) => CatalogMap::parse(
+            &std::fs::read_to_string(p)
+                .map_err(|e| anyhow::anyhow!("--map {}: {e}", p.display()))?,
+        )
+        .map_err(|e| anyhow::anyhow!("--map {}: {e:#}", p.display()))?,
+    };
+    let mut roots = a.sources.clone();
+    if let Some(dir) = &a.fetch {
+        roots.push(fetch_packages(dir)?);
+    }
+    let mut sources = Vec::new();
+    for r in &roots {
+        sources.extend(find_sources(r)?);
+    }
+    let report = import_catalogs(&sources, &map, &a.out, a.replace)?;
+    for e in report.failed() {
+        eprintln!(
+            "failed: {} ({}): {}",
+            e.catalog_id,
+            e.name,
+            e.left_out.as_deref().unwrap_or("")
+        );
+    }
+    for e in report.unmapped() {
+        eprintln!(
+            "unmapped (left out; add it to the mapping table): {} ({})",
+            e.catalog_id, e.name
+        );
+    }
+    println!("class     database validation test");
+    let mut total = [0usize; 3];
+    for (class, c) in &report.counts {
+        let n: Vec<usize> = LibraryPart::ALL.iter().map(|p| c[p]).collect();
+        for i in 0..3 {
+            total[i] += n[i];
+        }
+        println!("{class:<9} {:>8} {:>10} {:>4}", n[0], n[1], n[2]);
+    }
+    println!(
+        "{:<9} {:>8} {:>10} {:>4}",
+        "all", total[0], total[1], total[2]
+    );
+    println!(
+        "wrote {} ({} models of {} catalog entries; split.json, catalog.json)",
+        a.out.display(),
+        report.imported().count(),
+        report.entries.len()
+    );
     Ok(())
 }
 
