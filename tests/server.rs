@@ -1606,10 +1606,18 @@ async fn shutdown_drains_in_flight_requests_and_refuses_new_connections() {
         .await
         .unwrap()
         .into_inner();
-    assert_eq!(
-        watch.message().await.unwrap().unwrap().status,
-        ServingStatus::Serving as i32
-    );
+    // The health service turns SERVING just after the readiness that `wait_ready` waits
+    // for, so the watch may first report the start-up NOT_SERVING.
+    let mut first = watch.message().await.unwrap().unwrap().status;
+    if first == ServingStatus::NotServing as i32 {
+        first = tokio::time::timeout(Duration::from_secs(10), watch.message())
+            .await
+            .expect("SERVING within 10 s of readiness")
+            .unwrap()
+            .unwrap()
+            .status;
+    }
+    assert_eq!(first, ServingStatus::Serving as i32);
 
     let body = sdf_file(&partial("chair", 10));
     let inflight = tokio::spawn(post_sdf(
