@@ -35,10 +35,26 @@ info:
     Limits (see `GET /v1/models`): body size (413), depth frames per request (422),
     completions at once plus a bounded queue (503 at once when both are full, with
     `Retry-After`), and a time limit per request, queueing included (504).
+
+    Authentication (optional, `serve --api-keys FILE`): when the server has keys, every
+    route but the probes (`/v2/health/*`), `/metrics` and the viewer (`/`, `/assets/*`,
+    `/v1/samples*`) needs `Authorization: Bearer <key>` (gRPC: the `authorization`
+    metadata, same value; the gRPC health service and reflection stay open). A missing,
+    malformed or unknown key gets 401 with `WWW-Authenticate: Bearer` (gRPC
+    UNAUTHENTICATED), always with the same message. Without keys the security
+    requirement below is not enforced.
+
+    Per-client rate limit (optional, `serve --rate-limit N/s --burst M`): a token bucket
+    per API key client (or per peer address without keys) for completion requests
+    (`POST /v1/complete`, the gRPC `Complete*` methods); over it, 429 with
+    `Retry-After` (gRPC RESOURCE_EXHAUSTED with `retry-after` metadata).
   license:
     name: MIT OR Apache-2.0
 servers:
   - url: http://127.0.0.1:8080
+security:
+  - {}
+  - apiKey: []
 paths:
   /v1/complete:
     post:
@@ -138,9 +154,11 @@ paths:
             application/json:
               schema: { $ref: '#/components/schemas/CompleteResponse' }
         '400': { $ref: '#/components/responses/Malformed' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
         '413': { $ref: '#/components/responses/TooLarge' }
         '415': { $ref: '#/components/responses/UnsupportedMediaType' }
         '422': { $ref: '#/components/responses/Invalid' }
+        '429': { $ref: '#/components/responses/RateLimited' }
         '500': { $ref: '#/components/responses/Internal' }
         '503': { $ref: '#/components/responses/Unavailable' }
         '504': { $ref: '#/components/responses/Timeout' }
@@ -154,11 +172,13 @@ paths:
           content:
             application/json:
               schema: { $ref: '#/components/schemas/Models' }
+        '401': { $ref: '#/components/responses/Unauthorized' }
         '503': { $ref: '#/components/responses/Unavailable' }
   /v2/health/live:
     get:
       operationId: live
       summary: Liveness — 200 as soon as the server listens.
+      security: []
       responses:
         '200':
           description: Live.
@@ -170,6 +190,7 @@ paths:
     get:
       operationId: ready
       summary: Readiness — 200 once the models (and database) are loaded; 503 while loading, after a failed load, and while draining.
+      security: []
       responses:
         '200':
           description: Ready.
@@ -190,6 +211,7 @@ paths:
     get:
       operationId: metrics
       summary: Prometheus metrics (text exposition format 0.0.4).
+      security: []
       description: |
         * `shapecomplete_requests_total{protocol, route, status}` — counter; `protocol` is
           `http` or `grpc`, `route` the matched path (`/v1/complete`, …, `unmatched`) or the
@@ -199,7 +221,10 @@ paths:
         * `shapecomplete_stage_duration_seconds{stage}` — histogram; stages `fuse`,
           `classify`, `predict`, `retrieve`, `synthesize_64`, `synthesize_128`, `mesh`.
         * `shapecomplete_rejected_total{reason}` — counter; `overloaded`, `timeout`,
-          `unavailable`.
+          `unavailable`, `unauthenticated`, `rate_limited`.
+        * `shapecomplete_rate_limited_total{client}` — counter; completion requests over
+          the per-client rate limit, by the API key's client name (`anonymous` for the
+          clients without a key, which are limited per peer address).
         * `shapecomplete_in_flight`, `shapecomplete_queued`, `shapecomplete_ready` — gauges.
       responses:
         '200':
@@ -208,7 +233,31 @@ paths:
             text/plain:
               schema: { type: string }
 components:
+  securitySchemes:
+    apiKey:
+      type: http
+      scheme: bearer
+      description: |
+        An API key from `shapecomplete keygen NAME`, enforced only when the server runs
+        with `--api-keys FILE` (the file holds the keys' SHA-256 digests and client
+        names; SIGHUP reloads it).
   responses:
+    Unauthorized:
+      description: The server needs an API key and the request has none, a malformed `Authorization` header, or an unknown key (one answer for all three).
+      headers:
+        WWW-Authenticate: { schema: { type: string, const: Bearer } }
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+          example: { error: "unauthenticated: this server needs an API key (Authorization: Bearer <key>)" }
+    RateLimited:
+      description: This client is over its rate limit (`--rate-limit`, `--burst`). Retry after `Retry-After` seconds (the time until its next token, rounded up).
+      headers:
+        Retry-After: { schema: { type: integer, minimum: 1 } }
+      content:
+        application/json:
+          schema: { $ref: '#/components/schemas/Error' }
+          example: { error: "rate limited: over this client's limit of 5/s (burst 5); retry in 1 s" }
     Malformed:
       description: "Malformed request: bad JSON, bad base64, a PNG that does not decode, a truncated or garbled `.sdf`, a TSDF byte count that does not match its dims."
       content:

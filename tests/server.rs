@@ -1369,25 +1369,7 @@ async fn grpc_health_and_reflection() {
     }
 
     {
-        use tonic_reflection::pb::v1::ServerReflectionRequest;
-        use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
-        use tonic_reflection::pb::v1::server_reflection_request::MessageRequest;
-        use tonic_reflection::pb::v1::server_reflection_response::MessageResponse;
-        let mut r = ServerReflectionClient::with_origin(h2(), origin(addr));
-        let req = ServerReflectionRequest {
-            host: String::new(),
-            message_request: Some(MessageRequest::ListServices(String::new())),
-        };
-        let mut s = r
-            .server_reflection_info(tokio_stream::iter(vec![req]))
-            .await
-            .unwrap()
-            .into_inner();
-        let resp = s.message().await.unwrap().unwrap();
-        let Some(MessageResponse::ListServicesResponse(list)) = resp.message_response else {
-            panic!("{resp:?}")
-        };
-        let names: Vec<String> = list.service.into_iter().map(|s| s.name).collect();
+        let names = reflected_services(addr).await;
         assert!(
             names.contains(&"shapecomplete.v1.ShapeCompletion".to_string()),
             "{names:?}"
@@ -1397,20 +1379,15 @@ async fn grpc_health_and_reflection() {
             "{names:?}"
         );
         // The schema of a message type is served too.
-        let req = ServerReflectionRequest {
-            host: String::new(),
-            message_request: Some(MessageRequest::FileContainingSymbol(
-                "shapecomplete.v1.CompleteRequest".into(),
-            )),
-        };
-        let mut s = r
-            .server_reflection_info(tokio_stream::iter(vec![req]))
-            .await
-            .unwrap()
-            .into_inner();
-        let resp = s.message().await.unwrap().unwrap();
+        use tonic_reflection::pb::v1::server_reflection_request::MessageRequest;
+        use tonic_reflection::pb::v1::server_reflection_response::MessageResponse;
+        let resp = reflect(
+            addr,
+            MessageRequest::FileContainingSymbol("shapecomplete.v1.CompleteRequest".into()),
+        )
+        .await;
         assert!(matches!(
-            resp.message_response,
+            resp,
             Some(MessageResponse::FileDescriptorResponse(ref f)) if !f.file_descriptor_proto.is_empty()
         ));
     }
@@ -1541,7 +1518,6 @@ async fn over_the_limit_is_refused_at_once_and_timeouts_are_504() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn not_ready_until_loaded_and_failed_loads_are_reported() {
     use tonic_health::pb::health_check_response::ServingStatus;
-    use tonic_health::pb::health_client::HealthClient;
     // A good server is live at once and ready only after loading.
     let h = own_server(|_| {}).await;
     let addr = h.addr();
@@ -1578,15 +1554,7 @@ async fn not_ready_until_loaded_and_failed_loads_are_reported() {
         .await
         .unwrap_err();
     assert_eq!(s.code(), tonic::Code::Unavailable);
-    let mut health = HealthClient::with_origin(h2(), origin(addr));
-    let st = health
-        .check(tonic_health::pb::HealthCheckRequest {
-            service: String::new(),
-        })
-        .await
-        .unwrap()
-        .into_inner();
-    assert_eq!(st.status, ServingStatus::NotServing as i32);
+    assert_eq!(overall_health(addr).await, ServingStatus::NotServing as i32);
     h.shutdown().await;
 }
 
@@ -1655,31 +1623,8 @@ async fn shutdown_drains_in_flight_requests_and_refuses_new_connections() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_binary_logs_its_address_and_exits_0_on_sigterm() {
-    use std::io::BufRead;
-    use std::process::{Command, Stdio};
-    let mut child = Command::new(env!("CARGO_BIN_EXE_shapecomplete"))
-        .args(["serve", "--listen", "127.0.0.1:0", "--log-format", "json"])
-        .arg("--models")
-        .arg(models_dir())
-        .arg("--database")
-        .arg(database_dir())
-        .env("RUST_LOG", "info")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("the server binary starts");
-    let stdout = child.stdout.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel::<serde_json::Value>();
-    std::thread::spawn(move || {
-        for line in std::io::BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-        {
-            if let Ok(v) = serde_json::from_str::<serde_json::Value>(&line) {
-                let _ = tx.send(v);
-            }
-        }
-    });
+    use std::process::Command;
+    let (mut child, rx) = serve_binary(&["--listen", "127.0.0.1:0"]);
     let next_with = |field: &str| -> serde_json::Value {
         loop {
             let v = rx
@@ -1907,4 +1852,597 @@ async fn grpc_frames_report_the_floor_and_the_estimated_box() {
     let mut bad = header;
     bad.floor = 9;
     assert_invalid(c.complete(req(bad, false)).await, "frames.header.floor");
+}
+
+// ================================================================ API keys, rate limit
+
+use shapecomplete::server::auth::{UNAUTHENTICATED_MESSAGE, key_file_line};
+
+const ALICE: &str = "sc_test-key-of-alice";
+const BOB: &str = "sc_test-key-of-bob";
+
+/// A key file of `(key, client name)` pairs in a temporary folder.
+fn key_file(keys: &[(&str, &str)]) -> (tempfile::TempDir, PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("api-keys");
+    write_keys(&path, keys);
+    (dir, path)
+}
+
+fn write_keys(path: &std::path::Path, keys: &[(&str, &str)]) {
+    let mut text = String::from("# test keys\n\n");
+    for (key, name) in keys {
+        text.push_str(&key_file_line(key, name));
+        text.push('\n');
+    }
+    std::fs::write(path, text).unwrap();
+}
+
+fn bearer(key: &str) -> String {
+    format!("Bearer {key}")
+}
+
+/// A gRPC request carrying `authorization: Bearer <key>`.
+fn with_key<T>(msg: T, key: &str) -> tonic::Request<T> {
+    let mut r = tonic::Request::new(msg);
+    r.metadata_mut()
+        .insert("authorization", bearer(key).parse().unwrap());
+    r
+}
+
+fn assert_unauthorized(r: &Reply) {
+    assert_eq!(r.status, 401, "{}", String::from_utf8_lossy(&r.body));
+    assert_eq!(r.header("www-authenticate"), "Bearer");
+    assert_eq!(r.error(), UNAUTHENTICATED_MESSAGE);
+}
+
+fn assert_unauthenticated(r: Result<impl std::fmt::Debug, tonic::Status>) {
+    let s = r.expect_err("UNAUTHENTICATED");
+    assert_eq!(s.code(), tonic::Code::Unauthenticated, "{s:?}");
+    assert_eq!(s.message(), UNAUTHENTICATED_MESSAGE);
+}
+
+async fn models_with(addr: SocketAddr, auth: Option<&str>) -> Reply {
+    let h: Vec<(&str, &str)> = auth.map(|a| ("authorization", a)).into_iter().collect();
+    request(addr, "GET", "/v1/models", &h, Vec::new()).await
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn api_keys_guard_the_api_on_both_protocols_but_not_probes_metrics_or_viewer() {
+    use tonic_health::pb::health_check_response::ServingStatus;
+    let (_dir, keys) = key_file(&[(ALICE, "alice")]);
+    let h = own_server(|c| c.api_keys = Some(keys.clone())).await;
+    h.wait_ready().await.unwrap();
+    let addr = h.addr();
+
+    // Open without a key: probes, metrics, the viewer and its samples.
+    for path in [
+        "/v2/health/live",
+        "/v2/health/ready",
+        "/metrics",
+        "/",
+        "/assets/app.js",
+        "/v1/samples",
+    ] {
+        assert_eq!(get(addr, path).await.status, 200, "{path}");
+    }
+    // The API: the same 401 for no key, a malformed header and an unknown key.
+    let wrong = bearer("sc_not-a-key");
+    let alice = bearer(ALICE);
+    let digest_as_key = bearer(&key_file_line(ALICE, "alice")[..64]);
+    for auth in [None, Some("Basic YWxpY2U6eA=="), Some(&*wrong), Some(&*digest_as_key)] {
+        assert_unauthorized(&models_with(addr, auth).await);
+    }
+    assert_eq!(models_with(addr, Some(&alice)).await.status, 200);
+    let body = sdf_file(&partial("chair", 12));
+    assert_unauthorized(&post_sdf(addr, "?resolution=32", body.clone(), &[]).await);
+    assert_unauthorized(
+        &post_sdf(
+            addr,
+            "?resolution=32",
+            body.clone(),
+            &[("authorization", &wrong)],
+        )
+        .await,
+    );
+    let ok = post_sdf(
+        addr,
+        "?resolution=32",
+        body,
+        &[("authorization", &alice)],
+    )
+    .await;
+    assert_eq!(ok.status, 200, "{}", String::from_utf8_lossy(&ok.body));
+    assert!(!ply_mesh(&ok.body).is_empty());
+    // An unknown path needs a key before it is a 404.
+    assert_unauthorized(&get(addr, "/v1/nothing").await);
+    let nf = request(addr, "GET", "/v1/nothing", &[("authorization", &alice)], vec![]).await;
+    assert_eq!(nf.status, 404);
+
+    // gRPC: the completion service needs the key in the metadata.
+    let mut c = grpc(addr);
+    let g = partial("sofa", 12);
+    assert_unauthenticated(c.complete(tsdf_request(&g, res32())).await);
+    assert_unauthenticated(c.complete(with_key(tsdf_request(&g, res32()), "sc_nope")).await);
+    assert_unauthenticated(c.get_info(pb::GetInfoRequest {}).await);
+    let r = c
+        .complete(with_key(tsdf_request(&g, res32()), ALICE))
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(r.resolution, 32);
+    assert!(c.get_info(with_key(pb::GetInfoRequest {}, ALICE)).await.is_ok());
+    let stream = tokio_stream::iter(Vec::<pb::FramesMessage>::new());
+    assert_unauthenticated(c.complete_frames(stream).await);
+    // The health service and reflection stay open.
+    assert_eq!(overall_health(addr).await, ServingStatus::Serving as i32);
+    assert!(!reflected_services(addr).await.is_empty());
+
+    // Refusals are counted.
+    let text = String::from_utf8(get(addr, "/metrics").await.body).unwrap();
+    assert!(
+        metric_sum(
+            &text,
+            "shapecomplete_rejected_total",
+            "reason=\"unauthenticated\""
+        ) >= 10.0,
+        "{text}"
+    );
+    assert!(
+        metric_sum(&text, "shapecomplete_requests_total", "status=\"401\"") >= 7.0,
+        "{text}"
+    );
+    assert!(
+        metric_sum(
+            &text,
+            "shapecomplete_requests_total",
+            "status=\"Unauthenticated\""
+        ) >= 4.0,
+        "{text}"
+    );
+    h.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn reloading_the_keys_swaps_them_and_a_bad_file_keeps_the_old_ones() {
+    let (_dir, keys) = key_file(&[(ALICE, "alice")]);
+    let h = own_server(|c| c.api_keys = Some(keys.clone())).await;
+    h.wait_ready().await.unwrap();
+    let addr = h.addr();
+    let (alice, bob) = (bearer(ALICE), bearer(BOB));
+    assert_eq!(models_with(addr, Some(&alice)).await.status, 200);
+    assert_unauthorized(&models_with(addr, Some(&bob)).await);
+
+    // Bob replaces Alice.
+    write_keys(&keys, &[(BOB, "bob")]);
+    assert_eq!(h.reload_keys().unwrap(), 1);
+    assert_unauthorized(&models_with(addr, Some(&alice)).await);
+    assert_eq!(models_with(addr, Some(&bob)).await.status, 200);
+    let mut c = grpc(addr);
+    assert_unauthenticated(c.get_info(with_key(pb::GetInfoRequest {}, ALICE)).await);
+    assert!(c.get_info(with_key(pb::GetInfoRequest {}, BOB)).await.is_ok());
+
+    // A bad file is an error naming the file and the line; Bob's key stays in force.
+    std::fs::write(&keys, format!("{}\nnot-a-digest carol\n", key_file_line(ALICE, "alice"))).unwrap();
+    let e = h.reload_keys().unwrap_err().to_string();
+    assert!(
+        e.starts_with(&format!("{}:2: ", keys.display())),
+        "{e}"
+    );
+    assert_eq!(models_with(addr, Some(&bob)).await.status, 200);
+    assert_unauthorized(&models_with(addr, Some(&alice)).await);
+    // A missing file too.
+    std::fs::remove_file(&keys).unwrap();
+    assert!(h.reload_keys().is_err());
+    assert_eq!(models_with(addr, Some(&bob)).await.status, 200);
+    h.shutdown().await;
+
+    // A bad key file stops the start-up, naming the file and the line.
+    let (_dir2, bad) = key_file(&[]);
+    std::fs::write(&bad, "# keys\nabc\n").unwrap();
+    let mut config = test_config();
+    config.api_keys = Some(bad.clone());
+    let e = server::spawn(config).await.unwrap_err().to_string();
+    assert!(e.starts_with(&format!("{}:2: ", bad.display())), "{e}");
+}
+
+/// The binary with `args` after `serve`, its stdout's JSON log lines on a channel.
+fn serve_binary(
+    args: &[&str],
+) -> (
+    std::process::Child,
+    std::sync::mpsc::Receiver<serde_json::Value>,
+) {
+    use std::io::BufRead;
+    use std::process::{Command, Stdio};
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_shapecomplete"));
+    cmd.arg("serve").args(args).args(["--log-format", "json"]);
+    if !args.contains(&"--models") {
+        cmd.arg("--models").arg(models_dir());
+    }
+    cmd.arg("--database").arg(database_dir());
+    let mut child = cmd
+        .env("RUST_LOG", "info")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .spawn()
+        .expect("the server binary starts");
+    let stdout = child.stdout.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel::<serde_json::Value>();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout)
+            .lines()
+            .map_while(Result::ok)
+        {
+            if let Ok(v) = serde_json::from_str::<serde_json::Value>(&line) {
+                let _ = tx.send(v);
+            }
+        }
+    });
+    (child, rx)
+}
+
+/// The next log line whose message starts with `message`.
+fn next_log(rx: &std::sync::mpsc::Receiver<serde_json::Value>, message: &str) -> serde_json::Value {
+    loop {
+        let v = rx
+            .recv_timeout(Duration::from_secs(120))
+            .unwrap_or_else(|e| panic!("no log line {message:?}: {e}"));
+        if v["message"].as_str().is_some_and(|m| m.starts_with(message)) {
+            return v;
+        }
+    }
+}
+
+fn signal(child: &std::process::Child, sig: &str) {
+    let status = std::process::Command::new("kill")
+        .args([sig, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_binary_reloads_its_keys_on_sighup_and_keeps_them_on_a_bad_file() {
+    let (_dir, keys) = key_file(&[(ALICE, "alice")]);
+    let (mut child, rx) = serve_binary(&[
+        "--listen",
+        "127.0.0.1:0",
+        "--api-keys",
+        keys.to_str().unwrap(),
+    ]);
+    let listening = next_log(&rx, "listening");
+    let addr: SocketAddr = listening["addr"].as_str().unwrap().parse().unwrap();
+    let required = next_log(&rx, "API keys required");
+    assert_eq!(required["keys"], 1);
+    next_log(&rx, "ready");
+    let (alice, bob) = (bearer(ALICE), bearer(BOB));
+    assert_eq!(models_with(addr, Some(&alice)).await.status, 200);
+
+    write_keys(&keys, &[(BOB, "bob"), ("sc_third", "carol")]);
+    signal(&child, "-HUP");
+    let reloaded = next_log(&rx, "reloaded the API keys");
+    assert_eq!(reloaded["keys"], 2);
+    assert_unauthorized(&models_with(addr, Some(&alice)).await);
+    assert_eq!(models_with(addr, Some(&bob)).await.status, 200);
+
+    std::fs::write(&keys, "0123 dave\n").unwrap();
+    signal(&child, "-HUP");
+    let failed = next_log(&rx, "reloading the API keys failed");
+    assert_eq!(failed["level"], "ERROR");
+    assert!(
+        failed["message"].as_str().unwrap().contains(":1: "),
+        "{failed}"
+    );
+    assert_eq!(models_with(addr, Some(&bob)).await.status, 200);
+    assert!(child.try_wait().unwrap().is_none(), "SIGHUP does not end it");
+
+    signal(&child, "-TERM");
+    next_log(&rx, "stopped");
+    assert_eq!(child.wait().unwrap().code(), Some(0));
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_binary_warns_when_it_listens_beyond_loopback_without_keys() {
+    // Models that do not exist: the server binds, logs, and fails its start-up at once.
+    let (mut child, rx) = serve_binary(&["--listen", "0.0.0.0:0", "--models", "/nonexistent"]);
+    let warn = next_log(&rx, "NO API KEYS");
+    assert_eq!(warn["level"], "WARN");
+    assert!(warn["message"].as_str().unwrap().contains("--api-keys"), "{warn}");
+    assert_ne!(child.wait().unwrap().code(), Some(0));
+    // With keys, no warning.
+    let (_dir, keys) = key_file(&[(ALICE, "alice")]);
+    let (mut child, rx) = serve_binary(&[
+        "--listen",
+        "0.0.0.0:0",
+        "--models",
+        "/nonexistent",
+        "--api-keys",
+        keys.to_str().unwrap(),
+    ]);
+    let mut lines = Vec::new();
+    while let Ok(v) = rx.recv_timeout(Duration::from_secs(60)) {
+        lines.push(v);
+    }
+    assert_ne!(child.wait().unwrap().code(), Some(0));
+    assert!(
+        lines.iter().any(|v| v["message"].as_str().is_some_and(|m| m.starts_with("API keys required"))),
+        "{lines:?}"
+    );
+    assert!(
+        !lines.iter().any(|v| v["message"].as_str().is_some_and(|m| m.starts_with("NO API KEYS"))),
+        "{lines:?}"
+    );
+}
+
+#[test]
+fn keygen_prints_a_key_and_its_file_line() {
+    use std::process::Command;
+    let run = |name: &str| {
+        Command::new(env!("CARGO_BIN_EXE_shapecomplete"))
+            .args(["keygen", name])
+            .output()
+            .unwrap()
+    };
+    let out = run("mobile-app");
+    assert!(out.status.success(), "{out:?}");
+    let text = String::from_utf8(out.stdout).unwrap();
+    let key = text
+        .lines()
+        .find_map(|l| l.strip_prefix("key: "))
+        .expect("a key line");
+    let line = text
+        .lines()
+        .find_map(|l| l.strip_prefix("line: "))
+        .expect("a file line");
+    assert_eq!(line, key_file_line(key, "mobile-app"));
+    let keys = shapecomplete::server::auth::ApiKeys::parse(line, "stdout").unwrap();
+    assert_eq!(keys.verify(key).as_deref(), Some("mobile-app"));
+    let again = String::from_utf8(run("mobile-app").stdout).unwrap();
+    assert!(!again.contains(key), "every key is new");
+    let bad = run("no spaces");
+    assert!(!bad.status.success());
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("client name"), "{err}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn over_the_rate_limit_is_429_with_retry_after_and_resource_exhausted() {
+    use shapecomplete::server::config::RateLimit;
+    // Without keys: one bucket per peer address (every test client is 127.0.0.1).
+    let h = own_server(|c| c.rate_limit = Some(RateLimit::parse("1/m", Some(2)).unwrap())).await;
+    h.wait_ready().await.unwrap();
+    let addr = h.addr();
+    let body = sdf_file(&partial("lamp", 13));
+    let first = post_sdf(addr, "?resolution=32", body.clone(), &[]).await;
+    assert_eq!(first.status, 200);
+    let mut c = grpc(addr);
+    assert!(c.complete(tsdf_request(&partial("lamp", 13), res32())).await.is_ok());
+    let r = post_sdf(addr, "?resolution=32", body.clone(), &[]).await;
+    assert_eq!(r.status, 429, "{}", String::from_utf8_lossy(&r.body));
+    let secs: u64 = r.header("retry-after").parse().unwrap();
+    // 60 s for a token, less the time since the first requests took theirs.
+    assert!((50..=60).contains(&secs), "Retry-After {secs}");
+    assert!(r.error().starts_with("rate limited"), "{}", r.error());
+    assert!(r.error().contains("1/m (burst 2)"), "{}", r.error());
+    assert!(r.elapsed < Duration::from_millis(500), "{:?}", r.elapsed);
+    let s = c
+        .complete(tsdf_request(&partial("lamp", 13), res32()))
+        .await
+        .unwrap_err();
+    assert_eq!(s.code(), tonic::Code::ResourceExhausted, "{s:?}");
+    assert!(s.message().starts_with("rate limited"), "{s:?}");
+    let md: u64 = s.metadata().get("retry-after").unwrap().to_str().unwrap().parse().unwrap();
+    assert!((50..=60).contains(&md), "retry-after {md}");
+    // Only completions count: models, health, metrics and GetInfo still answer.
+    for _ in 0..3 {
+        assert_eq!(get(addr, "/v1/models").await.status, 200);
+        assert_eq!(get(addr, "/v2/health/ready").await.status, 200);
+        assert!(c.get_info(pb::GetInfoRequest {}).await.is_ok());
+    }
+    let text = String::from_utf8(get(addr, "/metrics").await.body).unwrap();
+    assert!(
+        metric_sum(&text, "shapecomplete_rate_limited_total", "client=\"anonymous\"") >= 2.0,
+        "{text}"
+    );
+    assert!(!text.contains("client=\"127.0.0.1\""), "no raw addresses as labels");
+    assert!(metric_sum(&text, "shapecomplete_requests_total", "status=\"429\"") >= 1.0);
+    h.shutdown().await;
+
+    // With keys: one bucket per client name.
+    let (_dir, keys) = key_file(&[(ALICE, "alice-rl"), (BOB, "bob-rl")]);
+    let h = own_server(|c| {
+        c.api_keys = Some(keys.clone());
+        c.rate_limit = Some(RateLimit::parse("1/m", Some(1)).unwrap());
+    })
+    .await;
+    h.wait_ready().await.unwrap();
+    let addr = h.addr();
+    let (alice, bob) = (bearer(ALICE), bearer(BOB));
+    let post = |auth: String| {
+        let body = body.clone();
+        async move { post_sdf(addr, "?resolution=32", body, &[("authorization", &auth)]).await }
+    };
+    assert_eq!(post(alice.clone()).await.status, 200);
+    assert_eq!(post(alice.clone()).await.status, 429);
+    assert_eq!(post(bob.clone()).await.status, 200, "bob has his own bucket");
+    let mut c = grpc(addr);
+    let s = c
+        .complete(with_key(tsdf_request(&partial("lamp", 13), res32()), BOB))
+        .await
+        .unwrap_err();
+    assert_eq!(s.code(), tonic::Code::ResourceExhausted);
+    // No key is still a 401 (it takes no token).
+    assert_unauthorized(&post_sdf(addr, "?resolution=32", body.clone(), &[]).await);
+    let text = String::from_utf8(get(addr, "/metrics").await.body).unwrap();
+    assert!(metric_sum(&text, "shapecomplete_rate_limited_total", "client=\"alice-rl\"") >= 1.0);
+    assert!(metric_sum(&text, "shapecomplete_rate_limited_total", "client=\"bob-rl\"") >= 1.0);
+    h.shutdown().await;
+}
+
+/// The p99 (nearest rank) of some durations.
+fn p99(mut d: Vec<Duration>) -> Duration {
+    d.sort();
+    let rank = ((d.len() as f64) * 0.99).ceil() as usize;
+    d[rank.clamp(1, d.len()) - 1]
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_flooding_client_does_not_starve_another() {
+    use shapecomplete::server::config::RateLimit;
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    // Every request holds a completion slot for HOLD (the test delay hook), then fails
+    // fast at decoding its 3-byte body (400): the timings are the slot times, not the
+    // completion's CPU time.
+    const HOLD: &str = "60";
+    const POLITE_EVERY: Duration = Duration::from_millis(110);
+    const SAMPLES: usize = 100;
+    let (_dir, keys) = key_file(&[(ALICE, "polite"), (BOB, "greedy")]);
+    let h = own_server(|c| {
+        c.api_keys = Some(keys.clone());
+        c.max_concurrent = 2;
+        c.queue = 16;
+        c.rate_limit = Some(RateLimit::parse("10/s", Some(2)).unwrap());
+    })
+    .await;
+    h.wait_ready().await.unwrap();
+    let addr = h.addr();
+    let polite_auth = bearer(ALICE);
+    let greedy_auth = bearer(BOB);
+
+    // The polite client: one request every POLITE_EVERY (within its 10/s).
+    let polite = |n: usize| {
+        let auth = polite_auth.clone();
+        async move {
+            let t0 = Instant::now();
+            let mut times = Vec::with_capacity(n);
+            for i in 0..n {
+                tokio::time::sleep_until((t0 + POLITE_EVERY * i as u32).into()).await;
+                let r = post_sdf(
+                    addr,
+                    "",
+                    b"sdf".to_vec(),
+                    &[("authorization", &auth), ("x-shapecomplete-test-delay-ms", HOLD)],
+                )
+                .await;
+                assert_eq!(r.status, 400, "polite request {i}: {}", String::from_utf8_lossy(&r.body));
+                times.push(r.elapsed);
+            }
+            times
+        }
+    };
+    let solo = p99(polite(SAMPLES).await);
+
+    // The greedy client: 4 connections sending without pause (after a 429 it waits
+    // 20 ms, nothing more), 20 times its limit.
+    let stop = Arc::new(AtomicBool::new(false));
+    let (admitted, limited) = (Arc::new(AtomicUsize::new(0)), Arc::new(AtomicUsize::new(0)));
+    let flood_start = Instant::now();
+    let greedy: Vec<_> = (0..4)
+        .map(|_| {
+            let (stop, admitted, limited) = (stop.clone(), admitted.clone(), limited.clone());
+            let auth = greedy_auth.clone();
+            tokio::spawn(async move {
+                while !stop.load(Ordering::Relaxed) {
+                    let r = post_sdf(
+                        addr,
+                        "",
+                        b"sdf".to_vec(),
+                        &[("authorization", &auth), ("x-shapecomplete-test-delay-ms", HOLD)],
+                    )
+                    .await;
+                    match r.status {
+                        429 => {
+                            limited.fetch_add(1, Ordering::Relaxed);
+                            tokio::time::sleep(Duration::from_millis(20)).await;
+                        }
+                        400 => {
+                            admitted.fetch_add(1, Ordering::Relaxed);
+                        }
+                        s => panic!("greedy got {s}: {}", String::from_utf8_lossy(&r.body)),
+                    }
+                }
+            })
+        })
+        .collect();
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let contended = p99(polite(SAMPLES).await);
+    stop.store(true, Ordering::Relaxed);
+    for g in greedy {
+        g.await.unwrap();
+    }
+    let flood_secs = flood_start.elapsed().as_secs_f64();
+    let (admitted, limited) = (admitted.load(Ordering::Relaxed), limited.load(Ordering::Relaxed));
+    eprintln!(
+        "fairness: polite p99 solo {solo:?}, with a flooding client {contended:?} ({:.2}x); \
+         greedy: {admitted} admitted, {limited} refused (429) in {flood_secs:.1} s",
+        contended.as_secs_f64() / solo.as_secs_f64()
+    );
+    assert!(
+        contended <= solo * 3,
+        "the polite client's p99 went from {solo:?} alone to {contended:?} beside the flood"
+    );
+    // The greedy client got its rate (10/s and a burst of 2), not more, and was told so.
+    let allowed = (10.0 * flood_secs).ceil() as usize + 2;
+    assert!(admitted <= allowed, "{admitted} admitted, allowed {allowed}");
+    assert!(admitted >= allowed / 2, "{admitted} admitted, allowed {allowed}");
+    assert!(limited > admitted, "{limited} refused, {admitted} admitted");
+    let text = String::from_utf8(get(addr, "/metrics").await.body).unwrap();
+    assert!(
+        metric_sum(&text, "shapecomplete_rate_limited_total", "client=\"greedy\"")
+            >= limited as f64
+    );
+    assert_eq!(
+        metric_sum(&text, "shapecomplete_rate_limited_total", "client=\"polite\""),
+        0.0,
+        "the polite client was never limited"
+    );
+    h.shutdown().await;
+}
+
+/// One gRPC reflection (v1) request's answer (no API key sent).
+async fn reflect(
+    addr: SocketAddr,
+    request: tonic_reflection::pb::v1::server_reflection_request::MessageRequest,
+) -> Option<tonic_reflection::pb::v1::server_reflection_response::MessageResponse> {
+    use tonic_reflection::pb::v1::ServerReflectionRequest;
+    use tonic_reflection::pb::v1::server_reflection_client::ServerReflectionClient;
+    let mut r = ServerReflectionClient::with_origin(h2(), origin(addr));
+    let req = ServerReflectionRequest {
+        host: String::new(),
+        message_request: Some(request),
+    };
+    let mut s = r
+        .server_reflection_info(tokio_stream::iter(vec![req]))
+        .await
+        .unwrap()
+        .into_inner();
+    s.message().await.unwrap().unwrap().message_response
+}
+
+/// The services gRPC reflection lists (no API key sent).
+async fn reflected_services(addr: SocketAddr) -> Vec<String> {
+    use tonic_reflection::pb::v1::server_reflection_request::MessageRequest;
+    use tonic_reflection::pb::v1::server_reflection_response::MessageResponse;
+    match reflect(addr, MessageRequest::ListServices(String::new())).await {
+        Some(MessageResponse::ListServicesResponse(list)) => {
+            list.service.into_iter().map(|s| s.name).collect()
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+/// The overall gRPC health status (service "").
+async fn overall_health(addr: SocketAddr) -> i32 {
+    use tonic_health::pb::health_client::HealthClient;
+    let mut health = HealthClient::with_origin(h2(), origin(addr));
+    health
+        .check(tonic_health::pb::HealthCheckRequest {
+            service: String::new(),
+        })
+        .await
+        .unwrap()
+        .into_inner()
+        .status
 }

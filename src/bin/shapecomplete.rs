@@ -232,6 +232,14 @@ enum Command {
     /// Serve completions over HTTP and gRPC on one port (see docs/openapi.yaml and
     /// proto/shapecomplete/v1/shapecomplete.proto).
     Serve(shapecomplete::server::ServeArgs),
+    /// Make a new API key for a client: prints the key (give it to the client; it is
+    /// shown only this once) and the line for the `serve --api-keys` file (the key's
+    /// SHA-256 and the name). Append the line and send the server SIGHUP.
+    Keygen {
+        /// The client's name (letters, digits, '.', '_', '-'; at most 64): it names the
+        /// client in the logs and in the rate-limit metrics.
+        name: String,
+    },
 }
 
 fn main() -> Result<()> {
@@ -404,7 +412,19 @@ fn main() -> Result<()> {
         Command::Serve(args) => shapecomplete::server::run(args.into_config()?),
         #[cfg(feature = "catalog")]
         Command::ImportCatalog(a) => shapecomplete::mesh::catalog::run_import(&a),
+        Command::Keygen { name } => keygen(&name),
     }
+}
+
+fn keygen(name: &str) -> Result<()> {
+    use shapecomplete::server::auth;
+    if let Err(e) = auth::check_name(name) {
+        bail!("{e}");
+    }
+    let key = auth::generate_key().map_err(|e| anyhow::anyhow!("the OS random source failed: {e}"))?;
+    println!("key: {key}");
+    println!("line: {}", auth::key_file_line(&key, name));
+    Ok(())
 }
 
 fn progress(len: u64, what: &str) -> ProgressBar {

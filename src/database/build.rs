@@ -489,6 +489,52 @@ fn temp_path(dir: &Path, name: &str) -> PathBuf {
     dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()))
 }
 
+/// A temporary file untouched for this long is stale whoever wrote it (a build writes
+/// its data file continuously and renames both files within seconds of the last write).
+const STALE_TEMP_AGE: std::time::Duration = std::time::Duration::from_secs(3600);
+
+/// The writer's process id if `file_name` is one of [`temp_path`]'s names.
+fn temp_owner(file_name: &str) -> Option<u32> {
+    let rest = file_name.strip_prefix('.')?.strip_suffix(".tmp")?;
+    let rest = [DATA_FILE, MANIFEST_FILE]
+        .iter()
+        .find_map(|n| rest.strip_prefix(n)?.strip_prefix('.'))?;
+    let (pid, n) = rest.split_once('.')?;
+    n.parse::<u64>().ok()?;
+    pid.parse().ok()
+}
+
+/// Removes the temporary files that a build killed before its rename left in `dir`: those
+/// of a process that no longer runs on this machine (Linux: no `/proc/<pid>`), and any
+/// untouched for [`STALE_TEMP_AGE`] (a writer on another machine sharing the folder).
+/// Returns how many were removed; a folder that cannot be listed removes nothing.
+pub fn remove_stale_temp_files(dir: &Path) -> usize {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    let proc_fs = Path::new("/proc/self").exists();
+    let mut removed = 0;
+    for e in entries.flatten() {
+        let name = e.file_name();
+        let Some(pid) = name.to_str().and_then(temp_owner) else {
+            continue;
+        };
+        let dead = proc_fs
+            && pid != std::process::id()
+            && !Path::new(&format!("/proc/{pid}")).exists();
+        let old = e
+            .metadata()
+            .and_then(|m| m.modified())
+            .ok()
+            .and_then(|t| t.elapsed().ok())
+            .is_some_and(|age| age > STALE_TEMP_AGE);
+        if (dead || old) && std::fs::remove_file(e.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
+}
+
 /// Writes a database folder shape by shape: `database.bin` goes to a temporary file
 /// that [`finish`](Self::finish) completes and renames into place, then
 /// `database.json` likewise. Dropping an unfinished writer removes its temporary file.
@@ -744,6 +790,12 @@ pub fn ensure_default(
     })?;
     if exists {
         return Ok(false);
+    }
+    // A build killed before its renames (kill -9, a lost node) leaves only temporary
+    // files: the manifest is renamed last, so its absence means "not built".
+    let stale = remove_stale_temp_files(dir);
+    if stale > 0 {
+        tracing::info!(dir = %dir.display(), removed = stale, "removed the temporary files of an interrupted database build");
     }
     let path = classifier_path.as_ref();
     let classifier =

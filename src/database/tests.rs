@@ -1178,3 +1178,28 @@ fn identical_embeddings_and_empty_databases_work() {
         Err(DatabaseError::ShapeIndex { .. })
     ));
 }
+
+#[test]
+fn stale_temp_files_of_a_killed_build_are_removed_and_live_ones_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    // A pid far above any pid_max (2^22) runs nowhere; ours runs.
+    let dead = dir.path().join(format!(".{DATA_FILE}.4294967000.0.tmp"));
+    let dead_manifest = dir.path().join(format!(".{MANIFEST_FILE}.4294967000.1.tmp"));
+    let live = dir.path().join(format!(".{DATA_FILE}.{}.7.tmp", std::process::id()));
+    // Names that only look alike are never touched.
+    let other = [
+        dir.path().join(DATA_FILE),
+        dir.path().join(".database.bin.tmp"),
+        dir.path().join(".notes.4294967000.0.tmp"),
+        dir.path().join(format!(".{DATA_FILE}.4294967000.x.tmp")),
+    ];
+    for p in [&dead, &dead_manifest, &live].into_iter().chain(other.iter()) {
+        std::fs::write(p, b"partial").unwrap();
+    }
+    assert_eq!(remove_stale_temp_files(dir.path()), 2);
+    assert!(!dead.exists() && !dead_manifest.exists());
+    assert!(live.exists());
+    assert!(other.iter().all(|p| p.exists()));
+    // A missing folder removes nothing and does not fail.
+    assert_eq!(remove_stale_temp_files(&dir.path().join("missing")), 0);
+}

@@ -9,6 +9,8 @@ use anyhow::{Result, bail};
 
 use crate::heading::HeadingMode;
 
+pub use super::ratelimit::RateLimit;
+
 /// Log output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum LogFormat {
@@ -55,6 +57,13 @@ pub struct Config {
     /// random yaw with it; see docs/eval.md), [`HeadingMode::Canonical`] (default) when
     /// the apps send scans at the canonical heading.
     pub heading: HeadingMode,
+    /// API key file (see [`super::auth`]): `None` (default) lets every request in; with
+    /// a file, every route but the probes, `/metrics`, the viewer, gRPC health and
+    /// reflection needs `Authorization: Bearer <key>`.
+    pub api_keys: Option<PathBuf>,
+    /// Per-client token bucket for completion requests (see [`super::ratelimit`]);
+    /// `None` (default): no per-client limit.
+    pub rate_limit: Option<RateLimit>,
     /// Test hooks: when set, a request carrying the header (or gRPC metadata)
     /// `x-shapecomplete-test-panic` panics inside its handler (so tests can check that a
     /// panic becomes a 500 / INTERNAL and the server keeps serving), and one carrying
@@ -89,6 +98,8 @@ impl Default for Config {
             shutdown_grace: Duration::from_secs(30),
             log_format: LogFormat::Text,
             heading: HeadingMode::Canonical,
+            api_keys: None,
+            rate_limit: None,
             test_hooks: false,
         }
     }
@@ -171,6 +182,19 @@ pub struct ServeArgs {
     /// object's front towards +z).
     #[arg(long, env = "SHAPECOMPLETE_HEADING", default_value = "canonical", value_parser = parse_heading)]
     pub heading: HeadingMode,
+    /// API key file: lines of `<sha-256 hex of a key> <client name>` (`shapecomplete
+    /// keygen NAME` prints a key and its line); reloaded on SIGHUP. Without it every
+    /// request is let in.
+    #[arg(long, env = "SHAPECOMPLETE_API_KEYS_FILE", value_name = "FILE")]
+    pub api_keys: Option<PathBuf>,
+    /// Completion requests per client (API key, or peer address without keys): N/s, N/m
+    /// or N/h, e.g. 5/s; more get 429 [default: no limit].
+    #[arg(long, env = "SHAPECOMPLETE_RATE_LIMIT", value_name = "N/s")]
+    pub rate_limit: Option<String>,
+    /// Requests a client may send at once before the rate applies [default: N of
+    /// --rate-limit].
+    #[arg(long, env = "SHAPECOMPLETE_BURST")]
+    pub burst: Option<u32>,
 }
 
 fn parse_heading(s: &str) -> Result<HeadingMode, String> {
@@ -189,6 +213,13 @@ impl ServeArgs {
     pub fn into_config(self) -> Result<Config> {
         let d = Config::default();
         let max_concurrent = self.max_concurrent.unwrap_or(d.max_concurrent);
+        let rate_limit = match (&self.rate_limit, self.burst) {
+            (Some(rate), burst) => Some(RateLimit::parse(rate, burst).map_err(|e| {
+                anyhow::anyhow!("--rate-limit / SHAPECOMPLETE_RATE_LIMIT: {e}")
+            })?),
+            (None, Some(_)) => bail!("--burst needs --rate-limit"),
+            (None, None) => None,
+        };
         let config = Config {
             listen: self.listen,
             models_dir: self.models,
@@ -203,6 +234,8 @@ impl ServeArgs {
             shutdown_grace: seconds("shutdown-grace-secs", self.shutdown_grace_secs)?,
             log_format: self.log_format,
             heading: self.heading,
+            api_keys: self.api_keys,
+            rate_limit,
             test_hooks: false,
         };
         config.validate()?;
@@ -261,5 +294,44 @@ mod tests {
         let bad = Cli::try_parse_from(["x", "--max-concurrent", "0"]).unwrap();
         assert!(bad.serve.into_config().is_err());
         assert!(Cli::try_parse_from(["x", "--listen", "nowhere"]).is_err());
+        // Keys and rate limits are off by default.
+        let d = Cli::try_parse_from(["x"]).unwrap().serve.into_config().unwrap();
+        assert!(d.api_keys.is_none() && d.rate_limit.is_none());
+    }
+
+    #[test]
+    fn keys_and_rate_limit_flags() {
+        let c = Cli::try_parse_from([
+            "x",
+            "--api-keys",
+            "/etc/sc/keys",
+            "--rate-limit",
+            "30/m",
+            "--burst",
+            "3",
+        ])
+        .unwrap()
+        .serve
+        .into_config()
+        .unwrap();
+        assert_eq!(c.api_keys, Some(PathBuf::from("/etc/sc/keys")));
+        let r = c.rate_limit.unwrap();
+        assert_eq!((r.per_second(), r.burst()), (0.5, 3));
+        let c = Cli::try_parse_from(["x", "--rate-limit", "5/s"]).unwrap();
+        assert_eq!(c.serve.into_config().unwrap().rate_limit.unwrap().burst(), 5);
+        let e = Cli::try_parse_from(["x", "--burst", "3"])
+            .unwrap()
+            .serve
+            .into_config()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--burst needs --rate-limit"), "{e}");
+        let e = Cli::try_parse_from(["x", "--rate-limit", "5 per second"])
+            .unwrap()
+            .serve
+            .into_config()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("--rate-limit") && e.contains("N/s"), "{e}");
     }
 }

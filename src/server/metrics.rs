@@ -5,7 +5,8 @@
 //! | `shapecomplete_requests_total` | counter | `protocol` (http, grpc), `route`, `status` (HTTP code or gRPC code name) |
 //! | `shapecomplete_request_duration_seconds` | histogram | `protocol`, `route` |
 //! | `shapecomplete_stage_duration_seconds` | histogram | `stage` (fuse, classify, predict, retrieve, synthesize_64, synthesize_128, mesh) |
-//! | `shapecomplete_rejected_total` | counter | `reason` (overloaded, timeout, unavailable) |
+//! | `shapecomplete_rejected_total` | counter | `reason` (overloaded, timeout, unavailable, unauthenticated, rate_limited) |
+//! | `shapecomplete_rate_limited_total` | counter | `client` (the API key's client name, or `anonymous` for the clients without a key) |
 //! | `shapecomplete_in_flight` | gauge | completions running now |
 //! | `shapecomplete_queued` | gauge | requests admitted and waiting for a slot (or streaming frames) |
 //! | `shapecomplete_ready` | gauge | 1 when the models are loaded and the server is not draining |
@@ -27,6 +28,8 @@ pub const REQUEST_SECONDS: &str = "shapecomplete_request_duration_seconds";
 pub const STAGE_SECONDS: &str = "shapecomplete_stage_duration_seconds";
 /// Requests refused or cut off by a limit.
 pub const REJECTED: &str = "shapecomplete_rejected_total";
+/// Completion requests refused by the per-client rate limit.
+pub const RATE_LIMITED: &str = "shapecomplete_rate_limited_total";
 /// Completions running.
 pub const IN_FLIGHT: &str = "shapecomplete_in_flight";
 /// Requests waiting for a slot.
@@ -89,7 +92,13 @@ fn describe() {
     );
     metrics::describe_counter!(
         REJECTED,
-        "Requests refused or cut off by a limit (overloaded, timeout, unavailable)."
+        "Requests refused or cut off by a limit (overloaded, timeout, unavailable, \
+         unauthenticated, rate_limited)."
+    );
+    metrics::describe_counter!(
+        RATE_LIMITED,
+        "Completion requests refused by the per-client rate limit, by client name \
+         (anonymous: the clients without a key)."
     );
 }
 
@@ -115,9 +124,18 @@ pub fn record_rejection(reason: &'static str) {
         tracing::warn!(
             refused = n,
             last_reason = reason,
-            "refusing requests (overloaded, unavailable or timed out); see {REJECTED}"
+            "refusing requests (overloaded, unavailable, timed out, without a valid key or \
+             over a client's rate limit); see {REJECTED}"
         );
     }
+}
+
+/// Counts one completion request refused by the rate limit, by client: a key's client
+/// name (bounded by the key file) or [`super::auth::ANONYMOUS`] (never a raw address,
+/// which would make the label set unbounded).
+pub fn record_rate_limited(client: &str) {
+    metrics::counter!(RATE_LIMITED, "client" => client.to_string()).increment(1);
+    record_rejection("rate_limited");
 }
 
 /// How often at most [`record_rejection`] warns.

@@ -9,6 +9,9 @@
 //! * Every completion runs on a blocking thread behind a global limit
 //!   ([`limits::Limiter`]): `max_concurrent` at once, `queue` waiting, anything more is
 //!   refused at once (HTTP 503 + Retry-After, gRPC RESOURCE_EXHAUSTED).
+//! * Optional API keys and a per-client rate limit ([`auth`], [`ratelimit`]) guard
+//!   every route but the probes, `/metrics`, the viewer, gRPC health and reflection;
+//!   SIGHUP in [`run`] (or [`Handle::reload_keys`]) reloads the key file.
 //! * [`Handle::shutdown`] (and SIGTERM / SIGINT in [`run`]) stops accepting connections,
 //!   lets in-flight requests finish within the grace period, and returns.
 //!
@@ -16,6 +19,7 @@
 //! `proto/shapecomplete/v1/shapecomplete.proto`) and [`decode`] (shared decoding);
 //! the handlers are thin translations around [`job::execute`].
 
+pub mod auth;
 pub mod config;
 pub mod decode;
 pub mod error;
@@ -24,6 +28,7 @@ mod http;
 pub mod job;
 pub mod limits;
 pub mod metrics;
+pub mod ratelimit;
 pub mod wire;
 
 /// Protobuf types and tonic client/server code of `shapecomplete.v1`.
@@ -120,6 +125,8 @@ pub(crate) struct AppState {
     draining: AtomicBool,
     limiter: Limiter,
     health: HealthReporter,
+    auth: auth::Auth,
+    rate_limit: Option<ratelimit::RateLimiter>,
 }
 
 /// The text of a panic payload.
@@ -301,6 +308,13 @@ impl Handle {
         self.state.readiness()
     }
 
+    /// Reads the API key file again (what SIGHUP does in [`run`]): `Ok(n)` puts its `n`
+    /// keys in force; a bad file, or a server without `--api-keys`, is an error and the
+    /// keys in force stay as they were. Logs the outcome either way.
+    pub fn reload_keys(&self) -> Result<usize, auth::KeyFileError> {
+        reload_keys(&self.state)
+    }
+
     /// Waits until the models are loaded (`Ok`) or loading failed (`Err` with why).
     pub async fn wait_ready(&self) -> Result<(), String> {
         let mut rx = self.state.load.subscribe();
@@ -361,6 +375,23 @@ impl Drop for Handle {
             let _ = stop.send(());
         }
     }
+}
+
+fn reload_keys(state: &AppState) -> Result<usize, auth::KeyFileError> {
+    let r = state.auth.reload();
+    let file = state
+        .auth
+        .file()
+        .map(|f| f.display().to_string())
+        .unwrap_or_default();
+    match &r {
+        Ok(n) => info!(file = %file, keys = n, "reloaded the API keys"),
+        Err(auth::KeyFileError::NotConfigured) => {
+            info!("no API key file (--api-keys) to reload")
+        }
+        Err(e) => error!("reloading the API keys failed; the old keys stay in force: {e}"),
+    }
+    r
 }
 
 /// The start-up work before the first completion: the shape database (the default one
@@ -430,10 +461,12 @@ where
     H::Future: Send + 'static,
 {
     let app = http::router(state.clone())
-        .merge(grpc::router(state, health)?)
+        .merge(grpc::router(state.clone(), health)?)
         .fallback(fallback);
     // Browser viewer (src/web/): the page, its assets and the sample scans.
     let app = app.merge(crate::web::router());
+    // API keys and the per-client rate limit, in front of every route.
+    let app = app.layer(axum::middleware::from_fn_with_state(state, auth::guard));
     Ok(app)
 }
 
@@ -459,6 +492,10 @@ async fn fallback(method: Method, uri: Uri, headers: HeaderMap) -> Response {
 /// one; see [`Handle::addr`]), serves at once, and loads the models in the background.
 pub async fn spawn(config: Config) -> Result<Handle> {
     config.validate()?;
+    let auth = match &config.api_keys {
+        Some(file) => auth::Auth::from_file(file)?,
+        None => auth::Auth::off(),
+    };
     metrics::handle();
     let listener = tokio::net::TcpListener::bind(config.listen)
         .await
@@ -466,24 +503,30 @@ pub async fn spawn(config: Config) -> Result<Handle> {
     let addr = listener.local_addr()?;
     let (health, health_service) = tonic_health::server::health_reporter();
     let (load, _) = watch::channel(LoadState::Loading);
+    let state_rate_limit = config.rate_limit.map(ratelimit::RateLimiter::new);
     let state = Arc::new(AppState {
         limiter: Limiter::new(config.max_concurrent, config.queue),
         config,
         load,
         draining: AtomicBool::new(false),
         health,
+        auth,
+        rate_limit: state_rate_limit,
     });
     state.set_health(ServingStatus::NotServing).await;
     let router = app(state.clone(), health_service)?;
     let (stop, stopped) = oneshot::channel::<()>();
     let server = tokio::spawn(async move {
-        axum::serve(listener, router)
+        // The peer address keys the rate limit of the clients without an API key.
+        let service = router.into_make_service_with_connect_info::<SocketAddr>();
+        axum::serve(listener, service)
             .with_graceful_shutdown(async move {
                 let _ = stopped.await;
             })
             .await
     });
     info!(%addr, "listening (HTTP/1.1, h2c and gRPC)");
+    log_access_settings(&state, addr);
     if state.config.timeout > state.config.shutdown_grace {
         warn!(
             timeout_secs = state.config.timeout.as_secs_f64(),
@@ -533,6 +576,60 @@ pub async fn spawn(config: Config) -> Result<Handle> {
         server,
         loader,
     })
+}
+
+/// Logs how access is controlled, and warns loudly when anyone who can reach a
+/// non-loopback listener may use the service.
+fn log_access_settings(state: &AppState, addr: SocketAddr) {
+    match (state.auth.keys(), state.auth.file()) {
+        (Some(keys), Some(file)) => info!(
+            file = %file.display(),
+            keys = keys.len(),
+            "API keys required (Authorization: Bearer); SIGHUP reloads the file"
+        ),
+        _ if !addr.ip().is_loopback() => warn!(
+            %addr,
+            "NO API KEYS: the service listens on a non-loopback address and anyone who \
+             can reach it may run completions; start it with --api-keys FILE \
+             (shapecomplete keygen NAME makes a key)"
+        ),
+        _ => {}
+    }
+    if let Some(r) = &state.rate_limit {
+        let per = if state.auth.enabled() {
+            "API key client"
+        } else {
+            "peer address"
+        };
+        info!(limit = %r.describe(), per, "per-client rate limit on completions");
+    }
+}
+
+/// Reloads the API keys on every SIGHUP (which then never ends the process). The
+/// signal handler is installed before this returns, so a SIGHUP right after start-up
+/// cannot kill the server.
+fn reload_keys_on_sighup(state: Arc<AppState>) -> Option<JoinHandle<()>> {
+    #[cfg(unix)]
+    {
+        use tokio::signal::unix::{SignalKind, signal};
+        match signal(SignalKind::hangup()) {
+            Ok(mut s) => Some(tokio::spawn(async move {
+                while s.recv().await.is_some() {
+                    info!(signal = "SIGHUP", "reloading the API keys");
+                    let _ = reload_keys(&state);
+                }
+            })),
+            Err(e) => {
+                warn!("cannot listen for SIGHUP (the API keys cannot be reloaded): {e}");
+                None
+            }
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = state;
+        None
+    }
 }
 
 /// Installs the log subscriber (format from the config, level from `RUST_LOG`,
@@ -591,6 +688,8 @@ pub fn run(config: Config) -> Result<()> {
         .context("starting the async runtime")?;
     let result = runtime.block_on(async move {
         let handle = spawn(config).await?;
+        // Ends with the runtime.
+        let _reloader = reload_keys_on_sighup(handle.state.clone());
         let first = {
             let failed = async {
                 match handle.wait_ready().await {

@@ -467,6 +467,31 @@ mod tests {
         assert!(!APP_JS.contains("https://") && !STYLE_CSS.contains("https://"));
     }
 
+    #[test]
+    fn the_page_asks_for_an_api_key_on_a_401() {
+        // The key form is on the page, hidden until a request gets a 401.
+        assert!(INDEX_HTML.contains(r#"<form id="auth""#) && INDEX_HTML.contains("hidden>"));
+        assert!(INDEX_HTML.contains(r#"id="api-key""#));
+        // Every API request goes through apiFetch, which sends the stored key as a
+        // bearer token and asks for one on a 401; only the readiness probe does not.
+        assert!(APP_JS.contains("resp.status !== 401"));
+        assert!(APP_JS.contains("sessionStorage.setItem(KEY_STORAGE"));
+        assert!(APP_JS.contains("headers.set('Authorization', `Bearer ${key}`)"));
+        let plain: Vec<&str> = APP_JS
+            .lines()
+            .filter(|l| l.contains("await fetch("))
+            .map(str::trim)
+            .collect();
+        assert_eq!(
+            plain,
+            [
+                "const resp = await fetch(url, { ...init, headers });",
+                "const ready = await fetch('/v2/health/ready');"
+            ],
+            "a fetch that bypasses apiFetch"
+        );
+    }
+
     #[tokio::test]
     async fn index_revalidates_with_etag() {
         let (_, h, _) = get("/").await;

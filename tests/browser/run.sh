@@ -5,9 +5,10 @@
 #
 # Installs Debian's chromium when it is missing, installs playwright-core from the
 # committed lock file (npm ci), starts `shapecomplete serve` on a free loopback port,
-# waits for /v2/health/ready, runs viewer.test.mjs, and stops the server. Exits non-zero
-# on any failure. Writes target/browser/viewer.png (screenshot) and
-# target/browser/server.log.
+# waits for /v2/health/ready, runs viewer.test.mjs, and stops the server; then does the
+# same with a server that needs an API key (`--api-keys`, a key from `keygen`) and
+# auth.test.mjs. Exits non-zero on any failure. Writes target/browser/viewer.png
+# (screenshot), target/browser/server.log and target/browser/server-keys.log.
 #
 # Environment:
 #   SHAPECOMPLETE_BIN        the server binary (default: cargo build --release, then
@@ -47,14 +48,13 @@ if [ ! -x "$bin" ]; then
   exit 1
 fi
 
-port="$(python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1]); s.close()')"
-base="http://127.0.0.1:$port"
-log="$out/server.log"
-echo "[run.sh] starting $bin serve --listen 127.0.0.1:$port (log: $log)"
-(cd "$root" && exec "$bin" serve --listen "127.0.0.1:$port") >"$log" 2>&1 &
-server=$!
+free_port() {
+  python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1]); s.close()'
+}
+
+server=""
 stop_server() {
-  if kill -0 "$server" 2>/dev/null; then
+  if [ -n "$server" ] && kill -0 "$server" 2>/dev/null; then
     kill -TERM "$server" 2>/dev/null || true
     for _ in $(seq 1 100); do
       kill -0 "$server" 2>/dev/null || break
@@ -62,34 +62,58 @@ stop_server() {
     done
     kill -KILL "$server" 2>/dev/null || true
   fi
-  wait "$server" 2>/dev/null || true
+  if [ -n "$server" ]; then wait "$server" 2>/dev/null || true; fi
+  server=""
 }
 trap stop_server EXIT
 
-deadline=$(( $(date +%s) + ${READY_TIMEOUT_SECS:-900} ))
-ready() {
-  python3 -c 'import sys, urllib.request; urllib.request.urlopen(sys.argv[1], timeout=2)' \
-    "$base/v2/health/ready" >/dev/null 2>&1
+# start_server LOG [SERVE ARGS...]: starts the server on a free port, sets $base and
+# $server, and waits for readiness.
+start_server() {
+  local log="$1"
+  shift
+  local port
+  port="$(free_port)"
+  base="http://127.0.0.1:$port"
+  echo "[run.sh] starting $bin serve --listen 127.0.0.1:$port $* (log: $log)"
+  (cd "$root" && exec "$bin" serve --listen "127.0.0.1:$port" "$@") >"$log" 2>&1 &
+  server=$!
+  local deadline=$(( $(date +%s) + ${READY_TIMEOUT_SECS:-900} ))
+  until python3 -c 'import sys, urllib.request; urllib.request.urlopen(sys.argv[1], timeout=2)' \
+      "$base/v2/health/ready" >/dev/null 2>&1; do
+    if ! kill -0 "$server" 2>/dev/null; then
+      echo "[run.sh] the server exited before it was ready; its log:" >&2
+      tail -n 40 "$log" >&2
+      exit 1
+    fi
+    if [ "$(date +%s)" -ge "$deadline" ]; then
+      echo "[run.sh] the server was not ready after ${READY_TIMEOUT_SECS:-900} s; its log:" >&2
+      tail -n 40 "$log" >&2
+      exit 1
+    fi
+    sleep 0.5
+  done
+  echo "[run.sh] server ready at $base"
 }
-until ready; do
-  if ! kill -0 "$server" 2>/dev/null; then
-    echo "[run.sh] the server exited before it was ready; its log:" >&2
-    tail -n 40 "$log" >&2
-    exit 1
-  fi
-  if [ "$(date +%s)" -ge "$deadline" ]; then
-    echo "[run.sh] the server was not ready after ${READY_TIMEOUT_SECS:-900} s; its log:" >&2
-    tail -n 40 "$log" >&2
-    exit 1
-  fi
-  sleep 0.5
-done
-echo "[run.sh] server ready at $base"
 
+start_server "$out/server.log"
 status=0
 BASE_URL="$base" SCREENSHOT="$out/viewer.png" node "$here/viewer.test.mjs" || status=$?
 if [ "$status" != 0 ]; then
   echo "[run.sh] browser test failed; server log tail:" >&2
-  tail -n 20 "$log" >&2
+  tail -n 20 "$out/server.log" >&2
+  exit "$status"
+fi
+stop_server
+
+# The viewer against a server that needs an API key (a fresh key from keygen).
+made="$("$bin" keygen viewer-test)"
+api_key="$(printf '%s\n' "$made" | sed -n 's/^key: //p')"
+printf '%s\n' "$made" | sed -n 's/^line: //p' >"$out/api-keys"
+start_server "$out/server-keys.log" --api-keys "$out/api-keys"
+BASE_URL="$base" API_KEY="$api_key" node "$here/auth.test.mjs" || status=$?
+if [ "$status" != 0 ]; then
+  echo "[run.sh] browser key test failed; server log tail:" >&2
+  tail -n 20 "$out/server-keys.log" >&2
 fi
 exit "$status"

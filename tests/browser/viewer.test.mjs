@@ -13,7 +13,7 @@
 // SCREENSHOT (default ../../target/browser/viewer.png), SAMPLE (default chair),
 // RESOLUTION (default 128), COMPLETE_TIMEOUT_MS (default 180000).
 
-import { chromium } from 'playwright-core';
+import { launchChromium, runTest } from './chromium.mjs';
 import { mkdirSync, readFileSync } from 'node:fs';
 import { dirname, join, resolve } from 'node:path';
 import { fileURLToPath } from 'node:url';
@@ -21,7 +21,6 @@ import { inflateSync } from 'node:zlib';
 
 const here = dirname(fileURLToPath(import.meta.url));
 const BASE_URL = process.env.BASE_URL;
-const CHROMIUM = process.env.CHROMIUM || '/usr/bin/chromium';
 const SCREENSHOT = resolve(process.env.SCREENSHOT || join(here, '../../target/browser/viewer.png'));
 const SAMPLE = process.env.SAMPLE || 'chair';
 const RESOLUTION = process.env.RESOLUTION || '128';
@@ -139,17 +138,7 @@ function decodePng(buf) {
 }
 
 async function main() {
-  const browser = await chromium.launch({
-    executablePath: CHROMIUM,
-    headless: true,
-    args: [
-      '--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-      '--disable-background-networking', '--disable-component-update', '--disable-sync',
-      // WebGL on the CPU (SwiftShader), since there is no GPU. (Playwright gives every
-      // launch a fresh, empty profile of its own.)
-      '--use-angle=swiftshader', '--enable-unsafe-swiftshader',
-    ],
-  });
+  const browser = await launchChromium();
   const pageErrors = [];
   try {
     const context = await browser.newContext({ viewport: { width: 1440, height: 1100 }, acceptDownloads: true });
@@ -361,8 +350,4 @@ async function main() {
   }
 }
 
-main().catch((e) => {
-  const msg = e.message.startsWith(`${step}:`) ? e.message : `${step}: ${e.message}`;
-  console.error(`[viewer] FAILED at ${msg}`);
-  process.exit(1);
-});
+runTest('viewer', main, () => step);

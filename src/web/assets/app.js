@@ -619,9 +619,75 @@
     return new ShownError(`${what}: the service answered ${resp.status} ${resp.statusText}`.trim(), detail || '(no message)');
   }
 
+  // ------------------------------------------------------------------ API key
+
+  // A server started with --api-keys answers 401 without a valid key: the page then
+  // asks for one, keeps it in sessionStorage (this tab only) and sends it as
+  // "Authorization: Bearer <key>" on its API requests.
+  const KEY_STORAGE = 'shapecomplete.apiKey';
+  let keyPrompt = null;
+
+  function storedKey() {
+    try {
+      return sessionStorage.getItem(KEY_STORAGE) || '';
+    } catch (_) {
+      return '';
+    }
+  }
+
+  function storeKey(key) {
+    try {
+      if (key) sessionStorage.setItem(KEY_STORAGE, key);
+      else sessionStorage.removeItem(KEY_STORAGE);
+    } catch (_) { /* storage blocked: the key lives until the page is left */ }
+  }
+
+  /** Shows the key form and resolves with the key entered (one prompt for all waiters). */
+  function askForKey(refused) {
+    if (keyPrompt) return keyPrompt;
+    keyPrompt = new Promise((resolve) => {
+      const form = $('#auth');
+      const input = $('#api-key');
+      $('#auth-message').textContent = refused
+        ? 'The service refused that API key. Enter a valid one.'
+        : 'This service needs an API key.';
+      form.hidden = false;
+      document.body.dataset.auth = refused ? 'refused' : 'needed';
+      input.value = '';
+      input.focus();
+      form.onsubmit = (e) => {
+        e.preventDefault();
+        const key = input.value.trim();
+        if (!key) return;
+        form.hidden = true;
+        form.onsubmit = null;
+        document.body.dataset.auth = 'sent';
+        keyPrompt = null;
+        resolve(key);
+      };
+    });
+    return keyPrompt;
+  }
+
+  /** fetch() with the API key, if any; a 401 asks for a key and tries again. */
+  async function apiFetch(url, init = {}) {
+    let key = storedKey();
+    for (;;) {
+      const headers = new Headers(init.headers || {});
+      if (key) headers.set('Authorization', `Bearer ${key}`);
+      const resp = await fetch(url, { ...init, headers });
+      if (resp.status !== 401) return resp;
+      // Forget a refused key; use a key another request got meanwhile, else ask.
+      if (key && storedKey() === key) storeKey('');
+      const fresh = storedKey();
+      key = fresh && fresh !== key ? fresh : await askForKey(Boolean(key));
+      storeKey(key);
+    }
+  }
+
   async function fetchOrExplain(url, init, what) {
     try {
-      return await fetch(url, init);
+      return await apiFetch(url, init);
     } catch (e) {
       if (e.name === 'AbortError') throw e;
       throw new ShownError(`${what}: the service could not be reached`, e.message);
@@ -943,7 +1009,7 @@
       await new Promise((r) => setTimeout(r, 2000));
     }
     try {
-      const resp = await fetch('/v1/models');
+      const resp = await apiFetch('/v1/models');
       if (!resp.ok) { out.textContent = ''; return; }
       const j = await resp.json();
       const parts = [];
