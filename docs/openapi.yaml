@@ -101,6 +101,10 @@ paths:
           in: header
           description: "`application/json` for the JSON answer; anything else gets the mesh bytes."
           schema: { type: string }
+        - name: X-Request-Id
+          in: header
+          description: "The request's id (1 to 128 ASCII letters, digits and `-_.:/+=@`), echoed in the answer's X-Request-Id and on the server's log lines; without one (or with another) the server makes a 32-hex-digit id. Every route accepts it."
+          schema: { type: string, maxLength: 128 }
       requestBody:
         required: true
         content:
@@ -135,6 +139,7 @@ paths:
         '200':
           description: The completed mesh (or the JSON answer).
           headers:
+            X-Request-Id: { description: "The request's id (the client's, or one the server made); on every answer, errors too.", schema: { type: string } }
             X-Shapecomplete-Class: { description: The most probable class., schema: { type: string } }
             X-Shapecomplete-Resolution: { description: Resolution of the mesh., schema: { type: integer } }
             X-Shapecomplete-Vertices: { description: Vertices of the mesh., schema: { type: integer } }
@@ -303,6 +308,7 @@ components:
       required: [error]
       properties:
         error: { type: string, description: What is wrong; input errors start with the field's path. }
+        request_id: { type: string, description: "The request's id, as in the answer's x-request-id header (the viewer's own 404s carry it in the header only)." }
     Status:
       type: object
       required: [status]

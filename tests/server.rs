@@ -2446,3 +2446,78 @@ async fn overall_health(addr: SocketAddr) -> i32 {
         .into_inner()
         .status
 }
+
+// ---------------------------------------------------------------- request ids
+
+fn is_generated_id(id: &str) -> bool {
+    id.len() == 32 && id.bytes().all(|b| b.is_ascii_hexdigit() && !b.is_ascii_uppercase())
+}
+
+#[tokio::test]
+async fn request_ids_are_echoed_or_made_and_carried_by_error_bodies() {
+    let addr = shared();
+    let sdf = sdf_file(&partial("chair", 3));
+    // The client's id comes back on a success and on an error, in the header and body.
+    let ok = post_sdf(addr, "?resolution=32", sdf.clone(), &[("x-request-id", "scan-42:a")]).await;
+    assert_eq!(ok.status, 200);
+    assert_eq!(ok.header("x-request-id"), "scan-42:a");
+    let bad = post_sdf(addr, "?resolution=48", sdf.clone(), &[("x-request-id", "bad-1")]).await;
+    assert_eq!(bad.status, 422);
+    assert_eq!(bad.header("x-request-id"), "bad-1");
+    assert_eq!(bad.json()["request_id"], "bad-1");
+    // Without one, or with one that is not acceptable, a new id is made and used alike.
+    let long = "x".repeat(129);
+    for extra in [vec![], vec![("x-request-id", "has space")], vec![("x-request-id", long.as_str())]] {
+        let r = post_sdf(addr, "?resolution=48", sdf.clone(), &extra).await;
+        let id = r.header("x-request-id").to_string();
+        assert!(is_generated_id(&id), "{id:?}");
+        assert_eq!(r.json()["request_id"], id.as_str());
+    }
+    // Unmatched routes, probes and the viewer's page get one too; two requests never share.
+    let nf = request(addr, "GET", "/v1/nothing", &[], Vec::new()).await;
+    assert_eq!(nf.status, 404);
+    assert_eq!(nf.json()["request_id"], nf.header("x-request-id"));
+    let (a, b) = (get(addr, "/v2/health/live").await, get(addr, "/").await);
+    assert!(is_generated_id(a.header("x-request-id")));
+    assert_ne!(a.header("x-request-id"), b.header("x-request-id"));
+
+    // gRPC: the metadata of the same name, on an answer and on an error.
+    let mut req = tonic::Request::new(tsdf_request(&partial("chair", 3), res32()));
+    req.metadata_mut().insert("x-request-id", "grpc-7".parse().unwrap());
+    let resp = grpc(addr).complete(req).await.unwrap();
+    assert_eq!(resp.metadata().get("x-request-id").unwrap(), "grpc-7");
+    let mut opts = res32();
+    opts.resolution = 48;
+    let mut req = tonic::Request::new(tsdf_request(&partial("chair", 3), opts));
+    req.metadata_mut().insert("x-request-id", "grpc-8".parse().unwrap());
+    let st = grpc(addr).complete(req).await.unwrap_err();
+    assert_eq!(st.code(), tonic::Code::InvalidArgument);
+    assert_eq!(st.metadata().get("x-request-id").unwrap(), "grpc-8");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_request_id_is_on_the_requests_log_lines() {
+    let (mut child, rx) = serve_binary(&["--listen", "127.0.0.1:0"]);
+    let listening = next_log(&rx, "listening");
+    let addr: SocketAddr = listening["addr"].as_str().unwrap().parse().unwrap();
+    next_log(&rx, "ready");
+    let r = post_sdf(
+        addr,
+        "?resolution=48",
+        sdf_file(&partial("lamp", 2)),
+        &[("x-request-id", "trace-me-7")],
+    )
+    .await;
+    assert_eq!(r.status, 422);
+    // The access log line of that request carries its id in the JSON log's span.
+    let line = loop {
+        let v = next_log(&rx, "request");
+        if v["span"]["request_id"] == "trace-me-7" {
+            break v;
+        }
+    };
+    assert_eq!(line["status"], 422);
+    assert_eq!(line["span"]["name"], "request");
+    signal(&child, "-TERM");
+    assert_eq!(child.wait().unwrap().code(), Some(0));
+}

@@ -483,9 +483,7 @@ fn refuse_unauthenticated(grpc: bool, route: &'static str, t0: Instant) -> Respo
     metrics::record_request("http", route.into(), "401".into(), t0.elapsed());
     let mut resp = (
         StatusCode::UNAUTHORIZED,
-        axum::Json(ErrorJson {
-            error: UNAUTHENTICATED_MESSAGE.to_string(),
-        }),
+        axum::Json(ErrorJson::new(UNAUTHENTICATED_MESSAGE.to_string())),
     )
         .into_response();
     resp.headers_mut()
@@ -519,7 +517,7 @@ fn refuse_rate_limited(
     metrics::record_request("http", route.into(), "429".into(), t0.elapsed());
     let mut resp = (
         StatusCode::TOO_MANY_REQUESTS,
-        axum::Json(ErrorJson { error: message }),
+        axum::Json(ErrorJson::new(message)),
     )
         .into_response();
     resp.headers_mut().insert(header::RETRY_AFTER, retry_after);

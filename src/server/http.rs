@@ -33,9 +33,7 @@ impl IntoResponse for ApiError {
         let status = self.http_status();
         let mut resp = (
             status,
-            axum::Json(ErrorJson {
-                error: self.message,
-            }),
+            axum::Json(ErrorJson::new(self.message)),
         )
             .into_response();
         if status == StatusCode::SERVICE_UNAVAILABLE {
@@ -121,9 +119,7 @@ fn panic_response(err: Box<dyn std::any::Any + Send + 'static>) -> Response {
 async fn method_not_allowed(method: Method, uri: Uri) -> Response {
     (
         StatusCode::METHOD_NOT_ALLOWED,
-        axum::Json(ErrorJson {
-            error: format!("{} does not accept {method}", uri.path()),
-        }),
+        axum::Json(ErrorJson::new(format!("{} does not accept {method}", uri.path()))),
     )
         .into_response()
 }

@@ -29,6 +29,7 @@ pub mod job;
 pub mod limits;
 pub mod metrics;
 pub mod ratelimit;
+pub mod request_id;
 pub mod wire;
 
 /// Protobuf types and tonic client/server code of `shapecomplete.v1`.
@@ -197,9 +198,11 @@ impl AppState {
     {
         let completer = self.completer()?;
         let slot = admission.slot().await;
+        // The request's span (and so its id) goes along to the blocking thread.
+        let span = tracing::Span::current();
         let joined = tokio::task::spawn_blocking(move || {
             let _slot = slot;
-            f(&completer)
+            span.in_scope(|| f(&completer))
         })
         .await;
         match joined {
@@ -467,6 +470,8 @@ where
     let app = app.merge(crate::web::router());
     // API keys and the per-client rate limit, in front of every route.
     let app = app.layer(axum::middleware::from_fn_with_state(state, auth::guard));
+    // Outermost: a request id for every request (refusals included), on its log lines.
+    let app = app.layer(axum::middleware::from_fn(request_id::layer));
     Ok(app)
 }
 

@@ -535,6 +535,19 @@ impl CompleteResponseJson {
 pub struct ErrorJson {
     /// What is wrong (naming the field for input errors).
     pub error: String,
+    /// The request's id (its `x-request-id`); absent only outside a request.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub request_id: Option<String>,
+}
+
+impl ErrorJson {
+    /// The body of an error answer to the request being handled (its id included).
+    pub fn new(error: impl Into<String>) -> Self {
+        ErrorJson {
+            error: error.into(),
+            request_id: super::request_id::current(),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -325,6 +325,13 @@ class Http(unittest.TestCase):
             self.c.complete(sdf=ARGS.sdf, resolution=33)
         self.assertEqual(cm.exception.status, 422)
         self.assertTrue(cm.exception.message.startswith("resolution"), cm.exception.message)
+        # The server's id of the failed request, to find it in its logs.
+        rid = cm.exception.request_id
+        self.assertTrue(rid and len(rid) == 32 and all(c in "0123456789abcdef" for c in rid), rid)
+        with self.assertRaises(sc.InvalidRequest) as cm:
+            sc.Client(self.c.url, headers={"x-request-id": "py-7"}).complete(sdf=ARGS.sdf,
+                                                                           resolution=33)
+        self.assertEqual(cm.exception.request_id, "py-7")
         with self.assertRaises(sc.InvalidRequest) as cm:
             self.c.complete(sdf=sc.Tsdf.from_sdf_file(ARGS.sdf), k=99)
         self.assertEqual(cm.exception.status, 422)

@@ -23,7 +23,8 @@ class ShapecompleteError(Exception):
     """Base class of every error the client raises for a failed request."""
 
     def __init__(self, message: str, *, status: Optional[int] = None,
-                 code: Optional[str] = None, retry_after: Optional[float] = None):
+                 code: Optional[str] = None, retry_after: Optional[float] = None,
+                 request_id: Optional[str] = None):
         super().__init__(message)
         #: The server's message (or what went wrong on the client's side).
         self.message = message
@@ -33,10 +34,13 @@ class ShapecompleteError(Exception):
         self.code = code
         #: Seconds to wait before retrying, when the server said (``Retry-After``).
         self.retry_after = retry_after
+        #: The server's id of the request (its ``x-request-id``), to find it in the logs.
+        self.request_id = request_id
 
     def __repr__(self) -> str:
         extra = "".join(f", {n}={v!r}" for n, v in (("status", self.status), ("code", self.code),
-                                                    ("retry_after", self.retry_after))
+                                                    ("retry_after", self.retry_after),
+                                                    ("request_id", self.request_id))
                         if v is not None)
         return f"{type(self).__name__}({self.message!r}{extra})"
 
@@ -72,7 +76,8 @@ class Timeout(ServerError):
 
 
 def for_http_status(status: int, message: str,
-                    retry_after: Optional[float] = None) -> ShapecompleteError:
+                    retry_after: Optional[float] = None,
+                    request_id: Optional[str] = None) -> ShapecompleteError:
     """The error for an HTTP error answer."""
     if status in (401, 403):
         cls = Unauthorized
@@ -88,7 +93,7 @@ def for_http_status(status: int, message: str,
         cls = InvalidRequest
     else:
         cls = ServerError
-    return cls(message, status=status, retry_after=retry_after)
+    return cls(message, status=status, retry_after=retry_after, request_id=request_id)
 
 
 _GRPC_CODES = {

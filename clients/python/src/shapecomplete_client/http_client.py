@@ -82,7 +82,8 @@ class Client:
             if e.code in accept_status:
                 return e.code, e.headers, data
             raise for_http_status(e.code, _error_message(data, f"HTTP {e.code} {e.reason}"),
-                                  _retry_after(e.headers)) from None
+                                  _retry_after(e.headers),
+                                  e.headers.get("x-request-id") if e.headers else None) from None
         except (socket.timeout, TimeoutError) as e:
             raise Timeout(f"{method} {url}: no answer within {limit} s ({e})") from None
         except urllib.error.URLError as e:
