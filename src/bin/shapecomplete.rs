@@ -7,7 +7,10 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
+use shapecomplete::capture::disk::{self, DiskOptions, Layout};
+use shapecomplete::capture::{EmptyMode, FloorMode, UpAxis, WorldBox, mesh_to_client_world};
 use shapecomplete::conventions::{CLASSES, LEVELS};
+use shapecomplete::scan::Intrinsics;
 use shapecomplete::mesh::MeshFormat;
 use shapecomplete::pipeline::{Completer, CompleterConfig, CompletionOptions, PartialScan};
 use shapecomplete::{database, eval, geometry, grid, mesh, model, preview, scan, shapes};
@@ -26,7 +29,10 @@ enum Command {
     /// the nearest database shapes → synthesis to 64³/128³ → marching cubes.
     Complete {
         /// The partial scan (.sdf: 3 little-endian u64 dims, then f32, x fastest, -inf unknown).
-        input: PathBuf,
+        #[arg(required_unless_present = "frames", conflicts_with = "frames")]
+        input: Option<PathBuf>,
+        #[command(flatten)]
+        capture: CaptureArgs,
         /// Output mesh file.
         #[arg(long)]
         out: PathBuf,
@@ -169,6 +175,11 @@ enum Command {
         /// edge dropouts).
         #[arg(long)]
         noise: bool,
+        /// Also write the rendered depth frames here as an Open3D / Redwood capture
+        /// (intrinsic.json, trajectory.log, depth/*.png in millimetres), which
+        /// `complete --frames` reads.
+        #[arg(long, value_name = "DIR")]
+        frames_out: Option<PathBuf>,
     },
     /// Render a contact sheet (PNG) of meshes, partial scans (.sdf) and distance fields
     /// (.df), so a person can look at them.
@@ -274,6 +285,7 @@ fn main() -> Result<()> {
             target,
             resolution,
             noise,
+            frames_out,
         } => cmd_scan(
             &mesh,
             views,
@@ -282,9 +294,11 @@ fn main() -> Result<()> {
             target.as_deref(),
             resolution,
             noise,
+            frames_out.as_deref(),
         ),
         Command::Complete {
             input,
+            capture,
             out,
             format,
             resolution,
@@ -295,7 +309,10 @@ fn main() -> Result<()> {
             models,
             database,
         } => cmd_complete(
-            &input,
+            match &input {
+                Some(p) => ScanSource::Sdf(p),
+                None => ScanSource::Frames(&capture),
+            },
             &out,
             format.as_deref(),
             resolution,
@@ -525,6 +542,7 @@ fn cmd_scan(
     target: Option<&Path>,
     resolution: usize,
     noise: bool,
+    frames_out: Option<&Path>,
 ) -> Result<()> {
     if !LEVELS.contains(&resolution) {
         bail!("--resolution must be one of {LEVELS:?}, got {resolution}");
@@ -560,6 +578,21 @@ fn cmd_scan(
         100.0 * s.observed_fraction,
         100.0 * known as f32 / s.sdf.len() as f32
     );
+    if let Some(dir) = frames_out {
+        let first = &s.frames[0];
+        if s.frames.iter().any(|f| f.intrinsics != first.intrinsics || f.depth.depth_scale != 1000.0) {
+            bail!("--frames-out writes one camera in millimetres; this scan's frames differ");
+        }
+        let frames: Vec<_> = s.frames.iter().map(|f| (f.depth.depth.clone(), f.pose)).collect();
+        disk::write_redwood(dir, &first.intrinsics, &frames)?;
+        eprintln!(
+            "wrote {} frames to {} (Open3D / Redwood layout; the object's box is origin {:?} size {:?})",
+            frames.len(),
+            dir.display(),
+            s.world_box.0,
+            s.world_box.1
+        );
+    }
     if let Some(t) = target {
         let df = geometry::exact_df(&m, resolution)?;
         grid::io::write_grid(t, &df)?;
@@ -666,8 +699,181 @@ fn open_completer(models: &Path, database: &Path) -> Result<Completer> {
 }
 
 #[allow(clippy::too_many_arguments)]
+/// The depth-frame capture of `complete --frames`.
+#[derive(clap::Args, Debug, Clone)]
+struct CaptureArgs {
+    /// Complete a capture folder instead of a .sdf: an Open3D / Redwood capture
+    /// (intrinsic.json, trajectory.log, depth/*.png) or a TUM RGB-D one (depth.txt,
+    /// groundtruth.txt, depth/*.png), fused by the service's capture stage.
+    #[arg(long, value_name = "DIR")]
+    frames: Option<PathBuf>,
+    /// The capture's layout: redwood (open3d) or tum [default: from its files].
+    #[arg(long, requires = "frames", value_parser = Layout::parse)]
+    layout: Option<Layout>,
+    /// Camera intrinsics fx,fy,cx,cy (pixels; the image size is the depth PNGs'),
+    /// overriding the capture's [TUM without intrinsic.json: 525,525,319.5,239.5].
+    #[arg(long, requires = "frames", value_name = "FX,FY,CX,CY")]
+    intrinsics: Option<String>,
+    /// Raw depth units per metre [default: 1000 for redwood, 5000 for tum].
+    #[arg(long, requires = "frames")]
+    depth_scale: Option<f32>,
+    /// Readings beyond this depth (metres) are ignored.
+    #[arg(long, requires = "frames")]
+    depth_max: Option<f32>,
+    /// The world's up axis: +x, -x, +y, -y, +z or -z.
+    #[arg(long, requires = "frames", default_value = "+y", value_parser = parse_up_axis)]
+    up: UpAxis,
+    /// The object's box in the capture's world, ox,oy,oz,sx,sy,sz (metres) [default:
+    /// estimated from the points above the floor].
+    #[arg(long = "box", requires = "frames", value_name = "OX,OY,OZ,SX,SY,SZ")]
+    world_box: Option<String>,
+    /// The floor under the object: remove (default) or keep.
+    #[arg(long, requires = "frames", default_value = "remove", value_parser = parse_floor_mode)]
+    floor: FloorMode,
+    /// Pixels without a reading: unknown (default) or free (seen through to the far
+    /// background).
+    #[arg(long, requires = "frames", default_value = "unknown", value_parser = parse_empty)]
+    empty_pixels: EmptyMode,
+    /// Fuse at most this many frames, evenly spaced over the capture.
+    #[arg(long, requires = "frames", default_value_t = 64)]
+    max_frames: usize,
+    /// TUM: the largest time between a depth image and its pose (seconds).
+    #[arg(long, requires = "frames", default_value_t = 0.02)]
+    max_time_difference: f64,
+}
+
+fn parse_up_axis(s: &str) -> Result<UpAxis, String> {
+    let v = match s {
+        "+x" | "x" => [1.0, 0.0, 0.0],
+        "-x" => [-1.0, 0.0, 0.0],
+        "+y" | "y" => [0.0, 1.0, 0.0],
+        "-y" => [0.0, -1.0, 0.0],
+        "+z" | "z" => [0.0, 0.0, 1.0],
+        "-z" => [0.0, 0.0, -1.0],
+        _ => return Err(format!("unknown up axis {s:?}: use +x, -x, +y, -y, +z or -z")),
+    };
+    UpAxis::from_vector(v)
+}
+
+fn parse_floor_mode(s: &str) -> Result<FloorMode, String> {
+    match s {
+        "remove" => Ok(FloorMode::Remove),
+        "keep" => Ok(FloorMode::Keep),
+        _ => Err(format!("unknown floor policy {s:?}: use remove or keep")),
+    }
+}
+
+fn parse_empty(s: &str) -> Result<EmptyMode, String> {
+    match s {
+        "unknown" => Ok(EmptyMode::Unknown),
+        "free" => Ok(EmptyMode::Free),
+        _ => Err(format!("unknown empty-pixel policy {s:?}: use unknown or free")),
+    }
+}
+
+fn floats<const N: usize>(s: &str, flag: &str) -> Result<[f32; N]> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|t| t.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{flag} must be {N} comma-separated numbers, got {s:?}"))?;
+    v.try_into()
+        .map_err(|v: Vec<f32>| anyhow::anyhow!("{flag} must be {N} comma-separated numbers, got {}", v.len()))
+}
+
+/// Where `complete` gets its scan.
+enum ScanSource<'a> {
+    Sdf(&'a Path),
+    Frames(&'a CaptureArgs),
+}
+
+/// Reads a capture folder and runs the capture stage on it (the service's fusion and
+/// checks), with a progress bar over the frames.
+fn scan_from_capture(a: &CaptureArgs) -> Result<(PartialScan, UpAxis)> {
+    let dir = a.frames.as_deref().expect("--frames is set");
+    let intrinsics_override = a
+        .intrinsics
+        .as_deref()
+        .map(|s| floats::<4>(s, "--intrinsics"))
+        .transpose()?;
+    let mut opts = DiskOptions {
+        layout: a.layout,
+        depth_scale: a.depth_scale,
+        max_time_difference: a.max_time_difference,
+        max_frames: Some(a.max_frames.max(1)),
+        ..Default::default()
+    };
+    if let Some([fx, fy, cx, cy]) = intrinsics_override {
+        // The size comes from the images: read the first one's header.
+        let probe = disk::open(dir, &opts)?;
+        let first = &probe.frames[0].depth_path;
+        let f = std::fs::File::open(first).with_context(|| first.display().to_string())?;
+        let info = png::Decoder::new(std::io::BufReader::new(f))
+            .read_info()
+            .with_context(|| format!("{}: not a valid PNG", first.display()))?
+            .info()
+            .clone();
+        opts.intrinsics = Some(Intrinsics {
+            width: info.width as usize,
+            height: info.height as usize,
+            fx,
+            fy,
+            cx,
+            cy,
+        });
+    }
+    let c = disk::open(dir, &opts)?;
+    let mut spec = c.spec.clone();
+    spec.up = a.up;
+    spec.floor = a.floor;
+    spec.empty = a.empty_pixels;
+    if let Some(m) = a.depth_max {
+        spec.depth_max = m;
+    }
+    if let Some(b) = &a.world_box {
+        let v = floats::<6>(b, "--box")?;
+        spec.world_box = Some(WorldBox {
+            origin: [v[0], v[1], v[2]],
+            size: [v[3], v[4], v[5]],
+        });
+    }
+    spec.validate()?;
+    // All frames at once: without a box the stage estimates it from all of them
+    // (--max-frames bounds the memory: 64 VGA frames are 39 MB).
+    let pb = progress(c.frames.len() as u64, "reading");
+    let frames = (0..c.frames.len())
+        .map(|i| {
+            pb.inc(1);
+            c.load(i)
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    pb.finish_and_clear();
+    let done = shapecomplete::capture::capture(&spec, &frames, None)?;
+    eprintln!(
+        "{} capture {}: {} frames fused{}{}; {} voxels observed at 32³{}",
+        c.layout.name(),
+        dir.display(),
+        done.frames,
+        if c.unmatched > 0 {
+            format!(" ({} depth images without a pose within {} s left out)", c.unmatched, a.max_time_difference)
+        } else {
+            String::new()
+        },
+        match &done.floor {
+            Some(f) => format!(", floor at {:.3} m removed ({} readings)", f.height, f.removed_points),
+            None => String::new(),
+        },
+        done.known_voxels,
+        match &done.estimated_box {
+            Some(b) => format!(", estimated box origin {:?} size {:?}", b.origin, b.size),
+            None => String::new(),
+        },
+    );
+    Ok((done.scan, done.up))
+}
+
 fn cmd_complete(
-    input: &Path,
+    input: ScanSource<'_>,
     out: &Path,
     format: Option<&str>,
     resolution: usize,
@@ -688,8 +894,15 @@ fn cmd_complete(
             .with_context(|| format!("--format must be ply, obj or glb, got {f:?}"))?,
         None => MeshFormat::from_path(out).unwrap_or_default(),
     };
-    let sdf = grid::io::read_grid(input)?;
-    let scan = PartialScan::new(sdf, None).with_context(|| format!("{}", input.display()))?;
+    let (scan, up) = match input {
+        ScanSource::Sdf(path) => {
+            let sdf = grid::io::read_grid(path)?;
+            let scan =
+                PartialScan::new(sdf, None).with_context(|| format!("{}", path.display()))?;
+            (scan, UpAxis::PosY)
+        }
+        ScanSource::Frames(a) => scan_from_capture(a)?,
+    };
     let opts = CompletionOptions {
         resolution,
         k,
@@ -702,6 +915,15 @@ fn cmd_complete(
     let mut done = completer.complete(&scan, &opts)?;
     if let Some(l) = iso {
         done.mesh = mesh::isosurface::marching_cubes_in_frame(&done.df, l);
+    }
+    // A capture's scan lives in its y-up world; the meshes go back to the capture's.
+    mesh_to_client_world(up, &mut done.mesh);
+    for m in [&mut done.coarse_mesh, &mut done.input_mesh]
+        .into_iter()
+        .flatten()
+        .chain(done.neighbours.iter_mut().filter_map(|n| n.mesh.as_mut()))
+    {
+        mesh_to_client_world(up, m);
     }
     std::fs::write(out, format.encode(&done.mesh))
         .with_context(|| format!("writing {}", out.display()))?;

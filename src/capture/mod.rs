@@ -39,6 +39,7 @@
 //! can be told (`floor_removed`, `estimated_box` on the wire).
 
 pub mod cluster;
+pub mod disk;
 pub mod floor;
 #[cfg(test)]
 mod tests;

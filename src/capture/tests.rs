@@ -568,3 +568,189 @@ fn up_rotations_are_proper_and_take_up_to_y() {
         assert_eq!(up.from_y_up(up.to_y_up(p)), p);
     }
 }
+
+// ---------------------------------------------------------------- captures on disk
+
+/// A unit quaternion (x, y, z, w) of a rotation matrix (rows).
+fn quaternion(r: [[f32; 3]; 3]) -> [f64; 4] {
+    let r = r.map(|row| row.map(f64::from));
+    let tr = r[0][0] + r[1][1] + r[2][2];
+    if tr > 0.0 {
+        let s = (tr + 1.0).sqrt() * 2.0;
+        [(r[2][1] - r[1][2]) / s, (r[0][2] - r[2][0]) / s, (r[1][0] - r[0][1]) / s, 0.25 * s]
+    } else if r[0][0] > r[1][1] && r[0][0] > r[2][2] {
+        let s = (1.0 + r[0][0] - r[1][1] - r[2][2]).sqrt() * 2.0;
+        [0.25 * s, (r[0][1] + r[1][0]) / s, (r[0][2] + r[2][0]) / s, (r[2][1] - r[1][2]) / s]
+    } else if r[1][1] > r[2][2] {
+        let s = (1.0 + r[1][1] - r[0][0] - r[2][2]).sqrt() * 2.0;
+        [(r[0][1] + r[1][0]) / s, 0.25 * s, (r[1][2] + r[2][1]) / s, (r[0][2] - r[2][0]) / s]
+    } else {
+        let s = (1.0 + r[2][2] - r[0][0] - r[1][1]).sqrt() * 2.0;
+        [(r[0][2] + r[2][0]) / s, (r[1][2] + r[2][1]) / s, 0.25 * s, (r[1][0] - r[0][1]) / s]
+    }
+}
+
+fn raw(f: &CaptureFrame) -> &[u16] {
+    match &f.depth {
+        Depth::Raw(v) => v,
+        Depth::Metres(_) => panic!("raw frames expected"),
+    }
+}
+
+fn load_all(c: &disk::DiskCapture) -> Vec<CaptureFrame> {
+    (0..c.frames.len()).map(|i| c.load(i).unwrap()).collect()
+}
+
+#[test]
+fn redwood_and_tum_folders_fuse_like_the_frames_in_memory() {
+    let intr = intrinsics(160, 120, 140.0);
+    let (scene, _) = with_floor(&shape("chair"), 5.0);
+    let ps = poses(3);
+    let frames = render(&scene, &intr, &ps, false);
+    let memory = capture(&spec(intr), &frames, None).unwrap();
+
+    // Open3D / Redwood, as the virtual scanner writes it.
+    let dir = tempfile::tempdir().unwrap();
+    let pairs: Vec<(Vec<u16>, Pose)> = frames.iter().map(|f| (raw(f).to_vec(), f.pose)).collect();
+    disk::write_redwood(dir.path(), &intr, &pairs).unwrap();
+    let c = disk::open(dir.path(), &disk::DiskOptions::default()).unwrap();
+    assert_eq!(c.layout, disk::Layout::Redwood);
+    assert_eq!(c.spec.intrinsics, intr);
+    assert_eq!(c.spec.depth_scale, 1000.0);
+    assert_eq!(c.frames.len(), 3);
+    let mut sp = c.spec.clone();
+    sp.depth_max = 6.0;
+    let loaded = load_all(&c);
+    assert!(loaded.iter().zip(&frames).all(|(a, b)| raw(a) == raw(b)));
+    let from_disk = capture(&sp, &loaded, None).unwrap();
+    for level in LEVELS {
+        let (worst, mask) = compare(
+            memory.scan.observation(level).unwrap(),
+            from_disk.scan.observation(level).unwrap(),
+        );
+        assert!(worst < 1e-3 && mask == 0, "redwood {level}: {worst} {mask}");
+    }
+    // At most two frames, evenly spaced: the first and the last.
+    let two = disk::open(
+        dir.path(),
+        &disk::DiskOptions {
+            max_frames: Some(2),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(two.frames.len(), 2);
+    assert_eq!(two.frames[1].depth_path, c.frames[2].depth_path);
+
+    // TUM RGB-D: factor 5000, poses as quaternions matched by time, one image without a
+    // pose near it, and the folder's own intrinsics.
+    let tum = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(tum.path().join("depth")).unwrap();
+    let mut depth_txt = String::from("# depth maps\n# timestamp filename\n");
+    let mut gt = String::from("# ground truth trajectory\n# timestamp tx ty tz qx qy qz qw\n");
+    for (i, f) in frames.iter().enumerate() {
+        let t = 1305031102.0 + i as f64;
+        let px: Vec<u16> = raw(f).iter().map(|&d| d.saturating_mul(5)).collect();
+        let name = format!("depth/{t:.6}.png");
+        std::fs::write(tum.path().join(&name), disk::encode_png16(160, 120, &px)).unwrap();
+        depth_txt.push_str(&format!("{t:.6} {name}\n"));
+        let m = f.pose.to_row_major();
+        let q = quaternion([[m[0], m[1], m[2]], [m[4], m[5], m[6]], [m[8], m[9], m[10]]]);
+        gt.push_str(&format!(
+            "{:.4} {} {} {} {} {} {} {}\n",
+            t + 0.005,
+            m[3], m[7], m[11], q[0], q[1], q[2], q[3]
+        ));
+    }
+    let lonely = "depth/1305031200.000000.png";
+    std::fs::write(tum.path().join(lonely), disk::encode_png16(160, 120, &vec![0; 160 * 120])).unwrap();
+    depth_txt.push_str(&format!("1305031200.000000 {lonely}\n"));
+    std::fs::write(tum.path().join("depth.txt"), depth_txt).unwrap();
+    std::fs::write(tum.path().join("groundtruth.txt"), gt).unwrap();
+    std::fs::copy(dir.path().join("intrinsic.json"), tum.path().join("intrinsic.json")).unwrap();
+    let c = disk::open(tum.path(), &disk::DiskOptions::default()).unwrap();
+    assert_eq!((c.layout, c.frames.len(), c.unmatched), (disk::Layout::Tum, 3, 1));
+    assert_eq!(c.spec.depth_scale, 5000.0);
+    let mut sp = c.spec.clone();
+    sp.depth_max = 6.0;
+    let from_tum = capture(&sp, &load_all(&c), None).unwrap();
+    for level in LEVELS {
+        let (worst, mask) = compare(
+            memory.scan.observation(level).unwrap(),
+            from_tum.scan.observation(level).unwrap(),
+        );
+        assert!(worst < 0.05 && mask < 20, "tum {level}: {worst} {mask}");
+    }
+    // Without intrinsic.json, TUM's recommended default.
+    std::fs::remove_file(tum.path().join("intrinsic.json")).unwrap();
+    let c = disk::open(tum.path(), &disk::DiskOptions::default()).unwrap();
+    assert_eq!(c.spec.intrinsics, disk::tum_default_intrinsics());
+    let e = c.load(0).unwrap_err().to_string();
+    assert!(e.contains(".png") && e.contains("160×120 but the intrinsics describe 640×480"), "{e}");
+}
+
+#[test]
+fn bad_capture_files_name_the_file_and_the_line() {
+    let intr = intrinsics(8, 6, 10.0);
+    let dir = tempfile::tempdir().unwrap();
+    let pose = Pose::look_at([0.0, 0.5, 2.0], [0.0; 3], [0.0, 1.0, 0.0]).unwrap();
+    disk::write_redwood(dir.path(), &intr, &[(vec![1000; 48], pose), (vec![900; 48], pose)]).unwrap();
+    let open = |d: &std::path::Path| disk::open(d, &disk::DiskOptions::default()).map(|_| ());
+    assert!(open(dir.path()).is_ok());
+    let log = dir.path().join("trajectory.log");
+    let good = std::fs::read_to_string(&log).unwrap();
+    let err = |d: &std::path::Path| open(d).unwrap_err().to_string();
+
+    let mut lines: Vec<String> = good.lines().map(String::from).collect();
+    lines[2] = "0 1 zero 0".into();
+    std::fs::write(&log, lines.join("\n")).unwrap();
+    let e = err(dir.path());
+    assert!(e.contains("trajectory.log:3") && e.contains("\"zero\" is not a finite number"), "{e}");
+
+    let mut lines: Vec<String> = good.lines().map(String::from).collect();
+    lines[1] = "2 0 0 0".into();
+    std::fs::write(&log, lines.join("\n")).unwrap();
+    let e = err(dir.path());
+    assert!(e.contains("trajectory.log:5"), "non-rigid pose: {e}");
+
+    std::fs::write(&log, good.lines().take(7).collect::<Vec<_>>().join("\n")).unwrap();
+    assert!(err(dir.path()).contains("not a multiple of 5"));
+    std::fs::write(&log, good.lines().take(5).collect::<Vec<_>>().join("\n")).unwrap();
+    assert!(err(dir.path()).contains("1 poses but 2 depth images"));
+    std::fs::write(&log, &good).unwrap();
+
+    let json = dir.path().join("intrinsic.json");
+    std::fs::write(&json, r#"{"width": 8, "height": 6, "intrinsic_matrix": [10, 0, 0, 0, 10, 0, 3.5, 2.5]}"#).unwrap();
+    assert!(err(dir.path()).contains("intrinsic.json: intrinsic_matrix must hold 9 numbers"));
+    std::fs::write(&json, r#"{"width": 8, "height": 6, "intrinsic_matrix": [10, 0, 0, 0.5, 10, 0, 3.5, 2.5, 1]}"#).unwrap();
+    assert!(err(dir.path()).contains("no skew"));
+    std::fs::write(&json, r#"{"width": 0, "height": 6}"#).unwrap();
+    assert!(err(dir.path()).contains("width must be a positive integer"));
+    std::fs::write(&json, "{").unwrap();
+    assert!(err(dir.path()).contains("intrinsic.json:1"));
+
+    // A depth image of the wrong kind names its file.
+    let tum = tempfile::tempdir().unwrap();
+    std::fs::create_dir_all(tum.path().join("depth")).unwrap();
+    std::fs::write(tum.path().join("depth/a.png"), b"not a png").unwrap();
+    std::fs::write(tum.path().join("depth.txt"), "# c\n1.0 depth/a.png\n").unwrap();
+    std::fs::write(tum.path().join("groundtruth.txt"), "1.0 0 0 0 0 0 0 1\n").unwrap();
+    let c = disk::open(tum.path(), &disk::DiskOptions { intrinsics: Some(intr), ..Default::default() }).unwrap();
+    let e = c.load(0).unwrap_err().to_string();
+    assert!(e.contains("depth/a.png: not a valid PNG"), "{e}");
+    std::fs::write(tum.path().join("groundtruth.txt"), "1.0 0 0 0 0 0 0.5 0.5\n").unwrap();
+    let e = err(tum.path());
+    assert!(e.contains("groundtruth.txt:1") && e.contains("length 1"), "{e}");
+    std::fs::write(tum.path().join("groundtruth.txt"), "9.0 0 0 0 0 0 0 1\n").unwrap();
+    assert!(err(tum.path()).contains("no pose within 0.02 s"));
+    std::fs::write(tum.path().join("depth.txt"), "1.0\n").unwrap();
+    assert!(err(tum.path()).contains("depth.txt:1: expected \"timestamp filename\""));
+    std::fs::write(tum.path().join("depth.txt"), "1.0 ../../etc/passwd\n").unwrap();
+    assert!(err(tum.path()).contains("outside the capture folder"));
+
+    let empty = tempfile::tempdir().unwrap();
+    assert!(err(empty.path()).contains("neither an Open3D/Redwood capture"));
+    assert!(err(&empty.path().join("missing")).contains("not a folder"));
+    assert_eq!(disk::Layout::parse("open3d"), Ok(disk::Layout::Redwood));
+    assert!(disk::Layout::parse("kinect").is_err());
+}

@@ -414,43 +414,11 @@ pub fn decode_depth(spec: &FramesSpec, image: &DepthImage, path: &str) -> Result
 }
 
 fn decode_png16(bytes: &[u8], w: usize, h: usize) -> Result<Vec<u16>, ApiError> {
-    let limits = png::Limits {
-        bytes: 2 * w * h + (1 << 20),
-    };
-    let decoder = png::Decoder::new_with_limits(std::io::Cursor::new(bytes), limits);
-    let mut reader = decoder
-        .read_info()
-        .map_err(|e| ApiError::malformed(format!("not a valid PNG: {e}")))?;
-    let info = reader.info();
-    let (pw, ph) = (info.width as usize, info.height as usize);
-    if (pw, ph) != (w, h) {
-        return Err(ApiError::invalid(format!(
-            "the image is {pw}×{ph} but the intrinsics describe {w}×{h}"
-        )));
-    }
-    if info.color_type != png::ColorType::Grayscale || info.bit_depth != png::BitDepth::Sixteen {
-        return Err(ApiError::invalid(format!(
-            "must be a 16-bit grayscale PNG, got {:?} with {} bits per sample",
-            info.color_type, info.bit_depth as u8
-        )));
-    }
-    let size = reader
-        .output_buffer_size()
-        .ok_or_else(|| ApiError::invalid("the image is too large to decode"))?;
-    let mut buf = vec![0u8; size];
-    let out = reader
-        .next_frame(&mut buf)
-        .map_err(|e| ApiError::malformed(format!("not a valid PNG: {e}")))?;
-    if out.line_size != 2 * w {
-        return Err(ApiError::invalid(format!(
-            "unexpected PNG row size {} for {w} 16-bit pixels",
-            out.line_size
-        )));
-    }
-    Ok(buf[..2 * w * h]
-        .chunks_exact(2)
-        .map(|c| u16::from_be_bytes([c[0], c[1]]))
-        .collect())
+    use crate::capture::disk::{Png16Error, decode_png16};
+    decode_png16(bytes, w, h).map_err(|e| match e {
+        Png16Error::Malformed(m) => ApiError::malformed(m),
+        Png16Error::Invalid(m) => ApiError::invalid(m),
+    })
 }
 
 /// Checks a row-major 4×4 camera-to-world pose: 16 finite values, last row `0 0 0 1`,
