@@ -81,6 +81,14 @@ paths:
           in: query
           description: Neighbours to retrieve.
           schema: { type: integer, minimum: 1, maximum: 10, default: 3 }
+        - name: max_triangles
+          in: query
+          description: Simplify the completed mesh (meshoptimizer's edge collapse) to at most this many triangles (a 128³ completion has ~75k). The error bound `max_simplify_error` may stop it first; the answer says what was reached (`simplification`, `X-Shapecomplete-Simplify-*`). Out of range is a 422. Every returned mesh is in GPU order (vertex cache and vertex fetch) with or without it.
+          schema: { type: integer, minimum: 12, maximum: 2000000 }
+        - name: max_simplify_error
+          in: query
+          description: The simplification's error bound, relative to the mesh's extent (the largest side of its bounding box); 0.01 is about one 128³ voxel of an object that fills the cube. Only with `max_triangles` (else 422).
+          schema: { type: number, exclusiveMinimum: 0, maximum: 1, default: 0.01 }
         - name: Accept
           in: header
           description: "`application/json` for the JSON answer; anything else gets the mesh bytes."
@@ -123,9 +131,13 @@ paths:
             X-Shapecomplete-Resolution: { description: Resolution of the mesh., schema: { type: integer } }
             X-Shapecomplete-Vertices: { description: Vertices of the mesh., schema: { type: integer } }
             X-Shapecomplete-Triangles: { description: Triangles of the mesh., schema: { type: integer } }
+            X-Shapecomplete-Triangles-Before: { description: "With max_triangles: triangles of the mesh before the simplification.", schema: { type: integer } }
+            X-Shapecomplete-Simplify-Error: { description: "With max_triangles: the surface's deviation, relative to the mesh's extent (0 when nothing was collapsed).", schema: { type: number } }
+            X-Shapecomplete-Simplify-Error-Absolute: { description: "With max_triangles: the same in the mesh's units (world units with a box, else the object frame).", schema: { type: number } }
+            X-Shapecomplete-Simplify-Reached: { description: "With max_triangles: true when the mesh fits the budget, false when the error bound stopped the simplification first.", schema: { type: boolean } }
             X-Shapecomplete-Total-Ms: { description: Server time of the request., schema: { type: number } }
             Server-Timing:
-              description: Per-stage times, e.g. `fuse;dur=1.2, classify;dur=2.9, predict;dur=11.0, mesh;dur=20.4, total;dur=40.1`.
+              description: Per-stage times, e.g. `fuse;dur=1.2, classify;dur=2.9, predict;dur=11.0, mesh;dur=20.4, optimize;dur=3.1, total;dur=43.2`.
               schema: { type: string }
             Content-Disposition: { description: 'attachment; filename="completion_<resolution>.<format>"', schema: { type: string } }
           content:
@@ -197,7 +209,8 @@ paths:
           `InvalidArgument`, …).
         * `shapecomplete_request_duration_seconds{protocol, route}` — histogram.
         * `shapecomplete_stage_duration_seconds{stage}` — histogram; stages `fuse`,
-          `classify`, `predict`, `retrieve`, `synthesize_64`, `synthesize_128`, `mesh`.
+          `heading`, `classify`, `predict`, `retrieve`, `synthesize_64`, `synthesize_128`,
+          `mesh`, `heading_restore`, `optimize`.
         * `shapecomplete_rejected_total{reason}` — counter; `overloaded`, `timeout`,
           `unavailable`.
         * `shapecomplete_in_flight`, `shapecomplete_queued`, `shapecomplete_ready` — gauges.
@@ -270,6 +283,8 @@ components:
         include_neighbours: { type: boolean, default: false }
         include_input: { type: boolean, default: false }
         k: { type: integer, minimum: 1, maximum: 10, default: 3 }
+        max_triangles: { type: integer, minimum: 12, maximum: 2000000, description: See the query parameter. }
+        max_simplify_error: { type: number, exclusiveMinimum: 0, maximum: 1, default: 0.01, description: See the query parameter; only with max_triangles. }
     Box:
       type: object
       additionalProperties: false
@@ -370,7 +385,7 @@ components:
     Timings:
       type: object
       description: Milliseconds per stage; null for a stage that did not run. `total` is the request's server time (queueing, decoding and encoding included).
-      required: [fuse, heading, classify, predict, retrieve, synthesize_64, synthesize_128, mesh, heading_restore, total]
+      required: [fuse, heading, classify, predict, retrieve, synthesize_64, synthesize_128, mesh, heading_restore, optimize, total]
       properties:
         fuse: { type: [number, 'null'] }
         heading: { type: [number, 'null'], description: "Yaw search and turn into the canonical frame (serve --heading estimate)." }
@@ -381,10 +396,11 @@ components:
         synthesize_128: { type: [number, 'null'] }
         mesh: { type: [number, 'null'] }
         heading_restore: { type: [number, 'null'], description: "The answer turned back into the scan's frame (serve --heading estimate)." }
+        optimize: { type: [number, 'null'], description: "Every returned mesh put in GPU order, and the final one simplified with max_triangles." }
         total: { type: number }
     CompleteResponse:
       type: object
-      required: [resolution, format, mesh, coarse_mesh, input_mesh, class, class_probabilities, neighbours, timings_ms, known_voxels, frames, floor_removed, floor, estimated_box]
+      required: [resolution, format, mesh, coarse_mesh, input_mesh, class, class_probabilities, neighbours, timings_ms, known_voxels, frames, floor_removed, floor, estimated_box, simplification]
       properties:
         resolution: { type: integer, enum: [32, 64, 128] }
         format: { type: string, enum: [ply, obj, glb] }
@@ -417,6 +433,22 @@ components:
               properties:
                 origin: { type: array, items: { type: number }, minItems: 3, maxItems: 3 }
                 size: { type: array, items: { type: number }, minItems: 3, maxItems: 3 }
+        simplification:
+          description: What the simplification of `mesh` did (with max_triangles), or null.
+          oneOf:
+            - type: 'null'
+            - type: object
+              required: [max_triangles, max_error, triangles_before, triangles_after, vertices_before, vertices_after, error, error_absolute, reached]
+              properties:
+                max_triangles: { type: integer, description: The budget asked for. }
+                max_error: { type: number, description: The error bound used (relative to the mesh's extent). }
+                triangles_before: { type: integer, description: Triangles of the marching-cubes mesh. }
+                triangles_after: { type: integer, description: Triangles of the returned mesh. }
+                vertices_before: { type: integer }
+                vertices_after: { type: integer }
+                error: { type: number, description: "The surface's deviation, relative to the mesh's extent (0: nothing collapsed)." }
+                error_absolute: { type: number, description: "The same in the mesh's units (world units with a box, else the object frame)." }
+                reached: { type: boolean, description: Whether the mesh fits the budget; false when the error bound stopped first. }
     Models:
       type: object
       required: [classes, resolutions, database_shapes, epn, classifier, formats, limits]

@@ -6,8 +6,11 @@
 //! 10th and 90th percentile of every stage and of the whole completion. With
 //! `frames > 0` the input is depth frames of the same shapes on a floor instead
 //! ([`sample_frames`]), and the capture stage ([`crate::capture`]) is timed too: as a
-//! whole, its estimation part, and its fusion per frame at each level. Nothing here
-//! measures quality: that is `shapecomplete eval`.
+//! whole, its estimation part, and its fusion per frame at each level. With
+//! `simplify` budgets, the simplification of each completion's final mesh to each
+//! budget ([`crate::mesh::simplify::simplify`], what `max_triangles` runs in the
+//! `optimize` stage) is timed after the completion, with its share of the whole
+//! completion's median. Nothing here measures quality: that is `shapecomplete eval`.
 //!
 //! `scripts/bench_profiles.sh` runs this command alternately with binaries of two
 //! cargo profiles and prints the ratio of their medians (how the release profile was
@@ -18,6 +21,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::grid::Grid;
+use crate::mesh::simplify::{DEFAULT_MAX_ERROR, Simplification, simplify};
 use crate::pipeline::{Completer, CompletionOptions, PartialScan, PipelineError, Stage};
 use crate::web::{SAMPLES, generate_sample};
 
@@ -37,6 +41,9 @@ pub struct BenchSpec {
     /// capture stage (floor, box estimation, fusion at 32³, 64³ and 128³) is timed as
     /// part of every completion.
     pub frames: usize,
+    /// Triangle budgets: each measured completion's final mesh is also simplified to
+    /// each (default error bound) and timed (see the module docs).
+    pub simplify: Vec<usize>,
 }
 
 impl Default for BenchSpec {
@@ -47,6 +54,7 @@ impl Default for BenchSpec {
             resolution: crate::conventions::LEVELS[2],
             k: 3,
             frames: 0,
+            simplify: Vec::new(),
         }
     }
 }
@@ -110,6 +118,28 @@ pub struct BenchReport {
     /// The whole `Completer::complete` call (wall clock, includes the work between
     /// stages).
     pub total: Summary,
+    /// Per budget of [`BenchSpec::simplify`], the simplification of the final mesh.
+    #[serde(default)]
+    pub simplify: Vec<SimplifyBench>,
+}
+
+/// The simplification of the completions' meshes to one budget.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SimplifyBench {
+    /// The budget.
+    pub max_triangles: usize,
+    /// Its time.
+    pub time: Summary,
+    /// Median simplification time over median whole completion time.
+    pub share_of_total: f64,
+    /// Median triangles of the final mesh before.
+    pub median_triangles_before: f64,
+    /// Median triangles after.
+    pub median_triangles_after: f64,
+    /// Median error, relative to the mesh's extent.
+    pub median_error: f64,
+    /// Completions whose mesh fit the budget (the others stopped at the error bound).
+    pub reached: usize,
 }
 
 impl BenchReport {
@@ -142,6 +172,27 @@ impl BenchReport {
                 t.median_ms, t.p10_ms, t.p90_ms
             ));
         }
+        if !self.simplify.is_empty() {
+            s.push_str(
+                "\n| simplify to | median ms | p10 | p90 | of total | triangles before → \
+                 after (p50) | error p50 | reached |\n|---:|---:|---:|---:|---:|---|---:|---:|\n",
+            );
+            for b in &self.simplify {
+                s.push_str(&format!(
+                    "| {} | {:.1} | {:.1} | {:.1} | {:.1}% | {:.0} → {:.0} | {:.4} | {}/{} |\n",
+                    b.max_triangles,
+                    b.time.median_ms,
+                    b.time.p10_ms,
+                    b.time.p90_ms,
+                    100.0 * b.share_of_total,
+                    b.median_triangles_before,
+                    b.median_triangles_after,
+                    b.median_error,
+                    b.reached,
+                    self.runs
+                ));
+            }
+        }
         s
     }
 }
@@ -159,6 +210,8 @@ pub enum BenchError {
     Capture(#[from] crate::capture::CaptureError),
     #[error("--frames must be at most {max}, got {got}")]
     TooManyFrames { max: usize, got: usize },
+    #[error("--simplify: {0}")]
+    Simplify(#[from] crate::mesh::simplify::SimplifyError),
 }
 
 /// Largest `frames` of a [`BenchSpec`].
@@ -263,6 +316,14 @@ pub fn run(
         ..Default::default()
     };
     opts.validate()?;
+    let budgets = spec
+        .simplify
+        .iter()
+        .map(|&n| Simplification::new(n, DEFAULT_MAX_ERROR))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| BenchError::Simplify(e.into()))?;
+    // Per budget: milliseconds, triangles before, after, error, reached (0/1).
+    let mut simplified: Vec<[Vec<f64>; 5]> = budgets.iter().map(|_| Default::default()).collect();
     if spec.frames > MAX_BENCH_FRAMES {
         return Err(BenchError::TooManyFrames {
             max: MAX_BENCH_FRAMES,
@@ -317,6 +378,15 @@ pub fn run(
                 }
             }
             totals.push(total);
+            for (b, series) in budgets.iter().zip(&mut simplified) {
+                let t0 = Instant::now();
+                let (_, r) = simplify(&done.mesh, b)?;
+                series[0].push(t0.elapsed().as_secs_f64() * 1e3);
+                series[1].push(r.triangles_before as f64);
+                series[2].push(r.triangles_after as f64);
+                series[3].push(f64::from(r.error));
+                series[4].push(if r.reached { 1.0 } else { 0.0 });
+            }
             for t in &done.timings {
                 if let Some(j) = Stage::ALL.iter().position(|s| *s == t.stage) {
                     per_stage[j].push(t.millis);
@@ -332,6 +402,7 @@ pub fn run(
         .chain(Stage::ALL.iter().map(|s| s.name()).zip(&per_stage))
         .filter_map(|(s, v)| Summary::of(v).map(|t| (s.to_string(), t)))
         .collect();
+    let total = Summary::of(&totals).expect("runs >= 1");
     Ok(BenchReport {
         profile: build_profile().to_string(),
         runs: spec.runs,
@@ -342,7 +413,24 @@ pub fn run(
         threads: rayon::current_num_threads(),
         samples: samples.into_iter().map(|(n, _)| n).collect(),
         stages,
-        total: Summary::of(&totals).expect("runs >= 1"),
+        simplify: budgets
+            .iter()
+            .zip(&simplified)
+            .filter_map(|(b, [ms, before, after, error, reached])| {
+                let time = Summary::of(ms)?;
+                let med = |v: &[f64]| Summary::of(v).map_or(f64::NAN, |s| s.median_ms);
+                Some(SimplifyBench {
+                    max_triangles: b.max_triangles,
+                    share_of_total: time.median_ms / total.median_ms,
+                    time,
+                    median_triangles_before: med(before),
+                    median_triangles_after: med(after),
+                    median_error: med(error),
+                    reached: reached.iter().filter(|&&r| r > 0.0).count(),
+                })
+            })
+            .collect(),
+        total,
     })
 }
 
@@ -378,6 +466,7 @@ mod tests {
             resolution: 32,
             k: 3,
             frames: 0,
+            simplify: vec![150],
         };
         let ticks = std::sync::atomic::AtomicUsize::new(0);
         let r = run(&completer, &spec, &|| {
@@ -388,7 +477,17 @@ mod tests {
         assert_eq!(r.samples.len(), SAMPLES.len());
         // At 32³ without a database: no retrieval, no synthesis.
         let names: Vec<&str> = r.stages.iter().map(|(n, _)| n.as_str()).collect();
-        assert_eq!(names, ["classify", "predict", "mesh"]);
+        assert_eq!(names, ["classify", "predict", "mesh", "optimize"]);
+        let [b] = r.simplify.as_slice() else {
+            panic!("{:?}", r.simplify)
+        };
+        assert_eq!(b.max_triangles, 150);
+        assert!(
+            b.median_triangles_before > 150.0 && b.time.min_ms > 0.0,
+            "{b:?}"
+        );
+        assert!(b.median_triangles_after <= 150.0 || b.reached < 2, "{b:?}");
+        assert!(r.to_markdown().contains("| simplify to |"));
         for (_, t) in &r.stages {
             assert!(t.min_ms > 0.0 && t.min_ms <= t.median_ms && t.median_ms <= t.max_ms);
         }
@@ -430,7 +529,8 @@ mod tests {
                 "fuse_128_per_frame",
                 "classify",
                 "predict",
-                "mesh"
+                "mesh",
+                "optimize"
             ]
         );
         assert!(r.to_markdown().contains("1 depth frames 640×480 in"));

@@ -22,6 +22,12 @@
 //! The synthesis rows (`synth-only`, `final`) run under the observation's constraint
 //! and the completer's retrieval class filter, as the service does; `synth-only` without
 //! the confidence rule ([`SynthesisOptions::max_departure`]), which needs an estimate.
+//!
+//! With [`EvalSpec::max_triangles`], each budget `N` adds a row `final@N`: the final
+//! mesh simplified to `N` triangles as the service's `max_triangles` does
+//! ([`crate::mesh::simplify`]), scored by the surface metrics on that mesh (no ℓ1: the
+//! simplification changes the mesh, not the DF), and [`EvalReport::simplification`]
+//! gives its triangle counts, errors and time.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -36,6 +42,7 @@ use crate::datagen::HIRES_DIM;
 use crate::dataset::{Manifest, Split, resolve};
 use crate::grid::Grid;
 use crate::grid::io::read_grid;
+use crate::mesh::simplify::{DEFAULT_MAX_ERROR, Simplification, simplify};
 use crate::metrics::{MeanByClass, argmax, try_l1_error};
 use crate::pipeline::{Completer, CompletionOptions, PartialScan, Stage, observed_level};
 use crate::quality::{Reference, SurfaceScores};
@@ -130,6 +137,27 @@ pub struct EvalReport {
     pub retrieval: Accuracy,
     /// Median wall time per stage of the `final` pipeline, plus `total`.
     pub timing_ms: BTreeMap<String, f64>,
+    /// Per budget of [`EvalSpec::max_triangles`], what the simplification did.
+    pub simplification: Vec<SimplificationStats>,
+}
+
+/// What the simplification of the final meshes to one budget did, over the scans.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SimplificationStats {
+    /// The budget (the row `final@N`).
+    pub max_triangles: usize,
+    /// The error bound (relative to the mesh's extent).
+    pub max_error: f32,
+    /// Median triangles of the final mesh.
+    pub median_triangles_before: f64,
+    /// Median triangles after the simplification.
+    pub median_triangles_after: f64,
+    /// Median error, relative to the extent.
+    pub median_error: f64,
+    /// Share of the scans whose mesh fits the budget (the rest stopped at the bound).
+    pub reached: f32,
+    /// Median time of the simplification (ms).
+    pub median_ms: f64,
 }
 
 /// What to evaluate.
@@ -141,6 +169,10 @@ pub struct EvalSpec {
     pub limit: Option<usize>,
     /// Neighbours per scan.
     pub k: usize,
+    /// Triangle budgets: one row `final@N` each (see the module docs).
+    pub max_triangles: Vec<usize>,
+    /// The simplification's error bound (`None`: the service's default).
+    pub max_simplify_error: Option<f32>,
 }
 
 /// The test scans to evaluate: `(shape index, scan index)`, round-robin over classes so
@@ -278,9 +310,23 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
             );
         }
     }
+    let max_error = spec.max_simplify_error.unwrap_or(DEFAULT_MAX_ERROR);
+    let budgets = spec
+        .max_triangles
+        .iter()
+        .map(|&n| Simplification::new(n, max_error))
+        .collect::<Result<Vec<_>, _>>()
+        .context("--max-triangles / --max-simplify-error")?;
+    let methods: Vec<String> = METHODS
+        .iter()
+        .map(|m| m.to_string())
+        .chain(budgets.iter().map(|b| format!("final@{}", b.max_triangles)))
+        .collect();
+    // Per budget: triangles before, after, error, reached (0/1), milliseconds.
+    let mut simplified: Vec<[Vec<f64>; 5]> = budgets.iter().map(|_| Default::default()).collect();
     let jobs = plan(&manifest, spec.limit);
     let dir = spec.dataset.as_path();
-    let mut sums: Vec<Sums> = METHODS.iter().map(|_| Sums::new()).collect();
+    let mut sums: Vec<Sums> = methods.iter().map(|_| Sums::new()).collect();
     let mut class_hits = MeanByClass::new();
     let mut retrieval = MeanByClass::new();
     let mut times: BTreeMap<&'static str, Vec<f64>> = BTreeMap::new();
@@ -360,6 +406,23 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         let total = t0.elapsed().as_secs_f64() * 1e3;
         record(2, Some(&done.coarse_df), &up(&done.coarse_df))?;
         record(3, None, &done.df)?;
+        for (j, budget) in budgets.iter().enumerate() {
+            let t0 = Instant::now();
+            let (mut mesh, r) = simplify(&done.mesh, budget)?;
+            let ms = t0.elapsed().as_secs_f64() * 1e3;
+            // The object frame to voxels of 128³ (a power of two: exact).
+            let to_voxels = HIRES_DIM as f32 / COARSE_DIM as f32;
+            for p in &mut mesh.positions {
+                *p = p.map(|v| v * to_voxels);
+            }
+            sums[METHODS.len() + j].add_surface(class, &reference.score_mesh(&mesh, &observed));
+            let s = &mut simplified[j];
+            s[0].push(r.triangles_before as f64);
+            s[1].push(r.triangles_after as f64);
+            s[2].push(f64::from(r.error));
+            s[3].push(if r.reached { 1.0 } else { 0.0 });
+            s[4].push(ms);
+        }
 
         let probs: Vec<f32> = done.class_probabilities.iter().map(|(_, p)| *p).collect();
         let predicted = argmax(&probs).map(|i| done.class_probabilities[i].0.as_str());
@@ -382,16 +445,16 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         .filter(|c| sums[0].l1_128.class_mean(c).is_some() || sums[0].l1_32.class_mean(c).is_some())
         .cloned()
         .collect();
-    for (m, name) in METHODS.iter().enumerate() {
+    for (m, name) in methods.iter().enumerate() {
         let count = |c: Option<&str>| -> usize {
             match c {
-                Some(c) => sums[m]
-                    .l1_128
+                // Every scored scan has the surface metrics (the ℓ1 can be missing).
+                Some(c) => sums[m].surface[0]
                     .per_class()
                     .iter()
                     .find(|(n, _, _)| n == c)
                     .map_or(0, |x| x.2),
-                None => sums[m].l1_128.count(),
+                None => sums[m].surface[0].count(),
             }
         };
         let row = |c: Option<&str>| {
@@ -435,6 +498,21 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
             .into_iter()
             .map(|(k, v)| (k.to_string(), median(v)))
             .collect(),
+        simplification: budgets
+            .iter()
+            .zip(simplified)
+            .map(
+                |(b, [before, after, error, reached, ms])| SimplificationStats {
+                    max_triangles: b.max_triangles,
+                    max_error: b.max_error,
+                    median_triangles_before: median(before),
+                    median_triangles_after: median(after),
+                    median_error: median(error),
+                    reached: (reached.iter().sum::<f64>() / reached.len().max(1) as f64) as f32,
+                    median_ms: median(ms),
+                },
+            )
+            .collect(),
     })
 }
 
@@ -463,15 +541,16 @@ impl EvalReport {
             "# Evaluation\n\nDataset `{}`: {} test scans of {} shapes; database of {} shapes; k = {}.\n",
             self.dataset, self.scans, self.shapes, self.database_shapes, self.k
         );
-        let classes: Vec<&str> = {
-            let mut v: Vec<&str> = Vec::new();
-            for r in &self.rows {
-                if !v.contains(&r.class.as_str()) {
-                    v.push(&r.class);
-                }
+        let mut classes: Vec<&str> = Vec::new();
+        let mut methods: Vec<&str> = Vec::new();
+        for r in &self.rows {
+            if !classes.contains(&r.class.as_str()) {
+                classes.push(&r.class);
             }
-            v
-        };
+            if !methods.contains(&r.method.as_str()) {
+                methods.push(&r.method);
+            }
+        }
         let _ = writeln!(
             s,
             "Surface metrics at 128³ in voxels of 128³, on the isosurfaces at the pipeline's \
@@ -494,7 +573,7 @@ impl EvalReport {
                 let _ = write!(s, "---:|");
             }
             let _ = writeln!(s);
-            for m in METHODS {
+            for m in &methods {
                 let _ = write!(s, "| {m} |");
                 for c in &classes {
                     let v = self.row(m, c).and_then(|r| r.metric(pick));
@@ -533,6 +612,27 @@ impl EvalReport {
                 );
             }
             let _ = writeln!(s);
+        }
+        if !self.simplification.is_empty() {
+            let _ = writeln!(
+                s,
+                "\n## Simplification (rows final@N)\n\n| budget | error bound | triangles \
+                 before (p50) | after (p50) | error p50 (of the extent) | reached | ms p50 |\n\
+                 |---:|---:|---:|---:|---:|---:|---:|"
+            );
+            for x in &self.simplification {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {:.0} | {:.0} | {:.4} | {:.0}% | {:.1} |",
+                    x.max_triangles,
+                    x.max_error,
+                    x.median_triangles_before,
+                    x.median_triangles_after,
+                    x.median_error,
+                    100.0 * x.reached,
+                    x.median_ms
+                );
+            }
         }
         let _ = writeln!(s, "\n## Median time per stage (ms)\n");
         let _ = writeln!(s, "| stage | p50 ms |\n|---|---:|");
@@ -643,6 +743,8 @@ mod tests {
             dataset: data,
             limit: Some(4),
             k: 3,
+            max_triangles: vec![3000],
+            max_simplify_error: None,
         };
         assert_eq!(planned_scans(&spec).unwrap(), 4);
         let r = evaluate(&c, &spec, &|| {}).unwrap();
@@ -673,10 +775,31 @@ mod tests {
             all("final")
         );
         assert!(all("final").f1_2.unwrap() > all("input-only").f1_2.unwrap());
+        // The simplified meshes: scored on the surface only, close to the full ones.
+        let small = all("final@3000");
+        assert!(small.l1_128.is_none() && small.scans == 4);
+        assert!(
+            small.f1_2.unwrap() > all("final").f1_2.unwrap() - 0.1,
+            "{small:?} vs {:?}",
+            all("final")
+        );
+        let [stats] = r.simplification.as_slice() else {
+            panic!("{:?}", r.simplification)
+        };
+        assert_eq!(stats.max_triangles, 3000);
+        assert!(stats.median_triangles_before > 3000.0, "{stats:?}");
+        assert!(
+            stats.median_triangles_after <= 3000.0 || stats.reached < 1.0,
+            "{stats:?}"
+        );
         let json = serde_json::to_value(&r).unwrap();
-        assert_eq!(json["rows"].as_array().unwrap().len(), 4 * 5);
+        assert_eq!(json["rows"].as_array().unwrap().len(), 5 * 5);
         let md = r.to_markdown();
         assert!(md.contains("| final |") && md.contains("fidelity"), "{md}");
+        assert!(
+            md.contains("| final@3000 |") && md.contains("## Simplification"),
+            "{md}"
+        );
         // A dataset without 128³ targets is refused with a reason.
         let mut m = Manifest::load(&spec.dataset).unwrap();
         for e in &mut m.splits.test {

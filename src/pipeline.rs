@@ -3,7 +3,8 @@
 //! ```text
 //! PartialScan (32³ TSDF) ─► classify ─► predict (3D-EPN) ─► retrieve (k-NN) ─►
 //!     synthesize 64³ ─► synthesize 128³ ─► mesh (marching cubes at
-//!     `conventions::mesh_iso_level`: 1 voxel at 32³, 1.5 at 64³, 2 at 128³)
+//!     `conventions::mesh_iso_level`: 1 voxel at 32³, 1.5 at 64³, 2 at 128³) ─►
+//!     optimize (simplified to `max_triangles` when asked; every mesh in GPU order)
 //! ```
 //!
 //! The faithfulness contract (DESIGN.md §5a) holds at every level: the 3D-EPN's
@@ -30,6 +31,9 @@ use crate::grid::{Grid, Pyramid};
 use crate::heading::{HeadingMode, HeadingSearch};
 use crate::mesh::Mesh;
 use crate::mesh::isosurface::marching_cubes_in_frame;
+use crate::mesh::simplify::{
+    BudgetError, DEFAULT_MAX_ERROR, Simplification, SimplifyReport, optimize,
+};
 use crate::model::{ClassifierModel, EpnModel, ModelError, compose_prediction};
 use crate::observation::ObservedLevel;
 use crate::synthesis::{SynthesisError, SynthesisOptions, synthesize_level_observed};
@@ -159,6 +163,13 @@ pub struct CompletionOptions {
     pub include_input: bool,
     /// Neighbours to retrieve (the paper uses 3).
     pub k: usize,
+    /// Simplify the final mesh to at most this many triangles
+    /// ([`crate::mesh::simplify`]; `MIN_TRIANGLES..=MAX_TRIANGLES` there). `None`: the
+    /// marching-cubes mesh as it is (every returned mesh is put in GPU order either way).
+    pub max_triangles: Option<usize>,
+    /// The simplification's error bound, relative to the mesh's extent (`None`:
+    /// [`crate::mesh::simplify::DEFAULT_MAX_ERROR`]); only with `max_triangles`.
+    pub max_simplify_error: Option<f32>,
 }
 
 impl Default for CompletionOptions {
@@ -169,6 +180,8 @@ impl Default for CompletionOptions {
             include_neighbours: false,
             include_input: false,
             k: 3,
+            max_triangles: None,
+            max_simplify_error: None,
         }
     }
 }
@@ -196,7 +209,30 @@ impl CompletionOptions {
                 self.k
             )));
         }
+        self.simplification()?;
         Ok(())
+    }
+
+    /// The checked simplification budget of the final mesh, if one was asked for.
+    pub fn simplification(&self) -> Result<Option<Simplification>, PipelineError> {
+        let Some(max_triangles) = self.max_triangles else {
+            if let Some(e) = self.max_simplify_error {
+                return Err(PipelineError::InvalidInput(format!(
+                    "max_simplify_error: only applies with max_triangles, got {e} without it"
+                )));
+            }
+            return Ok(None);
+        };
+        let max_error = self.max_simplify_error.unwrap_or(DEFAULT_MAX_ERROR);
+        Simplification::new(max_triangles, max_error)
+            .map(Some)
+            .map_err(|e| {
+                let field = match e {
+                    BudgetError::MaxTriangles(_) => "max_triangles",
+                    BudgetError::MaxError(_) => "max_simplify_error",
+                };
+                PipelineError::InvalidInput(format!("{field}: {e}"))
+            })
     }
 }
 
@@ -221,11 +257,14 @@ pub enum Stage {
     /// The answer turned back into the scan's frame (only with
     /// [`HeadingMode::Estimate`]).
     HeadingRestore,
+    /// The returned meshes put in GPU order, the final one first simplified when
+    /// [`CompletionOptions::max_triangles`] asks for it ([`crate::mesh::simplify`]).
+    Optimize,
 }
 
 impl Stage {
     /// All stages, in pipeline order.
-    pub const ALL: [Stage; 8] = [
+    pub const ALL: [Stage; 9] = [
         Stage::Heading,
         Stage::Classify,
         Stage::Predict,
@@ -234,6 +273,7 @@ impl Stage {
         Stage::Synthesize128,
         Stage::Mesh,
         Stage::HeadingRestore,
+        Stage::Optimize,
     ];
 
     /// The stage's name on the wire and in metrics.
@@ -247,6 +287,7 @@ impl Stage {
             Stage::Mesh => "mesh",
             Stage::Heading => "heading",
             Stage::HeadingRestore => "heading_restore",
+            Stage::Optimize => "optimize",
         }
     }
 }
@@ -299,6 +340,9 @@ pub struct Completion {
     pub neighbours: Vec<Neighbour>,
     /// Per-stage wall times, in pipeline order.
     pub timings: Vec<StageTiming>,
+    /// What the simplification of [`Completion::mesh`] did, when
+    /// [`CompletionOptions::max_triangles`] asked for one.
+    pub simplification: Option<SimplifyReport>,
 }
 
 impl Completion {
@@ -733,6 +777,7 @@ impl Completer {
         progress: &mut dyn FnMut(&StageTiming),
     ) -> Result<Completion, PipelineError> {
         opts.validate()?;
+        let simplification = opts.simplification()?;
         if opts.resolution > COARSE_DIM {
             self.require_database()?;
         }
@@ -822,6 +867,7 @@ impl Completer {
             class: self.classes[best].clone(),
             neighbours,
             timings: Vec::new(),
+            simplification: None,
         };
         if let Some((_, t)) = &turned {
             let t0 = Instant::now();
@@ -833,6 +879,9 @@ impl Completer {
             )?;
             done(since(Stage::HeadingRestore, t0), &mut timings);
         }
+        let t0 = Instant::now();
+        finish_meshes(&mut completion, simplification.as_ref())?;
+        done(since(Stage::Optimize, t0), &mut timings);
         completion.timings = timings;
         Ok(completion)
     }
@@ -878,6 +927,40 @@ pub fn observed_surface(sdf: &Grid<f32>) -> Mesh {
         }
     });
     marching_cubes_in_frame(&g, ISO_LEVEL)
+}
+
+/// The last stage ([`Stage::Optimize`]): the final mesh simplified to `budget` when
+/// there is one, and every returned mesh put in GPU order
+/// ([`crate::mesh::simplify::optimize`]).
+fn finish_meshes(
+    completion: &mut Completion,
+    budget: Option<&Simplification>,
+) -> Result<(), PipelineError> {
+    let (mesh, report) = finish_mesh(&completion.mesh, budget)?;
+    completion.mesh = mesh;
+    completion.simplification = report;
+    let extra = [&mut completion.coarse_mesh, &mut completion.input_mesh];
+    let neighbours = completion.neighbours.iter_mut().map(|n| &mut n.mesh);
+    for m in extra.into_iter().chain(neighbours).flatten() {
+        *m = optimize(m);
+    }
+    Ok(())
+}
+
+/// A final mesh as [`Stage::Optimize`] returns it: simplified to `budget` (with the
+/// report) when there is one, else only put in GPU order.
+pub fn finish_mesh(
+    mesh: &Mesh,
+    budget: Option<&Simplification>,
+) -> Result<(Mesh, Option<SimplifyReport>), PipelineError> {
+    match budget {
+        Some(b) => {
+            let (mesh, report) = crate::mesh::simplify::simplify(mesh, b)
+                .map_err(|e| PipelineError::Internal(format!("simplifying the mesh: {e}")))?;
+            Ok((mesh, Some(report)))
+        }
+        None => Ok((optimize(mesh), None)),
+    }
 }
 
 /// Maps an object-frame mesh into world units (uniform scale: normals unchanged).
@@ -1012,6 +1095,64 @@ mod tests {
             ..Default::default()
         };
         assert!(o.validate().unwrap_err().to_string().starts_with("k:"));
+        for (t, e, field) in [
+            (Some(5), None, "max_triangles:"),
+            (Some(usize::MAX), None, "max_triangles:"),
+            (Some(1000), Some(0.0), "max_simplify_error:"),
+            (Some(1000), Some(f32::NAN), "max_simplify_error:"),
+            (
+                None,
+                Some(0.01),
+                "max_simplify_error: only applies with max_triangles",
+            ),
+        ] {
+            let o = CompletionOptions {
+                max_triangles: t,
+                max_simplify_error: e,
+                ..Default::default()
+            };
+            let m = o.validate().unwrap_err().to_string();
+            assert!(m.starts_with(field), "{m}");
+        }
+    }
+
+    #[test]
+    fn simplifies_the_final_mesh_when_asked() {
+        let c = completer();
+        let scan = scan_of(
+            "sofa",
+            crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 1),
+        );
+        let opts = CompletionOptions {
+            resolution: 32,
+            include_coarse: true,
+            ..Default::default()
+        };
+        let full = c.complete(&scan, &opts).unwrap();
+        assert!(full.simplification.is_none());
+        assert!(full.stage_millis(Stage::Optimize).is_some());
+        let n = full.mesh.triangle_count();
+        let budget = n / 4;
+        let small = c
+            .complete(
+                &scan,
+                &CompletionOptions {
+                    max_triangles: Some(budget),
+                    max_simplify_error: Some(0.05),
+                    ..opts.clone()
+                },
+            )
+            .unwrap();
+        let r = small.simplification.unwrap();
+        assert_eq!((r.triangles_before, r.max_triangles), (n, budget));
+        assert_eq!(r.triangles_after, small.mesh.triangle_count());
+        assert!(r.reached && r.triangles_after <= budget, "{r:?}");
+        assert!(r.error > 0.0 && r.error <= 0.05, "{r:?}");
+        // Only the final mesh is simplified; the coarse one is the same surface.
+        assert_eq!(
+            crate::mesh::triangle_set(small.coarse_mesh.as_ref().unwrap()),
+            crate::mesh::triangle_set(&marching_cubes_in_frame(&small.coarse_df, ISO_LEVEL))
+        );
     }
 
     #[test]
@@ -1179,8 +1320,8 @@ mod tests {
             views: 3,
             ..Default::default()
         };
-        let scan = PartialScan::new(crate::scan::virtual_scan(&mesh, &opts).unwrap().sdf, None)
-            .unwrap();
+        let scan =
+            PartialScan::new(crate::scan::virtual_scan(&mesh, &opts).unwrap().sdf, None).unwrap();
         let done = c.complete(&scan, &CompletionOptions::default()).unwrap();
         assert_eq!(done.df.dims(), [128, 128, 128]);
         let observed = observed_level(&scan, 128).unwrap();
@@ -1192,8 +1333,11 @@ mod tests {
         let s = crate::quality::surface_scores(&done.df, &truth, &observed, iso);
         assert!(s.fidelity > 0.99, "{s:?}");
         assert!(s.free_violation < 0.002, "{s:?}");
-        // The mesh is the answer's DF's surface, in the scan's frame.
+        // The mesh is the answer's DF's surface, in the scan's frame (in GPU order).
         let again = marching_cubes_in_frame(&done.df, iso);
-        assert_eq!(done.mesh.positions, again.positions);
+        assert_eq!(
+            crate::mesh::triangle_set(&done.mesh),
+            crate::mesh::triangle_set(&again)
+        );
     }
 }

@@ -292,9 +292,14 @@ impl Reference {
 
     /// The scores of an output DF of the same level.
     pub fn score(&self, output: &Grid<f32>, observed: &ObservedLevel) -> SurfaceScores {
-        let mesh = marching_cubes(output, self.iso);
-        let index = SurfaceIndex::new(&mesh, TRUNCATION);
-        let samples = sample_surface(&mesh, SAMPLES, 0x0c7e_5eed);
+        self.score_mesh(&marching_cubes(output, self.iso), observed)
+    }
+
+    /// The scores of an output mesh in voxels of the level (as [`marching_cubes`] makes
+    /// them; e.g. a simplified one, [`crate::mesh::simplify`]).
+    pub fn score_mesh(&self, mesh: &Mesh, observed: &ObservedLevel) -> SurfaceScores {
+        let index = SurfaceIndex::new(mesh, TRUNCATION);
+        let samples = sample_surface(mesh, SAMPLES, 0x0c7e_5eed);
         let to_truth = self.truth_index.distances(&samples);
         let to_output = index.distances(&self.truth_samples);
         let share = |d: &[f32], tau: f32| {

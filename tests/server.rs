@@ -1908,3 +1908,206 @@ async fn grpc_frames_report_the_floor_and_the_estimated_box() {
     bad.floor = 9;
     assert_invalid(c.complete(req(bad, false)).await, "frames.header.floor");
 }
+
+// ================================================================ max_triangles
+
+/// The local completion of `g` at 32³, with and without a triangle budget.
+fn local_simplified(g: &Grid<f32>, max_triangles: usize, error: f32) -> (usize, Mesh) {
+    let scan = PartialScan::new(g.clone(), None).unwrap();
+    let opts = CompletionOptions {
+        resolution: 32,
+        ..Default::default()
+    };
+    let full = local().complete(&scan, &opts).unwrap();
+    let small = local()
+        .complete(
+            &scan,
+            &CompletionOptions {
+                max_triangles: Some(max_triangles),
+                max_simplify_error: Some(error),
+                ..opts
+            },
+        )
+        .unwrap();
+    (full.mesh.triangle_count(), small.mesh)
+}
+
+#[tokio::test]
+async fn http_max_triangles_simplifies_and_reports_it() {
+    let addr = shared();
+    let g = partial("chair", 3);
+    let (before, expected) = local_simplified(&g, 300, 0.05);
+    assert!(before > 600, "{before}");
+    let r = post_sdf(
+        addr,
+        "?resolution=32&max_triangles=300&max_simplify_error=0.05",
+        sdf_file(&g),
+        &[],
+    )
+    .await;
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let mesh = ply_mesh(&r.body);
+    assert_eq!(mesh.triangle_count(), expected.triangle_count());
+    assert!(mesh.triangle_count() <= 300);
+    assert_eq!(mesh.positions, expected.positions);
+    assert_eq!(
+        r.header("x-shapecomplete-triangles"),
+        mesh.triangle_count().to_string()
+    );
+    assert_eq!(
+        r.header("x-shapecomplete-triangles-before"),
+        before.to_string()
+    );
+    assert_eq!(r.header("x-shapecomplete-simplify-reached"), "true");
+    let e: f32 = r.header("x-shapecomplete-simplify-error").parse().unwrap();
+    assert!(e > 0.0 && e <= 0.05, "{e}");
+    assert!(r.header("server-timing").contains("optimize;dur="));
+
+    // The JSON answer reports the same; without the option there is no report.
+    let j = post_sdf(
+        addr,
+        "?resolution=32&max_triangles=300&max_simplify_error=0.05",
+        sdf_file(&g),
+        &[("accept", "application/json")],
+    )
+    .await
+    .json();
+    let s = &j["simplification"];
+    assert_eq!(s["max_triangles"], 300);
+    assert_eq!(s["triangles_before"], before);
+    assert_eq!(s["triangles_after"], j["mesh"]["triangles"]);
+    assert_eq!(s["vertices_after"], j["mesh"]["vertices"]);
+    assert_eq!(s["reached"], true);
+    assert!(s["error_absolute"].as_f64().unwrap() > 0.0, "{s}");
+    assert!(j["timings_ms"]["optimize"].as_f64().unwrap() >= 0.0);
+    let plain = post_sdf(
+        addr,
+        "?resolution=32",
+        sdf_file(&g),
+        &[("accept", "application/json")],
+    )
+    .await
+    .json();
+    assert!(plain["simplification"].is_null());
+    assert_eq!(plain["mesh"]["triangles"], before);
+    assert!(plain["timings_ms"]["optimize"].as_f64().is_some());
+
+    // Out of range or not a number: 422 naming the option; JSON options too.
+    for (query, start) in [
+        (
+            "?max_triangles=11",
+            "max_triangles: must be between 12 and 2000000",
+        ),
+        (
+            "?max_triangles=9999999",
+            "max_triangles: must be between 12",
+        ),
+        (
+            "?max_triangles=many",
+            "max_triangles: must be a non-negative integer",
+        ),
+        (
+            "?max_triangles=500&max_simplify_error=0",
+            "max_simplify_error: must be a number in (0, 1]",
+        ),
+        (
+            "?max_simplify_error=0.1",
+            "max_simplify_error: only applies with max_triangles",
+        ),
+    ] {
+        let r = post_sdf(addr, query, sdf_file(&g), &[]).await;
+        assert_eq!(r.status, 422, "{query}");
+        assert!(r.error().starts_with(start), "{query}: {}", r.error());
+    }
+    let body = serde_json::json!({
+        "tsdf": {"dims": [32, 32, 32], "data_base64": b64(&le_bytes(&g))},
+        "options": {"resolution": 32, "max_triangles": 4},
+    });
+    let r = post_json(addr, &body).await;
+    assert_eq!(r.status, 422);
+    assert!(
+        r.error()
+            .starts_with("options.max_triangles: must be between"),
+        "{}",
+        r.error()
+    );
+    let mut body = body;
+    body["options"]["max_triangles"] = serde_json::json!(-3);
+    let r = post_json(addr, &body).await;
+    assert_eq!(r.status, 422);
+    assert!(
+        r.error().starts_with("options.max_triangles"),
+        "{}",
+        r.error()
+    );
+}
+
+#[tokio::test]
+async fn grpc_max_triangles_simplifies_and_reports_it() {
+    let addr = shared();
+    let mut c = grpc(addr);
+    let g = partial("table", 4);
+    let (before, expected) = local_simplified(&g, 250, 0.05);
+    let options = pb::Options {
+        resolution: 32,
+        max_triangles: 250,
+        max_simplify_error: 0.05,
+        ..Default::default()
+    };
+    let r = c
+        .complete(tsdf_request(&g, options.clone()))
+        .await
+        .unwrap()
+        .into_inner();
+    let mesh = r.mesh.unwrap();
+    assert_eq!(mesh.triangles as usize, expected.triangle_count());
+    assert_eq!(ply_mesh(&mesh.data).positions, expected.positions);
+    let s = r.simplification.expect("a simplification report");
+    assert_eq!(
+        (s.max_triangles, s.triangles_before as usize),
+        (250, before)
+    );
+    assert_eq!(
+        (s.triangles_after, s.vertices_after),
+        (mesh.triangles, mesh.vertices)
+    );
+    assert!(s.reached && s.triangles_after <= 250, "{s:?}");
+    assert!(
+        s.error > 0.0 && s.error <= 0.05 && s.max_error == 0.05,
+        "{s:?}"
+    );
+    assert!(r.timings.iter().any(|t| t.stage == "optimize"));
+    // 0 means unset: no simplification, no report.
+    let plain = c
+        .complete(tsdf_request(&g, res32()))
+        .await
+        .unwrap()
+        .into_inner();
+    assert!(plain.simplification.is_none());
+    assert_eq!(plain.mesh.unwrap().triangles as usize, before);
+
+    let bad = pb::Options {
+        max_triangles: 5,
+        ..options.clone()
+    };
+    assert_invalid(
+        c.complete(tsdf_request(&g, bad)).await,
+        "options.max_triangles: must be between 12",
+    );
+    let bad = pb::Options {
+        max_simplify_error: 1.5,
+        ..options.clone()
+    };
+    assert_invalid(
+        c.complete(tsdf_request(&g, bad)).await,
+        "options.max_simplify_error: must be",
+    );
+    let bad = pb::Options {
+        max_triangles: 0,
+        ..options
+    };
+    assert_invalid(
+        c.complete(tsdf_request(&g, bad)).await,
+        "options.max_simplify_error: only applies",
+    );
+}

@@ -47,6 +47,14 @@ enum Command {
         /// meshes, final.df, final.ply and a contact sheet preview.png.
         #[arg(long)]
         stages: Option<PathBuf>,
+        /// Simplify the mesh to at most this many triangles (12..=2000000; a 128³
+        /// completion has ~75k), unless the error bound stops it first.
+        #[arg(long)]
+        max_triangles: Option<usize>,
+        /// The simplification's error bound, relative to the mesh's extent, in (0, 1]
+        /// (default 0.01, about one 128³ voxel).
+        #[arg(long, requires = "max_triangles")]
+        max_simplify_error: Option<f32>,
         #[command(flatten)]
         heading: HeadingArgs,
         /// Directory with classifier.onnx and epn.onnx.
@@ -92,6 +100,13 @@ enum Command {
         /// probable classes holding a share P of the probability). Default: the service's.
         #[arg(long)]
         class_filter: Option<shapecomplete::pipeline::ClassFilter>,
+        /// Triangle budgets (comma-separated, e.g. 5000,20000): one more row `final@N`
+        /// each, the final mesh simplified as the service's `max_triangles` does.
+        #[arg(long, value_delimiter = ',')]
+        max_triangles: Vec<usize>,
+        /// The simplification's error bound for those rows (default: the service's).
+        #[arg(long, requires = "max_triangles")]
+        max_simplify_error: Option<f32>,
     },
     /// Speed benchmark: complete the bundled sample scans round-robin and print the
     /// median (p10, p90) time of every stage and of the whole completion.
@@ -112,6 +127,10 @@ enum Command {
         /// timing the capture stage too (0: the sample TSDFs).
         #[arg(long, default_value_t = 0)]
         frames: usize,
+        /// Also time the simplification of each completion's mesh to these triangle
+        /// budgets (comma-separated, e.g. 5000,20000), as `max_triangles` does.
+        #[arg(long, value_delimiter = ',')]
+        simplify: Vec<usize>,
         /// Also write the report as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -283,6 +302,8 @@ fn main() -> Result<()> {
             k,
             iso,
             stages,
+            max_triangles,
+            max_simplify_error,
             heading,
             models,
             database,
@@ -290,8 +311,15 @@ fn main() -> Result<()> {
             &input,
             &out,
             format.as_deref(),
-            resolution,
-            k,
+            CompletionOptions {
+                resolution,
+                k,
+                include_coarse: stages.is_some(),
+                include_neighbours: stages.is_some(),
+                include_input: stages.is_some(),
+                max_triangles,
+                max_simplify_error,
+            },
             iso,
             stages.as_deref(),
             &heading,
@@ -309,6 +337,8 @@ fn main() -> Result<()> {
             database,
             synthesis,
             class_filter,
+            max_triangles,
+            max_simplify_error,
         } => {
             let mut completer = heading.apply(open_completer(&models, &database)?)?;
             if let Some(json) = synthesis {
@@ -319,7 +349,13 @@ fn main() -> Result<()> {
             if let Some(f) = class_filter {
                 completer = completer.with_class_filter(f);
             }
-            let spec = eval::EvalSpec { dataset, limit, k };
+            let spec = eval::EvalSpec {
+                dataset,
+                limit,
+                k,
+                max_triangles,
+                max_simplify_error,
+            };
             let pb = progress(eval::planned_scans(&spec)? as u64, "eval");
             let report = eval::evaluate(&completer, &spec, &|| pb.inc(1))?;
             pb.finish();
@@ -334,6 +370,7 @@ fn main() -> Result<()> {
             resolution,
             k,
             frames,
+            simplify,
             json,
             models,
             database,
@@ -344,6 +381,7 @@ fn main() -> Result<()> {
                 resolution,
                 k,
                 frames,
+                simplify,
             };
             if runs == 0 {
                 bail!("--runs must be at least 1");
@@ -650,8 +688,7 @@ fn cmd_complete(
     input: &Path,
     out: &Path,
     format: Option<&str>,
-    resolution: usize,
-    k: usize,
+    opts: CompletionOptions,
     iso: Option<f32>,
     stages: Option<&Path>,
     heading: &HeadingArgs,
@@ -670,18 +707,15 @@ fn cmd_complete(
     };
     let sdf = grid::io::read_grid(input)?;
     let scan = PartialScan::new(sdf, None).with_context(|| format!("{}", input.display()))?;
-    let opts = CompletionOptions {
-        resolution,
-        k,
-        include_coarse: stages.is_some(),
-        include_neighbours: stages.is_some(),
-        include_input: stages.is_some(),
-    };
     opts.validate()?;
+    let resolution = opts.resolution;
     let completer = heading.apply(open_completer(models, database)?)?;
     let mut done = completer.complete(&scan, &opts)?;
     if let Some(l) = iso {
-        done.mesh = mesh::isosurface::marching_cubes_in_frame(&done.df, l);
+        let remeshed = mesh::isosurface::marching_cubes_in_frame(&done.df, l);
+        let budget = opts.simplification()?;
+        (done.mesh, done.simplification) =
+            shapecomplete::pipeline::finish_mesh(&remeshed, budget.as_ref())?;
     }
     std::fs::write(out, format.encode(&done.mesh))
         .with_context(|| format!("writing {}", out.display()))?;
@@ -705,6 +739,26 @@ fn cmd_complete(
         .map(|n| format!("{} ({:.3})", n.id, n.distance))
         .collect();
     eprintln!("neighbours: {}", nn.join(", "));
+    if let Some(r) = &done.simplification {
+        eprintln!(
+            "simplified: {} → {} triangles ({} vertices → {}), error {:.4} of the extent \
+             ({:.4} units){}",
+            r.triangles_before,
+            r.triangles_after,
+            r.vertices_before,
+            r.vertices_after,
+            r.error,
+            r.error_absolute,
+            if r.reached {
+                String::new()
+            } else {
+                format!(
+                    "; the error bound {} stopped it above --max-triangles {}",
+                    r.max_error, r.max_triangles
+                )
+            }
+        );
+    }
     let times: Vec<String> = done
         .timings
         .iter()

@@ -601,32 +601,8 @@ mod tests {
         a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
     }
 
-    /// Whether every undirected edge is used by exactly two triangles, once in each
-    /// direction (watertight, edge-manifold, consistently oriented). Gives the number of
-    /// edges.
-    fn closed_and_oriented(m: &Mesh) -> Result<usize, String> {
-        let mut directed: HashMap<(u32, u32), usize> = HashMap::new();
-        for t in &m.triangles {
-            if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
-                return Err(format!("degenerate indices {t:?}"));
-            }
-            for k in 0..3 {
-                *directed.entry((t[k], t[(k + 1) % 3])).or_default() += 1;
-            }
-        }
-        for (&(a, b), &n) in &directed {
-            if n != 1 {
-                return Err(format!("directed edge {a}->{b} used {n} times"));
-            }
-            if directed.get(&(b, a)) != Some(&1) {
-                return Err(format!("edge {a}-{b} is a border or flips orientation"));
-            }
-        }
-        Ok(directed.len() / 2)
-    }
-
     fn assert_closed_and_oriented(m: &Mesh) -> usize {
-        closed_and_oriented(m).unwrap()
+        crate::mesh::closed_and_oriented(m).unwrap()
     }
 
     #[test]
@@ -888,7 +864,7 @@ mod tests {
         }
         // A sphere cut by the border becomes closed too.
         let cut = field(16, |p| dist(p, [8.0, 8.0, 2.0]) - 6.0);
-        assert!(closed_and_oriented(&marching_cubes(&cut, 0.0)).is_err());
+        assert!(crate::mesh::closed_and_oriented(&marching_cubes(&cut, 0.0)).is_err());
         assert_closed_and_oriented(&marching_cubes_closed(&cut, 0.0, 100.0));
     }
 

@@ -1,4 +1,5 @@
-//! Indexed triangle meshes. File formats live in [`io`].
+//! Indexed triangle meshes. File formats live in [`io`]; simplification and the
+//! GPU-friendly vertex order in [`simplify`].
 
 #[cfg(feature = "catalog")]
 pub mod catalog;
@@ -7,6 +8,7 @@ pub mod glb;
 pub mod io;
 pub mod isosurface;
 pub mod library;
+pub mod simplify;
 pub mod split;
 
 pub use format::MeshFormat;
@@ -207,6 +209,48 @@ pub(crate) fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
         a[2] * b[0] - a[0] * b[2],
         a[0] * b[1] - a[1] * b[0],
     ]
+}
+
+/// Whether every undirected edge is used by exactly two triangles, once in each
+/// direction (watertight, edge-manifold, consistently oriented). Gives the number of
+/// edges. For tests.
+#[cfg(test)]
+pub(crate) fn closed_and_oriented(m: &Mesh) -> Result<usize, String> {
+    let mut directed: std::collections::HashMap<(u32, u32), usize> =
+        std::collections::HashMap::new();
+    for t in &m.triangles {
+        if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+            return Err(format!("degenerate indices {t:?}"));
+        }
+        for k in 0..3 {
+            *directed.entry((t[k], t[(k + 1) % 3])).or_default() += 1;
+        }
+    }
+    for (&(a, b), &n) in &directed {
+        if n != 1 {
+            return Err(format!("directed edge {a}->{b} used {n} times"));
+        }
+        if directed.get(&(b, a)) != Some(&1) {
+            return Err(format!("edge {a}-{b} is a border or flips orientation"));
+        }
+    }
+    Ok(directed.len() / 2)
+}
+
+/// The triangles as corner positions (bit patterns), each rotated to start at its
+/// smallest corner (winding kept), sorted: equal for meshes with the same triangle set
+/// whatever the vertex numbering and triangle order. For tests.
+#[cfg(test)]
+pub(crate) fn triangle_set(m: &Mesh) -> Vec<[[u32; 3]; 3]> {
+    let mut v: Vec<[[u32; 3]; 3]> = (0..m.triangle_count())
+        .map(|i| {
+            let c = m.triangle(i).map(|p| p.map(f32::to_bits));
+            let r = (0..3).min_by_key(|&k| c[k]).unwrap_or(0);
+            [c[r], c[(r + 1) % 3], c[(r + 2) % 3]]
+        })
+        .collect();
+    v.sort_unstable();
+    v
 }
 
 /// Errors about a mesh's content.

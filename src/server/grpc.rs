@@ -222,6 +222,8 @@ fn options_from_proto(
         include_neighbours: Some(o.include_neighbours),
         include_input: Some(o.include_input),
         k: (o.k != 0).then_some(o.k as usize),
+        max_triangles: (o.max_triangles != 0).then_some(o.max_triangles as usize),
+        max_simplify_error: (o.max_simplify_error != 0.0).then_some(o.max_simplify_error),
     }
     .resolve(path)
 }
@@ -415,6 +417,17 @@ fn response_to_proto(o: &Outcome, total_ms: f64) -> pb::CompleteResponse {
         estimated_box: o.estimated_box.map(|b| pb::WorldBox {
             origin: b.origin.to_vec(),
             size: b.size.to_vec(),
+        }),
+        simplification: o.simplification.map(|r| pb::Simplification {
+            max_triangles: r.max_triangles as u32,
+            max_error: r.max_error,
+            triangles_before: r.triangles_before as u32,
+            triangles_after: r.triangles_after as u32,
+            vertices_before: r.vertices_before as u32,
+            vertices_after: r.vertices_after as u32,
+            error: r.error,
+            error_absolute: r.error_absolute,
+            reached: r.reached,
         }),
     }
 }
@@ -707,6 +720,21 @@ mod tests {
                 .unwrap_err()
                 .message
                 .starts_with("options.format:")
+        );
+        let mut bad = req.clone();
+        bad.options.as_mut().unwrap().max_triangles = 5;
+        assert!(
+            job_from_proto(bad, 4)
+                .unwrap_err()
+                .message
+                .starts_with("options.max_triangles: must be between 12")
+        );
+        let mut small = req.clone();
+        small.options.as_mut().unwrap().max_triangles = 800;
+        let job = job_from_proto(small, 4).unwrap();
+        assert_eq!(
+            (job.options.max_triangles, job.options.max_simplify_error),
+            (Some(800), None)
         );
         let mut bad = req.clone();
         bad.options.as_mut().unwrap().k = 11;

@@ -346,6 +346,18 @@ fn mesh_response(o: Outcome, total_ms: f64) -> Response {
     set("x-shapecomplete-resolution", o.resolution.to_string());
     set("x-shapecomplete-vertices", o.mesh.vertices.to_string());
     set("x-shapecomplete-triangles", o.mesh.triangles.to_string());
+    if let Some(r) = &o.simplification {
+        set(
+            "x-shapecomplete-triangles-before",
+            r.triangles_before.to_string(),
+        );
+        set("x-shapecomplete-simplify-error", format!("{}", r.error));
+        set(
+            "x-shapecomplete-simplify-error-absolute",
+            format!("{}", r.error_absolute),
+        );
+        set("x-shapecomplete-simplify-reached", r.reached.to_string());
+    }
     set("x-shapecomplete-total-ms", format!("{total_ms:.2}"));
     set("server-timing", timing.join(", "));
     resp

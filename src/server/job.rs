@@ -8,6 +8,7 @@ use super::error::{ApiError, ErrorKind};
 use super::metrics::record_stage;
 use crate::capture::{Capture, FloorReport, UpAxis, WorldBox, mesh_to_client_world};
 use crate::mesh::MeshFormat;
+use crate::mesh::simplify::SimplifyReport;
 use crate::pipeline::{Completer, CompletionOptions, PartialScan};
 
 /// The scan of a request, in whatever state the front end could bring it.
@@ -104,6 +105,8 @@ pub struct Outcome {
     pub floor: Option<FloorReport>,
     /// The box the capture stage estimated (client's world), when none was given.
     pub estimated_box: Option<WorldBox>,
+    /// What the simplification of `mesh` did (with `max_triangles`).
+    pub simplification: Option<SimplifyReport>,
 }
 
 impl Outcome {
@@ -229,5 +232,6 @@ pub fn execute(
         frames,
         floor,
         estimated_box,
+        simplification: completion.simplification,
     })
 }

@@ -14,6 +14,7 @@ use super::decode::{
 use super::error::ApiError;
 use super::job::{Job, Outcome, ScanInput};
 use crate::mesh::MeshFormat;
+use crate::mesh::simplify::SimplifyReport;
 use crate::pipeline::CompletionOptions;
 use crate::scan::Intrinsics;
 
@@ -34,16 +35,23 @@ pub struct OptionsJson {
     pub include_input: Option<bool>,
     /// Neighbours to retrieve (1..=10).
     pub k: Option<usize>,
+    /// Simplify the final mesh to at most this many triangles (12..=2000000).
+    pub max_triangles: Option<usize>,
+    /// The simplification's error bound relative to the mesh's extent, in (0, 1]
+    /// (default 0.01); only with `max_triangles`.
+    pub max_simplify_error: Option<f32>,
 }
 
 /// The names of the options (query parameters and JSON fields).
-pub const OPTION_NAMES: [&str; 6] = [
+pub const OPTION_NAMES: [&str; 8] = [
     "format",
     "resolution",
     "include_coarse",
     "include_neighbours",
     "include_input",
     "k",
+    "max_triangles",
+    "max_simplify_error",
 ];
 
 impl OptionsJson {
@@ -69,6 +77,12 @@ impl OptionsJson {
                 "format" => o.format = Some(v.clone()),
                 "resolution" => o.resolution = Some(number(v)?),
                 "k" => o.k = Some(number(v)?),
+                "max_triangles" => o.max_triangles = Some(number(v)?),
+                "max_simplify_error" => {
+                    o.max_simplify_error = Some(v.parse::<f32>().map_err(|_| {
+                        ApiError::invalid(format!("must be a number, got {v:?}")).at(k)
+                    })?)
+                }
                 "include_coarse" => o.include_coarse = Some(flag(v)?),
                 "include_neighbours" => o.include_neighbours = Some(flag(v)?),
                 "include_input" => o.include_input = Some(flag(v)?),
@@ -93,6 +107,8 @@ impl OptionsJson {
             include_neighbours: self.include_neighbours.unwrap_or(d.include_neighbours),
             include_input: self.include_input.unwrap_or(d.include_input),
             k: self.k.unwrap_or(d.k),
+            max_triangles: self.max_triangles,
+            max_simplify_error: self.max_simplify_error,
         };
         opts.validate().map_err(|e| pipeline_error(e, path))?;
         let format = match &self.format {
@@ -434,6 +450,9 @@ pub struct TimingsJson {
     pub mesh: Option<f64>,
     /// The answer turned back into the scan's frame (`serve --heading estimate`).
     pub heading_restore: Option<f64>,
+    /// The returned meshes put in GPU order (and the final one simplified with
+    /// `max_triangles`).
+    pub optimize: Option<f64>,
     /// The whole request on the server (queueing, decoding, encoding included).
     pub total: f64,
 }
@@ -470,6 +489,47 @@ pub struct CompleteResponseJson {
     /// The object's box estimated from the points (client's world; the grid covers it
     /// with the 3-voxel margin), null when the request named the box or sent a TSDF.
     pub estimated_box: Option<BoxOutJson>,
+    /// What the simplification of `mesh` did, null without `max_triangles`.
+    pub simplification: Option<SimplificationJson>,
+}
+
+/// The simplification in the JSON answer.
+#[derive(Debug, Clone, Serialize)]
+pub struct SimplificationJson {
+    /// The budget asked for.
+    pub max_triangles: usize,
+    /// The error bound used (relative to the mesh's extent).
+    pub max_error: f32,
+    /// Triangles of the marching-cubes mesh.
+    pub triangles_before: usize,
+    /// Triangles of the returned mesh.
+    pub triangles_after: usize,
+    /// Vertices of the marching-cubes mesh.
+    pub vertices_before: usize,
+    /// Vertices of the returned mesh.
+    pub vertices_after: usize,
+    /// The surface's deviation, relative to the mesh's extent (0: nothing collapsed).
+    pub error: f32,
+    /// The same in the mesh's units (world units with a box, else the object frame).
+    pub error_absolute: f32,
+    /// Whether the mesh fits the budget; false when the error bound stopped first.
+    pub reached: bool,
+}
+
+impl From<&SimplifyReport> for SimplificationJson {
+    fn from(r: &SimplifyReport) -> Self {
+        SimplificationJson {
+            max_triangles: r.max_triangles,
+            max_error: r.max_error,
+            triangles_before: r.triangles_before,
+            triangles_after: r.triangles_after,
+            vertices_before: r.vertices_before,
+            vertices_after: r.vertices_after,
+            error: r.error,
+            error_absolute: r.error_absolute,
+            reached: r.reached,
+        }
+    }
 }
 
 impl CompleteResponseJson {
@@ -490,6 +550,7 @@ impl CompleteResponseJson {
                 "synthesize_64" => &mut t.synthesize_64,
                 "synthesize_128" => &mut t.synthesize_128,
                 "mesh" => &mut t.mesh,
+                "optimize" => &mut t.optimize,
                 _ => continue,
             };
             *slot = Some(ms);
@@ -526,6 +587,7 @@ impl CompleteResponseJson {
                 origin: b.origin,
                 size: b.size,
             }),
+            simplification: o.simplification.as_ref().map(Into::into),
         }
     }
 }
@@ -591,6 +653,63 @@ mod tests {
                 .unwrap_err()
                 .message
                 .starts_with("options.k:")
+        );
+        let o = OptionsJson::from_query(&q(&[
+            ("max_triangles", "5000"),
+            ("max_simplify_error", "0.02"),
+        ]))
+        .unwrap();
+        let (c, _) = o.resolve("").unwrap();
+        assert_eq!(
+            (c.max_triangles, c.max_simplify_error),
+            (Some(5000), Some(0.02))
+        );
+        for (pairs, start) in [
+            (
+                vec![("max_triangles", "11")],
+                "max_triangles: must be between 12",
+            ),
+            (
+                vec![("max_triangles", "2000001")],
+                "max_triangles: must be between",
+            ),
+            (
+                vec![("max_triangles", "500"), ("max_simplify_error", "2")],
+                "max_simplify_error: must be a number in (0, 1]",
+            ),
+            (
+                vec![("max_simplify_error", "0.1")],
+                "max_simplify_error: only applies",
+            ),
+        ] {
+            let e = OptionsJson::from_query(&q(&pairs))
+                .unwrap()
+                .resolve("")
+                .unwrap_err();
+            assert_eq!(e.kind, ErrorKind::Invalid);
+            assert!(e.message.starts_with(start), "{e}");
+        }
+        let e = OptionsJson::from_query(&q(&[("max_triangles", "lots")])).unwrap_err();
+        assert!(
+            e.message
+                .starts_with("max_triangles: must be a non-negative"),
+            "{e}"
+        );
+        let e = OptionsJson::from_query(&q(&[("max_simplify_error", "x")])).unwrap_err();
+        assert!(
+            e.message
+                .starts_with("max_simplify_error: must be a number"),
+            "{e}"
+        );
+        let o = OptionsJson {
+            max_triangles: Some(3),
+            ..Default::default()
+        };
+        assert!(
+            o.resolve("options")
+                .unwrap_err()
+                .message
+                .starts_with("options.max_triangles:")
         );
         let o = OptionsJson {
             format: Some("stl".into()),
