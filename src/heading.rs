@@ -964,7 +964,14 @@ mod tests {
             .complete_with_progress(&scan, &opts, &mut |t| stages.push(t.stage))
             .unwrap();
         assert_eq!(stages.first(), Some(&crate::pipeline::Stage::Heading));
-        assert_eq!(stages.last(), Some(&crate::pipeline::Stage::HeadingRestore));
+        // The heading is restored last but for the mesh's GPU ordering.
+        assert_eq!(
+            stages[stages.len().saturating_sub(2)..],
+            [
+                crate::pipeline::Stage::HeadingRestore,
+                crate::pipeline::Stage::Optimize
+            ]
+        );
         // Observed voxels keep their observed distances exactly.
         for (&s, &d) in sdf.data().iter().zip(done.coarse_df.data()) {
             if is_known(s) {
@@ -981,8 +988,15 @@ mod tests {
         let m = &done.mesh;
         assert!(m.normals.is_empty() || m.normals.len() == m.positions.len());
         // The input mesh is the original observation's surface.
+        // (The same vertices, put in GPU order by the optimize stage.)
+        let sorted = |m: &crate::mesh::Mesh| {
+            let mut v = m.positions.clone();
+            v.sort_by(|a, b| a.iter().zip(b).fold(std::cmp::Ordering::Equal, |o, (x, y)| o.then(x.total_cmp(y))));
+            v
+        };
         let input = crate::pipeline::observed_surface(&sdf);
-        assert_eq!(done.input_mesh.as_ref().unwrap().positions, input.positions);
+        assert_eq!(sorted(done.input_mesh.as_ref().unwrap()), sorted(&input));
+        assert_eq!(done.input_mesh.as_ref().unwrap().triangles.len(), input.triangles.len());
         // The final mesh lies where the turned object is: its box matches the target's.
         let target = crate::mesh::isosurface::marching_cubes_in_frame(&df_turned, 1.0);
         let (lo, hi) = done.mesh.bounds().unwrap();
