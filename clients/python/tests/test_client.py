@@ -284,7 +284,7 @@ class Http(unittest.TestCase):
         self.assertEqual(set(r.raw), {"resolution", "format", "mesh", "coarse_mesh",
                                       "input_mesh", "class", "class_probabilities",
                                       "neighbours", "timings_ms", "known_voxels", "frames",
-                                      "floor_removed", "floor", "estimated_box"})
+                                      "floor_removed", "floor", "estimated_box", "simplification"})
 
     def test_nested_values_glb_and_box(self):
         nested, _ = scene.read_sdf_nested(ARGS.sdf)
@@ -419,7 +419,7 @@ class Grpc(unittest.TestCase):
         self.assertEqual((kinds[0], kinds[-1]), ("fused", "result"))
         self.assertEqual(events[0].frames, 4)
         stages = [e.stage for e in events if e.kind == "stage"]
-        self.assertEqual((stages[0], stages[-1]), ("classify", "mesh"))
+        self.assertEqual((stages[0], stages[-2], stages[-1]), ("classify", "mesh", "optimize"))
         check_ply(self, events[-1].result.mesh, events[-1].result.vertices,
                   events[-1].result.triangles)
 
