@@ -354,7 +354,9 @@ pub fn merge(sources: &[PathBuf], out: &Path) -> Result<(Manifest, MergeReport),
         move |source| DatasetError::Io { path, source }
     };
     if sources.is_empty() {
-        return Err(DatasetError::Invalid("merge: no source datasets given".into()));
+        return Err(DatasetError::Invalid(
+            "merge: no source datasets given".into(),
+        ));
     }
     if out.exists() {
         let mut entries = std::fs::read_dir(out).map_err(io(out))?;
@@ -577,13 +579,20 @@ mod tests {
         let out = root.path().join("m");
         let (m, r) = merge(&[a.clone(), b.clone()], &out).unwrap();
         assert_eq!(r.renamed, 2, "b's two model ids collide with a's");
-        assert_eq!(r.linked + r.copied, 12, "3 files per entry, 2 entries per source");
+        assert_eq!(
+            r.linked + r.copied,
+            12,
+            "3 files per entry, 2 entries per source"
+        );
         assert_eq!(m.splits.train.len(), 2);
         assert_eq!(m.splits.test.len(), 2);
         assert_eq!(m.splits.train[1].model, "chair_000017~1");
         assert!(m.scene.floor);
         assert_eq!(m.parts.len(), 2);
-        assert_eq!((m.parts[1].seed, m.parts[1].train, m.parts[1].test), (9, 1, 1));
+        assert_eq!(
+            (m.parts[1].seed, m.parts[1].train, m.parts[1].test),
+            (9, 1, 1)
+        );
         let back = Manifest::load(&out).unwrap();
         assert_eq!(back, m);
         let f = resolve(&out, &back.splits.test[1].scans[0]);
@@ -593,7 +602,12 @@ mod tests {
         );
         // Not into a non-empty folder; sources must agree on the resolution; the class
         // list keeps the first source's order and appends what it lacks.
-        assert!(merge(&[a.clone()], &out).unwrap_err().to_string().contains("not empty"));
+        assert!(
+            merge(&[a.clone()], &out)
+                .unwrap_err()
+                .to_string()
+                .contains("not empty")
+        );
         let mut mc = sample();
         mc.classes = vec!["lamp".into(), "table".into(), "chair".into()];
         let c = root.path().join("c");

@@ -991,12 +991,21 @@ mod tests {
         // (The same vertices, put in GPU order by the optimize stage.)
         let sorted = |m: &crate::mesh::Mesh| {
             let mut v = m.positions.clone();
-            v.sort_by(|a, b| a.iter().zip(b).fold(std::cmp::Ordering::Equal, |o, (x, y)| o.then(x.total_cmp(y))));
+            v.sort_by(|a, b| {
+                a.iter()
+                    .zip(b)
+                    .fold(std::cmp::Ordering::Equal, |o, (x, y)| {
+                        o.then(x.total_cmp(y))
+                    })
+            });
             v
         };
         let input = crate::pipeline::observed_surface(&sdf);
         assert_eq!(sorted(done.input_mesh.as_ref().unwrap()), sorted(&input));
-        assert_eq!(done.input_mesh.as_ref().unwrap().triangles.len(), input.triangles.len());
+        assert_eq!(
+            done.input_mesh.as_ref().unwrap().triangles.len(),
+            input.triangles.len()
+        );
         // The final mesh lies where the turned object is: its box matches the target's.
         let target = crate::mesh::isosurface::marching_cubes_in_frame(&df_turned, 1.0);
         let (lo, hi) = done.mesh.bounds().unwrap();

@@ -194,30 +194,73 @@ fn cli_scan_writes_a_capture_that_complete_frames_reads() {
     let dir = tempfile::tempdir().unwrap();
     let run = |args: &[&std::ffi::OsStr]| {
         let out = Command::new(exe).args(args).output().unwrap();
-        assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         String::from_utf8_lossy(&out.stderr).into_owned()
     };
     let p = |x: &std::path::Path| x.as_os_str().to_owned();
     let s = |x: &str| std::ffi::OsString::from(x);
     let lib = dir.path().join("lib");
-    run(&[s("shapes").as_os_str(), &s("--class"), &s("sofa"), &s("--count"), &s("1"), &s("--out"), &p(&lib)]);
-    let obj = std::fs::read_dir(lib.join("sofa")).unwrap().next().unwrap().unwrap().path();
+    run(&[
+        s("shapes").as_os_str(),
+        &s("--class"),
+        &s("sofa"),
+        &s("--count"),
+        &s("1"),
+        &s("--out"),
+        &p(&lib),
+    ]);
+    let obj = std::fs::read_dir(lib.join("sofa"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
     let capture = dir.path().join("capture");
     let said = run(&[
-        &s("scan"), &p(&obj), &s("--views"), &s("4"), &s("--out"), &p(&dir.path().join("s.sdf")),
-        &s("--frames-out"), &p(&capture),
+        &s("scan"),
+        &p(&obj),
+        &s("--views"),
+        &s("4"),
+        &s("--out"),
+        &p(&dir.path().join("s.sdf")),
+        &s("--frames-out"),
+        &p(&capture),
     ]);
     assert!(said.contains("wrote 4 frames"), "{said}");
     assert!(capture.join("trajectory.log").is_file() && capture.join("intrinsic.json").is_file());
     let db = dir.path().join("db");
     let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
-    run(&[&s("build-db"), &s("--out"), &p(&db), &s("--per-class"), &s("1"), &s("--models"), &p(&models)]);
+    run(&[
+        &s("build-db"),
+        &s("--out"),
+        &p(&db),
+        &s("--per-class"),
+        &s("1"),
+        &s("--models"),
+        &p(&models),
+    ]);
     let mesh_out = dir.path().join("sofa.ply");
     let said = run(&[
-        &s("complete"), &s("--frames"), &p(&capture), &s("--out"), &p(&mesh_out),
-        &s("--resolution"), &s("32"), &s("--models"), &p(&models), &s("--database"), &p(&db),
+        &s("complete"),
+        &s("--frames"),
+        &p(&capture),
+        &s("--out"),
+        &p(&mesh_out),
+        &s("--resolution"),
+        &s("32"),
+        &s("--models"),
+        &p(&models),
+        &s("--database"),
+        &p(&db),
     ]);
-    assert!(said.contains("redwood capture") && said.contains("4 frames fused"), "{said}");
+    assert!(
+        said.contains("redwood capture") && said.contains("4 frames fused"),
+        "{said}"
+    );
     let m = mesh::io::load_mesh(&mesh_out).unwrap();
     assert!(!m.triangles.is_empty());
     // The mesh is in the capture's world (metres), where the scanner put the object:
@@ -226,12 +269,23 @@ fn cli_scan_writes_a_capture_that_complete_frames_reads() {
     assert!((0..3).all(|a| lo[a] > -0.6 && hi[a] < 0.6), "{lo:?} {hi:?}");
     // A broken capture names the file and the line.
     let log = capture.join("trajectory.log");
-    let text = std::fs::read_to_string(&log).unwrap().replacen("0 0 1", "zero", 1);
+    let text = std::fs::read_to_string(&log)
+        .unwrap()
+        .replacen("0 0 1", "zero", 1);
     std::fs::write(&log, text).unwrap();
     let out = Command::new(exe)
-        .args([s("complete"), s("--frames"), p(&capture), s("--out"), p(&mesh_out)])
+        .args([
+            s("complete"),
+            s("--frames"),
+            p(&capture),
+            s("--out"),
+            p(&mesh_out),
+        ])
         .output()
         .unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("trajectory.log:1"), "{err}");
+    assert!(
+        !out.status.success() && err.contains("trajectory.log:1"),
+        "{err}"
+    );
 }

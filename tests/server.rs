@@ -1214,7 +1214,10 @@ async fn grpc_streams_frames_and_progress() {
         .collect();
     assert_eq!(stages.first(), Some(&"classify"));
     // The mesh, then its GPU ordering (and simplification when asked for).
-    assert_eq!(stages[stages.len().saturating_sub(2)..], ["mesh", "optimize"]);
+    assert_eq!(
+        stages[stages.len().saturating_sub(2)..],
+        ["mesh", "optimize"]
+    );
     match events.last().unwrap() {
         progress::Event::Result(r) => {
             assert_eq!(r.resolution, 64);
@@ -1931,7 +1934,12 @@ async fn api_keys_guard_the_api_on_both_protocols_but_not_probes_metrics_or_view
     let wrong = bearer("sc_not-a-key");
     let alice = bearer(ALICE);
     let digest_as_key = bearer(&key_file_line(ALICE, "alice")[..64]);
-    for auth in [None, Some("Basic YWxpY2U6eA=="), Some(&*wrong), Some(&*digest_as_key)] {
+    for auth in [
+        None,
+        Some("Basic YWxpY2U6eA=="),
+        Some(&*wrong),
+        Some(&*digest_as_key),
+    ] {
         assert_unauthorized(&models_with(addr, auth).await);
     }
     assert_eq!(models_with(addr, Some(&alice)).await.status, 200);
@@ -1946,25 +1954,29 @@ async fn api_keys_guard_the_api_on_both_protocols_but_not_probes_metrics_or_view
         )
         .await,
     );
-    let ok = post_sdf(
-        addr,
-        "?resolution=32",
-        body,
-        &[("authorization", &alice)],
-    )
-    .await;
+    let ok = post_sdf(addr, "?resolution=32", body, &[("authorization", &alice)]).await;
     assert_eq!(ok.status, 200, "{}", String::from_utf8_lossy(&ok.body));
     assert!(!ply_mesh(&ok.body).is_empty());
     // An unknown path needs a key before it is a 404.
     assert_unauthorized(&get(addr, "/v1/nothing").await);
-    let nf = request(addr, "GET", "/v1/nothing", &[("authorization", &alice)], vec![]).await;
+    let nf = request(
+        addr,
+        "GET",
+        "/v1/nothing",
+        &[("authorization", &alice)],
+        vec![],
+    )
+    .await;
     assert_eq!(nf.status, 404);
 
     // gRPC: the completion service needs the key in the metadata.
     let mut c = grpc(addr);
     let g = partial("sofa", 12);
     assert_unauthenticated(c.complete(tsdf_request(&g, res32())).await);
-    assert_unauthenticated(c.complete(with_key(tsdf_request(&g, res32()), "sc_nope")).await);
+    assert_unauthenticated(
+        c.complete(with_key(tsdf_request(&g, res32()), "sc_nope"))
+            .await,
+    );
     assert_unauthenticated(c.get_info(pb::GetInfoRequest {}).await);
     let r = c
         .complete(with_key(tsdf_request(&g, res32()), ALICE))
@@ -1972,7 +1984,11 @@ async fn api_keys_guard_the_api_on_both_protocols_but_not_probes_metrics_or_view
         .unwrap()
         .into_inner();
     assert_eq!(r.resolution, 32);
-    assert!(c.get_info(with_key(pb::GetInfoRequest {}, ALICE)).await.is_ok());
+    assert!(
+        c.get_info(with_key(pb::GetInfoRequest {}, ALICE))
+            .await
+            .is_ok()
+    );
     let stream = tokio_stream::iter(Vec::<pb::FramesMessage>::new());
     assert_unauthenticated(c.complete_frames(stream).await);
     // The health service and reflection stay open.
@@ -2021,15 +2037,20 @@ async fn reloading_the_keys_swaps_them_and_a_bad_file_keeps_the_old_ones() {
     assert_eq!(models_with(addr, Some(&bob)).await.status, 200);
     let mut c = grpc(addr);
     assert_unauthenticated(c.get_info(with_key(pb::GetInfoRequest {}, ALICE)).await);
-    assert!(c.get_info(with_key(pb::GetInfoRequest {}, BOB)).await.is_ok());
+    assert!(
+        c.get_info(with_key(pb::GetInfoRequest {}, BOB))
+            .await
+            .is_ok()
+    );
 
     // A bad file is an error naming the file and the line; Bob's key stays in force.
-    std::fs::write(&keys, format!("{}\nnot-a-digest carol\n", key_file_line(ALICE, "alice"))).unwrap();
+    std::fs::write(
+        &keys,
+        format!("{}\nnot-a-digest carol\n", key_file_line(ALICE, "alice")),
+    )
+    .unwrap();
     let e = h.reload_keys().unwrap_err().to_string();
-    assert!(
-        e.starts_with(&format!("{}:2: ", keys.display())),
-        "{e}"
-    );
+    assert!(e.starts_with(&format!("{}:2: ", keys.display())), "{e}");
     assert_eq!(models_with(addr, Some(&bob)).await.status, 200);
     assert_unauthorized(&models_with(addr, Some(&alice)).await);
     // A missing file too.
@@ -2089,7 +2110,10 @@ fn next_log(rx: &std::sync::mpsc::Receiver<serde_json::Value>, message: &str) ->
         let v = rx
             .recv_timeout(Duration::from_secs(120))
             .unwrap_or_else(|e| panic!("no log line {message:?}: {e}"));
-        if v["message"].as_str().is_some_and(|m| m.starts_with(message)) {
+        if v["message"]
+            .as_str()
+            .is_some_and(|m| m.starts_with(message))
+        {
             return v;
         }
     }
@@ -2136,7 +2160,10 @@ async fn the_binary_reloads_its_keys_on_sighup_and_keeps_them_on_a_bad_file() {
         "{failed}"
     );
     assert_eq!(models_with(addr, Some(&bob)).await.status, 200);
-    assert!(child.try_wait().unwrap().is_none(), "SIGHUP does not end it");
+    assert!(
+        child.try_wait().unwrap().is_none(),
+        "SIGHUP does not end it"
+    );
 
     signal(&child, "-TERM");
     next_log(&rx, "stopped");
@@ -2149,7 +2176,10 @@ async fn the_binary_warns_when_it_listens_beyond_loopback_without_keys() {
     let (mut child, rx) = serve_binary(&["--listen", "0.0.0.0:0", "--models", "/nonexistent"]);
     let warn = next_log(&rx, "NO API KEYS");
     assert_eq!(warn["level"], "WARN");
-    assert!(warn["message"].as_str().unwrap().contains("--api-keys"), "{warn}");
+    assert!(
+        warn["message"].as_str().unwrap().contains("--api-keys"),
+        "{warn}"
+    );
     assert_ne!(child.wait().unwrap().code(), Some(0));
     // With keys, no warning.
     let (_dir, keys) = key_file(&[(ALICE, "alice")]);
@@ -2167,11 +2197,15 @@ async fn the_binary_warns_when_it_listens_beyond_loopback_without_keys() {
     }
     assert_ne!(child.wait().unwrap().code(), Some(0));
     assert!(
-        lines.iter().any(|v| v["message"].as_str().is_some_and(|m| m.starts_with("API keys required"))),
+        lines.iter().any(|v| v["message"]
+            .as_str()
+            .is_some_and(|m| m.starts_with("API keys required"))),
         "{lines:?}"
     );
     assert!(
-        !lines.iter().any(|v| v["message"].as_str().is_some_and(|m| m.starts_with("NO API KEYS"))),
+        !lines.iter().any(|v| v["message"]
+            .as_str()
+            .is_some_and(|m| m.starts_with("NO API KEYS"))),
         "{lines:?}"
     );
 }
@@ -2218,7 +2252,11 @@ async fn over_the_rate_limit_is_429_with_retry_after_and_resource_exhausted() {
     let first = post_sdf(addr, "?resolution=32", body.clone(), &[]).await;
     assert_eq!(first.status, 200);
     let mut c = grpc(addr);
-    assert!(c.complete(tsdf_request(&partial("lamp", 13), res32())).await.is_ok());
+    assert!(
+        c.complete(tsdf_request(&partial("lamp", 13), res32()))
+            .await
+            .is_ok()
+    );
     let r = post_sdf(addr, "?resolution=32", body.clone(), &[]).await;
     assert_eq!(r.status, 429, "{}", String::from_utf8_lossy(&r.body));
     let secs: u64 = r.header("retry-after").parse().unwrap();
@@ -2233,7 +2271,14 @@ async fn over_the_rate_limit_is_429_with_retry_after_and_resource_exhausted() {
         .unwrap_err();
     assert_eq!(s.code(), tonic::Code::ResourceExhausted, "{s:?}");
     assert!(s.message().starts_with("rate limited"), "{s:?}");
-    let md: u64 = s.metadata().get("retry-after").unwrap().to_str().unwrap().parse().unwrap();
+    let md: u64 = s
+        .metadata()
+        .get("retry-after")
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .parse()
+        .unwrap();
     assert!((50..=60).contains(&md), "retry-after {md}");
     // Only completions count: models, health, metrics and GetInfo still answer.
     for _ in 0..3 {
@@ -2243,10 +2288,17 @@ async fn over_the_rate_limit_is_429_with_retry_after_and_resource_exhausted() {
     }
     let text = String::from_utf8(get(addr, "/metrics").await.body).unwrap();
     assert!(
-        metric_sum(&text, "shapecomplete_rate_limited_total", "client=\"anonymous\"") >= 2.0,
+        metric_sum(
+            &text,
+            "shapecomplete_rate_limited_total",
+            "client=\"anonymous\""
+        ) >= 2.0,
         "{text}"
     );
-    assert!(!text.contains("client=\"127.0.0.1\""), "no raw addresses as labels");
+    assert!(
+        !text.contains("client=\"127.0.0.1\""),
+        "no raw addresses as labels"
+    );
     assert!(metric_sum(&text, "shapecomplete_requests_total", "status=\"429\"") >= 1.0);
     h.shutdown().await;
 
@@ -2266,7 +2318,11 @@ async fn over_the_rate_limit_is_429_with_retry_after_and_resource_exhausted() {
     };
     assert_eq!(post(alice.clone()).await.status, 200);
     assert_eq!(post(alice.clone()).await.status, 429);
-    assert_eq!(post(bob.clone()).await.status, 200, "bob has his own bucket");
+    assert_eq!(
+        post(bob.clone()).await.status,
+        200,
+        "bob has his own bucket"
+    );
     let mut c = grpc(addr);
     let s = c
         .complete(with_key(tsdf_request(&partial("lamp", 13), res32()), BOB))
@@ -2276,8 +2332,20 @@ async fn over_the_rate_limit_is_429_with_retry_after_and_resource_exhausted() {
     // No key is still a 401 (it takes no token).
     assert_unauthorized(&post_sdf(addr, "?resolution=32", body.clone(), &[]).await);
     let text = String::from_utf8(get(addr, "/metrics").await.body).unwrap();
-    assert!(metric_sum(&text, "shapecomplete_rate_limited_total", "client=\"alice-rl\"") >= 1.0);
-    assert!(metric_sum(&text, "shapecomplete_rate_limited_total", "client=\"bob-rl\"") >= 1.0);
+    assert!(
+        metric_sum(
+            &text,
+            "shapecomplete_rate_limited_total",
+            "client=\"alice-rl\""
+        ) >= 1.0
+    );
+    assert!(
+        metric_sum(
+            &text,
+            "shapecomplete_rate_limited_total",
+            "client=\"bob-rl\""
+        ) >= 1.0
+    );
     h.shutdown().await;
 }
 
@@ -2324,10 +2392,18 @@ async fn a_flooding_client_does_not_starve_another() {
                     addr,
                     "",
                     b"sdf".to_vec(),
-                    &[("authorization", &auth), ("x-shapecomplete-test-delay-ms", HOLD)],
+                    &[
+                        ("authorization", &auth),
+                        ("x-shapecomplete-test-delay-ms", HOLD),
+                    ],
                 )
                 .await;
-                assert_eq!(r.status, 400, "polite request {i}: {}", String::from_utf8_lossy(&r.body));
+                assert_eq!(
+                    r.status,
+                    400,
+                    "polite request {i}: {}",
+                    String::from_utf8_lossy(&r.body)
+                );
                 times.push(r.elapsed);
             }
             times
@@ -2350,7 +2426,10 @@ async fn a_flooding_client_does_not_starve_another() {
                         addr,
                         "",
                         b"sdf".to_vec(),
-                        &[("authorization", &auth), ("x-shapecomplete-test-delay-ms", HOLD)],
+                        &[
+                            ("authorization", &auth),
+                            ("x-shapecomplete-test-delay-ms", HOLD),
+                        ],
                     )
                     .await;
                     match r.status {
@@ -2374,7 +2453,10 @@ async fn a_flooding_client_does_not_starve_another() {
         g.await.unwrap();
     }
     let flood_secs = flood_start.elapsed().as_secs_f64();
-    let (admitted, limited) = (admitted.load(Ordering::Relaxed), limited.load(Ordering::Relaxed));
+    let (admitted, limited) = (
+        admitted.load(Ordering::Relaxed),
+        limited.load(Ordering::Relaxed),
+    );
     eprintln!(
         "fairness: polite p99 solo {solo:?}, with a flooding client {contended:?} ({:.2}x); \
          greedy: {admitted} admitted, {limited} refused (429) in {flood_secs:.1} s",
@@ -2386,16 +2468,29 @@ async fn a_flooding_client_does_not_starve_another() {
     );
     // The greedy client got its rate (10/s and a burst of 2), not more, and was told so.
     let allowed = (10.0 * flood_secs).ceil() as usize + 2;
-    assert!(admitted <= allowed, "{admitted} admitted, allowed {allowed}");
-    assert!(admitted >= allowed / 2, "{admitted} admitted, allowed {allowed}");
+    assert!(
+        admitted <= allowed,
+        "{admitted} admitted, allowed {allowed}"
+    );
+    assert!(
+        admitted >= allowed / 2,
+        "{admitted} admitted, allowed {allowed}"
+    );
     assert!(limited > admitted, "{limited} refused, {admitted} admitted");
     let text = String::from_utf8(get(addr, "/metrics").await.body).unwrap();
     assert!(
-        metric_sum(&text, "shapecomplete_rate_limited_total", "client=\"greedy\"")
-            >= limited as f64
+        metric_sum(
+            &text,
+            "shapecomplete_rate_limited_total",
+            "client=\"greedy\""
+        ) >= limited as f64
     );
     assert_eq!(
-        metric_sum(&text, "shapecomplete_rate_limited_total", "client=\"polite\""),
+        metric_sum(
+            &text,
+            "shapecomplete_rate_limited_total",
+            "client=\"polite\""
+        ),
         0.0,
         "the polite client was never limited"
     );
@@ -2451,7 +2546,10 @@ async fn overall_health(addr: SocketAddr) -> i32 {
 // ---------------------------------------------------------------- request ids
 
 fn is_generated_id(id: &str) -> bool {
-    id.len() == 32 && id.bytes().all(|b| b.is_ascii_hexdigit() && !b.is_ascii_uppercase())
+    id.len() == 32
+        && id
+            .bytes()
+            .all(|b| b.is_ascii_hexdigit() && !b.is_ascii_uppercase())
 }
 
 #[tokio::test]
@@ -2459,16 +2557,32 @@ async fn request_ids_are_echoed_or_made_and_carried_by_error_bodies() {
     let addr = shared();
     let sdf = sdf_file(&partial("chair", 3));
     // The client's id comes back on a success and on an error, in the header and body.
-    let ok = post_sdf(addr, "?resolution=32", sdf.clone(), &[("x-request-id", "scan-42:a")]).await;
+    let ok = post_sdf(
+        addr,
+        "?resolution=32",
+        sdf.clone(),
+        &[("x-request-id", "scan-42:a")],
+    )
+    .await;
     assert_eq!(ok.status, 200);
     assert_eq!(ok.header("x-request-id"), "scan-42:a");
-    let bad = post_sdf(addr, "?resolution=48", sdf.clone(), &[("x-request-id", "bad-1")]).await;
+    let bad = post_sdf(
+        addr,
+        "?resolution=48",
+        sdf.clone(),
+        &[("x-request-id", "bad-1")],
+    )
+    .await;
     assert_eq!(bad.status, 422);
     assert_eq!(bad.header("x-request-id"), "bad-1");
     assert_eq!(bad.json()["request_id"], "bad-1");
     // Without one, or with one that is not acceptable, a new id is made and used alike.
     let long = "x".repeat(129);
-    for extra in [vec![], vec![("x-request-id", "has space")], vec![("x-request-id", long.as_str())]] {
+    for extra in [
+        vec![],
+        vec![("x-request-id", "has space")],
+        vec![("x-request-id", long.as_str())],
+    ] {
         let r = post_sdf(addr, "?resolution=48", sdf.clone(), &extra).await;
         let id = r.header("x-request-id").to_string();
         assert!(is_generated_id(&id), "{id:?}");
@@ -2484,13 +2598,15 @@ async fn request_ids_are_echoed_or_made_and_carried_by_error_bodies() {
 
     // gRPC: the metadata of the same name, on an answer and on an error.
     let mut req = tonic::Request::new(tsdf_request(&partial("chair", 3), res32()));
-    req.metadata_mut().insert("x-request-id", "grpc-7".parse().unwrap());
+    req.metadata_mut()
+        .insert("x-request-id", "grpc-7".parse().unwrap());
     let resp = grpc(addr).complete(req).await.unwrap();
     assert_eq!(resp.metadata().get("x-request-id").unwrap(), "grpc-7");
     let mut opts = res32();
     opts.resolution = 48;
     let mut req = tonic::Request::new(tsdf_request(&partial("chair", 3), opts));
-    req.metadata_mut().insert("x-request-id", "grpc-8".parse().unwrap());
+    req.metadata_mut()
+        .insert("x-request-id", "grpc-8".parse().unwrap());
     let st = grpc(addr).complete(req).await.unwrap_err();
     assert_eq!(st.code(), tonic::Code::InvalidArgument);
     assert_eq!(st.metadata().get("x-request-id").unwrap(), "grpc-8");

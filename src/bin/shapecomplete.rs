@@ -10,9 +10,9 @@ use rayon::prelude::*;
 use shapecomplete::capture::disk::{self, DiskOptions, Layout};
 use shapecomplete::capture::{EmptyMode, FloorMode, UpAxis, WorldBox, mesh_to_client_world};
 use shapecomplete::conventions::{CLASSES, LEVELS};
-use shapecomplete::scan::Intrinsics;
 use shapecomplete::mesh::MeshFormat;
 use shapecomplete::pipeline::{Completer, CompleterConfig, CompletionOptions, PartialScan};
+use shapecomplete::scan::Intrinsics;
 use shapecomplete::{database, eval, geometry, grid, mesh, model, preview, scan, shapes};
 
 /// shapecomplete: complete partial 3D scans into meshes.
@@ -476,7 +476,8 @@ fn keygen(name: &str) -> Result<()> {
     if let Err(e) = auth::check_name(name) {
         bail!("{e}");
     }
-    let key = auth::generate_key().map_err(|e| anyhow::anyhow!("the OS random source failed: {e}"))?;
+    let key =
+        auth::generate_key().map_err(|e| anyhow::anyhow!("the OS random source failed: {e}"))?;
     println!("key: {key}");
     println!("line: {}", auth::key_file_line(&key, name));
     Ok(())
@@ -618,10 +619,17 @@ fn cmd_scan(
     );
     if let Some(dir) = frames_out {
         let first = &s.frames[0];
-        if s.frames.iter().any(|f| f.intrinsics != first.intrinsics || f.depth.depth_scale != 1000.0) {
+        if s.frames
+            .iter()
+            .any(|f| f.intrinsics != first.intrinsics || f.depth.depth_scale != 1000.0)
+        {
             bail!("--frames-out writes one camera in millimetres; this scan's frames differ");
         }
-        let frames: Vec<_> = s.frames.iter().map(|f| (f.depth.depth.clone(), f.pose)).collect();
+        let frames: Vec<_> = s
+            .frames
+            .iter()
+            .map(|f| (f.depth.depth.clone(), f.pose))
+            .collect();
         disk::write_redwood(dir, &first.intrinsics, &frames)?;
         eprintln!(
             "wrote {} frames to {} (Open3D / Redwood layout; the object's box is origin {:?} size {:?})",
@@ -788,7 +796,11 @@ fn parse_up_axis(s: &str) -> Result<UpAxis, String> {
         "-y" => [0.0, -1.0, 0.0],
         "+z" | "z" => [0.0, 0.0, 1.0],
         "-z" => [0.0, 0.0, -1.0],
-        _ => return Err(format!("unknown up axis {s:?}: use +x, -x, +y, -y, +z or -z")),
+        _ => {
+            return Err(format!(
+                "unknown up axis {s:?}: use +x, -x, +y, -y, +z or -z"
+            ));
+        }
     };
     UpAxis::from_vector(v)
 }
@@ -805,7 +817,9 @@ fn parse_empty(s: &str) -> Result<EmptyMode, String> {
     match s {
         "unknown" => Ok(EmptyMode::Unknown),
         "free" => Ok(EmptyMode::Free),
-        _ => Err(format!("unknown empty-pixel policy {s:?}: use unknown or free")),
+        _ => Err(format!(
+            "unknown empty-pixel policy {s:?}: use unknown or free"
+        )),
     }
 }
 
@@ -815,8 +829,12 @@ fn floats<const N: usize>(s: &str, flag: &str) -> Result<[f32; N]> {
         .map(|t| t.trim().parse::<f32>())
         .collect::<Result<_, _>>()
         .with_context(|| format!("{flag} must be {N} comma-separated numbers, got {s:?}"))?;
-    v.try_into()
-        .map_err(|v: Vec<f32>| anyhow::anyhow!("{flag} must be {N} comma-separated numbers, got {}", v.len()))
+    v.try_into().map_err(|v: Vec<f32>| {
+        anyhow::anyhow!(
+            "{flag} must be {N} comma-separated numbers, got {}",
+            v.len()
+        )
+    })
 }
 
 /// Where `complete` gets its scan.
@@ -893,12 +911,18 @@ fn scan_from_capture(a: &CaptureArgs) -> Result<(PartialScan, UpAxis)> {
         dir.display(),
         done.frames,
         if c.unmatched > 0 {
-            format!(" ({} depth images without a pose within {} s left out)", c.unmatched, a.max_time_difference)
+            format!(
+                " ({} depth images without a pose within {} s left out)",
+                c.unmatched, a.max_time_difference
+            )
         } else {
             String::new()
         },
         match &done.floor {
-            Some(f) => format!(", floor at {:.3} m removed ({} readings)", f.height, f.removed_points),
+            Some(f) => format!(
+                ", floor at {:.3} m removed ({} readings)",
+                f.height, f.removed_points
+            ),
             None => String::new(),
         },
         done.known_voxels,

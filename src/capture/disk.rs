@@ -41,7 +41,9 @@ impl Layout {
         match s {
             "redwood" | "open3d" => Ok(Layout::Redwood),
             "tum" => Ok(Layout::Tum),
-            _ => Err(format!("unknown capture layout {s:?}: use redwood (open3d) or tum")),
+            _ => Err(format!(
+                "unknown capture layout {s:?}: use redwood (open3d) or tum"
+            )),
         }
     }
 
@@ -250,13 +252,19 @@ pub fn tum_default_intrinsics() -> Intrinsics {
 /// Reads Open3D's `PinholeCameraIntrinsic` JSON.
 pub fn read_open3d_intrinsics(path: &Path) -> Result<Intrinsics, DiskError> {
     let text = read_text(path)?;
-    let v: serde_json::Value =
-        serde_json::from_str(&text).map_err(|e| DiskError::at(path, Some(e.line()), e.to_string()))?;
+    let v: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| DiskError::at(path, Some(e.line()), e.to_string()))?;
     let dim = |k: &str| -> Result<usize, DiskError> {
         v[k].as_u64()
             .filter(|&d| d > 0 && d <= 1 << 16)
             .map(|d| d as usize)
-            .ok_or_else(|| DiskError::at(path, None, format!("{k} must be a positive integer, got {}", v[k])))
+            .ok_or_else(|| {
+                DiskError::at(
+                    path,
+                    None,
+                    format!("{k} must be a positive integer, got {}", v[k]),
+                )
+            })
     };
     let (width, height) = (dim("width")?, dim("height")?);
     let m: Vec<f64> = v["intrinsic_matrix"]
@@ -299,7 +307,9 @@ fn numbers(path: &Path, line: usize, text: &str, n: usize) -> Result<Vec<f64>, D
             t.parse::<f64>()
                 .ok()
                 .filter(|x| x.is_finite())
-                .ok_or_else(|| DiskError::at(path, Some(line), format!("{t:?} is not a finite number")))
+                .ok_or_else(|| {
+                    DiskError::at(path, Some(line), format!("{t:?} is not a finite number"))
+                })
         })
         .collect::<Result<_, _>>()?;
     if v.len() != n {
@@ -313,7 +323,8 @@ fn numbers(path: &Path, line: usize, text: &str, n: usize) -> Result<Vec<f64>, D
 }
 
 fn rigid_pose(path: &Path, line: usize, m: [f32; 16]) -> Result<Pose, DiskError> {
-    let pose = Pose::from_row_major(m).map_err(|e| DiskError::at(path, Some(line), e.to_string()))?;
+    let pose =
+        Pose::from_row_major(m).map_err(|e| DiskError::at(path, Some(line), e.to_string()))?;
     pose.validate_rigid()
         .map_err(|e| DiskError::at(path, Some(line), e.to_string()))?;
     Ok(pose)
@@ -416,9 +427,21 @@ fn pose_from_quaternion(
     }
     let [x, y, z, w] = q.map(|v| v / n);
     let r = [
-        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
-        [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
-        [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
+        [
+            1.0 - 2.0 * (y * y + z * z),
+            2.0 * (x * y - z * w),
+            2.0 * (x * z + y * w),
+        ],
+        [
+            2.0 * (x * y + z * w),
+            1.0 - 2.0 * (x * x + z * z),
+            2.0 * (y * z - x * w),
+        ],
+        [
+            2.0 * (x * z - y * w),
+            2.0 * (y * z + x * w),
+            1.0 - 2.0 * (x * x + y * y),
+        ],
     ];
     let r = r.map(|row| row.map(|v| v as f32));
     let pose = Pose::from_rotation_translation(r, t.map(|v| v as f32))
@@ -439,16 +462,30 @@ fn read_tum_frames(dir: &Path, max_dt: f64) -> Result<(Vec<DiskFrame>, usize), D
         }
         let mut it = l.split_whitespace();
         let (Some(ts), Some(file), None) = (it.next(), it.next(), it.next()) else {
-            return Err(DiskError::at(&depth_txt, Some(i + 1), format!("expected \"timestamp filename\", got {l:?}")));
+            return Err(DiskError::at(
+                &depth_txt,
+                Some(i + 1),
+                format!("expected \"timestamp filename\", got {l:?}"),
+            ));
         };
         let ts: f64 = ts
             .parse()
             .ok()
             .filter(|t: &f64| t.is_finite())
-            .ok_or_else(|| DiskError::at(&depth_txt, Some(i + 1), format!("{ts:?} is not a timestamp")))?;
+            .ok_or_else(|| {
+                DiskError::at(
+                    &depth_txt,
+                    Some(i + 1),
+                    format!("{ts:?} is not a timestamp"),
+                )
+            })?;
         let path = dir.join(file);
         if !path.starts_with(dir) || file.contains("..") {
-            return Err(DiskError::at(&depth_txt, Some(i + 1), format!("{file:?} is outside the capture folder")));
+            return Err(DiskError::at(
+                &depth_txt,
+                Some(i + 1),
+                format!("{file:?} is outside the capture folder"),
+            ));
         }
         images.push((ts, path));
     }
@@ -459,7 +496,8 @@ fn read_tum_frames(dir: &Path, max_dt: f64) -> Result<(Vec<DiskFrame>, usize), D
             continue;
         }
         let v = numbers(&gt_txt, i + 1, l, 8)?;
-        let pose = pose_from_quaternion(&gt_txt, i + 1, [v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]])?;
+        let pose =
+            pose_from_quaternion(&gt_txt, i + 1, [v[1], v[2], v[3]], [v[4], v[5], v[6], v[7]])?;
         poses.push((v[0], pose));
     }
     if images.is_empty() {
@@ -491,7 +529,10 @@ fn read_tum_frames(dir: &Path, max_dt: f64) -> Result<(Vec<DiskFrame>, usize), D
         return Err(DiskError::at(
             &gt_txt,
             None,
-            format!("no pose within {max_dt} s of any depth image of {}", depth_txt.display()),
+            format!(
+                "no pose within {max_dt} s of any depth image of {}",
+                depth_txt.display()
+            ),
         ));
     }
     Ok((frames, unmatched))

@@ -577,16 +577,36 @@ fn quaternion(r: [[f32; 3]; 3]) -> [f64; 4] {
     let tr = r[0][0] + r[1][1] + r[2][2];
     if tr > 0.0 {
         let s = (tr + 1.0).sqrt() * 2.0;
-        [(r[2][1] - r[1][2]) / s, (r[0][2] - r[2][0]) / s, (r[1][0] - r[0][1]) / s, 0.25 * s]
+        [
+            (r[2][1] - r[1][2]) / s,
+            (r[0][2] - r[2][0]) / s,
+            (r[1][0] - r[0][1]) / s,
+            0.25 * s,
+        ]
     } else if r[0][0] > r[1][1] && r[0][0] > r[2][2] {
         let s = (1.0 + r[0][0] - r[1][1] - r[2][2]).sqrt() * 2.0;
-        [0.25 * s, (r[0][1] + r[1][0]) / s, (r[0][2] + r[2][0]) / s, (r[2][1] - r[1][2]) / s]
+        [
+            0.25 * s,
+            (r[0][1] + r[1][0]) / s,
+            (r[0][2] + r[2][0]) / s,
+            (r[2][1] - r[1][2]) / s,
+        ]
     } else if r[1][1] > r[2][2] {
         let s = (1.0 + r[1][1] - r[0][0] - r[2][2]).sqrt() * 2.0;
-        [(r[0][1] + r[1][0]) / s, 0.25 * s, (r[1][2] + r[2][1]) / s, (r[0][2] - r[2][0]) / s]
+        [
+            (r[0][1] + r[1][0]) / s,
+            0.25 * s,
+            (r[1][2] + r[2][1]) / s,
+            (r[0][2] - r[2][0]) / s,
+        ]
     } else {
         let s = (1.0 + r[2][2] - r[0][0] - r[1][1]).sqrt() * 2.0;
-        [(r[0][2] + r[2][0]) / s, (r[1][2] + r[2][1]) / s, 0.25 * s, (r[1][0] - r[0][1]) / s]
+        [
+            (r[0][2] + r[2][0]) / s,
+            (r[1][2] + r[2][1]) / s,
+            0.25 * s,
+            (r[1][0] - r[0][1]) / s,
+        ]
     }
 }
 
@@ -659,17 +679,34 @@ fn redwood_and_tum_folders_fuse_like_the_frames_in_memory() {
         gt.push_str(&format!(
             "{:.4} {} {} {} {} {} {} {}\n",
             t + 0.005,
-            m[3], m[7], m[11], q[0], q[1], q[2], q[3]
+            m[3],
+            m[7],
+            m[11],
+            q[0],
+            q[1],
+            q[2],
+            q[3]
         ));
     }
     let lonely = "depth/1305031200.000000.png";
-    std::fs::write(tum.path().join(lonely), disk::encode_png16(160, 120, &vec![0; 160 * 120])).unwrap();
+    std::fs::write(
+        tum.path().join(lonely),
+        disk::encode_png16(160, 120, &vec![0; 160 * 120]),
+    )
+    .unwrap();
     depth_txt.push_str(&format!("1305031200.000000 {lonely}\n"));
     std::fs::write(tum.path().join("depth.txt"), depth_txt).unwrap();
     std::fs::write(tum.path().join("groundtruth.txt"), gt).unwrap();
-    std::fs::copy(dir.path().join("intrinsic.json"), tum.path().join("intrinsic.json")).unwrap();
+    std::fs::copy(
+        dir.path().join("intrinsic.json"),
+        tum.path().join("intrinsic.json"),
+    )
+    .unwrap();
     let c = disk::open(tum.path(), &disk::DiskOptions::default()).unwrap();
-    assert_eq!((c.layout, c.frames.len(), c.unmatched), (disk::Layout::Tum, 3, 1));
+    assert_eq!(
+        (c.layout, c.frames.len(), c.unmatched),
+        (disk::Layout::Tum, 3, 1)
+    );
     assert_eq!(c.spec.depth_scale, 5000.0);
     let mut sp = c.spec.clone();
     sp.depth_max = 6.0;
@@ -686,7 +723,10 @@ fn redwood_and_tum_folders_fuse_like_the_frames_in_memory() {
     let c = disk::open(tum.path(), &disk::DiskOptions::default()).unwrap();
     assert_eq!(c.spec.intrinsics, disk::tum_default_intrinsics());
     let e = c.load(0).unwrap_err().to_string();
-    assert!(e.contains(".png") && e.contains("160×120 but the intrinsics describe 640×480"), "{e}");
+    assert!(
+        e.contains(".png") && e.contains("160×120 but the intrinsics describe 640×480"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -694,7 +734,12 @@ fn bad_capture_files_name_the_file_and_the_line() {
     let intr = intrinsics(8, 6, 10.0);
     let dir = tempfile::tempdir().unwrap();
     let pose = Pose::look_at([0.0, 0.5, 2.0], [0.0; 3], [0.0, 1.0, 0.0]).unwrap();
-    disk::write_redwood(dir.path(), &intr, &[(vec![1000; 48], pose), (vec![900; 48], pose)]).unwrap();
+    disk::write_redwood(
+        dir.path(),
+        &intr,
+        &[(vec![1000; 48], pose), (vec![900; 48], pose)],
+    )
+    .unwrap();
     let open = |d: &std::path::Path| disk::open(d, &disk::DiskOptions::default()).map(|_| ());
     assert!(open(dir.path()).is_ok());
     let log = dir.path().join("trajectory.log");
@@ -705,7 +750,10 @@ fn bad_capture_files_name_the_file_and_the_line() {
     lines[2] = "0 1 zero 0".into();
     std::fs::write(&log, lines.join("\n")).unwrap();
     let e = err(dir.path());
-    assert!(e.contains("trajectory.log:3") && e.contains("\"zero\" is not a finite number"), "{e}");
+    assert!(
+        e.contains("trajectory.log:3") && e.contains("\"zero\" is not a finite number"),
+        "{e}"
+    );
 
     let mut lines: Vec<String> = good.lines().map(String::from).collect();
     lines[1] = "2 0 0 0".into();
@@ -720,9 +768,17 @@ fn bad_capture_files_name_the_file_and_the_line() {
     std::fs::write(&log, &good).unwrap();
 
     let json = dir.path().join("intrinsic.json");
-    std::fs::write(&json, r#"{"width": 8, "height": 6, "intrinsic_matrix": [10, 0, 0, 0, 10, 0, 3.5, 2.5]}"#).unwrap();
+    std::fs::write(
+        &json,
+        r#"{"width": 8, "height": 6, "intrinsic_matrix": [10, 0, 0, 0, 10, 0, 3.5, 2.5]}"#,
+    )
+    .unwrap();
     assert!(err(dir.path()).contains("intrinsic.json: intrinsic_matrix must hold 9 numbers"));
-    std::fs::write(&json, r#"{"width": 8, "height": 6, "intrinsic_matrix": [10, 0, 0, 0.5, 10, 0, 3.5, 2.5, 1]}"#).unwrap();
+    std::fs::write(
+        &json,
+        r#"{"width": 8, "height": 6, "intrinsic_matrix": [10, 0, 0, 0.5, 10, 0, 3.5, 2.5, 1]}"#,
+    )
+    .unwrap();
     assert!(err(dir.path()).contains("no skew"));
     std::fs::write(&json, r#"{"width": 0, "height": 6}"#).unwrap();
     assert!(err(dir.path()).contains("width must be a positive integer"));
@@ -735,12 +791,26 @@ fn bad_capture_files_name_the_file_and_the_line() {
     std::fs::write(tum.path().join("depth/a.png"), b"not a png").unwrap();
     std::fs::write(tum.path().join("depth.txt"), "# c\n1.0 depth/a.png\n").unwrap();
     std::fs::write(tum.path().join("groundtruth.txt"), "1.0 0 0 0 0 0 0 1\n").unwrap();
-    let c = disk::open(tum.path(), &disk::DiskOptions { intrinsics: Some(intr), ..Default::default() }).unwrap();
+    let c = disk::open(
+        tum.path(),
+        &disk::DiskOptions {
+            intrinsics: Some(intr),
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let e = c.load(0).unwrap_err().to_string();
     assert!(e.contains("depth/a.png: not a valid PNG"), "{e}");
-    std::fs::write(tum.path().join("groundtruth.txt"), "1.0 0 0 0 0 0 0.5 0.5\n").unwrap();
+    std::fs::write(
+        tum.path().join("groundtruth.txt"),
+        "1.0 0 0 0 0 0 0.5 0.5\n",
+    )
+    .unwrap();
     let e = err(tum.path());
-    assert!(e.contains("groundtruth.txt:1") && e.contains("length 1"), "{e}");
+    assert!(
+        e.contains("groundtruth.txt:1") && e.contains("length 1"),
+        "{e}"
+    );
     std::fs::write(tum.path().join("groundtruth.txt"), "9.0 0 0 0 0 0 0 1\n").unwrap();
     assert!(err(tum.path()).contains("no pose within 0.02 s"));
     std::fs::write(tum.path().join("depth.txt"), "1.0\n").unwrap();

@@ -282,7 +282,10 @@ fn plan(spec: &BuildSpec) -> Result<Plan, DatabaseError> {
                         "mesh library class {c:?} is not one of the procedural classes built \
                          ({}); a mixed database needs the library's classes among them \
                          (restrict them with --classes)",
-                        ids.iter().map(|&i| CLASSES[i]).collect::<Vec<_>>().join(", ")
+                        ids.iter()
+                            .map(|&i| CLASSES[i])
+                            .collect::<Vec<_>>()
+                            .join(", ")
                     )));
                 }
                 let mut all = procedural_jobs(spec, &ids);
@@ -519,9 +522,8 @@ pub fn remove_stale_temp_files(dir: &Path) -> usize {
         let Some(pid) = name.to_str().and_then(temp_owner) else {
             continue;
         };
-        let dead = proc_fs
-            && pid != std::process::id()
-            && !Path::new(&format!("/proc/{pid}")).exists();
+        let dead =
+            proc_fs && pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists();
         let old = e
             .metadata()
             .and_then(|m| m.modified())

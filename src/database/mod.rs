@@ -115,9 +115,9 @@ pub mod format;
 mod tests;
 
 pub use build::{
-    remove_stale_temp_files,
     BuildReport, BuildSpec, CLASS_SEED_STRIDE, DEFAULT_PER_CLASS, DEFAULT_SEED, DatabaseWriter,
-    DbMeta, ShapeRecord, build, default_spec, ensure_default, planned_shapes, procedural_seed, test_models_of,
+    DbMeta, ShapeRecord, build, default_spec, ensure_default, planned_shapes, procedural_seed,
+    remove_stale_temp_files, test_models_of,
 };
 
 use std::fs::File;

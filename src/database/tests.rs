@@ -1005,7 +1005,10 @@ fn a_mixed_build_adds_the_library_database_part_to_procedural_shapes() {
             .take(n)
             .collect()
     };
-    let (db_models, val_models) = (pick(LibraryPart::Database, 2), pick(LibraryPart::Validation, 1));
+    let (db_models, val_models) = (
+        pick(LibraryPart::Database, 2),
+        pick(LibraryPart::Validation, 1),
+    );
     let dir = lib.path().join("chair");
     std::fs::create_dir_all(&dir).unwrap();
     for (i, m) in db_models.iter().chain(&val_models).enumerate() {
@@ -1043,8 +1046,13 @@ fn a_mixed_build_adds_the_library_database_part_to_procedural_shapes() {
         }
     );
     let db = Database::open(out.path()).unwrap();
-    let ids: Vec<String> = (0..db.len()).map(|i| db.entry(i).unwrap().id.clone()).collect();
-    assert!(ids[0].starts_with("chair_") && ids[1].starts_with("table_"), "{ids:?}");
+    let ids: Vec<String> = (0..db.len())
+        .map(|i| db.entry(i).unwrap().id.clone())
+        .collect();
+    assert!(
+        ids[0].starts_with("chair_") && ids[1].starts_with("table_"),
+        "{ids:?}"
+    );
     assert!(db_models.contains(&ids[2]), "{ids:?}");
     assert!(!ids.contains(&val_models[0]));
     // per_class caps each class of both sources; --classes restricts both.
@@ -1184,8 +1192,12 @@ fn stale_temp_files_of_a_killed_build_are_removed_and_live_ones_kept() {
     let dir = tempfile::tempdir().unwrap();
     // A pid far above any pid_max (2^22) runs nowhere; ours runs.
     let dead = dir.path().join(format!(".{DATA_FILE}.4294967000.0.tmp"));
-    let dead_manifest = dir.path().join(format!(".{MANIFEST_FILE}.4294967000.1.tmp"));
-    let live = dir.path().join(format!(".{DATA_FILE}.{}.7.tmp", std::process::id()));
+    let dead_manifest = dir
+        .path()
+        .join(format!(".{MANIFEST_FILE}.4294967000.1.tmp"));
+    let live = dir
+        .path()
+        .join(format!(".{DATA_FILE}.{}.7.tmp", std::process::id()));
     // Names that only look alike are never touched.
     let other = [
         dir.path().join(DATA_FILE),
@@ -1193,7 +1205,10 @@ fn stale_temp_files_of_a_killed_build_are_removed_and_live_ones_kept() {
         dir.path().join(".notes.4294967000.0.tmp"),
         dir.path().join(format!(".{DATA_FILE}.4294967000.x.tmp")),
     ];
-    for p in [&dead, &dead_manifest, &live].into_iter().chain(other.iter()) {
+    for p in [&dead, &dead_manifest, &live]
+        .into_iter()
+        .chain(other.iter())
+    {
         std::fs::write(p, b"partial").unwrap();
     }
     assert_eq!(remove_stale_temp_files(dir.path()), 2);

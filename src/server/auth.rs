@@ -187,7 +187,7 @@ impl ApiKeys {
             };
             let Some(name) = name else {
                 return Err(bad(
-                    "a client name must follow the digest (`<digest> <name>`)".into()
+                    "a client name must follow the digest (`<digest> <name>`)".into(),
                 ));
             };
             if extra.is_some() {
@@ -451,7 +451,10 @@ pub(crate) async fn guard(
         }
     };
     if completion && let Some(limiter) = &state.rate_limit {
-        let peer = req.extensions().get::<ConnectInfo<SocketAddr>>().map(|c| c.0);
+        let peer = req
+            .extensions()
+            .get::<ConnectInfo<SocketAddr>>()
+            .map(|c| c.0);
         let key = match (&client, peer) {
             (Some(name), _) => Some(ClientKey::Named(name.clone())),
             (None, Some(addr)) => Some(ClientKey::addr(addr.ip())),
@@ -575,11 +578,19 @@ mod tests {
         let good = key_file_line(ALICE_KEY, "alice");
         let cases: [(String, usize, &str); 7] = [
             (format!("{good}\n\nabc alice"), 3, "64 hex digits"),
-            (format!("# c\n{ALICE_KEY} alice"), 2, "look like a key itself"),
+            (
+                format!("# c\n{ALICE_KEY} alice"),
+                2,
+                "look like a key itself",
+            ),
             (hex(&digest(BOB_KEY)), 1, "a client name must follow"),
             (format!("{good} extra"), 1, "more fields"),
             (key_file_line(BOB_KEY, "bob/1"), 1, "'/'"),
-            (format!("{good}\n{}", key_file_line(ALICE_KEY, "eve")), 2, "already the key of \"alice\""),
+            (
+                format!("{good}\n{}", key_file_line(ALICE_KEY, "eve")),
+                2,
+                "already the key of \"alice\"",
+            ),
             (key_file_line(BOB_KEY, "anonymous"), 1, "reserved"),
         ];
         for (text, line, needle) in cases {
@@ -696,7 +707,12 @@ mod tests {
             classify(&Method::POST, "/shapecomplete.v1.ShapeCompletion/GetInfo"),
             api("/shapecomplete.v1.ShapeCompletion/GetInfo", false)
         );
-        for p in ["/v1/nothing", "/metricsx", "/v2/health", "/no.such.Service/Call"] {
+        for p in [
+            "/v1/nothing",
+            "/metricsx",
+            "/v2/health",
+            "/no.such.Service/Call",
+        ] {
             assert_eq!(classify(&get, p), api("unmatched", false), "{p}");
         }
     }

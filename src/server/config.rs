@@ -214,9 +214,10 @@ impl ServeArgs {
         let d = Config::default();
         let max_concurrent = self.max_concurrent.unwrap_or(d.max_concurrent);
         let rate_limit = match (&self.rate_limit, self.burst) {
-            (Some(rate), burst) => Some(RateLimit::parse(rate, burst).map_err(|e| {
-                anyhow::anyhow!("--rate-limit / SHAPECOMPLETE_RATE_LIMIT: {e}")
-            })?),
+            (Some(rate), burst) => Some(
+                RateLimit::parse(rate, burst)
+                    .map_err(|e| anyhow::anyhow!("--rate-limit / SHAPECOMPLETE_RATE_LIMIT: {e}"))?,
+            ),
             (None, Some(_)) => bail!("--burst needs --rate-limit"),
             (None, None) => None,
         };
@@ -295,7 +296,11 @@ mod tests {
         assert!(bad.serve.into_config().is_err());
         assert!(Cli::try_parse_from(["x", "--listen", "nowhere"]).is_err());
         // Keys and rate limits are off by default.
-        let d = Cli::try_parse_from(["x"]).unwrap().serve.into_config().unwrap();
+        let d = Cli::try_parse_from(["x"])
+            .unwrap()
+            .serve
+            .into_config()
+            .unwrap();
         assert!(d.api_keys.is_none() && d.rate_limit.is_none());
     }
 
@@ -318,7 +323,10 @@ mod tests {
         let r = c.rate_limit.unwrap();
         assert_eq!((r.per_second(), r.burst()), (0.5, 3));
         let c = Cli::try_parse_from(["x", "--rate-limit", "5/s"]).unwrap();
-        assert_eq!(c.serve.into_config().unwrap().rate_limit.unwrap().burst(), 5);
+        assert_eq!(
+            c.serve.into_config().unwrap().rate_limit.unwrap().burst(),
+            5
+        );
         let e = Cli::try_parse_from(["x", "--burst", "3"])
             .unwrap()
             .serve

@@ -31,11 +31,7 @@ const RETRY_AFTER_SECS: &str = "1";
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         let status = self.http_status();
-        let mut resp = (
-            status,
-            axum::Json(ErrorJson::new(self.message)),
-        )
-            .into_response();
+        let mut resp = (status, axum::Json(ErrorJson::new(self.message))).into_response();
         if status == StatusCode::SERVICE_UNAVAILABLE {
             resp.headers_mut().insert(
                 header::RETRY_AFTER,
@@ -119,7 +115,10 @@ fn panic_response(err: Box<dyn std::any::Any + Send + 'static>) -> Response {
 async fn method_not_allowed(method: Method, uri: Uri) -> Response {
     (
         StatusCode::METHOD_NOT_ALLOWED,
-        axum::Json(ErrorJson::new(format!("{} does not accept {method}", uri.path()))),
+        axum::Json(ErrorJson::new(format!(
+            "{} does not accept {method}",
+            uri.path()
+        ))),
     )
         .into_response()
 }

@@ -412,7 +412,11 @@ fn load_completer(config: &Config) -> Result<Completer> {
             info!(shapes = n, "building the default shape database");
         }
     };
-    if !config.database_dir.join(crate::database::MANIFEST_FILE).exists() {
+    if !config
+        .database_dir
+        .join(crate::database::MANIFEST_FILE)
+        .exists()
+    {
         info!(
             dir = %config.database_dir.display(),
             library = ?config.database_library,
@@ -425,12 +429,12 @@ fn load_completer(config: &Config) -> Result<Completer> {
         config.database_library.as_deref(),
         &tick,
     )
-        .with_context(|| {
-            format!(
-                "preparing the shape database in {}",
-                config.database_dir.display()
-            )
-        })?;
+    .with_context(|| {
+        format!(
+            "preparing the shape database in {}",
+            config.database_dir.display()
+        )
+    })?;
     if created {
         info!(
             dir = %config.database_dir.display(),

@@ -63,7 +63,8 @@ impl RateLimit {
     /// Parses `N/s`, `N/m` or `N/h` (N a positive number, e.g. `5/s`, `0.5/s`,
     /// `100/m`), with `burst` tokens (default: N rounded up, at least 1).
     pub fn parse(rate: &str, burst: Option<u32>) -> Result<RateLimit, String> {
-        let bad = |why: &str| format!("rate limit {rate:?}: {why}; write N/s, N/m or N/h (e.g. 5/s)");
+        let bad =
+            |why: &str| format!("rate limit {rate:?}: {why}; write N/s, N/m or N/h (e.g. 5/s)");
         let (n, unit) = rate.trim().split_once('/').ok_or_else(|| bad("no '/'"))?;
         let amount: f64 = n
             .trim()
@@ -302,11 +303,25 @@ mod tests {
         assert_eq!((r.per_second(), r.burst()), (0.5, 1));
         let r = RateLimit::parse("36/h", None).unwrap();
         assert!((r.per_second() - 0.01).abs() < 1e-12);
-        for bad in ["5", "5/d", "x/s", "0/s", "-1/s", "inf/s", "NaN/m", "/s", "2000000/s"] {
+        for bad in [
+            "5",
+            "5/d",
+            "x/s",
+            "0/s",
+            "-1/s",
+            "inf/s",
+            "NaN/m",
+            "/s",
+            "2000000/s",
+        ] {
             let e = RateLimit::parse(bad, None).unwrap_err();
             assert!(e.contains(&format!("{bad:?}")), "{e}");
         }
-        assert!(RateLimit::parse("5/s", Some(0)).unwrap_err().contains("burst"));
+        assert!(
+            RateLimit::parse("5/s", Some(0))
+                .unwrap_err()
+                .contains("burst")
+        );
     }
 
     #[test]
@@ -331,7 +346,9 @@ mod tests {
         assert!(slow.check(&a, t0).is_ok());
         let e = slow.check(&a, t0 + Duration::from_millis(100)).unwrap_err();
         assert_eq!(e.retry_after_secs(), 60);
-        let e = slow.check(&a, t0 + Duration::from_millis(59_500)).unwrap_err();
+        let e = slow
+            .check(&a, t0 + Duration::from_millis(59_500))
+            .unwrap_err();
         assert_eq!(e.retry_after_secs(), 1);
         assert!(slow.check(&a, t0 + Duration::from_secs(61)).is_ok());
     }
@@ -351,7 +368,10 @@ mod tests {
         let t1 = t0 + Duration::from_millis(10);
         assert!(l.check(&ip(10), t1).is_ok());
         assert!(l.check(&ip(11), t1).is_ok());
-        assert!(l.check(&ip(12), t1).is_err(), "the overflow bucket is shared");
+        assert!(
+            l.check(&ip(12), t1).is_err(),
+            "the overflow bucket is shared"
+        );
         assert_eq!(l.tracked(), 4);
         // Two seconds on, every bucket has refilled: the sweep drops them all and the
         // new client gets its own bucket.

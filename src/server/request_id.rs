@@ -96,17 +96,33 @@ mod tests {
 
     #[test]
     fn client_ids_are_checked_and_new_ones_are_unique_hex() {
-        for ok in ["a", "req-1", "2f1c9e8a:span/7", "A_b.c+d=e@f", &"x".repeat(MAX_LEN)] {
+        for ok in [
+            "a",
+            "req-1",
+            "2f1c9e8a:span/7",
+            "A_b.c+d=e@f",
+            &"x".repeat(MAX_LEN),
+        ] {
             assert!(is_valid(ok), "{ok}");
         }
-        for bad in ["", "has space", "new\nline", "ü", "semi;colon", &"x".repeat(MAX_LEN + 1)] {
+        for bad in [
+            "",
+            "has space",
+            "new\nline",
+            "ü",
+            "semi;colon",
+            &"x".repeat(MAX_LEN + 1),
+        ] {
             assert!(!is_valid(bad), "{bad:?}");
         }
         let (a, b) = (generate(), generate());
         assert_ne!(a, b);
         for id in [&a, &b] {
             assert_eq!(id.len(), 32);
-            assert!(id.bytes().all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase()));
+            assert!(
+                id.bytes()
+                    .all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase())
+            );
             assert!(is_valid(id));
         }
     }
