@@ -23,7 +23,12 @@ info:
     and returns meshes in the client's world. Before fusion the floor under the object
     (a horizontal plane perpendicular to up, found on the back-projected points) is
     removed unless `floor` is `keep`; the answer says what was removed
-    (`floor_removed`, `floor`) and the box it estimated (`estimated_box`).
+    (`floor_removed`, `floor`) and the box it estimated (`estimated_box`). A TSDF is in
+    the object frame (y up): a floor in it (a sheet of observed surface at the bottom,
+    wider than the object, nothing observed under it) is removed from the grid unless
+    its `floor` (`tsdf.floor`, or the query parameter `floor` with a `.sdf` body) is
+    `keep`: its voxels and those under it become observed free space, or unknown next
+    to the object; the answer's `floor` says where it was and how many voxels changed.
 
     Without a world box, meshes come back in the object frame (the cube [0, 32]³, y up);
     with one (a TSDF's `box`, or depth frames), in the client's world units.
@@ -81,6 +86,10 @@ paths:
           in: query
           description: Neighbours to retrieve.
           schema: { type: integer, minimum: 1, maximum: 10, default: 3 }
+        - name: floor
+          in: query
+          description: "The floor policy of a `.sdf` body: remove (find the floor's sheet in the grid and remove it, see `Tsdf.floor`) or keep."
+          schema: { type: string, enum: [remove, keep], default: remove }
         - name: Accept
           in: header
           description: "`application/json` for the JSON answer; anything else gets the mesh bytes."
@@ -197,7 +206,7 @@ paths:
           `InvalidArgument`, …).
         * `shapecomplete_request_duration_seconds{protocol, route}` — histogram.
         * `shapecomplete_stage_duration_seconds{stage}` — histogram; stages `fuse`,
-          `classify`, `predict`, `retrieve`, `synthesize_64`, `synthesize_128`, `mesh`.
+          `floor`, `classify`, `predict`, `retrieve`, `synthesize_64`, `synthesize_128`, `mesh`.
         * `shapecomplete_rejected_total{reason}` — counter; `overloaded`, `timeout`,
           `unavailable`.
         * `shapecomplete_in_flight`, `shapecomplete_queued`, `shapecomplete_ready` — gauges.
@@ -286,6 +295,11 @@ components:
         dims: { type: array, items: { type: integer }, description: "Must be [32, 32, 32]." }
         data_base64: { type: string, contentEncoding: base64, description: "X·Y·Z little-endian f32, x fastest (-inf = unknown)." }
         box: { $ref: '#/components/schemas/Box' }
+        floor:
+          type: string
+          enum: [remove, keep]
+          default: remove
+          description: "remove: find a floor in the grid (object frame, y up: per column the lowest observed voxel at a surface with nothing observed under it; the lowest such sheet holding a fifth of the columns, nearly nothing observed under it, reaching the frame's 3-voxel margin on two sides and 1.3 times wider than the surface above it) and remove it: its voxels and the unobserved ones under it become observed free space (the truncation), or unknown (-inf) in columns next to the object; values nearer than the floor (the object's own surface) above the contact layer are kept. keep: use every voxel as it is."
     Intrinsics:
       type: object
       additionalProperties: false
@@ -370,9 +384,10 @@ components:
     Timings:
       type: object
       description: Milliseconds per stage; null for a stage that did not run. `total` is the request's server time (queueing, decoding and encoding included).
-      required: [fuse, heading, classify, predict, retrieve, synthesize_64, synthesize_128, mesh, heading_restore, total]
+      required: [fuse, floor, heading, classify, predict, retrieve, synthesize_64, synthesize_128, mesh, heading_restore, total]
       properties:
         fuse: { type: [number, 'null'] }
+        floor: { type: [number, 'null'], description: "Looking for (and removing) the floor of a TSDF (floor remove)." }
         heading: { type: [number, 'null'], description: "Yaw search and turn into the canonical frame (serve --heading estimate)." }
         classify: { type: [number, 'null'] }
         predict: { type: [number, 'null'] }
@@ -397,17 +412,19 @@ components:
         timings_ms: { $ref: '#/components/schemas/Timings' }
         known_voxels: { type: integer, description: Observed voxels of the (fused) input. }
         frames: { type: integer, description: Depth frames fused (0 for a TSDF). }
-        floor_removed: { type: boolean, description: Whether a floor was found and its readings dropped before fusion. }
+        floor_removed: { type: boolean, description: Whether a floor was found and removed (its readings dropped before fusion for depth frames, its voxels changed for a TSDF). }
         floor:
           description: The removed floor, or null.
           oneOf:
             - type: 'null'
             - type: object
-              required: [plane, tolerance, removed_points]
+              required: [plane, height, tolerance, removed_points, changed_voxels]
               properties:
-                plane: { type: array, items: { type: number }, minItems: 4, maxItems: 4, description: "[nx, ny, nz, d] with n · p + d = 0 in the client's world; n is the up axis." }
-                tolerance: { type: number, description: Readings up to this far above the plane (metres) counted as floor. }
-                removed_points: { type: integer, description: Readings dropped over all frames (on the floor or below it). }
+                plane: { type: array, items: { type: number }, minItems: 4, maxItems: 4, description: "[nx, ny, nz, d] with n · p + d = 0 in the client's world (for a TSDF without a box, the object frame); n is the up axis." }
+                height: { type: number, description: "Height of the plane along up (-d)." }
+                tolerance: { type: number, description: "Readings up to this far above the plane (metres) counted as floor; for a TSDF, the half thickness of the contact layer removed with it." }
+                removed_points: { type: integer, description: Readings dropped over all frames (on the floor or below it; 0 for a TSDF). }
+                changed_voxels: { type: integer, description: TSDF voxels changed to free or unknown (0 for depth frames). }
         estimated_box:
           description: The object's box estimated from the points (client's world; the grid covers it with the 3-voxel margin), or null when the request named the box or sent a TSDF.
           oneOf:

@@ -15,6 +15,11 @@
 //! classification accuracy of the partial scans, the top-k retrieval precision of the
 //! completed scans, and the median time of every pipeline stage.
 //!
+//! Every scan first goes through the floor stage the service runs on a TSDF request
+//! ([`crate::capture::tsdf_floor`], [`EvalSpec::floor`], remove by default); the metrics
+//! (their observation and the ℓ1's unknown voxels included) are taken on the scan it
+//! leaves, as the service's contract is.
+//!
 //! Beside the ℓ1 (which looks at unknown voxels only), every method gets the surface
 //! metrics of [`crate::quality`] at 128³, against the test shape's 128³ DF and the
 //! scan's observation (DESIGN.md §5a): `fidelity` (the observed surface kept),
@@ -30,6 +35,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
+use crate::capture::{FloorMode, remove_scan_floor};
 use crate::conventions::mesh_iso_level;
 use crate::conventions::{COARSE_DIM, TRUNCATION};
 use crate::datagen::HIRES_DIM;
@@ -128,8 +134,13 @@ pub struct EvalReport {
     pub classification: Accuracy,
     /// Fraction of the k retrieved neighbours of the completed scan in its true class.
     pub retrieval: Accuracy,
-    /// Median wall time per stage of the `final` pipeline, plus `total`.
+    /// Median wall time per stage of the `final` pipeline, plus `total` (and `floor`,
+    /// the floor stage, when it ran; not part of `total`).
     pub timing_ms: BTreeMap<String, f64>,
+    /// The floor policy the scans were completed with (`remove` or `keep`).
+    pub floor: String,
+    /// Scans in which a floor was found and removed.
+    pub floors_removed: usize,
 }
 
 /// What to evaluate.
@@ -141,6 +152,10 @@ pub struct EvalSpec {
     pub limit: Option<usize>,
     /// Neighbours per scan.
     pub k: usize,
+    /// The floor policy for the scans, as the service applies it to a TSDF request
+    /// ([`crate::capture::tsdf_floor`]; the service's default is
+    /// [`FloorMode::Remove`]).
+    pub floor: FloorMode,
 }
 
 /// The test scans to evaluate: `(shape index, scan index)`, round-robin over classes so
@@ -285,6 +300,7 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
     let mut retrieval = MeanByClass::new();
     let mut times: BTreeMap<&'static str, Vec<f64>> = BTreeMap::new();
     let mut shapes = std::collections::BTreeSet::new();
+    let mut floors_removed = 0usize;
     let opts = CompletionOptions {
         resolution: HIRES_DIM,
         k: spec.k,
@@ -320,6 +336,17 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         let sdf_path = &entry.scans[k];
         let sdf = read_grid(resolve(dir, sdf_path))?;
         let scan = PartialScan::new(sdf, None).with_context(|| format!("{sdf_path}"))?;
+        // The floor stage, as the service runs it on a TSDF request: everything below
+        // (metrics and their observation included) sees the scan it leaves.
+        let t0 = Instant::now();
+        let (scan, removal) = remove_scan_floor(scan, spec.floor)?;
+        if spec.floor == FloorMode::Remove {
+            times
+                .entry("floor")
+                .or_default()
+                .push(t0.elapsed().as_secs_f64() * 1e3);
+        }
+        floors_removed += usize::from(removal.is_some());
         let sdf = scan.sdf();
         let class = entry.class.as_str();
         let observed = observed_level(&scan, HIRES_DIM)?;
@@ -435,6 +462,8 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
             .into_iter()
             .map(|(k, v)| (k.to_string(), median(v)))
             .collect(),
+        floor: spec.floor.name().to_string(),
+        floors_removed,
     })
 }
 
@@ -460,8 +489,15 @@ impl EvalReport {
         let mut s = String::new();
         let _ = writeln!(
             s,
-            "# Evaluation\n\nDataset `{}`: {} test scans of {} shapes; database of {} shapes; k = {}.\n",
-            self.dataset, self.scans, self.shapes, self.database_shapes, self.k
+            "# Evaluation\n\nDataset `{}`: {} test scans of {} shapes; database of {} shapes; k = {}; \
+             floor {} (found and removed in {} scans).\n",
+            self.dataset,
+            self.scans,
+            self.shapes,
+            self.database_shapes,
+            self.k,
+            self.floor,
+            self.floors_removed
         );
         let classes: Vec<&str> = {
             let mut v: Vec<&str> = Vec::new();
@@ -536,9 +572,9 @@ impl EvalReport {
         }
         let _ = writeln!(s, "\n## Median time per stage (ms)\n");
         let _ = writeln!(s, "| stage | p50 ms |\n|---|---:|");
-        let order: Vec<&str> = Stage::ALL
-            .iter()
-            .map(|s| s.name())
+        let order: Vec<&str> = ["floor"]
+            .into_iter()
+            .chain(Stage::ALL.iter().map(|s| s.name()))
             .chain(["total"])
             .collect();
         for k in order {
@@ -643,6 +679,7 @@ mod tests {
             dataset: data,
             limit: Some(4),
             k: 3,
+            floor: FloorMode::Remove,
         };
         assert_eq!(planned_scans(&spec).unwrap(), 4);
         let r = evaluate(&c, &spec, &|| {}).unwrap();

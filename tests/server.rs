@@ -363,6 +363,7 @@ fn tsdf_request(g: &Grid<f32>, options: pb::Options) -> pb::CompleteRequest {
             ..Default::default()
         })),
         options: Some(options),
+        ..Default::default()
     }
 }
 
@@ -595,6 +596,10 @@ async fn json_answer_has_the_documented_shape() {
         t["heading"].is_null() && t["heading_restore"].is_null(),
         "{t}"
     );
+    // The TSDF's floor was looked for; this scan has none.
+    assert!(t["floor"].as_f64().unwrap() >= 0.0, "{t}");
+    assert_eq!(j["floor_removed"], false);
+    assert!(j["floor"].is_null());
     let stages: f64 = ["classify", "predict", "mesh"]
         .iter()
         .map(|k| t[*k].as_f64().unwrap())
@@ -629,6 +634,89 @@ async fn json_tsdf_with_a_box_answers_in_world_units() {
         // The object fills most of the box.
         assert!(hi[a] - lo[a] > 0.3, "{lo:?} {hi:?}");
     }
+}
+
+#[tokio::test]
+async fn a_tsdf_floor_is_removed_and_reported_unless_kept() {
+    let addr = shared();
+    let mesh =
+        shapecomplete::shapes::generate("chair", model_seed(5, SeedRange::Train, 4)).unwrap();
+    let bottom = mesh.bounds().unwrap().0[1];
+    let opts = ScanOptions {
+        views: 3,
+        floor: true,
+        ..Default::default()
+    };
+    let g = shapecomplete::scan::virtual_scan(&mesh, &opts).unwrap().sdf;
+    let body = |floor: Option<&str>| {
+        let mut b = serde_json::json!({
+            "tsdf": {"dims": [32, 32, 32], "data_base64": b64(&le_bytes(&g)),
+                     "box": {"origin": [0.0, 0.0, 0.0], "size": [2.0, 2.0, 2.0]}},
+            "options": {"resolution": 32},
+        });
+        if let Some(f) = floor {
+            b["tsdf"]["floor"] = f.into();
+        }
+        b
+    };
+    // The mesh's horizontal extent (world units).
+    let extent = |j: &serde_json::Value| {
+        let m = ply_mesh(&unb64(j["mesh"]["data_base64"].as_str().unwrap()));
+        let (lo, hi) = m.bounds().unwrap();
+        (hi[0] - lo[0]) * (hi[2] - lo[2])
+    };
+    let r = post_json(addr, &body(None)).await;
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let a = r.json();
+    assert_eq!(a["floor_removed"], true, "{a}");
+    let fl = &a["floor"];
+    // The box is 2 units for 32 voxels: the plane at the chair's bottom, in world units.
+    let h = fl["height"].as_f64().unwrap();
+    assert!(
+        (h - bottom as f64 / 16.0).abs() < 0.04,
+        "{fl} vs bottom {bottom}"
+    );
+    assert_eq!(fl["plane"][1], 1.0);
+    assert_eq!(fl["plane"][3].as_f64().unwrap(), -h);
+    assert!(fl["changed_voxels"].as_u64().unwrap() > 500, "{fl}");
+    assert_eq!(fl["removed_points"], 0);
+    assert!(a["timings_ms"]["floor"].as_f64().unwrap() >= 0.0);
+    let r = post_json(addr, &body(Some("keep"))).await;
+    assert_eq!(r.status, 200);
+    let k = r.json();
+    assert_eq!(k["floor_removed"], false);
+    assert!(k["floor"].is_null() && k["timings_ms"]["floor"].is_null());
+    // Kept, the floor's slab spreads the answer over the box; removed, it is the chair's.
+    assert!(
+        extent(&k) > 1.5 * extent(&a),
+        "{} vs {}",
+        extent(&k),
+        extent(&a)
+    );
+    // A .sdf body takes the policy from the query; a bad one names the field.
+    let r = post_sdf(
+        addr,
+        "?resolution=32&floor=keep",
+        sdf_file(&g),
+        &[("accept", "application/json")],
+    )
+    .await;
+    assert_eq!(r.status, 200);
+    assert_eq!(r.json()["floor_removed"], false);
+    let r = post_sdf(
+        addr,
+        "?resolution=32",
+        sdf_file(&g),
+        &[("accept", "application/json")],
+    )
+    .await;
+    assert_eq!(r.json()["floor_removed"], true);
+    let r = post_sdf(addr, "?floor=sometimes", sdf_file(&g), &[]).await;
+    assert_eq!(r.status, 422);
+    assert!(String::from_utf8_lossy(&r.body).contains("floor: must be"));
+    let r = post_json(addr, &body(Some("sometimes"))).await;
+    assert_eq!(r.status, 422);
+    assert!(String::from_utf8_lossy(&r.body).contains("tsdf.floor: must be"));
 }
 
 #[tokio::test]
@@ -1002,9 +1090,11 @@ async fn grpc_complete_tsdf_sdf_file_and_info() {
     assert_eq!(ply_mesh(&mesh.data).vertex_count(), mesh.vertices as usize);
     assert!(r.coarse_mesh.is_some() && r.input_mesh.is_none());
     let stages: Vec<&str> = r.timings.iter().map(|t| t.stage.as_str()).collect();
-    assert_eq!(stages.first(), Some(&"classify"));
+    // A TSDF's floor is looked for first (this scan has none).
+    assert_eq!(stages[..2], ["floor", "classify"]);
     assert!(stages.contains(&"predict") && stages.contains(&"mesh"));
     assert_eq!(r.frames, 0);
+    assert!(!r.floor_removed && r.floor.is_none());
 
     // The same scan as little-endian bytes and as a .sdf file, in GLB.
     let as_bytes = pb::CompleteRequest {
@@ -1014,6 +1104,7 @@ async fn grpc_complete_tsdf_sdf_file_and_info() {
             ..Default::default()
         })),
         options: Some(res32()),
+        ..Default::default()
     };
     let b = c.complete(as_bytes).await.unwrap().into_inner();
     assert_eq!(b.mesh.unwrap().triangles, mesh.triangles);
@@ -1024,6 +1115,7 @@ async fn grpc_complete_tsdf_sdf_file_and_info() {
             format: pb::MeshFormat::Glb as i32,
             ..Default::default()
         }),
+        ..Default::default()
     };
     let f = c.complete(file).await.unwrap().into_inner().mesh.unwrap();
     assert_eq!(f.content_type, "model/gltf-binary");
@@ -1069,6 +1161,7 @@ async fn grpc_messages_above_tonics_default_limit_are_accepted() {
             frames: vec![empty.clone(), empty],
         })),
         options: Some(res32()),
+        ..Default::default()
     };
     let r = c.complete(req).await.unwrap().into_inner();
     assert_eq!(r.frames, 2);
@@ -1080,6 +1173,7 @@ async fn grpc_messages_above_tonics_default_limit_are_accepted() {
             SHARED_BODY_LIMIT + 10
         ])),
         options: None,
+        ..Default::default()
     };
     let s = c.complete(big).await.unwrap_err();
     assert_eq!(s.code(), tonic::Code::ResourceExhausted, "{s:?}");
@@ -1192,6 +1286,7 @@ async fn grpc_streams_frames_and_progress() {
             resolution: 64,
             ..Default::default()
         }),
+        ..Default::default()
     };
     let mut s = c.complete_with_progress(req).await.unwrap().into_inner();
     let mut events = Vec::new();
@@ -1254,6 +1349,7 @@ async fn bad_grpc_input_is_invalid_argument_naming_the_field() {
             ..Default::default()
         })),
         options: None,
+        ..Default::default()
     };
     assert_invalid(c.complete(wrong_dims).await, "tsdf.dims");
     let short = pb::CompleteRequest {
@@ -1263,12 +1359,14 @@ async fn bad_grpc_input_is_invalid_argument_naming_the_field() {
             ..Default::default()
         })),
         options: None,
+        ..Default::default()
     };
     assert_invalid(c.complete(short).await, "tsdf.data: 100 bytes");
     assert_invalid(
         c.complete(pb::CompleteRequest {
             scan: Some(complete_request::Scan::SdfFile(b"short".to_vec())),
             options: None,
+            ..Default::default()
         })
         .await,
         "sdf_file",
@@ -1294,6 +1392,7 @@ async fn bad_grpc_input_is_invalid_argument_naming_the_field() {
             frames: vec![frame],
         })),
         options: Some(res32()),
+        ..Default::default()
     };
     let mut h = header_pb(true);
     h.intrinsics.as_mut().unwrap().fx = 0.0;
@@ -1872,6 +1971,7 @@ async fn grpc_frames_report_the_floor_and_the_estimated_box() {
                 .collect(),
         })),
         options: Some(res32()),
+        ..Default::default()
     };
     let mut header = header_pb(false);
     header.depth_max = 6.0;

@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 
+use shapecomplete::capture::FloorMode;
 use shapecomplete::conventions::{CLASSES, LEVELS};
 use shapecomplete::mesh::MeshFormat;
 use shapecomplete::pipeline::{Completer, CompleterConfig, CompletionOptions, PartialScan};
@@ -43,6 +44,9 @@ enum Command {
         /// pipeline's, conventions::mesh_iso_level: 1 at 32³, 1.5 at 64³, 2 at 128³).
         #[arg(long)]
         iso: Option<f32>,
+        /// A floor in the scan: `remove` (found and removed as the service does) or `keep`.
+        #[arg(long, default_value = "remove")]
+        floor: FloorMode,
         /// Also write every stage here: input.ply, coarse.ply, neighbours.json and their
         /// meshes, final.df, final.ply and a contact sheet preview.png.
         #[arg(long)]
@@ -76,6 +80,10 @@ enum Command {
         /// Neighbours to retrieve.
         #[arg(long, default_value_t = 3)]
         k: usize,
+        /// A floor in the scans: `remove` (found and removed as the service does for a
+        /// TSDF request) or `keep`.
+        #[arg(long, default_value = "remove")]
+        floor: FloorMode,
         #[command(flatten)]
         heading: HeadingArgs,
         /// Directory with classifier.onnx and epn.onnx.
@@ -282,6 +290,7 @@ fn main() -> Result<()> {
             resolution,
             k,
             iso,
+            floor,
             stages,
             heading,
             models,
@@ -293,6 +302,7 @@ fn main() -> Result<()> {
             resolution,
             k,
             iso,
+            floor,
             stages.as_deref(),
             &heading,
             &models,
@@ -304,6 +314,7 @@ fn main() -> Result<()> {
             markdown,
             limit,
             k,
+            floor,
             heading,
             models,
             database,
@@ -319,7 +330,12 @@ fn main() -> Result<()> {
             if let Some(f) = class_filter {
                 completer = completer.with_class_filter(f);
             }
-            let spec = eval::EvalSpec { dataset, limit, k };
+            let spec = eval::EvalSpec {
+                dataset,
+                limit,
+                k,
+                floor,
+            };
             let pb = progress(eval::planned_scans(&spec)? as u64, "eval");
             let report = eval::evaluate(&completer, &spec, &|| pb.inc(1))?;
             pb.finish();
@@ -653,6 +669,7 @@ fn cmd_complete(
     resolution: usize,
     k: usize,
     iso: Option<f32>,
+    floor: FloorMode,
     stages: Option<&Path>,
     heading: &HeadingArgs,
     models: &Path,
@@ -670,6 +687,13 @@ fn cmd_complete(
     };
     let sdf = grid::io::read_grid(input)?;
     let scan = PartialScan::new(sdf, None).with_context(|| format!("{}", input.display()))?;
+    let (scan, removal) = shapecomplete::capture::remove_scan_floor(scan, floor)?;
+    if let Some(r) = &removal {
+        eprintln!(
+            "floor at y = {:.2} (object frame) removed: {} voxels freed, {} made unknown",
+            r.floor.height, r.changes.freed, r.changes.unknown
+        );
+    }
     let opts = CompletionOptions {
         resolution,
         k,

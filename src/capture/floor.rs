@@ -51,6 +51,7 @@ impl FloorPlane {
             height: self.height,
             tolerance: self.tolerance,
             removed_points,
+            changed_voxels: 0,
         }
     }
 }
@@ -191,7 +192,7 @@ fn thinnest_spread(points: &[[f32; 3]]) -> f32 {
     lo.max(0.0).sqrt() as f32
 }
 
-fn median(v: &mut [f32]) -> Option<f32> {
+pub(super) fn median(v: &mut [f32]) -> Option<f32> {
     if v.is_empty() {
         return None;
     }
@@ -199,18 +200,22 @@ fn median(v: &mut [f32]) -> Option<f32> {
     Some(*v.select_nth_unstable_by(mid, f32::total_cmp).1)
 }
 
-/// Area of the 2–98 % bounds of the points in x and z.
-fn xz_area(points: &[[f32; 3]]) -> Option<f32> {
+/// The 2–98 % bounds of the points along axis `a` (`None` for fewer than 10 points).
+pub(super) fn bounds(points: &[[f32; 3]], a: usize) -> Option<(f32, f32)> {
     if points.len() < 10 {
         return None;
     }
-    let span = |a: usize| -> f32 {
-        let mut v: Vec<f32> = points.iter().map(|p| p[a]).collect();
-        let k = v.len() / 50;
-        let last = v.len() - 1;
-        let lo = *v.select_nth_unstable_by(k, f32::total_cmp).1;
-        let hi = *v.select_nth_unstable_by(last - k, f32::total_cmp).1;
-        (hi - lo).max(BIN)
-    };
-    Some(span(0) * span(2))
+    let mut v: Vec<f32> = points.iter().map(|p| p[a]).collect();
+    let k = v.len() / 50;
+    let last = v.len() - 1;
+    let lo = *v.select_nth_unstable_by(k, f32::total_cmp).1;
+    let hi = *v.select_nth_unstable_by(last - k, f32::total_cmp).1;
+    Some((lo, hi))
+}
+
+/// Area of the 2–98 % bounds of the points in x and z (units²; each side at least
+/// [`BIN`]).
+pub(super) fn xz_area(points: &[[f32; 3]]) -> Option<f32> {
+    let span = |a: usize| bounds(points, a).map(|(lo, hi)| (hi - lo).max(BIN));
+    Some(span(0)? * span(2)?)
 }

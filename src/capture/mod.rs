@@ -37,11 +37,16 @@
 //!
 //! Everything that was estimated or removed is in the [`Capture`] output, so a client
 //! can be told (`floor_removed`, `estimated_box` on the wire).
+//!
+//! A scan that arrives as a ready TSDF gets the same floor policy from [`tsdf_floor`]
+//! ([`remove_scan_floor`]): the floor's sheet is found in the grid and its voxels become
+//! free or unknown before the pipeline sees them.
 
 pub mod cluster;
 pub mod floor;
 #[cfg(test)]
 mod tests;
+pub mod tsdf_floor;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -55,6 +60,7 @@ use crate::scan::fusion::EmptyPixels;
 use crate::scan::{DepthFrame, Intrinsics, Pose, ScanError, TsdfVolume};
 
 pub use floor::{FloorPlane, detect_floor};
+pub use tsdf_floor::{TsdfFloor, TsdfFloorRemoval, detect_tsdf_floor, remove_scan_floor};
 
 /// Points per frame sampled for the floor and box estimation.
 pub const SAMPLES_PER_FRAME: usize = 40_000;
@@ -246,11 +252,35 @@ pub enum EmptyMode {
 /// What to do about a floor (support plane) in view.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum FloorMode {
-    /// Detect it; when found, drop its points (and those below it) and carve their rays.
+    /// Detect it; when found, drop its points (and those below it) and carve their rays
+    /// (depth frames), or free its voxels ([`tsdf_floor`], a ready TSDF).
     #[default]
     Remove,
-    /// Fuse every reading as it is.
+    /// Fuse every reading (use every voxel) as it is.
     Keep,
+}
+
+impl FloorMode {
+    /// The policy's name (`remove`, `keep`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Remove => "remove",
+            Self::Keep => "keep",
+        }
+    }
+}
+
+impl std::str::FromStr for FloorMode {
+    type Err = String;
+
+    /// Parses `remove` or `keep`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "remove" => Ok(Self::Remove),
+            "keep" => Ok(Self::Keep),
+            _ => Err(format!("must be \"remove\" or \"keep\", got {s:?}")),
+        }
+    }
 }
 
 /// What every frame of one capture shares.
@@ -413,8 +443,11 @@ pub struct FloorReport {
     pub height: f32,
     /// Points within this distance above the plane counted as floor (metres).
     pub tolerance: f32,
-    /// Readings dropped over all frames (on the floor or below it).
+    /// Readings dropped over all frames (on the floor or below it; 0 for a TSDF).
     pub removed_points: usize,
+    /// TSDF voxels changed (a TSDF's floor, [`tsdf_floor`]; 0 for depth frames, whose
+    /// floor readings are dropped before fusion).
+    pub changed_voxels: usize,
 }
 
 /// Wall times of a capture (milliseconds).

@@ -210,13 +210,7 @@ pub fn parse_convention(s: &str) -> Result<CameraConvention, ApiError> {
 
 /// Parses a floor policy (`remove`, `keep`).
 pub fn parse_floor(s: &str) -> Result<FloorMode, ApiError> {
-    match s {
-        "remove" => Ok(FloorMode::Remove),
-        "keep" => Ok(FloorMode::Keep),
-        _ => Err(ApiError::invalid(format!(
-            "must be \"remove\" or \"keep\", got {s:?}"
-        ))),
-    }
+    s.parse().map_err(ApiError::invalid)
 }
 
 /// Parses an up vector (3 values along one world axis, see [`UpAxis`]).

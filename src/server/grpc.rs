@@ -274,15 +274,16 @@ fn spec_from_header(h: Option<pb::FramesHeader>, path: &str) -> Result<FramesSpe
     if !h.up.is_empty() {
         spec.up = parse_up(&h.up, &format!("{path}.up"))?;
     }
-    spec.floor = match pb::FloorMode::try_from(h.floor) {
-        Ok(pb::FloorMode::Unspecified | pb::FloorMode::Remove) => FloorMode::Remove,
-        Ok(pb::FloorMode::Keep) => FloorMode::Keep,
-        Err(_) => {
-            return Err(ApiError::invalid(format!("unknown value {}", h.floor))
-                .at(&format!("{path}.floor")));
-        }
-    };
+    spec.floor = floor_mode(h.floor, &format!("{path}.floor"))?;
     Ok(spec)
+}
+
+fn floor_mode(value: i32, path: &str) -> Result<FloorMode, ApiError> {
+    match pb::FloorMode::try_from(value) {
+        Ok(pb::FloorMode::Unspecified | pb::FloorMode::Remove) => Ok(FloorMode::Remove),
+        Ok(pb::FloorMode::Keep) => Ok(FloorMode::Keep),
+        Err(_) => Err(ApiError::invalid(format!("unknown value {value}")).at(path)),
+    }
 }
 
 fn raw_frame(f: pb::DepthFrame, path: String) -> Result<RawFrame, ApiError> {
@@ -320,14 +321,22 @@ fn job_from_proto(req: pb::CompleteRequest, max_frames: usize) -> Result<Job, Ap
                 Some(b) => Some(frame_from_box(&b.origin, &b.size, "tsdf.box")?),
                 None => None,
             };
-            ScanInput::Scan(partial_scan(grid, frame, "tsdf")?)
+            ScanInput::Scan {
+                scan: partial_scan(grid, frame, "tsdf")?,
+                floor: floor_mode(req.floor, "floor")?,
+            }
         }
-        Some(complete_request::Scan::SdfFile(bytes)) => ScanInput::Scan(partial_scan(
-            parse_sdf_file(&bytes, "sdf_file")?,
-            None,
-            "sdf_file",
-        )?),
+        Some(complete_request::Scan::SdfFile(bytes)) => ScanInput::Scan {
+            scan: partial_scan(parse_sdf_file(&bytes, "sdf_file")?, None, "sdf_file")?,
+            floor: floor_mode(req.floor, "floor")?,
+        },
         Some(complete_request::Scan::Frames(f)) => {
+            if req.floor != pb::FloorMode::Unspecified as i32 {
+                return Err(ApiError::invalid(
+                    "applies to tsdf and sdf_file scans; set frames.header.floor for depth frames",
+                )
+                .at("floor"));
+            }
             let spec = spec_from_header(f.header, "frames.header")?;
             super::decode::check_frame_count(f.frames.len(), max_frames, "frames.frames")?;
             let frames = f
@@ -411,6 +420,8 @@ fn response_to_proto(o: &Outcome, total_ms: f64) -> pb::CompleteResponse {
             offset: f.offset,
             tolerance: f.tolerance,
             removed_points: f.removed_points as u32,
+            height: f.height,
+            changed_voxels: f.changed_voxels as u32,
         }),
         estimated_box: o.estimated_box.map(|b| pb::WorldBox {
             origin: b.origin.to_vec(),
@@ -696,6 +707,7 @@ mod tests {
                 format: pb::MeshFormat::Glb as i32,
                 ..Default::default()
             }),
+            ..Default::default()
         };
         let job = job_from_proto(req.clone(), 4).unwrap();
         assert_eq!((job.options.resolution, job.options.k), (64, 3));
@@ -732,15 +744,46 @@ mod tests {
                 frames: vec![pb::DepthFrame::default()],
             })),
             options: None,
+            ..Default::default()
         };
         let e = job_from_proto(frames, 4).unwrap_err();
         assert!(e.message.starts_with("frames.header.intrinsics.fy:"), "{e}");
         let sdf = pb::CompleteRequest {
             scan: Some(complete_request::Scan::SdfFile(vec![1, 2, 3])),
             options: None,
+            ..Default::default()
         };
         let e = job_from_proto(sdf, 4).unwrap_err();
         assert_eq!(e.kind, ErrorKind::Malformed);
         assert!(e.message.starts_with("sdf_file:"), "{e}");
+    }
+
+    #[test]
+    fn the_tsdf_floor_policy() {
+        let tsdf = |floor: i32| pb::CompleteRequest {
+            scan: Some(complete_request::Scan::Tsdf(pb::Tsdf {
+                dims: vec![32, 32, 32],
+                values: vec![1.0; 32 * 32 * 32],
+                ..Default::default()
+            })),
+            floor,
+            ..Default::default()
+        };
+        let mode = |floor: i32| match job_from_proto(tsdf(floor), 4).unwrap().input {
+            ScanInput::Scan { floor, .. } => floor,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(mode(0), FloorMode::Remove);
+        assert_eq!(mode(pb::FloorMode::Keep as i32), FloorMode::Keep);
+        let e = job_from_proto(tsdf(9), 4).unwrap_err();
+        assert!(e.message.starts_with("floor: unknown value 9"), "{e}");
+        // Depth frames have theirs in the header.
+        let frames = pb::CompleteRequest {
+            scan: Some(complete_request::Scan::Frames(pb::Frames::default())),
+            floor: pb::FloorMode::Keep as i32,
+            ..Default::default()
+        };
+        let e = job_from_proto(frames, 4).unwrap_err();
+        assert!(e.message.starts_with("floor: applies to tsdf"), "{e}");
     }
 }

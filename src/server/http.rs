@@ -21,7 +21,7 @@ use tracing::Level;
 use super::decode::MAX_FRAME_PIXELS;
 use super::error::{ApiError, ErrorKind};
 use super::job::{Outcome, execute};
-use super::wire::{CompleteResponseJson, ErrorJson, OptionsJson, job_from_json, job_from_sdf};
+use super::wire::{CompleteResponseJson, ErrorJson, job_from_json, job_from_sdf, sdf_query};
 use super::{AppState, Readiness, TEST_DELAY_HEADER, TEST_PANIC_HEADER, metrics, test_delay};
 use crate::pipeline::{MAX_K, ModelInfo};
 
@@ -284,7 +284,7 @@ async fn complete_inner(
     let kind = body_kind(headers)?;
     let pairs = query_pairs(query)?;
     let query_options = match kind {
-        BodyKind::Sdf => Some(OptionsJson::from_query(&pairs)?.resolve("")?),
+        BodyKind::Sdf => Some(sdf_query(&pairs)?),
         BodyKind::Json if !pairs.is_empty() => {
             return Err(ApiError::invalid(
                 "query: options go in the JSON body's \"options\" with a JSON request",
@@ -313,7 +313,7 @@ async fn complete_inner(
         .run(deadline, move |completer, cancel| {
             std::thread::sleep(delay);
             let job = match query_options {
-                Some((options, format)) => job_from_sdf(&bytes, options, format)?,
+                Some((options, format, floor)) => job_from_sdf(&bytes, options, format, floor)?,
                 None => job_from_json(&bytes, max_frames)?,
             };
             execute(completer, job, max_frames, cancel, &mut |_| {})

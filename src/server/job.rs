@@ -1,20 +1,27 @@
-//! One completion, wire-independent: run the capture stage on the frames (if any), run
-//! the pipeline, turn the meshes back into the client's world and encode them. Runs on a blocking thread (see [`super::AppState::run`]).
+//! One completion, wire-independent: run the capture stage on the frames (if any) or the
+//! TSDF floor stage on a ready scan ([`crate::capture::tsdf_floor`]), run the pipeline, turn the meshes back into the client's world and encode them. Runs on a blocking thread (see [`super::AppState::run`]).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::decode::{EncodedMesh, FramesSpec, RawFrame, encode_mesh, fuse_frames};
 use super::error::{ApiError, ErrorKind};
 use super::metrics::record_stage;
-use crate::capture::{Capture, FloorReport, UpAxis, WorldBox, mesh_to_client_world};
+use crate::capture::{
+    Capture, FloorMode, FloorReport, UpAxis, WorldBox, mesh_to_client_world, remove_scan_floor,
+};
 use crate::mesh::MeshFormat;
 use crate::pipeline::{Completer, CompletionOptions, PartialScan};
 
 /// The scan of a request, in whatever state the front end could bring it.
 #[derive(Debug)]
 pub enum ScanInput {
-    /// A checked partial scan (TSDF or `.sdf` input).
-    Scan(PartialScan),
+    /// A checked partial scan (TSDF or `.sdf` input) and its floor policy.
+    Scan {
+        /// The scan.
+        scan: PartialScan,
+        /// What to do about a floor in it ([`crate::capture::tsdf_floor`]).
+        floor: FloorMode,
+    },
     /// Depth frames still to be fused (`path` prefixes the frames' errors).
     Frames {
         /// What the frames share.
@@ -94,13 +101,15 @@ pub struct Outcome {
     pub class_probabilities: Vec<(String, f32)>,
     /// Retrieved shapes, nearest first.
     pub neighbours: Vec<NeighbourOut>,
-    /// Stage name → milliseconds, in order (`fuse` first when frames were fused).
+    /// Stage name → milliseconds, in order (`fuse` first when frames were fused, `floor`
+    /// first when a TSDF's floor was looked for).
     pub timings: Vec<(&'static str, f64)>,
     /// Observed voxels of the input.
     pub known_voxels: usize,
     /// Depth frames fused (0 for a TSDF input).
     pub frames: usize,
-    /// The floor the capture stage removed, if any.
+    /// The floor the capture stage removed from the frames, or the TSDF floor stage from
+    /// the grid, if any.
     pub floor: Option<FloorReport>,
     /// The box the capture stage estimated (client's world), when none was given.
     pub estimated_box: Option<WorldBox>,
@@ -142,14 +151,14 @@ pub fn execute(
     } = job;
     let mut timings: Vec<(&'static str, f64)> = Vec::new();
     let fused = match input {
-        ScanInput::Scan(scan) => Err(scan),
+        ScanInput::Scan { scan, floor } => Err((scan, floor)),
         ScanInput::Frames { spec, frames, path } => {
             Ok(fuse_frames(spec, &frames, max_frames, &path, cancel)?)
         }
         ScanInput::Fused(f) => Ok(f),
     };
     let mut up = UpAxis::PosY;
-    let mut floor = None;
+    let floor;
     let mut estimated_box = None;
     let (scan, frames) = match fused {
         Ok(c) => {
@@ -166,7 +175,22 @@ pub fn execute(
             estimated_box = c.estimated_box;
             (c.scan, c.frames)
         }
-        Err(scan) => (scan, 0),
+        Err((scan, mode)) => {
+            let t0 = std::time::Instant::now();
+            let (scan, removal) = remove_scan_floor(scan, mode)
+                .map_err(|e| super::decode::pipeline_error(e, "tsdf"))?;
+            if mode == FloorMode::Remove {
+                let millis = t0.elapsed().as_secs_f64() * 1e3;
+                record_stage("floor", millis);
+                timings.push(("floor", millis));
+                progress(ProgressEvent::Stage {
+                    name: "floor",
+                    millis,
+                });
+            }
+            floor = removal.map(|r| r.report(scan.frame()));
+            (scan, 0)
+        }
     };
     check_cancel(cancel)?;
     let known_voxels = scan.known_voxels();

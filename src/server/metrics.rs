@@ -4,7 +4,7 @@
 //! |---|---|---|
 //! | `shapecomplete_requests_total` | counter | `protocol` (http, grpc), `route`, `status` (HTTP code or gRPC code name) |
 //! | `shapecomplete_request_duration_seconds` | histogram | `protocol`, `route` |
-//! | `shapecomplete_stage_duration_seconds` | histogram | `stage` (fuse, classify, predict, retrieve, synthesize_64, synthesize_128, mesh) |
+//! | `shapecomplete_stage_duration_seconds` | histogram | `stage` (fuse, floor, classify, predict, retrieve, synthesize_64, synthesize_128, mesh) |
 //! | `shapecomplete_rejected_total` | counter | `reason` (overloaded, timeout, unavailable) |
 //! | `shapecomplete_in_flight` | gauge | completions running now |
 //! | `shapecomplete_queued` | gauge | requests admitted and waiting for a slot (or streaming frames) |

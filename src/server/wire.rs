@@ -13,6 +13,7 @@ use super::decode::{
 };
 use super::error::ApiError;
 use super::job::{Job, Outcome, ScanInput};
+use crate::capture::FloorMode;
 use crate::mesh::MeshFormat;
 use crate::pipeline::CompletionOptions;
 use crate::scan::Intrinsics;
@@ -74,7 +75,8 @@ impl OptionsJson {
                 "include_input" => o.include_input = Some(flag(v)?),
                 _ => {
                     return Err(ApiError::invalid(format!(
-                        "unknown query parameter {k:?}; the options are {}",
+                        "unknown query parameter {k:?}; the options are {} (and floor, \
+                         remove or keep)",
                         OPTION_NAMES.join(", ")
                     )));
                 }
@@ -131,6 +133,8 @@ pub struct TsdfJson {
     /// Optional world box of the grid (the mesh then comes back in world units).
     #[serde(rename = "box")]
     pub world_box: Option<BoxJson>,
+    /// `remove` (default) or `keep`: the floor under the object in the grid.
+    pub floor: Option<String>,
 }
 
 /// Pinhole intrinsics in JSON.
@@ -240,7 +244,14 @@ pub fn job_from_json(bytes: &[u8], max_frames: usize) -> Result<Job, ApiError> {
                 Some(b) => Some(frame_from_box(&b.origin, &b.size, "tsdf.box")?),
                 None => None,
             };
-            ScanInput::Scan(partial_scan(grid, frame, "tsdf")?)
+            let floor = match &t.floor {
+                Some(f) => parse_floor(f).map_err(|e| e.at("tsdf.floor"))?,
+                None => FloorMode::Remove,
+            };
+            ScanInput::Scan {
+                scan: partial_scan(grid, frame, "tsdf")?,
+                floor,
+            }
         }
         (None, Some(f)) => frames_input(f, max_frames)?,
         (Some(_), Some(_)) => {
@@ -337,15 +348,38 @@ fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError>
     })
 }
 
-/// Decodes a `.sdf` body (options from the query) into a job.
+/// The query of a `.sdf` body: the options ([`OptionsJson::from_query`]) and the floor
+/// policy (`floor=remove|keep`, remove unless set).
+pub fn sdf_query(
+    pairs: &[(String, String)],
+) -> Result<(CompletionOptions, MeshFormat, FloorMode), ApiError> {
+    let mut floor = FloorMode::Remove;
+    let mut rest = Vec::with_capacity(pairs.len());
+    for (k, v) in pairs {
+        if k == "floor" {
+            floor = parse_floor(v).map_err(|e| e.at("floor"))?;
+        } else {
+            rest.push((k.clone(), v.clone()));
+        }
+    }
+    let (options, format) = OptionsJson::from_query(&rest)?.resolve("")?;
+    Ok((options, format, floor))
+}
+
+/// Decodes a `.sdf` body (options and floor policy from the query, [`sdf_query`]) into
+/// a job.
 pub fn job_from_sdf(
     bytes: &[u8],
     options: CompletionOptions,
     format: MeshFormat,
+    floor: FloorMode,
 ) -> Result<Job, ApiError> {
     let grid = parse_sdf_file(bytes, "body")?;
     Ok(Job {
-        input: ScanInput::Scan(partial_scan(grid, None, "body")?),
+        input: ScanInput::Scan {
+            scan: partial_scan(grid, None, "body")?,
+            floor,
+        },
         options,
         format,
     })
@@ -405,12 +439,18 @@ pub struct BoxOutJson {
 /// The removed floor in the JSON answer.
 #[derive(Debug, Clone, Serialize)]
 pub struct FloorJson {
-    /// The plane `[nx, ny, nz, d]` with `n · p + d = 0` in the client's world (`n` = up).
+    /// The plane `[nx, ny, nz, d]` with `n · p + d = 0` in the client's world (`n` = up;
+    /// for a TSDF without a box, the object frame).
     pub plane: [f32; 4],
-    /// Readings within this distance above the plane (metres) counted as floor.
+    /// Height of the plane along up (`-d`).
+    pub height: f32,
+    /// Readings within this distance above the plane (metres) counted as floor; for a
+    /// TSDF, the half thickness of the contact layer removed with it.
     pub tolerance: f32,
-    /// Readings dropped over all frames (on the floor or below it).
+    /// Readings dropped over all frames (on the floor or below it; 0 for a TSDF).
     pub removed_points: usize,
+    /// TSDF voxels changed to free or unknown (0 for depth frames).
+    pub changed_voxels: usize,
 }
 
 /// Stage times in the JSON answer (milliseconds; null for a stage that did not run).
@@ -418,6 +458,8 @@ pub struct FloorJson {
 pub struct TimingsJson {
     /// Decoding and fusing depth frames.
     pub fuse: Option<f64>,
+    /// Looking for (and removing) the floor of a TSDF (`floor` remove).
+    pub floor: Option<f64>,
     /// Heading estimate and turn into the canonical frame (`serve --heading estimate`).
     pub heading: Option<f64>,
     /// Classifier on the input.
@@ -463,7 +505,8 @@ pub struct CompleteResponseJson {
     pub known_voxels: usize,
     /// Depth frames fused (0 for a TSDF).
     pub frames: usize,
-    /// Whether a floor was found and its readings removed before fusion.
+    /// Whether a floor was found and removed (its readings before fusion for depth
+    /// frames, its voxels for a TSDF).
     pub floor_removed: bool,
     /// The removed floor, else null.
     pub floor: Option<FloorJson>,
@@ -482,6 +525,7 @@ impl CompleteResponseJson {
         for &(name, ms) in &o.timings {
             let slot = match name {
                 "fuse" => &mut t.fuse,
+                "floor" => &mut t.floor,
                 "heading" => &mut t.heading,
                 "heading_restore" => &mut t.heading_restore,
                 "classify" => &mut t.classify,
@@ -519,8 +563,10 @@ impl CompleteResponseJson {
             floor_removed: o.floor.is_some(),
             floor: o.floor.map(|f| FloorJson {
                 plane: [f.normal[0], f.normal[1], f.normal[2], f.offset],
+                height: f.height,
                 tolerance: f.tolerance,
                 removed_points: f.removed_points,
+                changed_voxels: f.changed_voxels,
             }),
             estimated_box: o.estimated_box.map(|b| BoxOutJson {
                 origin: b.origin,
@@ -654,5 +700,34 @@ mod tests {
             e.message.starts_with("frames.frames[0]: give exactly one"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn the_tsdf_floor_policy() {
+        let body = |floor: &str| {
+            let data = encode_base64(&vec![0u8; 4 * 32 * 32 * 32]);
+            format!(r#"{{"tsdf": {{"dims": [32,32,32], "data_base64": "{data}"{floor}}}}}"#)
+        };
+        let mode = |b: String| match job_from_json(b.as_bytes(), 4).unwrap().input {
+            ScanInput::Scan { floor, .. } => floor,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(mode(body("")), FloorMode::Remove);
+        assert_eq!(mode(body(r#", "floor": "keep""#)), FloorMode::Keep);
+        assert_eq!(mode(body(r#", "floor": "remove""#)), FloorMode::Remove);
+        let e = job_from_json(body(r#", "floor": "maybe""#).as_bytes(), 4).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::Invalid);
+        assert!(e.message.starts_with("tsdf.floor: must be"), "{e}");
+        // A .sdf body takes it from the query.
+        let (o, f, fl) = sdf_query(&q(&[("floor", "keep"), ("resolution", "64")])).unwrap();
+        assert_eq!(
+            (o.resolution, f, fl),
+            (64, MeshFormat::Ply, FloorMode::Keep)
+        );
+        assert_eq!(sdf_query(&[]).unwrap().2, FloorMode::Remove);
+        let e = sdf_query(&q(&[("floor", "yes")])).unwrap_err();
+        assert!(e.message.starts_with("floor: must be"), "{e}");
+        let e = sdf_query(&q(&[("flor", "keep")])).unwrap_err();
+        assert!(e.message.contains("and floor"), "{e}");
     }
 }
