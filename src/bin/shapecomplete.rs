@@ -49,6 +49,10 @@ enum Command {
         /// pipeline's, conventions::mesh_iso_level: 1 at 32³, 1.5 at 64³, 2 at 128³).
         #[arg(long)]
         iso: Option<f32>,
+        /// A floor in the scan: `remove` (found and removed as the service does: in the
+        /// grid for a .sdf, from the readings before fusion for --frames) or `keep`.
+        #[arg(long, default_value = "remove", value_parser = parse_floor_mode)]
+        floor: FloorMode,
         /// Also write every stage here: input.ply, coarse.ply, neighbours.json and their
         /// meshes, final.df, final.ply and a contact sheet preview.png.
         #[arg(long)]
@@ -90,6 +94,10 @@ enum Command {
         /// Neighbours to retrieve.
         #[arg(long, default_value_t = 3)]
         k: usize,
+        /// A floor in the scans: `remove` (found and removed as the service does for a
+        /// TSDF request) or `keep`.
+        #[arg(long, default_value = "remove")]
+        floor: FloorMode,
         #[command(flatten)]
         heading: HeadingArgs,
         /// Directory with classifier.onnx and epn.onnx.
@@ -323,6 +331,7 @@ fn main() -> Result<()> {
             resolution,
             k,
             iso,
+            floor,
             stages,
             max_triangles,
             max_simplify_error,
@@ -346,6 +355,7 @@ fn main() -> Result<()> {
                 max_simplify_error,
             },
             iso,
+            floor,
             stages.as_deref(),
             &heading,
             &models,
@@ -357,6 +367,7 @@ fn main() -> Result<()> {
             markdown,
             limit,
             k,
+            floor,
             heading,
             models,
             database,
@@ -380,6 +391,7 @@ fn main() -> Result<()> {
                 k,
                 max_triangles,
                 max_simplify_error,
+                floor,
             };
             let pb = progress(eval::planned_scans(&spec)? as u64, "eval");
             let report = eval::evaluate(&completer, &spec, &|| pb.inc(1))?;
@@ -773,9 +785,6 @@ struct CaptureArgs {
     /// estimated from the points above the floor].
     #[arg(long = "box", requires = "frames", value_name = "OX,OY,OZ,SX,SY,SZ")]
     world_box: Option<String>,
-    /// The floor under the object: remove (default) or keep.
-    #[arg(long, requires = "frames", default_value = "remove", value_parser = parse_floor_mode)]
-    floor: FloorMode,
     /// Pixels without a reading: unknown (default) or free (seen through to the far
     /// background).
     #[arg(long, requires = "frames", default_value = "unknown", value_parser = parse_empty)]
@@ -845,7 +854,7 @@ enum ScanSource<'a> {
 
 /// Reads a capture folder and runs the capture stage on it (the service's fusion and
 /// checks), with a progress bar over the frames.
-fn scan_from_capture(a: &CaptureArgs) -> Result<(PartialScan, UpAxis)> {
+fn scan_from_capture(a: &CaptureArgs, floor: FloorMode) -> Result<(PartialScan, UpAxis)> {
     let dir = a.frames.as_deref().expect("--frames is set");
     let intrinsics_override = a
         .intrinsics
@@ -881,7 +890,7 @@ fn scan_from_capture(a: &CaptureArgs) -> Result<(PartialScan, UpAxis)> {
     let c = disk::open(dir, &opts)?;
     let mut spec = c.spec.clone();
     spec.up = a.up;
-    spec.floor = a.floor;
+    spec.floor = floor;
     spec.empty = a.empty_pixels;
     if let Some(m) = a.depth_max {
         spec.depth_max = m;
@@ -940,6 +949,7 @@ fn cmd_complete(
     format: Option<&str>,
     opts: CompletionOptions,
     iso: Option<f32>,
+    floor: FloorMode,
     stages: Option<&Path>,
     heading: &HeadingArgs,
     models: &Path,
@@ -960,9 +970,16 @@ fn cmd_complete(
             let sdf = grid::io::read_grid(path)?;
             let scan =
                 PartialScan::new(sdf, None).with_context(|| format!("{}", path.display()))?;
+            let (scan, removal) = shapecomplete::capture::remove_scan_floor(scan, floor)?;
+            if let Some(r) = &removal {
+                eprintln!(
+                    "floor at y = {:.2} (object frame) removed: {} voxels freed, {} made unknown",
+                    r.floor.height, r.changes.freed, r.changes.unknown
+                );
+            }
             (scan, UpAxis::PosY)
         }
-        ScanSource::Frames(a) => scan_from_capture(a)?,
+        ScanSource::Frames(a) => scan_from_capture(a, floor)?,
     };
     opts.validate()?;
     let resolution = opts.resolution;
