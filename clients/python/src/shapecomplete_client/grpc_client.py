@@ -14,8 +14,8 @@ import grpc
 
 from . import _stubs
 from .errors import ShapecompleteError, Unavailable, for_grpc_code
-from .types import (Box, Completion, DepthFrame, Floor, Frames, Mesh, Neighbour, Tsdf,
-                    flat_pose, options_dict, read_sdf)
+from .types import (Box, Completion, DepthFrame, Floor, Frames, Mesh, Neighbour,
+                    Simplification, Tsdf, flat_pose, floor_mode, options_dict, read_sdf)
 
 SERVICE = "shapecomplete.v1.ShapeCompletion"
 _FORMATS = {"ply": 1, "obj": 2, "glb": 3}
@@ -26,11 +26,30 @@ _FLOOR = {"remove": 1, "keep": 2}
 _HEALTH = {0: "UNKNOWN", 1: "SERVING", 2: "NOT_SERVING", 3: "SERVICE_UNKNOWN"}
 
 
+def _request_id(call: Any) -> Optional[str]:
+    """The server's ``x-request-id`` of a call: in its initial metadata, or in the
+    trailers of an error answered at once (a trailers-only response)."""
+    for name in ("initial_metadata", "trailing_metadata"):
+        get = getattr(call, name, None)
+        if get is None:
+            continue
+        try:
+            md = get()
+        except Exception:  # no metadata on a call that never reached the server
+            md = None
+        for key, value in md or ():
+            if key.lower() == "x-request-id":
+                return value.decode("ascii", "replace") if isinstance(value, bytes) else value
+    return None
+
+
 def _error(e: grpc.RpcError) -> ShapecompleteError:
     code = e.code() if hasattr(e, "code") else None
     details = e.details() if hasattr(e, "details") else None
     name = code.name if code is not None else "UNKNOWN"
-    return for_grpc_code(name, details or str(e))
+    err = for_grpc_code(name, details or str(e))
+    err.request_id = _request_id(e)
+    return err
 
 
 def _enum(table: Dict[str, int], value: Optional[str], what: str) -> int:
@@ -99,14 +118,17 @@ class GrpcClient:
 
     ``addr`` is ``host:port`` (an ``http://`` prefix is dropped; ``https://`` or
     ``secure=True`` uses TLS with ``root_certificates``). ``api_key`` is sent as
-    ``authorization: Bearer <api_key>`` metadata. ``timeout`` is each call's deadline in
-    seconds (for ``complete_frames``, the whole stream's).
+    ``authorization: Bearer <api_key>`` metadata; ``metadata`` is sent with every call
+    too (e.g. ``{"x-request-id": "scan-42"}``, the id the server then answers with and
+    logs). ``timeout`` is each call's deadline in seconds (for ``complete_frames``, the
+    whole stream's). ``options`` are grpcio channel options.
     """
 
     def __init__(self, addr: str = "127.0.0.1:8080", api_key: Optional[str] = None,
                  timeout: float = 120.0, secure: bool = False,
                  root_certificates: Optional[bytes] = None,
-                 options: Sequence[Tuple[str, Any]] = ()):
+                 options: Sequence[Tuple[str, Any]] = (),
+                 metadata: Optional[Dict[str, str]] = None):
         if addr.startswith("https://"):
             addr, secure = addr[len("https://"):], True
         elif addr.startswith("http://"):
@@ -114,6 +136,7 @@ class GrpcClient:
         self.addr = addr.rstrip("/")
         self.api_key = api_key
         self.timeout = timeout
+        self.metadata = dict(metadata or {})
         self.pb = _stubs.load()
         opts = [("grpc.max_receive_message_length", -1), ("grpc.max_send_message_length", -1)]
         opts += list(options)
@@ -153,9 +176,10 @@ class GrpcClient:
         self.close()
 
     def _metadata(self) -> Optional[List[Tuple[str, str]]]:
-        if self.api_key is None:
-            return None
-        return [("authorization", f"Bearer {self.api_key}")]
+        md = [(k.lower(), v) for k, v in self.metadata.items()]
+        if self.api_key is not None:
+            md.append(("authorization", f"Bearer {self.api_key}"))
+        return md or None
 
     def _call(self, method: Callable[..., Any], request: Any, timeout: Optional[float]) -> Any:
         try:
@@ -163,6 +187,21 @@ class GrpcClient:
                           metadata=self._metadata())
         except grpc.RpcError as e:
             raise _error(e) from None
+
+    def _call_completion(self, method: Any, request: Any, timeout: Optional[float],
+                         failure: Sequence[BaseException] = ()) -> Completion:
+        """A call answering a CompleteResponse, with the server's request id."""
+        try:
+            r, call = method.with_call(request,
+                                       timeout=self.timeout if timeout is None else timeout,
+                                       metadata=self._metadata())
+        except grpc.RpcError as e:
+            if failure:
+                raise failure[0] from None
+            raise _error(e) from None
+        c = self._completion(r)
+        c.request_id = _request_id(call)
+        return c
 
     # -- probes and information -----------------------------------------------------
 
@@ -222,27 +261,34 @@ class GrpcClient:
             empty_pixels=_enum(_EMPTY, frames.empty_pixels, "empty_pixels"),
             camera_convention=_enum(_CONVENTION, frames.camera_convention, "camera_convention"),
             up=[float(v) for v in frames.up] if frames.up is not None else [],
-            floor=_enum(_FLOOR, frames.floor, "floor"),
+            floor=_enum(_FLOOR, frames.floor, "frames.floor"),
         )
 
     def _frame(self, f: DepthFrame) -> Any:
         kind, data = f.encoded()
         return self.pb.DepthFrame(pose=flat_pose(f.pose), **{f"depth_{kind}": data})
 
-    def _request(self, sdf: Any, frames: Any, box: Any, options: Any) -> Any:
+    def _request(self, sdf: Any, frames: Any, box: Any, options: Any,
+                 floor: Optional[str] = None) -> Any:
         pb = self.pb
+        floor = floor_mode(floor)
         if (sdf is None) == (frames is None):
             raise ValueError("give either sdf or frames")
         if frames is not None:
+            if floor is not None:
+                raise ValueError("floor: give the floor policy of depth frames in Frames.floor")
             if isinstance(frames, dict):
                 frames = Frames.from_json(frames)
             msg = pb.Frames(header=self._header(frames),
                             frames=[self._frame(f) for f in frames.frames])
             return pb.CompleteRequest(frames=msg, options=options)
         if isinstance(sdf, (str, os.PathLike, bytes, bytearray, memoryview)) and box is None:
-            return pb.CompleteRequest(sdf_file=read_sdf(sdf), options=options)
+            return pb.CompleteRequest(sdf_file=read_sdf(sdf), options=options,
+                                      floor=_enum(_FLOOR, floor, "floor"))
         if isinstance(sdf, dict):
             t = Tsdf(base64.b64decode(sdf["data_base64"]), sdf["dims"], box or sdf.get("box"))
+            if floor is None:
+                floor = floor_mode(sdf.get("floor"), "tsdf.floor")
         elif isinstance(sdf, Tsdf):
             t = Tsdf(sdf.data, sdf.dims, box if box is not None else sdf.box)
         elif isinstance(sdf, (str, os.PathLike, bytes, bytearray, memoryview)):
@@ -251,7 +297,7 @@ class GrpcClient:
             t = Tsdf.from_values(sdf, box=box)
         return pb.CompleteRequest(
             tsdf=pb.Tsdf(dims=list(t.dims), data=bytes(t.data), box=self._box(t.box)),
-            options=options)
+            options=options, floor=_enum(_FLOOR, floor, "floor"))
 
     def _completion(self, r: Any) -> Completion:
         def mesh(m: Any) -> Mesh:
@@ -263,7 +309,14 @@ class GrpcClient:
         floor = None
         if r.HasField("floor"):
             f = r.floor
-            floor = Floor(list(f.normal) + [f.offset], f.tolerance, f.removed_points)
+            floor = Floor(list(f.normal) + [f.offset], f.tolerance, f.removed_points,
+                          height=f.height, changed_voxels=f.changed_voxels)
+        simplification = None
+        if r.HasField("simplification"):
+            s = r.simplification
+            simplification = Simplification(
+                s.max_triangles, s.max_error, s.triangles_before, s.triangles_after,
+                s.vertices_before, s.vertices_after, s.error, s.error_absolute, s.reached)
         box = None
         if r.HasField("estimated_box"):
             box = Box(list(r.estimated_box.origin), list(r.estimated_box.size))
@@ -282,6 +335,7 @@ class GrpcClient:
             coarse_mesh=mesh(r.coarse_mesh) if r.HasField("coarse_mesh") else None,
             input_mesh=mesh(r.input_mesh) if r.HasField("input_mesh") else None,
             raw=r,
+            simplification=simplification,
         )
 
     # -- completion -------------------------------------------------------------------
@@ -291,34 +345,42 @@ class GrpcClient:
                  include_coarse: Optional[bool] = None,
                  include_neighbours: Optional[bool] = None,
                  include_input: Optional[bool] = None, k: Optional[int] = None,
+                 max_triangles: Optional[int] = None,
+                 max_simplify_error: Optional[float] = None,
+                 floor: Optional[str] = None,
                  timeout: Optional[float] = None) -> Completion:
         """``Complete``: one request; the inputs and options are those of
         :meth:`shapecomplete_client.Client.complete` (a ``.sdf`` file's bytes go in
-        ``sdf_file``)."""
+        ``sdf_file``; ``floor``, for ``sdf`` only, goes in ``CompleteRequest.floor``)."""
         options = self._options(format=format, resolution=resolution,
                                 include_coarse=include_coarse,
                                 include_neighbours=include_neighbours,
-                                include_input=include_input, k=k)
-        req = self._request(sdf, frames, box, options)
-        return self._completion(self._call(self._complete, req, timeout))
+                                include_input=include_input, k=k, max_triangles=max_triangles,
+                                max_simplify_error=max_simplify_error)
+        req = self._request(sdf, frames, box, options, floor)
+        return self._call_completion(self._complete, req, timeout)
 
     def complete_frames(self, frames: Frames, *, format: Optional[str] = None,
                         resolution: Optional[int] = None,
                         include_coarse: Optional[bool] = None,
                         include_neighbours: Optional[bool] = None,
                         include_input: Optional[bool] = None, k: Optional[int] = None,
+                        max_triangles: Optional[int] = None,
+                        max_simplify_error: Optional[float] = None,
                         timeout: Optional[float] = None) -> Completion:
         """``CompleteFrames``: streams ``frames.frames`` one message per frame (the
         iterable is consumed lazily, so frames can be produced while the server fuses
         the earlier ones); the completion comes back when the iterable is exhausted.
         ``frames.box`` is required (the server fuses as frames arrive). An exception
-        raised by the iterable cancels the call and is re-raised as it is."""
+        raised by the iterable cancels the call and is re-raised as it is. The options
+        are those of :meth:`complete`; the floor policy is ``frames.floor``."""
         if isinstance(frames, dict):
             frames = Frames.from_json(frames)
         pb = self.pb
         start = pb.FramesStart(header=self._header(frames), options=self._options(
             format=format, resolution=resolution, include_coarse=include_coarse,
-            include_neighbours=include_neighbours, include_input=include_input, k=k))
+            include_neighbours=include_neighbours, include_input=include_input, k=k,
+            max_triangles=max_triangles, max_simplify_error=max_simplify_error))
 
         failure: List[BaseException] = []
 
@@ -331,31 +393,35 @@ class GrpcClient:
                 failure.append(e)
                 raise
 
-        try:
-            r = self._complete_frames(messages(), timeout=self.timeout if timeout is None else timeout,
-                                      metadata=self._metadata())
-        except grpc.RpcError as e:
-            if failure:
-                raise failure[0] from None
-            raise _error(e) from None
-        return self._completion(r)
+        return self._call_completion(self._complete_frames, messages(), timeout, failure)
 
     def complete_with_progress(self, sdf: Any = None, *, frames: Any = None, box: Any = None,
                                format: Optional[str] = None, resolution: Optional[int] = None,
                                include_coarse: Optional[bool] = None,
                                include_neighbours: Optional[bool] = None,
                                include_input: Optional[bool] = None, k: Optional[int] = None,
+                               max_triangles: Optional[int] = None,
+                               max_simplify_error: Optional[float] = None,
+                               floor: Optional[str] = None,
                                timeout: Optional[float] = None) -> Iterable[Progress]:
         """``CompleteWithProgress``: yields a ``fused`` event (depth frames only), one
-        ``stage`` event per pipeline stage as it finishes, then the ``result``."""
+        ``stage`` event per pipeline stage as it finishes (``floor`` first for a TSDF
+        whose floor is looked for, ``optimize`` last), then the ``result``. The inputs
+        and options are those of :meth:`complete`."""
         options = self._options(format=format, resolution=resolution,
                                 include_coarse=include_coarse,
                                 include_neighbours=include_neighbours,
-                                include_input=include_input, k=k)
-        req = self._request(sdf, frames, box, options)
+                                include_input=include_input, k=k, max_triangles=max_triangles,
+                                max_simplify_error=max_simplify_error)
+        # Built here, so that a bad argument raises at the call, not at the first event.
+        req = self._request(sdf, frames, box, options, floor)
+        return self._events(req, timeout)
+
+    def _events(self, req: Any, timeout: Optional[float]) -> Iterator[Progress]:
         try:
-            for e in self._progress(req, timeout=self.timeout if timeout is None else timeout,
-                                    metadata=self._metadata()):
+            events = self._progress(req, timeout=self.timeout if timeout is None else timeout,
+                                    metadata=self._metadata())
+            for e in events:
                 kind = e.WhichOneof("event")
                 if kind == "fused":
                     yield Progress("fused", millis=e.fused.millis, frames=e.fused.frames,
@@ -363,6 +429,8 @@ class GrpcClient:
                 elif kind == "stage":
                     yield Progress("stage", stage=e.stage.stage, millis=e.stage.millis)
                 elif kind == "result":
-                    yield Progress("result", result=self._completion(e.result))
+                    result = self._completion(e.result)
+                    result.request_id = _request_id(events)
+                    yield Progress("result", result=result)
         except grpc.RpcError as e:
             raise _error(e) from None

@@ -12,7 +12,7 @@ from typing import Any, Dict, Mapping, Optional, Tuple, Union
 
 from . import __version__
 from .errors import ServerError, ShapecompleteError, Timeout, Unavailable, for_http_status
-from .types import Box, Completion, Frames, Health, Tsdf, options_dict, read_sdf
+from .types import Box, Completion, Frames, Health, Tsdf, floor_mode, options_dict, read_sdf
 
 
 def _retry_after(headers: Any) -> Optional[float]:
@@ -94,11 +94,19 @@ class Client:
             raise Unavailable(f"{method} {url}: the connection failed: {e}") from None
 
     def _json(self, method: str, path: str, **kw: Any) -> Any:
-        _, _, body = self._request(method, path, **kw)
+        return self._json_with_headers(method, path, **kw)[0]
+
+    def _json_with_headers(self, method: str, path: str, **kw: Any) -> Tuple[Any, Any]:
+        _, headers, body = self._request(method, path, **kw)
         try:
-            return json.loads(body)
+            return json.loads(body), headers
         except ValueError:
-            raise ServerError(f"{method} {path}: the answer is not JSON: {body[:200]!r}") from None
+            raise ServerError(f"{method} {path}: the answer is not JSON: {body[:200]!r}",
+                              request_id=headers.get("x-request-id")) from None
+
+    def _completion(self, **kw: Any) -> Completion:
+        r, headers = self._json_with_headers("POST", "/v1/complete", **kw)
+        return Completion.from_json(r, request_id=headers.get("x-request-id"))
 
     # -- probes and information -----------------------------------------------------
 
@@ -150,6 +158,9 @@ class Client:
                  resolution: Optional[int] = None, include_coarse: Optional[bool] = None,
                  include_neighbours: Optional[bool] = None,
                  include_input: Optional[bool] = None, k: Optional[int] = None,
+                 max_triangles: Optional[int] = None,
+                 max_simplify_error: Optional[float] = None,
+                 floor: Optional[str] = None,
                  timeout: Optional[float] = None) -> Completion:
         """Completes a partial scan (``POST /v1/complete``) and returns the mesh with the
         server's metadata.
@@ -169,25 +180,39 @@ class Client:
         Options (``None`` = the server's default): ``format`` ``ply`` | ``obj`` | ``glb``
         (default ply), ``resolution`` 32 | 64 | 128 (default 128), ``include_coarse``,
         ``include_neighbours``, ``include_input`` (extra meshes in the answer), ``k``
-        (neighbours, 1..10, default 3).
+        (neighbours, 1..10, default 3), ``max_triangles`` (12..2000000: simplify the
+        completed mesh to at most this many triangles; ``Completion.simplification``
+        says what was reached) and ``max_simplify_error`` (the simplification's error
+        bound relative to the mesh's extent, in (0, 1], default 0.01; only with
+        ``max_triangles``).
+
+        ``floor`` (``sdf`` only): ``"remove"`` (the server's default: a floor's sheet at
+        the bottom of the grid is found and removed, reported in ``Completion.floor``)
+        or ``"keep"``; anything else raises ``ValueError`` before a request is sent.
+        Depth frames set theirs in ``Frames.floor``. A JSON ``tsdf`` object's own
+        ``"floor"`` is used when ``floor`` is ``None``.
         """
         options = options_dict(format, resolution, include_coarse, include_neighbours,
-                               include_input, k)
+                               include_input, k, max_triangles, max_simplify_error)
+        floor = floor_mode(floor)
         headers = {"Accept": "application/json"}
         if (sdf is None) == (frames is None):
             raise ValueError("give either sdf or frames")
         if frames is not None:
             if box is not None:
                 raise ValueError("box: give the box of depth frames in Frames.box")
+            if floor is not None:
+                raise ValueError("floor: give the floor policy of depth frames in Frames.floor")
             doc: Dict[str, Any] = {"frames": frames if isinstance(frames, dict) else frames.to_json()}
             return self._complete_json(doc, options, headers, timeout)
         if isinstance(sdf, (str, os.PathLike, bytes, bytearray, memoryview)) and box is None:
             # The .sdf file as it is; the options go in the query.
             query = {k: (str(v).lower() if isinstance(v, bool) else v) for k, v in options.items()}
+            if floor is not None:
+                query["floor"] = floor
             headers["Content-Type"] = "application/octet-stream"
-            r = self._json("POST", "/v1/complete", body=read_sdf(sdf), headers=headers,
-                           query=query, timeout=timeout)
-            return Completion.from_json(r)
+            return self._completion(body=read_sdf(sdf), headers=headers, query=query,
+                                    timeout=timeout)
         if isinstance(sdf, dict):
             tsdf = dict(sdf)
             if box is not None:
@@ -198,6 +223,8 @@ class Client:
             tsdf = Tsdf.from_sdf_file(sdf, box=box).to_json()
         else:
             tsdf = Tsdf.from_values(sdf, box=box).to_json()
+        if floor is not None:
+            tsdf["floor"] = floor
         return self._complete_json({"tsdf": tsdf}, options, headers, timeout)
 
     def _complete_json(self, doc: Dict[str, Any], options: Dict[str, Any],
@@ -206,5 +233,4 @@ class Client:
             doc["options"] = options
         headers = dict(headers, **{"Content-Type": "application/json"})
         body = json.dumps(doc, allow_nan=False).encode("utf-8")
-        r = self._json("POST", "/v1/complete", body=body, headers=headers, timeout=timeout)
-        return Completion.from_json(r)
+        return self._completion(body=body, headers=headers, timeout=timeout)

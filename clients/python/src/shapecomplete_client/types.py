@@ -240,10 +240,13 @@ class Frames:
         box = Box.coerce(self.box)
         if box is not None:
             doc["box"] = box.to_json()
-        for name in ("empty_pixels", "camera_convention", "floor"):
+        for name in ("empty_pixels", "camera_convention"):
             v = getattr(self, name)
             if v is not None:
                 doc[name] = v
+        floor = floor_mode(self.floor, "frames.floor")
+        if floor is not None:
+            doc["floor"] = floor
         if self.up is not None:
             doc["up"] = [float(v) for v in self.up]
         return doc
@@ -315,12 +318,69 @@ class Neighbour:
 
 @dataclass
 class Floor:
-    """The floor removed before fusion: ``plane`` is ``[nx, ny, nz, d]`` with
-    ``n · p + d = 0`` in the client's world."""
+    """The floor the server found and removed: before fusion for depth frames, from the
+    grid for a TSDF.
+
+    ``plane`` is ``[nx, ny, nz, d]`` with ``n · p + d = 0`` in the client's world (for a
+    TSDF without a box, the object frame [0, 32]³, y up); ``n`` is the up axis.
+    ``tolerance``: readings up to this far above the plane (metres) counted as floor; for
+    a TSDF, the half thickness of the contact layer removed with it. ``removed_points``:
+    readings dropped over all frames (0 for a TSDF). ``height``: the plane's height along
+    up (``-d``; taken from ``plane`` when not given). ``changed_voxels``: TSDF voxels
+    changed to free space or unknown (0 for depth frames).
+    """
 
     plane: List[float]
     tolerance: float
     removed_points: int
+    height: Optional[float] = None
+    changed_voxels: int = 0
+
+    def __post_init__(self) -> None:
+        if self.height is None and len(self.plane) == 4:
+            self.height = -float(self.plane[3])
+
+    @classmethod
+    def from_json(cls, f: Optional[Dict[str, Any]]) -> Optional["Floor"]:
+        if f is None:
+            return None
+        height = f.get("height")
+        return cls([float(v) for v in f["plane"]], float(f["tolerance"]),
+                   int(f["removed_points"]), None if height is None else float(height),
+                   int(f.get("changed_voxels", 0)))
+
+
+@dataclass
+class Simplification:
+    """What the simplification of the completed mesh did (with ``max_triangles``).
+
+    ``max_triangles``: the budget asked for; ``max_error``: the error bound used
+    (relative to the mesh's extent); ``triangles_before`` / ``vertices_before``: the
+    marching-cubes mesh; ``triangles_after`` / ``vertices_after``: the returned mesh;
+    ``error``: the surface's deviation relative to the mesh's extent (0: nothing
+    collapsed), ``error_absolute`` the same in the mesh's units (world units with a box,
+    else the object frame); ``reached``: whether the mesh fits the budget (``False`` when
+    the error bound stopped the simplification first).
+    """
+
+    max_triangles: int
+    max_error: float
+    triangles_before: int
+    triangles_after: int
+    vertices_before: int
+    vertices_after: int
+    error: float
+    error_absolute: float
+    reached: bool
+
+    @classmethod
+    def from_json(cls, s: Optional[Dict[str, Any]]) -> Optional["Simplification"]:
+        if s is None:
+            return None
+        return cls(int(s["max_triangles"]), float(s["max_error"]), int(s["triangles_before"]),
+                   int(s["triangles_after"]), int(s["vertices_before"]),
+                   int(s["vertices_after"]), float(s["error"]), float(s["error_absolute"]),
+                   bool(s["reached"]))
 
 
 @dataclass
@@ -328,8 +388,12 @@ class Completion:
     """The answer of a completion.
 
     ``mesh`` is the encoded mesh (``format``: ply, obj or glb); ``timings_ms`` maps each
-    stage that ran (``fuse``, ``classify``, ``predict``, ``retrieve``, ``synthesize_64``,
-    ``synthesize_128``, ``mesh``, …) and ``total`` to milliseconds on the server.
+    stage that ran, in order (``fuse`` for depth frames or ``floor`` for a TSDF whose
+    floor was looked for, ``heading``, ``classify``, ``predict``, ``retrieve``,
+    ``synthesize_64``, ``synthesize_128``, ``mesh``, ``heading_restore``, and always
+    ``optimize`` last), and ``total`` to milliseconds on the server. ``floor_removed``
+    and ``floor`` say whether a floor was found and removed (depth frames and TSDFs);
+    ``simplification`` is set when ``max_triangles`` was given.
     """
 
     mesh: bytes
@@ -351,6 +415,10 @@ class Completion:
     input_mesh: Optional[Mesh] = None
     #: The server's answer as it came (the JSON document, or the protobuf message).
     raw: Any = field(default=None, repr=False)
+    #: What the simplification did (with ``max_triangles``), else ``None``.
+    simplification: Optional[Simplification] = None
+    #: The server's id of the request (its ``x-request-id``), to find it in the logs.
+    request_id: Optional[str] = None
 
     @property
     def total_ms(self) -> float:
@@ -362,8 +430,9 @@ class Completion:
             f.write(self.mesh)
 
     @classmethod
-    def from_json(cls, r: Dict[str, Any]) -> "Completion":
-        """From the JSON answer of ``POST /v1/complete``."""
+    def from_json(cls, r: Dict[str, Any], request_id: Optional[str] = None) -> "Completion":
+        """From the JSON answer of ``POST /v1/complete`` (``request_id``: its
+        ``x-request-id`` header)."""
         mesh = Mesh.from_json(r["mesh"])
         assert mesh is not None
         floor = r.get("floor")
@@ -383,13 +452,13 @@ class Completion:
             known_voxels=int(r["known_voxels"]),
             frames=int(r["frames"]),
             floor_removed=bool(r.get("floor_removed", False)),
-            floor=None if floor is None else Floor([float(v) for v in floor["plane"]],
-                                                   float(floor["tolerance"]),
-                                                   int(floor["removed_points"])),
+            floor=Floor.from_json(floor),
             estimated_box=None if box is None else Box(box["origin"], box["size"]),
             coarse_mesh=Mesh.from_json(r.get("coarse_mesh")),
             input_mesh=Mesh.from_json(r.get("input_mesh")),
             raw=r,
+            simplification=Simplification.from_json(r.get("simplification")),
+            request_id=request_id,
         )
 
 
@@ -404,12 +473,35 @@ class Health:
     error: Optional[str] = None
 
 
+#: The floor policies of a scan (``floor=`` of ``complete``, ``Frames.floor``).
+FLOOR_MODES = ("remove", "keep")
+
+
+def floor_mode(floor: Optional[str], what: str = "floor") -> Optional[str]:
+    """``floor`` checked and in lower case (``None`` stays ``None``: the server's default,
+    remove); raises ``ValueError`` for anything but ``"remove"`` or ``"keep"``."""
+    if floor is None:
+        return None
+    if not isinstance(floor, str) or floor.lower() not in FLOOR_MODES:
+        raise ValueError(f"{what}: {floor!r} is not one of {', '.join(FLOOR_MODES)}")
+    return floor.lower()
+
+
 def options_dict(format: Optional[str] = None, resolution: Optional[int] = None,
                  include_coarse: Optional[bool] = None,
                  include_neighbours: Optional[bool] = None,
-                 include_input: Optional[bool] = None, k: Optional[int] = None) -> Dict[str, Any]:
+                 include_input: Optional[bool] = None, k: Optional[int] = None,
+                 max_triangles: Optional[int] = None,
+                 max_simplify_error: Optional[float] = None) -> Dict[str, Any]:
     """The completion options that were given (``None`` = the server's default: ply,
-    resolution 128, k 3, nothing extra)."""
+    resolution 128, k 3, nothing extra, no simplification). The server checks the
+    values; ``max_simplify_error`` without ``max_triangles`` raises ``ValueError`` here
+    (the server would refuse it)."""
+    if max_simplify_error is not None and max_triangles is None:
+        raise ValueError("max_simplify_error: only applies with max_triangles")
     given = {"format": format, "resolution": resolution, "include_coarse": include_coarse,
-             "include_neighbours": include_neighbours, "include_input": include_input, "k": k}
+             "include_neighbours": include_neighbours, "include_input": include_input, "k": k,
+             "max_triangles": None if max_triangles is None else int(max_triangles),
+             "max_simplify_error": (None if max_simplify_error is None
+                                    else float(max_simplify_error))}
     return {name: v for name, v in given.items() if v is not None}
