@@ -152,3 +152,39 @@ def read_sdf_nested(path):
     x, y, z = struct.unpack_from("<3Q", raw)
     flat = struct.unpack_from("<%df" % (x * y * z), raw, 24)
     return [[list(flat[(k * y + j) * x:(k * y + j + 1) * x]) for j in range(y)] for k in range(z)], (x, y, z)
+
+
+TRUNCATION = 3.0
+#: The object frame's margin (voxels): an object's largest side spans [3, 29].
+MARGIN = 3.0
+
+
+def with_floor(nested, h=MARGIN):
+    """The scan (nested [z][y][x], a 32³ object-frame TSDF, y up) with a floor: the plane
+    y = h seen from above in every column, as a camera above would have fused it. Under
+    it nothing is observed (unknown), the voxels up to one behind it hold the band behind
+    a surface, and those in front of it its projective distance up to the truncation
+    (the nearer of that and what the scan observed there, so the object's surface is
+    kept). The default plane is the bottom of an object whose largest side is its height
+    (it spans [3, 29] in y)."""
+    out = [[list(row) for row in plane] for plane in nested]
+    for k, plane in enumerate(nested):
+        for j, row in enumerate(plane):
+            d = j + 0.5 - h  # the voxel centre's height above the plane
+            if d >= TRUNCATION:
+                continue
+            for i, v in enumerate(row):
+                if d < -1.0:
+                    out[k][j][i] = -math.inf
+                elif d < 0.0:
+                    out[k][j][i] = d
+                elif v == -math.inf or v > d:
+                    out[k][j][i] = d
+    return out
+
+
+def sdf_bytes(nested):
+    """The .sdf file of nested [z][y][x] voxels."""
+    nz, ny, nx = len(nested), len(nested[0]), len(nested[0][0])
+    flat = [v for plane in nested for row in plane for v in row]
+    return struct.pack("<3Q", nx, ny, nz) + struct.pack("<%df" % len(flat), *flat)
