@@ -141,11 +141,6 @@ pub struct HeadingSearch {
     pub epn_top: usize,
     /// Estimate the box scale ([`HeadingTransform::scale`]); off: scale 1.
     pub scale: bool,
-    /// Score the bins by one class, voted over all of them: the class with the largest
-    /// mean probability over the bins, and each bin's probability of that class (off:
-    /// each bin's top probability, whatever its class). The vote keeps a wrong class
-    /// that is confident at one wrong heading from choosing the heading.
-    pub class_vote: bool,
 }
 
 impl Default for HeadingSearch {
@@ -155,7 +150,6 @@ impl Default for HeadingSearch {
             refine: 2,
             epn_top: 0,
             scale: true,
-            class_vote: false,
         }
     }
 }
@@ -557,38 +551,24 @@ pub fn estimate_heading(
         },
     };
     let turned = |yaw: f32| transform_tsdf(sdf, &transform_of(yaw));
-    let classifier_probs =
-        |yaw: f32| -> Result<Vec<f32>, PipelineError> { Ok(completer.classify(&turned(yaw))?.0) };
-    let step = std::f32::consts::TAU / search.bins as f32;
-    let bin_probs = (0..search.bins)
-        .map(|b| {
-            let yaw = b as f32 * step;
-            classifier_probs(yaw).map(|p| (yaw, p))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    let voted = search
-        .class_vote
-        .then(|| voted_class(bin_probs.iter().map(|(_, p)| p.as_slice())));
-    let class_score = |probs: &[f32]| -> f32 {
-        match voted {
-            Some(c) => probs.get(c).copied().unwrap_or(0.0),
-            None => probs.iter().copied().fold(0.0, f32::max),
-        }
+    let classifier_score = |yaw: f32| -> Result<f32, PipelineError> {
+        let (probs, _) = completer.classify(&turned(yaw))?;
+        Ok(probs.iter().copied().fold(0.0, f32::max))
     };
-    let classifier_score =
-        |yaw: f32| -> Result<f32, PipelineError> { Ok(class_score(&classifier_probs(yaw)?)) };
     let epn_score = |yaw: f32| -> Result<f32, PipelineError> {
         let g = turned(yaw);
         let (probs, _) = completer.classify(&g)?;
         let raw = completer.predict_raw(&g, &probs)?;
         Ok(-observation_disagreement(&g, &raw))
     };
+    let step = std::f32::consts::TAU / search.bins as f32;
     let mut candidates = Vec::with_capacity(search.bins + 2 * search.refine);
     let mut scored: Vec<(f32, f32)> = Vec::with_capacity(search.bins);
-    for (yaw, probs) in &bin_probs {
-        let s = class_score(probs);
-        candidates.push((*yaw, s));
-        scored.push((*yaw, s));
+    for b in 0..search.bins {
+        let yaw = b as f32 * step;
+        let s = classifier_score(yaw)?;
+        candidates.push((yaw, s));
+        scored.push((yaw, s));
     }
     let use_epn = search.epn_top > 0;
     let score: &dyn Fn(f32) -> Result<f32, PipelineError> = if use_epn {
@@ -627,26 +607,6 @@ pub fn estimate_heading(
         score: best.1,
         candidates,
     })
-}
-
-/// The class with the largest mean probability over the bins (ties: the first).
-fn voted_class<'a>(bins: impl Iterator<Item = &'a [f32]>) -> usize {
-    let mut sum: Vec<f64> = Vec::new();
-    for p in bins {
-        if sum.len() < p.len() {
-            sum.resize(p.len(), 0.0);
-        }
-        for (s, &v) in sum.iter_mut().zip(p) {
-            *s += v as f64;
-        }
-    }
-    let mut best = 0;
-    for (i, &s) in sum.iter().enumerate() {
-        if s > sum[best] {
-            best = i;
-        }
-    }
-    best
 }
 
 /// Mean |raw − observed| in `ln(df + 1)` over the known voxels where either is inside
@@ -817,15 +777,6 @@ mod tests {
     fn angle_error_deg(a: f32, b: f32) -> f32 {
         let d = (a - b).rem_euclid(std::f32::consts::TAU).to_degrees();
         d.min(360.0 - d)
-    }
-
-    #[test]
-    fn the_vote_picks_the_class_of_the_largest_mean_not_the_most_confident_bin() {
-        let bins = [vec![0.9, 0.1], vec![0.2, 0.8], vec![0.3, 0.7]];
-        assert_eq!(voted_class(bins.iter().map(|p| p.as_slice())), 1);
-        let tie = [vec![0.5, 0.5]];
-        assert_eq!(voted_class(tie.iter().map(|p| p.as_slice())), 0);
-        assert_eq!(voted_class(std::iter::empty()), 0);
     }
 
     #[test]

@@ -715,9 +715,6 @@ struct HeadingArgs {
     /// Estimate the box scale of the turned object (true/false).
     #[arg(long)]
     heading_scale: Option<bool>,
-    /// Score the yaw bins by the class voted over all bins (true/false).
-    #[arg(long)]
-    heading_vote: Option<bool>,
 }
 
 impl HeadingArgs {
@@ -735,7 +732,6 @@ impl HeadingArgs {
         search.refine = self.heading_refine.unwrap_or(search.refine);
         search.epn_top = self.heading_epn_top.unwrap_or(search.epn_top);
         search.scale = self.heading_scale.unwrap_or(search.scale);
-        search.class_vote = self.heading_vote.unwrap_or(search.class_vote);
         Ok(completer.with_heading(mode, search)?)
     }
 }
