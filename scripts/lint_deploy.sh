@@ -6,6 +6,10 @@
 #     oldest and the newest Kubernetes version we support (schemas ship with the tool, no
 #     cluster and no network needed);
 #   - deploy/kubernetes/kustomization.yaml lists exactly the manifests there;
+#   - the sharded build Jobs in deploy/kubernetes/jobs/ (validated the same way): each
+#     Indexed Job passes its completion index and count (= completions) to --shard, each
+#     has a merge Job naming all N shard folders, every claim is declared, and
+#     jobs/kustomization.yaml lists exactly the manifests there;
 #   - deploy/compose.yaml parses and has the expected service, healthcheck, ports,
 #     restart and stop settings;
 #   - the shutdown timing is consistent: request timeout <= drain grace, drain grace <
@@ -59,18 +63,23 @@ if [[ ${#MANIFESTS[@]} -eq 0 ]]; then
   echo "lint_deploy: no manifests in deploy/kubernetes" >&2
   exit 1
 fi
+mapfile -t JOB_MANIFESTS < <(find deploy/kubernetes/jobs -maxdepth 1 -name '*.yaml' ! -name kustomization.yaml | sort)
+if [[ ${#JOB_MANIFESTS[@]} -eq 0 ]]; then
+  echo "lint_deploy: no manifests in deploy/kubernetes/jobs" >&2
+  exit 1
+fi
 for v in "${K8S_VERSIONS[@]}"; do
-  echo "== kubernetes-validate --strict, Kubernetes $v: ${MANIFESTS[*]}"
+  echo "== kubernetes-validate --strict, Kubernetes $v: ${MANIFESTS[*]} ${JOB_MANIFESTS[*]}"
   # --strict rejects unknown fields (typos); a resource of a kind without a schema is
   # only a warning for the tool, so the checks below insist on the known kinds.
-  if ! "$VENV/bin/kubernetes-validate" --strict --quiet -k "$v" "${MANIFESTS[@]}"; then
+  if ! "$VENV/bin/kubernetes-validate" --strict --quiet -k "$v" "${MANIFESTS[@]}" "${JOB_MANIFESTS[@]}"; then
     echo "lint_deploy: manifests failed validation against Kubernetes $v" >&2
     fail=1
   fi
 done
 
-echo "== consistency of deploy/kubernetes and deploy/compose.yaml"
-if ! "$VENV/bin/python" - "${MANIFESTS[@]}" <<'PY'
+echo "== consistency of deploy/kubernetes, deploy/kubernetes/jobs and deploy/compose.yaml"
+if ! "$VENV/bin/python" - "${MANIFESTS[@]}" --jobs "${JOB_MANIFESTS[@]}" <<'PY'
 import pathlib
 import re
 import sys
@@ -116,7 +125,9 @@ def number(value, what):
 
 
 # --- Kubernetes -----------------------------------------------------------------------
-manifests = sys.argv[1:]
+args = sys.argv[1:]
+manifests = args[: args.index("--jobs")]
+job_manifests = args[args.index("--jobs") + 1 :]
 by_kind = {}
 for path in manifests:
     for doc in load_all(path):
@@ -236,6 +247,129 @@ if "HorizontalPodAutoscaler" in by_kind:
         err(f"{path}: scaleTargetRef {ref} is not the Deployment {deps}")
     if hpa["spec"].get("minReplicas", 1) < 2:
         err(f"{path}: minReplicas must be at least 2 (the PDB then allows a drain)")
+
+# --- Sharded build Jobs ---------------------------------------------------------------
+INDEX_FIELD = "metadata.annotations['batch.kubernetes.io/job-completion-index']"
+SHARD_ARG = "$(SHARD_INDEX)/$(SHARD_COUNT)"
+# Indexed command -> the command that merges its shards.
+MERGES = {"build-db": "merge-db", "dataset": "merge-datasets"}
+jobs_kind = {}
+for path in job_manifests:
+    for doc in load_all(path):
+        jobs_kind.setdefault(doc.get("kind"), []).append((path, doc))
+for kind in sorted({"PersistentVolumeClaim", "Job"} - jobs_kind.keys()):
+    err(f"deploy/kubernetes/jobs: no {kind}")
+for kind in sorted(set(jobs_kind) - {"PersistentVolumeClaim", "Job"}):
+    err(f"deploy/kubernetes/jobs: unexpected kind {kind!r} (add it to scripts/lint_deploy.sh)")
+
+jobs_kust_path = "deploy/kubernetes/jobs/kustomization.yaml"
+jobs_kust = (load_all(jobs_kust_path) or [{}])[0]
+listed = jobs_kust.get("resources") or []
+on_disk = sorted(pathlib.Path(p).name for p in job_manifests)
+if sorted(listed) != on_disk:
+    err(f"{jobs_kust_path}: resources {sorted(listed)} differ from the manifests on disk {on_disk}")
+job_images = {i.get("name") for i in jobs_kust.get("images") or []}
+
+claims = {}
+for path, pvc in jobs_kind.get("PersistentVolumeClaim", []):
+    claims[pvc["metadata"]["name"]] = pvc
+    if "ReadWriteMany" not in (pvc["spec"].get("accessModes") or []):
+        err(f"{path}: the shards of an Indexed Job write from several nodes at once: accessModes needs ReadWriteMany")
+
+indexed = {}  # command -> (path, N, out pattern)
+merges = []  # (path, command, shard folders)
+for path, job in jobs_kind.get("Job", []):
+    spec = job["spec"]
+    pod = spec["template"]["spec"]
+    if pod.get("restartPolicy") not in ("Never", "OnFailure"):
+        err(f"{path}: restartPolicy must be Never or OnFailure")
+    containers = pod.get("containers") or []
+    if len(containers) != 1:
+        err(f"{path}: one container expected, got {len(containers)}")
+        continue
+    c = containers[0]
+    if c.get("image") not in job_images:
+        err(f"{jobs_kust_path}: no images entry for container image {c.get('image')!r}")
+    sc = c.get("securityContext") or {}
+    psc = pod.get("securityContext") or {}
+    if not sc.get("readOnlyRootFilesystem"):
+        err(f"{path}: readOnlyRootFilesystem must be true")
+    if not (psc.get("runAsNonRoot") or sc.get("runAsNonRoot")):
+        err(f"{path}: runAsNonRoot must be true")
+    if sc.get("allowPrivilegeEscalation") is not False:
+        err(f"{path}: allowPrivilegeEscalation must be false")
+    res = c.get("resources") or {}
+    for part in ("requests", "limits"):
+        for r in ("cpu", "memory"):
+            if r not in (res.get(part) or {}):
+                err(f"{path}: resources.{part}.{r} missing")
+    volumes = {v.get("name"): v for v in pod.get("volumes") or []}
+    for v in volumes.values():
+        claim = (v.get("persistentVolumeClaim") or {}).get("claimName")
+        if claim is not None and claim not in claims:
+            err(f"{path}: volume {v.get('name')} claims {claim!r}, not declared in deploy/kubernetes/jobs")
+    for m in c.get("volumeMounts") or []:
+        if m.get("name") not in volumes:
+            err(f"{path}: volumeMount {m.get('name')!r} has no volume")
+    a = [str(x) for x in c.get("args") or []]
+    if not a:
+        err(f"{path}: no args")
+        continue
+    if spec.get("completionMode") == "Indexed":
+        n = spec.get("completions")
+        if not isinstance(n, int) or n < 1:
+            err(f"{path}: an Indexed Job needs completions >= 1 (the shard count N)")
+            continue
+        if spec.get("parallelism", 1) > n:
+            err(f"{path}: parallelism {spec.get('parallelism')} exceeds completions {n}")
+        if a[0] not in MERGES:
+            err(f"{path}: an Indexed Job runs one of {sorted(MERGES)}, got {a[0]!r}")
+            continue
+        env = {e.get("name"): e for e in c.get("env") or []}
+        field = ((env.get("SHARD_INDEX") or {}).get("valueFrom") or {}).get("fieldRef", {}).get("fieldPath")
+        if field != INDEX_FIELD:
+            err(f"{path}: SHARD_INDEX must come from {INDEX_FIELD}, got {field!r}")
+        if (env.get("SHARD_COUNT") or {}).get("value") != str(n):
+            err(f"{path}: SHARD_COUNT must equal completions ({n}), got {(env.get('SHARD_COUNT') or {}).get('value')!r}")
+        if "--shard" not in a or a[a.index("--shard") + 1 : a.index("--shard") + 2] != [SHARD_ARG]:
+            err(f"{path}: args must pass --shard {SHARD_ARG}")
+        out = a[a.index("--out") + 1] if "--out" in a[:-1] else ""
+        if "$(SHARD_INDEX)" not in out:
+            err(f"{path}: --out must be a folder per shard (containing $(SHARD_INDEX)), got {out!r}")
+        if a[0] in indexed:
+            err(f"{path}: a second Indexed Job for {a[0]} ({indexed[a[0]][0]})")
+        indexed[a[0]] = (path, n, out)
+    else:
+        if spec.get("completions", 1) != 1 or spec.get("parallelism", 1) != 1:
+            err(f"{path}: a merge Job runs one pod (completions and parallelism 1)")
+        if a[0] == "merge-db":
+            rest = a[1:]
+            if "--out" in rest[:-1]:
+                i = rest.index("--out")
+                del rest[i : i + 2]
+            dirs = [x for x in rest if not x.startswith("-")]
+        elif a[0] == "merge-datasets":
+            if "--shards" not in a:
+                err(f"{path}: merge-datasets of shards needs --shards")
+            dirs = [a[i + 1] for i, x in enumerate(a[:-1]) if x == "--from"]
+        else:
+            err(f"{path}: a Job runs build-db, dataset (Indexed) or merge-db, merge-datasets, got {a[0]!r}")
+            continue
+        merges.append((path, a[0], dirs))
+merged = set()
+for path, cmd, dirs in merges:
+    source = next((k for k, v in MERGES.items() if v == cmd), None)
+    if source not in indexed:
+        err(f"{path}: {cmd} merges the shards of an Indexed {source} Job, and there is none")
+        continue
+    ipath, n, out = indexed[source]
+    want = [out.replace("$(SHARD_INDEX)", str(i)) for i in range(n)]
+    if sorted(dirs) != sorted(want):
+        err(f"{path}: must merge the {n} shard folders of {ipath} ({want}), got {dirs}")
+    merged.add(source)
+for source, (ipath, _, _) in indexed.items():
+    if source not in merged:
+        err(f"{ipath}: no merge Job ({MERGES[source]}) for its shards")
 
 # --- Compose --------------------------------------------------------------------------
 compose_path = "deploy/compose.yaml"

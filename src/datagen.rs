@@ -12,6 +12,9 @@
 //! or `test` models to the test split (with their 128³ targets, for `eval`), with the
 //! same trajectories as every other dataset. Such a library is refused without a part,
 //! so its validation and test models never end up in a training split.
+//!
+//! [`generate_dataset_shard`] makes one slice of the same job list (`dataset --shard
+//! I/N`, see [`crate::shard`]); [`crate::dataset::merge_shards`] joins the slices.
 
 use std::path::{Path, PathBuf};
 
@@ -19,10 +22,14 @@ use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 
 use crate::conventions::CLASSES;
-use crate::dataset::{HeadingSampling, Manifest, SceneOptions, ShapeEntry};
+use crate::dataset::{
+    DatasetShard, HeadingSampling, Manifest, SHARD_FILE, SHARD_VERSION, SceneOptions, ShapeEntry,
+    ShardFailure, ShardModel,
+};
 use crate::mesh::Mesh;
 use crate::mesh::library::{LibraryEntry, MeshLibrary};
 use crate::mesh::split::{LibraryPart, SPLIT_FILE, SplitFile, part_of};
+use crate::shard::Shard;
 use crate::{geometry, grid, scan, shapes};
 
 /// Which set a procedural model belongs to. Each owns a disjoint seed range.
@@ -138,19 +145,7 @@ pub fn generate_dataset_with(
     scene: &SceneOptions,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Generated> {
-    if spec.trajectories == 0 {
-        bail!("--trajectories must be at least 1");
-    }
-    if !crate::conventions::LEVELS.contains(&spec.resolution) {
-        bail!("resolution must be one of {:?}", crate::conventions::LEVELS);
-    }
-    let jobs = plan_jobs(spec)?;
-    std::fs::create_dir_all(&spec.out)
-        .with_context(|| format!("creating {}", spec.out.display()))?;
-    let library = match &spec.mesh_library {
-        Some(p) => Some(MeshLibrary::open(p)?),
-        None => None,
-    };
+    let (jobs, library, classes) = prepare(spec)?;
     let results: Vec<Result<(&'static str, ShapeEntry, Option<f32>)>> = jobs
         .par_iter()
         .map(|job| {
@@ -159,10 +154,6 @@ pub fn generate_dataset_with(
             r.map(|(e, yaw)| (job.split, e, yaw))
         })
         .collect();
-    let classes: Vec<String> = match &library {
-        Some(l) => l.classes().to_vec(),
-        None => CLASSES.iter().map(|s| s.to_string()).collect(),
-    };
     let mut manifest = Manifest::new(spec.seed, spec.resolution, classes);
     manifest.scene = *scene;
     let mut skipped = Vec::new();
@@ -180,6 +171,144 @@ pub fn generate_dataset_with(
     manifest.validate()?;
     manifest.save(&spec.out)?;
     Ok(Generated { manifest, skipped })
+}
+
+/// Checks the spec, plans the jobs, creates the output folder and opens the library;
+/// returns the jobs, the library and the manifest's class list.
+fn prepare(spec: &DatasetSpec) -> Result<(Vec<Job>, Option<MeshLibrary>, Vec<String>)> {
+    if spec.trajectories == 0 {
+        bail!("--trajectories must be at least 1");
+    }
+    if !crate::conventions::LEVELS.contains(&spec.resolution) {
+        bail!("resolution must be one of {:?}", crate::conventions::LEVELS);
+    }
+    let jobs = plan_jobs(spec)?;
+    std::fs::create_dir_all(&spec.out)
+        .with_context(|| format!("creating {}", spec.out.display()))?;
+    let library = match &spec.mesh_library {
+        Some(p) => Some(MeshLibrary::open(p)?),
+        None => None,
+    };
+    let classes: Vec<String> = match &library {
+        Some(l) => l.classes().to_vec(),
+        None => CLASSES.iter().map(|s| s.to_string()).collect(),
+    };
+    Ok((jobs, library, classes))
+}
+
+/// Generates shard `shard` of the dataset of `spec` into `spec.out`: the planned models
+/// `j` with `j mod N = I` ([`Shard::owns`]), their files at the paths a single build
+/// gives them, then `shard.json` ([`DatasetShard`], written last through a rename; an
+/// old one is removed first). No `manifest.json`: join all `N` shards with
+/// [`crate::dataset::merge_shards`], which gives the dataset a single
+/// [`generate_dataset_with`] makes. A shard may be empty (more shards than models).
+pub fn generate_dataset_shard(
+    spec: &DatasetSpec,
+    scene: &SceneOptions,
+    shard: Shard,
+    tick: &(dyn Fn() + Sync),
+) -> Result<DatasetShard> {
+    let (jobs, library, classes) = prepare(spec)?;
+    let record = spec.out.join(SHARD_FILE);
+    match std::fs::remove_file(&record) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(e) => return Err(e).with_context(|| format!("removing {}", record.display())),
+    }
+    let parameters = vec![
+        format!(
+            "kind=dataset, manifest {}",
+            crate::dataset::MANIFEST_VERSION
+        ),
+        format!("built_by=shapecomplete {}", env!("CARGO_PKG_VERSION")),
+        format!("seed={}", spec.seed),
+        format!("train_per_class={}", spec.train_per_class),
+        format!("test_per_class={}", spec.test_per_class),
+        format!("trajectories={}", spec.trajectories),
+        format!("resolution={}", spec.resolution),
+        format!("noise={}", spec.noise),
+        format!(
+            "mesh_library={}",
+            spec.mesh_library
+                .as_ref()
+                .map(|p| p.display().to_string())
+                .unwrap_or_default()
+        ),
+        format!(
+            "split={}",
+            spec.library_part.map(|p| p.to_string()).unwrap_or_default()
+        ),
+        format!(
+            "scene={}",
+            serde_json::to_string(scene).expect("scene serialises")
+        ),
+        format!("classes={}", classes.join(",")),
+        format!("planned={}", jobs.len()),
+    ];
+    let job_lines = jobs.iter().map(|j| match &j.source {
+        Source::Procedural { seed, .. } => {
+            format!("{}\t{}\t{}\tprocedural {seed}", j.split, j.class, j.model)
+        }
+        Source::Library(e) => format!(
+            "{}\t{}\t{}\t{} {}",
+            j.split,
+            j.class,
+            j.model,
+            e.path.display(),
+            std::fs::metadata(&e.path)
+                .map(|m| m.len())
+                .unwrap_or(u64::MAX)
+        ),
+    });
+    let plan = format!(
+        "{:016x}",
+        crate::shard::plan_fingerprint(parameters.iter().cloned().chain(job_lines))
+    );
+    let mine: Vec<(usize, &Job)> = jobs
+        .iter()
+        .enumerate()
+        .filter(|(j, _)| shard.owns(*j))
+        .collect();
+    let results: Vec<Result<(ShapeEntry, Option<f32>)>> = mine
+        .par_iter()
+        .map(|(_, job)| {
+            let r = make_model(spec, scene, job, library.as_ref());
+            tick();
+            r
+        })
+        .collect();
+    let mut models = Vec::new();
+    let mut failed = Vec::new();
+    for ((j, job), r) in mine.iter().zip(results) {
+        match r {
+            Ok((entry, yaw_degrees)) => models.push(ShardModel {
+                job: *j,
+                split: job.split.to_string(),
+                entry,
+                yaw_degrees,
+            }),
+            Err(e) if spec.mesh_library.is_some() => failed.push(ShardFailure {
+                job: *j,
+                why: format!("{e:#}"),
+            }),
+            Err(e) => return Err(e),
+        }
+    }
+    let out = DatasetShard {
+        version: SHARD_VERSION,
+        shard,
+        plan,
+        parameters,
+        planned: jobs.len(),
+        seed: spec.seed,
+        resolution: spec.resolution,
+        classes,
+        scene: *scene,
+        models,
+        failed,
+    };
+    out.save(&spec.out)?;
+    Ok(out)
 }
 
 /// The models to make, in a deterministic order.

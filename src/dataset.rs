@@ -16,6 +16,10 @@
 //! order is the networks' class order (index = class id, the order of the classifier's
 //! probabilities and of the EPN's class vector). This module only describes and validates
 //! the layout; the generator (the `dataset` command) and the trainer's loaders build on it.
+//!
+//! [`merge`] joins whole datasets (each under its own `<k>/` folder); [`merge_shards`]
+//! joins the shards of one sharded build (`dataset --shard I/N`, [`DatasetShard`]) into
+//! the dataset a single build makes, file for file.
 
 use std::collections::BTreeSet;
 use std::path::{Component, Path, PathBuf};
@@ -442,6 +446,276 @@ pub fn merge(sources: &[PathBuf], out: &Path) -> Result<(Manifest, MergeReport),
             train: m.splits.train.len(),
             test: m.splits.test.len(),
         });
+    }
+    merged.save(out)?;
+    Ok((merged, report))
+}
+
+/// File name of a dataset shard's record ([`DatasetShard`]), written last.
+pub const SHARD_FILE: &str = "shard.json";
+/// The version of [`DatasetShard`] this build reads and writes.
+pub const SHARD_VERSION: u32 = 1;
+
+/// `shard.json` of a dataset shard folder (`shapecomplete-train dataset --shard I/N`):
+/// the shard's models, with their files at the paths a single build gives them (a shard
+/// folder has no `manifest.json`: it is not a dataset until merged with
+/// [`merge_shards`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DatasetShard {
+    /// [`SHARD_VERSION`].
+    pub version: u32,
+    /// Which shard of how many (0-based).
+    pub shard: crate::shard::Shard,
+    /// The plan fingerprint ([`crate::shard::plan_fingerprint`] of `parameters` and the
+    /// whole job list), 16 hex digits.
+    pub plan: String,
+    /// The generator's parameters, one `name=value` a line.
+    pub parameters: Vec<String>,
+    /// Models planned in the whole build (all shards).
+    pub planned: usize,
+    /// The merged manifest's seed.
+    pub seed: u64,
+    /// The merged manifest's resolution.
+    pub resolution: usize,
+    /// The merged manifest's class list.
+    pub classes: Vec<String>,
+    /// The merged manifest's scene.
+    #[serde(default)]
+    pub scene: SceneOptions,
+    /// This shard's models, in plan order.
+    pub models: Vec<ShardModel>,
+    /// This shard's planned models that could not be made.
+    #[serde(default)]
+    pub failed: Vec<ShardFailure>,
+}
+
+/// One model of a [`DatasetShard`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShardModel {
+    /// Its index in the plan.
+    pub job: usize,
+    /// `train` or `test`.
+    pub split: String,
+    /// Its manifest entry (paths relative to the shard folder, the same as in the
+    /// merged dataset).
+    pub entry: ShapeEntry,
+    /// Its yaw at a random heading.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub yaw_degrees: Option<f32>,
+}
+
+/// A planned model of a shard that could not be made (a library mesh), with the reason.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ShardFailure {
+    /// Its index in the plan.
+    pub job: usize,
+    /// Why.
+    pub why: String,
+}
+
+impl DatasetShard {
+    /// Reads `dir/shard.json`.
+    pub fn load(dir: &Path) -> Result<Self, DatasetError> {
+        let path = dir.join(SHARD_FILE);
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(&path).map_err(|source| {
+            if source.kind() == std::io::ErrorKind::NotFound {
+                DatasetError::Invalid(format!(
+                    "{} is not a finished dataset shard: it has no {SHARD_FILE} (make it with \
+                     `shapecomplete-train dataset --shard I/N`; a shard whose build was \
+                     interrupted has none, rerun it)",
+                    dir.display()
+                ))
+            } else {
+                DatasetError::Io {
+                    path: name.clone(),
+                    source,
+                }
+            }
+        })?;
+        let shard: DatasetShard =
+            serde_json::from_str(&text).map_err(|source| DatasetError::Json {
+                path: name.clone(),
+                source,
+            })?;
+        if shard.version != SHARD_VERSION {
+            return Err(DatasetError::Invalid(format!(
+                "{name}: shard record version {}, this build reads version {SHARD_VERSION}",
+                shard.version
+            )));
+        }
+        Ok(shard)
+    }
+
+    /// Writes `dir/shard.json` through a temporary file and a rename.
+    pub fn save(&self, dir: &Path) -> Result<(), DatasetError> {
+        let path = dir.join(SHARD_FILE);
+        let tmp = dir.join(format!(".{SHARD_FILE}.{}.tmp", std::process::id()));
+        let mut text = serde_json::to_string_pretty(self).expect("shard record serialises");
+        text.push('\n');
+        std::fs::write(&tmp, text)
+            .and_then(|()| std::fs::rename(&tmp, &path))
+            .map_err(|source| {
+                let _ = std::fs::remove_file(&tmp);
+                DatasetError::Io {
+                    path: path.display().to_string(),
+                    source,
+                }
+            })
+    }
+}
+
+/// What [`merge_shards`] did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShardMergeReport {
+    /// The shard count `N`.
+    pub shards: usize,
+    /// Files hard-linked into the merged dataset.
+    pub linked: usize,
+    /// Files copied (the shard is on another file system).
+    pub copied: usize,
+    /// The planned models that failed, in plan order, with the reason.
+    pub skipped: Vec<String>,
+}
+
+/// Merges the `N` shard folders of one sharded dataset build (all of them, in any
+/// order) into `out` (new or empty): checks that they are complete (every shard `0..N`
+/// once, one plan, each holding exactly its own planned models), places every file at
+/// the same relative path (hard links where the file system allows, copies otherwise)
+/// and writes the manifest with the models in plan order. `out` then holds the same
+/// `manifest.json` and files as a single `dataset` build with the same arguments.
+pub fn merge_shards(
+    shards: &[PathBuf],
+    out: &Path,
+) -> Result<(Manifest, ShardMergeReport), DatasetError> {
+    let io = |path: &Path| {
+        let path = path.display().to_string();
+        move |source| DatasetError::Io { path, source }
+    };
+    let invalid = |m: String| DatasetError::Invalid(format!("merge --shards: {m}"));
+    if shards.is_empty() {
+        return Err(invalid("no shard folders given".into()));
+    }
+    if out.exists() && std::fs::read_dir(out).map_err(io(out))?.next().is_some() {
+        return Err(invalid(format!(
+            "{} exists and is not empty",
+            out.display()
+        )));
+    }
+    let records = shards
+        .iter()
+        .map(|d| DatasetShard::load(d))
+        .collect::<Result<Vec<_>, _>>()?;
+    let ids: Vec<crate::shard::ShardId> = shards
+        .iter()
+        .zip(&records)
+        .map(|(d, r)| crate::shard::ShardId {
+            dir: d.clone(),
+            shard: r.shard,
+            plan: r.plan.clone(),
+            parameters: r.parameters.clone(),
+        })
+        .collect();
+    let order = crate::shard::check_complete(&ids).map_err(invalid)?;
+    let first = &records[order[0]];
+    let n = first.shard.count;
+    for &k in &order {
+        let r = &records[k];
+        if (r.planned, r.seed, r.resolution, &r.classes, r.scene)
+            != (
+                first.planned,
+                first.seed,
+                first.resolution,
+                &first.classes,
+                first.scene,
+            )
+        {
+            return Err(invalid(format!(
+                "{} disagrees with shard {} on the planned models, seed, resolution, classes \
+                 or scene",
+                shards[k].display(),
+                first.shard
+            )));
+        }
+        let mut done: Vec<usize> = r
+            .models
+            .iter()
+            .map(|m| m.job)
+            .chain(r.failed.iter().map(|f| f.job))
+            .collect();
+        done.sort_unstable();
+        let want: Vec<usize> = (0..r.planned).filter(|&j| r.shard.owns(j)).collect();
+        if done != want || !r.models.windows(2).all(|w| w[0].job < w[1].job) {
+            return Err(invalid(format!(
+                "{}: shard {} must hold planned models {} of {} (every {n}-th from {}), in \
+                 order; its record lists others",
+                shards[k].display(),
+                r.shard,
+                want.len(),
+                r.planned,
+                r.shard.index
+            )));
+        }
+    }
+    let mut merged = Manifest::new(first.seed, first.resolution, first.classes.clone());
+    merged.scene = first.scene;
+    let mut report = ShardMergeReport {
+        shards: n,
+        linked: 0,
+        copied: 0,
+        skipped: Vec::new(),
+    };
+    let mut next = vec![0usize; n];
+    for j in 0..first.planned {
+        let s = j % n;
+        let (src, r) = (&shards[order[s]], &records[order[s]]);
+        match r.models.get(next[s]) {
+            Some(m) if m.job == j => {
+                next[s] += 1;
+                let split = match m.split.as_str() {
+                    "train" => Split::Train,
+                    "test" => Split::Test,
+                    other => {
+                        return Err(invalid(format!(
+                            "{}: model {} has split {other:?} (train or test)",
+                            src.display(),
+                            m.entry.model
+                        )));
+                    }
+                };
+                let e = &m.entry;
+                for rel in std::iter::once(&e.df).chain(&e.df_hi).chain(&e.scans) {
+                    if !is_inside_relative(rel) {
+                        return Err(invalid(format!(
+                            "{}: path {rel:?} must be relative and stay inside the shard",
+                            src.display()
+                        )));
+                    }
+                    let (from, to) = (resolve(src, rel), resolve(out, rel));
+                    if let Some(parent) = to.parent() {
+                        std::fs::create_dir_all(parent).map_err(io(parent))?;
+                    }
+                    if std::fs::hard_link(&from, &to).is_ok() {
+                        report.linked += 1;
+                    } else {
+                        std::fs::copy(&from, &to).map_err(io(&from))?;
+                        report.copied += 1;
+                    }
+                }
+                if let Some(y) = m.yaw_degrees {
+                    merged.yaw_degrees.insert(e.model.clone(), y);
+                }
+                merged.split_mut(split).push(e.clone());
+            }
+            _ => {
+                let f = r
+                    .failed
+                    .iter()
+                    .find(|f| f.job == j)
+                    .ok_or_else(|| invalid(format!("planned model {j} is in no shard")))?;
+                report.skipped.push(f.why.clone());
+            }
+        }
     }
     merged.save(out)?;
     Ok((merged, report))

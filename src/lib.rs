@@ -24,6 +24,7 @@ pub mod rng;
 pub mod scan;
 pub mod server;
 pub mod shapes;
+pub mod shard;
 pub mod synthesis;
 #[cfg(feature = "train")]
 pub mod train;

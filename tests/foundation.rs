@@ -1,7 +1,9 @@
 //! End-to-end checks of the foundation: every class's procedural shape, virtually
 //! scanned, has known-free and unknown voxels, and its observed surface lies where the
 //! mesh is (checked against the exact DF of the same object frame); and the CLI's
-//! `shapes`, `scan` and `preview` commands produce files that read back.
+//! `shapes`, `scan` and `preview` commands produce files that read back; sharded
+//! `build-db` and `dataset` builds (three processes) merge into the bytes of a single
+//! build.
 
 use std::process::Command;
 
@@ -288,4 +290,264 @@ fn cli_scan_writes_a_capture_that_complete_frames_reads() {
         !out.status.success() && err.contains("trajectory.log:1"),
         "{err}"
     );
+}
+
+/// Runs `cmd`, asserts that it succeeds and returns its stderr and stdout.
+fn run_ok(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert!(out.status.success(), "{cmd:?}: {text}");
+    text
+}
+
+/// Runs `cmd`, asserts that it fails (without a panic) and returns its stderr.
+fn run_err(cmd: &mut Command) -> String {
+    let out = cmd.output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(!out.status.success(), "{cmd:?} succeeded");
+    assert!(!err.contains("panicked"), "{cmd:?}: {err}");
+    err
+}
+
+/// Starts the three shards `0/3`, `1/3`, `2/3` of `exe SUBCOMMAND ARGS --out DIR/<name>i`
+/// as three processes at once and waits for all of them.
+fn three_shards(exe: &str, args: &[std::ffi::OsString], dir: &std::path::Path, name: &str) {
+    let children: Vec<_> = (0..3)
+        .map(|i| {
+            Command::new(exe)
+                .args(args)
+                .arg("--shard")
+                .arg(format!("{i}/3"))
+                .arg("--out")
+                .arg(dir.join(format!("{name}{i}")))
+                .stdout(std::process::Stdio::piped())
+                .stderr(std::process::Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    for (i, c) in children.into_iter().enumerate() {
+        let out = c.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "shard {i}/3: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+}
+
+#[test]
+fn sharded_build_db_merges_into_the_bytes_of_a_single_build() {
+    let exe = env!("CARGO_BIN_EXE_shapecomplete");
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let models = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("models");
+    let args = |seed: &str| -> Vec<std::ffi::OsString> {
+        vec![
+            "build-db".into(),
+            "--per-class".into(),
+            "2".into(),
+            "--seed".into(),
+            seed.into(),
+            "--models".into(),
+            models.clone().into(),
+        ]
+    };
+    run_ok(
+        Command::new(exe)
+            .args(args("4"))
+            .arg("--out")
+            .arg(d.join("single")),
+    );
+    three_shards(exe, &args("4"), d, "s");
+    // Each shard says which of how many it is, and holds every third planned shape.
+    let rec: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("s1/shard.json")).unwrap()).unwrap();
+    assert_eq!(rec["shard"]["index"], 1);
+    assert_eq!(rec["shard"]["count"], 3);
+    assert_eq!(rec["planned"], 16);
+    assert_eq!(rec["jobs"], serde_json::json!([1, 4, 7, 10, 13]));
+    assert!(
+        rec["parameters"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|p| p == "seed=4"),
+        "{rec}"
+    );
+    let merge = |out: &str, shards: &[&str]| {
+        let mut c = Command::new(exe);
+        c.arg("merge-db").arg("--out").arg(d.join(out));
+        for s in shards {
+            c.arg(d.join(s));
+        }
+        c
+    };
+    // Any order of the shards.
+    let said = run_ok(&mut merge("merged", &["s2", "s0", "s1"]));
+    assert!(said.contains("merged 3 shards: 16 shapes"), "{said}");
+    for f in ["database.bin", "database.json"] {
+        let (a, b) = (
+            std::fs::read(d.join("single").join(f)).unwrap(),
+            std::fs::read(d.join("merged").join(f)).unwrap(),
+        );
+        assert!(
+            a == b,
+            "{f} of the merged shards differs from the single build's"
+        );
+    }
+
+    // Refusals: a missing shard, a duplicate, a shard of other parameters, a folder
+    // that is no shard; none writes a database.
+    let e = run_err(&mut merge("m1", &["s0", "s2"]));
+    assert!(e.contains("shard 1/3 is missing"), "{e}");
+    let e = run_err(&mut merge("m2", &["s0", "s1", "s2", "s1"]));
+    assert!(e.contains("shard 1/3 is given twice"), "{e}");
+    run_ok(
+        Command::new(exe)
+            .args(args("5"))
+            .args(["--shard", "1/3", "--out"])
+            .arg(d.join("other1")),
+    );
+    let e = run_err(&mut merge("m3", &["s0", "other1", "s2"]));
+    assert!(e.contains("seed=5") && e.contains("seed=4"), "{e}");
+    let e = run_err(&mut merge("m4", &["s0", "single", "s2"]));
+    assert!(e.contains("no shard.json"), "{e}");
+    let e = run_err(&mut merge("m5", &["s0", "s1", "s2", "s0"]));
+    assert!(e.contains("given twice"), "{e}");
+    for m in ["m1", "m2", "m3", "m4", "m5"] {
+        assert!(!d.join(m).join("database.json").exists(), "{m}");
+    }
+    let e = run_err(&mut merge("s1", &["s0", "s1", "s2"]));
+    assert!(e.contains("is one of the shards"), "{e}");
+    // --shard itself is checked.
+    for (bad, why) in [
+        ("3/3", "numbered from 0"),
+        ("0/0", "at least 1"),
+        ("1", "I/N"),
+    ] {
+        let e = run_err(
+            Command::new(exe)
+                .args(args("4"))
+                .args(["--shard", bad, "--out"])
+                .arg(d.join("bad")),
+        );
+        assert!(e.contains(why), "--shard {bad}: {e}");
+    }
+}
+
+/// Every file under `root` (relative path → bytes).
+#[cfg(feature = "train")]
+fn tree(root: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![root.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(root).unwrap().display().to_string();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+#[cfg(feature = "train")]
+#[test]
+fn sharded_dataset_merges_into_the_files_of_a_single_build() {
+    let exe = env!("CARGO_BIN_EXE_shapecomplete-train");
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let args = |trajectories: &str| -> Vec<std::ffi::OsString> {
+        [
+            "dataset",
+            "--train-per-class",
+            "1",
+            "--test-per-class",
+            "1",
+            "--trajectories",
+            trajectories,
+            "--seed",
+            "3",
+            "--heading",
+            "random",
+        ]
+        .iter()
+        .map(Into::into)
+        .collect()
+    };
+    run_ok(
+        Command::new(exe)
+            .args(args("2"))
+            .arg("--out")
+            .arg(d.join("single")),
+    );
+    three_shards(exe, &args("2"), d, "s");
+    assert!(d.join("s1/shard.json").is_file());
+    assert!(
+        !d.join("s1/manifest.json").exists(),
+        "a shard is not a dataset"
+    );
+    let merge = |out: &str, shards: &[&str]| {
+        let mut c = Command::new(exe);
+        c.args(["merge-datasets", "--shards", "--out"])
+            .arg(d.join(out));
+        for s in shards {
+            c.arg("--from").arg(d.join(s));
+        }
+        c
+    };
+    let said = run_ok(&mut merge("merged", &["s1", "s2", "s0"]));
+    assert!(said.contains("merged 3 shards"), "{said}");
+    let (single, merged) = (tree(&d.join("single")), tree(&d.join("merged")));
+    assert_eq!(
+        single.keys().collect::<Vec<_>>(),
+        merged.keys().collect::<Vec<_>>()
+    );
+    assert_eq!(
+        single.len(),
+        1 + 16 * 3 + 8,
+        "manifest, df + 2 scans each, 8 128³ targets"
+    );
+    for (k, v) in &single {
+        assert!(&merged[k] == v, "{k} differs");
+    }
+    let m = shapecomplete::dataset::Manifest::load(d.join("merged")).unwrap();
+    assert_eq!(m.yaw_degrees.len(), 16);
+    assert!(m.parts.is_empty());
+
+    let e = run_err(&mut merge("m1", &["s0", "s1"]));
+    assert!(e.contains("shard 2/3 is missing"), "{e}");
+    let e = run_err(&mut merge("m2", &["s0", "s1", "s1", "s2"]));
+    assert!(e.contains("given twice"), "{e}");
+    run_ok(
+        Command::new(exe)
+            .args(args("3"))
+            .args(["--shard", "2/3", "--out"])
+            .arg(d.join("other2")),
+    );
+    let e = run_err(&mut merge("m3", &["s0", "s1", "other2"]));
+    assert!(
+        e.contains("trajectories=3") && e.contains("trajectories=2"),
+        "{e}"
+    );
+    let e = run_err(&mut merge("merged", &["s0", "s1", "s2"]));
+    assert!(e.contains("not empty"), "{e}");
+    for m in ["m1", "m2", "m3"] {
+        assert!(!d.join(m).join("manifest.json").exists(), "{m}");
+    }
+    let e = run_err(
+        Command::new(exe)
+            .args(args("2"))
+            .args(["--shard", "2/2", "--out"])
+            .arg(d.join("bad")),
+    );
+    assert!(e.contains("numbered from 0"), "{e}");
 }

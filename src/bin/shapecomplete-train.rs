@@ -47,9 +47,15 @@ struct MergeDatasetsArgs {
     /// Output dataset directory (must be new or empty).
     #[arg(long)]
     out: PathBuf,
-    /// A source dataset directory (with manifest.json); repeat, in order.
+    /// A source dataset directory (with manifest.json); repeat, in order. With
+    /// --shards: a shard folder of `dataset --shard I/N` (all N, any order).
     #[arg(long = "from", required = true, num_args = 1..)]
     from: Vec<PathBuf>,
+    /// The sources are the N shards of one `dataset --shard I/N` build: check they are
+    /// complete (every shard once, the same arguments) and write the dataset a single
+    /// build writes (the same manifest.json and files, no <k>/ folders).
+    #[arg(long)]
+    shards: bool,
 }
 
 #[derive(Args)]
@@ -93,6 +99,11 @@ struct DatasetArgs {
     /// library with a split.json.
     #[arg(long, value_parser = shapecomplete::mesh::split::LibraryPart::parse, requires = "mesh_library")]
     split: Option<shapecomplete::mesh::split::LibraryPart>,
+    /// Make only shard I of N (0-based, e.g. 0/3; I = JOB_COMPLETION_INDEX of an
+    /// Indexed Job): every N-th planned model from the I-th, into OUT with shard.json
+    /// instead of manifest.json. Join all N with `merge-datasets --shards`.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<shapecomplete::shard::Shard>,
 }
 
 fn parse_heading(s: &str) -> Result<shapecomplete::dataset::HeadingSampling, String> {
@@ -347,7 +358,8 @@ fn run(cli: Cli) -> Result<()> {
                 noise: a.noise,
                 library_part: a.split,
             };
-            let n = shapecomplete::datagen::planned_models(&spec)?;
+            let planned = shapecomplete::datagen::planned_models(&spec)?;
+            let n = a.shard.map_or(planned, |s| s.share(planned));
             let pb = indicatif::ProgressBar::new(n as u64);
             pb.set_style(
                 indicatif::ProgressStyle::with_template(
@@ -359,6 +371,25 @@ fn run(cli: Cli) -> Result<()> {
                 heading: a.heading,
                 floor: a.floor,
             };
+            if let Some(shard) = a.shard {
+                let s =
+                    shapecomplete::datagen::generate_dataset_shard(&spec, &scene, shard, &|| {
+                        pb.inc(1)
+                    })?;
+                pb.finish();
+                for f in &s.failed {
+                    eprintln!("skipped: {}", f.why);
+                }
+                println!(
+                    "wrote shard {shard} to {}: {} of the {planned} planned models ({} skipped); \
+                     join all {} shards with `merge-datasets --shards --out DIR --from SHARD...`",
+                    a.out.display(),
+                    s.models.len(),
+                    s.failed.len(),
+                    shard.count
+                );
+                return Ok(());
+            }
             let g = shapecomplete::datagen::generate_dataset_with(&spec, &scene, &|| pb.inc(1))?;
             pb.finish();
             for s in &g.skipped {
@@ -376,6 +407,24 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
         Command::ImportCatalog(a) => shapecomplete::mesh::catalog::run_import(&a)?,
+        Command::MergeDatasets(a) if a.shards => {
+            let (m, r) = shapecomplete::dataset::merge_shards(&a.from, &a.out)?;
+            for s in &r.skipped {
+                eprintln!("skipped: {s}");
+            }
+            println!(
+                "merged {} shards into {}: {} train shapes ({} scans), {} test shapes ({} \
+                 scans); {} files linked, {} copied",
+                r.shards,
+                a.out.display(),
+                m.splits.train.len(),
+                m.scan_count(shapecomplete::dataset::Split::Train),
+                m.splits.test.len(),
+                m.scan_count(shapecomplete::dataset::Split::Test),
+                r.linked,
+                r.copied
+            );
+        }
         Command::MergeDatasets(a) => {
             let (m, r) = shapecomplete::dataset::merge(&a.from, &a.out)?;
             for p in &m.parts {

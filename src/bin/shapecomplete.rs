@@ -266,6 +266,23 @@ enum Command {
         /// Folder with classifier.onnx (its embeddings index the database).
         #[arg(long, default_value = "models")]
         models: PathBuf,
+        /// Build only shard I of N (0-based, e.g. 0/3; I = JOB_COMPLETION_INDEX of an
+        /// Indexed Job): every N-th planned shape from the I-th, into OUT as a shard
+        /// (its slice + shard.json). Join all N with `merge-db`.
+        #[arg(long, value_name = "I/N")]
+        shard: Option<shapecomplete::shard::Shard>,
+    },
+    /// Merge the N shard folders of a sharded `build-db --shard I/N` (all of them, any
+    /// order) into one database: checks they are complete (every shard once, the same
+    /// parameters and models) and writes the same bytes a single `build-db` with the
+    /// same arguments writes.
+    MergeDb {
+        /// Output database folder (an existing database there is replaced).
+        #[arg(long)]
+        out: PathBuf,
+        /// The shard folders.
+        #[arg(required = true, value_name = "SHARD_DIR")]
+        shards: Vec<PathBuf>,
     },
     /// Serve completions over HTTP and gRPC on one port (see docs/openapi.yaml and
     /// proto/shapecomplete/v1/shapecomplete.proto).
@@ -461,6 +478,7 @@ fn main() -> Result<()> {
             classes,
             exclude_test_of,
             models,
+            shard,
         } => cmd_build_db(
             &database::BuildSpec {
                 out,
@@ -475,7 +493,24 @@ fn main() -> Result<()> {
                 with_procedural,
             },
             &models,
+            shard,
         ),
+        Command::MergeDb { out, shards } => {
+            let start = std::time::Instant::now();
+            let r = database::merge_shards(&out, &shards)?;
+            let info = &r.info;
+            eprintln!(
+                "merged {} shards: {} shapes of {} classes ({} skipped) to {}: {:.1} MiB, {:.1} s",
+                r.shards,
+                info.shapes.len(),
+                info.classes.len(),
+                info.skipped.len(),
+                out.display(),
+                info.file_len as f64 / (1 << 20) as f64,
+                start.elapsed().as_secs_f64()
+            );
+            Ok(())
+        }
         Command::Serve(args) => shapecomplete::server::run(args.into_config()?),
         #[cfg(feature = "catalog")]
         Command::ImportCatalog(a) => shapecomplete::mesh::catalog::run_import(&a),
@@ -659,15 +694,34 @@ fn cmd_scan(
     Ok(())
 }
 
-fn cmd_build_db(spec: &database::BuildSpec, models: &Path) -> Result<()> {
+fn cmd_build_db(
+    spec: &database::BuildSpec,
+    models: &Path,
+    shard: Option<shapecomplete::shard::Shard>,
+) -> Result<()> {
     let classifier_path = models.join("classifier.onnx");
     let classifier = model::ClassifierModel::load(&classifier_path)
         .with_context(|| format!("loading the classifier {}", classifier_path.display()))?;
     let fingerprint = database::fingerprint_file(&classifier_path)
         .with_context(|| format!("reading {}", classifier_path.display()))?;
     let planned = database::planned_shapes(spec)?;
-    let pb = progress(planned as u64, "build-db");
     let start = std::time::Instant::now();
+    if let Some(shard) = shard {
+        let pb = progress(shard.share(planned) as u64, "build-db");
+        let r = database::build_shard(spec, shard, &classifier, fingerprint, &|| pb.inc(1))?;
+        pb.finish();
+        eprintln!(
+            "wrote shard {shard} to {}: {} of the {planned} planned shapes ({} skipped), {:.1} s; \
+             merge all {} shards with `shapecomplete merge-db --out DIR SHARD_DIR...`",
+            spec.out.display(),
+            r.shard.jobs.len(),
+            r.shard.failed.len(),
+            start.elapsed().as_secs_f64(),
+            shard.count
+        );
+        return Ok(());
+    }
+    let pb = progress(planned as u64, "build-db");
     let report = database::build(spec, &classifier, fingerprint, &|| pb.inc(1))?;
     pb.finish();
     let info = &report.info;

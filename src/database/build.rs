@@ -11,7 +11,7 @@ use rayon::prelude::*;
 
 use super::format::{self, Header, LEVEL_COUNT, MAX_EMBEDDING_DIM, MAX_NAME_LEN, Record};
 use super::{
-    DATA_FILE, DatabaseError, DbEntry, DbInfo, DbSource, FORMAT_VERSION, MANIFEST_FILE,
+    DATA_FILE, Database, DatabaseError, DbEntry, DbInfo, DbSource, FORMAT_VERSION, MANIFEST_FILE,
     fingerprint_file,
 };
 use crate::conventions::{CLASSES, LEVELS, class_id};
@@ -19,7 +19,9 @@ use crate::datagen::{RANGE_SPAN, SeedRange, model_seed};
 use crate::grid::Pyramid;
 use crate::mesh::library::{LibraryEntry, MeshLibrary};
 use crate::model::ClassifierModel;
+use crate::shard::Shard;
 use crate::{geometry, shapes};
+use serde::{Deserialize, Serialize};
 
 /// Shapes per class of the default database.
 pub const DEFAULT_PER_CLASS: usize = 32;
@@ -332,43 +334,116 @@ pub fn build(
     tick: &(dyn Fn() + Sync),
 ) -> Result<BuildReport, DatabaseError> {
     let plan = plan(spec)?;
-    let embedding_dim = classifier.embedding_dim();
-    let mut writer = DatabaseWriter::create(
-        &spec.out,
-        DbMeta {
-            seed: spec.seed,
-            per_class: spec.per_class,
-            classes: plan.classes.clone(),
-            source: plan.source.clone(),
-            classifier_fingerprint,
-            embedding_dim,
-        },
+    let made = make_jobs(
+        spec,
+        &plan,
+        Shard::WHOLE,
+        classifier,
+        classifier_fingerprint,
+        tick,
     )?;
-    let mut skipped: Vec<String> = plan
-        .library
+    let mut skipped = library_problems(&plan);
+    skipped.extend(made.failed.into_iter().map(|f| f.why));
+    finish_build(made.writer, skipped, &spec.out, plan.excluded, false)
+}
+
+/// The library's problems found on opening it (the first entries of
+/// [`DbInfo::skipped`]).
+fn library_problems(plan: &Plan) -> Vec<String> {
+    plan.library
         .iter()
         .flat_map(|l| l.problems())
         .map(|(p, why)| format!("{}: {why}", p.display()))
+        .collect()
+}
+
+/// The shapes of one shard made and written (not finished yet).
+struct Made {
+    writer: DatabaseWriter,
+    /// Plan index of every shape written, in order.
+    jobs: Vec<usize>,
+    /// The library shapes that failed, in plan order.
+    failed: Vec<FailedJob>,
+}
+
+/// Makes the jobs of `shard` (in parallel, written in plan order).
+fn make_jobs(
+    spec: &BuildSpec,
+    plan: &Plan,
+    shard: Shard,
+    classifier: &ClassifierModel,
+    classifier_fingerprint: u64,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Made, DatabaseError> {
+    let mut writer = DatabaseWriter::create(
+        &spec.out,
+        plan_meta(spec, plan, classifier, classifier_fingerprint),
+    )?;
+    let mine: Vec<(usize, &Job)> = plan
+        .jobs
+        .iter()
+        .enumerate()
+        .filter(|(j, _)| shard.owns(*j))
         .collect();
+    let mut jobs = Vec::new();
+    let mut failed = Vec::new();
     let chunk = (4 * rayon::current_num_threads()).max(16);
-    for jobs in plan.jobs.chunks(chunk) {
-        let made: Vec<Result<EncodedShape, DatabaseError>> = jobs
+    for batch in mine.chunks(chunk) {
+        let made: Vec<Result<EncodedShape, DatabaseError>> = batch
             .par_iter()
-            .map(|job| {
+            .map(|(_, job)| {
                 let r = make_shape(job, plan.library.as_ref(), classifier);
                 tick();
                 r
             })
             .collect();
-        for r in made {
+        for ((j, _), r) in batch.iter().zip(made) {
             match r {
-                Ok(e) => writer.push_encoded(e)?,
-                Err(e) if plan.library.is_some() => skipped.push(e.to_string()),
+                Ok(e) => {
+                    writer.push_encoded(e)?;
+                    jobs.push(*j);
+                }
+                Err(e) if plan.library.is_some() => failed.push(FailedJob {
+                    job: *j,
+                    why: e.to_string(),
+                }),
                 Err(e) => return Err(e),
             }
         }
     }
-    if writer.is_empty() {
+    Ok(Made {
+        writer,
+        jobs,
+        failed,
+    })
+}
+
+fn plan_meta(
+    spec: &BuildSpec,
+    plan: &Plan,
+    classifier: &ClassifierModel,
+    classifier_fingerprint: u64,
+) -> DbMeta {
+    DbMeta {
+        seed: spec.seed,
+        per_class: spec.per_class,
+        classes: plan.classes.clone(),
+        source: plan.source.clone(),
+        classifier_fingerprint,
+        embedding_dim: classifier.embedding_dim(),
+    }
+}
+
+/// Refuses an empty database (unless `allow_empty`: a shard), records `skipped` and
+/// finishes the writer.
+fn finish_build(
+    mut writer: DatabaseWriter,
+    skipped: Vec<String>,
+    out: &Path,
+    excluded: usize,
+    allow_empty: bool,
+) -> Result<BuildReport, DatabaseError> {
+    if writer.is_empty() && !allow_empty {
         return Err(DatabaseError::Build(format!(
             "no shape could be built ({} skipped): {}",
             skipped.len(),
@@ -379,9 +454,394 @@ pub fn build(
     let info = writer.finish()?;
     Ok(BuildReport {
         info,
-        data_path: spec.out.join(DATA_FILE),
-        manifest_path: spec.out.join(MANIFEST_FILE),
+        data_path: out.join(DATA_FILE),
+        manifest_path: out.join(MANIFEST_FILE),
+        excluded,
+    })
+}
+
+/// File name of a database shard's record ([`DbShardInfo`]), written last.
+pub const SHARD_FILE: &str = "shard.json";
+/// The version of [`DbShardInfo`] this build reads and writes.
+pub const SHARD_VERSION: u32 = 1;
+
+/// A planned shape that could not be made (a library mesh that failed to load or
+/// measure), with the reason.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FailedJob {
+    /// Its index in the plan.
+    pub job: usize,
+    /// Why (the line [`DbInfo::skipped`] gets).
+    pub why: String,
+}
+
+/// `shard.json` of a database shard folder ([`build_shard`]). Beside it, the folder
+/// holds `database.bin` + `database.json` of the shard's slice (a valid database of
+/// those shapes; the service should be pointed at the merged one).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct DbShardInfo {
+    /// [`SHARD_VERSION`].
+    pub version: u32,
+    /// Which shard of how many (0-based).
+    pub shard: Shard,
+    /// The plan fingerprint ([`crate::shard::plan_fingerprint`] of `parameters` and
+    /// the whole job list), 16 hex digits: shards merge only with their own plan.
+    pub plan: String,
+    /// The build parameters, one `name=value` a line: the build seed, shapes per
+    /// class, classes, source (library path), classifier fingerprint and embedding
+    /// length, and the crate version.
+    pub parameters: Vec<String>,
+    /// Shapes planned in the whole build (all shards).
+    pub planned: usize,
+    /// The plan index of each shape of this shard's `database.bin`, in file order.
+    pub jobs: Vec<usize>,
+    /// This shard's planned shapes that could not be made.
+    #[serde(default)]
+    pub failed: Vec<FailedJob>,
+    /// The library's problems found on opening it (the same in every shard).
+    #[serde(default)]
+    pub problems: Vec<String>,
+    /// Library models left out by [`BuildSpec::exclude`] (in the whole build).
+    pub excluded: usize,
+    /// The metadata checksum of this shard's `database.bin` (16 hex digits): ties the
+    /// record to its database.
+    pub meta_checksum: String,
+}
+
+/// The result of [`build_shard`].
+#[derive(Debug, Clone)]
+pub struct ShardReport {
+    /// The shard's database (its slice).
+    pub build: BuildReport,
+    /// What `shard.json` records.
+    pub shard: DbShardInfo,
+}
+
+/// The parameters and the job lines that make up a plan's fingerprint.
+fn plan_parameters(plan: &Plan, meta: &DbMeta) -> Vec<String> {
+    vec![
+        format!("kind=database, format {FORMAT_VERSION}"),
+        format!("built_by=shapecomplete {}", env!("CARGO_PKG_VERSION")),
+        format!("seed={}", meta.seed),
+        format!("per_class={}", meta.per_class),
+        format!("classes={}", meta.classes.join(",")),
+        format!(
+            "source={}",
+            serde_json::to_string(&meta.source).expect("source serialises")
+        ),
+        format!(
+            "classifier_fingerprint={:016x}",
+            meta.classifier_fingerprint
+        ),
+        format!("embedding_dim={}", meta.embedding_dim),
+        format!("planned={}", plan.jobs.len()),
+    ]
+}
+
+fn plan_fingerprint(plan: &Plan, parameters: &[String]) -> String {
+    let problems = library_problems(plan);
+    let jobs = plan.jobs.iter().map(|j| match &j.source {
+        Source::Procedural { class_id, seed } => {
+            format!("{}\t{}\tprocedural {class_id} {seed}", j.class, j.id)
+        }
+        // The mesh file's path and length: a library that differs between the shards'
+        // machines (another copy, a changed file) makes another plan.
+        Source::Library(e) => format!(
+            "{}\t{}\t{} {}",
+            j.class,
+            j.id,
+            e.path.display(),
+            std::fs::metadata(&e.path)
+                .map(|m| m.len())
+                .unwrap_or(u64::MAX)
+        ),
+    });
+    let parts = parameters
+        .iter()
+        .cloned()
+        .chain(problems.into_iter().map(|p| format!("problem {p}")))
+        .chain(jobs);
+    format!("{:016x}", crate::shard::plan_fingerprint(parts))
+}
+
+/// Builds shard `shard` of the database of `spec` into `spec.out`: the planned shapes
+/// `j` with `j mod N = I` ([`Shard::owns`]), as a database of that slice, then
+/// `shard.json` ([`DbShardInfo`], written last and atomically: a folder holds a
+/// finished shard exactly when it has one; an old one is removed first). A shard may
+/// be empty (more shards than shapes). Merge all `N` shards with [`merge_shards`].
+pub fn build_shard(
+    spec: &BuildSpec,
+    shard: Shard,
+    classifier: &ClassifierModel,
+    classifier_fingerprint: u64,
+    tick: &(dyn Fn() + Sync),
+) -> Result<ShardReport, DatabaseError> {
+    let plan = plan(spec)?;
+    let meta = plan_meta(spec, &plan, classifier, classifier_fingerprint);
+    let parameters = plan_parameters(&plan, &meta);
+    let fingerprint = plan_fingerprint(&plan, &parameters);
+    let record = spec.out.join(SHARD_FILE);
+    match std::fs::remove_file(&record) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+        Err(source) => {
+            return Err(DatabaseError::Io {
+                path: record,
+                source,
+            });
+        }
+    }
+    let made = make_jobs(spec, &plan, shard, classifier, classifier_fingerprint, tick)?;
+    let problems = library_problems(&plan);
+    let mut skipped = problems.clone();
+    skipped.extend(made.failed.iter().map(|f| f.why.clone()));
+    let build = finish_build(made.writer, skipped, &spec.out, plan.excluded, true)?;
+    let info = DbShardInfo {
+        version: SHARD_VERSION,
+        shard,
+        plan: fingerprint,
+        parameters,
+        planned: plan.jobs.len(),
+        jobs: made.jobs,
+        failed: made.failed,
+        problems,
         excluded: plan.excluded,
+        meta_checksum: format!("{:016x}", build.info.meta_checksum),
+    };
+    let mut json = serde_json::to_string_pretty(&info).expect("shard record serialises");
+    json.push('\n');
+    write_atomically(&spec.out, SHARD_FILE, json.as_bytes())?;
+    Ok(ShardReport { build, shard: info })
+}
+
+/// Writes `dir/name` through a synced temporary file and a rename.
+fn write_atomically(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), DatabaseError> {
+    let tmp = temp_path(dir, name);
+    let write = || -> std::io::Result<()> {
+        let mut f = File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, dir.join(name))
+    };
+    write().map_err(|source| {
+        let _ = std::fs::remove_file(&tmp);
+        DatabaseError::Io {
+            path: dir.join(name),
+            source,
+        }
+    })?;
+    if let Ok(d) = File::open(dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
+/// What [`merge_shards`] did.
+#[derive(Debug, Clone)]
+pub struct ShardMergeReport {
+    /// The merged database's manifest.
+    pub info: DbInfo,
+    /// The shard count `N`.
+    pub shards: usize,
+    /// Library models the build left out ([`BuildSpec::exclude`]).
+    pub excluded: usize,
+}
+
+/// Reads `dir/shard.json`.
+fn load_shard(dir: &Path) -> Result<DbShardInfo, DatabaseError> {
+    let path = dir.join(SHARD_FILE);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            return Err(DatabaseError::Build(format!(
+                "{} is not a finished database shard: it has no {SHARD_FILE} (build it with \
+                 `shapecomplete build-db --shard I/N`; a shard whose build was interrupted has \
+                 none, rerun it)",
+                dir.display()
+            )));
+        }
+        Err(source) => return Err(DatabaseError::Io { path, source }),
+    };
+    let info: DbShardInfo = serde_json::from_str(&text).map_err(|e| DatabaseError::Manifest {
+        path: path.clone(),
+        what: format!("not a valid database shard record: {e}"),
+    })?;
+    if info.version != SHARD_VERSION {
+        return Err(DatabaseError::Manifest {
+            path,
+            what: format!(
+                "shard record version {}, this build reads version {SHARD_VERSION}",
+                info.version
+            ),
+        });
+    }
+    Ok(info)
+}
+
+/// Merges the shard folders of one sharded build ([`build_shard`], all `N`, in any
+/// order) into the database folder `out`: checks that they are complete (every shard
+/// `0..N` once, one plan, each holding exactly its own planned shapes, each
+/// `database.bin` intact and matching its record), then writes the shapes in plan
+/// order, copying their stored level blobs and embeddings unchanged. The result has the
+/// same bytes (`database.bin` and `database.json`) as [`build`] with the same spec,
+/// classifier and library.
+pub fn merge_shards(out: &Path, shard_dirs: &[PathBuf]) -> Result<ShardMergeReport, DatabaseError> {
+    if shard_dirs.is_empty() {
+        return Err(invalid("merge-db: no shard folders given"));
+    }
+    let records = shard_dirs
+        .iter()
+        .map(|d| load_shard(d))
+        .collect::<Result<Vec<_>, _>>()?;
+    let ids: Vec<crate::shard::ShardId> = shard_dirs
+        .iter()
+        .zip(&records)
+        .map(|(d, r)| crate::shard::ShardId {
+            dir: d.clone(),
+            shard: r.shard,
+            plan: r.plan.clone(),
+            parameters: r.parameters.clone(),
+        })
+        .collect();
+    let order =
+        crate::shard::check_complete(&ids).map_err(|e| invalid(format!("merge-db: {e}")))?;
+    if let Ok(o) = out.canonicalize()
+        && let Some(d) = shard_dirs
+            .iter()
+            .find(|d| d.canonicalize().is_ok_and(|d| d == o))
+    {
+        return Err(invalid(format!(
+            "merge-db: the output {} is one of the shards ({}); merge into a new folder",
+            out.display(),
+            d.display()
+        )));
+    }
+    let first = &records[order[0]];
+    let n = first.shard.count;
+    let mut dbs = Vec::with_capacity(n);
+    for &k in &order {
+        let (dir, r) = (&shard_dirs[k], &records[k]);
+        let db = Database::open(dir)?;
+        let bad = |what: String| DatabaseError::Manifest {
+            path: dir.join(SHARD_FILE),
+            what,
+        };
+        if r.meta_checksum != format!("{:016x}", db.info().meta_checksum) {
+            return Err(bad(format!(
+                "describes a database.bin with checksum {}, but the folder's has {:016x} (the \
+                 shard was rebuilt or changed after its record was written: rebuild it)",
+                r.meta_checksum,
+                db.info().meta_checksum
+            )));
+        }
+        if r.planned != first.planned || r.problems != first.problems {
+            return Err(bad(format!(
+                "disagrees with shard {} on the plan ({} planned shapes, {} library problems \
+                 vs {} and {})",
+                first.shard,
+                r.planned,
+                r.problems.len(),
+                first.planned,
+                first.problems.len()
+            )));
+        }
+        if r.jobs.len() != db.len() {
+            return Err(bad(format!(
+                "lists {} shapes, its database holds {}",
+                r.jobs.len(),
+                db.len()
+            )));
+        }
+        let mut done: Vec<usize> = r
+            .jobs
+            .iter()
+            .chain(r.failed.iter().map(|f| &f.job))
+            .copied()
+            .collect();
+        done.sort_unstable();
+        let want: Vec<usize> = (0..r.planned).filter(|&j| r.shard.owns(j)).collect();
+        if done != want || !r.jobs.windows(2).all(|w| w[0] < w[1]) {
+            return Err(bad(format!(
+                "shard {} must hold planned shapes {} of {} (every {n}-th from {}), in order; \
+                 its record lists others",
+                r.shard,
+                want.len(),
+                r.planned,
+                r.shard.index
+            )));
+        }
+        fn other(a: &DbInfo) -> (u64, usize, &[String], &DbSource, u64, usize) {
+            (
+                a.seed,
+                a.per_class,
+                &a.classes,
+                &a.source,
+                a.classifier_fingerprint,
+                a.embedding_dim,
+            )
+        }
+        if let Some(d0) = dbs.first()
+            && other(db.info()) != other(Database::info(d0))
+        {
+            return Err(bad(format!(
+                "its database's parameters (seed, per class, classes, source, classifier) \
+                 differ from shard {}'s",
+                first.shard
+            )));
+        }
+        dbs.push(db);
+    }
+    let info0 = dbs[0].info();
+    let mut writer = DatabaseWriter::create(
+        out,
+        DbMeta {
+            seed: info0.seed,
+            per_class: info0.per_class,
+            classes: info0.classes.clone(),
+            source: info0.source.clone(),
+            classifier_fingerprint: info0.classifier_fingerprint,
+            embedding_dim: info0.embedding_dim,
+        },
+    )?;
+    let mut skipped = first.problems.clone();
+    let mut next_shape = vec![0usize; n];
+    for j in 0..first.planned {
+        let s = j % n;
+        let (r, db) = (&records[order[s]], &dbs[s]);
+        if r.jobs.get(next_shape[s]) == Some(&j) {
+            let i = next_shape[s];
+            next_shape[s] += 1;
+            writer.push_encoded(stored_shape(db, i)?)?;
+        } else {
+            // Checked above: a job that is not stored is among the failed ones.
+            let f =
+                r.failed.iter().find(|f| f.job == j).ok_or_else(|| {
+                    invalid(format!("merge-db: planned shape {j} is in no shard"))
+                })?;
+            skipped.push(f.why.clone());
+        }
+    }
+    let excluded = first.excluded;
+    let report = finish_build(writer, skipped, out, excluded, false)?;
+    Ok(ShardMergeReport {
+        info: report.info,
+        shards: n,
+        excluded,
+    })
+}
+
+/// Shape `i` of `db` as stored (level blobs and embedding), ready to append.
+fn stored_shape(db: &Database, i: usize) -> Result<EncodedShape, DatabaseError> {
+    let e = db.entry(i).ok_or(DatabaseError::ShapeIndex {
+        index: i,
+        len: db.len(),
+    })?;
+    let level = |l: usize| db.raw_level(i, l).map(|(b, n)| (b.to_vec(), n));
+    Ok(EncodedShape {
+        id: e.id.clone(),
+        class: e.class.clone(),
+        blobs: [level(0)?, level(1)?, level(2)?],
+        embedding: db.embedding(i).expect("index checked").to_vec(),
     })
 }
 
@@ -499,7 +959,7 @@ const STALE_TEMP_AGE: std::time::Duration = std::time::Duration::from_secs(3600)
 /// The writer's process id if `file_name` is one of [`temp_path`]'s names.
 fn temp_owner(file_name: &str) -> Option<u32> {
     let rest = file_name.strip_prefix('.')?.strip_suffix(".tmp")?;
-    let rest = [DATA_FILE, MANIFEST_FILE]
+    let rest = [DATA_FILE, MANIFEST_FILE, SHARD_FILE]
         .iter()
         .find_map(|n| rest.strip_prefix(n)?.strip_prefix('.'))?;
     let (pid, n) = rest.split_once('.')?;

@@ -23,6 +23,15 @@
 //! into place, so an open [`Database`] keeps reading the file it mapped (the rename does
 //! not touch the mapped inode), and a reader never sees a half-written file.
 //!
+//! A big build scales out over machines: [`build_shard`] (`build-db --shard I/N`, see
+//! [`crate::shard`]) makes every `N`-th planned shape into a shard folder (a database of
+//! its slice plus `shard.json`: which shard of how many, the build parameters, the plan
+//! fingerprint and the plan index of every shape), and [`merge_shards`] (`merge-db`)
+//! checks that all `N` shards of one plan are there and copies their level blobs and
+//! embeddings back in plan order: `database.bin` and `database.json` are then the same
+//! bytes as a single [`build`] with the same spec (nothing in either records a time, a
+//! host or the output path).
+//!
 //! # `database.bin`, format version 1
 //!
 //! All integers little-endian. Sections, in this order, with no gaps:
@@ -116,8 +125,9 @@ mod tests;
 
 pub use build::{
     BuildReport, BuildSpec, CLASS_SEED_STRIDE, DEFAULT_PER_CLASS, DEFAULT_SEED, DatabaseWriter,
-    DbMeta, ShapeRecord, build, default_spec, ensure_default, planned_shapes, procedural_seed,
-    remove_stale_temp_files, test_models_of,
+    DbMeta, DbShardInfo, FailedJob, SHARD_FILE, SHARD_VERSION, ShapeRecord, ShardMergeReport,
+    ShardReport, build, build_shard, default_spec, ensure_default, merge_shards, planned_shapes,
+    procedural_seed, remove_stale_temp_files, test_models_of,
 };
 
 use std::fs::File;
@@ -612,6 +622,17 @@ impl Database {
     }
 
     fn decode(&self, i: usize, l: usize) -> Result<Grid<f32>, DatabaseError> {
+        let (blob, bricks) = self.raw_level(i, l)?;
+        let layout = self.header.layouts()[l];
+        format::decode_level(blob, layout, bricks).map_err(|e| DatabaseError::Corrupt {
+            path: self.bin.clone(),
+            what: format!("shape {i} ({}): {e}", self.info.shapes[i].id),
+        })
+    }
+
+    /// The stored bytes of shape `i`'s level `l` (its checksum verified) and its brick
+    /// count: what [`merge_shards`] copies into the merged file unchanged.
+    pub(crate) fn raw_level(&self, i: usize, l: usize) -> Result<(&[u8], u32), DatabaseError> {
         let row = self.index.get(i).ok_or(DatabaseError::ShapeIndex {
             index: i,
             len: self.len(),
@@ -636,10 +657,7 @@ impl Database {
                 ),
             });
         }
-        format::decode_level(blob, layout, r.bricks).map_err(|e| DatabaseError::Corrupt {
-            path: self.bin.clone(),
-            what: format!("shape {i} ({}): {e}", self.info.shapes[i].id),
-        })
+        Ok((blob, r.bricks))
     }
 }
 

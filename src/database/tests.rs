@@ -1218,3 +1218,75 @@ fn stale_temp_files_of_a_killed_build_are_removed_and_live_ones_kept() {
     // A missing folder removes nothing and does not fail.
     assert_eq!(remove_stale_temp_files(&dir.path().join("missing")), 0);
 }
+
+#[test]
+fn library_shards_merge_into_the_single_build_with_its_skipped_list() {
+    let lib = tempfile::tempdir().unwrap();
+    for (class, seed) in [("chair", 11u64), ("chair", 13), ("table", 12)] {
+        let dir = lib.path().join(class);
+        std::fs::create_dir_all(&dir).unwrap();
+        let m = crate::shapes::generate(class, seed).unwrap();
+        crate::mesh::io::write_obj(dir.join(format!("m{seed}.obj")), &m).unwrap();
+    }
+    std::fs::write(lib.path().join("table/broken.obj"), "v 0 0 0\nf 1 2 3\n").unwrap();
+    let root = tempfile::tempdir().unwrap();
+    let spec = |out: &str| BuildSpec {
+        out: root.path().join(out),
+        per_class: 4,
+        seed: 1,
+        mesh_library: Some(lib.path().to_path_buf()),
+        classes: None,
+        exclude: Vec::new(),
+        with_procedural: false,
+    };
+    let single = build(&spec("single"), classifier(), 99, &|| {}).unwrap();
+    assert_eq!(single.info.skipped.len(), 1);
+    let mut dirs = Vec::new();
+    for i in [1, 0] {
+        let s = crate::shard::Shard::new(i, 2).unwrap();
+        let r = build_shard(&spec(&format!("s{i}")), s, classifier(), 99, &|| {}).unwrap();
+        assert_eq!(r.shard.shard, s);
+        assert_eq!(r.shard.planned, 4);
+        assert_eq!(r.shard.jobs.len() + r.shard.failed.len(), 2);
+        // A shard is a valid database of its slice.
+        assert_eq!(
+            Database::open(root.path().join(format!("s{i}")))
+                .unwrap()
+                .len(),
+            r.shard.jobs.len()
+        );
+        dirs.push(root.path().join(format!("s{i}")));
+    }
+    let merged = root.path().join("merged");
+    let r = merge_shards(&merged, &dirs).unwrap();
+    assert_eq!(r.shards, 2);
+    assert_eq!(r.info, single.info);
+    for f in [DATA_FILE, MANIFEST_FILE] {
+        let (a, b) = (
+            std::fs::read(root.path().join("single").join(f)).unwrap(),
+            std::fs::read(merged.join(f)).unwrap(),
+        );
+        assert!(a == b, "{f} differs");
+    }
+    // A shard rebuilt differently after its record was written, and a record edited to
+    // claim another shard's work, are refused.
+    let rec_path = dirs[0].join(SHARD_FILE);
+    let text = std::fs::read_to_string(&rec_path).unwrap();
+    let mut rec: DbShardInfo = serde_json::from_str(&text).unwrap();
+    rec.meta_checksum = "0000000000000000".into();
+    std::fs::write(&rec_path, serde_json::to_string(&rec).unwrap()).unwrap();
+    let e = merge_shards(&root.path().join("m1"), &dirs).unwrap_err();
+    assert!(e.to_string().contains("rebuilt or changed"), "{e}");
+    let mut rec: DbShardInfo = serde_json::from_str(&text).unwrap();
+    rec.jobs[0] += 1; // a job of the other shard
+    std::fs::write(&rec_path, serde_json::to_string(&rec).unwrap()).unwrap();
+    let e = merge_shards(&root.path().join("m2"), &dirs).unwrap_err();
+    assert!(e.to_string().contains("record lists others"), "{e}");
+    std::fs::write(&rec_path, "{").unwrap();
+    let e = merge_shards(&root.path().join("m3"), &dirs).unwrap_err();
+    assert!(
+        e.to_string().contains("not a valid database shard record"),
+        "{e}"
+    );
+    assert!(!root.path().join("m1").join(MANIFEST_FILE).exists());
+}
