@@ -124,6 +124,23 @@ def number(value, what):
         return None
 
 
+def check_container_hardening(path, pod, c):
+    """Read-only root, non-root, no privilege escalation, CPU and memory requests and limits."""
+    sc = c.get("securityContext") or {}
+    psc = pod.get("securityContext") or {}
+    if not sc.get("readOnlyRootFilesystem"):
+        err(f"{path}: readOnlyRootFilesystem must be true")
+    if not (psc.get("runAsNonRoot") or sc.get("runAsNonRoot")):
+        err(f"{path}: runAsNonRoot must be true")
+    if sc.get("allowPrivilegeEscalation") is not False:
+        err(f"{path}: allowPrivilegeEscalation must be false")
+    res = c.get("resources") or {}
+    for part in ("requests", "limits"):
+        for r in ("cpu", "memory"):
+            if r not in (res.get(part) or {}):
+                err(f"{path}: resources.{part}.{r} missing")
+
+
 # --- Kubernetes -----------------------------------------------------------------------
 args = sys.argv[1:]
 manifests = args[: args.index("--jobs")]
@@ -191,19 +208,7 @@ if "Deployment" in by_kind:
         budget = sp.get("periodSeconds", 10) * sp.get("failureThreshold", 3)
         if budget < 120:
             err(f"{path}: the startup probe allows {budget} s; a first-start database build needs >= 120 s")
-        sc = c.get("securityContext") or {}
-        psc = pod.get("securityContext") or {}
-        if not sc.get("readOnlyRootFilesystem"):
-            err(f"{path}: readOnlyRootFilesystem must be true")
-        if not (psc.get("runAsNonRoot") or sc.get("runAsNonRoot")):
-            err(f"{path}: runAsNonRoot must be true")
-        if sc.get("allowPrivilegeEscalation") is not False:
-            err(f"{path}: allowPrivilegeEscalation must be false")
-        res = c.get("resources") or {}
-        for part in ("requests", "limits"):
-            for r in ("cpu", "memory"):
-                if r not in (res.get(part) or {}):
-                    err(f"{path}: resources.{part}.{r} missing")
+        check_container_hardening(path, pod, c)
         refs = [e.get("configMapRef", {}).get("name") for e in c.get("envFrom") or []]
         cm_names = [d["metadata"]["name"] for _, d in by_kind.get("ConfigMap", [])]
         if not any(r in cm_names for r in refs):
@@ -290,19 +295,7 @@ for path, job in jobs_kind.get("Job", []):
     c = containers[0]
     if c.get("image") not in job_images:
         err(f"{jobs_kust_path}: no images entry for container image {c.get('image')!r}")
-    sc = c.get("securityContext") or {}
-    psc = pod.get("securityContext") or {}
-    if not sc.get("readOnlyRootFilesystem"):
-        err(f"{path}: readOnlyRootFilesystem must be true")
-    if not (psc.get("runAsNonRoot") or sc.get("runAsNonRoot")):
-        err(f"{path}: runAsNonRoot must be true")
-    if sc.get("allowPrivilegeEscalation") is not False:
-        err(f"{path}: allowPrivilegeEscalation must be false")
-    res = c.get("resources") or {}
-    for part in ("requests", "limits"):
-        for r in ("cpu", "memory"):
-            if r not in (res.get(part) or {}):
-                err(f"{path}: resources.{part}.{r} missing")
+    check_container_hardening(path, pod, c)
     volumes = {v.get("name"): v for v in pod.get("volumes") or []}
     for v in volumes.values():
         claim = (v.get("persistentVolumeClaim") or {}).get("claimName")
