@@ -57,6 +57,9 @@ info:
     name: MIT OR Apache-2.0
 servers:
   - url: http://127.0.0.1:8080
+    description: plain HTTP/1.1 and h2c (the default)
+  - url: https://localhost:8080
+    description: with `serve --tls-cert PEM --tls-key PEM` the same port speaks only TLS (HTTP/1.1 and HTTP/2, ALPN h2 and http/1.1)
 security:
   - {}
   - apiKey: []

@@ -10,6 +10,7 @@ use anyhow::{Result, bail};
 use crate::heading::HeadingMode;
 
 pub use super::ratelimit::RateLimit;
+pub use super::tls::TlsConfig;
 
 /// Log output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -64,6 +65,10 @@ pub struct Config {
     /// Per-client token bucket for completion requests (see [`super::ratelimit`]);
     /// `None` (default): no per-client limit.
     pub rate_limit: Option<RateLimit>,
+    /// In-process TLS (see [`super::tls`]): `None` (default) serves plain HTTP/1.1, h2c
+    /// and gRPC; with a certificate and key the same port speaks only TLS (ALPN `h2` and
+    /// `http/1.1`: HTTPS, HTTP/2 and gRPC over TLS).
+    pub tls: Option<TlsConfig>,
     /// Test hooks: when set, a request carrying the header (or gRPC metadata)
     /// `x-shapecomplete-test-panic` panics inside its handler (so tests can check that a
     /// panic becomes a 500 / INTERNAL and the server keeps serving), and one carrying
@@ -100,6 +105,7 @@ impl Default for Config {
             heading: HeadingMode::Canonical,
             api_keys: None,
             rate_limit: None,
+            tls: None,
             test_hooks: false,
         }
     }
@@ -195,6 +201,15 @@ pub struct ServeArgs {
     /// --rate-limit].
     #[arg(long, env = "SHAPECOMPLETE_BURST")]
     pub burst: Option<u32>,
+    /// PEM certificate chain (the server's own certificate first): the port then speaks
+    /// TLS only (HTTPS, HTTP/2 and gRPC over TLS; ALPN h2, http/1.1). Needs --tls-key;
+    /// reloaded on SIGHUP [default: no TLS].
+    #[arg(long, env = "SHAPECOMPLETE_TLS_CERT", value_name = "PEM")]
+    pub tls_cert: Option<PathBuf>,
+    /// PEM private key of the certificate (PKCS#8, PKCS#1 or SEC1, unencrypted). Needs
+    /// --tls-cert.
+    #[arg(long, env = "SHAPECOMPLETE_TLS_KEY", value_name = "PEM")]
+    pub tls_key: Option<PathBuf>,
 }
 
 fn parse_heading(s: &str) -> Result<HeadingMode, String> {
@@ -221,6 +236,18 @@ impl ServeArgs {
             (None, Some(_)) => bail!("--burst needs --rate-limit"),
             (None, None) => None,
         };
+        let tls = match (self.tls_cert, self.tls_key) {
+            (Some(cert), Some(key)) => Some(TlsConfig::new(cert, key)),
+            (None, None) => None,
+            (Some(_), None) => bail!(
+                "--tls-cert (SHAPECOMPLETE_TLS_CERT) needs --tls-key (SHAPECOMPLETE_TLS_KEY): \
+                 give both or neither"
+            ),
+            (None, Some(_)) => bail!(
+                "--tls-key (SHAPECOMPLETE_TLS_KEY) needs --tls-cert (SHAPECOMPLETE_TLS_CERT): \
+                 give both or neither"
+            ),
+        };
         let config = Config {
             listen: self.listen,
             models_dir: self.models,
@@ -237,6 +264,7 @@ impl ServeArgs {
             heading: self.heading,
             api_keys: self.api_keys,
             rate_limit,
+            tls,
             test_hooks: false,
         };
         config.validate()?;
@@ -341,5 +369,40 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("--rate-limit") && e.contains("N/s"), "{e}");
+    }
+
+    #[test]
+    fn tls_flags_come_in_pairs() {
+        let parse = |args: &[&str]| {
+            let mut all = vec!["x"];
+            all.extend_from_slice(args);
+            Cli::try_parse_from(all).unwrap().serve.into_config()
+        };
+        assert_eq!(parse(&[]).unwrap().tls, None);
+        let c = parse(&[
+            "--tls-cert",
+            "/etc/sc/tls.crt",
+            "--tls-key",
+            "/etc/sc/tls.key",
+        ])
+        .unwrap();
+        assert_eq!(
+            c.tls,
+            Some(TlsConfig::new("/etc/sc/tls.crt", "/etc/sc/tls.key"))
+        );
+        let e = parse(&["--tls-cert", "/etc/sc/tls.crt"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("--tls-cert") && e.contains("needs --tls-key"),
+            "{e}"
+        );
+        let e = parse(&["--tls-key", "/etc/sc/tls.key"])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("needs --tls-cert") && e.contains("both or neither"),
+            "{e}"
+        );
     }
 }

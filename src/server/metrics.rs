@@ -7,6 +7,7 @@
 //! | `shapecomplete_stage_duration_seconds` | histogram | `stage` (fuse, floor, heading, classify, predict, retrieve, synthesize_64, synthesize_128, mesh, heading_restore, optimize) |
 //! | `shapecomplete_rejected_total` | counter | `reason` (overloaded, timeout, unavailable, unauthenticated, rate_limited) |
 //! | `shapecomplete_rate_limited_total` | counter | `client` (the API key's client name, or `anonymous` for the clients without a key) |
+//! | `shapecomplete_tls_handshake_failures_total` | counter | `reason` (error: not TLS, no common protocol, an untrusted certificate, …; timeout) — with TLS on only |
 //! | `shapecomplete_in_flight` | gauge | completions running now |
 //! | `shapecomplete_queued` | gauge | requests admitted and waiting for a slot (or streaming frames) |
 //! | `shapecomplete_ready` | gauge | 1 when the models are loaded and the server is not draining |
@@ -99,6 +100,10 @@ fn describe() {
         RATE_LIMITED,
         "Completion requests refused by the per-client rate limit, by client name \
          (anonymous: the clients without a key)."
+    );
+    metrics::describe_counter!(
+        super::tls::HANDSHAKE_FAILURES,
+        "TLS handshakes that failed (error) or did not finish in time (timeout)."
     );
 }
 

@@ -1,6 +1,7 @@
 //! The completion service: HTTP (axum) and gRPC (tonic) on one port (HTTP/1.1, h2c and
-//! gRPC share the listener), with limits, metrics, health and graceful shutdown
-//! (DESIGN.md §6).
+//! gRPC share the listener; with [`Config::tls`] the port speaks TLS instead, and
+//! HTTP/1.1, HTTP/2 and gRPC share it over TLS, see [`tls`]), with limits, metrics,
+//! health and graceful shutdown (DESIGN.md §6).
 //!
 //! * [`spawn`] binds the listener at once (liveness answers from the first moment), then
 //!   loads the models (and builds/opens the database) in the background;
@@ -11,7 +12,8 @@
 //!   refused at once (HTTP 503 + Retry-After, gRPC RESOURCE_EXHAUSTED).
 //! * Optional API keys and a per-client rate limit ([`auth`], [`ratelimit`]) guard
 //!   every route but the probes, `/metrics`, the viewer, gRPC health and reflection;
-//!   SIGHUP in [`run`] (or [`Handle::reload_keys`]) reloads the key file.
+//!   SIGHUP in [`run`] (or [`Handle::reload_keys`]) reloads the key file, and the TLS
+//!   certificate and key when TLS is on ([`Handle::reload_tls`]).
 //! * [`Handle::shutdown`] (and SIGTERM / SIGINT in [`run`]) stops accepting connections,
 //!   lets in-flight requests finish within the grace period, and returns.
 //!
@@ -30,6 +32,7 @@ pub mod limits;
 pub mod metrics;
 pub mod ratelimit;
 pub mod request_id;
+pub mod tls;
 pub mod wire;
 
 /// Protobuf types and tonic client/server code of `shapecomplete.v1`.
@@ -128,6 +131,7 @@ pub(crate) struct AppState {
     health: HealthReporter,
     auth: auth::Auth,
     rate_limit: Option<ratelimit::RateLimiter>,
+    tls: Option<Arc<tls::Tls>>,
 }
 
 /// The text of a panic payload.
@@ -318,6 +322,13 @@ impl Handle {
         reload_keys(&self.state)
     }
 
+    /// Reads the TLS certificate and key again (what SIGHUP does in [`run`] when TLS is
+    /// on): `Ok` puts them in force for the next handshakes; a bad file, or a server
+    /// without TLS, is an error and the certificate in force stays. Logs the outcome.
+    pub fn reload_tls(&self) -> Result<()> {
+        reload_tls(&self.state)
+    }
+
     /// Waits until the models are loaded (`Ok`) or loading failed (`Err` with why).
     pub async fn wait_ready(&self) -> Result<(), String> {
         let mut rx = self.state.load.subscribe();
@@ -395,6 +406,26 @@ fn reload_keys(state: &AppState) -> Result<usize, auth::KeyFileError> {
         Err(e) => error!("reloading the API keys failed; the old keys stay in force: {e}"),
     }
     r
+}
+
+fn reload_tls(state: &AppState) -> Result<()> {
+    let Some(tls) = &state.tls else {
+        anyhow::bail!("TLS is off (no --tls-cert / --tls-key): nothing to reload");
+    };
+    match tls.reload() {
+        Ok(()) => {
+            info!(
+                cert = %tls.config().cert.display(),
+                chain = tls.chain_len(),
+                "reloaded the TLS certificate"
+            );
+            Ok(())
+        }
+        Err(e) => {
+            error!("reloading the TLS certificate failed; the old one stays in force: {e:#}");
+            Err(e)
+        }
+    }
 }
 
 /// The start-up work before the first completion: the shape database (the default one
@@ -505,6 +536,10 @@ pub async fn spawn(config: Config) -> Result<Handle> {
         Some(file) => auth::Auth::from_file(file)?,
         None => auth::Auth::off(),
     };
+    let tls = match &config.tls {
+        Some(t) => Some(Arc::new(tls::Tls::load(t)?)),
+        None => None,
+    };
     metrics::handle();
     let listener = tokio::net::TcpListener::bind(config.listen)
         .await
@@ -521,6 +556,7 @@ pub async fn spawn(config: Config) -> Result<Handle> {
         health,
         auth,
         rate_limit: state_rate_limit,
+        tls: tls.clone(),
     });
     state.set_health(ServingStatus::NotServing).await;
     let router = app(state.clone(), health_service)?;
@@ -528,13 +564,34 @@ pub async fn spawn(config: Config) -> Result<Handle> {
     let server = tokio::spawn(async move {
         // The peer address keys the rate limit of the clients without an API key.
         let service = router.into_make_service_with_connect_info::<SocketAddr>();
-        axum::serve(listener, service)
-            .with_graceful_shutdown(async move {
-                let _ = stopped.await;
-            })
-            .await
+        let stopped = async move {
+            let _ = stopped.await;
+        };
+        match tls {
+            // `tap_io` (a no-op) gives the TLS listener axum's `ConnectInfo<SocketAddr>`.
+            Some(tls) => {
+                let listener = axum::serve::ListenerExt::tap_io(tls.listener(listener), |_| {});
+                axum::serve(listener, service)
+                    .with_graceful_shutdown(stopped)
+                    .await
+            }
+            None => {
+                axum::serve(listener, service)
+                    .with_graceful_shutdown(stopped)
+                    .await
+            }
+        }
     });
-    info!(%addr, "listening (HTTP/1.1, h2c and gRPC)");
+    match &state.tls {
+        Some(t) => info!(
+            %addr,
+            tls = true,
+            cert = %t.config().cert.display(),
+            chain = t.chain_len(),
+            "listening with TLS (HTTPS: HTTP/1.1, HTTP/2 and gRPC; ALPN h2, http/1.1)"
+        ),
+        None => info!(%addr, "listening (HTTP/1.1, h2c and gRPC)"),
+    }
     log_access_settings(&state, addr);
     if state.config.timeout > state.config.shutdown_grace {
         warn!(
@@ -614,10 +671,10 @@ fn log_access_settings(state: &AppState, addr: SocketAddr) {
     }
 }
 
-/// Reloads the API keys on every SIGHUP (which then never ends the process). The
-/// signal handler is installed before this returns, so a SIGHUP right after start-up
-/// cannot kill the server.
-fn reload_keys_on_sighup(state: Arc<AppState>) -> Option<JoinHandle<()>> {
+/// Reloads the API keys (and the TLS certificate when TLS is on) on every SIGHUP (which
+/// then never ends the process). The signal handler is installed before this returns,
+/// so a SIGHUP right after start-up cannot kill the server.
+fn reload_on_sighup(state: Arc<AppState>) -> Option<JoinHandle<()>> {
     #[cfg(unix)]
     {
         use tokio::signal::unix::{SignalKind, signal};
@@ -626,10 +683,16 @@ fn reload_keys_on_sighup(state: Arc<AppState>) -> Option<JoinHandle<()>> {
                 while s.recv().await.is_some() {
                     info!(signal = "SIGHUP", "reloading the API keys");
                     let _ = reload_keys(&state);
+                    if state.tls.is_some() {
+                        let _ = reload_tls(&state);
+                    }
                 }
             })),
             Err(e) => {
-                warn!("cannot listen for SIGHUP (the API keys cannot be reloaded): {e}");
+                warn!(
+                    "cannot listen for SIGHUP (the API keys and the TLS certificate cannot be \
+                     reloaded): {e}"
+                );
                 None
             }
         }
@@ -698,7 +761,7 @@ pub fn run(config: Config) -> Result<()> {
     let result = runtime.block_on(async move {
         let handle = spawn(config).await?;
         // Ends with the runtime.
-        let _reloader = reload_keys_on_sighup(handle.state.clone());
+        let _reloader = reload_on_sighup(handle.state.clone());
         let first = {
             let failed = async {
                 match handle.wait_ready().await {
