@@ -107,6 +107,19 @@ fn local() -> &'static Completer {
     })
 }
 
+/// The local completer's answer for a 32³ scan, default options at resolution 32.
+fn local32(g: &Grid<f32>) -> shapecomplete::pipeline::Completion {
+    local()
+        .complete(
+            &PartialScan::new(g.clone(), None).unwrap(),
+            &CompletionOptions {
+                resolution: 32,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+}
+
 // ---------------------------------------------------------------- inputs
 
 /// A partial scan (one virtual view) of a procedural shape, 32³.
@@ -247,6 +260,25 @@ struct Reply {
 }
 
 impl Reply {
+    /// Collects an answer whose request was sent at `t0`.
+    async fn read(resp: hyper::Response<hyper::body::Incoming>, t0: Instant) -> Reply {
+        let status = resp.status().as_u16();
+        let headers = resp.headers().clone();
+        let body = resp
+            .into_body()
+            .collect()
+            .await
+            .unwrap()
+            .to_bytes()
+            .to_vec();
+        Reply {
+            status,
+            headers,
+            body,
+            elapsed: t0.elapsed(),
+        }
+    }
+
     fn json(&self) -> serde_json::Value {
         serde_json::from_slice(&self.body)
             .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&self.body)))
@@ -287,21 +319,7 @@ async fn request(
         .request(b.body(Full::new(Bytes::from(body))).unwrap())
         .await
         .expect("HTTP request");
-    let status = resp.status().as_u16();
-    let headers = resp.headers().clone();
-    let body = resp
-        .into_body()
-        .collect()
-        .await
-        .unwrap()
-        .to_bytes()
-        .to_vec();
-    Reply {
-        status,
-        headers,
-        body,
-        elapsed: t0.elapsed(),
-    }
+    Reply::read(resp, t0).await
 }
 
 async fn get(addr: SocketAddr, path: &str) -> Reply {
@@ -489,15 +507,7 @@ async fn health_models_metrics_and_unknown_routes() {
 async fn sdf_body_in_every_format_matches_the_library() {
     let addr = shared();
     let g = partial("chair", 1);
-    let expected = local()
-        .complete(
-            &PartialScan::new(g.clone(), None).unwrap(),
-            &CompletionOptions {
-                resolution: 32,
-                ..Default::default()
-            },
-        )
-        .unwrap();
+    let expected = local32(&g);
 
     let ply = post_sdf(addr, "?resolution=32", sdf_file(&g), &[]).await;
     assert_eq!(ply.status, 200, "{}", String::from_utf8_lossy(&ply.body));
@@ -2940,4 +2950,370 @@ async fn grpc_max_triangles_simplifies_and_reports_it() {
         c.complete(tsdf_request(&g, bad)).await,
         "options.max_simplify_error: only applies",
     );
+}
+
+// ================================================================ TLS
+
+/// A self-signed certificate for `localhost` and 127.0.0.1, made here, as PEM files.
+struct TestCert {
+    _dir: tempfile::TempDir,
+    cert: PathBuf,
+    key: PathBuf,
+    pem: String,
+}
+
+fn test_cert() -> TestCert {
+    let c = rcgen::generate_simple_self_signed(vec!["localhost".to_string(), "127.0.0.1".into()])
+        .unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let (cert, key) = (dir.path().join("tls.crt"), dir.path().join("tls.key"));
+    let pem = c.cert.pem();
+    std::fs::write(&cert, &pem).unwrap();
+    std::fs::write(&key, c.signing_key.serialize_pem()).unwrap();
+    TestCert {
+        _dir: dir,
+        cert,
+        key,
+        pem,
+    }
+}
+
+/// A rustls client trusting only `ca_pem`, offering `alpn`.
+fn tls_connector(ca_pem: &str, alpn: &[&[u8]]) -> tokio_rustls::TlsConnector {
+    use tokio_rustls::rustls;
+    use tokio_rustls::rustls::pki_types::CertificateDer;
+    use tokio_rustls::rustls::pki_types::pem::PemObject;
+    let mut roots = rustls::RootCertStore::empty();
+    for c in CertificateDer::pem_slice_iter(ca_pem.as_bytes()) {
+        roots.add(c.unwrap()).unwrap();
+    }
+    #[allow(deprecated)]
+    let provider = std::sync::Arc::new(rustls::crypto::ring::default_provider());
+    let mut config = rustls::ClientConfig::builder_with_provider(provider)
+        .with_safe_default_protocol_versions()
+        .unwrap()
+        .with_root_certificates(roots)
+        .with_no_client_auth();
+    config.alpn_protocols = alpn.iter().map(|p| p.to_vec()).collect();
+    tokio_rustls::TlsConnector::from(std::sync::Arc::new(config))
+}
+
+async fn tls_connect(
+    addr: SocketAddr,
+    ca_pem: &str,
+    alpn: &[&[u8]],
+) -> std::io::Result<tokio_rustls::client::TlsStream<tokio::net::TcpStream>> {
+    let tcp = tokio::net::TcpStream::connect(addr).await?;
+    let name = tokio_rustls::rustls::pki_types::ServerName::try_from("localhost").unwrap();
+    tls_connector(ca_pem, alpn).connect(name, tcp).await
+}
+
+/// One request on a new TLS connection that offers only `alpn` (`h2` or `http/1.1`):
+/// the protocol the server chose, the HTTP version of the answer, and the answer.
+async fn tls_request(
+    addr: SocketAddr,
+    ca_pem: &str,
+    alpn: &[u8],
+    method: &str,
+    path: &str,
+    headers: &[(&str, &str)],
+    body: Vec<u8>,
+) -> (Option<Vec<u8>>, hyper::Version, Reply) {
+    use hyper_util::rt::TokioIo;
+    let stream = tls_connect(addr, ca_pem, &[alpn])
+        .await
+        .expect("TLS handshake");
+    let chosen = stream.get_ref().1.alpn_protocol().map(|p| p.to_vec());
+    let io = TokioIo::new(stream);
+    let h2 = alpn == b"h2";
+    let uri = if h2 {
+        format!("https://localhost:{}{path}", addr.port())
+    } else {
+        path.to_string()
+    };
+    let mut b = hyper::Request::builder().method(method).uri(uri);
+    if !h2 {
+        b = b.header("host", format!("localhost:{}", addr.port()));
+    }
+    for (k, v) in headers {
+        b = b.header(*k, *v);
+    }
+    let req = b.body(Full::new(Bytes::from(body))).unwrap();
+    let t0 = Instant::now();
+    let resp = if h2 {
+        let (mut send, conn) = hyper::client::conn::http2::handshake(TokioExecutor::new(), io)
+            .await
+            .expect("HTTP/2 over TLS");
+        tokio::spawn(conn);
+        send.send_request(req).await.expect("HTTP/2 request")
+    } else {
+        let (mut send, conn) = hyper::client::conn::http1::handshake(io)
+            .await
+            .expect("HTTP/1.1 over TLS");
+        tokio::spawn(conn);
+        send.send_request(req).await.expect("HTTP/1.1 request")
+    };
+    let version = resp.version();
+    (chosen, version, Reply::read(resp, t0).await)
+}
+
+/// tonic's own channel over TLS, trusting `ca_pem`.
+async fn grpc_tls_channel(addr: SocketAddr, ca_pem: &str) -> tonic::transport::Channel {
+    use tonic::transport::{Certificate, Channel, ClientTlsConfig};
+    Channel::from_shared(format!("https://127.0.0.1:{}", addr.port()))
+        .unwrap()
+        .tls_config(
+            ClientTlsConfig::new()
+                .ca_certificate(Certificate::from_pem(ca_pem))
+                .domain_name("localhost"),
+        )
+        .unwrap()
+        .connect()
+        .await
+        .expect("a gRPC channel over TLS")
+}
+
+/// Reads until the peer closes (or `limit` passes: then `None`).
+async fn read_until_closed(s: &mut tokio::net::TcpStream, limit: Duration) -> Option<Vec<u8>> {
+    let mut got = Vec::new();
+    let mut buf = [0u8; 4096];
+    tokio::time::timeout(limit, async {
+        loop {
+            match s.read(&mut buf).await {
+                Ok(0) | Err(_) => break,
+                Ok(n) => got.extend_from_slice(&buf[..n]),
+            }
+        }
+    })
+    .await
+    .ok()?;
+    Some(got)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tls_serves_http1_http2_and_grpc_on_one_port() {
+    use tonic_health::pb::health_check_response::ServingStatus;
+    use tonic_health::pb::health_client::HealthClient;
+    let cert = test_cert();
+    let mut tls = server::tls::TlsConfig::new(&cert.cert, &cert.key);
+    tls.handshake_timeout = Duration::from_secs(3);
+    let h = own_server(|c| c.tls = Some(tls)).await;
+    h.wait_ready().await.unwrap();
+    let addr = h.addr();
+    let pem = cert.pem.as_str();
+
+    // HTTP/1.1 over TLS: readiness and a real completion, equal to the library's.
+    let (alpn, version, ready) = tls_request(
+        addr,
+        pem,
+        b"http/1.1",
+        "GET",
+        "/v2/health/ready",
+        &[],
+        vec![],
+    )
+    .await;
+    assert_eq!(alpn.as_deref(), Some(&b"http/1.1"[..]));
+    assert_eq!(version, hyper::Version::HTTP_11);
+    assert_eq!(ready.status, 200);
+    assert_eq!(ready.json()["status"], "ready");
+    let g = partial("chair", 2);
+    let expected = local32(&g);
+    let (_, _, done) = tls_request(
+        addr,
+        pem,
+        b"http/1.1",
+        "POST",
+        "/v1/complete?resolution=32",
+        &[
+            ("content-type", "application/octet-stream"),
+            ("x-request-id", "tls-http1"),
+        ],
+        sdf_file(&g),
+    )
+    .await;
+    assert_eq!(done.status, 200, "{}", String::from_utf8_lossy(&done.body));
+    assert_eq!(done.header("x-request-id"), "tls-http1");
+    assert_eq!(done.header("x-shapecomplete-class"), expected.class);
+    assert_eq!(
+        ply_mesh(&done.body).triangle_count(),
+        expected.mesh.triangle_count()
+    );
+
+    // HTTP/2 over TLS (ALPN h2), through the same middleware.
+    let (alpn, version, models) = tls_request(
+        addr,
+        pem,
+        b"h2",
+        "GET",
+        "/v1/models",
+        &[("x-request-id", "tls-h2")],
+        vec![],
+    )
+    .await;
+    assert_eq!(alpn.as_deref(), Some(&b"h2"[..]));
+    assert_eq!(version, hyper::Version::HTTP_2);
+    assert_eq!(models.status, 200);
+    assert_eq!(models.header("x-request-id"), "tls-h2");
+    assert_eq!(
+        models.json()["resolutions"],
+        serde_json::json!([32, 64, 128])
+    );
+    let (_, _, nf) = tls_request(addr, pem, b"h2", "GET", "/v1/nothing", &[], vec![]).await;
+    assert_eq!(nf.status, 404);
+
+    // gRPC with tonic's TLS client: a completion and the health service.
+    let channel = grpc_tls_channel(addr, pem).await;
+    let r = ShapeCompletionClient::new(channel.clone())
+        .max_decoding_message_size(256 << 20)
+        .complete(tsdf_request(&partial("table", 0), res32()))
+        .await
+        .expect("gRPC Complete over TLS")
+        .into_inner();
+    assert!(CLASSES.contains(&r.class_name.as_str()), "{}", r.class_name);
+    assert!(r.mesh.is_some_and(|m| !m.data.is_empty()));
+    let health = HealthClient::new(channel)
+        .check(tonic_health::pb::HealthCheckRequest {
+            service: String::new(),
+        })
+        .await
+        .unwrap()
+        .into_inner();
+    assert_eq!(health.status, ServingStatus::Serving as i32);
+
+    // Plain HTTP on the TLS port: no HTTP answer, the connection is closed.
+    let mut plain = tokio::net::TcpStream::connect(addr).await.unwrap();
+    plain
+        .write_all(b"GET /v2/health/live HTTP/1.1\r\nHost: localhost\r\n\r\n")
+        .await
+        .unwrap();
+    let got = read_until_closed(&mut plain, Duration::from_secs(5))
+        .await
+        .expect("the server closes a plain-text connection");
+    assert!(
+        !got.starts_with(b"HTTP/"),
+        "{}",
+        String::from_utf8_lossy(&got)
+    );
+    // h2c (prior knowledge) fails too.
+    let h2c = Client::builder(TokioExecutor::new())
+        .http2_only(true)
+        .build_http::<Full<Bytes>>()
+        .get(format!("http://{addr}/v2/health/live").parse().unwrap())
+        .await;
+    assert!(h2c.is_err(), "{h2c:?}");
+    // A client that does not trust the certificate fails its handshake.
+    assert!(tls_connect(addr, &test_cert().pem, &[b"h2"]).await.is_err());
+
+    // A client that connects and sends nothing holds up no one, and is closed after
+    // the handshake timeout (3 s).
+    let mut silent = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let t0 = Instant::now();
+    let (_, _, live) = tls_request(addr, pem, b"h2", "GET", "/v2/health/live", &[], vec![]).await;
+    assert_eq!(live.status, 200);
+    assert!(t0.elapsed() < Duration::from_secs(2), "{:?}", t0.elapsed());
+    let got = read_until_closed(&mut silent, Duration::from_secs(10))
+        .await
+        .expect("a silent connection is closed after the handshake timeout");
+    assert!(got.is_empty());
+    assert!(
+        t0.elapsed() >= Duration::from_millis(2500),
+        "{:?}",
+        t0.elapsed()
+    );
+
+    // The failures were counted, and the server serves on.
+    let (_, _, m) = tls_request(addr, pem, b"http/1.1", "GET", "/metrics", &[], vec![]).await;
+    let text = String::from_utf8(m.body).unwrap();
+    let failures = |reason: &str| {
+        metric_sum(
+            &text,
+            "shapecomplete_tls_handshake_failures_total",
+            &format!("reason=\"{reason}\""),
+        )
+    };
+    assert!(failures("error") >= 3.0, "{text}");
+    assert!(failures("timeout") >= 1.0, "{text}");
+
+    // A new certificate on reload: new handshakes get it, the old one is no longer
+    // trusted; a bad file keeps it.
+    let next = test_cert();
+    std::fs::copy(&next.cert, &cert.cert).unwrap();
+    std::fs::copy(&next.key, &cert.key).unwrap();
+    h.reload_tls().unwrap();
+    assert!(tls_connect(addr, pem, &[b"h2"]).await.is_err());
+    let (_, _, r) = tls_request(
+        addr,
+        &next.pem,
+        b"h2",
+        "GET",
+        "/v2/health/ready",
+        &[],
+        vec![],
+    )
+    .await;
+    assert_eq!(r.status, 200);
+    std::fs::write(&cert.key, "not a key").unwrap();
+    let e = format!("{:#}", h.reload_tls().unwrap_err());
+    assert!(e.contains("tls.key"), "{e}");
+    let (_, _, r) = tls_request(
+        addr,
+        &next.pem,
+        b"http/1.1",
+        "GET",
+        "/v2/health/live",
+        &[],
+        vec![],
+    )
+    .await;
+    assert_eq!(r.status, 200);
+
+    let report = h.shutdown().await;
+    assert!(report.drained, "{report:?}");
+    assert!(tokio::net::TcpStream::connect(addr).await.is_err());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn tls_start_up_errors_name_the_file() {
+    let cert = test_cert();
+    let spawn_err = |tls: server::tls::TlsConfig| async move {
+        let mut c = test_config();
+        c.tls = Some(tls);
+        format!("{:#}", server::spawn(c).await.unwrap_err())
+    };
+    let e = spawn_err(server::tls::TlsConfig::new(
+        "/nonexistent/tls.crt",
+        &cert.key,
+    ))
+    .await;
+    assert!(
+        e.contains("reading the TLS certificate /nonexistent/tls.crt"),
+        "{e}"
+    );
+    let other = test_cert();
+    let e = spawn_err(server::tls::TlsConfig::new(&cert.cert, &other.key)).await;
+    assert!(e.contains("does not belong to the certificate"), "{e}");
+
+    // The binary: a clear message and a failed exit before it listens.
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_shapecomplete"))
+            .arg("serve")
+            .args(["--listen", "127.0.0.1:0", "--log-format", "json"])
+            .args(args)
+            .env_remove("SHAPECOMPLETE_TLS_CERT")
+            .env_remove("SHAPECOMPLETE_TLS_KEY")
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout).to_string();
+        assert!(!out.status.success(), "{stdout}");
+        assert!(!stdout.contains("listening"), "{stdout}");
+        String::from_utf8_lossy(&out.stderr).to_string()
+    };
+    let cert_path = cert.cert.to_str().unwrap();
+    let e = run(&["--tls-cert", cert_path]);
+    assert!(e.contains("needs --tls-key"), "{e}");
+    let e = run(&["--tls-cert", "/nonexistent/tls.crt", "--tls-key", cert_path]);
+    assert!(e.contains("/nonexistent/tls.crt"), "{e}");
+    let e = run(&["--tls-cert", cert_path, "--tls-key", cert_path]);
+    assert!(e.contains("holds no unencrypted PEM private key"), "{e}");
 }
