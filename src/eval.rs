@@ -146,6 +146,10 @@ pub struct EvalReport {
     pub timing_ms: BTreeMap<String, f64>,
     /// Per budget of [`EvalSpec::max_triangles`], what the simplification did.
     pub simplification: Vec<SimplificationStats>,
+    /// The floor policy the scans were completed with (`remove` or `keep`).
+    pub floor: String,
+    /// Scans in which a floor was found and removed.
+    pub floors_removed: usize,
 }
 
 /// What the simplification of the final meshes to one budget did, over the scans.
@@ -165,10 +169,6 @@ pub struct SimplificationStats {
     pub reached: f32,
     /// Median time of the simplification (ms).
     pub median_ms: f64,
-    /// The floor policy the scans were completed with (`remove` or `keep`).
-    pub floor: String,
-    /// Scans in which a floor was found and removed.
-    pub floors_removed: usize,
 }
 
 /// What to evaluate.
