@@ -15,7 +15,7 @@ pub const FORMAT_VERSION: u32 = 1;
 /// Bytes of the fixed header.
 pub const HEADER_LEN: usize = 144;
 /// Offset of the metadata checksum in the header (the bytes before it are covered).
-const CHECKSUM_AT: usize = 128;
+pub(crate) const CHECKSUM_AT: usize = 128;
 /// Number of pyramid levels stored per shape.
 pub const LEVEL_COUNT: usize = 3;
 /// Quantisation steps per voxel: a stored code `c < TRUNCATION_CODE` is `c / 64` voxels.

@@ -401,26 +401,13 @@ impl Database {
                 expected: FORMAT_VERSION,
             },
         };
-        let bytes: &[u8] = &map;
-        let header = Header::decode(bytes, bytes.len() as u64).map_err(corrupt)?;
-        let section = |off: u64, len: u64| &bytes[off as usize..(off + len) as usize];
-        let names_b = section(header.names_offset, header.names_len);
-        let emb_b = section(header.embeddings_offset, header.embeddings_len());
-        let index_b = section(header.index_offset, header.index_len());
-        let head: &[u8; format::HEADER_LEN] = bytes[..format::HEADER_LEN]
-            .try_into()
-            .expect("header length checked");
-        let sum = Header::compute_checksum(head, names_b, emb_b, index_b);
-        if sum != header.meta_checksum {
-            return Err(corrupt(FormatError::Corrupt(format!(
-                "metadata checksum mismatch (stored {:016x}, computed {sum:016x}): the header, names, embeddings or index are damaged",
-                header.meta_checksum
-            ))));
-        }
-        let index = format::decode_index(index_b, &header).map_err(corrupt)?;
-        let names = format::decode_names(names_b, header.shape_count as usize).map_err(corrupt)?;
+        let BinContents {
+            header,
+            index,
+            names,
+            embeddings,
+        } = decode_bin(&map).map_err(corrupt)?;
         let dim = header.embedding_dim as usize;
-        let embeddings = format::decode_embeddings(emb_b, dim).map_err(corrupt)?;
 
         // The manifest must describe this very file.
         if info.file_len != header.file_len || info.meta_checksum != header.meta_checksum {
@@ -643,8 +630,47 @@ impl Database {
     }
 }
 
+/// What [`decode_bin`] reads from the bytes of a `database.bin`.
+pub(crate) struct BinContents {
+    pub(crate) header: Header,
+    pub(crate) index: Vec<[Record; LEVEL_COUNT]>,
+    pub(crate) names: Vec<(String, String)>,
+    pub(crate) embeddings: Vec<f32>,
+}
+
+/// Checks and parses the bytes of a whole `database.bin` (header, metadata checksum,
+/// index, names, embeddings; the level blobs are left for [`Database::level`]). Every
+/// section is bounds-checked against `bytes` before it is read, and nothing is
+/// allocated beyond what the file's own length allows.
+pub(crate) fn decode_bin(bytes: &[u8]) -> Result<BinContents, FormatError> {
+    let header = Header::decode(bytes, bytes.len() as u64)?;
+    let section = |off: u64, len: u64| &bytes[off as usize..(off + len) as usize];
+    let names_b = section(header.names_offset, header.names_len);
+    let emb_b = section(header.embeddings_offset, header.embeddings_len());
+    let index_b = section(header.index_offset, header.index_len());
+    let head: &[u8; format::HEADER_LEN] = bytes[..format::HEADER_LEN]
+        .try_into()
+        .expect("header length checked");
+    let sum = Header::compute_checksum(head, names_b, emb_b, index_b);
+    if sum != header.meta_checksum {
+        return Err(FormatError::Corrupt(format!(
+            "metadata checksum mismatch (stored {:016x}, computed {sum:016x}): the header, names, embeddings or index are damaged",
+            header.meta_checksum
+        )));
+    }
+    let index = format::decode_index(index_b, &header)?;
+    let names = format::decode_names(names_b, header.shape_count as usize)?;
+    let embeddings = format::decode_embeddings(emb_b, header.embedding_dim as usize)?;
+    Ok(BinContents {
+        header,
+        index,
+        names,
+        embeddings,
+    })
+}
+
 /// The k-d tree over the (zero-padded) embeddings; `None` for an empty database.
-fn build_tree(embeddings: &[f32], dim: usize) -> Result<Option<Tree>, String> {
+pub(crate) fn build_tree(embeddings: &[f32], dim: usize) -> Result<Option<Tree>, String> {
     if embeddings.is_empty() {
         return Ok(None);
     }

@@ -288,7 +288,7 @@ fn floor_mode(value: i32, path: &str) -> Result<FloorMode, ApiError> {
     }
 }
 
-fn raw_frame(f: pb::DepthFrame, path: String) -> Result<RawFrame, ApiError> {
+pub(crate) fn raw_frame(f: pb::DepthFrame, path: String) -> Result<RawFrame, ApiError> {
     let (image, depth_field) = match f.depth {
         Some(depth_frame::Depth::DepthPng(b)) => (DepthImage::Png(b), "depth_png"),
         Some(depth_frame::Depth::DepthU16(b)) => (DepthImage::U16Le(b), "depth_u16"),
@@ -306,7 +306,7 @@ fn raw_frame(f: pb::DepthFrame, path: String) -> Result<RawFrame, ApiError> {
 }
 
 /// Decodes a `CompleteRequest` into a job.
-fn job_from_proto(req: pb::CompleteRequest, max_frames: usize) -> Result<Job, ApiError> {
+pub(crate) fn job_from_proto(req: pb::CompleteRequest, max_frames: usize) -> Result<Job, ApiError> {
     let (options, format) = options_from_proto(req.options, "options")?;
     let input = match req.scan {
         Some(complete_request::Scan::Tsdf(t)) => {
@@ -362,6 +362,23 @@ fn job_from_proto(req: pb::CompleteRequest, max_frames: usize) -> Result<Job, Ap
         options,
         format,
     })
+}
+
+/// Decodes the start message of a `CompleteFrames` stream: the options and the frames'
+/// spec, whose box is required (streamed frames are fused as they arrive).
+pub(crate) fn stream_start(
+    start: pb::FramesStart,
+) -> Result<(CompletionOptions, MeshFormat, FramesSpec), ApiError> {
+    let (options, format) = options_from_proto(start.options, "start.options")?;
+    let spec = spec_from_header(start.header, "start.header")?;
+    if spec.world_box.is_none() {
+        return Err(ApiError::invalid(
+            "required for streamed frames (they are fused as they arrive); \
+             Complete with frames can estimate it",
+        )
+        .at("start.header.box"));
+    }
+    Ok((options, format, spec))
 }
 
 fn mesh_to_proto(m: &EncodedMesh) -> pb::EncodedMesh {
@@ -528,15 +545,7 @@ impl Completion {
                     ));
                 }
             };
-            let (options, format) = options_from_proto(start.options, "start.options")?;
-            let spec = spec_from_header(start.header, "start.header")?;
-            if spec.world_box.is_none() {
-                return Err(ApiError::invalid(
-                    "required for streamed frames (they are fused as they arrive); \
-                     Complete with frames can estimate it",
-                )
-                .at("start.header.box"));
-            }
+            let (options, format, spec) = stream_start(start)?;
             let mut fusion = Fusion::new(spec, max_frames)?;
             let mut n = 0usize;
             while let Some(msg) = stream.message().await.map_err(|s| stream_error(s, n + 1))? {
