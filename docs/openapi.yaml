@@ -122,6 +122,10 @@ paths:
           in: header
           description: "The request's id (1 to 128 ASCII letters, digits and `-_.:/+=@`), echoed in the answer's X-Request-Id and on the server's log lines; without one (or with another) the server makes a 32-hex-digit id. Every route accepts it."
           schema: { type: string, maxLength: 128 }
+        - name: traceparent
+          in: header
+          description: "W3C trace context (with `tracestate`): when the server exports traces (`serve --otlp-endpoint`), the request's span is a child of this one. A missing or invalid one starts a new trace; it is never an error. Every route accepts it."
+          schema: { type: string, example: "00-4bf92f3577b34da6a3ce929d0e0e4736-00f067aa0ba902b7-01" }
       requestBody:
         required: true
         content:
@@ -157,6 +161,7 @@ paths:
           description: The completed mesh (or the JSON answer).
           headers:
             X-Request-Id: { description: "The request's id (the client's, or one the server made); on every answer, errors too.", schema: { type: string } }
+            traceparent: { description: "Only when the server exports traces: the W3C trace context of the request's server span (errors too).", schema: { type: string } }
             X-Shapecomplete-Class: { description: The most probable class., schema: { type: string } }
             X-Shapecomplete-Resolution: { description: Resolution of the mesh., schema: { type: integer } }
             X-Shapecomplete-Vertices: { description: Vertices of the mesh., schema: { type: integer } }

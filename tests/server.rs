@@ -2941,3 +2941,412 @@ async fn grpc_max_triangles_simplifies_and_reports_it() {
         "options.max_simplify_error: only applies",
     );
 }
+
+// ================================================================ OTLP traces
+
+use opentelemetry_proto::tonic::collector::trace::v1::trace_service_server::{
+    TraceService, TraceServiceServer,
+};
+use opentelemetry_proto::tonic::collector::trace::v1::{
+    ExportTraceServiceRequest, ExportTraceServiceResponse,
+};
+use opentelemetry_proto::tonic::common::v1::any_value;
+use opentelemetry_proto::tonic::trace::v1::Span as OtlpSpan;
+use opentelemetry_proto::tonic::trace::v1::span::SpanKind as OtlpSpanKind;
+
+/// An OTLP/gRPC collector stub on loopback: records every exported span with its
+/// resource's `service.name`.
+#[derive(Clone, Default)]
+struct Collector {
+    spans: std::sync::Arc<std::sync::Mutex<Vec<(String, OtlpSpan)>>>,
+}
+
+#[tonic::async_trait]
+impl TraceService for Collector {
+    async fn export(
+        &self,
+        req: tonic::Request<ExportTraceServiceRequest>,
+    ) -> Result<tonic::Response<ExportTraceServiceResponse>, tonic::Status> {
+        let mut spans = self.spans.lock().unwrap();
+        for rs in req.into_inner().resource_spans {
+            let service = rs
+                .resource
+                .iter()
+                .flat_map(|r| &r.attributes)
+                .find(|kv| kv.key == "service.name")
+                .and_then(|kv| kv.value.as_ref()?.value.as_ref())
+                .map(|v| match v {
+                    any_value::Value::StringValue(s) => s.clone(),
+                    other => format!("{other:?}"),
+                })
+                .unwrap_or_default();
+            for ss in rs.scope_spans {
+                spans.extend(ss.spans.into_iter().map(|s| (service.clone(), s)));
+            }
+        }
+        Ok(tonic::Response::new(ExportTraceServiceResponse {
+            partial_success: None,
+        }))
+    }
+}
+
+async fn collector() -> (SocketAddr, Collector) {
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    let c = Collector::default();
+    let server = tonic::transport::Server::builder()
+        .add_service(TraceServiceServer::new(c.clone()))
+        .serve_with_incoming(tokio_stream::wrappers::TcpListenerStream::new(listener));
+    tokio::spawn(server);
+    (addr, c)
+}
+
+fn attr<'a>(s: &'a OtlpSpan, key: &str) -> Option<&'a any_value::Value> {
+    s.attributes
+        .iter()
+        .find(|kv| kv.key == key)
+        .and_then(|kv| kv.value.as_ref()?.value.as_ref())
+}
+
+fn attr_str<'a>(s: &'a OtlpSpan, key: &str) -> Option<&'a str> {
+    match attr(s, key)? {
+        any_value::Value::StringValue(v) => Some(v),
+        _ => None,
+    }
+}
+
+fn attr_i64(s: &OtlpSpan, key: &str) -> Option<i64> {
+    match attr(s, key)? {
+        any_value::Value::IntValue(v) => Some(*v),
+        _ => None,
+    }
+}
+
+fn attr_f64(s: &OtlpSpan, key: &str) -> Option<f64> {
+    match attr(s, key)? {
+        any_value::Value::DoubleValue(v) => Some(*v),
+        _ => None,
+    }
+}
+
+fn hex_id(b: &[u8]) -> String {
+    b.iter().map(|x| format!("{x:02x}")).collect()
+}
+
+/// The children of `parent` among `spans` (stage name → millis attribute), after
+/// checking that each is in `parent`'s trace and time and names its stage.
+fn stage_spans(spans: &[(String, OtlpSpan)], parent: &OtlpSpan) -> Vec<(String, f64)> {
+    let mut out = Vec::new();
+    for (_, s) in spans
+        .iter()
+        .filter(|(_, s)| s.parent_span_id == parent.span_id)
+    {
+        assert_eq!(s.trace_id, parent.trace_id, "{}", s.name);
+        assert_eq!(s.kind, OtlpSpanKind::Internal as i32);
+        assert_eq!(attr_str(s, "stage"), Some(s.name.as_str()));
+        let millis = attr_f64(s, "millis").unwrap_or_else(|| panic!("{} has no millis", s.name));
+        // From `millis` before the stage reported to then, within the request's span.
+        let took = (s.end_time_unix_nano - s.start_time_unix_nano) as f64 / 1e6;
+        assert!(
+            (took - millis).abs() < 0.01,
+            "{}: {took} vs {millis}",
+            s.name
+        );
+        assert!(s.start_time_unix_nano + 1_000_000 >= parent.start_time_unix_nano);
+        assert!(s.end_time_unix_nano <= parent.end_time_unix_nano + 1_000_000);
+        out.push((s.name.clone(), millis));
+    }
+    out.sort_by(|a, b| a.0.cmp(&b.0));
+    out
+}
+
+fn assert_same_timings(mut want: Vec<(String, f64)>, got: &[(String, f64)]) {
+    want.sort_by(|a, b| a.0.cmp(&b.0));
+    let names = |v: &[(String, f64)]| v.iter().map(|(n, _)| n.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&want), names(got));
+    for ((n, a), (_, b)) in want.iter().zip(got) {
+        assert!((a - b).abs() < 1e-3, "{n}: {a} vs {b}");
+    }
+}
+
+const HTTP_TRACE: &str = "0af7651916cd43dd8448eb211c80319c";
+const HTTP_PARENT: &str = "b7ad6b7169203331";
+const GRPC_TRACE: &str = "4bf92f3577b34da6a3ce929d0e0e4736";
+const GRPC_PARENT: &str = "00f067aa0ba902b7";
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn traces_reach_the_otlp_collector_under_the_callers_traceparent_with_a_span_per_stage() {
+    let (collector_addr, collector) = collector().await;
+    let (_dir, keys) = key_file(&[(ALICE, "alice")]);
+    let endpoint = format!("http://{collector_addr}");
+    let (mut child, rx) = serve_binary(&[
+        "--listen",
+        "127.0.0.1:0",
+        "--api-keys",
+        keys.to_str().unwrap(),
+        "--otlp-endpoint",
+        &endpoint,
+        "--otlp-service-name",
+        "sc-test",
+    ]);
+    let exporting = next_log(&rx, "exporting traces over OTLP");
+    assert_eq!(exporting["endpoint"], endpoint.as_str());
+    let listening = next_log(&rx, "listening");
+    let addr: SocketAddr = listening["addr"].as_str().unwrap().parse().unwrap();
+    next_log(&rx, "ready");
+    let auth = bearer(ALICE);
+
+    // HTTP, with a traceparent and a tracestate.
+    let tp = format!("00-{HTTP_TRACE}-{HTTP_PARENT}-01");
+    let r = post_sdf(
+        addr,
+        "?resolution=32",
+        sdf_file(&partial("lamp", 11)),
+        &[
+            ("accept", "application/json"),
+            ("authorization", &auth),
+            ("x-request-id", "otlp-http-1"),
+            ("traceparent", &tp),
+            ("tracestate", "vendor=7"),
+        ],
+    )
+    .await;
+    assert_eq!(r.status, 200, "{}", r.error());
+    assert_eq!(r.header("x-request-id"), "otlp-http-1");
+    // The answer names the server span: same trace, a new span id.
+    let http_echo = r.header("traceparent").to_string();
+    assert_eq!(http_echo.len(), 55, "{http_echo}");
+    assert!(
+        http_echo.starts_with(&format!("00-{HTTP_TRACE}-")),
+        "{http_echo}"
+    );
+    assert!(http_echo.ends_with("-01") && !http_echo.contains(HTTP_PARENT));
+    assert_eq!(r.header("tracestate"), "vendor=7");
+    let http_timings: Vec<(String, f64)> = r.json()["timings_ms"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .filter(|(k, v)| *k != "total" && !v.is_null())
+        .map(|(k, v)| (k.clone(), v.as_f64().unwrap()))
+        .collect();
+    assert!(http_timings.len() >= 4, "{http_timings:?}");
+
+    // gRPC, with a traceparent in the metadata.
+    let mut req = with_key(tsdf_request(&partial("chair", 3), res32()), ALICE);
+    req.metadata_mut()
+        .insert("x-request-id", "otlp-grpc-1".parse().unwrap());
+    req.metadata_mut().insert(
+        "traceparent",
+        format!("00-{GRPC_TRACE}-{GRPC_PARENT}-01").parse().unwrap(),
+    );
+    let resp = grpc(addr).complete(req).await.unwrap();
+    let grpc_echo = resp
+        .metadata()
+        .get("traceparent")
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .to_string();
+    assert!(
+        grpc_echo.starts_with(&format!("00-{GRPC_TRACE}-")),
+        "{grpc_echo}"
+    );
+    let grpc_timings: Vec<(String, f64)> = resp
+        .into_inner()
+        .timings
+        .iter()
+        .map(|t| (t.stage.clone(), t.millis))
+        .collect();
+
+    // An invalid traceparent is ignored: the request succeeds in a trace of its own.
+    let r = post_sdf(
+        addr,
+        "?resolution=32",
+        sdf_file(&partial("lamp", 11)),
+        &[
+            ("authorization", &auth),
+            ("x-request-id", "otlp-bad-1"),
+            ("traceparent", "00-not-a-trace-01"),
+        ],
+    )
+    .await;
+    assert_eq!(r.status, 200, "{}", r.error());
+    let bad_echo = r.header("traceparent").to_string();
+    // An error answer is traced too, and probes are not.
+    let r = post_sdf(
+        addr,
+        "?resolution=48",
+        sdf_file(&partial("lamp", 2)),
+        &[("authorization", &auth), ("x-request-id", "otlp-422")],
+    )
+    .await;
+    assert_eq!(r.status, 422);
+    assert_eq!(get(addr, "/v2/health/ready").await.status, 200);
+
+    // The last spans are flushed on SIGTERM.
+    signal(&child, "-TERM");
+    assert_eq!(child.wait().unwrap().code(), Some(0));
+    let spans = collector.spans.lock().unwrap().clone();
+    let request = |rid: &str| -> &OtlpSpan {
+        let found: Vec<_> = spans
+            .iter()
+            .filter(|(_, s)| attr_str(s, "request_id") == Some(rid))
+            .collect();
+        assert_eq!(found.len(), 1, "request span {rid} in {spans:#?}");
+        assert_eq!(found[0].0, "sc-test");
+        &found[0].1
+    };
+
+    let h = request("otlp-http-1");
+    assert_eq!(h.name, "POST /v1/complete");
+    assert_eq!(h.kind, OtlpSpanKind::Server as i32);
+    assert_eq!(hex_id(&h.trace_id), HTTP_TRACE);
+    assert_eq!(hex_id(&h.parent_span_id), HTTP_PARENT);
+    assert_eq!(
+        http_echo,
+        format!("00-{HTTP_TRACE}-{}-01", hex_id(&h.span_id))
+    );
+    assert_eq!(attr_str(h, "http.request.method"), Some("POST"));
+    assert_eq!(attr_str(h, "http.route"), Some("/v1/complete"));
+    assert_eq!(attr_i64(h, "http.response.status_code"), Some(200));
+    assert_eq!(attr_str(h, "client"), Some("alice"));
+    assert_same_timings(http_timings, &stage_spans(&spans, h));
+
+    let g = request("otlp-grpc-1");
+    assert_eq!(g.name, "shapecomplete.v1.ShapeCompletion/Complete");
+    assert_eq!(g.kind, OtlpSpanKind::Server as i32);
+    assert_eq!(hex_id(&g.trace_id), GRPC_TRACE);
+    assert_eq!(hex_id(&g.parent_span_id), GRPC_PARENT);
+    assert_eq!(
+        grpc_echo,
+        format!("00-{GRPC_TRACE}-{}-01", hex_id(&g.span_id))
+    );
+    assert_eq!(attr_str(g, "rpc.system"), Some("grpc"));
+    assert_eq!(
+        attr_str(g, "rpc.method"),
+        Some("shapecomplete.v1.ShapeCompletion/Complete")
+    );
+    assert_eq!(attr_i64(g, "rpc.grpc.status_code"), Some(0));
+    assert_eq!(attr_str(g, "client"), Some("alice"));
+    let stages = stage_spans(&spans, g);
+    assert!(stages.iter().any(|(n, _)| n == "predict"), "{stages:?}");
+    assert_same_timings(grpc_timings, &stages);
+
+    let b = request("otlp-bad-1");
+    assert!(b.parent_span_id.is_empty(), "{b:?}");
+    assert_ne!(hex_id(&b.trace_id), HTTP_TRACE);
+    assert_eq!(
+        bad_echo,
+        format!("00-{}-{}-01", hex_id(&b.trace_id), hex_id(&b.span_id))
+    );
+    assert!(!stage_spans(&spans, b).is_empty());
+
+    let e = request("otlp-422");
+    assert_eq!(attr_i64(e, "http.response.status_code"), Some(422));
+    assert!(stage_spans(&spans, e).is_empty());
+
+    // Request spans and stage spans only: no probe, no tower-http span.
+    let request_spans = spans
+        .iter()
+        .filter(|(_, s)| s.kind == OtlpSpanKind::Server as i32)
+        .count();
+    assert_eq!(request_spans, 4, "{spans:#?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_unreachable_otlp_collector_costs_requests_nothing_and_is_warned_about_once() {
+    // A port nobody listens on.
+    let port = {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        l.local_addr().unwrap().port()
+    };
+    let endpoint = format!("http://127.0.0.1:{port}");
+    let (mut child, rx) = serve_binary(&["--listen", "127.0.0.1:0", "--otlp-endpoint", &endpoint]);
+    let listening = next_log(&rx, "listening");
+    let addr: SocketAddr = listening["addr"].as_str().unwrap().parse().unwrap();
+    next_log(&rx, "ready");
+    for i in 0..3 {
+        let r = post_sdf(
+            addr,
+            "?resolution=32",
+            sdf_file(&partial("lamp", 11)),
+            &[("accept", "application/json")],
+        )
+        .await;
+        assert_eq!(r.status, 200, "request {i}: {}", r.error());
+        assert!(r.header("traceparent").starts_with("00-"));
+    }
+    signal(&child, "-TERM");
+    let mut warnings = 0;
+    let mut stopped = false;
+    while let Ok(v) = rx.recv_timeout(Duration::from_secs(60)) {
+        let m = v["message"].as_str().unwrap_or("");
+        if m.starts_with("OTLP trace export failed") {
+            assert_eq!(v["level"], "WARN");
+            assert_eq!(v["endpoint"], endpoint.as_str());
+            warnings += 1;
+        }
+        stopped |= m == "stopped";
+    }
+    assert!(stopped);
+    assert_eq!(warnings, 1);
+    assert_eq!(child.wait().unwrap().code(), Some(0));
+}
+
+/// Not a check: the cost of trace export on completion latency (docs/reliability.md,
+/// "Tracing overhead"). Two servers from the same binary, one exporting to the
+/// collector stub, one not, take `OTLP_BENCH_N` (default 40) requests each in
+/// alternation; prints the medians and their ratio.
+///
+///     cargo test --locked --features train --test server measure_otlp_overhead -- --ignored --nocapture
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[ignore]
+async fn measure_otlp_overhead() {
+    let n: usize = std::env::var("OTLP_BENCH_N")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(40);
+    let (collector_addr, collector) = collector().await;
+    let endpoint = format!("http://{collector_addr}");
+    let (mut plain, plain_rx) = serve_binary(&["--listen", "127.0.0.1:0"]);
+    let (mut traced, traced_rx) =
+        serve_binary(&["--listen", "127.0.0.1:0", "--otlp-endpoint", &endpoint]);
+    let mut addrs = Vec::new();
+    for rx in [&plain_rx, &traced_rx] {
+        let l = next_log(rx, "listening");
+        addrs.push(l["addr"].as_str().unwrap().parse::<SocketAddr>().unwrap());
+        next_log(rx, "ready");
+    }
+    let body = sdf_file(&partial("lamp", 11));
+    let mut ms = [Vec::new(), Vec::new()];
+    for round in 0..n + 3 {
+        // Alternate which server goes first; the first 3 rounds warm up.
+        let order = if round % 2 == 0 { [0, 1] } else { [1, 0] };
+        for i in order {
+            let r = post_sdf(addrs[i], "?resolution=32", body.clone(), &[]).await;
+            assert_eq!(r.status, 200);
+            if round >= 3 {
+                ms[i].push(r.elapsed.as_secs_f64() * 1e3);
+            }
+        }
+    }
+    for child in [&plain, &traced] {
+        signal(child, "-TERM");
+    }
+    assert_eq!(plain.wait().unwrap().code(), Some(0));
+    assert_eq!(traced.wait().unwrap().code(), Some(0));
+    let spans = collector.spans.lock().unwrap().len();
+    let stats = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        (v[v.len() / 2], v[v.len() * 9 / 10])
+    };
+    let (p50_plain, p90_plain) = stats(&mut ms[0]);
+    let (p50_traced, p90_traced) = stats(&mut ms[1]);
+    println!(
+        "OTLP overhead, {n} requests each (resolution 32, .sdf body, alternating): \
+         without export p50 {p50_plain:.2} ms p90 {p90_plain:.2} ms; with export p50 \
+         {p50_traced:.2} ms p90 {p90_traced:.2} ms; ratio of medians {:.3}; spans \
+         received {spans}",
+        p50_traced / p50_plain
+    );
+}

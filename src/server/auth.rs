@@ -471,6 +471,7 @@ pub(crate) async fn guard(
         }
     }
     if let Some(name) = client {
+        super::request_id::record("client", &*name);
         req.extensions_mut().insert(Client(name));
     }
     next.run(req).await

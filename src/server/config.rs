@@ -10,6 +10,7 @@ use anyhow::{Result, bail};
 use crate::heading::HeadingMode;
 
 pub use super::ratelimit::RateLimit;
+pub use super::tracing_otlp::OtlpConfig;
 
 /// Log output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -64,6 +65,10 @@ pub struct Config {
     /// Per-client token bucket for completion requests (see [`super::ratelimit`]);
     /// `None` (default): no per-client limit.
     pub rate_limit: Option<RateLimit>,
+    /// OpenTelemetry trace export over OTLP/gRPC (see [`super::tracing_otlp`]); used by
+    /// [`super::run`], which installs the exporter with the log subscriber. `None`
+    /// (default): no export.
+    pub otlp: Option<OtlpConfig>,
     /// Test hooks: when set, a request carrying the header (or gRPC metadata)
     /// `x-shapecomplete-test-panic` panics inside its handler (so tests can check that a
     /// panic becomes a 500 / INTERNAL and the server keeps serving), and one carrying
@@ -100,6 +105,7 @@ impl Default for Config {
             heading: HeadingMode::Canonical,
             api_keys: None,
             rate_limit: None,
+            otlp: None,
             test_hooks: false,
         }
     }
@@ -125,6 +131,9 @@ impl Config {
         }
         if self.max_frames == 0 {
             bail!("max_frames must be at least 1");
+        }
+        if let Some(otlp) = &self.otlp {
+            otlp.validate()?;
         }
         Ok(())
     }
@@ -195,6 +204,17 @@ pub struct ServeArgs {
     /// --rate-limit].
     #[arg(long, env = "SHAPECOMPLETE_BURST")]
     pub burst: Option<u32>,
+    /// Export traces (a span per request, one per pipeline stage) to this OpenTelemetry
+    /// collector's OTLP/gRPC endpoint, e.g. http://otel-collector:4317 [default: off].
+    #[arg(long, env = "SHAPECOMPLETE_OTLP_ENDPOINT", value_name = "URL")]
+    pub otlp_endpoint: Option<String>,
+    /// The service.name of the exported traces.
+    #[arg(
+        long,
+        env = "SHAPECOMPLETE_OTLP_SERVICE_NAME",
+        default_value = "shapecomplete"
+    )]
+    pub otlp_service_name: String,
 }
 
 fn parse_heading(s: &str) -> Result<HeadingMode, String> {
@@ -237,6 +257,10 @@ impl ServeArgs {
             heading: self.heading,
             api_keys: self.api_keys,
             rate_limit,
+            otlp: self.otlp_endpoint.map(|endpoint| OtlpConfig {
+                endpoint,
+                service_name: self.otlp_service_name,
+            }),
             test_hooks: false,
         };
         config.validate()?;
@@ -302,6 +326,39 @@ mod tests {
             .into_config()
             .unwrap();
         assert!(d.api_keys.is_none() && d.rate_limit.is_none());
+        // So is trace export.
+        assert!(d.otlp.is_none());
+    }
+
+    #[test]
+    fn otlp_flags() {
+        let c = Cli::try_parse_from(["x", "--otlp-endpoint", "http://otel:4317"])
+            .unwrap()
+            .serve
+            .into_config()
+            .unwrap();
+        let o = c.otlp.unwrap();
+        assert_eq!(o.endpoint, "http://otel:4317");
+        assert_eq!(o.service_name, "shapecomplete");
+        let c = Cli::try_parse_from([
+            "x",
+            "--otlp-endpoint",
+            "http://10.0.0.7:4317",
+            "--otlp-service-name",
+            "sc-eu",
+        ])
+        .unwrap()
+        .serve
+        .into_config()
+        .unwrap();
+        assert_eq!(c.otlp.unwrap().service_name, "sc-eu");
+        let e = Cli::try_parse_from(["x", "--otlp-endpoint", "otel:4317"])
+            .unwrap()
+            .serve
+            .into_config()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("otlp-endpoint") && e.contains("http://"), "{e}");
     }
 
     #[test]

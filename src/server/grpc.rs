@@ -180,6 +180,7 @@ impl Call {
             Ok(_) => tonic::Code::Ok,
             Err(e) => e.grpc_code(),
         };
+        super::request_id::record_grpc_code(code);
         metrics::record_request(
             "grpc",
             self.route.to_string(),

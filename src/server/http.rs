@@ -73,6 +73,10 @@ async fn track(req: Request, next: Next) -> Response {
         .map(|m| m.as_str().to_owned())
         .unwrap_or_else(|| "unmatched".to_owned());
     let method = req.method().clone();
+    if super::tracing_otlp::enabled() {
+        super::request_id::record("http.route", route.as_str());
+        super::request_id::rename(format!("{method} {route}"));
+    }
     let t0 = Instant::now();
     let resp = next.run(req).await;
     let status = resp.status();

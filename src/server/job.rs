@@ -5,7 +5,13 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::decode::{EncodedMesh, FramesSpec, RawFrame, encode_mesh, fuse_frames};
 use super::error::{ApiError, ErrorKind};
-use super::metrics::record_stage;
+use super::{metrics, tracing_otlp};
+
+/// A stage finished: its metric and its trace span.
+fn record_stage(name: &'static str, millis: f64) {
+    metrics::record_stage(name, millis);
+    tracing_otlp::stage(name, millis);
+}
 use crate::capture::{
     Capture, FloorMode, FloorReport, UpAxis, WorldBox, mesh_to_client_world, remove_scan_floor,
 };

@@ -30,6 +30,7 @@ pub mod limits;
 pub mod metrics;
 pub mod ratelimit;
 pub mod request_id;
+pub mod tracing_otlp;
 pub mod wire;
 
 /// Protobuf types and tonic client/server code of `shapecomplete.v1`.
@@ -199,9 +200,12 @@ impl AppState {
         let completer = self.completer()?;
         let slot = admission.slot().await;
         // The request's span (and so its id) goes along to the blocking thread.
+        // So does its trace context (the pipeline stages' spans are its children).
         let span = tracing::Span::current();
+        let trace = tracing_otlp::carry();
         let joined = tokio::task::spawn_blocking(move || {
             let _slot = slot;
+            let _trace = trace.attach();
             span.in_scope(|| f(&completer))
         })
         .await;
@@ -644,16 +648,74 @@ fn reload_keys_on_sighup(state: Arc<AppState>) -> Option<JoinHandle<()>> {
 /// Installs the log subscriber (format from the config, level from `RUST_LOG`,
 /// default `info`). Does nothing when one is installed already.
 pub fn init_logging(format: LogFormat) {
+    let _ = init_telemetry(format, None);
+}
+
+/// [`init_logging`], plus the OTLP trace exporter when `otlp` is given (inside a tokio
+/// runtime: see [`tracing_otlp::install`]). The returned pipeline is active; flush it
+/// with [`tracing_otlp::Telemetry::shutdown`]. `None` when there is no exporter or a
+/// subscriber was installed already.
+fn init_telemetry(
+    format: LogFormat,
+    otlp: Option<&tracing_otlp::OtlpConfig>,
+) -> Result<Option<tracing_otlp::Telemetry>> {
+    use tracing_subscriber::Layer as _;
+    use tracing_subscriber::layer::SubscriberExt as _;
+    use tracing_subscriber::util::SubscriberInitExt as _;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     let ansi = std::io::IsTerminal::is_terminal(&std::io::stdout());
-    let builder = tracing_subscriber::fmt()
-        .with_env_filter(filter)
-        .with_ansi(ansi);
-    let _ = match format {
-        LogFormat::Text => builder.try_init(),
-        LogFormat::Json => builder.json().flatten_event(true).try_init(),
+    let (text, json) = match format {
+        LogFormat::Text => (
+            Some(
+                tracing_subscriber::fmt::layer()
+                    .with_ansi(ansi)
+                    .with_filter(filter),
+            ),
+            None,
+        ),
+        LogFormat::Json => (
+            None,
+            Some(
+                tracing_subscriber::fmt::layer()
+                    .json()
+                    .flatten_event(true)
+                    .with_ansi(ansi)
+                    .with_filter(filter),
+            ),
+        ),
     };
+    let (otel, telemetry) = match otlp {
+        Some(c) => {
+            let (layer, telemetry) = tracing_otlp::install::<tracing_subscriber::Registry>(c)?;
+            (Some(layer), Some(telemetry))
+        }
+        None => (None, None),
+    };
+    let installed = tracing_subscriber::registry()
+        .with(otel)
+        .with(text)
+        .with(json)
+        .try_init()
+        .is_ok();
+    match telemetry {
+        Some(t) if installed => {
+            t.activate();
+            if let Some(c) = otlp {
+                info!(
+                    endpoint = %c.endpoint,
+                    service_name = %c.service_name,
+                    "exporting traces over OTLP/gRPC"
+                );
+            }
+            Ok(Some(t))
+        }
+        Some(t) => {
+            t.shutdown();
+            Ok(None)
+        }
+        None => Ok(None),
+    }
 }
 
 /// Waits for SIGINT or SIGTERM and names it.
@@ -687,14 +749,21 @@ async fn shutdown_signal() -> &'static str {
 /// Fails when the port cannot be bound or the models cannot be loaded. A second signal
 /// during the drain stops at once.
 pub fn run(config: Config) -> Result<()> {
-    init_logging(config.log_format);
-    config.validate()?;
+    if let Err(e) = config.validate() {
+        init_logging(config.log_format);
+        return Err(e);
+    }
     let runtime = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(config.workers)
         .thread_name("shapecomplete-io")
         .enable_all()
         .build()
         .context("starting the async runtime")?;
+    // The exporter's gRPC channel lives on the runtime.
+    let telemetry = {
+        let _runtime = runtime.enter();
+        init_telemetry(config.log_format, config.otlp.as_ref())?
+    };
     let result = runtime.block_on(async move {
         let handle = spawn(config).await?;
         // Ends with the runtime.
@@ -732,6 +801,11 @@ pub fn run(config: Config) -> Result<()> {
         }
         Ok(())
     });
+    // The last spans (those of the drained requests) go out before the runtime stops.
+    if let Some(t) = telemetry {
+        let _runtime = runtime.enter();
+        t.shutdown();
+    }
     // Completions still running on blocking threads are not waited for.
     runtime.shutdown_timeout(Duration::from_secs(1));
     result

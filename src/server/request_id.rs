@@ -10,6 +10,13 @@
 //!   `request{request_id=…}:`, the JSON log under `span` / `spans`), and the completion's
 //!   blocking thread enters the same span ([`super::AppState`]'s `blocking`).
 //!
+//! With trace export on ([`super::tracing_otlp`]), the `request` span is also the
+//! request's OpenTelemetry server span: a child of the request's W3C `traceparent`
+//! when it carries a valid one, with the method, route, status, gRPC method and code
+//! and the API key's client as attributes ([`record`], [`record_grpc_code`]), and the
+//! answer carries the span's own `traceparent`. The probes' spans (health, metrics)
+//! are never exported.
+//!
 //! A client's id is used as it is when it is 1 to [`MAX_LEN`] characters of ASCII
 //! letters, digits and `-_.:/+=@`; anything else (or none) gets a new id of 32 hex
 //! digits from the OS's random source, and the answer's header says which id was used.
@@ -18,7 +25,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use axum::extract::Request;
-use axum::http::HeaderValue;
+use axum::http::{HeaderValue, header};
 use axum::middleware::Next;
 use axum::response::Response;
 use tracing::Instrument;
@@ -29,13 +36,112 @@ pub const HEADER: &str = "x-request-id";
 /// Longest client-chosen request id accepted as it is.
 pub const MAX_LEN: usize = 128;
 
+use super::tracing_otlp;
+
+/// The request being handled on a task: its id and its span.
+struct Current {
+    id: Arc<str>,
+    span: tracing::Span,
+}
+
 tokio::task_local! {
-    static CURRENT: Arc<str>;
+    static CURRENT: Current;
 }
 
 /// The id of the request being handled on this task, if any.
 pub fn current() -> Option<String> {
-    CURRENT.try_with(|id| id.to_string()).ok()
+    CURRENT.try_with(|c| c.id.to_string()).ok()
+}
+
+/// Records `value` in the field `field` of the request span of this task (a no-op
+/// outside a request, or for a field the span does not have: the trace attributes
+/// exist only while traces are exported).
+pub fn record<V: tracing::Value>(field: &str, value: V) {
+    let _ = CURRENT.try_with(|c| {
+        c.span.record(field, value);
+    });
+}
+
+/// Renames the request span's trace span (e.g. `POST /v1/complete` once the route is
+/// known; a no-op outside a request or without trace export).
+pub fn rename(name: String) {
+    let _ = CURRENT.try_with(|c| tracing_otlp::rename(&c.span, name));
+}
+
+/// Records a gRPC call's status code on the request span (an error status for the
+/// codes that are server errors).
+pub fn record_grpc_code(code: tonic::Code) {
+    let _ = CURRENT.try_with(|c| mark_grpc_code(&c.span, code));
+}
+
+fn mark_grpc_code(span: &tracing::Span, code: tonic::Code) {
+    span.record("rpc.grpc.status_code", code as i32);
+    if is_grpc_server_error(code) {
+        span.record("otel.status_code", "error");
+    }
+}
+
+fn is_grpc_server_error(code: tonic::Code) -> bool {
+    use tonic::Code::*;
+    matches!(
+        code,
+        Unknown | DeadlineExceeded | Unimplemented | Internal | Unavailable | DataLoss
+    )
+}
+
+/// The probes: their spans are never exported.
+fn is_probe(path: &str) -> bool {
+    matches!(path, "/v2/health/live" | "/v2/health/ready" | "/metrics")
+        || path.starts_with("/grpc.health.v1.Health/")
+}
+
+/// The request span (see the module docs).
+fn request_span(req: &Request, id: &str) -> tracing::Span {
+    let path = req.uri().path();
+    if is_probe(path) {
+        return tracing::info_span!(target: tracing_otlp::PROBE_TARGET, "request", request_id = %id);
+    }
+    if !tracing_otlp::enabled() {
+        return tracing::info_span!(target: tracing_otlp::REQUEST_TARGET, "request", request_id = %id);
+    }
+    let grpc = req
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with("application/grpc"));
+    let method = req.method().as_str();
+    let empty = tracing::field::Empty;
+    let span = if grpc {
+        // `/package.Service/Method` → `package.Service/Method` (the span name).
+        let rpc = path.trim_start_matches('/');
+        tracing::info_span!(
+            target: tracing_otlp::REQUEST_TARGET,
+            "request",
+            request_id = %id,
+            otel.name = rpc,
+            otel.kind = "server",
+            otel.status_code = empty,
+            rpc.system = "grpc",
+            rpc.method = rpc,
+            rpc.grpc.status_code = empty,
+            client = empty,
+        )
+    } else {
+        tracing::info_span!(
+            target: tracing_otlp::REQUEST_TARGET,
+            "request",
+            request_id = %id,
+            otel.name = method,
+            otel.kind = "server",
+            otel.status_code = empty,
+            http.request.method = method,
+            http.route = empty,
+            http.response.status_code = empty,
+            client = empty,
+        )
+    };
+    tracing_otlp::adopt_parent(&span, req.headers());
+    span
 }
 
 /// Whether a client's id is used as it is (see the module docs).
@@ -72,7 +178,7 @@ pub async fn layer(req: Request, next: Next) -> Response {
         Some(s) => s.into(),
         None => generate().into(),
     };
-    let span = tracing::info_span!("request", request_id = %id);
+    let span = request_span(&req, &id);
     if given.is_some_and(|v| v.as_bytes() != id.as_bytes()) {
         span.in_scope(|| {
             tracing::debug!(
@@ -80,9 +186,32 @@ pub async fn layer(req: Request, next: Next) -> Response {
             )
         });
     }
+    let current = Current {
+        id: id.clone(),
+        span: span.clone(),
+    };
     let mut resp = CURRENT
-        .scope(id.clone(), next.run(req).instrument(span))
+        .scope(current, next.run(req).instrument(span.clone()))
         .await;
+    if tracing_otlp::enabled() {
+        let status = resp.status();
+        // As i64: tracing-opentelemetry would record a u64 as a string.
+        span.record("http.response.status_code", i64::from(status.as_u16()));
+        if status.is_server_error() {
+            span.record("otel.status_code", "error");
+        }
+        // Refusals and errors before any message carry the gRPC status in the headers
+        // (a successful call's is in the trailers: the handler records it).
+        if let Some(code) = resp
+            .headers()
+            .get("grpc-status")
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.parse::<i32>().ok())
+        {
+            mark_grpc_code(&span, tonic::Code::from_i32(code));
+        }
+        tracing_otlp::echo(&span, resp.headers_mut());
+    }
     // Valid ids and generated ones are visible ASCII, so this cannot fail.
     if let Ok(v) = HeaderValue::from_str(&id) {
         resp.headers_mut().insert(HEADER, v);
@@ -130,8 +259,11 @@ mod tests {
     #[tokio::test]
     async fn current_is_the_scoped_id_and_none_outside() {
         assert_eq!(current(), None);
-        let id: Arc<str> = "abc".into();
-        let seen = CURRENT.scope(id, async { current() }).await;
+        let c = Current {
+            id: "abc".into(),
+            span: tracing::Span::none(),
+        };
+        let seen = CURRENT.scope(c, async { current() }).await;
         assert_eq!(seen.as_deref(), Some("abc"));
     }
 }
