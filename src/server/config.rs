@@ -11,6 +11,7 @@ use crate::heading::HeadingMode;
 
 pub use super::ratelimit::RateLimit;
 pub use super::tls::TlsConfig;
+pub use super::tracing_otlp::OtlpConfig;
 
 /// Log output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
@@ -69,6 +70,10 @@ pub struct Config {
     /// and gRPC; with a certificate and key the same port speaks only TLS (ALPN `h2` and
     /// `http/1.1`: HTTPS, HTTP/2 and gRPC over TLS).
     pub tls: Option<TlsConfig>,
+    /// OpenTelemetry trace export over OTLP/gRPC (see [`super::tracing_otlp`]); used by
+    /// [`super::run`], which installs the exporter with the log subscriber. `None`
+    /// (default): no export.
+    pub otlp: Option<OtlpConfig>,
     /// Test hooks: when set, a request carrying the header (or gRPC metadata)
     /// `x-shapecomplete-test-panic` panics inside its handler (so tests can check that a
     /// panic becomes a 500 / INTERNAL and the server keeps serving), and one carrying
@@ -106,6 +111,7 @@ impl Default for Config {
             api_keys: None,
             rate_limit: None,
             tls: None,
+            otlp: None,
             test_hooks: false,
         }
     }
@@ -131,6 +137,9 @@ impl Config {
         }
         if self.max_frames == 0 {
             bail!("max_frames must be at least 1");
+        }
+        if let Some(otlp) = &self.otlp {
+            otlp.validate()?;
         }
         Ok(())
     }
@@ -210,6 +219,17 @@ pub struct ServeArgs {
     /// --tls-cert.
     #[arg(long, env = "SHAPECOMPLETE_TLS_KEY", value_name = "PEM")]
     pub tls_key: Option<PathBuf>,
+    /// Export traces (a span per request, one per pipeline stage) to this OpenTelemetry
+    /// collector's OTLP/gRPC endpoint, e.g. http://otel-collector:4317 [default: off].
+    #[arg(long, env = "SHAPECOMPLETE_OTLP_ENDPOINT", value_name = "URL")]
+    pub otlp_endpoint: Option<String>,
+    /// The service.name of the exported traces.
+    #[arg(
+        long,
+        env = "SHAPECOMPLETE_OTLP_SERVICE_NAME",
+        default_value = "shapecomplete"
+    )]
+    pub otlp_service_name: String,
 }
 
 fn parse_heading(s: &str) -> Result<HeadingMode, String> {
@@ -265,6 +285,10 @@ impl ServeArgs {
             api_keys: self.api_keys,
             rate_limit,
             tls,
+            otlp: self.otlp_endpoint.map(|endpoint| OtlpConfig {
+                endpoint,
+                service_name: self.otlp_service_name,
+            }),
             test_hooks: false,
         };
         config.validate()?;
@@ -330,6 +354,39 @@ mod tests {
             .into_config()
             .unwrap();
         assert!(d.api_keys.is_none() && d.rate_limit.is_none());
+        // So is trace export.
+        assert!(d.otlp.is_none());
+    }
+
+    #[test]
+    fn otlp_flags() {
+        let c = Cli::try_parse_from(["x", "--otlp-endpoint", "http://otel:4317"])
+            .unwrap()
+            .serve
+            .into_config()
+            .unwrap();
+        let o = c.otlp.unwrap();
+        assert_eq!(o.endpoint, "http://otel:4317");
+        assert_eq!(o.service_name, "shapecomplete");
+        let c = Cli::try_parse_from([
+            "x",
+            "--otlp-endpoint",
+            "http://10.0.0.7:4317",
+            "--otlp-service-name",
+            "sc-eu",
+        ])
+        .unwrap()
+        .serve
+        .into_config()
+        .unwrap();
+        assert_eq!(c.otlp.unwrap().service_name, "sc-eu");
+        let e = Cli::try_parse_from(["x", "--otlp-endpoint", "otel:4317"])
+            .unwrap()
+            .serve
+            .into_config()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("otlp-endpoint") && e.contains("http://"), "{e}");
     }
 
     #[test]
