@@ -606,17 +606,13 @@ pub fn merge_shards(
         .iter()
         .map(|d| DatasetShard::load(d))
         .collect::<Result<Vec<_>, _>>()?;
-    let ids: Vec<crate::shard::ShardId> = shards
-        .iter()
-        .zip(&records)
-        .map(|(d, r)| crate::shard::ShardId {
-            dir: d.clone(),
-            shard: r.shard,
-            plan: r.plan.clone(),
-            parameters: r.parameters.clone(),
-        })
-        .collect();
-    let order = crate::shard::check_complete(&ids).map_err(invalid)?;
+    let order = crate::shard::check_folders(
+        shards,
+        records
+            .iter()
+            .map(|r| (r.shard, r.plan.as_str(), r.parameters.as_slice())),
+    )
+    .map_err(invalid)?;
     let first = &records[order[0]];
     let n = first.shard.count;
     for &k in &order {

@@ -183,6 +183,26 @@ pub fn check_complete(shards: &[ShardId]) -> Result<Vec<usize>, String> {
     Ok(order.into_iter().map(|k| k.expect("all present")).collect())
 }
 
+/// [`check_complete`] over shard folders and what each one's record says (its shard,
+/// plan fingerprint and parameters), in the same order: what `merge-db` and
+/// `merge-datasets --shards` run before they read any contents.
+pub fn check_folders<'a>(
+    dirs: &[PathBuf],
+    records: impl IntoIterator<Item = (Shard, &'a str, &'a [String])>,
+) -> Result<Vec<usize>, String> {
+    let ids: Vec<ShardId> = dirs
+        .iter()
+        .zip(records)
+        .map(|(dir, (shard, plan, parameters))| ShardId {
+            dir: dir.clone(),
+            shard,
+            plan: plan.to_string(),
+            parameters: parameters.to_vec(),
+        })
+        .collect();
+    check_complete(&ids)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

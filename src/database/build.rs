@@ -693,18 +693,13 @@ pub fn merge_shards(out: &Path, shard_dirs: &[PathBuf]) -> Result<ShardMergeRepo
         .iter()
         .map(|d| load_shard(d))
         .collect::<Result<Vec<_>, _>>()?;
-    let ids: Vec<crate::shard::ShardId> = shard_dirs
-        .iter()
-        .zip(&records)
-        .map(|(d, r)| crate::shard::ShardId {
-            dir: d.clone(),
-            shard: r.shard,
-            plan: r.plan.clone(),
-            parameters: r.parameters.clone(),
-        })
-        .collect();
-    let order =
-        crate::shard::check_complete(&ids).map_err(|e| invalid(format!("merge-db: {e}")))?;
+    let order = crate::shard::check_folders(
+        shard_dirs,
+        records
+            .iter()
+            .map(|r| (r.shard, r.plan.as_str(), r.parameters.as_slice())),
+    )
+    .map_err(|e| invalid(format!("merge-db: {e}")))?;
     if let Ok(o) = out.canonicalize()
         && let Some(d) = shard_dirs
             .iter()
