@@ -31,6 +31,8 @@ fn options(classifier: Option<&Path>) -> TrainOptions {
         lr_step: 1,
         seed: 11,
         max_shift: 2,
+        // Exercises the scale jitter's training path as well.
+        max_scale: 0.1,
         loss: Some(LossKind::MaskedL1),
         classifier: classifier.map(|p| p.display().to_string()),
     }

@@ -156,6 +156,11 @@ struct Common {
     /// Largest random shift of the augmentation, in voxels per axis (0: off).
     #[arg(long, default_value_t = 2)]
     max_shift: i32,
+    /// Largest relative scale jitter of the augmentation: each sample's scan and target
+    /// scaled about the grid's centre by a factor in 1 − S ..= 1 + S, as a box fit that
+    /// is off by that much would (0: off; e.g. 0.1).
+    #[arg(long, default_value_t = 0.0, value_name = "S")]
+    scale_jitter: f32,
     /// Seed of weights, shuffling and augmentation.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -242,6 +247,7 @@ fn options(c: &Common, loss: Option<LossKind>, classifier: Option<&PathBuf>) -> 
         lr_step: c.lr_step,
         seed: c.seed,
         max_shift: c.max_shift,
+        max_scale: c.scale_jitter,
         loss,
         classifier: classifier.map(|p| p.display().to_string()),
     }

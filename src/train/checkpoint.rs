@@ -80,6 +80,10 @@ pub struct TrainOptions {
     pub seed: u64,
     /// Largest random shift (voxels, per axis) of the augmentation (0: off).
     pub max_shift: i32,
+    /// Largest relative scale jitter of the augmentation (0.1: the object scaled by
+    /// 0.9–1.1 about the grid's centre; 0: off). Runs from before it read as 0.
+    #[serde(default)]
+    pub max_scale: f32,
     /// EPN loss (`None` for the classifier).
     pub loss: Option<LossKind>,
     /// The classifier that supplies the class vector (`epn-unet-class`): an ONNX file or

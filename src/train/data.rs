@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use rayon::prelude::*;
 
-use crate::conventions::{COARSE_DIM, TRUNCATION, UNKNOWN, df_to_log};
+use crate::conventions::{COARSE_DIM, KNOWN_THRESHOLD, TRUNCATION, UNKNOWN, df_to_log, is_known};
 use crate::dataset::{Manifest, Split, resolve};
 use crate::grid::Grid;
 use crate::grid::io::read_grid;
@@ -133,6 +133,110 @@ pub fn random_shift(rng: &mut Rng, max: i32) -> [i32; 3] {
     ]
 }
 
+/// One sample's augmentation: a scale about the grid's centre (the jitter of the box
+/// fit that placed the object in the grid), then a shift by whole voxels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Augment {
+    /// Voxels per axis, applied after the scale.
+    pub shift: [i32; 3],
+    /// The object's size in the output over its size in the input (1: unchanged).
+    pub scale: f32,
+}
+
+impl Augment {
+    /// No augmentation (evaluation).
+    pub const NONE: Augment = Augment {
+        shift: [0, 0, 0],
+        scale: 1.0,
+    };
+}
+
+/// A random augmentation: the shift of [`random_shift`], then (when `max_scale > 0`) a
+/// scale uniform in `1 − max_scale ..= 1 + max_scale` from the same generator, so a run
+/// without scale jitter draws the same shifts as before the jitter existed.
+pub fn random_augment(rng: &mut Rng, max_shift: i32, max_scale: f32) -> Augment {
+    let shift = random_shift(rng, max_shift);
+    let scale = if max_scale > 0.0 {
+        rng.range(1.0 - max_scale, 1.0 + max_scale)
+    } else {
+        1.0
+    };
+    Augment { shift, scale }
+}
+
+/// The grid scaled by `scale` about its centre: `out[p] = scale · g(c + (p − c) / scale)`
+/// with `c` the centre, distances in voxels growing with the object (a truncated value
+/// stays the truncation). Trilinear where
+/// the eight neighbours of the source point are known, else the nearest voxel (so an
+/// unknown region stays unknown and known surfaces keep their sign); `pad` outside.
+/// `scan`: values are a partial TSDF (unknown stays [`UNKNOWN`], known values stay
+/// known: a scaled value is kept above [`KNOWN_THRESHOLD`]); else an unsigned DF
+/// (clamped to `0..=TRUNCATION`).
+pub fn scale_grid(g: &Grid<f32>, scale: f32, pad: f32, scan: bool) -> Grid<f32> {
+    if scale == 1.0 {
+        return g.clone();
+    }
+    let d = g.dims();
+    let known = |v: f32| if scan { is_known(v) } else { !v.is_nan() };
+    let at = |x: isize, y: isize, z: isize| *g.get_checked(x, y, z).unwrap_or(&pad);
+    let mut out = Grid::new(d, pad);
+    for z in 0..d[2] {
+        for y in 0..d[1] {
+            for x in 0..d[0] {
+                let p = [x, y, z];
+                let q: [f32; 3] = std::array::from_fn(|a| {
+                    let c = (d[a] as f32 - 1.0) / 2.0;
+                    c + (p[a] as f32 - c) / scale
+                });
+                let i0 = q.map(|v| v.floor() as isize);
+                let t: [f32; 3] = std::array::from_fn(|a| q[a] - i0[a] as f32);
+                let mut corners = [0.0f32; 8];
+                let mut all_known = true;
+                for (k, c) in corners.iter_mut().enumerate() {
+                    *c = at(
+                        i0[0] + (k & 1) as isize,
+                        i0[1] + ((k >> 1) & 1) as isize,
+                        i0[2] + ((k >> 2) & 1) as isize,
+                    );
+                    all_known &= known(*c);
+                }
+                let v = if all_known {
+                    let mut acc = 0.0f32;
+                    for (k, c) in corners.iter().enumerate() {
+                        let w: f32 = (0..3)
+                            .map(|a| if (k >> a) & 1 == 1 { t[a] } else { 1.0 - t[a] })
+                            .product();
+                        acc += w * c;
+                    }
+                    acc
+                } else {
+                    at(
+                        q[0].round() as isize,
+                        q[1].round() as isize,
+                        q[2].round() as isize,
+                    )
+                };
+                *out.get_mut(x, y, z) = if !known(v) {
+                    v
+                } else if v >= TRUNCATION {
+                    // Truncated: at least the truncation, whatever the scale.
+                    TRUNCATION
+                } else if scan {
+                    (v * scale).clamp(KNOWN_THRESHOLD * 0.99, TRUNCATION)
+                } else {
+                    (v * scale).clamp(0.0, TRUNCATION)
+                };
+            }
+        }
+    }
+    out
+}
+
+/// The grid under `aug`: [`scale_grid`], then [`shift_grid`].
+pub fn augment_grid(g: &Grid<f32>, aug: Augment, pad: f32, scan: bool) -> Grid<f32> {
+    shift_grid(&scale_grid(g, aug.scale, pad, scan), aug.shift, pad)
+}
+
 /// A batch in the network's flat layout (`[N, C, Z, Y, X]`, row-major).
 #[derive(Debug, Clone, Default)]
 pub struct Batch {
@@ -149,25 +253,26 @@ pub struct Batch {
 }
 
 /// One sample's network input (partial scan, or the complete DF for a complete-shape
-/// sample), after `shift`; unknown padding for scans, known truncation for DFs.
-pub fn sample_input(s: &Sample, shift: [i32; 3]) -> Result<Vec<f32>> {
+/// sample), under `aug`; unknown padding for scans, known truncation for DFs.
+pub fn sample_input(s: &Sample, aug: Augment) -> Result<Vec<f32>> {
     Ok(match &s.scan {
-        Some(p) => encode_partial(&shift_grid(&read_grid32(p)?, shift, UNKNOWN))?,
-        None => encode_complete(&shift_grid(&read_grid32(&s.df)?, shift, TRUNCATION))?,
+        Some(p) => encode_partial(&augment_grid(&read_grid32(p)?, aug, UNKNOWN, true))?,
+        None => encode_complete(&augment_grid(&read_grid32(&s.df)?, aug, TRUNCATION, false))?,
     })
 }
 
 /// Loads a batch: inputs for every sample, plus targets and unknown masks when
-/// `with_target` (EPN training). `shifts[i]` moves sample `i`.
-pub fn load_batch(samples: &[&Sample], shifts: &[[i32; 3]], with_target: bool) -> Result<Batch> {
-    assert_eq!(samples.len(), shifts.len());
+/// `with_target` (EPN training). `augs[i]` moves and scales sample `i` (its scan and
+/// its target alike).
+pub fn load_batch(samples: &[&Sample], augs: &[Augment], with_target: bool) -> Result<Batch> {
+    assert_eq!(samples.len(), augs.len());
     let parts: Vec<(Vec<f32>, Vec<f32>)> = samples
         .par_iter()
-        .zip(shifts.par_iter())
-        .map(|(s, &shift)| -> Result<(Vec<f32>, Vec<f32>)> {
-            let input = sample_input(s, shift)?;
+        .zip(augs.par_iter())
+        .map(|(s, &aug)| -> Result<(Vec<f32>, Vec<f32>)> {
+            let input = sample_input(s, aug)?;
             let target = if with_target {
-                let df = shift_grid(&read_grid32(&s.df)?, shift, TRUNCATION);
+                let df = augment_grid(&read_grid32(&s.df)?, aug, TRUNCATION, false);
                 df.data().iter().map(|&d| df_to_log(d)).collect()
             } else {
                 Vec::new()
@@ -222,6 +327,94 @@ mod tests {
         assert_eq!(shift_grid(&g, [0, 0, 0], 9.0), g);
     }
 
+    /// The unsigned DF of a sphere of radius `r` about the centre of a `d`³ grid.
+    fn sphere_df(d: usize, r: f32) -> Grid<f32> {
+        let c = (d as f32 - 1.0) / 2.0;
+        let mut g = Grid::cube(d, 0.0f32);
+        for z in 0..d {
+            for y in 0..d {
+                for x in 0..d {
+                    let p = [x as f32 - c, y as f32 - c, z as f32 - c];
+                    let n = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+                    *g.get_mut(x, y, z) = (n - r).clamp(0.0, TRUNCATION);
+                }
+            }
+        }
+        g
+    }
+
+    #[test]
+    fn scaling_a_df_scales_the_shape_and_its_distances() {
+        let g = sphere_df(32, 6.0);
+        assert_eq!(scale_grid(&g, 1.0, TRUNCATION, false), g);
+        for s in [0.9f32, 1.1] {
+            let got = scale_grid(&g, s, TRUNCATION, false);
+            let want = sphere_df(32, 6.0 * s);
+            let worst = |near: f32| {
+                got.data()
+                    .iter()
+                    .zip(want.data())
+                    .filter(|(_, b)| **b < near)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0f32, f32::max)
+            };
+            // Trilinear interpolation of a cone-like field: at most about a quarter of a
+            // voxel (at the kink where the DF meets 0 on the surface) away from the
+            // truncation, under half a voxel where truncated corners mix in.
+            assert!(worst(2.0) < 0.3, "scale {s}: worst error {} voxels", worst(2.0));
+            assert!(worst(f32::INFINITY) < 0.5, "scale {s}: {}", worst(f32::INFINITY));
+            assert!(got.data().iter().all(|v| (0.0..=TRUNCATION).contains(v)));
+        }
+    }
+
+    #[test]
+    fn scaling_a_scan_keeps_unknown_unknown_and_known_known() {
+        // Known in the lower half (x < 16), the surface at x = 10; unknown above.
+        let mut g = Grid::cube(32, UNKNOWN);
+        for z in 0..32 {
+            for y in 0..32 {
+                for x in 0..16 {
+                    *g.get_mut(x, y, z) = (10.0 - x as f32).clamp(-0.9, TRUNCATION);
+                }
+            }
+        }
+        let s = scale_grid(&g, 1.1, UNKNOWN, true);
+        // The centre 15.5 stays; x = 13 maps to 15.5 − 2.5/1.1 ≈ 13.23 (known).
+        assert!(is_known(*s.get(13, 16, 16)));
+        // x = 17 maps to ≈ 16.86: unknown stays unknown.
+        assert_eq!(*s.get(17, 16, 16), UNKNOWN);
+        // Far out along x = 0, the source ≈ 1.41: known, distance ≈ 8.6 · 1.1 → truncated.
+        assert_eq!(*s.get(0, 16, 16), TRUNCATION);
+        // Every known value stays known, with its sign.
+        for (a, b) in s.data().iter().zip(g.data()) {
+            if is_known(*b) && is_known(*a) {
+                assert!(*a > KNOWN_THRESHOLD && *a <= TRUNCATION);
+            }
+        }
+        // The surface moves with the scale: the zero crossing near x = 10 goes to
+        // 15.5 + (10 − 15.5) · 1.1 = 9.45.
+        let row: Vec<f32> = (0..16).map(|x| *s.get(x, 16, 16)).collect();
+        let cross = (0..15).find(|&x| row[x] > 0.0 && row[x + 1] <= 0.0).unwrap();
+        assert_eq!(cross, 9, "{row:?}");
+        // Shrinking pads the border with unknown.
+        let small = scale_grid(&g, 0.9, UNKNOWN, true);
+        assert_eq!(*small.get(0, 16, 16), UNKNOWN);
+    }
+
+    #[test]
+    fn random_augments_keep_the_shifts_of_a_run_without_scale_jitter() {
+        for seed in 0..20 {
+            let a = random_augment(&mut Rng::new(seed), 2, 0.0);
+            assert_eq!(a.shift, random_shift(&mut Rng::new(seed), 2));
+            assert_eq!(a.scale, 1.0);
+            let b = random_augment(&mut Rng::new(seed), 2, 0.1);
+            assert_eq!(b.shift, a.shift);
+            assert!((0.9..=1.1).contains(&b.scale), "{}", b.scale);
+        }
+        let augs = augment_grid(&sphere_df(8, 2.0), Augment::NONE, TRUNCATION, false);
+        assert_eq!(augs, sphere_df(8, 2.0));
+    }
+
     #[test]
     fn permutations_are_deterministic_permutations() {
         let a = permutation(50, &mut Rng::new(3));
@@ -244,7 +437,8 @@ mod tests {
         let samples = scan_samples(&m, dir.path(), Split::Train);
         check_files(&samples).unwrap();
         let refs: Vec<&Sample> = samples.iter().collect();
-        let b = load_batch(&refs[..2], &[[2, 0, 0], [0, 0, 0]], true).unwrap();
+        let sh = |shift| Augment { shift, scale: 1.0 };
+        let b = load_batch(&refs[..2], &[sh([2, 0, 0]), Augment::NONE], true).unwrap();
         assert_eq!(b.n, 2);
         assert_eq!(b.input.len(), 2 * INPUT_LEN);
         assert_eq!(b.target.len(), 2 * GRID_VOXELS);
@@ -263,7 +457,7 @@ mod tests {
         }
         let c = complete_samples(&m, dir.path(), Split::Train);
         let refs: Vec<&Sample> = c.iter().collect();
-        let b = load_batch(&refs[..1], &[[0, 0, 1]], false).unwrap();
+        let b = load_batch(&refs[..1], &[sh([0, 0, 1])], false).unwrap();
         assert!(b.target.is_empty());
         assert!(b.input[GRID_VOXELS..].iter().all(|&k| k == 1.0));
         assert_eq!(b.classes, vec![0]);

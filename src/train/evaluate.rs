@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{LossKind, load_epn};
 use super::classify::{ClassifierSource, to_vec};
-use super::data::{Sample, load_batch, read_grid32, sample_input};
+use super::data::{Augment, Sample, load_batch, read_grid32, sample_input};
 use super::training::{class_vectors, epn_forward, inference_device};
 use crate::conventions::{COARSE_DIM, input_distance, log_to_df};
 use crate::grid::Grid;
@@ -137,7 +137,7 @@ pub fn evaluate_classifier(
     for chunk in samples.chunks(CHUNK) {
         let inputs: Vec<Vec<f32>> = chunk
             .iter()
-            .map(|s| sample_input(s, [0, 0, 0]))
+            .map(|s| sample_input(s, Augment::NONE))
             .collect::<Result<_>>()?;
         for ((p, e), s) in classifier.classify(&inputs)?.iter().zip(chunk) {
             acc.add(p, e, s.class, db);
@@ -210,7 +210,7 @@ pub fn evaluate_epn_run(
     let positions: Vec<usize> = (0..samples.len()).collect();
     for chunk in positions.chunks(CHUNK) {
         let refs: Vec<&Sample> = chunk.iter().map(|&i| &samples[i]).collect();
-        let b = load_batch(&refs, &vec![[0, 0, 0]; refs.len()], true)?;
+        let b = load_batch(&refs, &vec![Augment::NONE; refs.len()], true)?;
         let p: Option<Vec<f32>> = probs.as_ref().map(|p| {
             chunk
                 .iter()

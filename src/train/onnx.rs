@@ -24,7 +24,7 @@ use tract_onnx::pb::tensor_proto::DataType;
 
 use super::checkpoint::{Network, RunState, load_classifier, load_epn};
 use super::classify::{ClassifierSource, to_vec};
-use super::data::{Sample, complete_samples, sample_input, scan_samples};
+use super::data::{Augment, Sample, complete_samples, sample_input, scan_samples};
 use super::models::{Classifier, ConvBlock, EMBEDDING_EPS, Epn};
 use super::synthetic::synthetic_shape;
 use crate::dataset::{Manifest, Split};
@@ -674,7 +674,7 @@ pub fn export_run(checkpoint: &Path, out: &Path) -> Result<ParityReport> {
     }
     let complete = matches!(state.network, Network::Classifier(_));
     for s in real_inputs(&state, 2, complete) {
-        inputs.push(sample_input(&s, [0, 0, 0])?);
+        inputs.push(sample_input(&s, Augment::NONE)?);
     }
     match state.network {
         Network::Epn(cfg) => {

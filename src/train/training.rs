@@ -1,8 +1,8 @@
-//! The training loops: Adam with step decay, random-shift augmentation, per-epoch
+//! The training loops: Adam with step decay, random shift and scale augmentation, per-epoch
 //! checkpoints and test evaluation, resumable runs and an optional time budget.
 //!
 //! Determinism: the weights come from the seeded device RNG, the epoch's order from
-//! `Rng::derive(seed, [SHUFFLE, epoch])` and each sample's shift from
+//! `Rng::derive(seed, [SHUFFLE, epoch])` and each sample's shift and scale from
 //! `Rng::derive(seed, [SHIFT, epoch, position])`, so a resumed run sees exactly the batches
 //! an uninterrupted one would have.
 
@@ -21,7 +21,7 @@ use super::checkpoint::{
 };
 use super::classify::{ClassifierSource, to_vec};
 use super::data::{
-    Batch, Sample, check_files, complete_samples, load_batch, permutation, random_shift,
+    Augment, Batch, Sample, check_files, complete_samples, load_batch, permutation, random_augment,
     sample_input, scan_samples,
 };
 use super::models::{Classifier, ClassifierConfig, Epn, EpnConfig, EpnVariant};
@@ -218,6 +218,7 @@ fn open_run(out: &Path, resume: bool, fresh: RunState) -> Result<(RunState, bool
         || a.seed != b.seed
         || a.loss != b.loss
         || a.max_shift != b.max_shift
+        || a.max_scale != b.max_scale
     {
         bail!("--resume: the options differ from the run's ({a:?}); only --epochs may change");
     }
@@ -244,7 +245,7 @@ fn run_loop<M: Module>(
     mut model: M,
     mut optim: ModuleOptimizer,
     n_train: usize,
-    mut step: impl FnMut(&M, &[usize], &[[i32; 3]]) -> Result<Tensor<1>>,
+    mut step: impl FnMut(&M, &[usize], &[Augment]) -> Result<Tensor<1>>,
     mut test: impl FnMut(&M) -> Result<(Option<f32>, Option<f32>)>,
 ) -> Result<M> {
     let o = state.options.clone();
@@ -253,6 +254,12 @@ fn run_loop<M: Module>(
     }
     if o.batch < 2 {
         bail!("--batch must be at least 2 (batch norm)");
+    }
+    if !(0.0..0.5).contains(&o.max_scale) {
+        bail!(
+            "--scale-jitter {}: must be at least 0 and below 0.5 (a relative scale)",
+            o.max_scale
+        );
     }
     let per_epoch = (n_train / o.batch).max(1);
     while state.next_epoch < o.epochs {
@@ -273,13 +280,13 @@ fn run_loop<M: Module>(
         for b in state.next_batch..per_epoch {
             let start = b * o.batch;
             let idx = &perm[start..(start + o.batch).min(n_train)];
-            let shifts: Vec<[i32; 3]> = (0..idx.len())
+            let augs: Vec<Augment> = (0..idx.len())
                 .map(|k| {
                     let key = [SHIFT_KEY, epoch as u64, (start + k) as u64];
-                    random_shift(&mut Rng::derive(o.seed, &key), o.max_shift)
+                    random_augment(&mut Rng::derive(o.seed, &key), o.max_shift, o.max_scale)
                 })
                 .collect();
-            let loss = step(&model, idx, &shifts)?;
+            let loss = step(&model, idx, &augs)?;
             let value: f32 = loss.clone().into_scalar();
             if !value.is_finite() {
                 bail!("the loss became {value} at epoch {epoch}, batch {b}: training diverged");
@@ -391,7 +398,7 @@ pub fn class_vectors(
     for chunk in samples.chunks(16) {
         let inputs: Vec<Vec<f32>> = chunk
             .iter()
-            .map(|s| sample_input(s, [0, 0, 0]))
+            .map(|s| sample_input(s, Augment::NONE))
             .collect::<Result<_>>()?;
         for (p, _) in source.classify(&inputs)? {
             out.extend_from_slice(&p);
@@ -426,7 +433,7 @@ pub fn epn_test(
     let positions: Vec<usize> = (0..samples.len()).collect();
     for chunk in positions.chunks(batch.max(1)) {
         let refs: Vec<&Sample> = chunk.iter().map(|&i| &samples[i]).collect();
-        let b = load_batch(&refs, &vec![[0, 0, 0]; refs.len()], true)?;
+        let b = load_batch(&refs, &vec![Augment::NONE; refs.len()], true)?;
         let probs = class_probs.map(|p| gather_rows(p, nc, chunk));
         let pred = epn_forward(model, &b, probs.as_deref(), device);
         let pv = to_vec(pred.clone())?;
@@ -469,7 +476,7 @@ pub fn classifier_test(
     let (mut loss_sum, mut correct, mut batches) = (0.0f64, 0usize, 0usize);
     for chunk in samples.chunks(batch.max(1)) {
         let refs: Vec<&Sample> = chunk.iter().collect();
-        let b = load_batch(&refs, &vec![[0, 0, 0]; refs.len()], false)?;
+        let b = load_batch(&refs, &vec![Augment::NONE; refs.len()], false)?;
         let (loss, logits) = classifier_loss(model, &b, device);
         loss_sum += loss.into_scalar::<f32>() as f64;
         batches += 1;
@@ -577,9 +584,9 @@ pub fn train_epn(run: &EpnRun) -> Result<RunState> {
         model,
         optim,
         train.len(),
-        |m, idx, shifts| {
+        |m, idx, augs| {
             let refs: Vec<&Sample> = idx.iter().map(|&i| &train[i]).collect();
-            let b = load_batch(&refs, shifts, true)?;
+            let b = load_batch(&refs, augs, true)?;
             let probs = train_probs.as_ref().map(|p| gather_rows(p, n_classes, idx));
             Ok(epn_loss(m, &b, probs.as_deref(), kind, &ctx.device))
         },
@@ -647,9 +654,9 @@ pub fn train_classifier(run: &ClassifierRun) -> Result<RunState> {
         model,
         optim,
         train.len(),
-        |m, idx, shifts| {
+        |m, idx, augs| {
             let refs: Vec<&Sample> = idx.iter().map(|&i| &train[i]).collect();
-            let b = load_batch(&refs, shifts, false)?;
+            let b = load_batch(&refs, augs, false)?;
             Ok(classifier_loss(m, &b, &ctx.device).0)
         },
         |m| classifier_test(m, &test, batch, &idev),
@@ -671,6 +678,7 @@ mod tests {
             lr_step: 1,
             seed: 5,
             max_shift: 2,
+            max_scale: 0.0,
             loss: Some(LossKind::MaskedL1),
             classifier: None,
         }
