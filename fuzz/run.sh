@@ -9,10 +9,16 @@ t="$1"
 secs="${2:-600}"
 out="fuzz/out/$t"
 rm -rf "$out"
+mkdir -p fuzz/out
 AFL_SKIP_CPUFREQ=1 AFL_NO_UI=1 AFL_NO_AFFINITY=1 AFL_I_DONT_CARE_ABOUT_MISSING_CRASHES=1 \
   nice -n 15 cargo afl fuzz -i "fuzz/corpus/$t" -o "$out" -t 1000 -V "$secs" \
   "fuzz/target/release/$t" >"$out.log" 2>&1 || true
 s="$out/default/fuzzer_stats"
+if [ ! -f "$s" ]; then
+  echo "$t: afl-fuzz wrote no statistics; the end of its log ($out.log):" >&2
+  tail -n 20 "$out.log" >&2
+  exit 1
+fi
 get() { awk -F' *: *' -v k="$1" '$1 == k { print $2 }' "$s"; }
 echo "$t: run_time $(get run_time) s, execs $(get execs_done), execs/s $(get execs_per_sec)," \
   "corpus $(get corpus_count), edges $(get edges_found), crashes $(get saved_crashes)," \

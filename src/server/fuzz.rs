@@ -170,7 +170,8 @@ pub fn database(data: &[u8]) {
     let layouts = bin.header.layouts();
     for row in &bin.index {
         for (r, layout) in row.iter().zip(layouts) {
-            if let Some(blob) = bytes.get(r.offset as usize..r.offset as usize + r.len as usize) {
+            let range = (r.offset as usize)..(r.offset as usize).saturating_add(r.len as usize);
+            if let Some(blob) = bytes.get(range) {
                 let _ = format::decode_level(blob, layout, r.bricks);
             }
         }
