@@ -340,6 +340,20 @@ pub enum DepthImage {
     F32Le(Vec<u8>),
 }
 
+impl DepthImage {
+    /// Bytes of the encoded image.
+    pub fn len(&self) -> usize {
+        match self {
+            DepthImage::Png(b) | DepthImage::U16Le(b) | DepthImage::F32Le(b) => b.len(),
+        }
+    }
+
+    /// Whether the encoded image has no bytes.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
 /// One frame as it arrived: its depth, its pose and where it sits in the request.
 #[derive(Debug, Clone)]
 pub struct RawFrame {

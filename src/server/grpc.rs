@@ -18,8 +18,8 @@ use tower::{Service, ServiceExt};
 use tower_http::catch_panic::CatchPanicLayer;
 
 use super::decode::{
-    DepthImage, EmptyMode, EncodedMesh, FramesSpec, Fusion, RawFrame, frame_from_box,
-    parse_sdf_file, parse_up, partial_scan, tsdf_from_le_bytes, tsdf_from_values,
+    DepthImage, EmptyMode, EncodedMesh, FramesSpec, Fusion, RawFrame, check_frame_count,
+    frame_from_box, parse_sdf_file, parse_up, partial_scan, tsdf_from_le_bytes, tsdf_from_values,
 };
 use super::error::{ApiError, ErrorKind};
 use super::job::{Job, Outcome, ProgressEvent, ScanInput, execute};
@@ -521,7 +521,16 @@ fn is_oversized_message_status(headers: &axum::http::HeaderMap) -> bool {
 }
 
 impl Completion {
-    /// The body of `CompleteFrames`: reads the stream, fusing frame by frame.
+    /// The body of `CompleteFrames`: reads the stream and fuses its frames in order.
+    ///
+    /// A frame is fused as it arrives when a running slot is free at that moment
+    /// ([`super::limits::Admission::try_slot`]); otherwise it waits, as received, until
+    /// the next free slot or the end of the stream, and the end fuses what is left and
+    /// runs the completion in one slot. So a stream on a busy server queues for a slot
+    /// once, like an HTTP request of the same frames, instead of once per frame, and a
+    /// slow client never holds a slot while the server waits for its next frame. The
+    /// frames waiting are bounded by the body limit: past it, the stream waits for a
+    /// slot to fuse them before it reads on.
     async fn frames_stream(
         &self,
         mut stream: Streaming<pb::FramesMessage>,
@@ -531,6 +540,7 @@ impl Completion {
         state.completer()?;
         let admission = state.admit()?;
         let max_frames = state.config.max_frames;
+        let pending_limit = state.config.body_limit_bytes;
         let cancel = Arc::new(AtomicBool::new(false));
         let body = async {
             let first = stream
@@ -548,6 +558,8 @@ impl Completion {
             };
             let (options, format, spec) = stream_start(start)?;
             let mut fusion = Fusion::new(spec, max_frames)?;
+            let mut pending: Vec<RawFrame> = Vec::new();
+            let mut pending_bytes = 0usize;
             let mut n = 0usize;
             while let Some(msg) = stream.message().await.map_err(|s| stream_error(s, n + 1))? {
                 n += 1;
@@ -561,22 +573,37 @@ impl Completion {
                     None => return Err(ApiError::invalid(format!("message {n}: empty"))),
                 };
                 let raw = raw_frame(f, format!("frame[{}]", n - 1))?;
+                // Counted as received, so frames waiting for a slot are bounded too.
+                check_frame_count(n, max_frames, &raw.path)?;
+                pending_bytes += raw.image.len();
+                pending.push(raw);
+                let slot = match admission.try_slot() {
+                    Some(slot) => slot,
+                    None if pending_bytes > pending_limit => admission.slot().await,
+                    None => continue,
+                };
+                let frames = std::mem::take(&mut pending);
+                pending_bytes = 0;
                 fusion = state
-                    .blocking(&admission, move |_| {
-                        fusion.add(&raw)?;
+                    .blocking_in(slot, move |_| {
+                        for raw in &frames {
+                            fusion.add(raw)?;
+                        }
                         Ok(fusion)
                     })
                     .await?;
             }
-            let fused = fusion.finish()?;
-            let job = Job {
-                input: ScanInput::Fused(fused),
-                options,
-                format,
-            };
             let flag = cancel.clone();
             state
                 .blocking(&admission, move |completer| {
+                    for raw in &pending {
+                        fusion.add(raw)?;
+                    }
+                    let job = Job {
+                        input: ScanInput::Fused(fusion.finish()?),
+                        options,
+                        format,
+                    };
                     execute(completer, job, max_frames, &flag, &mut |_| {})
                 })
                 .await

@@ -38,6 +38,12 @@ impl Admission {
             .await
             .expect("the limiter's semaphore is never closed")
     }
+
+    /// A running slot if one is free now and nobody waits for one (a waiting request
+    /// gets the next free slot first: this never jumps the queue).
+    pub fn try_slot(&self) -> Option<OwnedSemaphorePermit> {
+        self.permits.clone().try_acquire_owned().ok()
+    }
 }
 
 impl Limiter {
@@ -113,5 +119,28 @@ mod tests {
         drop(s2);
         drop(b);
         assert_eq!((l.running(), l.admitted()), (0, 0));
+    }
+
+    #[tokio::test]
+    async fn try_slot_takes_a_free_slot_but_never_jumps_the_queue() {
+        let l = Limiter::new(1, 2);
+        let (a, b, c) = (
+            l.try_admit().unwrap(),
+            l.try_admit().unwrap(),
+            l.try_admit().unwrap(),
+        );
+        let held = a.try_slot().expect("a free slot");
+        assert!(b.try_slot().is_none(), "the only slot is taken");
+        // c queues for the slot; when it is released, c gets it, not a try_slot.
+        let waiter = tokio::spawn(async move {
+            let s = c.slot().await;
+            drop(s);
+            c
+        });
+        tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+        drop(held);
+        assert!(b.try_slot().is_none() || waiter.is_finished());
+        let _c = waiter.await.unwrap();
+        assert!(b.try_slot().is_some(), "free again once c is done");
     }
 }

@@ -202,8 +202,23 @@ impl AppState {
         T: Send + 'static,
         F: FnOnce(&Completer) -> Result<T, ApiError> + Send + 'static,
     {
-        let completer = self.completer()?;
+        self.completer()?;
         let slot = admission.slot().await;
+        self.blocking_in(slot, f).await
+    }
+
+    /// [`Self::blocking`] in a running slot the caller already holds (e.g. from
+    /// [`Admission::try_slot`]).
+    async fn blocking_in<T, F>(
+        &self,
+        slot: tokio::sync::OwnedSemaphorePermit,
+        f: F,
+    ) -> Result<T, ApiError>
+    where
+        T: Send + 'static,
+        F: FnOnce(&Completer) -> Result<T, ApiError> + Send + 'static,
+    {
+        let completer = self.completer()?;
         // The request's span (and so its id) goes along to the blocking thread.
         // So does its trace context (the pipeline stages' spans are its children).
         let span = tracing::Span::current();

@@ -361,8 +361,16 @@ mod tests {
             // Trilinear interpolation of a cone-like field: at most about a quarter of a
             // voxel (at the kink where the DF meets 0 on the surface) away from the
             // truncation, under half a voxel where truncated corners mix in.
-            assert!(worst(2.0) < 0.3, "scale {s}: worst error {} voxels", worst(2.0));
-            assert!(worst(f32::INFINITY) < 0.5, "scale {s}: {}", worst(f32::INFINITY));
+            assert!(
+                worst(2.0) < 0.3,
+                "scale {s}: worst error {} voxels",
+                worst(2.0)
+            );
+            assert!(
+                worst(f32::INFINITY) < 0.5,
+                "scale {s}: {}",
+                worst(f32::INFINITY)
+            );
             assert!(got.data().iter().all(|v| (0.0..=TRUNCATION).contains(v)));
         }
     }
@@ -394,7 +402,9 @@ mod tests {
         // The surface moves with the scale: the zero crossing near x = 10 goes to
         // 15.5 + (10 − 15.5) · 1.1 = 9.45.
         let row: Vec<f32> = (0..16).map(|x| *s.get(x, 16, 16)).collect();
-        let cross = (0..15).find(|&x| row[x] > 0.0 && row[x + 1] <= 0.0).unwrap();
+        let cross = (0..15)
+            .find(|&x| row[x] > 0.0 && row[x + 1] <= 0.0)
+            .unwrap();
         assert_eq!(cross, 9, "{row:?}");
         // Shrinking pads the border with unknown.
         let small = scale_grid(&g, 0.9, UNKNOWN, true);
