@@ -89,7 +89,7 @@ LABEL org.opencontainers.image.title="shapecomplete" \
       org.opencontainers.image.licenses="MIT OR Apache-2.0"
 
 # The service makes no outbound connections, so no ca-certificates; the health check
-# below uses bash's /dev/tcp (bash and coreutils are in the base image), so no curl.
+# below is the binary's own `shapecomplete probe`, so no curl.
 # /var/lib/shapecomplete is the writable home for an optional database volume.
 RUN groupadd --system --gid 10001 shapecomplete \
     && useradd --system --uid 10001 --gid 10001 --no-create-home \
@@ -111,9 +111,11 @@ EXPOSE 8080
 
 # Healthy once the models and the database are loaded (GET /v2/health/ready is 503
 # until then, and again while draining). The start period covers a first-start database
-# build when the database lives on an empty volume.
+# build when the database lives on an empty volume. `shapecomplete probe` reads the same
+# SHAPECOMPLETE_LISTEN and SHAPECOMPLETE_TLS_CERT as the server, so it speaks TLS (and
+# accepts exactly the server's certificate) when the server does.
 HEALTHCHECK --interval=10s --timeout=3s --start-period=90s --retries=3 \
-    CMD ["bash", "-c", "exec 3<>/dev/tcp/127.0.0.1/8080 && printf 'GET /v2/health/ready HTTP/1.1\\r\\nHost: localhost\\r\\nConnection: close\\r\\n\\r\\n' >&3 && read -r -t 2 _ status _ <&3 && [ \"$status\" = 200 ]"]
+    CMD ["shapecomplete", "probe", "--path", "/v2/health/ready", "--timeout-secs", "2"]
 
 # SIGTERM stops accepting connections, drains in-flight requests (at most
 # SHAPECOMPLETE_SHUTDOWN_GRACE_SECS, default 30) and exits 0. Exec form: the server is

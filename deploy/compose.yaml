@@ -40,16 +40,10 @@ services:
     stop_signal: SIGTERM
     stop_grace_period: 40s
     healthcheck:
-      # The image has no curl: bash's /dev/tcp asks GET /v2/health/ready (200 once the
-      # models and database are loaded, 503 while loading or draining).
-      test:
-        - CMD
-        - bash
-        - -c
-        - >-
-          exec 3<>/dev/tcp/127.0.0.1/8080 &&
-          printf 'GET /v2/health/ready HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n' >&3 &&
-          read -r -t 2 _ status _ <&3 && [ "$$status" = 200 ]
+      # The image has no curl: the binary's own probe asks GET /v2/health/ready (200 once
+      # the models and database are loaded, 503 while loading or draining), over TLS
+      # when SHAPECOMPLETE_TLS_CERT is set.
+      test: ["CMD", "shapecomplete", "probe", "--path", "/v2/health/ready", "--timeout-secs", "2"]
       interval: 10s
       timeout: 3s
       retries: 3

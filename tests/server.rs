@@ -3273,6 +3273,74 @@ async fn tls_serves_http1_http2_and_grpc_on_one_port() {
     assert!(tokio::net::TcpStream::connect(addr).await.is_err());
 }
 
+/// `shapecomplete probe` (the image's HEALTHCHECK) over plain HTTP and over TLS.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_probe_checks_readiness_over_plain_http_and_tls() {
+    let probe = |args: Vec<String>| async move {
+        tokio::task::spawn_blocking(move || {
+            let out = std::process::Command::new(env!("CARGO_BIN_EXE_shapecomplete"))
+                .arg("probe")
+                .args(&args)
+                .env_remove("SHAPECOMPLETE_LISTEN")
+                .env_remove("SHAPECOMPLETE_TLS_CERT")
+                .output()
+                .unwrap();
+            let text = format!(
+                "{}{}",
+                String::from_utf8_lossy(&out.stdout),
+                String::from_utf8_lossy(&out.stderr)
+            );
+            (out.status.code(), text)
+        })
+        .await
+        .unwrap()
+    };
+    let listen = |a: SocketAddr| vec!["--listen".to_string(), a.to_string()];
+
+    // Plain: 200 from a ready server, on an unspecified address too (probed on loopback).
+    let plain = shared();
+    let (code, out) = probe(listen(plain)).await;
+    assert_eq!(code, Some(0), "{out}");
+    assert!(out.contains("/v2/health/ready: 200"), "{out}");
+    let any = SocketAddr::from(([0, 0, 0, 0], plain.port()));
+    assert_eq!(probe(listen(any)).await.0, Some(0));
+    let (code, out) = probe([listen(plain), vec!["--path".into(), "/nope".into()]].concat()).await;
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains(": 404"), "{out}");
+
+    // TLS: the server's own certificate file is accepted, another one is refused, and
+    // plain HTTP on the TLS port is no answer.
+    let cert = test_cert();
+    let mut tls = server::tls::TlsConfig::new(&cert.cert, &cert.key);
+    tls.handshake_timeout = Duration::from_secs(3);
+    let h = own_server(|c| c.tls = Some(tls)).await;
+    h.wait_ready().await.unwrap();
+    let with = |c: &PathBuf| {
+        [
+            listen(h.addr()),
+            vec!["--tls-cert".into(), c.display().to_string()],
+        ]
+        .concat()
+    };
+    let (code, out) = probe(with(&cert.cert)).await;
+    assert_eq!(code, Some(0), "{out}");
+    let other = test_cert();
+    let (code, out) = probe(with(&other.cert)).await;
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("TLS handshake"), "{out}");
+    let (code, out) = probe(listen(h.addr())).await;
+    assert_eq!(code, Some(1), "{out}");
+    // Nothing listening: a clear error, exit 1.
+    let closed = {
+        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        l.local_addr().unwrap()
+    };
+    let (code, out) = probe(listen(closed)).await;
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("connecting to"), "{out}");
+    h.shutdown().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn tls_start_up_errors_name_the_file() {
     let cert = test_cert();

@@ -295,6 +295,25 @@ enum Command {
         /// client in the logs and in the rate-limit metrics.
         name: String,
     },
+    /// Health probe of a running server (the image's HEALTHCHECK): GET /v2/health/ready
+    /// on its --listen address, over TLS when --tls-cert is set; prints the status and
+    /// exits 0 only for 200 (ready), 1 otherwise.
+    Probe {
+        /// The server's listen address (an unspecified one such as 0.0.0.0 is probed on
+        /// loopback).
+        #[arg(long, env = "SHAPECOMPLETE_LISTEN", default_value = "127.0.0.1:8080")]
+        listen: std::net::SocketAddr,
+        /// The server's certificate file: speak TLS and accept only the first
+        /// certificate of this file (no name or CA check).
+        #[arg(long, env = "SHAPECOMPLETE_TLS_CERT", value_name = "PEM")]
+        tls_cert: Option<PathBuf>,
+        /// The path to GET.
+        #[arg(long, default_value = "/v2/health/ready")]
+        path: String,
+        /// Give up after this many seconds.
+        #[arg(long, default_value_t = 2.0)]
+        timeout_secs: f64,
+    },
 }
 
 fn main() -> Result<()> {
@@ -515,7 +534,41 @@ fn main() -> Result<()> {
         #[cfg(feature = "catalog")]
         Command::ImportCatalog(a) => shapecomplete::mesh::catalog::run_import(&a),
         Command::Keygen { name } => keygen(&name),
+        Command::Probe {
+            listen,
+            tls_cert,
+            path,
+            timeout_secs,
+        } => probe(listen, tls_cert, path, timeout_secs),
     }
+}
+
+fn probe(
+    listen: std::net::SocketAddr,
+    tls_cert: Option<PathBuf>,
+    path: String,
+    timeout_secs: f64,
+) -> Result<()> {
+    use shapecomplete::server::probe;
+    if !(timeout_secs.is_finite() && timeout_secs > 0.0 && timeout_secs <= 3600.0) {
+        bail!("--timeout-secs {timeout_secs}: must be above 0 and at most 3600");
+    }
+    let p = probe::Probe {
+        addr: listen,
+        path,
+        tls_cert,
+        timeout: std::time::Duration::from_secs_f64(timeout_secs),
+    };
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("starting the probe's runtime")?;
+    let code = rt.block_on(probe::run(&p))?;
+    println!("{} {}: {code}", probe::target(p.addr), p.path);
+    if code != 200 {
+        std::process::exit(1);
+    }
+    Ok(())
 }
 
 fn keygen(name: &str) -> Result<()> {

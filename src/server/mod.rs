@@ -31,6 +31,7 @@ mod http;
 pub mod job;
 pub mod limits;
 pub mod metrics;
+pub mod probe;
 pub mod ratelimit;
 pub mod request_id;
 pub mod tls;
