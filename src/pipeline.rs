@@ -40,6 +40,19 @@ use crate::synthesis::{SynthesisError, SynthesisOptions, synthesize_level_observ
 
 /// File names of the models inside a models directory.
 pub const CLASSIFIER_FILE: &str = "classifier.onnx";
+
+/// The shifts (voxels) of the classify stage's optional test-time augmentation
+/// ([`Completer::with_class_tta`]): one voxel along each axis, both ways; the best of
+/// three shift sets on the validation splits (docs/eval.md, "Class test-time
+/// augmentation").
+pub const CLASSIFY_SHIFTS: [[isize; 3]; 6] = [
+    [1, 0, 0],
+    [-1, 0, 0],
+    [0, 1, 0],
+    [0, -1, 0],
+    [0, 0, 1],
+    [0, 0, -1],
+];
 /// See [`CLASSIFIER_FILE`].
 pub const EPN_FILE: &str = "epn.onnx";
 
@@ -395,6 +408,8 @@ pub struct Completer {
     retrieval: ClassFilter,
     heading: HeadingMode,
     heading_search: HeadingSearch,
+    /// Whether the classify stage averages over shifted scans ([`Self::with_class_tta`]).
+    class_tta: bool,
 }
 
 /// Which database classes the neighbours may come from (DESIGN.md §5a: "neighbours
@@ -542,7 +557,21 @@ impl Completer {
             retrieval: DEFAULT_CLASS_FILTER,
             heading: HeadingMode::default(),
             heading_search: HeadingSearch::default(),
+            class_tta: false,
         })
+    }
+
+    /// Turns the classify stage's test-time augmentation on or off (default: off): the
+    /// class probabilities of a completion averaged over the scan and its
+    /// [`CLASSIFY_SHIFTS`] ([`Self::classify_averaged`]), 7 classifier runs instead of 1.
+    pub fn with_class_tta(mut self, on: bool) -> Self {
+        self.class_tta = on;
+        self
+    }
+
+    /// Whether the classify stage's test-time augmentation is on.
+    pub fn class_tta(&self) -> bool {
+        self.class_tta
     }
 
     /// Sets the heading stage ([`crate::heading`]; default: the measured best).
@@ -612,6 +641,24 @@ impl Completer {
     /// Stage 1: class probabilities and embedding of a partial scan.
     pub fn classify(&self, sdf: &Grid<f32>) -> Result<(Vec<f32>, Vec<f32>), PipelineError> {
         Ok(self.classifier.classify(sdf, false)?)
+    }
+
+    /// Stage 1 with test-time augmentation (a completion runs it when
+    /// [`Self::with_class_tta`] is on): the class probabilities averaged over the scan and
+    /// its [`CLASSIFY_SHIFTS`] (the classifier was trained with ±2-voxel shifts; its
+    /// answer for one placement is noisier than the mean). The heading search always
+    /// scores its candidates with the plain [`Self::classify`].
+    pub fn classify_averaged(&self, sdf: &Grid<f32>) -> Result<Vec<f32>, PipelineError> {
+        let (mut probs, _) = self.classify(sdf)?;
+        for &shift in &CLASSIFY_SHIFTS {
+            let (p, _) = self.classify(&sdf.shifted(shift, crate::conventions::UNKNOWN))?;
+            for (a, b) in probs.iter_mut().zip(&p) {
+                *a += b;
+            }
+        }
+        let n = (CLASSIFY_SHIFTS.len() + 1) as f32;
+        probs.iter_mut().for_each(|a| *a /= n);
+        Ok(probs)
     }
 
     /// Stage 2: the coarse complete DF at 32³ — the EPN's prediction in unknown voxels,
@@ -801,7 +848,11 @@ impl Completer {
         let scan = turned.as_ref().map_or(scan, |(s, _)| s);
 
         let t0 = Instant::now();
-        let (probs, _partial_embedding) = self.classify(scan.sdf())?;
+        let probs = if self.class_tta {
+            self.classify_averaged(scan.sdf())?
+        } else {
+            self.classify(scan.sdf())?.0
+        };
         done(since(Stage::Classify, t0), &mut timings);
 
         let t0 = Instant::now();
@@ -1215,6 +1266,48 @@ mod tests {
             .complete(&scan, &CompletionOptions::default())
             .unwrap_err();
         assert!(matches!(e, PipelineError::InvalidInput(_)), "{e}");
+    }
+
+    #[test]
+    fn the_classify_stage_averages_over_the_shifted_scans() {
+        let c = completer();
+        let scan = scan_of("table", 5);
+        let avg = c.classify_averaged(scan.sdf()).unwrap();
+        let mut want = c.classify(scan.sdf()).unwrap().0;
+        for s in CLASSIFY_SHIFTS {
+            let g = scan.sdf().shifted(s, crate::conventions::UNKNOWN);
+            assert_eq!(
+                *g.get(16, 16, 16),
+                *scan.sdf().get(
+                    (16 - s[0]) as usize,
+                    (16 - s[1]) as usize,
+                    (16 - s[2]) as usize
+                )
+            );
+            for (w, p) in want.iter_mut().zip(c.classify(&g).unwrap().0) {
+                *w += p;
+            }
+        }
+        for (a, w) in avg.iter().zip(&want) {
+            assert!((a - w / 7.0).abs() < 1e-6, "{a} vs {}", w / 7.0);
+        }
+        assert!((avg.iter().sum::<f32>() - 1.0).abs() < 1e-4);
+        assert_ne!(avg, c.classify(scan.sdf()).unwrap().0);
+        // A completion reports the plain probabilities by default, the mean when asked.
+        let opts = CompletionOptions {
+            resolution: 32,
+            ..Default::default()
+        };
+        let probs = |done: &Completion| -> Vec<f32> {
+            done.class_probabilities.iter().map(|(_, p)| *p).collect()
+        };
+        assert!(!c.class_tta());
+        assert_eq!(
+            probs(&c.complete(&scan, &opts).unwrap()),
+            c.classify(scan.sdf()).unwrap().0
+        );
+        let c = c.with_class_tta(true);
+        assert_eq!(probs(&c.complete(&scan, &opts).unwrap()), avg);
     }
 
     #[test]

@@ -148,6 +148,9 @@ enum Command {
         /// Also write the report as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Time the classify stage with its test-time augmentation (`serve --class-tta`).
+        #[arg(long)]
+        class_tta: bool,
         /// Directory with classifier.onnx and epn.onnx.
         #[arg(long, env = "SHAPECOMPLETE_MODELS", default_value = "models")]
         models: PathBuf,
@@ -445,6 +448,7 @@ fn main() -> Result<()> {
             frames,
             simplify,
             json,
+            class_tta,
             models,
             database,
         } => {
@@ -459,7 +463,7 @@ fn main() -> Result<()> {
             if runs == 0 {
                 bail!("--runs must be at least 1");
             }
-            let completer = open_completer(&models, &database)?;
+            let completer = open_completer(&models, &database)?.with_class_tta(class_tta);
             let pb = progress((runs + warmup) as u64, "bench");
             let report = shapecomplete::bench::run(&completer, &spec, &|| pb.inc(1))?;
             pb.finish();
@@ -802,7 +806,7 @@ fn cmd_build_db(
 }
 
 /// Opens the completer, building the default database first when `database` has none.
-/// The heading stage's options (`shapecomplete::heading`).
+/// The heading stage's options (`shapecomplete::heading`), and the classify stage's.
 #[derive(clap::Args, Debug)]
 struct HeadingArgs {
     /// Heading stage: `estimate` (search the yaw, complete in the canonical frame, turn
@@ -822,6 +826,10 @@ struct HeadingArgs {
     /// Estimate the box scale of the turned object (true/false).
     #[arg(long)]
     heading_scale: Option<bool>,
+    /// Average the classifier over the scan and its six 1-voxel shifts (test-time
+    /// augmentation; 7 classifier runs).
+    #[arg(long)]
+    class_tta: bool,
 }
 
 impl HeadingArgs {
@@ -839,7 +847,9 @@ impl HeadingArgs {
         search.refine = self.heading_refine.unwrap_or(search.refine);
         search.epn_top = self.heading_epn_top.unwrap_or(search.epn_top);
         search.scale = self.heading_scale.unwrap_or(search.scale);
-        Ok(completer.with_heading(mode, search)?)
+        Ok(completer
+            .with_heading(mode, search)?
+            .with_class_tta(self.class_tta))
     }
 }
 

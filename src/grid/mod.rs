@@ -108,6 +108,34 @@ impl<T> Grid<T> {
         Some(&self.data[linear_index(self.dims, x, y, z)])
     }
 
+    /// The grid moved by `shift` voxels (`out[p] = self[p − shift]`), `pad` where the
+    /// source falls outside.
+    pub fn shifted(&self, shift: [isize; 3], pad: T) -> Grid<T>
+    where
+        T: Clone,
+    {
+        if shift == [0, 0, 0] {
+            return self.clone();
+        }
+        let d = self.dims;
+        let mut out = Grid::new(d, pad);
+        for z in 0..d[2] {
+            for y in 0..d[1] {
+                for x in 0..d[0] {
+                    let src = (
+                        x as isize - shift[0],
+                        y as isize - shift[1],
+                        z as isize - shift[2],
+                    );
+                    if let Some(v) = self.get_checked(src.0, src.1, src.2) {
+                        *out.get_mut(x, y, z) = v.clone();
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// Whether all three dims are equal.
     pub fn is_cube(&self) -> bool {
         self.dims[0] == self.dims[1] && self.dims[1] == self.dims[2]

@@ -59,6 +59,8 @@ pub struct Config {
     /// random yaw with it; see docs/eval.md), [`HeadingMode::Canonical`] (default) when
     /// the apps send scans at the canonical heading.
     pub heading: HeadingMode,
+    /// The classify stage's test-time augmentation ([`crate::pipeline::Completer::with_class_tta`]).
+    pub class_tta: bool,
     /// API key file (see [`super::auth`]): `None` (default) lets every request in; with
     /// a file, every route but the probes, `/metrics`, the viewer, gRPC health and
     /// reflection needs `Authorization: Bearer <key>`.
@@ -108,6 +110,7 @@ impl Default for Config {
             shutdown_grace: Duration::from_secs(30),
             log_format: LogFormat::Text,
             heading: HeadingMode::Canonical,
+            class_tta: false,
             api_keys: None,
             rate_limit: None,
             tls: None,
@@ -197,6 +200,11 @@ pub struct ServeArgs {
     /// object's front towards +z).
     #[arg(long, env = "SHAPECOMPLETE_HEADING", default_value = "canonical", value_parser = parse_heading)]
     pub heading: HeadingMode,
+    /// Average the classifier over the scan and its six 1-voxel shifts (7 classifier
+    /// runs, ~+18 ms per completion on 2 cores; +2.6 / +3.1 points of classification on
+    /// the validation splits, none on the test split) [default: off].
+    #[arg(long, env = "SHAPECOMPLETE_CLASS_TTA")]
+    pub class_tta: bool,
     /// API key file: lines of `<sha-256 hex of a key> <client name>` (`shapecomplete
     /// keygen NAME` prints a key and its line); reloaded on SIGHUP. Without it every
     /// request is let in.
@@ -282,6 +290,7 @@ impl ServeArgs {
             shutdown_grace: seconds("shutdown-grace-secs", self.shutdown_grace_secs)?,
             log_format: self.log_format,
             heading: self.heading,
+            class_tta: self.class_tta,
             api_keys: self.api_keys,
             rate_limit,
             tls,

@@ -503,7 +503,8 @@ fn load_completer(config: &Config) -> Result<Completer> {
     let search = *completer.heading().1;
     let completer = completer
         .with_heading(config.heading, search)
-        .context("heading stage")?;
+        .context("heading stage")?
+        .with_class_tta(config.class_tta);
     Ok(completer)
 }
 

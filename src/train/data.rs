@@ -101,26 +101,7 @@ pub fn read_grid32(path: &Path) -> Result<Grid<f32>> {
 /// The grid moved by `shift` voxels (`out[p] = g[p − shift]`), `pad` where the source
 /// falls outside.
 pub fn shift_grid(g: &Grid<f32>, shift: [i32; 3], pad: f32) -> Grid<f32> {
-    if shift == [0, 0, 0] {
-        return g.clone();
-    }
-    let d = g.dims();
-    let mut out = Grid::new(d, pad);
-    for z in 0..d[2] {
-        for y in 0..d[1] {
-            for x in 0..d[0] {
-                let src = (
-                    x as isize - shift[0] as isize,
-                    y as isize - shift[1] as isize,
-                    z as isize - shift[2] as isize,
-                );
-                if let Some(v) = g.get_checked(src.0, src.1, src.2) {
-                    *out.get_mut(x, y, z) = *v;
-                }
-            }
-        }
-    }
-    out
+    g.shifted(shift.map(|v| v as isize), pad)
 }
 
 /// A random shift with each component in `−max..=max`.
