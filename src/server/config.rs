@@ -201,7 +201,7 @@ pub struct ServeArgs {
     #[arg(long, env = "SHAPECOMPLETE_HEADING", default_value = "canonical", value_parser = parse_heading)]
     pub heading: HeadingMode,
     /// Average the classifier over the scan and its six 1-voxel shifts (7 classifier
-    /// runs, ~+18 ms per completion on 2 cores; +2.6 / +3.1 points of classification on
+    /// runs, ~+15 ms per completion on 2 cores; +2.6 / +3.1 points of classification on
     /// the validation splits, none on the test split) [default: off].
     #[arg(long, env = "SHAPECOMPLETE_CLASS_TTA")]
     pub class_tta: bool,
