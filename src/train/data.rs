@@ -147,8 +147,8 @@ pub fn random_augment(rng: &mut Rng, max_shift: i32, max_scale: f32) -> Augment 
 
 /// The grid scaled by `scale` about its centre: `out[p] = scale · g(c + (p − c) / scale)`
 /// with `c` the centre, distances in voxels growing with the object (a truncated value
-/// stays the truncation). Trilinear where
-/// the eight neighbours of the source point are known, else the nearest voxel (so an
+/// stays the truncation). Trilinear ([`Grid::sample_trilinear`]) where the eight
+/// neighbours of the source point are inside and known, else the nearest voxel (so an
 /// unknown region stays unknown and known surfaces keep their sign); `pad` outside.
 /// `scan`: values are a partial TSDF (unknown stays [`UNKNOWN`], known values stay
 /// known: a scaled value is kept above [`KNOWN_THRESHOLD`]); else an unsigned DF
@@ -159,7 +159,6 @@ pub fn scale_grid(g: &Grid<f32>, scale: f32, pad: f32, scan: bool) -> Grid<f32> 
     }
     let d = g.dims();
     let known = |v: f32| if scan { is_known(v) } else { !v.is_nan() };
-    let at = |x: isize, y: isize, z: isize| *g.get_checked(x, y, z).unwrap_or(&pad);
     let mut out = Grid::new(d, pad);
     for z in 0..d[2] {
         for y in 0..d[1] {
@@ -170,32 +169,25 @@ pub fn scale_grid(g: &Grid<f32>, scale: f32, pad: f32, scan: bool) -> Grid<f32> 
                     c + (p[a] as f32 - c) / scale
                 });
                 let i0 = q.map(|v| v.floor() as isize);
-                let t: [f32; 3] = std::array::from_fn(|a| q[a] - i0[a] as f32);
-                let mut corners = [0.0f32; 8];
-                let mut all_known = true;
-                for (k, c) in corners.iter_mut().enumerate() {
-                    *c = at(
+                // Every corner of the source's cell inside the grid and known.
+                let all_known = (0..8).all(|k: usize| {
+                    g.get_checked(
                         i0[0] + (k & 1) as isize,
                         i0[1] + ((k >> 1) & 1) as isize,
                         i0[2] + ((k >> 2) & 1) as isize,
-                    );
-                    all_known &= known(*c);
-                }
+                    )
+                    .is_some_and(|&c| known(c))
+                });
                 let v = if all_known {
-                    let mut acc = 0.0f32;
-                    for (k, c) in corners.iter().enumerate() {
-                        let w: f32 = (0..3)
-                            .map(|a| if (k >> a) & 1 == 1 { t[a] } else { 1.0 - t[a] })
-                            .product();
-                        acc += w * c;
-                    }
-                    acc
+                    // Index coordinates to the sampler's (voxel centres at i + 0.5).
+                    g.sample_trilinear(q.map(|v| v + 0.5))
                 } else {
-                    at(
+                    *g.get_checked(
                         q[0].round() as isize,
                         q[1].round() as isize,
                         q[2].round() as isize,
                     )
+                    .unwrap_or(&pad)
                 };
                 *out.get_mut(x, y, z) = if !known(v) {
                     v
