@@ -18,6 +18,7 @@ use shapecomplete::train::onnx::{
     PARITY_TOLERANCE, classifier_to_onnx, epn_to_onnx, export_run, random_class_vectors,
     random_inputs, verify_classifier, verify_epn,
 };
+use shapecomplete::train::report::write_report;
 use shapecomplete::train::synthetic::write_synthetic_dataset;
 use shapecomplete::train::training::{
     ClassifierRun, EpnRun, inference_device, train_classifier, train_epn,
@@ -271,6 +272,32 @@ fn exported_models_match_burn_and_tampering_is_refused() {
             .to_string();
         assert!(e.contains("export refused"), "{variant}: {e}");
     }
+
+    // The report of the runs, its classifier given as the exported .onnx (as for the
+    // committed classifier, whose run is gone): that file's row comes first and serves
+    // the EPN rows; a folder or a classifier of other classes is refused.
+    let runs = [tmp.path().join("epn-unet-class"), crun.clone()];
+    let out = tmp.path().join("report");
+    let r = write_report(&data, &runs, Some(&connx), &out, false).unwrap();
+    assert_eq!(r.classification.len(), 3, "{:?}", r.classification);
+    assert_eq!(r.classification[0].run, connx.display().to_string());
+    assert!(r.classification[0].method.contains("classifier.onnx"));
+    assert!(r.classification[1].method.contains("w4"));
+    assert!(r.classification[2].method.contains("on the prediction"));
+    assert_eq!(r.completion.len(), 3);
+    assert!(out.join("report.md").exists() && out.join("report.json").exists());
+    let e = write_report(&data, &runs, Some(&crun), &out, false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("expected an exported .onnx"), "{e}");
+    let other = tmp.path().join("other");
+    let mut renamed = write_synthetic_dataset(&other, 2, [2, 1], 2).unwrap();
+    renamed.classes.reverse();
+    renamed.save(&other).unwrap();
+    let e = write_report(&other, &[crun.clone()], Some(&connx), &out, false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("classes"), "{e}");
 }
 
 /// Adds 0.05 to every value of one initializer.

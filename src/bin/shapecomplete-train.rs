@@ -218,6 +218,11 @@ struct ReportArgs {
     /// Run directories (classifier and EPN runs; the first classifier serves the EPN rows).
     #[arg(long, num_args = 1.., required = true)]
     runs: Vec<PathBuf>,
+    /// An exported classifier (.onnx, e.g. models/classifier.onnx) for the EPN rows'
+    /// classification and retrieval, with a row of its own (default: the first
+    /// classifier run of --runs).
+    #[arg(long)]
+    classifier: Option<PathBuf>,
     /// Output directory for report.json, report.md and the loss curves.
     #[arg(long)]
     out: PathBuf,
@@ -348,7 +353,8 @@ fn run(cli: Cli) -> Result<()> {
             );
         }
         Command::Report(a) => {
-            let r = report::write_report(&a.data, &a.runs, &a.out, !a.quiet)?;
+            let r =
+                report::write_report(&a.data, &a.runs, a.classifier.as_deref(), &a.out, !a.quiet)?;
             print!("{}", report::markdown(&r));
             println!("wrote {}", a.out.join("report.md").display());
         }

@@ -136,9 +136,17 @@ fn summary(dir: &Path, s: &RunState, curve: String) -> RunSummary {
 }
 
 /// Evaluates `runs` (run directories) on the dataset in `data` and writes the report
-/// files to `out`. The first classifier run supplies classification and retrieval for
-/// the EPN rows.
-pub fn write_report(data: &Path, runs: &[PathBuf], out: &Path, progress: bool) -> Result<Report> {
+/// files to `out`. The classifier for the EPN rows' classification and retrieval is
+/// `classifier` (an exported `.onnx`, e.g. the committed `models/classifier.onnx`, whose
+/// training run is gone) when given, else the first classifier run; either way each
+/// classifier gets its own row.
+pub fn write_report(
+    data: &Path,
+    runs: &[PathBuf],
+    classifier_file: Option<&Path>,
+    out: &Path,
+    progress: bool,
+) -> Result<Report> {
     let manifest = Manifest::load(data)?;
     let classes = manifest.classes.clone();
     let test = scan_samples(&manifest, data, Split::Test);
@@ -173,6 +181,45 @@ pub fn write_report(data: &Path, runs: &[PathBuf], out: &Path, progress: bool) -
     let device = inference_device();
     let mut classifier: Option<(ClassifierSource, EmbeddingDb)> = None;
     let mut classification = Vec::new();
+    if let Some(file) = classifier_file {
+        if file.is_dir() {
+            bail!(
+                "--classifier {}: expected an exported .onnx file (give a classifier run \
+                 directory with --runs)",
+                file.display()
+            );
+        }
+        let (source, names) = ClassifierSource::load(file, &device)?;
+        if let Some(names) = names
+            && names != classes
+        {
+            bail!(
+                "{}: the classifier's classes {names:?} differ from the dataset's {classes:?}",
+                file.display()
+            );
+        }
+        if source.n_classes() != classes.len() {
+            bail!(
+                "{}: the classifier has {} classes, the dataset {}",
+                file.display(),
+                source.n_classes(),
+                classes.len()
+            );
+        }
+        let db = embedding_db(&source, &train_complete, progress)?;
+        let result = evaluate_classifier(&source, &test, &db, progress)?;
+        classification.push(ClassificationRow {
+            method: format!(
+                "3D-CNN {} on partial input",
+                file.file_name()
+                    .and_then(|n| n.to_str())
+                    .unwrap_or("classifier")
+            ),
+            run: file.display().to_string(),
+            result,
+        });
+        classifier = Some((source, db));
+    }
     for (dir, s) in &states {
         if let Network::Classifier(c) = s.network {
             if s.classes != classes {
