@@ -297,7 +297,7 @@ fn exported_models_match_burn_and_tampering_is_refused() {
     let e = write_report(&other, &[crun.clone()], Some(&connx), &out, false)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("classes"), "{e}");
+    assert!(e.contains("differ from the dataset's"), "{e}");
 }
 
 /// Adds 0.05 to every value of one initializer.
