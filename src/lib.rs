@@ -28,4 +28,5 @@ pub mod shard;
 pub mod synthesis;
 #[cfg(feature = "train")]
 pub mod train;
+pub mod vec3;
 pub mod web;
