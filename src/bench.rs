@@ -333,7 +333,7 @@ pub fn run(
     let samples = sample_scans()?;
     let scans: Vec<PartialScan> = samples
         .iter()
-        .map(|(_, g)| PartialScan::new(g.clone(), None))
+        .map(|(_, g)| PartialScan::new(g.clone(), None).map_err(PipelineError::from))
         .collect::<Result<_, _>>()?;
     let framed = if spec.frames > 0 {
         SAMPLES

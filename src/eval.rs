@@ -41,7 +41,7 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
-use crate::capture::{FloorMode, remove_scan_floor};
+use crate::capture::FloorMode;
 use crate::conventions::mesh_iso_level;
 use crate::conventions::{COARSE_DIM, TRUNCATION};
 use crate::datagen::HIRES_DIM;
@@ -50,6 +50,7 @@ use crate::grid::Grid;
 use crate::grid::io::read_grid;
 use crate::mesh::simplify::{DEFAULT_MAX_ERROR, Simplification, simplify};
 use crate::metrics::{MeanByClass, argmax, try_l1_error};
+use crate::pipeline::flow::{self, FlowInput, FlowOptions};
 use crate::pipeline::{Completer, CompletionOptions, PartialScan, Stage, observed_level};
 use crate::quality::{Reference, SurfaceScores};
 use crate::synthesis::SynthesisOptions;
@@ -382,17 +383,28 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         let sdf_path = &entry.scans[k];
         let sdf = read_grid(resolve(dir, sdf_path))?;
         let scan = PartialScan::new(sdf, None).with_context(|| format!("{sdf_path}"))?;
-        // The floor stage, as the service runs it on a TSDF request: everything below
-        // (metrics and their observation included) sees the scan it leaves.
+        // The service's own flow (floor stage, then the full pipeline, timed): everything
+        // below (metrics and their observation included) sees the scan its floor stage
+        // leaves.
+        let input = FlowInput::Scan {
+            scan,
+            floor: spec.floor,
+        };
         let t0 = Instant::now();
-        let (scan, removal) = remove_scan_floor(scan, spec.floor)?;
-        if spec.floor == FloorMode::Remove {
-            times
-                .entry("floor")
-                .or_default()
-                .push(t0.elapsed().as_secs_f64() * 1e3);
+        let finished = flow::run(completer, input, &opts, FlowOptions::default(), &mut |_| {})?;
+        let elapsed = t0.elapsed().as_secs_f64() * 1e3;
+        let floor_millis = finished
+            .timings
+            .iter()
+            .find(|(n, _)| *n == "floor")
+            .map(|t| t.1);
+        if let Some(ms) = floor_millis {
+            times.entry("floor").or_default().push(ms);
         }
-        floors_removed += usize::from(removal.is_some());
+        let total = elapsed - floor_millis.unwrap_or(0.0);
+        floors_removed += usize::from(finished.tsdf_floor.is_some());
+        let scan = finished.scan;
+        let done = finished.completion;
         let sdf = scan.sdf();
         let class = entry.class.as_str();
         let observed = observed_level(&scan, HIRES_DIM)?;
@@ -427,10 +439,7 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
             completer.synthesize_with_options(&inp, &nn, HIRES_DIM, Some(&scan), &synth_only)?;
         record(1, None, &s128)?;
 
-        // epn-unet-class and final (the full pipeline, timed).
-        let t0 = Instant::now();
-        let done = completer.complete(&scan, &opts)?;
-        let total = t0.elapsed().as_secs_f64() * 1e3;
+        // epn-unet-class and final (the full pipeline above).
         record(2, Some(&done.coarse_df), &up(&done.coarse_df))?;
         record(3, None, &done.df)?;
         for (j, budget) in budgets.iter().enumerate() {

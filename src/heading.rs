@@ -69,7 +69,7 @@
 //! estimate helps (0.792 without), 16 bins beat 8 (0.812) and equal 24. Because the
 //! stage costs accuracy at the canonical heading (and ~20 classifier runs plus the
 //! 128³ turn back), [`HeadingMode::Canonical`] stays the default; callers whose scans
-//! come at any heading turn it on ([`Completer::with_heading`], `--heading estimate`).
+//! come at any heading turn it on (`Completer::with_heading` in `crate::pipeline`, `--heading estimate`).
 //! Classification and retrieval at random yaw stay >10% below canonical with the
 //! committed (canonical-only) classifier: that needs retraining with random yaw.
 //! Known weakness: front/back of nearly symmetric classes (cars, airplanes) is
@@ -87,8 +87,54 @@ use rayon::prelude::*;
 use crate::conventions::{COARSE_DIM, FRAME_SIZE, TRUNCATION, UNKNOWN, is_known};
 use crate::grid::Grid;
 use crate::mesh::Mesh;
-use crate::model::compose_prediction;
-use crate::pipeline::{Completer, Completion, PartialScan, PipelineError};
+use crate::model::{ClassifierModel, EpnModel, ModelError, compose_prediction};
+use crate::observation::{ObservationError, PartialScan, observed_level, observed_surface};
+
+/// Errors of the heading stage. [`HeadingError::InvalidInput`] is the caller's fault.
+#[derive(Debug, thiserror::Error)]
+pub enum HeadingError {
+    /// The search or the scan is invalid: the message names the field.
+    #[error("{0}")]
+    InvalidInput(String),
+    /// A model failed to run.
+    #[error("model: {0}")]
+    Model(#[from] ModelError),
+    /// The scan's observation could not be read at a level.
+    #[error(transparent)]
+    Observation(#[from] ObservationError),
+    /// Anything else (a transform that is not finite).
+    #[error("{0}")]
+    Internal(String),
+}
+
+/// The models the heading stage scores candidate yaws with: the classifier (its top
+/// probability) and, for [`HeadingScore::Epn`], the EPN. The pipeline hands its own.
+#[derive(Clone, Copy)]
+pub struct HeadingModels<'a> {
+    /// The committed classifier.
+    pub classifier: &'a ClassifierModel,
+    /// The committed EPN.
+    pub epn: &'a EpnModel,
+}
+
+/// The parts of a completion that [`restore`] turns back into the scan's frame (the
+/// pipeline's `Completion` lends them; this stage does not know that type).
+pub struct TurnedAnswer<'a> {
+    /// Resolution of `df` (32, 64 or 128).
+    pub resolution: usize,
+    /// The final DF at `resolution`.
+    pub df: &'a mut Grid<f32>,
+    /// The EPN's 32³ DF.
+    pub coarse_df: &'a mut Grid<f32>,
+    /// The final mesh (made again from `df`).
+    pub mesh: &'a mut Mesh,
+    /// The coarse mesh, when asked for.
+    pub coarse_mesh: Option<&'a mut Mesh>,
+    /// The input mesh, when asked for (taken again from the original scan).
+    pub input_mesh: Option<&'a mut Mesh>,
+    /// The neighbours' meshes, when asked for.
+    pub neighbour_meshes: Vec<&'a mut Mesh>,
+}
 
 /// Whether a completion estimates the object's heading first.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -156,21 +202,21 @@ impl Default for HeadingSearch {
 
 impl HeadingSearch {
     /// Checks the search; the message names the field.
-    pub fn validate(&self) -> Result<(), PipelineError> {
+    pub fn validate(&self) -> Result<(), HeadingError> {
         if self.bins == 0 || self.bins > 360 {
-            return Err(PipelineError::InvalidInput(format!(
+            return Err(HeadingError::InvalidInput(format!(
                 "heading.bins: must be between 1 and 360, got {}",
                 self.bins
             )));
         }
         if self.refine > 8 {
-            return Err(PipelineError::InvalidInput(format!(
+            return Err(HeadingError::InvalidInput(format!(
                 "heading.refine: must be at most 8, got {}",
                 self.refine
             )));
         }
         if self.epn_top > self.bins {
-            return Err(PipelineError::InvalidInput(format!(
+            return Err(HeadingError::InvalidInput(format!(
                 "heading.epn_top: must be at most bins ({}), got {}",
                 self.bins, self.epn_top
             )));
@@ -225,9 +271,9 @@ impl HeadingTransform {
     }
 
     /// Fails unless the yaw is finite and the scale positive and finite.
-    fn check(&self) -> Result<(), PipelineError> {
+    fn check(&self) -> Result<(), HeadingError> {
         if !(self.yaw.is_finite() && self.scale.is_finite() && self.scale > 0.0) {
-            return Err(PipelineError::Internal(format!(
+            return Err(HeadingError::Internal(format!(
                 "heading transform must be finite with a positive scale, got {self:?}"
             )));
         }
@@ -528,13 +574,13 @@ fn scale_for(points: &[[f32; 3]], yaw: f32) -> f32 {
 }
 
 /// Estimates the heading of a partial 32³ scan by a search over yaws scored by the
-/// completer's models (see the module docs). Fails when the search is invalid or a
-/// model fails.
+/// given models (see the module docs). Fails when the search is invalid or a model
+/// fails.
 pub fn estimate_heading(
-    completer: &Completer,
+    models: HeadingModels<'_>,
     scan: &PartialScan,
     search: &HeadingSearch,
-) -> Result<HeadingEstimate, PipelineError> {
+) -> Result<HeadingEstimate, HeadingError> {
     search.validate()?;
     let sdf = scan.sdf();
     let points = if search.scale {
@@ -551,14 +597,15 @@ pub fn estimate_heading(
         },
     };
     let turned = |yaw: f32| transform_tsdf(sdf, &transform_of(yaw));
-    let classifier_score = |yaw: f32| -> Result<f32, PipelineError> {
-        let (probs, _) = completer.classify(&turned(yaw))?;
+    let classifier_score = |yaw: f32| -> Result<f32, HeadingError> {
+        let (probs, _) = models.classifier.classify(&turned(yaw), false)?;
         Ok(probs.iter().copied().fold(0.0, f32::max))
     };
-    let epn_score = |yaw: f32| -> Result<f32, PipelineError> {
+    let epn_score = |yaw: f32| -> Result<f32, HeadingError> {
         let g = turned(yaw);
-        let (probs, _) = completer.classify(&g)?;
-        let raw = completer.predict_raw(&g, &probs)?;
+        let (probs, _) = models.classifier.classify(&g, false)?;
+        // An EPN without a class input ignores the probabilities.
+        let raw = models.epn.predict(&g, &probs)?;
         Ok(-observation_disagreement(&g, &raw))
     };
     let step = std::f32::consts::TAU / search.bins as f32;
@@ -571,7 +618,7 @@ pub fn estimate_heading(
         scored.push((yaw, s));
     }
     let use_epn = search.epn_top > 0;
-    let score: &dyn Fn(f32) -> Result<f32, PipelineError> = if use_epn {
+    let score: &dyn Fn(f32) -> Result<f32, HeadingError> = if use_epn {
         &epn_score
     } else {
         &classifier_score
@@ -636,15 +683,15 @@ fn observation_disagreement(sdf: &Grid<f32>, raw: &Grid<f32>) -> f32 {
 /// transform and the scan turned into its canonical frame; `None` with
 /// [`HeadingMode::Canonical`].
 pub fn canonicalize(
-    completer: &Completer,
+    models: HeadingModels<'_>,
     scan: &PartialScan,
     mode: HeadingMode,
     search: &HeadingSearch,
-) -> Result<Option<(PartialScan, HeadingTransform)>, PipelineError> {
+) -> Result<Option<(PartialScan, HeadingTransform)>, HeadingError> {
     match mode {
         HeadingMode::Canonical => Ok(None),
         HeadingMode::Estimate => {
-            let t = estimate_heading(completer, scan, search)?.transform();
+            let t = estimate_heading(models, scan, search)?.transform();
             Ok(Some((scan_to_canonical(scan, &t)?, t)))
         }
     }
@@ -654,7 +701,7 @@ pub fn canonicalize(
 pub fn scan_to_canonical(
     scan: &PartialScan,
     t: &HeadingTransform,
-) -> Result<PartialScan, PipelineError> {
+) -> Result<PartialScan, HeadingError> {
     t.check()?;
     let mut out = PartialScan::new(transform_tsdf(scan.sdf(), t), None)?;
     for dim in crate::conventions::LEVELS[1..].iter().copied() {
@@ -676,11 +723,11 @@ pub fn scan_to_canonical(
 /// turned exactly and mapped into the scan's world frame when it has one, the input
 /// mesh taken from the original scan.
 pub fn restore(
-    completion: &mut Completion,
+    answer: TurnedAnswer<'_>,
     original: &PartialScan,
     t: &HeadingTransform,
     observed_tolerance: f32,
-) -> Result<(), PipelineError> {
+) -> Result<(), HeadingError> {
     t.check()?;
     let frame = original.frame().copied();
     let to_world = |p: [f32; 3]| {
@@ -690,39 +737,37 @@ pub fn restore(
             None => q,
         }
     };
-    let coarse = untransform_df(&completion.coarse_df, t);
-    completion.coarse_df = compose_prediction(original.sdf(), &coarse)?;
-    let df = if completion.resolution > COARSE_DIM {
-        let mut df = untransform_df(&completion.df, t);
-        let observed = crate::pipeline::observed_level(original, completion.resolution)?;
+    let coarse = untransform_df(answer.coarse_df, t);
+    *answer.coarse_df = compose_prediction(original.sdf(), &coarse)?;
+    let df = if answer.resolution > COARSE_DIM {
+        let mut df = untransform_df(answer.df, t);
+        let observed = observed_level(original, answer.resolution)?;
         observed.constrain_all(df.data_mut(), observed_tolerance);
         df
     } else {
-        completion.coarse_df.clone()
+        answer.coarse_df.clone()
     };
     let mut mesh = crate::mesh::isosurface::marching_cubes_in_frame(
         &df,
-        crate::conventions::mesh_iso_level(completion.resolution),
+        crate::conventions::mesh_iso_level(answer.resolution),
     );
     if let Some(f) = &frame {
         mesh.transform(|p| f.to_world(p));
     }
-    completion.mesh = mesh;
-    completion.df = df;
-    if let Some(m) = &mut completion.coarse_mesh {
+    *answer.mesh = mesh;
+    *answer.df = df;
+    if let Some(m) = answer.coarse_mesh {
         map_mesh(m, t.yaw, to_world);
     }
-    if completion.input_mesh.is_some() {
-        let mut m = crate::pipeline::observed_surface(original.sdf());
+    if let Some(input) = answer.input_mesh {
+        let mut m = observed_surface(original.sdf());
         if let Some(f) = &frame {
             m.transform(|p| f.to_world(p));
         }
-        completion.input_mesh = Some(m);
+        *input = m;
     }
-    for n in &mut completion.neighbours {
-        if let Some(m) = &mut n.mesh {
-            map_mesh(m, t.yaw, to_world);
-        }
+    for m in answer.neighbour_meshes {
+        map_mesh(m, t.yaw, to_world);
     }
     Ok(())
 }
@@ -730,7 +775,7 @@ pub fn restore(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pipeline::{CLASSIFIER_FILE, CompletionOptions, EPN_FILE};
+    use crate::pipeline::{CLASSIFIER_FILE, Completer, CompletionOptions, EPN_FILE};
 
     fn completer() -> Completer {
         let dir = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"));
@@ -929,7 +974,7 @@ mod tests {
         ] {
             let (sdf, _) = turned_scan(class, 2, yaw, 4);
             let scan = PartialScan::new(sdf, None).unwrap();
-            let e = estimate_heading(&c, &scan, &search).unwrap();
+            let e = estimate_heading(c.heading_models(), &scan, &search).unwrap();
             assert_eq!(e.candidates.len(), search.bins + 2 * search.refine);
             let mut err = angle_error_deg(e.yaw, yaw.to_radians());
             if flip_ok {
@@ -941,7 +986,7 @@ mod tests {
         assert!(errors.iter().all(|e| e.3 < 30.0), "{errors:?}");
         let bad = HeadingSearch { bins: 0, ..search };
         let scan = PartialScan::new(Grid::cube(32, 1.0), None).unwrap();
-        let e = estimate_heading(&c, &scan, &bad).unwrap_err();
+        let e = estimate_heading(c.heading_models(), &scan, &bad).unwrap_err();
         assert!(e.to_string().starts_with("heading.bins:"), "{e}");
     }
 

@@ -61,7 +61,7 @@ use crate::conventions::{
     COARSE_DIM, FRAME_SIZE, LEVELS, MARGIN_VOXELS, ObjectFrame, TRUNCATION, UNKNOWN, is_known,
 };
 use crate::grid::Grid;
-use crate::pipeline::{PartialScan, PipelineError};
+use crate::observation::{ObservationError, PartialScan};
 
 /// Share of the grid's columns a floor candidate's sheet must hold.
 pub const MIN_COLUMN_SHARE: f32 = 0.2;
@@ -337,7 +337,7 @@ impl TsdfFloorRemoval {
 pub fn remove_scan_floor(
     scan: PartialScan,
     mode: FloorMode,
-) -> Result<(PartialScan, Option<TsdfFloorRemoval>), PipelineError> {
+) -> Result<(PartialScan, Option<TsdfFloorRemoval>), ObservationError> {
     let floor = match mode {
         FloorMode::Keep => None,
         FloorMode::Remove => detect_tsdf_floor(scan.sdf()),

@@ -89,7 +89,7 @@ pub fn partial_scan(
     frame: Option<ObjectFrame>,
     path: &str,
 ) -> Result<PartialScan, ApiError> {
-    PartialScan::new(grid, frame).map_err(|e| pipeline_error(e, path))
+    PartialScan::new(grid, frame).map_err(|e| pipeline_error(e.into(), path))
 }
 
 fn checked_voxels(dims: &[usize], path: &str) -> Result<[usize; 3], ApiError> {

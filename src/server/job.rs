@@ -1,7 +1,7 @@
 //! One completion, wire-independent: run the capture stage on the frames (if any) or the
 //! TSDF floor stage on a ready scan ([`crate::capture::tsdf_floor`]), run the pipeline, turn the meshes back into the client's world and encode them. Runs on a blocking thread (see [`super::AppState::run`]).
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 use super::decode::{EncodedMesh, FramesSpec, RawFrame, encode_mesh, fuse_frames};
 use super::error::{ApiError, ErrorKind};
@@ -12,11 +12,10 @@ fn record_stage(name: &'static str, millis: f64) {
     metrics::record_stage(name, millis);
     tracing_otlp::stage(name, millis);
 }
-use crate::capture::{
-    Capture, FloorMode, FloorReport, UpAxis, WorldBox, mesh_to_client_world, remove_scan_floor,
-};
+use crate::capture::{Capture, FloorMode, FloorReport, WorldBox};
 use crate::mesh::MeshFormat;
 use crate::mesh::simplify::SimplifyReport;
+use crate::pipeline::flow::{self, FlowError, FlowInput, FlowOptions};
 use crate::pipeline::{Completer, CompletionOptions, PartialScan};
 
 /// The scan of a request, in whatever state the front end could bring it.
@@ -53,26 +52,8 @@ pub struct Job {
     pub format: MeshFormat,
 }
 
-/// Something that finished while a job runs.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ProgressEvent {
-    /// The depth frames were fused.
-    Fused {
-        /// Frames fused.
-        frames: usize,
-        /// Observed voxels.
-        known_voxels: usize,
-        /// Milliseconds spent.
-        millis: f64,
-    },
-    /// A pipeline stage finished.
-    Stage {
-        /// Its name ([`crate::pipeline::Stage::name`]).
-        name: &'static str,
-        /// Milliseconds spent.
-        millis: f64,
-    },
-}
+/// Something that finished while a job runs: the flow's own progress events.
+pub use crate::pipeline::flow::Progress as ProgressEvent;
 
 /// A retrieved neighbour, ready for the wire.
 #[derive(Debug, Clone)]
@@ -134,18 +115,9 @@ impl Outcome {
     }
 }
 
-fn check_cancel(cancel: &AtomicBool) -> Result<(), ApiError> {
-    if cancel.load(Ordering::Relaxed) {
-        return Err(ApiError::new(
-            ErrorKind::Timeout,
-            "the request ran out of time",
-        ));
-    }
-    Ok(())
-}
-
-/// Runs a job to the end. `progress` hears of the fusion and of every stage as it
-/// finishes.
+/// Runs a job to the end through the library's one completion flow
+/// ([`crate::pipeline::flow::run`]); `progress` hears of the fusion and of every stage as
+/// it finishes (each is also recorded as a metric and a trace span).
 pub fn execute(
     completer: &Completer,
     job: Job,
@@ -158,79 +130,32 @@ pub fn execute(
         options,
         format,
     } = job;
-    let mut timings: Vec<(&'static str, f64)> = Vec::new();
-    let fused = match input {
-        ScanInput::Scan { scan, floor } => Err((scan, floor)),
+    let input = match input {
+        ScanInput::Scan { scan, floor } => FlowInput::Scan { scan, floor },
         ScanInput::Frames { spec, frames, path } => {
-            Ok(fuse_frames(spec, &frames, max_frames, &path, cancel)?)
+            FlowInput::Captured(fuse_frames(spec, &frames, max_frames, &path, cancel)?)
         }
-        ScanInput::Fused(f) => Ok(f),
+        ScanInput::Fused(f) => FlowInput::Captured(f),
     };
-    let mut up = UpAxis::PosY;
-    let floor;
-    let mut estimated_box = None;
-    let (scan, frames) = match fused {
-        Ok(c) => {
-            let millis = c.timings.total;
-            record_stage("fuse", millis);
-            timings.push(("fuse", millis));
-            progress(ProgressEvent::Fused {
-                frames: c.frames,
-                known_voxels: c.known_voxels,
-                millis,
-            });
-            up = c.up;
-            floor = c.floor;
-            estimated_box = c.estimated_box;
-            (c.scan, c.frames)
-        }
-        Err((scan, mode)) => {
-            let t0 = std::time::Instant::now();
-            let (scan, removal) = remove_scan_floor(scan, mode)
-                .map_err(|e| super::decode::pipeline_error(e, "tsdf"))?;
-            if mode == FloorMode::Remove {
-                let millis = t0.elapsed().as_secs_f64() * 1e3;
-                record_stage("floor", millis);
-                timings.push(("floor", millis));
-                progress(ProgressEvent::Stage {
-                    name: "floor",
-                    millis,
-                });
-            }
-            floor = removal.map(|r| r.report(scan.frame()));
-            (scan, 0)
-        }
+    let flow = FlowOptions {
+        cancel: Some(cancel),
+        ..FlowOptions::default()
     };
-    check_cancel(cancel)?;
-    let known_voxels = scan.known_voxels();
-    let mut completion = completer.complete_with_progress(&scan, &options, &mut |t| {
-        let name = t.stage.name();
-        record_stage(name, t.millis);
-        progress(ProgressEvent::Stage {
-            name,
-            millis: t.millis,
-        });
+    let done = flow::run(completer, input, &options, flow, &mut |p| {
+        match p {
+            ProgressEvent::Fused { millis, .. } => record_stage("fuse", *millis),
+            ProgressEvent::Stage { name, millis } => record_stage(name, *millis),
+        }
+        progress(p.clone());
+    })
+    .map_err(|e| match e {
+        FlowError::Cancelled => ApiError::new(ErrorKind::Timeout, "the request ran out of time"),
+        // The TSDF floor stage's errors name the TSDF, as decoding does.
+        FlowError::Floor(e) => super::decode::pipeline_error(e.into(), "tsdf"),
+        FlowError::Pipeline(e) => e.into(),
+        other => ApiError::internal(other.to_string()),
     })?;
-    check_cancel(cancel)?;
-    // The scan's world is y-up; the client's may not be.
-    mesh_to_client_world(up, &mut completion.mesh);
-    for m in [&mut completion.coarse_mesh, &mut completion.input_mesh]
-        .into_iter()
-        .flatten()
-    {
-        mesh_to_client_world(up, m);
-    }
-    for n in &mut completion.neighbours {
-        if let Some(m) = &mut n.mesh {
-            mesh_to_client_world(up, m);
-        }
-    }
-    timings.extend(
-        completion
-            .timings
-            .iter()
-            .map(|t| (t.stage.name(), t.millis)),
-    );
+    let completion = done.completion;
     let neighbours = completion
         .neighbours
         .iter()
@@ -257,11 +182,11 @@ pub fn execute(
         class: completion.class,
         class_probabilities: completion.class_probabilities,
         neighbours,
-        timings,
-        known_voxels,
-        frames,
-        floor,
-        estimated_box,
+        timings: done.timings,
+        known_voxels: done.known_voxels,
+        frames: done.frames,
+        floor: done.floor,
+        estimated_box: done.estimated_box,
         simplification: completion.simplification,
     })
 }

@@ -30,11 +30,18 @@
 //!
 //! [`ObservedLevel::constrain`] applies exactly this; the metrics in [`crate::quality`]
 //! measure how well an answer keeps it.
+//!
+//! The scan itself ([`PartialScan`], `scan.rs`) lives here too, so that every stage
+//! (capture, heading, synthesis, pipeline) can take it without importing the pipeline.
+//! Imports: `grid`, `mesh`, `conventions`.
 
 use rayon::prelude::*;
 
 use crate::conventions::{TRUNCATION, is_known};
 use crate::grid::Grid;
+
+mod scan;
+pub use scan::{PartialScan, observed_level, observed_surface};
 
 /// State of one voxel of an [`ObservedLevel`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -56,6 +63,9 @@ pub enum ObservationError {
         "an observation of {observed:?} voxels cannot give a level of {dim}³ (it must be a cube whose side divides {dim})"
     )]
     Dims { observed: [usize; 3], dim: usize },
+    /// A scan is malformed (the caller's fault): the message names the field.
+    #[error("{0}")]
+    Invalid(String),
 }
 
 /// What the scan observed at one level; see the module docs.

@@ -1,0 +1,192 @@
+//! One completion of a [`PartialScan`]: heading, classify, predict, retrieve,
+//! synthesize, mesh and optimize in order, each stage timed
+//! ([`Completer::complete_with_progress`]), and the optimize stage's mesh finishing.
+
+use std::time::Instant;
+
+use super::*;
+use crate::conventions::{COARSE_DIM, ISO_LEVEL, ObjectFrame};
+use crate::mesh::Mesh;
+use crate::mesh::isosurface::marching_cubes_in_frame;
+use crate::mesh::simplify::{Simplification, SimplifyReport, optimize};
+use crate::observation::{PartialScan, observed_surface};
+
+impl Completer {
+    /// Completes a scan, calling `progress` after each stage with its timing.
+    pub fn complete_with_progress(
+        &self,
+        scan: &PartialScan,
+        opts: &CompletionOptions,
+        progress: &mut dyn FnMut(&StageTiming),
+    ) -> Result<Completion, PipelineError> {
+        opts.validate()?;
+        let simplification = opts.simplification()?;
+        if opts.resolution > COARSE_DIM {
+            self.require_database()?;
+        }
+        let mut timings = Vec::with_capacity(Stage::ALL.len());
+        let mut done = |t: StageTiming, timings: &mut Vec<StageTiming>| {
+            progress(&t);
+            timings.push(t);
+        };
+        let since = |stage: Stage, t0: Instant| StageTiming {
+            stage,
+            millis: t0.elapsed().as_secs_f64() * 1e3,
+        };
+
+        // The heading stage: complete in the canonical frame, turn the answer back.
+        let original = scan;
+        let t0 = Instant::now();
+        let turned = crate::heading::canonicalize(
+            self.heading_models(),
+            scan,
+            self.heading,
+            &self.heading_search,
+        )?;
+        if turned.is_some() {
+            done(since(Stage::Heading, t0), &mut timings);
+        }
+        let scan = turned.as_ref().map_or(scan, |(s, _)| s);
+
+        let t0 = Instant::now();
+        let probs = if self.class_tta {
+            self.classify_averaged(scan.sdf())?
+        } else {
+            self.classify(scan.sdf())?.0
+        };
+        done(since(Stage::Classify, t0), &mut timings);
+
+        let t0 = Instant::now();
+        let coarse_df = self.predict(scan.sdf(), &probs)?;
+        done(since(Stage::Predict, t0), &mut timings);
+
+        let mut neighbours = Vec::new();
+        if self.database.is_some() {
+            let t0 = Instant::now();
+            let key = self.embed_complete(&coarse_df)?;
+            neighbours = self.retrieve_filtered(&key, opts.k, &probs, self.retrieval)?;
+            done(since(Stage::Retrieve, t0), &mut timings);
+        }
+
+        let (df, synth_timings) =
+            self.synthesize_observed(&coarse_df, &neighbours, opts.resolution, Some(scan))?;
+        for t in synth_timings {
+            done(t, &mut timings);
+        }
+
+        let t0 = Instant::now();
+        let frame = scan.frame().copied();
+        let mesh = to_frame(
+            marching_cubes_in_frame(&df, crate::conventions::mesh_iso_level(opts.resolution)),
+            frame.as_ref(),
+        );
+        let coarse_mesh = opts.include_coarse.then(|| {
+            to_frame(
+                marching_cubes_in_frame(&coarse_df, ISO_LEVEL),
+                frame.as_ref(),
+            )
+        });
+        let input_mesh = opts
+            .include_input
+            .then(|| to_frame(observed_surface(scan.sdf()), frame.as_ref()));
+        if opts.include_neighbours
+            && let Some(db) = &self.database
+        {
+            for n in &mut neighbours {
+                let g = db.level(n.index, opts.resolution)?;
+                n.mesh = Some(to_frame(
+                    marching_cubes_in_frame(&g, ISO_LEVEL),
+                    frame.as_ref(),
+                ));
+            }
+        }
+        done(since(Stage::Mesh, t0), &mut timings);
+
+        let best = crate::metrics::argmax(&probs).unwrap_or(0);
+        let mut completion = Completion {
+            resolution: opts.resolution,
+            mesh,
+            df,
+            coarse_df,
+            coarse_mesh,
+            input_mesh,
+            class_probabilities: self
+                .classes
+                .iter()
+                .cloned()
+                .zip(probs.iter().copied())
+                .collect(),
+            class: self.classes[best].clone(),
+            neighbours,
+            timings: Vec::new(),
+            simplification: None,
+        };
+        if let Some((_, t)) = &turned {
+            let t0 = Instant::now();
+            let answer = crate::heading::TurnedAnswer {
+                resolution: completion.resolution,
+                df: &mut completion.df,
+                coarse_df: &mut completion.coarse_df,
+                mesh: &mut completion.mesh,
+                coarse_mesh: completion.coarse_mesh.as_mut(),
+                input_mesh: completion.input_mesh.as_mut(),
+                neighbour_meshes: completion
+                    .neighbours
+                    .iter_mut()
+                    .filter_map(|n| n.mesh.as_mut())
+                    .collect(),
+            };
+            crate::heading::restore(answer, original, t, self.synthesis.observed_tolerance)?;
+            done(since(Stage::HeadingRestore, t0), &mut timings);
+        }
+        let t0 = Instant::now();
+        finish_meshes(&mut completion, simplification.as_ref())?;
+        done(since(Stage::Optimize, t0), &mut timings);
+        completion.timings = timings;
+        Ok(completion)
+    }
+}
+
+/// The last stage ([`Stage::Optimize`]): the final mesh simplified to `budget` when
+/// there is one, and every returned mesh put in GPU order
+/// ([`crate::mesh::simplify::optimize`]).
+pub(super) fn finish_meshes(
+    completion: &mut Completion,
+    budget: Option<&Simplification>,
+) -> Result<(), PipelineError> {
+    let (mesh, report) = finish_mesh(&completion.mesh, budget)?;
+    completion.mesh = mesh;
+    completion.simplification = report;
+    let extra = [&mut completion.coarse_mesh, &mut completion.input_mesh];
+    let neighbours = completion.neighbours.iter_mut().map(|n| &mut n.mesh);
+    for m in extra.into_iter().chain(neighbours).flatten() {
+        *m = optimize(m);
+    }
+    Ok(())
+}
+
+/// A final mesh as [`Stage::Optimize`] returns it: simplified to `budget` (with the
+/// report) when there is one, else only put in GPU order.
+pub fn finish_mesh(
+    mesh: &Mesh,
+    budget: Option<&Simplification>,
+) -> Result<(Mesh, Option<SimplifyReport>), PipelineError> {
+    match budget {
+        Some(b) => {
+            let (mesh, report) = crate::mesh::simplify::simplify(mesh, b)
+                .map_err(|e| PipelineError::Internal(format!("simplifying the mesh: {e}")))?;
+            Ok((mesh, Some(report)))
+        }
+        None => Ok((optimize(mesh), None)),
+    }
+}
+
+/// Maps an object-frame mesh into world units (uniform scale: normals unchanged).
+pub(super) fn to_frame(mut mesh: Mesh, frame: Option<&ObjectFrame>) -> Mesh {
+    if let Some(f) = frame {
+        for p in &mut mesh.positions {
+            *p = f.to_world(*p);
+        }
+    }
+    mesh
+}
