@@ -24,7 +24,7 @@
 //! * `--dump=DIR`: writes the 128³ DFs of one scan per class (ground truth, EPN
 //!   upsampled, `paper()`, default) as `.df` files, for `shapecomplete preview`.
 //! * `--real=LIB`: the validation scans are the validation part of a real mesh library
-//!   (`shapecomplete-train import-catalog`, [`shapecomplete::mesh::split`]) instead of
+//!   (`shapecomplete-train import-catalog`, [`shapecomplete::sources::split`]) instead of
 //!   procedural shapes: every validation model, one scan each with the same
 //!   trajectories (1–4 views); the database stays procedural.
 
@@ -135,8 +135,8 @@ fn build_real_cases(
     epn: &EpnModel,
     db_embeddings: &[f32],
 ) -> Vec<Case> {
-    use shapecomplete::mesh::library::MeshLibrary;
-    use shapecomplete::mesh::split::{LibraryPart, part_of};
+    use shapecomplete::sources::library::MeshLibrary;
+    use shapecomplete::sources::split::{LibraryPart, part_of};
     let lib = MeshLibrary::open(root).expect("mesh library");
     let entries: Vec<_> = lib
         .entries()

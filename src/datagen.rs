@@ -6,7 +6,7 @@
 //! Splits are disjoint by construction: every procedural model's seed comes from
 //! [`model_seed`], whose ranges for train, test and the database never overlap.
 //!
-//! A mesh library with a fixed split ([`crate::mesh::split`], the real library of
+//! A mesh library with a fixed split ([`crate::sources::split`], the real library of
 //! `shapecomplete-train import-catalog`) is scanned one part at a time
 //! ([`DatasetSpec::library_part`]): `database` models go to the train split, `validation`
 //! or `test` models to the test split (with their 128³ targets, for `eval`), with the
@@ -27,9 +27,9 @@ use crate::dataset::{
     ShardFailure, ShardModel,
 };
 use crate::mesh::Mesh;
-use crate::mesh::library::{LibraryEntry, MeshLibrary};
-use crate::mesh::split::{LibraryPart, SPLIT_FILE, SplitFile, part_of};
 use crate::shard::Shard;
+use crate::sources::library::{LibraryEntry, MeshLibrary};
+use crate::sources::split::{LibraryPart, SPLIT_FILE, SplitFile, part_of};
 use crate::{geometry, grid, scan, shapes};
 
 /// Which set a procedural model belongs to. Each owns a disjoint seed range.
@@ -84,7 +84,7 @@ pub struct DatasetSpec {
     /// Simulate sensor noise in the scans.
     pub noise: bool,
     /// Scan only this part of the mesh library's fixed split
-    /// ([`crate::mesh::split::part_of`]): `Database` → the train split (at most
+    /// ([`crate::sources::split::part_of`]): `Database` → the train split (at most
     /// `train_per_class` per class), `Validation` / `Test` → the test split (at most
     /// `test_per_class` per class). Required for a library with a `split.json`.
     pub library_part: Option<LibraryPart>,
@@ -401,7 +401,7 @@ fn make_model(
         HeadingSampling::Canonical => None,
         HeadingSampling::Random => {
             let yaw = model_yaw_degrees(spec.seed, &job.model);
-            crate::heading::rotate_mesh_yaw(&mut mesh, yaw.to_radians());
+            mesh.rotate_yaw(yaw.to_radians());
             mesh.normalize_to_object_frame()
                 .with_context(|| format!("fitting {} after turning it", job.model))?;
             Some(yaw)

@@ -243,16 +243,6 @@ pub fn yaw_point(p: [f32; 3], yaw: f32) -> [f32; 3] {
     [c + x * co + z * s, p[1], c - x * s + z * co]
 }
 
-/// Turns a mesh (object frame) by `R_y(yaw)` about the cube's vertical centre axis
-/// (normals are recomputed when the mesh had them).
-pub fn rotate_mesh_yaw(mesh: &mut Mesh, yaw: f32) {
-    let had_normals = !mesh.normals.is_empty();
-    mesh.transform(|p| yaw_point(p, yaw));
-    if had_normals {
-        mesh.compute_normals();
-    }
-}
-
 /// Maps a mesh with `f`, a similarity whose rotation is `R_y(yaw)`: normals (when
 /// present) are turned by that rotation rather than recomputed.
 fn map_mesh(mesh: &mut Mesh, yaw: f32, f: impl Fn([f32; 3]) -> [f32; 3]) {
@@ -757,7 +747,7 @@ mod tests {
     ) -> (Grid<f32>, Grid<f32>) {
         let seed = crate::datagen::model_seed(61, crate::datagen::SeedRange::Test, index);
         let mut mesh = crate::shapes::generate_subtype(class, subtype, seed).unwrap();
-        rotate_mesh_yaw(&mut mesh, yaw_deg.to_radians());
+        mesh.rotate_yaw(yaw_deg.to_radians());
         mesh.normalize_to_object_frame().unwrap();
         let opts = crate::scan::ScanOptions {
             views,
@@ -797,14 +787,14 @@ mod tests {
         assert!((q[0] - 16.0).abs() < 1e-4 && q[1] == 7.0 && (q[2] - 6.0).abs() < 1e-4);
         let mut m = crate::shapes::generate("chair", 5).unwrap();
         let before = m.positions.clone();
-        rotate_mesh_yaw(&mut m, 1.1);
+        m.rotate_yaw(1.1);
         assert!(
             m.positions
                 .iter()
                 .zip(&before)
                 .any(|(a, b)| (a[0] - b[0]).abs() > 1.0)
         );
-        rotate_mesh_yaw(&mut m, -1.1);
+        m.rotate_yaw(-1.1);
         for (a, b) in m.positions.iter().zip(&before) {
             for k in 0..3 {
                 assert!((a[k] - b[k]).abs() < 1e-3);

@@ -25,6 +25,7 @@ pub mod scan;
 pub mod server;
 pub mod shapes;
 pub mod shard;
+pub mod sources;
 pub mod synthesis;
 #[cfg(feature = "train")]
 pub mod train;

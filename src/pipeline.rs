@@ -1407,7 +1407,7 @@ mod tests {
             .unwrap();
         let seed = crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 5);
         let mut mesh = crate::shapes::generate("sofa", seed).unwrap();
-        crate::heading::rotate_mesh_yaw(&mut mesh, 0.7);
+        mesh.rotate_yaw(0.7);
         mesh.normalize_to_object_frame().unwrap();
         let opts = crate::scan::ScanOptions {
             views: 3,

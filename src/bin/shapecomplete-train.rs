@@ -36,7 +36,7 @@ enum Command {
     /// Import Sweet Home 3D catalogs (the default catalog of Debian's sweethome3d and the
     /// BlendSwap-CC-0 pack of sweethome3d-furniture) into a <class>/<model>.obj mesh
     /// library with a fixed database / validation / test split (split.json).
-    ImportCatalog(shapecomplete::mesh::catalog::ImportArgs),
+    ImportCatalog(shapecomplete::sources::catalog::ImportArgs),
     /// Merge dataset directories (same resolution and class order) into one: their files
     /// are hard-linked (or copied) under <out>/<k>/, their splits concatenated.
     MergeDatasets(MergeDatasetsArgs),
@@ -97,8 +97,12 @@ struct DatasetArgs {
     /// database (into the train split, at most --train-per-class per class), validation
     /// or test (into the test split, at most --test-per-class per class). Required for a
     /// library with a split.json.
-    #[arg(long, value_parser = shapecomplete::mesh::split::LibraryPart::parse, requires = "mesh_library")]
-    split: Option<shapecomplete::mesh::split::LibraryPart>,
+    #[arg(
+        long,
+        value_parser = shapecomplete::sources::split::LibraryPart::parse,
+        requires = "mesh_library"
+    )]
+    split: Option<shapecomplete::sources::split::LibraryPart>,
     /// Make only shard I of N (0-based, e.g. 0/3; I = JOB_COMPLETION_INDEX of an
     /// Indexed Job): every N-th planned model from the I-th, into OUT with shard.json
     /// instead of manifest.json. Join all N with `merge-datasets --shards`.
@@ -418,7 +422,7 @@ fn run(cli: Cli) -> Result<()> {
                 m.classes
             );
         }
-        Command::ImportCatalog(a) => shapecomplete::mesh::catalog::run_import(&a)?,
+        Command::ImportCatalog(a) => shapecomplete::sources::catalog::run_import(&a)?,
         Command::MergeDatasets(a) if a.shards => {
             let (m, r) = shapecomplete::dataset::merge_shards(&a.from, &a.out)?;
             for s in &r.skipped {

@@ -232,7 +232,7 @@ enum Command {
     /// library with a fixed database / validation / test split (split.json); the same
     /// command as `shapecomplete-train import-catalog` (built with feature `catalog`).
     #[cfg(feature = "catalog")]
-    ImportCatalog(shapecomplete::mesh::catalog::ImportArgs),
+    ImportCatalog(shapecomplete::sources::catalog::ImportArgs),
     /// Build the shape database: exact DF pyramids (32³, 64³, 128³) and classifier
     /// embeddings of procedural shapes (seeds disjoint from every train/test split) or of
     /// a mesh library, written to OUT/database.bin + OUT/database.json.
@@ -536,7 +536,7 @@ fn main() -> Result<()> {
         }
         Command::Serve(args) => shapecomplete::server::run(args.into_config()?),
         #[cfg(feature = "catalog")]
-        Command::ImportCatalog(a) => shapecomplete::mesh::catalog::run_import(&a),
+        Command::ImportCatalog(a) => shapecomplete::sources::catalog::run_import(&a),
         Command::Keygen { name } => keygen(&name),
         Command::Probe {
             listen,
@@ -1079,8 +1079,11 @@ fn cmd_complete(
     }
     let format = match format {
         Some(f) => MeshFormat::from_name(f)
+            .filter(|f| f.can_write())
             .with_context(|| format!("--format must be ply, obj or glb, got {f:?}"))?,
-        None => MeshFormat::from_path(out).unwrap_or_default(),
+        None => MeshFormat::from_path(out)
+            .filter(|f| f.can_write())
+            .unwrap_or_default(),
     };
     let (scan, up) = match input {
         ScanSource::Sdf(path) => {

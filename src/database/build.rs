@@ -17,9 +17,9 @@ use super::{
 use crate::conventions::{CLASSES, LEVELS, class_id};
 use crate::datagen::{RANGE_SPAN, SeedRange, model_seed};
 use crate::grid::Pyramid;
-use crate::mesh::library::{LibraryEntry, MeshLibrary};
 use crate::model::ClassifierModel;
 use crate::shard::Shard;
+use crate::sources::library::{LibraryEntry, MeshLibrary};
 use crate::{geometry, shapes};
 use serde::{Deserialize, Serialize};
 
@@ -237,12 +237,12 @@ fn plan(spec: &BuildSpec) -> Result<Plan, DatabaseError> {
             }
             // A library with a fixed split (the real library): its database part only;
             // validation and test models never go into a retrieval database.
-            let split = crate::mesh::split::SplitFile::load(root)
+            let split = crate::sources::split::SplitFile::load(root)
                 .map_err(|e| DatabaseError::Build(e.to_string()))?;
             let database_part = |e: &LibraryEntry| {
                 split.is_none()
-                    || crate::mesh::split::part_of(&e.model_id)
-                        == crate::mesh::split::LibraryPart::Database
+                    || crate::sources::split::part_of(&e.model_id)
+                        == crate::sources::split::LibraryPart::Database
             };
             let exclude: HashSet<(&str, &str)> = spec
                 .exclude

@@ -249,7 +249,7 @@ pub enum DbSource {
     /// The built-in procedural generator ([`crate::shapes`]), seeds from the
     /// [`Database`](crate::datagen::SeedRange::Database) range.
     Procedural,
-    /// A mesh library on disk ([`crate::mesh::library::MeshLibrary`]).
+    /// A mesh library on disk ([`crate::sources::library::MeshLibrary`]).
     MeshLibrary {
         /// The library root, as given to the build.
         path: String,

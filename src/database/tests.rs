@@ -994,7 +994,7 @@ fn build_from_a_mesh_library_skips_broken_meshes() {
 
 #[test]
 fn a_mixed_build_adds_the_library_database_part_to_procedural_shapes() {
-    use crate::mesh::split::{LibraryPart, SplitFile, part_of};
+    use crate::sources::split::{LibraryPart, SplitFile, part_of};
     // A library with a fixed split: two chair models of its database part, one of its
     // validation part (which must never go into a database).
     let lib = tempfile::tempdir().unwrap();

@@ -1,19 +1,19 @@
-//! Indexed triangle meshes. File formats live in [`io`]; simplification and the
-//! GPU-friendly vertex order in [`simplify`].
+//! Indexed triangle meshes: the [`Mesh`] type, its file formats ([`MeshFormat`], one file
+//! per format in [`io`]), marching cubes ([`isosurface`]), and simplification and the
+//! GPU-friendly vertex order ([`simplify`]). Geometry only: the offline mesh sources
+//! (library, split, catalog) live in `sources/`. Imports: `grid`, `conventions`,
+//! `vec3`.
 
-#[cfg(feature = "catalog")]
-pub mod catalog;
 pub mod format;
-pub mod glb;
 pub mod io;
 pub mod isosurface;
-pub mod library;
 pub mod simplify;
-pub mod split;
 
 pub use format::MeshFormat;
+pub use io::glb;
 
-use crate::conventions::ObjectFrame;
+use crate::conventions::{FRAME_SIZE, ObjectFrame};
+use crate::vec3::{cross, sub};
 
 /// An indexed triangle mesh: positions and triangles (counter-clockwise seen from
 /// outside where the source has an orientation), with optional per-vertex normals.
@@ -111,6 +111,22 @@ impl Mesh {
         self.normals.clear();
     }
 
+    /// Turns the mesh (object frame) by `R_y(radians)` about the cube's vertical centre
+    /// axis (normals are recomputed when the mesh had them). `R_y(90°)` turns +x into −z
+    /// (right-handed about +y).
+    pub fn rotate_yaw(&mut self, radians: f32) {
+        let had_normals = !self.normals.is_empty();
+        let c = FRAME_SIZE / 2.0;
+        let (s, co) = radians.sin_cos();
+        self.transform(|p| {
+            let (x, z) = (p[0] - c, p[2] - c);
+            [c + x * co + z * s, p[1], c - x * s + z * co]
+        });
+        if had_normals {
+            self.compute_normals();
+        }
+    }
+
     /// The frame that fits this mesh's bounding box into the object cube
     /// (see [`crate::conventions`]).
     pub fn fit_frame(&self) -> Option<ObjectFrame> {
@@ -195,20 +211,6 @@ impl Mesh {
         }
         Ok(())
     }
-}
-
-#[inline]
-pub(crate) fn sub(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-#[inline]
-pub(crate) fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
 }
 
 /// Whether every undirected edge is used by exactly two triangles, once in each

@@ -281,6 +281,7 @@ mod tests {
     use crate::grid::Grid;
     use crate::mesh::isosurface::marching_cubes;
     use crate::mesh::triangle_set;
+    use crate::vec3::{cross, dot, sub};
 
     /// The DF-like field of a box with rounded edges around the cube's centre plus a
     /// thin rod: a closed surface with flat, curved and thin parts.
@@ -407,7 +408,7 @@ mod tests {
         (0..m.triangle_count())
             .filter(|&i| {
                 let [a, b, c] = m.triangle(i);
-                let f = crate::mesh::cross(crate::mesh::sub(b, a), crate::mesh::sub(c, a));
+                let f = cross(sub(b, a), sub(c, a));
                 f.iter().all(|&v| v == 0.0)
             })
             .count()
@@ -418,8 +419,7 @@ mod tests {
         (0..m.triangle_count())
             .map(|i| {
                 let [a, b, c] = m.triangle(i);
-                let x = crate::mesh::cross(b, c);
-                (a[0] * x[0] + a[1] * x[1] + a[2] * x[2]) / 6.0
+                dot(a, cross(b, c)) / 6.0
             })
             .sum()
     }

@@ -3,7 +3,7 @@
 
 use super::PreviewError;
 use super::image::MAX_IMAGE_SIDE;
-use super::math::{add, cross, dot, normalize, scale, sub};
+use crate::vec3::{add, cross, dot, normalize_or_zero, scale, sub};
 
 /// Half the height of the orthographic view window at the default distance, in
 /// object-frame units: frames a full 26-voxel object box seen at the default angles.
@@ -184,7 +184,7 @@ impl Camera {
         let dir = [e.cos() * a.sin(), e.sin(), e.cos() * a.cos()];
         let eye = add(view.target, scale(dir, view.distance));
         let forward = scale(dir, -1.0);
-        let right = normalize(cross(forward, [0.0, 1.0, 0.0]));
+        let right = normalize_or_zero(cross(forward, [0.0, 1.0, 0.0]));
         let up = cross(right, forward);
         let ss = view.supersample as usize;
         let (w, h) = (view.width as usize * ss, view.height as usize * ss);
@@ -233,7 +233,7 @@ impl Camera {
             (o, self.forward)
         } else {
             let d = add(self.forward, add(scale(self.right, x), scale(self.up, y)));
-            (self.eye, normalize(d))
+            (self.eye, normalize_or_zero(d))
         }
     }
 
@@ -243,7 +243,7 @@ impl Camera {
         if self.ortho {
             scale(self.forward, -1.0)
         } else {
-            normalize(sub(self.eye, p))
+            normalize_or_zero(sub(self.eye, p))
         }
     }
 }

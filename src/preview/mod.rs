@@ -16,7 +16,6 @@
 mod camera;
 mod font;
 mod image;
-mod math;
 mod raster;
 mod shade;
 mod sheet;

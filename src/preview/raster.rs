@@ -3,9 +3,9 @@
 use super::PreviewError;
 use super::camera::{Camera, NEAR, Shading, View};
 use super::image::Image;
-use super::math::{add, cross, dot, normalize, scale, sub};
 use super::shade::{BACK_COLOUR, Lights, SURFACE_COLOUR, linear, resolve};
 use crate::mesh::Mesh;
+use crate::vec3::{add, cross, dot, normalize_or_zero, scale, sub};
 
 /// A vertex normal is used at a corner only when it is within this angle's cosine of
 /// the face normal (~50°); sharper corners take the face normal, so boxes stay boxes.
@@ -45,7 +45,7 @@ pub fn render_mesh(mesh: &Mesh, view: &View) -> Result<Image, PreviewError> {
         if offscreen || (!cam.ortho && s.iter().any(|v| v.1.is_nan() || v.1 <= NEAR)) {
             continue;
         }
-        let face = normalize(cross(sub(p[1], p[0]), sub(p[2], p[0])));
+        let face = normalize_or_zero(cross(sub(p[1], p[0]), sub(p[2], p[0])));
         if face == [0.0; 3] {
             continue;
         }
@@ -103,7 +103,7 @@ pub fn render_mesh(mesh: &Mesh, view: &View) -> Result<Image, PreviewError> {
                         add(scale(cn[0], wts[0]), scale(cn[1], wts[1])),
                         scale(cn[2], wts[2]),
                     );
-                    let n = normalize(n);
+                    let n = normalize_or_zero(n);
                     scale(if n == [0.0; 3] { face } else { n }, sign)
                 };
             }
@@ -144,21 +144,21 @@ fn vertex_normals(mesh: &Mesh) -> Vec<[f32; 3]> {
     if mesh.normals.len() == mesh.positions.len()
         && mesh.normals.iter().all(|n| n.iter().all(|v| v.is_finite()))
     {
-        return mesh.normals.iter().map(|&n| normalize(n)).collect();
+        return mesh.normals.iter().map(|&n| normalize_or_zero(n)).collect();
     }
     let mut n = vec![[0f32; 3]; mesh.positions.len()];
     for t in &mesh.triangles {
         let p = [0, 1, 2].map(|k| mesh.positions[t[k] as usize]);
-        let f = normalize(cross(sub(p[1], p[0]), sub(p[2], p[0])));
+        let f = normalize_or_zero(cross(sub(p[1], p[0]), sub(p[2], p[0])));
         for k in 0..3 {
-            let e1 = normalize(sub(p[(k + 1) % 3], p[k]));
-            let e2 = normalize(sub(p[(k + 2) % 3], p[k]));
+            let e1 = normalize_or_zero(sub(p[(k + 1) % 3], p[k]));
+            let e2 = normalize_or_zero(sub(p[(k + 2) % 3], p[k]));
             let angle = dot(e1, e2).clamp(-1.0, 1.0).acos();
             let v = t[k] as usize;
             n[v] = add(n[v], scale(f, angle));
         }
     }
-    n.into_iter().map(normalize).collect()
+    n.into_iter().map(normalize_or_zero).collect()
 }
 
 #[cfg(test)]

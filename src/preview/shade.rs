@@ -2,7 +2,7 @@
 //! ambient term), the palette, and sRGB conversion. Shading happens in linear light.
 
 use super::camera::Camera;
-use super::math::{add, dot, normalize, scale};
+use crate::vec3::{add, dot, normalize_or_zero, scale};
 
 /// Base colour of mesh and DF surfaces seen from outside (sRGB).
 pub const SURFACE_COLOUR: [u8; 3] = [178, 192, 216];
@@ -31,7 +31,7 @@ impl Lights {
     pub fn new(cam: &Camera) -> Self {
         let back = scale(cam.forward, -1.0);
         let at = |x: f32, y: f32, z: f32| {
-            normalize(add(
+            normalize_or_zero(add(
                 add(scale(cam.right, x), scale(cam.up, y)),
                 scale(back, z),
             ))

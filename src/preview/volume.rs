@@ -13,10 +13,10 @@ use rayon::prelude::*;
 use super::PreviewError;
 use super::camera::{Camera, View};
 use super::image::Image;
-use super::math::{add, dot, normalize, scale, sub};
 use super::shade::{Lights, OBSERVED_COLOUR, SURFACE_COLOUR, UNKNOWN_COLOUR, linear, resolve};
 use crate::conventions::{FRAME_SIZE, ISO_LEVEL, TRUNCATION, is_known};
 use crate::grid::Grid;
+use crate::vec3::{add, dot, normalize_or_zero, scale, sub};
 
 /// Largest sphere-tracing step, in voxels of the grid.
 const MAX_STEP: f32 = 1.5;
@@ -115,7 +115,7 @@ impl Volume {
 
     /// Unit normal at `p` from the gradient, turned towards the viewer (against `d`).
     fn normal(&self, p: [f32; 3], d: [f32; 3]) -> [f32; 3] {
-        let n = normalize(self.gradient(p));
+        let n = normalize_or_zero(self.gradient(p));
         if n == [0.0; 3] {
             scale(d, -1.0)
         } else if dot(n, d) > 0.0 {

@@ -10,7 +10,7 @@
 //! vectorises; for depth images it is about twice as fast as parry3d's `TriMesh` (see
 //! `benches/scan.rs`). The tests check the results against parry3d.
 
-use super::math::{V3, cross, dot, sub};
+use crate::vec3::{V3, cross, dot, sub};
 
 /// Most triangles in a leaf built by the SAH (more only when a split is impossible).
 const MAX_LEAF: usize = 8;

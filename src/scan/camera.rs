@@ -17,7 +17,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::ScanError;
-use super::math::{V3, cross, dot, norm, normalize, sub};
+use crate::vec3::{V3, cross, dot, norm, normalize, sub};
 
 /// Largest image side accepted (pixels).
 pub const MAX_IMAGE_SIDE: usize = 16384;

@@ -457,7 +457,7 @@ fn clip(span: &mut (f32, f32), a: f32, b: f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scan::math::{dot, norm, normalize, sub};
+    use crate::vec3::{dot, norm, normalize, sub};
 
     /// Renders analytic depth (camera z, metres) of a scene given by a ray-hit function
     /// `hit(origin, unit_dir) -> Option<distance>`.

@@ -28,7 +28,6 @@ mod bvh;
 pub mod camera;
 pub mod depth;
 pub mod fusion;
-mod math;
 pub mod noise;
 pub mod render;
 pub mod trajectory;

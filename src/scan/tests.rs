@@ -2,8 +2,8 @@
 
 use super::*;
 use crate::conventions::voxel_center;
-use crate::scan::math::{dot, normalize, sub};
 use crate::scan::render::tests::box_mesh;
+use crate::vec3::{dot, normalize, sub};
 
 /// A table in the object frame: a top slab and four legs.
 pub(crate) fn table_mesh() -> Mesh {

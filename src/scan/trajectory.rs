@@ -23,10 +23,10 @@ use serde::{Deserialize, Serialize};
 
 use super::ScanError;
 use super::camera::{Camera, Intrinsics, Pose};
-use super::math::{add, cross, norm, sub};
 use super::render::DepthRenderer;
 use crate::mesh::Mesh;
 use crate::rng::Rng;
+use crate::vec3::{add, cross, norm, sub};
 
 /// Most views a trajectory may have.
 pub const MAX_VIEWS: usize = 1024;

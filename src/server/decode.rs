@@ -46,6 +46,7 @@ pub fn encode_base64(bytes: &[u8]) -> String {
 /// Parses a mesh format name (`ply`, `obj`, `glb`, case-insensitive).
 pub fn parse_format(s: &str) -> Result<MeshFormat, ApiError> {
     MeshFormat::from_name(s)
+        .filter(|f| f.can_write())
         .ok_or_else(|| ApiError::invalid(format!("must be one of ply, obj, glb, got {s:?}")))
 }
 

@@ -387,6 +387,7 @@ fn mesh_to_proto(m: &EncodedMesh) -> pb::EncodedMesh {
         MeshFormat::Ply => pb::MeshFormat::Ply,
         MeshFormat::Obj => pb::MeshFormat::Obj,
         MeshFormat::Glb => pb::MeshFormat::Glb,
+        MeshFormat::Off | MeshFormat::Stl => unreachable!("meshes are encoded in output formats"),
     };
     pb::EncodedMesh {
         format: format as i32,

@@ -11,7 +11,7 @@
 //! handles and optional raised panels; bases are plinths, legs, bun feet or nothing;
 //! tops may overhang or carry a cornice.
 
-use super::choose_weighted;
+use super::extra::pick_weighted;
 use super::primitives::*;
 use crate::mesh::Mesh;
 use crate::rng::Rng;
@@ -96,7 +96,7 @@ pub(crate) const WEIGHTS: [f32; 12] = [
 
 /// Generates one cabinet, its sub-type drawn from `rng` (see [`SUBTYPES`]).
 pub fn generate(rng: &mut Rng) -> Mesh {
-    let kind = choose_weighted(rng, &WEIGHTS);
+    let kind = pick_weighted(rng, &WEIGHTS);
     generate_kind(kind, rng)
 }
 
@@ -124,7 +124,7 @@ pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
 }
 
 fn random_base(rng: &mut Rng, weights: [f32; 4]) -> Base {
-    match choose_weighted(rng, &weights) {
+    match pick_weighted(rng, &weights) {
         0 => Base::None,
         1 => Base::Plinth(rng.range(0.04, 0.12)),
         2 => Base::Legs(
@@ -142,7 +142,7 @@ fn random_base(rng: &mut Rng, weights: [f32; 4]) -> Base {
 }
 
 fn random_handle(rng: &mut Rng) -> Handle {
-    match choose_weighted(rng, &[0.4, 0.45, 0.15]) {
+    match pick_weighted(rng, &[0.4, 0.45, 0.15]) {
         0 => Handle::Knob,
         1 => Handle::Bar,
         _ => Handle::None,
@@ -288,7 +288,7 @@ fn nightstand(rng: &mut Rng) -> Spec {
     let w = rng.range(0.4, 0.6);
     let h = rng.range(0.45, 0.7);
     let d = rng.range(0.35, 0.45);
-    let rows = match choose_weighted(rng, &[0.3, 0.3, 0.2, 0.2]) {
+    let rows = match pick_weighted(rng, &[0.3, 0.3, 0.2, 0.2]) {
         0 => vec![
             Row {
                 weight: 1.0,
@@ -376,7 +376,7 @@ fn media_unit(rng: &mut Rng) -> Spec {
     let d = rng.range(0.35, 0.5);
     let cols = rng.int(2, 4) as usize;
     let cells: Vec<Cell> = (0..cols)
-        .map(|i| match choose_weighted(rng, &[0.4, 0.3, 0.3]) {
+        .map(|i| match pick_weighted(rng, &[0.4, 0.3, 0.3]) {
             0 => Cell::Open(if rng.chance(0.3) { 1 } else { 0 }),
             1 => Cell::Drawer,
             _ => Cell::Door(i % 2 == 0),

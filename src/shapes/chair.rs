@@ -12,7 +12,7 @@
 
 use std::f32::consts::PI;
 
-use super::choose_weighted;
+use super::extra::pick_weighted;
 use super::primitives::vec3::*;
 use super::primitives::*;
 use crate::mesh::Mesh;
@@ -55,7 +55,7 @@ pub(crate) const WEIGHTS: [f32; 14] = [
 
 /// Generates one chair or stool, its sub-type drawn from `rng` (see [`SUBTYPES`]).
 pub fn generate(rng: &mut Rng) -> Mesh {
-    let kind = choose_weighted(rng, &WEIGHTS);
+    let kind = pick_weighted(rng, &WEIGHTS);
     generate_kind(kind, rng)
 }
 
@@ -83,7 +83,7 @@ pub fn generate_kind(kind: usize, rng: &mut Rng) -> Mesh {
 /// Seat slab: plain box, rounded box, or a box with a cushion on top.
 fn seat_slab(rng: &mut Rng, b: &mut Builder, s: Seat) {
     let c = [0.0, s.top - 0.5 * s.t, 0.0];
-    match choose_weighted(rng, &[0.45, 0.35, 0.2]) {
+    match pick_weighted(rng, &[0.45, 0.35, 0.2]) {
         0 => {
             b.add(cuboid_centered(c, [s.w, s.t, s.d]));
         }
@@ -128,7 +128,7 @@ fn back_local(rng: &mut Rng, w: f32, height: f32) -> Builder {
             }
         }
     };
-    match choose_weighted(rng, &[0.2, 0.15, 0.2, 0.17, 0.14, 0.14]) {
+    match pick_weighted(rng, &[0.2, 0.15, 0.2, 0.17, 0.14, 0.14]) {
         0 => {
             // Solid panel, plain or rounded.
             let ph = height - gap;
@@ -295,7 +295,7 @@ fn four_legs(
 
 /// Stretchers between legs at fraction `f` of the height (box, H or none).
 fn stretchers(rng: &mut Rng, b: &mut Builder, tops: [V3; 4], feet: [V3; 4], wt: f32) {
-    let kind = choose_weighted(rng, &[0.45, 0.3, 0.25]);
+    let kind = pick_weighted(rng, &[0.45, 0.3, 0.25]);
     if kind == 0 {
         return;
     }
@@ -418,7 +418,7 @@ fn armrests(rng: &mut Rng, b: &mut Builder, seat: Seat, tilt: f32) {
     let x = 0.5 * seat.w - rng.range(0.0, 0.03);
     let z_back = -0.5 * seat.d + 0.02 + h * tilt.tan();
     let z_front = 0.5 * seat.d - rng.range(0.0, 0.06);
-    match choose_weighted(rng, &[0.45, 0.3, 0.25]) {
+    match pick_weighted(rng, &[0.45, 0.3, 0.25]) {
         0 => {
             let aw = rng.range(0.04, 0.08);
             let at = rng.range(0.02, 0.035);
@@ -480,7 +480,7 @@ fn armrests(rng: &mut Rng, b: &mut Builder, seat: Seat, tilt: f32) {
 /// Backless stool: round or square seat; 3 or 4 splayed legs, or a pedestal.
 fn stool(rng: &mut Rng) -> Mesh {
     let mut b = Builder::new();
-    let height = match choose_weighted(rng, &[0.35, 0.3, 0.35]) {
+    let height = match pick_weighted(rng, &[0.35, 0.3, 0.35]) {
         0 => rng.range(0.40, 0.50),
         1 => rng.range(0.58, 0.68),
         _ => rng.range(0.70, 0.82),

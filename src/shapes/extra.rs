@@ -204,7 +204,8 @@ pub fn catmull_rom_2d(ctrl: &[[f32; 2]], per_segment: usize) -> Vec<[f32; 2]> {
 }
 
 /// An index in `0..weights.len()` drawn with probability proportional to its weight
-/// (0 for an empty or all-zero list).
+/// (negative weights count as 0; 0, without a draw, for an empty or all-zero list).
+/// The one weighted choice of the generator: every class and sub-type pick uses it.
 pub fn pick_weighted(rng: &mut crate::rng::Rng, weights: &[f32]) -> usize {
     let total: f32 = weights.iter().map(|w| w.max(0.0)).sum();
     if weights.is_empty() || total <= 0.0 {
@@ -401,6 +402,7 @@ mod tests {
         assert_eq!(n[1], 0);
         assert!((n[2] as f32 / n[0] as f32 - 2.0).abs() < 0.2, "{n:?}");
         assert_eq!(pick_weighted(&mut rng, &[]), 0);
+        assert_eq!(pick_weighted(&mut rng, &[0.0, 0.0]), 0);
         assert_eq!(pick_weighted(&mut rng, &[0.0, -1.0]), 0);
     }
 

@@ -229,24 +229,6 @@ pub fn generate_subtype_world(class: &str, subtype: &str, seed: u64) -> Result<M
     Ok(on_the_floor(generate_kind(kind, &mut rng)))
 }
 
-/// Index drawn with probability proportional to `weights` (non-negative, not all zero;
-/// otherwise the first index).
-pub(crate) fn choose_weighted(rng: &mut Rng, weights: &[f32]) -> usize {
-    let total: f32 = weights.iter().map(|w| w.max(0.0)).sum();
-    if total.is_nan() || total <= 0.0 {
-        return 0;
-    }
-    let mut x = rng.f32() * total;
-    for (i, w) in weights.iter().enumerate() {
-        let w = w.max(0.0);
-        if x < w {
-            return i;
-        }
-        x -= w;
-    }
-    weights.len() - 1
-}
-
 #[cfg(test)]
 mod tests {
     use super::primitives::{is_closed, signed_volume};
@@ -508,18 +490,5 @@ mod tests {
             m.normalize_to_object_frame().unwrap();
             assert_eq!(m, generate("car", seed).unwrap());
         }
-    }
-
-    #[test]
-    fn weighted_choice_follows_the_weights() {
-        let mut rng = Rng::new(3);
-        let mut hist = [0usize; 3];
-        for _ in 0..30_000 {
-            hist[choose_weighted(&mut rng, &[0.2, 0.0, 0.8])] += 1;
-        }
-        assert_eq!(hist[1], 0);
-        assert!((hist[0] as f32 / 30_000.0 - 0.2).abs() < 0.02, "{hist:?}");
-        assert_eq!(choose_weighted(&mut rng, &[0.0, 0.0]), 0);
-        assert_eq!(choose_weighted(&mut rng, &[]), 0);
     }
 }

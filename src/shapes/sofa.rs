@@ -12,7 +12,7 @@
 
 use std::f32::consts::PI;
 
-use super::choose_weighted;
+use super::extra::pick_weighted;
 use super::primitives::*;
 use crate::mesh::Mesh;
 use crate::rng::Rng;
@@ -84,14 +84,14 @@ fn random_params(rng: &mut Rng, seats: usize) -> Params {
     let leg_h = rng.range(0.04, 0.2);
     let base_h = rng.range(0.12, 0.25);
     let cushion_h = rng.range(0.08, 0.18);
-    let arm = match choose_weighted(rng, &[0.1, 0.35, 0.25, 0.15, 0.15]) {
+    let arm = match pick_weighted(rng, &[0.1, 0.35, 0.25, 0.15, 0.15]) {
         0 => Arm::None,
         1 => Arm::Box,
         2 => Arm::Rounded,
         3 => Arm::Sloped,
         _ => Arm::Rolled,
     };
-    let support = match choose_weighted(rng, &[0.55, 0.2, 0.25]) {
+    let support = match pick_weighted(rng, &[0.55, 0.2, 0.25]) {
         0 => Support::Legs(*rng.pick(&[
             LegStyle::TaperedRound,
             LegStyle::TaperedSquare,
@@ -142,7 +142,7 @@ pub(crate) const WEIGHTS: [f32; 8] = [0.3, 0.15, 0.15, 0.1, 0.1, 0.1, 0.1, 0.1];
 
 /// Generates one sofa, its sub-type drawn from `rng` (see [`SUBTYPES`]).
 pub fn generate(rng: &mut Rng) -> Mesh {
-    let kind = choose_weighted(rng, &WEIGHTS);
+    let kind = pick_weighted(rng, &WEIGHTS);
     generate_kind(kind, rng)
 }
 

@@ -12,7 +12,7 @@
 
 use std::f32::consts::PI;
 
-use super::choose_weighted;
+use super::extra::pick_weighted;
 use super::primitives::vec3::*;
 use super::primitives::*;
 use crate::mesh::Mesh;
@@ -52,7 +52,7 @@ impl Top {
 
 /// Table height classes.
 fn table_height(rng: &mut Rng) -> f32 {
-    match choose_weighted(rng, &[0.2, 0.12, 0.5, 0.1, 0.08]) {
+    match pick_weighted(rng, &[0.2, 0.12, 0.5, 0.1, 0.08]) {
         0 => rng.range(0.35, 0.48), // coffee
         1 => rng.range(0.5, 0.62),  // side
         2 => rng.range(0.71, 0.78), // dining / desk
@@ -130,7 +130,7 @@ fn random_top_shape(rng: &mut Rng, allow_round: bool) -> TopShape {
     } else {
         [0.65, 0.35, 0.0, 0.0]
     };
-    match choose_weighted(rng, &w) {
+    match pick_weighted(rng, &w) {
         0 => TopShape::Rect,
         1 => TopShape::RoundedRect(rng.range(0.03, 0.2)),
         2 => TopShape::Round,
@@ -164,7 +164,7 @@ pub(crate) const WEIGHTS: [f32; 15] = [
 
 /// Generates one table, its sub-type drawn from `rng` (see [`SUBTYPES`]).
 pub fn generate(rng: &mut Rng) -> Mesh {
-    let kind = choose_weighted(rng, &WEIGHTS);
+    let kind = pick_weighted(rng, &WEIGHTS);
     generate_kind(kind, rng)
 }
 
@@ -245,7 +245,7 @@ fn four_leg_table(rng: &mut Rng) -> Mesh {
             b.add(knob([0.0, y, lz + 0.017], 0.025));
         }
     }
-    match choose_weighted(rng, &[0.55, 0.25, 0.2]) {
+    match pick_weighted(rng, &[0.55, 0.25, 0.2]) {
         0 => {}
         1 => {
             // Lower shelf between the legs.
@@ -290,12 +290,12 @@ fn four_leg_table(rng: &mut Rng) -> Mesh {
 /// One central column on a disc, cross or tripod foot; round, oval or square top.
 fn pedestal_table(rng: &mut Rng) -> Mesh {
     let mut b = Builder::new();
-    let h = match choose_weighted(rng, &[0.2, 0.5, 0.3]) {
+    let h = match pick_weighted(rng, &[0.2, 0.5, 0.3]) {
         0 => rng.range(0.45, 0.62),
         1 => rng.range(0.71, 0.78),
         _ => rng.range(0.95, 1.1),
     };
-    let shape = match choose_weighted(rng, &[0.55, 0.2, 0.25]) {
+    let shape = match pick_weighted(rng, &[0.55, 0.2, 0.25]) {
         0 => TopShape::Round,
         1 => TopShape::Oval,
         _ => TopShape::RoundedRect(rng.range(0.01, 0.08)),
@@ -319,7 +319,7 @@ fn pedestal_table(rng: &mut Rng) -> Mesh {
     let under = h - top.t;
     let col_r = rng.range(0.03, 0.08);
     // Column: straight, flared or turned, via a lathe profile.
-    let profile: Vec<[f32; 2]> = match choose_weighted(rng, &[0.4, 0.3, 0.3]) {
+    let profile: Vec<[f32; 2]> = match pick_weighted(rng, &[0.4, 0.3, 0.3]) {
         0 => vec![[col_r, 0.0], [col_r, under]],
         1 => vec![
             [col_r * 1.8, 0.0],
@@ -346,7 +346,7 @@ fn pedestal_table(rng: &mut Rng) -> Mesh {
         20,
     ));
     let reach = (0.5 * w.min(d)) * rng.range(0.5, 0.8);
-    match choose_weighted(rng, &[0.4, 0.3, 0.3]) {
+    match pick_weighted(rng, &[0.4, 0.3, 0.3]) {
         0 => {
             let dome = rng.range(0.02, 0.08);
             b.add(lathe(
@@ -717,7 +717,7 @@ fn slab_table(rng: &mut Rng) -> Mesh {
             [t, h - t + 0.003, sd],
         ));
     }
-    match choose_weighted(rng, &[0.4, 0.35, 0.25]) {
+    match pick_weighted(rng, &[0.4, 0.35, 0.25]) {
         0 => {}
         1 => {
             let sy = rng.range(0.1, 0.3) * h;
@@ -914,7 +914,7 @@ fn dining_table(rng: &mut Rng) -> Mesh {
 fn coffee_table(rng: &mut Rng) -> Mesh {
     let mut b = Builder::new();
     let h = rng.range(0.35, 0.48);
-    let shape = match choose_weighted(rng, &[0.45, 0.25, 0.15, 0.15]) {
+    let shape = match pick_weighted(rng, &[0.45, 0.25, 0.15, 0.15]) {
         0 => TopShape::Rect,
         1 => TopShape::RoundedRect(rng.range(0.03, 0.15)),
         2 => TopShape::Oval,
@@ -1030,7 +1030,7 @@ fn console_table(rng: &mut Rng) -> Mesh {
     let ah = rng.range(0.05, 0.1);
     let at = 0.018;
     apron(&mut b, lx, lz, under, ah, at);
-    let drawers = choose_weighted(rng, &[0.35, 0.3, 0.25, 0.1]);
+    let drawers = pick_weighted(rng, &[0.35, 0.3, 0.25, 0.1]);
     if drawers > 0 {
         let zone = 2.0 * lx - lw;
         let dw = zone / drawers as f32 - 0.02;
@@ -1069,7 +1069,7 @@ fn console_table(rng: &mut Rng) -> Mesh {
 fn side_table(rng: &mut Rng) -> Mesh {
     let mut b = Builder::new();
     let h = rng.range(0.5, 0.65);
-    let shape = match choose_weighted(rng, &[0.55, 0.3, 0.15]) {
+    let shape = match pick_weighted(rng, &[0.55, 0.3, 0.15]) {
         0 => TopShape::Rect,
         1 => TopShape::RoundedRect(rng.range(0.01, 0.06)),
         _ => TopShape::Round,
@@ -1484,7 +1484,7 @@ fn pool_table(rng: &mut Rng) -> Mesh {
     // Legs.
     let under = body_bot + 0.01;
     let six = w > 2.55 && rng.chance(0.5);
-    match choose_weighted(rng, &[0.35, 0.35, 0.3]) {
+    match pick_weighted(rng, &[0.35, 0.35, 0.3]) {
         0 => {
             let lw = rng.range(0.12, 0.2);
             let style = if rng.chance(0.5) {

@@ -9,7 +9,7 @@
 //! * [`evaluate`], [`report`], [`plot`]: test metrics, tables and loss curves.
 //! * [`synthetic`]: a tiny synthetic dataset for tests and smoke runs.
 //! * [`catalog`]: Sweet Home 3D catalogs → a real-mesh library with its fixed split
-//!   (re-exported from [`crate::mesh::catalog`], feature `catalog`).
+//!   (re-exported from [`crate::sources::catalog`], feature `catalog`).
 //!
 //! burn's `Tensor` and tract's `Tensor` never meet in one module: tract lives behind
 //! [`crate::model`].
@@ -29,7 +29,7 @@
 //! with a checkpoint and `--resume` continues a run exactly where it stopped (also in
 //! the middle of an epoch), with the same result as an uninterrupted run.
 
-pub use crate::mesh::catalog;
+pub use crate::sources::catalog;
 pub mod checkpoint;
 pub mod classify;
 pub mod data;

@@ -14,11 +14,12 @@
 //! (starting with `.`) are skipped. Scanning only lists files; meshes are read by
 //! [`MeshLibrary::load`], one entry at a time, so one broken file fails only its own
 //! load. Folders that cannot be listed are recorded in [`MeshLibrary::problems`].
+//! Imports: `mesh`.
 
 use std::path::{Path, PathBuf};
 
-use super::Mesh;
-use super::io::{MeshFormat, MeshIoError, load_mesh};
+use crate::mesh::io::{MeshIoError, load_mesh};
+use crate::mesh::{Mesh, MeshFormat};
 
 /// ShapeNetCore synset ids of the 3D-EPN classes, by class name.
 const SHAPENET_SYNSETS: [(&str, &str); 8] = [
@@ -209,7 +210,7 @@ fn list_dir(dir: &Path) -> std::io::Result<Vec<(String, PathBuf)>> {
 /// Format preference when a model exists in several formats (OBJ first).
 fn format_rank(path: &Path) -> usize {
     MeshFormat::from_path(path)
-        .and_then(|f| MeshFormat::ALL.iter().position(|g| *g == f))
+        .and_then(|f| MeshFormat::READABLE.iter().position(|g| *g == f))
         .unwrap_or(usize::MAX)
 }
 
@@ -228,7 +229,7 @@ fn scan_class(
             }
             continue;
         }
-        if MeshFormat::from_path(&path).is_some() {
+        if MeshFormat::from_path(&path).is_some_and(MeshFormat::can_read) {
             let stem = Path::new(&name)
                 .file_stem()
                 .and_then(|s| s.to_str())
@@ -267,9 +268,9 @@ fn model_file_in(dir: &Path) -> Option<PathBuf> {
     if v2.is_file() {
         return Some(v2);
     }
-    MeshFormat::ALL
+    MeshFormat::READABLE
         .iter()
-        .map(|f| dir.join(format!("model.{}", f.extension())))
+        .map(|f| dir.join(format!("model.{}", f.name())))
         .find(|p| p.is_file())
 }
 

@@ -11,8 +11,8 @@ use std::path::Path;
 
 use serde_json::json;
 
-use super::Mesh;
-use super::io::{MeshIoError, has_vertex_normals};
+use super::{MeshIoError, has_vertex_normals, write_encoded};
+use crate::mesh::Mesh;
 
 /// `glTF` in little-endian.
 pub const GLB_MAGIC: u32 = 0x4654_6C67;
@@ -64,15 +64,7 @@ pub fn encode_glb(mesh: &Mesh) -> Vec<u8> {
 /// Writes the mesh as a `.glb` file (see [`encode_glb`]). Fails on an invalid mesh or an
 /// I/O error, naming the file.
 pub fn write_glb(path: impl AsRef<Path>, mesh: &Mesh) -> Result<(), MeshIoError> {
-    let path = path.as_ref();
-    mesh.validate().map_err(|source| MeshIoError::InvalidMesh {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    std::fs::write(path, encode_glb(mesh)).map_err(|source| MeshIoError::Io {
-        path: path.to_path_buf(),
-        source,
-    })
+    write_encoded(path.as_ref(), mesh, encode_glb)
 }
 
 fn pad_to_4(v: &mut Vec<u8>, with: u8) {

@@ -14,9 +14,10 @@
 //!   --mesh-library LIB --split validation`) for `eval` and tuning;
 //! * **test**: never trained on and not used for tuning; kept for the final numbers.
 //!
-//! The importer (`crate::mesh::catalog`, feature `catalog`) writes `split.json` with
+//! The importer (`crate::sources::catalog`, feature `catalog`) writes `split.json` with
 //! every model's part next to the `<class>/<model>.obj` files; [`SplitFile::load`]
 //! reads it back and checks it against the rule, so a hand-edited file is caught.
+//! Imports: nothing of the crate.
 
 use std::collections::BTreeMap;
 use std::path::Path;
