@@ -1,7 +1,7 @@
 //! Offline mesh sources, apart from the geometry in [`crate::mesh`]: the ShapeNet-like
 //! mesh library reader ([`library`]), the real library's fixed split into database,
 //! validation and test parts ([`split`]) and, with feature `catalog`, the Sweet Home 3D
-//! catalog importer ([`catalog`], `import-catalog`). The dataset and database builders
+//! catalog importer (`catalog`, `import-catalog`). The dataset and database builders
 //! and the trainer read shapes through here. Imports: `mesh`, `conventions`.
 
 #[cfg(feature = "catalog")]

@@ -13,10 +13,10 @@
 //! little-endian PLY). Both carry per-vertex normals when the mesh has them. GLB output
 //! is [`glb`].
 //!
-//! One file per format ([`obj`], [`ply`], [`off`], [`stl`], [`glb`]); this file holds the
-//! entry points that pick a reader, the errors, and the helpers the readers share. The
-//! OBJ, OFF and STL parsers are written here (for line numbers in errors and full
-//! control of the corner cases); PLY uses `ply-rs-bw`. Imports: `mesh`.
+//! One file per format (`obj.rs`, `ply.rs`, `off.rs`, `stl.rs`, [`glb`]); this file
+//! holds the entry points that pick a reader, the errors, and the helpers the readers
+//! share. The OBJ, OFF and STL parsers are written here (for line numbers in errors and
+//! full control of the corner cases); PLY uses `ply-rs-bw`. Imports: `mesh`.
 
 use std::borrow::Cow;
 use std::io;
