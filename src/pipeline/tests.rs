@@ -385,7 +385,7 @@ fn the_heading_stage_keeps_what_a_turned_scan_saw() {
         .unwrap();
     let seed = crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 5);
     let mut mesh = crate::shapes::generate("sofa", seed).unwrap();
-    crate::heading::rotate_mesh_yaw(&mut mesh, 0.7);
+    mesh.rotate_yaw(0.7);
     mesh.normalize_to_object_frame().unwrap();
     let opts = crate::scan::ScanOptions {
         views: 3,
