@@ -1,10 +1,11 @@
 //! Tests of the capture stage on rendered scenes: a procedural shape standing on a
 //! floor quad (the floor is added here, not in the scanner), seen by a few cameras.
 
+use super::input::transpose;
 use super::*;
-use crate::conventions::is_known;
+use crate::conventions::{LEVELS, is_known};
 use crate::datagen::{SeedRange, model_seed};
-use crate::scan::DepthRenderer;
+use crate::scan::{DepthRenderer, Intrinsics, Pose};
 
 /// A procedural shape in metres: its object-frame cube mapped to [-0.5, 0.5]³.
 fn shape(class: &str) -> Mesh {

@@ -596,56 +596,36 @@ fn damaged_metadata_and_bad_offsets_are_errors() {
     write_bin(d.path(), &b);
     expect_open_error(d.path(), DATA_FILE, "checksum");
 
+    // Damage behind a recomputed checksum (then the good files back).
+    let resealed = |edit: &dyn Fn(&mut Vec<u8>), what: &str| {
+        let mut b = good.clone();
+        edit(&mut b);
+        reseal(d.path(), &mut b);
+        write_bin(d.path(), &b);
+        expect_open_error(d.path(), DATA_FILE, what);
+        restore();
+    };
+
     // The same damage behind a recomputed checksum: the offset check catches it.
-    let mut b = good.clone();
-    b[idx + 24 + 1] ^= 0x01; // shape 0, level 1: offset
-    reseal(d.path(), &mut b);
-    write_bin(d.path(), &b);
-    expect_open_error(d.path(), DATA_FILE, "bad offset");
-    restore();
-
+    resealed(&|b| b[idx + 24 + 1] ^= 0x01, "bad offset"); // shape 0, level 1: offset
     // An offset far past the end of the file.
-    let mut b = good.clone();
     let last = idx + (3 * 3 - 1) * 24;
-    b[last..last + 8].copy_from_slice(&(good.len() as u64 * 4).to_le_bytes());
-    reseal(d.path(), &mut b);
-    write_bin(d.path(), &b);
-    expect_open_error(d.path(), DATA_FILE, "bad offset");
-    restore();
-
+    let far = (good.len() as u64 * 4).to_le_bytes();
+    resealed(&|b| b[last..last + 8].copy_from_slice(&far), "bad offset");
     // A blob length that does not match its brick count.
-    let mut b = good.clone();
-    b[idx + 2 * 24 + 12] ^= 0x01; // shape 0, level 2: bricks
-    reseal(d.path(), &mut b);
-    write_bin(d.path(), &b);
-    expect_open_error(d.path(), DATA_FILE, "expected");
-    restore();
-
+    resealed(&|b| b[idx + 2 * 24 + 12] ^= 0x01, "expected"); // shape 0, level 2: bricks
     // A section offset in the header.
-    let mut b = good.clone();
-    b[88] ^= 0x04; // names offset
-    reseal(d.path(), &mut b);
-    write_bin(d.path(), &b);
-    expect_open_error(d.path(), DATA_FILE, "names section");
-    restore();
-
+    resealed(&|b| b[88] ^= 0x04, "names section"); // names offset
     // A non-UTF-8 name.
     let names_at = u64_at(&good, 88) as usize;
-    let mut b = good.clone();
-    b[names_at + 2] = 0xff;
-    reseal(d.path(), &mut b);
-    write_bin(d.path(), &b);
-    expect_open_error(d.path(), DATA_FILE, "UTF-8");
-    restore();
-
+    resealed(&|b| b[names_at + 2] = 0xff, "UTF-8");
     // A non-finite embedding.
     let emb_at = u64_at(&good, 104) as usize;
-    let mut b = good.clone();
-    b[emb_at..emb_at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
-    reseal(d.path(), &mut b);
-    write_bin(d.path(), &b);
-    expect_open_error(d.path(), DATA_FILE, "non-finite");
-    restore();
+    let nan = f32::NAN.to_le_bytes();
+    resealed(
+        &|b| b[emb_at..emb_at + 4].copy_from_slice(&nan),
+        "non-finite",
+    );
     Database::open(d.path()).unwrap();
 }
 

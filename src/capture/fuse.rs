@@ -1,0 +1,232 @@
+//! The fusion of the capture stage: every prepared frame fused into one TSDF volume per
+//! level in the object's cube (its floor readings dropped and their rays carved as
+//! free space), the volumes turned into a [`PartialScan`] with its finer observations,
+//! and [`CaptureFusion`], the frame-by-frame capture of the gRPC stream. Imports
+//! `scan` (TSDF volumes, depth frames), `pipeline` (`PartialScan`) and `conventions`.
+
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use super::estimate::{sample_points, sample_spacing};
+use super::input::{
+    CaptureError, CaptureFrame, CaptureSpec, EmptyMode, FloorMode, Prepared, WorldBox, prepare,
+};
+use super::{Capture, CaptureTimings, FloorPlane, detect_floor};
+use crate::conventions::{LEVELS, ObjectFrame, TRUNCATION};
+use crate::pipeline::PartialScan;
+use crate::scan::fusion::EmptyPixels;
+use crate::scan::{DepthFrame, Intrinsics, TsdfVolume};
+
+/// Incremental fusion of prepared frames into the volumes of every level.
+pub(super) struct Volumes {
+    levels: Vec<(usize, TsdfVolume)>,
+    fuse_ms: Vec<f64>,
+}
+
+impl Volumes {
+    pub(super) fn new(frame: &ObjectFrame, levels: &[usize]) -> Result<Self, CaptureError> {
+        let (corner, side) = frame.world_cube();
+        let levels = levels
+            .iter()
+            .map(|&l| {
+                TsdfVolume::new(corner, [side; 3], [l; 3], TRUNCATION)
+                    .map(|v| (l, v))
+                    .map_err(|e| CaptureError::spec("box", e.to_string()))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let fuse_ms = vec![0.0; levels.len()];
+        Ok(Volumes { levels, fuse_ms })
+    }
+
+    pub(super) fn integrate(
+        &mut self,
+        spec: &CaptureSpec,
+        index: usize,
+        f: &Prepared,
+        floor: Option<&FloorPlane>,
+    ) -> Result<usize, CaptureError> {
+        let intr = &spec.intrinsics;
+        let (frame, mask, removed) = match floor {
+            Some(pl) => {
+                let (frame, mask, removed) = drop_floor(intr, f, pl, spec.empty);
+                (std::borrow::Cow::Owned(frame), Some(mask), removed)
+            }
+            None => (std::borrow::Cow::Borrowed(&f.depth), None, 0),
+        };
+        let empty = match (&mask, spec.empty) {
+            (Some(m), _) => EmptyPixels::FreeWhere(m),
+            (None, EmptyMode::Unknown) => EmptyPixels::Unknown,
+            (None, EmptyMode::Free) => EmptyPixels::Free,
+        };
+        for (slot, (_, vol)) in self.levels.iter_mut().enumerate() {
+            let t0 = Instant::now();
+            vol.integrate_with(&frame, intr, &f.pose, empty)
+                .map_err(|e| CaptureError::Frame {
+                    index,
+                    field: "depth",
+                    message: e.to_string(),
+                })?;
+            self.fuse_ms[slot] += t0.elapsed().as_secs_f64() * 1e3;
+        }
+        Ok(removed)
+    }
+
+    pub(super) fn finish(
+        self,
+        frame: ObjectFrame,
+    ) -> Result<(PartialScan, Vec<(usize, f64)>), CaptureError> {
+        let mut it = self.levels.into_iter();
+        let (_, coarse) = it.next().expect("32 is always fused");
+        let internal = |e: crate::pipeline::PipelineError| CaptureError::Frames(e.to_string());
+        let mut scan = PartialScan::new(coarse.to_sdf_grid(), Some(frame)).map_err(internal)?;
+        let mut times = vec![(LEVELS[0], self.fuse_ms[0])];
+        for (slot, (l, vol)) in it.enumerate() {
+            scan = scan.with_observation(vol.to_sdf_grid()).map_err(internal)?;
+            times.push((l, self.fuse_ms[slot + 1]));
+        }
+        Ok((scan, times))
+    }
+}
+
+/// The frame with its floor readings (and those below the floor) removed, the mask of
+/// pixels to carve as free (those, plus empty pixels when empty pixels are free), and
+/// how many readings were removed.
+fn drop_floor(
+    intr: &Intrinsics,
+    f: &Prepared,
+    plane: &FloorPlane,
+    empty: EmptyMode,
+) -> (DepthFrame, Vec<bool>, usize) {
+    let mut frame = f.depth.clone();
+    let w = intr.width;
+    let limit = plane.height + plane.tolerance;
+    let mut mask = vec![false; frame.depth.len()];
+    let src = &f.depth;
+    let removed: usize = frame
+        .depth
+        .par_chunks_mut(w)
+        .zip(mask.par_chunks_mut(w))
+        .enumerate()
+        .map(|(v, (row, mrow))| {
+            let mut n = 0;
+            for u in 0..w {
+                match src.metres(u, v) {
+                    Some(z) => {
+                        let p = f
+                            .pose
+                            .transform_point(intr.unproject(u as f32, v as f32, z));
+                        if p[1] <= limit {
+                            row[u] = 0;
+                            mrow[u] = true;
+                            n += 1;
+                        }
+                    }
+                    None => mrow[u] = empty == EmptyMode::Free,
+                }
+            }
+            n
+        })
+        .sum();
+    (frame, mask, removed)
+}
+
+/// Frame-by-frame capture into a box the client named (the gRPC stream): frames are
+/// fused as they arrive and not kept. The floor, with [`FloorMode::Remove`], is
+/// detected on the first frame that shows one (restricted to the box's surroundings)
+/// and removed from that frame on; frames fused before it keep their floor readings.
+pub struct CaptureFusion {
+    spec: CaptureSpec,
+    frame: ObjectFrame,
+    client_box: WorldBox,
+    volumes: Volumes,
+    floor: Option<FloorPlane>,
+    removed: usize,
+    frames: usize,
+    millis: f64,
+}
+
+impl std::fmt::Debug for CaptureFusion {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("CaptureFusion")
+            .field("frames", &self.frames)
+            .field("floor", &self.floor)
+            .finish_non_exhaustive()
+    }
+}
+
+impl CaptureFusion {
+    /// An empty fusion. The spec must name the box.
+    pub fn new(spec: CaptureSpec) -> Result<Self, CaptureError> {
+        spec.validate()?;
+        let b = spec
+            .world_box
+            .ok_or_else(|| CaptureError::spec("box", "required for frame-by-frame fusion"))?;
+        let client_box = b.map(|p| spec.up.to_y_up(p));
+        let frame = ObjectFrame::from_grid_box(client_box.origin, client_box.size)
+            .ok_or_else(|| CaptureError::spec("box", "does not describe a box"))?;
+        let volumes = Volumes::new(&frame, &spec.levels)?;
+        Ok(CaptureFusion {
+            spec,
+            frame,
+            client_box,
+            volumes,
+            floor: None,
+            removed: 0,
+            frames: 0,
+            millis: 0.0,
+        })
+    }
+
+    /// Frames fused so far.
+    pub fn frames(&self) -> usize {
+        self.frames
+    }
+
+    /// Fuses one frame (errors carry the index it would have).
+    pub fn add(&mut self, f: &CaptureFrame) -> Result<(), CaptureError> {
+        let t0 = Instant::now();
+        let p = prepare(&self.spec, self.frames, f)?;
+        if self.spec.floor == FloorMode::Remove && self.floor.is_none() {
+            let pts = sample_points(&self.spec.intrinsics, &p);
+            let spacing = sample_spacing(&self.spec.intrinsics, std::slice::from_ref(&p), &pts);
+            self.floor = detect_floor(
+                &pts,
+                &[p.pose.translation()],
+                Some(&self.client_box),
+                spacing,
+            );
+        }
+        self.removed += self
+            .volumes
+            .integrate(&self.spec, self.frames, &p, self.floor.as_ref())?;
+        self.frames += 1;
+        self.millis += t0.elapsed().as_secs_f64() * 1e3;
+        Ok(())
+    }
+
+    /// The capture. Fails when no frame was added.
+    pub fn finish(self) -> Result<Capture, CaptureError> {
+        if self.frames == 0 {
+            return Err(CaptureError::Frames(
+                "at least one depth frame is needed".into(),
+            ));
+        }
+        let t0 = Instant::now();
+        let (scan, fuse) = self.volumes.finish(self.frame)?;
+        let known_voxels = scan.known_voxels();
+        Ok(Capture {
+            scan,
+            frames: self.frames,
+            known_voxels,
+            floor: self.floor.map(|pl| pl.report(self.spec.up, self.removed)),
+            estimated_box: None,
+            up: self.spec.up,
+            timings: CaptureTimings {
+                estimate: 0.0,
+                fuse,
+                total: self.millis + t0.elapsed().as_secs_f64() * 1e3,
+            },
+        })
+    }
+}
