@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use shapecomplete::geometry::{exact_df, exact_df_levels};
 use shapecomplete::mesh::Mesh;
+use shapecomplete::shapes::primitives::cuboid;
 
 const WARMUP: usize = 3;
 const RUNS: usize = 15;
@@ -95,30 +96,6 @@ fn icosphere(centre: [f32; 3], radius: f32, levels: usize) -> Mesh {
         triangles: tris,
         normals: Vec::new(),
     }
-}
-
-/// An axis-aligned box as 12 triangles.
-fn cuboid(lo: [f32; 3], hi: [f32; 3]) -> Mesh {
-    let mut m = Mesh::new();
-    for i in 0..8 {
-        m.push_vertex([
-            if i & 1 == 0 { lo[0] } else { hi[0] },
-            if i & 2 == 0 { lo[1] } else { hi[1] },
-            if i & 4 == 0 { lo[2] } else { hi[2] },
-        ]);
-    }
-    for f in [
-        [0, 2, 3, 1],
-        [4, 5, 7, 6],
-        [0, 1, 5, 4],
-        [2, 6, 7, 3],
-        [0, 4, 6, 2],
-        [1, 3, 7, 5],
-    ] {
-        m.push_triangle(f[0], f[1], f[2]);
-        m.push_triangle(f[0], f[2], f[3]);
-    }
-    m
 }
 
 /// A ball on a table, spanning the object frame's 26-voxel extent ([3, 29]).

@@ -328,26 +328,8 @@ impl TsdfVolume {
                     // conservatively; the exact tests below decide.
                     let mut span = (f32::NEG_INFINITY, f32::INFINITY);
                     clip(&mut span, b[2], step[2]);
-                    clip(
-                        &mut span,
-                        b[0] * fx + cu * b[2],
-                        step[0] * fx + cu * step[2],
-                    );
-                    clip(
-                        &mut span,
-                        -(b[0] * fx + (cu - wf) * b[2]),
-                        -(step[0] * fx + (cu - wf) * step[2]),
-                    );
-                    clip(
-                        &mut span,
-                        b[1] * fy + cv * b[2],
-                        step[1] * fy + cv * step[2],
-                    );
-                    clip(
-                        &mut span,
-                        -(b[1] * fy + (cv - hf) * b[2]),
-                        -(step[1] * fy + (cv - hf) * step[2]),
-                    );
+                    clip_image_axis(&mut span, [b[0], b[2]], [step[0], step[2]], fx, cu, wf);
+                    clip_image_axis(&mut span, [b[1], b[2]], [step[1], step[2]], fy, cv, hf);
                     if !(span.0 <= span.1) {
                         continue;
                     }
@@ -452,6 +434,19 @@ fn clip(span: &mut (f32, f32), a: f32, b: f32) {
     } else if !(a >= 0.0) {
         *span = (f32::INFINITY, f32::NEG_INFINITY);
     }
+}
+
+/// Narrows `span` to where the camera-space point `b + s·i` (its image-axis and depth
+/// coordinates `[a, z]`) projects inside the image along that axis: `0 ≤ f·a/z + c ≤
+/// extent`, as the two half-planes `f·a + c·z ≥ 0` and `−(f·a + (c − extent)·z) ≥ 0`.
+#[inline]
+fn clip_image_axis(span: &mut (f32, f32), b: [f32; 2], s: [f32; 2], f: f32, c: f32, extent: f32) {
+    clip(span, b[0] * f + c * b[1], s[0] * f + c * s[1]);
+    clip(
+        span,
+        -(b[0] * f + (c - extent) * b[1]),
+        -(s[0] * f + (c - extent) * s[1]),
+    );
 }
 
 #[cfg(test)]

@@ -174,29 +174,7 @@ pub(crate) mod tests {
     use super::*;
 
     /// An axis-aligned box mesh `[lo, hi]` with outward counter-clockwise triangles.
-    pub(crate) fn box_mesh(lo: [f32; 3], hi: [f32; 3]) -> Mesh {
-        let mut m = Mesh::new();
-        for i in 0..8 {
-            m.push_vertex([
-                if i & 1 == 0 { lo[0] } else { hi[0] },
-                if i & 2 == 0 { lo[1] } else { hi[1] },
-                if i & 4 == 0 { lo[2] } else { hi[2] },
-            ]);
-        }
-        let quads = [
-            [0, 4, 6, 2], // -x
-            [1, 3, 7, 5], // +x
-            [0, 1, 5, 4], // -y
-            [2, 6, 7, 3], // +y
-            [0, 2, 3, 1], // -z
-            [4, 5, 7, 6], // +z
-        ];
-        for q in quads {
-            m.push_triangle(q[0], q[1], q[2]);
-            m.push_triangle(q[0], q[2], q[3]);
-        }
-        m
-    }
+    pub(crate) use crate::shapes::primitives::cuboid as box_mesh;
 
     #[test]
     fn renders_box_front_face_depth_as_z() {
