@@ -204,17 +204,10 @@ impl Manifest {
     pub fn save(&self, dir: impl AsRef<Path>) -> Result<(), DatasetError> {
         self.validate()?;
         let dir = dir.as_ref();
-        let io = |source| DatasetError::Io {
-            path: dir.display().to_string(),
-            source,
-        };
-        std::fs::create_dir_all(dir).map_err(io)?;
+        std::fs::create_dir_all(dir).map_err(io(dir))?;
         let path = dir.join(MANIFEST_FILE);
         let text = serde_json::to_string_pretty(self).expect("manifest serialises");
-        std::fs::write(&path, text).map_err(|source| DatasetError::Io {
-            path: path.display().to_string(),
-            source,
-        })
+        std::fs::write(&path, text).map_err(io(&path))
     }
 
     /// Checks the version, the resolution, the class list (non-empty, unique names),
@@ -353,10 +346,6 @@ pub struct MergeReport {
 /// if any source is, floor if any source has one; [`Manifest::parts`] records each
 /// source. The merged seed is the first source's.
 pub fn merge(sources: &[PathBuf], out: &Path) -> Result<(Manifest, MergeReport), DatasetError> {
-    let io = |path: &Path| {
-        let path = path.display().to_string();
-        move |source| DatasetError::Io { path, source }
-    };
     if sources.is_empty() {
         return Err(DatasetError::Invalid(
             "merge: no source datasets given".into(),
@@ -402,13 +391,9 @@ pub fn merge(sources: &[PathBuf], out: &Path) -> Result<(Manifest, MergeReport),
         let mut place = |rel: &str| -> Result<String, DatasetError> {
             let from = resolve(src, rel);
             let to = out.join(&prefix).join(rel);
-            if let Some(parent) = to.parent() {
-                std::fs::create_dir_all(parent).map_err(io(parent))?;
-            }
-            if std::fs::hard_link(&from, &to).is_ok() {
+            if link_or_copy(&from, &to)? {
                 report.linked += 1;
             } else {
-                std::fs::copy(&from, &to).map_err(io(&from))?;
                 report.copied += 1;
             }
             Ok(format!("{prefix}/{rel}"))
@@ -588,10 +573,6 @@ pub fn merge_shards(
     shards: &[PathBuf],
     out: &Path,
 ) -> Result<(Manifest, ShardMergeReport), DatasetError> {
-    let io = |path: &Path| {
-        let path = path.display().to_string();
-        move |source| DatasetError::Io { path, source }
-    };
     let invalid = |m: String| DatasetError::Invalid(format!("merge --shards: {m}"));
     if shards.is_empty() {
         return Err(invalid("no shard folders given".into()));
@@ -688,13 +669,9 @@ pub fn merge_shards(
                         )));
                     }
                     let (from, to) = (resolve(src, rel), resolve(out, rel));
-                    if let Some(parent) = to.parent() {
-                        std::fs::create_dir_all(parent).map_err(io(parent))?;
-                    }
-                    if std::fs::hard_link(&from, &to).is_ok() {
+                    if link_or_copy(&from, &to)? {
                         report.linked += 1;
                     } else {
-                        std::fs::copy(&from, &to).map_err(io(&from))?;
                         report.copied += 1;
                     }
                 }
@@ -715,6 +692,25 @@ pub fn merge_shards(
     }
     merged.save(out)?;
     Ok((merged, report))
+}
+
+/// The error of an I/O operation on `path`, for `map_err`.
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> DatasetError {
+    let path = path.display().to_string();
+    move |source| DatasetError::Io { path, source }
+}
+
+/// Hard-links `from` to `to` (creating its folder), or copies it where no link can be
+/// made (another file system); returns whether it linked.
+fn link_or_copy(from: &Path, to: &Path) -> Result<bool, DatasetError> {
+    if let Some(parent) = to.parent() {
+        std::fs::create_dir_all(parent).map_err(io(parent))?;
+    }
+    if std::fs::hard_link(from, to).is_ok() {
+        return Ok(true);
+    }
+    std::fs::copy(from, to).map_err(io(from))?;
+    Ok(false)
 }
 
 /// The absolute path of a manifest-relative path.

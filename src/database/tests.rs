@@ -886,16 +886,23 @@ fn builds_are_deterministic_across_thread_counts() {
     }
 }
 
-#[test]
-fn build_from_a_mesh_library_skips_broken_meshes() {
+/// A mesh library of the procedural shapes `models` (`<class>/m<seed>.obj`) and one
+/// mesh that cannot be measured, `table/broken.obj`.
+fn library_with_a_broken_mesh(models: &[(&str, u64)]) -> tempfile::TempDir {
     let lib = tempfile::tempdir().unwrap();
-    for (class, seed) in [("chair", 11u64), ("table", 12)] {
+    for &(class, seed) in models {
         let dir = lib.path().join(class);
         std::fs::create_dir_all(&dir).unwrap();
         let m = crate::shapes::generate(class, seed).unwrap();
         crate::mesh::io::write_obj(dir.join(format!("m{seed}.obj")), &m).unwrap();
     }
     std::fs::write(lib.path().join("table/broken.obj"), "v 0 0 0\nf 1 2 3\n").unwrap();
+    lib
+}
+
+#[test]
+fn build_from_a_mesh_library_skips_broken_meshes() {
+    let lib = library_with_a_broken_mesh(&[("chair", 11), ("table", 12)]);
     let out = tempfile::tempdir().unwrap();
     let spec = BuildSpec {
         out: out.path().to_path_buf(),
@@ -1201,14 +1208,7 @@ fn stale_temp_files_of_a_killed_build_are_removed_and_live_ones_kept() {
 
 #[test]
 fn library_shards_merge_into_the_single_build_with_its_skipped_list() {
-    let lib = tempfile::tempdir().unwrap();
-    for (class, seed) in [("chair", 11u64), ("chair", 13), ("table", 12)] {
-        let dir = lib.path().join(class);
-        std::fs::create_dir_all(&dir).unwrap();
-        let m = crate::shapes::generate(class, seed).unwrap();
-        crate::mesh::io::write_obj(dir.join(format!("m{seed}.obj")), &m).unwrap();
-    }
-    std::fs::write(lib.path().join("table/broken.obj"), "v 0 0 0\nf 1 2 3\n").unwrap();
+    let lib = library_with_a_broken_mesh(&[("chair", 11), ("chair", 13), ("table", 12)]);
     let root = tempfile::tempdir().unwrap();
     let spec = |out: &str| BuildSpec {
         out: root.path().join(out),

@@ -709,17 +709,22 @@ mod tests {
         );
     }
 
-    #[test]
-    fn running_average_weights_and_empty_pixels() {
-        // Camera at the origin looking along +z at a wall at z = 1; voxels on the axis.
-        let intr = Intrinsics {
+    /// A 20×20 camera with a 20-pixel focal length, centred.
+    fn camera_20() -> Intrinsics {
+        Intrinsics {
             width: 20,
             height: 20,
             fx: 20.0,
             fy: 20.0,
             cx: 9.5,
             cy: 9.5,
-        };
+        }
+    }
+
+    #[test]
+    fn running_average_weights_and_empty_pixels() {
+        // Camera at the origin looking along +z at a wall at z = 1; voxels on the axis.
+        let intr = camera_20();
         let pose = Pose::identity();
         let mut vol =
             TsdfVolume::new([-0.005, -0.005, 0.0], [0.01, 0.01, 2.0], [1, 1, 200], 3.0).unwrap();
@@ -807,14 +812,7 @@ mod tests {
 
     #[test]
     fn behind_the_camera_and_bad_input() {
-        let intr = Intrinsics {
-            width: 20,
-            height: 20,
-            fx: 20.0,
-            fy: 20.0,
-            cx: 9.5,
-            cy: 9.5,
-        };
+        let intr = camera_20();
         let frame = DepthFrame::from_metres(20, 20, &vec![1.0; 400], 1000.0, 5.0).unwrap();
         // Box entirely behind the camera (camera looks along +z, box at z < 0).
         let mut vol = TsdfVolume::new([-0.5, -0.5, -2.0], [1.0, 1.0, 1.0], [8, 8, 8], 3.0).unwrap();
