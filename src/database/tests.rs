@@ -596,56 +596,36 @@ fn damaged_metadata_and_bad_offsets_are_errors() {
     write_bin(d.path(), &b);
     expect_open_error(d.path(), DATA_FILE, "checksum");
 
+    // Damage behind a recomputed checksum (then the good files back).
+    let resealed = |edit: &dyn Fn(&mut Vec<u8>), what: &str| {
+        let mut b = good.clone();
+        edit(&mut b);
+        reseal(d.path(), &mut b);
+        write_bin(d.path(), &b);
+        expect_open_error(d.path(), DATA_FILE, what);
+        restore();
+    };
+
     // The same damage behind a recomputed checksum: the offset check catches it.
-    let mut b = good.clone();
-    b[idx + 24 + 1] ^= 0x01; // shape 0, level 1: offset
-    reseal(d.path(), &mut b);
-    write_bin(d.path(), &b);
-    expect_open_error(d.path(), DATA_FILE, "bad offset");
-    restore();
-
+    resealed(&|b| b[idx + 24 + 1] ^= 0x01, "bad offset"); // shape 0, level 1: offset
     // An offset far past the end of the file.
-    let mut b = good.clone();
     let last = idx + (3 * 3 - 1) * 24;
-    b[last..last + 8].copy_from_slice(&(good.len() as u64 * 4).to_le_bytes());
-    reseal(d.path(), &mut b);
-    write_bin(d.path(), &b);
-    expect_open_error(d.path(), DATA_FILE, "bad offset");
-    restore();
-
+    let far = (good.len() as u64 * 4).to_le_bytes();
+    resealed(&|b| b[last..last + 8].copy_from_slice(&far), "bad offset");
     // A blob length that does not match its brick count.
-    let mut b = good.clone();
-    b[idx + 2 * 24 + 12] ^= 0x01; // shape 0, level 2: bricks
-    reseal(d.path(), &mut b);
-    write_bin(d.path(), &b);
-    expect_open_error(d.path(), DATA_FILE, "expected");
-    restore();
-
+    resealed(&|b| b[idx + 2 * 24 + 12] ^= 0x01, "expected"); // shape 0, level 2: bricks
     // A section offset in the header.
-    let mut b = good.clone();
-    b[88] ^= 0x04; // names offset
-    reseal(d.path(), &mut b);
-    write_bin(d.path(), &b);
-    expect_open_error(d.path(), DATA_FILE, "names section");
-    restore();
-
+    resealed(&|b| b[88] ^= 0x04, "names section"); // names offset
     // A non-UTF-8 name.
     let names_at = u64_at(&good, 88) as usize;
-    let mut b = good.clone();
-    b[names_at + 2] = 0xff;
-    reseal(d.path(), &mut b);
-    write_bin(d.path(), &b);
-    expect_open_error(d.path(), DATA_FILE, "UTF-8");
-    restore();
-
+    resealed(&|b| b[names_at + 2] = 0xff, "UTF-8");
     // A non-finite embedding.
     let emb_at = u64_at(&good, 104) as usize;
-    let mut b = good.clone();
-    b[emb_at..emb_at + 4].copy_from_slice(&f32::NAN.to_le_bytes());
-    reseal(d.path(), &mut b);
-    write_bin(d.path(), &b);
-    expect_open_error(d.path(), DATA_FILE, "non-finite");
-    restore();
+    let nan = f32::NAN.to_le_bytes();
+    resealed(
+        &|b| b[emb_at..emb_at + 4].copy_from_slice(&nan),
+        "non-finite",
+    );
     Database::open(d.path()).unwrap();
 }
 
@@ -906,16 +886,23 @@ fn builds_are_deterministic_across_thread_counts() {
     }
 }
 
-#[test]
-fn build_from_a_mesh_library_skips_broken_meshes() {
+/// A mesh library of the procedural shapes `models` (`<class>/m<seed>.obj`) and one
+/// mesh that cannot be measured, `table/broken.obj`.
+fn library_with_a_broken_mesh(models: &[(&str, u64)]) -> tempfile::TempDir {
     let lib = tempfile::tempdir().unwrap();
-    for (class, seed) in [("chair", 11u64), ("table", 12)] {
+    for &(class, seed) in models {
         let dir = lib.path().join(class);
         std::fs::create_dir_all(&dir).unwrap();
         let m = crate::shapes::generate(class, seed).unwrap();
         crate::mesh::io::write_obj(dir.join(format!("m{seed}.obj")), &m).unwrap();
     }
     std::fs::write(lib.path().join("table/broken.obj"), "v 0 0 0\nf 1 2 3\n").unwrap();
+    lib
+}
+
+#[test]
+fn build_from_a_mesh_library_skips_broken_meshes() {
+    let lib = library_with_a_broken_mesh(&[("chair", 11), ("table", 12)]);
     let out = tempfile::tempdir().unwrap();
     let spec = BuildSpec {
         out: out.path().to_path_buf(),
@@ -1221,14 +1208,7 @@ fn stale_temp_files_of_a_killed_build_are_removed_and_live_ones_kept() {
 
 #[test]
 fn library_shards_merge_into_the_single_build_with_its_skipped_list() {
-    let lib = tempfile::tempdir().unwrap();
-    for (class, seed) in [("chair", 11u64), ("chair", 13), ("table", 12)] {
-        let dir = lib.path().join(class);
-        std::fs::create_dir_all(&dir).unwrap();
-        let m = crate::shapes::generate(class, seed).unwrap();
-        crate::mesh::io::write_obj(dir.join(format!("m{seed}.obj")), &m).unwrap();
-    }
-    std::fs::write(lib.path().join("table/broken.obj"), "v 0 0 0\nf 1 2 3\n").unwrap();
+    let lib = library_with_a_broken_mesh(&[("chair", 11), ("chair", 13), ("table", 12)]);
     let root = tempfile::tempdir().unwrap();
     let spec = |out: &str| BuildSpec {
         out: root.path().join(out),

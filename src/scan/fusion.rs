@@ -328,26 +328,8 @@ impl TsdfVolume {
                     // conservatively; the exact tests below decide.
                     let mut span = (f32::NEG_INFINITY, f32::INFINITY);
                     clip(&mut span, b[2], step[2]);
-                    clip(
-                        &mut span,
-                        b[0] * fx + cu * b[2],
-                        step[0] * fx + cu * step[2],
-                    );
-                    clip(
-                        &mut span,
-                        -(b[0] * fx + (cu - wf) * b[2]),
-                        -(step[0] * fx + (cu - wf) * step[2]),
-                    );
-                    clip(
-                        &mut span,
-                        b[1] * fy + cv * b[2],
-                        step[1] * fy + cv * step[2],
-                    );
-                    clip(
-                        &mut span,
-                        -(b[1] * fy + (cv - hf) * b[2]),
-                        -(step[1] * fy + (cv - hf) * step[2]),
-                    );
+                    clip_image_axis(&mut span, [b[0], b[2]], [step[0], step[2]], fx, cu, wf);
+                    clip_image_axis(&mut span, [b[1], b[2]], [step[1], step[2]], fy, cv, hf);
                     if !(span.0 <= span.1) {
                         continue;
                     }
@@ -452,6 +434,19 @@ fn clip(span: &mut (f32, f32), a: f32, b: f32) {
     } else if !(a >= 0.0) {
         *span = (f32::INFINITY, f32::NEG_INFINITY);
     }
+}
+
+/// Narrows `span` to where the camera-space point `b + s·i` (its image-axis and depth
+/// coordinates `[a, z]`) projects inside the image along that axis: `0 ≤ f·a/z + c ≤
+/// extent`, as the two half-planes `f·a + c·z ≥ 0` and `−(f·a + (c − extent)·z) ≥ 0`.
+#[inline]
+fn clip_image_axis(span: &mut (f32, f32), b: [f32; 2], s: [f32; 2], f: f32, c: f32, extent: f32) {
+    clip(span, b[0] * f + c * b[1], s[0] * f + c * s[1]);
+    clip(
+        span,
+        -(b[0] * f + (c - extent) * b[1]),
+        -(s[0] * f + (c - extent) * s[1]),
+    );
 }
 
 #[cfg(test)]
@@ -714,17 +709,22 @@ mod tests {
         );
     }
 
-    #[test]
-    fn running_average_weights_and_empty_pixels() {
-        // Camera at the origin looking along +z at a wall at z = 1; voxels on the axis.
-        let intr = Intrinsics {
+    /// A 20×20 camera with a 20-pixel focal length, centred.
+    fn camera_20() -> Intrinsics {
+        Intrinsics {
             width: 20,
             height: 20,
             fx: 20.0,
             fy: 20.0,
             cx: 9.5,
             cy: 9.5,
-        };
+        }
+    }
+
+    #[test]
+    fn running_average_weights_and_empty_pixels() {
+        // Camera at the origin looking along +z at a wall at z = 1; voxels on the axis.
+        let intr = camera_20();
         let pose = Pose::identity();
         let mut vol =
             TsdfVolume::new([-0.005, -0.005, 0.0], [0.01, 0.01, 2.0], [1, 1, 200], 3.0).unwrap();
@@ -812,14 +812,7 @@ mod tests {
 
     #[test]
     fn behind_the_camera_and_bad_input() {
-        let intr = Intrinsics {
-            width: 20,
-            height: 20,
-            fx: 20.0,
-            fy: 20.0,
-            cx: 9.5,
-            cy: 9.5,
-        };
+        let intr = camera_20();
         let frame = DepthFrame::from_metres(20, 20, &vec![1.0; 400], 1000.0, 5.0).unwrap();
         // Box entirely behind the camera (camera looks along +z, box at z < 0).
         let mut vol = TsdfVolume::new([-0.5, -0.5, -2.0], [1.0, 1.0, 1.0], [8, 8, 8], 3.0).unwrap();
