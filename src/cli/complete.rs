@@ -1,0 +1,270 @@
+//! `shapecomplete complete`: a partial scan (.sdf, or a capture folder with `--frames`)
+//! completed into a mesh file, with a summary on stderr and optionally every stage
+//! written to a folder ([`write_stages`]). Imports `pipeline`, `capture` (floor removal,
+//! the client world), `mesh`, `grid`, `preview` and `conventions`.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+
+use super::capture::{CaptureArgs, parse_floor_mode, scan_from_capture};
+use super::{HeadingArgs, open_completer};
+use crate::capture::{FloorMode, UpAxis, mesh_to_client_world};
+use crate::mesh::MeshFormat;
+use crate::pipeline::{Completion, CompletionOptions, PartialScan};
+use crate::{grid, mesh, preview};
+
+/// The flags of `complete`.
+#[derive(clap::Args, Debug)]
+pub struct CompleteArgs {
+    /// The partial scan (.sdf: 3 little-endian u64 dims, then f32, x fastest, -inf unknown).
+    #[arg(required_unless_present = "frames", conflicts_with = "frames")]
+    pub input: Option<PathBuf>,
+    #[command(flatten)]
+    pub capture: CaptureArgs,
+    /// Output mesh file.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Mesh format: ply, obj or glb (default: from the extension of --out, else ply).
+    #[arg(long)]
+    pub format: Option<String>,
+    /// Resolution of the result: 32 (3D-EPN only), 64 or 128.
+    #[arg(long, default_value_t = 128)]
+    pub resolution: usize,
+    /// Neighbours to retrieve from the database.
+    #[arg(long, default_value_t = 3)]
+    pub k: usize,
+    /// Isosurface level of the written mesh, in voxels of the result (default: the
+    /// pipeline's, conventions::mesh_iso_level: 1 at 32³, 1.5 at 64³, 2 at 128³).
+    #[arg(long)]
+    pub iso: Option<f32>,
+    /// A floor in the scan: `remove` (found and removed as the service does: in the
+    /// grid for a .sdf, from the readings before fusion for --frames) or `keep`.
+    #[arg(long, default_value = "remove", value_parser = parse_floor_mode)]
+    pub floor: FloorMode,
+    /// Also write every stage here: input.ply, coarse.ply, neighbours.json and their
+    /// meshes, final.df, final.ply and a contact sheet preview.png.
+    #[arg(long)]
+    pub stages: Option<PathBuf>,
+    /// Simplify the mesh to at most this many triangles (12..=2000000; a 128³
+    /// completion has ~75k), unless the error bound stops it first.
+    #[arg(long)]
+    pub max_triangles: Option<usize>,
+    /// The simplification's error bound, relative to the mesh's extent, in (0, 1]
+    /// (default 0.01, about one 128³ voxel).
+    #[arg(long, requires = "max_triangles")]
+    pub max_simplify_error: Option<f32>,
+    #[command(flatten)]
+    pub heading: HeadingArgs,
+    /// Directory with classifier.onnx and epn.onnx.
+    #[arg(long, env = "SHAPECOMPLETE_MODELS", default_value = "models")]
+    pub models: PathBuf,
+    /// Shape database directory (built with `build-db`; built here when missing).
+    #[arg(long, env = "SHAPECOMPLETE_DATABASE", default_value = "data/database")]
+    pub database: PathBuf,
+}
+
+impl CompleteArgs {
+    /// The pipeline's options: the stages' extra outputs only with `--stages`.
+    pub fn options(&self) -> CompletionOptions {
+        CompletionOptions {
+            resolution: self.resolution,
+            k: self.k,
+            include_coarse: self.stages.is_some(),
+            include_neighbours: self.stages.is_some(),
+            include_input: self.stages.is_some(),
+            max_triangles: self.max_triangles,
+            max_simplify_error: self.max_simplify_error,
+        }
+    }
+}
+
+/// Runs `complete`: reads the scan (removing its floor), completes it, writes the mesh
+/// (and the stages), and prints a summary on stderr.
+pub fn run(a: &CompleteArgs) -> Result<()> {
+    let opts = a.options();
+    if let Some(l) = a.iso
+        && !(l > 0.0 && l < crate::conventions::TRUNCATION)
+    {
+        bail!("--iso must be in (0, 3) voxels, got {l}");
+    }
+    let out = a.out.as_path();
+    let format = match &a.format {
+        Some(f) => MeshFormat::from_name(f)
+            .with_context(|| format!("--format must be ply, obj or glb, got {f:?}"))?,
+        None => MeshFormat::from_path(out).unwrap_or_default(),
+    };
+    let (scan, up) = match &a.input {
+        Some(path) => (read_sdf(path, a.floor)?, UpAxis::PosY),
+        None => scan_from_capture(&a.capture, a.floor)?,
+    };
+    opts.validate()?;
+    let completer = a.heading.apply(open_completer(&a.models, &a.database)?)?;
+    let mut done = completer.complete(&scan, &opts)?;
+    if let Some(l) = a.iso {
+        let remeshed = mesh::isosurface::marching_cubes_in_frame(&done.df, l);
+        let budget = opts.simplification()?;
+        (done.mesh, done.simplification) =
+            crate::pipeline::finish_mesh(&remeshed, budget.as_ref())?;
+    }
+    // A capture's scan lives in its y-up world; the meshes go back to the capture's.
+    mesh_to_client_world(up, &mut done.mesh);
+    for m in [&mut done.coarse_mesh, &mut done.input_mesh]
+        .into_iter()
+        .flatten()
+        .chain(done.neighbours.iter_mut().filter_map(|n| n.mesh.as_mut()))
+    {
+        mesh_to_client_world(up, m);
+    }
+    std::fs::write(out, format.encode(&done.mesh))
+        .with_context(|| format!("writing {}", out.display()))?;
+    print_summary(out, opts.resolution, &done);
+    if let Some(dir) = &a.stages {
+        write_stages(dir, &scan, &done)?;
+        eprintln!("wrote the stages to {}", dir.display());
+    }
+    Ok(())
+}
+
+/// A .sdf scan, its floor found and removed in the grid (`--floor remove`).
+fn read_sdf(path: &Path, floor: FloorMode) -> Result<PartialScan> {
+    let sdf = grid::io::read_grid(path)?;
+    let scan = PartialScan::new(sdf, None).with_context(|| format!("{}", path.display()))?;
+    let (scan, removal) = crate::capture::remove_scan_floor(scan, floor)?;
+    if let Some(r) = &removal {
+        eprintln!(
+            "floor at y = {:.2} (object frame) removed: {} voxels freed, {} made unknown",
+            r.floor.height, r.changes.freed, r.changes.unknown
+        );
+    }
+    Ok(scan)
+}
+
+/// The lines on stderr after the mesh is written: size and class, neighbours, the
+/// simplification, the timings.
+fn print_summary(out: &Path, resolution: usize, done: &Completion) {
+    let mut probs = done.class_probabilities.clone();
+    probs.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let top: Vec<String> = probs
+        .iter()
+        .take(3)
+        .map(|(c, p)| format!("{c} {:.0}%", 100.0 * p))
+        .collect();
+    eprintln!(
+        "wrote {} ({resolution}³, {} vertices, {} triangles); class: {}",
+        out.display(),
+        done.mesh.positions.len(),
+        done.mesh.triangles.len(),
+        top.join(", ")
+    );
+    let nn: Vec<String> = done
+        .neighbours
+        .iter()
+        .map(|n| format!("{} ({:.3})", n.id, n.distance))
+        .collect();
+    eprintln!("neighbours: {}", nn.join(", "));
+    if let Some(r) = &done.simplification {
+        eprintln!(
+            "simplified: {} → {} triangles ({} vertices → {}), error {:.4} of the extent \
+             ({:.4} units){}",
+            r.triangles_before,
+            r.triangles_after,
+            r.vertices_before,
+            r.vertices_after,
+            r.error,
+            r.error_absolute,
+            if r.reached {
+                String::new()
+            } else {
+                format!(
+                    "; the error bound {} stopped it above --max-triangles {}",
+                    r.max_error, r.max_triangles
+                )
+            }
+        );
+    }
+    let times: Vec<String> = done
+        .timings
+        .iter()
+        .map(|t| format!("{} {:.1} ms", t.stage.name(), t.millis))
+        .collect();
+    eprintln!(
+        "timings: {}; total {:.1} ms",
+        times.join(", "),
+        done.total_millis()
+    );
+}
+
+/// The `--stages` output of `complete`: input.sdf, input.ply, coarse.ply, coarse.df,
+/// neighbour_<rank>_<id>.ply, neighbours.json, final.df, final.ply and preview.png.
+pub fn write_stages(dir: &Path, scan: &PartialScan, done: &Completion) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let write_mesh = |name: &str, m: &mesh::Mesh| -> Result<()> {
+        mesh::io::write_ply_binary(dir.join(name), m)?;
+        Ok(())
+    };
+    let view = preview::View {
+        width: 320,
+        height: 320,
+        ..Default::default()
+    };
+    let mut tiles = Vec::new();
+    tiles.push((
+        preview::render_sdf(scan.sdf(), &view)?,
+        "input scan 32^3".to_string(),
+    ));
+    grid::io::write_grid(dir.join("input.sdf"), scan.sdf())?;
+    if let Some(m) = &done.input_mesh {
+        write_mesh("input.ply", m)?;
+    }
+    if let Some(m) = &done.coarse_mesh {
+        write_mesh("coarse.ply", m)?;
+        tiles.push((render_or_blank(m, &view)?, "3D-EPN 32^3".to_string()));
+    }
+    grid::io::write_grid(dir.join("coarse.df"), &done.coarse_df)?;
+    let mut listed = Vec::new();
+    for (i, n) in done.neighbours.iter().enumerate() {
+        let file = format!("neighbour_{}_{}.ply", i + 1, n.id);
+        if let Some(m) = &n.mesh {
+            write_mesh(&file, m)?;
+            tiles.push((render_or_blank(m, &view)?, format!("#{} {}", i + 1, n.id)));
+        }
+        listed.push(serde_json::json!({
+            "rank": i + 1, "id": n.id, "class": n.class, "distance": n.distance, "mesh": file,
+        }));
+    }
+    let probabilities = done
+        .class_probabilities
+        .iter()
+        .map(|(c, p)| (c.clone(), *p))
+        .collect::<std::collections::BTreeMap<_, _>>();
+    std::fs::write(
+        dir.join("neighbours.json"),
+        serde_json::to_string_pretty(&serde_json::json!({
+            "class": done.class,
+            "class_probabilities": probabilities,
+            "neighbours": listed,
+        }))?,
+    )?;
+    grid::io::write_grid(dir.join("final.df"), &done.df)?;
+    write_mesh("final.ply", &done.mesh)?;
+    tiles.push((
+        render_or_blank(&done.mesh, &view)?,
+        format!("final {}^3", done.resolution),
+    ));
+    let sheet = preview::contact_sheet(&tiles, tiles.len())?;
+    sheet.write_png(dir.join("preview.png"))?;
+    Ok(())
+}
+
+/// Renders a mesh, or an empty tile when the mesh is empty (nothing to show).
+fn render_or_blank(m: &mesh::Mesh, view: &preview::View) -> Result<preview::Image> {
+    if m.triangles.is_empty() {
+        return Ok(preview::Image::new(
+            view.width,
+            view.height,
+            preview::BACK_COLOUR,
+        )?);
+    }
+    Ok(preview::render_mesh(m, view)?)
+}

@@ -1,0 +1,90 @@
+//! `shapecomplete eval`: the flags of the evaluation and its glue (the completer with
+//! the flags' heading, synthesis and class-filter options; a progress bar; the report
+//! written as JSON and Markdown and printed). The evaluation itself is `crate::eval`.
+//! Imports `eval`, `pipeline`, `capture` (`FloorMode`) and `synthesis`
+//! (`SynthesisOptions`).
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+
+use super::{HeadingArgs, open_completer, progress};
+use crate::capture::FloorMode;
+use crate::pipeline::ClassFilter;
+
+/// The flags of `eval`.
+#[derive(clap::Args, Debug)]
+pub struct EvalArgs {
+    /// Dataset directory (from `shapecomplete-train dataset`; test shapes need their
+    /// 128³ targets).
+    #[arg(long)]
+    pub dataset: PathBuf,
+    /// Write the report as JSON here.
+    #[arg(long)]
+    pub json: PathBuf,
+    /// Also write it as Markdown here.
+    #[arg(long)]
+    pub markdown: Option<PathBuf>,
+    /// Evaluate at most this many test scans (round-robin over the classes).
+    #[arg(long)]
+    pub limit: Option<usize>,
+    /// Neighbours to retrieve.
+    #[arg(long, default_value_t = 3)]
+    pub k: usize,
+    /// A floor in the scans: `remove` (found and removed as the service does for a
+    /// TSDF request) or `keep`.
+    #[arg(long, default_value = "remove")]
+    pub floor: FloorMode,
+    #[command(flatten)]
+    pub heading: HeadingArgs,
+    /// Directory with classifier.onnx and epn.onnx.
+    #[arg(long, env = "SHAPECOMPLETE_MODELS", default_value = "models")]
+    pub models: PathBuf,
+    /// Shape database directory (built when missing).
+    #[arg(long, env = "SHAPECOMPLETE_DATABASE", default_value = "data/database")]
+    pub database: PathBuf,
+    /// Synthesis options as JSON (fields of `SynthesisOptions`; missing ones keep
+    /// their defaults), e.g. `{"max_departure": 1.5}`: for tuning on a validation split.
+    #[arg(long)]
+    pub synthesis: Option<String>,
+    /// Classes the neighbours may come from: `any`, `predicted` or `mass:P` (the most
+    /// probable classes holding a share P of the probability). Default: the service's.
+    #[arg(long)]
+    pub class_filter: Option<ClassFilter>,
+    /// Triangle budgets (comma-separated, e.g. 5000,20000): one more row `final@N`
+    /// each, the final mesh simplified as the service's `max_triangles` does.
+    #[arg(long, value_delimiter = ',')]
+    pub max_triangles: Vec<usize>,
+    /// The simplification's error bound for those rows (default: the service's).
+    #[arg(long, requires = "max_triangles")]
+    pub max_simplify_error: Option<f32>,
+}
+
+/// Runs `eval`: evaluates, writes the report (`--json`, `--markdown`) and prints it as
+/// Markdown.
+pub fn run(a: &EvalArgs) -> Result<()> {
+    let mut completer = a.heading.apply(open_completer(&a.models, &a.database)?)?;
+    if let Some(json) = &a.synthesis {
+        let opts: crate::synthesis::SynthesisOptions =
+            serde_json::from_str(json).context("--synthesis: not valid options")?;
+        completer = completer.with_synthesis_options(opts)?;
+    }
+    if let Some(f) = a.class_filter {
+        completer = completer.with_class_filter(f);
+    }
+    let spec = crate::eval::EvalSpec {
+        dataset: a.dataset.clone(),
+        limit: a.limit,
+        k: a.k,
+        max_triangles: a.max_triangles.clone(),
+        max_simplify_error: a.max_simplify_error,
+        floor: a.floor,
+    };
+    let pb = progress(crate::eval::planned_scans(&spec)? as u64, "eval");
+    let report = crate::eval::evaluate(&completer, &spec, &|| pb.inc(1))?;
+    pb.finish();
+    crate::eval::write_report(&report, &a.json, a.markdown.as_deref())?;
+    println!("{}", report.to_markdown());
+    eprintln!("wrote {}", a.json.display());
+    Ok(())
+}

@@ -1,0 +1,110 @@
+//! The command bodies of the `shapecomplete` binary (and, with feature `train`, of
+//! `shapecomplete-train` in [`train`]): one file per command, each with its `clap` flags
+//! (an `Args` struct) and one `run` function, so the binaries only parse and dispatch.
+//! This module owns the shared edge helpers: the progress bar, opening a `Completer`
+//! (building the default database when missing) and the heading flags. It imports
+//! `pipeline`, `database` and `heading`; its commands import the library modules they
+//! drive (and of `server` only `run`, `probe` and `auth`'s key generation). No library
+//! module imports it.
+
+use std::path::Path;
+
+use anyhow::Result;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::database;
+use crate::pipeline::{CLASSIFIER_FILE, Completer, CompleterConfig};
+
+pub mod bench;
+pub mod build_db;
+pub mod capture;
+pub mod complete;
+pub mod eval;
+pub mod merge_db;
+pub mod preview;
+pub mod scan;
+pub mod service;
+pub mod shapes;
+#[cfg(feature = "train")]
+pub mod train;
+
+/// A progress bar over `len` items, labelled `what`.
+pub fn progress(len: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::new(len);
+    pb.set_style(
+        ProgressStyle::with_template(&format!(
+            "{what} {{bar:40}} {{pos}}/{{len}} [{{elapsed_precise}} < {{eta_precise}}]"
+        ))
+        .expect("valid template"),
+    );
+    pb
+}
+
+/// Opens the completer, building the default database first when `database` has none.
+pub fn open_completer(models: &Path, database: &Path) -> Result<Completer> {
+    let classifier = models.join(CLASSIFIER_FILE);
+    let dir_has_db = database.join(database::MANIFEST_FILE).exists();
+    if !dir_has_db {
+        eprintln!(
+            "no shape database in {}: building the default one ({} shapes per class)",
+            database.display(),
+            database::DEFAULT_PER_CLASS
+        );
+        let spec = database::BuildSpec::default_in(database);
+        let pb = progress(database::planned_shapes(&spec)? as u64, "database");
+        database::ensure_default(database, &classifier, None, &|| pb.inc(1))?;
+        pb.finish();
+    }
+    Ok(Completer::open(&CompleterConfig {
+        models_dir: models.to_path_buf(),
+        database_dir: database.to_path_buf(),
+    })?)
+}
+
+/// The heading stage's options (`shapecomplete::heading`), and the classify stage's.
+#[derive(clap::Args, Debug)]
+pub struct HeadingArgs {
+    /// Heading stage: `estimate` (search the yaw, complete in the canonical frame, turn
+    /// the answer back) or `canonical` (the scan is at the canonical heading). Default:
+    /// the pipeline's.
+    #[arg(long)]
+    pub heading: Option<String>,
+    /// Yaw bins of the heading search.
+    #[arg(long)]
+    pub heading_bins: Option<usize>,
+    /// Refinement steps of the heading search.
+    #[arg(long)]
+    pub heading_refine: Option<usize>,
+    /// Best bins re-ranked by the EPN's agreement with the observation (0: classifier only).
+    #[arg(long)]
+    pub heading_epn_top: Option<usize>,
+    /// Estimate the box scale of the turned object (true/false).
+    #[arg(long)]
+    pub heading_scale: Option<bool>,
+    /// Average the classifier over the scan and its six 1-voxel shifts (test-time
+    /// augmentation; 7 classifier runs).
+    #[arg(long)]
+    pub class_tta: bool,
+}
+
+impl HeadingArgs {
+    /// The completer with these heading and classify options applied.
+    pub fn apply(&self, completer: Completer) -> Result<Completer> {
+        use crate::heading::HeadingMode;
+        let (mode, search) = completer.heading();
+        let mut search = *search;
+        let mode = match &self.heading {
+            None => mode,
+            Some(s) => HeadingMode::parse(s).ok_or_else(|| {
+                anyhow::anyhow!("--heading: use canonical or estimate, got {s:?}")
+            })?,
+        };
+        search.bins = self.heading_bins.unwrap_or(search.bins);
+        search.refine = self.heading_refine.unwrap_or(search.refine);
+        search.epn_top = self.heading_epn_top.unwrap_or(search.epn_top);
+        search.scale = self.heading_scale.unwrap_or(search.scale);
+        Ok(completer
+            .with_heading(mode, search)?
+            .with_class_tta(self.class_tta))
+    }
+}
