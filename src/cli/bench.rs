@@ -1,13 +1,13 @@
 //! `shapecomplete bench`: the flags of the speed benchmark and its glue (completer,
 //! progress bar, the report printed and optionally written as JSON). The benchmark
 //! itself is `crate::bench`. Imports `bench` and `pipeline` (through
-//! [`super::open_completer`]).
+//! [`super::ModelDirs`]).
 
 use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 
-use super::{open_completer, progress};
+use super::{ModelDirs, progress};
 
 /// The flags of `bench`.
 #[derive(clap::Args, Debug)]
@@ -38,12 +38,8 @@ pub struct BenchArgs {
     /// Time the classify stage with its test-time augmentation (`serve --class-tta`).
     #[arg(long)]
     pub class_tta: bool,
-    /// Directory with classifier.onnx and epn.onnx.
-    #[arg(long, env = "SHAPECOMPLETE_MODELS", default_value = "models")]
-    pub models: PathBuf,
-    /// Shape database directory (built when missing).
-    #[arg(long, env = "SHAPECOMPLETE_DATABASE", default_value = "data/database")]
-    pub database: PathBuf,
+    #[command(flatten)]
+    pub dirs: ModelDirs,
 }
 
 /// Runs `bench`: prints the report as Markdown (and writes it to `--json`).
@@ -59,7 +55,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     if a.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let completer = open_completer(&a.models, &a.database)?.with_class_tta(a.class_tta);
+    let completer = a.dirs.open()?.with_class_tta(a.class_tta);
     let pb = progress((a.runs + a.warmup) as u64, "bench");
     let report = crate::bench::run(&completer, &spec, &|| pb.inc(1))?;
     pb.finish();

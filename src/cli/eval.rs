@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 
-use super::{HeadingArgs, open_completer, progress};
+use super::{HeadingArgs, ModelDirs, progress};
 use crate::capture::FloorMode;
 use crate::pipeline::ClassFilter;
 
@@ -37,12 +37,8 @@ pub struct EvalArgs {
     pub floor: FloorMode,
     #[command(flatten)]
     pub heading: HeadingArgs,
-    /// Directory with classifier.onnx and epn.onnx.
-    #[arg(long, env = "SHAPECOMPLETE_MODELS", default_value = "models")]
-    pub models: PathBuf,
-    /// Shape database directory (built when missing).
-    #[arg(long, env = "SHAPECOMPLETE_DATABASE", default_value = "data/database")]
-    pub database: PathBuf,
+    #[command(flatten)]
+    pub dirs: ModelDirs,
     /// Synthesis options as JSON (fields of `SynthesisOptions`; missing ones keep
     /// their defaults), e.g. `{"max_departure": 1.5}`: for tuning on a validation split.
     #[arg(long)]
@@ -63,7 +59,7 @@ pub struct EvalArgs {
 /// Runs `eval`: evaluates, writes the report (`--json`, `--markdown`) and prints it as
 /// Markdown.
 pub fn run(a: &EvalArgs) -> Result<()> {
-    let mut completer = a.heading.apply(open_completer(&a.models, &a.database)?)?;
+    let mut completer = a.heading.apply(a.dirs.open()?)?;
     if let Some(json) = &a.synthesis {
         let opts: crate::synthesis::SynthesisOptions =
             serde_json::from_str(json).context("--synthesis: not valid options")?;

@@ -7,7 +7,7 @@
 //! drive (and of `server` only `run`, `probe` and `auth`'s key generation). No library
 //! module imports it.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -59,6 +59,24 @@ pub fn open_completer(models: &Path, database: &Path) -> Result<Completer> {
         models_dir: models.to_path_buf(),
         database_dir: database.to_path_buf(),
     })?)
+}
+
+/// The model and database folders of `eval` and `bench`.
+#[derive(clap::Args, Debug)]
+pub struct ModelDirs {
+    /// Directory with classifier.onnx and epn.onnx.
+    #[arg(long, env = "SHAPECOMPLETE_MODELS", default_value = "models")]
+    pub models: PathBuf,
+    /// Shape database directory (built when missing).
+    #[arg(long, env = "SHAPECOMPLETE_DATABASE", default_value = "data/database")]
+    pub database: PathBuf,
+}
+
+impl ModelDirs {
+    /// The completer of these folders ([`open_completer`]).
+    pub fn open(&self) -> Result<Completer> {
+        open_completer(&self.models, &self.database)
+    }
 }
 
 /// The heading stage's options (`shapecomplete::heading`), and the classify stage's.

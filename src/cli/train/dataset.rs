@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 
-use crate::dataset::{HeadingSampling, SceneOptions, Split};
+use crate::dataset::{HeadingSampling, Manifest, SceneOptions, Split};
 use crate::mesh::split::LibraryPart;
 use crate::shard::Shard;
 use crate::train::synthetic;
@@ -152,16 +152,10 @@ pub fn run_merge(a: &MergeDatasetsArgs) -> Result<()> {
             eprintln!("skipped: {s}");
         }
         println!(
-            "merged {} shards into {}: {} train shapes ({} scans), {} test shapes ({} \
-             scans); {} files linked, {} copied",
+            "merged {} shards into {}: {}",
             r.shards,
             a.out.display(),
-            m.splits.train.len(),
-            m.scan_count(Split::Train),
-            m.splits.test.len(),
-            m.scan_count(Split::Test),
-            r.linked,
-            r.copied
+            merged(&m, r.linked, r.copied)
         );
         return Ok(());
     }
@@ -173,18 +167,25 @@ pub fn run_merge(a: &MergeDatasetsArgs) -> Result<()> {
         );
     }
     println!(
-        "wrote {}: {} train shapes ({} scans), {} test shapes ({} scans); \
-         {} files linked, {} copied, {} model ids renamed",
+        "wrote {}: {}, {} model ids renamed",
         a.out.display(),
+        merged(&m, r.linked, r.copied),
+        r.renamed
+    );
+    Ok(())
+}
+
+/// What a merge wrote: "N train shapes (S scans), N test shapes (S scans); L files
+/// linked, C copied".
+fn merged(m: &Manifest, linked: usize, copied: usize) -> String {
+    format!(
+        "{} train shapes ({} scans), {} test shapes ({} scans); {linked} files linked, \
+         {copied} copied",
         m.splits.train.len(),
         m.scan_count(Split::Train),
         m.splits.test.len(),
         m.scan_count(Split::Test),
-        r.linked,
-        r.copied,
-        r.renamed
-    );
-    Ok(())
+    )
 }
 
 /// The flags of `synthetic-dataset`.
