@@ -194,3 +194,22 @@ pub fn scan_from_capture(a: &CaptureArgs, floor: FloorMode) -> Result<(PartialSc
     );
     Ok((done.scan, done.up))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flag_parsers_name_the_accepted_values() {
+        assert_eq!(parse_up_axis("z").unwrap(), UpAxis::PosZ);
+        assert_eq!(parse_up_axis("-x").unwrap(), UpAxis::NegX);
+        assert!(parse_up_axis("up").unwrap_err().contains("+x, -x, +y, -y, +z or -z"));
+        assert_eq!(parse_floor_mode("keep").unwrap(), FloorMode::Keep);
+        let e = parse_floor_mode("sideways").unwrap_err();
+        assert_eq!(e, "unknown floor policy \"sideways\": use remove or keep");
+        assert_eq!(parse_empty("free").unwrap(), EmptyMode::Free);
+        assert_eq!(floats::<4>("1, 2,3,4.5", "--intrinsics").unwrap(), [1.0, 2.0, 3.0, 4.5]);
+        let e = floats::<6>("1,2", "--box").unwrap_err().to_string();
+        assert_eq!(e, "--box must be 6 comma-separated numbers, got 2");
+    }
+}

@@ -126,3 +126,25 @@ impl HeadingArgs {
             .with_class_tta(self.class_tta))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_commands_flags_are_consistent() {
+        use clap::{Args, Command};
+        let commands = [
+            super::complete::CompleteArgs::augment_args(Command::new("complete")),
+            super::eval::EvalArgs::augment_args(Command::new("eval")),
+            super::bench::BenchArgs::augment_args(Command::new("bench")),
+            super::shapes::ShapesArgs::augment_args(Command::new("shapes")),
+            super::scan::ScanArgs::augment_args(Command::new("scan")),
+            super::preview::PreviewArgs::augment_args(Command::new("preview")),
+            super::build_db::BuildDbArgs::augment_args(Command::new("build-db")),
+            super::merge_db::MergeDbArgs::augment_args(Command::new("merge-db")),
+            super::service::ProbeArgs::augment_args(Command::new("probe")),
+        ];
+        for c in commands {
+            c.debug_assert();
+        }
+    }
+}
