@@ -12,7 +12,7 @@ use shapecomplete::model::{
     ClassifierModel, EpnModel, GRID_VOXELS, encode_complete, encode_partial,
 };
 use shapecomplete::train::checkpoint::{LossKind, TrainOptions, load_classifier, load_epn};
-use shapecomplete::train::classify::to_vec;
+use shapecomplete::train::classifier_source::to_vec;
 use shapecomplete::train::models::{Classifier, Epn, EpnVariant};
 use shapecomplete::train::onnx::{
     PARITY_TOLERANCE, classifier_to_onnx, epn_to_onnx, export_run, random_class_vectors,

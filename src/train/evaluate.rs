@@ -14,7 +14,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{LossKind, load_epn};
-use super::classify::{ClassifierSource, to_vec};
+use super::classifier_source::{ClassifierSource, to_vec};
 use super::data::{Augment, Sample, load_batch, read_grid32, sample_input};
 use super::training::{class_vectors, epn_forward, inference_device};
 use crate::conventions::{COARSE_DIM, input_distance, log_to_df};

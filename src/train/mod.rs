@@ -5,6 +5,8 @@
 //! * [`data`]: dataset samples, random-shift augmentation, batches.
 //! * [`training`]: [`training::train_epn`], [`training::train_classifier`].
 //! * [`checkpoint`]: run directories (`run.json`, `model.bpk`, `optim.bpk`).
+//! * [`classifier_source`]: a classifier to run while training and evaluating (an
+//!   exported ONNX file or a classifier run directory).
 //! * [`onnx`]: graph construction, parity check, [`onnx::export_run`].
 //! * [`evaluate`], [`report`], [`plot`]: test metrics, tables and loss curves.
 //! * [`synthetic`]: a tiny synthetic dataset for tests and smoke runs.
@@ -31,7 +33,7 @@
 
 pub use crate::mesh::catalog;
 pub mod checkpoint;
-pub mod classify;
+pub mod classifier_source;
 pub mod data;
 pub mod evaluate;
 pub mod models;

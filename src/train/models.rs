@@ -154,16 +154,6 @@ impl ConvBlock<Conv3d> {
             act,
         }
     }
-
-    /// Forward pass.
-    pub fn forward(&self, x: Tensor<5>) -> Tensor<5> {
-        let y = self.conv.forward(x);
-        let y = match &self.bn {
-            Some(bn) => bn.forward(y),
-            None => y,
-        };
-        activate(y, self.act)
-    }
 }
 
 impl ConvBlock<ConvTranspose3d> {
@@ -186,10 +176,31 @@ impl ConvBlock<ConvTranspose3d> {
             act,
         }
     }
+}
 
-    /// Forward pass.
+/// The convolution a [`ConvBlock`] wraps: [`Conv3d`] (encoder) or [`ConvTranspose3d`]
+/// (decoder), so that one [`ConvBlock::forward`] serves both.
+pub trait BlockConv: Module {
+    /// The convolution's own forward pass.
+    fn conv_forward(&self, x: Tensor<5>) -> Tensor<5>;
+}
+
+impl BlockConv for Conv3d {
+    fn conv_forward(&self, x: Tensor<5>) -> Tensor<5> {
+        self.forward(x)
+    }
+}
+
+impl BlockConv for ConvTranspose3d {
+    fn conv_forward(&self, x: Tensor<5>) -> Tensor<5> {
+        self.forward(x)
+    }
+}
+
+impl<C: BlockConv> ConvBlock<C> {
+    /// Forward pass: the convolution, the batch norm (if any), the activation.
     pub fn forward(&self, x: Tensor<5>) -> Tensor<5> {
-        let y = self.conv.forward(x);
+        let y = self.conv.conv_forward(x);
         let y = match &self.bn {
             Some(bn) => bn.forward(y),
             None => y,
@@ -427,12 +438,12 @@ mod tests {
         .init(&device);
         let out = c.forward(x);
         assert_eq!(out.logits.dims(), [2, 3]);
-        let e = crate::train::classify::to_vec(out.normalized_embedding()).unwrap();
+        let e = crate::train::classifier_source::to_vec(out.normalized_embedding()).unwrap();
         for row in e.chunks(5) {
             let n: f32 = row.iter().map(|v| v * v).sum();
             assert!((n - 1.0).abs() < 1e-4 || n < 1e-6, "norm² {n}");
         }
-        let p = crate::train::classify::to_vec(out.probabilities()).unwrap();
+        let p = crate::train::classifier_source::to_vec(out.probabilities()).unwrap();
         assert!((p[..3].iter().sum::<f32>() - 1.0).abs() < 1e-5);
     }
 }

@@ -23,7 +23,7 @@ use tract_onnx::pb::attribute_proto::AttributeType;
 use tract_onnx::pb::tensor_proto::DataType;
 
 use super::checkpoint::{Network, RunState, load_classifier, load_epn};
-use super::classify::{ClassifierSource, to_vec};
+use super::classifier_source::{ClassifierSource, to_vec};
 use super::data::{Augment, Sample, complete_samples, sample_input, scan_samples};
 use super::models::{Classifier, ConvBlock, EMBEDDING_EPS, Epn};
 use super::synthetic::synthetic_shape;

@@ -10,7 +10,7 @@ use anyhow::{Context, Result, bail};
 use serde::{Deserialize, Serialize};
 
 use super::checkpoint::{Network, RunState};
-use super::classify::ClassifierSource;
+use super::classifier_source::ClassifierSource;
 use super::data::{check_files, complete_samples, scan_samples};
 use super::evaluate::{
     ClassificationEval, EmbeddingDb, baseline_input, baseline_mean_shape, embedding_db,

@@ -19,7 +19,7 @@ use super::checkpoint::{
     EpochRecord, LossKind, Network, RUN_FILE, RUN_FORMAT, RunState, TrainOptions, load_model,
     load_optimizer, save_tensors,
 };
-use super::classify::{ClassifierSource, to_vec};
+use super::classifier_source::{ClassifierSource, to_vec};
 use super::data::{
     Augment, Batch, Sample, check_files, complete_samples, load_batch, permutation, random_augment,
     sample_input, scan_samples,
@@ -236,6 +236,77 @@ struct LoopCtx<'a> {
     device: Device,
     deadline: Option<Instant>,
     progress: bool,
+}
+
+/// A fresh run state: nothing trained yet.
+fn fresh_state(
+    network: Network,
+    manifest: &Manifest,
+    data: &Path,
+    options: TrainOptions,
+) -> RunState {
+    RunState {
+        format: RUN_FORMAT,
+        network,
+        classes: manifest.classes.clone(),
+        data_dir: abs_string(data),
+        options,
+        next_epoch: 0,
+        next_batch: 0,
+        steps: 0,
+        history: Vec::new(),
+        step_losses: Vec::new(),
+        partial_epoch_loss: 0.0,
+        seconds: 0.0,
+    }
+}
+
+/// What one training session of a run (EPN or classifier) runs with.
+struct Session<'a> {
+    out: &'a Path,
+    resumed: bool,
+    max_minutes: Option<f64>,
+    progress: bool,
+}
+
+impl Session<'_> {
+    /// Seeds `device`, initialises the model with `init` (the run's saved weights and
+    /// optimizer state when resumed) and runs [`run_loop`]; `step` gets the training
+    /// device as its last argument.
+    fn train<M: Module>(
+        &self,
+        state: &mut RunState,
+        device: &Device,
+        init: impl FnOnce(&Device) -> M,
+        n_train: usize,
+        mut step: impl FnMut(&M, &[usize], &[Augment], &Device) -> Result<Tensor<1>>,
+        test: impl FnMut(&M) -> Result<(Option<f32>, Option<f32>)>,
+    ) -> Result<()> {
+        device.seed(state.options.seed);
+        let mut model = init(device);
+        let optim = if self.resumed {
+            model = load_model(self.out, model)?;
+            load_optimizer(Some(self.out))?
+        } else {
+            load_optimizer(None)?
+        };
+        let ctx = LoopCtx {
+            out: self.out,
+            device: device.clone(),
+            deadline: deadline(self.max_minutes)?,
+            progress: self.progress,
+        };
+        run_loop(
+            &ctx,
+            state,
+            model,
+            optim,
+            n_train,
+            |m, idx, augs| step(m, idx, augs, &ctx.device),
+            test,
+        )?;
+        Ok(())
+    }
 }
 
 /// Runs epochs until done or out of time; checkpoints after every epoch and on timeout.
@@ -516,20 +587,7 @@ pub fn train_epn(run: &EpnRun) -> Result<RunState> {
     } else {
         options.classifier = None;
     }
-    let fresh = RunState {
-        format: RUN_FORMAT,
-        network: Network::Epn(config),
-        classes: manifest.classes.clone(),
-        data_dir: abs_string(&run.data),
-        options,
-        next_epoch: 0,
-        next_batch: 0,
-        steps: 0,
-        history: Vec::new(),
-        step_losses: Vec::new(),
-        partial_epoch_loss: 0.0,
-        seconds: 0.0,
-    };
+    let fresh = fresh_state(Network::Epn(config), &manifest, &run.data, options);
     let (mut state, resumed) = open_run(&run.out, run.resume, fresh)?;
     let train = scan_samples(&manifest, &run.data, Split::Train);
     let test = scan_samples(&manifest, &run.data, Split::Test);
@@ -563,32 +621,23 @@ pub fn train_epn(run: &EpnRun) -> Result<RunState> {
         (None, None)
     };
 
-    device.seed(state.options.seed);
-    let mut model = config.init(&device);
-    let optim = if resumed {
-        model = load_model(&run.out, model)?;
-        load_optimizer(Some(&run.out))?
-    } else {
-        load_optimizer(None)?
-    };
-    let ctx = LoopCtx {
+    let batch = state.options.batch;
+    let session = Session {
         out: &run.out,
-        device: device.clone(),
-        deadline: deadline(run.max_minutes)?,
+        resumed,
+        max_minutes: run.max_minutes,
         progress: run.progress,
     };
-    let batch = state.options.batch;
-    run_loop(
-        &ctx,
+    session.train(
         &mut state,
-        model,
-        optim,
+        &device,
+        |d| config.init(d),
         train.len(),
-        |m, idx, augs| {
+        |m, idx, augs, d| {
             let refs: Vec<&Sample> = idx.iter().map(|&i| &train[i]).collect();
             let b = load_batch(&refs, augs, true)?;
             let probs = train_probs.as_ref().map(|p| gather_rows(p, n_classes, idx));
-            Ok(epn_loss(m, &b, probs.as_deref(), kind, &ctx.device))
+            Ok(epn_loss(m, &b, probs.as_deref(), kind, d))
         },
         |m| epn_test(m, &test, test_probs.as_deref(), kind, batch, &idev),
     )?;
@@ -610,20 +659,7 @@ pub fn train_classifier(run: &ClassifierRun) -> Result<RunState> {
     let mut options = run.options.clone();
     options.loss = None;
     options.classifier = None;
-    let fresh = RunState {
-        format: RUN_FORMAT,
-        network: Network::Classifier(config),
-        classes: manifest.classes.clone(),
-        data_dir: abs_string(&run.data),
-        options,
-        next_epoch: 0,
-        next_batch: 0,
-        steps: 0,
-        history: Vec::new(),
-        step_losses: Vec::new(),
-        partial_epoch_loss: 0.0,
-        seconds: 0.0,
-    };
+    let fresh = fresh_state(Network::Classifier(config), &manifest, &run.data, options);
     let (mut state, resumed) = open_run(&run.out, run.resume, fresh)?;
     let mut train = scan_samples(&manifest, &run.data, Split::Train);
     train.extend(complete_samples(&manifest, &run.data, Split::Train));
@@ -633,31 +669,22 @@ pub fn train_classifier(run: &ClassifierRun) -> Result<RunState> {
 
     let device = training_device();
     let idev = inference_device();
-    device.seed(state.options.seed);
-    let mut model = config.init(&device);
-    let optim = if resumed {
-        model = load_model(&run.out, model)?;
-        load_optimizer(Some(&run.out))?
-    } else {
-        load_optimizer(None)?
-    };
-    let ctx = LoopCtx {
+    let batch = state.options.batch;
+    let session = Session {
         out: &run.out,
-        device: device.clone(),
-        deadline: deadline(run.max_minutes)?,
+        resumed,
+        max_minutes: run.max_minutes,
         progress: run.progress,
     };
-    let batch = state.options.batch;
-    run_loop(
-        &ctx,
+    session.train(
         &mut state,
-        model,
-        optim,
+        &device,
+        |d| config.init(d),
         train.len(),
-        |m, idx, augs| {
+        |m, idx, augs, d| {
             let refs: Vec<&Sample> = idx.iter().map(|&i| &train[i]).collect();
             let b = load_batch(&refs, augs, false)?;
-            Ok(classifier_loss(m, &b, &ctx.device).0)
+            Ok(classifier_loss(m, &b, d).0)
         },
         |m| classifier_test(m, &test, batch, &idev),
     )?;
