@@ -269,18 +269,28 @@ struct Session<'a> {
     progress: bool,
 }
 
-impl Session<'_> {
+impl<'a> Session<'a> {
+    fn new(out: &'a Path, resumed: bool, max_minutes: Option<f64>, progress: bool) -> Self {
+        Session {
+            out,
+            resumed,
+            max_minutes,
+            progress,
+        }
+    }
+
     /// Seeds `device`, initialises the model with `init` (the run's saved weights and
-    /// optimizer state when resumed) and runs [`run_loop`]; `step` gets the training
-    /// device as its last argument.
+    /// optimizer state when resumed) and runs [`run_loop`] over `train` (`.1`: load the
+    /// targets too). `step` gets the loaded batch, its sample positions and the training
+    /// device; `test` the model and the batch size.
     fn train<M: Module>(
         &self,
         state: &mut RunState,
         device: &Device,
         init: impl FnOnce(&Device) -> M,
-        n_train: usize,
-        mut step: impl FnMut(&M, &[usize], &[Augment], &Device) -> Result<Tensor<1>>,
-        test: impl FnMut(&M) -> Result<(Option<f32>, Option<f32>)>,
+        train: (&[Sample], bool),
+        mut step: impl FnMut(&M, &Batch, &[usize], &Device) -> Result<Tensor<1>>,
+        mut test: impl FnMut(&M, usize) -> Result<(Option<f32>, Option<f32>)>,
     ) -> Result<()> {
         device.seed(state.options.seed);
         let mut model = init(device);
@@ -296,14 +306,20 @@ impl Session<'_> {
             deadline: deadline(self.max_minutes)?,
             progress: self.progress,
         };
+        let (samples, with_target) = train;
+        let batch = state.options.batch;
         run_loop(
             &ctx,
             state,
             model,
             optim,
-            n_train,
-            |m, idx, augs| step(m, idx, augs, &ctx.device),
-            test,
+            samples.len(),
+            |m, idx, augs| {
+                let refs: Vec<&Sample> = idx.iter().map(|&i| &samples[i]).collect();
+                let b = load_batch(&refs, augs, with_target)?;
+                step(m, &b, idx, &ctx.device)
+            },
+            |m| test(m, batch),
         )?;
         Ok(())
     }
@@ -621,25 +637,16 @@ pub fn train_epn(run: &EpnRun) -> Result<RunState> {
         (None, None)
     };
 
-    let batch = state.options.batch;
-    let session = Session {
-        out: &run.out,
-        resumed,
-        max_minutes: run.max_minutes,
-        progress: run.progress,
-    };
-    session.train(
+    Session::new(&run.out, resumed, run.max_minutes, run.progress).train(
         &mut state,
         &device,
         |d| config.init(d),
-        train.len(),
-        |m, idx, augs, d| {
-            let refs: Vec<&Sample> = idx.iter().map(|&i| &train[i]).collect();
-            let b = load_batch(&refs, augs, true)?;
+        (&train, true),
+        |m, b, idx, d| {
             let probs = train_probs.as_ref().map(|p| gather_rows(p, n_classes, idx));
-            Ok(epn_loss(m, &b, probs.as_deref(), kind, d))
+            Ok(epn_loss(m, b, probs.as_deref(), kind, d))
         },
-        |m| epn_test(m, &test, test_probs.as_deref(), kind, batch, &idev),
+        |m, batch| epn_test(m, &test, test_probs.as_deref(), kind, batch, &idev),
     )?;
     Ok(state)
 }
@@ -669,24 +676,13 @@ pub fn train_classifier(run: &ClassifierRun) -> Result<RunState> {
 
     let device = training_device();
     let idev = inference_device();
-    let batch = state.options.batch;
-    let session = Session {
-        out: &run.out,
-        resumed,
-        max_minutes: run.max_minutes,
-        progress: run.progress,
-    };
-    session.train(
+    Session::new(&run.out, resumed, run.max_minutes, run.progress).train(
         &mut state,
         &device,
         |d| config.init(d),
-        train.len(),
-        |m, idx, augs, d| {
-            let refs: Vec<&Sample> = idx.iter().map(|&i| &train[i]).collect();
-            let b = load_batch(&refs, augs, false)?;
-            Ok(classifier_loss(m, &b, d).0)
-        },
-        |m| classifier_test(m, &test, batch, &idev),
+        (&train, false),
+        |m, b, _, d| Ok(classifier_loss(m, b, d).0),
+        |m, batch| classifier_test(m, &test, batch, &idev),
     )?;
     Ok(state)
 }
