@@ -10,7 +10,6 @@ use anyhow::{Context, Result};
 use super::progress;
 use crate::capture::disk::{self, DiskOptions, Layout};
 use crate::capture::{EmptyMode, FloorMode, UpAxis, WorldBox};
-use crate::pipeline::PartialScan;
 use crate::scan::Intrinsics;
 
 /// The depth-frame capture of `complete --frames`.
