@@ -1,5 +1,7 @@
 //! Service configuration: a plain [`Config`] (tests build it directly) and the
 //! `shapecomplete serve` flags ([`ServeArgs`]), each with its environment variable.
+//! Imports the server's `security` (rate limit, TLS) and `observability` (OTLP) for
+//! their settings, and `crate::heading`.
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -9,9 +11,9 @@ use anyhow::{Result, bail};
 
 use crate::heading::HeadingMode;
 
-pub use super::ratelimit::RateLimit;
-pub use super::tls::TlsConfig;
-pub use super::tracing_otlp::OtlpConfig;
+pub use crate::server::observability::tracing_otlp::OtlpConfig;
+pub use crate::server::security::ratelimit::RateLimit;
+pub use crate::server::security::tls::TlsConfig;
 
 /// Log output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]

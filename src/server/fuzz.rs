@@ -6,7 +6,8 @@
 //! The AFL++ targets in `fuzz/`
 //! (a separate cargo project) call these inside `afl::fuzz!`, and
 //! `tests/fuzz_corpus.rs` replays the committed corpora and the crash regressions
-//! through them in plain `cargo test` (docs/reliability.md, "Fuzzing").
+//! through them in plain `cargo test` (docs/reliability.md, "Fuzzing"). Imports the
+//! server's `transport` (its decoders) and the library's readers.
 //!
 //! | function | decoder |
 //! |---|---|
@@ -19,18 +20,18 @@
 
 use prost::Message;
 
-use super::decode::{
-    FramesSpec, MAX_FRAME_PIXELS, RawFrame, check_frame_count, decode_frame, parse_sdf_file,
-    partial_scan,
-};
-use super::grpc::{job_from_proto, raw_frame, stream_start};
-use super::job::ScanInput;
-use super::pb::{self, frames_message};
-use super::wire::job_from_json;
 use crate::capture::disk::decode_png16;
 use crate::database::format::{self, CHECKSUM_AT, HEADER_LEN, Header};
 use crate::database::{build_tree, decode_bin};
 use crate::mesh::io::{parse_obj, parse_off, parse_ply, parse_stl};
+use crate::server::transport::decode::{
+    FramesSpec, MAX_FRAME_PIXELS, RawFrame, check_frame_count, decode_frame, parse_sdf_file,
+    partial_scan,
+};
+use crate::server::transport::grpc::{job_from_proto, raw_frame, stream_start};
+use crate::server::transport::job::ScanInput;
+use crate::server::transport::pb::{self, frames_message};
+use crate::server::transport::wire::job_from_json;
 
 /// Frames per request the fuzzed decoders accept: the server's default limit.
 pub const MAX_FRAMES: usize = 64;

@@ -20,33 +20,33 @@
 //! The wire formats live in [`wire`] (HTTP JSON), [`pb`] (protobuf, generated from
 //! `proto/shapecomplete/v1/shapecomplete.proto`) and [`decode`] (shared decoding);
 //! the handlers are thin translations around [`job::execute`].
+//!
+//! The files, each folder importing only those listed before it (and this file, the
+//! top, importing them all):
+//!
+//! * `util` (`hex`, `is_grpc`);
+//! * [`observability`]: [`observability::prometheus`] (the service metrics),
+//!   [`request_id`], [`tracing_otlp`];
+//! * [`error`]: [`ApiError`], the one error type, rendered by itself as an HTTP answer
+//!   (JSON body with the request id) or a gRPC status;
+//! * [`security`]: [`auth`] (API keys), `guard` (the middleware in front of every
+//!   route), [`ratelimit`], [`limits`], [`tls`];
+//! * [`config`] (flags and environment);
+//! * `state`: the handlers' shared state and how a completion runs on it;
+//! * [`transport`]: [`decode`], [`job`], [`wire`], [`pb`], and the HTTP and gRPC
+//!   handlers;
+//! * [`fuzz`] (the fuzz entry points) and [`probe`] (the HEALTHCHECK client, which
+//!   imports no other server module).
 
-pub mod auth;
 pub mod config;
-pub mod decode;
 pub mod error;
 pub mod fuzz;
-pub(crate) mod grpc;
-mod http;
-pub mod job;
-pub mod limits;
-pub mod metrics;
+pub mod observability;
 pub mod probe;
-pub mod ratelimit;
-pub mod request_id;
-pub mod tls;
-pub mod tracing_otlp;
-pub mod wire;
-
-/// Protobuf types and tonic client/server code of `shapecomplete.v1`.
-#[allow(missing_docs, clippy::all, clippy::pedantic)]
-pub mod pb {
-    tonic::include_proto!("shapecomplete.v1");
-
-    /// The encoded file descriptor set of the API (for reflection).
-    pub const FILE_DESCRIPTOR_SET: &[u8] =
-        tonic::include_file_descriptor_set!("shapecomplete_descriptor");
-}
+pub mod security;
+mod state;
+pub mod transport;
+mod util;
 
 use std::net::SocketAddr;
 use std::sync::Arc;
@@ -55,248 +55,36 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow};
 use axum::Router;
-use axum::http::{HeaderMap, Method, Uri, header};
+use axum::http::{HeaderMap, Method, Uri};
 use axum::response::{IntoResponse, Response};
 use tokio::sync::{oneshot, watch};
 use tokio::task::JoinHandle;
 use tonic_health::ServingStatus;
-use tonic_health::server::HealthReporter;
 use tracing::{error, info, warn};
 
 pub use config::{Config, LogFormat, ServeArgs};
 pub use error::{ApiError, ErrorKind};
+pub use observability::{request_id, tracing_otlp};
+pub use security::{auth, limits, ratelimit, tls};
+pub use state::Readiness;
+#[doc(hidden)]
+pub use state::{TEST_DELAY_HEADER, TEST_PANIC_HEADER};
+pub use transport::{decode, job, pb, wire};
 
 use crate::pipeline::{Completer, CompleterConfig};
-use limits::{Admission, Limiter};
+use observability::prometheus;
+use security::guard::{self, Gate};
+use security::limits::Limiter;
+use state::{AppState, LoadState};
+use transport::{grpc, http};
 
-/// Header (HTTP) or metadata key (gRPC) that makes a handler panic when
-/// [`Config::test_hooks`] is set.
-#[doc(hidden)]
-pub const TEST_PANIC_HEADER: &str = "x-shapecomplete-test-panic";
-
-/// Header (HTTP) or metadata key (gRPC) that makes a completion sleep this many
-/// milliseconds in its slot when [`Config::test_hooks`] is set.
-#[doc(hidden)]
-pub const TEST_DELAY_HEADER: &str = "x-shapecomplete-test-delay-ms";
-
-/// The test delay a request asks for (0 unless test hooks are on), at most 60 s.
-pub(crate) fn test_delay(config: &Config, value: Option<&str>) -> Duration {
-    if !config.test_hooks {
-        return Duration::ZERO;
-    }
-    let ms = value
-        .and_then(|v| v.trim().parse::<u64>().ok())
-        .unwrap_or(0);
-    Duration::from_millis(ms.min(60_000))
-}
-
-/// Where the model loading stands.
-#[derive(Clone)]
-enum LoadState {
-    Loading,
-    Ready(Arc<Completer>),
-    Failed(String),
-}
-
-/// What `GET /v2/health/ready` says.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub enum Readiness {
-    /// Models (and database) still loading.
-    Loading,
-    /// Serving completions.
-    Ready,
-    /// Loading failed (the message says why).
-    Failed(String),
-    /// Shutting down: finishing in-flight requests.
-    Draining,
-}
-
-/// Sets a job's cancel flag when dropped while armed.
-struct CancelOnDrop {
-    flag: Arc<AtomicBool>,
-    armed: bool,
-}
-
-impl Drop for CancelOnDrop {
-    fn drop(&mut self) {
-        if self.armed {
-            self.flag.store(true, Ordering::Relaxed);
-        }
-    }
-}
-
-/// State shared by all handlers.
-pub(crate) struct AppState {
-    config: Config,
-    load: watch::Sender<LoadState>,
-    draining: AtomicBool,
-    limiter: Limiter,
-    health: HealthReporter,
-    auth: auth::Auth,
-    rate_limit: Option<ratelimit::RateLimiter>,
-    tls: Option<Arc<tls::Tls>>,
-}
-
-/// The text of a panic payload.
-pub(crate) fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    if let Some(s) = payload.downcast_ref::<&str>() {
-        (*s).to_string()
-    } else if let Some(s) = payload.downcast_ref::<String>() {
-        s.clone()
-    } else {
-        "(non-text panic payload)".to_string()
-    }
-}
-
-impl AppState {
-    fn readiness(&self) -> Readiness {
-        if self.draining.load(Ordering::Acquire) {
-            return Readiness::Draining;
-        }
-        match &*self.load.borrow() {
-            LoadState::Loading => Readiness::Loading,
-            LoadState::Ready(_) => Readiness::Ready,
-            LoadState::Failed(e) => Readiness::Failed(e.clone()),
-        }
-    }
-
-    /// The completer, or UNAVAILABLE while loading / after a failed load.
-    fn completer(&self) -> Result<Arc<Completer>, ApiError> {
-        match &*self.load.borrow() {
-            LoadState::Ready(c) => Ok(c.clone()),
-            LoadState::Loading => {
-                metrics::record_rejection("unavailable");
-                Err(ApiError::new(
-                    ErrorKind::Unavailable,
-                    "not ready: the models are still loading; retry shortly",
-                ))
-            }
-            LoadState::Failed(e) => {
-                metrics::record_rejection("unavailable");
-                Err(ApiError::new(
-                    ErrorKind::Unavailable,
-                    format!("not ready: loading the models failed: {e}"),
-                ))
-            }
-        }
-    }
-
-    /// A place in the limiter, or OVERLOADED at once.
-    fn admit(&self) -> Result<Admission, ApiError> {
-        self.limiter.try_admit().ok_or_else(|| {
-            metrics::record_rejection("overloaded");
-            ApiError::new(
-                ErrorKind::Overloaded,
-                format!(
-                    "overloaded: {} completions are running and {} waiting; retry later",
-                    self.config.max_concurrent, self.config.queue
-                ),
-            )
-        })
-    }
-
-    /// Runs `f` on a blocking thread once a running slot is free; the slot is held
-    /// until `f` returns (even when the caller stopped waiting). A panic in `f` becomes
-    /// an internal error.
-    async fn blocking<T, F>(&self, admission: &Admission, f: F) -> Result<T, ApiError>
-    where
-        T: Send + 'static,
-        F: FnOnce(&Completer) -> Result<T, ApiError> + Send + 'static,
-    {
-        self.completer()?;
-        let slot = admission.slot().await;
-        self.blocking_in(slot, f).await
-    }
-
-    /// [`Self::blocking`] in a running slot the caller already holds (e.g. from
-    /// [`Admission::try_slot`]).
-    async fn blocking_in<T, F>(
-        &self,
-        slot: tokio::sync::OwnedSemaphorePermit,
-        f: F,
-    ) -> Result<T, ApiError>
-    where
-        T: Send + 'static,
-        F: FnOnce(&Completer) -> Result<T, ApiError> + Send + 'static,
-    {
-        let completer = self.completer()?;
-        // The request's span (and so its id) goes along to the blocking thread.
-        // So does its trace context (the pipeline stages' spans are its children).
-        let span = tracing::Span::current();
-        let trace = tracing_otlp::carry();
-        let joined = tokio::task::spawn_blocking(move || {
-            let _slot = slot;
-            let _trace = trace.attach();
-            span.in_scope(|| f(&completer))
-        })
+/// Sets the gRPC health of the completion service (and of the server, `""`).
+async fn set_health(state: &AppState, status: ServingStatus) {
+    state
+        .health
+        .set_service_status(grpc::SERVICE_NAME, status)
         .await;
-        match joined {
-            Ok(r) => r,
-            Err(e) if e.is_panic() => {
-                let what = panic_message(e.into_panic().as_ref());
-                error!(panic = %what, "a completion panicked");
-                Err(ApiError::internal(
-                    "internal error: the completion panicked (see the server log)",
-                ))
-            }
-            Err(e) => Err(ApiError::internal(format!(
-                "the completion was cancelled: {e}"
-            ))),
-        }
-    }
-
-    /// `fut` cut off at `deadline` (TIMEOUT; `cancel` is then set so that running work
-    /// stops at its next check).
-    async fn with_deadline<T>(
-        &self,
-        deadline: Instant,
-        cancel: &AtomicBool,
-        fut: impl Future<Output = Result<T, ApiError>>,
-    ) -> Result<T, ApiError> {
-        match tokio::time::timeout_at(deadline.into(), fut).await {
-            Ok(r) => r,
-            Err(_) => {
-                cancel.store(true, Ordering::Relaxed);
-                metrics::record_rejection("timeout");
-                Err(ApiError::new(
-                    ErrorKind::Timeout,
-                    format!(
-                        "timeout: the request did not finish within {:.1} s",
-                        self.config.timeout.as_secs_f64()
-                    ),
-                ))
-            }
-        }
-    }
-
-    /// One admitted, limited, time-bounded blocking job (see [`AppState::blocking`]).
-    async fn run<T, F>(&self, deadline: Instant, f: F) -> Result<T, ApiError>
-    where
-        T: Send + 'static,
-        F: FnOnce(&Completer, &AtomicBool) -> Result<T, ApiError> + Send + 'static,
-    {
-        self.completer()?;
-        let admission = self.admit()?;
-        let cancel = Arc::new(AtomicBool::new(false));
-        let flag = cancel.clone();
-        // A client that goes away drops this future: the job then stops at its next
-        // check instead of finishing work nobody waits for.
-        let mut abandoned = CancelOnDrop {
-            flag: cancel.clone(),
-            armed: true,
-        };
-        let work = self.blocking(&admission, move |c| f(c, &flag));
-        let r = self.with_deadline(deadline, &cancel, work).await;
-        abandoned.armed = false;
-        r
-    }
-
-    async fn set_health(&self, status: ServingStatus) {
-        self.health
-            .set_service_status(grpc::SERVICE_NAME, status)
-            .await;
-        self.health.set_service_status("", status).await;
-    }
+    state.health.set_service_status("", status).await;
 }
 
 /// A running server (see [`spawn`]). Dropping it also starts a graceful shutdown.
@@ -371,7 +159,7 @@ impl Handle {
     pub async fn shutdown(mut self) -> ShutdownReport {
         let t0 = Instant::now();
         self.state.draining.store(true, Ordering::Release);
-        self.state.set_health(ServingStatus::NotServing).await;
+        set_health(&self.state, ServingStatus::NotServing).await;
         if let Some(stop) = self.stop.take() {
             let _ = stop.send(());
         }
@@ -413,8 +201,9 @@ impl Drop for Handle {
 }
 
 fn reload_keys(state: &AppState) -> Result<usize, auth::KeyFileError> {
-    let r = state.auth.reload();
+    let r = state.gate.auth.reload();
     let file = state
+        .gate
         .auth
         .file()
         .map(|f| f.display().to_string())
@@ -508,45 +297,36 @@ fn load_completer(config: &Config) -> Result<Completer> {
     Ok(completer)
 }
 
-/// The whole router: HTTP routes, gRPC services, and the fallbacks.
-fn app<H>(state: Arc<AppState>, health: H) -> Result<Router>
-where
-    H: tower::Service<axum::http::Request<tonic::body::Body>, Error = std::convert::Infallible>
-        + tonic::server::NamedService
-        + Clone
-        + Send
-        + Sync
-        + 'static,
-    H::Response: IntoResponse,
-    H::Future: Send + 'static,
-{
-    let app = http::router(state.clone())
-        .merge(grpc::router(state.clone(), health)?)
-        .fallback(fallback);
+/// The whole router: HTTP routes, gRPC services (`grpc`, from [`grpc::router`]), and
+/// the fallbacks.
+fn app(state: Arc<AppState>, grpc: Router) -> Router {
+    let app = http::router(state.clone()).merge(grpc).fallback(fallback);
     // Browser viewer (src/web/): the page, its assets and the sample scans.
     let app = app.merge(crate::web::router());
     // API keys and the per-client rate limit, in front of every route.
-    let app = app.layer(axum::middleware::from_fn_with_state(state, auth::guard));
+    let app = app.layer(axum::middleware::from_fn_with_state(
+        state.gate.clone(),
+        guard::guard,
+    ));
     // Outermost: a request id for every request (refusals included), on its log lines.
-    let app = app.layer(axum::middleware::from_fn(request_id::layer));
-    Ok(app)
+    app.layer(axum::middleware::from_fn(request_id::layer))
 }
 
 /// Unknown paths: UNIMPLEMENTED for gRPC calls, a JSON 404 for everything else.
 async fn fallback(method: Method, uri: Uri, headers: HeaderMap) -> Response {
-    let grpc = headers
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.starts_with("application/grpc"));
-    if grpc {
-        return grpc::unimplemented(uri.path());
+    if util::is_grpc(&headers) {
+        let e = ApiError::new(
+            ErrorKind::NotFound,
+            format!("no gRPC method {}", uri.path()),
+        );
+        return e.into_grpc_response();
     }
     let e = ApiError::new(
         ErrorKind::NotFound,
         format!("no route for {method} {}", uri.path()),
     );
     let route = "unmatched".to_string();
-    metrics::record_request("http", route, "404".into(), Duration::ZERO);
+    prometheus::record_request("http", route, "404".into(), Duration::ZERO);
     e.into_response()
 }
 
@@ -562,26 +342,28 @@ pub async fn spawn(config: Config) -> Result<Handle> {
         Some(t) => Some(Arc::new(tls::Tls::load(t)?)),
         None => None,
     };
-    metrics::handle();
+    prometheus::handle();
     let listener = tokio::net::TcpListener::bind(config.listen)
         .await
         .with_context(|| format!("binding {}", config.listen))?;
     let addr = listener.local_addr()?;
-    let (health, health_service) = tonic_health::server::health_reporter();
+    let (health, health_routes) = grpc::health();
     let (load, _) = watch::channel(LoadState::Loading);
-    let state_rate_limit = config.rate_limit.map(ratelimit::RateLimiter::new);
+    let gate = Gate {
+        auth,
+        rate_limit: config.rate_limit.map(ratelimit::RateLimiter::new),
+    };
     let state = Arc::new(AppState {
         limiter: Limiter::new(config.max_concurrent, config.queue),
         config,
         load,
         draining: AtomicBool::new(false),
         health,
-        auth,
-        rate_limit: state_rate_limit,
+        gate: Arc::new(gate),
         tls: tls.clone(),
     });
-    state.set_health(ServingStatus::NotServing).await;
-    let router = app(state.clone(), health_service)?;
+    set_health(&state, ServingStatus::NotServing).await;
+    let router = app(state.clone(), grpc::router(state.clone(), health_routes)?);
     let (stop, stopped) = oneshot::channel::<()>();
     let server = tokio::spawn(async move {
         // The peer address keys the rate limit of the clients without an API key.
@@ -635,7 +417,7 @@ pub async fn spawn(config: Config) -> Result<Handle> {
                     .load
                     .send_replace(LoadState::Ready(Arc::new(completer)));
                 if !loader_state.draining.load(Ordering::Acquire) {
-                    loader_state.set_health(ServingStatus::Serving).await;
+                    set_health(&loader_state, ServingStatus::Serving).await;
                 }
                 info!(
                     secs = t0.elapsed().as_secs_f64(),
@@ -669,7 +451,8 @@ pub async fn spawn(config: Config) -> Result<Handle> {
 /// Logs how access is controlled, and warns loudly when anyone who can reach a
 /// non-loopback listener may use the service.
 fn log_access_settings(state: &AppState, addr: SocketAddr) {
-    match (state.auth.keys(), state.auth.file()) {
+    let auth = &state.gate.auth;
+    match (auth.keys(), auth.file()) {
         (Some(keys), Some(file)) => info!(
             file = %file.display(),
             keys = keys.len(),
@@ -683,8 +466,8 @@ fn log_access_settings(state: &AppState, addr: SocketAddr) {
         ),
         _ => {}
     }
-    if let Some(r) = &state.rate_limit {
-        let per = if state.auth.enabled() {
+    if let Some(r) = &state.gate.rate_limit {
+        let per = if auth.enabled() {
             "API key client"
         } else {
             "peer address"

@@ -1,6 +1,7 @@
 //! The gRPC API (tonic, `proto/shapecomplete/v1/shapecomplete.proto`), with the gRPC
 //! health service and server reflection (v1 and v1alpha), as axum routes on the HTTP
-//! port.
+//! port. Imports the server's `state`, `error` and `observability`, and the library
+//! types its messages decode into.
 
 use std::convert::Infallible;
 use std::pin::Pin;
@@ -14,6 +15,7 @@ use tokio_stream::Stream;
 use tokio_stream::wrappers::ReceiverStream;
 use tonic::server::NamedService;
 use tonic::{Request, Status, Streaming};
+use tonic_health::server::HealthReporter;
 use tower::{Service, ServiceExt};
 use tower_http::catch_panic::CatchPanicLayer;
 
@@ -21,33 +23,32 @@ use super::decode::{
     DepthImage, EmptyMode, EncodedMesh, FramesSpec, Fusion, RawFrame, check_frame_count,
     frame_from_box, parse_sdf_file, parse_up, partial_scan, tsdf_from_le_bytes, tsdf_from_values,
 };
-use super::error::{ApiError, ErrorKind};
 use super::job::{Job, Outcome, ProgressEvent, ScanInput, execute};
 use super::pb::shape_completion_server::{ShapeCompletion, ShapeCompletionServer};
 use super::pb::{self, complete_request, depth_frame, frames_message, progress};
 use super::wire::OptionsJson;
-use super::{AppState, TEST_DELAY_HEADER, TEST_PANIC_HEADER, metrics, test_delay};
 use crate::capture::{CameraConvention, FloorMode};
 use crate::mesh::MeshFormat;
 use crate::pipeline::{CompletionOptions, MAX_K};
 use crate::scan::Intrinsics;
+use crate::server::error::{ApiError, ErrorKind};
+use crate::server::observability::{prometheus, request_id};
+use crate::server::state::{
+    AppState, TEST_DELAY_HEADER, TEST_PANIC_HEADER, panic_message, test_delay,
+};
 
 /// The gRPC service name (also the health service name).
 pub(crate) const SERVICE_NAME: &str = <ShapeCompletionServer<Completion> as NamedService>::NAME;
 
-/// The gRPC routes: the completion service, health, reflection v1 and v1alpha. A panic
-/// in a handler becomes an INTERNAL status.
-pub(crate) fn router<H>(state: Arc<AppState>, health: H) -> anyhow::Result<Router>
-where
-    H: Service<axum::http::Request<tonic::body::Body>, Error = Infallible>
-        + NamedService
-        + Clone
-        + Send
-        + Sync
-        + 'static,
-    H::Response: IntoResponse,
-    H::Future: Send + 'static,
-{
+/// The gRPC health service (as routes for [`router`]) and its reporter.
+pub(crate) fn health() -> (HealthReporter, Router) {
+    let (reporter, service) = tonic_health::server::health_reporter();
+    (reporter, add(Router::new(), service))
+}
+
+/// The gRPC routes: the completion service, `health` (from [`health`]), reflection v1
+/// and v1alpha. A panic in a handler becomes an INTERNAL status.
+pub(crate) fn router(state: Arc<AppState>, health: Router) -> anyhow::Result<Router> {
     let limit = state.config.body_limit_bytes;
     let completion = ShapeCompletionServer::new(Completion { state })
         .max_decoding_message_size(limit)
@@ -61,7 +62,7 @@ where
     let v1alpha = reflection().build_v1alpha()?;
     let r = Router::new();
     let r = add(r, completion);
-    let r = add(r, health);
+    let r = r.merge(health);
     let r = add(r, v1);
     let r = add(r, v1alpha);
     Ok(r.layer(CatchPanicLayer::custom(panic_response))
@@ -92,19 +93,10 @@ where
 }
 
 fn panic_response(err: Box<dyn std::any::Any + Send + 'static>) -> Response {
-    let what = super::panic_message(err.as_ref());
+    let what = panic_message(err.as_ref());
     tracing::error!(panic = %what, "a gRPC handler panicked");
-    Status::internal("internal error: the request handler panicked (see the server log)")
-        .into_http::<axum::body::Body>()
-        .into_response()
-}
-
-/// The answer to a gRPC call to an unknown service or method (trailers-only
-/// UNIMPLEMENTED), used by the HTTP fallback for `application/grpc` requests.
-pub(crate) fn unimplemented(path: &str) -> Response {
-    Status::unimplemented(format!("no gRPC method {path}"))
-        .into_http::<axum::body::Body>()
-        .into_response()
+    ApiError::internal("internal error: the request handler panicked (see the server log)")
+        .into_grpc_response()
 }
 
 /// Parses a `grpc-timeout` header value (`<digits><H|M|S|m|u|n>`).
@@ -142,7 +134,7 @@ struct Call {
     t0: Instant,
     deadline: Instant,
     route: &'static str,
-    /// Test hook delay (see [`super::TEST_DELAY_HEADER`]).
+    /// Test hook delay (see [`TEST_DELAY_HEADER`]).
     delay: Duration,
 }
 
@@ -180,8 +172,8 @@ impl Call {
             Ok(_) => tonic::Code::Ok,
             Err(e) => e.grpc_code(),
         };
-        super::request_id::record_grpc_code(code);
-        metrics::record_request(
+        request_id::record_grpc_code(code);
+        prometheus::record_request(
             "grpc",
             self.route.to_string(),
             format!("{code:?}"),
@@ -524,7 +516,7 @@ impl Completion {
     /// The body of `CompleteFrames`: reads the stream and fuses its frames in order.
     ///
     /// A frame is fused as it arrives when a running slot is free at that moment
-    /// ([`super::limits::Admission::try_slot`]); otherwise it waits, as received, until
+    /// ([`crate::server::security::limits::Admission::try_slot`]); otherwise it waits, as received, until
     /// the next free slot or the end of the stream, and the end fuses what is left and
     /// runs the completion in one slot. So a stream on a busy server queues for a slot
     /// once, like an HTTP request of the same frames, instead of once per frame, and a

@@ -1,4 +1,6 @@
-//! Prometheus metrics of the service (served as text at `GET /metrics`).
+//! Prometheus metrics of the service (served as text at `GET /metrics`): every service
+//! metric is named, described and recorded here (the crate's `metrics` module is the
+//! other kind: completion quality). Imports nothing of the crate.
 //!
 //! | name | kind | labels |
 //! |---|---|---|
@@ -27,6 +29,8 @@ pub const REQUESTS: &str = "shapecomplete_requests_total";
 pub const REQUEST_SECONDS: &str = "shapecomplete_request_duration_seconds";
 /// Per-stage latency.
 pub const STAGE_SECONDS: &str = "shapecomplete_stage_duration_seconds";
+/// Failed TLS handshakes, by reason (`timeout`, `error`).
+pub const HANDSHAKE_FAILURES: &str = "shapecomplete_tls_handshake_failures_total";
 /// Requests refused or cut off by a limit.
 pub const REJECTED: &str = "shapecomplete_rejected_total";
 /// Completion requests refused by the per-client rate limit.
@@ -102,9 +106,14 @@ fn describe() {
          (anonymous: the clients without a key)."
     );
     metrics::describe_counter!(
-        super::tls::HANDSHAKE_FAILURES,
+        HANDSHAKE_FAILURES,
         "TLS handshakes that failed (error) or did not finish in time (timeout)."
     );
+}
+
+/// Counts one failed TLS handshake (`reason`: `error` or `timeout`).
+pub fn record_tls_handshake_failure(reason: &'static str) {
+    metrics::counter!(HANDSHAKE_FAILURES, "reason" => reason).increment(1);
 }
 
 /// Counts one finished request.
@@ -136,7 +145,7 @@ pub fn record_rejection(reason: &'static str) {
 }
 
 /// Counts one completion request refused by the rate limit, by client: a key's client
-/// name (bounded by the key file) or [`super::auth::ANONYMOUS`] (never a raw address,
+/// name (bounded by the key file) or `anonymous`, `auth::ANONYMOUS` (never a raw address,
 /// which would make the label set unbounded).
 pub fn record_rate_limited(client: &str) {
     metrics::counter!(RATE_LIMITED, "client" => client.to_string()).increment(1);

@@ -14,8 +14,10 @@
 //!   Dropping the listener (the start of a graceful shutdown) closes the socket and
 //!   abandons the handshakes still running.
 //! * [`Tls::reload`] reads the files again and swaps the certificate for the next
-//!   handshakes (SIGHUP in [`super::run`], with the API keys); a bad file leaves the old
-//!   certificate in force.
+//!   handshakes (SIGHUP in [`crate::server::run`], with the API keys); a bad file leaves
+//!   the old certificate in force.
+//!
+//! Imports the server's `observability::prometheus` (the handshake failures).
 
 use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
@@ -35,15 +37,14 @@ use tokio_rustls::rustls::{self, ServerConfig};
 use tokio_rustls::server::TlsStream;
 use tracing::{debug, error};
 
+use crate::server::observability::prometheus;
+
 /// Handshakes running at once; beyond it the listener stops accepting until one ends
 /// (the kernel's backlog holds the rest).
 pub const MAX_PENDING_HANDSHAKES: usize = 1024;
 
 /// The ALPN protocols offered, in the server's order of preference.
 pub const ALPN: [&[u8]; 2] = [b"h2", b"http/1.1"];
-
-/// Failed handshakes, by reason (`timeout`, `error`).
-pub const HANDSHAKE_FAILURES: &str = "shapecomplete_tls_handshake_failures_total";
 
 /// Where the certificate and key are, and how long a handshake may take.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -242,7 +243,7 @@ async fn handshake(
         Ok(Ok(tls)) => Some((tls, peer)),
         Ok(Err(e)) => {
             debug!(%peer, "TLS handshake failed: {e}");
-            metrics::counter!(HANDSHAKE_FAILURES, "reason" => "error").increment(1);
+            prometheus::record_tls_handshake_failure("error");
             None
         }
         Err(_) => {
@@ -251,7 +252,7 @@ async fn handshake(
                 secs = limit.as_secs_f64(),
                 "TLS handshake timed out"
             );
-            metrics::counter!(HANDSHAKE_FAILURES, "reason" => "timeout").increment(1);
+            prometheus::record_tls_handshake_failure("timeout");
             None
         }
     }

@@ -1,16 +1,18 @@
 //! Access control: optional API keys and the per-client rate limit, for HTTP and gRPC
-//! alike (one middleware, [`guard`], in front of every route).
+//! alike (one middleware, [`super::guard::guard`], in front of every route). This file
+//! owns the keys; the guard uses them. Imports the server's `util` (hex).
 //!
 //! * **Keys.** With `--api-keys FILE` every request needs `Authorization: Bearer <key>`
 //!   (gRPC: the `authorization` metadata, same value), except the open routes of
-//!   [`classify`]: liveness, readiness, `/metrics`, the viewer page with its assets and
+//!   [`super::guard::classify`]: liveness, readiness, `/metrics`, the viewer page with its assets and
 //!   sample scans, the gRPC health service and reflection. The file holds one line per
 //!   key, `<SHA-256 of the key, 64 hex digits> <client name>` (`#` comments and blank
 //!   lines allowed; [`ApiKeys::parse`]); the server never sees a key at rest. A presented
 //!   key is hashed and compared with every stored digest in constant time
 //!   ([`ApiKeys::verify`]). A missing, malformed or unknown key gets the same answer:
 //!   HTTP 401 with `WWW-Authenticate: Bearer`, gRPC UNAUTHENTICATED.
-//! * **Reload.** [`Auth::reload`] (SIGHUP in [`super::run`], [`super::Handle::reload_keys`])
+//! * **Reload.** [`Auth::reload`] (SIGHUP in [`crate::server::run`],
+//!   [`crate::server::Handle::reload_keys`])
 //!   reads the file again; a bad file leaves the old keys in force.
 //! * **Rate limit.** With `--rate-limit`, each client (the key's client name, or the
 //!   peer address without keys) has a token bucket ([`super::ratelimit`]); completion
@@ -19,21 +21,14 @@
 //!   (`shapecomplete keygen NAME`).
 
 use std::fmt;
-use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, RwLock};
-use std::time::Instant;
 
-use axum::extract::{ConnectInfo, Request, State};
-use axum::http::{HeaderMap, HeaderValue, Method, StatusCode, header};
-use axum::middleware::Next;
-use axum::response::{IntoResponse, Response};
+use axum::http::{HeaderMap, header};
 use sha2::{Digest, Sha256};
 use subtle::{ConditionallySelectable, ConstantTimeEq};
 
-use super::ratelimit::{ClientKey, Limited};
-use super::wire::ErrorJson;
-use super::{AppState, metrics};
+use crate::server::util::hex;
 
 /// The one message of a refused key (missing, malformed and unknown alike).
 pub const UNAUTHENTICATED_MESSAGE: &str =
@@ -51,11 +46,6 @@ pub const KEY_PREFIX: &str = "sc_";
 /// The SHA-256 digest of a key.
 pub fn digest(key: &str) -> [u8; 32] {
     Sha256::digest(key.as_bytes()).into()
-}
-
-/// Lower-case hex of some bytes.
-pub fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 fn parse_hex_digest(s: &str) -> Option<[u8; 32]> {
@@ -310,7 +300,7 @@ impl Auth {
 
     /// Who presents these headers: `Ok(None)` when keys are off, `Ok(Some(name))` for
     /// a known key, `Err(())` otherwise (missing, not `Bearer`, unknown).
-    fn authenticate(&self, headers: &HeaderMap) -> Result<Option<Arc<str>>, ()> {
+    pub(crate) fn authenticate(&self, headers: &HeaderMap) -> Result<Option<Arc<str>>, ()> {
         let Some(keys) = self.keys() else {
             return Ok(None);
         };
@@ -326,6 +316,11 @@ pub fn bearer(headers: &HeaderMap) -> Option<&str> {
     let key = key.trim();
     (scheme.eq_ignore_ascii_case("bearer") && !key.is_empty()).then_some(key)
 }
+
+/// The authenticated client of a request (a request extension set by [`super::guard::guard`] when
+/// keys are on).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Client(pub Arc<str>);
 
 /// A new random API key: [`KEY_PREFIX`] and 32 bytes from the OS's random source in
 /// unpadded URL-safe base64.
@@ -344,193 +339,10 @@ pub fn key_file_line(key: &str, name: &str) -> String {
     format!("{} {name}", hex(&digest(key)))
 }
 
-/// What a route is, for access control.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Access {
-    /// Open to all: probes, metrics, the viewer, gRPC health and reflection.
-    Open,
-    /// Needs a key (when keys are on); `completion` ones also count against the rate
-    /// limit. `route` is the metrics label of a refused request.
-    Api {
-        route: &'static str,
-        completion: bool,
-    },
-}
-
-/// The gRPC methods of the completion service that run a completion.
-const GRPC_COMPLETIONS: [&str; 3] = [
-    "/shapecomplete.v1.ShapeCompletion/Complete",
-    "/shapecomplete.v1.ShapeCompletion/CompleteFrames",
-    "/shapecomplete.v1.ShapeCompletion/CompleteWithProgress",
-];
-
-/// The access class of a request. Anything not listed as open needs a key, unknown
-/// paths included (so that a route added later is never open by mistake).
-pub(crate) fn classify(method: &Method, path: &str) -> Access {
-    const OPEN: [&str; 6] = [
-        "/v2/health/live",
-        "/v2/health/ready",
-        "/metrics",
-        "/",
-        "/index.html",
-        "/v1/samples",
-    ];
-    const OPEN_PREFIXES: [&str; 5] = [
-        "/assets/",
-        "/v1/samples/",
-        "/grpc.health.v1.Health/",
-        "/grpc.reflection.v1.ServerReflection/",
-        "/grpc.reflection.v1alpha.ServerReflection/",
-    ];
-    if OPEN.contains(&path) || OPEN_PREFIXES.iter().any(|p| path.starts_with(p)) {
-        return Access::Open;
-    }
-    if path == "/v1/complete" {
-        return Access::Api {
-            route: "/v1/complete",
-            completion: method == Method::POST,
-        };
-    }
-    if path == "/v1/models" {
-        return Access::Api {
-            route: "/v1/models",
-            completion: false,
-        };
-    }
-    if let Some(m) = GRPC_COMPLETIONS.iter().find(|m| **m == path) {
-        return Access::Api {
-            route: m,
-            completion: true,
-        };
-    }
-    if path == "/shapecomplete.v1.ShapeCompletion/GetInfo" {
-        return Access::Api {
-            route: "/shapecomplete.v1.ShapeCompletion/GetInfo",
-            completion: false,
-        };
-    }
-    Access::Api {
-        route: "unmatched",
-        completion: false,
-    }
-}
-
-fn is_grpc(headers: &HeaderMap) -> bool {
-    headers
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.starts_with("application/grpc"))
-}
-
-/// The authenticated client of a request (a request extension set by [`guard`] when
-/// keys are on).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Client(pub Arc<str>);
-
-/// The middleware in front of every route: checks the key of the routes that need one
-/// (401 / UNAUTHENTICATED), then the rate limit of completion requests (429 +
-/// Retry-After / RESOURCE_EXHAUSTED). Refusals are counted in the request metrics
-/// and in `shapecomplete_rejected_total`; they log at DEBUG only (a flood of them must
-/// not flood the log; [`metrics::record_rejection`] warns, throttled).
-pub(crate) async fn guard(
-    State(state): State<Arc<AppState>>,
-    mut req: Request,
-    next: Next,
-) -> Response {
-    let Access::Api { route, completion } = classify(req.method(), req.uri().path()) else {
-        return next.run(req).await;
-    };
-    let t0 = Instant::now();
-    let grpc = is_grpc(req.headers());
-    let client = match state.auth.authenticate(req.headers()) {
-        Ok(c) => c,
-        Err(()) => {
-            metrics::record_rejection("unauthenticated");
-            tracing::debug!(route, "refused: no valid API key");
-            return refuse_unauthenticated(grpc, route, t0);
-        }
-    };
-    if completion && let Some(limiter) = &state.rate_limit {
-        let peer = req
-            .extensions()
-            .get::<ConnectInfo<SocketAddr>>()
-            .map(|c| c.0);
-        let key = match (&client, peer) {
-            (Some(name), _) => Some(ClientKey::Named(name.clone())),
-            (None, Some(addr)) => Some(ClientKey::addr(addr.ip())),
-            // No peer address (a server built without connect info): no bucket.
-            (None, None) => None,
-        };
-        if let Some(key) = key
-            && let Err(limited) = limiter.check(&key, Instant::now())
-        {
-            let label = client.as_deref().unwrap_or(ANONYMOUS);
-            metrics::record_rate_limited(label);
-            tracing::debug!(route, client = label, "refused: over the rate limit");
-            return refuse_rate_limited(grpc, route, t0, &limited, limiter.describe());
-        }
-    }
-    if let Some(name) = client {
-        super::request_id::record("client", &*name);
-        req.extensions_mut().insert(Client(name));
-    }
-    next.run(req).await
-}
-
-fn refuse_unauthenticated(grpc: bool, route: &'static str, t0: Instant) -> Response {
-    if grpc {
-        metrics::record_request("grpc", route.into(), "Unauthenticated".into(), t0.elapsed());
-        return tonic::Status::unauthenticated(UNAUTHENTICATED_MESSAGE)
-            .into_http::<axum::body::Body>()
-            .into_response();
-    }
-    metrics::record_request("http", route.into(), "401".into(), t0.elapsed());
-    let mut resp = (
-        StatusCode::UNAUTHORIZED,
-        axum::Json(ErrorJson::new(UNAUTHENTICATED_MESSAGE.to_string())),
-    )
-        .into_response();
-    resp.headers_mut()
-        .insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
-    resp
-}
-
-fn refuse_rate_limited(
-    grpc: bool,
-    route: &'static str,
-    t0: Instant,
-    limited: &Limited,
-    limit: String,
-) -> Response {
-    let secs = limited.retry_after_secs();
-    let message = format!("rate limited: over this client's limit of {limit}; retry in {secs} s");
-    let retry_after = HeaderValue::from(secs);
-    if grpc {
-        metrics::record_request(
-            "grpc",
-            route.into(),
-            "ResourceExhausted".into(),
-            t0.elapsed(),
-        );
-        let mut md = tonic::metadata::MetadataMap::new();
-        md.insert("retry-after", secs.into());
-        return tonic::Status::with_metadata(tonic::Code::ResourceExhausted, message, md)
-            .into_http::<axum::body::Body>()
-            .into_response();
-    }
-    metrics::record_request("http", route.into(), "429".into(), t0.elapsed());
-    let mut resp = (
-        StatusCode::TOO_MANY_REQUESTS,
-        axum::Json(ErrorJson::new(message)),
-    )
-        .into_response();
-    resp.headers_mut().insert(header::RETRY_AFTER, retry_after);
-    resp
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use axum::http::HeaderValue;
 
     const ALICE_KEY: &str = "sc_alice-secret";
     const BOB_KEY: &str = "sc_bob-secret";
@@ -674,47 +486,5 @@ mod tests {
         let keys = ApiKeys::parse(&key_file_line(&a, "ci-runner"), "k").unwrap();
         assert_eq!(keys.verify(&a).as_deref(), Some("ci-runner"));
         assert_eq!(keys.verify(&b), None);
-    }
-
-    #[test]
-    fn only_probes_metrics_viewer_health_and_reflection_are_open() {
-        let get = Method::GET;
-        for p in [
-            "/v2/health/live",
-            "/v2/health/ready",
-            "/metrics",
-            "/",
-            "/index.html",
-            "/assets/app.js",
-            "/v1/samples",
-            "/v1/samples/chair.sdf",
-            "/grpc.health.v1.Health/Check",
-            "/grpc.reflection.v1.ServerReflection/ServerReflectionInfo",
-            "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo",
-        ] {
-            assert_eq!(classify(&get, p), Access::Open, "{p}");
-        }
-        let api = |route, completion| Access::Api { route, completion };
-        assert_eq!(
-            classify(&Method::POST, "/v1/complete"),
-            api("/v1/complete", true)
-        );
-        assert_eq!(classify(&get, "/v1/complete"), api("/v1/complete", false));
-        assert_eq!(classify(&get, "/v1/models"), api("/v1/models", false));
-        for m in GRPC_COMPLETIONS {
-            assert_eq!(classify(&Method::POST, m), api(m, true));
-        }
-        assert_eq!(
-            classify(&Method::POST, "/shapecomplete.v1.ShapeCompletion/GetInfo"),
-            api("/shapecomplete.v1.ShapeCompletion/GetInfo", false)
-        );
-        for p in [
-            "/v1/nothing",
-            "/metricsx",
-            "/v2/health",
-            "/no.such.Service/Call",
-        ] {
-            assert_eq!(classify(&get, p), api("unmatched", false), "{p}");
-        }
     }
 }

@@ -10,7 +10,6 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use base64::Engine as _;
 use base64::engine::{DecodePaddingMode, GeneralPurpose, GeneralPurposeConfig};
 
-use super::error::{ApiError, ErrorKind};
 use crate::capture::{
     CameraConvention, Capture, CaptureError, CaptureFrame, CaptureFusion, CaptureSpec, Depth,
     FloorMode, UpAxis, WorldBox, capture,
@@ -21,6 +20,7 @@ use crate::grid::io::{GridFileError, parse_grid};
 use crate::mesh::{Mesh, MeshFormat};
 use crate::pipeline::PartialScan;
 use crate::scan::{Intrinsics, Pose, ScanError};
+use crate::server::error::{ApiError, ErrorKind};
 
 /// Largest depth image accepted, in pixels (`width · height`): 4096² (32 MiB decoded).
 pub const MAX_FRAME_PIXELS: usize = 4096 * 4096;

@@ -3,12 +3,12 @@
 //! everywhere the request goes:
 //!
 //! * the answer's `x-request-id` header (gRPC: initial metadata, errors included);
-//! * the `request_id` field of every JSON error body ([`current`], read by
-//!   [`super::wire::ErrorJson::new`]);
+//! * the `request_id` field of every JSON error body ([`current`], read by the
+//!   server's `error::ErrorJson::new`);
 //! * every log line written while the request is handled: [`layer`] runs the rest of the
 //!   stack inside a `request` span with a `request_id` field (the text log prints it as
 //!   `request{request_id=…}:`, the JSON log under `span` / `spans`), and the completion's
-//!   blocking thread enters the same span ([`super::AppState`]'s `blocking`).
+//!   blocking thread enters the same span (the server's `AppState::blocking`).
 //!
 //! With trace export on ([`super::tracing_otlp`]), the `request` span is also the
 //! request's OpenTelemetry server span: a child of the request's W3C `traceparent`
@@ -20,23 +20,26 @@
 //! A client's id is used as it is when it is 1 to [`MAX_LEN`] characters of ASCII
 //! letters, digits and `-_.:/+=@`; anything else (or none) gets a new id of 32 hex
 //! digits from the OS's random source, and the answer's header says which id was used.
+//!
+//! Imports the server's `util` (hex, `is_grpc`) and [`super::tracing_otlp`].
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use axum::extract::Request;
-use axum::http::{HeaderValue, header};
+use axum::http::HeaderValue;
 use axum::middleware::Next;
 use axum::response::Response;
 use tracing::Instrument;
+
+use super::tracing_otlp;
+use crate::server::util::{hex, is_grpc};
 
 /// The header (and gRPC metadata key) of the request id.
 pub const HEADER: &str = "x-request-id";
 
 /// Longest client-chosen request id accepted as it is.
 pub const MAX_LEN: usize = 128;
-
-use super::tracing_otlp;
 
 /// The request being handled on a task: its id and its span.
 struct Current {
@@ -104,11 +107,7 @@ fn request_span(req: &Request, id: &str) -> tracing::Span {
     if !tracing_otlp::enabled() {
         return tracing::info_span!(target: tracing_otlp::REQUEST_TARGET, "request", request_id = %id);
     }
-    let grpc = req
-        .headers()
-        .get(header::CONTENT_TYPE)
-        .and_then(|v| v.to_str().ok())
-        .is_some_and(|v| v.starts_with("application/grpc"));
+    let grpc = is_grpc(req.headers());
     let method = req.method().as_str();
     let empty = tracing::field::Empty;
     let span = if grpc {
@@ -167,7 +166,7 @@ pub fn generate() -> String {
         let n = COUNTER.fetch_add(1, Ordering::Relaxed) ^ (u64::from(std::process::id()) << 40);
         bytes[8..].copy_from_slice(&n.to_le_bytes());
     }
-    super::auth::hex(&bytes)
+    hex(&bytes)
 }
 
 /// The middleware in front of every route (outermost, so that refusals by the key check

@@ -1,6 +1,7 @@
 //! The HTTP API (axum): `POST /v1/complete`, `GET /v1/models`, `GET /v2/health/live`,
 //! `GET /v2/health/ready`, `GET /metrics`. Handlers are thin: wire → typed values
-//! ([`super::wire`], [`super::decode`]) → pipeline ([`super::job`]) → wire.
+//! ([`super::wire`], [`super::decode`]) → pipeline ([`super::job`]) → wire. Imports the
+//! server's `state`, `error` and `observability`, and `crate::pipeline`.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -19,28 +20,14 @@ use tower_http::trace::{DefaultMakeSpan, TraceLayer};
 use tracing::Level;
 
 use super::decode::MAX_FRAME_PIXELS;
-use super::error::{ApiError, ErrorKind};
 use super::job::{Outcome, execute};
-use super::wire::{CompleteResponseJson, ErrorJson, job_from_json, job_from_sdf, sdf_query};
-use super::{AppState, Readiness, TEST_DELAY_HEADER, TEST_PANIC_HEADER, metrics, test_delay};
+use super::wire::{CompleteResponseJson, job_from_json, job_from_sdf, sdf_query};
 use crate::pipeline::{MAX_K, ModelInfo};
-
-/// Seconds a client is told to wait after a 503.
-const RETRY_AFTER_SECS: &str = "1";
-
-impl IntoResponse for ApiError {
-    fn into_response(self) -> Response {
-        let status = self.http_status();
-        let mut resp = (status, axum::Json(ErrorJson::new(self.message))).into_response();
-        if status == StatusCode::SERVICE_UNAVAILABLE {
-            resp.headers_mut().insert(
-                header::RETRY_AFTER,
-                HeaderValue::from_static(RETRY_AFTER_SECS),
-            );
-        }
-        resp
-    }
-}
+use crate::server::error::{ApiError, ErrorKind};
+use crate::server::observability::{prometheus, request_id, tracing_otlp};
+use crate::server::state::{
+    AppState, Readiness, TEST_DELAY_HEADER, TEST_PANIC_HEADER, panic_message, test_delay,
+};
 
 /// The HTTP routes with their layers (panics → 500, a span per request, request
 /// metrics and the access log of [`track`]).
@@ -73,9 +60,9 @@ async fn track(req: Request, next: Next) -> Response {
         .map(|m| m.as_str().to_owned())
         .unwrap_or_else(|| "unmatched".to_owned());
     let method = req.method().clone();
-    if super::tracing_otlp::enabled() {
-        super::request_id::record("http.route", route.as_str());
-        super::request_id::rename(format!("{method} {route}"));
+    if tracing_otlp::enabled() {
+        request_id::record("http.route", route.as_str());
+        request_id::rename(format!("{method} {route}"));
     }
     let t0 = Instant::now();
     let resp = next.run(req).await;
@@ -89,7 +76,7 @@ async fn track(req: Request, next: Next) -> Response {
         Level::INFO => tracing::info!(%method, route, status = status.as_u16(), ms, "request"),
         _ => tracing::debug!(%method, route, status = status.as_u16(), ms, "request"),
     }
-    metrics::record_request("http", route, status.as_u16().to_string(), elapsed);
+    prometheus::record_request("http", route, status.as_u16().to_string(), elapsed);
     resp
 }
 
@@ -110,21 +97,18 @@ pub(crate) fn access_log_level(route: &str, status: StatusCode) -> Level {
 }
 
 fn panic_response(err: Box<dyn std::any::Any + Send + 'static>) -> Response {
-    let what = super::panic_message(err.as_ref());
+    let what = panic_message(err.as_ref());
     tracing::error!(panic = %what, "a request handler panicked");
     ApiError::internal("internal error: the request handler panicked (see the server log)")
         .into_response()
 }
 
 async fn method_not_allowed(method: Method, uri: Uri) -> Response {
-    (
-        StatusCode::METHOD_NOT_ALLOWED,
-        axum::Json(ErrorJson::new(format!(
-            "{} does not accept {method}",
-            uri.path()
-        ))),
+    ApiError::new(
+        ErrorKind::MethodNotAllowed,
+        format!("{} does not accept {method}", uri.path()),
     )
-        .into_response()
+    .into_response()
 }
 
 /// The body kinds `POST /v1/complete` accepts.
@@ -297,7 +281,7 @@ async fn complete_inner(
     let bytes = tokio::time::timeout_at(deadline.into(), read_body(body, headers, limit))
         .await
         .map_err(|_| {
-            metrics::record_rejection("timeout");
+            prometheus::record_rejection("timeout");
             ApiError::new(
                 ErrorKind::Timeout,
                 "body: not received within the time limit",
@@ -431,7 +415,7 @@ async fn ready(State(state): State<Arc<AppState>>) -> Response {
 }
 
 async fn metrics_text(State(state): State<Arc<AppState>>) -> Response {
-    let gauges = metrics::Gauges {
+    let gauges = prometheus::Gauges {
         in_flight: state.limiter.running(),
         queued: state.limiter.waiting(),
         ready: state.readiness() == Readiness::Ready,
@@ -441,7 +425,7 @@ async fn metrics_text(State(state): State<Arc<AppState>>) -> Response {
             header::CONTENT_TYPE,
             HeaderValue::from_static("text/plain; version=0.0.4; charset=utf-8"),
         )],
-        metrics::render(gauges),
+        prometheus::render(gauges),
     )
         .into_response()
 }

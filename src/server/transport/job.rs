@@ -1,15 +1,15 @@
 //! One completion, wire-independent: run the capture stage on the frames (if any) or the
-//! TSDF floor stage on a ready scan ([`crate::capture::tsdf_floor`]), run the pipeline, turn the meshes back into the client's world and encode them. Runs on a blocking thread (see [`super::AppState::run`]).
+//! TSDF floor stage on a ready scan ([`crate::capture::tsdf_floor`]), run the pipeline, turn the meshes back into the client's world and encode them. Runs on a blocking thread (see the server's `AppState::run`).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use super::decode::{EncodedMesh, FramesSpec, RawFrame, encode_mesh, fuse_frames};
-use super::error::{ApiError, ErrorKind};
-use super::{metrics, tracing_otlp};
+use crate::server::error::{ApiError, ErrorKind};
+use crate::server::observability::{prometheus, tracing_otlp};
 
 /// A stage finished: its metric and its trace span.
 fn record_stage(name: &'static str, millis: f64) {
-    metrics::record_stage(name, millis);
+    prometheus::record_stage(name, millis);
     tracing_otlp::stage(name, millis);
 }
 use crate::capture::{

@@ -2,7 +2,7 @@
 //! peer address when the server runs without keys). A bucket holds at most `burst`
 //! tokens and refills at the configured rate; each completion request takes one, and a
 //! request that finds less than one is refused at once with the time until the next
-//! token (HTTP 429 + `Retry-After`, gRPC RESOURCE_EXHAUSTED; see [`super::auth::guard`]).
+//! token (HTTP 429 + `Retry-After`, gRPC RESOURCE_EXHAUSTED; see [`super::guard::guard`]).
 //!
 //! The bucket table is bounded: a bucket that has refilled to `burst` is the same as a
 //! new one, so such idle buckets are dropped (swept at most every

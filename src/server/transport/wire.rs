@@ -11,13 +11,14 @@ use super::decode::{
     frame_from_box, parse_convention, parse_empty_mode, parse_floor, parse_format, parse_sdf_file,
     parse_up, partial_scan, pipeline_error, tsdf_from_le_bytes,
 };
-use super::error::ApiError;
 use super::job::{Job, Outcome, ScanInput};
 use crate::capture::FloorMode;
 use crate::mesh::MeshFormat;
 use crate::mesh::simplify::SimplifyReport;
 use crate::pipeline::CompletionOptions;
 use crate::scan::Intrinsics;
+use crate::server::error::ApiError;
+pub use crate::server::error::ErrorJson;
 
 /// Completion options as they arrive (every field optional; defaults: format ply,
 /// resolution 128, k 3, nothing extra).
@@ -58,7 +59,7 @@ pub const OPTION_NAMES: [&str; 8] = [
 impl OptionsJson {
     /// Reads options from URL query pairs (`?format=glb&resolution=64&include_coarse`);
     /// a flag without a value means true. Unknown names and bad values are
-    /// [`super::error::ErrorKind::Invalid`] naming the parameter.
+    /// [`crate::server::error::ErrorKind::Invalid`] naming the parameter.
     pub fn from_query(pairs: &[(String, String)]) -> Result<Self, ApiError> {
         let mut o = OptionsJson::default();
         for (k, v) in pairs {
@@ -153,9 +154,10 @@ pub struct TsdfJson {
     pub floor: Option<String>,
 }
 
-/// Pinhole intrinsics in JSON.
+/// Pinhole intrinsics in JSON: [`Intrinsics`] itself, read through this serde remote
+/// definition (so that no copy is made by hand) with unknown fields refused.
 #[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(remote = "Intrinsics", deny_unknown_fields)]
 pub struct IntrinsicsJson {
     /// Image width (pixels).
     pub width: usize,
@@ -190,7 +192,8 @@ pub struct FrameJson {
 #[serde(deny_unknown_fields)]
 pub struct FramesJson {
     /// The camera.
-    pub intrinsics: IntrinsicsJson,
+    #[serde(with = "IntrinsicsJson")]
+    pub intrinsics: Intrinsics,
     /// Raw units per metre (default 1000).
     pub depth_scale: Option<f32>,
     /// Cut-off in metres (default none).
@@ -224,8 +227,8 @@ pub struct CompleteRequestJson {
 }
 
 /// Parses JSON with the failing field's path in the message: a syntax error is
-/// [`super::error::ErrorKind::Malformed`] (400), a value that does not fit the schema
-/// [`super::error::ErrorKind::Invalid`] (422).
+/// [`crate::server::error::ErrorKind::Malformed`] (400), a value that does not fit the schema
+/// [`crate::server::error::ErrorKind::Invalid`] (422).
 pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
@@ -285,21 +288,12 @@ pub fn job_from_json(bytes: &[u8], max_frames: usize) -> Result<Job, ApiError> {
 }
 
 fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError> {
-    let i = f.intrinsics;
-    let intrinsics = Intrinsics {
-        width: i.width,
-        height: i.height,
-        fx: i.fx,
-        fy: i.fy,
-        cx: i.cx,
-        cy: i.cy,
-    };
     let empty = match &f.empty_pixels {
         Some(s) => parse_empty_mode(s).map_err(|e| e.at("frames.empty_pixels"))?,
         None => EmptyMode::Unknown,
     };
     let mut spec = FramesSpec::new(
-        intrinsics,
+        f.intrinsics,
         f.depth_scale,
         f.depth_max,
         f.world_box
@@ -532,12 +526,17 @@ pub struct CompleteResponseJson {
     /// The object's box estimated from the points (client's world; the grid covers it
     /// with the 3-voxel margin), null when the request named the box or sent a TSDF.
     pub estimated_box: Option<BoxOutJson>,
-    /// What the simplification of `mesh` did, null without `max_triangles`.
-    pub simplification: Option<SimplificationJson>,
+    /// What the simplification of `mesh` did ([`SimplificationJson`]), null without
+    /// `max_triangles`.
+    #[serde(serialize_with = "simplification_json")]
+    pub simplification: Option<SimplifyReport>,
 }
 
-/// The simplification in the JSON answer.
+/// The simplification in the JSON answer: [`SimplifyReport`] itself, written through
+/// this serde remote definition (so that no copy is made by hand), less
+/// `attribute_aware`.
 #[derive(Debug, Clone, Serialize)]
+#[serde(remote = "SimplifyReport")]
 pub struct SimplificationJson {
     /// The budget asked for.
     pub max_triangles: usize,
@@ -557,22 +556,19 @@ pub struct SimplificationJson {
     pub error_absolute: f32,
     /// Whether the mesh fits the budget; false when the error bound stopped first.
     pub reached: bool,
+    /// Whether the normals were weighed: not on the wire.
+    #[serde(skip)]
+    pub attribute_aware: bool,
 }
 
-impl From<&SimplifyReport> for SimplificationJson {
-    fn from(r: &SimplifyReport) -> Self {
-        SimplificationJson {
-            max_triangles: r.max_triangles,
-            max_error: r.max_error,
-            triangles_before: r.triangles_before,
-            triangles_after: r.triangles_after,
-            vertices_before: r.vertices_before,
-            vertices_after: r.vertices_after,
-            error: r.error,
-            error_absolute: r.error_absolute,
-            reached: r.reached,
-        }
-    }
+/// Writes the optional simplification of the answer as [`SimplificationJson`] (or null).
+fn simplification_json<S: serde::Serializer>(
+    r: &Option<SimplifyReport>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    #[derive(Serialize)]
+    struct Report(#[serde(with = "SimplificationJson")] SimplifyReport);
+    r.map(Report).serialize(s)
 }
 
 impl CompleteResponseJson {
@@ -633,27 +629,7 @@ impl CompleteResponseJson {
                 origin: b.origin,
                 size: b.size,
             }),
-            simplification: o.simplification.as_ref().map(Into::into),
-        }
-    }
-}
-
-/// The JSON body of every error answer.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct ErrorJson {
-    /// What is wrong (naming the field for input errors).
-    pub error: String,
-    /// The request's id (its `x-request-id`); absent only outside a request.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub request_id: Option<String>,
-}
-
-impl ErrorJson {
-    /// The body of an error answer to the request being handled (its id included).
-    pub fn new(error: impl Into<String>) -> Self {
-        ErrorJson {
-            error: error.into(),
-            request_id: super::request_id::current(),
+            simplification: o.simplification,
         }
     }
 }
