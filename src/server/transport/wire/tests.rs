@@ -201,7 +201,7 @@ fn library_types_keep_their_wire_shape() {
     }
     let e = job_from_json(body(r#", "k1": 0.1"#).as_bytes(), 4).unwrap_err();
     assert_eq!(e.kind, ErrorKind::Invalid);
-    assert!(e.message.starts_with("frames.intrinsics:"), "{e}");
+    assert!(e.message.starts_with("frames.intrinsics.k1:"), "{e}");
     assert!(e.message.contains("unknown field `k1`"), "{e}");
     let e = job_from_json(br#"{"frames": {"intrinsics": 5, "frames": []}}"#, 4).unwrap_err();
     assert!(e.message.contains("expected struct IntrinsicsJson"), "{e}");
