@@ -157,7 +157,12 @@ pub struct TsdfJson {
 /// Pinhole intrinsics in JSON: [`Intrinsics`] itself, read through this serde remote
 /// definition (so that no copy is made by hand) with unknown fields refused.
 #[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(remote = "Intrinsics", deny_unknown_fields)]
+// `expecting`: the remote type would otherwise name itself `Intrinsics` in errors.
+#[serde(
+    remote = "Intrinsics",
+    deny_unknown_fields,
+    expecting = "struct IntrinsicsJson"
+)]
 pub struct IntrinsicsJson {
     /// Image width (pixels).
     pub width: usize,
