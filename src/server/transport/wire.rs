@@ -11,13 +11,14 @@ use super::decode::{
     frame_from_box, parse_convention, parse_empty_mode, parse_floor, parse_format, parse_sdf_file,
     parse_up, partial_scan, pipeline_error, tsdf_from_le_bytes,
 };
-use super::error::ApiError;
 use super::job::{Job, Outcome, ScanInput};
 use crate::capture::FloorMode;
 use crate::mesh::MeshFormat;
 use crate::mesh::simplify::SimplifyReport;
 use crate::pipeline::CompletionOptions;
 use crate::scan::Intrinsics;
+use crate::server::error::ApiError;
+pub use crate::server::error::ErrorJson;
 
 /// Completion options as they arrive (every field optional; defaults: format ply,
 /// resolution 128, k 3, nothing extra).
@@ -58,7 +59,7 @@ pub const OPTION_NAMES: [&str; 8] = [
 impl OptionsJson {
     /// Reads options from URL query pairs (`?format=glb&resolution=64&include_coarse`);
     /// a flag without a value means true. Unknown names and bad values are
-    /// [`super::error::ErrorKind::Invalid`] naming the parameter.
+    /// [`crate::server::error::ErrorKind::Invalid`] naming the parameter.
     pub fn from_query(pairs: &[(String, String)]) -> Result<Self, ApiError> {
         let mut o = OptionsJson::default();
         for (k, v) in pairs {
@@ -153,9 +154,15 @@ pub struct TsdfJson {
     pub floor: Option<String>,
 }
 
-/// Pinhole intrinsics in JSON.
+/// Pinhole intrinsics in JSON: [`Intrinsics`] itself, read through this serde remote
+/// definition (so that no copy is made by hand) with unknown fields refused.
 #[derive(Debug, Clone, Copy, Deserialize)]
-#[serde(deny_unknown_fields)]
+// `expecting`: the remote type would otherwise name itself `Intrinsics` in errors.
+#[serde(
+    remote = "Intrinsics",
+    deny_unknown_fields,
+    expecting = "struct IntrinsicsJson"
+)]
 pub struct IntrinsicsJson {
     /// Image width (pixels).
     pub width: usize,
@@ -190,7 +197,8 @@ pub struct FrameJson {
 #[serde(deny_unknown_fields)]
 pub struct FramesJson {
     /// The camera.
-    pub intrinsics: IntrinsicsJson,
+    #[serde(with = "IntrinsicsJson")]
+    pub intrinsics: Intrinsics,
     /// Raw units per metre (default 1000).
     pub depth_scale: Option<f32>,
     /// Cut-off in metres (default none).
@@ -224,8 +232,8 @@ pub struct CompleteRequestJson {
 }
 
 /// Parses JSON with the failing field's path in the message: a syntax error is
-/// [`super::error::ErrorKind::Malformed`] (400), a value that does not fit the schema
-/// [`super::error::ErrorKind::Invalid`] (422).
+/// [`crate::server::error::ErrorKind::Malformed`] (400), a value that does not fit the schema
+/// [`crate::server::error::ErrorKind::Invalid`] (422).
 pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let value: T = serde_path_to_error::deserialize(&mut de).map_err(|e| {
@@ -285,21 +293,12 @@ pub fn job_from_json(bytes: &[u8], max_frames: usize) -> Result<Job, ApiError> {
 }
 
 fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError> {
-    let i = f.intrinsics;
-    let intrinsics = Intrinsics {
-        width: i.width,
-        height: i.height,
-        fx: i.fx,
-        fy: i.fy,
-        cx: i.cx,
-        cy: i.cy,
-    };
     let empty = match &f.empty_pixels {
         Some(s) => parse_empty_mode(s).map_err(|e| e.at("frames.empty_pixels"))?,
         None => EmptyMode::Unknown,
     };
     let mut spec = FramesSpec::new(
-        intrinsics,
+        f.intrinsics,
         f.depth_scale,
         f.depth_max,
         f.world_box
@@ -532,12 +531,17 @@ pub struct CompleteResponseJson {
     /// The object's box estimated from the points (client's world; the grid covers it
     /// with the 3-voxel margin), null when the request named the box or sent a TSDF.
     pub estimated_box: Option<BoxOutJson>,
-    /// What the simplification of `mesh` did, null without `max_triangles`.
-    pub simplification: Option<SimplificationJson>,
+    /// What the simplification of `mesh` did ([`SimplificationJson`]), null without
+    /// `max_triangles`.
+    #[serde(serialize_with = "simplification_json")]
+    pub simplification: Option<SimplifyReport>,
 }
 
-/// The simplification in the JSON answer.
+/// The simplification in the JSON answer: [`SimplifyReport`] itself, written through
+/// this serde remote definition (so that no copy is made by hand), less
+/// `attribute_aware`.
 #[derive(Debug, Clone, Serialize)]
+#[serde(remote = "SimplifyReport")]
 pub struct SimplificationJson {
     /// The budget asked for.
     pub max_triangles: usize,
@@ -557,22 +561,19 @@ pub struct SimplificationJson {
     pub error_absolute: f32,
     /// Whether the mesh fits the budget; false when the error bound stopped first.
     pub reached: bool,
+    /// Whether the normals were weighed: not on the wire.
+    #[serde(skip)]
+    pub attribute_aware: bool,
 }
 
-impl From<&SimplifyReport> for SimplificationJson {
-    fn from(r: &SimplifyReport) -> Self {
-        SimplificationJson {
-            max_triangles: r.max_triangles,
-            max_error: r.max_error,
-            triangles_before: r.triangles_before,
-            triangles_after: r.triangles_after,
-            vertices_before: r.vertices_before,
-            vertices_after: r.vertices_after,
-            error: r.error,
-            error_absolute: r.error_absolute,
-            reached: r.reached,
-        }
-    }
+/// Writes the optional simplification of the answer as [`SimplificationJson`] (or null).
+fn simplification_json<S: serde::Serializer>(
+    r: &Option<SimplifyReport>,
+    s: S,
+) -> Result<S::Ok, S::Error> {
+    #[derive(Serialize)]
+    struct Report(#[serde(with = "SimplificationJson")] SimplifyReport);
+    r.map(Report).serialize(s)
 }
 
 impl CompleteResponseJson {
@@ -633,233 +634,10 @@ impl CompleteResponseJson {
                 origin: b.origin,
                 size: b.size,
             }),
-            simplification: o.simplification.as_ref().map(Into::into),
-        }
-    }
-}
-
-/// The JSON body of every error answer.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct ErrorJson {
-    /// What is wrong (naming the field for input errors).
-    pub error: String,
-    /// The request's id (its `x-request-id`); absent only outside a request.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub request_id: Option<String>,
-}
-
-impl ErrorJson {
-    /// The body of an error answer to the request being handled (its id included).
-    pub fn new(error: impl Into<String>) -> Self {
-        ErrorJson {
-            error: error.into(),
-            request_id: super::request_id::current(),
+            simplification: o.simplification,
         }
     }
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::server::error::ErrorKind;
-
-    fn q(pairs: &[(&str, &str)]) -> Vec<(String, String)> {
-        pairs
-            .iter()
-            .map(|(a, b)| (a.to_string(), b.to_string()))
-            .collect()
-    }
-
-    #[test]
-    fn query_options() {
-        let o = OptionsJson::from_query(&q(&[
-            ("format", "glb"),
-            ("resolution", "64"),
-            ("include_coarse", ""),
-            ("include_input", "false"),
-            ("k", "5"),
-        ]))
-        .unwrap();
-        let (c, f) = o.resolve("").unwrap();
-        assert_eq!(f, MeshFormat::Glb);
-        assert_eq!((c.resolution, c.k), (64, 5));
-        assert!(c.include_coarse && !c.include_input && !c.include_neighbours);
-        let (d, f) = OptionsJson::default().resolve("").unwrap();
-        assert_eq!((d.resolution, d.k, f), (128, 3, MeshFormat::Ply));
-
-        let e = OptionsJson::from_query(&q(&[("resolution", "big")])).unwrap_err();
-        assert!(
-            e.message.starts_with("resolution: must be a non-negative"),
-            "{e}"
-        );
-        let e = OptionsJson::from_query(&q(&[("include_coarse", "maybe")])).unwrap_err();
-        assert!(e.message.starts_with("include_coarse:"), "{e}");
-        let e = OptionsJson::from_query(&q(&[("colour", "red")])).unwrap_err();
-        assert!(
-            e.message.contains("unknown query parameter \"colour\""),
-            "{e}"
-        );
-        let o = OptionsJson::from_query(&q(&[("resolution", "48")])).unwrap();
-        let e = o.resolve("").unwrap_err();
-        assert_eq!(e.kind, ErrorKind::Invalid);
-        assert!(e.message.starts_with("resolution:"), "{e}");
-        let o = OptionsJson {
-            k: Some(11),
-            ..Default::default()
-        };
-        assert!(
-            o.resolve("options")
-                .unwrap_err()
-                .message
-                .starts_with("options.k:")
-        );
-        let o = OptionsJson::from_query(&q(&[
-            ("max_triangles", "5000"),
-            ("max_simplify_error", "0.02"),
-        ]))
-        .unwrap();
-        let (c, _) = o.resolve("").unwrap();
-        assert_eq!(
-            (c.max_triangles, c.max_simplify_error),
-            (Some(5000), Some(0.02))
-        );
-        for (pairs, start) in [
-            (
-                vec![("max_triangles", "11")],
-                "max_triangles: must be between 12",
-            ),
-            (
-                vec![("max_triangles", "2000001")],
-                "max_triangles: must be between",
-            ),
-            (
-                vec![("max_triangles", "500"), ("max_simplify_error", "2")],
-                "max_simplify_error: must be a number in (0, 1]",
-            ),
-            (
-                vec![("max_simplify_error", "0.1")],
-                "max_simplify_error: only applies",
-            ),
-        ] {
-            let e = OptionsJson::from_query(&q(&pairs))
-                .unwrap()
-                .resolve("")
-                .unwrap_err();
-            assert_eq!(e.kind, ErrorKind::Invalid);
-            assert!(e.message.starts_with(start), "{e}");
-        }
-        let e = OptionsJson::from_query(&q(&[("max_triangles", "lots")])).unwrap_err();
-        assert!(
-            e.message
-                .starts_with("max_triangles: must be a non-negative"),
-            "{e}"
-        );
-        let e = OptionsJson::from_query(&q(&[("max_simplify_error", "x")])).unwrap_err();
-        assert!(
-            e.message
-                .starts_with("max_simplify_error: must be a number"),
-            "{e}"
-        );
-        let o = OptionsJson {
-            max_triangles: Some(3),
-            ..Default::default()
-        };
-        assert!(
-            o.resolve("options")
-                .unwrap_err()
-                .message
-                .starts_with("options.max_triangles:")
-        );
-        let o = OptionsJson {
-            format: Some("stl".into()),
-            ..Default::default()
-        };
-        assert!(
-            o.resolve("options")
-                .unwrap_err()
-                .message
-                .starts_with("options.format:")
-        );
-    }
-
-    #[test]
-    fn json_errors_name_the_field() {
-        let e = job_from_json(b"{\"tsdf\": ", 4).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::Malformed);
-        assert!(e.message.starts_with("body: not valid JSON"), "{e}");
-        let e = job_from_json(b"{\"options\": {}} trailing", 4).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::Malformed, "{e}");
-        let e = job_from_json(br#"{"options": {"resolution": "x"}}"#, 4).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::Invalid);
-        assert!(e.message.starts_with("options.resolution:"), "{e}");
-        let e = job_from_json(
-            br#"{"tsdf": {"dims": [32,32,32], "data_base64": "", "colour": 1}}"#,
-            4,
-        )
-        .unwrap_err();
-        assert!(e.message.contains("colour"), "{e}");
-        let e = job_from_json(b"{}", 4).unwrap_err();
-        assert!(e.message.starts_with("body: give a tsdf or frames"), "{e}");
-        let e = job_from_json(br#"{"tsdf": {"dims": [32,32,32], "data_base64": "!!"}}"#, 4)
-            .unwrap_err();
-        assert_eq!(e.kind, ErrorKind::Malformed);
-        assert!(e.message.starts_with("tsdf.data_base64:"), "{e}");
-        let frame = r#"{"depth_u16_base64": "AAAA", "pose": [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]}"#;
-        let body = format!(
-            r#"{{"frames": {{"intrinsics": {{"width": 2, "height": 1, "fx": 1, "fy": 1, "cx": 0.5, "cy": 0}},
-                "frames": [{frame}, {frame}]}}}}"#
-        );
-        let job = job_from_json(body.as_bytes(), 4).unwrap();
-        match job.input {
-            ScanInput::Frames { frames, spec, .. } => {
-                assert_eq!(frames.len(), 2);
-                assert_eq!(frames[1].path, "frames.frames[1]");
-                assert_eq!(spec.depth_scale, 1000.0);
-            }
-            other => panic!("{other:?}"),
-        }
-        let e = job_from_json(body.as_bytes(), 1).unwrap_err();
-        assert!(e.message.starts_with("frames.frames: 2 frames"), "{e}");
-        let e = job_from_json(body.replace("\"fx\": 1", "\"fx\": 0").as_bytes(), 4).unwrap_err();
-        assert!(e.message.starts_with("frames.intrinsics.fx:"), "{e}");
-        let e =
-            job_from_json(body.replace("\"width\": 2", "\"width\": -2").as_bytes(), 4).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::Invalid);
-        assert!(e.message.starts_with("frames.intrinsics.width:"), "{e}");
-        let both = body.replace("\"pose\"", "\"depth_png_base64\": \"AAAA\", \"pose\"");
-        let e = job_from_json(both.as_bytes(), 4).unwrap_err();
-        assert!(
-            e.message.starts_with("frames.frames[0]: give exactly one"),
-            "{e}"
-        );
-    }
-
-    #[test]
-    fn the_tsdf_floor_policy() {
-        let body = |floor: &str| {
-            let data = encode_base64(&vec![0u8; 4 * 32 * 32 * 32]);
-            format!(r#"{{"tsdf": {{"dims": [32,32,32], "data_base64": "{data}"{floor}}}}}"#)
-        };
-        let mode = |b: String| match job_from_json(b.as_bytes(), 4).unwrap().input {
-            ScanInput::Scan { floor, .. } => floor,
-            other => panic!("{other:?}"),
-        };
-        assert_eq!(mode(body("")), FloorMode::Remove);
-        assert_eq!(mode(body(r#", "floor": "keep""#)), FloorMode::Keep);
-        assert_eq!(mode(body(r#", "floor": "remove""#)), FloorMode::Remove);
-        let e = job_from_json(body(r#", "floor": "maybe""#).as_bytes(), 4).unwrap_err();
-        assert_eq!(e.kind, ErrorKind::Invalid);
-        assert!(e.message.starts_with("tsdf.floor: must be"), "{e}");
-        // A .sdf body takes it from the query.
-        let (o, f, fl) = sdf_query(&q(&[("floor", "keep"), ("resolution", "64")])).unwrap();
-        assert_eq!(
-            (o.resolution, f, fl),
-            (64, MeshFormat::Ply, FloorMode::Keep)
-        );
-        assert_eq!(sdf_query(&[]).unwrap().2, FloorMode::Remove);
-        let e = sdf_query(&q(&[("floor", "yes")])).unwrap_err();
-        assert!(e.message.starts_with("floor: must be"), "{e}");
-        let e = sdf_query(&q(&[("flor", "keep")])).unwrap_err();
-        assert!(e.message.contains("and floor"), "{e}");
-    }
-}
+mod tests;
