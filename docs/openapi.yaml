@@ -9,7 +9,7 @@ info:
     health service (`grpc.health.v1.Health`) and gRPC server reflection (v1 and v1alpha);
     HTTP/1.1 and h2c (HTTP/2 without TLS, prior knowledge) are both accepted.
 
-    Conventions (DESIGN.md §2): grids are dense, dims `[X, Y, Z]`, x fastest
+    Conventions (docs/design.md §2): grids are dense, dims `[X, Y, Z]`, x fastest
     (`index = (z * Y + y) * X + x`). A partial scan is a 32³ truncated signed distance
     field in voxel units, truncated at 3: positive = observed free space, 0 = surface,
     negative or `-inf` = unknown (a voxel is known when its value is > −1). Depth frames

@@ -1,6 +1,6 @@
 //! The one set of conventions every module uses: grid dims, index order, voxel units,
 //! truncation, the TSDF sign, the network's channels and target transform, and the
-//! object frame. See `DESIGN.md` §2.
+//! object frame. See `docs/design.md` §2.
 //!
 //! # Coordinates
 //!

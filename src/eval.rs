@@ -1,4 +1,4 @@
-//! The paper's evaluation (Table 1 and 2, DESIGN.md §2) of the whole pipeline on a
+//! The paper's evaluation (Table 1 and 2, docs/design.md §2) of the whole pipeline on a
 //! dataset's test split:
 //!
 //! * `input-only`: the input's distances where observed, the truncation elsewhere;
@@ -22,7 +22,7 @@
 //!
 //! Beside the ℓ1 (which looks at unknown voxels only), every method gets the surface
 //! metrics of [`crate::quality`] at 128³, against the test shape's 128³ DF and the
-//! scan's observation (DESIGN.md §5a): `fidelity` (the observed surface kept),
+//! scan's observation (docs/design.md §5a): `fidelity` (the observed surface kept),
 //! `free_violation` (surface in observed free space), `f1_1`, `f1_2` and `chamfer`.
 //! The synthesis rows (`synth-only`, `final`) run under the observation's constraint
 //! and the completer's retrieval class filter, as the service does; `synth-only` without

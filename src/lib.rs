@@ -1,7 +1,7 @@
 //! shapecomplete: completes partial 3D scans into high-resolution meshes with a 3D
 //! Encoder-Predictor CNN and shape-prior synthesis (Dai, Qi, Nießner, CVPR 2017).
 //!
-//! Each pipeline stage is a module with typed input and output; see `DESIGN.md` §7.
+//! Each pipeline stage is a module with typed input and output; see `docs/design.md` §7.
 
 pub mod bench;
 pub mod capture;

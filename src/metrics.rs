@@ -1,4 +1,4 @@
-//! The paper's evaluation metrics (DESIGN.md §2 "Evaluation", paper Tables 1–2).
+//! The paper's evaluation metrics (docs/design.md §2 "Evaluation", paper Tables 1–2).
 //!
 //! * [`l1_error`]: for one shape, the mean of `|gt − pred|` over the voxels that were
 //!   unknown in the partial input and where `gt < 2.5` or `pred < 2.5`, with both

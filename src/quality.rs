@@ -1,4 +1,4 @@
-//! Surface metrics of a completion beside the paper's ℓ1 (DESIGN.md §5a): does the
+//! Surface metrics of a completion beside the paper's ℓ1 (docs/design.md §5a): does the
 //! answer keep what the scan saw, and how close is its surface to the truth?
 //!
 //! Everything is measured at one level (the evaluation uses 128³) in voxels of that

@@ -1,4 +1,4 @@
-//! The shape database (paper §6, `DESIGN.md` §4): the shape priors that synthesis
+//! The shape database (paper §6, `docs/design.md` §4): the shape priors that synthesis
 //! copies detail from. For every database shape it stores the exact truncated DF
 //! pyramid at 32³, 64³ and 128³ (object frame, each level in its own voxel units,
 //! truncated at 3 voxels), the shape's id and class, and the classifier embedding of its

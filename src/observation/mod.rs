@@ -1,5 +1,5 @@
 //! What the scan observed, at any level of the synthesis pyramid: the faithfulness
-//! contract's data (DESIGN.md §5a).
+//! contract's data (docs/design.md §5a).
 //!
 //! An [`ObservedLevel`] holds, for every voxel of a level (`dim`³, 32, 64 or 128), its
 //! [`VoxelState`] and the observed unsigned distance in voxels of that level, clamped at

@@ -44,7 +44,7 @@ impl PartialScan {
 
     /// Adds an observation of the same box at a finer level (64³ or 128³: the depth
     /// frames fused again at that resolution), distances in that level's voxels. The
-    /// synthesis keeps it as the constraint of its level (DESIGN.md §5a). An
+    /// synthesis keeps it as the constraint of its level (docs/design.md §5a). An
     /// observation of a level given twice replaces the first.
     pub fn with_observation(mut self, sdf: Grid<f32>) -> Result<Self, ObservationError> {
         let dims = sdf.dims();

@@ -1,4 +1,4 @@
-//! The whole completion, stage by stage (DESIGN.md §1):
+//! The whole completion, stage by stage (docs/design.md §1):
 //!
 //! ```text
 //! PartialScan (32³ TSDF) ─► classify ─► predict (3D-EPN) ─► retrieve (k-NN) ─►
@@ -7,7 +7,7 @@
 //!     optimize (simplified to `max_triangles` when asked; every mesh in GPU order)
 //! ```
 //!
-//! The faithfulness contract (DESIGN.md §5a) holds at every level: the 3D-EPN's
+//! The faithfulness contract (docs/design.md §5a) holds at every level: the 3D-EPN's
 //! prediction is composed with the observed voxels at 32³ ([`compose_prediction`]),
 //! and each synthesis level is constrained by what the scan observed there
 //! ([`observed_level`]: the scan's own observation of that level when depth frames were

@@ -92,7 +92,7 @@ impl CompletionOptions {
     }
 }
 
-/// Which database classes the neighbours may come from (DESIGN.md §5a: "neighbours
+/// Which database classes the neighbours may come from (docs/design.md §5a: "neighbours
 /// come from the predicted class").
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ClassFilter {

@@ -1,7 +1,7 @@
 //! The completion service: HTTP (axum) and gRPC (tonic) on one port (HTTP/1.1, h2c and
 //! gRPC share the listener; with [`Config::tls`] the port speaks TLS instead, and
 //! HTTP/1.1, HTTP/2 and gRPC share it over TLS, see [`tls`]), with limits, metrics,
-//! health and graceful shutdown (DESIGN.md §6).
+//! health and graceful shutdown (docs/design.md §6).
 //!
 //! * [`spawn`] binds the listener at once (liveness answers from the first moment), then
 //!   loads the models (and builds/opens the database) in the background;

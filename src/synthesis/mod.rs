@@ -1,4 +1,4 @@
-//! Multi-resolution shape synthesis (paper §7, `DESIGN.md` §5): the coarse 32³ DF the
+//! Multi-resolution shape synthesis (paper §7, `docs/design.md` §5): the coarse 32³ DF the
 //! 3D-EPN predicts is refined to 64³ and then 128³ by copying distances from the
 //! retrieved database shapes (their [`Pyramid`]s).
 //!
@@ -70,7 +70,7 @@
 //!   as 2 at half the cost, and PCA dimensions (4–12) and the position weight barely
 //!   matter.
 //!
-//! # Faithfulness (DESIGN.md §5a)
+//! # Faithfulness (docs/design.md §5a)
 //!
 //! [`synthesize_level_observed`] keeps what the scan observed at the level
 //! ([`ObservedLevel`], from [`crate::observation`]): the upsampled estimate and every
@@ -479,7 +479,7 @@ pub fn synthesize_level(
     synthesize_level_observed(previous, neighbours, dim, opts, None)
 }
 
-/// [`synthesize_level`] under the faithfulness contract (DESIGN.md §5a): with an
+/// [`synthesize_level`] under the faithfulness contract (docs/design.md §5a): with an
 /// `observed` level (what the scan saw at `dim`, [`ObservedLevel`]), the initial
 /// estimate and every pass are constrained to it ([`ObservedLevel::constrain`] with
 /// [`SynthesisOptions::observed_tolerance`]): observed free space stays free, the

@@ -3,7 +3,7 @@
 //! Tensor layout `[N, C, Z, Y, X]` (see [`crate::model`]): a 32³ grid's x-fastest data
 //! is one channel's row-major data.
 //!
-//! # 3D-EPN (DESIGN.md §3, paper §5)
+//! # 3D-EPN (docs/design.md §3, paper §5)
 //!
 //! | stage | layer | output |
 //! |---|---|---|
