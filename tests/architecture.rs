@@ -234,7 +234,12 @@ fn crate_imports(code: &str, known: &BTreeSet<String>) -> BTreeSet<String> {
                     }
                     '}' if depth == 0 => break,
                     '}' => depth -= 1,
-                    ',' if depth == 0 => entry_start = true,
+                    ',' if depth == 0 => {
+                        if !word.is_empty() {
+                            found.insert(std::mem::take(&mut word));
+                        }
+                        entry_start = true;
+                    }
                     c if c.is_alphanumeric() || c == '_' => {
                         if entry_start {
                             word.push(c);
@@ -449,12 +454,21 @@ fn no_rust_file_is_too_long() {
 
 #[test]
 fn the_checker_reads_imports_as_meant() {
-    let known: BTreeSet<String> = ["grid", "mesh", "conventions", "pipeline"]
-        .into_iter()
-        .map(String::from)
-        .collect();
+    let known: BTreeSet<String> = [
+        "grid",
+        "mesh",
+        "conventions",
+        "pipeline",
+        "rng",
+        "shard",
+        "vec3",
+    ]
+    .into_iter()
+    .map(String::from)
+    .collect();
     let code = strip_test_items(&strip_comments_and_strings(
         "use crate::{grid::{Grid, Pyramid}, mesh::Mesh};\n\
+         use crate::{rng, shard,\n    vec3};\n\
          // use crate::pipeline;\n\
          /// [`crate::pipeline::Completer`]\n\
          let s = \"crate::pipeline\";\n\
@@ -463,7 +477,7 @@ fn the_checker_reads_imports_as_meant() {
          #[cfg(test)]\nmod tests { use crate::pipeline::Completer; }\n",
     ));
     let found = crate_imports(&code, &known);
-    let expected: BTreeSet<String> = ["grid", "mesh", "conventions"]
+    let expected: BTreeSet<String> = ["grid", "mesh", "conventions", "rng", "shard", "vec3"]
         .into_iter()
         .map(String::from)
         .collect();
