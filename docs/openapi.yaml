@@ -107,11 +107,11 @@ paths:
           schema: { type: integer, minimum: 1, maximum: 10, default: 3 }
         - name: max_triangles
           in: query
-          description: Simplify the completed mesh (meshoptimizer's edge collapse) to at most this many triangles (a 128³ completion has ~75k). The error bound `max_simplify_error` may stop it first; the answer says what was reached (`simplification`, `X-Shapecomplete-Simplify-*`). Out of range is a 422. Every returned mesh is in GPU order (vertex cache and vertex fetch) with or without it.
+          description: "Simplify the completed mesh (meshoptimizer's edge collapse) to at most this many triangles (a 128³ completion has ~75k). Alone it is a cap: the answer has at most this many triangles (past the default bound of 0.01 of the extent, and by vertex clustering where the collapse can go no lower), and reports the error reached. With `max_simplify_error` that bound wins and may stop it first; the answer says what was reached (`simplification`, `X-Shapecomplete-Simplify-*`). Out of range is a 422. Every returned mesh is in GPU order (vertex cache and vertex fetch) with or without it."
           schema: { type: integer, minimum: 12, maximum: 2000000 }
         - name: max_simplify_error
           in: query
-          description: The simplification's error bound, relative to the mesh's extent (the largest side of its bounding box); 0.01 is about one 128³ voxel of an object that fills the cube. Only with `max_triangles` (else 422).
+          description: "The simplification's error bound, relative to the mesh's extent (the largest side of its bounding box); 0.01 is about one 128³ voxel of an object that fills the cube. Only with `max_triangles` (else 422). Given, it wins over `max_triangles` (the answer may stay above the budget, `reached: false`); left out, `max_triangles` is a cap."
           schema: { type: number, exclusiveMinimum: 0, maximum: 1, default: 0.01 }
         - name: floor
           in: query
@@ -172,7 +172,7 @@ paths:
             X-Shapecomplete-Triangles-Before: { description: "With max_triangles: triangles of the mesh before the simplification.", schema: { type: integer } }
             X-Shapecomplete-Simplify-Error: { description: "With max_triangles: the surface's deviation, relative to the mesh's extent (0 when nothing was collapsed).", schema: { type: number } }
             X-Shapecomplete-Simplify-Error-Absolute: { description: "With max_triangles: the same in the mesh's units (world units with a box, else the object frame).", schema: { type: number } }
-            X-Shapecomplete-Simplify-Reached: { description: "With max_triangles: true when the mesh fits the budget, false when the error bound stopped the simplification first.", schema: { type: boolean } }
+            X-Shapecomplete-Simplify-Reached: { description: "With max_triangles: true when the mesh fits the budget, false when the caller's max_simplify_error stopped the simplification first.", schema: { type: boolean } }
             X-Shapecomplete-Total-Ms: { description: Server time of the request., schema: { type: number } }
             Server-Timing:
               description: Per-stage times, e.g. `fuse;dur=1.2, classify;dur=2.9, predict;dur=11.0, mesh;dur=20.4, optimize;dur=3.1, total;dur=43.2`.
@@ -356,7 +356,7 @@ components:
         include_input: { type: boolean, default: false }
         k: { type: integer, minimum: 1, maximum: 10, default: 3 }
         max_triangles: { type: integer, minimum: 12, maximum: 2000000, description: See the query parameter. }
-        max_simplify_error: { type: number, exclusiveMinimum: 0, maximum: 1, default: 0.01, description: See the query parameter; only with max_triangles. }
+        max_simplify_error: { type: number, exclusiveMinimum: 0, maximum: 1, description: "See the query parameter; only with max_triangles (left out, max_triangles is a cap)." }
     Box:
       type: object
       additionalProperties: false
@@ -521,14 +521,14 @@ components:
               required: [max_triangles, max_error, triangles_before, triangles_after, vertices_before, vertices_after, error, error_absolute, reached]
               properties:
                 max_triangles: { type: integer, description: The budget asked for. }
-                max_error: { type: number, description: The error bound used (relative to the mesh's extent). }
+                max_error: { type: number, description: "The error bound used (relative to the mesh's extent): the caller's, or without one the default 0.01 the collapse tried first (error may then exceed it)." }
                 triangles_before: { type: integer, description: Triangles of the marching-cubes mesh. }
                 triangles_after: { type: integer, description: Triangles of the returned mesh. }
                 vertices_before: { type: integer }
                 vertices_after: { type: integer }
                 error: { type: number, description: "The surface's deviation, relative to the mesh's extent (0: nothing collapsed)." }
                 error_absolute: { type: number, description: "The same in the mesh's units (world units with a box, else the object frame)." }
-                reached: { type: boolean, description: Whether the mesh fits the budget; false when the error bound stopped first. }
+                reached: { type: boolean, description: Whether the mesh fits the budget; false only when the caller's max_simplify_error stopped it first. }
     Models:
       type: object
       required: [classes, resolutions, database_shapes, epn, classifier, formats, limits]

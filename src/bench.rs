@@ -21,7 +21,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::grid::Grid;
-use crate::mesh::simplify::{DEFAULT_MAX_ERROR, Simplification, simplify};
+use crate::mesh::simplify::{Simplification, simplify};
 use crate::pipeline::{Completer, CompletionOptions, PartialScan, PipelineError, Stage};
 use crate::web::{SAMPLES, generate_sample};
 
@@ -319,7 +319,7 @@ pub fn run(
     let budgets = spec
         .simplify
         .iter()
-        .map(|&n| Simplification::new(n, DEFAULT_MAX_ERROR))
+        .map(|&n| Simplification::cap(n))
         .collect::<Result<Vec<_>, _>>()
         .map_err(|e| BenchError::Simplify(e.into()))?;
     // Per budget: milliseconds, triangles before, after, error, reached (0/1).

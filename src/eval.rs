@@ -48,7 +48,7 @@ use crate::datagen::HIRES_DIM;
 use crate::dataset::{Manifest, Split, resolve};
 use crate::grid::Grid;
 use crate::grid::io::read_grid;
-use crate::mesh::simplify::{DEFAULT_MAX_ERROR, Simplification, simplify};
+use crate::mesh::simplify::{Simplification, simplify};
 use crate::metrics::{MeanByClass, argmax, try_l1_error};
 use crate::pipeline::flow::{self, FlowInput, FlowOptions};
 use crate::pipeline::{Completer, CompletionOptions, PartialScan, Stage, observed_level};
@@ -183,7 +183,7 @@ pub struct EvalSpec {
     pub k: usize,
     /// Triangle budgets: one row `final@N` each (see the module docs).
     pub max_triangles: Vec<usize>,
-    /// The simplification's error bound (`None`: the service's default).
+    /// The simplification's error bound (`None`: the budget is a cap, as the service's).
     pub max_simplify_error: Option<f32>,
     /// The floor policy for the scans, as the service applies it to a TSDF request
     /// ([`crate::capture::tsdf_floor`]; the service's default is
@@ -326,11 +326,14 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
             );
         }
     }
-    let max_error = spec.max_simplify_error.unwrap_or(DEFAULT_MAX_ERROR);
+    // As the service does: a bound given wins over the budget, else the budget is a cap.
     let budgets = spec
         .max_triangles
         .iter()
-        .map(|&n| Simplification::new(n, max_error))
+        .map(|&n| match spec.max_simplify_error {
+            Some(e) => Simplification::new(n, e),
+            None => Simplification::cap(n),
+        })
         .collect::<Result<Vec<_>, _>>()
         .context("--max-triangles / --max-simplify-error")?;
     let methods: Vec<String> = METHODS

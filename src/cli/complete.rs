@@ -48,11 +48,12 @@ pub struct CompleteArgs {
     #[arg(long)]
     pub stages: Option<PathBuf>,
     /// Simplify the mesh to at most this many triangles (12..=2000000; a 128³
-    /// completion has ~75k), unless the error bound stops it first.
+    /// completion has ~75k): a cap, unless --max-simplify-error is given.
     #[arg(long)]
     pub max_triangles: Option<usize>,
-    /// The simplification's error bound, relative to the mesh's extent, in (0, 1]
-    /// (default 0.01, about one 128³ voxel).
+    /// The simplification's error bound, relative to the mesh's extent, in (0, 1]; it
+    /// wins over --max-triangles (default: none, the budget is a cap, tried first under
+    /// 0.01, about one 128³ voxel).
     #[arg(long, requires = "max_triangles")]
     pub max_simplify_error: Option<f32>,
     #[command(flatten)]

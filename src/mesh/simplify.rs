@@ -15,8 +15,15 @@
 //!   runs [`optimize`]. The error is relative to the mesh's extent (meshoptimizer's
 //!   measure: the largest side of the bounding box), so one default fits the object
 //!   frame and any world box: [`DEFAULT_MAX_ERROR`] = 1% of the extent, about one
-//!   128³ voxel for an object of the cube. When the bound stops it first, the report
-//!   says so ([`SimplifyReport::reached`] false) and gives the triangle count reached.
+//!   128³ voxel for an object of the cube. With a bound the caller set
+//!   ([`Simplification::new`]) the bound wins: when it stops the collapse first, the
+//!   report says so ([`SimplifyReport::reached`] false) and gives the triangle count
+//!   reached. Without one ([`Simplification::cap`], what the service does when a request
+//!   names only `max_triangles`) the budget is a cap: the collapse goes on past the
+//!   default bound, and where the collapse itself can go no lower (borders, non-manifold
+//!   edges, flips), meshoptimizer's sloppy simplifier (vertex clustering,
+//!   `meshopt_simplifySloppy`) takes it the rest of the way; the report gives the error
+//!   reached ([`SimplifyReport::sloppy`] says when clustering was needed).
 //!   A mesh with per-vertex normals is simplified attribute-aware (normals weighed by
 //!   [`NORMAL_WEIGHT`]), and the kept vertices keep their normals.
 //! * Topology: the collapse keeps the mesh's topology where it can (it never collapses
@@ -48,8 +55,10 @@ pub struct Simplification {
     /// At most this many triangles ([`MIN_TRIANGLES`]..=[`MAX_TRIANGLES`]).
     pub max_triangles: usize,
     /// Largest surface deviation allowed, relative to the mesh's extent (in
-    /// `(0, MAX_ERROR_LIMIT]`).
+    /// `(0, MAX_ERROR_LIMIT]`); with [`Self::cap`] only the first try's bound.
     pub max_error: f32,
+    /// The budget is a cap ([`Self::cap`]): reached whatever the error.
+    pub cap: bool,
 }
 
 /// A bad budget.
@@ -64,11 +73,24 @@ pub enum BudgetError {
 }
 
 impl Simplification {
-    /// A checked budget.
+    /// A checked budget under a bound the caller set: the bound wins over the budget.
     pub fn new(max_triangles: usize, max_error: f32) -> Result<Self, BudgetError> {
         let s = Self {
             max_triangles,
             max_error,
+            cap: false,
+        };
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// A checked budget that is a cap: at most `max_triangles` whatever the error (tried
+    /// first under [`DEFAULT_MAX_ERROR`], then without a bound; see the module docs).
+    pub fn cap(max_triangles: usize) -> Result<Self, BudgetError> {
+        let s = Self {
+            max_triangles,
+            max_error: DEFAULT_MAX_ERROR,
+            cap: true,
         };
         s.validate()?;
         Ok(s)
@@ -91,7 +113,8 @@ impl Simplification {
 pub struct SimplifyReport {
     /// The budget.
     pub max_triangles: usize,
-    /// The error bound (relative to the extent).
+    /// The error bound (relative to the extent): the caller's, or for a cap the default
+    /// the collapse tried first (`error` may then exceed it).
     pub max_error: f32,
     /// Triangles of the input.
     pub triangles_before: usize,
@@ -107,11 +130,14 @@ pub struct SimplifyReport {
     pub error: f32,
     /// The same in the mesh's units (world units when the mesh is in a world box).
     pub error_absolute: f32,
-    /// Whether the output fits the budget; false when the error bound stopped the
-    /// collapse first.
+    /// Whether the output fits the budget; false when the caller's error bound stopped
+    /// the collapse first (a cap is always reached).
     pub reached: bool,
     /// Whether the normals were weighed (the mesh had normals).
     pub attribute_aware: bool,
+    /// Whether a cap needed the sloppy simplifier (vertex clustering) after the edge
+    /// collapse could go no lower.
+    pub sloppy: bool,
 }
 
 /// Reorders `mesh` for the GPU's vertex cache and vertex fetch (see the module docs):
@@ -137,6 +163,7 @@ pub fn simplify(
         && mesh.normals.iter().flatten().all(|v| v.is_finite());
     let indices: Vec<u32> = mesh.triangles.iter().flatten().copied().collect();
     let mut error = 0.0f32;
+    let mut sloppy = false;
     let kept = if mesh.triangle_count() <= budget.max_triangles {
         indices
     } else {
@@ -144,33 +171,70 @@ pub fn simplify(
         let adapter = meshopt::VertexDataAdapter::new(positions, 12, 0)
             .map_err(|e| SimplifyError::Meshopt(e.to_string()))?;
         let target = budget.max_triangles * 3;
-        if normals {
-            let attributes: Vec<f32> = mesh.normals.iter().flatten().copied().collect();
-            // No vertex is locked; the wrapper passes the slice's pointer on, so it must
-            // hold one entry per vertex (an empty one is not a null pointer).
-            let locks = vec![SimplifyVertex::None; mesh.vertex_count()];
-            meshopt::simplify_with_attributes_and_locks(
-                &indices,
-                &adapter,
-                &attributes,
-                &[NORMAL_WEIGHT; 3],
-                12,
-                &locks,
-                target,
-                budget.max_error,
-                SimplifyOptions::None,
-                Some(&mut error),
-            )
+        let attributes: Vec<f32> = if normals {
+            mesh.normals.iter().flatten().copied().collect()
         } else {
-            meshopt::simplify(
-                &indices,
-                &adapter,
-                target,
-                budget.max_error,
-                SimplifyOptions::None,
-                Some(&mut error),
-            )
+            Vec::new()
+        };
+        let collapse = |indices: &[u32], bound: f32, error: &mut f32| {
+            if normals {
+                // No vertex is locked; the wrapper passes the slice's pointer on, so it
+                // must hold one entry per vertex (an empty one is not a null pointer).
+                let locks = vec![SimplifyVertex::None; mesh.vertex_count()];
+                meshopt::simplify_with_attributes_and_locks(
+                    indices,
+                    &adapter,
+                    &attributes,
+                    &[NORMAL_WEIGHT; 3],
+                    12,
+                    &locks,
+                    target,
+                    bound,
+                    SimplifyOptions::None,
+                    Some(error),
+                )
+            } else {
+                meshopt::simplify(
+                    indices,
+                    &adapter,
+                    target,
+                    bound,
+                    SimplifyOptions::None,
+                    Some(error),
+                )
+            }
+        };
+        let mut kept = collapse(&indices, budget.max_error, &mut error);
+        if budget.cap && kept.len() > target {
+            // The default bound stopped it: go on without one (errors are relative to
+            // the extent, so f32::MAX is no bound), from the original mesh.
+            kept = collapse(&indices, f32::MAX, &mut error);
         }
+        if budget.cap && kept.len() > target {
+            // The collapse can go no lower: cluster the rest of the way. Clustering may
+            // land above the target when cells cannot merge further; halve the target
+            // until it fits (a few rounds at most), never below one triangle.
+            let mut goal = target;
+            let mut clustered = kept.clone();
+            let mut step_error = 0.0f32;
+            while clustered.len() > target && goal >= 3 {
+                clustered = meshopt::simplify_sloppy(
+                    &kept,
+                    &adapter,
+                    goal,
+                    f32::MAX,
+                    Some(&mut step_error),
+                );
+                goal /= 2;
+            }
+            if !clustered.is_empty() && clustered.len() <= target {
+                kept = clustered;
+                // Bounded by the sum of the two steps' deviations.
+                error += step_error;
+                sloppy = true;
+            }
+        }
+        kept
     };
     let out = compact(mesh, &kept);
     let scale = extent(mesh);
@@ -185,6 +249,7 @@ pub fn simplify(
         error_absolute: error * scale,
         reached: out.triangle_count() <= budget.max_triangles,
         attribute_aware: normals && mesh.triangle_count() > budget.max_triangles,
+        sloppy,
     };
     Ok((out, report))
 }
@@ -441,6 +506,40 @@ mod tests {
     }
 
     #[test]
+    fn a_cap_holds_where_the_error_bound_would_stop_the_collapse() {
+        // A 128³ marching-cubes mesh (~tens of thousands of triangles) with a thin rod.
+        let m = test_mesh(128);
+        let before = m.triangle_count();
+        for n in [MIN_TRIANGLES, 100, 500, 1000, 5000, 20000, 50000] {
+            let bounded = simplify(&m, &Simplification::new(n, 1e-3).unwrap())
+                .unwrap()
+                .1;
+            let (s, r) = simplify(&m, &Simplification::cap(n).unwrap()).unwrap();
+            s.validate().unwrap();
+            assert!(r.reached && s.triangle_count() <= n, "{n}: {r:?}");
+            assert!(s.triangle_count() > 0, "{n}: {r:?}");
+            assert_eq!(
+                (r.triangles_before, r.triangles_after),
+                (before, s.triangle_count())
+            );
+            assert!(r.error.is_finite() && r.error >= 0.0, "{r:?}");
+            if n >= before {
+                assert_eq!(s.triangle_count(), before);
+            }
+            // Where the caller's bound is not what stops it, a cap changes nothing.
+            if bounded.reached {
+                assert!(!r.sloppy, "{n}: {r:?}");
+            }
+        }
+        // The tightest cap on a mesh whose bound stops early: the collapse alone
+        // cannot reach it, so it reports the error reached beyond the default bound.
+        let (_, r) = simplify(&m, &Simplification::cap(MIN_TRIANGLES).unwrap()).unwrap();
+        assert!(r.reached && r.error > DEFAULT_MAX_ERROR, "{r:?}");
+        let b = Simplification::cap(5).unwrap_err();
+        assert_eq!(b, BudgetError::MaxTriangles(5));
+    }
+
+    #[test]
     fn bad_budgets_and_meshes_are_refused() {
         for t in [0, MIN_TRIANGLES - 1, MAX_TRIANGLES + 1] {
             let e = Simplification::new(t, DEFAULT_MAX_ERROR).unwrap_err();
@@ -460,6 +559,7 @@ mod tests {
         let bad = Simplification {
             max_triangles: 3,
             max_error: 0.1,
+            cap: false,
         };
         assert!(matches!(
             simplify(&test_mesh(32), &bad),

@@ -4,7 +4,7 @@
 
 use super::*;
 use crate::conventions::LEVELS;
-use crate::mesh::simplify::{BudgetError, DEFAULT_MAX_ERROR, Simplification};
+use crate::mesh::simplify::{BudgetError, Simplification};
 
 /// What to compute and return.
 #[derive(Debug, Clone, PartialEq)]
@@ -23,8 +23,9 @@ pub struct CompletionOptions {
     /// ([`crate::mesh::simplify`]; `MIN_TRIANGLES..=MAX_TRIANGLES` there). `None`: the
     /// marching-cubes mesh as it is (every returned mesh is put in GPU order either way).
     pub max_triangles: Option<usize>,
-    /// The simplification's error bound, relative to the mesh's extent (`None`:
-    /// [`crate::mesh::simplify::DEFAULT_MAX_ERROR`]); only with `max_triangles`.
+    /// The simplification's error bound, relative to the mesh's extent; only with
+    /// `max_triangles`. Given, it wins over the budget (the answer may stay above it);
+    /// `None`: `max_triangles` is a cap ([`crate::mesh::simplify::Simplification::cap`]).
     pub max_simplify_error: Option<f32>,
 }
 
@@ -79,16 +80,19 @@ impl CompletionOptions {
             }
             return Ok(None);
         };
-        let max_error = self.max_simplify_error.unwrap_or(DEFAULT_MAX_ERROR);
-        Simplification::new(max_triangles, max_error)
-            .map(Some)
-            .map_err(|e| {
-                let field = match e {
-                    BudgetError::MaxTriangles(_) => "max_triangles",
-                    BudgetError::MaxError(_) => "max_simplify_error",
-                };
-                PipelineError::InvalidInput(format!("{field}: {e}"))
-            })
+        // A bound the caller set wins over the budget; without one the budget is a cap.
+        match self.max_simplify_error {
+            Some(max_error) => Simplification::new(max_triangles, max_error),
+            None => Simplification::cap(max_triangles),
+        }
+        .map(Some)
+        .map_err(|e| {
+            let field = match e {
+                BudgetError::MaxTriangles(_) => "max_triangles",
+                BudgetError::MaxError(_) => "max_simplify_error",
+            };
+            PipelineError::InvalidInput(format!("{field}: {e}"))
+        })
     }
 }
 

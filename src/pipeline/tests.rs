@@ -411,3 +411,43 @@ fn the_heading_stage_keeps_what_a_turned_scan_saw() {
         crate::mesh::triangle_set(&again)
     );
 }
+
+#[test]
+fn max_triangles_is_a_cap_on_tsdf_and_frame_requests() {
+    use super::flow::{FlowInput, FlowOptions, run};
+    let (_dir, c) = completer_with_database();
+    let scan = scan_of(
+        "chair",
+        crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 2),
+    );
+    let (spec, frames) = crate::bench::sample_frames(&crate::web::SAMPLES[0], 3).unwrap();
+    for n in [500, 5000, 50_000] {
+        let opts = CompletionOptions {
+            max_triangles: Some(n),
+            ..Default::default()
+        };
+        let inputs = [
+            FlowInput::Scan {
+                scan: scan.clone(),
+                floor: crate::capture::FloorMode::Remove,
+            },
+            FlowInput::Captured(crate::capture::capture(&spec, &frames, None).unwrap()),
+        ];
+        for input in inputs {
+            let framed = matches!(input, FlowInput::Captured(_));
+            let done = run(&c, input, &opts, FlowOptions::default(), &mut |_| {}).unwrap();
+            let m = &done.completion.mesh;
+            let r = done.completion.simplification.unwrap();
+            m.validate().unwrap();
+            assert!(
+                m.triangle_count() <= n && m.triangle_count() > 0,
+                "{n} {framed}: {r:?}"
+            );
+            assert!(
+                r.reached && r.triangles_after == m.triangle_count(),
+                "{r:?}"
+            );
+            assert!(r.error.is_finite(), "{r:?}");
+        }
+    }
+}

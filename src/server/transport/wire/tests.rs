@@ -223,6 +223,7 @@ fn library_types_keep_their_wire_shape() {
         error_absolute: 0.25,
         reached: true,
         attribute_aware: true,
+        sloppy: false,
     };
     let json = |simplification| serde_json::to_string(&Answer { simplification }).unwrap();
     assert_eq!(
