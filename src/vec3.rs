@@ -57,7 +57,11 @@ pub fn norm(a: V3) -> f32 {
 #[inline]
 pub fn normalize(a: V3) -> Option<V3> {
     let l = norm(a);
-    if l.is_finite() && l > 0.0 { Some(scale(a, 1.0 / l)) } else { None }
+    if l.is_finite() && l > 0.0 {
+        Some(scale(a, 1.0 / l))
+    } else {
+        None
+    }
 }
 
 /// `a / |a|`; a zero or non-finite vector becomes the zero vector.
@@ -74,7 +78,10 @@ mod tests {
     fn products_and_lengths() {
         assert_eq!(cross([1.0f32, 0.0, 0.0], [0.0, 1.0, 0.0]), [0.0, 0.0, 1.0]);
         assert_eq!(dot([1.0f64, 2.0, 3.0], [4.0, 5.0, 6.0]), 32.0);
-        assert_eq!(sub(add([1.0f32, 2.0, 3.0], [1.0, 1.0, 1.0]), [2.0, 3.0, 4.0]), [0.0; 3]);
+        assert_eq!(
+            sub(add([1.0f32, 2.0, 3.0], [1.0, 1.0, 1.0]), [2.0, 3.0, 4.0]),
+            [0.0; 3]
+        );
         assert_eq!(norm([3.0, 4.0, 0.0]), 5.0);
         assert_eq!(normalize([0.0, 0.0, 0.0]), None);
         assert_eq!(normalize_or_zero([f32::NAN, 0.0, 0.0]), [0.0; 3]);

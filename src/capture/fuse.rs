@@ -78,7 +78,8 @@ impl Volumes {
     ) -> Result<(PartialScan, Vec<(usize, f64)>), CaptureError> {
         let mut it = self.levels.into_iter();
         let (_, coarse) = it.next().expect("32 is always fused");
-        let internal = |e: crate::observation::ObservationError| CaptureError::Frames(e.to_string());
+        let internal =
+            |e: crate::observation::ObservationError| CaptureError::Frames(e.to_string());
         let mut scan = PartialScan::new(coarse.to_sdf_grid(), Some(frame)).map_err(internal)?;
         let mut times = vec![(LEVELS[0], self.fuse_ms[0])];
         for (slot, (l, vol)) in it.enumerate() {

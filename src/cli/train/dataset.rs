@@ -8,8 +8,8 @@ use std::path::PathBuf;
 use anyhow::Result;
 
 use crate::dataset::{HeadingSampling, Manifest, SceneOptions, Split};
-use crate::sources::split::LibraryPart;
 use crate::shard::Shard;
+use crate::sources::split::LibraryPart;
 use crate::train::synthetic;
 use crate::{datagen, dataset};
 

@@ -13,8 +13,8 @@ use super::writer::DbMeta;
 use crate::conventions::{CLASSES, class_id};
 use crate::database::{DatabaseError, DbSource, FORMAT_VERSION};
 use crate::datagen::{RANGE_SPAN, SeedRange, model_seed};
-use crate::sources::library::{LibraryEntry, MeshLibrary};
 use crate::model::ClassifierModel;
+use crate::sources::library::{LibraryEntry, MeshLibrary};
 
 /// Procedural shape `i` of class id `c` uses index `c · CLASS_SEED_STRIDE + i` of the
 /// database seed range, so classes never share a seed.
