@@ -206,9 +206,12 @@ pub fn simplify(
         };
         let mut kept = collapse(&indices, budget.max_error, &mut error);
         if budget.cap && kept.len() > target {
-            // The default bound stopped it: go on without one (errors are relative to
-            // the extent, so f32::MAX is no bound), from the original mesh.
-            kept = collapse(&indices, f32::MAX, &mut error);
+            // The default bound stopped it: go on from there without one (errors are
+            // relative to the extent, so f32::MAX is no bound); the deviations of the
+            // two steps add up to a bound on the total.
+            let mut more = 0.0f32;
+            kept = collapse(&kept, f32::MAX, &mut more);
+            error += more;
         }
         if budget.cap && kept.len() > target {
             // The collapse can go no lower: cluster the rest of the way. Clustering may

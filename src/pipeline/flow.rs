@@ -135,6 +135,15 @@ pub fn run(
     flow: FlowOptions<'_>,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Finished, FlowError> {
+    // Checked before any work: a bad level must not cost a completion.
+    if let Some(level) = flow.iso
+        && !(level > 0.0 && level < crate::conventions::TRUNCATION)
+    {
+        return Err(PipelineError::InvalidInput(format!(
+            "iso: must be in (0, 3) voxels, got {level}"
+        ))
+        .into());
+    }
     let mut timings: Vec<(&'static str, f64)> = Vec::new();
     let mut report = |p: Progress, timings: &mut Vec<(&'static str, f64)>| {
         match &p {
@@ -181,12 +190,6 @@ pub fn run(
     })?;
     check_cancel(flow.cancel)?;
     if let Some(level) = flow.iso {
-        if !(level > 0.0 && level < crate::conventions::TRUNCATION) {
-            return Err(PipelineError::InvalidInput(format!(
-                "iso: must be in (0, 3) voxels, got {level}"
-            ))
-            .into());
-        }
         let frame = scan.frame().copied();
         let remeshed = super::to_frame(
             marching_cubes_in_frame(&completion.df, level),
