@@ -282,12 +282,7 @@ impl HeadingTransform {
 }
 
 /// Turns `p` (object frame) by `R_y(yaw)` about the cube's vertical centre axis.
-pub fn yaw_point(p: [f32; 3], yaw: f32) -> [f32; 3] {
-    let c = FRAME_SIZE / 2.0;
-    let (s, co) = yaw.sin_cos();
-    let (x, z) = (p[0] - c, p[2] - c);
-    [c + x * co + z * s, p[1], c - x * s + z * co]
-}
+pub use crate::mesh::yaw_point;
 
 /// Maps a mesh with `f`, a similarity whose rotation is `R_y(yaw)`: normals (when
 /// present) are turned by that rotation rather than recomputed.

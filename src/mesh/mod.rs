@@ -116,12 +116,7 @@ impl Mesh {
     /// (right-handed about +y).
     pub fn rotate_yaw(&mut self, radians: f32) {
         let had_normals = !self.normals.is_empty();
-        let c = FRAME_SIZE / 2.0;
-        let (s, co) = radians.sin_cos();
-        self.transform(|p| {
-            let (x, z) = (p[0] - c, p[2] - c);
-            [c + x * co + z * s, p[1], c - x * s + z * co]
-        });
+        self.transform(|p| yaw_point(p, radians));
         if had_normals {
             self.compute_normals();
         }
@@ -211,6 +206,16 @@ impl Mesh {
         }
         Ok(())
     }
+}
+
+/// Turns `p` (object frame) by `R_y(yaw)` about the cube's vertical centre axis
+/// (`R_y(90°)` turns +x into −z); the one rotation [`Mesh::rotate_yaw`] and the heading
+/// stage use.
+pub fn yaw_point(p: [f32; 3], yaw: f32) -> [f32; 3] {
+    let c = FRAME_SIZE / 2.0;
+    let (s, co) = yaw.sin_cos();
+    let (x, z) = (p[0] - c, p[2] - c);
+    [c + x * co + z * s, p[1], c - x * s + z * co]
 }
 
 /// Whether every undirected edge is used by exactly two triangles, once in each
