@@ -14,7 +14,7 @@ use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::models::{Classifier, ClassifierConfig, Epn, EpnConfig};
+use super::models::{Classifier, ClassifierConfig, Epn, EpnConfig, with_backend_rng};
 
 /// The run description file.
 pub const RUN_FILE: &str = "run.json";
@@ -241,7 +241,7 @@ pub fn load_epn(dir: &Path, device: &Device) -> Result<(RunState, Epn)> {
             state.network.label()
         );
     };
-    let model = load_model(dir, cfg.init(device))?;
+    let model = load_model(dir, with_backend_rng(|| cfg.init(device)))?;
     Ok((state, model))
 }
 
@@ -255,6 +255,6 @@ pub fn load_classifier(dir: &Path, device: &Device) -> Result<(RunState, Classif
             state.network.label()
         );
     };
-    let model = load_model(dir, cfg.init(device))?;
+    let model = load_model(dir, with_backend_rng(|| cfg.init(device)))?;
     Ok((state, model))
 }

@@ -379,6 +379,16 @@ impl Classifier {
     }
 }
 
+/// Runs `f` holding the lock on burn's backend RNG, which is one global per process:
+/// seeding and initialising a model inside `f` cannot then interleave with another
+/// initialisation in the same process (parallel tests, two trainings in one binary).
+/// Every model initialisation of the trainer goes through here.
+pub fn with_backend_rng<T>(f: impl FnOnce() -> T) -> T {
+    static BACKEND_RNG: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _held = BACKEND_RNG.lock().unwrap_or_else(|e| e.into_inner());
+    f()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -393,7 +403,7 @@ mod tests {
                 width: 2,
                 n_classes: 3,
             };
-            let m = cfg.init(&device);
+            let m = with_backend_rng(|| cfg.init(&device));
             let p = variant
                 .has_class_input()
                 .then(|| Tensor::<2>::ones([2, 3], &device).div_scalar(3.0));
@@ -407,35 +417,43 @@ mod tests {
             assert_eq!(json, format!("\"{}\"", variant.name()));
         }
         // Skips double the decoder inputs: dec1 takes 16w channels in the U-Net.
-        let unet = EpnConfig {
-            variant: EpnVariant::Unet,
-            width: 2,
-            n_classes: 3,
-        }
-        .init(&device);
+        let unet = with_backend_rng(|| {
+            EpnConfig {
+                variant: EpnVariant::Unet,
+                width: 2,
+                n_classes: 3,
+            }
+            .init(&device)
+        });
         assert_eq!(unet.dec1.conv.weight.dims(), [32, 8, 4, 4, 4]);
-        let plain = EpnConfig {
-            variant: EpnVariant::Plain,
-            width: 2,
-            n_classes: 3,
-        }
-        .init(&device);
+        let plain = with_backend_rng(|| {
+            EpnConfig {
+                variant: EpnVariant::Plain,
+                width: 2,
+                n_classes: 3,
+            }
+            .init(&device)
+        });
         assert_eq!(plain.dec1.conv.weight.dims(), [16, 8, 4, 4, 4]);
-        let class = EpnConfig {
-            variant: EpnVariant::UnetClass,
-            width: 2,
-            n_classes: 3,
-        }
-        .init(&device);
+        let class = with_backend_rng(|| {
+            EpnConfig {
+                variant: EpnVariant::UnetClass,
+                width: 2,
+                n_classes: 3,
+            }
+            .init(&device)
+        });
         assert_eq!(class.fc1.weight.dims(), [19, 16]);
         assert!(plain.enc1.bn.is_none() && plain.dec4.bn.is_none() && plain.dec4.act.is_none());
 
-        let c = ClassifierConfig {
-            width: 2,
-            embedding_dim: 5,
-            n_classes: 3,
-        }
-        .init(&device);
+        let c = with_backend_rng(|| {
+            ClassifierConfig {
+                width: 2,
+                embedding_dim: 5,
+                n_classes: 3,
+            }
+            .init(&device)
+        });
         let out = c.forward(x);
         assert_eq!(out.logits.dims(), [2, 3]);
         let e = crate::train::classifier_source::to_vec(out.normalized_embedding()).unwrap();

@@ -24,7 +24,7 @@ use super::data::{
     Augment, Batch, Sample, check_files, complete_samples, load_batch, permutation, random_augment,
     sample_input, scan_samples,
 };
-use super::models::{Classifier, ClassifierConfig, Epn, EpnConfig, EpnVariant};
+use super::models::{Classifier, ClassifierConfig, Epn, EpnConfig, EpnVariant, with_backend_rng};
 use crate::conventions::{COARSE_DIM, log_to_df};
 use crate::dataset::{Manifest, Split};
 use crate::grid::Grid;
@@ -292,8 +292,10 @@ impl<'a> Session<'a> {
         mut step: impl FnMut(&M, &Batch, &[usize], &Device) -> Result<Tensor<1>>,
         mut test: impl FnMut(&M, usize) -> Result<(Option<f32>, Option<f32>)>,
     ) -> Result<()> {
-        device.seed(state.options.seed);
-        let mut model = init(device);
+        let mut model = with_backend_rng(|| {
+            device.seed(state.options.seed);
+            init(device)
+        });
         let optim = if self.resumed {
             model = load_model(self.out, model)?;
             load_optimizer(Some(self.out))?
