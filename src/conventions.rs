@@ -31,8 +31,12 @@ pub const FRAME_SIZE: f32 = COARSE_DIM as f32;
 /// Isosurface level at which meshes are extracted from a DF, in voxels.
 pub const ISO_LEVEL: f32 = 1.0;
 
-/// The isosurface level (voxels of that level) at which the service meshes a completed
-/// DF of `dim` voxels per side: [`ISO_LEVEL`] at 32³, 1.5 at 64³ and 2 at 128³.
+/// The *shell* level (voxels of that level) of a completed unsigned DF of `dim` voxels
+/// per side: [`ISO_LEVEL`] at 32³, 1.5 at 64³ and 2 at 128³, the lowest level whose
+/// isosurface is closed. The service no longer meshes the answer there: the signed
+/// answer (`crate::surface`, docs/design.md §5b) takes everything above this level,
+/// reached from the border, as certainly outside, and meshes its zero level. (It is
+/// still the level of `eval`'s old shell rows and of a DF meshed on its own.)
 ///
 /// A synthesized fine level starts from the trilinear upsampling of the coarser one,
 /// which over-estimates distances near the surface (the DF's kink is interpolated

@@ -27,6 +27,7 @@ pub mod server;
 pub mod shapes;
 pub mod shard;
 pub mod sources;
+pub mod surface;
 pub mod synthesis;
 #[cfg(feature = "train")]
 pub mod train;

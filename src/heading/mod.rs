@@ -88,7 +88,7 @@ use crate::conventions::{COARSE_DIM, FRAME_SIZE, TRUNCATION, UNKNOWN, is_known};
 use crate::grid::Grid;
 use crate::mesh::Mesh;
 use crate::model::{ClassifierModel, EpnModel, ModelError, compose_prediction};
-use crate::observation::{ObservationError, PartialScan, observed_level, observed_surface};
+use crate::observation::{ObservationError, PartialScan, observed_level};
 
 /// Errors of the heading stage. [`HeadingError::InvalidInput`] is the caller's fault.
 #[derive(Debug, thiserror::Error)]
@@ -126,13 +126,8 @@ pub struct TurnedAnswer<'a> {
     pub df: &'a mut Grid<f32>,
     /// The EPN's 32³ DF.
     pub coarse_df: &'a mut Grid<f32>,
-    /// The final mesh (made again from `df`).
-    pub mesh: &'a mut Mesh,
-    /// The coarse mesh, when asked for.
-    pub coarse_mesh: Option<&'a mut Mesh>,
-    /// The input mesh, when asked for (taken again from the original scan).
-    pub input_mesh: Option<&'a mut Mesh>,
-    /// The neighbours' meshes, when asked for.
+    /// The neighbours' meshes, when asked for. (The answer's own meshes are made
+    /// after the turn, from the turned DFs and the original scan: see the pipeline.)
     pub neighbour_meshes: Vec<&'a mut Mesh>,
 }
 
@@ -702,11 +697,11 @@ pub fn scan_to_canonical(
 /// of `original`: DFs resampled, then held to the original observation at their own
 /// level (the 32³ one by [`compose_prediction`], the final one by the observation
 /// contract with `observed_tolerance`, as the synthesis holds it: the scan's own
-/// surface where it saw one, no surface in space it saw empty), the final mesh made
-/// again from that DF (so it keeps what the scan saw in the scan's frame, where the
-/// canonical mesh carried the resampling error of the turned scan), the other meshes
-/// turned exactly and mapped into the scan's world frame when it has one, the input
-/// mesh taken from the original scan.
+/// surface where it saw one, no surface in space it saw empty), and the neighbours'
+/// meshes turned exactly and mapped into the scan's world frame when it has one. The
+/// answer's own meshes are made afterwards from these DFs and the original scan (so
+/// they keep what the scan saw in the scan's frame, where a canonical mesh would carry
+/// the resampling error of the turned scan).
 pub fn restore(
     answer: TurnedAnswer<'_>,
     original: &PartialScan,
@@ -732,25 +727,7 @@ pub fn restore(
     } else {
         answer.coarse_df.clone()
     };
-    let mut mesh = crate::mesh::isosurface::marching_cubes_in_frame(
-        &df,
-        crate::conventions::mesh_iso_level(answer.resolution),
-    );
-    if let Some(f) = &frame {
-        mesh.transform(|p| f.to_world(p));
-    }
-    *answer.mesh = mesh;
     *answer.df = df;
-    if let Some(m) = answer.coarse_mesh {
-        map_mesh(m, t.yaw, to_world);
-    }
-    if let Some(input) = answer.input_mesh {
-        let mut m = observed_surface(original.sdf());
-        if let Some(f) = &frame {
-            m.transform(|p| f.to_world(p));
-        }
-        *input = m;
-    }
     for m in answer.neighbour_meshes {
         map_mesh(m, t.yaw, to_world);
     }

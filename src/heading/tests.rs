@@ -233,11 +233,13 @@ fn a_turned_scan_comes_back_in_its_own_orientation() {
         .complete_with_progress(&scan, &opts, &mut |t| stages.push(t.stage))
         .unwrap();
     assert_eq!(stages.first(), Some(&crate::pipeline::Stage::Heading));
-    // The heading is restored last but for the mesh's GPU ordering.
+    // The heading is restored last but for the meshes (made after the turn, in the
+    // scan's frame) and their GPU ordering.
     assert_eq!(
-        stages[stages.len().saturating_sub(2)..],
+        stages[stages.len().saturating_sub(3)..],
         [
             crate::pipeline::Stage::HeadingRestore,
+            crate::pipeline::Stage::Mesh,
             crate::pipeline::Stage::Optimize
         ]
     );

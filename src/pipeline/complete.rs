@@ -9,7 +9,8 @@ use crate::conventions::{COARSE_DIM, ISO_LEVEL, ObjectFrame};
 use crate::mesh::Mesh;
 use crate::mesh::isosurface::marching_cubes_in_frame;
 use crate::mesh::simplify::{Simplification, SimplifyReport, optimize};
-use crate::observation::{PartialScan, observed_surface};
+use crate::observation::{PartialScan, observed_level, observed_surface};
+use crate::surface::signed_field;
 
 impl Completer {
     /// Completes a scan, calling `progress` after each stage with its timing.
@@ -74,21 +75,10 @@ impl Completer {
             done(t, &mut timings);
         }
 
+        // The neighbours' meshes are made in the canonical frame (the heading stage turns
+        // them back exactly); the answer's own after the turn, in the scan's frame.
         let t0 = Instant::now();
-        let frame = scan.frame().copied();
-        let mesh = to_frame(
-            marching_cubes_in_frame(&df, crate::conventions::mesh_iso_level(opts.resolution)),
-            frame.as_ref(),
-        );
-        let coarse_mesh = opts.include_coarse.then(|| {
-            to_frame(
-                marching_cubes_in_frame(&coarse_df, ISO_LEVEL),
-                frame.as_ref(),
-            )
-        });
-        let input_mesh = opts
-            .include_input
-            .then(|| to_frame(observed_surface(scan.sdf()), frame.as_ref()));
+        let turned_frame = scan.frame().copied();
         if opts.include_neighbours
             && let Some(db) = &self.database
         {
@@ -96,17 +86,61 @@ impl Completer {
                 let g = db.level(n.index, opts.resolution)?;
                 n.mesh = Some(to_frame(
                     marching_cubes_in_frame(&g, ISO_LEVEL),
-                    frame.as_ref(),
+                    turned_frame.as_ref(),
                 ));
             }
         }
-        done(since(Stage::Mesh, t0), &mut timings);
+        let mut mesh_ms = t0.elapsed().as_secs_f64() * 1e3;
 
         let best = crate::metrics::argmax(&probs).unwrap_or(0);
+        let mut df = df;
+        let mut coarse_df = coarse_df;
+        if let Some((_, t)) = &turned {
+            let t0 = Instant::now();
+            let answer = crate::heading::TurnedAnswer {
+                resolution: opts.resolution,
+                df: &mut df,
+                coarse_df: &mut coarse_df,
+                neighbour_meshes: neighbours
+                    .iter_mut()
+                    .filter_map(|n| n.mesh.as_mut())
+                    .collect(),
+            };
+            crate::heading::restore(answer, original, t, self.synthesis.observed_tolerance)?;
+            done(since(Stage::HeadingRestore, t0), &mut timings);
+        }
+
+        // The answer's surface: the completed DF signed, meshed at its zero level.
+        let t0 = Instant::now();
+        let frame = original.frame().copied();
+        let observed = observed_level(original, opts.resolution)?;
+        let signed = signed_field(&df, Some(&observed), &self.surface)?;
+        let mesh = to_frame(signed.mesh(), frame.as_ref());
+        let coarse_mesh = if opts.include_coarse {
+            let observed = observed_level(original, COARSE_DIM)?;
+            let coarse = signed_field(&coarse_df, Some(&observed), &self.surface)?;
+            Some(to_frame(coarse.mesh(), frame.as_ref()))
+        } else {
+            None
+        };
+        let input_mesh = opts
+            .include_input
+            .then(|| to_frame(observed_surface(original.sdf()), frame.as_ref()));
+        mesh_ms += t0.elapsed().as_secs_f64() * 1e3;
+        done(
+            StageTiming {
+                stage: Stage::Mesh,
+                millis: mesh_ms,
+            },
+            &mut timings,
+        );
+
         let mut completion = Completion {
             resolution: opts.resolution,
             mesh,
             df,
+            sdf: signed.sdf,
+            surface: signed.report,
             coarse_df,
             coarse_mesh,
             input_mesh,
@@ -121,24 +155,6 @@ impl Completer {
             timings: Vec::new(),
             simplification: None,
         };
-        if let Some((_, t)) = &turned {
-            let t0 = Instant::now();
-            let answer = crate::heading::TurnedAnswer {
-                resolution: completion.resolution,
-                df: &mut completion.df,
-                coarse_df: &mut completion.coarse_df,
-                mesh: &mut completion.mesh,
-                coarse_mesh: completion.coarse_mesh.as_mut(),
-                input_mesh: completion.input_mesh.as_mut(),
-                neighbour_meshes: completion
-                    .neighbours
-                    .iter_mut()
-                    .filter_map(|n| n.mesh.as_mut())
-                    .collect(),
-            };
-            crate::heading::restore(answer, original, t, self.synthesis.observed_tolerance)?;
-            done(since(Stage::HeadingRestore, t0), &mut timings);
-        }
         let t0 = Instant::now();
         finish_meshes(&mut completion, simplification.as_ref())?;
         done(since(Stage::Optimize, t0), &mut timings);

@@ -13,6 +13,7 @@ use crate::grid::{Grid, Pyramid};
 use crate::heading::{HeadingMode, HeadingSearch};
 use crate::model::{ClassifierModel, EpnModel, compose_prediction};
 use crate::observation::{PartialScan, observed_level};
+use crate::surface::SurfaceOptions;
 use crate::synthesis::{SynthesisOptions, synthesize_level_observed};
 
 /// File names of the models inside a models directory.
@@ -55,6 +56,8 @@ pub struct Completer {
     pub(super) heading_search: HeadingSearch,
     /// Whether the classify stage averages over shifted scans ([`Self::with_class_tta`]).
     pub(super) class_tta: bool,
+    /// How the answer is signed ([`crate::surface`]).
+    pub(super) surface: SurfaceOptions,
 }
 
 impl std::fmt::Debug for Completer {
@@ -147,7 +150,21 @@ impl Completer {
             heading: HeadingMode::default(),
             heading_search: HeadingSearch::default(),
             class_tta: false,
+            surface: SurfaceOptions::default(),
         })
+    }
+
+    /// Replaces how the answer is signed ([`crate::surface::SurfaceOptions`]).
+    pub fn with_surface_options(mut self, opts: SurfaceOptions) -> Result<Self, PipelineError> {
+        opts.validate()
+            .map_err(|e| PipelineError::InvalidInput(e.to_string()))?;
+        self.surface = opts;
+        Ok(self)
+    }
+
+    /// How the answer is signed.
+    pub fn surface_options(&self) -> &SurfaceOptions {
+        &self.surface
     }
 
     /// Turns the classify stage's test-time augmentation on or off (default: off): the

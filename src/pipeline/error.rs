@@ -47,3 +47,11 @@ impl From<crate::heading::HeadingError> for PipelineError {
         }
     }
 }
+
+impl From<crate::surface::SurfaceError> for PipelineError {
+    /// The pipeline hands the surface stage DFs and observations of its own making: a
+    /// mismatch is the pipeline's fault.
+    fn from(e: crate::surface::SurfaceError) -> Self {
+        PipelineError::Internal(format!("surface: {e}"))
+    }
+}

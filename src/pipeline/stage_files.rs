@@ -32,6 +32,12 @@ pub fn write_stage_files(dir: &Path, scan: &PartialScan, done: &Completion) -> R
         "input scan 32^3".to_string(),
     ));
     grid::io::write_grid(dir.join("input.sdf"), scan.sdf())?;
+    // The finer observations of fused frames (what the signed answer keeps as seen).
+    for dim in [64, 128] {
+        if let Some(g) = scan.observation(dim).filter(|_| dim > scan.sdf().dims()[0]) {
+            grid::io::write_grid(dir.join(format!("input_{dim}.sdf")), g)?;
+        }
+    }
     if let Some(m) = &done.input_mesh {
         write_mesh("input.ply", m)?;
     }

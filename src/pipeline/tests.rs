@@ -38,6 +38,14 @@ fn completer_with_database() -> (tempfile::TempDir, Completer) {
     (dir, c)
 }
 
+/// The answer's mesh as the mesh stage makes it from `df` and `scan` at `dim`.
+fn signed_mesh(df: &Grid<f32>, scan: &PartialScan, dim: usize) -> crate::mesh::Mesh {
+    let observed = observed_level(scan, dim).unwrap();
+    crate::surface::signed_field(df, Some(&observed), &Default::default())
+        .unwrap()
+        .mesh()
+}
+
 fn scan_of(class: &str, seed: u64) -> PartialScan {
     let mesh = crate::shapes::generate(class, seed).unwrap();
     let opts = crate::scan::ScanOptions::default();
@@ -180,7 +188,7 @@ fn simplifies_the_final_mesh_when_asked() {
     // Only the final mesh is simplified; the coarse one is the same surface.
     assert_eq!(
         crate::mesh::triangle_set(small.coarse_mesh.as_ref().unwrap()),
-        crate::mesh::triangle_set(&marching_cubes_in_frame(&small.coarse_df, ISO_LEVEL))
+        crate::mesh::triangle_set(&signed_mesh(&small.coarse_df, &scan, 32))
     );
 }
 
@@ -404,8 +412,13 @@ fn the_heading_stage_keeps_what_a_turned_scan_saw() {
     let s = crate::quality::surface_scores(&done.df, &truth, &observed, iso);
     assert!(s.fidelity > 0.99, "{s:?}");
     assert!(s.free_violation < 0.002, "{s:?}");
-    // The mesh is the answer's DF's surface, in the scan's frame (in GPU order).
-    let again = marching_cubes_in_frame(&done.df, iso);
+    // The mesh is the answer's signed DF's zero level, in the scan's frame (in GPU
+    // order), made from the answer's DF and the original scan.
+    let again = signed_mesh(&done.df, &scan, 128);
+    assert_eq!(
+        crate::mesh::triangle_set(&again),
+        crate::mesh::triangle_set(&marching_cubes_in_frame(&done.sdf, 0.0))
+    );
     assert_eq!(
         crate::mesh::triangle_set(&done.mesh),
         crate::mesh::triangle_set(&again)

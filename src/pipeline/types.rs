@@ -4,6 +4,7 @@
 use crate::grid::Grid;
 use crate::mesh::Mesh;
 use crate::mesh::simplify::SimplifyReport;
+use crate::surface::SurfaceReport;
 
 /// A pipeline stage, in order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -21,11 +22,12 @@ pub enum Stage {
     Synthesize64,
     /// Patch synthesis to 128³.
     Synthesize128,
-    /// Isosurface extraction (and the optional extra meshes).
-    Mesh,
-    /// The answer turned back into the scan's frame (only with
+    /// The answer's DFs turned back into the scan's frame (only with
     /// [`HeadingMode::Estimate`]).
     HeadingRestore,
+    /// The completed DF signed ([`crate::surface`]) and meshed at its zero level (and
+    /// the optional extra meshes).
+    Mesh,
     /// The returned meshes put in GPU order, the final one first simplified when
     /// [`CompletionOptions::max_triangles`] asks for it ([`crate::mesh::simplify`]).
     Optimize,
@@ -40,8 +42,8 @@ impl Stage {
         Stage::Retrieve,
         Stage::Synthesize64,
         Stage::Synthesize128,
-        Stage::Mesh,
         Stage::HeadingRestore,
+        Stage::Mesh,
         Stage::Optimize,
     ];
 
@@ -93,8 +95,14 @@ pub struct Completion {
     /// The final mesh, in the client's world units when the scan had a frame, else in
     /// the object frame (the cube `[0, 32]³`).
     pub mesh: Mesh,
-    /// The final DF at `resolution` (object frame, voxel units of that level).
+    /// The final unsigned DF at `resolution` (object frame, voxel units of that level):
+    /// what the paper's ℓ1 is taken on.
     pub df: Grid<f32>,
+    /// The final signed DF at `resolution` (negative inside; [`crate::surface`]): its
+    /// zero level is [`Completion::mesh`].
+    pub sdf: Grid<f32>,
+    /// What signing the answer found (inside voxels, specks removed).
+    pub surface: SurfaceReport,
     /// The coarse DF at 32³: the input's distances where observed, the EPN elsewhere.
     pub coarse_df: Grid<f32>,
     /// The coarse mesh, when asked for.

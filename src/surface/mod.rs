@@ -1,0 +1,459 @@
+//! The signed answer (docs/design.md §5b): the completed unsigned DF of a level given a
+//! sign — negative inside, positive outside, zero on the surface — so that the answer
+//! is meshed at its zero level, where the object's surface is, instead of as a shell
+//! around it.
+//!
+//! # How the sign is decided, voxel by voxel
+//!
+//! 1. **Certainly outside** (`Out`): the voxels whose distance exceeds the *shell* level
+//!    ([`SurfaceOptions::shell`], by default [`mesh_iso_level`]: the unsigned level whose
+//!    isosurface is known to be closed at that resolution), and the observed free space,
+//!    flood-filled (6-connected) from the border of the grid. What the flood cannot reach
+//!    is the object thickened by the shell.
+//! 2. **The descent**: from `Out` towards the surface, a voxel is outside while the
+//!    distance does not grow on the way in, stays above [`SurfaceOptions::level`] and
+//!    the voxel is no valley floor (its distance within [`SurfaceOptions::valley`] of
+//!    the least of its six neighbours'). What the descent does not reach is inside: the
+//!    voxels nearer the surface than `level`, everything past the surface, and the floor
+//!    of a valley the DF does not take below `level` (a part thinner or fainter than the
+//!    shell, which so comes back as one part of about its thickness — not a doubled
+//!    shell, not a gap). Gaps the shell closes and enclosed voids stay filled: the zero
+//!    level is one closed, single-sheeted surface, about `level` out where the DF reaches
+//!    the surface.
+//! 3. **The observation wins where it was made**: a voxel the scan observed at this
+//!    level ([`ObservedLevel`], factor 1: frames fused at 128³) takes the observation's
+//!    sign (`Front` outside, `Behind` inside) and its signed distance, so the surface the
+//!    camera saw is the fused TSDF's zero crossing. Seen at a coarser level (a 32³ TSDF
+//!    request at 128³: factor 4), the observation's sign holds only more than half a
+//!    coarse voxel away from its surface; nearer, the descent decides and the
+//!    synthesized distance places the surface.
+//! 4. **Specks go**: inside components (6-connected) smaller than
+//!    [`SurfaceOptions::min_component_share`] of the largest one, or than
+//!    [`SurfaceOptions::min_component_voxels`], turn outside — isolated sensor outliers
+//!    kept as "seen" surface and fragments of the synthesis.
+//!
+//! Magnitudes are `|d − level|` of the completed DF `d` (the observation's own where
+//! step 3 applies at its own level), at least [`MIN_MAGNITUDE`] so that every voxel has
+//! a strict sign. The unsigned DF itself is not
+//! changed: the paper's ℓ1 is taken on it.
+//!
+//! Imports: `conventions`, `grid`, `mesh`, `observation`.
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::conventions::{ISO_LEVEL, TRUNCATION, mesh_iso_level};
+use crate::grid::Grid;
+use crate::mesh::Mesh;
+use crate::mesh::isosurface::marching_cubes_in_frame;
+use crate::observation::{ObservedLevel, VoxelState};
+
+#[cfg(test)]
+mod tests;
+
+/// The smallest magnitude of the signed field (voxels): every voxel is strictly inside
+/// or outside, so the zero level is well defined.
+pub const MIN_MAGNITUDE: f32 = 1e-3;
+
+/// How [`signed_field`] decides the sign; see the module docs.
+#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
+pub struct SurfaceOptions {
+    /// The unsigned level (voxels of the level) above which a voxel reached from the
+    /// border is certainly outside; `None`: [`mesh_iso_level`] of the level.
+    pub shell: Option<f32>,
+    /// The level (voxels) at which the descent from outside stops: a voxel nearer the
+    /// surface than this is inside. The surface comes out about this far out where the
+    /// DF reaches it.
+    pub level: f32,
+    /// A voxel whose distance is within this much of the least of its six neighbours'
+    /// is a valley floor (a part thinner or fainter than `level` seen by the DF): the
+    /// descent stops there too, so the part stays.
+    pub valley: f32,
+    /// Inside components smaller than this share of the largest are removed.
+    pub min_component_share: f32,
+    /// Inside components of fewer voxels than this are removed (at 128³; scaled by
+    /// `(dim / 128)³` at other levels, at least 1).
+    pub min_component_voxels: usize,
+}
+
+impl Default for SurfaceOptions {
+    fn default() -> Self {
+        Self {
+            shell: None,
+            level: 0.5,
+            valley: 0.1,
+            min_component_share: 0.01,
+            min_component_voxels: 64,
+        }
+    }
+}
+
+impl SurfaceOptions {
+    /// Checks the options.
+    pub fn validate(&self) -> Result<(), SurfaceError> {
+        if let Some(s) = self.shell
+            && !(s.is_finite() && s > 0.0 && s < TRUNCATION)
+        {
+            return Err(SurfaceError::Options(format!(
+                "shell: {s} must lie in (0, {TRUNCATION})"
+            )));
+        }
+        if !(self.level.is_finite() && (0.0..ISO_LEVEL * 2.0).contains(&self.level)) {
+            return Err(SurfaceError::Options(format!(
+                "level: {} must lie in [0, {})",
+                self.level,
+                ISO_LEVEL * 2.0
+            )));
+        }
+        if !(self.valley.is_finite() && self.valley >= 0.0) {
+            return Err(SurfaceError::Options(format!(
+                "valley: {} must be at least 0",
+                self.valley
+            )));
+        }
+        if !(0.0..=1.0).contains(&self.min_component_share) {
+            return Err(SurfaceError::Options(format!(
+                "min_component_share: {} must lie in [0, 1]",
+                self.min_component_share
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// Errors of [`signed_field`].
+#[derive(Debug, thiserror::Error)]
+pub enum SurfaceError {
+    /// The DF is not a cube, or the observation is of another level.
+    #[error("{0}")]
+    Dims(String),
+    /// Invalid options.
+    #[error("{0}")]
+    Options(String),
+}
+
+/// What [`signed_field`] found.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct SurfaceReport {
+    /// Inside voxels of the answer.
+    pub inside_voxels: usize,
+    /// Inside components kept.
+    pub components: usize,
+    /// Inside components removed as specks.
+    pub removed_components: usize,
+    /// Voxels of the removed components.
+    pub removed_voxels: usize,
+}
+
+/// A signed answer: the field and what deciding its sign found.
+#[derive(Debug, Clone)]
+pub struct SignedField {
+    /// Signed distances, voxels of the level: negative inside, positive outside.
+    pub sdf: Grid<f32>,
+    /// What was found.
+    pub report: SurfaceReport,
+}
+
+impl SignedField {
+    /// The zero level as a mesh in the object frame (the cube `[0, 32]³`), triangles
+    /// facing outwards.
+    pub fn mesh(&self) -> Mesh {
+        marching_cubes_in_frame(&self.sdf, 0.0)
+    }
+}
+
+/// The completed unsigned DF `df` (a cube, voxels of its level) signed as the module docs
+/// say, with `observed` (the same level) deciding where it was made.
+pub fn signed_field(
+    df: &Grid<f32>,
+    observed: Option<&ObservedLevel>,
+    opts: &SurfaceOptions,
+) -> Result<SignedField, SurfaceError> {
+    opts.validate()?;
+    let dims = df.dims();
+    let n = dims[0];
+    if dims != [n; 3] || n < 2 {
+        return Err(SurfaceError::Dims(format!(
+            "a signed field needs a cube DF of at least 2³ voxels, not {dims:?}"
+        )));
+    }
+    if let Some(o) = observed
+        && o.dim() != n
+    {
+        return Err(SurfaceError::Dims(format!(
+            "the observation is of {}³ voxels, the DF of {n}³",
+            o.dim()
+        )));
+    }
+    let shell = opts.shell.unwrap_or_else(|| mesh_iso_level(n));
+    let data = df.data();
+    let passable =
+        |i: usize| !(data[i] <= shell) || observed.is_some_and(|o: &ObservedLevel| o.is_free(i));
+
+    // The box around everything that is not passable, one voxel wider: all beyond it is
+    // outside and connected to the border.
+    let Some(bbox) = Bbox::of(n, |i| !passable(i)) else {
+        return Ok(unsigned_outside(df, opts.level));
+    };
+    let m = bbox.size;
+    let cells = m[0] * m[1] * m[2];
+    let global = |l: usize| bbox.global(n, l);
+
+    // 1. Out: flood from the box's faces through passable voxels.
+    let mut out = vec![false; cells];
+    let mut stack: Vec<u32> = Vec::new();
+    for l in 0..cells {
+        let p = bbox.local_xyz(l);
+        let on_face = (0..3).any(|a| p[a] == 0 || p[a] + 1 == m[a]);
+        if on_face && passable(global(l)) {
+            out[l] = true;
+            stack.push(l as u32);
+        }
+    }
+    while let Some(l) = stack.pop() {
+        for j in neighbours6(m, l as usize) {
+            if !out[j] && passable(global(j)) {
+                out[j] = true;
+                stack.push(j as u32);
+            }
+        }
+    }
+
+    // 2. The descent: from Out towards the surface, while the distance does not grow,
+    //    stays above `level` and is no valley floor. What it does not reach is inside.
+    let d: Vec<f32> = (0..cells)
+        .into_par_iter()
+        .map(|l| data[global(l)])
+        .collect();
+    let mut inside = descend(&out, &d, m, opts.level, opts.valley);
+
+    // 3. The observation's sign where it holds.
+    let trusted = |i: usize| -> Option<(bool, f32)> {
+        let o = observed?;
+        let f = o.factor() as f32;
+        let d = o.distance(i);
+        let holds = o.factor() == 1 || d >= 0.5 * f;
+        let magnitude = if o.factor() == 1 {
+            d
+        } else {
+            (data[i] - opts.level).abs()
+        };
+        match o.state(i) {
+            VoxelState::Front if holds => Some((false, magnitude)),
+            VoxelState::Behind if holds => Some((true, magnitude)),
+            _ => None,
+        }
+    };
+    if observed.is_some() {
+        inside.par_iter_mut().enumerate().for_each(|(l, v)| {
+            if let Some((s, _)) = trusted(global(l)) {
+                *v = s;
+            }
+        });
+    }
+
+    // 4. Specks go.
+    let scale = (n as f64 / 128.0).powi(3);
+    let min_voxels = ((opts.min_component_voxels as f64 * scale).round() as usize).max(1);
+    let report = remove_specks(&mut inside, m, opts.min_component_share, min_voxels);
+
+    // The field: magnitudes of the DF (or of the observation), signs as decided.
+    let mut sdf = unsigned_outside(df, opts.level).sdf;
+    let values = sdf.data_mut();
+    for (l, &is_in) in inside.iter().enumerate() {
+        let i = global(l);
+        let magnitude = trusted(i).map_or((data[i] - opts.level).abs(), |t| t.1);
+        let v = if magnitude.is_nan() {
+            TRUNCATION
+        } else {
+            magnitude.clamp(MIN_MAGNITUDE, TRUNCATION)
+        };
+        values[i] = if is_in { -v } else { v };
+    }
+    Ok(SignedField { sdf, report })
+}
+
+/// Everything outside: the DF's distances above `level`.
+fn unsigned_outside(df: &Grid<f32>, level: f32) -> SignedField {
+    let data = df
+        .data()
+        .iter()
+        .map(|&v| {
+            if v.is_nan() {
+                TRUNCATION
+            } else {
+                (v - level).clamp(MIN_MAGNITUDE, TRUNCATION)
+            }
+        })
+        .collect();
+    SignedField {
+        sdf: Grid::from_vec(df.dims(), data).expect("same dims"),
+        report: SurfaceReport::default(),
+    }
+}
+
+/// An axis-aligned box of voxels of an `n`³ grid.
+#[derive(Debug, Clone, Copy)]
+struct Bbox {
+    lo: [usize; 3],
+    size: [usize; 3],
+}
+
+impl Bbox {
+    /// The box of the voxels where `hit` holds, grown by one voxel (within the grid).
+    fn of(n: usize, hit: impl Fn(usize) -> bool + Sync) -> Option<Self> {
+        let planes: Vec<Option<([usize; 3], [usize; 3])>> = (0..n)
+            .into_par_iter()
+            .map(|z| {
+                let mut b: Option<([usize; 3], [usize; 3])> = None;
+                for y in 0..n {
+                    for x in 0..n {
+                        if hit((z * n + y) * n + x) {
+                            let (lo, hi) = b.get_or_insert(([x, y, z], [x, y, z]));
+                            for (a, c) in [x, y, z].into_iter().enumerate() {
+                                lo[a] = lo[a].min(c);
+                                hi[a] = hi[a].max(c);
+                            }
+                        }
+                    }
+                }
+                b
+            })
+            .collect();
+        let (mut lo, mut hi) = planes.into_iter().flatten().reduce(|a, b| {
+            (
+                [0, 1, 2].map(|k| a.0[k].min(b.0[k])),
+                [0, 1, 2].map(|k| a.1[k].max(b.1[k])),
+            )
+        })?;
+        for a in 0..3 {
+            lo[a] = lo[a].saturating_sub(1);
+            hi[a] = (hi[a] + 1).min(n - 1);
+        }
+        Some(Self {
+            lo,
+            size: [0, 1, 2].map(|a| hi[a] - lo[a] + 1),
+        })
+    }
+
+    fn local_xyz(&self, l: usize) -> [usize; 3] {
+        let [mx, my, _] = self.size;
+        [l % mx, (l / mx) % my, l / (mx * my)]
+    }
+
+    fn global(&self, n: usize, l: usize) -> usize {
+        let p = self.local_xyz(l);
+        ((p[2] + self.lo[2]) * n + p[1] + self.lo[1]) * n + p[0] + self.lo[0]
+    }
+}
+
+/// Per voxel of a box of `m` voxels (distances `d`): inside when neither in `out` nor
+/// reached by the descent from `out` — to a neighbour whose distance is at most the
+/// current voxel's, above `level`, and not a valley floor (within `valley` of the least
+/// of its six neighbours' distances; beyond the box counts as outside, at the
+/// truncation).
+fn descend(out: &[bool], d: &[f32], m: [usize; 3], level: f32, valley: f32) -> Vec<bool> {
+    let [mx, my, _] = m;
+    let steps = [(0usize, 1usize), (1, mx), (2, mx * my)];
+    let xyz = |l: usize| [l % mx, (l / mx) % my, l / (mx * my)];
+    let floor: Vec<bool> = (0..d.len())
+        .into_par_iter()
+        .map(|l| {
+            if out[l] {
+                return false;
+            }
+            let p = xyz(l);
+            let mut least = f32::INFINITY;
+            for (a, step) in steps {
+                let lo = if p[a] > 0 { d[l - step] } else { TRUNCATION };
+                let hi = if p[a] + 1 < m[a] {
+                    d[l + step]
+                } else {
+                    TRUNCATION
+                };
+                least = least.min(lo).min(hi);
+            }
+            d[l] <= least + valley
+        })
+        .collect();
+    let mut reached = out.to_vec();
+    let mut stack: Vec<u32> = (0..d.len()).filter(|&l| out[l]).map(|l| l as u32).collect();
+    while let Some(l) = stack.pop() {
+        let l = l as usize;
+        for j in neighbours6(m, l) {
+            if !reached[j] && d[j] <= d[l] && d[j] > level && !floor[j] {
+                reached[j] = true;
+                stack.push(j as u32);
+            }
+        }
+    }
+    reached.into_iter().map(|r| !r).collect()
+}
+
+/// The 6-neighbours of voxel `l` (linear index) of a box of `m` voxels.
+fn neighbours6(m: [usize; 3], l: usize) -> impl Iterator<Item = usize> {
+    let [mx, my, _] = m;
+    let p = [l % mx, (l / mx) % my, l / (mx * my)];
+    let steps = [1, mx, mx * my];
+    (0..3).flat_map(move |a| {
+        let lo = (p[a] > 0).then(|| l - steps[a]);
+        let hi = (p[a] + 1 < m[a]).then(|| l + steps[a]);
+        lo.into_iter().chain(hi)
+    })
+}
+
+/// Turns the small inside components outside (6-connected); see
+/// [`SurfaceOptions::min_component_share`].
+fn remove_specks(
+    inside: &mut [bool],
+    m: [usize; 3],
+    share: f32,
+    min_voxels: usize,
+) -> SurfaceReport {
+    let mut label = vec![u32::MAX; inside.len()];
+    let mut sizes: Vec<usize> = Vec::new();
+    let mut stack: Vec<u32> = Vec::new();
+    for seed in 0..inside.len() {
+        if !inside[seed] || label[seed] != u32::MAX {
+            continue;
+        }
+        let id = sizes.len() as u32;
+        let mut size = 0usize;
+        label[seed] = id;
+        stack.push(seed as u32);
+        while let Some(l) = stack.pop() {
+            let l = l as usize;
+            size += 1;
+            for j in neighbours6(m, l) {
+                if inside[j] && label[j] == u32::MAX {
+                    label[j] = id;
+                    stack.push(j as u32);
+                }
+            }
+        }
+        sizes.push(size);
+    }
+    let largest = sizes.iter().copied().max().unwrap_or(0);
+    let keep: Vec<bool> = sizes
+        .iter()
+        .map(|&s| s >= min_voxels && s as f64 >= f64::from(share) * largest as f64)
+        .collect();
+    let mut report = SurfaceReport::default();
+    for (s, &k) in sizes.iter().zip(&keep) {
+        if k {
+            report.components += 1;
+            report.inside_voxels += s;
+        } else {
+            report.removed_components += 1;
+            report.removed_voxels += s;
+        }
+    }
+    if report.removed_components > 0 {
+        for (v, &l) in inside.iter_mut().zip(&label) {
+            if l != u32::MAX && !keep[l as usize] {
+                *v = false;
+            }
+        }
+    }
+    report
+}
