@@ -26,6 +26,8 @@ use std::path::{Component, Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::temp_file;
+
 /// File name of the manifest inside a dataset directory.
 pub const MANIFEST_FILE: &str = "manifest.json";
 /// The manifest format version this crate reads and writes.
@@ -200,14 +202,15 @@ impl Manifest {
         Ok(manifest)
     }
 
-    /// Validates and writes `dir/manifest.json` (pretty-printed), creating `dir`.
+    /// Validates and writes `dir/manifest.json` (pretty-printed, through a temporary
+    /// file and a rename, [`crate::temp_file`]), creating `dir`.
     pub fn save(&self, dir: impl AsRef<Path>) -> Result<(), DatasetError> {
         self.validate()?;
         let dir = dir.as_ref();
         std::fs::create_dir_all(dir).map_err(io(dir))?;
-        let path = dir.join(MANIFEST_FILE);
         let text = serde_json::to_string_pretty(self).expect("manifest serialises");
-        std::fs::write(&path, text).map_err(io(&path))
+        temp_file::write_atomically(dir, MANIFEST_FILE, text.as_bytes())
+            .map_err(io(&dir.join(MANIFEST_FILE)))
     }
 
     /// Checks the version, the resolution, the class list (non-empty, unique names),
@@ -532,21 +535,13 @@ impl DatasetShard {
         Ok(shard)
     }
 
-    /// Writes `dir/shard.json` through a temporary file and a rename.
+    /// Writes `dir/shard.json` through a temporary file and a rename
+    /// ([`crate::temp_file`]).
     pub fn save(&self, dir: &Path) -> Result<(), DatasetError> {
-        let path = dir.join(SHARD_FILE);
-        let tmp = dir.join(format!(".{SHARD_FILE}.{}.tmp", std::process::id()));
         let mut text = serde_json::to_string_pretty(self).expect("shard record serialises");
         text.push('\n');
-        std::fs::write(&tmp, text)
-            .and_then(|()| std::fs::rename(&tmp, &path))
-            .map_err(|source| {
-                let _ = std::fs::remove_file(&tmp);
-                DatasetError::Io {
-                    path: path.display().to_string(),
-                    source,
-                }
-            })
+        temp_file::write_atomically(dir, SHARD_FILE, text.as_bytes())
+            .map_err(io(&dir.join(SHARD_FILE)))
     }
 }
 

@@ -28,6 +28,7 @@ pub mod shapes;
 pub mod shard;
 pub mod sources;
 pub mod synthesis;
+pub mod temp_file;
 #[cfg(feature = "train")]
 pub mod train;
 pub mod vec3;

@@ -1177,14 +1177,23 @@ fn identical_embeddings_and_empty_databases_work() {
 #[test]
 fn stale_temp_files_of_a_killed_build_are_removed_and_live_ones_kept() {
     let dir = tempfile::tempdir().unwrap();
-    // A pid far above any pid_max (2^22) runs nowhere; ours runs.
-    let dead = dir.path().join(format!(".{DATA_FILE}.4294967000.0.tmp"));
-    let dead_manifest = dir
-        .path()
-        .join(format!(".{MANIFEST_FILE}.4294967000.1.tmp"));
-    let live = dir
-        .path()
-        .join(format!(".{DATA_FILE}.{}.7.tmp", std::process::id()));
+    // Files of this naming scheme that no process holds (a writer killed before its
+    // rename): whatever the pid says, ours included (a restarted container's server
+    // has its predecessor's pid).
+    let dead = [
+        dir.path().join(format!(".{DATA_FILE}.4294967000.0.tmp")),
+        dir.path()
+            .join(format!(".{MANIFEST_FILE}.4294967000.1.tmp")),
+        dir.path()
+            .join(format!(".{SHARD_FILE}.{}.999.tmp", std::process::id())),
+    ];
+    // A live build's temporary: the writer holds it.
+    let live = DatabaseWriter::create(dir.path(), syn_meta()).unwrap();
+    let live_tmp: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(live_tmp.len(), 1, "{live_tmp:?}");
     // Names that only look alike are never touched.
     let other = [
         dir.path().join(DATA_FILE),
@@ -1192,16 +1201,22 @@ fn stale_temp_files_of_a_killed_build_are_removed_and_live_ones_kept() {
         dir.path().join(".notes.4294967000.0.tmp"),
         dir.path().join(format!(".{DATA_FILE}.4294967000.x.tmp")),
     ];
-    for p in [&dead, &dead_manifest, &live]
-        .into_iter()
-        .chain(other.iter())
-    {
+    for p in dead.iter().chain(other.iter()) {
         std::fs::write(p, b"partial").unwrap();
     }
-    assert_eq!(remove_stale_temp_files(dir.path()), 2);
-    assert!(!dead.exists() && !dead_manifest.exists());
-    assert!(live.exists());
+    assert_eq!(remove_stale_temp_files(dir.path()), 3);
+    assert!(dead.iter().all(|p| !p.exists()));
+    assert!(live_tmp[0].exists());
     assert!(other.iter().all(|p| p.exists()));
+    // A new writer clears them too, and keeps the live one.
+    for p in &dead {
+        std::fs::write(p, b"partial").unwrap();
+    }
+    let second = DatabaseWriter::create(dir.path(), syn_meta()).unwrap();
+    assert!(dead.iter().all(|p| !p.exists()));
+    assert!(live_tmp[0].exists());
+    drop((live, second));
+    assert!(!live_tmp[0].exists());
     // A missing folder removes nothing and does not fail.
     assert_eq!(remove_stale_temp_files(&dir.path().join("missing")), 0);
 }

@@ -14,6 +14,8 @@ use burn::optim::{AdamConfig, ModuleOptimizer};
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::temp_file;
+
 use super::models::{Classifier, ClassifierConfig, Epn, EpnConfig, with_backend_rng};
 
 /// The run description file.
@@ -176,13 +178,11 @@ impl RunState {
         Ok(s)
     }
 
-    /// Writes `dir/run.json` (via a temporary file and a rename).
+    /// Writes `dir/run.json` (via a temporary file and a rename, [`crate::temp_file`]).
     pub fn save(&self, dir: &Path) -> Result<()> {
-        let p = dir.join(RUN_FILE);
-        let tmp = dir.join(format!("{RUN_FILE}.tmp"));
-        std::fs::write(&tmp, serde_json::to_string_pretty(self)?)
-            .with_context(|| format!("writing {}", tmp.display()))?;
-        std::fs::rename(&tmp, &p).with_context(|| format!("writing {}", p.display()))
+        let text = serde_json::to_string_pretty(self)?;
+        temp_file::write_atomically(dir, RUN_FILE, text.as_bytes())
+            .with_context(|| format!("writing {}", dir.join(RUN_FILE).display()))
     }
 
     /// The dataset directory as a path.

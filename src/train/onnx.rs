@@ -30,6 +30,7 @@ use super::synthetic::synthetic_shape;
 use crate::dataset::{Manifest, Split};
 use crate::model::{ClassifierModel, EpnModel, GRID_VOXELS, INPUT_LEN, meta, names};
 use crate::rng::Rng;
+use crate::temp_file;
 
 /// Largest accepted |tract − burn| over all outputs and check inputs.
 pub const PARITY_TOLERANCE: f32 = 1e-4;
@@ -584,13 +585,19 @@ fn check(worst: f32, mut times: Vec<f32>) -> Result<ParityReport> {
     })
 }
 
+/// Writes `path` through a temporary file and a rename ([`crate::temp_file`]).
 fn write(path: &Path, bytes: &[u8]) -> Result<()> {
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let tmp = path.with_extension("onnx.tmp");
-    std::fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
-    std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .with_context(|| format!("{}: not a file name", path.display()))?;
+    temp_file::write_atomically(dir, name, bytes)
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Exports an EPN to `path` after checking parity on 3 random inputs plus `real_inputs`

@@ -32,9 +32,11 @@ impl BuildSpec {
     }
 }
 
-/// Builds the default database ([`BuildSpec::default_in`]) in `dir` with the classifier
-/// at `classifier_path` when `dir` holds none (no `database.json`); returns whether it
-/// built one. With `library`, the default database also holds that mesh library's
+/// Removes the temporary files that killed builds left in `dir`
+/// ([`remove_stale_temp_files`]), then builds the default database
+/// ([`BuildSpec::default_in`]) in `dir` with the classifier at `classifier_path` when
+/// `dir` holds none (no `database.json`: the manifest is renamed last, so its absence
+/// means "not built"); returns whether it built one. With `library`, the default database also holds that mesh library's
 /// models ([`BuildSpec::with_procedural`]; of a library with a fixed split, its
 /// database part: the real library of `shapecomplete-train import-catalog`). An
 /// existing database is left alone, whatever it holds: opening it
@@ -47,6 +49,10 @@ pub fn ensure_default(
     tick: &(dyn Fn() + Sync),
 ) -> Result<bool, DatabaseError> {
     let dir = dir.as_ref();
+    // A build killed before its renames (kill -9, an OOM kill, a lost node; this
+    // service's first start or a `build-db` over an existing database) leaves its
+    // temporary files: they go on every start, each logged.
+    remove_stale_temp_files(dir);
     let manifest = dir.join(MANIFEST_FILE);
     let exists = manifest.try_exists().map_err(|source| DatabaseError::Io {
         path: manifest.clone(),
@@ -54,12 +60,6 @@ pub fn ensure_default(
     })?;
     if exists {
         return Ok(false);
-    }
-    // A build killed before its renames (kill -9, a lost node) leaves only temporary
-    // files: the manifest is renamed last, so its absence means "not built".
-    let stale = remove_stale_temp_files(dir);
-    if stale > 0 {
-        tracing::info!(dir = %dir.display(), removed = stale, "removed the temporary files of an interrupted database build");
     }
     let path = classifier_path.as_ref();
     let classifier =

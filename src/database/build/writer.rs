@@ -2,14 +2,14 @@
 //! level blobs, names, embeddings) to a temporary `database.bin` and
 //! [`finish`](DatabaseWriter::finish) completes it, syncs it and renames it into place,
 //! then `database.json` likewise; [`write_atomically`] does the same for a small file
-//! (`shard.json`), and [`remove_stale_temp_files`] clears what a killed build left.
-//! Imports `grid` (the pyramid of a shape) and `conventions`.
+//! (`shard.json`), and [`remove_stale_temp_files`] clears what a killed build left. Every
+//! temporary is a [`TempFile`] (its naming and the rule for stale ones are
+//! `crate::temp_file`'s). Imports `grid` (the pyramid of a shape), `conventions` and
+//! `temp_file`.
 
 use std::collections::HashSet;
-use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use super::invalid;
 use super::shard::SHARD_FILE;
@@ -19,6 +19,7 @@ use crate::database::{
     DATA_FILE, DatabaseError, DbEntry, DbInfo, DbSource, FORMAT_VERSION, MANIFEST_FILE,
 };
 use crate::grid::Pyramid;
+use crate::temp_file::{self, TempFile};
 
 /// Everything a [`DatabaseWriter`] needs besides the shapes.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -88,78 +89,24 @@ pub(super) fn encode_shape(rec: &ShapeRecord) -> Result<EncodedShape, DatabaseEr
     })
 }
 
-static TEMP_COUNTER: AtomicU64 = AtomicU64::new(0);
-
-fn temp_path(dir: &Path, name: &str) -> PathBuf {
-    let n = TEMP_COUNTER.fetch_add(1, Ordering::Relaxed);
-    dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()))
-}
-
-/// Writes `dir/name` through a synced temporary file and a rename.
+/// Writes `dir/name` through a synced temporary file and a rename
+/// ([`temp_file::write_atomically`]).
 pub(super) fn write_atomically(dir: &Path, name: &str, bytes: &[u8]) -> Result<(), DatabaseError> {
-    let tmp = temp_path(dir, name);
-    let write = || -> std::io::Result<()> {
-        let mut f = File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, dir.join(name))
-    };
-    write().map_err(|source| {
-        let _ = std::fs::remove_file(&tmp);
-        DatabaseError::Io {
-            path: dir.join(name),
-            source,
-        }
-    })?;
-    if let Ok(d) = File::open(dir) {
-        let _ = d.sync_all();
-    }
-    Ok(())
+    temp_file::write_atomically(dir, name, bytes).map_err(|source| DatabaseError::Io {
+        path: dir.join(name),
+        source,
+    })
 }
 
-/// A temporary file untouched for this long is stale whoever wrote it (a build writes
-/// its data file continuously and renames both files within seconds of the last write).
-const STALE_TEMP_AGE: std::time::Duration = std::time::Duration::from_secs(3600);
+/// The files of a database folder that are written through temporaries.
+const TEMP_NAMES: [&str; 3] = [DATA_FILE, MANIFEST_FILE, SHARD_FILE];
 
-/// The writer's process id if `file_name` is one of [`temp_path`]'s names.
-fn temp_owner(file_name: &str) -> Option<u32> {
-    let rest = file_name.strip_prefix('.')?.strip_suffix(".tmp")?;
-    let rest = [DATA_FILE, MANIFEST_FILE, SHARD_FILE]
-        .iter()
-        .find_map(|n| rest.strip_prefix(n)?.strip_prefix('.'))?;
-    let (pid, n) = rest.split_once('.')?;
-    n.parse::<u64>().ok()?;
-    pid.parse().ok()
-}
-
-/// Removes the temporary files that a build killed before its rename left in `dir`: those
-/// of a process that no longer runs on this machine (Linux: no `/proc/<pid>`), and any
-/// untouched for [`STALE_TEMP_AGE`] (a writer on another machine sharing the folder).
-/// Returns how many were removed; a folder that cannot be listed removes nothing.
+/// Removes the temporary files that builds killed before their renames left in `dir`
+/// (those of `database.bin`, `database.json` and `shard.json` whose writer is gone:
+/// [`temp_file`] says how that is told, and logs each) and returns how many it removed.
+/// A folder that cannot be listed removes nothing.
 pub fn remove_stale_temp_files(dir: &Path) -> usize {
-    let Ok(entries) = std::fs::read_dir(dir) else {
-        return 0;
-    };
-    let proc_fs = Path::new("/proc/self").exists();
-    let mut removed = 0;
-    for e in entries.flatten() {
-        let name = e.file_name();
-        let Some(pid) = name.to_str().and_then(temp_owner) else {
-            continue;
-        };
-        let dead =
-            proc_fs && pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists();
-        let old = e
-            .metadata()
-            .and_then(|m| m.modified())
-            .ok()
-            .and_then(|t| t.elapsed().ok())
-            .is_some_and(|age| age > STALE_TEMP_AGE);
-        if (dead || old) && std::fs::remove_file(e.path()).is_ok() {
-            removed += 1;
-        }
-    }
-    removed
+    temp_file::remove_stale(dir, &TEMP_NAMES)
 }
 
 /// Writes a database folder shape by shape: `database.bin` goes to a temporary file
@@ -167,8 +114,9 @@ pub fn remove_stale_temp_files(dir: &Path) -> usize {
 /// `database.json` likewise. Dropping an unfinished writer removes its temporary file.
 pub struct DatabaseWriter {
     dir: PathBuf,
+    /// The temporary `database.bin`, its path kept for messages.
     tmp: PathBuf,
-    file: Option<BufWriter<File>>,
+    file: Option<BufWriter<TempFile>>,
     meta: DbMeta,
     names: Vec<u8>,
     embeddings: Vec<u8>,
@@ -205,12 +153,18 @@ impl DatabaseWriter {
             path: dir.clone(),
             source,
         })?;
-        let tmp = temp_path(&dir, DATA_FILE);
+        // A build killed before its renames left temporaries here: remove them first.
+        remove_stale_temp_files(&dir);
+        let temp = TempFile::create(&dir, DATA_FILE).map_err(|source| DatabaseError::Io {
+            path: dir.join(DATA_FILE),
+            source,
+        })?;
+        let tmp = temp.path().to_path_buf();
         let io = |source| DatabaseError::Io {
             path: tmp.clone(),
             source,
         };
-        let mut file = BufWriter::with_capacity(1 << 20, File::create(&tmp).map_err(io)?);
+        let mut file = BufWriter::with_capacity(1 << 20, temp);
         file.write_all(&[0u8; format::HEADER_LEN]).map_err(io)?;
         Ok(DatabaseWriter {
             dir,
@@ -324,8 +278,7 @@ impl DatabaseWriter {
         file.seek(SeekFrom::Start(0)).map_err(io)?;
         file.write_all(&header.encode()).map_err(io)?;
         let file = file.into_inner().map_err(|e| io(e.into_error()))?;
-        file.sync_all().map_err(io)?;
-        let written = file.metadata().map_err(io)?.len();
+        let written = file.as_file().metadata().map_err(io)?.len();
         if written != header.file_len {
             return Err(DatabaseError::Build(format!(
                 "{}: wrote {written} bytes, the layout needs {}",
@@ -333,7 +286,6 @@ impl DatabaseWriter {
                 header.file_len
             )));
         }
-        drop(file);
         let info = DbInfo {
             version: FORMAT_VERSION,
             seed: self.meta.seed,
@@ -350,47 +302,19 @@ impl DatabaseWriter {
         };
         let mut json = serde_json::to_string_pretty(&info).expect("manifest serialises");
         json.push('\n');
-        let tmp_json = temp_path(&self.dir, MANIFEST_FILE);
-        let write_json = || -> std::io::Result<()> {
-            let mut f = File::create(&tmp_json)?;
-            f.write_all(json.as_bytes())?;
-            f.sync_all()
+        // The manifest is written before and renamed after the data file: without it
+        // the folder holds no database, so a build killed in between is rebuilt.
+        let json_io = |source| DatabaseError::Io {
+            path: self.dir.join(MANIFEST_FILE),
+            source,
         };
-        if let Err(source) = write_json() {
-            let _ = std::fs::remove_file(&tmp_json);
-            return Err(DatabaseError::Io {
-                path: tmp_json,
-                source,
-            });
-        }
-        let bin = self.dir.join(DATA_FILE);
-        std::fs::rename(&self.tmp, &bin).map_err(|source| {
-            let _ = std::fs::remove_file(&tmp_json);
-            DatabaseError::Io {
-                path: bin.clone(),
-                source,
-            }
+        let mut manifest = TempFile::create(&self.dir, MANIFEST_FILE).map_err(json_io)?;
+        manifest.write_all(json.as_bytes()).map_err(json_io)?;
+        file.persist().map_err(|source| DatabaseError::Io {
+            path: self.dir.join(DATA_FILE),
+            source,
         })?;
-        let manifest = self.dir.join(MANIFEST_FILE);
-        std::fs::rename(&tmp_json, &manifest).map_err(|source| {
-            let _ = std::fs::remove_file(&tmp_json);
-            DatabaseError::Io {
-                path: manifest.clone(),
-                source,
-            }
-        })?;
-        // Make the renames durable; some filesystems cannot sync a folder, which only
-        // weakens durability after a crash, so that is not an error.
-        if let Ok(d) = File::open(&self.dir) {
-            let _ = d.sync_all();
-        }
+        manifest.persist().map_err(json_io)?;
         Ok(info)
-    }
-}
-
-impl Drop for DatabaseWriter {
-    fn drop(&mut self) {
-        // After a successful finish the file was renamed away and this is a no-op.
-        let _ = std::fs::remove_file(&self.tmp);
     }
 }
