@@ -98,11 +98,12 @@ impl TempFile {
     /// Syncs the file, renames it to its destination (still locked, so no cleaner can
     /// take it for stale), then syncs the folder where it can (some file systems cannot
     /// sync a folder, which only weakens durability after a crash).
+    /// On an error the temporary is removed.
     pub fn persist(mut self) -> io::Result<()> {
-        let file = self.file.take().expect("open until persisted");
-        file.sync_all()?;
+        self.as_file().sync_all()?;
         std::fs::rename(&self.path, &self.dest)?;
-        drop(file);
+        // Renamed: closing it releases the lock, and nothing is left to remove.
+        self.file = None;
         if let Some(dir) = self.dest.parent()
             && let Ok(d) = File::open(dir)
         {
@@ -324,8 +325,15 @@ mod tests {
         assert!(p.exists());
         drop(t);
         assert!(!p.exists());
-        assert_eq!(std::fs::read_dir(d).unwrap().count(), 1);
-        // A missing folder is an error naming the temporary's folder.
+        assert_eq!(std::fs::read_dir(d).unwrap().count(), 1, "only {NAME}");
+        // A rename that fails (the destination is a folder) leaves no temporary.
+        let busy = d.join("busy");
+        std::fs::create_dir_all(busy.join("inside")).unwrap();
+        let t = TempFile::create(d, "busy").unwrap();
+        let p = t.path().to_path_buf();
+        assert!(t.persist().is_err());
+        assert!(!p.exists() && busy.is_dir());
+        // A missing folder is an error.
         assert!(TempFile::create(&d.join("missing"), NAME).is_err());
     }
 
