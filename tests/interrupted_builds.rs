@@ -5,11 +5,9 @@
 //! (`CARGO_BIN_EXE_shapecomplete`) on temporary folders; imports `database` to open what
 //! was built.
 
-use std::io::BufRead;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::sync::Mutex;
-use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
 use shapecomplete::conventions::CLASSES;
@@ -86,52 +84,44 @@ fn build_db(out: &Path, per_class: usize) -> Command {
     cmd
 }
 
-/// `serve` on `database` (port 0, JSON logs), its stdout's log lines on a channel.
-fn serve(database: &Path) -> (Child, Receiver<serde_json::Value>) {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_shapecomplete"))
+/// `serve` on `database` (port 0, JSON logs into the file `log`).
+fn serve(database: &Path, log: &Path) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_shapecomplete"))
         .args(["serve", "--listen", "127.0.0.1:0", "--log-format", "json"])
         .arg("--models")
         .arg(models_dir())
         .arg("--database")
         .arg(database)
         .env("RUST_LOG", "info")
-        .stdout(Stdio::piped())
+        .stdout(std::fs::File::create(log).unwrap())
         .stderr(Stdio::inherit())
         .spawn()
-        .expect("the server binary starts");
-    let stdout = child.stdout.take().unwrap();
-    let (tx, rx) = std::sync::mpsc::channel();
-    std::thread::spawn(move || {
-        for line in std::io::BufReader::new(stdout)
-            .lines()
-            .map_while(Result::ok)
-        {
-            if let Ok(v) = serde_json::from_str::<serde_json::Value>(&line) {
-                let _ = tx.send(v);
-            }
-        }
-    });
-    (child, rx)
+        .expect("the server binary starts")
 }
 
-/// Waits for the server's log line saying it removed `path`.
-fn wait_for_removal(rx: &Receiver<serde_json::Value>, path: &Path) -> serde_json::Value {
+/// Waits until the server's log `log` says it removed `path`, and returns that line.
+fn wait_for_removal(log: &Path, path: &Path) -> serde_json::Value {
     let t0 = Instant::now();
     loop {
-        let left = PATIENCE.saturating_sub(t0.elapsed());
-        let v = rx.recv_timeout(left).unwrap_or_else(|e| {
-            panic!(
-                "the server did not log the removal of {}: {e}",
-                path.display()
-            )
-        });
-        if v["message"]
-            .as_str()
-            .is_some_and(|m| m.starts_with("removed a stale temporary file"))
-            && v["path"].as_str() == path.to_str()
-        {
+        let text = std::fs::read_to_string(log).unwrap_or_default();
+        let found = text
+            .lines()
+            .filter_map(|l| serde_json::from_str::<serde_json::Value>(l).ok())
+            .find(|v| {
+                v["message"]
+                    .as_str()
+                    .is_some_and(|m| m.starts_with("removed a stale temporary file"))
+                    && v["path"].as_str() == path.to_str()
+            });
+        if let Some(v) = found {
             return v;
         }
+        assert!(
+            t0.elapsed() < PATIENCE,
+            "the server did not log the removal of {} within {PATIENCE:?}:\n{text}",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(20));
     }
 }
 
@@ -142,15 +132,16 @@ fn a_server_killed_while_it_builds_leaves_nothing_after_the_next_start() {
     let db = root.path().join("database");
 
     // The first start builds the default database; killed, it leaves its temporary.
-    let (mut first, _logs) = serve(&db);
+    let (log1, log2) = (root.path().join("1.log"), root.path().join("2.log"));
+    let mut first = serve(&db, &log1);
     let litter = wait_for_temporary(&mut first, &db, &[]);
     kill_9(first);
     assert!(litter.exists(), "{}", litter.display());
     assert!(!db.join("database.json").exists());
 
     // The next start removes it (and says so), then builds again; killed too.
-    let (mut second, logs) = serve(&db);
-    let removed = wait_for_removal(&logs, &litter);
+    let mut second = serve(&db, &log2);
+    let removed = wait_for_removal(&log2, &litter);
     assert!(removed["bytes"].is_u64(), "{removed}");
     assert!(!litter.exists());
     let litter = wait_for_temporary(&mut second, &db, &[]);
@@ -188,8 +179,9 @@ fn a_live_build_keeps_its_temporary_and_a_killed_one_goes_on_the_next_start() {
     // start removes it although the database is there, and serves that database.
     kill_9(long);
     assert!(live.exists());
-    let (mut server, logs) = serve(&db);
-    wait_for_removal(&logs, &live);
+    let log = root.path().join("serve.log");
+    let mut server = serve(&db, &log);
+    wait_for_removal(&log, &live);
     assert_eq!(temporaries(&db), Vec::<PathBuf>::new());
     server.kill().unwrap();
     server.wait().unwrap();
