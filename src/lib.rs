@@ -29,6 +29,7 @@ pub mod shard;
 pub mod sources;
 pub mod surface;
 pub mod synthesis;
+pub mod temp_file;
 #[cfg(feature = "train")]
 pub mod train;
 pub mod vec3;
