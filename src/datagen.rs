@@ -393,20 +393,11 @@ fn make_model(
     job: &Job,
     library: Option<&MeshLibrary>,
 ) -> Result<(ShapeEntry, Option<f32>)> {
-    let mut mesh: Mesh = match &job.source {
-        Source::Procedural { class, seed } => shapes::generate(class, *seed)?,
-        Source::Library(e) => library.expect("library opened").load(e)?,
-    };
     let yaw = match scene.heading {
         HeadingSampling::Canonical => None,
-        HeadingSampling::Random => {
-            let yaw = model_yaw_degrees(spec.seed, &job.model);
-            mesh.rotate_yaw(yaw.to_radians());
-            mesh.normalize_to_object_frame()
-                .with_context(|| format!("fitting {} after turning it", job.model))?;
-            Some(yaw)
-        }
+        HeadingSampling::Random => Some(model_yaw_degrees(spec.seed, &job.model)),
     };
+    let mesh = model_mesh(&job.source, yaw, library, &job.model)?;
     let dir_rel = Path::new(job.split).join(&job.class);
     let dir = spec.out.join(&dir_rel);
     std::fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
@@ -432,14 +423,14 @@ fn make_model(
     let mut scans = Vec::with_capacity(spec.trajectories);
     let model_key = name_hash(&job.model);
     for t in 0..spec.trajectories {
-        let opts = scan::ScanOptions {
-            views: trajectory_views(t),
-            seed: crate::rng::Rng::derive(model_key, &[spec.seed, t as u64]).next_u64(),
-            resolution: spec.resolution,
-            noise: spec.noise.then(scan::NoiseModel::default),
-            floor: scene.floor,
-            ..Default::default()
-        };
+        let opts = trajectory_scan_options(
+            model_key,
+            spec.seed,
+            t,
+            spec.resolution,
+            spec.noise,
+            scene.floor,
+        );
         let s = scan::virtual_scan(&mesh, &opts)
             .with_context(|| format!("scanning {} trajectory {t}", job.model))?;
         let rel = dir_rel.join(format!("{}__{t}__.sdf", job.model));
@@ -456,9 +447,164 @@ fn make_model(
     Ok((entry, yaw))
 }
 
+/// The mesh of a model in the object frame, as its targets and scans are made from it:
+/// generated or loaded, then (with a `yaw`, degrees) turned about +y and fitted into the
+/// object frame again. `name` is for the error message.
+fn model_mesh(
+    source: &Source,
+    yaw: Option<f32>,
+    library: Option<&MeshLibrary>,
+    name: &str,
+) -> Result<Mesh> {
+    let mut mesh: Mesh = match source {
+        Source::Procedural { class, seed } => shapes::generate(class, *seed)?,
+        Source::Library(e) => library
+            .with_context(|| format!("{name}: a library model needs its mesh library"))?
+            .load(e)?,
+    };
+    if let Some(yaw) = yaw {
+        mesh.rotate_yaw(yaw.to_radians());
+        mesh.normalize_to_object_frame()
+            .with_context(|| format!("fitting {name} after turning it"))?;
+    }
+    Ok(mesh)
+}
+
+/// The scan options of trajectory `t` of a model (`model_key` = [`name_hash`] of its id)
+/// in a dataset of seed `seed`.
+fn trajectory_scan_options(
+    model_key: u64,
+    seed: u64,
+    t: usize,
+    resolution: usize,
+    noise: bool,
+    floor: bool,
+) -> scan::ScanOptions {
+    scan::ScanOptions {
+        views: trajectory_views(t),
+        seed: crate::rng::Rng::derive(model_key, &[seed, t as u64]).next_u64(),
+        resolution,
+        noise: noise.then(scan::NoiseModel::default),
+        floor,
+        ..Default::default()
+    }
+}
+
+/// A test (or train) model of a dataset made again from its source: its mesh in the
+/// object frame and, per trajectory, the scan options that made its scans. Only
+/// [`regenerate`] makes one, and only when the stored scan it checks is reproduced.
+#[derive(Debug, Clone)]
+pub struct Regenerated {
+    /// The model's mesh in the object frame (the truth its targets were computed from).
+    pub mesh: Mesh,
+    /// Whether the scans were made with sensor noise (found by reproducing them).
+    pub noise: bool,
+    /// The dataset seed and scene the model's scans were made with.
+    pub seed: u64,
+    pub scene: SceneOptions,
+    /// [`name_hash`] of the model's original id (before a merge renamed it).
+    model_key: u64,
+}
+
+impl Regenerated {
+    /// The virtual scan of trajectory `t` as the dataset made it (frames kept), when
+    /// it reproduces `stored` (the scan's grid as read from the dataset) bit for bit.
+    pub fn reproduce(
+        &self,
+        t: usize,
+        stored: &crate::grid::Grid<f32>,
+    ) -> Result<Option<scan::VirtualScan>> {
+        let opts = trajectory_scan_options(
+            self.model_key,
+            self.seed,
+            t,
+            stored.dims()[0],
+            self.noise,
+            self.scene.floor,
+        );
+        let s = scan::virtual_scan(&self.mesh, &opts)?;
+        let same = s.sdf.dims() == stored.dims()
+            && s.sdf
+                .data()
+                .iter()
+                .zip(stored.data())
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        Ok(same.then_some(s))
+    }
+}
+
+/// Makes test entry `entry` of the dataset `manifest` again from its source (a
+/// procedural model from the seed in its id, `<class>_<seed>`; a library model from
+/// `library` by its id), with the heading it was turned by, and checks it by
+/// reproducing its scan `check_scan` (index into `entry.scans`) against `stored`, that
+/// scan's grid as read from the dataset: with and without sensor noise, the one that
+/// reproduces it bit for bit wins, and comes back with the model. `Ok(None)` when
+/// neither does (or the source is not at hand): the model cannot be regenerated
+/// faithfully.
+pub fn regenerate(
+    manifest: &Manifest,
+    entry: &ShapeEntry,
+    library: Option<&MeshLibrary>,
+    check_scan: usize,
+    stored: &crate::grid::Grid<f32>,
+) -> Result<Option<(Regenerated, scan::VirtualScan)>> {
+    // A merged dataset: the part whose folder holds the entry's files has its seed and
+    // scene, and a renamed id (`<id>~<k>`) its original name.
+    let part = manifest
+        .parts
+        .iter()
+        .find(|p| entry.df.starts_with(&format!("{}/", p.prefix)));
+    let (seed, scene) = part.map_or((manifest.seed, manifest.scene), |p| (p.seed, p.scene));
+    let original = match part {
+        Some(p) => entry
+            .model
+            .strip_suffix(&format!("~{}", p.prefix))
+            .unwrap_or(&entry.model),
+        None => &entry.model,
+    };
+    let procedural = CLASSES
+        .iter()
+        .find(|c| **c == entry.class)
+        .and_then(|class| {
+            let digits = original.strip_prefix(&format!("{class}_"))?;
+            (digits.len() == 10 && digits.bytes().all(|b| b.is_ascii_digit()))
+                .then(|| digits.parse().ok())
+                .flatten()
+                .map(|seed| Source::Procedural { class, seed })
+        });
+    let source = match (procedural, library) {
+        (Some(s), _) => s,
+        (None, Some(lib)) => match lib
+            .entries_of(&entry.class)
+            .iter()
+            .find(|e| e.model_id == original)
+        {
+            Some(e) => Source::Library(e.clone()),
+            None => return Ok(None),
+        },
+        (None, None) => return Ok(None),
+    };
+    let yaw = manifest.yaw_degrees.get(&entry.model).copied();
+    let mesh = model_mesh(&source, yaw, library, &entry.model)?;
+    let mut r = Regenerated {
+        mesh,
+        noise: false,
+        seed,
+        scene,
+        model_key: name_hash(original),
+    };
+    for noise in [false, true] {
+        r.noise = noise;
+        if let Some(s) = r.reproduce(check_scan, stored)? {
+            return Ok(Some((r, s)));
+        }
+    }
+    Ok(None)
+}
+
 /// FNV-1a of a model id: trajectory seeds depend on the model, not on its position in
 /// the job list.
-fn name_hash(s: &str) -> u64 {
+pub fn name_hash(s: &str) -> u64 {
     s.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| {
         (h ^ b as u64).wrapping_mul(0x0100_0000_01b3)
     })
@@ -592,6 +738,36 @@ mod tests {
             }
             assert!(ys.len() <= 2, "{}: floor voxels at y {ys:?}", e1.model);
         }
+    }
+
+    #[test]
+    fn a_test_model_is_made_again_and_checked_by_its_scan() {
+        let tmp = tempfile::tempdir().unwrap();
+        let scene = SceneOptions {
+            heading: HeadingSampling::Random,
+            floor: false,
+        };
+        let g = generate_dataset_with(&small_spec(tmp.path(), 8), &scene, &|| {}).unwrap();
+        let m = &g.manifest;
+        let (a, b) = (&m.splits.test[0], &m.splits.test[1]);
+        let scan_a = read(tmp.path(), &a.scans[0]);
+        let (r, s) = regenerate(m, a, None, 0, &scan_a)
+            .unwrap()
+            .expect("made again");
+        assert!(!r.noise && r.seed == 8 && s.frames.len() == trajectory_views(0));
+        // The same mesh as the targets were computed from (turned by its yaw).
+        let df = geometry::exact_df_levels(&r.mesh, &[32])
+            .unwrap()
+            .pop()
+            .unwrap();
+        assert_eq!(df.data(), read(tmp.path(), &a.df).data());
+        assert!(r.reproduce(0, &scan_a).unwrap().is_some());
+        // Another model's scan is not reproduced; neither is a model of unknown source.
+        let scan_b = read(tmp.path(), &b.scans[0]);
+        assert!(regenerate(m, a, None, 0, &scan_b).unwrap().is_none());
+        let mut unknown = a.clone();
+        unknown.model = "not-a-seed".into();
+        assert!(regenerate(m, &unknown, None, 0, &scan_a).unwrap().is_none());
     }
 
     #[test]

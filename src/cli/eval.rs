@@ -1,6 +1,8 @@
 //! `shapecomplete eval`: the flags of the evaluation and its glue (the completer with
 //! the flags' heading, synthesis and class-filter options; a progress bar; the report
-//! written as JSON and Markdown and printed). The evaluation itself is `crate::eval`.
+//! written as JSON and Markdown and printed). The evaluation itself is `crate::eval`
+//! (the TSDF test scans) and, with `--frames`, `crate::eval::frames` (the API path:
+//! depth frames rendered in capture styles, fused, completed, scored in world units).
 //! Imports `eval`, `pipeline`, `capture` (`FloorMode`) and `synthesis`
 //! (`SynthesisOptions`).
 
@@ -25,9 +27,34 @@ pub struct EvalArgs {
     /// Also write it as Markdown here.
     #[arg(long)]
     pub markdown: Option<PathBuf>,
-    /// Evaluate at most this many test scans (round-robin over the classes).
+    /// Evaluate at most this many test scans (with `--frames`: test shapes),
+    /// round-robin over the classes.
     #[arg(long)]
     pub limit: Option<usize>,
+    /// Evaluate the API path instead: each test shape's mesh rendered into depth frames
+    /// in every capture style, fused by the capture stage, completed, scored in world
+    /// units against the true mesh.
+    #[arg(long)]
+    pub frames: bool,
+    /// Capture styles for `--frames` (comma-separated; default all): alone-unknown,
+    /// alone-free, floor, noisy, estimated-box.
+    #[arg(long, value_delimiter = ',', requires = "frames")]
+    pub styles: Vec<crate::eval::frames::CaptureStyle>,
+    /// Depth frames per capture (`--frames`).
+    #[arg(long, default_value_t = 3, requires = "frames")]
+    pub views: usize,
+    /// Image width for `--frames` (Kinect intrinsics scaled to it).
+    #[arg(long, default_value_t = 640, requires = "frames")]
+    pub width: usize,
+    /// Image height for `--frames`.
+    #[arg(long, default_value_t = 480, requires = "frames")]
+    pub height: usize,
+    /// Resolution of the answers for `--frames` (32, 64 or 128).
+    #[arg(long, default_value_t = 128, requires = "frames")]
+    pub resolution: usize,
+    /// The mesh library a library dataset was made from (the truth of its models).
+    #[arg(long)]
+    pub mesh_library: Option<PathBuf>,
     /// Neighbours to retrieve.
     #[arg(long, default_value_t = 3)]
     pub k: usize,
@@ -49,7 +76,7 @@ pub struct EvalArgs {
     pub class_filter: Option<ClassFilter>,
     /// Triangle budgets (comma-separated, e.g. 5000,20000): one more row `final@N`
     /// each, the final mesh simplified as the service's `max_triangles` does.
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', conflicts_with = "frames")]
     pub max_triangles: Vec<usize>,
     /// The simplification's error bound for those rows (default: the service's).
     #[arg(long, requires = "max_triangles")]
@@ -68,6 +95,33 @@ pub fn run(a: &EvalArgs) -> Result<()> {
     if let Some(f) = a.class_filter {
         completer = completer.with_class_filter(f);
     }
+    if a.frames {
+        let spec = crate::eval::frames::FramesSpec {
+            dataset: a.dataset.clone(),
+            limit: a.limit,
+            styles: if a.styles.is_empty() {
+                crate::eval::frames::CaptureStyle::ALL.to_vec()
+            } else {
+                a.styles.clone()
+            },
+            views: a.views,
+            width: a.width,
+            height: a.height,
+            k: a.k,
+            resolution: a.resolution,
+            mesh_library: a.mesh_library.clone(),
+        };
+        let pb = progress(
+            crate::eval::frames::planned_captures(&spec)? as u64,
+            "eval --frames",
+        );
+        let report = crate::eval::frames::evaluate_frames(&completer, &spec, &|| pb.inc(1))?;
+        pb.finish();
+        report.write(&a.json, a.markdown.as_deref())?;
+        println!("{}", report.to_markdown());
+        eprintln!("wrote {}", a.json.display());
+        return Ok(());
+    }
     let spec = crate::eval::EvalSpec {
         dataset: a.dataset.clone(),
         limit: a.limit,
@@ -75,6 +129,7 @@ pub fn run(a: &EvalArgs) -> Result<()> {
         max_triangles: a.max_triangles.clone(),
         max_simplify_error: a.max_simplify_error,
         floor: a.floor,
+        mesh_library: a.mesh_library.clone(),
     };
     let pb = progress(crate::eval::planned_scans(&spec)? as u64, "eval");
     let report = crate::eval::evaluate(&completer, &spec, &|| pb.inc(1))?;

@@ -21,18 +21,49 @@
 //! leaves, as the service's contract is.
 //!
 //! Beside the ℓ1 (which looks at unknown voxels only), every method gets the surface
-//! metrics of [`crate::quality`] at 128³, against the test shape's 128³ DF and the
-//! scan's observation (docs/design.md §5a): `fidelity` (the observed surface kept),
-//! `free_violation` (surface in observed free space), `f1_1`, `f1_2` and `chamfer`.
-//! The synthesis rows (`synth-only`, `final`) run under the observation's constraint
-//! and the completer's retrieval class filter, as the service does; `synth-only` without
-//! the confidence rule ([`SynthesisOptions::max_departure`]), which needs an estimate.
+//! metrics of [`crate::quality`] at 128³ in voxels of 128³, against the test shape's
+//! **own mesh**, made again from its source ([`crate::datagen::regenerate`], checked by
+//! reproducing the stored scan bit for bit; a library model needs
+//! [`EvalSpec::mesh_library`]), or, where it cannot be made again, against the 128³
+//! DF's isosurface at the mesh level (an offset shell; [`EvalReport::truth_mesh_scans`]
+//! says how many scans had the mesh). Each method is scored on its mesh: `final` on
+//! the mesh the completion returned ([`crate::pipeline::Completion::mesh`], whatever
+//! level or sign the pipeline meshes it at), `epn-unet-class` on the returned coarse
+//! mesh, `input-only` and `synth-only` (DFs, not answers of the pipeline) on their 128³
+//! DF meshed at [`mesh_iso_level`]. The metrics:
+//!
+//! * `f1_1`, `f1_2`, `chamfer`: against the truth everywhere;
+//! * `observed_precision`, `observed_recall`, `observed_chamfer`: the same at τ = 1,
+//!   restricted to the voxels the scan observed (what the constraint keeps, measured
+//!   against the object, not against the observation);
+//! * `depth_within_half`, `depth_within_1`: the depth measurements themselves (the
+//!   pixels of the reproduced frames back-projected, not the TSDF; at most
+//!   [`crate::quality::SAMPLES`] of them, evenly strided; with a floor in the scene only
+//!   those within 2 voxels of the true surface, which drops the floor) as the share
+//!   within 0.5 and 1 voxel of the method's mesh;
+//! * `ray_violation`: the share of the method's surface samples lying in front of a
+//!   depth reading of some frame, by the ray test
+//!   ([`crate::quality::points::ray_violation`], 1 voxel of tolerance; pixels without a
+//!   reading are free when the scan carved them, i.e. without noise);
+//! * `fidelity`, `free_violation`: **construction checks** of the contract, not
+//!   faithfulness: they compare the output with the fused grid the observation
+//!   constraint overwrote it with, so every constrained method scores 1 and 0 by
+//!   construction.
+//!
+//! The depth metrics need the frames, so they exist only for scans that were
+//! reproduced ([`EvalReport::depth_scans`]). The synthesis rows (`synth-only`, `final`)
+//! run under the observation's constraint and the completer's retrieval class filter,
+//! as the service does; `synth-only` without the confidence rule
+//! ([`SynthesisOptions::max_departure`]), which needs an estimate.
 //!
 //! With [`EvalSpec::max_triangles`], each budget `N` adds a row `final@N`: the final
 //! mesh simplified to `N` triangles as the service's `max_triangles` does
 //! ([`crate::mesh::simplify`]), scored by the surface metrics on that mesh (no ℓ1: the
 //! simplification changes the mesh, not the DF), and [`EvalReport::simplification`]
 //! gives its triangle counts, errors and time.
+//!
+//! [`frames`] evaluates the API path instead (`eval --frames`): depth frames rendered
+//! in several capture styles, fused by the capture stage, scored in world units.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -44,16 +75,27 @@ use serde::Serialize;
 use crate::capture::FloorMode;
 use crate::conventions::mesh_iso_level;
 use crate::conventions::{COARSE_DIM, TRUNCATION};
-use crate::datagen::HIRES_DIM;
+use crate::datagen::{HIRES_DIM, Regenerated, regenerate};
 use crate::dataset::{Manifest, Split, resolve};
 use crate::grid::Grid;
 use crate::grid::io::read_grid;
+use crate::mesh::Mesh;
+use crate::mesh::isosurface::marching_cubes;
 use crate::mesh::simplify::{Simplification, simplify};
 use crate::metrics::{MeanByClass, argmax, try_l1_error};
 use crate::pipeline::flow::{self, FlowInput, FlowOptions};
-use crate::pipeline::{Completer, CompletionOptions, PartialScan, Stage, observed_level};
-use crate::quality::{Reference, SurfaceScores};
+use crate::pipeline::{Completer, CompletionOptions, PartialScan, observed_level};
+use crate::quality::points::{DepthView, ray_violation, share_within, subsample};
+use crate::quality::{Reference, SurfaceIndex, SurfaceScores, sample_surface};
+use crate::scan::VirtualScan;
+use crate::sources::library::MeshLibrary;
 use crate::synthesis::SynthesisOptions;
+
+pub mod frames;
+mod report;
+
+pub use report::write_report;
+use report::{write_files, write_table};
 
 /// The methods of the quality table, in order.
 pub const METHODS: [&str; 4] = ["input-only", "synth-only", "epn-unet-class", "final"];
@@ -75,27 +117,64 @@ pub struct QualityRow {
     pub f1_2: Option<f32>,
     /// Symmetric chamfer distance, voxels of 128³, clamped at the truncation.
     pub chamfer: Option<f32>,
-    /// Share of the observed surface within 2 voxels of the output surface (1 is perfect).
+    /// Precision at τ = 1 of the output in the observed voxels.
+    pub observed_precision: Option<f32>,
+    /// Recall at τ = 1 of the truth in the observed voxels.
+    pub observed_recall: Option<f32>,
+    /// Chamfer distance in the observed voxels.
+    pub observed_chamfer: Option<f32>,
+    /// Share of the depth measurements within 0.5 voxel of the output.
+    pub depth_within_half: Option<f32>,
+    /// Share of the depth measurements within 1 voxel of the output.
+    pub depth_within_1: Option<f32>,
+    /// Share of the output surface in front of a depth reading (ray test; 0 is perfect).
+    pub ray_violation: Option<f32>,
+    /// Construction check: share of the observed surface (the fused grid's) within 2
+    /// voxels of the output surface.
     pub fidelity: Option<f32>,
-    /// Share of the output surface in observed free space (0 is perfect).
+    /// Construction check: share of the output surface in the fused grid's free space.
     pub free_violation: Option<f32>,
     /// Scans evaluated.
     pub scans: usize,
 }
 
 /// The columns of [`QualityRow`] after the ℓ1, in order, with their titles.
-pub const SURFACE_METRICS: [(&str, &str); 5] = [
-    (
-        "fidelity",
-        "fidelity: observed surface kept within 2 voxels (1 is perfect)",
-    ),
-    (
-        "free_violation",
-        "free_violation: output surface in observed free space (0 is perfect)",
-    ),
+pub const SURFACE_METRICS: [(&str, &str); 11] = [
     ("f1_1", "F-score at τ = 1 voxel"),
     ("f1_2", "F-score at τ = 2 voxels"),
     ("chamfer", "chamfer distance (voxels, clamped at 3)"),
+    (
+        "observed_precision",
+        "precision at τ = 1 voxel in the observed voxels",
+    ),
+    (
+        "observed_recall",
+        "recall at τ = 1 voxel in the observed voxels",
+    ),
+    (
+        "observed_chamfer",
+        "chamfer distance in the observed voxels (voxels, clamped at 3)",
+    ),
+    (
+        "depth_within_half",
+        "depth measurements within 0.5 voxel of the output (1 is perfect)",
+    ),
+    (
+        "depth_within_1",
+        "depth measurements within 1 voxel of the output (1 is perfect)",
+    ),
+    (
+        "ray_violation",
+        "output surface in front of a depth reading, ray test (0 is perfect)",
+    ),
+    (
+        "fidelity",
+        "construction check: fused grid's surface kept within 2 voxels (1 by construction when constrained)",
+    ),
+    (
+        "free_violation",
+        "construction check: output surface in the fused grid's free space (0 by construction when constrained)",
+    ),
 ];
 
 impl QualityRow {
@@ -104,13 +183,26 @@ impl QualityRow {
         match name {
             "l1_32" => self.l1_32,
             "l1_128" => self.l1_128,
-            "f1_1" => self.f1_1,
-            "f1_2" => self.f1_2,
-            "chamfer" => self.chamfer,
-            "fidelity" => self.fidelity,
-            "free_violation" => self.free_violation,
-            _ => None,
+            _ => self.surface().into_iter().find(|(k, _)| *k == name)?.1,
         }
+    }
+
+    /// The values of [`SURFACE_METRICS`], in order.
+    fn surface(&self) -> [(&'static str, Option<f32>); 11] {
+        let v = [
+            self.f1_1,
+            self.f1_2,
+            self.chamfer,
+            self.observed_precision,
+            self.observed_recall,
+            self.observed_chamfer,
+            self.depth_within_half,
+            self.depth_within_1,
+            self.ray_violation,
+            self.fidelity,
+            self.free_violation,
+        ];
+        std::array::from_fn(|i| (SURFACE_METRICS[i].0, v[i]))
     }
 }
 
@@ -151,6 +243,11 @@ pub struct EvalReport {
     pub floor: String,
     /// Scans in which a floor was found and removed.
     pub floors_removed: usize,
+    /// Scans scored against the test shape's own mesh (the rest against the 128³ DF's
+    /// isosurface at the mesh level).
+    pub truth_mesh_scans: usize,
+    /// Scans whose depth frames were reproduced (the depth and ray metrics).
+    pub depth_scans: usize,
 }
 
 /// What the simplification of the final meshes to one budget did, over the scans.
@@ -189,19 +286,31 @@ pub struct EvalSpec {
     /// ([`crate::capture::tsdf_floor`]; the service's default is
     /// [`FloorMode::Remove`]).
     pub floor: FloorMode,
+    /// The mesh library a library dataset was made from (its models' own meshes are
+    /// the truth); procedural models are made again without it.
+    pub mesh_library: Option<PathBuf>,
 }
 
 /// The test scans to evaluate: `(shape index, scan index)`, round-robin over classes so
 /// that a limit keeps every class.
 fn plan(manifest: &Manifest, limit: Option<usize>) -> Vec<(usize, usize)> {
+    round_robin(manifest, limit, |si, e| {
+        (0..e.scans.len()).map(|k| (si, k)).collect()
+    })
+}
+
+/// The items `items` gives each test shape (index, entry), taken round-robin over the
+/// classes (so that a limit keeps every class), at most `limit`, sorted.
+fn round_robin<T: Copy + Ord>(
+    manifest: &Manifest,
+    limit: Option<usize>,
+    items: impl Fn(usize, &crate::dataset::ShapeEntry) -> Vec<T>,
+) -> Vec<T> {
     let test = manifest.split(Split::Test);
-    let mut by_class: BTreeMap<usize, Vec<(usize, usize)>> = BTreeMap::new();
+    let mut by_class: BTreeMap<usize, Vec<T>> = BTreeMap::new();
     for (si, e) in test.iter().enumerate() {
         let c = manifest.class_index(&e.class).unwrap_or(usize::MAX);
-        let list = by_class.entry(c).or_default();
-        for k in 0..e.scans.len() {
-            list.push((si, k));
-        }
+        by_class.entry(c).or_default().extend(items(si, e));
     }
     let mut out = Vec::new();
     let mut cursor = vec![0usize; by_class.len()];
@@ -247,6 +356,32 @@ pub fn database_overlap(
         .collect()
 }
 
+/// Refuses a completer whose database holds test models of the dataset at `dir`.
+fn check_database(
+    completer: &Completer,
+    test: &[crate::dataset::ShapeEntry],
+    dir: &Path,
+) -> Result<()> {
+    if let Some(db) = completer.database() {
+        let overlap = database_overlap(test, db.entries());
+        if !overlap.is_empty() {
+            bail!(
+                "the database {} holds {} of the {} test models of {} ({}{}): retrieval \
+                 would find the very shape being completed; build one without them \
+                 (`shapecomplete build-db --exclude-test-of {} …`)",
+                db.dir().display(),
+                overlap.len(),
+                test.len(),
+                dir.display(),
+                overlap[..overlap.len().min(3)].join(", "),
+                if overlap.len() > 3 { ", …" } else { "" },
+                dir.display()
+            );
+        }
+    }
+    Ok(())
+}
+
 /// The input-only baseline: observed distances, the truncation where unknown.
 pub fn input_only(sdf: &Grid<f32>) -> Grid<f32> {
     sdf.map(|&v| {
@@ -275,7 +410,7 @@ struct Sums {
     l1_32: MeanByClass,
     l1_128: MeanByClass,
     /// In the order of [`SURFACE_METRICS`].
-    surface: [MeanByClass; 5],
+    surface: [MeanByClass; 11],
 }
 
 impl Sums {
@@ -287,12 +422,100 @@ impl Sums {
         }
     }
 
-    fn add_surface(&mut self, class: &str, s: &SurfaceScores) {
-        let values = [s.fidelity, s.free_violation, s.f1_1, s.f1_2, s.chamfer];
+    fn add_surface(&mut self, class: &str, s: &SurfaceScores, d: Option<&DepthScores>) {
+        let values = [
+            Some(s.f1_1),
+            Some(s.f1_2),
+            Some(s.chamfer),
+            Some(s.observed_precision),
+            Some(s.observed_recall),
+            Some(s.observed_chamfer),
+            d.map(|d| d.within_half),
+            d.map(|d| d.within_1),
+            d.map(|d| d.ray_violation),
+            Some(s.fidelity),
+            Some(s.free_violation),
+        ];
         for (m, v) in self.surface.iter_mut().zip(values) {
-            m.add(class, v);
+            if let Some(v) = v {
+                m.add(class, v);
+            }
         }
     }
+}
+
+/// The depth frames of a reproduced scan as measurements, in voxels of 128³.
+struct Measured<'a> {
+    /// Back-projected readings (voxels of 128³), at most [`crate::quality::SAMPLES`].
+    points: Vec<[f32; 3]>,
+    views: Vec<DepthView<'a>>,
+    /// The world box of the scan's cube (origin, side).
+    origin: [f32; 3],
+    side: f32,
+}
+
+/// What the depth frames say of one output mesh.
+struct DepthScores {
+    within_half: f32,
+    within_1: f32,
+    ray_violation: f32,
+}
+
+impl<'a> Measured<'a> {
+    /// The reproduced scan's frames; with a floor in the scene, only the readings within
+    /// 2 voxels of the truth (`truth`, 128³ voxels) count as the object's. The scanner
+    /// carves the rays that hit nothing, so pixels without a reading are free space,
+    /// unless noise dropped readings (`noise`): then they count as unknown.
+    fn new(scan: &'a VirtualScan, truth: &SurfaceIndex, floor: bool, noise: bool) -> Result<Self> {
+        let (origin, size) = scan.world_box;
+        let side = size[0];
+        let to_voxels = |p: [f32; 3]| -> [f32; 3] {
+            std::array::from_fn(|a| (p[a] - origin[a]) / side * HIRES_DIM as f32)
+        };
+        let views = scan
+            .frames
+            .iter()
+            .map(|f| DepthView::new(f.intrinsics, f.pose, &f.depth, !noise))
+            .collect::<Result<Vec<_>, _>>()?;
+        let inside = |p: &[f32; 3]| p.iter().all(|v| (0.0..=HIRES_DIM as f32).contains(v));
+        let all: Vec<[f32; 3]> = views
+            .iter()
+            .flat_map(|v| v.points())
+            .map(to_voxels)
+            .filter(inside)
+            .filter(|&p| !floor || truth.distance(p) <= 2.0)
+            .collect();
+        Ok(Self {
+            points: subsample(&all, crate::quality::SAMPLES),
+            views,
+            origin,
+            side,
+        })
+    }
+
+    /// The scores of an output mesh in voxels of 128³.
+    fn score(&self, mesh: &Mesh) -> DepthScores {
+        let index = SurfaceIndex::new(mesh, TRUNCATION);
+        let d = index.distances(&self.points);
+        let world: Vec<[f32; 3]> = sample_surface(mesh, crate::quality::SAMPLES, 0x7a75_5eed)
+            .into_iter()
+            .map(|p| std::array::from_fn(|a| self.origin[a] + p[a] / HIRES_DIM as f32 * self.side))
+            .collect();
+        DepthScores {
+            within_half: share_within(&d, 0.5),
+            within_1: share_within(&d, 1.0),
+            ray_violation: ray_violation(&world, &self.views, self.side / HIRES_DIM as f32),
+        }
+    }
+}
+
+/// A mesh in the object frame (`[0, 32]³`) in voxels of 128³ (a power of two: exact).
+fn to_hires(mut mesh: Mesh) -> Mesh {
+    let f = HIRES_DIM as f32 / COARSE_DIM as f32;
+    for p in &mut mesh.positions {
+        *p = p.map(|v| v * f);
+    }
+    mesh
 }
 
 /// Evaluates the pipeline on the dataset's test split; `tick` is called per scan.
@@ -309,23 +532,7 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
     if test.is_empty() {
         bail!("{}: the dataset has no test split", spec.dataset.display());
     }
-    if let Some(db) = completer.database() {
-        let overlap = database_overlap(test, db.entries());
-        if !overlap.is_empty() {
-            bail!(
-                "the database {} holds {} of the {} test models of {} ({}{}): retrieval \
-                 would find the very shape being completed; build one without them \
-                 (`shapecomplete build-db --exclude-test-of {} …`)",
-                db.dir().display(),
-                overlap.len(),
-                test.len(),
-                spec.dataset.display(),
-                overlap[..overlap.len().min(3)].join(", "),
-                if overlap.len() > 3 { ", …" } else { "" },
-                spec.dataset.display()
-            );
-        }
-    }
+    check_database(completer, test, &spec.dataset)?;
     // As the service does: a bound given wins over the budget, else the budget is a cap.
     let budgets = spec
         .max_triangles
@@ -351,10 +558,16 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
     let mut times: BTreeMap<&'static str, Vec<f64>> = BTreeMap::new();
     let mut shapes = std::collections::BTreeSet::new();
     let mut floors_removed = 0usize;
+    let (mut truth_mesh_scans, mut depth_scans) = (0usize, 0usize);
     let opts = CompletionOptions {
         resolution: HIRES_DIM,
         k: spec.k,
+        include_coarse: true,
         ..Default::default()
+    };
+    let library = match &spec.mesh_library {
+        Some(p) => Some(MeshLibrary::open(p)?),
+        None => None,
     };
 
     // synth-only starts from the input alone: there is no 3D-EPN estimate whose
@@ -363,10 +576,22 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         max_departure: 0.0,
         ..completer.synthesis_options().clone()
     };
-    let mut current: Option<(usize, Grid<f32>, Grid<f32>)> = None;
+    // The shape being evaluated: index, 32³ and 128³ DFs, the model made again (if it
+    // could be) with its mesh in voxels of 128³ and that mesh's index.
+    struct Current {
+        si: usize,
+        gt32: Grid<f32>,
+        gt128: Grid<f32>,
+        truth: Option<(Regenerated, Mesh, SurfaceIndex)>,
+    }
+    let mut current: Option<Current> = None;
     for &(si, k) in &jobs {
         let entry = &test[si];
-        if current.as_ref().map(|c| c.0) != Some(si) {
+        let sdf_path = &entry.scans[k];
+        let sdf = read_grid(resolve(dir, sdf_path))?;
+        // The first scan of a shape also checks the model made again.
+        let mut reproduced: Option<VirtualScan> = None;
+        if current.as_ref().map(|c| c.si) != Some(si) {
             let gt32 = read_grid(resolve(dir, &entry.df))?;
             let hi = entry.df_hi.as_ref().with_context(|| {
                 format!(
@@ -379,12 +604,30 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
             let gt128 = read_grid(resolve(dir, hi))?;
             check_dims(&gt32, COARSE_DIM, &entry.df)?;
             check_dims(&gt128, HIRES_DIM, hi)?;
-            current = Some((si, gt32, gt128));
+            let truth = regenerate(&manifest, entry, library.as_ref(), k, &sdf)
+                .with_context(|| format!("making {} again", entry.model))?
+                .map(|(r, scan)| {
+                    reproduced = Some(scan);
+                    let mesh = to_hires(r.mesh.clone());
+                    let index = SurfaceIndex::new(&mesh, TRUNCATION);
+                    (r, mesh, index)
+                });
+            current = Some(Current {
+                si,
+                gt32,
+                gt128,
+                truth,
+            });
             shapes.insert(si);
         }
-        let (_, gt32, gt128) = current.as_ref().expect("loaded");
-        let sdf_path = &entry.scans[k];
-        let sdf = read_grid(resolve(dir, sdf_path))?;
+        let Current {
+            gt32, gt128, truth, ..
+        } = current.as_ref().expect("loaded");
+        if reproduced.is_none()
+            && let Some((r, _, _)) = truth
+        {
+            reproduced = r.reproduce(k, &sdf)?;
+        }
         let scan = PartialScan::new(sdf, None).with_context(|| format!("{sdf_path}"))?;
         // The service's own flow (floor stage, then the full pipeline, timed): everything
         // below (metrics and their observation included) sees the scan its floor stage
@@ -411,24 +654,48 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         let sdf = scan.sdf();
         let class = entry.class.as_str();
         let observed = observed_level(&scan, HIRES_DIM)?;
-        let reference = Reference::new(gt128, &observed, mesh_iso_level(HIRES_DIM));
-        let mut record = |m: usize, p32: Option<&Grid<f32>>, p128: &Grid<f32>| -> Result<()> {
+        let iso = mesh_iso_level(HIRES_DIM);
+        let reference = match truth {
+            Some((_, mesh, _)) => Reference::from_mesh(mesh, &observed, iso),
+            None => Reference::new(gt128, &observed, iso),
+        };
+        truth_mesh_scans += usize::from(reference.is_exact());
+        let measured = match (&reproduced, truth) {
+            (Some(vs), Some((r, _, index))) => {
+                Some(Measured::new(vs, index, r.scene.floor, r.noise)?)
+            }
+            _ => None,
+        };
+        depth_scans += usize::from(measured.is_some());
+        let mut record = |m: usize,
+                          p32: Option<&Grid<f32>>,
+                          p128: Option<&Grid<f32>>,
+                          mesh: &Mesh|
+         -> Result<()> {
             if let Some(p32) = p32
                 && let Some(v) = try_l1_error(sdf, gt32, p32)?
             {
                 sums[m].l1_32.add(class, v);
             }
-            if let Some(v) = try_l1_error(sdf, gt128, p128)? {
+            if let Some(p128) = p128
+                && let Some(v) = try_l1_error(sdf, gt128, p128)?
+            {
                 sums[m].l1_128.add(class, v);
             }
-            sums[m].add_surface(class, &reference.score(p128, &observed));
+            let depth = measured.as_ref().map(|d| d.score(mesh));
+            sums[m].add_surface(
+                class,
+                &reference.score_mesh(mesh, &observed),
+                depth.as_ref(),
+            );
             Ok(())
         };
         let up = |g: &Grid<f32>| g.resample_distance([HIRES_DIM; 3], TRUNCATION);
 
         // input-only
         let inp = input_only(sdf);
-        record(0, Some(&inp), &up(&inp))?;
+        let inp128 = up(&inp);
+        record(0, Some(&inp), Some(&inp128), &marching_cubes(&inp128, iso))?;
 
         // synth-only: retrieval by the partial scan's embedding, synthesis on the input.
         let (partial_probs, partial_embedding) = completer.classify(sdf)?;
@@ -440,21 +707,26 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         )?;
         let (s128, _) =
             completer.synthesize_with_options(&inp, &nn, HIRES_DIM, Some(&scan), &synth_only)?;
-        record(1, None, &s128)?;
+        record(1, None, Some(&s128), &marching_cubes(&s128, iso))?;
 
-        // epn-unet-class and final (the full pipeline above).
-        record(2, Some(&done.coarse_df), &up(&done.coarse_df))?;
-        record(3, None, &done.df)?;
+        // epn-unet-class and final (the full pipeline above), on the meshes it returned
+        // (object frame: a dataset scan has no world box).
+        let coarse = done
+            .coarse_mesh
+            .clone()
+            .context("the completion returned no coarse mesh")?;
+        record(
+            2,
+            Some(&done.coarse_df),
+            Some(&up(&done.coarse_df)),
+            &to_hires(coarse),
+        )?;
+        record(3, None, Some(&done.df), &to_hires(done.mesh.clone()))?;
         for (j, budget) in budgets.iter().enumerate() {
             let t0 = Instant::now();
-            let (mut mesh, r) = simplify(&done.mesh, budget)?;
+            let (mesh, r) = simplify(&done.mesh, budget)?;
             let ms = t0.elapsed().as_secs_f64() * 1e3;
-            // The object frame to voxels of 128³ (a power of two: exact).
-            let to_voxels = HIRES_DIM as f32 / COARSE_DIM as f32;
-            for p in &mut mesh.positions {
-                *p = p.map(|v| v * to_voxels);
-            }
-            sums[METHODS.len() + j].add_surface(class, &reference.score_mesh(&mesh, &observed));
+            record(METHODS.len() + j, None, None, &to_hires(mesh))?;
             let s = &mut simplified[j];
             s[0].push(r.triangles_before as f64);
             s[1].push(r.triangles_after as f64);
@@ -507,11 +779,17 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
                 class: c.unwrap_or("all").to_string(),
                 l1_32: get(&sums[m].l1_32),
                 l1_128: get(&sums[m].l1_128),
-                fidelity: surface(0),
-                free_violation: surface(1),
-                f1_1: surface(2),
-                f1_2: surface(3),
-                chamfer: surface(4),
+                f1_1: surface(0),
+                f1_2: surface(1),
+                chamfer: surface(2),
+                observed_precision: surface(3),
+                observed_recall: surface(4),
+                observed_chamfer: surface(5),
+                depth_within_half: surface(6),
+                depth_within_1: surface(7),
+                ray_violation: surface(8),
+                fidelity: surface(9),
+                free_violation: surface(10),
                 scans: count(c),
             }
         };
@@ -554,6 +832,8 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
             .collect(),
         floor: spec.floor.name().to_string(),
         floors_removed,
+        truth_mesh_scans,
+        depth_scans,
     })
 }
 
@@ -564,298 +844,5 @@ fn check_dims(g: &Grid<f32>, d: usize, path: &str) -> Result<()> {
     Ok(())
 }
 
-impl EvalReport {
-    /// The row of `method` and `class`.
-    pub fn row(&self, method: &str, class: &str) -> Option<&QualityRow> {
-        self.rows
-            .iter()
-            .find(|r| r.method == method && r.class == class)
-    }
-
-    /// The report as Markdown tables.
-    pub fn to_markdown(&self) -> String {
-        use std::fmt::Write;
-        let f = |v: Option<f32>| v.map_or("–".to_string(), |v| format!("{v:.3}"));
-        let mut s = String::new();
-        let _ = writeln!(
-            s,
-            "# Evaluation\n\nDataset `{}`: {} test scans of {} shapes; database of {} shapes; k = {}; \
-             floor {} (found and removed in {} scans).\n",
-            self.dataset,
-            self.scans,
-            self.shapes,
-            self.database_shapes,
-            self.k,
-            self.floor,
-            self.floors_removed
-        );
-        let mut classes: Vec<&str> = Vec::new();
-        let mut methods: Vec<&str> = Vec::new();
-        for r in &self.rows {
-            if !classes.contains(&r.class.as_str()) {
-                classes.push(&r.class);
-            }
-            if !methods.contains(&r.method.as_str()) {
-                methods.push(&r.method);
-            }
-        }
-        let _ = writeln!(
-            s,
-            "Surface metrics at 128³ in voxels of 128³, on the isosurfaces at the pipeline's \
-             mesh level (output, truth and observed surface alike; see `quality` in the \
-             code docs).\n"
-        );
-        let mut tables = vec![
-            ("ℓ1 at 128³ (voxels of 128³)".to_string(), "l1_128"),
-            ("ℓ1 at 32³ (voxels of 32³)".to_string(), "l1_32"),
-        ];
-        tables.extend(SURFACE_METRICS.iter().map(|(k, t)| (t.to_string(), *k)));
-        for (title, pick) in tables {
-            let _ = writeln!(s, "## {title}\n");
-            let _ = write!(s, "| method |");
-            for c in &classes {
-                let _ = write!(s, " {c} |");
-            }
-            let _ = write!(s, "\n|---|");
-            for _ in &classes {
-                let _ = write!(s, "---:|");
-            }
-            let _ = writeln!(s);
-            for m in &methods {
-                let _ = write!(s, "| {m} |");
-                for c in &classes {
-                    let v = self.row(m, c).and_then(|r| r.metric(pick));
-                    let _ = write!(s, " {} |", f(v));
-                }
-                let _ = writeln!(s);
-            }
-            let _ = writeln!(s);
-        }
-        let _ = writeln!(s, "## Classification and retrieval\n");
-        let _ = writeln!(
-            s,
-            "| | all | {} |",
-            self.classification
-                .per_class
-                .keys()
-                .cloned()
-                .collect::<Vec<_>>()
-                .join(" | ")
-        );
-        let _ = writeln!(
-            s,
-            "|---|---:|{}",
-            "---:|".repeat(self.classification.per_class.len())
-        );
-        for (name, a) in [
-            ("classification (partial scan)", &self.classification),
-            ("retrieval precision@k (completed scan)", &self.retrieval),
-        ] {
-            let _ = write!(s, "| {name} | {:.3} |", a.all);
-            for c in self.classification.per_class.keys() {
-                let _ = write!(
-                    s,
-                    " {} |",
-                    a.per_class.get(c).map_or("–".into(), |v| format!("{v:.3}"))
-                );
-            }
-            let _ = writeln!(s);
-        }
-        if !self.simplification.is_empty() {
-            let _ = writeln!(
-                s,
-                "\n## Simplification (rows final@N)\n\n| budget | error bound | triangles \
-                 before (p50) | after (p50) | error p50 (of the extent) | reached | ms p50 |\n\
-                 |---:|---:|---:|---:|---:|---:|---:|"
-            );
-            for x in &self.simplification {
-                let _ = writeln!(
-                    s,
-                    "| {} | {} | {:.0} | {:.0} | {:.4} | {:.0}% | {:.1} |",
-                    x.max_triangles,
-                    x.max_error,
-                    x.median_triangles_before,
-                    x.median_triangles_after,
-                    x.median_error,
-                    100.0 * x.reached,
-                    x.median_ms
-                );
-            }
-        }
-        let _ = writeln!(s, "\n## Median time per stage (ms)\n");
-        let _ = writeln!(s, "| stage | p50 ms |\n|---|---:|");
-        let order: Vec<&str> = ["floor"]
-            .into_iter()
-            .chain(Stage::ALL.iter().map(|s| s.name()))
-            .chain(["total"])
-            .collect();
-        for k in order {
-            if let Some(v) = self.timing_ms.get(k) {
-                let _ = writeln!(s, "| {k} | {v:.1} |");
-            }
-        }
-        s
-    }
-}
-
-/// Writes the report as JSON to `path` (and Markdown to `markdown` if given).
-pub fn write_report(report: &EvalReport, json: &Path, markdown: Option<&Path>) -> Result<()> {
-    let text = serde_json::to_string_pretty(report)?;
-    std::fs::write(json, text).with_context(|| format!("writing {}", json.display()))?;
-    if let Some(md) = markdown {
-        std::fs::write(md, report.to_markdown())
-            .with_context(|| format!("writing {}", md.display()))?;
-    }
-    Ok(())
-}
-
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::pipeline::{CLASSIFIER_FILE, CompleterConfig};
-
-    #[test]
-    fn test_models_in_the_database_are_found() {
-        use crate::database::DbEntry;
-        use crate::dataset::ShapeEntry;
-        let entry = |class: &str, model: &str| ShapeEntry {
-            class: class.into(),
-            model: model.into(),
-            df: String::new(),
-            df_hi: None,
-            scans: Vec::new(),
-        };
-        let test = [entry("chair", "a"), entry("table", "b"), entry("lamp", "c")];
-        let db = [
-            DbEntry {
-                id: "b".into(),
-                class: "table".into(),
-            },
-            DbEntry {
-                id: "a".into(),
-                class: "sofa".into(),
-            },
-        ];
-        assert_eq!(database_overlap(&test, &db), ["table/b"]);
-        assert!(database_overlap(&test, &[]).is_empty());
-    }
-
-    #[test]
-    fn plan_is_round_robin_and_limited() {
-        let mut m = Manifest::new(1, 32, vec!["a".into(), "b".into()]);
-        for (c, n) in [("a", 3), ("b", 1)] {
-            m.splits.test.push(crate::dataset::ShapeEntry {
-                class: c.into(),
-                model: format!("{c}0"),
-                df: format!("{c}.df"),
-                df_hi: None,
-                scans: (0..n).map(|i| format!("{c}{i}.sdf")).collect(),
-            });
-        }
-        assert_eq!(plan(&m, None).len(), 4);
-        // A limit of 2 keeps one scan of each class.
-        assert_eq!(plan(&m, Some(2)), vec![(0, 0), (1, 0)]);
-    }
-
-    #[test]
-    fn evaluates_a_small_test_split() {
-        let dir = tempfile::tempdir().unwrap();
-        let data = dir.path().join("data");
-        let spec = crate::datagen::DatasetSpec {
-            out: data.clone(),
-            train_per_class: 0,
-            test_per_class: 1,
-            trajectories: 1,
-            seed: 91,
-            resolution: 32,
-            mesh_library: None,
-            noise: false,
-            library_part: None,
-        };
-        crate::datagen::generate_dataset(&spec, &|| {}).unwrap();
-        let models = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/models"));
-        let classifier = crate::model::ClassifierModel::load(models.join(CLASSIFIER_FILE)).unwrap();
-        let fp = crate::database::fingerprint_file(models.join(CLASSIFIER_FILE)).unwrap();
-        let db = dir.path().join("db");
-        let bspec = crate::database::BuildSpec {
-            per_class: 2,
-            ..crate::database::BuildSpec::default_in(&db)
-        };
-        crate::database::build(&bspec, &classifier, fp, &|| {}).unwrap();
-        let c = Completer::open(&CompleterConfig {
-            models_dir: models,
-            database_dir: db,
-        })
-        .unwrap();
-        let spec = EvalSpec {
-            dataset: data,
-            limit: Some(4),
-            k: 3,
-            max_triangles: vec![3000],
-            max_simplify_error: None,
-            floor: FloorMode::Remove,
-        };
-        assert_eq!(planned_scans(&spec).unwrap(), 4);
-        let r = evaluate(&c, &spec, &|| {}).unwrap();
-        assert_eq!(r.scans, 4);
-        let all = |m: &str| r.row(m, "all").unwrap().clone();
-        // The 3D-EPN is far better than the input alone at 32³, and the synthesis rows
-        // have 128³ values only.
-        assert!(all("epn-unet-class").l1_32.unwrap() < 0.7 * all("input-only").l1_32.unwrap());
-        assert!(all("final").l1_32.is_none() && all("final").l1_128.is_some());
-        assert!(all("final").l1_128.unwrap() < all("input-only").l1_128.unwrap());
-        assert!(r.timing_ms.contains_key("synthesize_128") && r.timing_ms.contains_key("total"));
-        // The surface metrics are there for every method; the constrained final answer
-        // keeps the observation.
-        for m in METHODS {
-            let row = all(m);
-            for (k, _) in SURFACE_METRICS {
-                let v = row.metric(k).unwrap_or_else(|| panic!("{m}: no {k}"));
-                assert!(v.is_finite() && v >= 0.0, "{m} {k} = {v}");
-            }
-        }
-        // (The input alone, upsampled with unknown voxels as far, loses the observed
-        // surface next to the unknown: its fidelity is low.)
-        assert!(all("final").fidelity.unwrap() > 0.9, "{:?}", all("final"));
-        assert!(all("final").fidelity.unwrap() > all("input-only").fidelity.unwrap());
-        assert!(
-            all("final").free_violation.unwrap() < 0.02,
-            "{:?}",
-            all("final")
-        );
-        assert!(all("final").f1_2.unwrap() > all("input-only").f1_2.unwrap());
-        // The simplified meshes: scored on the surface only, close to the full ones.
-        let small = all("final@3000");
-        assert!(small.l1_128.is_none() && small.scans == 4);
-        assert!(
-            small.f1_2.unwrap() > all("final").f1_2.unwrap() - 0.1,
-            "{small:?} vs {:?}",
-            all("final")
-        );
-        let [stats] = r.simplification.as_slice() else {
-            panic!("{:?}", r.simplification)
-        };
-        assert_eq!(stats.max_triangles, 3000);
-        assert!(stats.median_triangles_before > 3000.0, "{stats:?}");
-        assert!(
-            stats.median_triangles_after <= 3000.0 || stats.reached < 1.0,
-            "{stats:?}"
-        );
-        let json = serde_json::to_value(&r).unwrap();
-        assert_eq!(json["rows"].as_array().unwrap().len(), 5 * 5);
-        let md = r.to_markdown();
-        assert!(md.contains("| final |") && md.contains("fidelity"), "{md}");
-        assert!(
-            md.contains("| final@3000 |") && md.contains("## Simplification"),
-            "{md}"
-        );
-        // A dataset without 128³ targets is refused with a reason.
-        let mut m = Manifest::load(&spec.dataset).unwrap();
-        for e in &mut m.splits.test {
-            e.df_hi = None;
-        }
-        m.save(&spec.dataset).unwrap();
-        let e = evaluate(&c, &spec, &|| {}).unwrap_err();
-        assert!(format!("{e:#}").contains("128³ target"), "{e:#}");
-    }
-}
+mod tests;

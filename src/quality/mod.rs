@@ -1,13 +1,15 @@
-//! Surface metrics of a completion beside the paper's ℓ1 (docs/design.md §5a): does the
-//! answer keep what the scan saw, and how close is its surface to the truth?
+//! Surface metrics of a completion beside the paper's ℓ1 (docs/design.md §5a): how close
+//! is the answer's surface to the truth, in the observed region and everywhere, and
+//! does it keep what the scan saw?
 //!
 //! Everything is measured at one level (the evaluation uses 128³) in voxels of that
-//! level, on the isosurfaces that get meshed: the output surface is the isosurface of
-//! the output DF at `iso` (the pipeline's [`crate::conventions::mesh_iso_level`], 2
-//! voxels at 128³), the true surface the isosurface of the true DF at the *same* level
-//! (like is compared with like: both are the shape offset by `iso`), and the observed
-//! surface the isosurface at `iso` of the observed distance (the side the camera saw,
-//! see [`ObservedLevel::front_distance_grid`]).
+//! level. The **truth** is the test shape's own mesh where it can be made again
+//! ([`Reference::from_mesh`], `eval` regenerates it with [`crate::datagen::regenerate`]);
+//! otherwise (a library model without its library) the isosurface of the true DF at the
+//! pipeline's mesh level ([`Reference::new`]; that is the shape offset by the level, 2
+//! voxels at 128³, and flattering to an answer meshed at the same level). The output is
+//! a mesh in voxels of the level ([`Reference::score_mesh`]; `eval` scores the mesh the
+//! pipeline returned) or a DF meshed at the level ([`Reference::score`]).
 //!
 //! * **Sampling**: [`sample_surface`] draws points evenly by area (triangles picked with
 //!   probability proportional to their area, a uniform point inside each) from a
@@ -19,17 +21,32 @@
 //!   samples within τ of the true surface, recall = share of true samples within τ of
 //!   the output surface, F = 2PR / (P + R) (0 when both are 0).
 //! * **`chamfer`**: the mean of the two directions' mean clamped distance.
-//! * **`fidelity`**: the share of observed-surface samples within [`FIDELITY_TAU`] (2
-//!   voxels) of the output surface. Only samples whose 8 surrounding voxels are all
-//!   observed in front of the surface count, which drops the sheet the one-sided
-//!   observation leaves at its border with the unknown. 1 when nothing was observed.
-//! * **`free_violation`**: the share of output samples lying where the scan observed
-//!   empty space (all 8 voxels around the sample observed free, at least the truncation
-//!   from any surface seen: [`ObservedLevel::cell_free`]). 0 is perfect.
+//! * **`observed_precision`, `observed_recall`, `observed_chamfer`**: the same at τ = 1
+//!   voxel, restricted to the observed region: only output samples (for the precision)
+//!   and true samples (for the recall) whose voxel the scan observed count. Against the
+//!   true mesh, this is what the observation constraint cannot fake: it says how far
+//!   the kept observation itself lies from the object.
+//! * **`fidelity`** (a construction check): the share of observed-surface samples
+//!   (the isosurface at the level of the observed front distance,
+//!   [`ObservedLevel::front_distance_grid`]) within [`FIDELITY_TAU`] (2 voxels) of the
+//!   output surface. Only samples whose 8 surrounding voxels are all observed in front
+//!   of the surface count, which drops the sheet the one-sided observation leaves at its
+//!   border with the unknown. 1 when nothing was observed. An output the observation
+//!   constraint wrote scores 1 by construction.
+//! * **`free_violation`** (a construction check): the share of output samples lying
+//!   where the fused grid says empty space (all 8 voxels around the sample observed
+//!   free: [`ObservedLevel::cell_free`]). A constrained output scores 0 by
+//!   construction; the ray test against the depth frames themselves is
+//!   [`points::ray_violation`].
 //!
 //! An empty surface has no samples: its precision and its share of violations are 0,
 //! the recall of (and the fidelity to) anything against it 0, its chamfer the
 //! truncation.
+//!
+//! [`points`] has the point-set metrics (kd-tree distances, F-score, chamfer, the ray
+//! test) these build on, in any unit.
+
+pub mod points;
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -41,6 +58,8 @@ use crate::mesh::Mesh;
 use crate::mesh::isosurface::marching_cubes;
 use crate::observation::ObservedLevel;
 use crate::rng::Rng;
+
+use points::{chamfer, fscore, share_within};
 
 /// Points sampled on each surface.
 pub const SAMPLES: usize = 8192;
@@ -56,9 +75,15 @@ pub struct SurfaceScores {
     pub f1_2: f32,
     /// Symmetric chamfer distance (voxels, clamped at the truncation).
     pub chamfer: f32,
-    /// Share of the observed surface within 2 voxels of the output surface.
+    /// Precision at τ = 1 voxel of the output samples in observed voxels.
+    pub observed_precision: f32,
+    /// Recall at τ = 1 voxel of the true samples in observed voxels.
+    pub observed_recall: f32,
+    /// Chamfer distance over those samples (voxels, clamped at the truncation).
+    pub observed_chamfer: f32,
+    /// Construction check: share of the observed surface within 2 voxels of the output.
     pub fidelity: f32,
-    /// Share of the output surface in observed free space.
+    /// Construction check: share of the output surface in observed free space.
     pub free_violation: f32,
 }
 
@@ -266,12 +291,24 @@ pub struct Reference {
     truth_samples: Vec<[f32; 3]>,
     truth_index: SurfaceIndex,
     observed_samples: Vec<[f32; 3]>,
+    /// The truth is the shape's own mesh (not a DF's isosurface).
+    exact: bool,
 }
 
 impl Reference {
-    /// The true DF and the observation at one level; surfaces at `iso` (voxels).
+    /// The true DF and the observation at one level; the truth is the DF's isosurface at
+    /// `iso` (voxels), as outputs given as DFs are meshed ([`Reference::score`]).
     pub fn new(truth: &Grid<f32>, observed: &ObservedLevel, iso: f32) -> Self {
-        let truth_mesh = marching_cubes(truth, iso);
+        Self::build(&marching_cubes(truth, iso), observed, iso, false)
+    }
+
+    /// The true mesh (in voxels of the observation's level) and the observation; outputs
+    /// given as DFs ([`Reference::score`]) are meshed at `iso`.
+    pub fn from_mesh(truth: &Mesh, observed: &ObservedLevel, iso: f32) -> Self {
+        Self::build(truth, observed, iso, true)
+    }
+
+    fn build(truth_mesh: &Mesh, observed: &ObservedLevel, iso: f32, exact: bool) -> Self {
         let observed_mesh = marching_cubes(&observed.front_distance_grid(), iso);
         let observed_samples = sample_surface(&observed_mesh, SAMPLES, 0x0b5e_77ed)
             .into_iter()
@@ -279,10 +316,16 @@ impl Reference {
             .collect();
         Self {
             iso,
-            truth_samples: sample_surface(&truth_mesh, SAMPLES, 0x7e57_5eed),
-            truth_index: SurfaceIndex::new(&truth_mesh, TRUNCATION),
+            truth_samples: sample_surface(truth_mesh, SAMPLES, 0x7e57_5eed),
+            truth_index: SurfaceIndex::new(truth_mesh, TRUNCATION),
             observed_samples,
+            exact,
         }
+    }
+
+    /// Whether the truth is the shape's own mesh ([`Reference::from_mesh`]).
+    pub fn is_exact(&self) -> bool {
+        self.exact
     }
 
     /// Observed-surface samples that the fidelity is measured on.
@@ -290,44 +333,33 @@ impl Reference {
         self.observed_samples.len()
     }
 
-    /// The scores of an output DF of the same level.
+    /// The scores of an output DF of the same level, meshed at the reference's level.
     pub fn score(&self, output: &Grid<f32>, observed: &ObservedLevel) -> SurfaceScores {
         self.score_mesh(&marching_cubes(output, self.iso), observed)
     }
 
     /// The scores of an output mesh in voxels of the level (as [`marching_cubes`] makes
-    /// them; e.g. a simplified one, [`crate::mesh::simplify`]).
+    /// them; e.g. the pipeline's answer scaled to them).
     pub fn score_mesh(&self, mesh: &Mesh, observed: &ObservedLevel) -> SurfaceScores {
         let index = SurfaceIndex::new(mesh, TRUNCATION);
         let samples = sample_surface(mesh, SAMPLES, 0x0c7e_5eed);
         let to_truth = self.truth_index.distances(&samples);
         let to_output = index.distances(&self.truth_samples);
-        let share = |d: &[f32], tau: f32| {
-            if d.is_empty() {
-                0.0
-            } else {
-                d.iter().filter(|&&x| x <= tau).count() as f32 / d.len() as f32
-            }
+        let seen = |pts: &[[f32; 3]], d: &[f32]| -> Vec<f32> {
+            pts.iter()
+                .zip(d)
+                .filter(|(p, _)| observed_voxel(observed, **p))
+                .map(|(_, &d)| d)
+                .collect()
         };
-        let fscore = |tau: f32| {
-            let (p, r) = (share(&to_truth, tau), share(&to_output, tau));
-            if p + r > 0.0 {
-                2.0 * p * r / (p + r)
-            } else {
-                0.0
-            }
-        };
-        let mean = |d: &[f32]| {
-            if d.is_empty() {
-                TRUNCATION
-            } else {
-                d.iter().map(|&x| f64::from(x)).sum::<f64>() as f32 / d.len() as f32
-            }
-        };
+        let (seen_to_truth, seen_to_output) = (
+            seen(&samples, &to_truth),
+            seen(&self.truth_samples, &to_output),
+        );
         let fidelity = if self.observed_samples.is_empty() {
             1.0
         } else {
-            share(&index.distances(&self.observed_samples), FIDELITY_TAU)
+            share_within(&index.distances(&self.observed_samples), FIDELITY_TAU)
         };
         let free_violation = if samples.is_empty() {
             0.0
@@ -335,13 +367,29 @@ impl Reference {
             samples.iter().filter(|&&p| observed.cell_free(p)).count() as f32 / samples.len() as f32
         };
         SurfaceScores {
-            f1_1: fscore(1.0),
-            f1_2: fscore(2.0),
-            chamfer: 0.5 * (mean(&to_truth) + mean(&to_output)),
+            f1_1: fscore(&to_truth, &to_output, 1.0),
+            f1_2: fscore(&to_truth, &to_output, 2.0),
+            chamfer: chamfer(&to_truth, &to_output, TRUNCATION),
+            observed_precision: share_within(&seen_to_truth, 1.0),
+            observed_recall: share_within(&seen_to_output, 1.0),
+            observed_chamfer: chamfer(&seen_to_truth, &seen_to_output, TRUNCATION),
             fidelity,
             free_violation,
         }
     }
+}
+
+/// Whether the voxel holding `p` (voxel coordinates of the level) was observed.
+fn observed_voxel(observed: &ObservedLevel, p: [f32; 3]) -> bool {
+    let d = observed.dim();
+    let mut i = [0usize; 3];
+    for a in 0..3 {
+        if p[a].is_nan() || p[a] < 0.0 {
+            return false;
+        }
+        i[a] = (p[a] as usize).min(d - 1);
+    }
+    observed.state((i[2] * d + i[1]) * d + i[0]) != crate::observation::VoxelState::Unknown
 }
 
 /// [`Reference::new`] and [`Reference::score`] in one call.
@@ -479,6 +527,57 @@ mod tests {
         let s = surface_scores(&balls_df(64, &[a]), &gt, &nothing(64), 1.0);
         assert!((s.f1_1 - 2.0 / 3.0).abs() < 0.03, "{s:?}");
         assert!((s.chamfer - 0.5 * TRUNCATION * 0.5).abs() < 0.1, "{s:?}");
+    }
+
+    #[test]
+    fn the_true_mesh_against_itself_and_shifted() {
+        let truth = marching_cubes(&ball(14.0), 1.0);
+        let r = Reference::from_mesh(&truth, &nothing(64), 1.0);
+        assert!(r.is_exact() && !Reference::new(&ball(14.0), &nothing(64), 1.0).is_exact());
+        let s = r.score_mesh(&truth, &nothing(64));
+        assert!(s.f1_1 > 0.999 && s.chamfer < 0.05, "{s:?}");
+        // Moved by 1.5 voxels along x: the caps facing ±x are 1.5 away, the sides nearer.
+        let mut moved = truth.clone();
+        for p in &mut moved.positions {
+            p[0] += 1.5;
+        }
+        let s = r.score_mesh(&moved, &nothing(64));
+        assert!(s.f1_2 > 0.99 && s.f1_1 < 0.9 && s.f1_1 > 0.3, "{s:?}");
+        assert!(s.chamfer > 0.5 && s.chamfer < 1.5, "{s:?}");
+        // Nothing observed: the observed-region scores have no samples.
+        assert_eq!((s.observed_precision, s.observed_recall), (0.0, 0.0));
+    }
+
+    #[test]
+    fn observed_region_scores_look_at_observed_voxels_only() {
+        // The truth is one ball at x < 32, the output that ball and a second one at
+        // x > 32, where nothing was observed: globally half the output is wrong, in
+        // the observed region none of it is.
+        let a = ([18.0, 32.0, 32.0], 9.0);
+        let b = ([46.0, 32.0, 32.0], 9.0);
+        let truth = marching_cubes(&balls_df(64, &[a]), 1.0);
+        let mut tsdf = Grid::cube(64, UNKNOWN);
+        for z in 0..64 {
+            for y in 0..64 {
+                for x in 0..32 {
+                    *tsdf.get_mut(x, y, z) = 1.0;
+                }
+            }
+        }
+        let obs = ObservedLevel::from_tsdf(&tsdf, 64).unwrap();
+        let r = Reference::from_mesh(&truth, &obs, 1.0);
+        let s = r.score_mesh(&marching_cubes(&balls_df(64, &[a, b]), 1.0), &obs);
+        assert!((s.f1_1 - 2.0 / 3.0).abs() < 0.03, "{s:?}");
+        assert!(
+            s.observed_precision > 0.999 && s.observed_recall > 0.999,
+            "{s:?}"
+        );
+        assert!(s.observed_chamfer < 0.05, "{s:?}");
+        // Only the output's ball b: nothing of it in the observed region, and the truth
+        // there is missed.
+        let s = r.score_mesh(&marching_cubes(&balls_df(64, &[b]), 1.0), &obs);
+        assert_eq!((s.observed_precision, s.observed_recall), (0.0, 0.0));
+        assert!((s.observed_chamfer - TRUNCATION).abs() < 1e-4, "{s:?}");
     }
 
     #[test]
