@@ -628,7 +628,7 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         {
             reproduced = r.reproduce(k, &sdf)?;
         }
-        let scan = PartialScan::new(sdf, None).with_context(|| format!("{sdf_path}"))?;
+        let scan = PartialScan::new(sdf, None).with_context(|| sdf_path.clone())?;
         // The service's own flow (floor stage, then the full pipeline, timed): everything
         // below (metrics and their observation included) sees the scan its floor stage
         // leaves.
