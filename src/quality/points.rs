@@ -276,7 +276,7 @@ mod tests {
             [-0.3, 0.0, 1.0],
             [0.4, 0.1, 1.5],
         ];
-        assert_eq!(ray_violation(&pts, &[view.clone()], 0.01), 0.5);
+        assert_eq!(ray_violation(&pts, std::slice::from_ref(&view), 0.01), 0.5);
         assert_eq!(ray_violation(&pts, &[view, free], 0.01), 0.75);
         assert_eq!(ray_violation(&[], &[], 0.01), 0.0);
     }
