@@ -20,21 +20,21 @@
 //!    shell, not a gap). Gaps the shell closes and enclosed voids stay filled: the zero
 //!    level is one closed, single-sheeted surface, about `level` out where the DF reaches
 //!    the surface.
-//! 3. **The observation wins where it was made**: a voxel the scan observed at this
-//!    level ([`ObservedLevel`], factor 1: frames fused at 128³) takes the observation's
-//!    sign (`Front` outside, `Behind` inside) and its signed distance, so the surface the
-//!    camera saw is the fused TSDF's zero crossing. Seen at a coarser level (a 32³ TSDF
-//!    request at 128³: factor 4), the observation's sign holds only more than half a
-//!    coarse voxel away from its surface; nearer, the descent decides and the
-//!    synthesized distance places the surface.
-//! 4. **Specks go**: inside components (6-connected) smaller than
+//!
+//! 3. **Specks go**: inside components (26-connected) smaller than
 //!    [`SurfaceOptions::min_component_share`] of the largest one, or than
 //!    [`SurfaceOptions::min_component_voxels`], turn outside — isolated sensor outliers
 //!    kept as "seen" surface and fragments of the synthesis.
 //!
-//! Magnitudes are `|d − level|` of the completed DF `d` (the observation's own where
-//! step 3 applies at its own level), at least [`MIN_MAGNITUDE`] so that every voxel has
-//! a strict sign. The unsigned DF itself is not
+//! The observation enters twice: its free space is certainly outside (step 1), and the
+//! DF the synthesis made already keeps its distances (the faithfulness contract), so
+//! the descent finds the observed surface where the scan saw it. (Forcing the fused
+//! TSDF's own sign on the observed voxels was tried and measured worse: on
+//! `eval --frames` it lowered the share of depth readings within 1 % of the diagonal
+//! from 0.99 to 0.81.)
+//!
+//! Magnitudes are `|d − level|` of the completed DF `d`, at least [`MIN_MAGNITUDE`] so
+//! that every voxel has a strict sign. The unsigned DF itself is not
 //! changed: the paper's ℓ1 is taken on it.
 //!
 //! Imports: `conventions`, `grid`, `mesh`, `observation`.
@@ -46,7 +46,7 @@ use crate::conventions::{ISO_LEVEL, TRUNCATION, mesh_iso_level};
 use crate::grid::Grid;
 use crate::mesh::Mesh;
 use crate::mesh::isosurface::marching_cubes_in_frame;
-use crate::observation::{ObservedLevel, VoxelState};
+use crate::observation::ObservedLevel;
 
 #[cfg(test)]
 mod tests;
@@ -80,7 +80,7 @@ impl Default for SurfaceOptions {
     fn default() -> Self {
         Self {
             shell: None,
-            level: 0.5,
+            level: 1.0,
             valley: 0.1,
             min_component_share: 0.01,
             min_component_voxels: 64,
@@ -163,7 +163,7 @@ impl SignedField {
 }
 
 /// The completed unsigned DF `df` (a cube, voxels of its level) signed as the module docs
-/// say, with `observed` (the same level) deciding where it was made.
+/// say, with the free space of `observed` (the same level) certainly outside.
 pub fn signed_field(
     df: &Grid<f32>,
     observed: Option<&ObservedLevel>,
@@ -227,32 +227,7 @@ pub fn signed_field(
         .collect();
     let mut inside = descend(&out, &d, m, opts.level, opts.valley);
 
-    // 3. The observation's sign where it holds.
-    let trusted = |i: usize| -> Option<(bool, f32)> {
-        let o = observed?;
-        let f = o.factor() as f32;
-        let d = o.distance(i);
-        let holds = o.factor() == 1 || d >= 0.5 * f;
-        let magnitude = if o.factor() == 1 {
-            d
-        } else {
-            (data[i] - opts.level).abs()
-        };
-        match o.state(i) {
-            VoxelState::Front if holds => Some((false, magnitude)),
-            VoxelState::Behind if holds => Some((true, magnitude)),
-            _ => None,
-        }
-    };
-    if observed.is_some() {
-        inside.par_iter_mut().enumerate().for_each(|(l, v)| {
-            if let Some((s, _)) = trusted(global(l)) {
-                *v = s;
-            }
-        });
-    }
-
-    // 4. Specks go.
+    // 3. Specks go.
     let scale = (n as f64 / 128.0).powi(3);
     let min_voxels = ((opts.min_component_voxels as f64 * scale).round() as usize).max(1);
     let report = remove_specks(&mut inside, m, opts.min_component_share, min_voxels);
@@ -262,7 +237,7 @@ pub fn signed_field(
     let values = sdf.data_mut();
     for (l, &is_in) in inside.iter().enumerate() {
         let i = global(l);
-        let magnitude = trusted(i).map_or((data[i] - opts.level).abs(), |t| t.1);
+        let magnitude = (data[i] - opts.level).abs();
         let v = if magnitude.is_nan() {
             TRUNCATION
         } else {
@@ -402,7 +377,18 @@ fn neighbours6(m: [usize; 3], l: usize) -> impl Iterator<Item = usize> {
     })
 }
 
-/// Turns the small inside components outside (6-connected); see
+/// The 26-neighbours of voxel `l` (linear index) of a box of `m` voxels.
+fn neighbours26(m: [usize; 3], l: usize) -> impl Iterator<Item = usize> {
+    let [mx, my, _] = m;
+    let p = [l % mx, (l / mx) % my, l / (mx * my)];
+    let span = move |a: usize| p[a].saturating_sub(1)..=(p[a] + 1).min(m[a] - 1);
+    span(2)
+        .flat_map(move |z| span(1).flat_map(move |y| span(0).map(move |x| (z * my + y) * mx + x)))
+        .filter(move |&j| j != l)
+}
+
+/// Turns the small inside components outside (26-connected: a sheet one voxel thick
+/// at a slant is one component); see
 /// [`SurfaceOptions::min_component_share`].
 fn remove_specks(
     inside: &mut [bool],
@@ -424,7 +410,7 @@ fn remove_specks(
         while let Some(l) = stack.pop() {
             let l = l as usize;
             size += 1;
-            for j in neighbours6(m, l) {
+            for j in neighbours26(m, l) {
                 if inside[j] && label[j] == u32::MAX {
                     label[j] = id;
                     stack.push(j as u32);

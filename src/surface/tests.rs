@@ -96,23 +96,27 @@ fn thin_parts_come_back_as_one_part_of_their_thickness() {
     let (df, _) = boxes_df(&[block, leg, sheet]);
     let s = signed(&df);
     assert_eq!(s.report.components, 1, "{:?}", s.report);
-    // Through the leg (y = 30): exactly two crossings, at its faces x = 40 and 42 (at
-    // most `level` out).
+    // Through the leg (y = 30): exactly two crossings, at its faces x = 40 and 42,
+    // `level` out.
     let c = crossings_x(&s.sdf, 30, 40);
     assert_eq!(c.len(), 2, "{c:?}");
+    let level = SurfaceOptions::default().level;
     assert!(
-        (c[0] - 39.75).abs() < 0.3 && (c[1] - 42.25).abs() < 0.3,
+        (c[0] - (40.0 - level)).abs() < 0.3 && (c[1] - (42.0 + level)).abs() < 0.3,
         "{c:?}"
     );
-    // Through the sheet along z: one part about one voxel thick.
+    // Through the sheet along z: one part about one voxel thick (plus `level` a side).
     let column: Vec<f32> = (0..N).map(|z| *s.sdf.get(70, 40, z)).collect();
     let cross: Vec<f32> = (0..N - 1)
         .filter(|&z| (column[z] < 0.0) != (column[z + 1] < 0.0))
         .map(|z| z as f32 + 0.5 + column[z] / (column[z] - column[z + 1]))
         .collect();
     assert_eq!(cross.len(), 2, "{cross:?}");
-    assert!(cross[1] - cross[0] < 2.2, "{cross:?}");
-    assert!(cross[0] > 49.0 && cross[1] < 52.0, "{cross:?}");
+    assert!(cross[1] - cross[0] < 1.2 + 2.0 * level, "{cross:?}");
+    assert!(
+        cross[0] > 49.5 - level && cross[1] < 51.5 + level,
+        "{cross:?}"
+    );
     // The unsigned shell doubles the leg: four crossings of DF = 2 along the same row
     // would be needed to tell its faces apart, and it has two, 6 voxels apart.
     let shell = mesh_iso_level(N);
@@ -151,19 +155,23 @@ fn specks_go_and_enclosed_voids_fill() {
     let lo = 30.0 * voxel_size(N);
     let hi = 90.0 * voxel_size(N);
     for p in &mesh.positions {
-        assert!(p.iter().all(|&v| v > lo - 0.2 && v < hi + 0.2), "{p:?}");
+        let out = 1.2 * voxel_size(N);
+        assert!(p.iter().all(|&v| v > lo - out && v < hi + out), "{p:?}");
     }
 }
 
 #[test]
-fn the_observation_places_the_surface_where_it_was_seen() {
-    // The completion put the front face at z = 30; the camera saw it at z = 31.2.
-    let (df, _) = boxes_df(&[([30.0, 30.0, 30.0], [90.0, 90.0, 90.0])]);
+fn observed_free_space_is_outside_whatever_the_df_says() {
+    // The DF has a blob at z = 10..16 that the camera saw as empty space.
+    let (df, _) = boxes_df(&[
+        ([30.0, 30.0, 30.0], [90.0, 90.0, 90.0]),
+        ([50.0, 50.0, 10.0], [70.0, 70.0, 16.0]),
+    ]);
     let mut tsdf = Grid::new([N; 3], f32::NEG_INFINITY);
     for z in 0..N {
         for y in 0..N {
             for x in 0..N {
-                let v = 31.2 - (z as f32 + 0.5);
+                let v = 30.0 - (z as f32 + 0.5);
                 if v > -1.0 {
                     let i = tsdf.index(x, y, z);
                     tsdf.data_mut()[i] = v.min(TRUNCATION);
@@ -172,13 +180,15 @@ fn the_observation_places_the_surface_where_it_was_seen() {
         }
     }
     let observed = ObservedLevel::from_tsdf(&tsdf, N).unwrap();
-    let s = signed_field(&df, Some(&observed), &SurfaceOptions::default()).unwrap();
-    let column: Vec<f32> = (0..N).map(|z| *s.sdf.get(60, 60, z)).collect();
-    let first = (0..N - 1)
-        .find(|&z| (column[z] < 0.0) != (column[z + 1] < 0.0))
-        .unwrap();
-    let at = first as f32 + 0.5 + column[first] / (column[first] - column[first + 1]);
-    assert!((at - 31.2).abs() < 0.05, "{at}");
+    let with = signed_field(&df, Some(&observed), &SurfaceOptions::default()).unwrap();
+    let without = signed(&df);
+    assert!(
+        *without.sdf.get(60, 60, 13) < 0.0,
+        "the blob is there without the scan"
+    );
+    assert!(*with.sdf.get(60, 60, 13) > 0.0, "observed empty: outside");
+    assert!(*with.sdf.get(60, 60, 60) < 0.0, "the body stays");
+    assert_eq!(with.report.components, 1);
 }
 
 #[test]
