@@ -61,12 +61,13 @@ pub struct SurfaceOptions {
     /// The unsigned level (voxels of the level) above which a voxel reached from the
     /// border is certainly outside; `None`: [`mesh_iso_level`] of the level.
     pub shell: Option<f32>,
-    /// The level (voxels) at which the descent from outside stops: a voxel nearer the
-    /// surface than this is inside. The surface comes out about this far out where the
-    /// DF reaches it.
+    /// The level (voxels of 128³, scaled to the level: a quarter at 32³) at which the
+    /// descent from outside stops: a voxel nearer the surface than this is inside. The
+    /// surface comes out about this far out where the DF reaches it. At most half the
+    /// shell.
     pub level: f32,
-    /// A voxel whose distance is within this much of the least of its six neighbours'
-    /// is a valley floor (a part thinner or fainter than `level` seen by the DF): the
+    /// A voxel whose distance is within this much (voxels of 128³, scaled like `level`)
+    /// of the least of its six neighbours' is a valley floor (a part thinner or fainter than `level` seen by the DF): the
     /// descent stops there too, so the part stays.
     pub valley: f32,
     /// Inside components smaller than this share of the largest are removed.
@@ -186,6 +187,8 @@ pub fn signed_field(
         )));
     }
     let shell = opts.shell.unwrap_or_else(|| mesh_iso_level(n));
+    let to_level = n as f32 / 128.0;
+    let level = (opts.level * to_level).min(0.5 * shell);
     let data = df.data();
     let passable =
         |i: usize| !(data[i] <= shell) || observed.is_some_and(|o: &ObservedLevel| o.is_free(i));
@@ -193,7 +196,7 @@ pub fn signed_field(
     // The box around everything that is not passable, one voxel wider: all beyond it is
     // outside and connected to the border.
     let Some(bbox) = Bbox::of(n, |i| !passable(i)) else {
-        return Ok(unsigned_outside(df, opts.level));
+        return Ok(unsigned_outside(df, level));
     };
     let m = bbox.size;
     let cells = m[0] * m[1] * m[2];
@@ -211,12 +214,12 @@ pub fn signed_field(
         }
     }
     while let Some(l) = stack.pop() {
-        for j in neighbours6(m, l as usize) {
+        neighbours6(m, l as usize, |j| {
             if !out[j] && passable(global(j)) {
                 out[j] = true;
                 stack.push(j as u32);
             }
-        }
+        });
     }
 
     // 2. The descent: from Out towards the surface, while the distance does not grow,
@@ -225,7 +228,7 @@ pub fn signed_field(
         .into_par_iter()
         .map(|l| data[global(l)])
         .collect();
-    let mut inside = descend(&out, &d, m, opts.level, opts.valley);
+    let mut inside = descend(&out, &d, m, level, opts.valley * to_level);
 
     // 3. Specks go.
     let scale = (n as f64 / 128.0).powi(3);
@@ -233,11 +236,11 @@ pub fn signed_field(
     let report = remove_specks(&mut inside, m, opts.min_component_share, min_voxels);
 
     // The field: magnitudes of the DF (or of the observation), signs as decided.
-    let mut sdf = unsigned_outside(df, opts.level).sdf;
+    let mut sdf = unsigned_outside(df, level).sdf;
     let values = sdf.data_mut();
     for (l, &is_in) in inside.iter().enumerate() {
         let i = global(l);
-        let magnitude = (data[i] - opts.level).abs();
+        let magnitude = (data[i] - level).abs();
         let v = if magnitude.is_nan() {
             TRUNCATION
         } else {
@@ -352,39 +355,72 @@ fn descend(out: &[bool], d: &[f32], m: [usize; 3], level: f32, valley: f32) -> V
         })
         .collect();
     let mut reached = out.to_vec();
-    let mut stack: Vec<u32> = (0..d.len()).filter(|&l| out[l]).map(|l| l as u32).collect();
+    // Seeds: the voxels of `out` next to one that is not (the rest cannot lead anywhere).
+    let mut stack: Vec<u32> = (0..d.len())
+        .into_par_iter()
+        .filter(|&l| {
+            let mut edge = false;
+            if out[l] {
+                neighbours6(m, l, |j| edge |= !out[j]);
+            }
+            edge
+        })
+        .map(|l| l as u32)
+        .collect();
     while let Some(l) = stack.pop() {
         let l = l as usize;
-        for j in neighbours6(m, l) {
+        neighbours6(m, l, |j| {
             if !reached[j] && d[j] <= d[l] && d[j] > level && !floor[j] {
                 reached[j] = true;
                 stack.push(j as u32);
             }
-        }
+        });
     }
     reached.into_iter().map(|r| !r).collect()
 }
 
-/// The 6-neighbours of voxel `l` (linear index) of a box of `m` voxels.
-fn neighbours6(m: [usize; 3], l: usize) -> impl Iterator<Item = usize> {
-    let [mx, my, _] = m;
-    let p = [l % mx, (l / mx) % my, l / (mx * my)];
-    let steps = [1, mx, mx * my];
-    (0..3).flat_map(move |a| {
-        let lo = (p[a] > 0).then(|| l - steps[a]);
-        let hi = (p[a] + 1 < m[a]).then(|| l + steps[a]);
-        lo.into_iter().chain(hi)
-    })
+/// Calls `f` with each 6-neighbour of voxel `l` (linear index) of a box of `m` voxels.
+#[inline]
+fn neighbours6(m: [usize; 3], l: usize, mut f: impl FnMut(usize)) {
+    let [mx, my, mz] = m;
+    let plane = mx * my;
+    let (x, y, z) = (l % mx, (l / mx) % my, l / plane);
+    if x > 0 {
+        f(l - 1);
+    }
+    if x + 1 < mx {
+        f(l + 1);
+    }
+    if y > 0 {
+        f(l - mx);
+    }
+    if y + 1 < my {
+        f(l + mx);
+    }
+    if z > 0 {
+        f(l - plane);
+    }
+    if z + 1 < mz {
+        f(l + plane);
+    }
 }
 
-/// The 26-neighbours of voxel `l` (linear index) of a box of `m` voxels.
-fn neighbours26(m: [usize; 3], l: usize) -> impl Iterator<Item = usize> {
-    let [mx, my, _] = m;
-    let p = [l % mx, (l / mx) % my, l / (mx * my)];
-    let span = move |a: usize| p[a].saturating_sub(1)..=(p[a] + 1).min(m[a] - 1);
-    span(2)
-        .flat_map(move |z| span(1).flat_map(move |y| span(0).map(move |x| (z * my + y) * mx + x)))
-        .filter(move |&j| j != l)
+/// Calls `f` with each 26-neighbour of voxel `l` (linear index) of a box of `m` voxels.
+#[inline]
+fn neighbours26(m: [usize; 3], l: usize, mut f: impl FnMut(usize)) {
+    let [mx, my, mz] = m;
+    let plane = mx * my;
+    let (x, y, z) = (l % mx, (l / mx) % my, l / plane);
+    for zz in z.saturating_sub(1)..=(z + 1).min(mz - 1) {
+        for yy in y.saturating_sub(1)..=(y + 1).min(my - 1) {
+            for xx in x.saturating_sub(1)..=(x + 1).min(mx - 1) {
+                let j = (zz * my + yy) * mx + xx;
+                if j != l {
+                    f(j);
+                }
+            }
+        }
+    }
 }
 
 /// Turns the small inside components outside (26-connected: a sheet one voxel thick
@@ -410,12 +446,12 @@ fn remove_specks(
         while let Some(l) = stack.pop() {
             let l = l as usize;
             size += 1;
-            for j in neighbours26(m, l) {
+            neighbours26(m, l, |j| {
                 if inside[j] && label[j] == u32::MAX {
                     label[j] = id;
                     stack.push(j as u32);
                 }
-            }
+            });
         }
         sizes.push(size);
     }
