@@ -203,24 +203,40 @@ pub fn signed_field(
     let global = |l: usize| bbox.global(n, l);
 
     // 1. Out: flood from the box's faces through passable voxels.
+    let open: Vec<bool> = (0..cells)
+        .into_par_iter()
+        .map(|l| passable(global(l)))
+        .collect();
     let mut out = vec![false; cells];
     let mut stack: Vec<u32> = Vec::new();
-    for l in 0..cells {
-        let p = bbox.local_xyz(l);
-        let on_face = (0..3).any(|a| p[a] == 0 || p[a] + 1 == m[a]);
-        if on_face && passable(global(l)) {
-            out[l] = true;
-            stack.push(l as u32);
+    let [mx, my, mz] = m;
+    for z in 0..mz {
+        for y in 0..my {
+            let row = (z * my + y) * mx;
+            let whole = z == 0 || z + 1 == mz || y == 0 || y + 1 == my;
+            let xs: Vec<usize> = if whole {
+                (0..mx).collect()
+            } else {
+                vec![0, mx - 1]
+            };
+            for x in xs {
+                let l = row + x;
+                if open[l] && !out[l] {
+                    out[l] = true;
+                    stack.push(l as u32);
+                }
+            }
         }
     }
     while let Some(l) = stack.pop() {
         neighbours6(m, l as usize, |j| {
-            if !out[j] && passable(global(j)) {
+            if !out[j] && open[j] {
                 out[j] = true;
                 stack.push(j as u32);
             }
         });
     }
+    drop(open);
 
     // 2. The descent: from Out towards the surface, while the distance does not grow,
     //    stays above `level` and is no valley floor. What it does not reach is inside.
@@ -235,19 +251,28 @@ pub fn signed_field(
     let min_voxels = ((opts.min_component_voxels as f64 * scale).round() as usize).max(1);
     let report = remove_specks(&mut inside, m, opts.min_component_share, min_voxels);
 
-    // The field: magnitudes of the DF (or of the observation), signs as decided.
+    // The field: `|d − level|`, signs as decided (planes of the box in parallel).
     let mut sdf = unsigned_outside(df, level).sdf;
-    let values = sdf.data_mut();
-    for (l, &is_in) in inside.iter().enumerate() {
-        let i = global(l);
-        let magnitude = (data[i] - level).abs();
-        let v = if magnitude.is_nan() {
-            TRUNCATION
-        } else {
-            magnitude.clamp(MIN_MAGNITUDE, TRUNCATION)
-        };
-        values[i] = if is_in { -v } else { v };
-    }
+    let [lx, ly, lz] = bbox.lo;
+    sdf.data_mut()
+        .par_chunks_mut(n * n)
+        .enumerate()
+        .filter(|(z, _)| (lz..lz + mz).contains(z))
+        .for_each(|(z, plane)| {
+            for y in 0..my {
+                for x in 0..mx {
+                    let l = ((z - lz) * my + y) * mx + x;
+                    let j = (y + ly) * n + x + lx;
+                    let magnitude = (data[z * n * n + j] - level).abs();
+                    let v = if magnitude.is_nan() {
+                        TRUNCATION
+                    } else {
+                        magnitude.clamp(MIN_MAGNITUDE, TRUNCATION)
+                    };
+                    plane[j] = if inside[l] { -v } else { v };
+                }
+            }
+        });
     Ok(SignedField { sdf, report })
 }
 
