@@ -165,14 +165,17 @@ impl Mesh {
         self.normals = n;
     }
 
+    /// The area of triangle `i`.
+    pub fn triangle_area(&self, i: usize) -> f32 {
+        let [a, b, c] = self.triangle(i);
+        let f = cross(sub(b, a), sub(c, a));
+        0.5 * (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt()
+    }
+
     /// Total surface area.
     pub fn area(&self) -> f32 {
         (0..self.triangles.len())
-            .map(|i| {
-                let [a, b, c] = self.triangle(i);
-                let f = cross(sub(b, a), sub(c, a));
-                0.5 * (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]).sqrt()
-            })
+            .map(|i| self.triangle_area(i))
             .sum()
     }
 

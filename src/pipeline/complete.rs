@@ -69,8 +69,13 @@ impl Completer {
             done(since(Stage::Retrieve, t0), &mut timings);
         }
 
-        let (df, synth_timings) =
-            self.synthesize_observed(&coarse_df, &neighbours, opts.resolution, Some(scan))?;
+        let (df, synth_timings, synth_observed) = self.synthesize_levels(
+            &coarse_df,
+            &neighbours,
+            opts.resolution,
+            Some(scan),
+            &self.synthesis,
+        )?;
         for t in synth_timings {
             done(t, &mut timings);
         }
@@ -113,7 +118,12 @@ impl Completer {
         // The answer's surface: the completed DF signed, meshed at its zero level.
         let t0 = Instant::now();
         let frame = original.frame().copied();
-        let observed = observed_level(original, opts.resolution)?;
+        // The synthesis's own observation of the level, unless the scan was turned (the
+        // answer is signed in the original scan's frame).
+        let observed = match synth_observed.filter(|_| turned.is_none()) {
+            Some(o) => o,
+            None => observed_level(original, opts.resolution)?,
+        };
         let signed = signed_field(&df, Some(&observed), &self.surface)?;
         let mesh = to_frame(signed.mesh(), frame.as_ref());
         let coarse_mesh = if opts.include_coarse {

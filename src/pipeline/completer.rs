@@ -12,7 +12,7 @@ use crate::database::Database;
 use crate::grid::{Grid, Pyramid};
 use crate::heading::{HeadingMode, HeadingSearch};
 use crate::model::{ClassifierModel, EpnModel, compose_prediction};
-use crate::observation::{PartialScan, observed_level};
+use crate::observation::{ObservedLevel, PartialScan, observed_level};
 use crate::surface::SurfaceOptions;
 use crate::synthesis::{SynthesisOptions, synthesize_level_observed};
 
@@ -152,19 +152,6 @@ impl Completer {
             class_tta: false,
             surface: SurfaceOptions::default(),
         })
-    }
-
-    /// Replaces how the answer is signed ([`crate::surface::SurfaceOptions`]).
-    pub fn with_surface_options(mut self, opts: SurfaceOptions) -> Result<Self, PipelineError> {
-        opts.validate()
-            .map_err(|e| PipelineError::InvalidInput(e.to_string()))?;
-        self.surface = opts;
-        Ok(self)
-    }
-
-    /// How the answer is signed.
-    pub fn surface_options(&self) -> &SurfaceOptions {
-        &self.surface
     }
 
     /// Turns the classify stage's test-time augmentation on or off (default: off): the
@@ -334,10 +321,24 @@ impl Completer {
         scan: Option<&PartialScan>,
         synthesis: &SynthesisOptions,
     ) -> Result<(Grid<f32>, Vec<StageTiming>), PipelineError> {
+        self.synthesize_levels(coarse, neighbours, resolution, scan, synthesis)
+            .map(|(df, timings, _)| (df, timings))
+    }
+
+    /// [`Completer::synthesize_with_options`], also returning the observation of the last
+    /// level synthesized (the mesh stage signs the answer with it).
+    pub(super) fn synthesize_levels(
+        &self,
+        coarse: &Grid<f32>,
+        neighbours: &[Neighbour],
+        resolution: usize,
+        scan: Option<&PartialScan>,
+        synthesis: &SynthesisOptions,
+    ) -> Result<(Grid<f32>, Vec<StageTiming>, Option<ObservedLevel>), PipelineError> {
         synthesis.validate()?;
         let mut timings = Vec::new();
         if resolution == COARSE_DIM {
-            return Ok((coarse.clone(), timings));
+            return Ok((coarse.clone(), timings, None));
         }
         let db = self.require_database()?;
         let t0 = Instant::now();
@@ -348,6 +349,7 @@ impl Completer {
         let refs: Vec<&Pyramid> = pyramids.iter().collect();
         let load_ms = t0.elapsed().as_secs_f64() * 1e3;
         let mut current = coarse.clone();
+        let mut last = None;
         for (dim, stage) in [(64, Stage::Synthesize64), (128, Stage::Synthesize128)] {
             if dim > resolution {
                 break;
@@ -357,13 +359,14 @@ impl Completer {
             let (next, _stats) =
                 synthesize_level_observed(&current, &refs, dim, synthesis, observed.as_ref())?;
             current = next;
+            last = observed;
             let mut ms = t0.elapsed().as_secs_f64() * 1e3;
             if dim == 64 {
                 ms += load_ms;
             }
             timings.push(StageTiming { stage, millis: ms });
         }
-        Ok((current, timings))
+        Ok((current, timings, last))
     }
 
     pub(super) fn require_database(&self) -> Result<&Database, PipelineError> {

@@ -93,9 +93,8 @@ pub fn sample_surface(mesh: &Mesh, count: usize, seed: u64) -> Vec<[f32; 3]> {
     let tri = |t: &[u32; 3]| t.map(|i| mesh.positions[i as usize]);
     let mut cumulative = Vec::with_capacity(mesh.triangles.len());
     let mut total = 0.0f64;
-    for t in &mesh.triangles {
-        let [a, b, c] = tri(t);
-        total += f64::from(triangle_area(a, b, c));
+    for i in 0..mesh.triangles.len() {
+        total += f64::from(mesh.triangle_area(i));
         cumulative.push(total);
     }
     if total <= 0.0 || count == 0 {
@@ -116,17 +115,6 @@ pub fn sample_surface(mesh: &Mesh, count: usize, seed: u64) -> Vec<[f32; 3]> {
             std::array::from_fn(|i| a[i] + u * (b[i] - a[i]) + v * (c[i] - a[i]))
         })
         .collect()
-}
-
-fn triangle_area(a: [f32; 3], b: [f32; 3], c: [f32; 3]) -> f32 {
-    let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-    let v = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-    let n = [
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    ];
-    0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
 }
 
 /// Exact point-to-mesh distances up to a cap: the triangles bucketed in a uniform grid
