@@ -26,9 +26,18 @@
 //!    [`SurfaceOptions::min_component_voxels`], turn outside — isolated sensor outliers
 //!    kept as "seen" surface and fragments of the synthesis.
 //!
-//! The observation enters twice: its free space is certainly outside (step 1), and the
-//! DF the synthesis made already keeps its distances (the faithfulness contract), so
-//! the descent finds the observed surface where the scan saw it. (Forcing the fused
+//! 4. **Where the camera saw the surface, the mesh lies on the observation's own
+//!    crossing** ([`SignedField::mesh`], [`SurfaceOptions::max_snap`]): the zero level
+//!    is meshed, then each vertex is moved along its normal to the nearest zero
+//!    crossing of the observed TSDF (outside the same way round, at most `max_snap`,
+//!    the observation known all along the way). The topology the sign gave stays (thin
+//!    parts keep their two faces; a vertex with no such crossing nearby, on the unseen
+//!    side, stays where it is), and the seen surface comes back to a fraction of a
+//!    voxel instead of `level` out.
+//!
+//! The observation enters three times: its free space is certainly outside (step 1),
+//! the DF the synthesis made already keeps its distances (the faithfulness contract), so
+//! the descent finds the observed surface where the scan saw it, and step 4. (Forcing the fused
 //! TSDF's own sign on the observed voxels was tried and measured worse: on
 //! `eval --frames` it lowered the share of depth readings within 1 % of the diagonal
 //! from 0.99 to 0.81.)
@@ -42,11 +51,11 @@
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::conventions::{ISO_LEVEL, TRUNCATION, mesh_iso_level};
+use crate::conventions::{ISO_LEVEL, TRUNCATION, mesh_iso_level, voxel_size};
 use crate::grid::Grid;
 use crate::mesh::Mesh;
-use crate::mesh::isosurface::marching_cubes_in_frame;
-use crate::observation::ObservedLevel;
+use crate::mesh::isosurface::marching_cubes;
+use crate::observation::{ObservedLevel, VoxelState};
 
 #[cfg(test)]
 mod tests;
@@ -75,6 +84,10 @@ pub struct SurfaceOptions {
     /// Inside components of fewer voxels than this are removed (at 128³; scaled by
     /// `(dim / 128)³` at other levels, at least 1).
     pub min_component_voxels: usize,
+    /// How far (voxels of 128³, scaled like `level`) [`SignedField::mesh`] moves a
+    /// vertex along its normal onto the observation's own crossing where the camera
+    /// saw the surface; 0: not at all (see the module docs).
+    pub max_snap: f32,
 }
 
 impl Default for SurfaceOptions {
@@ -85,6 +98,7 @@ impl Default for SurfaceOptions {
             valley: 0.1,
             min_component_share: 0.01,
             min_component_voxels: 64,
+            max_snap: 1.5,
         }
     }
 }
@@ -110,6 +124,12 @@ impl SurfaceOptions {
             return Err(SurfaceError::Options(format!(
                 "valley: {} must be at least 0",
                 self.valley
+            )));
+        }
+        if !(self.max_snap.is_finite() && (0.0..=TRUNCATION).contains(&self.max_snap)) {
+            return Err(SurfaceError::Options(format!(
+                "max_snap: {} must lie in [0, {TRUNCATION}]",
+                self.max_snap
             )));
         }
         if !(0.0..=1.0).contains(&self.min_component_share) {
@@ -153,14 +173,108 @@ pub struct SignedField {
     pub sdf: Grid<f32>,
     /// What was found.
     pub report: SurfaceReport,
+    /// The observation's signed distances (voxels of the level, NaN where unknown) and
+    /// the largest snap (voxels of the level), when there is one to snap to.
+    snap: Option<(Grid<f32>, f32)>,
 }
 
 impl SignedField {
     /// The zero level as a mesh in the object frame (the cube `[0, 32]³`), triangles
-    /// facing outwards.
+    /// facing outwards; where the camera saw the surface, the vertices lie on the
+    /// observation's own crossing (step 4 of the module docs).
     pub fn mesh(&self) -> Mesh {
-        marching_cubes_in_frame(&self.sdf, 0.0)
+        let mut mesh = marching_cubes(&self.sdf, 0.0);
+        if let Some((observed, max)) = &self.snap {
+            snap_to_observation(&mut mesh, observed, *max);
+        }
+        let s = voxel_size(self.sdf.dims()[0]);
+        for p in &mut mesh.positions {
+            *p = [p[0] * s, p[1] * s, p[2] * s];
+        }
+        mesh
     }
+}
+
+/// Moves every vertex of `mesh` (voxel coordinates of the level, gradient normals
+/// pointing out) along its normal onto the nearest crossing of `observed` (signed,
+/// NaN where unknown) within `max` voxels whose outside faces the same way, where
+/// the observation is known all along the way; returns how many moved.
+fn snap_to_observation(mesh: &mut Mesh, observed: &Grid<f32>, max: f32) -> usize {
+    if mesh.normals.len() != mesh.positions.len() || max <= 0.0 {
+        return 0;
+    }
+    const STEP: f32 = 0.25;
+    let steps = (max / STEP).ceil() as i32;
+    let sample = |p: [f32; 3]| sample_known(observed, p);
+    let moved: Vec<Option<[f32; 3]>> = mesh
+        .positions
+        .par_iter()
+        .zip(&mesh.normals)
+        .map(|(&p, &n)| {
+            let len = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+            if !(len > 1e-6) {
+                return None;
+            }
+            let n = [n[0] / len, n[1] / len, n[2] / len];
+            let at = |t: f32| [p[0] + t * n[0], p[1] + t * n[1], p[2] + t * n[2]];
+            let v0 = sample(p)?;
+            // Walk away from the vertex both ways, nearest first: inwards while the
+            // observation says outside, outwards while it says inside.
+            let dir = if v0 >= 0.0 { -1.0 } else { 1.0 };
+            let mut prev = (0.0f32, v0);
+            for k in 1..=steps {
+                let t = dir * (k as f32 * STEP).min(max);
+                let v = sample(at(t))?;
+                if (v < 0.0) != (prev.1 < 0.0) {
+                    let f = prev.1 / (prev.1 - v);
+                    return Some(at(prev.0 + f * (t - prev.0)));
+                }
+                prev = (t, v);
+            }
+            None
+        })
+        .collect();
+    let mut count = 0;
+    for (p, m) in mesh.positions.iter_mut().zip(moved) {
+        if let Some(m) = m {
+            *p = m;
+            count += 1;
+        }
+    }
+    count
+}
+
+/// The trilinear value of `grid` at `p` (voxel coordinates, samples at `i + 0.5`)
+/// over its known (not NaN) corners, the weights renormalised over them; `None` outside
+/// the grid or where the known corners weigh less than a half (the observation of a
+/// surface is known only a voxel behind it, so a crossing needs the renormalisation).
+fn sample_known(grid: &Grid<f32>, p: [f32; 3]) -> Option<f32> {
+    let n = grid.dims();
+    let mut base = [0usize; 3];
+    let mut w = [0.0f32; 3];
+    for a in 0..3 {
+        let c = p[a] - 0.5;
+        if !(c >= 0.0 && c <= (n[a] - 1) as f32) || n[a] < 2 {
+            return None;
+        }
+        let b = (c.floor() as usize).min(n[a] - 2);
+        base[a] = b;
+        w[a] = c - b as f32;
+    }
+    let (mut v, mut known) = (0.0f32, 0.0f32);
+    for corner in 0..8 {
+        let o = [corner & 1, (corner >> 1) & 1, (corner >> 2) & 1];
+        let s = *grid.get(base[0] + o[0], base[1] + o[1], base[2] + o[2]);
+        if s.is_nan() {
+            continue;
+        }
+        let wt = (0..3)
+            .map(|a| if o[a] == 1 { w[a] } else { 1.0 - w[a] })
+            .product::<f32>();
+        v += wt * s;
+        known += wt;
+    }
+    (known >= 0.5).then(|| v / known)
 }
 
 /// The completed unsigned DF `df` (a cube, voxels of its level) signed as the module docs
@@ -273,7 +387,24 @@ pub fn signed_field(
                 }
             }
         });
-    Ok(SignedField { sdf, report })
+    let snap = observed
+        .filter(|_| opts.max_snap > 0.0)
+        .map(|o| (observed_signed(o), opts.max_snap * to_level));
+    Ok(SignedField { sdf, report, snap })
+}
+
+/// The observation's signed distances (voxels of its level; NaN where unknown).
+fn observed_signed(o: &ObservedLevel) -> Grid<f32> {
+    let n = o.dim();
+    let data = (0..n * n * n)
+        .into_par_iter()
+        .map(|i| match o.state(i) {
+            VoxelState::Unknown => f32::NAN,
+            VoxelState::Front => o.distance(i),
+            VoxelState::Behind => -o.distance(i),
+        })
+        .collect();
+    Grid::from_vec([n; 3], data).expect("a cube")
 }
 
 /// Everything outside: the DF's distances above `level`.
@@ -292,6 +423,7 @@ fn unsigned_outside(df: &Grid<f32>, level: f32) -> SignedField {
     SignedField {
         sdf: Grid::from_vec(df.dims(), data).expect("same dims"),
         report: SurfaceReport::default(),
+        snap: None,
     }
 }
 

@@ -211,3 +211,65 @@ fn bad_input_is_an_error() {
     assert!(s.sdf.data().iter().all(|&v| v > 0.0));
     assert!(s.mesh().positions.is_empty());
 }
+
+#[test]
+fn where_the_camera_saw_the_surface_the_mesh_lies_on_the_observed_crossing() {
+    // A box (faces at x = 30.4 and 90.4: off the voxel grid), seen from -x: the
+    // observation knows the front (x < 60), including just behind the face.
+    let (lo, hi) = ([30.4, 30.0, 30.0], [90.4, 80.0, 70.0]);
+    let (df, truth) = boxes_df(&[(lo, hi)]);
+    let mut tsdf = Grid::new([N; 3], f32::NEG_INFINITY);
+    for (i, &t) in truth.data().iter().enumerate() {
+        if i % N < 60 && t > -1.0 {
+            tsdf.data_mut()[i] = t;
+        }
+    }
+    let observed = ObservedLevel::from_tsdf(&tsdf, N).unwrap();
+    let level = SurfaceOptions::default().level;
+    let s = voxel_size(N);
+    let face = |mesh: &Mesh| -> Vec<f32> {
+        mesh.positions
+            .iter()
+            .map(|p| [p[0] / s, p[1] / s, p[2] / s])
+            .filter(|p| p[0] < 40.0 && p[1] > 32.0 && p[1] < 78.0 && p[2] > 32.0 && p[2] < 68.0)
+            .map(|p| p[0])
+            .collect()
+    };
+    let back = |mesh: &Mesh| -> Vec<f32> {
+        mesh.positions
+            .iter()
+            .map(|p| [p[0] / s, p[1] / s, p[2] / s])
+            .filter(|p| p[0] > 85.0 && p[1] > 32.0 && p[1] < 78.0 && p[2] > 32.0 && p[2] < 68.0)
+            .map(|p| p[0])
+            .collect()
+    };
+    let with = signed_field(&df, Some(&observed), &SurfaceOptions::default()).unwrap();
+    assert_eq!(with.report.components, 1, "{:?}", with.report);
+    let mesh = with.mesh();
+    // The seen face where the TSDF has it (every vertex within 0.1 voxel); the unseen
+    // face `level` out, as without the snap.
+    let seen = face(&mesh);
+    assert!(seen.len() > 1000, "{}", seen.len());
+    for x in &seen {
+        assert!((x - lo[0]).abs() < 0.1, "seen vertex at x = {x}");
+    }
+    for x in back(&mesh) {
+        assert!(
+            (x - (hi[0] + level)).abs() < 0.3,
+            "unseen vertex at x = {x}"
+        );
+    }
+    // Without the snap the seen face too comes back `level` out.
+    let off = SurfaceOptions {
+        max_snap: 0.0,
+        ..Default::default()
+    };
+    let without = signed_field(&df, Some(&observed), &off).unwrap().mesh();
+    for x in face(&without) {
+        assert!((x - (lo[0] - level)).abs() < 0.3, "x = {x}");
+    }
+    assert_eq!(
+        without.triangles, mesh.triangles,
+        "the snap keeps the topology"
+    );
+}
