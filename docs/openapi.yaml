@@ -22,8 +22,12 @@ info:
     of ±x, ±y, ±z: the service rotates the world so that up is the object frame's +y,
     and returns meshes in the client's world. Before fusion the floor under the object
     (a horizontal plane perpendicular to up, found on the back-projected points) is
-    removed unless `floor` is `keep`; the answer says what was removed
-    (`floor_removed`, `floor`) and the box it estimated (`estimated_box`). A TSDF is in
+    removed unless `floor` is `keep`. Pixels without a reading are decided per capture
+    by default (`empty_pixels: auto`): free space when every reading lies in the
+    object's box (a segmented object), unknown (dropouts) when the frames saw a
+    background. The answer says what was removed (`floor_removed`, `floor`), the box
+    it estimated (`estimated_box`) and what empty pixels were taken for
+    (`empty_pixels`). A TSDF is in
     the object frame (y up): a floor in it (a sheet of observed surface at the bottom,
     wider than the object, nothing observed under it) is removed from the grid unless
     its `floor` (`tsdf.floor`, or the query parameter `floor` with a `.sdf` body) is
@@ -169,6 +173,7 @@ paths:
             X-Shapecomplete-Resolution: { description: Resolution of the mesh., schema: { type: integer } }
             X-Shapecomplete-Vertices: { description: Vertices of the mesh., schema: { type: integer } }
             X-Shapecomplete-Triangles: { description: Triangles of the mesh., schema: { type: integer } }
+            X-Shapecomplete-Empty-Pixels: { description: "Depth frames: what pixels without a reading were taken for (free or unknown; see empty_pixels).", schema: { type: string, enum: [free, unknown] } }
             X-Shapecomplete-Triangles-Before: { description: "With max_triangles: triangles of the mesh before the simplification.", schema: { type: integer } }
             X-Shapecomplete-Simplify-Error: { description: "With max_triangles: the surface's deviation, relative to the mesh's extent (0 when nothing was collapsed).", schema: { type: number } }
             X-Shapecomplete-Simplify-Error-Absolute: { description: "With max_triangles: the same in the mesh's units (world units with a box, else the object frame).", schema: { type: number } }
@@ -412,9 +417,9 @@ components:
           description: The world box of the grid (the cube of its largest side, centred), used as given. When absent it is estimated from the observed points above the floor — the connected cluster nearest the centre of the views, its bounds ignoring 0.5 % at each end of each axis, fitted with the object frame's 3-voxel margin — and returned as `estimated_box`.
         empty_pixels:
           type: string
-          enum: [unknown, free]
-          default: unknown
-          description: What pixels without a reading mean — nothing (a real sensor) or free space up to depth_max.
+          enum: [auto, unknown, free]
+          default: auto
+          description: "What pixels without a reading mean: `unknown` (nothing: a sensor's dropouts), `free` (free space up to depth_max: a segmented object, or a render of it alone), or `auto`, decided per capture: free when no floor was found and at most 1 % of the sampled readings lie outside the object's box (the given box, or the estimated grid cube) grown by 2 voxels of the 32³ grid, else unknown. The decision comes back in the answer's `empty_pixels`."
         camera_convention:
           type: string
           enum: [opencv, opengl, arkit]
@@ -478,7 +483,7 @@ components:
         total: { type: number }
     CompleteResponse:
       type: object
-      required: [resolution, format, mesh, coarse_mesh, input_mesh, class, class_probabilities, neighbours, timings_ms, known_voxels, frames, floor_removed, floor, estimated_box, simplification]
+      required: [resolution, format, mesh, coarse_mesh, input_mesh, class, class_probabilities, neighbours, timings_ms, known_voxels, frames, floor_removed, floor, estimated_box, empty_pixels, simplification]
       properties:
         resolution: { type: integer, enum: [32, 64, 128] }
         format: { type: string, enum: [ply, obj, glb] }
@@ -513,6 +518,17 @@ components:
               properties:
                 origin: { type: array, items: { type: number }, minItems: 3, maxItems: 3 }
                 size: { type: array, items: { type: number }, minItems: 3, maxItems: 3 }
+        empty_pixels:
+          description: What the capture stage took depth pixels without a reading for, or null for a TSDF.
+          oneOf:
+            - type: 'null'
+            - type: object
+              required: [requested, applied, background_share, floor]
+              properties:
+                requested: { type: string, enum: [auto, unknown, free], description: The policy asked for (auto when the request left it out). }
+                applied: { type: string, enum: [unknown, free], description: The policy applied. }
+                background_share: { type: number, description: "Share of the sampled readings outside the object's box grown by 2 voxels of the 32³ grid (measured whatever was asked; auto takes up to 0.01 for a segmented object)." }
+                floor: { type: boolean, description: Whether a floor was found (a background by itself). }
         simplification:
           description: What the simplification of `mesh` did (with max_triangles), or null.
           oneOf:

@@ -13,6 +13,11 @@
 //! same trajectories as every other dataset. Such a library is refused without a part,
 //! so its validation and test models never end up in a training split.
 //!
+//! The scans come from a [`Scanner`]: the virtual scanner ([`VirtualScanner`]) by
+//! default, or the service's capture stage (`capture_sim::CaptureScanner`, above this
+//! module: `dataset --capture-mix`), whose scans may carry their own target (the exact
+//! DF in the capture's frame) and their conditions ([`generate_dataset_by`]).
+//!
 //! [`generate_dataset_shard`] makes one slice of the same job list (`dataset --shard
 //! I/N`, see [`crate::shard`]); [`crate::dataset::merge_shards`] joins the slices.
 
@@ -23,9 +28,10 @@ use rayon::prelude::*;
 
 use crate::conventions::CLASSES;
 use crate::dataset::{
-    DatasetShard, HeadingSampling, Manifest, SHARD_FILE, SHARD_VERSION, SceneOptions, ShapeEntry,
-    ShardFailure, ShardModel,
+    CaptureMix, DatasetShard, HeadingSampling, Manifest, SHARD_FILE, SHARD_VERSION, ScanConditions,
+    SceneOptions, ShapeEntry, ShardFailure, ShardModel,
 };
+use crate::grid::Grid;
 use crate::mesh::Mesh;
 use crate::shard::Shard;
 use crate::sources::library::{LibraryEntry, MeshLibrary};
@@ -114,6 +120,68 @@ pub struct Generated {
     pub skipped: Vec<String>,
 }
 
+/// One partial scan of a model, as a [`Scanner`] made it.
+#[derive(Debug, Clone)]
+pub struct MadeScan {
+    /// The partial scan (TSDF) at the dataset's resolution.
+    pub sdf: Grid<f32>,
+    /// The exact DF of the true mesh in the frame `sdf` is in, when that is not the
+    /// model's own object frame (then its target is the model's `df`).
+    pub target: Option<Grid<f32>>,
+    /// The conditions it was made under, to record per scan.
+    pub conditions: Option<ScanConditions>,
+}
+
+/// How the partial scans of a model are made: the virtual scanner
+/// ([`VirtualScanner`], the default) or the service's capture stage
+/// (`capture_sim::CaptureScanner`, `dataset --capture-mix`), which sits above this
+/// module.
+pub trait Scanner: Sync {
+    /// The capture mix recorded in the manifest (`None`: the virtual scanner's scans).
+    fn mix(&self) -> Option<CaptureMix>;
+    /// Scan `t` of a model: `mesh` in the object frame (after its heading),
+    /// `model_key` the [`name_hash`] of its id, `seed` the dataset's seed.
+    fn scan(
+        &self,
+        mesh: &Mesh,
+        model_key: u64,
+        seed: u64,
+        t: usize,
+        resolution: usize,
+    ) -> Result<MadeScan>;
+}
+
+/// The virtual scanner of [`scan::virtual_scan`] along trajectory `t`
+/// ([`trajectory_views`] views), background carved free, with Kinect noise and a
+/// floor when asked.
+#[derive(Debug, Clone, Copy)]
+pub struct VirtualScanner {
+    pub noise: bool,
+    pub floor: bool,
+}
+
+impl Scanner for VirtualScanner {
+    fn mix(&self) -> Option<CaptureMix> {
+        None
+    }
+
+    fn scan(
+        &self,
+        mesh: &Mesh,
+        model_key: u64,
+        seed: u64,
+        t: usize,
+        resolution: usize,
+    ) -> Result<MadeScan> {
+        let opts = trajectory_scan_options(model_key, seed, t, resolution, self.noise, self.floor);
+        Ok(MadeScan {
+            sdf: scan::virtual_scan(mesh, &opts)?.sdf,
+            target: None,
+            conditions: None,
+        })
+    }
+}
+
 /// The number of models [`generate_dataset`] will make (for a progress bar).
 pub fn planned_models(spec: &DatasetSpec) -> Result<usize> {
     Ok(plan_jobs(spec)?.len())
@@ -145,17 +213,33 @@ pub fn generate_dataset_with(
     scene: &SceneOptions,
     tick: &(dyn Fn() + Sync),
 ) -> Result<Generated> {
+    let scanner = VirtualScanner {
+        noise: spec.noise,
+        floor: scene.floor,
+    };
+    generate_dataset_by(spec, scene, &scanner, tick)
+}
+
+/// [`generate_dataset_with`] with the scans made by `scanner` (its mix, if any, in
+/// [`Manifest::capture`]; each scan's conditions and own target in its entry).
+pub fn generate_dataset_by(
+    spec: &DatasetSpec,
+    scene: &SceneOptions,
+    scanner: &dyn Scanner,
+    tick: &(dyn Fn() + Sync),
+) -> Result<Generated> {
     let (jobs, library, classes) = prepare(spec)?;
     let results: Vec<Result<(&'static str, ShapeEntry, Option<f32>)>> = jobs
         .par_iter()
         .map(|job| {
-            let r = make_model(spec, scene, job, library.as_ref());
+            let r = make_model(spec, scene, scanner, job, library.as_ref());
             tick();
             r.map(|(e, yaw)| (job.split, e, yaw))
         })
         .collect();
     let mut manifest = Manifest::new(spec.seed, spec.resolution, classes);
     manifest.scene = *scene;
+    manifest.capture = scanner.mix();
     let mut skipped = Vec::new();
     for r in results {
         if let Ok((_, e, Some(yaw))) = &r {
@@ -205,6 +289,7 @@ fn prepare(spec: &DatasetSpec) -> Result<(Vec<Job>, Option<MeshLibrary>, Vec<Str
 pub fn generate_dataset_shard(
     spec: &DatasetSpec,
     scene: &SceneOptions,
+    scanner: &dyn Scanner,
     shard: Shard,
     tick: &(dyn Fn() + Sync),
 ) -> Result<DatasetShard> {
@@ -215,7 +300,7 @@ pub fn generate_dataset_shard(
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
         Err(e) => return Err(e).with_context(|| format!("removing {}", record.display())),
     }
-    let parameters = vec![
+    let mut parameters = vec![
         format!(
             "kind=dataset, manifest {}",
             crate::dataset::MANIFEST_VERSION
@@ -245,6 +330,13 @@ pub fn generate_dataset_shard(
         format!("classes={}", classes.join(",")),
         format!("planned={}", jobs.len()),
     ];
+    let mix = scanner.mix();
+    if let Some(m) = &mix {
+        parameters.push(format!(
+            "capture={}",
+            serde_json::to_string(m).expect("the mix serialises")
+        ));
+    }
     let job_lines = jobs.iter().map(|j| match &j.source {
         Source::Procedural { seed, .. } => {
             format!("{}\t{}\t{}\tprocedural {seed}", j.split, j.class, j.model)
@@ -272,7 +364,7 @@ pub fn generate_dataset_shard(
     let results: Vec<Result<(ShapeEntry, Option<f32>)>> = mine
         .par_iter()
         .map(|(_, job)| {
-            let r = make_model(spec, scene, job, library.as_ref());
+            let r = make_model(spec, scene, scanner, job, library.as_ref());
             tick();
             r
         })
@@ -303,6 +395,7 @@ pub fn generate_dataset_shard(
         seed: spec.seed,
         resolution: spec.resolution,
         classes,
+        capture: mix,
         scene: *scene,
         models,
         failed,
@@ -390,6 +483,7 @@ fn plan_jobs(spec: &DatasetSpec) -> Result<Vec<Job>> {
 fn make_model(
     spec: &DatasetSpec,
     scene: &SceneOptions,
+    scanner: &dyn Scanner,
     job: &Job,
     library: Option<&MeshLibrary>,
 ) -> Result<(ShapeEntry, Option<f32>)> {
@@ -420,29 +514,50 @@ fn make_model(
     let df = dfs.pop().expect("one level");
     let df_rel = dir_rel.join(format!("{}__0__.df", job.model));
     grid::io::write_grid(spec.out.join(&df_rel), &df)?;
+    let df_rel = df_rel.to_string_lossy().into_owned();
     let mut scans = Vec::with_capacity(spec.trajectories);
+    let (mut targets, mut conditions) = (Vec::new(), Vec::new());
     let model_key = name_hash(&job.model);
     for t in 0..spec.trajectories {
-        let opts = trajectory_scan_options(
-            model_key,
-            spec.seed,
-            t,
-            spec.resolution,
-            spec.noise,
-            scene.floor,
-        );
-        let s = scan::virtual_scan(&mesh, &opts)
+        let made = scanner
+            .scan(&mesh, model_key, spec.seed, t, spec.resolution)
             .with_context(|| format!("scanning {} trajectory {t}", job.model))?;
         let rel = dir_rel.join(format!("{}__{t}__.sdf", job.model));
-        grid::io::write_grid(spec.out.join(&rel), &s.sdf)?;
+        grid::io::write_grid(spec.out.join(&rel), &made.sdf)?;
         scans.push(rel.to_string_lossy().into_owned());
+        targets.push(match made.target {
+            Some(g) => {
+                let rel = dir_rel.join(format!("{}__{t}__.target.df", job.model));
+                grid::io::write_grid(spec.out.join(&rel), &g)?;
+                Some(rel.to_string_lossy().into_owned())
+            }
+            None => None,
+        });
+        conditions.extend(made.conditions);
+    }
+    // Per-scan targets only when some scan has its own; the others point at `df`.
+    let scan_targets = if targets.iter().any(Option::is_some) {
+        targets
+            .into_iter()
+            .map(|t| t.unwrap_or_else(|| df_rel.clone()))
+            .collect()
+    } else {
+        Vec::new()
+    };
+    if !conditions.is_empty() && conditions.len() != scans.len() {
+        bail!(
+            "{}: the scanner recorded conditions for only some scans",
+            job.model
+        );
     }
     let entry = ShapeEntry {
         class: job.class.clone(),
         model: job.model.clone(),
-        df: df_rel.to_string_lossy().into_owned(),
+        df: df_rel,
         df_hi,
         scans,
+        scan_targets,
+        conditions,
     };
     Ok((entry, yaw))
 }

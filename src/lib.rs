@@ -5,6 +5,7 @@
 
 pub mod bench;
 pub mod capture;
+pub mod capture_sim;
 pub mod cli;
 pub mod conventions;
 pub mod database;

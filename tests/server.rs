@@ -733,7 +733,14 @@ async fn a_tsdf_floor_is_removed_and_reported_unless_kept() {
 async fn json_depth_frames_are_fused_like_the_library() {
     let addr = shared();
     let frames = render_frames("chair", 3);
-    for (empty, free) in [("", false), ("free", true)] {
+    // The chair alone (a segmented object): the default, auto, carves the empty pixels
+    // as free and says so; explicit values are applied as given.
+    for (empty, free) in [
+        ("", true),
+        ("auto", true),
+        ("unknown", false),
+        ("free", true),
+    ] {
         let r = post_json(addr, &frames_json(&frames, true, empty)).await;
         assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
         let j = r.json();
@@ -743,6 +750,12 @@ async fn json_depth_frames_are_fused_like_the_library() {
             local_known(&frames, free),
             "empty {empty:?}"
         );
+        let d = &j["empty_pixels"];
+        let asked = if empty.is_empty() { "auto" } else { empty };
+        assert_eq!(d["requested"], asked, "{d}");
+        assert_eq!(d["applied"], if free { "free" } else { "unknown" }, "{d}");
+        assert_eq!(d["background_share"].as_f64(), Some(0.0), "{d}");
+        assert_eq!(d["floor"], false, "{d}");
         assert!(j["timings_ms"]["fuse"].as_f64().unwrap() > 0.0);
         let mesh = ply_mesh(&unb64(j["mesh"]["data_base64"].as_str().unwrap()));
         let (lo, hi) = mesh.bounds().unwrap();
@@ -1218,6 +1231,41 @@ async fn grpc_streams_frames_and_progress() {
     assert_eq!(r.frames, 3);
     assert_eq!(r.known_voxels as usize, local_known(&frames, true));
     assert_eq!(r.timings[0].stage, "fuse");
+    let d = r.empty_pixels.unwrap();
+    assert_eq!(
+        (d.requested, d.applied),
+        (pb::EmptyPixels::Free as i32, d.requested)
+    );
+    // The stream with the default (UNSPECIFIED = AUTO), UNKNOWN and AUTO: the chair
+    // alone is decided free at the end of the stream, as the unary call decides it.
+    for (mode, free) in [
+        (pb::EmptyPixels::Unspecified, true),
+        (pb::EmptyPixels::Unknown, false),
+        (pb::EmptyPixels::Auto, true),
+    ] {
+        let mut m = msgs.clone();
+        if let Some(frames_message::Message::Start(s)) = &mut m[0].message {
+            s.header.as_mut().unwrap().empty_pixels = mode as i32;
+        }
+        let r = c
+            .complete_frames(tokio_stream::iter(m))
+            .await
+            .unwrap()
+            .into_inner();
+        assert_eq!(
+            r.known_voxels as usize,
+            local_known(&frames, free),
+            "{mode:?}"
+        );
+        let d = r.empty_pixels.unwrap();
+        let applied = if free {
+            pb::EmptyPixels::Free
+        } else {
+            pb::EmptyPixels::Unknown
+        };
+        assert_eq!(d.applied, applied as i32, "{mode:?}");
+        assert!(!d.floor && d.background_share == 0.0, "{d:?}");
+    }
     let m = ply_mesh(&r.mesh.unwrap().data);
     let (lo, hi) = m.bounds().unwrap();
     for a in 0..3 {
@@ -1857,6 +1905,16 @@ async fn arkit_float_frames_on_a_floor_match_the_opencv_request() {
     }
     let (a, b, z) = (&answers[0], &answers[1], &answers[2]);
     assert_eq!(a["floor_removed"], true, "{}", a["floor"]);
+    // A background in view (the floor): auto keeps the empty pixels unknown.
+    for j in [a, b, z] {
+        let d = &j["empty_pixels"];
+        assert_eq!(d["requested"], "auto", "{d}");
+        assert_eq!(d["applied"], "unknown", "{d}");
+        assert!(
+            d["floor"] == true && d["background_share"].as_f64().unwrap() > 0.05,
+            "{d}"
+        );
+    }
     let plane = &a["floor"]["plane"];
     assert_eq!(plane[1], 1.0);
     assert!(
@@ -1941,6 +1999,11 @@ async fn grpc_frames_report_the_floor_and_the_estimated_box() {
         .unwrap()
         .into_inner();
     assert!(r.floor_removed);
+    // UNSPECIFIED is AUTO, and a floor makes it UNKNOWN.
+    let d = r.empty_pixels.unwrap();
+    assert_eq!(d.requested, pb::EmptyPixels::Auto as i32);
+    assert_eq!(d.applied, pb::EmptyPixels::Unknown as i32);
+    assert!(d.floor && d.background_share > 0.05, "{d:?}");
     let fl = r.floor.unwrap();
     assert_eq!(fl.normal, vec![0.0, 1.0, 0.0]);
     assert!((fl.offset + floor_y).abs() < 0.01, "{fl:?}");

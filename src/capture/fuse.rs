@@ -1,13 +1,15 @@
 //! The fusion of the capture stage: every prepared frame fused into one TSDF volume per
 //! level in the object's cube (its floor readings dropped and their rays carved as
-//! free space), the volumes turned into a [`PartialScan`] with its finer observations,
-//! and [`CaptureFusion`], the frame-by-frame capture of the gRPC stream. Imports
+//! free space; empty pixels free or unknown as decided), the volumes turned into a
+//! [`PartialScan`] with its finer observations, and [`CaptureFusion`], the
+//! frame-by-frame capture of the gRPC stream. Imports
 //! `scan` (TSDF volumes, depth frames), `pipeline` (`PartialScan`) and `conventions`.
 
 use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::empty::Readings;
 use super::estimate::{sample_points, sample_spacing};
 use super::input::{
     CaptureError, CaptureFrame, CaptureSpec, EmptyMode, FloorMode, Prepared, WorldBox, prepare,
@@ -39,29 +41,46 @@ impl Volumes {
         Ok(Volumes { levels, fuse_ms })
     }
 
+    /// Fuses one frame, its empty pixels free when `empty` is [`EmptyMode::Free`] (else
+    /// unknown); the floor's readings dropped and carved. Returns the readings dropped.
     pub(super) fn integrate(
         &mut self,
         spec: &CaptureSpec,
+        empty: EmptyMode,
         index: usize,
         f: &Prepared,
         floor: Option<&FloorPlane>,
     ) -> Result<usize, CaptureError> {
         let intr = &spec.intrinsics;
+        let free = empty == EmptyMode::Free;
         let (frame, mask, removed) = match floor {
             Some(pl) => {
-                let (frame, mask, removed) = drop_floor(intr, f, pl, spec.empty);
+                let (frame, mask, removed) = drop_floor(intr, f, pl, free);
                 (std::borrow::Cow::Owned(frame), Some(mask), removed)
             }
             None => (std::borrow::Cow::Borrowed(&f.depth), None, 0),
         };
-        let empty = match (&mask, spec.empty) {
+        let empty = match (&mask, free) {
             (Some(m), _) => EmptyPixels::FreeWhere(m),
-            (None, EmptyMode::Unknown) => EmptyPixels::Unknown,
-            (None, EmptyMode::Free) => EmptyPixels::Free,
+            (None, false) => EmptyPixels::Unknown,
+            (None, true) => EmptyPixels::Free,
         };
+        self.fuse(index, &frame, intr, f, empty)?;
+        Ok(removed)
+    }
+
+    /// Fuses `frame` (taken from `f`'s camera) into every level.
+    fn fuse(
+        &mut self,
+        index: usize,
+        frame: &DepthFrame,
+        intr: &Intrinsics,
+        f: &Prepared,
+        empty: EmptyPixels<'_>,
+    ) -> Result<(), CaptureError> {
         for (slot, (_, vol)) in self.levels.iter_mut().enumerate() {
             let t0 = Instant::now();
-            vol.integrate_with(&frame, intr, &f.pose, empty)
+            vol.integrate_with(frame, intr, &f.pose, empty)
                 .map_err(|e| CaptureError::Frame {
                     index,
                     field: "depth",
@@ -69,7 +88,7 @@ impl Volumes {
                 })?;
             self.fuse_ms[slot] += t0.elapsed().as_secs_f64() * 1e3;
         }
-        Ok(removed)
+        Ok(())
     }
 
     pub(super) fn finish(
@@ -91,13 +110,13 @@ impl Volumes {
 }
 
 /// The frame with its floor readings (and those below the floor) removed, the mask of
-/// pixels to carve as free (those, plus empty pixels when empty pixels are free), and
-/// how many readings were removed.
+/// pixels to carve as free (those, plus empty pixels when `free_empty`), and how many
+/// readings were removed.
 fn drop_floor(
     intr: &Intrinsics,
     f: &Prepared,
     plane: &FloorPlane,
-    empty: EmptyMode,
+    free_empty: bool,
 ) -> (DepthFrame, Vec<bool>, usize) {
     let mut frame = f.depth.clone();
     let w = intr.width;
@@ -123,7 +142,7 @@ fn drop_floor(
                             n += 1;
                         }
                     }
-                    None => mrow[u] = empty == EmptyMode::Free,
+                    None => mrow[u] = free_empty,
                 }
             }
             n
@@ -136,12 +155,20 @@ fn drop_floor(
 /// fused as they arrive and not kept. The floor, with [`FloorMode::Remove`], is
 /// detected on the first frame that shows one (restricted to the box's surroundings)
 /// and removed from that frame on; frames fused before it keep their floor readings.
+/// With [`EmptyMode::Auto`] the empty pixels are decided on all frames at
+/// [`CaptureFusion::finish`]: each frame keeps only the mask of its empty pixels (one
+/// flag per pixel), and when the capture turns out a segmented object they are carved
+/// then (the running average does not depend on the order while the weight cap, 128,
+/// is not reached).
 pub struct CaptureFusion {
     spec: CaptureSpec,
     frame: ObjectFrame,
     client_box: WorldBox,
     volumes: Volumes,
     floor: Option<FloorPlane>,
+    readings: Readings,
+    /// With `auto`: each frame's pose and empty pixels, carved at the end if free.
+    deferred: Vec<(Prepared, Vec<bool>)>,
     removed: usize,
     frames: usize,
     millis: f64,
@@ -167,12 +194,15 @@ impl CaptureFusion {
         let frame = ObjectFrame::from_grid_box(client_box.origin, client_box.size)
             .ok_or_else(|| CaptureError::spec("box", "does not describe a box"))?;
         let volumes = Volumes::new(&frame, &spec.levels)?;
+        let readings = Readings::new(Some(&client_box), &frame);
         Ok(CaptureFusion {
             spec,
             frame,
             client_box,
             volumes,
             floor: None,
+            readings,
+            deferred: Vec::new(),
             removed: 0,
             frames: 0,
             millis: 0.0,
@@ -188,8 +218,9 @@ impl CaptureFusion {
     pub fn add(&mut self, f: &CaptureFrame) -> Result<(), CaptureError> {
         let t0 = Instant::now();
         let p = prepare(&self.spec, self.frames, f)?;
+        let pts = sample_points(&self.spec.intrinsics, &p);
+        self.readings.count(&pts);
         if self.spec.floor == FloorMode::Remove && self.floor.is_none() {
-            let pts = sample_points(&self.spec.intrinsics, &p);
             let spacing = sample_spacing(&self.spec.intrinsics, std::slice::from_ref(&p), &pts);
             self.floor = detect_floor(
                 &pts,
@@ -198,22 +229,52 @@ impl CaptureFusion {
                 spacing,
             );
         }
-        self.removed += self
-            .volumes
-            .integrate(&self.spec, self.frames, &p, self.floor.as_ref())?;
+        self.removed += self.volumes.integrate(
+            &self.spec,
+            self.spec.empty,
+            self.frames,
+            &p,
+            self.floor.as_ref(),
+        )?;
+        if self.spec.empty == EmptyMode::Auto {
+            let (w, h) = (p.depth.width, p.depth.height);
+            let mask: Vec<bool> = (0..w * h)
+                .map(|i| p.depth.metres(i % w, i / w).is_none())
+                .collect();
+            let pose_only = Prepared {
+                depth: DepthFrame {
+                    depth: Vec::new(),
+                    ..p.depth
+                },
+                pose: p.pose,
+            };
+            self.deferred.push((pose_only, mask));
+        }
         self.frames += 1;
         self.millis += t0.elapsed().as_secs_f64() * 1e3;
         Ok(())
     }
 
     /// The capture. Fails when no frame was added.
-    pub fn finish(self) -> Result<Capture, CaptureError> {
+    pub fn finish(mut self) -> Result<Capture, CaptureError> {
         if self.frames == 0 {
             return Err(CaptureError::Frames(
                 "at least one depth frame is needed".into(),
             ));
         }
         let t0 = Instant::now();
+        let empty = self.readings.decide(self.spec.empty, self.floor.is_some());
+        if self.spec.empty == EmptyMode::Auto && empty.applied == EmptyMode::Free {
+            let intr = self.spec.intrinsics;
+            for (i, (p, mask)) in std::mem::take(&mut self.deferred).into_iter().enumerate() {
+                let none = DepthFrame {
+                    depth: vec![0; intr.pixel_count()],
+                    ..p.depth.clone()
+                };
+                self.volumes
+                    .fuse(i, &none, &intr, &p, EmptyPixels::FreeWhere(&mask))?;
+            }
+        }
         let (scan, fuse) = self.volumes.finish(self.frame)?;
         let known_voxels = scan.known_voxels();
         Ok(Capture {
@@ -222,6 +283,7 @@ impl CaptureFusion {
             known_voxels,
             floor: self.floor.map(|pl| pl.report(self.spec.up, self.removed)),
             estimated_box: None,
+            empty,
             up: self.spec.up,
             timings: CaptureTimings {
                 estimate: 0.0,

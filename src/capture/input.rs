@@ -185,11 +185,43 @@ impl WorldBox {
 /// What depth pixels without a reading mean.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum EmptyMode {
-    /// Nothing is known along their rays.
+    /// Decided per capture ([`super::empty`]): free when every reading lies in the
+    /// object's box (a segmented object), unknown when some lie outside it (a
+    /// background: floor, walls, other objects, where an empty pixel is a dropout).
     #[default]
+    Auto,
+    /// Nothing is known along their rays.
     Unknown,
     /// Their rays are free space up to `depth_max`.
     Free,
+}
+
+impl EmptyMode {
+    /// The names accepted on the wire and the command line.
+    pub const NAMES: &'static str = "\"auto\", \"unknown\" or \"free\"";
+
+    /// The policy's name (`auto`, `unknown`, `free`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Auto => "auto",
+            Self::Unknown => "unknown",
+            Self::Free => "free",
+        }
+    }
+}
+
+impl std::str::FromStr for EmptyMode {
+    type Err = String;
+
+    /// Parses `auto`, `unknown` or `free`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "auto" => Ok(Self::Auto),
+            "unknown" => Ok(Self::Unknown),
+            "free" => Ok(Self::Free),
+            _ => Err(format!("must be {}, got {s:?}", Self::NAMES)),
+        }
+    }
 }
 
 /// What to do about a floor (support plane) in view.
@@ -251,7 +283,8 @@ pub struct CaptureSpec {
 
 impl CaptureSpec {
     /// A spec with the defaults: depth in millimetres, no cut-off, OpenCV, +y up, no
-    /// box, empty pixels unknown, floor removed, all levels.
+    /// box, empty pixels decided per capture ([`EmptyMode::Auto`]), floor removed, all
+    /// levels.
     pub fn new(intrinsics: Intrinsics) -> Self {
         CaptureSpec {
             intrinsics,
@@ -260,7 +293,7 @@ impl CaptureSpec {
             convention: CameraConvention::OpenCv,
             up: UpAxis::PosY,
             world_box: None,
-            empty: EmptyMode::Unknown,
+            empty: EmptyMode::Auto,
             floor: FloorMode::Remove,
             levels: LEVELS.to_vec(),
         }

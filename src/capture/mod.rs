@@ -31,12 +31,15 @@
 //!    fitted into the object frame with the usual 3-voxel margin. A client's box is
 //!    used as given (floor points inside it are still dropped: the box says where the
 //!    object is, the floor is not part of it; `FloorMode::Keep` turns that off).
-//! 5. **Fusion** at every level of [`crate::conventions::LEVELS`] in the same cube
+//! 5. **Empty pixels** ([`empty`]): with `auto` (the default), free when every reading
+//!    lies in the object's box (a segmented object), unknown when the frames saw a
+//!    background; the decision and the share of background readings are reported.
+//! 6. **Fusion** at every level of [`crate::conventions::LEVELS`] in the same cube
 //!    (truncation 3 voxels of each level), attached to the scan with
 //!    [`PartialScan::with_observation`].
 //!
-//! Everything that was estimated or removed is in the [`Capture`] output, so a client
-//! can be told (`floor_removed`, `estimated_box` on the wire).
+//! Everything that was estimated, decided or removed is in the [`Capture`] output, so a
+//! client can be told (`floor_removed`, `estimated_box`, `empty_pixels` on the wire).
 //!
 //! A scan that arrives as a ready TSDF gets the same floor policy from [`tsdf_floor`]
 //! ([`remove_scan_floor`]): the floor's sheet is found in the grid and its voxels become
@@ -48,6 +51,7 @@
 
 pub mod cluster;
 pub mod disk;
+pub mod empty;
 mod estimate;
 pub mod floor;
 mod fuse;
@@ -65,6 +69,7 @@ use crate::conventions::ObjectFrame;
 use crate::mesh::Mesh;
 use crate::observation::PartialScan;
 
+pub use empty::EmptyDecision;
 pub use estimate::SAMPLES_PER_FRAME;
 pub use floor::{FloorPlane, detect_floor};
 pub use fuse::CaptureFusion;
@@ -74,6 +79,7 @@ pub use input::{
 };
 pub use tsdf_floor::{TsdfFloor, TsdfFloorRemoval, detect_tsdf_floor, remove_scan_floor};
 
+use empty::Readings;
 use estimate::{sample_points, sample_spacing};
 use fuse::Volumes;
 use input::prepare;
@@ -120,6 +126,9 @@ pub struct Capture {
     /// The box estimated from the points (client's world; the object's observed
     /// bounds, before the 3-voxel margin), `None` when the client gave one.
     pub estimated_box: Option<WorldBox>,
+    /// What the pixels without a reading were taken for ([`empty`]: `auto` decided
+    /// here, or the client's explicit policy), and the share of background readings.
+    pub empty: EmptyDecision,
     /// The up axis the world was rotated by.
     pub up: UpAxis,
     /// Timings.
@@ -179,16 +188,12 @@ pub fn capture(
     let intr = &spec.intrinsics;
     let t0 = Instant::now();
     let client_box = spec.world_box.map(|b| b.map(|p| spec.up.to_y_up(p)));
-    let needs_points = spec.floor == FloorMode::Remove || client_box.is_none();
-    let points: Vec<[f32; 3]> = if needs_points {
-        prepared
-            .par_iter()
-            .map(|f| sample_points(intr, f))
-            .flatten()
-            .collect()
-    } else {
-        Vec::new()
-    };
+    // Sampled always: the floor, the box and the empty-pixel decision look at them.
+    let points: Vec<[f32; 3]> = prepared
+        .par_iter()
+        .map(|f| sample_points(intr, f))
+        .flatten()
+        .collect();
     check_cancel(cancel)?;
     let eyes: Vec<[f32; 3]> = prepared.iter().map(|f| f.pose.translation()).collect();
     let spacing = sample_spacing(intr, &prepared, &points);
@@ -208,12 +213,15 @@ pub fn capture(
             (frame, Some(b))
         }
     };
+    let mut readings = Readings::new(client_box.as_ref(), &frame);
+    readings.count(&points);
+    let empty = readings.decide(spec.empty, floor.is_some());
     let estimate_ms = t0.elapsed().as_secs_f64() * 1e3;
     let mut volumes = Volumes::new(&frame, &spec.levels)?;
     let mut removed = 0;
     for (i, f) in prepared.iter().enumerate() {
         check_cancel(cancel)?;
-        removed += volumes.integrate(spec, i, f, floor.as_ref())?;
+        removed += volumes.integrate(spec, empty.applied, i, f, floor.as_ref())?;
     }
     let (scan, fuse) = volumes.finish(frame)?;
     let known_voxels = scan.known_voxels();
@@ -223,6 +231,7 @@ pub fn capture(
         known_voxels,
         floor: floor.map(|pl| pl.report(spec.up, removed)),
         estimated_box: estimated,
+        empty,
         up: spec.up,
         timings: CaptureTimings {
             estimate: estimate_ms,

@@ -140,8 +140,14 @@ fn a_floor_is_found_and_removed_and_the_box_never_spans_it() {
         "stands on the floor: {b:?}"
     );
 
-    // The same chair without a floor: about the same box, no floor found.
-    let alone = capture(&spec(intr), &render(&obj, &intr, &ps, false), None).unwrap();
+    // The same chair without a floor: about the same box, no floor found (empty
+    // pixels unknown as with the floor, which `auto` decides there).
+    assert_eq!(c.empty.applied, EmptyMode::Unknown);
+    let unknown = CaptureSpec {
+        empty: EmptyMode::Unknown,
+        ..spec(intr)
+    };
+    let alone = capture(&unknown, &render(&obj, &intr, &ps, false), None).unwrap();
     assert!(alone.floor.is_none(), "{:?}", alone.floor);
     let ba = alone.estimated_box.unwrap();
     for a in 0..3 {
@@ -462,6 +468,77 @@ fn streamed_frames_fuse_like_the_batch() {
     let e = CaptureFusion::new(spec(intr)).unwrap_err();
     assert!(e.to_string().starts_with("box: required"), "{e}");
     assert!(CaptureFusion::new(s).unwrap().finish().is_err());
+}
+
+#[test]
+fn empty_pixels_auto_is_free_for_a_segmented_object_and_unknown_with_a_background() {
+    let intr = intrinsics(160, 120, 140.0);
+    let obj = shape("chair");
+    let ps = poses(3);
+    let alone = render(&obj, &intr, &ps, false);
+    let (scene, _) = with_floor(&obj, 5.0);
+    let on_floor = render(&scene, &intr, &ps, false);
+    let with = |empty, world_box| CaptureSpec {
+        empty,
+        world_box,
+        ..spec(intr)
+    };
+    let run = |s: &CaptureSpec, frames: &[CaptureFrame]| capture(s, frames, None).unwrap();
+    for world_box in [Some(unit_box()), None] {
+        // The chair alone: every reading in its box, so auto carves like free.
+        let auto = run(&with(EmptyMode::Auto, world_box), &alone);
+        let free = run(&with(EmptyMode::Free, world_box), &alone);
+        let unknown = run(&with(EmptyMode::Unknown, world_box), &alone);
+        let d = auto.empty;
+        assert_eq!((d.requested, d.applied), (EmptyMode::Auto, EmptyMode::Free));
+        assert!(
+            !d.floor && d.background_share <= 0.01 && d.readings > 1000,
+            "{d:?}"
+        );
+        assert_eq!(compare(auto.scan.sdf(), free.scan.sdf()), (0.0, 0));
+        // Explicit values are honoured, and measured the same way.
+        assert_eq!(free.empty.applied, EmptyMode::Free);
+        assert_eq!(unknown.empty.applied, EmptyMode::Unknown);
+        assert_eq!(unknown.empty.background_share, d.background_share);
+        assert!(
+            unknown.known_voxels * 2 < free.known_voxels,
+            "{world_box:?}"
+        );
+        // On a floor: a background, so auto leaves the empty pixels unknown.
+        let auto = run(&with(EmptyMode::Auto, world_box), &on_floor);
+        let unknown = run(&with(EmptyMode::Unknown, world_box), &on_floor);
+        let d = auto.empty;
+        assert_eq!((d.applied, d.floor), (EmptyMode::Unknown, true), "{d:?}");
+        assert!(d.background_share > 0.05, "{d:?}");
+        assert_eq!(compare(auto.scan.sdf(), unknown.scan.sdf()), (0.0, 0));
+        let free = run(&with(EmptyMode::Free, world_box), &on_floor);
+        assert_eq!(free.empty.applied, EmptyMode::Free);
+        assert!(free.known_voxels > auto.known_voxels);
+        // The floor kept (not found): its readings outside the box decide alone.
+        let keep = CaptureSpec {
+            floor: FloorMode::Keep,
+            ..with(EmptyMode::Auto, world_box)
+        };
+        let d = run(&keep, &on_floor).empty;
+        assert_eq!((d.applied, d.floor), (EmptyMode::Unknown, false), "{d:?}");
+        assert!(d.background_share > 0.05, "{d:?}");
+    }
+    // Streamed: auto is decided at the end on every frame, as the batch decides it.
+    for (frames, applied) in [(&alone, EmptyMode::Free), (&on_floor, EmptyMode::Unknown)] {
+        let s = with(EmptyMode::Auto, Some(unit_box()));
+        let mut f = CaptureFusion::new(s.clone()).unwrap();
+        for fr in frames.iter() {
+            f.add(fr).unwrap();
+        }
+        let streamed = f.finish().unwrap();
+        assert_eq!(streamed.empty.applied, applied);
+        let batch = run(&s, frames);
+        let (worst, masks) = compare(batch.scan.sdf(), streamed.scan.sdf());
+        if applied == EmptyMode::Free {
+            // Only the order of the running average differs.
+            assert!(worst < 1e-4 && masks == 0, "{worst} {masks}");
+        }
+    }
 }
 
 #[test]

@@ -40,9 +40,10 @@ pub struct CaptureArgs {
     /// estimated from the points above the floor].
     #[arg(long = "box", requires = "frames", value_name = "OX,OY,OZ,SX,SY,SZ")]
     pub world_box: Option<String>,
-    /// Pixels without a reading: unknown (default) or free (seen through to the far
-    /// background).
-    #[arg(long, requires = "frames", default_value = "unknown", value_parser = parse_empty)]
+    /// Pixels without a reading: auto (free when every reading lies in the object's
+    /// box, a segmented object; unknown when the frames saw a background), unknown
+    /// (dropouts) or free (seen through to the far background).
+    #[arg(long, requires = "frames", default_value = "auto", value_parser = parse_empty)]
     pub empty_pixels: EmptyMode,
     /// Fuse at most this many frames, evenly spaced over the capture.
     #[arg(long, requires = "frames", default_value_t = 64)]
@@ -77,15 +78,11 @@ pub fn parse_floor_mode(s: &str) -> Result<FloorMode, String> {
         .map_err(|_| format!("unknown floor policy {s:?}: use remove or keep"))
 }
 
-/// Parses `--empty-pixels`: `unknown` or `free`.
+/// Parses `--empty-pixels` with the capture stage's own parser ([`EmptyMode`]'s
+/// `FromStr`): `auto`, `unknown` or `free`.
 pub fn parse_empty(s: &str) -> Result<EmptyMode, String> {
-    match s {
-        "unknown" => Ok(EmptyMode::Unknown),
-        "free" => Ok(EmptyMode::Free),
-        _ => Err(format!(
-            "unknown empty-pixel policy {s:?}: use unknown or free"
-        )),
-    }
+    s.parse()
+        .map_err(|_| format!("unknown empty-pixel policy {s:?}: use auto, unknown or free"))
 }
 
 /// `N` comma-separated numbers of the flag `flag`.
@@ -166,7 +163,8 @@ pub fn capture_from_disk(a: &CaptureArgs, floor: FloorMode) -> Result<crate::cap
     pb.finish_and_clear();
     let done = crate::capture::capture(&spec, &frames, None)?;
     eprintln!(
-        "{} capture {}: {} frames fused{}{}; {} voxels observed at 32³{}",
+        "{} capture {}: {} frames fused{}{}; empty pixels {} ({}{:.1} % of the readings \
+         outside the box{}); {} voxels observed at 32³{}",
         c.layout.name(),
         dir.display(),
         done.frames,
@@ -185,6 +183,14 @@ pub fn capture_from_disk(a: &CaptureArgs, floor: FloorMode) -> Result<crate::cap
             ),
             None => String::new(),
         },
+        done.empty.applied.name(),
+        if done.empty.requested == EmptyMode::Auto {
+            "auto: "
+        } else {
+            "as asked; "
+        },
+        100.0 * done.empty.background_share,
+        if done.empty.floor { ", a floor" } else { "" },
         done.known_voxels,
         match &done.estimated_box {
             Some(b) => format!(", estimated box origin {:?} size {:?}", b.origin, b.size),
@@ -211,6 +217,12 @@ mod tests {
         let e = parse_floor_mode("sideways").unwrap_err();
         assert_eq!(e, "unknown floor policy \"sideways\": use remove or keep");
         assert_eq!(parse_empty("free").unwrap(), EmptyMode::Free);
+        assert_eq!(parse_empty("auto").unwrap(), EmptyMode::Auto);
+        assert!(
+            parse_empty("none")
+                .unwrap_err()
+                .contains("auto, unknown or free")
+        );
         assert_eq!(
             floats::<4>("1, 2,3,4.5", "--intrinsics").unwrap(),
             [1.0, 2.0, 3.0, 4.5]

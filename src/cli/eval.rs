@@ -36,8 +36,8 @@ pub struct EvalArgs {
     /// units against the true mesh.
     #[arg(long)]
     pub frames: bool,
-    /// Capture styles for `--frames` (comma-separated; default all): alone-unknown,
-    /// alone-free, floor, noisy, estimated-box.
+    /// Capture styles for `--frames` (comma-separated; default all): alone-auto,
+    /// alone-unknown, alone-free, floor, noisy, estimated-box, alone-estimated.
     #[arg(long, value_delimiter = ',', requires = "frames")]
     pub styles: Vec<crate::eval::frames::CaptureStyle>,
     /// Depth frames per capture (`--frames`).

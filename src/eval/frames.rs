@@ -3,7 +3,8 @@
 //! object cube of [`crate::scan::ScanOptions`], 1 m side, y up) and rendered into depth
 //! frames by the project's renderer ([`crate::scan::virtual_scan`]: its trajectory,
 //! Kinect-like intrinsics scaled to the asked size, Kinect noise, a floor) in each
-//! [`CaptureStyle`]; the frames go through the capture stage the server uses
+//! [`CaptureStyle`] ([`crate::capture_sim::render`], as the capture-stage training
+//! pairs are made); the frames go through the capture stage the server uses
 //! ([`crate::capture::capture`]: floor, box, fusion at 32³/64³/128³) and the one flow
 //! ([`crate::pipeline::flow::run`]), and the answer comes back in world units.
 //!
@@ -18,7 +19,11 @@
 //!   within 1 % of `D` of the answer;
 //! * `ray_violation`: share of the answer's samples in front of a depth reading by the
 //!   ray test ([`crate::quality::points::ray_violation`], tolerance 1 % of `D`; pixels
-//!   without a reading count as free only where the style says so).
+//!   without a reading count as free only where the capture stage carved them).
+//!
+//! Per style ([`StyleSummary`]) the share of captures whose most probable class is the
+//! shape's, and of those whose empty pixels the capture stage took for free space
+//! (the styles that name no policy send the default, `auto`).
 //!
 //! The methods ([`FRAME_METHODS`]): `input-points`, the raw input (every depth reading
 //! back-projected, inside the box the capture used (given, or estimated) and not on the
@@ -36,8 +41,9 @@ use std::time::Instant;
 use anyhow::{Context, Result, bail};
 use serde::Serialize;
 
-use super::{check_database, median, round_robin, write_table};
-use crate::capture::{CaptureFrame, CaptureSpec, Depth, EmptyMode, FloorMode, WorldBox};
+use super::{check_database, check_virtual_scans, median, round_robin, write_table};
+use crate::capture::EmptyMode;
+use crate::capture_sim::{BoxChoice, Conditions, SimulatedCapture};
 use crate::conventions::COARSE_DIM;
 use crate::datagen::{name_hash, regenerate};
 use crate::dataset::{Manifest, Split, resolve};
@@ -50,7 +56,7 @@ use crate::quality::points::{
     DepthView, PointIndex, chamfer, fscore, ray_violation, share_within, subsample,
 };
 use crate::quality::{SAMPLES, SurfaceIndex, sample_surface};
-use crate::scan::{Intrinsics, NoiseModel, ScanOptions, virtual_scan};
+use crate::scan::{Intrinsics, NoiseModel, ScanOptions};
 use crate::sources::library::MeshLibrary;
 
 /// The distances of the chamfer are capped at this share of the diagonal.
@@ -59,9 +65,13 @@ pub const CAP_OF_DIAGONAL: f32 = 0.05;
 /// The methods of the frames table, in order.
 pub const FRAME_METHODS: [&str; 3] = ["input-points", "epn-unet-class", "final"];
 
-/// How the depth frames of one capture are made and sent.
+/// How the depth frames of one capture are made and sent. Styles that name no
+/// empty-pixel policy send the default, `auto` ([`crate::capture::empty`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum CaptureStyle {
+    /// The object alone, exact depth, default settings (empty pixels `auto`), box
+    /// given.
+    AloneAuto,
     /// The object alone, exact depth, pixels without a reading unknown, box given.
     AloneUnknown,
     /// The object alone, exact depth, pixels without a reading free, box given.
@@ -72,26 +82,32 @@ pub enum CaptureStyle {
     Noisy,
     /// On a floor, exact depth, no box: the capture stage estimates it.
     EstimatedBox,
+    /// The object alone, exact depth, no box, default settings.
+    AloneEstimated,
 }
 
 impl CaptureStyle {
     /// Every style, in order.
-    pub const ALL: [CaptureStyle; 5] = [
+    pub const ALL: [CaptureStyle; 7] = [
+        Self::AloneAuto,
         Self::AloneUnknown,
         Self::AloneFree,
         Self::Floor,
         Self::Noisy,
         Self::EstimatedBox,
+        Self::AloneEstimated,
     ];
 
     /// The style's name (`--styles`).
     pub fn name(self) -> &'static str {
         match self {
+            Self::AloneAuto => "alone-auto",
             Self::AloneUnknown => "alone-unknown",
             Self::AloneFree => "alone-free",
             Self::Floor => "floor",
             Self::Noisy => "noisy",
             Self::EstimatedBox => "estimated-box",
+            Self::AloneEstimated => "alone-estimated",
         }
     }
 
@@ -102,8 +118,13 @@ impl CaptureStyle {
     fn empty(self) -> EmptyMode {
         match self {
             Self::AloneFree => EmptyMode::Free,
-            _ => EmptyMode::Unknown,
+            Self::AloneUnknown | Self::Noisy => EmptyMode::Unknown,
+            _ => EmptyMode::Auto,
         }
+    }
+
+    fn boxed(self) -> bool {
+        !matches!(self, Self::EstimatedBox | Self::AloneEstimated)
     }
 }
 
@@ -223,8 +244,34 @@ pub struct FramesReport {
     /// Median milliseconds per style of the capture stage (`<style>/capture`) and of
     /// the completion (`<style>/complete`).
     pub timing_ms: BTreeMap<String, f64>,
+    /// Per style: the class answers and what the empty pixels were taken for.
+    pub per_style: Vec<StyleSummary>,
     /// Captures that failed (style, model, why); they are not in the rows.
     pub failures: Vec<String>,
+}
+
+/// What one style's captures came to beyond the surface scores.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StyleSummary {
+    /// A [`CaptureStyle`] name.
+    pub style: String,
+    /// Captures scored.
+    pub captures: usize,
+    /// Share whose most probable class is the shape's.
+    pub class_correct: f32,
+    /// Share whose empty pixels the capture stage carved as free (the rest unknown).
+    pub empty_free: f32,
+    /// Mean share of the sampled readings outside the box (the `auto` rule's measure).
+    pub background_share: f32,
+}
+
+/// One scored capture: the scores of each of [`FRAME_METHODS`] and what the
+/// completion and the capture stage decided.
+struct Scored {
+    scores: [Scores; 3],
+    class: String,
+    free: bool,
+    background_share: f32,
 }
 
 /// Number of captures [`evaluate_frames`] will run (for a progress bar).
@@ -319,6 +366,7 @@ pub fn evaluate_frames(
     if test.is_empty() {
         bail!("{}: the dataset has no test split", spec.dataset.display());
     }
+    check_virtual_scans(test, &spec.dataset)?;
     check_database(completer, test, &spec.dataset)?;
     let intrinsics = scaled_kinect(spec.width, spec.height);
     intrinsics
@@ -340,6 +388,8 @@ pub fn evaluate_frames(
     let mut sums: BTreeMap<(CaptureStyle, usize), [MeanByClass; 5]> = BTreeMap::new();
     let mut times: BTreeMap<String, Vec<f64>> = BTreeMap::new();
     let mut failures = Vec::new();
+    // Per style: captures, classes right, empty pixels free, sum of background shares.
+    let mut summary: BTreeMap<CaptureStyle, (usize, usize, usize, f64)> = BTreeMap::new();
     let (mut shapes, mut scans) = (0usize, 0usize);
     for si in shapes_of(&manifest, spec.limit) {
         let entry = &test[si];
@@ -382,9 +432,14 @@ pub fn evaluate_frames(
             );
             tick();
             match result {
-                Ok(per_method) => {
+                Ok(scored) => {
                     scans += 1;
-                    for (m, values) in per_method.iter().enumerate() {
+                    let t = summary.entry(style).or_default();
+                    t.0 += 1;
+                    t.1 += (scored.class == entry.class) as usize;
+                    t.2 += scored.free as usize;
+                    t.3 += scored.background_share as f64;
+                    for (m, values) in scored.scores.iter().enumerate() {
                         let s = sums
                             .entry((style, m))
                             .or_insert_with(|| std::array::from_fn(|_| MeanByClass::new()));
@@ -444,12 +499,21 @@ pub fn evaluate_frames(
         database_shapes: completer.info().database_shapes,
         rows,
         timing_ms: times.into_iter().map(|(k, v)| (k, median(v))).collect(),
+        per_style: summary
+            .into_iter()
+            .map(|(style, (n, right, free, share))| StyleSummary {
+                style: style.name().to_string(),
+                captures: n,
+                class_correct: right as f32 / n as f32,
+                empty_free: free as f32 / n as f32,
+                background_share: (share / n as f64) as f32,
+            })
+            .collect(),
         failures,
     })
 }
 
-/// Renders, captures, completes and scores one shape in one style: the scores of each
-/// of [`FRAME_METHODS`].
+/// Renders, captures, completes and scores one shape in one style.
 fn capture_and_score(
     completer: &Completer,
     object_mesh: &Mesh,
@@ -457,31 +521,29 @@ fn capture_and_score(
     style: CaptureStyle,
     options: &CompletionOptions,
     times: &mut BTreeMap<String, Vec<f64>>,
-) -> Result<[Scores; 3]> {
-    let rendered = virtual_scan(object_mesh, scan_opts).context("rendering the frames")?;
-    let (origin, size) = rendered.world_box;
-    let mut truth_mesh = object_mesh.clone();
-    for p in &mut truth_mesh.positions {
-        *p = scan_opts.object_to_world(*p);
-    }
-    let truth = Truth::new(&truth_mesh)?;
-    let mut spec = CaptureSpec::new(scan_opts.intrinsics);
-    spec.depth_scale = scan_opts.depth_scale;
-    spec.depth_max = scan_opts.depth_max;
-    spec.empty = style.empty();
-    spec.floor = FloorMode::Remove;
-    spec.world_box = (style != CaptureStyle::EstimatedBox).then_some(WorldBox { origin, size });
-    let frames: Vec<CaptureFrame> = rendered
-        .frames
-        .iter()
-        .map(|f| CaptureFrame {
-            depth: Depth::Raw(f.depth.depth.clone()),
-            pose: f.pose,
-        })
-        .collect();
+) -> Result<Scored> {
+    let conditions = Conditions {
+        empty: style.empty(),
+        boxed: if style.boxed() {
+            BoxChoice::Given
+        } else {
+            BoxChoice::Estimated
+        },
+        ..Conditions::new(scan_opts.clone())
+    };
+    let SimulatedCapture {
+        rendered,
+        spec,
+        frames,
+        world_mesh,
+        ..
+    } = crate::capture_sim::render(object_mesh, &conditions)?;
+    let truth = Truth::new(&world_mesh)?;
     let t0 = Instant::now();
     let capture = crate::capture::capture(&spec, &frames, None).context("capture")?;
     let capture_ms = t0.elapsed().as_secs_f64() * 1e3;
+    let empty = capture.empty;
+    let free = empty.applied == EmptyMode::Free;
     let t0 = Instant::now();
     let done = flow::run(
         completer,
@@ -503,14 +565,7 @@ fn capture_and_score(
     let views = rendered
         .frames
         .iter()
-        .map(|f| {
-            DepthView::new(
-                f.intrinsics,
-                f.pose,
-                &f.depth,
-                style.empty() == EmptyMode::Free,
-            )
-        })
+        .map(|f| DepthView::new(f.intrinsics, f.pose, &f.depth, free))
         .collect::<Result<Vec<_>, _>>()?;
     // The input points: every reading inside the capture's box, off the floor it removed.
     let boxed = spec.world_box.or(done.estimated_box).context("no box")?;
@@ -537,7 +592,12 @@ fn capture_and_score(
         .context("the completion returned no coarse mesh")?;
     let epn = truth.score_mesh(coarse, &observed, &views);
     let fin = truth.score_mesh(&done.completion.mesh, &observed, &views);
-    Ok([raw, epn, fin])
+    Ok(Scored {
+        scores: [raw, epn, fin],
+        class: done.completion.class.clone(),
+        free,
+        background_share: empty.background_share,
+    })
 }
 
 impl FramesReport {
@@ -605,6 +665,25 @@ impl FramesReport {
                 &classes,
                 |l, c| cell(l, c, metric),
             );
+        }
+        if !self.per_style.is_empty() {
+            let _ = writeln!(
+                s,
+                "## Class and empty pixels per style\n\n| style | captures | class correct \
+                 | empty pixels free | background share |\n|---|---:|---:|---:|---:|"
+            );
+            for t in &self.per_style {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {:.1} % | {:.0} % | {:.2} % |",
+                    t.style,
+                    t.captures,
+                    100.0 * t.class_correct,
+                    100.0 * t.empty_free,
+                    100.0 * t.background_share
+                );
+            }
+            let _ = writeln!(s);
         }
         if !self.timing_ms.is_empty() {
             let _ = writeln!(s, "## Median time (ms)\n\n| step | p50 ms |\n|---|---:|");

@@ -357,6 +357,22 @@ pub fn database_overlap(
 }
 
 /// Refuses a completer whose database holds test models of the dataset at `dir`.
+/// Refuses a test split made by the capture stage (`dataset --capture-mix`): its scans
+/// cannot be made again from their trajectories, and each is in the frame its capture
+/// chose; evaluate on a virtual scanner's split (`eval --frames` runs the capture stage
+/// itself).
+fn check_virtual_scans(test: &[crate::dataset::ShapeEntry], dir: &Path) -> Result<()> {
+    if let Some(e) = test.iter().find(|e| !e.conditions.is_empty()) {
+        bail!(
+            "{}: test shape {} was scanned by the capture stage (dataset --capture-mix); \
+             evaluate on a dataset made without --capture-mix",
+            dir.display(),
+            e.model
+        );
+    }
+    Ok(())
+}
+
 fn check_database(
     completer: &Completer,
     test: &[crate::dataset::ShapeEntry],
@@ -532,6 +548,7 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
     if test.is_empty() {
         bail!("{}: the dataset has no test split", spec.dataset.display());
     }
+    check_virtual_scans(test, &spec.dataset)?;
     check_database(completer, test, &spec.dataset)?;
     // As the service does: a bound given wins over the budget, else the budget is a cap.
     let budgets = spec

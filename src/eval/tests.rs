@@ -12,6 +12,7 @@ fn test_models_in_the_database_are_found() {
         df: String::new(),
         df_hi: None,
         scans: Vec::new(),
+        ..Default::default()
     };
     let test = [entry("chair", "a"), entry("table", "b"), entry("lamp", "c")];
     let db = [
@@ -38,6 +39,7 @@ fn plan_is_round_robin_and_limited() {
             df: format!("{c}.df"),
             df_hi: None,
             scans: (0..n).map(|i| format!("{c}{i}.sdf")).collect(),
+            ..Default::default()
         });
     }
     assert_eq!(plan(&m, None).len(), 4);
@@ -168,7 +170,7 @@ fn evaluates_the_api_path_from_frames() {
     let spec = FramesSpec {
         dataset: data,
         limit: Some(2),
-        styles: vec![CaptureStyle::AloneUnknown, CaptureStyle::EstimatedBox],
+        styles: vec![CaptureStyle::AloneAuto, CaptureStyle::EstimatedBox],
         views: 2,
         width: 160,
         height: 120,
@@ -180,7 +182,7 @@ fn evaluates_the_api_path_from_frames() {
     let r = evaluate_frames(&c, &spec, &|| {}).unwrap();
     assert!(r.failures.is_empty(), "{:?}", r.failures);
     assert_eq!((r.shapes, r.scans), (2, 4));
-    for style in ["alone-unknown", "estimated-box"] {
+    for style in ["alone-auto", "estimated-box"] {
         for m in FRAME_METHODS {
             let row = r.row(style, m, "all").unwrap();
             assert_eq!(row.scans, 2, "{row:?}");
@@ -199,17 +201,33 @@ fn evaluates_the_api_path_from_frames() {
         assert!(raw.ray_violation.unwrap() < 0.01, "{raw:?}");
         assert!(raw.f_2pct.unwrap() > 0.2, "{raw:?}");
     }
+    // The default empty-pixel policy: the object alone is carved free, the capture on
+    // a floor keeps its empty pixels unknown; both are reported per style.
+    let free: Vec<(&str, f32, usize)> = r
+        .per_style
+        .iter()
+        .map(|t| (t.style.as_str(), t.empty_free, t.captures))
+        .collect();
+    assert_eq!(free, [("alone-auto", 1.0, 2), ("estimated-box", 0.0, 2)]);
+    assert!(
+        r.per_style
+            .iter()
+            .all(|t| (0.0..=1.0).contains(&t.class_correct))
+    );
     let classes = r.rows.iter().filter(|x| x.class != "all").count() / 6;
     assert_eq!(r.rows.len(), 2 * 3 * (classes + 1));
     let md = r.to_markdown();
     assert!(
-        md.contains("| estimated-box / final |") && md.contains("## All classes"),
+        md.contains("| estimated-box / final |")
+            && md.contains("## All classes")
+            && md.contains("| alone-auto | 2 |"),
         "{md}"
     );
     let out = dir.path().join("frames.json");
     r.write(&out, None).unwrap();
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
-    assert_eq!(json["rows"][0]["style"], "alone-unknown");
+    assert_eq!(json["rows"][0]["style"], "alone-auto");
+    assert_eq!(json["per_style"][1]["empty_free"], 0.0);
     assert!(json["rows"][0]["f_1pct"].is_number());
 }

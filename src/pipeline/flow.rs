@@ -18,8 +18,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::capture::{
-    Capture, FloorMode, FloorReport, TsdfFloorRemoval, UpAxis, WorldBox, mesh_to_client_world,
-    remove_scan_floor,
+    Capture, EmptyDecision, FloorMode, FloorReport, TsdfFloorRemoval, UpAxis, WorldBox,
+    mesh_to_client_world, remove_scan_floor,
 };
 use crate::mesh::isosurface::marching_cubes_in_frame;
 use crate::observation::PartialScan;
@@ -115,6 +115,8 @@ pub struct Finished {
     pub tsdf_floor: Option<TsdfFloorRemoval>,
     /// The box the capture stage estimated, when none was given.
     pub estimated_box: Option<WorldBox>,
+    /// What the capture stage took empty depth pixels for (`None` for a TSDF input).
+    pub empty: Option<EmptyDecision>,
     /// The client's up axis.
     pub up: UpAxis,
 }
@@ -152,7 +154,7 @@ pub fn run(
         }
         progress(&p);
     };
-    let (scan, frames, floor, tsdf_floor, estimated_box, up) = match input {
+    let (scan, frames, floor, tsdf_floor, estimated_box, empty, up) = match input {
         FlowInput::Captured(c) => {
             let p = Progress::Fused {
                 frames: c.frames,
@@ -160,7 +162,8 @@ pub fn run(
                 millis: c.timings.total,
             };
             report(p, &mut timings);
-            (c.scan, c.frames, c.floor, None, c.estimated_box, c.up)
+            let (boxed, empty) = (c.estimated_box, Some(c.empty));
+            (c.scan, c.frames, c.floor, None, boxed, empty, c.up)
         }
         FlowInput::Scan { scan, floor: mode } => {
             let t0 = Instant::now();
@@ -176,7 +179,7 @@ pub fn run(
                 );
             }
             let floor = removal.as_ref().map(|r| r.report(scan.frame()));
-            (scan, 0, floor, removal, None, UpAxis::PosY)
+            (scan, 0, floor, removal, None, None, UpAxis::PosY)
         }
     };
     check_cancel(flow.cancel)?;
@@ -225,6 +228,7 @@ pub fn run(
         floor,
         tsdf_floor,
         estimated_box,
+        empty,
         up,
     })
 }

@@ -68,6 +68,24 @@ impl NoiseModel {
         }
     }
 
+    /// A phone's LiDAR depth map (ARKit scene depth, 256×192), roughly: a
+    /// time-of-flight sensor, so no disparity steps; coarser axial noise than a Kinect
+    /// up close (σ ≈ 7 mm at 1 m, 2.1 cm at 2.5 m); dropouts at depth edges (the low
+    /// resolution's mixed pixels) more often.
+    pub fn phone_lidar() -> Self {
+        NoiseModel {
+            sigma_base: 0.006,
+            sigma_quad: 0.0035,
+            sigma_ref_depth: 0.4,
+            disparity_baseline_m: None,
+            disparity_step: 0.125,
+            edge_dropout: 0.6,
+            edge_radius: 1,
+            edge_jump_m: 0.03,
+            edge_jump_rel: 0.03,
+        }
+    }
+
     /// A model that changes nothing (useful as a baseline in tests).
     pub fn none() -> Self {
         NoiseModel {

@@ -20,7 +20,7 @@ use crate::rng::Rng;
 /// One training or evaluation sample.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Sample {
-    /// The shape's complete DF (`.df`).
+    /// The target: the shape's complete DF (`.df`), in the scan's frame.
     pub df: PathBuf,
     /// The partial scan (`.sdf`); `None` for a complete-shape sample (classifier only).
     pub scan: Option<PathBuf>,
@@ -30,14 +30,16 @@ pub struct Sample {
     pub shape: usize,
 }
 
-/// One sample per partial scan of `split` (EPN training and evaluation).
+/// One sample per partial scan of `split` (EPN training and evaluation), each with its
+/// own target ([`crate::dataset::ShapeEntry::target_of`]: the shape's DF, or for a scan
+/// the capture stage put in another frame the DF in that frame).
 pub fn scan_samples(manifest: &Manifest, dir: &Path, split: Split) -> Vec<Sample> {
     let mut out = Vec::new();
     for (shape, e) in manifest.split(split).iter().enumerate() {
         let class = manifest.class_index(&e.class).expect("validated manifest");
-        for s in &e.scans {
+        for (i, s) in e.scans.iter().enumerate() {
             out.push(Sample {
-                df: resolve(dir, &e.df),
+                df: resolve(dir, e.target_of(i)),
                 scan: Some(resolve(dir, s)),
                 class,
                 shape,
@@ -287,6 +289,80 @@ pub fn permutation(n: usize, rng: &mut Rng) -> Vec<usize> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_capture_stage_dataset_is_written_validated_and_loaded() {
+        use crate::capture_sim::{CaptureScanner, standard_mix};
+        use crate::dataset::{CameraKind, EmptyKind};
+        let tmp = tempfile::tempdir().unwrap();
+        // The standard mix on the phone's camera and at most 3 views (fast), every
+        // other condition as it is.
+        let mut mix = standard_mix();
+        mix.cameras = vec![(CameraKind::Phone256, 1.0)];
+        mix.views = [1, 3];
+        let scanner = CaptureScanner::new(mix.clone()).unwrap();
+        let spec = crate::datagen::DatasetSpec {
+            out: tmp.path().to_path_buf(),
+            train_per_class: 1,
+            test_per_class: 0,
+            trajectories: 2,
+            seed: 31,
+            resolution: 32,
+            mesh_library: None,
+            noise: false,
+            library_part: None,
+        };
+        let scene = crate::dataset::SceneOptions::default();
+        let g = crate::datagen::generate_dataset_by(&spec, &scene, &scanner, &|| {}).unwrap();
+        let m = Manifest::load(tmp.path()).unwrap();
+        assert_eq!(m, g.manifest);
+        assert_eq!(m.capture.as_ref(), Some(&mix));
+        let entries = &m.splits.train;
+        assert_eq!(entries.len(), 8);
+        let conditions: Vec<_> = entries.iter().flat_map(|e| &e.conditions).collect();
+        assert_eq!(conditions.len(), 16);
+        assert!(conditions.iter().all(|c| (1..=3).contains(&c.views)));
+        // An object on a floor never has its empty pixels carved by auto.
+        for c in &conditions {
+            if c.empty_pixels == EmptyKind::Auto && c.floor_removed {
+                assert_eq!(c.empty_applied, EmptyKind::Unknown, "{c:?}");
+            }
+        }
+        // The loader reads every scan with its own target, and the observed surface
+        // lies on that target's surface (the frames agree).
+        let samples = scan_samples(&m, tmp.path(), Split::Train);
+        assert_eq!(samples.len(), 16);
+        check_files(&samples).unwrap();
+        let (mut near, mut surface) = (0usize, 0usize);
+        for s in &samples {
+            let sdf = read_grid32(s.scan.as_ref().unwrap()).unwrap();
+            let df = read_grid32(&s.df).unwrap();
+            for (&v, &d) in sdf.data().iter().zip(df.data()) {
+                if is_known(v) && v.abs() < 0.5 {
+                    surface += 1;
+                    near += (d < 1.5) as usize;
+                }
+            }
+        }
+        assert!(near as f32 > 0.85 * surface as f32, "{near} of {surface}");
+        let own = entries
+            .iter()
+            .flat_map(|e| &e.scan_targets)
+            .filter(|t| !t.ends_with("__0__.df"));
+        assert!(own.count() > 0, "no scan in a frame of its own");
+        let refs: Vec<&Sample> = samples.iter().take(4).collect();
+        let b = load_batch(&refs, &[Augment::NONE; 4], true).unwrap();
+        assert_eq!(
+            (b.n, b.input.len(), b.target.len()),
+            (4, 4 * INPUT_LEN, 4 * GRID_VOXELS)
+        );
+        // Deterministic from the seed.
+        let mesh = crate::shapes::generate("chair", 5).unwrap();
+        let a = crate::datagen::Scanner::scan(&scanner, &mesh, 1, 31, 0, 32).unwrap();
+        let b = crate::datagen::Scanner::scan(&scanner, &mesh, 1, 31, 0, 32).unwrap();
+        assert_eq!(a.sdf, b.sdf);
+        assert_eq!(a.conditions, b.conditions);
+    }
 
     #[test]
     fn shift_moves_values_and_pads() {

@@ -188,6 +188,7 @@ pub fn write_synthetic_dataset(
                     df,
                     df_hi: None,
                     scans,
+                    ..Default::default()
                 });
             }
         }

@@ -433,7 +433,8 @@ class Http(unittest.TestCase):
         self.assertEqual(set(r.raw), {"resolution", "format", "mesh", "coarse_mesh",
                                       "input_mesh", "class", "class_probabilities",
                                       "neighbours", "timings_ms", "known_voxels", "frames",
-                                      "floor_removed", "floor", "estimated_box", "simplification"})
+                                      "floor_removed", "floor", "estimated_box", "empty_pixels",
+                                      "simplification"})
 
     def test_nested_values_glb_and_box(self):
         nested, _ = scene.read_sdf_nested(ARGS.sdf)
@@ -457,6 +458,7 @@ class Http(unittest.TestCase):
         self.assertEqual((r.frames, r.resolution), (4, 64))
         self.assertGreater(r.known_voxels, 0)
         self.assertIn("fuse", r.timings_ms)
+        self.assertEqual(r.empty_pixels, "free")
         check_ply(self, r.mesh, r.vertices, r.triangles)
         check_ply(self, r.input_mesh.data, r.input_mesh.vertices, r.input_mesh.triangles)
         assert_inside(self, scene.ply_positions(r.mesh), scene.BOX_ORIGIN, scene.BOX_SIZE, 1e-3)
@@ -623,6 +625,7 @@ class Grpc(unittest.TestCase):
         self.assertEqual(len(sent), 4)
         self.assertEqual((r.frames, r.resolution, r.format), (4, 64, "ply"))
         self.assertGreater(r.known_voxels, 0)
+        self.assertEqual(r.empty_pixels, "free")
         self.assertEqual(next(iter(r.timings_ms)), "fuse")
         check_ply(self, r.mesh, r.vertices, r.triangles)
         check_ply(self, r.input_mesh.data, r.input_mesh.vertices, r.input_mesh.triangles)

@@ -1,7 +1,8 @@
 //! `shapecomplete-train dataset` (training pairs of procedural shapes or a mesh library,
 //! or one shard of them), `merge-datasets` (datasets, or the shards of one build, joined)
 //! and `synthetic-dataset` (the trainer's smoke-test data). Imports `datagen`,
-//! `dataset`, `shard`, `sources::split` and `train::synthetic`.
+//! `capture_sim` (`--capture-mix`), `dataset`, `shard`, `sources::split` and
+//! `train::synthetic`.
 
 use std::path::PathBuf;
 
@@ -11,7 +12,7 @@ use crate::dataset::{HeadingSampling, Manifest, SceneOptions, Split};
 use crate::shard::Shard;
 use crate::sources::split::LibraryPart;
 use crate::train::synthetic;
-use crate::{datagen, dataset};
+use crate::{capture_sim, datagen, dataset};
 
 /// The flags of `dataset`.
 #[derive(clap::Args)]
@@ -55,6 +56,15 @@ pub struct DatasetArgs {
     /// library with a split.json.
     #[arg(long, value_parser = LibraryPart::parse, requires = "mesh_library")]
     pub split: Option<LibraryPart>,
+    /// Make the scans with the service's own capture stage: per scan, depth frames
+    /// rendered under capture conditions drawn from the standard mix (object alone or
+    /// on a floor, empty pixels auto / unknown / free, box given / loose / estimated,
+    /// exact / Kinect / phone-LiDAR noise, 640×480 or 256×192, 1–6 views, random
+    /// heading), fused by `capture::capture` as the server does; the mix goes to the
+    /// manifest, each scan's conditions and its target (in the frame the capture stage
+    /// chose) to its entry. 32³ only.
+    #[arg(long, conflicts_with_all = ["noise", "floor", "heading"])]
+    pub capture_mix: bool,
     /// Make only shard I of N (0-based, e.g. 0/3; I = JOB_COMPLETION_INDEX of an
     /// Indexed Job): every N-th planned model from the I-th, into OUT with shard.json
     /// instead of manifest.json. Join all N with `merge-datasets --shards`.
@@ -93,8 +103,22 @@ pub fn run_dataset(a: &DatasetArgs) -> Result<()> {
         heading: a.heading,
         floor: a.floor,
     };
+    let virtual_scanner = datagen::VirtualScanner {
+        noise: a.noise,
+        floor: a.floor,
+    };
+    let capture_scanner = match a.capture_mix {
+        true => Some(capture_sim::CaptureScanner::new(
+            capture_sim::standard_mix(),
+        )?),
+        false => None,
+    };
+    let scanner: &dyn datagen::Scanner = match &capture_scanner {
+        Some(c) => c,
+        None => &virtual_scanner,
+    };
     if let Some(shard) = a.shard {
-        let s = datagen::generate_dataset_shard(&spec, &scene, shard, &|| pb.inc(1))?;
+        let s = datagen::generate_dataset_shard(&spec, &scene, scanner, shard, &|| pb.inc(1))?;
         pb.finish();
         for f in &s.failed {
             eprintln!("skipped: {}", f.why);
@@ -109,7 +133,7 @@ pub fn run_dataset(a: &DatasetArgs) -> Result<()> {
         );
         return Ok(());
     }
-    let g = datagen::generate_dataset_with(&spec, &scene, &|| pb.inc(1))?;
+    let g = datagen::generate_dataset_by(&spec, &scene, scanner, &|| pb.inc(1))?;
     pb.finish();
     for s in &g.skipped {
         eprintln!("skipped: {s}");

@@ -193,15 +193,9 @@ pub fn frame_from_box(origin: &[f32], size: &[f32], path: &str) -> Result<Object
 /// What empty depth pixels mean (the capture stage's [`EmptyMode`]).
 pub use crate::capture::EmptyMode;
 
-/// Parses `unknown` or `free`.
+/// Parses `auto`, `unknown` or `free`.
 pub fn parse_empty_mode(s: &str) -> Result<EmptyMode, ApiError> {
-    match s {
-        "unknown" => Ok(EmptyMode::Unknown),
-        "free" => Ok(EmptyMode::Free),
-        _ => Err(ApiError::invalid(format!(
-            "must be \"unknown\" or \"free\", got {s:?}"
-        ))),
-    }
+    s.parse().map_err(ApiError::invalid)
 }
 
 /// Parses a camera convention (`opencv`, `opengl`, `arkit`).

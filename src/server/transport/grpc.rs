@@ -235,7 +235,8 @@ fn spec_from_header(h: Option<pb::FramesHeader>, path: &str) -> Result<FramesSpe
         cy: i.cy,
     };
     let empty = match pb::EmptyPixels::try_from(h.empty_pixels) {
-        Ok(pb::EmptyPixels::Unspecified | pb::EmptyPixels::Unknown) => EmptyMode::Unknown,
+        Ok(pb::EmptyPixels::Unspecified | pb::EmptyPixels::Auto) => EmptyMode::Auto,
+        Ok(pb::EmptyPixels::Unknown) => EmptyMode::Unknown,
         Ok(pb::EmptyPixels::Free) => EmptyMode::Free,
         Err(_) => {
             return Err(
@@ -451,6 +452,20 @@ fn response_to_proto(o: &Outcome, total_ms: f64) -> pb::CompleteResponse {
             error_absolute: r.error_absolute,
             reached: r.reached,
         }),
+        empty_pixels: o.empty.map(|d| pb::EmptyPixelsDecision {
+            requested: empty_to_proto(d.requested) as i32,
+            applied: empty_to_proto(d.applied) as i32,
+            background_share: d.background_share,
+            floor: d.floor,
+        }),
+    }
+}
+
+fn empty_to_proto(m: EmptyMode) -> pb::EmptyPixels {
+    match m {
+        EmptyMode::Auto => pb::EmptyPixels::Auto,
+        EmptyMode::Unknown => pb::EmptyPixels::Unknown,
+        EmptyMode::Free => pb::EmptyPixels::Free,
     }
 }
 

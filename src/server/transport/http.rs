@@ -341,6 +341,9 @@ fn mesh_response(o: Outcome, total_ms: f64) -> Response {
         );
         set("x-shapecomplete-simplify-reached", r.reached.to_string());
     }
+    if let Some(d) = &o.empty {
+        set("x-shapecomplete-empty-pixels", d.applied.name().to_string());
+    }
     set("x-shapecomplete-total-ms", format!("{total_ms:.2}"));
     set("server-timing", timing.join(", "));
     resp

@@ -12,7 +12,7 @@ fn record_stage(name: &'static str, millis: f64) {
     prometheus::record_stage(name, millis);
     tracing_otlp::stage(name, millis);
 }
-use crate::capture::{Capture, FloorMode, FloorReport, WorldBox};
+use crate::capture::{Capture, EmptyDecision, FloorMode, FloorReport, WorldBox};
 use crate::mesh::MeshFormat;
 use crate::mesh::simplify::SimplifyReport;
 use crate::pipeline::flow::{self, FlowError, FlowInput, FlowOptions};
@@ -101,6 +101,8 @@ pub struct Outcome {
     pub floor: Option<FloorReport>,
     /// The box the capture stage estimated (client's world), when none was given.
     pub estimated_box: Option<WorldBox>,
+    /// What the capture stage took empty depth pixels for (depth frames only).
+    pub empty: Option<EmptyDecision>,
     /// What the simplification of `mesh` did (with `max_triangles`).
     pub simplification: Option<SimplifyReport>,
 }
@@ -187,6 +189,7 @@ pub fn execute(
         frames: done.frames,
         floor: done.floor,
         estimated_box: done.estimated_box,
+        empty: done.empty,
         simplification: completion.simplification,
     })
 }

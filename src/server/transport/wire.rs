@@ -206,7 +206,7 @@ pub struct FramesJson {
     /// World box of the grid; estimated from the points when absent.
     #[serde(rename = "box")]
     pub world_box: Option<BoxJson>,
-    /// `unknown` (default) or `free`.
+    /// `auto` (default: decided per capture), `unknown` or `free`.
     pub empty_pixels: Option<String>,
     /// `opencv` (default), `opengl` or `arkit`.
     pub camera_convention: Option<String>,
@@ -295,7 +295,7 @@ pub fn job_from_json(bytes: &[u8], max_frames: usize) -> Result<Job, ApiError> {
 fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError> {
     let empty = match &f.empty_pixels {
         Some(s) => parse_empty_mode(s).map_err(|e| e.at("frames.empty_pixels"))?,
-        None => EmptyMode::Unknown,
+        None => EmptyMode::Auto,
     };
     let mut spec = FramesSpec::new(
         f.intrinsics,
@@ -468,6 +468,20 @@ pub struct FloorJson {
     pub changed_voxels: usize,
 }
 
+/// What the capture stage took empty depth pixels for, in the JSON answer.
+#[derive(Debug, Clone, Serialize)]
+pub struct EmptyPixelsJson {
+    /// The policy asked for: `auto` (the default), `unknown` or `free`.
+    pub requested: &'static str,
+    /// The policy applied: `unknown` or `free`.
+    pub applied: &'static str,
+    /// Share of the sampled readings outside the object's box grown by 2 voxels of the
+    /// 32³ grid (`auto` takes the capture for a segmented object up to 1 %).
+    pub background_share: f32,
+    /// Whether a floor was found (a background by itself).
+    pub floor: bool,
+}
+
 /// Stage times in the JSON answer (milliseconds; null for a stage that did not run).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct TimingsJson {
@@ -531,6 +545,8 @@ pub struct CompleteResponseJson {
     /// The object's box estimated from the points (client's world; the grid covers it
     /// with the 3-voxel margin), null when the request named the box or sent a TSDF.
     pub estimated_box: Option<BoxOutJson>,
+    /// What empty depth pixels were taken for, null for a TSDF.
+    pub empty_pixels: Option<EmptyPixelsJson>,
     /// What the simplification of `mesh` did ([`SimplificationJson`]), null without
     /// `max_triangles`.
     #[serde(serialize_with = "simplification_json")]
@@ -633,6 +649,12 @@ impl CompleteResponseJson {
             estimated_box: o.estimated_box.map(|b| BoxOutJson {
                 origin: b.origin,
                 size: b.size,
+            }),
+            empty_pixels: o.empty.map(|d| EmptyPixelsJson {
+                requested: d.requested.name(),
+                applied: d.applied.name(),
+                background_share: d.background_share,
+                floor: d.floor,
             }),
             simplification: o.simplification,
         }

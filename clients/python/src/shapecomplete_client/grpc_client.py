@@ -20,7 +20,8 @@ from .types import (Box, Completion, DepthFrame, Floor, Frames, Mesh, Neighbour,
 SERVICE = "shapecomplete.v1.ShapeCompletion"
 _FORMATS = {"ply": 1, "obj": 2, "glb": 3}
 _FORMAT_NAMES = {0: "ply", 1: "ply", 2: "obj", 3: "glb"}
-_EMPTY = {"unknown": 1, "free": 2}
+_EMPTY = {"auto": 3, "unknown": 1, "free": 2}
+_EMPTY_NAMES = {1: "unknown", 2: "free", 3: "auto"}
 _CONVENTION = {"opencv": 1, "opengl": 2, "arkit": 2}
 _FLOOR = {"remove": 1, "keep": 2}
 _HEALTH = {0: "UNKNOWN", 1: "SERVING", 2: "NOT_SERVING", 3: "SERVICE_UNKNOWN"}
@@ -332,6 +333,8 @@ class GrpcClient:
                         for n in r.neighbours],
             known_voxels=r.known_voxels, frames=r.frames, floor_removed=r.floor_removed,
             floor=floor, estimated_box=box,
+            empty_pixels=(_EMPTY_NAMES.get(r.empty_pixels.applied)
+                          if r.HasField("empty_pixels") else None),
             coarse_mesh=mesh(r.coarse_mesh) if r.HasField("coarse_mesh") else None,
             input_mesh=mesh(r.input_mesh) if r.HasField("input_mesh") else None,
             raw=r,

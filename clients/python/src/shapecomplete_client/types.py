@@ -215,8 +215,9 @@ class Frames:
     ``frames`` may be any iterable of :class:`DepthFrame`; the gRPC client's
     ``complete_frames`` streams it lazily (a generator reading a camera works), the
     HTTP client sends it in one request. ``box`` is required for streaming; without it
-    ``complete`` estimates it from the points. ``empty_pixels``: ``"unknown"`` (default)
-    or ``"free"``; ``camera_convention``: ``"opencv"`` (default), ``"opengl"`` or
+    ``complete`` estimates it from the points. ``empty_pixels``: ``"auto"`` (default:
+    free for a segmented object, unknown when the frames saw a background),
+    ``"unknown"`` or ``"free"``; ``camera_convention``: ``"opencv"`` (default), ``"opengl"`` or
     ``"arkit"``; ``up``: the world's up axis (default ``[0, 1, 0]``); ``floor``:
     ``"remove"`` (default) or ``"keep"``. ``None`` leaves the server's default.
     """
@@ -393,7 +394,9 @@ class Completion:
     ``synthesize_64``, ``synthesize_128``, ``mesh``, ``heading_restore``, and always
     ``optimize`` last), and ``total`` to milliseconds on the server. ``floor_removed``
     and ``floor`` say whether a floor was found and removed (depth frames and TSDFs);
-    ``simplification`` is set when ``max_triangles`` was given.
+    ``empty_pixels`` what the server took depth pixels without a reading for
+    (``"free"`` or ``"unknown"``; ``None`` for a TSDF); ``simplification`` is set when
+    ``max_triangles`` was given.
     """
 
     mesh: bytes
@@ -411,6 +414,7 @@ class Completion:
     floor_removed: bool = False
     floor: Optional[Floor] = None
     estimated_box: Optional[Box] = None
+    empty_pixels: Optional[str] = None
     coarse_mesh: Optional[Mesh] = None
     input_mesh: Optional[Mesh] = None
     #: The server's answer as it came (the JSON document, or the protobuf message).
@@ -454,6 +458,7 @@ class Completion:
             floor_removed=bool(r.get("floor_removed", False)),
             floor=Floor.from_json(floor),
             estimated_box=None if box is None else Box(box["origin"], box["size"]),
+            empty_pixels=(r.get("empty_pixels") or {}).get("applied"),
             coarse_mesh=Mesh.from_json(r.get("coarse_mesh")),
             input_mesh=Mesh.from_json(r.get("input_mesh")),
             raw=r,
