@@ -514,14 +514,20 @@ fn empty_pixels_auto_is_free_for_a_segmented_object_and_unknown_with_a_backgroun
         let free = run(&with(EmptyMode::Free, world_box), &on_floor);
         assert_eq!(free.empty.applied, EmptyMode::Free);
         assert!(free.known_voxels > auto.known_voxels);
-        // The floor kept (not found): its readings outside the box decide alone.
+        // The floor kept (not looked for): with the client's box its readings outside
+        // the box decide alone. Without a box the estimated one spans the kept floor
+        // (see the first test), so every reading is inside it and auto carves.
         let keep = CaptureSpec {
             floor: FloorMode::Keep,
             ..with(EmptyMode::Auto, world_box)
         };
         let d = run(&keep, &on_floor).empty;
-        assert_eq!((d.applied, d.floor), (EmptyMode::Unknown, false), "{d:?}");
-        assert!(d.background_share > 0.05, "{d:?}");
+        if world_box.is_some() {
+            assert_eq!((d.applied, d.floor), (EmptyMode::Unknown, false), "{d:?}");
+            assert!(d.background_share > 0.05, "{d:?}");
+        } else {
+            assert_eq!((d.applied, d.floor), (EmptyMode::Free, false), "{d:?}");
+        }
     }
     // Streamed: auto is decided at the end on every frame, as the batch decides it.
     for (frames, applied) in [(&alone, EmptyMode::Free), (&on_floor, EmptyMode::Unknown)] {
