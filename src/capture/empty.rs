@@ -14,6 +14,9 @@
 //! walls, other objects), so a pixel without a reading is a dropout of the sensor
 //! (absorption, specular or dark surfaces, range) and says nothing: unknown.
 //!
+//! With `floor: keep` and no box the estimated box spans the kept floor, so every
+//! reading lies inside it and `auto` carves: send a box, or `unknown`, there.
+//!
 //! An explicit `unknown` or `free` is applied as given; the share is measured either
 //! way and reported, so a client can see what a capture looked like.
 
