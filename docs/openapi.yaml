@@ -71,7 +71,18 @@ paths:
       description: |
         The body is either the bytes of a `.sdf` file (`application/octet-stream`; the
         options are query parameters) or JSON (`application/json`; the options are the
-        body's `options`, and query parameters are refused).
+        body's `options`, and the query parameters below fill in what `options` leaves
+        out: `floor` fills in `tsdf.floor` or `frames.floor`). An option given both in the
+        body and in the query must have the same value in both, else 422 naming the body's
+        field (`options.format: "obj" here but "glb" in the query parameter format; …`).
+
+        A request can fit this document and still be refused, because a schema cannot say
+        what its bytes hold: a `.sdf` body that is not a 32³ `.sdf` file, a base64 string
+        that does not decode, or decodes to the wrong number of bytes, or a depth image that
+        is not a PNG of the intrinsics' size is a 400 (`Malformed`); well-formed values the
+        scan cannot use (dims other than 32³, NaN voxels, a pose that is not rigid, a box
+        side of 0, an empty scan) are a 422 (`Invalid`). Arbitrary bytes as a `.sdf` body
+        are a 400.
 
         The answer is the completed mesh in the requested format, or, with
         `Accept: application/json`, the JSON document `CompleteResponse` (which can also
@@ -80,8 +91,8 @@ paths:
       parameters:
         - name: format
           in: query
-          description: Mesh encoding (`.sdf` bodies only).
-          schema: { type: string, enum: [ply, obj, glb], default: ply }
+          description: "Mesh encoding: binary PLY, OBJ, glTF binary, or USDZ (a zip-packed USD stage for AR Quick Look and RealityKit on iOS: STORED, 64-byte aligned, one Mesh with normals and a UsdPreviewSurface material, metersPerUnit 1, upAxis Y)."
+          schema: { type: string, enum: [ply, obj, glb, usdz], default: ply }
         - name: resolution
           in: query
           description: Resolution of the result (32 = the 3D-EPN alone).
@@ -115,7 +126,7 @@ paths:
           schema: { type: number, exclusiveMinimum: 0, maximum: 1, default: 0.01 }
         - name: floor
           in: query
-          description: "The floor policy of a `.sdf` body: remove (find the floor's sheet in the grid and remove it, see `Tsdf.floor`) or keep."
+          description: "The floor policy: remove (find the floor's sheet in the grid and remove it, see `Tsdf.floor`) or keep. For a JSON body it fills in `tsdf.floor` or `frames.floor` (the same value in both places, else 422)."
           schema: { type: string, enum: [remove, keep], default: remove }
         - name: Accept
           in: header
@@ -123,8 +134,8 @@ paths:
           schema: { type: string }
         - name: X-Request-Id
           in: header
-          description: "The request's id (1 to 128 ASCII letters, digits and `-_.:/+=@`), echoed in the answer's X-Request-Id and on the server's log lines; without one (or with another) the server makes a 32-hex-digit id. Every route accepts it."
-          schema: { type: string, maxLength: 128 }
+          description: "The request's id (1 to 128 ASCII letters, digits and `-_.:/+=@`), echoed in the answer's X-Request-Id and on the server's log lines; without one, or with any other value (longer, other characters), the server makes a 32-hex-digit id: a bad id is never refused. Every route accepts it."
+          schema: { type: string }
         - name: traceparent
           in: header
           description: "W3C trace context (with `tracestate`): when the server exports traces (`serve --otlp-endpoint`), the request's span is a child of this one. A missing or invalid one starts a new trace; it is never an error. Every route accepts it."
@@ -138,27 +149,32 @@ paths:
               format: binary
               description: |
                 A `.sdf` file: three little-endian u64 (X, Y, Z) = (32, 32, 32), then X·Y·Z
-                little-endian f32, x fastest; unknown voxels `-inf`.
+                little-endian f32, x fastest; unknown voxels `-inf` (24 + 131072 bytes).
+                Any bytes may be sent; bytes that are not such a file (truncated, garbled,
+                other sizes) are a 400, other dims or NaN / +inf voxels a 422.
           application/json:
             schema: { $ref: '#/components/schemas/CompleteRequest' }
             examples:
               tsdf:
-                summary: A TSDF
+                summary: "A TSDF (its data abbreviated here: send all 131072 bytes, base64; as it stands it is a 400)"
                 value:
                   tsdf: { dims: [32, 32, 32], data_base64: "AACAfwAAgH8A…" }
                   options: { resolution: 128, format: glb }
               frames:
-                summary: Depth frames
+                summary: "Depth frames: two 32×24 views of a small table (raw u16 millimetres; a real request that completes)"
                 value:
                   frames:
-                    intrinsics: { width: 640, height: 480, fx: 525, fy: 525, cx: 319.5, cy: 239.5 }
+                    intrinsics: { width: 32, height: 24, fx: 28, fy: 28, cx: 15.5, cy: 11.5 }
                     depth_scale: 1000
                     depth_max: 4.0
+                    empty_pixels: free
                     box: { origin: [-0.5, -0.5, -0.5], size: [1, 1, 1] }
                     frames:
-                      - depth_png_base64: "iVBORw0KGgo…"
-                        pose: [1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, -1.5, 0, 0, 0, 1]
-                  options: { resolution: 64, include_input: true }
+                      - depth_u16_base64: "AAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAANAG0AYAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAADkGOQY5BjkGOQY5BjkGOQY5BgAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAC7BbsFuwW7BbsFuwW7BbsFuwW7BbsFuwW7BbsFuwW7BQAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAlAVkBU8FTwVPBU8FTwVPBU8FTwVPBU8FTwVPBU8FTwVPBU8FAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAhQVWBSkFAAXxBPEE8QTxBPEE8QTxBPEE8QTxBPEE8QQxBQAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAMsF6AUAABwF9ATOBKoEoASgBKAEoASgBKAEoASgBM8EAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAADwBf0FAAAAAAAASgfCBJ8EfgReBFkEWQRZBFkEewSTBQAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAGAYTBgAAAAAAAHMHAAAAAJUEdARVBDgEHAQyBM4FqwUAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAEEGKgYAAAAAAAAAAAAAAAAAAAAAAABMBC8EVAToBcMFAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAABtBkEGAAAAAAAAAAAAAAAAAAAAAAAAfARdBAAAAwbvBQAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAABZBgAAAAAAAAAAAAAAAAAAAAAAAJIEcgQAAB4GMAYAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAACpBJMEAAA7BgAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAwQS5BAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAANoE4gQAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAD1BA4FAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAADkFEAU8BQAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAA"
+                        pose: [0.825336, 0.267697, -0.497151, 0.734035, 0.0, -0.880471, -0.4741, 0.7, -0.564642, 0.391291, -0.726684, 1.072936, 0.0, 0.0, 0.0, 1.0]
+                      - depth_u16_base64: "AAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAANAG0AbQBtAGAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAADkGOQY5BjkGOQY5BjkGOQY5BjkGAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAALsFuwW7BbsFuwW7BbsFuwW7BbsFuwW7BSkGAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAE8FTwVPBU8FTwVPBU8FTwVPBU8FTwVPBWAF0wUAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAADxBPEE8QTxBPEE8QTxBPEE8QTxBPEE8QTxBPEEHgWGBTsGAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAACAXVBKUEoASgBKAEoASgBKAEoASgBKAEoATiBAAAbgZsBgAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAHQXEBJYEawRZBFkEWQRZBFkEWQRgBKsEAAAAAIoGoAYAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAEEFCgVABYYEXQQ2BBkEGQQZBDQEeQQAAAAAAACnBtcGAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAC0FVAUAAAAATwQpBAUECwRLBAAAAAAAAAAAxQYAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAABSBWgFAAAAAAAAYwQcBEkEAAAAAAAAAAAAAOQGAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAeQV+BQAAAAAAAAAAVQRgBAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAKIFkwUAAAAAAAAAAG8EeAQAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAADOBaoF7wUAAAAAAACKBJEEAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAADBBQAAAAAAAAAApgSrBAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAMMExgQAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAADjBOIEAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAwUABQAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAA"
+                        pose: [-0.588501, 0.383308, -0.711858, 1.051045, -0.0, -0.880471, -0.4741, 0.7, -0.808496, -0.279008, 0.518158, -0.765051, 0.0, 0.0, 0.0, 1.0]
+                  options: { resolution: 64, format: usdz }
       responses:
         '200':
           description: The completed mesh (or the JSON answer).
@@ -185,6 +201,8 @@ paths:
               schema: { type: string, description: Wavefront OBJ (format=obj). }
             model/gltf-binary:
               schema: { type: string, format: binary, description: glTF 2.0 binary (format=glb). }
+            model/vnd.usdz+zip:
+              schema: { type: string, format: binary, description: "USDZ (format=usdz): a zip archive, entries STORED and 64-byte aligned, the root layer `shapecomplete.usda` first: metersPerUnit 1, upAxis Y, defaultPrim `shapecomplete` with one Mesh (points, triangles, vertex normals, extent) bound to a UsdPreviewSurface material (neutral grey; the same as a constant displayColor)." }
             application/json:
               schema: { $ref: '#/components/schemas/CompleteResponse' }
         '400': { $ref: '#/components/responses/Malformed' }
@@ -349,7 +367,7 @@ components:
       type: object
       additionalProperties: false
       properties:
-        format: { type: string, enum: [ply, obj, glb], default: ply }
+        format: { type: string, enum: [ply, obj, glb, usdz], default: ply }
         resolution: { type: integer, enum: [32, 64, 128], default: 128 }
         include_coarse: { type: boolean, default: false }
         include_neighbours: { type: boolean, default: false }
@@ -393,7 +411,11 @@ components:
       type: object
       additionalProperties: false
       required: [pose]
-      description: Exactly one of the three depth fields.
+      description: Exactly one of the three depth fields (else 422).
+      oneOf:
+        - required: [depth_png_base64]
+        - required: [depth_u16_base64]
+        - required: [depth_f32_base64]
       properties:
         depth_png_base64: { type: string, contentEncoding: base64, description: A 16-bit grayscale PNG of width × height. }
         depth_u16_base64: { type: string, contentEncoding: base64, description: width · height little-endian u16, row-major. }
@@ -436,7 +458,10 @@ components:
     CompleteRequest:
       type: object
       additionalProperties: false
-      description: Exactly one of `tsdf` and `frames`.
+      description: Exactly one of `tsdf` and `frames` (else 422).
+      oneOf:
+        - required: [tsdf]
+        - required: [frames]
       properties:
         tsdf: { $ref: '#/components/schemas/Tsdf' }
         frames: { $ref: '#/components/schemas/Frames' }
@@ -445,8 +470,8 @@ components:
       type: object
       required: [format, content_type, data_base64, vertices, triangles]
       properties:
-        format: { type: string, enum: [ply, obj, glb] }
-        content_type: { type: string, examples: [application/octet-stream, "text/plain; charset=utf-8", model/gltf-binary] }
+        format: { type: string, enum: [ply, obj, glb, usdz] }
+        content_type: { type: string, examples: [application/octet-stream, "text/plain; charset=utf-8", model/gltf-binary, model/vnd.usdz+zip] }
         data_base64: { type: string, contentEncoding: base64 }
         vertices: { type: integer }
         triangles: { type: integer }
@@ -481,7 +506,7 @@ components:
       required: [resolution, format, mesh, coarse_mesh, input_mesh, class, class_probabilities, neighbours, timings_ms, known_voxels, frames, floor_removed, floor, estimated_box, simplification]
       properties:
         resolution: { type: integer, enum: [32, 64, 128] }
-        format: { type: string, enum: [ply, obj, glb] }
+        format: { type: string, enum: [ply, obj, glb, usdz] }
         mesh: { $ref: '#/components/schemas/Mesh' }
         coarse_mesh: { oneOf: [ { $ref: '#/components/schemas/Mesh' }, { type: 'null' } ] }
         input_mesh: { oneOf: [ { $ref: '#/components/schemas/Mesh' }, { type: 'null' } ] }

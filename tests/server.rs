@@ -465,7 +465,10 @@ async fn health_models_metrics_and_unknown_routes() {
     assert_eq!(j["limits"]["body_limit_bytes"], SHARED_BODY_LIMIT);
     assert_eq!(j["limits"]["max_frames"], SHARED_MAX_FRAMES);
     assert_eq!(j["limits"]["max_k"], 10);
-    assert_eq!(j["formats"], serde_json::json!(["ply", "obj", "glb"]));
+    assert_eq!(
+        j["formats"],
+        serde_json::json!(["ply", "obj", "glb", "usdz"])
+    );
     assert!(j["epn"].is_object() && j["classifier"].is_object());
 
     let nf = get(addr, "/v1/nothing").await;
@@ -558,6 +561,18 @@ async fn sdf_body_in_every_format_matches_the_library() {
     let tris64: usize = glb.header("x-shapecomplete-triangles").parse().unwrap();
     assert_eq!(tris64, expected64.mesh.triangle_count());
     assert!(tris64 > 0);
+    let usdz = post_sdf(addr, "?format=usdz&resolution=64", sdf_file(&g), &[]).await;
+    assert_eq!(usdz.status, 200);
+    assert_eq!(usdz.header("content-type"), "model/vnd.usdz+zip");
+    assert!(
+        usdz.header("content-disposition")
+            .contains("completion_64.usdz")
+    );
+    assert_eq!(
+        usdz.body,
+        shapecomplete::mesh::io::usdz::encode_usdz(&expected64.mesh),
+        "the library's USDZ of the same completion"
+    );
 }
 
 #[tokio::test]
@@ -984,16 +999,37 @@ async fn bad_http_input_gets_the_right_status_and_names_the_field() {
         assert_eq!(r.status, 422, "{q}");
         assert!(r.error().contains(field), "{q}: {}", r.error());
     }
-    // Query parameters with a JSON body are refused rather than ignored.
-    let r = request(
-        addr,
-        "POST",
-        "/v1/complete?resolution=32",
-        &[("content-type", "application/json")],
-        serde_json::to_vec(&frames_json(&frames, true, "")).unwrap(),
-    )
-    .await;
+    // With a JSON body the query fills in what its options leave out; a value given in
+    // both places must agree.
+    let json_with = |query: &'static str, options: serde_json::Value| {
+        let mut body = frames_json(&frames, true, "");
+        body["options"] = options;
+        async move {
+            request(
+                addr,
+                "POST",
+                &format!("/v1/complete{query}"),
+                &[("content-type", "application/json")],
+                serde_json::to_vec(&body).unwrap(),
+            )
+            .await
+        }
+    };
+    let r = json_with("?resolution=32&format=usdz", serde_json::json!({})).await;
+    assert_eq!(r.status, 200, "{}", r.error());
+    assert_eq!(r.header("x-shapecomplete-resolution"), "32");
+    assert_eq!(r.header("content-type"), "model/vnd.usdz+zip");
+    let r = json_with("?resolution=64", serde_json::json!({"resolution": 32})).await;
     assert_eq!(r.status, 422);
+    assert!(
+        r.error()
+            .starts_with("options.resolution: 32 here but 64 in the query"),
+        "{}",
+        r.error()
+    );
+    let r = json_with("?k=0", serde_json::json!({})).await;
+    assert_eq!(r.status, 422);
+    assert!(r.error().starts_with("k: "), "{}", r.error());
 }
 
 /// Writes a raw HTTP/1.1 request and reads the whole answer (the server closes).

@@ -26,7 +26,7 @@ pub struct CompleteArgs {
     /// Output mesh file.
     #[arg(long)]
     pub out: PathBuf,
-    /// Mesh format: ply, obj or glb (default: from the extension of --out, else ply).
+    /// Mesh format: ply, obj, glb or usdz (default: from the extension of --out, else ply).
     #[arg(long)]
     pub format: Option<String>,
     /// Resolution of the result: 32 (3D-EPN only), 64 or 128.
@@ -95,7 +95,7 @@ pub fn run(a: &CompleteArgs) -> Result<()> {
     let format = match &a.format {
         Some(f) => MeshFormat::from_name(f)
             .filter(|f| f.can_write())
-            .with_context(|| format!("--format must be ply, obj or glb, got {f:?}"))?,
+            .with_context(|| format!("--format must be ply, obj, glb or usdz, got {f:?}"))?,
         None => MeshFormat::from_path(out)
             .filter(|f| f.can_write())
             .unwrap_or_default(),

@@ -1,6 +1,6 @@
 //! The one mesh file format enum: what the readers take ([`crate::mesh::io`]: OBJ, PLY,
-//! OFF, STL) and what the service and the CLI write (binary PLY, OBJ, GLB). Imports:
-//! `mesh`.
+//! OFF, STL) and what the service and the CLI write (binary PLY, OBJ, GLB, USDZ).
+//! Imports: `mesh`.
 
 use std::path::Path;
 
@@ -25,16 +25,19 @@ pub enum MeshFormat {
     Stl,
     /// glTF 2.0 binary, written only.
     Glb,
+    /// USDZ (a zip-packed USD stage, for AR Quick Look and RealityKit), written only.
+    Usdz,
 }
 
 impl MeshFormat {
     /// All formats.
-    pub const ALL: [MeshFormat; 5] = [
+    pub const ALL: [MeshFormat; 6] = [
         MeshFormat::Obj,
         MeshFormat::Ply,
         MeshFormat::Off,
         MeshFormat::Stl,
         MeshFormat::Glb,
+        MeshFormat::Usdz,
     ];
 
     /// The formats the readers take, in the order a directory scan prefers them.
@@ -46,20 +49,28 @@ impl MeshFormat {
     ];
 
     /// The output formats (of the service and the CLI).
-    pub const WRITABLE: [MeshFormat; 3] = [MeshFormat::Ply, MeshFormat::Obj, MeshFormat::Glb];
+    pub const WRITABLE: [MeshFormat; 4] = [
+        MeshFormat::Ply,
+        MeshFormat::Obj,
+        MeshFormat::Glb,
+        MeshFormat::Usdz,
+    ];
 
-    /// Whether [`crate::mesh::io`] reads this format (all but GLB).
+    /// Whether [`crate::mesh::io`] reads this format (all but GLB and USDZ).
     pub fn can_read(self) -> bool {
-        self != MeshFormat::Glb
+        !matches!(self, MeshFormat::Glb | MeshFormat::Usdz)
     }
 
-    /// Whether [`MeshFormat::encode`] writes this format (PLY, OBJ, GLB).
+    /// Whether [`MeshFormat::encode`] writes this format (PLY, OBJ, GLB, USDZ).
     pub fn can_write(self) -> bool {
-        matches!(self, MeshFormat::Ply | MeshFormat::Obj | MeshFormat::Glb)
+        matches!(
+            self,
+            MeshFormat::Ply | MeshFormat::Obj | MeshFormat::Glb | MeshFormat::Usdz
+        )
     }
 
-    /// Parses a name or extension (`obj`, `ply`, `off`, `stl`, `glb`; case-insensitive,
-    /// without the dot).
+    /// Parses a name or extension (`obj`, `ply`, `off`, `stl`, `glb`, `usdz`;
+    /// case-insensitive, without the dot).
     pub fn from_name(name: &str) -> Option<Self> {
         MeshFormat::ALL
             .into_iter()
@@ -81,6 +92,7 @@ impl MeshFormat {
             MeshFormat::Off => "off",
             MeshFormat::Stl => "stl",
             MeshFormat::Glb => "glb",
+            MeshFormat::Usdz => "usdz",
         }
     }
 
@@ -90,6 +102,7 @@ impl MeshFormat {
             MeshFormat::Ply | MeshFormat::Stl => "application/octet-stream",
             MeshFormat::Obj | MeshFormat::Off => "text/plain; charset=utf-8",
             MeshFormat::Glb => "model/gltf-binary",
+            MeshFormat::Usdz => "model/vnd.usdz+zip",
         }
     }
 
@@ -104,6 +117,7 @@ impl MeshFormat {
             MeshFormat::Ply => super::io::encode_ply_binary(mesh),
             MeshFormat::Obj => super::io::encode_obj(mesh),
             MeshFormat::Glb => super::io::glb::encode_glb(mesh),
+            MeshFormat::Usdz => super::io::usdz::encode_usdz(mesh),
             MeshFormat::Off | MeshFormat::Stl => {
                 panic!("{self} is read only: it cannot be written")
             }
@@ -120,6 +134,7 @@ impl std::fmt::Display for MeshFormat {
             MeshFormat::Off => "OFF",
             MeshFormat::Stl => "STL",
             MeshFormat::Glb => "GLB",
+            MeshFormat::Usdz => "USDZ",
         })
     }
 }
@@ -146,6 +161,9 @@ mod tests {
         let ply = MeshFormat::Ply.encode(&mesh);
         assert!(ply.starts_with(b"ply\nformat binary_little_endian"));
         assert!(MeshFormat::Glb.encode(&mesh).starts_with(b"glTF"));
+        assert!(MeshFormat::Usdz.encode(&mesh).starts_with(b"PK\x03\x04"));
+        assert_eq!(MeshFormat::from_name("USDZ"), Some(MeshFormat::Usdz));
+        assert!(!MeshFormat::Usdz.can_read() && MeshFormat::Usdz.can_write());
         let obj = String::from_utf8(MeshFormat::Obj.encode(&mesh)).unwrap();
         assert_eq!(
             obj.lines().filter(|l| l.starts_with("f ")).count(),

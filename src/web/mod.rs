@@ -2,7 +2,7 @@
 //! or picks a bundled sample, calls `POST /v1/complete`, and shows the partial input,
 //! the 3D-EPN coarse prediction and the final mesh side by side in orbitable WebGL
 //! views, with the class probabilities, the retrieved neighbours, the stage timings and
-//! download buttons (PLY / OBJ / GLB).
+//! download buttons (PLY / OBJ / GLB / USDZ).
 //!
 //! [`router`] serves:
 //!

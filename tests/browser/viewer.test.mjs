@@ -5,7 +5,7 @@
 // Loads the page of a running `shapecomplete serve`, completes a bundled sample in two
 // clicks, checks that each of the three views drew its mesh (pixels of the canvas
 // screenshots against the background), that the class, neighbours and timings are
-// shown, that orbiting moves the linked views, that PLY / OBJ / GLB downloads are real
+// shown, that orbiting moves the linked views, that PLY / OBJ / GLB / USDZ downloads are real
 // meshes, and that a bad upload and a service error are shown plainly. Saves a
 // screenshot of the completed page. Exits non-zero on the first failure.
 //
@@ -88,6 +88,22 @@ function checkGlb(buf) {
   const gltf = JSON.parse(buf.toString('utf8', 20, 20 + jsonLen));
   check(Array.isArray(gltf.meshes) && gltf.meshes.length > 0, 'GLB has no meshes');
   return { meshes: gltf.meshes.length };
+}
+
+/** A USDZ: a zip whose first entry (stored, its data 64-byte aligned) is a USD layer. */
+function checkUsdz(buf) {
+  check(buf.length > 30 && buf.readUInt32LE(0) === 0x04034b50, 'downloaded USDZ is not a zip');
+  check(buf.readUInt16LE(8) === 0, 'USDZ entry is compressed');
+  const nameLen = buf.readUInt16LE(26);
+  const extraLen = buf.readUInt16LE(28);
+  const name = buf.toString('utf8', 30, 30 + nameLen);
+  const at = 30 + nameLen + extraLen;
+  check(/\.usd[ac]?$/.test(name), `USDZ first entry is ${name}`);
+  check(at % 64 === 0, `USDZ data of ${name} at ${at}, not 64-byte aligned`);
+  const layer = buf.toString('utf8', at, at + buf.readUInt32LE(22));
+  const faces = ((layer.match(/int\[\] faceVertexCounts = \[([^\]]*)\]/) || [])[1] || '').split(',').length;
+  check(layer.startsWith('#usda 1.0') && faces > 1, `USDZ layer has ${faces} faces`);
+  return { layer: name, faces };
 }
 
 /** Decodes an 8-bit, non-interlaced RGB or RGBA PNG (what Chromium's screenshots are). */
@@ -259,7 +275,7 @@ async function main() {
 
     step = 'downloads';
     const saved = {};
-    for (const [format, parse] of [['ply', checkPly], ['obj', checkObj], ['glb', checkGlb]]) {
+    for (const [format, parse] of [['ply', checkPly], ['obj', checkObj], ['glb', checkGlb], ['usdz', checkUsdz]]) {
       const [dl] = await Promise.all([
         page.waitForEvent('download', { timeout: COMPLETE_TIMEOUT_MS }),
         page.click(`#download-${format}`),
@@ -275,6 +291,7 @@ async function main() {
     }
     const shown = Number(await page.getAttribute('#view-final canvas', 'data-triangles'));
     check(saved.ply.faces === shown, `the PLY has ${saved.ply.faces} triangles, the view shows ${shown}`);
+    check(saved.usdz.faces === shown, `the USDZ has ${saved.usdz.faces} faces, the view shows ${shown}`);
 
     step = 'ply reader';
     // The page's own PLY reader on the downloaded file, whole and cut short.

@@ -3,15 +3,17 @@
 #
 #   SHAPECOMPLETE_BIN=target/release/shapecomplete tests/python/run.sh
 #
-# Installs grpcio, grpcio-tools and grpcio-health-checking (pinned) into a virtual
-# environment (VENV, default: a temporary one), builds a small shape database (2 shapes
-# per class) in a temporary folder, starts the server on a free port with the committed
-# models and that database, waits for readiness, runs
-# tests/python/grpc_client.py and tests/python/examples_test.py (the README's examples),
-# then installs the Python client package (clients/python, with its [grpc] extra) into
+# Installs grpcio, grpcio-tools, grpcio-health-checking, usd-core and schemathesis
+# (pinned) into a virtual environment (VENV, default: a temporary one), builds a small
+# shape database (2 shapes per class) in a temporary folder, starts the server on a free
+# port with the committed models and that database, waits for readiness, runs
+# tests/python/grpc_client.py, tests/python/examples_test.py (the README's examples) and
+# tests/python/usdz_test.py (USDZ answers opened and validated by Pixar's USD), then
+# installs the Python client package (clients/python, with its [grpc] extra) into
 # the same environment and runs clients/python/tests/test_client.py against the same
-# server, then stops the server with SIGTERM and checks that it
-# drains and exits 0.
+# server, then runs schemathesis over docs/openapi.yaml against it (every operation, all
+# checks, bounded by tests/python/schemathesis.toml and SCHEMATHESIS_MAX_TIME seconds),
+# then stops the server with SIGTERM and checks that it drains and exits 0.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 
@@ -19,6 +21,9 @@ BIN=${SHAPECOMPLETE_BIN:-target/debug/shapecomplete}
 PYTHON=${PYTHON:-python3}
 GRPC_VERSION=1.85.4
 HEALTH_VERSION=1.85.1
+USD_CORE_VERSION=26.11
+SCHEMATHESIS_VERSION=4.32.5
+SCHEMATHESIS_MAX_TIME=${SCHEMATHESIS_MAX_TIME:-120}
 if [[ ! -x "$BIN" ]]; then
   echo "no server binary at $BIN (build it, or set SHAPECOMPLETE_BIN)" >&2
   exit 1
@@ -39,7 +44,8 @@ if [[ ! -x "$VENV/bin/python" ]]; then
   "$PYTHON" -m venv "$VENV"
 fi
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check \
-  "grpcio==$GRPC_VERSION" "grpcio-tools==$GRPC_VERSION" "grpcio-health-checking==$HEALTH_VERSION"
+  "grpcio==$GRPC_VERSION" "grpcio-tools==$GRPC_VERSION" "grpcio-health-checking==$HEALTH_VERSION" \
+  "usd-core==$USD_CORE_VERSION" "schemathesis==$SCHEMATHESIS_VERSION"
 
 # A small database (so that the server does not build the default one).
 "$BIN" build-db --out "$WORK/database" --per-class 2 --models models >"$WORK/build-db.log" 2>&1 \
@@ -86,6 +92,13 @@ if [[ $status == 0 ]]; then
   "$VENV/bin/python" tests/python/examples_test.py --addr "$ADDR" \
     --sdf "$WORK/examples/chair.sdf" --work "$WORK/examples" || status=$?
 fi
+# USDZ answers (HTTP and gRPC) opened with usd-core and run through its validators.
+if [[ $status == 0 ]]; then
+  t0=$SECONDS
+  "$VENV/bin/python" tests/python/usdz_test.py --addr "$ADDR" \
+    --sdf "$WORK/examples/chair.sdf" --work "$WORK/usdz" || status=$?
+  echo "usdz_test.py: $((SECONDS - t0)) s"
+fi
 # The client package (clients/python), installed as a user would (pip install
 # './clients/python[grpc]'; from a copy, so that no build/ or egg-info lands in the
 # checkout), with grpcio kept at the pins above; its tests use the same server and scan.
@@ -98,6 +111,17 @@ if [[ $status == 0 ]]; then
     "$VENV/bin/python" clients/python/tests/test_client.py --addr "$ADDR" \
       --sdf "$WORK/examples/chair.sdf" || status=$?
   fi
+fi
+
+# The OpenAPI document against the server: every operation, all checks; from the
+# temporary folder, so that nothing lands in the checkout.
+if [[ $status == 0 ]]; then
+  t0=$SECONDS
+  repo=$PWD
+  (cd "$WORK" && "$VENV/bin/schemathesis" --no-color --config-file "$repo/tests/python/schemathesis.toml" \
+    run "$repo/docs/openapi.yaml" --url "http://$ADDR" --checks all \
+    --max-time "$SCHEMATHESIS_MAX_TIME") || status=$?
+  echo "schemathesis: $((SECONDS - t0)) s"
 fi
 
 kill -TERM "$SERVER_PID"
@@ -115,4 +139,4 @@ if [[ $server_status != 0 ]]; then
   exit 1
 fi
 grep -q '"stopped"' "$WORK/server.log" || { echo "no drain in the server log" >&2; cat "$WORK/server.log" >&2; exit 1; }
-echo "python gRPC, examples and client package tests passed; the server drained and exited 0"
+echo "python gRPC, examples, USDZ, client package and schemathesis tests passed; the server drained and exited 0"

@@ -11,7 +11,7 @@ use std::path::Path;
 
 use serde_json::json;
 
-use super::{MeshIoError, has_vertex_normals, write_encoded};
+use super::{MeshIoError, has_vertex_normals, unit_normal, write_encoded};
 use crate::mesh::Mesh;
 
 /// `glTF` in little-endian.
@@ -116,7 +116,7 @@ fn mesh_document(mesh: &Mesh) -> (serde_json::Value, Vec<u8>) {
     if with_normals {
         let start = bin.len();
         for m in &mesh.normals {
-            for v in unit(*m) {
+            for v in unit_normal(*m) {
                 bin.extend_from_slice(&v.to_le_bytes());
             }
         }
@@ -153,16 +153,6 @@ fn mesh_document(mesh: &Mesh) -> (serde_json::Value, Vec<u8>) {
         "accessors": accessors,
     });
     (doc, bin)
-}
-
-/// A unit vector (glTF requires unit normals); degenerate input becomes +y.
-fn unit(v: [f32; 3]) -> [f32; 3] {
-    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if l.is_finite() && l > 1e-12 {
-        [v[0] / l, v[1] / l, v[2] / l]
-    } else {
-        [0.0, 1.0, 0.0]
-    }
 }
 
 #[cfg(test)]

@@ -1,4 +1,5 @@
-//! Mesh files: OBJ, PLY (ascii + binary), OFF and STL in; OBJ and binary PLY out.
+//! Mesh files: OBJ, PLY (ascii + binary), OFF and STL in; OBJ, binary PLY, GLB and USDZ
+//! out.
 //!
 //! Readers take the whole file as bytes ([`parse_obj`], [`parse_ply`], [`parse_off`],
 //! [`parse_stl`], or [`parse_mesh`] with a [`MeshFormat`]); [`load_mesh`] picks the
@@ -11,9 +12,9 @@
 //! Writers: [`encode_obj`] / [`write_obj`] (text, `v`/`vn`/`f`) and
 //! [`encode_ply_binary`] / [`write_ply_binary`] / [`write_ply_binary_to`] (binary
 //! little-endian PLY). Both carry per-vertex normals when the mesh has them. GLB output
-//! is [`glb`].
+//! is [`glb`], USDZ output (AR Quick Look, RealityKit) [`usdz`].
 //!
-//! One file per format (`obj.rs`, `ply.rs`, `off.rs`, `stl.rs`, [`glb`]); this file
+//! One file per format (`obj.rs`, `ply.rs`, `off.rs`, `stl.rs`, [`glb`], [`usdz`]); this file
 //! holds the entry points that pick a reader, the errors, and the helpers the readers
 //! share. The OBJ, OFF and STL parsers are written here (for line numbers in errors and
 //! full control of the corner cases); PLY uses `ply-rs-bw`. Imports: `mesh`.
@@ -30,6 +31,7 @@ mod obj;
 mod off;
 mod ply;
 mod stl;
+pub mod usdz;
 
 pub use obj::{encode_obj, parse_obj, write_obj};
 pub use off::parse_off;
@@ -72,7 +74,7 @@ pub enum MeshParseError {
     /// More vertices than a `u32` index can address.
     #[error("{format}: {vertices} vertices are more than 32-bit indices can address")]
     TooManyVertices { format: MeshFormat, vertices: usize },
-    /// The format is one this crate writes but does not read (GLB).
+    /// The format is one this crate writes but does not read (GLB, USDZ).
     #[error("{format}: this format is written, not read")]
     NotReadable { format: MeshFormat },
 }
@@ -123,14 +125,14 @@ pub fn load_mesh(path: impl AsRef<Path>) -> Result<Mesh, MeshIoError> {
 }
 
 /// Parses the bytes of a mesh file of a known format ([`MeshParseError::NotReadable`]
-/// for GLB, which is only written).
+/// for GLB and USDZ, which are only written).
 pub fn parse_mesh(bytes: &[u8], format: MeshFormat) -> Result<Mesh, MeshParseError> {
     match format {
         MeshFormat::Obj => parse_obj(bytes),
         MeshFormat::Ply => parse_ply(bytes),
         MeshFormat::Off => parse_off(bytes),
         MeshFormat::Stl => parse_stl(bytes),
-        MeshFormat::Glb => Err(MeshParseError::NotReadable { format }),
+        MeshFormat::Glb | MeshFormat::Usdz => Err(MeshParseError::NotReadable { format }),
     }
 }
 
@@ -251,6 +253,17 @@ fn write_encoded(
 
 pub(crate) fn has_vertex_normals(mesh: &Mesh) -> bool {
     !mesh.normals.is_empty() && mesh.normals.len() == mesh.positions.len()
+}
+
+/// A unit vector (glTF requires unit normals, USD expects them); degenerate input
+/// becomes +y.
+fn unit_normal(v: [f32; 3]) -> [f32; 3] {
+    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    if l.is_finite() && l > 1e-12 {
+        [v[0] / l, v[1] / l, v[2] / l]
+    } else {
+        [0.0, 1.0, 0.0]
+    }
 }
 
 #[cfg(test)]

@@ -43,11 +43,11 @@ pub fn encode_base64(bytes: &[u8]) -> String {
     base64::engine::general_purpose::STANDARD.encode(bytes)
 }
 
-/// Parses a mesh format name (`ply`, `obj`, `glb`, case-insensitive).
+/// Parses a mesh format name (`ply`, `obj`, `glb`, `usdz`, case-insensitive).
 pub fn parse_format(s: &str) -> Result<MeshFormat, ApiError> {
     MeshFormat::from_name(s)
         .filter(|f| f.can_write())
-        .ok_or_else(|| ApiError::invalid(format!("must be one of ply, obj, glb, got {s:?}")))
+        .ok_or_else(|| ApiError::invalid(format!("must be one of ply, obj, glb, usdz, got {s:?}")))
 }
 
 /// Encodes a mesh for the wire.
@@ -630,7 +630,7 @@ mod tests {
             parse_format("stl")
                 .unwrap_err()
                 .message
-                .contains("ply, obj, glb")
+                .contains("ply, obj, glb, usdz")
         );
         let mut m = Mesh::new();
         let a = m.push_vertex([0.0, 0.0, 0.0]);
@@ -641,6 +641,12 @@ mod tests {
         assert!(ply.data.starts_with(b"ply\n"));
         assert_eq!((ply.vertices, ply.triangles), (3, 1));
         assert!(encode_mesh(MeshFormat::Glb, &m).data.starts_with(b"glTF"));
+        assert_eq!(parse_format("usdz").unwrap(), MeshFormat::Usdz);
+        assert!(
+            encode_mesh(MeshFormat::Usdz, &m)
+                .data
+                .starts_with(b"PK\x03\x04")
+        );
         let obj = String::from_utf8(encode_mesh(MeshFormat::Obj, &m).data).unwrap();
         assert_eq!(obj.lines().filter(|l| l.starts_with("f ")).count(), 1);
     }

@@ -201,6 +201,7 @@ fn options_from_proto(
         Ok(pb::MeshFormat::Unspecified | pb::MeshFormat::Ply) => "ply",
         Ok(pb::MeshFormat::Obj) => "obj",
         Ok(pb::MeshFormat::Glb) => "glb",
+        Ok(pb::MeshFormat::Usdz) => "usdz",
         Err(_) => {
             return Err(
                 ApiError::invalid(format!("unknown mesh format {}", o.format))
@@ -379,6 +380,7 @@ fn mesh_to_proto(m: &EncodedMesh) -> pb::EncodedMesh {
         MeshFormat::Ply => pb::MeshFormat::Ply,
         MeshFormat::Obj => pb::MeshFormat::Obj,
         MeshFormat::Glb => pb::MeshFormat::Glb,
+        MeshFormat::Usdz => pb::MeshFormat::Usdz,
         MeshFormat::Off | MeshFormat::Stl => unreachable!("meshes are encoded in output formats"),
     };
     pb::EncodedMesh {

@@ -21,8 +21,12 @@ use tracing::Level;
 
 use super::decode::MAX_FRAME_PIXELS;
 use super::job::{Outcome, execute};
-use super::wire::{CompleteResponseJson, job_from_json, job_from_sdf, sdf_query};
-use crate::pipeline::{MAX_K, ModelInfo};
+use super::wire::{
+    CompleteResponseJson, QueryOptions, job_from_json_and_query, job_from_sdf, sdf_query,
+};
+use crate::capture::FloorMode;
+use crate::mesh::MeshFormat;
+use crate::pipeline::{CompletionOptions, MAX_K, ModelInfo};
 use crate::server::error::{ApiError, ErrorKind};
 use crate::server::observability::{prometheus, request_id, tracing_otlp};
 use crate::server::state::{
@@ -257,6 +261,14 @@ async fn complete(
     }
 }
 
+/// What the query string of `POST /v1/complete` says, by body kind.
+enum Query {
+    /// A `.sdf` body: every option is a query parameter.
+    Sdf(CompletionOptions, MeshFormat, FloorMode),
+    /// A JSON body: the query fills in what the body leaves out.
+    Json(QueryOptions),
+}
+
 async fn complete_inner(
     state: &Arc<AppState>,
     query: Option<&str>,
@@ -266,14 +278,14 @@ async fn complete_inner(
 ) -> Result<Outcome, ApiError> {
     let kind = body_kind(headers)?;
     let pairs = query_pairs(query)?;
-    let query_options = match kind {
-        BodyKind::Sdf => Some(sdf_query(&pairs)?),
-        BodyKind::Json if !pairs.is_empty() => {
-            return Err(ApiError::invalid(
-                "query: options go in the JSON body's \"options\" with a JSON request",
-            ));
+    // The query's options apply to both bodies; with JSON they fill in what the body's
+    // `options` leave out (a value given in both places must agree).
+    let query = match kind {
+        BodyKind::Sdf => {
+            let (options, format, floor) = sdf_query(&pairs)?;
+            Query::Sdf(options, format, floor)
         }
-        BodyKind::Json => None,
+        BodyKind::Json => Query::Json(QueryOptions::parse(&pairs)?),
     };
     // Refuse early (before reading the body) when the models are not loaded.
     state.completer()?;
@@ -295,9 +307,9 @@ async fn complete_inner(
     state
         .run(deadline, move |completer, cancel| {
             std::thread::sleep(delay);
-            let job = match query_options {
-                Some((options, format, floor)) => job_from_sdf(&bytes, options, format, floor)?,
-                None => job_from_json(&bytes, max_frames)?,
+            let job = match query {
+                Query::Sdf(options, format, floor) => job_from_sdf(&bytes, options, format, floor)?,
+                Query::Json(query) => job_from_json_and_query(&bytes, max_frames, &query)?,
             };
             execute(completer, job, max_frames, cancel, &mut |_| {})
         })
@@ -363,7 +375,7 @@ struct LimitsJson {
 struct ModelsJson<'a> {
     #[serde(flatten)]
     info: &'a ModelInfo,
-    formats: [&'static str; 3],
+    formats: [&'static str; 4],
     limits: LimitsJson,
 }
 
@@ -375,7 +387,7 @@ async fn models(State(state): State<Arc<AppState>>) -> Response {
     let c = &state.config;
     axum::Json(ModelsJson {
         info: completer.info(),
-        formats: ["ply", "obj", "glb"],
+        formats: MeshFormat::WRITABLE.map(MeshFormat::name),
         limits: LimitsJson {
             body_limit_bytes: c.body_limit_bytes,
             max_frames: c.max_frames,

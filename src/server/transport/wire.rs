@@ -25,7 +25,7 @@ pub use crate::server::error::ErrorJson;
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct OptionsJson {
-    /// `ply`, `obj` or `glb`.
+    /// `ply`, `obj`, `glb` or `usdz`.
     pub format: Option<String>,
     /// 32, 64 or 128.
     pub resolution: Option<usize>,
@@ -100,6 +100,53 @@ impl OptionsJson {
         Ok(o)
     }
 
+    /// These options with those of the query string ([`QueryOptions`]) filled in: an
+    /// option given in both places must have the same value (else
+    /// [`crate::server::error::ErrorKind::Invalid`] naming `options.NAME`).
+    pub fn merged_with(&self, query: &OptionsJson) -> Result<OptionsJson, ApiError> {
+        let at = |name: &str| format!("options.{name}");
+        Ok(OptionsJson {
+            format: merge(&self.format, &query.format, &at("format"), "format")?,
+            resolution: merge(
+                &self.resolution,
+                &query.resolution,
+                &at("resolution"),
+                "resolution",
+            )?,
+            include_coarse: merge(
+                &self.include_coarse,
+                &query.include_coarse,
+                &at("include_coarse"),
+                "include_coarse",
+            )?,
+            include_neighbours: merge(
+                &self.include_neighbours,
+                &query.include_neighbours,
+                &at("include_neighbours"),
+                "include_neighbours",
+            )?,
+            include_input: merge(
+                &self.include_input,
+                &query.include_input,
+                &at("include_input"),
+                "include_input",
+            )?,
+            k: merge(&self.k, &query.k, &at("k"), "k")?,
+            max_triangles: merge(
+                &self.max_triangles,
+                &query.max_triangles,
+                &at("max_triangles"),
+                "max_triangles",
+            )?,
+            max_simplify_error: merge(
+                &self.max_simplify_error,
+                &query.max_simplify_error,
+                &at("max_simplify_error"),
+                "max_simplify_error",
+            )?,
+        })
+    }
+
     /// The checked options and mesh format; errors name the field under `path` (empty
     /// for query parameters, `options` for a JSON body).
     pub fn resolve(&self, path: &str) -> Result<(CompletionOptions, MeshFormat), ApiError> {
@@ -126,6 +173,56 @@ impl OptionsJson {
             None => MeshFormat::default(),
         };
         Ok((opts, format))
+    }
+}
+
+/// A value given in the JSON body (at `path`) and/or as the query parameter `name`:
+/// either one, or both when they agree.
+fn merge<T: Clone + PartialEq + std::fmt::Debug>(
+    body: &Option<T>,
+    query: &Option<T>,
+    path: &str,
+    name: &str,
+) -> Result<Option<T>, ApiError> {
+    match (body, query) {
+        (Some(b), Some(q)) if b != q => Err(ApiError::invalid(format!(
+            "{b:?} here but {q:?} in the query parameter {name}; give it once (or the same \
+             value in both)"
+        ))
+        .at(path)),
+        (Some(b), _) => Ok(Some(b.clone())),
+        (None, q) => Ok(q.clone()),
+    }
+}
+
+/// The query string of `POST /v1/complete`, for either body: the options
+/// ([`OptionsJson::from_query`]) and the floor policy (`floor=remove|keep`), as given.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct QueryOptions {
+    /// The options.
+    pub options: OptionsJson,
+    /// `floor`, checked (`remove` or `keep`).
+    pub floor: Option<String>,
+}
+
+impl QueryOptions {
+    /// Reads the query pairs; bad names and values name the parameter. The options are
+    /// also checked on their own (so that a bad value names the query parameter, not
+    /// the body's field).
+    pub fn parse(pairs: &[(String, String)]) -> Result<Self, ApiError> {
+        let mut floor = None;
+        let mut rest = Vec::with_capacity(pairs.len());
+        for (k, v) in pairs {
+            if k == "floor" {
+                parse_floor(v).map_err(|e| e.at("floor"))?;
+                floor = Some(v.clone());
+            } else {
+                rest.push((k.clone(), v.clone()));
+            }
+        }
+        let options = OptionsJson::from_query(&rest)?;
+        options.resolve("")?;
+        Ok(QueryOptions { options, floor })
     }
 }
 
@@ -256,12 +353,27 @@ pub fn parse_json<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, Api
     Ok(value)
 }
 
-/// Decodes a `POST /v1/complete` JSON body into a job.
+/// Decodes a `POST /v1/complete` JSON body into a job (no query string).
 pub fn job_from_json(bytes: &[u8], max_frames: usize) -> Result<Job, ApiError> {
+    job_from_json_and_query(bytes, max_frames, &QueryOptions::default())
+}
+
+/// Decodes a `POST /v1/complete` JSON body with the options of its query string into a
+/// job: the query fills in what the body's `options` (and `tsdf.floor` /
+/// `frames.floor` for `floor`) leave out; a value given in both must agree.
+pub fn job_from_json_and_query(
+    bytes: &[u8],
+    max_frames: usize,
+    query: &QueryOptions,
+) -> Result<Job, ApiError> {
     let req: CompleteRequestJson = parse_json(bytes)?;
-    let (options, format) = req.options.resolve("options")?;
+    let (options, format) = req
+        .options
+        .merged_with(&query.options)?
+        .resolve("options")?;
     let input = match (req.tsdf, req.frames) {
-        (Some(t), None) => {
+        (Some(mut t), None) => {
+            t.floor = merge(&t.floor, &query.floor, "tsdf.floor", "floor")?;
             let data = decode_base64(&t.data_base64, "tsdf.data_base64")?;
             let grid = tsdf_from_le_bytes(&t.dims, &data, "tsdf", "data_base64")?;
             let frame = match &t.world_box {
@@ -277,7 +389,10 @@ pub fn job_from_json(bytes: &[u8], max_frames: usize) -> Result<Job, ApiError> {
                 floor,
             }
         }
-        (None, Some(f)) => frames_input(f, max_frames)?,
+        (None, Some(mut f)) => {
+            f.floor = merge(&f.floor, &query.floor, "frames.floor", "floor")?;
+            frames_input(f, max_frames)?
+        }
         (Some(_), Some(_)) => {
             return Err(ApiError::invalid("give either tsdf or frames, not both").at("body"));
         }
@@ -368,16 +483,12 @@ fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError>
 pub fn sdf_query(
     pairs: &[(String, String)],
 ) -> Result<(CompletionOptions, MeshFormat, FloorMode), ApiError> {
-    let mut floor = FloorMode::Remove;
-    let mut rest = Vec::with_capacity(pairs.len());
-    for (k, v) in pairs {
-        if k == "floor" {
-            floor = parse_floor(v).map_err(|e| e.at("floor"))?;
-        } else {
-            rest.push((k.clone(), v.clone()));
-        }
-    }
-    let (options, format) = OptionsJson::from_query(&rest)?.resolve("")?;
+    let query = QueryOptions::parse(pairs)?;
+    let floor = match &query.floor {
+        Some(f) => parse_floor(f).map_err(|e| e.at("floor"))?,
+        None => FloorMode::Remove,
+    };
+    let (options, format) = query.options.resolve("")?;
     Ok((options, format, floor))
 }
 
@@ -403,7 +514,7 @@ pub fn job_from_sdf(
 /// A mesh in the JSON answer.
 #[derive(Debug, Clone, Serialize)]
 pub struct MeshJson {
-    /// `ply`, `obj` or `glb`.
+    /// `ply`, `obj`, `glb` or `usdz`.
     pub format: &'static str,
     /// MIME type of the decoded data.
     pub content_type: &'static str,

@@ -955,7 +955,7 @@
       status.textContent = `Saved ${name}.`;
       return;
     }
-    // OBJ and GLB: ask the service for the same completion in that format.
+    // OBJ, GLB and USDZ: ask the service for the same completion in that format.
     const buttons = document.querySelectorAll('.download');
     buttons.forEach((b) => { b.disabled = true; });
     status.textContent = `Preparing ${name}…`;

@@ -18,8 +18,8 @@ from .types import (Box, Completion, DepthFrame, Floor, Frames, Mesh, Neighbour,
                     Simplification, Tsdf, flat_pose, floor_mode, options_dict, read_sdf)
 
 SERVICE = "shapecomplete.v1.ShapeCompletion"
-_FORMATS = {"ply": 1, "obj": 2, "glb": 3}
-_FORMAT_NAMES = {0: "ply", 1: "ply", 2: "obj", 3: "glb"}
+_FORMATS = {"ply": 1, "obj": 2, "glb": 3, "usdz": 4}
+_FORMAT_NAMES = {0: "ply", 1: "ply", 2: "obj", 3: "glb", 4: "usdz"}
 _EMPTY = {"unknown": 1, "free": 2}
 _CONVENTION = {"opencv": 1, "opengl": 2, "arkit": 2}
 _FLOOR = {"remove": 1, "keep": 2}

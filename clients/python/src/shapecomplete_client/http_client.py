@@ -177,7 +177,7 @@ class Client:
         * ``frames``: depth frames: a :class:`Frames`, or the server's JSON ``frames``
           object.
 
-        Options (``None`` = the server's default): ``format`` ``ply`` | ``obj`` | ``glb``
+        Options (``None`` = the server's default): ``format`` ``ply`` | ``obj`` | ``glb`` | ``usdz``
         (default ply), ``resolution`` 32 | 64 | 128 (default 128), ``include_coarse``,
         ``include_neighbours``, ``include_input`` (extra meshes in the answer), ``k``
         (neighbours, 1..10, default 3), ``max_triangles`` (12..2000000: simplify the

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 #: The mesh encodings the server offers.
-FORMATS = ("ply", "obj", "glb")
+FORMATS = ("ply", "obj", "glb", "usdz")
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -387,7 +387,7 @@ class Simplification:
 class Completion:
     """The answer of a completion.
 
-    ``mesh`` is the encoded mesh (``format``: ply, obj or glb); ``timings_ms`` maps each
+    ``mesh`` is the encoded mesh (``format``: ply, obj, glb or usdz); ``timings_ms`` maps each
     stage that ran, in order (``fuse`` for depth frames or ``floor`` for a TSDF whose
     floor was looked for, ``heading``, ``classify``, ``predict``, ``retrieve``,
     ``synthesize_64``, ``synthesize_128``, ``mesh``, ``heading_restore``, and always

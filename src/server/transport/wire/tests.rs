@@ -261,3 +261,56 @@ fn the_tsdf_floor_policy() {
     let e = sdf_query(&q(&[("flor", "keep")])).unwrap_err();
     assert!(e.message.contains("and floor"), "{e}");
 }
+
+#[test]
+fn a_json_body_takes_options_from_the_query_too() {
+    let data = encode_base64(&vec![0u8; 4 * 32 * 32 * 32]);
+    let body = |extra: &str| {
+        format!(r#"{{"tsdf": {{"dims": [32,32,32], "data_base64": "{data}"{extra}}}"#)
+    };
+    let with = |b: String, pairs: &[(&str, &str)]| {
+        let query = QueryOptions::parse(&q(pairs))?;
+        job_from_json_and_query(b.as_bytes(), 4, &query)
+    };
+    // The query fills in what the body leaves out.
+    let job = with(
+        body(r#"}, "options": {"resolution": 64"#),
+        &[("format", "usdz"), ("k", "2"), ("floor", "keep")],
+    )
+    .unwrap();
+    assert_eq!(
+        (job.format, job.options.resolution, job.options.k),
+        (MeshFormat::Usdz, 64, 2)
+    );
+    assert!(matches!(
+        job.input,
+        ScanInput::Scan {
+            floor: FloorMode::Keep,
+            ..
+        }
+    ));
+    // The same value in both places is fine; different values are refused, naming both.
+    let job = with(body(r#"}, "options": {"k": 2"#), &[("k", "2")]).unwrap();
+    assert_eq!(job.options.k, 2);
+    let e = with(body(r#"}, "options": {"k": 2"#), &[("k", "4")]).unwrap_err();
+    assert_eq!(e.kind, ErrorKind::Invalid);
+    assert!(
+        e.message
+            .starts_with("options.k: 2 here but 4 in the query parameter k"),
+        "{e}"
+    );
+    let e = with(body(r#", "floor": "remove"}"#), &[("floor", "keep")]).unwrap_err();
+    assert!(e.message.starts_with("tsdf.floor: "), "{e}");
+    // A bad query value names the query parameter, not the body's field.
+    let e = with(body("}"), &[("resolution", "33")]).unwrap_err();
+    assert!(e.message.starts_with("resolution: "), "{e}");
+    let e = with(body("}"), &[("format", "stl")]).unwrap_err();
+    assert!(e.message.starts_with("format: must be one of"), "{e}");
+    let e = with(body("}"), &[("floor", "up")]).unwrap_err();
+    assert!(e.message.starts_with("floor: must be"), "{e}");
+    // No query: the body alone, as job_from_json.
+    assert_eq!(
+        with(body("}"), &[]).unwrap().format,
+        job_from_json(body("}").as_bytes(), 4).unwrap().format
+    );
+}
