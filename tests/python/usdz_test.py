@@ -12,8 +12,9 @@
   26.x ships no `UsdUtils.ComplianceChecker` any more, and the 25.x wheels lack the
   UsdPreviewSurface shader definitions its shader check needs): every registered
   validator, among them the usdz ones (stored, 64-byte aligned, file types, package
-  encapsulation), must report no error; a control re-packs the same layer compressed
-  and unaligned and must be refused, so the check can fail;
+  encapsulation), must report no error; controls re-pack the same layer unaligned (the
+  validators must flag it) and compressed (USD must refuse to open it), so the checks
+  can fail;
 * ARKit's rules of the old checker that still matter to AR Quick Look, checked here:
   the first file of the package is a .usda/.usdc layer, prim types are among ARKit's,
   shaders are UsdPreviewSurface.
@@ -35,7 +36,7 @@ sys.path.insert(0, os.path.join(ROOT, "tests", "python"))
 import grpc_client as gc  # noqa: E402
 
 import grpc  # noqa: E402
-from pxr import Gf, Usd, UsdGeom, UsdShade, UsdValidation  # noqa: E402
+from pxr import Gf, Tf, Usd, UsdGeom, UsdShade, UsdValidation  # noqa: E402
 
 # The prim types ARKit accepted (the old ComplianceChecker's ARKitPrimTypeChecker).
 ARKIT_PRIM_TYPES = {"", "Scope", "Xform", "Camera", "Shader", "Material", "Mesh", "Sphere",
@@ -53,7 +54,7 @@ def post(addr, path, body, content_type, accept=None):
     if accept:
         req.add_header("Accept", accept)
     with urllib.request.urlopen(req, timeout=300) as r:
-        return r.status, dict(r.headers), r.read()
+        return r.status, r.headers, r.read()
 
 
 def validation_errors(stage):
@@ -120,15 +121,26 @@ def check_usdz(path, vertices, faces, box=None):
 
 
 def control_is_refused(path, work):
-    """The same layer re-packed compressed and unaligned must fail the usdz checks."""
-    bad = os.path.join(work, "control_deflated.usdz")
-    with zipfile.ZipFile(path) as z, zipfile.ZipFile(bad, "w", zipfile.ZIP_DEFLATED) as out:
-        for info in z.infolist():
-            out.writestr("x" + info.filename, z.read(info.filename))
-    errors, _ = validation_errors(Usd.Stage.Open(bad))
+    """The same layer re-packed unaligned, or compressed, must be refused: the checks
+    can fail."""
+    def repack(name, method):
+        bad = os.path.join(work, name)
+        with zipfile.ZipFile(path) as z, zipfile.ZipFile(bad, "w", method) as out:
+            for info in z.infolist():
+                out.writestr("x" + info.filename, z.read(info.filename))
+        return bad
+    with zipfile.ZipFile(repack("control_unaligned.usdz", zipfile.ZIP_STORED)) as z:
+        first = z.infolist()[0]
+        assert (first.header_offset + 30 + len(first.filename) + len(first.extra)) % 64 != 0
+    errors, _ = validation_errors(Usd.Stage.Open(os.path.join(work, "control_unaligned.usdz")))
     names = {e.GetValidator().GetMetadata().name for e in errors if e.GetValidator()}
     assert "usdUtilsValidators:RootPackageValidator" in names, [e.GetMessage() for e in errors]
-    print(f"control (deflated, unaligned): refused by {sorted(names)}")
+    try:
+        Usd.Stage.Open(repack("control_deflated.usdz", zipfile.ZIP_DEFLATED))
+        raise SystemExit("USD opened a compressed package")
+    except Tf.ErrorException as e:
+        assert "compressed" in str(e), e
+    print(f"controls: unaligned refused by {sorted(names)}; compressed not opened")
 
 
 def http_requests(addr, sdf, work):
@@ -161,6 +173,7 @@ def http_requests(addr, sdf, work):
 
 
 def grpc_frames(addr, work):
+    os.makedirs(os.path.join(work, "stubs"), exist_ok=True)
     pb, pb_grpc = gc.generate_stubs(os.path.join(work, "stubs"))
     poses = [gc.look_at((1.3 * math.sin(a), 0.7, 1.3 * math.cos(a))) for a in (0.3, 1.5, 2.7)]
     header = pb.FramesHeader(

@@ -70,7 +70,6 @@ pub fn write_usdz(path: impl AsRef<Path>, mesh: &Mesh) -> Result<(), MeshIoError
 /// The root layer's text (`#usda 1.0`).
 pub fn stage_text(mesh: &Mesh) -> String {
     let mut s = String::with_capacity(64 + mesh.positions.len() * 60 + mesh.triangles.len() * 40);
-    let g = NEUTRAL_GREY;
     s.push_str(concat!(
         "#usda 1.0\n(\n",
         "    defaultPrim = \"shapecomplete\"\n",
@@ -100,7 +99,7 @@ pub fn stage_text(mesh: &Mesh) -> String {
             "                token outputs:surface\n",
             "            }}\n        }}\n    }}\n}}\n",
         ),
-        g = g
+        g = NEUTRAL_GREY
     );
     s
 }
@@ -138,7 +137,6 @@ fn mesh_prim(s: &mut String, mesh: &Mesh) {
     }
     s.push_str("        point3f[] points = [");
     vec3_list(s, mesh.positions.iter().copied());
-    let g = NEUTRAL_GREY;
     let _ = write!(
         s,
         concat!(
@@ -146,7 +144,7 @@ fn mesh_prim(s: &mut String, mesh: &Mesh) {
             "            interpolation = \"constant\"\n        )\n",
             "        uniform token subdivisionScheme = \"none\"\n    }}\n\n",
         ),
-        g = g
+        g = NEUTRAL_GREY
     );
 }
 
@@ -353,10 +351,11 @@ mod tests {
 
     #[test]
     fn every_entry_is_stored_aligned_and_checksummed() {
-        // Names and sizes that put the data at every remainder mod 64, including no
-        // padding at all and a gap under the 4 bytes of an extra block's header.
+        // Names and sizes that put the end of every local header (before padding) at
+        // each remainder mod 64 once (entry i after the first at remainder i): no padding
+        // at all, and gaps under the 4 bytes of an extra block's header.
         let datas: Vec<Vec<u8>> = (0..70u32)
-            .map(|i| (0..(i * 7) % 131).map(|b| (b * 31 + i) as u8).collect())
+            .map(|i| (0..29 + 64 * (i % 3)).map(|b| (b * 31 + i) as u8).collect())
             .collect();
         let names: Vec<String> = (0..70).map(|i| format!("{}.usda", "n".repeat(i))).collect();
         let entries: Vec<(&str, &[u8])> = names
@@ -383,7 +382,7 @@ mod tests {
 
     /// The numbers of `name = [ ... ]` in the layer (the array's text between its
     /// brackets, tuples flattened).
-    fn array(text: &str, name: &str) -> Vec<f64> {
+    fn array(text: &str, name: &str) -> Vec<f32> {
         let start = text
             .find(&format!(" {name} = ["))
             .unwrap_or_else(|| panic!("{name}"));
@@ -392,7 +391,7 @@ mod tests {
         rest[..end]
             .split(|c: char| c == ',' || c == '(' || c == ')' || c.is_whitespace())
             .filter(|t| !t.is_empty())
-            .map(|t| t.parse::<f64>().unwrap_or_else(|_| panic!("{name}: {t:?}")))
+            .map(|t| t.parse::<f32>().unwrap_or_else(|_| panic!("{name}: {t:?}")))
             .collect()
     }
 
@@ -440,12 +439,12 @@ mod tests {
         assert_eq!(depth, Some(0), "brackets balance");
 
         let points = array(&text, "points");
-        let expect: Vec<f64> = m.positions.iter().flatten().map(|&v| v as f64).collect();
+        let expect: Vec<f32> = m.positions.iter().flatten().copied().collect();
         assert_eq!(points, expect, "points read back exactly");
         let counts = array(&text, "faceVertexCounts");
         assert_eq!(counts, vec![3.0; 4]);
         let idx = array(&text, "faceVertexIndices");
-        let expect: Vec<f64> = m.triangles.iter().flatten().map(|&v| v as f64).collect();
+        let expect: Vec<f32> = m.triangles.iter().flatten().map(|&v| v as f32).collect();
         assert_eq!(
             idx, expect,
             "triangles as they are (counter-clockwise, rightHanded)"
@@ -458,7 +457,7 @@ mod tests {
             assert!((l - 1.0).abs() < 1e-5, "{n:?}");
         }
         let extent = array(&text, "extent");
-        assert_eq!(extent, vec![0.0, 0.0, -4.25, 2.0, 3.0, 0.10000000149011612]);
+        assert_eq!(extent, vec![0.0, 0.0, -4.25, 2.0, 3.0, 0.1]);
         assert_eq!(encode_usdz(&m), zip, "deterministic");
     }
 

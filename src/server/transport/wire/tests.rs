@@ -274,7 +274,7 @@ fn a_json_body_takes_options_from_the_query_too() {
     };
     // The query fills in what the body leaves out.
     let job = with(
-        body(r#"}, "options": {"resolution": 64"#),
+        body(r#"}, "options": {"resolution": 64}"#),
         &[("format", "usdz"), ("k", "2"), ("floor", "keep")],
     )
     .unwrap();
@@ -290,9 +290,9 @@ fn a_json_body_takes_options_from_the_query_too() {
         }
     ));
     // The same value in both places is fine; different values are refused, naming both.
-    let job = with(body(r#"}, "options": {"k": 2"#), &[("k", "2")]).unwrap();
+    let job = with(body(r#"}, "options": {"k": 2}"#), &[("k", "2")]).unwrap();
     assert_eq!(job.options.k, 2);
-    let e = with(body(r#"}, "options": {"k": 2"#), &[("k", "4")]).unwrap_err();
+    let e = with(body(r#"}, "options": {"k": 2}"#), &[("k", "4")]).unwrap_err();
     assert_eq!(e.kind, ErrorKind::Invalid);
     assert!(
         e.message
