@@ -123,7 +123,7 @@ paths:
         - name: max_simplify_error
           in: query
           description: "The simplification's error bound, relative to the mesh's extent (the largest side of its bounding box); 0.01 is about one 128³ voxel of an object that fills the cube. Only with `max_triangles` (else 422). Given, it wins over `max_triangles` (the answer may stay above the budget, `reached: false`); left out, `max_triangles` is a cap."
-          schema: { type: number, exclusiveMinimum: 0, maximum: 1, default: 0.01 }
+          schema: { type: number, exclusiveMinimum: 0, maximum: 1 }
         - name: floor
           in: query
           description: "The floor policy: remove (find the floor's sheet in the grid and remove it, see `Tsdf.floor`) or keep. For a JSON body it fills in `tsdf.floor` or `frames.floor` (the same value in both places, else 422)."

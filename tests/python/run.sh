@@ -12,7 +12,8 @@
 # installs the Python client package (clients/python, with its [grpc] extra) into
 # the same environment and runs clients/python/tests/test_client.py against the same
 # server, then runs schemathesis over docs/openapi.yaml against it (every operation, all
-# checks, bounded by tests/python/schemathesis.toml and SCHEMATHESIS_MAX_TIME seconds),
+# checks, bounded by tests/python/schemathesis.toml and at most SCHEMATHESIS_MAX_TIME
+# seconds),
 # then stops the server with SIGTERM and checks that it drains and exits 0.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -23,7 +24,7 @@ GRPC_VERSION=1.85.4
 HEALTH_VERSION=1.85.1
 USD_CORE_VERSION=26.11
 SCHEMATHESIS_VERSION=4.32.5
-SCHEMATHESIS_MAX_TIME=${SCHEMATHESIS_MAX_TIME:-120}
+SCHEMATHESIS_MAX_TIME=${SCHEMATHESIS_MAX_TIME:-180}
 if [[ ! -x "$BIN" ]]; then
   echo "no server binary at $BIN (build it, or set SHAPECOMPLETE_BIN)" >&2
   exit 1
@@ -118,9 +119,12 @@ fi
 if [[ $status == 0 ]]; then
   t0=$SECONDS
   repo=$PWD
-  (cd "$WORK" && "$VENV/bin/schemathesis" --no-color --config-file "$repo/tests/python/schemathesis.toml" \
-    run "$repo/docs/openapi.yaml" --url "http://$ADDR" --checks all \
-    --max-time "$SCHEMATHESIS_MAX_TIME") || status=$?
+  # Bounded by the cases per operation and phase (schemathesis.toml; schemathesis's own
+  # --max-time would instead repeat the fuzzing until the time is spent) and, as a hard
+  # limit, by timeout.
+  (cd "$WORK" && timeout "$SCHEMATHESIS_MAX_TIME" "$VENV/bin/schemathesis" --no-color \
+    --config-file "$repo/tests/python/schemathesis.toml" \
+    run "$repo/docs/openapi.yaml" --url "http://$ADDR" --checks all) || status=$?
   echo "schemathesis: $((SECONDS - t0)) s"
 fi
 
