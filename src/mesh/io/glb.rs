@@ -193,22 +193,7 @@ mod tests {
         (json, bin)
     }
 
-    fn tetra() -> Mesh {
-        let mut m = Mesh::new();
-        for p in [
-            [0.0, 0.0, 0.0],
-            [2.0, 0.0, 0.0],
-            [0.0, 3.0, 0.0],
-            [0.0, 0.0, -4.0],
-        ] {
-            m.push_vertex(p);
-        }
-        m.push_triangle(0, 2, 1);
-        m.push_triangle(0, 1, 3);
-        m.push_triangle(0, 3, 2);
-        m.push_triangle(1, 2, 3);
-        m
-    }
+    use crate::mesh::io::{check_writer, test_tetra as tetra};
 
     fn f32s(b: &[u8]) -> Vec<f32> {
         b.chunks_exact(4)
@@ -297,15 +282,6 @@ mod tests {
 
     #[test]
     fn write_glb_refuses_invalid_meshes() {
-        let dir = tempfile::tempdir().unwrap();
-        let mut m = tetra();
-        m.triangles.push([0, 1, 9]);
-        let err = write_glb(dir.path().join("bad.glb"), &m)
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("bad.glb") && err.contains("vertex 9"), "{err}");
-        write_glb(dir.path().join("ok.glb"), &tetra()).unwrap();
-        let bytes = std::fs::read(dir.path().join("ok.glb")).unwrap();
-        assert_eq!(bytes, encode_glb(&tetra()));
+        check_writer(|p, m| write_glb(p, m), encode_glb, "glb");
     }
 }

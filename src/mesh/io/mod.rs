@@ -255,6 +255,44 @@ pub(crate) fn has_vertex_normals(mesh: &Mesh) -> bool {
     !mesh.normals.is_empty() && mesh.normals.len() == mesh.positions.len()
 }
 
+/// A tetrahedron with outward (counter-clockwise) faces, for the writers' tests.
+#[cfg(test)]
+pub(crate) fn test_tetra() -> Mesh {
+    let mut m = Mesh::new();
+    for p in [
+        [0.0, 0.0, 0.0],
+        [2.0, 0.0, 0.0],
+        [0.0, 3.0, 0.0],
+        [0.0, 0.0, -4.0],
+    ] {
+        m.push_vertex(p);
+    }
+    m.push_triangle(0, 2, 1);
+    m.push_triangle(0, 1, 3);
+    m.push_triangle(0, 3, 2);
+    m.push_triangle(1, 2, 3);
+    m
+}
+
+/// A file writer refuses an invalid mesh, naming the file, and writes `encode`'s bytes
+/// of a valid one.
+#[cfg(test)]
+pub(crate) fn check_writer(
+    write: fn(&Path, &Mesh) -> Result<(), MeshIoError>,
+    encode: fn(&Mesh) -> Vec<u8>,
+    extension: &str,
+) {
+    let dir = tempfile::tempdir().unwrap();
+    let mut m = test_tetra();
+    m.triangles.push([0, 1, 9]);
+    let bad = format!("bad.{extension}");
+    let err = write(&dir.path().join(&bad), &m).unwrap_err().to_string();
+    assert!(err.contains(&bad) && err.contains("vertex 9"), "{err}");
+    let ok = dir.path().join(format!("ok.{extension}"));
+    write(&ok, &test_tetra()).unwrap();
+    assert_eq!(std::fs::read(ok).unwrap(), encode(&test_tetra()));
+}
+
 /// A unit vector (glTF requires unit normals, USD expects them); degenerate input
 /// becomes +y.
 fn unit_normal(v: [f32; 3]) -> [f32; 3] {

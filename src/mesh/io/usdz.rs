@@ -326,20 +326,11 @@ mod tests {
         out
     }
 
+    /// The writers' tetrahedron, with coordinates that have no short binary form.
     fn tetra() -> Mesh {
-        let mut m = Mesh::new();
-        for p in [
-            [0.0, 0.0, 0.0],
-            [2.0, 0.0, 0.0],
-            [0.0, 3.0, 0.1],
-            [0.0, 0.0, -4.25],
-        ] {
-            m.push_vertex(p);
-        }
-        m.push_triangle(0, 2, 1);
-        m.push_triangle(0, 1, 3);
-        m.push_triangle(0, 3, 2);
-        m.push_triangle(1, 2, 3);
+        let mut m = crate::mesh::io::test_tetra();
+        m.positions[2][2] = 0.1;
+        m.positions[3][2] = -4.25;
         m
     }
 
@@ -476,18 +467,6 @@ mod tests {
 
     #[test]
     fn write_usdz_refuses_invalid_meshes() {
-        let dir = tempfile::tempdir().unwrap();
-        let mut m = tetra();
-        m.triangles.push([0, 1, 9]);
-        let err = write_usdz(dir.path().join("bad.usdz"), &m)
-            .unwrap_err()
-            .to_string();
-        assert!(
-            err.contains("bad.usdz") && err.contains("vertex 9"),
-            "{err}"
-        );
-        write_usdz(dir.path().join("ok.usdz"), &tetra()).unwrap();
-        let bytes = std::fs::read(dir.path().join("ok.usdz")).unwrap();
-        assert_eq!(bytes, encode_usdz(&tetra()));
+        crate::mesh::io::check_writer(|p, m| write_usdz(p, m), encode_usdz, "usdz");
     }
 }
