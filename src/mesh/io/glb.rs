@@ -11,7 +11,7 @@ use std::path::Path;
 
 use serde_json::json;
 
-use super::{MeshIoError, has_vertex_normals, write_encoded};
+use super::{MeshIoError, has_vertex_normals, unit_normal, write_encoded};
 use crate::mesh::Mesh;
 
 /// `glTF` in little-endian.
@@ -116,7 +116,7 @@ fn mesh_document(mesh: &Mesh) -> (serde_json::Value, Vec<u8>) {
     if with_normals {
         let start = bin.len();
         for m in &mesh.normals {
-            for v in unit(*m) {
+            for v in unit_normal(*m) {
                 bin.extend_from_slice(&v.to_le_bytes());
             }
         }
@@ -153,16 +153,6 @@ fn mesh_document(mesh: &Mesh) -> (serde_json::Value, Vec<u8>) {
         "accessors": accessors,
     });
     (doc, bin)
-}
-
-/// A unit vector (glTF requires unit normals); degenerate input becomes +y.
-fn unit(v: [f32; 3]) -> [f32; 3] {
-    let l = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    if l.is_finite() && l > 1e-12 {
-        [v[0] / l, v[1] / l, v[2] / l]
-    } else {
-        [0.0, 1.0, 0.0]
-    }
 }
 
 #[cfg(test)]
@@ -203,22 +193,7 @@ mod tests {
         (json, bin)
     }
 
-    fn tetra() -> Mesh {
-        let mut m = Mesh::new();
-        for p in [
-            [0.0, 0.0, 0.0],
-            [2.0, 0.0, 0.0],
-            [0.0, 3.0, 0.0],
-            [0.0, 0.0, -4.0],
-        ] {
-            m.push_vertex(p);
-        }
-        m.push_triangle(0, 2, 1);
-        m.push_triangle(0, 1, 3);
-        m.push_triangle(0, 3, 2);
-        m.push_triangle(1, 2, 3);
-        m
-    }
+    use crate::mesh::io::{check_writer, test_tetra as tetra};
 
     fn f32s(b: &[u8]) -> Vec<f32> {
         b.chunks_exact(4)
@@ -307,15 +282,6 @@ mod tests {
 
     #[test]
     fn write_glb_refuses_invalid_meshes() {
-        let dir = tempfile::tempdir().unwrap();
-        let mut m = tetra();
-        m.triangles.push([0, 1, 9]);
-        let err = write_glb(dir.path().join("bad.glb"), &m)
-            .unwrap_err()
-            .to_string();
-        assert!(err.contains("bad.glb") && err.contains("vertex 9"), "{err}");
-        write_glb(dir.path().join("ok.glb"), &tetra()).unwrap();
-        let bytes = std::fs::read(dir.path().join("ok.glb")).unwrap();
-        assert_eq!(bytes, encode_glb(&tetra()));
+        check_writer(|p, m| write_glb(p, m), encode_glb, "glb");
     }
 }
