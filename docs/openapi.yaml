@@ -466,14 +466,14 @@ components:
       properties:
         fuse: { type: [number, 'null'] }
         floor: { type: [number, 'null'], description: "Looking for (and removing) the floor of a TSDF (floor remove)." }
-        heading: { type: [number, 'null'], description: "Yaw search and turn into the canonical frame (serve --heading estimate)." }
+        heading: { type: [number, 'null'], description: "Yaw search and turn into the canonical frame (on by default; null with serve --heading canonical)." }
         classify: { type: [number, 'null'] }
         predict: { type: [number, 'null'] }
         retrieve: { type: [number, 'null'] }
         synthesize_64: { type: [number, 'null'] }
         synthesize_128: { type: [number, 'null'] }
         mesh: { type: [number, 'null'] }
-        heading_restore: { type: [number, 'null'], description: "The answer turned back into the scan's frame (serve --heading estimate)." }
+        heading_restore: { type: [number, 'null'], description: "The answer's coarse DF and neighbour meshes turned back into the scan's frame (the final mesh's vertices are turned in mesh; on by default; null with serve --heading canonical)." }
         optimize: { type: [number, 'null'], description: "Every returned mesh put in GPU order, and the final one simplified with max_triangles." }
         total: { type: number }
     CompleteResponse:

@@ -65,6 +65,8 @@ pub struct Summary {
     pub median_ms: f64,
     pub p10_ms: f64,
     pub p90_ms: f64,
+    #[serde(default)]
+    pub p99_ms: f64,
     pub min_ms: f64,
     pub max_ms: f64,
 }
@@ -81,6 +83,7 @@ impl Summary {
             median_ms: quantile_sorted(&v, 0.5),
             p10_ms: quantile_sorted(&v, 0.1),
             p90_ms: quantile_sorted(&v, 0.9),
+            p99_ms: quantile_sorted(&v, 0.99),
             min_ms: v[0],
             max_ms: v[v.len() - 1],
         })
@@ -110,6 +113,9 @@ pub struct BenchReport {
     pub frames: usize,
     /// Worker threads of the synthesis (rayon's global pool).
     pub threads: usize,
+    /// The completer's heading stage: `canonical`, or `estimate` with its search.
+    #[serde(default)]
+    pub heading: String,
     /// Names of the sample scans, completed round-robin.
     pub samples: Vec<String>,
     /// Per stage, in pipeline order (stages that did not run at this resolution are
@@ -146,8 +152,9 @@ impl BenchReport {
     /// A Markdown table of the report.
     pub fn to_markdown(&self) -> String {
         let mut s = format!(
-            "profile `{}`, {} runs after {} warm-up, {}³, k = {}, {}, {} threads, samples: {}\n\n\
-             | stage | median ms | p10 | p90 |\n|---|---:|---:|---:|\n",
+            "profile `{}`, {} runs after {} warm-up, {}³, k = {}, {}, {} threads, heading {}, \
+             samples: {}\n\n\
+             | stage | median ms | p10 | p90 | p99 |\n|---|---:|---:|---:|---:|\n",
             self.profile,
             self.runs,
             self.warmup,
@@ -159,6 +166,7 @@ impl BenchReport {
                 format!("{} depth frames 640×480 in", self.frames)
             },
             self.threads,
+            self.heading,
             self.samples.join(", ")
         );
         for (name, t) in self
@@ -168,8 +176,8 @@ impl BenchReport {
             .chain([("total", &self.total)])
         {
             s.push_str(&format!(
-                "| {name} | {:.1} | {:.1} | {:.1} |\n",
-                t.median_ms, t.p10_ms, t.p90_ms
+                "| {name} | {:.1} | {:.1} | {:.1} | {:.1} |\n",
+                t.median_ms, t.p10_ms, t.p90_ms, t.p99_ms
             ));
         }
         if !self.simplify.is_empty() {
@@ -300,6 +308,26 @@ pub fn sample_scans() -> Result<Vec<(String, Grid<f32>)>, BenchError> {
         .collect()
 }
 
+/// The completer's heading stage in words: `canonical`, or `estimate (B bins from
+/// the face direction|from 0, R refinement steps)`.
+pub fn describe_heading(completer: &Completer) -> String {
+    match completer.heading() {
+        (crate::heading::HeadingMode::Canonical, _) => "canonical".to_string(),
+        (mode, s) => format!(
+            "{} ({} bins from {}, {} refinement steps{})",
+            mode.name(),
+            s.bins,
+            if s.align { "the face direction" } else { "0" },
+            s.refine,
+            if s.epn_top > 0 {
+                format!(", {} re-ranked by the EPN", s.epn_top)
+            } else {
+                String::new()
+            }
+        ),
+    }
+}
+
 /// Runs `spec.warmup + spec.runs` completions round-robin over the samples; `tick` is
 /// called after each.
 pub fn run(
@@ -411,6 +439,7 @@ pub fn run(
         k: spec.k,
         frames: spec.frames,
         threads: rayon::current_num_threads(),
+        heading: describe_heading(completer),
         samples: samples.into_iter().map(|(n, _)| n).collect(),
         stages,
         simplify: budgets
@@ -476,8 +505,20 @@ mod tests {
         assert_eq!(ticks.into_inner(), 3);
         assert_eq!(r.samples.len(), SAMPLES.len());
         // At 32³ without a database: no retrieval, no synthesis.
+        // The heading stage is on by default.
+        assert!(r.heading.starts_with("estimate ("), "{}", r.heading);
         let names: Vec<&str> = r.stages.iter().map(|(n, _)| n.as_str()).collect();
-        assert_eq!(names, ["classify", "predict", "mesh", "optimize"]);
+        assert_eq!(
+            names,
+            [
+                "heading",
+                "classify",
+                "predict",
+                "heading_restore",
+                "mesh",
+                "optimize"
+            ]
+        );
         let [b] = r.simplify.as_slice() else {
             panic!("{:?}", r.simplify)
         };
@@ -527,8 +568,10 @@ mod tests {
                 "fuse_32_per_frame",
                 "fuse_64_per_frame",
                 "fuse_128_per_frame",
+                "heading",
                 "classify",
                 "predict",
+                "heading_restore",
                 "mesh",
                 "optimize"
             ]

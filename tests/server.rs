@@ -602,8 +602,9 @@ async fn json_answer_has_the_documented_shape() {
         assert!(t[k].as_f64().unwrap() >= 0.0, "{k}: {t}");
     }
     assert!(t["fuse"].is_null());
+    // The heading stage is on by default.
     assert!(
-        t["heading"].is_null() && t["heading_restore"].is_null(),
+        t["heading"].as_f64().unwrap() >= 0.0 && t["heading_restore"].as_f64().unwrap() >= 0.0,
         "{t}"
     );
     // The TSDF's floor was looked for; this scan has none.
@@ -1551,8 +1552,8 @@ async fn own_server(edit: impl FnOnce(&mut Config)) -> Handle {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn serve_heading_estimate_runs_the_heading_stage_and_reports_its_time() {
-    let h = own_server(|c| c.heading = shapecomplete::heading::HeadingMode::Estimate).await;
+async fn serve_heading_canonical_skips_the_heading_stage() {
+    let h = own_server(|c| c.heading = shapecomplete::heading::HeadingMode::Canonical).await;
     h.wait_ready().await.unwrap();
     let r = post_sdf(
         h.addr(),
@@ -1563,9 +1564,13 @@ async fn serve_heading_estimate_runs_the_heading_stage_and_reports_its_time() {
     .await;
     assert_eq!(r.status, 200);
     let t = &r.json()["timings_ms"];
-    for k in ["heading", "heading_restore", "classify", "predict"] {
+    for k in ["classify", "predict"] {
         assert!(t[k].as_f64().unwrap() >= 0.0, "{k}: {t}");
     }
+    assert!(
+        t["heading"].is_null() && t["heading_restore"].is_null(),
+        "{t}"
+    );
     h.shutdown().await;
 }
 

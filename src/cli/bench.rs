@@ -35,9 +35,10 @@ pub struct BenchArgs {
     /// Also write the report as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
-    /// Time the classify stage with its test-time augmentation (`serve --class-tta`).
-    #[arg(long)]
-    pub class_tta: bool,
+    /// The heading stage (on by default, as `serve` runs it) and the classify stage's
+    /// test-time augmentation (`--class-tta`, as `serve --class-tta`).
+    #[command(flatten)]
+    pub heading: super::HeadingArgs,
     #[command(flatten)]
     pub dirs: ModelDirs,
 }
@@ -55,7 +56,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     if a.runs == 0 {
         bail!("--runs must be at least 1");
     }
-    let completer = a.dirs.open()?.with_class_tta(a.class_tta);
+    let completer = a.heading.apply(a.dirs.open()?)?;
     let pb = progress((a.runs + a.warmup) as u64, "bench");
     let report = crate::bench::run(&completer, &spec, &|| pb.inc(1))?;
     pb.finish();

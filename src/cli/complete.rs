@@ -75,6 +75,7 @@ impl CompleteArgs {
             include_coarse: self.stages.is_some(),
             include_neighbours: self.stages.is_some(),
             include_input: self.stages.is_some(),
+            include_df: self.stages.is_some(),
             max_triangles: self.max_triangles,
             max_simplify_error: self.max_simplify_error,
         }

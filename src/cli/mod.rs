@@ -83,8 +83,8 @@ impl ModelDirs {
 #[derive(clap::Args, Debug)]
 pub struct HeadingArgs {
     /// Heading stage: `estimate` (search the yaw, complete in the canonical frame, turn
-    /// the answer back) or `canonical` (the scan is at the canonical heading). Default:
-    /// the pipeline's.
+    /// the answer back; the default) or `canonical` (the scan is at the canonical
+    /// heading: for callers who know the object's front).
     #[arg(long)]
     pub heading: Option<String>,
     /// Yaw bins of the heading search.
@@ -99,6 +99,10 @@ pub struct HeadingArgs {
     /// Estimate the box scale of the turned object (true/false).
     #[arg(long)]
     pub heading_scale: Option<bool>,
+    /// Start the yaw bins at the observed surface's face direction (true/false; false:
+    /// at yaw 0, the search before 2026-12-24 with `--heading-bins 16 --heading-refine 2`).
+    #[arg(long)]
+    pub heading_align: Option<bool>,
     /// Average the classifier over the scan and its six 1-voxel shifts (test-time
     /// augmentation; 7 classifier runs).
     #[arg(long)]
@@ -121,6 +125,7 @@ impl HeadingArgs {
         search.refine = self.heading_refine.unwrap_or(search.refine);
         search.epn_top = self.heading_epn_top.unwrap_or(search.epn_top);
         search.scale = self.heading_scale.unwrap_or(search.scale);
+        search.align = self.heading_align.unwrap_or(search.align);
         Ok(completer
             .with_heading(mode, search)?
             .with_class_tta(self.class_tta))

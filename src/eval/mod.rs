@@ -563,6 +563,7 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
         resolution: HIRES_DIM,
         k: spec.k,
         include_coarse: true,
+        include_df: true,
         ..Default::default()
     };
     let library = match &spec.mesh_library {
@@ -721,7 +722,11 @@ pub fn evaluate(completer: &Completer, spec: &EvalSpec, tick: &dyn Fn()) -> Resu
             Some(&up(&done.coarse_df)),
             &to_hires(coarse),
         )?;
-        record(3, None, Some(&done.df), &to_hires(done.mesh.clone()))?;
+        let final_df = done
+            .df
+            .as_ref()
+            .context("the completion returned no final DF")?;
+        record(3, None, Some(final_df), &to_hires(done.mesh.clone()))?;
         for (j, budget) in budgets.iter().enumerate() {
             let t0 = Instant::now();
             let (mesh, r) = simplify(&done.mesh, budget)?;

@@ -84,11 +84,14 @@
 
 use rayon::prelude::*;
 
-use crate::conventions::{COARSE_DIM, FRAME_SIZE, TRUNCATION, UNKNOWN, is_known};
+use crate::conventions::{COARSE_DIM, FRAME_SIZE, TRUNCATION, UNKNOWN};
 use crate::grid::Grid;
 use crate::mesh::Mesh;
 use crate::model::{ClassifierModel, EpnModel, ModelError, compose_prediction};
-use crate::observation::{ObservationError, PartialScan, observed_level};
+use crate::observation::{ObservationError, ObservedLevel, PartialScan, observed_level};
+
+mod search;
+pub use search::{HeadingEstimate, HeadingScore, HeadingSearch, estimate_heading, face_yaw};
 
 /// Errors of the heading stage. [`HeadingError::InvalidInput`] is the caller's fault.
 #[derive(Debug, thiserror::Error)]
@@ -117,28 +120,41 @@ pub struct HeadingModels<'a> {
     pub epn: &'a EpnModel,
 }
 
-/// The parts of a completion that [`restore`] turns back into the scan's frame (the
-/// pipeline's `Completion` lends them; this stage does not know that type).
+/// The parts of a completion made in the canonical frame that [`restore`] turns back
+/// into the scan's frame (the pipeline's `Completion` lends them; this stage does not
+/// know that type).
 pub struct TurnedAnswer<'a> {
-    /// Resolution of `df` (32, 64 or 128).
+    /// Resolution of the final DF (32, 64 or 128).
     pub resolution: usize,
     /// The final DF at `resolution`.
-    pub df: &'a mut Grid<f32>,
-    /// The EPN's 32³ DF.
+    pub df: &'a Grid<f32>,
+    /// The EPN's 32³ DF (turned back always: 32³ costs little).
     pub coarse_df: &'a mut Grid<f32>,
-    /// The neighbours' meshes, when asked for. (The answer's own meshes are made
-    /// after the turn, from the turned DFs and the original scan: see the pipeline.)
+    /// The neighbours' meshes, when asked for.
     pub neighbour_meshes: Vec<&'a mut Mesh>,
+}
+
+/// A scan turned into its canonical frame by [`canonicalize`].
+#[derive(Debug, Clone)]
+pub struct Canonical {
+    /// The scan in the canonical frame of `transform` ([`scan_to_canonical`]).
+    pub scan: PartialScan,
+    /// The estimated transform.
+    pub transform: HeadingTransform,
+    /// The classifier's class probabilities on `scan` (the search ran it there).
+    pub probabilities: Vec<f32>,
 }
 
 /// Whether a completion estimates the object's heading first.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum HeadingMode {
-    /// The scan is at the canonical heading (front towards +z): no heading stage.
-    #[default]
+    /// The scan is at the canonical heading (front towards +z): no heading stage (for
+    /// callers who know the object's front).
     Canonical,
     /// Estimate the yaw ([`estimate_heading`]), complete in the canonical frame and
-    /// turn the answer back into the scan's frame.
+    /// turn the answer back into the scan's frame (the default: a scanning app rarely
+    /// knows the object's front).
+    #[default]
     Estimate,
 }
 
@@ -158,65 +174,6 @@ impl HeadingMode {
             Self::Canonical => "canonical",
             Self::Estimate => "estimate",
         }
-    }
-}
-
-/// How a candidate heading is scored.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum HeadingScore {
-    /// The classifier's top probability on the turned scan (one classifier run).
-    Classifier,
-    /// The negated mean |EPN raw output − observation| (in `ln(df + 1)`) over the
-    /// observed voxels within the band (one classifier and one EPN run).
-    Epn,
-}
-
-/// The search of [`estimate_heading`].
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HeadingSearch {
-    /// Yaw bins over the full turn (at least 1; 1 = no search).
-    pub bins: usize,
-    /// Refinement steps around the best bin (each halves the step: ±bin/2, ±bin/4, …).
-    pub refine: usize,
-    /// Bins re-ranked by the EPN score (0: the classifier alone decides).
-    pub epn_top: usize,
-    /// Estimate the box scale ([`HeadingTransform::scale`]); off: scale 1.
-    pub scale: bool,
-}
-
-impl Default for HeadingSearch {
-    fn default() -> Self {
-        HeadingSearch {
-            bins: 16,
-            refine: 2,
-            epn_top: 0,
-            scale: true,
-        }
-    }
-}
-
-impl HeadingSearch {
-    /// Checks the search; the message names the field.
-    pub fn validate(&self) -> Result<(), HeadingError> {
-        if self.bins == 0 || self.bins > 360 {
-            return Err(HeadingError::InvalidInput(format!(
-                "heading.bins: must be between 1 and 360, got {}",
-                self.bins
-            )));
-        }
-        if self.refine > 8 {
-            return Err(HeadingError::InvalidInput(format!(
-                "heading.refine: must be at most 8, got {}",
-                self.refine
-            )));
-        }
-        if self.epn_top > self.bins {
-            return Err(HeadingError::InvalidInput(format!(
-                "heading.epn_top: must be at most bins ({}), got {}",
-                self.bins, self.epn_top
-            )));
-        }
-        Ok(())
     }
 }
 
@@ -360,32 +317,137 @@ impl Affine {
 
 #[derive(Clone, Copy, PartialEq)]
 enum Kind {
+    /// Partial-scan TSDF: unknown corners left out, unknown when they weigh over ½.
     Tsdf,
+    /// Unsigned DF in `[0, 3]`, outside the cube at the truncation.
     Df,
+}
+
+/// Edge of the bricks [`resample`] skips whole (voxels).
+const BRICK: usize = 8;
+
+/// Per brick of [`BRICK`]³ source voxels, the value all of them hold when they hold one
+/// (bit for bit: free space at the truncation, unknown at −∞, a DF far from any surface).
+struct UniformBricks {
+    counts: [usize; 3],
+    bits: Vec<Option<u32>>,
+}
+
+impl UniformBricks {
+    fn new(grid: &Grid<f32>) -> Self {
+        let dims = grid.dims();
+        let counts = dims.map(|d| d.div_ceil(BRICK));
+        let per_slab = counts[0] * counts[1];
+        let mut bits = vec![None; per_slab * counts[2]];
+        bits.par_chunks_mut(per_slab)
+            .enumerate()
+            .for_each(|(bz, slab)| {
+                for by in 0..counts[1] {
+                    for bx in 0..counts[0] {
+                        let first = grid.get(bx * BRICK, by * BRICK, bz * BRICK).to_bits();
+                        let same = (bz * BRICK..((bz + 1) * BRICK).min(dims[2])).all(|z| {
+                            (by * BRICK..((by + 1) * BRICK).min(dims[1])).all(|y| {
+                                (bx * BRICK..((bx + 1) * BRICK).min(dims[0]))
+                                    .all(|x| grid.get(x, y, z).to_bits() == first)
+                            })
+                        });
+                        slab[by * counts[0] + bx] = same.then_some(first);
+                    }
+                }
+            });
+        UniformBricks { counts, bits }
+    }
+
+    /// Whether every source voxel a trilinear sample inside the continuous voxel box
+    /// `[lo, hi]` (centres at `i + 0.5`) reads lies in the grid and holds one value.
+    fn uniform_over(&self, dims: [usize; 3], lo: [f32; 3], hi: [f32; 3]) -> bool {
+        let mut range = [(0usize, 0usize); 3];
+        for a in 0..3 {
+            // A margin for the rounding of the per-voxel coordinates.
+            let first = (lo[a] - 0.5 - 1e-3).floor();
+            let last = (hi[a] - 0.5 + 1e-3).floor() + 1.0;
+            if !(first >= 0.0 && last < dims[a] as f32) {
+                return false;
+            }
+            range[a] = (first as usize / BRICK, last as usize / BRICK);
+        }
+        let mut value = None;
+        for bz in range[2].0..=range[2].1 {
+            for by in range[1].0..=range[1].1 {
+                for bx in range[0].0..=range[0].1 {
+                    let b = self.bits[(bz * self.counts[1] + by) * self.counts[0] + bx];
+                    match (b, value) {
+                        (None, _) => return false,
+                        (Some(b), None) => value = Some(b),
+                        (Some(b), Some(v)) if b != v => return false,
+                        _ => {}
+                    }
+                }
+            }
+        }
+        true
+    }
 }
 
 /// Resamples a cube grid: output voxel centre `p` (object frame) reads the source at
 /// `source(p)`; values are multiplied by `unit` (truncated ones kept at ±truncation).
+/// An output brick whose samples all read one uniform source region (free space,
+/// unknown, far from the surface: most of a 128³ grid) takes that region's value
+/// whole, which is what each of its samples would give.
 fn resample(grid: &Grid<f32>, source: &Affine, unit: f32, kind: Kind) -> Grid<f32> {
     let dims = grid.dims();
     let d = dims[0];
     let to_voxel = d as f32 / FRAME_SIZE;
     let plane = dims[0] * dims[1];
+    let at = |x: usize, y: usize, z: usize| {
+        let p = [
+            (x as f32 + 0.5) / to_voxel,
+            (y as f32 + 0.5) / to_voxel,
+            (z as f32 + 0.5) / to_voxel,
+        ];
+        source.apply(p).map(|c| c * to_voxel)
+    };
+    let bricks = UniformBricks::new(grid);
     let mut out = vec![0.0f32; grid.len()];
-    out.par_chunks_mut(plane).enumerate().for_each(|(z, slab)| {
-        for y in 0..dims[1] {
-            for x in 0..dims[0] {
-                let p = [
-                    (x as f32 + 0.5) / to_voxel,
-                    (y as f32 + 0.5) / to_voxel,
-                    (z as f32 + 0.5) / to_voxel,
-                ];
-                let q = source.apply(p);
-                let v = [q[0] * to_voxel, q[1] * to_voxel, q[2] * to_voxel];
-                slab[y * dims[0] + x] = sample(grid, v, unit, kind);
+    out.par_chunks_mut(plane * BRICK)
+        .enumerate()
+        .for_each(|(bz, slab)| {
+            let zs = bz * BRICK..((bz + 1) * BRICK).min(dims[2]);
+            for y0 in (0..dims[1]).step_by(BRICK) {
+                let ys = y0..(y0 + BRICK).min(dims[1]);
+                for x0 in (0..dims[0]).step_by(BRICK) {
+                    let xs = x0..(x0 + BRICK).min(dims[0]);
+                    // The source box of the brick: an affine map's extremes are at the
+                    // images of the brick's corner voxels.
+                    let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+                    for c in 0..8 {
+                        let q = at(
+                            if c & 1 == 0 { xs.start } else { xs.end - 1 },
+                            if c & 2 == 0 { ys.start } else { ys.end - 1 },
+                            if c & 4 == 0 { zs.start } else { zs.end - 1 },
+                        );
+                        for a in 0..3 {
+                            lo[a] = lo[a].min(q[a]);
+                            hi[a] = hi[a].max(q[a]);
+                        }
+                    }
+                    let whole = bricks
+                        .uniform_over(dims, lo, hi)
+                        .then(|| sample(grid, at(x0, y0, zs.start), unit, kind));
+                    for z in zs.clone() {
+                        for y in ys.clone() {
+                            let row = &mut slab[(z - zs.start) * plane + y * dims[0]..];
+                            for x in xs.clone() {
+                                row[x] = match whole {
+                                    Some(v) => v,
+                                    None => sample(grid, at(x, y, z), unit, kind),
+                                };
+                            }
+                        }
+                    }
+                }
             }
-        }
-    });
+        });
     Grid::from_vec(dims, out).expect("same dims")
 }
 
@@ -480,199 +542,25 @@ fn scale_truncated(value: f32, unit: f32) -> f32 {
     (value * unit).clamp(-TRUNCATION, TRUNCATION)
 }
 
-/// The result of [`estimate_heading`].
-#[derive(Debug, Clone, PartialEq)]
-pub struct HeadingEstimate {
-    /// The estimated yaw (radians, `[0, 2π)`).
-    pub yaw: f32,
-    /// The estimated box scale ([`HeadingTransform::scale`]).
-    pub scale: f32,
-    /// The winning candidate's score (higher is better).
-    pub score: f32,
-    /// Every candidate scored: `(yaw, score)`, in the order tried (bins, then the
-    /// refinement). Classifier scores for the bins, EPN scores where re-ranked.
-    pub candidates: Vec<(f32, f32)>,
-}
-
-impl HeadingEstimate {
-    /// The transform into the canonical frame.
-    pub fn transform(&self) -> HeadingTransform {
-        HeadingTransform {
-            yaw: self.yaw,
-            scale: self.scale,
-        }
-    }
-}
-
-/// Observed surface points of a 32³ TSDF (voxel centres with `|sdf| < 1`, known), in
-/// the object frame.
-fn surface_points(sdf: &Grid<f32>) -> Vec<[f32; 3]> {
-    let [dx, dy, dz] = sdf.dims();
-    let unit = FRAME_SIZE / dx as f32;
-    let mut pts = Vec::new();
-    for z in 0..dz {
-        for y in 0..dy {
-            for x in 0..dx {
-                let v = *sdf.get(x, y, z);
-                if is_known(v) && v.abs() < 1.0 {
-                    pts.push([
-                        (x as f32 + 0.5) * unit,
-                        (y as f32 + 0.5) * unit,
-                        (z as f32 + 0.5) * unit,
-                    ]);
-                }
-            }
-        }
-    }
-    pts
-}
-
-fn largest_side(pts: impl Iterator<Item = [f32; 3]>) -> Option<f32> {
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
-    let mut any = false;
-    for p in pts {
-        any = true;
-        for a in 0..3 {
-            lo[a] = lo[a].min(p[a]);
-            hi[a] = hi[a].max(p[a]);
-        }
-    }
-    any.then(|| (0..3).map(|a| hi[a] - lo[a]).fold(0.0, f32::max))
-}
-
-/// The box scale of a candidate yaw (see the module docs).
-fn scale_for(points: &[[f32; 3]], yaw: f32) -> f32 {
-    let scan = largest_side(points.iter().copied());
-    let canon = largest_side(points.iter().map(|&p| yaw_point(p, -yaw)));
-    match (scan, canon) {
-        (Some(s), Some(c)) if s > 1.0 && c > 1.0 => {
-            (s / c).clamp(std::f32::consts::FRAC_1_SQRT_2, std::f32::consts::SQRT_2)
-        }
-        _ => 1.0,
-    }
-}
-
-/// Estimates the heading of a partial 32³ scan by a search over yaws scored by the
-/// given models (see the module docs). Fails when the search is invalid or a model
-/// fails.
-pub fn estimate_heading(
-    models: HeadingModels<'_>,
-    scan: &PartialScan,
-    search: &HeadingSearch,
-) -> Result<HeadingEstimate, HeadingError> {
-    search.validate()?;
-    let sdf = scan.sdf();
-    let points = if search.scale {
-        surface_points(sdf)
-    } else {
-        Vec::new()
-    };
-    let transform_of = |yaw: f32| HeadingTransform {
-        yaw: yaw.rem_euclid(std::f32::consts::TAU),
-        scale: if search.scale {
-            scale_for(&points, yaw)
-        } else {
-            1.0
-        },
-    };
-    let turned = |yaw: f32| transform_tsdf(sdf, &transform_of(yaw));
-    let classifier_score = |yaw: f32| -> Result<f32, HeadingError> {
-        let (probs, _) = models.classifier.classify(&turned(yaw), false)?;
-        Ok(probs.iter().copied().fold(0.0, f32::max))
-    };
-    let epn_score = |yaw: f32| -> Result<f32, HeadingError> {
-        let g = turned(yaw);
-        let (probs, _) = models.classifier.classify(&g, false)?;
-        // An EPN without a class input ignores the probabilities.
-        let raw = models.epn.predict(&g, &probs)?;
-        Ok(-observation_disagreement(&g, &raw))
-    };
-    let step = std::f32::consts::TAU / search.bins as f32;
-    let mut candidates = Vec::with_capacity(search.bins + 2 * search.refine);
-    let mut scored: Vec<(f32, f32)> = Vec::with_capacity(search.bins);
-    for b in 0..search.bins {
-        let yaw = b as f32 * step;
-        let s = classifier_score(yaw)?;
-        candidates.push((yaw, s));
-        scored.push((yaw, s));
-    }
-    let use_epn = search.epn_top > 0;
-    let score: &dyn Fn(f32) -> Result<f32, HeadingError> = if use_epn {
-        &epn_score
-    } else {
-        &classifier_score
-    };
-    if use_epn {
-        scored.sort_by(|a, b| b.1.total_cmp(&a.1));
-        scored.truncate(search.epn_top);
-        for c in &mut scored {
-            c.1 = epn_score(c.0)?;
-            candidates.push(*c);
-        }
-    }
-    let mut best = *scored
-        .iter()
-        .max_by(|a, b| a.1.total_cmp(&b.1))
-        .expect("at least one bin");
-    let mut delta = step / 2.0;
-    for _ in 0..search.refine {
-        let centre = best.0;
-        for yaw in [centre - delta, centre + delta] {
-            let s = score(yaw)?;
-            candidates.push((yaw.rem_euclid(std::f32::consts::TAU), s));
-            if s > best.1 {
-                best = (yaw, s);
-            }
-        }
-        delta /= 2.0;
-    }
-    let t = transform_of(best.0);
-    Ok(HeadingEstimate {
-        yaw: t.yaw,
-        scale: t.scale,
-        score: best.1,
-        candidates,
-    })
-}
-
-/// Mean |raw − observed| in `ln(df + 1)` over the known voxels where either is inside
-/// the evaluation band (the EPN's agreement with the observation).
-fn observation_disagreement(sdf: &Grid<f32>, raw: &Grid<f32>) -> f32 {
-    let band = crate::conventions::EVAL_BAND;
-    let mut sum = 0.0f64;
-    let mut n = 0usize;
-    for (&s, &p) in sdf.data().iter().zip(raw.data()) {
-        if !is_known(s) {
-            continue;
-        }
-        let o = crate::conventions::input_distance(s);
-        if o < band || p < band {
-            sum +=
-                (crate::conventions::df_to_log(o) - crate::conventions::df_to_log(p)).abs() as f64;
-            n += 1;
-        }
-    }
-    if n == 0 {
-        return 0.0;
-    }
-    (sum / n as f64) as f32
-}
-
 /// The heading stage's first half: with [`HeadingMode::Estimate`], the estimated
-/// transform and the scan turned into its canonical frame; `None` with
-/// [`HeadingMode::Canonical`].
+/// transform, the scan turned into its canonical frame and the classifier's answer
+/// there; `None` with [`HeadingMode::Canonical`].
 pub fn canonicalize(
     models: HeadingModels<'_>,
     scan: &PartialScan,
     mode: HeadingMode,
     search: &HeadingSearch,
-) -> Result<Option<(PartialScan, HeadingTransform)>, HeadingError> {
+) -> Result<Option<Canonical>, HeadingError> {
     match mode {
         HeadingMode::Canonical => Ok(None),
         HeadingMode::Estimate => {
-            let t = estimate_heading(models, scan, search)?.transform();
-            Ok(Some((scan_to_canonical(scan, &t)?, t)))
+            let e = estimate_heading(models, scan, search)?;
+            let transform = e.transform();
+            Ok(Some(Canonical {
+                scan: scan_to_canonical(scan, &transform)?,
+                transform,
+                probabilities: e.probabilities,
+            }))
         }
     }
 }
@@ -692,22 +580,24 @@ pub fn scan_to_canonical(
     Ok(out)
 }
 
-/// Turns a completion made in the canonical frame of `t` (from
-/// [`scan_to_canonical`], so its meshes are in the object frame) back into the frame
-/// of `original`: DFs resampled, then held to the original observation at their own
-/// level (the 32³ one by [`compose_prediction`], the final one by the observation
-/// contract with `observed_tolerance`, as the synthesis holds it: the scan's own
-/// surface where it saw one, no surface in space it saw empty), and the neighbours'
-/// meshes turned exactly and mapped into the scan's world frame when it has one. The
-/// answer's own meshes are made afterwards from these DFs and the original scan (so
-/// they keep what the scan saw in the scan's frame, where a canonical mesh would carry
-/// the resampling error of the turned scan).
+/// Turns a completion made in the canonical frame of `t` (from [`scan_to_canonical`],
+/// so its meshes are in the object frame) back into the frame of `original`: DFs
+/// resampled, then held to the original observation at their own level (the 32³ one by
+/// [`compose_prediction`], the final one by the observation contract with
+/// `observed_tolerance`, as the synthesis holds it: the scan's own surface where it saw
+/// one, no surface in space it saw empty), and the neighbours' meshes turned exactly
+/// and mapped into the scan's world frame when it has one. Returns the final DF in the
+/// scan's frame and the original observation at its level: the answer's own meshes are
+/// made from them (a mesh made in the canonical frame and turned back carries the
+/// resampling error of the turned scan: measured on a turned sofa at 128³, fidelity
+/// 0.878 against 0.973 and 0.8% of the surface in observed free space against 0, the
+/// test `the_heading_stage_keeps_what_a_turned_scan_saw`).
 pub fn restore(
     answer: TurnedAnswer<'_>,
     original: &PartialScan,
     t: &HeadingTransform,
     observed_tolerance: f32,
-) -> Result<(), HeadingError> {
+) -> Result<(Grid<f32>, ObservedLevel), HeadingError> {
     t.check()?;
     let frame = original.frame().copied();
     let to_world = |p: [f32; 3]| {
@@ -719,19 +609,18 @@ pub fn restore(
     };
     let coarse = untransform_df(answer.coarse_df, t);
     *answer.coarse_df = compose_prediction(original.sdf(), &coarse)?;
+    let observed = observed_level(original, answer.resolution)?;
     let df = if answer.resolution > COARSE_DIM {
         let mut df = untransform_df(answer.df, t);
-        let observed = observed_level(original, answer.resolution)?;
         observed.constrain_all(df.data_mut(), observed_tolerance);
         df
     } else {
         answer.coarse_df.clone()
     };
-    *answer.df = df;
     for m in answer.neighbour_meshes {
         map_mesh(m, t.yaw, to_world);
     }
-    Ok(())
+    Ok((df, observed))
 }
 
 #[cfg(test)]

@@ -1,4 +1,5 @@
 use super::*;
+use crate::conventions::is_known;
 use crate::pipeline::{CLASSIFIER_FILE, Completer, CompletionOptions, EPN_FILE};
 
 fn completer() -> Completer {
@@ -183,9 +184,36 @@ fn df_turn_round_trips() {
 }
 
 #[test]
+fn the_face_direction_is_the_yaw_modulo_a_quarter_turn() {
+    let quarter = 90.0f32;
+    let mut errors = Vec::new();
+    for (class, yaw) in [
+        ("sofa", 20.0f32),
+        ("sofa", 250.0),
+        ("table", 65.0),
+        ("chair", 130.0),
+    ] {
+        let (sdf, _) = turned_scan(class, 1, yaw, 3);
+        let got = face_yaw(&sdf).to_degrees();
+        assert!((0.0..quarter).contains(&got), "{got}");
+        let d = (got - yaw).rem_euclid(quarter);
+        errors.push((class, yaw, got, d.min(quarter - d)));
+    }
+    eprintln!("face directions (class, yaw, found mod 90°, error): {errors:?}");
+    assert!(errors.iter().all(|e| e.3 < 10.0), "{errors:?}");
+    // Nothing observed: 0.
+    assert_eq!(face_yaw(&Grid::cube(32, crate::conventions::UNKNOWN)), 0.0);
+}
+
+#[test]
 fn estimates_a_known_yaw() {
     let c = completer();
-    let search = HeadingSearch::default();
+    for search in [HeadingSearch::default(), HeadingSearch::FULL] {
+        estimates_a_known_yaw_with(&c, search);
+    }
+}
+
+fn estimates_a_known_yaw_with(c: &Completer, search: HeadingSearch) {
     let mut errors = Vec::new();
     // The classifier score cannot always tell the front of a car or an airplane
     // from its back (measured: both came out half a turn off): for them the yaw
@@ -200,14 +228,17 @@ fn estimates_a_known_yaw() {
         let scan = PartialScan::new(sdf, None).unwrap();
         let e = estimate_heading(c.heading_models(), &scan, &search).unwrap();
         assert_eq!(e.candidates.len(), search.bins + 2 * search.refine);
+        // The winner's probabilities are the classifier's on the scan turned by it.
+        let canonical = transform_tsdf(scan.sdf(), &e.transform());
+        assert_eq!(e.probabilities, c.classify(&canonical).unwrap().0);
         let mut err = angle_error_deg(e.yaw, yaw.to_radians());
         if flip_ok {
             err = err.min(angle_error_deg(e.yaw, (yaw + 180.0).to_radians()));
         }
         errors.push((class, yaw, e.yaw.to_degrees(), err));
     }
-    eprintln!("heading estimates (class, true, estimated, error): {errors:?}");
-    assert!(errors.iter().all(|e| e.3 < 30.0), "{errors:?}");
+    eprintln!("heading estimates with {search:?} (class, true, estimated, error): {errors:?}");
+    assert!(errors.iter().all(|e| e.3 < 30.0), "{search:?}: {errors:?}");
     let bad = HeadingSearch { bins: 0, ..search };
     let scan = PartialScan::new(Grid::cube(32, 1.0), None).unwrap();
     let e = estimate_heading(c.heading_models(), &scan, &bad).unwrap_err();
@@ -287,4 +318,36 @@ fn a_turned_scan_comes_back_in_its_own_orientation() {
             "{lo:?} {hi:?} vs {tlo:?} {thi:?}"
         );
     }
+}
+
+#[test]
+fn skipped_bricks_hold_what_each_sample_would() {
+    let (sdf, df) = turned_scan("sofa", 0, 30.0, 2);
+    let df128 = df.resample_distance([128; 3], TRUNCATION);
+    let t = HeadingTransform {
+        yaw: 0.9,
+        scale: 1.1,
+    };
+    let source = Affine::of(|p| t.to_scan(p));
+    for (g, kind) in [(&sdf, Kind::Tsdf), (&df, Kind::Df), (&df128, Kind::Df)] {
+        let fast = resample(g, &source, t.scale, kind);
+        let to_voxel = g.dims()[0] as f32 / FRAME_SIZE;
+        let mut uniform = 0;
+        for (i, &got) in fast.data().iter().enumerate() {
+            let [x, y, z] = crate::conventions::unlinear_index(g.dims(), i);
+            let p = [x, y, z].map(|c| (c as f32 + 0.5) / to_voxel);
+            let want = sample(g, source.apply(p).map(|c| c * to_voxel), t.scale, kind);
+            assert_eq!(got.to_bits(), want.to_bits(), "voxel {i}: {got} vs {want}");
+            uniform += usize::from(got == TRUNCATION);
+        }
+        assert!(uniform > 0);
+    }
+    // At 128³ most of the bricks are skipped whole.
+    let bricks = UniformBricks::new(&df128);
+    let whole = bricks.bits.iter().filter(|b| b.is_some()).count();
+    assert!(
+        whole * 2 > bricks.bits.len(),
+        "{whole} of {}",
+        bricks.bits.len()
+    );
 }

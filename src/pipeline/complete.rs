@@ -47,13 +47,15 @@ impl Completer {
         if turned.is_some() {
             done(since(Stage::Heading, t0), &mut timings);
         }
-        let scan = turned.as_ref().map_or(scan, |(s, _)| s);
+        let scan = turned.as_ref().map_or(scan, |c| &c.scan);
 
+        // The search classified the turned scan already (the same grid, the same plan):
+        // its answer is the classify stage's, unless that averages over shifts.
         let t0 = Instant::now();
-        let probs = if self.class_tta {
-            self.classify_averaged(scan.sdf())?
-        } else {
-            self.classify(scan.sdf())?.0
+        let probs = match &turned {
+            Some(c) if !self.class_tta => c.probabilities.clone(),
+            _ if self.class_tta => self.classify_averaged(scan.sdf())?,
+            _ => self.classify(scan.sdf())?.0,
         };
         done(since(Stage::Classify, t0), &mut timings);
 
@@ -80,8 +82,8 @@ impl Completer {
             done(t, &mut timings);
         }
 
-        // The neighbours' meshes are made in the canonical frame (the heading stage turns
-        // them back exactly); the answer's own after the turn, in the scan's frame.
+        // The neighbours' meshes are made in the completion's frame (the heading stage
+        // turns them back exactly).
         let t0 = Instant::now();
         let turned_frame = scan.frame().copied();
         if opts.include_neighbours
@@ -100,27 +102,37 @@ impl Completer {
         let best = crate::metrics::argmax(&probs).unwrap_or(0);
         let mut df = df;
         let mut coarse_df = coarse_df;
-        if let Some((_, t)) = &turned {
+        // After a turn: the DFs turned back and held to the original observation, which
+        // signs the answer in the scan's frame.
+        let mut scan_observed = None;
+        if let Some(c) = &turned {
             let t0 = Instant::now();
             let answer = crate::heading::TurnedAnswer {
                 resolution: opts.resolution,
-                df: &mut df,
+                df: &df,
                 coarse_df: &mut coarse_df,
                 neighbour_meshes: neighbours
                     .iter_mut()
                     .filter_map(|n| n.mesh.as_mut())
                     .collect(),
             };
-            crate::heading::restore(answer, original, t, self.synthesis.observed_tolerance)?;
+            let (back, observed) = crate::heading::restore(
+                answer,
+                original,
+                &c.transform,
+                self.synthesis.observed_tolerance,
+            )?;
+            df = back;
+            scan_observed = Some(observed);
             done(since(Stage::HeadingRestore, t0), &mut timings);
         }
 
-        // The answer's surface: the completed DF signed, meshed at its zero level.
+        // The answer's surface: the completed DF signed, meshed at its zero level, in
+        // the scan's frame, with the synthesis's own observation of the level (the
+        // original's, from the restore, after a turn).
         let t0 = Instant::now();
         let frame = original.frame().copied();
-        // The synthesis's own observation of the level, unless the scan was turned (the
-        // answer is signed in the original scan's frame).
-        let observed = match synth_observed.filter(|_| turned.is_none()) {
+        let observed = match scan_observed.or(synth_observed.filter(|_| turned.is_none())) {
             Some(o) => o,
             None => observed_level(original, opts.resolution)?,
         };
@@ -144,12 +156,17 @@ impl Completer {
             },
             &mut timings,
         );
+        let (df, sdf) = if opts.include_df {
+            (Some(df), Some(signed.sdf))
+        } else {
+            (None, None)
+        };
 
         let mut completion = Completion {
             resolution: opts.resolution,
             mesh,
             df,
-            sdf: signed.sdf,
+            sdf,
             surface: signed.report,
             coarse_df,
             coarse_mesh,

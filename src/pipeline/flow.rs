@@ -181,6 +181,17 @@ pub fn run(
     };
     check_cancel(flow.cancel)?;
     let known_voxels = scan.known_voxels();
+    // A re-mesh at another level and the stage files need the final DF.
+    let with_df;
+    let options = if (flow.iso.is_some() || flow.stage_files.is_some()) && !options.include_df {
+        with_df = CompletionOptions {
+            include_df: true,
+            ..options.clone()
+        };
+        &with_df
+    } else {
+        options
+    };
     let mut completion = completer.complete_with_progress(&scan, options, &mut |t| {
         let p = Progress::Stage {
             name: t.stage.name(),
@@ -191,10 +202,10 @@ pub fn run(
     check_cancel(flow.cancel)?;
     if let Some(level) = flow.iso {
         let frame = scan.frame().copied();
-        let remeshed = super::to_frame(
-            marching_cubes_in_frame(&completion.df, level),
-            frame.as_ref(),
-        );
+        let df = completion.df.as_ref().ok_or_else(|| {
+            PipelineError::Internal("the completion returned no DF to re-mesh".into())
+        })?;
+        let remeshed = super::to_frame(marching_cubes_in_frame(df, level), frame.as_ref());
         let budget = options.simplification()?;
         (completion.mesh, completion.simplification) = finish_mesh(&remeshed, budget.as_ref())?;
     }

@@ -17,6 +17,10 @@ pub struct CompletionOptions {
     pub include_neighbours: bool,
     /// Also return the observed surface of the input.
     pub include_input: bool,
+    /// Also return the final unsigned DF and its signed field ([`Completion::df`],
+    /// [`Completion::sdf`]; the paper's ℓ1, stage files, a re-mesh at another level):
+    /// two 128³ grids (16 MiB) a wire answer does not carry.
+    pub include_df: bool,
     /// Neighbours to retrieve (the paper uses 3).
     pub k: usize,
     /// Simplify the final mesh to at most this many triangles
@@ -36,6 +40,7 @@ impl Default for CompletionOptions {
             include_coarse: false,
             include_neighbours: false,
             include_input: false,
+            include_df: false,
             k: 3,
             max_triangles: None,
             max_simplify_error: None,

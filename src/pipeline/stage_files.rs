@@ -70,7 +70,12 @@ pub fn write_stage_files(dir: &Path, scan: &PartialScan, done: &Completion) -> R
             "neighbours": listed,
         }))?,
     )?;
-    grid::io::write_grid(dir.join("final.df"), &done.df)?;
+    // The flow asks for the final DF when it writes these files.
+    let df = done
+        .df
+        .as_ref()
+        .context("final.df: the completion has no final DF (CompletionOptions::include_df)")?;
+    grid::io::write_grid(dir.join("final.df"), df)?;
     write_mesh("final.ply", &done.mesh)?;
     tiles.push((
         render_or_blank(&done.mesh, &view)?,

@@ -19,6 +19,17 @@ fn completer() -> Completer {
     Completer::from_parts(c, e, None).unwrap()
 }
 
+/// [`completer`] without the heading stage (on by default): for tests of the other
+/// stages that compare the answer with what they compute from the scan as it is.
+fn canonical_completer() -> Completer {
+    completer()
+        .with_heading(
+            crate::heading::HeadingMode::Canonical,
+            crate::heading::HeadingSearch::default(),
+        )
+        .unwrap()
+}
+
 /// A completer over a small database (2 shapes per class) built in a temp dir.
 fn completer_with_database() -> (tempfile::TempDir, Completer) {
     let dir = tempfile::tempdir().unwrap();
@@ -194,7 +205,7 @@ fn simplifies_the_final_mesh_when_asked() {
 
 #[test]
 fn completes_a_scan_in_world_units() {
-    let c = completer();
+    let c = canonical_completer();
     let scan = scan_of(
         "chair",
         crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 0),
@@ -256,7 +267,7 @@ fn without_a_database_only_32_is_available() {
 
 #[test]
 fn the_classify_stage_averages_over_the_shifted_scans() {
-    let c = completer();
+    let c = canonical_completer();
     let scan = scan_of("table", 5);
     let avg = c.classify_averaged(scan.sdf()).unwrap();
     let mut want = c.classify(scan.sdf()).unwrap().0;
@@ -310,18 +321,16 @@ fn full_pipeline_retrieves_and_synthesizes_to_128() {
             &scan,
             &CompletionOptions {
                 include_neighbours: true,
+                include_df: true,
                 ..Default::default()
             },
             &mut |t| seen.push(t.stage),
         )
         .unwrap();
-    // Every stage but the heading stage's two (off by default) ran, in order.
-    let without_heading: Vec<Stage> = Stage::ALL
-        .into_iter()
-        .filter(|s| !matches!(s, Stage::Heading | Stage::HeadingRestore))
-        .collect();
-    assert_eq!(seen, without_heading);
-    assert_eq!(done.df.dims(), [128, 128, 128]);
+    // Every stage ran (the heading stage's two are on by default), in order.
+    assert_eq!(seen, Stage::ALL);
+    let df = done.df.as_ref().unwrap();
+    assert_eq!(df.dims(), [128, 128, 128]);
     assert_eq!(done.neighbours.len(), 3);
     // An airplane's nearest database shapes are airplanes.
     assert_eq!(done.neighbours[0].class, "airplane");
@@ -346,7 +355,7 @@ fn full_pipeline_retrieves_and_synthesizes_to_128() {
     assert!(lo.iter().all(|&v| v >= 0.0) && hi.iter().all(|&v| v <= 32.0));
     // The answer keeps the observation: no surface where the scan saw free space.
     let observed = observed_level(&scan, 128).unwrap();
-    for (i, &v) in done.df.data().iter().enumerate() {
+    for (i, &v) in df.data().iter().enumerate() {
         if observed.is_free(i) {
             assert_eq!(v, TRUNCATION, "voxel {i} was observed free");
         }
@@ -380,17 +389,12 @@ fn retrieval_keeps_to_the_allowed_classes_and_fills_up() {
 
 #[test]
 fn the_heading_stage_keeps_what_a_turned_scan_saw() {
-    // A TSDF-only scan of a turned object, completed at 128³ with the heading stage:
-    // the answer is held to the original observation in the scan's frame (before
-    // the fix, the resampled canonical answer lost 6.5% of the observed surface and
-    // put 1.9% of its surface in observed free space on the real validation split).
+    // A TSDF-only scan of a turned object, completed at 128³ with the heading stage (on
+    // by default): the DF is turned back and held to the original observation, and the
+    // mesh made from it in the scan's frame (a mesh made in the canonical frame and
+    // turned back measured fidelity 0.878 and 0.8% free violation here, against 0.973
+    // and 0).
     let (_dir, c) = completer_with_database();
-    let c = c
-        .with_heading(
-            crate::heading::HeadingMode::Estimate,
-            crate::heading::HeadingSearch::default(),
-        )
-        .unwrap();
     let seed = crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 5);
     let mut mesh = crate::shapes::generate("sofa", seed).unwrap();
     mesh.rotate_yaw(0.7);
@@ -401,27 +405,39 @@ fn the_heading_stage_keeps_what_a_turned_scan_saw() {
     };
     let scan =
         PartialScan::new(crate::scan::virtual_scan(&mesh, &opts).unwrap().sdf, None).unwrap();
-    let done = c.complete(&scan, &CompletionOptions::default()).unwrap();
-    assert_eq!(done.df.dims(), [128, 128, 128]);
+    let with_df = CompletionOptions {
+        include_df: true,
+        ..Default::default()
+    };
+    let done = c.complete(&scan, &with_df).unwrap();
+    let df = done.df.as_ref().unwrap();
+    assert_eq!(df.dims(), [128, 128, 128]);
     let observed = observed_level(&scan, 128).unwrap();
     let truth = crate::geometry::exact_df_levels(&mesh, &[128])
         .unwrap()
         .pop()
         .unwrap();
     let iso = crate::conventions::mesh_iso_level(128);
-    let s = crate::quality::surface_scores(&done.df, &truth, &observed, iso);
+    let s = crate::quality::surface_scores(df, &truth, &observed, iso);
     assert!(s.fidelity > 0.99, "{s:?}");
     assert!(s.free_violation < 0.002, "{s:?}");
-    // The mesh is the answer's signed DF's zero level, in the scan's frame (in GPU
-    // order), made from the answer's DF and the original scan.
-    let again = signed_mesh(&done.df, &scan, 128);
+    // The mesh is the answer's signed DF's zero level, in the scan's frame, made from
+    // the turned-back DF and the original scan.
+    let again = signed_mesh(df, &scan, 128);
     assert_eq!(
         crate::mesh::triangle_set(&again),
-        crate::mesh::triangle_set(&marching_cubes_in_frame(&done.sdf, 0.0))
+        crate::mesh::triangle_set(&marching_cubes_in_frame(done.sdf.as_ref().unwrap(), 0.0))
     );
     assert_eq!(
         crate::mesh::triangle_set(&done.mesh),
         crate::mesh::triangle_set(&again)
+    );
+    // Without the DFs: none come back, and the answer is the same.
+    let lean = c.complete(&scan, &CompletionOptions::default()).unwrap();
+    assert!(lean.df.is_none() && lean.sdf.is_none());
+    assert_eq!(
+        crate::mesh::triangle_set(&lean.mesh),
+        crate::mesh::triangle_set(&done.mesh)
     );
 }
 

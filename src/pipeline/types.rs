@@ -22,8 +22,8 @@ pub enum Stage {
     Synthesize64,
     /// Patch synthesis to 128³.
     Synthesize128,
-    /// The answer's DFs turned back into the scan's frame (only with
-    /// [`HeadingMode::Estimate`]).
+    /// The answer's DFs turned back into the scan's frame and held to its observation,
+    /// the neighbours' meshes turned (only with [`HeadingMode::Estimate`]).
     HeadingRestore,
     /// The completed DF signed ([`crate::surface`]) and meshed at its zero level (and
     /// the optional extra meshes).
@@ -95,12 +95,14 @@ pub struct Completion {
     /// The final mesh, in the client's world units when the scan had a frame, else in
     /// the object frame (the cube `[0, 32]³`).
     pub mesh: Mesh,
-    /// The final unsigned DF at `resolution` (object frame, voxel units of that level):
-    /// what the paper's ℓ1 is taken on.
-    pub df: Grid<f32>,
-    /// The final signed DF at `resolution` (negative inside; [`crate::surface`]): its
-    /// zero level is [`Completion::mesh`].
-    pub sdf: Grid<f32>,
+    /// The final unsigned DF at `resolution` (the scan's object frame, voxel units of
+    /// that level), when asked for ([`CompletionOptions::include_df`]): what the paper's
+    /// ℓ1 is taken on. After a heading turn it is the canonical answer turned back and
+    /// held to the scan's observation at its level.
+    pub df: Option<Grid<f32>>,
+    /// The final signed DF at `resolution` (negative inside; [`crate::surface`]), with
+    /// [`Completion::df`]: its zero level is [`Completion::mesh`].
+    pub sdf: Option<Grid<f32>>,
     /// What signing the answer found (inside voxels, specks removed).
     pub surface: SurfaceReport,
     /// The coarse DF at 32³: the input's distances where observed, the EPN elsewhere.

@@ -56,10 +56,9 @@ pub struct Config {
     pub shutdown_grace: Duration,
     /// Log output format (used by [`super::run`], which installs the subscriber).
     pub log_format: LogFormat,
-    /// Heading stage of every completion: [`HeadingMode::Estimate`] for scans at any
-    /// rotation about the up axis (the committed models reach 83% classification at a
-    /// random yaw with it; see docs/eval.md), [`HeadingMode::Canonical`] (default) when
-    /// the apps send scans at the canonical heading.
+    /// Heading stage of every completion: [`HeadingMode::Estimate`] (default) for scans
+    /// at any rotation about the up axis (see docs/eval.md), [`HeadingMode::Canonical`]
+    /// when the apps send scans at the canonical heading.
     pub heading: HeadingMode,
     /// The classify stage's test-time augmentation ([`crate::pipeline::Completer::with_class_tta`]).
     pub class_tta: bool,
@@ -111,7 +110,7 @@ impl Default for Config {
             max_frames: 64,
             shutdown_grace: Duration::from_secs(30),
             log_format: LogFormat::Text,
-            heading: HeadingMode::Canonical,
+            heading: HeadingMode::Estimate,
             class_tta: false,
             api_keys: None,
             rate_limit: None,
@@ -198,9 +197,9 @@ pub struct ServeArgs {
     #[arg(long, env = "SHAPECOMPLETE_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
     /// Heading stage: `estimate` (search the object's yaw about the up axis, complete in
-    /// the canonical frame, turn the answer back) or `canonical` (scans arrive with the
-    /// object's front towards +z).
-    #[arg(long, env = "SHAPECOMPLETE_HEADING", default_value = "canonical", value_parser = parse_heading)]
+    /// the canonical frame, turn the answer back; the default) or `canonical` (scans
+    /// arrive with the object's front towards +z).
+    #[arg(long, env = "SHAPECOMPLETE_HEADING", default_value = "estimate", value_parser = parse_heading)]
     pub heading: HeadingMode,
     /// Average the classifier over the scan and its six 1-voxel shifts (7 classifier
     /// runs, ~+15 ms per completion on 2 cores; +2.6 / +3.1 points of classification on
@@ -340,11 +339,11 @@ mod tests {
         assert_eq!(c.log_format, LogFormat::Json);
         assert_eq!(c.models_dir, PathBuf::from("models"));
         assert!(!c.test_hooks);
-        assert_eq!(c.heading, HeadingMode::Canonical);
-        let c = Cli::try_parse_from(["x", "--heading", "estimate"]).unwrap();
+        assert_eq!(c.heading, HeadingMode::Estimate);
+        let c = Cli::try_parse_from(["x", "--heading", "canonical"]).unwrap();
         assert_eq!(
             c.serve.into_config().unwrap().heading,
-            HeadingMode::Estimate
+            HeadingMode::Canonical
         );
         let e = Cli::try_parse_from(["x", "--heading", "sideways"])
             .err()

@@ -109,6 +109,7 @@ impl OptionsJson {
             include_coarse: self.include_coarse.unwrap_or(d.include_coarse),
             include_neighbours: self.include_neighbours.unwrap_or(d.include_neighbours),
             include_input: self.include_input.unwrap_or(d.include_input),
+            include_df: d.include_df,
             k: self.k.unwrap_or(d.k),
             max_triangles: self.max_triangles,
             max_simplify_error: self.max_simplify_error,
