@@ -27,30 +27,43 @@
 //!
 //! # Estimation
 //!
-//! [`estimate_heading`] searches the yaw: every bin of [`HeadingSearch::bins`], then a
-//! refinement around the best one (half and quarter bin steps). A candidate is scored
-//! by turning the TSDF into its canonical frame ([`transform_tsdf`]) and running the
-//! committed classifier: the score is its top class probability
-//! ([`HeadingScore::Classifier`]); optionally the best [`HeadingSearch::epn_top`]
-//! bins are re-ranked by the agreement of the EPN's raw output with the observed
-//! voxels ([`HeadingScore::Epn`]).
+//! [`estimate_heading`] (`search.rs`) searches the yaw: [`HeadingSearch::bins`] bins
+//! over the full turn, starting at the observed surface's face direction
+//! ([`face_yaw`]: the TSDF's horizontal gradients at the surface, averaged modulo a
+//! quarter turn) with [`HeadingSearch::align`], else at 0; then an optional
+//! refinement around the best one (half and quarter bin steps). The default is 4
+//! aligned bins, no refinement: furniture stands on its box, so the true yaw is one of
+//! the four face directions, and 4 classifier runs replace 20
+//! ([`HeadingSearch::FULL`] is the search before). A candidate is scored by turning the
+//! TSDF into its canonical frame ([`transform_tsdf`]) and running the committed
+//! classifier, the candidates of a round in parallel: the score is its top class
+//! probability ([`HeadingScore::Classifier`]), and the winner's probabilities are the
+//! classify stage's answer (the same grid); optionally the best
+//! [`HeadingSearch::epn_top`] bins are re-ranked by the agreement of the EPN's raw
+//! output with the observed voxels ([`HeadingScore::Epn`]).
 //!
 //! # Resampling and faithfulness
 //!
 //! Grids are turned by trilinear resampling. A TSDF keeps its conventions: only finite
 //! corners are interpolated (their weights renormalised), a voxel whose finite corners
 //! weigh less than one half stays unknown (−∞), and distances are scaled by `scale`
-//! (truncated values stay at the truncation). The completed DFs are turned back the
+//! (truncated values stay at the truncation). An 8³ output brick whose samples all read
+//! one uniform source region (free space, unknown, far from any surface: most of a 128³
+//! grid) takes its value whole, bit for bit what each sample gives. The completed DFs
+//! are turned back the
 //! same way (outside the source cube reads as the truncation), then held to the original
 //! scan's observation at their own level, as in the canonical frame: the 32³ DF takes
 //! the observed distances back ([`crate::model::compose_prediction`]); the final DF is
 //! constrained by the observation contract ([`crate::observation::ObservedLevel`], the
 //! synthesis' tolerance), from the scan's own observation at that level when it has one,
 //! else its 32³ TSDF resampled. The final mesh is made again from that DF in the scan's
-//! frame, so what the scan saw is in it where the scan saw it (a mesh turned back from
-//! the canonical frame would carry the resampling error of the turned scan: fidelity
-//! 0.935 and 1.9% of the surface in observed free space on the real validation split at
-//! random yaw, before this). The coarse and neighbour meshes are turned back exactly
+//! frame, so what the scan saw is in it where the scan saw it (a mesh made in the
+//! canonical frame and turned back vertex by vertex carries the resampling error of the
+//! turned scan: fidelity 0.935 and 1.9% of the surface in observed free space on the
+//! real validation split at random yaw with the shell mesh; with the signed answer, on
+//! the turned sofa of the test `the_heading_stage_keeps_what_a_turned_scan_saw`,
+//! fidelity 0.878 against 0.973, 0.8% against 0 in observed free space, F-score@1
+//! 0.444 against 0.471; so it is not done). The coarse and neighbour meshes are turned back exactly
 //! (vertex by vertex); the input mesh is taken from the original scan.
 //!
 //! # Measured (README "Any heading" has the full table and commands)
@@ -66,10 +79,11 @@
 //!
 //! The search was chosen on a validation split (seed 41): the classifier score beat
 //! the EPN re-ranking (classification at random yaw 0.854 vs 0.667), the scale
-//! estimate helps (0.792 without), 16 bins beat 8 (0.812) and equal 24. Because the
-//! stage costs accuracy at the canonical heading (and ~20 classifier runs plus the
-//! 128³ turn back), [`HeadingMode::Canonical`] stays the default; callers whose scans
-//! come at any heading turn it on (`Completer::with_heading` in `crate::pipeline`, `--heading estimate`).
+//! estimate helps (0.792 without), 16 bins beat 8 (0.812) and equal 24 (bins from 0;
+//! the table above is that search, [`HeadingSearch::FULL`]). The stage is on by
+//! default ([`HeadingMode::Estimate`]: a scanning app rarely knows the object's
+//! front); callers who know it pass [`HeadingMode::Canonical`]
+//! (`Completer::with_heading` in `crate::pipeline`, `--heading canonical`).
 //! Classification and retrieval at random yaw stay >10% below canonical with the
 //! committed (canonical-only) classifier: that needs retraining with random yaw.
 //! Known weakness: front/back of nearly symmetric classes (cars, airplanes) is
