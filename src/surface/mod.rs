@@ -30,7 +30,8 @@
 //!    crossing** ([`SignedField::mesh`], [`SurfaceOptions::max_snap`]): the zero level
 //!    is meshed, then each vertex is moved along its normal to the nearest zero
 //!    crossing of the observed TSDF (outside the same way round, at most `max_snap`,
-//!    the observation known all along the way). The topology the sign gave stays (thin
+//!    the observation known all along the way; only where the level was observed at
+//!    its own resolution, e.g. frames fused at 128³). The topology the sign gave stays (thin
 //!    parts keep their two faces; a vertex with no such crossing nearby, on the unseen
 //!    side, stays where it is), and the seen surface comes back to a fraction of a
 //!    voxel instead of `level` out.
@@ -86,7 +87,8 @@ pub struct SurfaceOptions {
     pub min_component_voxels: usize,
     /// How far (voxels of 128³, scaled like `level`) [`SignedField::mesh`] moves a
     /// vertex along its normal onto the observation's own crossing where the camera
-    /// saw the surface; 0: not at all (see the module docs).
+    /// saw the surface, when the level was observed at its own resolution; 0: not at
+    /// all (see the module docs).
     pub max_snap: f32,
 }
 
@@ -387,8 +389,11 @@ pub fn signed_field(
                 }
             }
         });
+    // Only an observation of the level itself is sharp enough to snap to: one made at a
+    // coarser level (a 32³ TSDF seen at 128³) places the surface to a coarse voxel, and
+    // snapping to it was measured worse (`eval`, 16 TSDF scans: F@1 0.501 → 0.489).
     let snap = observed
-        .filter(|_| opts.max_snap > 0.0)
+        .filter(|o| opts.max_snap > 0.0 && o.factor() == 1)
         .map(|o| (observed_signed(o), opts.max_snap * to_level));
     Ok(SignedField { sdf, report, snap })
 }
