@@ -1150,8 +1150,9 @@ async fn grpc_complete_tsdf_sdf_file_and_info() {
     assert_eq!(ply_mesh(&mesh.data).vertex_count(), mesh.vertices as usize);
     assert!(r.coarse_mesh.is_some() && r.input_mesh.is_none());
     let stages: Vec<&str> = r.timings.iter().map(|t| t.stage.as_str()).collect();
-    // A TSDF's floor is looked for first (this scan has none).
-    assert_eq!(stages[..2], ["floor", "classify"]);
+    // A TSDF's floor is looked for first (this scan has none), then the heading stage
+    // (on by default).
+    assert_eq!(stages[..2], ["floor", "heading"]);
     assert!(stages.contains(&"predict") && stages.contains(&"mesh"));
     assert_eq!(r.frames, 0);
     assert!(!r.floor_removed && r.floor.is_none());
@@ -1402,7 +1403,8 @@ async fn grpc_streams_frames_and_progress() {
             _ => None,
         })
         .collect();
-    assert_eq!(stages.first(), Some(&"classify"));
+    // The heading stage first (on by default).
+    assert_eq!(stages.first(), Some(&"heading"));
     // The mesh, then its GPU ordering (and simplification when asked for).
     assert_eq!(
         stages[stages.len().saturating_sub(2)..],
