@@ -253,7 +253,7 @@ def main():
             assert kinds[0] == "fused" and kinds[-1] == "result", kinds
             stages = [e.stage.stage for e in events if e.WhichOneof("event") == "stage"]
             # ... mesh, then its GPU ordering (and simplification when asked for).
-            assert stages[0] == "classify" and stages[-2:] == ["mesh", "optimize"], stages
+            assert stages[0] == "heading" and stages[-2:] == ["mesh", "optimize"], stages
             check_mesh(pb, events[-1].result.mesh, "CompleteWithProgress result")
             print(f"CompleteWithProgress: {kinds[0]}, then stages {stages}, then {kinds[-1]}")
 

@@ -652,7 +652,7 @@ class Grpc(unittest.TestCase):
         self.assertEqual((kinds[0], kinds[-1]), ("fused", "result"))
         self.assertEqual(events[0].frames, 4)
         stages = [e.stage for e in events if e.kind == "stage"]
-        self.assertEqual((stages[0], stages[-2], stages[-1]), ("classify", "mesh", "optimize"))
+        self.assertEqual((stages[0], stages[-2], stages[-1]), ("heading", "mesh", "optimize"))
         check_ply(self, events[-1].result.mesh, events[-1].result.vertices,
                   events[-1].result.triangles)
 
