@@ -508,7 +508,7 @@ components:
         total: { type: number }
     CompleteResponse:
       type: object
-      required: [resolution, format, mesh, coarse_mesh, input_mesh, class, class_probabilities, neighbours, timings_ms, known_voxels, frames, floor_removed, floor, estimated_box, empty_pixels, simplification]
+      required: [resolution, format, mesh, coarse_mesh, input_mesh, class, class_probabilities, neighbours, timings_ms, known_voxels, frames, floor_removed, floor, estimated_box, empty_pixels, weak_observations, simplification]
       properties:
         resolution: { type: integer, enum: [32, 64, 128] }
         format: { type: string, enum: [ply, obj, glb, usdz] }
@@ -554,6 +554,16 @@ components:
                 applied: { type: string, enum: [unknown, free], description: The policy applied. }
                 background_share: { type: number, description: "Share of the sampled readings outside the object's box grown by 2 voxels of the 32³ grid (measured whatever was asked; auto takes up to 0.01 for a segmented object)." }
                 floor: { type: boolean, description: Whether a floor was found (a background by itself). }
+        weak_observations:
+          description: "Per level fused (depth frames; empty for a TSDF), the weakly supported observations turned unknown: small isolated pieces of fused surface (a sensor's strays: at most 64 voxels at 128³, 8 at 64³, 2 at 32³, and under 5 % of the largest piece), which the answer does not keep as seen surface."
+          type: array
+          items:
+            type: object
+            required: [level, components, voxels]
+            properties:
+              level: { type: integer, enum: [32, 64, 128] }
+              components: { type: integer, description: Pieces removed. }
+              voxels: { type: integer, description: Their voxels, now unknown. }
         simplification:
           description: What the simplification of `mesh` did (with max_triangles), or null.
           oneOf:

@@ -23,13 +23,7 @@ mkdir -p "$W" && cd "$W"
 T=$ROOT/target/release/shapecomplete-train
 S=$ROOT/target/release/shapecomplete
 
-if [[ ! -f real-lib/split.json ]]; then
-  mkdir -p debs && (cd debs && apt-get download sweethome3d sweethome3d-furniture)
-  for d in debs/*.deb; do dpkg-deb -x "$d" pkgroot; done
-  find pkgroot -name '*.sh3f' ! -name 'BlendSwap-CC-0.sh3f' -delete
-  rm -f debs/sweethome3d-furniture_*.deb
-  "$T" import-catalog --source pkgroot --out real-lib
-fi
+source "$ROOT/scripts/real_lib.sh"
 run() { local out=$1; shift; [[ -f $out/manifest.json ]] || "$T" dataset --out "$out" "$@"; }
 # Training shapes: 150 procedural per class (a third with a floor and noise), the real
 # library's database part twice (12 + 6 trajectories, the second with floor and noise).

@@ -14,11 +14,21 @@ use super::estimate::{sample_points, sample_spacing};
 use super::input::{
     CaptureError, CaptureFrame, CaptureSpec, EmptyMode, FloorMode, Prepared, WorldBox, prepare,
 };
+use super::weak::{WeakRemoval, remove_weak};
 use super::{Capture, CaptureTimings, FloorPlane, detect_floor};
 use crate::conventions::{LEVELS, ObjectFrame, TRUNCATION};
 use crate::observation::PartialScan;
 use crate::scan::fusion::EmptyPixels;
 use crate::scan::{DepthFrame, Intrinsics, TsdfVolume};
+
+/// What [`Volumes::finish`] makes.
+pub(super) struct Fused {
+    pub scan: PartialScan,
+    /// Per level fused: (level, total ms over all frames).
+    pub times: Vec<(usize, f64)>,
+    /// Per level, what the weak-observation filter removed (empty when kept).
+    pub weak: Vec<WeakRemoval>,
+}
 
 /// Incremental fusion of prepared frames into the volumes of every level.
 pub(super) struct Volumes {
@@ -91,21 +101,28 @@ impl Volumes {
         Ok(())
     }
 
-    pub(super) fn finish(
-        self,
-        frame: ObjectFrame,
-    ) -> Result<(PartialScan, Vec<(usize, f64)>), CaptureError> {
+    /// The scan of the fused levels, each with its weak observations removed
+    /// ([`super::weak`], unless `keep_weak`), with the fusion times and the removals.
+    pub(super) fn finish(self, frame: ObjectFrame, keep_weak: bool) -> Result<Fused, CaptureError> {
+        let mut weak = Vec::with_capacity(self.levels.len());
+        let mut grid_of = |l: usize, vol: TsdfVolume| {
+            let mut g = vol.to_sdf_grid();
+            if !keep_weak {
+                weak.push(remove_weak(&mut g, l));
+            }
+            g
+        };
         let mut it = self.levels.into_iter();
-        let (_, coarse) = it.next().expect("32 is always fused");
+        let (l0, coarse) = it.next().expect("32 is always fused");
         let internal =
             |e: crate::observation::ObservationError| CaptureError::Frames(e.to_string());
-        let mut scan = PartialScan::new(coarse.to_sdf_grid(), Some(frame)).map_err(internal)?;
+        let mut scan = PartialScan::new(grid_of(l0, coarse), Some(frame)).map_err(internal)?;
         let mut times = vec![(LEVELS[0], self.fuse_ms[0])];
         for (slot, (l, vol)) in it.enumerate() {
-            scan = scan.with_observation(vol.to_sdf_grid()).map_err(internal)?;
+            scan = scan.with_observation(grid_of(l, vol)).map_err(internal)?;
             times.push((l, self.fuse_ms[slot + 1]));
         }
-        Ok((scan, times))
+        Ok(Fused { scan, times, weak })
     }
 }
 
@@ -275,10 +292,15 @@ impl CaptureFusion {
                     .fuse(i, &none, &intr, &p, EmptyPixels::FreeWhere(&mask))?;
             }
         }
-        let (scan, fuse) = self.volumes.finish(self.frame)?;
+        let Fused {
+            scan,
+            times: fuse,
+            weak,
+        } = self.volumes.finish(self.frame, self.spec.keep_weak)?;
         let known_voxels = scan.known_voxels();
         Ok(Capture {
             scan,
+            weak,
             frames: self.frames,
             known_voxels,
             floor: self.floor.map(|pl| pl.report(self.spec.up, self.removed)),

@@ -279,12 +279,15 @@ pub struct CaptureSpec {
     pub floor: FloorMode,
     /// Levels fused, ascending, from [`LEVELS`] and starting with 32 (default: all).
     pub levels: Vec<usize>,
+    /// Keep weakly supported observations ([`super::weak`]: tiny isolated pieces of
+    /// fused surface) as seen surface instead of turning them unknown (default: false).
+    pub keep_weak: bool,
 }
 
 impl CaptureSpec {
     /// A spec with the defaults: depth in millimetres, no cut-off, OpenCV, +y up, no
     /// box, empty pixels decided per capture ([`EmptyMode::Auto`]), floor removed, all
-    /// levels.
+    /// levels, weak observations removed.
     pub fn new(intrinsics: Intrinsics) -> Self {
         CaptureSpec {
             intrinsics,
@@ -296,6 +299,7 @@ impl CaptureSpec {
             empty: EmptyMode::Auto,
             floor: FloorMode::Remove,
             levels: LEVELS.to_vec(),
+            keep_weak: false,
         }
     }
 

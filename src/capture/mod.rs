@@ -37,9 +37,12 @@
 //! 6. **Fusion** at every level of [`crate::conventions::LEVELS`] in the same cube
 //!    (truncation 3 voxels of each level), attached to the scan with
 //!    [`PartialScan::with_observation`].
+//! 7. **Weak observations** ([`weak`]): tiny isolated pieces of fused surface (a
+//!    sensor's strays) turn unknown at every level, unless [`CaptureSpec::keep_weak`].
 //!
 //! Everything that was estimated, decided or removed is in the [`Capture`] output, so a
-//! client can be told (`floor_removed`, `estimated_box`, `empty_pixels` on the wire).
+//! client can be told (`floor_removed`, `estimated_box`, `empty_pixels`,
+//! `weak_observations` on the wire).
 //!
 //! A scan that arrives as a ready TSDF gets the same floor policy from [`tsdf_floor`]
 //! ([`remove_scan_floor`]): the floor's sheet is found in the grid and its voxels become
@@ -59,6 +62,7 @@ mod input;
 #[cfg(test)]
 mod tests;
 pub mod tsdf_floor;
+pub mod weak;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
@@ -78,10 +82,11 @@ pub use input::{
     FloorMode, UpAxis, WorldBox,
 };
 pub use tsdf_floor::{TsdfFloor, TsdfFloorRemoval, detect_tsdf_floor, remove_scan_floor};
+pub use weak::WeakRemoval;
 
 use empty::Readings;
 use estimate::{sample_points, sample_spacing};
-use fuse::Volumes;
+use fuse::{Fused, Volumes};
 use input::prepare;
 
 /// What floor removal did.
@@ -126,6 +131,10 @@ pub struct Capture {
     /// The box estimated from the points (client's world; the object's observed
     /// bounds, before the 3-voxel margin), `None` when the client gave one.
     pub estimated_box: Option<WorldBox>,
+    /// Per level fused, the weakly supported observations turned unknown ([`weak`]:
+    /// small isolated pieces of surface, a sensor's strays); empty with
+    /// [`CaptureSpec::keep_weak`].
+    pub weak: Vec<WeakRemoval>,
     /// What the pixels without a reading were taken for ([`empty`]: `auto` decided
     /// here, or the client's explicit policy), and the share of background readings.
     pub empty: EmptyDecision,
@@ -223,10 +232,15 @@ pub fn capture(
         check_cancel(cancel)?;
         removed += volumes.integrate(spec, empty.applied, i, f, floor.as_ref())?;
     }
-    let (scan, fuse) = volumes.finish(frame)?;
+    let Fused {
+        scan,
+        times: fuse,
+        weak,
+    } = volumes.finish(frame, spec.keep_weak)?;
     let known_voxels = scan.known_voxels();
     Ok(Capture {
         scan,
+        weak,
         frames: frames.len(),
         known_voxels,
         floor: floor.map(|pl| pl.report(spec.up, removed)),

@@ -908,3 +908,85 @@ fn bad_capture_files_name_the_file_and_the_line() {
     assert_eq!(disk::Layout::parse("open3d"), Ok(disk::Layout::Redwood));
     assert!(disk::Layout::parse("kinect").is_err());
 }
+
+/// The pieces of the surface a capture observed at 128³ (its zero level where known;
+/// unknown counts as outside) that lie farther than 2 % of the diagonal from `truth`:
+/// scored against the true mesh, not against the capture's own grid.
+fn observed_pieces_the_truth_lacks(c: &Capture, truth: &Mesh) -> usize {
+    let g = c.scan.observation(128).expect("fused at 128³");
+    let g = g.map(|&v| {
+        if v == crate::conventions::UNKNOWN {
+            3.0
+        } else {
+            v
+        }
+    });
+    let frame = c.scan.frame().expect("a capture has a frame");
+    let mut m = crate::mesh::isosurface::marching_cubes_in_frame(&g, 0.0);
+    m.transform(|p| frame.to_world(p));
+    let (lo, hi) = truth.bounds().unwrap();
+    let diagonal = crate::vec3::norm(crate::vec3::sub(hi, lo));
+    let index = crate::quality::SurfaceIndex::new(truth, 0.05 * diagonal);
+    crate::quality::spurious_components(&m, &index, 0.02 * diagonal)
+}
+
+#[test]
+fn a_sensors_strays_are_not_kept_as_seen_surface() {
+    // A chair seen by three Kinect-like cameras with noise, flying pixels and outliers,
+    // empty pixels unknown (so nothing carves the strays away), the box given.
+    let mesh = shape("chair");
+    let intr = intrinsics(320, 240, 262.5);
+    let noise = crate::scan::NoiseModel {
+        outliers: 0.01,
+        ..crate::scan::NoiseModel::kinect_with_strays()
+    };
+    let mut frames = render(&mesh, &intr, &poses(3), true);
+    for (i, f) in frames.iter_mut().enumerate() {
+        let Depth::Metres(d) = &mut f.depth else {
+            unreachable!("rendered as metres")
+        };
+        noise
+            .apply(d, intr.width, intr.height, intr.fx, 40 + i as u64)
+            .unwrap();
+        for z in d.iter_mut().filter(|z| !z.is_finite()) {
+            *z = 0.0;
+        }
+    }
+    let s = CaptureSpec {
+        world_box: Some(unit_box()),
+        empty: EmptyMode::Unknown,
+        ..spec(intr)
+    };
+    let kept = capture(
+        &CaptureSpec {
+            keep_weak: true,
+            ..s.clone()
+        },
+        &frames,
+        None,
+    )
+    .unwrap();
+    assert!(kept.weak.is_empty());
+    let strays = observed_pieces_the_truth_lacks(&kept, &mesh);
+    assert!(strays >= 20, "the strays make floating pieces: {strays}");
+    let c = capture(&s, &frames, None).unwrap();
+    assert_eq!(
+        c.weak.iter().map(|w| w.level).collect::<Vec<_>>(),
+        LEVELS.to_vec()
+    );
+    let at128 = c.weak.iter().find(|w| w.level == 128).unwrap();
+    assert!(at128.components > 0 && at128.voxels > 0, "{at128:?}");
+    // Measured: 125 floating pieces kept, 2 left (flying pixels and outliers fused onto
+    // the chair's own surface: not isolated, so not weak by this rule).
+    let left = observed_pieces_the_truth_lacks(&c, &mesh);
+    assert!(
+        left * 20 <= strays,
+        "{left} of {strays} floating pieces left"
+    );
+    // What was seen of the chair itself stays: the weak voxels are few.
+    let band = |c: &Capture| {
+        let g = c.scan.observation(128).unwrap();
+        g.data().iter().filter(|&&v| is_known(v) && v < 1.0).count()
+    };
+    assert!(band(&c) as f32 > 0.95 * band(&kept) as f32);
+}

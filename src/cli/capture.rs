@@ -45,6 +45,10 @@ pub struct CaptureArgs {
     /// (dropouts) or free (seen through to the far background).
     #[arg(long, requires = "frames", default_value = "auto", value_parser = parse_empty)]
     pub empty_pixels: EmptyMode,
+    /// Keep weakly supported observations (small isolated pieces of fused surface: a
+    /// sensor's strays) as seen surface; by default they turn unknown.
+    #[arg(long, requires = "frames")]
+    pub keep_weak: bool,
     /// Fuse at most this many frames, evenly spaced over the capture.
     #[arg(long, requires = "frames", default_value_t = 64)]
     pub max_frames: usize,
@@ -140,6 +144,7 @@ pub fn capture_from_disk(a: &CaptureArgs, floor: FloorMode) -> Result<crate::cap
     spec.up = a.up;
     spec.floor = floor;
     spec.empty = a.empty_pixels;
+    spec.keep_weak = a.keep_weak;
     if let Some(m) = a.depth_max {
         spec.depth_max = m;
     }
@@ -164,7 +169,7 @@ pub fn capture_from_disk(a: &CaptureArgs, floor: FloorMode) -> Result<crate::cap
     let done = crate::capture::capture(&spec, &frames, None)?;
     eprintln!(
         "{} capture {}: {} frames fused{}{}; empty pixels {} ({}{:.1} % of the readings \
-         outside the box{}); {} voxels observed at 32³{}",
+         outside the box{}); {} voxels observed at 32³{}{}",
         c.layout.name(),
         dir.display(),
         done.frames,
@@ -196,6 +201,14 @@ pub fn capture_from_disk(a: &CaptureArgs, floor: FloorMode) -> Result<crate::cap
             Some(b) => format!(", estimated box origin {:?} size {:?}", b.origin, b.size),
             None => String::new(),
         },
+        done.weak
+            .iter()
+            .filter(|w| w.components > 0)
+            .map(|w| format!(
+                "; {} weak pieces ({} voxels) unknown at {}³",
+                w.components, w.voxels, w.level
+            ))
+            .collect::<String>(),
     );
     Ok(done)
 }

@@ -40,6 +40,10 @@ pub struct EvalArgs {
     /// alone-unknown, alone-free, floor, noisy, estimated-box, alone-estimated.
     #[arg(long, value_delimiter = ',', requires = "frames")]
     pub styles: Vec<crate::eval::frames::CaptureStyle>,
+    /// With `--frames`: keep the capture stage's weak observations (small isolated
+    /// pieces of fused surface) as seen surface, as `capture --keep-weak` does.
+    #[arg(long, requires = "frames")]
+    pub keep_weak: bool,
     /// Depth frames per capture (`--frames`).
     #[arg(long, default_value_t = 3, requires = "frames")]
     pub views: usize,
@@ -110,6 +114,7 @@ pub fn run(a: &EvalArgs) -> Result<()> {
             k: a.k,
             resolution: a.resolution,
             mesh_library: a.mesh_library.clone(),
+            keep_weak: a.keep_weak,
         };
         let pb = progress(
             crate::eval::frames::planned_captures(&spec)? as u64,

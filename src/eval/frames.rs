@@ -55,7 +55,7 @@ use crate::pipeline::{Completer, CompletionOptions};
 use crate::quality::points::{
     DepthView, PointIndex, chamfer, fscore, ray_violation, share_within, subsample,
 };
-use crate::quality::{SAMPLES, SurfaceIndex, sample_surface};
+use crate::quality::{SAMPLES, SurfaceIndex, sample_surface, spurious_components};
 use crate::scan::{Intrinsics, NoiseModel, ScanOptions};
 use crate::sources::library::MeshLibrary;
 
@@ -78,7 +78,8 @@ pub enum CaptureStyle {
     AloneFree,
     /// On a floor (removed by the capture stage), exact depth, box given.
     Floor,
-    /// The object alone with Kinect noise, empty pixels unknown, box given.
+    /// The object alone with Kinect noise and a real sensor's strays (flying pixels,
+    /// outliers: [`NoiseModel::kinect_with_strays`]), empty pixels unknown, box given.
     Noisy,
     /// On a floor, exact depth, no box: the capture stage estimates it.
     EstimatedBox,
@@ -162,6 +163,8 @@ pub struct FramesSpec {
     pub resolution: usize,
     /// The mesh library a library dataset was made from.
     pub mesh_library: Option<PathBuf>,
+    /// Keep the weak observations as seen surface ([`crate::capture::CaptureSpec::keep_weak`]).
+    pub keep_weak: bool,
 }
 
 /// One row of the frames table.
@@ -263,6 +266,23 @@ pub struct StyleSummary {
     pub empty_free: f32,
     /// Mean share of the sampled readings outside the box (the `auto` rule's measure).
     pub background_share: f32,
+    /// Mean number of pieces of the final mesh the truth lacks (no vertex within 2 % of
+    /// the diagonal of it: specks, ghost parts), per capture.
+    pub spurious_components: f32,
+    /// Mean number of voxels the capture stage turned unknown as weak observations at
+    /// 128³ (0 with `--keep-weak`), per capture.
+    pub weak_voxels: f32,
+}
+
+/// Per style, the sums behind its [`StyleSummary`].
+#[derive(Default)]
+struct Tally {
+    captures: usize,
+    right: usize,
+    free: usize,
+    background: f64,
+    spurious: usize,
+    weak: usize,
 }
 
 /// One scored capture: the scores of each of [`FRAME_METHODS`] and what the
@@ -272,6 +292,8 @@ struct Scored {
     class: String,
     free: bool,
     background_share: f32,
+    spurious: usize,
+    weak_voxels: usize,
 }
 
 /// Number of captures [`evaluate_frames`] will run (for a progress bar).
@@ -313,7 +335,7 @@ impl Truth {
         observed: &[[f32; 3]],
         views: &[DepthView<'_>],
     ) -> Scores {
-        let tau = 0.01 * self.diagonal;
+        let tau = tau_of(self);
         let to_truth = self.index.distances(samples);
         let to_out = to_output(&self.samples);
         [
@@ -330,6 +352,11 @@ impl Truth {
         let samples = sample_surface(mesh, SAMPLES, 0x0c7e_5eed);
         self.score(&samples, &|p| index.distances(p), observed, views)
     }
+}
+
+/// τ of the F-score at 1 %: 1 % of the truth's diagonal.
+fn tau_of(truth: &Truth) -> f32 {
+    0.01 * truth.diagonal
 }
 
 /// The Kinect intrinsics scaled to `width × height`.
@@ -388,8 +415,9 @@ pub fn evaluate_frames(
     let mut sums: BTreeMap<(CaptureStyle, usize), [MeanByClass; 5]> = BTreeMap::new();
     let mut times: BTreeMap<String, Vec<f64>> = BTreeMap::new();
     let mut failures = Vec::new();
-    // Per style: captures, classes right, empty pixels free, sum of background shares.
-    let mut summary: BTreeMap<CaptureStyle, (usize, usize, usize, f64)> = BTreeMap::new();
+    // Per style: captures, classes right, empty pixels free, sums of background
+    // shares, spurious pieces and weak voxels.
+    let mut summary: BTreeMap<CaptureStyle, Tally> = BTreeMap::new();
     let (mut shapes, mut scans) = (0usize, 0usize);
     for si in shapes_of(&manifest, spec.limit) {
         let entry = &test[si];
@@ -415,7 +443,7 @@ pub fn evaluate_frames(
                 views: spec.views,
                 seed: name_hash(&entry.model) ^ 0xf4a3_e5ca_fe00_0001,
                 resolution: COARSE_DIM,
-                noise: (style == CaptureStyle::Noisy).then(NoiseModel::default),
+                noise: (style == CaptureStyle::Noisy).then(NoiseModel::kinect_with_strays),
                 intrinsics,
                 keep_frames: true,
                 fraction_samples: 1,
@@ -428,6 +456,7 @@ pub fn evaluate_frames(
                 &scan_opts,
                 style,
                 &options,
+                spec.keep_weak,
                 &mut times,
             );
             tick();
@@ -435,10 +464,12 @@ pub fn evaluate_frames(
                 Ok(scored) => {
                     scans += 1;
                     let t = summary.entry(style).or_default();
-                    t.0 += 1;
-                    t.1 += (scored.class == entry.class) as usize;
-                    t.2 += scored.free as usize;
-                    t.3 += scored.background_share as f64;
+                    t.captures += 1;
+                    t.right += (scored.class == entry.class) as usize;
+                    t.free += scored.free as usize;
+                    t.background += scored.background_share as f64;
+                    t.spurious += scored.spurious;
+                    t.weak += scored.weak_voxels;
                     for (m, values) in scored.scores.iter().enumerate() {
                         let s = sums
                             .entry((style, m))
@@ -501,12 +532,17 @@ pub fn evaluate_frames(
         timing_ms: times.into_iter().map(|(k, v)| (k, median(v))).collect(),
         per_style: summary
             .into_iter()
-            .map(|(style, (n, right, free, share))| StyleSummary {
-                style: style.name().to_string(),
-                captures: n,
-                class_correct: right as f32 / n as f32,
-                empty_free: free as f32 / n as f32,
-                background_share: (share / n as f64) as f32,
+            .map(|(style, t)| {
+                let n = t.captures as f32;
+                StyleSummary {
+                    style: style.name().to_string(),
+                    captures: t.captures,
+                    class_correct: t.right as f32 / n,
+                    empty_free: t.free as f32 / n,
+                    background_share: (t.background / n as f64) as f32,
+                    spurious_components: t.spurious as f32 / n,
+                    weak_voxels: t.weak as f32 / n,
+                }
             })
             .collect(),
         failures,
@@ -520,6 +556,7 @@ fn capture_and_score(
     scan_opts: &ScanOptions,
     style: CaptureStyle,
     options: &CompletionOptions,
+    keep_weak: bool,
     times: &mut BTreeMap<String, Vec<f64>>,
 ) -> Result<Scored> {
     let conditions = Conditions {
@@ -538,6 +575,7 @@ fn capture_and_score(
         world_mesh,
         ..
     } = crate::capture_sim::render(object_mesh, &conditions)?;
+    let spec = crate::capture::CaptureSpec { keep_weak, ..spec };
     let truth = Truth::new(&world_mesh)?;
     let t0 = Instant::now();
     let capture = crate::capture::capture(&spec, &frames, None).context("capture")?;
@@ -592,11 +630,20 @@ fn capture_and_score(
         .context("the completion returned no coarse mesh")?;
     let epn = truth.score_mesh(coarse, &observed, &views);
     let fin = truth.score_mesh(&done.completion.mesh, &observed, &views);
+    let spurious = spurious_components(&done.completion.mesh, &truth.index, 2.0 * tau_of(&truth));
+    let weak_voxels = done
+        .weak
+        .iter()
+        .filter(|w| w.level == 128)
+        .map(|w| w.voxels)
+        .sum();
     Ok(Scored {
         scores: [raw, epn, fin],
         class: done.completion.class.clone(),
         free,
         background_share: empty.background_share,
+        spurious,
+        weak_voxels,
     })
 }
 
@@ -669,18 +716,21 @@ impl FramesReport {
         if !self.per_style.is_empty() {
             let _ = writeln!(
                 s,
-                "## Class and empty pixels per style\n\n| style | captures | class correct \
-                 | empty pixels free | background share |\n|---|---:|---:|---:|---:|"
+                "## Class, empty pixels and strays per style\n\n| style | captures | class \
+                 correct | empty pixels free | background share | spurious pieces | weak \
+                 voxels at 128³ |\n|---|---:|---:|---:|---:|---:|---:|"
             );
             for t in &self.per_style {
                 let _ = writeln!(
                     s,
-                    "| {} | {} | {:.1} % | {:.0} % | {:.2} % |",
+                    "| {} | {} | {:.1} % | {:.0} % | {:.2} % | {:.2} | {:.1} |",
                     t.style,
                     t.captures,
                     100.0 * t.class_correct,
                     100.0 * t.empty_free,
-                    100.0 * t.background_share
+                    100.0 * t.background_share,
+                    t.spurious_components,
+                    t.weak_voxels
                 );
             }
             let _ = writeln!(s);
@@ -756,6 +806,20 @@ mod tests {
         let s = truth.score_mesh(&moved, &obs, &[]);
         assert_eq!(s[3], 0.0);
         assert_eq!(truth.score_mesh(&truth_mesh, &obs, &[])[3], 1.0);
+    }
+
+    #[test]
+    fn a_piece_away_from_the_truth_is_spurious_and_the_truth_itself_is_not() {
+        let truth_mesh = cube(1.0, [0.0; 3]);
+        let truth = Truth::new(&truth_mesh).unwrap();
+        let tol = 0.02 * truth.diagonal;
+        assert_eq!(spurious_components(&truth_mesh, &truth.index, tol), 0);
+        let mut specked = truth_mesh.clone();
+        specked.append(&cube(0.02, [0.5, 0.5, 1.3]));
+        specked.append(&cube(0.02, [-0.4, 0.2, 0.2]));
+        // A piece with vertices on the truth (across the cube's face) is not spurious.
+        specked.append(&cube(0.1, [0.99, 0.5, 0.5]));
+        assert_eq!(spurious_components(&specked, &truth.index, tol), 2);
     }
 
     #[test]

@@ -177,6 +177,7 @@ fn evaluates_the_api_path_from_frames() {
         k: 2,
         resolution: 64,
         mesh_library: None,
+        keep_weak: false,
     };
     assert_eq!(planned_captures(&spec).unwrap(), 4);
     let r = evaluate_frames(&c, &spec, &|| {}).unwrap();

@@ -18,8 +18,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::capture::{
-    Capture, EmptyDecision, FloorMode, FloorReport, TsdfFloorRemoval, UpAxis, WorldBox,
-    mesh_to_client_world, remove_scan_floor,
+    Capture, EmptyDecision, FloorMode, FloorReport, TsdfFloorRemoval, UpAxis, WeakRemoval,
+    WorldBox, mesh_to_client_world, remove_scan_floor,
 };
 use crate::mesh::isosurface::marching_cubes_in_frame;
 use crate::observation::PartialScan;
@@ -117,6 +117,9 @@ pub struct Finished {
     pub estimated_box: Option<WorldBox>,
     /// What the capture stage took empty depth pixels for (`None` for a TSDF input).
     pub empty: Option<EmptyDecision>,
+    /// Per level fused, the weakly supported observations the capture stage turned
+    /// unknown (empty for a TSDF input, or when kept).
+    pub weak: Vec<WeakRemoval>,
     /// The client's up axis.
     pub up: UpAxis,
 }
@@ -154,6 +157,7 @@ pub fn run(
         }
         progress(&p);
     };
+    let mut weak = Vec::new();
     let (scan, frames, floor, tsdf_floor, estimated_box, empty, up) = match input {
         FlowInput::Captured(c) => {
             let p = Progress::Fused {
@@ -163,6 +167,7 @@ pub fn run(
             };
             report(p, &mut timings);
             let (boxed, empty) = (c.estimated_box, Some(c.empty));
+            weak = c.weak;
             (c.scan, c.frames, c.floor, None, boxed, empty, c.up)
         }
         FlowInput::Scan { scan, floor: mode } => {
@@ -240,6 +245,7 @@ pub fn run(
         tsdf_floor,
         estimated_box,
         empty,
+        weak,
         up,
     })
 }

@@ -271,6 +271,48 @@ impl SurfaceIndex {
     }
 }
 
+/// The connected pieces of `mesh` (triangles joined through vertices at the same
+/// position) of which no vertex lies within `tolerance` of the surface `truth` indexes:
+/// parts of an answer that the truth lacks (a speck, a ghost part). `tolerance` must be
+/// below the index's cap.
+pub fn spurious_components(mesh: &Mesh, truth: &SurfaceIndex, tolerance: f32) -> usize {
+    let n = mesh.positions.len();
+    // Vertices welded by position, then joined by the triangles (union-find).
+    let mut weld: std::collections::HashMap<[u32; 3], u32> = std::collections::HashMap::new();
+    let key = |p: &[f32; 3]| p.map(f32::to_bits);
+    let id: Vec<u32> = mesh
+        .positions
+        .iter()
+        .enumerate()
+        .map(|(i, p)| *weld.entry(key(p)).or_insert(i as u32))
+        .collect();
+    let mut parent: Vec<u32> = (0..n as u32).collect();
+    fn root(parent: &mut [u32], mut i: u32) -> u32 {
+        while parent[i as usize] != i {
+            parent[i as usize] = parent[parent[i as usize] as usize];
+            i = parent[i as usize];
+        }
+        i
+    }
+    for t in &mesh.triangles {
+        let r0 = root(&mut parent, id[t[0] as usize]);
+        for &v in &t[1..] {
+            let r = root(&mut parent, id[v as usize]);
+            if r != r0 {
+                parent[r as usize] = r0;
+            }
+        }
+    }
+    let near = truth.distances(&mesh.positions);
+    let mut pieces: std::collections::HashMap<u32, bool> = std::collections::HashMap::new();
+    for t in &mesh.triangles {
+        let r = root(&mut parent, id[t[0] as usize]);
+        let touches = t.iter().any(|&v| near[v as usize] <= tolerance);
+        *pieces.entry(r).or_insert(false) |= touches;
+    }
+    pieces.values().filter(|&&touches| !touches).count()
+}
+
 /// A truth prepared once for scoring several outputs against it: its surface samples
 /// and index, and the observed surface's samples.
 #[derive(Debug)]

@@ -13,6 +13,13 @@
 //!    disparity `fx · baseline / z` is a multiple of `disparity_step` pixels (1/8 px
 //!    sub-pixel steps for a 7.5 cm baseline), so the step grows with `z²`.
 //!
+//! 4. **Flying pixels** (off in the presets): a pixel next to a discontinuity that kept
+//!    its reading takes, with probability `flying_pixels`, a depth between its own and
+//!    its farthest neighbour's (uniform), as the mixed pixels of a real sensor do.
+//! 5. **Outliers** (off in the presets): any reading, with probability `outliers`, is
+//!    replaced by a depth uniform in `[z/2, z)` (in front of the surface: dust,
+//!    multipath, a reflection), before the axial noise.
+//!
 //! Afterwards the frame is quantised to `u16` as usual. The noise is deterministic
 //! from a seed: each row draws from its own stream (`Rng::derive(seed, [row])`), so the
 //! result does not depend on the thread count.
@@ -44,6 +51,14 @@ pub struct NoiseModel {
     pub edge_jump_m: f32,
     /// Relative part (times the depth) of the jump that counts as a discontinuity.
     pub edge_jump_rel: f32,
+    /// Probability that a pixel next to a discontinuity that kept its reading takes a
+    /// mixed depth between its own and its farthest neighbour's (0 in the presets).
+    #[serde(default)]
+    pub flying_pixels: f32,
+    /// Probability that a reading is replaced by a depth uniform in `[z/2, z)` (0 in
+    /// the presets).
+    #[serde(default)]
+    pub outliers: f32,
 }
 
 impl Default for NoiseModel {
@@ -65,6 +80,8 @@ impl NoiseModel {
             edge_radius: 1,
             edge_jump_m: 0.02,
             edge_jump_rel: 0.02,
+            flying_pixels: 0.0,
+            outliers: 0.0,
         }
     }
 
@@ -83,6 +100,8 @@ impl NoiseModel {
             edge_radius: 1,
             edge_jump_m: 0.03,
             edge_jump_rel: 0.03,
+            flying_pixels: 0.0,
+            outliers: 0.0,
         }
     }
 
@@ -98,6 +117,19 @@ impl NoiseModel {
             edge_radius: 0,
             edge_jump_m: 0.02,
             edge_jump_rel: 0.02,
+            flying_pixels: 0.0,
+            outliers: 0.0,
+        }
+    }
+
+    /// The Kinect model with a real sensor's strays: flying pixels at a quarter of the
+    /// discontinuity pixels and one reading in 500 an outlier (what `eval --frames`
+    /// calls noisy).
+    pub fn kinect_with_strays() -> Self {
+        NoiseModel {
+            flying_pixels: 0.25,
+            outliers: 0.002,
+            ..Self::kinect()
         }
     }
 
@@ -137,6 +169,15 @@ impl NoiseModel {
                 "edge_dropout must be a probability in [0, 1]",
                 self.edge_dropout,
             );
+        }
+        if !(0.0..=1.0).contains(&self.flying_pixels) {
+            return bad(
+                "flying_pixels must be a probability in [0, 1]",
+                self.flying_pixels,
+            );
+        }
+        if !(0.0..=1.0).contains(&self.outliers) {
+            return bad("outliers must be a probability in [0, 1]", self.outliers);
         }
         if !(self.edge_jump_m.is_finite() && self.edge_jump_m >= 0.0) {
             return bad("edge_jump_m must be ≥ 0", self.edge_jump_m);
@@ -179,7 +220,7 @@ impl NoiseModel {
         let valid = |z: f32| z.is_finite() && z > 0.0;
 
         // 1. Discontinuities on the clean depth, then dilation and dropout.
-        let drop: Vec<bool> = if self.edge_dropout > 0.0 {
+        let drop: Vec<bool> = if self.edge_dropout > 0.0 || self.flying_pixels > 0.0 {
             let src: &[f32] = depth;
             let mut edge = vec![false; width * height];
             edge.par_chunks_mut(width).enumerate().for_each(|(v, row)| {
@@ -219,6 +260,39 @@ impl NoiseModel {
             Vec::new()
         };
 
+        // 4. Flying pixels: on the clean depth, next to a discontinuity, not dropped.
+        let flying: Vec<f32> = if self.flying_pixels > 0.0 {
+            let src: &[f32] = depth;
+            let mut fly = vec![f32::NAN; width * height];
+            fly.par_chunks_mut(width).enumerate().for_each(|(v, row)| {
+                let mut rng = Rng::derive(seed, &[3, v as u64]);
+                for (u, f) in row.iter_mut().enumerate() {
+                    let (p, t) = (rng.f32(), rng.f32());
+                    let z = src[v * width + u];
+                    if !valid(z) || drop[v * width + u] || p >= self.flying_pixels {
+                        continue;
+                    }
+                    let jump = self.edge_jump_m + self.edge_jump_rel * z;
+                    let far = [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)]
+                        .iter()
+                        .filter_map(|&(du, dv)| {
+                            let (uu, vv) = (u as i64 + du, v as i64 + dv);
+                            let inside = uu >= 0 && vv >= 0;
+                            let inside = inside && (uu as usize) < width && (vv as usize) < height;
+                            inside.then(|| src[vv as usize * width + uu as usize])
+                        })
+                        .filter(|&n| valid(n) && n - z > jump)
+                        .fold(f32::NAN, f32::max);
+                    if far.is_finite() {
+                        *f = z + t * (far - z);
+                    }
+                }
+            });
+            fly
+        } else {
+            Vec::new()
+        };
+
         // 2–3. Axial noise and disparity quantisation.
         let fb = self.disparity_baseline_m.map(|b| fx * b);
         depth
@@ -226,14 +300,25 @@ impl NoiseModel {
             .enumerate()
             .for_each(|(v, row)| {
                 let mut rng = Rng::derive(seed, &[2, v as u64]);
+                let mut strays = Rng::derive(seed, &[4, v as u64]);
                 for (u, z) in row.iter_mut().enumerate() {
                     let n = rng.normal();
+                    let (p, t) = match self.outliers > 0.0 {
+                        true => (strays.f32(), strays.f32()),
+                        false => (1.0, 0.0),
+                    };
                     if !valid(*z) {
                         continue;
                     }
                     if !drop.is_empty() && drop[v * width + u] {
                         *z = f32::NAN;
                         continue;
+                    }
+                    if !flying.is_empty() && flying[v * width + u].is_finite() {
+                        *z = flying[v * width + u];
+                    }
+                    if p < self.outliers {
+                        *z *= 0.5 + 0.5 * t;
                     }
                     let mut d = *z + self.sigma(*z) * n;
                     if let Some(fb) = fb {
@@ -308,6 +393,52 @@ mod tests {
         let mut z = vec![2.0f32, 2.004];
         model.apply(&mut z, 2, 1, 525.0, 1).unwrap();
         assert!((z[0] - 2.0).abs() < 0.007);
+    }
+
+    #[test]
+    fn flying_pixels_lie_between_the_two_sides_and_outliers_in_front() {
+        // Left half at 1 m, right half at 2 m: column 19 is the near side of the jump.
+        let (w, h) = (40, 30);
+        let step = |u: usize| if u < 20 { 1.0f32 } else { 2.0 };
+        let mut z: Vec<f32> = (0..w * h).map(|i| step(i % w)).collect();
+        let model = NoiseModel {
+            flying_pixels: 1.0,
+            ..NoiseModel::none()
+        };
+        model.apply(&mut z, w, h, 525.0, 5).unwrap();
+        for v in 0..h {
+            for u in 0..w {
+                let d = z[v * w + u];
+                match u {
+                    19 => assert!((1.0..=2.0).contains(&d), "({u},{v}) = {d}"),
+                    _ => assert_eq!(d, step(u), "({u},{v})"),
+                }
+            }
+        }
+        assert!((0..h).any(|v| z[v * w + 19] > 1.05), "some pixels fly");
+        // Outliers: about the asked share, all in front of the surface, at least half way.
+        let (w, h) = (200, 100);
+        let mut z = vec![1.5f32; w * h];
+        let model = NoiseModel {
+            outliers: 0.05,
+            ..NoiseModel::none()
+        };
+        model.apply(&mut z, w, h, 525.0, 6).unwrap();
+        let moved: Vec<f32> = z.iter().copied().filter(|&d| d != 1.5).collect();
+        let share = moved.len() as f32 / (w * h) as f32;
+        assert!((0.04..0.06).contains(&share), "share {share}");
+        assert!(moved.iter().all(|&d| (0.75..1.5).contains(&d)));
+        let mut again = vec![1.5f32; w * h];
+        model.apply(&mut again, w, h, 525.0, 6).unwrap();
+        assert_eq!(z, again, "deterministic from the seed");
+        assert!(
+            NoiseModel {
+                outliers: 1.5,
+                ..NoiseModel::none()
+            }
+            .validate()
+            .is_err()
+        );
     }
 
     #[test]

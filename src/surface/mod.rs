@@ -24,7 +24,10 @@
 //! 3. **Specks go**: inside components (26-connected) smaller than
 //!    [`SurfaceOptions::min_component_share`] of the largest one, or than
 //!    [`SurfaceOptions::min_component_voxels`], turn outside — isolated sensor outliers
-//!    kept as "seen" surface and fragments of the synthesis.
+//!    kept as "seen" surface and fragments of the synthesis; so do components of which
+//!    no voxel was observed just behind a seen surface, smaller than
+//!    [`SurfaceOptions::min_unseen_share`] of the largest: ghost parts the synthesis made
+//!    in unseen space (an object is one piece; a part of it seen apart stays).
 //!
 //! 4. **Where the camera saw the surface, the mesh lies on the observation's own
 //!    crossing** ([`SignedField::mesh`], [`SurfaceOptions::max_snap`]): the zero level
@@ -85,6 +88,12 @@ pub struct SurfaceOptions {
     /// Inside components of fewer voxels than this are removed (at 128³; scaled by
     /// `(dim / 128)³` at other levels, at least 1).
     pub min_component_voxels: usize,
+    /// Inside components that hold no voxel observed just behind a seen surface (nothing
+    /// of them was seen) and are smaller than this share of the largest are removed:
+    /// ghost parts the synthesis made in unseen space (0: off; without an observation
+    /// every component counts as seen).
+    #[serde(default = "default_unsupported_share")]
+    pub min_unseen_share: f32,
     /// How far (voxels of 128³, scaled like `level`) [`SignedField::mesh`] moves a
     /// vertex along its normal onto the observation's own crossing where the camera
     /// saw the surface, when the level was observed at its own resolution; 0: not at
@@ -100,9 +109,14 @@ impl Default for SurfaceOptions {
             valley: 0.1,
             min_component_share: 0.01,
             min_component_voxels: 64,
+            min_unseen_share: default_unsupported_share(),
             max_snap: 1.5,
         }
     }
+}
+
+fn default_unsupported_share() -> f32 {
+    0.25
 }
 
 impl SurfaceOptions {
@@ -126,6 +140,12 @@ impl SurfaceOptions {
             return Err(SurfaceError::Options(format!(
                 "valley: {} must be at least 0",
                 self.valley
+            )));
+        }
+        if !(0.0..=1.0).contains(&self.min_unseen_share) {
+            return Err(SurfaceError::Options(format!(
+                "min_unseen_share: {} must lie in [0, 1]",
+                self.min_unseen_share
             )));
         }
         if !(self.max_snap.is_finite() && (0.0..=TRUNCATION).contains(&self.max_snap)) {
@@ -365,7 +385,13 @@ pub fn signed_field(
     // 3. Specks go.
     let scale = (n as f64 / 128.0).powi(3);
     let min_voxels = ((opts.min_component_voxels as f64 * scale).round() as usize).max(1);
-    let report = remove_specks(&mut inside, m, opts.min_component_share, min_voxels);
+    let seen = |l: usize| observed.is_none_or(|o| o.state(global(l)) == VoxelState::Behind);
+    let rule = SpeckRule {
+        share: opts.min_component_share,
+        min_voxels,
+        unseen_share: opts.min_unseen_share,
+    };
+    let report = remove_specks(&mut inside, m, rule, seen);
 
     // The field: `|d − level|`, signs as decided (planes of the box in parallel).
     let mut sdf = unsigned_outside(df, level).sdf;
@@ -588,14 +614,26 @@ fn neighbours26(m: [usize; 3], l: usize, mut f: impl FnMut(usize)) {
 /// Turns the small inside components outside (26-connected: a sheet one voxel thick
 /// at a slant is one component); see
 /// [`SurfaceOptions::min_component_share`].
+/// Which inside components [`remove_specks`] keeps.
+#[derive(Clone, Copy)]
+struct SpeckRule {
+    /// At least this share of the largest.
+    share: f32,
+    /// At least this many voxels.
+    min_voxels: usize,
+    /// Unseen (no voxel observed): at least this share of the largest.
+    unseen_share: f32,
+}
+
 fn remove_specks(
     inside: &mut [bool],
     m: [usize; 3],
-    share: f32,
-    min_voxels: usize,
+    rule: SpeckRule,
+    seen: impl Fn(usize) -> bool,
 ) -> SurfaceReport {
     let mut label = vec![u32::MAX; inside.len()];
     let mut sizes: Vec<usize> = Vec::new();
+    let mut any_seen: Vec<bool> = Vec::new();
     let mut stack: Vec<u32> = Vec::new();
     for seed in 0..inside.len() {
         if !inside[seed] || label[seed] != u32::MAX {
@@ -603,11 +641,13 @@ fn remove_specks(
         }
         let id = sizes.len() as u32;
         let mut size = 0usize;
+        let mut was_seen = false;
         label[seed] = id;
         stack.push(seed as u32);
         while let Some(l) = stack.pop() {
             let l = l as usize;
             size += 1;
+            was_seen = was_seen || seen(l);
             neighbours26(m, l, |j| {
                 if inside[j] && label[j] == u32::MAX {
                     label[j] = id;
@@ -616,11 +656,18 @@ fn remove_specks(
             });
         }
         sizes.push(size);
+        any_seen.push(was_seen);
     }
     let largest = sizes.iter().copied().max().unwrap_or(0);
+    let at_least = |s: usize, share: f32| s as f64 >= f64::from(share) * largest as f64;
     let keep: Vec<bool> = sizes
         .iter()
-        .map(|&s| s >= min_voxels && s as f64 >= f64::from(share) * largest as f64)
+        .zip(&any_seen)
+        .map(|(&s, &was_seen)| {
+            s >= rule.min_voxels
+                && at_least(s, rule.share)
+                && (was_seen || s == largest || at_least(s, rule.unseen_share))
+        })
         .collect();
     let mut report = SurfaceReport::default();
     for (s, &k) in sizes.iter().zip(&keep) {

@@ -273,3 +273,46 @@ fn where_the_camera_saw_the_surface_the_mesh_lies_on_the_observed_crossing() {
         "the snap keeps the topology"
     );
 }
+
+#[test]
+fn a_ghost_part_nothing_saw_goes_and_one_the_camera_saw_stays() {
+    // The body (40×50×40) seen from -x, and two small blocks apart from it (about 8 %
+    // of the body's volume each): one seen from -x as well, one nowhere near anything
+    // the camera saw.
+    let body = ([30.0, 30.0, 30.0], [70.0, 80.0, 70.0]);
+    let seen_part = ([90.0, 30.0, 30.0], [110.0, 50.0, 50.0]);
+    let ghost = ([90.0, 90.0, 90.0], [110.0, 110.0, 110.0]);
+    let (df, truth) = boxes_df(&[body, seen_part, ghost]);
+    let mut tsdf = Grid::new([N; 3], f32::NEG_INFINITY);
+    for z in 0..N {
+        for y in 0..N {
+            for x in 0..N {
+                let i = tsdf.index(x, y, z);
+                let t = truth.data()[i];
+                let near_body = x < 40 && y < 85 && z < 75;
+                let near_part = (80..95).contains(&x) && y < 55 && z < 55;
+                if (near_body || near_part) && t > -1.0 {
+                    tsdf.data_mut()[i] = t;
+                }
+            }
+        }
+    }
+    let observed = ObservedLevel::from_tsdf(&tsdf, N).unwrap();
+    let s = signed_field(&df, Some(&observed), &SurfaceOptions::default()).unwrap();
+    assert_eq!(s.report.components, 2, "{:?}", s.report);
+    assert_eq!(s.report.removed_components, 1, "{:?}", s.report);
+    assert!(*s.sdf.get(50, 50, 50) < 0.0, "the body stays");
+    assert!(
+        *s.sdf.get(100, 40, 40) < 0.0,
+        "the part the camera saw stays"
+    );
+    assert!(*s.sdf.get(100, 100, 100) > 0.0, "the ghost goes");
+    // Off, or without an observation, the ghost stays.
+    let off = SurfaceOptions {
+        min_unseen_share: 0.0,
+        ..Default::default()
+    };
+    let kept = signed_field(&df, Some(&observed), &off).unwrap();
+    assert!(*kept.sdf.get(100, 100, 100) < 0.0);
+    assert!(*signed(&df).sdf.get(100, 100, 100) < 0.0);
+}

@@ -65,11 +65,24 @@ pub struct DatasetArgs {
     /// chose) to its entry. 32³ only.
     #[arg(long, conflicts_with_all = ["noise", "floor", "heading"])]
     pub capture_mix: bool,
+    /// With `--capture-mix`: the share of scans at a random heading about gravity (the
+    /// rest canonical, front towards +z). 0 makes data for the classifier the heading
+    /// stage scores with, which must know the canonical heading only.
+    #[arg(long, default_value_t = capture_sim::standard_mix().random_heading,
+          requires = "capture_mix", value_parser = parse_share)]
+    pub random_heading: f32,
     /// Make only shard I of N (0-based, e.g. 0/3; I = JOB_COMPLETION_INDEX of an
     /// Indexed Job): every N-th planned model from the I-th, into OUT with shard.json
     /// instead of manifest.json. Join all N with `merge-datasets --shards`.
     #[arg(long, value_name = "I/N")]
     pub shard: Option<Shard>,
+}
+
+fn parse_share(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
+        _ => Err(format!("{s:?} is not a share in [0, 1]")),
+    }
 }
 
 fn parse_heading(s: &str) -> Result<HeadingSampling, String> {
@@ -108,9 +121,10 @@ pub fn run_dataset(a: &DatasetArgs) -> Result<()> {
         floor: a.floor,
     };
     let capture_scanner = match a.capture_mix {
-        true => Some(capture_sim::CaptureScanner::new(
-            capture_sim::standard_mix(),
-        )?),
+        true => Some(capture_sim::CaptureScanner::new(dataset::CaptureMix {
+            random_heading: a.random_heading,
+            ..capture_sim::standard_mix()
+        })?),
         false => None,
     };
     let scanner: &dyn datagen::Scanner = match &capture_scanner {

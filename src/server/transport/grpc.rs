@@ -460,6 +460,15 @@ fn response_to_proto(o: &Outcome, total_ms: f64) -> pb::CompleteResponse {
             background_share: d.background_share,
             floor: d.floor,
         }),
+        weak_observations: o
+            .weak
+            .iter()
+            .map(|w| pb::WeakObservations {
+                level: w.level as u32,
+                components: w.components as u32,
+                voxels: w.voxels as u32,
+            })
+            .collect(),
     }
 }
 

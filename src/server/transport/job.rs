@@ -12,7 +12,7 @@ fn record_stage(name: &'static str, millis: f64) {
     prometheus::record_stage(name, millis);
     tracing_otlp::stage(name, millis);
 }
-use crate::capture::{Capture, EmptyDecision, FloorMode, FloorReport, WorldBox};
+use crate::capture::{Capture, EmptyDecision, FloorMode, FloorReport, WeakRemoval, WorldBox};
 use crate::mesh::MeshFormat;
 use crate::mesh::simplify::SimplifyReport;
 use crate::pipeline::flow::{self, FlowError, FlowInput, FlowOptions};
@@ -103,6 +103,8 @@ pub struct Outcome {
     pub estimated_box: Option<WorldBox>,
     /// What the capture stage took empty depth pixels for (depth frames only).
     pub empty: Option<EmptyDecision>,
+    /// Per level fused, the weakly supported observations turned unknown.
+    pub weak: Vec<WeakRemoval>,
     /// What the simplification of `mesh` did (with `max_triangles`).
     pub simplification: Option<SimplifyReport>,
 }
@@ -190,6 +192,7 @@ pub fn execute(
         floor: done.floor,
         estimated_box: done.estimated_box,
         empty: done.empty,
+        weak: done.weak,
         simplification: completion.simplification,
     })
 }

@@ -594,6 +594,17 @@ pub struct EmptyPixelsJson {
     pub floor: bool,
 }
 
+/// The weak observations one level of a capture turned unknown, in the JSON answer.
+#[derive(Debug, Clone, Serialize)]
+pub struct WeakJson {
+    /// The level (grid side: 32, 64 or 128).
+    pub level: usize,
+    /// Small isolated pieces of fused surface removed.
+    pub components: usize,
+    /// Their voxels, now unknown.
+    pub voxels: usize,
+}
+
 /// Stage times in the JSON answer (milliseconds; null for a stage that did not run).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct TimingsJson {
@@ -659,6 +670,9 @@ pub struct CompleteResponseJson {
     pub estimated_box: Option<BoxOutJson>,
     /// What empty depth pixels were taken for, null for a TSDF.
     pub empty_pixels: Option<EmptyPixelsJson>,
+    /// Per level fused, the weakly supported observations (a sensor's strays: small
+    /// isolated pieces of surface) turned unknown; empty for a TSDF.
+    pub weak_observations: Vec<WeakJson>,
     /// What the simplification of `mesh` did ([`SimplificationJson`]), null without
     /// `max_triangles`.
     #[serde(serialize_with = "simplification_json")]
@@ -768,6 +782,15 @@ impl CompleteResponseJson {
                 background_share: d.background_share,
                 floor: d.floor,
             }),
+            weak_observations: o
+                .weak
+                .iter()
+                .map(|w| WeakJson {
+                    level: w.level,
+                    components: w.components,
+                    voxels: w.voxels,
+                })
+                .collect(),
             simplification: o.simplification,
         }
     }

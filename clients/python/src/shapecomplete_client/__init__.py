@@ -15,12 +15,13 @@ __version__ = "0.1.0"
 from .errors import (InvalidRequest, PayloadTooLarge, RateLimited, ServerError,  # noqa: E402
                      ShapecompleteError, Timeout, Unauthorized, Unavailable)
 from .types import (FLOOR_MODES, FORMATS, Box, Completion, DepthFrame, Floor,  # noqa: E402
-                    Frames, Health, Intrinsics, Mesh, Neighbour, Simplification, Tsdf)
+                    Frames, Health, Intrinsics, Mesh, Neighbour, Simplification, Tsdf,
+                    WeakObservations)
 from .http_client import Client  # noqa: E402
 
 __all__ = [
     "Client", "GrpcClient", "Progress",
-    "Completion", "Mesh", "Neighbour", "Floor", "Simplification", "Health",
+    "Completion", "Mesh", "Neighbour", "Floor", "WeakObservations", "Simplification", "Health",
     "Tsdf", "Box", "Frames", "DepthFrame", "Intrinsics", "FORMATS", "FLOOR_MODES",
     "ShapecompleteError", "InvalidRequest", "PayloadTooLarge", "Unauthorized",
     "RateLimited", "ServerError", "Unavailable", "Timeout",

@@ -15,7 +15,8 @@ import grpc
 from . import _stubs
 from .errors import ShapecompleteError, Unavailable, for_grpc_code
 from .types import (Box, Completion, DepthFrame, Floor, Frames, Mesh, Neighbour,
-                    Simplification, Tsdf, flat_pose, floor_mode, options_dict, read_sdf)
+                    Simplification, Tsdf, WeakObservations, flat_pose, floor_mode,
+                    options_dict, read_sdf)
 
 SERVICE = "shapecomplete.v1.ShapeCompletion"
 _FORMATS = {"ply": 1, "obj": 2, "glb": 3, "usdz": 4}
@@ -335,6 +336,8 @@ class GrpcClient:
             floor=floor, estimated_box=box,
             empty_pixels=(_EMPTY_NAMES.get(r.empty_pixels.applied)
                           if r.HasField("empty_pixels") else None),
+            weak_observations=[WeakObservations(w.level, w.components, w.voxels)
+                               for w in r.weak_observations],
             coarse_mesh=mesh(r.coarse_mesh) if r.HasField("coarse_mesh") else None,
             input_mesh=mesh(r.input_mesh) if r.HasField("input_mesh") else None,
             raw=r,

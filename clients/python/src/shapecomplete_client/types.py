@@ -318,6 +318,21 @@ class Neighbour:
 
 
 @dataclass
+class WeakObservations:
+    """What the server's capture stage turned unknown at one level of a capture (depth
+    frames): ``components`` small isolated pieces of fused surface (a sensor's strays),
+    ``voxels`` their voxels, at grid side ``level`` (32, 64 or 128)."""
+
+    level: int
+    components: int
+    voxels: int
+
+    @classmethod
+    def from_json(cls, w: Dict[str, Any]) -> "WeakObservations":
+        return cls(int(w["level"]), int(w["components"]), int(w["voxels"]))
+
+
+@dataclass
 class Floor:
     """The floor the server found and removed: before fusion for depth frames, from the
     grid for a TSDF.
@@ -395,8 +410,9 @@ class Completion:
     ``optimize`` last), and ``total`` to milliseconds on the server. ``floor_removed``
     and ``floor`` say whether a floor was found and removed (depth frames and TSDFs);
     ``empty_pixels`` what the server took depth pixels without a reading for
-    (``"free"`` or ``"unknown"``; ``None`` for a TSDF); ``simplification`` is set when
-    ``max_triangles`` was given.
+    (``"free"`` or ``"unknown"``; ``None`` for a TSDF); ``weak_observations`` per level
+    fused what the capture stage did not keep as seen surface (empty for a TSDF);
+    ``simplification`` is set when ``max_triangles`` was given.
     """
 
     mesh: bytes
@@ -415,6 +431,7 @@ class Completion:
     floor: Optional[Floor] = None
     estimated_box: Optional[Box] = None
     empty_pixels: Optional[str] = None
+    weak_observations: List[WeakObservations] = field(default_factory=list)
     coarse_mesh: Optional[Mesh] = None
     input_mesh: Optional[Mesh] = None
     #: The server's answer as it came (the JSON document, or the protobuf message).
@@ -459,6 +476,8 @@ class Completion:
             floor=Floor.from_json(floor),
             estimated_box=None if box is None else Box(box["origin"], box["size"]),
             empty_pixels=(r.get("empty_pixels") or {}).get("applied"),
+            weak_observations=[WeakObservations.from_json(w)
+                               for w in r.get("weak_observations") or []],
             coarse_mesh=Mesh.from_json(r.get("coarse_mesh")),
             input_mesh=Mesh.from_json(r.get("input_mesh")),
             raw=r,

@@ -1,0 +1,198 @@
+//! Weakly supported observations: small isolated pieces of the fused surface that the
+//! capture does not keep as seen surface.
+//!
+//! A sensor's strays (an outlier reading, a clump of flying pixels, a reflection) fuse
+//! into the TSDF like the object does: a little surface with a little inside behind it,
+//! floating in space. Where other rays passed through that space they carve it away
+//! (the running average turns positive), but where nothing else was seen (empty pixels
+//! unknown, the edge of a view) it stays and the answer would carry it as a speck. So
+//! after fusion each level's observation is split into 26-connected components of its
+//! *surface band* (voxels some frame updated, with a distance below one voxel: the seen
+//! surface and everything fused behind it), and a component is *weak* when it is both
+//!
+//! - tiny in the world: at most [`weak_limit`] voxels of its level (64 at 128³, the
+//!   volume of a 4×4×4-voxel clump; 8 at 64³; 2 at 32³), and
+//! - tiny beside the object: under [`RELATIVE_LIMIT`] of the largest component (a
+//!   capture whose every piece is tiny keeps them all).
+//!
+//! A weak component's voxels become unknown (not free: the capture does not know what is
+//! there, it only does not trust what it saw), so the prediction decides them like any
+//! unseen voxel. A real part of the object seen as a separate piece is many times larger
+//! than the limit at 128³ (a leg two voxels thick and 20 tall leaves ~160 band voxels), so
+//! it stays. What was removed is counted per level and reported
+//! ([`super::Capture::weak`], `weak_observations` on the wire): nothing is dropped
+//! silently. A TSDF the client fused itself is not touched.
+
+use std::collections::VecDeque;
+
+use crate::conventions::{UNKNOWN, linear_index, unlinear_index};
+use crate::grid::Grid;
+
+/// A component under this share of the largest one may be weak.
+pub const RELATIVE_LIMIT: f32 = 0.05;
+
+/// The band voxels of a component at most this large (at level `level`) may be weak: 64
+/// at 128³ scaled with the voxel volume, at least 2.
+pub fn weak_limit(level: usize) -> usize {
+    let s = level as f64 / 128.0;
+    ((64.0 * s * s * s).round() as usize).max(2)
+}
+
+/// What the weak-observation filter removed at one level.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct WeakRemoval {
+    /// The level (grid side).
+    pub level: usize,
+    /// Components removed.
+    pub components: usize,
+    /// Voxels turned unknown.
+    pub voxels: usize,
+}
+
+/// Whether a voxel is in the surface band: updated by a frame, distance below 1 voxel.
+#[inline]
+fn in_band(v: f32) -> bool {
+    v != UNKNOWN && v < 1.0
+}
+
+/// Turns the weak components of `grid` (a fused TSDF of side `level`, voxel units,
+/// [`UNKNOWN`] where no frame updated a voxel) unknown; returns what was removed.
+pub fn remove_weak(grid: &mut Grid<f32>, level: usize) -> WeakRemoval {
+    remove_weak_up_to(grid, level, weak_limit(level))
+}
+
+/// [`remove_weak`] with another size limit (band voxels) in place of [`weak_limit`].
+pub fn remove_weak_up_to(grid: &mut Grid<f32>, level: usize, limit: usize) -> WeakRemoval {
+    let [nx, ny, nz] = grid.dims();
+    let data = grid.data();
+    let mut label = vec![u32::MAX; data.len()];
+    let mut sizes: Vec<usize> = Vec::new();
+    let mut queue = VecDeque::new();
+    let dims = [nx, ny, nz];
+    for start in 0..data.len() {
+        if label[start] != u32::MAX || !in_band(data[start]) {
+            continue;
+        }
+        let id = sizes.len() as u32;
+        label[start] = id;
+        queue.push_back(start);
+        let mut size = 0;
+        while let Some(i) = queue.pop_front() {
+            size += 1;
+            let [x, y, z] = unlinear_index(dims, i);
+            for dx in -1i64..=1 {
+                for dy in -1i64..=1 {
+                    for dz in -1i64..=1 {
+                        let (a, b, c) = (x as i64 + dx, y as i64 + dy, z as i64 + dz);
+                        if a < 0 || b < 0 || c < 0 {
+                            continue;
+                        }
+                        let (a, b, c) = (a as usize, b as usize, c as usize);
+                        if a >= nx || b >= ny || c >= nz {
+                            continue;
+                        }
+                        let j = linear_index(dims, a, b, c);
+                        if label[j] == u32::MAX && in_band(data[j]) {
+                            label[j] = id;
+                            queue.push_back(j);
+                        }
+                    }
+                }
+            }
+        }
+        sizes.push(size);
+    }
+    let largest = sizes.iter().copied().max().unwrap_or(0);
+    let weak: Vec<bool> = sizes
+        .iter()
+        .map(|&s| s <= limit && (s as f32) < RELATIVE_LIMIT * largest as f32)
+        .collect();
+    let mut removed = WeakRemoval {
+        level,
+        components: weak.iter().filter(|&&w| w).count(),
+        voxels: 0,
+    };
+    if removed.components == 0 {
+        return removed;
+    }
+    for (v, &l) in grid.data_mut().iter_mut().zip(&label) {
+        if l != u32::MAX && weak[l as usize] {
+            *v = UNKNOWN;
+            removed.voxels += 1;
+        }
+    }
+    removed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 128³ grid of free space with a plate (the object: 40×40 voxels, a band three
+    /// voxels deep) and a few strays.
+    fn scene() -> Grid<f32> {
+        let mut g = Grid::cube(128, 3.0f32);
+        for x in 40..80 {
+            for z in 40..80 {
+                for (y, v) in [(60, 0.5), (61, -0.5), (62, -1.5)] {
+                    *g.get_mut(x, y, z) = v;
+                }
+                for y in 63..70 {
+                    *g.get_mut(x, y, z) = UNKNOWN;
+                }
+            }
+        }
+        g
+    }
+
+    #[test]
+    fn a_floating_speck_goes_unknown_and_the_object_and_a_thin_part_stay() {
+        let mut g = scene();
+        // A speck: two voxels of band in free space, far from the plate.
+        *g.get_mut(10, 10, 10) = 0.2;
+        *g.get_mut(10, 11, 10) = -0.4;
+        // A thin part seen apart from the plate: a rod 2×2 voxels, 20 long.
+        for y in 80..100 {
+            for (x, z) in [(60, 60), (61, 60), (60, 61), (61, 61)] {
+                *g.get_mut(x, y, z) = -0.3;
+            }
+        }
+        let before = g.clone();
+        let r = remove_weak(&mut g, 128);
+        assert_eq!(
+            r,
+            WeakRemoval {
+                level: 128,
+                components: 1,
+                voxels: 2
+            }
+        );
+        assert_eq!(*g.get(10, 10, 10), UNKNOWN);
+        assert_eq!(*g.get(10, 11, 10), UNKNOWN);
+        let changed = g
+            .data()
+            .iter()
+            .zip(before.data())
+            .filter(|(a, b)| a.to_bits() != b.to_bits())
+            .count();
+        assert_eq!(changed, 2, "only the speck changes");
+    }
+
+    #[test]
+    fn nothing_is_removed_when_every_piece_is_tiny() {
+        let mut g = Grid::cube(128, 3.0f32);
+        *g.get_mut(10, 10, 10) = 0.2;
+        *g.get_mut(100, 100, 100) = -0.2;
+        *g.get_mut(100, 101, 100) = -0.2;
+        let r = remove_weak(&mut g, 128);
+        assert_eq!(r.components, 0);
+        assert_eq!(*g.get(10, 10, 10), 0.2);
+    }
+
+    #[test]
+    fn the_limit_scales_with_the_voxel_volume() {
+        assert_eq!(weak_limit(128), 64);
+        assert_eq!(weak_limit(64), 8);
+        assert_eq!(weak_limit(32), 2);
+    }
+}
