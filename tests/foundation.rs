@@ -3,7 +3,7 @@
 //! mesh is (checked against the exact DF of the same object frame); and the CLI's
 //! `shapes`, `scan` and `preview` commands produce files that read back; sharded
 //! `build-db` and `dataset` builds (three processes) merge into the bytes of a single
-//! build.
+//! build; and (feature `train`) `shapecomplete-train bench-train` times tiny networks.
 
 use std::process::Command;
 
@@ -550,4 +550,43 @@ fn sharded_dataset_merges_into_the_files_of_a_single_build() {
             .arg(d.join("bad")),
     );
     assert!(e.contains("numbered from 0"), "{e}");
+}
+
+#[cfg(feature = "train")]
+#[test]
+fn bench_train_times_tiny_networks_and_writes_its_json() {
+    use shapecomplete::train::throughput::{BenchNetwork, TrainBenchReport};
+    let exe = env!("CARGO_BIN_EXE_shapecomplete-train");
+    let dir = tempfile::tempdir().unwrap();
+    for network in ["epn", "classifier"] {
+        let json = dir.path().join(format!("{network}.json"));
+        let said = run_ok(
+            Command::new(exe)
+                .args(["bench-train", "--network", network, "--width", "2"])
+                .args([
+                    "--batch",
+                    "2",
+                    "--warmup",
+                    "1",
+                    "--steps",
+                    "2",
+                    "--threads",
+                    "1",
+                ])
+                .arg("--json")
+                .arg(&json),
+        );
+        assert!(said.contains("samples/s"), "{said}");
+        let r: TrainBenchReport =
+            serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        assert_eq!(r.network == BenchNetwork::Epn, network == "epn");
+        assert_eq!((r.width, r.batch, r.steps, r.threads), (2, 2, 2, 1));
+        assert_eq!(r.steps_ms.len(), 2);
+        assert!(
+            r.median_samples_per_second > 0.0 && r.parameters > 0,
+            "{r:?}"
+        );
+    }
+    let err = run_err(Command::new(exe).args(["bench-train", "--batch", "1"]));
+    assert!(err.contains("--batch must be at least 2"), "{err}");
 }

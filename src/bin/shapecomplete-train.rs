@@ -4,7 +4,7 @@
 
 use anyhow::Result;
 use clap::{Parser, Subcommand};
-use shapecomplete::cli::train::{dataset, describe, export, fit};
+use shapecomplete::cli::train::{bench, dataset, describe, export, fit};
 
 /// Train, export and evaluate the 3D-EPN and the 3D classifier on a dataset directory
 /// (a `manifest.json` with `.sdf` scans and `.df` targets at 32³).
@@ -24,6 +24,9 @@ enum Command {
     TrainClassifier(fit::TrainClassifierArgs),
     /// Train a 3D-EPN variant.
     TrainEpn(fit::TrainEpnArgs),
+    /// Time training steps (forward + backward + Adam) of the EPN or the classifier on
+    /// random batches: median samples/s (see scripts/train_speed.sh).
+    BenchTrain(bench::BenchTrainArgs),
     /// Export a run to ONNX (written only if tract matches burn within 1e-4).
     Export(export::ExportArgs),
     /// Evaluate runs and baselines on the test split; write JSON, Markdown and loss curves.
@@ -50,6 +53,7 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::TrainClassifier(a) => fit::run_classifier(&a),
         Command::TrainEpn(a) => fit::run_epn(&a),
+        Command::BenchTrain(a) => bench::run(&a),
         Command::Export(a) => export::run_export(&a),
         Command::Report(a) => export::run_report(&a),
         Command::Dataset(a) => dataset::run_dataset(&a),

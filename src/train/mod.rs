@@ -10,6 +10,7 @@
 //! * [`onnx`]: graph construction, parity check, [`onnx::export_run`].
 //! * [`evaluate`], [`report`], [`plot`]: test metrics, tables and loss curves.
 //! * [`synthetic`]: a tiny synthetic dataset for tests and smoke runs.
+//! * [`throughput`]: `bench-train`, the training step's samples/s on random batches.
 //! * [`catalog`]: Sweet Home 3D catalogs → a real-mesh library with its fixed split
 //!   (re-exported from [`crate::sources::catalog`], feature `catalog`).
 //!
@@ -41,4 +42,5 @@ pub mod onnx;
 pub mod plot;
 pub mod report;
 pub mod synthetic;
+pub mod throughput;
 pub mod training;

@@ -327,6 +327,45 @@ impl<'a> Session<'a> {
     }
 }
 
+/// How long each phase of one [`train_step`] took.
+#[derive(Debug, Clone, Copy)]
+pub struct StepTimes {
+    /// The loss (forward pass, read back).
+    pub forward: Duration,
+    /// The backward pass and the gradients' collection.
+    pub backward: Duration,
+    /// Adam's update.
+    pub optimizer: Duration,
+}
+
+/// One optimisation step as every training loop (and `bench-train`) takes it: `loss` of
+/// `model` (the forward pass) read back, refused when not finite (before the backward
+/// pass), its gradients, Adam's update at `lr`. Returns the updated model, the loss and
+/// the phases' times.
+pub fn train_step<M: Module>(
+    model: M,
+    optim: &mut ModuleOptimizer,
+    lr: f64,
+    loss: impl FnOnce(&M) -> Result<Tensor<1>>,
+) -> Result<(M, f32, StepTimes)> {
+    let t0 = Instant::now();
+    let loss = loss(&model)?;
+    let value: f32 = loss.clone().into_scalar();
+    if !value.is_finite() {
+        bail!("the loss became {value}: training diverged");
+    }
+    let t1 = Instant::now();
+    let grads = GradientsParams::from_grads(loss.backward(), &model);
+    let t2 = Instant::now();
+    let model = optim.step(lr, model, grads);
+    let times = StepTimes {
+        forward: t1 - t0,
+        backward: t2 - t1,
+        optimizer: t2.elapsed(),
+    };
+    Ok((model, value, times))
+}
+
 /// Runs epochs until done or out of time; checkpoints after every epoch and on timeout.
 fn run_loop<M: Module>(
     ctx: &LoopCtx,
@@ -375,13 +414,9 @@ fn run_loop<M: Module>(
                     random_augment(&mut Rng::derive(o.seed, &key), o.max_shift, o.max_scale)
                 })
                 .collect();
-            let loss = step(&model, idx, &augs)?;
-            let value: f32 = loss.clone().into_scalar();
-            if !value.is_finite() {
-                bail!("the loss became {value} at epoch {epoch}, batch {b}: training diverged");
-            }
-            let grads = GradientsParams::from_grads(loss.backward(), &model);
-            model = optim.step(lr, model, grads);
+            let (stepped, value, _) = train_step(model, &mut optim, lr, |m| step(m, idx, &augs))
+                .with_context(|| format!("epoch {epoch}, batch {b}"))?;
+            model = stepped;
             state.steps += 1;
             state.step_losses.push(value);
             state.partial_epoch_loss += value as f64;

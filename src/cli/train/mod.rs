@@ -1,10 +1,11 @@
 //! The command bodies of `shapecomplete-train` (feature `train`): datasets
 //! ([`dataset`]: `dataset`, `merge-datasets`, `synthetic-dataset`), training
-//! ([`fit`]: `train-classifier`, `train-epn`) and the trained runs ([`export`]: `export`,
-//! `report`), each with its `clap` flags and one `run` function, plus the binary's error
-//! line ([`describe`]). Imports `train`, `datagen`, `dataset`, `shard` and
+//! ([`fit`]: `train-classifier`, `train-epn`; [`bench`]: `bench-train`) and the trained
+//! runs ([`export`]: `export`, `report`), each with its `clap` flags and one `run`
+//! function, plus the binary's error line ([`describe`]). Imports `train`, `datagen`, `dataset`, `shard` and
 //! `sources::split`.
 
+pub mod bench;
 pub mod dataset;
 pub mod export;
 pub mod fit;
