@@ -29,6 +29,7 @@
 //! E → n_classes. The `embedding` output is the embedding layer's output divided by
 //! `sqrt(Σ e² + 1e-12)`; `probabilities` is the softmax of the head.
 
+use burn::module::{ModuleVisitor, Param};
 use burn::nn::conv::{Conv3d, Conv3dConfig, ConvTranspose3d, ConvTranspose3dConfig};
 use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig, PaddingConfig3d};
 use burn::prelude::*;
@@ -257,7 +258,7 @@ impl EpnConfig {
             } else {
                 0
             };
-        Epn {
+        materialize(Epn {
             enc1: ConvBlock::down(2, w, None, false, lr, device),
             enc2: ConvBlock::down(w, 2 * w, None, true, lr, device),
             enc3: ConvBlock::down(2 * w, 4 * w, None, true, lr, device),
@@ -269,7 +270,7 @@ impl EpnConfig {
             dec3: ConvBlock::up(k * 2 * w, w, (2, 1), true, r, device),
             dec4: ConvBlock::up(k * w, 1, (2, 1), false, None, device),
             config: *self,
-        }
+        })
     }
 }
 
@@ -324,7 +325,7 @@ impl ClassifierConfig {
     pub fn init(&self, device: &Device) -> Classifier {
         let w = self.width;
         let r = Some(0.0);
-        Classifier {
+        materialize(Classifier {
             conv1: ConvBlock::down(2, w, None, true, r, device),
             conv2: ConvBlock::down(w, 2 * w, None, true, r, device),
             conv3: ConvBlock::down(2 * w, 4 * w, None, true, r, device),
@@ -332,7 +333,7 @@ impl ClassifierConfig {
             embed: LinearConfig::new(8 * w, self.embedding_dim).init(device),
             head: LinearConfig::new(self.embedding_dim, self.n_classes).init(device),
             config: *self,
-        }
+        })
     }
 }
 
@@ -377,6 +378,23 @@ impl Classifier {
         let logits = self.head.forward(relu(embedding.clone()));
         ClassifierOutput { logits, embedding }
     }
+}
+
+/// Draws the random values of every parameter of `model` now. burn initialises a
+/// parameter lazily, on its first use (the first forward pass), from the backend's one
+/// global RNG; drawn here, at initialisation inside [`with_backend_rng`], they are drawn
+/// under the lock, so another seeding in the process cannot come between. The order is the
+/// fields' (weight, then bias, layer by layer), which is the forward pass's order: the
+/// weights are the ones a first forward pass would have drawn.
+fn materialize<M: Module>(model: M) -> M {
+    struct Touch;
+    impl ModuleVisitor for Touch {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let _ = param.val();
+        }
+    }
+    model.visit(&mut Touch);
+    model
 }
 
 /// Runs `f` holding the lock on burn's backend RNG, which is one global per process:
