@@ -42,6 +42,11 @@ enum Command {
     /// command as `shapecomplete-train import-catalog` (built with feature `catalog`).
     #[cfg(feature = "catalog")]
     ImportCatalog(shapecomplete::sources::catalog::ImportArgs),
+    /// Import vehicles from Debian game data (crrcsim-data, trigger-rally-data, 0ad-data)
+    /// into a mesh library with the same fixed split; the same command as
+    /// `shapecomplete-train import-vehicles` (built with feature `catalog`).
+    #[cfg(feature = "catalog")]
+    ImportVehicles(shapecomplete::sources::vehicles::VehicleArgs),
     /// Build the shape database: exact DF pyramids (32³, 64³, 128³) and classifier
     /// embeddings of procedural shapes (seeds disjoint from every train/test split) or of
     /// a mesh library, written to OUT/database.bin + OUT/database.json.
@@ -84,6 +89,8 @@ fn main() -> Result<()> {
         Command::Preview(a) => cli::preview::run(&a),
         #[cfg(feature = "catalog")]
         Command::ImportCatalog(a) => shapecomplete::sources::catalog::run_import(&a),
+        #[cfg(feature = "catalog")]
+        Command::ImportVehicles(a) => shapecomplete::sources::vehicles::run_import_vehicles(&a),
         Command::BuildDb(a) => cli::build_db::run(&a),
         Command::MergeDb(a) => cli::merge_db::run(&a),
         Command::Serve(args) => shapecomplete::server::run(args.into_config()?),

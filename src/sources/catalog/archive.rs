@@ -142,8 +142,9 @@ pub fn fetch_packages(dir: &Path) -> Result<PathBuf> {
     Ok(root)
 }
 
-/// An opened catalog source: reads files by their archive path.
-pub(super) enum Reader {
+/// An opened catalog source (or any zip archive or folder the vehicle importer reads):
+/// reads and lists files by their archive path.
+pub(crate) enum Reader {
     Zip(zip::ZipArchive<std::fs::File>),
     Dir(PathBuf),
 }
@@ -151,20 +152,71 @@ pub(super) enum Reader {
 impl Reader {
     pub(super) fn open(source: &CatalogSource) -> Result<(Reader, String)> {
         match source {
-            CatalogSource::Zip { archive, catalog } => {
-                let f = std::fs::File::open(archive)
-                    .with_context(|| format!("opening {}", archive.display()))?;
-                let z = zip::ZipArchive::new(f)
-                    .with_context(|| format!("{}: not a zip archive", archive.display()))?;
-                Ok((Reader::Zip(z), catalog.clone()))
-            }
+            CatalogSource::Zip { archive, catalog } => Ok((Reader::zip(archive)?, catalog.clone())),
             CatalogSource::Dir { root, catalog } => {
                 Ok((Reader::Dir(root.clone()), catalog.clone()))
             }
         }
     }
 
-    pub(super) fn read(&mut self, path: &str) -> Result<Vec<u8>> {
+    /// Opens a zip archive.
+    pub(crate) fn zip(archive: &Path) -> Result<Reader> {
+        let f = std::fs::File::open(archive)
+            .with_context(|| format!("opening {}", archive.display()))?;
+        let z = zip::ZipArchive::new(f)
+            .with_context(|| format!("{}: not a zip archive", archive.display()))?;
+        Ok(Reader::Zip(z))
+    }
+
+    /// The files whose archive path starts with `prefix` (`/`-separated, sorted). In a
+    /// folder, hidden entries are skipped and folders that cannot be read are an error.
+    pub(crate) fn list(&self, prefix: &str) -> Result<Vec<String>> {
+        let mut out: Vec<String> = match self {
+            Reader::Zip(z) => z
+                .file_names()
+                .filter_map(|n| n.ok())
+                .filter(|n| n.starts_with(prefix) && !n.ends_with('/'))
+                .map(|n| n.into_owned())
+                .collect(),
+            Reader::Dir(root) => {
+                let mut out = Vec::new();
+                let mut stack = vec![String::new()];
+                while let Some(rel) = stack.pop() {
+                    let dir = root.join(&rel);
+                    for item in std::fs::read_dir(&dir)
+                        .with_context(|| format!("listing {}", dir.display()))?
+                    {
+                        let item = item?;
+                        let Ok(name) = item.file_name().into_string() else {
+                            continue;
+                        };
+                        if name.starts_with('.') {
+                            continue;
+                        }
+                        let path = if rel.is_empty() {
+                            name
+                        } else {
+                            format!("{rel}/{name}")
+                        };
+                        // Descend only where the prefix can still match.
+                        if item.file_type()?.is_dir() {
+                            let d = format!("{path}/");
+                            if d.starts_with(prefix) || prefix.starts_with(&d) {
+                                stack.push(path);
+                            }
+                        } else if path.starts_with(prefix) {
+                            out.push(path);
+                        }
+                    }
+                }
+                out
+            }
+        };
+        out.sort();
+        Ok(out)
+    }
+
+    pub(crate) fn read(&mut self, path: &str) -> Result<Vec<u8>> {
         match self {
             Reader::Zip(z) => {
                 let mut f = z

@@ -235,6 +235,7 @@ pub fn model_id(catalog_id: &str) -> String {
 #[derive(Debug, Clone, Default)]
 pub struct CatalogMap {
     map: HashMap<String, Option<String>>,
+    notes: HashMap<String, String>,
 }
 
 impl CatalogMap {
@@ -243,6 +244,7 @@ impl CatalogMap {
     /// skipped. Errors give the line number.
     pub fn parse(text: &str) -> Result<CatalogMap> {
         let mut map = HashMap::new();
+        let mut notes = HashMap::new();
         for (i, line) in text.lines().enumerate() {
             let no = i + 1;
             if line.trim().is_empty() || line.starts_with('#') {
@@ -268,8 +270,12 @@ impl CatalogMap {
             if map.insert(id.to_string(), class).is_some() {
                 bail!("mapping table line {no}: catalog id {id:?} is listed twice");
             }
+            let note = cols.collect::<Vec<_>>().join("\t");
+            if !note.trim().is_empty() {
+                notes.insert(id.to_string(), note.trim().to_string());
+            }
         }
-        Ok(CatalogMap { map })
+        Ok(CatalogMap { map, notes })
     }
 
     /// The committed table, [`DEFAULT_MAP`].
@@ -280,6 +286,23 @@ impl CatalogMap {
     /// `None`: the table does not list the id; `Some(None)`: left out; `Some(Some(c))`.
     pub fn lookup(&self, id: &str) -> Option<Option<&str>> {
         self.map.get(id).map(|c| c.as_deref())
+    }
+
+    /// The comment column of a listed id, if it has one.
+    pub fn note(&self, id: &str) -> Option<&str> {
+        self.notes.get(id).map(String::as_str)
+    }
+
+    /// The listed ids that start with `prefix`, sorted.
+    pub fn ids_with_prefix(&self, prefix: &str) -> Vec<&str> {
+        let mut v: Vec<&str> = self
+            .map
+            .keys()
+            .filter(|k| k.starts_with(prefix))
+            .map(String::as_str)
+            .collect();
+        v.sort_unstable();
+        v
     }
 
     /// Number of listed ids.

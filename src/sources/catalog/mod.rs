@@ -55,7 +55,7 @@ use crate::sources::split::{LibraryPart, SplitFile, part_of};
 mod archive;
 mod entries;
 
-use archive::Reader;
+pub(crate) use archive::Reader;
 pub use archive::{CatalogSource, fetch_packages, find_sources};
 pub use entries::{CatalogEntry, CatalogMap, catalog_entries, model_id, parse_properties};
 
@@ -92,18 +92,7 @@ pub fn place_model(mut mesh: Mesh, entry: &CatalogEntry) -> Result<Mesh> {
             ]
         });
     }
-    // Bounds of the vertices that faces use (models may carry stray vertices).
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
-    for t in &mesh.triangles {
-        for &v in t {
-            let p = mesh.positions[v as usize];
-            for a in 0..3 {
-                lo[a] = lo[a].min(p[a]);
-                hi[a] = hi[a].max(p[a]);
-            }
-        }
-    }
+    let (lo, hi) = used_bounds(&mesh);
     let target = [entry.width, entry.height, entry.depth].map(|cm| cm / 100.0);
     let mut scale = [0f32; 3];
     for a in 0..3 {
@@ -124,8 +113,32 @@ pub fn place_model(mut mesh: Mesh, entry: &CatalogEntry) -> Result<Mesh> {
             (p[2] - 0.5 * (lo[2] + hi[2])) * scale[2],
         ]
     });
-    // Drop vertices no face uses, so the library's bounding-box normalisation sees the
-    // same box.
+    drop_unused_vertices(&mut mesh);
+    mesh.validate()
+        .with_context(|| format!("{}: invalid mesh after placing it", entry.model))?;
+    Ok(mesh)
+}
+
+/// Bounds of the vertices that faces use (models may carry stray vertices); infinite
+/// for a mesh without faces.
+pub(crate) fn used_bounds(mesh: &Mesh) -> ([f32; 3], [f32; 3]) {
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for t in &mesh.triangles {
+        for &v in t {
+            let p = mesh.positions[v as usize];
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+    }
+    (lo, hi)
+}
+
+/// Drops the vertices no face uses (and the normals), so the library's bounding-box
+/// normalisation sees the same box as the importer.
+pub(crate) fn drop_unused_vertices(mesh: &mut Mesh) {
     let mut remap = vec![u32::MAX; mesh.positions.len()];
     let mut positions = Vec::new();
     for t in mesh.triangles.iter_mut() {
@@ -139,9 +152,7 @@ pub fn place_model(mut mesh: Mesh, entry: &CatalogEntry) -> Result<Mesh> {
         }
     }
     mesh.positions = positions;
-    mesh.validate()
-        .with_context(|| format!("{}: invalid mesh after placing it", entry.model))?;
-    Ok(mesh)
+    mesh.normals.clear();
 }
 
 // ---------------------------------------------------------------------------------------
@@ -340,18 +351,33 @@ fn drop_short_faces(bytes: &[u8]) -> (std::borrow::Cow<'_, [u8]>, usize) {
     (std::borrow::Cow::Owned(out), dropped)
 }
 
-fn prepare_out(out: &Path, replace: bool) -> Result<()> {
+/// Creates `out` when it is missing; true when it is new or empty.
+pub(crate) fn new_or_empty(out: &Path) -> Result<bool> {
     match std::fs::read_dir(out) {
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
             std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-            return Ok(());
+            Ok(true)
         }
-        Err(e) => return Err(e).with_context(|| format!("{}", out.display())),
-        Ok(mut it) => {
-            if it.next().is_none() {
-                return Ok(());
-            }
-        }
+        Err(e) => Err(e).with_context(|| format!("{}", out.display())),
+        Ok(mut it) => Ok(it.next().is_none()),
+    }
+}
+
+/// The mapping table of `--map PATH`, or `default` (committed) without one.
+pub(crate) fn load_map(path: Option<&Path>, default: &str) -> Result<CatalogMap> {
+    match path {
+        None => Ok(CatalogMap::parse(default).expect("the committed mapping table parses")),
+        Some(p) => CatalogMap::parse(
+            &std::fs::read_to_string(p)
+                .map_err(|e| anyhow::anyhow!("--map {}: {e}", p.display()))?,
+        )
+        .map_err(|e| anyhow::anyhow!("--map {}: {e:#}", p.display())),
+    }
+}
+
+fn prepare_out(out: &Path, replace: bool) -> Result<()> {
+    if new_or_empty(out)? {
+        return Ok(());
     }
     if !replace {
         bail!(
@@ -403,14 +429,7 @@ pub struct ImportArgs {
 /// Runs `import-catalog`: imports the sources into `a.out` and prints the per-class
 /// counts of each part (unmapped and failed entries to stderr).
 pub fn run_import(a: &ImportArgs) -> Result<()> {
-    let map = match &a.map {
-        None => CatalogMap::default_map(),
-        Some(p) => CatalogMap::parse(
-            &std::fs::read_to_string(p)
-                .map_err(|e| anyhow::anyhow!("--map {}: {e}", p.display()))?,
-        )
-        .map_err(|e| anyhow::anyhow!("--map {}: {e:#}", p.display()))?,
-    };
+    let map = load_map(a.map.as_deref(), DEFAULT_MAP)?;
     let mut roots = a.sources.clone();
     if let Some(dir) = &a.fetch {
         roots.push(fetch_packages(dir)?);
@@ -434,10 +453,25 @@ pub fn run_import(a: &ImportArgs) -> Result<()> {
             e.catalog_id, e.name
         );
     }
+    print_counts(&report.counts);
+    println!(
+        "wrote {} ({} models of {} catalog entries; split.json, catalog.json)",
+        a.out.display(),
+        report.imported().count(),
+        report.entries.len()
+    );
+    Ok(())
+}
+
+/// Prints a library's models per class and part, with a total line.
+pub(crate) fn print_counts(counts: &BTreeMap<String, BTreeMap<LibraryPart, usize>>) {
     println!("class     database validation test");
     let mut total = [0usize; 3];
-    for (class, c) in &report.counts {
-        let n: Vec<usize> = LibraryPart::ALL.iter().map(|p| c[p]).collect();
+    for (class, c) in counts {
+        let n: Vec<usize> = LibraryPart::ALL
+            .iter()
+            .map(|p| c.get(p).copied().unwrap_or(0))
+            .collect();
         for i in 0..3 {
             total[i] += n[i];
         }
@@ -447,13 +481,6 @@ pub fn run_import(a: &ImportArgs) -> Result<()> {
         "{:<9} {:>8} {:>10} {:>4}",
         "all", total[0], total[1], total[2]
     );
-    println!(
-        "wrote {} ({} models of {} catalog entries; split.json, catalog.json)",
-        a.out.display(),
-        report.imported().count(),
-        report.entries.len()
-    );
-    Ok(())
 }
 
 #[cfg(test)]
