@@ -10,8 +10,9 @@
 //! OBJ body and wheel, [`rally`]) and `0ad-data` (0 A.D.'s ships, actor XML + PMD,
 //! [`parse_pmd`]; the hull mesh only, without the sails, oars and shields the game
 //! attaches as props). [`find_sources`] takes the unpacked packages (`dpkg-deb -x`) or
-//! the games' data folders/archives. `supertuxkart-data` is not read: its karts and
-//! props are in its own SPM format, not read here.
+//! the games' data folders/archives. `supertuxkart-data` is not read: its karts are
+//! skinned SPM meshes (the driver included, posed by an armature), and its static props
+//! hold one car and one boat that would each need a turn of their own.
 //!
 //! # Classes: a reviewed mapping table
 //!

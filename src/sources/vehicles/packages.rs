@@ -20,6 +20,7 @@ pub enum Package {
     /// `trigger-rally-data`: Trigger Rally's cars (`.vehicle` + OBJ, metres).
     TriggerRally,
     /// `0ad-data`: 0 A.D.'s ships (actor XML + PMD).
+    #[serde(rename = "0ad")]
     ZeroAd,
 }
 
