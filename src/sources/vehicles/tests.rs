@@ -321,3 +321,46 @@ fn the_committed_table_parses_and_names_only_known_packages() {
     assert_eq!(map.lookup("crrcsim:sport"), Some(Some("airplane")));
     assert_eq!(map.lookup("crrcsim:heli"), Some(None));
 }
+
+#[test]
+fn reads_the_games_zip_archives_as_packaged() {
+    // Trigger Rally's data.zip at its package path, with the car of `fake_packages`.
+    let dir = tempfile::tempdir().unwrap();
+    let r = dir.path();
+    fake_packages(r);
+    let zip_path = r.join("pkg/usr/share/games/trigger-rally/data.zip");
+    fs::create_dir_all(zip_path.parent().unwrap()).unwrap();
+    {
+        use std::io::Write;
+        let mut z = zip::ZipWriter::new(fs::File::create(&zip_path).unwrap());
+        let opts = zip::write::SimpleFileOptions::default()
+            .compression_method(zip::CompressionMethod::Deflated);
+        z.add_directory("vehicles/kart_wrc/", opts).unwrap();
+        for f in ["kart_wrc.vehicle", "b.obj", "w.obj"] {
+            z.start_file(format!("vehicles/kart_wrc/{f}"), opts)
+                .unwrap();
+            z.write_all(&fs::read(r.join("rally/vehicles/kart_wrc").join(f)).unwrap())
+                .unwrap();
+        }
+        z.start_file("textures/x.png", opts).unwrap();
+        z.finish().unwrap();
+    }
+    let mut from_pkg = find_sources(&r.join("pkg")).unwrap();
+    assert_eq!(from_pkg.len(), 1);
+    assert_eq!(from_pkg[0].package, Package::TriggerRally);
+    let mut from_file = find_sources(&zip_path).unwrap();
+    let list = candidates(&mut from_file[0], &[]).unwrap();
+    assert_eq!(list.len(), 1);
+    assert_eq!(list[0].path, "vehicles/kart_wrc/kart_wrc.vehicle");
+    let map = CatalogMap::parse(MAP).unwrap();
+    let report = import_vehicles(&mut from_pkg, &map, &r.join("lib"), false).unwrap();
+    assert_eq!(report.imported().count(), 1);
+    assert!(r.join("lib/car/trigger-rally-kart_wrc.obj").is_file());
+    let e = format!(
+        "{:#}",
+        find_sources(&r.join("rally/vehicles/kart_wrc/b.obj"))
+            .err()
+            .unwrap()
+    );
+    assert!(e.contains("data.zip"), "{e}");
+}
