@@ -7,7 +7,7 @@
 //!
 //! Only these packages are read ([`Package`]): `crrcsim-data` (CRRCSim's RC aircraft,
 //! AC3D, [`parse_ac3d`]), `trigger-rally-data` (Trigger Rally's cars, `.vehicle` XML +
-//! OBJ body and wheel, [`rally`]) and `0ad-data` (0 A.D.'s ships, actor XML + PMD,
+//! OBJ body and wheel, [`parse_vehicle`], [`assemble`]) and `0ad-data` (0 A.D.'s ships, actor XML + PMD,
 //! [`parse_pmd`]; the hull mesh only, without the sails, oars and shields the game
 //! attaches as props). [`find_sources`] takes the unpacked packages (`dpkg-deb -x`) or
 //! the games' data folders/archives. `supertuxkart-data` is not read: its karts are
@@ -29,7 +29,8 @@
 //! Each package's unit and axes are fixed ([`Package::metres_per_unit`],
 //! [`Package::to_library`]); [`standardise`] scales, turns, and moves the mesh so that
 //! it stands on y = 0, centred in x and z, in metres, y up, front towards +z, with its
-//! own proportions (a uniform scale). CRRCSim's aircraft are RC models (1–4.6 m spans).
+//! own proportions (a uniform scale). CRRCSim's aircraft are RC models (spans 0.3–4.6 m;
+//! the library normalises every model's size anyway), 0 A.D.'s ships 9–64 m long.
 //!
 //! # Output
 //!
