@@ -34,9 +34,10 @@ enum Command {
     /// BlendSwap-CC-0 pack of sweethome3d-furniture) into a <class>/<model>.obj mesh
     /// library with a fixed database / validation / test split (split.json).
     ImportCatalog(shapecomplete::sources::catalog::ImportArgs),
-    /// Import vehicles from Debian game data (crrcsim-data's RC aircraft, trigger-rally-
-    /// data's cars, 0ad-data's ships) into a <class>/<model>.obj mesh library with the
-    /// same fixed split, on its own or added to an import-catalog library (one split.json).
+    /// Import vehicles from Debian game data (the RC aircraft of crrcsim-data, the cars
+    /// of trigger-rally-data, the ships of 0ad-data) into a <class>/<model>.obj mesh
+    /// library with the same fixed split, on its own or added to an import-catalog
+    /// library (one split.json).
     ImportVehicles(shapecomplete::sources::vehicles::VehicleArgs),
     /// Merge dataset directories (same resolution and class order) into one: their files
     /// are hard-linked (or copied) under <out>/<k>/, their splits concatenated.
