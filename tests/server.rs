@@ -202,7 +202,8 @@ fn u16_bytes(f: &DepthFrame) -> Vec<u8> {
     f.depth.iter().flat_map(|v| v.to_le_bytes()).collect()
 }
 
-/// The known voxels of the same frames fused locally over the box.
+/// The known voxels of the same frames fused locally over the box (as the capture stage
+/// does: weak observations removed).
 fn local_known(frames: &[(DepthFrame, Pose)], empty_free: bool) -> usize {
     let mut v = TsdfVolume::new([-0.5; 3], [1.0; 3], [32; 3], 3.0).unwrap();
     for (f, p) in frames {
@@ -213,9 +214,10 @@ fn local_known(frames: &[(DepthFrame, Pose)], empty_free: bool) -> usize {
         };
         v.integrate_with(f, &small_intrinsics(), p, e).unwrap();
     }
-    PartialScan::new(v.to_sdf_grid(), None)
-        .unwrap()
-        .known_voxels()
+    // The capture stage's own step after fusion: weak observations turn unknown.
+    let mut g = v.to_sdf_grid();
+    shapecomplete::capture::weak::remove_weak(&mut g, 32);
+    PartialScan::new(g, None).unwrap().known_voxels()
 }
 
 fn frames_json(frames: &[(DepthFrame, Pose)], with_box: bool, extra: &str) -> serde_json::Value {
