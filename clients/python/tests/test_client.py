@@ -434,7 +434,8 @@ class Http(unittest.TestCase):
                                       "input_mesh", "class", "class_probabilities",
                                       "neighbours", "timings_ms", "known_voxels", "frames",
                                       "floor_removed", "floor", "estimated_box", "empty_pixels",
-                                      "simplification"})
+                                      "weak_observations", "simplification"})
+        self.assertEqual(r.weak_observations, [])  # a TSDF is not touched
 
     def test_nested_values_glb_and_box(self):
         nested, _ = scene.read_sdf_nested(ARGS.sdf)
