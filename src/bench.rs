@@ -44,6 +44,12 @@ pub struct BenchSpec {
     /// Triangle budgets: each measured completion's final mesh is also simplified to
     /// each (default error bound) and timed (see the module docs).
     pub simplify: Vec<usize>,
+    /// Every sample turned by this yaw about the up axis first (degrees; 0: the
+    /// samples at their canonical heading): a TSDF sample is turned by
+    /// [`crate::heading::rotate_tsdf_yaw`], a framed sample's shape before it is
+    /// rendered. An arbitrary yaw shows the heading stage's cost where its grids turn
+    /// by resampling, a multiple of 90° where they turn by a permutation.
+    pub yaw_degrees: f32,
 }
 
 impl Default for BenchSpec {
@@ -55,6 +61,7 @@ impl Default for BenchSpec {
             k: 3,
             frames: 0,
             simplify: Vec::new(),
+            yaw_degrees: 0.0,
         }
     }
 }
@@ -116,6 +123,9 @@ pub struct BenchReport {
     /// The completer's heading stage: `canonical`, or `estimate` with its search.
     #[serde(default)]
     pub heading: String,
+    /// The yaw every sample was turned by first ([`BenchSpec::yaw_degrees`]).
+    #[serde(default)]
+    pub yaw_degrees: f32,
     /// Names of the sample scans, completed round-robin.
     pub samples: Vec<String>,
     /// Per stage, in pipeline order (stages that did not run at this resolution are
@@ -153,7 +163,7 @@ impl BenchReport {
     pub fn to_markdown(&self) -> String {
         let mut s = format!(
             "profile `{}`, {} runs after {} warm-up, {}³, k = {}, {}, {} threads, heading {}, \
-             samples: {}\n\n\
+             samples turned by {}°: {}\n\n\
              | stage | median ms | p10 | p90 | p99 |\n|---|---:|---:|---:|---:|\n",
             self.profile,
             self.runs,
@@ -167,6 +177,7 @@ impl BenchReport {
             },
             self.threads,
             self.heading,
+            self.yaw_degrees,
             self.samples.join(", ")
         );
         for (name, t) in self
@@ -231,6 +242,7 @@ pub const MAX_BENCH_FRAMES: usize = 16;
 pub fn sample_frames(
     sample: &crate::web::Sample,
     n: usize,
+    yaw_degrees: f32,
 ) -> Result<
     (
         crate::capture::CaptureSpec,
@@ -246,6 +258,7 @@ pub fn sample_frames(
     };
     let mut mesh =
         crate::shapes::generate(sample.class, sample.shape_seed()).map_err(|e| fail(&e))?;
+    mesh.rotate_yaw(yaw_degrees.to_radians());
     mesh.transform(|p| {
         [
             (p[0] - 16.0) / 32.0,
@@ -361,12 +374,18 @@ pub fn run(
     let samples = sample_scans()?;
     let scans: Vec<PartialScan> = samples
         .iter()
-        .map(|(_, g)| PartialScan::new(g.clone(), None).map_err(PipelineError::from))
+        .map(|(_, g)| {
+            let g = match spec.yaw_degrees {
+                0.0 => g.clone(),
+                yaw => crate::heading::rotate_tsdf_yaw(g, yaw.to_radians()),
+            };
+            PartialScan::new(g, None).map_err(PipelineError::from)
+        })
         .collect::<Result<_, _>>()?;
     let framed = if spec.frames > 0 {
         SAMPLES
             .iter()
-            .map(|s| sample_frames(s, spec.frames))
+            .map(|s| sample_frames(s, spec.frames, spec.yaw_degrees))
             .collect::<Result<Vec<_>, _>>()?
     } else {
         Vec::new()
@@ -440,6 +459,7 @@ pub fn run(
         frames: spec.frames,
         threads: rayon::current_num_threads(),
         heading: describe_heading(completer),
+        yaw_degrees: spec.yaw_degrees,
         samples: samples.into_iter().map(|(n, _)| n).collect(),
         stages,
         simplify: budgets
@@ -496,6 +516,7 @@ mod tests {
             k: 3,
             frames: 0,
             simplify: vec![150],
+            yaw_degrees: 0.0,
         };
         let ticks = std::sync::atomic::AtomicUsize::new(0);
         let r = run(&completer, &spec, &|| {
@@ -551,6 +572,16 @@ mod tests {
             run(&completer, &bad, &|| {}),
             Err(BenchError::Pipeline(_))
         ));
+        // Turned samples: the heading stage turns them back by resampling.
+        let turned = BenchSpec {
+            runs: 1,
+            warmup: 0,
+            yaw_degrees: 30.0,
+            ..spec.clone()
+        };
+        let r = run(&completer, &turned, &|| {}).unwrap();
+        assert_eq!(r.yaw_degrees, 30.0);
+        assert!(r.to_markdown().contains("samples turned by 30°"));
         // From depth frames: the capture stage is timed per level.
         let framed = BenchSpec {
             runs: 1,

@@ -32,6 +32,11 @@ pub struct BenchArgs {
     /// budgets (comma-separated, e.g. 5000,20000), as `max_triangles` does.
     #[arg(long, value_delimiter = ',')]
     pub simplify: Vec<usize>,
+    /// Turn every sample by this yaw (degrees) about the up axis first: the heading
+    /// stage at an arbitrary heading (0: the canonical samples, which it turns by an
+    /// exact quarter turn).
+    #[arg(long, value_name = "DEG", default_value_t = 0.0)]
+    pub yaw: f32,
     /// Also write the report as JSON here.
     #[arg(long)]
     pub json: Option<PathBuf>,
@@ -52,9 +57,13 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         k: a.k,
         frames: a.frames,
         simplify: a.simplify.clone(),
+        yaw_degrees: a.yaw,
     };
     if a.runs == 0 {
         bail!("--runs must be at least 1");
+    }
+    if !a.yaw.is_finite() {
+        bail!("--yaw must be a finite number of degrees, got {}", a.yaw);
     }
     let completer = a.heading.apply(a.dirs.open()?)?;
     let pb = progress((a.runs + a.warmup) as u64, "bench");

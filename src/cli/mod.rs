@@ -103,6 +103,10 @@ pub struct HeadingArgs {
     /// at yaw 0, the search before 2026-12-24 with `--heading-bins 16 --heading-refine 2`).
     #[arg(long)]
     pub heading_align: Option<bool>,
+    /// With aligned bins: a face direction within this many degrees of the box axes is
+    /// taken as the axes, so the grids turn exactly (0: never; default 4).
+    #[arg(long, value_name = "DEG")]
+    pub heading_snap: Option<f32>,
     /// Average the classifier over the scan and its six 1-voxel shifts (test-time
     /// augmentation; 7 classifier runs).
     #[arg(long)]
@@ -126,6 +130,7 @@ impl HeadingArgs {
         search.epn_top = self.heading_epn_top.unwrap_or(search.epn_top);
         search.scale = self.heading_scale.unwrap_or(search.scale);
         search.align = self.heading_align.unwrap_or(search.align);
+        search.snap = self.heading_snap.map_or(search.snap, f32::to_radians);
         Ok(completer
             .with_heading(mode, search)?
             .with_class_tta(self.class_tta))

@@ -42,9 +42,21 @@
 //! [`HeadingSearch::epn_top`] bins are re-ranked by the agreement of the EPN's raw
 //! output with the observed voxels ([`HeadingScore::Epn`]).
 //!
+//! # Quarter turns are exact
+//!
+//! A transform of `k` quarter turns without a scale
+//! ([`HeadingTransform::quarter_turns`]) maps voxel centres onto voxel centres: grids
+//! turn by a permutation ([`turn_quarters`]), bit for bit, at 128³ in a few ms. The
+//! search makes such transforms wherever it can: a candidate yaw at a multiple of 90°
+//! takes scale 1 (a quarter turn keeps the box's sides, permuted), and with
+//! [`HeadingSearch::align`] a face direction within [`HeadingSearch::snap`] (4°) of
+//! the box axes counts as the axes, so an object standing square in its box (most TSDF
+//! requests, the virtual scanner's scans, the benchmark's samples) is turned and turned
+//! back without any resampling error and for almost no time.
+//!
 //! # Resampling and faithfulness
 //!
-//! Grids are turned by trilinear resampling. A TSDF keeps its conventions: only finite
+//! Other grids are turned by trilinear resampling. A TSDF keeps its conventions: only finite
 //! corners are interpolated (their weights renormalised), a voxel whose finite corners
 //! weigh less than one half stays unknown (−∞), and distances are scaled by `scale`
 //! (truncated values stay at the truncation). An 8³ output brick whose samples all read
@@ -214,6 +226,21 @@ impl HeadingTransform {
         self.yaw == 0.0 && self.scale == 1.0
     }
 
+    /// `Some(k)` when this is `k` exact quarter turns (`k` in `0..4`) without a scale:
+    /// the yaw within [`QUARTER_TURN_EPS`] of `k · π/2` and the scale exactly 1. Such a
+    /// transform maps voxel centres onto voxel centres, so grids turn by a permutation
+    /// ([`turn_quarters`]): bit for bit, no resampling error, and in a few milliseconds
+    /// at 128³.
+    pub fn quarter_turns(&self) -> Option<u8> {
+        if self.scale != 1.0 || !self.yaw.is_finite() {
+            return None;
+        }
+        let q = self.yaw / std::f32::consts::FRAC_PI_2;
+        let k = q.round();
+        ((q - k).abs() * std::f32::consts::FRAC_PI_2 <= QUARTER_TURN_EPS)
+            .then(|| (k as i64).rem_euclid(4) as u8)
+    }
+
     /// Scan frame → canonical frame (object-frame units).
     pub fn to_canonical(&self, p: [f32; 3]) -> [f32; 3] {
         let c = FRAME_SIZE / 2.0;
@@ -250,6 +277,46 @@ impl HeadingTransform {
 /// Turns `p` (object frame) by `R_y(yaw)` about the cube's vertical centre axis.
 pub use crate::mesh::yaw_point;
 
+/// How far (radians) a yaw may be from a multiple of π/2 and still count as that many
+/// exact quarter turns ([`HeadingTransform::quarter_turns`]): float rounding only.
+pub const QUARTER_TURN_EPS: f32 = 1e-5;
+
+/// A cube grid turned by `k` quarter turns `R_y(k · π/2)` about its vertical centre
+/// axis: output voxel `(x, y, z)` holds the source voxel whose centre `R_y(−k · π/2)`
+/// maps it to. In doubled centred coordinates `c = 2i + 1 − d` (odd integers) the map
+/// is an integer rotation, so every value is copied exactly (a TSDF's unknown voxels
+/// stay unknown, distances keep their bits): what trilinear resampling gives in exact
+/// arithmetic, without its rounding, its unknown-corner rule or its cost.
+pub fn turn_quarters(grid: &Grid<f32>, k: u8) -> Grid<f32> {
+    let dims = grid.dims();
+    assert_eq!(
+        dims[0], dims[2],
+        "turn_quarters needs a square x-z footprint"
+    );
+    let d = dims[0] as i64;
+    let k = k % 4;
+    if k == 0 {
+        return grid.clone();
+    }
+    // The source of output centre p is R_y(−k·π/2) p (about the centre): with
+    // (cos, sin) of −k·π/2, x_src = x cos + z sin, z_src = −x sin + z cos.
+    let (co, si) = [(1i64, 0i64), (0, -1), (-1, 0), (0, 1)][k as usize];
+    let plane = dims[0] * dims[1];
+    let mut out = vec![0.0f32; grid.len()];
+    out.par_chunks_mut(plane).enumerate().for_each(|(z, slab)| {
+        let cz = 2 * z as i64 + 1 - d;
+        for x in 0..dims[0] {
+            let cx = 2 * x as i64 + 1 - d;
+            let sx = ((cx * co + cz * si + d - 1) / 2) as usize;
+            let sz = ((-cx * si + cz * co + d - 1) / 2) as usize;
+            for y in 0..dims[1] {
+                slab[y * dims[0] + x] = *grid.get(sx, y, sz);
+            }
+        }
+    });
+    Grid::from_vec(dims, out).expect("same dims")
+}
+
 /// Maps a mesh with `f`, a similarity whose rotation is `R_y(yaw)`: normals (when
 /// present) are turned by that rotation rather than recomputed.
 fn map_mesh(mesh: &mut Mesh, yaw: f32, f: impl Fn([f32; 3]) -> [f32; 3]) {
@@ -272,22 +339,26 @@ pub fn rotate_tsdf_yaw(grid: &Grid<f32>, yaw: f32) -> Grid<f32> {
     // Turning by R(yaw) reads the source at R(−yaw): the scan → canonical map of a
     // transform with that yaw.
     let t = HeadingTransform { yaw, scale: 1.0 };
+    if let Some(k) = t.quarter_turns() {
+        return turn_quarters(grid, k);
+    }
     resample(grid, &Affine::of(|p| t.to_canonical(p)), 1.0, Kind::Tsdf)
 }
 
 /// A TSDF in the scan frame → the canonical frame of `t` (same dims; distances in the
 /// grid's voxels, scaled).
 pub fn transform_tsdf(grid: &Grid<f32>, t: &HeadingTransform) -> Grid<f32> {
-    if t.is_identity() {
-        return grid.clone();
+    if let Some(k) = t.quarter_turns() {
+        // Scan → canonical turns the grid by R_y(−yaw).
+        return turn_quarters(grid, (4 - k) % 4);
     }
     resample(grid, &Affine::of(|p| t.to_scan(p)), t.scale, Kind::Tsdf)
 }
 
 /// A complete (unsigned, truncated) DF in the canonical frame of `t` → the scan frame.
 pub fn untransform_df(df: &Grid<f32>, t: &HeadingTransform) -> Grid<f32> {
-    if t.is_identity() {
-        return df.clone();
+    if let Some(k) = t.quarter_turns() {
+        return turn_quarters(df, k);
     }
     resample(
         df,

@@ -36,7 +36,16 @@ pub struct HeadingSearch {
     /// of at 0: for objects whose faces stand on the box (most furniture), the true yaw
     /// is then one of four bins already.
     pub align: bool,
+    /// With `align`: a face direction within this many radians of the box axes is
+    /// taken as the axes (0: never), so the bins are exact quarter turns and the
+    /// grids turn by a permutation ([`super::turn_quarters`]: no resampling error, a
+    /// few ms instead of tens at 128³). The 32³ gradients give the face direction of
+    /// an axis-aligned object only to within a few degrees.
+    pub snap: f32,
 }
+
+/// The default [`HeadingSearch::snap`], in degrees.
+pub const DEFAULT_SNAP_DEGREES: f32 = 4.0;
 
 impl Default for HeadingSearch {
     fn default() -> Self {
@@ -46,6 +55,7 @@ impl Default for HeadingSearch {
             epn_top: 0,
             scale: true,
             align: true,
+            snap: DEFAULT_SNAP_DEGREES.to_radians(),
         }
     }
 }
@@ -60,6 +70,7 @@ impl HeadingSearch {
         epn_top: 0,
         scale: true,
         align: false,
+        snap: 0.0,
     };
 
     /// Checks the search; the message names the field.
@@ -80,6 +91,12 @@ impl HeadingSearch {
             return Err(HeadingError::InvalidInput(format!(
                 "heading.epn_top: must be at most bins ({}), got {}",
                 self.bins, self.epn_top
+            )));
+        }
+        if !(self.snap.is_finite() && (0.0..=std::f32::consts::FRAC_PI_4).contains(&self.snap)) {
+            return Err(HeadingError::InvalidInput(format!(
+                "heading.snap: must be between 0 and 45 degrees, got {} degrees",
+                self.snap.to_degrees()
             )));
         }
         Ok(())
@@ -230,6 +247,16 @@ pub fn face_yaw(sdf: &Grid<f32>) -> f32 {
     ((-(s.atan2(c) / 4.0)) as f32).rem_euclid(quarter) % quarter
 }
 
+/// A face direction in `[0, π/2)` within `snap` of the box axes (0 or π/2) → 0.
+fn snap_to_axes(face: f32, snap: f32) -> f32 {
+    let quarter = std::f32::consts::FRAC_PI_2;
+    if face.min(quarter - face) <= snap {
+        0.0
+    } else {
+        face
+    }
+}
+
 /// Estimates the heading of a partial 32³ scan by a search over yaws scored by the
 /// given models (see the module docs); the candidates of one round are scored in
 /// parallel. Fails when the search is invalid or a model fails.
@@ -246,13 +273,24 @@ pub fn estimate_heading(
         Vec::new()
     };
     let tau = std::f32::consts::TAU;
-    let transform_of = |yaw: f32| HeadingTransform {
-        yaw: yaw.rem_euclid(tau),
-        scale: if search.scale {
-            scale_for(&points, yaw)
-        } else {
-            1.0
-        },
+    let transform_of = |yaw: f32| {
+        let quarter = std::f32::consts::FRAC_PI_2;
+        let k = (yaw / quarter).round();
+        if (yaw - k * quarter).abs() <= super::QUARTER_TURN_EPS {
+            // A quarter turn keeps the box's sides (permuted): scale 1, exactly.
+            return HeadingTransform {
+                yaw: (k.rem_euclid(4.0)) * quarter,
+                scale: 1.0,
+            };
+        }
+        HeadingTransform {
+            yaw: yaw.rem_euclid(tau),
+            scale: if search.scale {
+                scale_for(&points, yaw)
+            } else {
+                1.0
+            },
+        }
     };
     let turned = |yaw: f32| transform_tsdf(sdf, &transform_of(yaw));
     let by_classifier = |yaw: f32| -> Result<Scored, HeadingError> {
@@ -278,7 +316,11 @@ pub fn estimate_heading(
     let round = |yaws: Vec<f32>,
                  f: &(dyn Fn(f32) -> Result<Scored, HeadingError> + Sync)|
      -> Result<Vec<Scored>, HeadingError> { yaws.into_par_iter().map(f).collect() };
-    let offset = if search.align { face_yaw(sdf) } else { 0.0 };
+    let offset = if search.align {
+        snap_to_axes(face_yaw(sdf), search.snap)
+    } else {
+        0.0
+    };
     let step = tau / search.bins as f32;
     let mut candidates = Vec::with_capacity(search.bins + search.epn_top + 2 * search.refine);
     let mut scored = round(

@@ -92,8 +92,9 @@ fn a_quarter_turn_permutes_voxels_exactly() {
             for x in 0..32 {
                 let want = *sdf.get(31 - z, y, x);
                 let got = *r.get(x, y, z);
-                assert!(
-                    want == got || (want - got).abs() < 1e-4,
+                assert_eq!(
+                    got.to_bits(),
+                    want.to_bits(),
                     "({x},{y},{z}): {got} vs {want}"
                 );
             }
@@ -350,4 +351,98 @@ fn skipped_bricks_hold_what_each_sample_would() {
         "{whole} of {}",
         bricks.bits.len()
     );
+}
+
+#[test]
+fn quarter_turns_are_recognised_only_when_exact() {
+    let q = std::f32::consts::FRAC_PI_2;
+    let t = |yaw: f32, scale: f32| HeadingTransform { yaw, scale }.quarter_turns();
+    assert_eq!(t(0.0, 1.0), Some(0));
+    assert_eq!(t(q, 1.0), Some(1));
+    assert_eq!(t(2.0 * q, 1.0), Some(2));
+    assert_eq!(t(3.0 * q, 1.0), Some(3));
+    assert_eq!(t(std::f32::consts::TAU - 1e-7, 1.0), Some(0));
+    assert_eq!(t(q + 2e-5, 1.0), None);
+    assert_eq!(t(0.3, 1.0), None);
+    assert_eq!(t(q, 1.0001), None);
+    assert_eq!(t(f32::NAN, 1.0), None);
+}
+
+#[test]
+fn quarter_turns_permute_exactly_and_agree_with_resampling() {
+    let (sdf, df) = turned_scan("chair", 0, 0.0, 3);
+    let df64 = df.resample_distance([64; 3], TRUNCATION);
+    let q = std::f32::consts::FRAC_PI_2;
+    for k in 0..4u8 {
+        let t = HeadingTransform {
+            yaw: f32::from(k) * q,
+            scale: 1.0,
+        };
+        // There and back: the same bits.
+        let canon = transform_tsdf(&sdf, &t);
+        let back = turn_quarters(&canon, k);
+        assert!(
+            back.data()
+                .iter()
+                .zip(sdf.data())
+                .all(|(a, b)| a.to_bits() == b.to_bits()),
+            "k = {k}"
+        );
+        let round = untransform_df(&transform_tsdf(&df64, &t), &t);
+        assert_eq!(round.data(), df64.data(), "k = {k}");
+        // The permutation is what the trilinear resampling gives, minus its rounding.
+        for (g, kind) in [(&sdf, Kind::Tsdf), (&df64, Kind::Df)] {
+            let exact = turn_quarters(g, (4 - k) % 4);
+            let sampled = resample(g, &Affine::of(|p| t.to_scan(p)), 1.0, kind);
+            for (i, (a, b)) in exact.data().iter().zip(sampled.data()).enumerate() {
+                assert!(
+                    a.to_bits() == b.to_bits() || (a - b).abs() < 1e-3,
+                    "k = {k}, voxel {i}: {a} vs {b}"
+                );
+            }
+        }
+    }
+    // Four quarter turns are the identity.
+    let mut g = sdf.clone();
+    for _ in 0..4 {
+        g = turn_quarters(&g, 1);
+    }
+    assert!(
+        g.data()
+            .iter()
+            .zip(sdf.data())
+            .all(|(a, b)| a.to_bits() == b.to_bits())
+    );
+}
+
+#[test]
+fn an_axis_aligned_scan_gets_an_exact_quarter_turn() {
+    let c = completer();
+    let search = HeadingSearch::default();
+    for (class, yaw) in [("sofa", 0.0f32), ("table", 90.0), ("chair", 180.0)] {
+        let (sdf, _) = turned_scan(class, 1, yaw, 3);
+        let face = face_yaw(&sdf).to_degrees();
+        let scan = PartialScan::new(sdf, None).unwrap();
+        let e = estimate_heading(c.heading_models(), &scan, &search).unwrap();
+        assert!(
+            e.transform().quarter_turns().is_some(),
+            "{class} at {yaw}°: face {face}°, estimated {e:?}"
+        );
+        // Without the snap the bins start at the measured face direction.
+        let loose = HeadingSearch {
+            snap: 0.0,
+            ..search
+        };
+        let e = estimate_heading(c.heading_models(), &scan, &loose).unwrap();
+        if face > 0.0 && face < 90.0 {
+            assert!(e.transform().quarter_turns().is_none(), "{class}: {e:?}");
+        }
+    }
+    let bad = HeadingSearch {
+        snap: 1.0,
+        ..search
+    };
+    let scan = PartialScan::new(Grid::cube(32, 1.0), None).unwrap();
+    let e = estimate_heading(c.heading_models(), &scan, &bad).unwrap_err();
+    assert!(e.to_string().starts_with("heading.snap:"), "{e}");
 }

@@ -449,7 +449,7 @@ fn max_triangles_is_a_cap_on_tsdf_and_frame_requests() {
         "chair",
         crate::datagen::model_seed(77, crate::datagen::SeedRange::Test, 2),
     );
-    let (spec, frames) = crate::bench::sample_frames(&crate::web::SAMPLES[0], 3).unwrap();
+    let (spec, frames) = crate::bench::sample_frames(&crate::web::SAMPLES[0], 3, 0.0).unwrap();
     for n in [500, 5000, 50_000] {
         let opts = CompletionOptions {
             max_triangles: Some(n),
