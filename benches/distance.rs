@@ -95,6 +95,7 @@ fn icosphere(centre: [f32; 3], radius: f32, levels: usize) -> Mesh {
             .collect(),
         triangles: tris,
         normals: Vec::new(),
+        colors: Vec::new(),
     }
 }
 

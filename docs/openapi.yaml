@@ -426,6 +426,7 @@ components:
         depth_u16_base64: { type: string, contentEncoding: base64, description: width · height little-endian u16, row-major. }
         depth_f32_base64: { type: string, contentEncoding: base64, description: "width · height little-endian float32 metres, row-major (ARKit's sceneDepth); 0, NaN and infinity mean no reading, negative values are refused (422). depth_scale does not apply." }
         pose: { type: array, items: { type: number }, minItems: 16, maxItems: 16, description: Camera-to-world, row-major 4×4, rigid. }
+        color_base64: { type: string, contentEncoding: base64, description: "Optional colour image of the frame: a PNG (any colour type and bit depth; grey is replicated, alpha dropped, 16-bit samples taken to 8) or a JPEG, of the colour camera's size (color_intrinsics, else the depth intrinsics: colour registered to depth). Every frame carries one, or none does (else 422 naming the first frame without). Its colour is fused into the 128³ voxels with the TSDF's weights and the answer's mesh carries vertex colours: PLY red green blue, OBJ v x y z r g b, GLB COLOR_0, USDZ displayColor. Undecodable data is 400, an image of the wrong size 422, both naming this field." }
     Frames:
       type: object
       additionalProperties: false
@@ -459,6 +460,15 @@ components:
           enum: [remove, keep]
           default: remove
           description: "remove: find the support plane under the object (perpendicular to up, the lowest dense horizontal layer with almost nothing below it, wider than what stands on it, every camera above it; with a box, looked for around the box) and drop its readings and those below it; their rays count as observed free space. A client's box stays as given; floor readings inside it are dropped too. keep: fuse every reading."
+        color_intrinsics:
+          $ref: '#/components/schemas/Intrinsics'
+          description: The camera of the frames' colour images (color_base64) when it is not the depth camera; its width and height are the images' size. Absent, colour is registered to depth (same camera and size). Given (or depth_to_color given) while no frame carries colour is 422.
+        depth_to_color:
+          type: array
+          items: { type: number }
+          minItems: 16
+          maxItems: 16
+          description: Depth-camera coordinates to colour-camera coordinates, row-major 4×4, rigid, metres, in the camera_convention's camera axes (default the identity).
         frames: { type: array, items: { $ref: '#/components/schemas/Frame' }, minItems: 1 }
     CompleteRequest:
       type: object
@@ -564,6 +574,15 @@ components:
               level: { type: integer, enum: [32, 64, 128] }
               components: { type: integer, description: Pieces removed. }
               voxels: { type: integer, description: Their voxels, now unknown. }
+        color:
+          description: "Present only when the frames carried colour images (color_base64): how the mesh's vertices got their colour. Seen vertices take the colour fused into the 128³ voxels around them (trilinear over the coloured voxels); the others the colour of the nearest seen vertex along the mesh (their connected part); parts no frame saw are neutral grey (sRGB 179)."
+          type: object
+          additionalProperties: false
+          required: [seen_vertices, carried_vertices, grey_vertices]
+          properties:
+            seen_vertices: { type: integer }
+            carried_vertices: { type: integer }
+            grey_vertices: { type: integer }
         simplification:
           description: What the simplification of `mesh` did (with max_triangles), or null.
           oneOf:

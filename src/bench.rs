@@ -277,6 +277,7 @@ pub fn sample_frames(
             Ok(CaptureFrame {
                 depth: Depth::Raw(f.depth),
                 pose,
+                color: None,
             })
         })
         .collect::<Result<Vec<_>, BenchError>>()?;

@@ -118,6 +118,7 @@ fn tetra() -> Mesh {
         ],
         triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
         normals: Vec::new(),
+        colors: Vec::new(),
     }
 }
 
@@ -176,6 +177,7 @@ fn pb_frames() -> Vec<pb::DepthFrame> {
     .map(|d| pb::DepthFrame {
         depth: Some(d),
         pose: IDENTITY.to_vec(),
+        color: Vec::new(),
     })
     .collect()
 }

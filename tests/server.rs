@@ -424,6 +424,7 @@ fn frame_pb(f: &DepthFrame, p: &Pose, png: bool) -> pb::DepthFrame {
             depth_frame::Depth::DepthU16(u16_bytes(f))
         }),
         pose: p.to_row_major().to_vec(),
+        color: Vec::new(),
     }
 }
 
@@ -3901,4 +3902,150 @@ async fn measure_otlp_overhead() {
          received {spans}",
         p50_traced / p50_plain
     );
+}
+
+// ================================================================ colour
+
+/// A colour image of the small intrinsics' size: red = u, green = v, blue 128.
+fn color_png(w: usize, h: usize) -> Vec<u8> {
+    let rgb = (0..w * h)
+        .flat_map(|i| [(i % w) as u8, (i / w) as u8, 128])
+        .collect();
+    shapecomplete::capture::color::encode_color_png(&shapecomplete::scan::ColorImage {
+        width: w,
+        height: h,
+        rgb,
+    })
+}
+
+#[tokio::test]
+async fn colour_frames_come_back_coloured_and_bad_colour_names_the_field() {
+    let addr = shared();
+    let frames = render_frames("chair", 3);
+    let i = small_intrinsics();
+    let png = color_png(i.width, i.height);
+    let coloured = |v: &mut serde_json::Value| {
+        for f in v["frames"]["frames"].as_array_mut().unwrap() {
+            f["color_base64"] = b64(&png).into();
+        }
+    };
+    let mut v = frames_json(&frames, true, "");
+    coloured(&mut v);
+    v["options"] = serde_json::json!({"resolution": 32, "format": "ply"});
+    let r = post_json(addr, &v).await;
+    assert_eq!(r.status, 200, "{}", String::from_utf8_lossy(&r.body));
+    let j = r.json();
+    let mesh = ply_mesh(&unb64(j["mesh"]["data_base64"].as_str().unwrap()));
+    assert_eq!(mesh.colors.len(), mesh.vertex_count());
+    let c = &j["color"];
+    let total: u64 = ["seen_vertices", "carried_vertices", "grey_vertices"]
+        .iter()
+        .map(|k| c[k].as_u64().unwrap())
+        .sum();
+    assert_eq!(total as usize, mesh.vertex_count(), "{c}");
+    assert!(c["seen_vertices"].as_u64().unwrap() > 0, "{c}");
+    // Every seen colour's blue is the image's 128.
+    assert!(mesh.colors.iter().any(|c| c[2] == 128));
+    // Without colour the answer has no `color` and the mesh no colours.
+    let mut plain = frames_json(&frames, true, "");
+    plain["options"] = v["options"].clone();
+    let r = post_json(addr, &plain).await;
+    assert_eq!(r.status, 200);
+    assert!(r.json().get("color").is_none());
+    let mesh = ply_mesh(&unb64(r.json()["mesh"]["data_base64"].as_str().unwrap()));
+    assert!(mesh.colors.is_empty());
+
+    // Bad colour: (edit, status, error prefix).
+    type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: Vec<(Edit, u16, &str)> = vec![
+        (
+            Box::new(|v| v["frames"]["frames"][1]["color_base64"] = b64(b"not an image").into()),
+            400,
+            "frames.frames[1].color_base64: neither a PNG nor a JPEG",
+        ),
+        (
+            Box::new(|v| v["frames"]["frames"][2]["color_base64"] = "***".into()),
+            400,
+            "frames.frames[2].color_base64: not valid base64",
+        ),
+        (
+            Box::new(|v| v["frames"]["frames"][0]["color_base64"] = b64(&color_png(80, 60)).into()),
+            422,
+            "frames.frames[0].color_base64: the image is 80×60",
+        ),
+        (
+            Box::new(|v| {
+                v["frames"]["frames"][1]
+                    .as_object_mut()
+                    .unwrap()
+                    .remove("color_base64");
+            }),
+            422,
+            "frames.frames[1].color_base64: missing: 2 of the 3 frames",
+        ),
+        (
+            Box::new(|v| {
+                v["frames"]["color_intrinsics"] =
+                    serde_json::json!({"width": 80, "height": 60, "fx": 0, "fy": 70, "cx": 40, "cy": 30})
+            }),
+            422,
+            "frames.color_intrinsics.fx",
+        ),
+        (
+            Box::new(|v| v["frames"]["depth_to_color"] = serde_json::json!([1, 0, 0])),
+            422,
+            "frames.depth_to_color: must have 16 values",
+        ),
+    ];
+    for (edit, status, prefix) in cases {
+        let mut v = frames_json(&frames, true, "");
+        coloured(&mut v);
+        edit(&mut v);
+        let r = post_json(addr, &v).await;
+        assert_eq!(r.status, status, "{prefix}: {}", String::from_utf8_lossy(&r.body));
+        assert!(r.error().starts_with(prefix), "{prefix}: {}", r.error());
+    }
+    // A colour camera named, but no colour sent.
+    let mut v = frames_json(&frames, true, "");
+    v["frames"]["depth_to_color"] = serde_json::json!(Pose::identity().to_row_major());
+    let r = post_json(addr, &v).await;
+    assert_eq!(r.status, 422);
+    assert!(r.error().starts_with("frames.color_intrinsics: a colour camera"), "{}", r.error());
+
+    // gRPC: the same fields, INVALID_ARGUMENT naming them; a good request is coloured.
+    let mut c = grpc(addr);
+    let request = |frames_pb: Vec<pb::DepthFrame>| pb::CompleteRequest {
+        scan: Some(complete_request::Scan::Frames(pb::Frames {
+            header: Some(header_pb(true)),
+            frames: frames_pb,
+        })),
+        options: Some(pb::Options {
+            format: pb::MeshFormat::Ply as i32,
+            ..res32()
+        }),
+        ..Default::default()
+    };
+    let with_color = |k: usize, bytes: Vec<u8>| {
+        let mut f = frame_pb(&frames[k].0, &frames[k].1, k % 2 == 0);
+        f.color = bytes;
+        f
+    };
+    let good: Vec<pb::DepthFrame> = (0..3).map(|k| with_color(k, png.clone())).collect();
+    let answer = c.complete(request(good.clone())).await.unwrap().into_inner();
+    let colors = answer.color.expect("a colour report");
+    let mesh = ply_mesh(&answer.mesh.unwrap().data);
+    assert_eq!(
+        (colors.seen_vertices + colors.carried_vertices + colors.grey_vertices) as usize,
+        mesh.vertex_count()
+    );
+    assert_eq!(mesh.colors.len(), mesh.vertex_count());
+    let mut bad = good.clone();
+    bad[2].color = b"GIF89a".to_vec();
+    assert_invalid(c.complete(request(bad)).await, "frames.frames[2].color: neither");
+    let mut some = good.clone();
+    some[0].color.clear();
+    assert_invalid(c.complete(request(some)).await, "frames.frames[0].color: missing");
+    let mut wrong = good;
+    wrong[1].color = color_png(80, 60);
+    assert_invalid(c.complete(request(wrong)).await, "frames.frames[1].color: the image is 80×60");
 }

@@ -17,12 +17,20 @@
 //!   ROS default the dataset recommends for its depth images (640×480, f = 525,
 //!   c = (319.5, 239.5)).
 //!
+//! Colour, when the folder has it: Redwood's `color/*.jpg|png` (or `image/`, older
+//! Redwood captures), paired with the depth images in file-name order (the counts must
+//! match); TUM's `rgb.txt` and `rgb/*.png`, every depth image taking the colour image
+//! nearest in time within the same limit (TUM's association; depth images without one
+//! are left out and counted with those without a pose). Both layouts' colour is
+//! registered to depth (same camera, same size), as Open3D and TUM store it.
+//!
 //! Both layouts use OpenCV camera axes. Errors name the file, and the line for text
 //! files ([`DiskError`]). [`write_redwood`] writes the first layout (the virtual
 //! scanner's `scan --frames-out`).
 
 use std::path::{Path, PathBuf};
 
+use super::color::decode_color_image;
 use super::{CaptureFrame, CaptureSpec, Depth};
 use crate::scan::{Intrinsics, Pose};
 
@@ -138,6 +146,8 @@ pub struct DiskFrame {
     pub depth_path: PathBuf,
     /// Camera-to-world, OpenCV axes.
     pub pose: Pose,
+    /// The colour image (PNG or JPEG, registered to depth), when the folder has colour.
+    pub color_path: Option<PathBuf>,
 }
 
 /// A capture folder, read and checked but for the depth images ([`DiskCapture::load`]).
@@ -150,12 +160,14 @@ pub struct DiskCapture {
     pub spec: CaptureSpec,
     /// The frames, in capture order.
     pub frames: Vec<DiskFrame>,
-    /// TUM: depth images left out for want of a pose within the time limit.
+    /// TUM: depth images left out for want of a pose (or, with colour, a colour image)
+    /// within the time limit.
     pub unmatched: usize,
 }
 
 impl DiskCapture {
-    /// Reads frame `i`'s depth image (16-bit PNG of the intrinsics' size).
+    /// Reads frame `i`'s depth image (16-bit PNG of the intrinsics' size) and its colour
+    /// image (PNG or JPEG of the same size), when it has one.
     pub fn load(&self, i: usize) -> Result<CaptureFrame, DiskError> {
         let f = &self.frames[i];
         let bytes = std::fs::read(&f.depth_path).map_err(|source| DiskError::Io {
@@ -165,9 +177,20 @@ impl DiskCapture {
         let (w, h) = (self.spec.intrinsics.width, self.spec.intrinsics.height);
         let depth = decode_png16(&bytes, w, h)
             .map_err(|e| DiskError::at(&f.depth_path, None, e.to_string()))?;
+        let color = match &f.color_path {
+            Some(p) => {
+                let bytes = std::fs::read(p).map_err(|source| DiskError::Io {
+                    path: p.clone(),
+                    source,
+                })?;
+                Some(decode_color_image(&bytes, w, h).map_err(|e| DiskError::at(p, None, e.to_string()))?)
+            }
+            None => None,
+        };
         Ok(CaptureFrame {
             depth: Depth::Raw(depth),
             pose: f.pose,
+            color,
         })
     }
 }
@@ -332,6 +355,11 @@ fn rigid_pose(path: &Path, line: usize, m: [f32; 16]) -> Result<Pose, DiskError>
 
 /// The `*.png` files of a folder, in name order.
 fn pngs(dir: &Path) -> Result<Vec<PathBuf>, DiskError> {
+    images_with(dir, &["png"])
+}
+
+/// The files of `dir` with one of the extensions (any case), in name order.
+fn images_with(dir: &Path, extensions: &[&str]) -> Result<Vec<PathBuf>, DiskError> {
     let entries = std::fs::read_dir(dir).map_err(|source| DiskError::Io {
         path: dir.to_path_buf(),
         source,
@@ -339,7 +367,10 @@ fn pngs(dir: &Path) -> Result<Vec<PathBuf>, DiskError> {
     let mut v: Vec<PathBuf> = entries
         .filter_map(Result::ok)
         .map(|e| e.path())
-        .filter(|p| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png")))
+        .filter(|p| {
+            p.extension()
+                .is_some_and(|e| extensions.iter().any(|x| e.eq_ignore_ascii_case(x)))
+        })
         .collect();
     v.sort();
     Ok(v)
@@ -403,10 +434,38 @@ fn read_redwood_frames(dir: &Path) -> Result<Vec<DiskFrame>, DiskError> {
     if poses.is_empty() {
         return Err(DiskError::at(&log, None, "the trajectory has no frames"));
     }
+    let color_dir = ["color", "image"]
+        .map(|d| dir.join(d))
+        .into_iter()
+        .find(|d| d.is_dir());
+    let colors: Vec<Option<PathBuf>> = match color_dir {
+        Some(d) => {
+            let files = images_with(&d, &["png", "jpg", "jpeg"])?;
+            if files.len() != images.len() {
+                return Err(DiskError::at(
+                    &d,
+                    None,
+                    format!(
+                        "{} colour images but {} depth images in {}",
+                        files.len(),
+                        images.len(),
+                        depth_dir.display()
+                    ),
+                ));
+            }
+            files.into_iter().map(Some).collect()
+        }
+        None => vec![None; images.len()],
+    };
     Ok(images
         .into_iter()
         .zip(poses)
-        .map(|(depth_path, pose)| DiskFrame { depth_path, pose })
+        .zip(colors)
+        .map(|((depth_path, pose), color_path)| DiskFrame {
+            depth_path,
+            pose,
+            color_path,
+        })
         .collect())
 }
 
@@ -453,41 +512,20 @@ fn pose_from_quaternion(
 fn read_tum_frames(dir: &Path, max_dt: f64) -> Result<(Vec<DiskFrame>, usize), DiskError> {
     let depth_txt = dir.join("depth.txt");
     let gt_txt = dir.join("groundtruth.txt");
+    let rgb_txt = dir.join("rgb.txt");
     let content = |l: &str| !(l.is_empty() || l.starts_with('#'));
-    let mut images = Vec::new();
-    for (i, l) in read_text(&depth_txt)?.lines().enumerate() {
-        let l = l.trim();
-        if !content(l) {
-            continue;
+    let images = timed_files(dir, &depth_txt)?;
+    let mut colors = if rgb_txt.is_file() {
+        let c = timed_files(dir, &rgb_txt)?;
+        if c.is_empty() {
+            return Err(DiskError::at(&rgb_txt, None, "lists no colour images"));
         }
-        let mut it = l.split_whitespace();
-        let (Some(ts), Some(file), None) = (it.next(), it.next(), it.next()) else {
-            return Err(DiskError::at(
-                &depth_txt,
-                Some(i + 1),
-                format!("expected \"timestamp filename\", got {l:?}"),
-            ));
-        };
-        let ts: f64 = ts
-            .parse()
-            .ok()
-            .filter(|t: &f64| t.is_finite())
-            .ok_or_else(|| {
-                DiskError::at(
-                    &depth_txt,
-                    Some(i + 1),
-                    format!("{ts:?} is not a timestamp"),
-                )
-            })?;
-        let path = dir.join(file);
-        if !path.starts_with(dir) || file.contains("..") {
-            return Err(DiskError::at(
-                &depth_txt,
-                Some(i + 1),
-                format!("{file:?} is outside the capture folder"),
-            ));
-        }
-        images.push((ts, path));
+        Some(c)
+    } else {
+        None
+    };
+    if let Some(c) = colors.as_mut() {
+        c.sort_by(|a, b| a.0.total_cmp(&b.0));
     }
     let mut poses = Vec::new();
     for (i, l) in read_text(&gt_txt)?.lines().enumerate() {
@@ -510,32 +548,94 @@ fn read_tum_frames(dir: &Path, max_dt: f64) -> Result<(Vec<DiskFrame>, usize), D
     let mut frames = Vec::new();
     let mut unmatched = 0;
     for (ts, path) in images {
-        // The nearest pose in time (binary search in the sorted list).
-        let k = poses.partition_point(|p| p.0 < ts);
-        let best = [k.checked_sub(1), Some(k)]
-            .into_iter()
-            .flatten()
-            .filter(|&j| j < poses.len())
-            .min_by(|&a, &b| (poses[a].0 - ts).abs().total_cmp(&(poses[b].0 - ts).abs()));
-        match best {
-            Some(j) if (poses[j].0 - ts).abs() <= max_dt => frames.push(DiskFrame {
-                depth_path: path,
-                pose: poses[j].1,
-            }),
-            _ => unmatched += 1,
-        }
+        let Some(j) = nearest_in_time(&poses, ts, max_dt) else {
+            unmatched += 1;
+            continue;
+        };
+        let color_path = match &colors {
+            Some(c) => match nearest_in_time(c, ts, max_dt) {
+                Some(k) => Some(c[k].1.clone()),
+                None => {
+                    unmatched += 1;
+                    continue;
+                }
+            },
+            None => None,
+        };
+        frames.push(DiskFrame {
+            depth_path: path,
+            pose: poses[j].1,
+            color_path,
+        });
     }
     if frames.is_empty() {
         return Err(DiskError::at(
             &gt_txt,
             None,
             format!(
-                "no pose within {max_dt} s of any depth image of {}",
+                "no pose{} within {max_dt} s of any depth image of {}",
+                if colors.is_some() {
+                    " and colour image"
+                } else {
+                    ""
+                },
                 depth_txt.display()
             ),
         ));
     }
     Ok((frames, unmatched))
+}
+
+/// The index of the entry of `sorted` (by time) nearest to `ts`, within `max_dt`.
+fn nearest_in_time<T>(sorted: &[(f64, T)], ts: f64, max_dt: f64) -> Option<usize> {
+    let k = sorted.partition_point(|p| p.0 < ts);
+    [k.checked_sub(1), Some(k)]
+        .into_iter()
+        .flatten()
+        .filter(|&j| j < sorted.len())
+        .min_by(|&a, &b| (sorted[a].0 - ts).abs().total_cmp(&(sorted[b].0 - ts).abs()))
+        .filter(|&j| (sorted[j].0 - ts).abs() <= max_dt)
+}
+
+/// A TUM list of `timestamp filename` lines (`#` comments), the files inside `dir`.
+fn timed_files(dir: &Path, list: &Path) -> Result<Vec<(f64, PathBuf)>, DiskError> {
+    let content = |l: &str| !(l.is_empty() || l.starts_with('#'));
+    let mut images = Vec::new();
+    for (i, l) in read_text(list)?.lines().enumerate() {
+        let l = l.trim();
+        if !content(l) {
+            continue;
+        }
+        let mut it = l.split_whitespace();
+        let (Some(ts), Some(file), None) = (it.next(), it.next(), it.next()) else {
+            return Err(DiskError::at(
+                list,
+                Some(i + 1),
+                format!("expected \"timestamp filename\", got {l:?}"),
+            ));
+        };
+        let ts: f64 = ts
+            .parse()
+            .ok()
+            .filter(|t: &f64| t.is_finite())
+            .ok_or_else(|| {
+                DiskError::at(
+                    list,
+                    Some(i + 1),
+                    format!("{ts:?} is not a timestamp"),
+                )
+            })?;
+        let path = dir.join(file);
+        if !path.starts_with(dir) || file.contains("..") {
+            return Err(DiskError::at(
+                list,
+                Some(i + 1),
+                format!("{file:?} is outside the capture folder"),
+            ));
+        }
+        images.push((ts, path));
+    }
+    Ok(images)
 }
 
 /// Why a depth PNG was refused.
@@ -611,6 +711,23 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), DiskError> {
         path: path.to_path_buf(),
         source,
     })
+}
+
+/// Adds colour images to an Open3D / Redwood capture in `dir`: `color/000000.png`, …
+/// (8-bit RGB PNG), one per frame in order.
+pub fn write_redwood_color(dir: &Path, images: &[crate::scan::ColorImage]) -> Result<(), DiskError> {
+    let color_dir = dir.join("color");
+    std::fs::create_dir_all(&color_dir).map_err(|source| DiskError::Io {
+        path: color_dir.clone(),
+        source,
+    })?;
+    for (k, im) in images.iter().enumerate() {
+        write(
+            &color_dir.join(format!("{k:06}.png")),
+            &super::color::encode_color_png(im),
+        )?;
+    }
+    Ok(())
 }
 
 /// Writes frames as an Open3D / Redwood capture into `dir` (created): `intrinsic.json`,

@@ -16,10 +16,11 @@ use super::input::{
 };
 use super::weak::{WeakRemoval, remove_weak};
 use super::{Capture, CaptureTimings, FloorPlane, detect_floor};
-use crate::conventions::{LEVELS, ObjectFrame, TRUNCATION};
+use crate::conventions::{LEVELS, ObjectFrame, TRUNCATION, is_known};
+use crate::grid::Grid;
 use crate::observation::PartialScan;
 use crate::scan::fusion::EmptyPixels;
-use crate::scan::{DepthFrame, Intrinsics, TsdfVolume};
+use crate::scan::{ColorCamera, ColorImage, ColorVolume, DepthFrame, Intrinsics, TsdfVolume};
 
 /// What [`Volumes::finish`] makes.
 pub(super) struct Fused {
@@ -28,16 +29,28 @@ pub(super) struct Fused {
     pub times: Vec<(usize, f64)>,
     /// Per level, what the weak-observation filter removed (empty when kept).
     pub weak: Vec<WeakRemoval>,
+    /// The fused colour at the finest level, when the frames carried colour images.
+    pub color: Option<Grid<Option<[u8; 3]>>>,
 }
 
-/// Incremental fusion of prepared frames into the volumes of every level.
+/// Incremental fusion of prepared frames into the volumes of every level, and their
+/// colour into the finest level's voxels.
 pub(super) struct Volumes {
     levels: Vec<(usize, TsdfVolume)>,
     fuse_ms: Vec<f64>,
+    /// Made with the first frame that carries colour.
+    color: Option<ColorVolume>,
+    color_camera: ColorCamera,
 }
 
 impl Volumes {
-    pub(super) fn new(frame: &ObjectFrame, levels: &[usize]) -> Result<Self, CaptureError> {
+    /// Volumes at `levels` over the frame's cube; colour images come from
+    /// `color_camera` ([`CaptureSpec::color_camera_cv`]).
+    pub(super) fn new(
+        frame: &ObjectFrame,
+        levels: &[usize],
+        color_camera: ColorCamera,
+    ) -> Result<Self, CaptureError> {
         let (corner, side) = frame.world_cube();
         let levels = levels
             .iter()
@@ -48,7 +61,12 @@ impl Volumes {
             })
             .collect::<Result<Vec<_>, _>>()?;
         let fuse_ms = vec![0.0; levels.len()];
-        Ok(Volumes { levels, fuse_ms })
+        Ok(Volumes {
+            levels,
+            fuse_ms,
+            color: None,
+            color_camera,
+        })
     }
 
     /// Fuses one frame, its empty pixels free when `empty` is [`EmptyMode::Free`] (else
@@ -75,11 +93,14 @@ impl Volumes {
             (None, false) => EmptyPixels::Unknown,
             (None, true) => EmptyPixels::Free,
         };
-        self.fuse(index, &frame, intr, f, empty)?;
+        self.fuse(index, &frame, intr, f, empty, f.color.as_ref())?;
         Ok(removed)
     }
 
-    /// Fuses `frame` (taken from `f`'s camera) into every level.
+    /// Fuses `frame` (taken from `f`'s camera) into every level, and `color` (its
+    /// colour image, when it has one) into the finest level's colour (with the floor's
+    /// readings dropped, the floor takes no colour). The colour's time counts in the
+    /// finest level's.
     fn fuse(
         &mut self,
         index: usize,
@@ -87,7 +108,9 @@ impl Volumes {
         intr: &Intrinsics,
         f: &Prepared,
         empty: EmptyPixels<'_>,
+        color: Option<&ColorImage>,
     ) -> Result<(), CaptureError> {
+        let last = self.levels.len() - 1;
         for (slot, (_, vol)) in self.levels.iter_mut().enumerate() {
             let t0 = Instant::now();
             vol.integrate_with(frame, intr, &f.pose, empty)
@@ -96,6 +119,15 @@ impl Volumes {
                     field: "depth",
                     message: e.to_string(),
                 })?;
+            if let (Some(image), true) = (color, slot == last) {
+                let cv = self.color.get_or_insert_with(|| ColorVolume::matching(vol));
+                cv.integrate(frame, intr, &f.pose, image, &self.color_camera)
+                    .map_err(|e| CaptureError::Frame {
+                        index,
+                        field: "color",
+                        message: e.to_string(),
+                    })?;
+            }
             self.fuse_ms[slot] += t0.elapsed().as_secs_f64() * 1e3;
         }
         Ok(())
@@ -112,17 +144,43 @@ impl Volumes {
             }
             g
         };
+        let finest = self.levels.last().map(|(l, _)| *l);
         let mut it = self.levels.into_iter();
         let (l0, coarse) = it.next().expect("32 is always fused");
         let internal =
             |e: crate::observation::ObservationError| CaptureError::Frames(e.to_string());
-        let mut scan = PartialScan::new(grid_of(l0, coarse), Some(frame)).map_err(internal)?;
+        let mut color = self.color.map(|c| c.to_grid());
+        // The colour of voxels the scan does not keep as observed (weak observations
+        // turned unknown, voxels behind the surface) is dropped with them.
+        let mut keep_color_of = |g: &Grid<f32>| {
+            if let Some(c) = color.as_mut() {
+                for (c, &v) in c.data_mut().iter_mut().zip(g.data()) {
+                    if !is_known(v) {
+                        *c = None;
+                    }
+                }
+            }
+        };
+        let g0 = grid_of(l0, coarse);
+        if finest == Some(l0) {
+            keep_color_of(&g0);
+        }
+        let mut scan = PartialScan::new(g0, Some(frame)).map_err(internal)?;
         let mut times = vec![(LEVELS[0], self.fuse_ms[0])];
         for (slot, (l, vol)) in it.enumerate() {
-            scan = scan.with_observation(grid_of(l, vol)).map_err(internal)?;
+            let g = grid_of(l, vol);
+            if finest == Some(l) {
+                keep_color_of(&g);
+            }
+            scan = scan.with_observation(g).map_err(internal)?;
             times.push((l, self.fuse_ms[slot + 1]));
         }
-        Ok(Fused { scan, times, weak })
+        Ok(Fused {
+            scan,
+            times,
+            weak,
+            color,
+        })
     }
 }
 
@@ -186,6 +244,8 @@ pub struct CaptureFusion {
     readings: Readings,
     /// With `auto`: each frame's pose and empty pixels, carved at the end if free.
     deferred: Vec<(Prepared, Vec<bool>)>,
+    /// Whether the frames carry colour images (the first one decides).
+    colored: bool,
     removed: usize,
     frames: usize,
     millis: f64,
@@ -210,7 +270,7 @@ impl CaptureFusion {
         let client_box = b.map(|p| spec.up.to_y_up(p));
         let frame = ObjectFrame::from_grid_box(client_box.origin, client_box.size)
             .ok_or_else(|| CaptureError::spec("box", "does not describe a box"))?;
-        let volumes = Volumes::new(&frame, &spec.levels)?;
+        let volumes = Volumes::new(&frame, &spec.levels, spec.color_camera_cv())?;
         let readings = Readings::new(Some(&client_box), &frame);
         Ok(CaptureFusion {
             spec,
@@ -220,6 +280,7 @@ impl CaptureFusion {
             floor: None,
             readings,
             deferred: Vec::new(),
+            colored: false,
             removed: 0,
             frames: 0,
             millis: 0.0,
@@ -234,6 +295,21 @@ impl CaptureFusion {
     /// Fuses one frame (errors carry the index it would have).
     pub fn add(&mut self, f: &CaptureFrame) -> Result<(), CaptureError> {
         let t0 = Instant::now();
+        if self.frames > 0 && self.colored != f.color.is_some() {
+            let (has, lacks) = if self.colored {
+                ("the first frame carries", "this one does not")
+            } else {
+                ("the first frame carries none", "this one does")
+            };
+            return Err(CaptureError::Frame {
+                index: self.frames,
+                field: "color",
+                message: format!(
+                    "{has} a colour image and {lacks}; give one for every frame or for none"
+                ),
+            });
+        }
+        self.colored = f.color.is_some();
         let p = prepare(&self.spec, self.frames, f)?;
         let pts = sample_points(&self.spec.intrinsics, &p);
         self.readings.count(&pts);
@@ -264,6 +340,7 @@ impl CaptureFusion {
                     ..p.depth
                 },
                 pose: p.pose,
+                color: None,
             };
             self.deferred.push((pose_only, mask));
         }
@@ -279,6 +356,9 @@ impl CaptureFusion {
                 "at least one depth frame is needed".into(),
             ));
         }
+        if self.spec.color_camera.is_some() && !self.colored {
+            return Err(super::input::no_color_for_camera());
+        }
         let t0 = Instant::now();
         let empty = self.readings.decide(self.spec.empty, self.floor.is_some());
         if self.spec.empty == EmptyMode::Auto && empty.applied == EmptyMode::Free {
@@ -289,17 +369,19 @@ impl CaptureFusion {
                     ..p.depth.clone()
                 };
                 self.volumes
-                    .fuse(i, &none, &intr, &p, EmptyPixels::FreeWhere(&mask))?;
+                    .fuse(i, &none, &intr, &p, EmptyPixels::FreeWhere(&mask), None)?;
             }
         }
         let Fused {
             scan,
             times: fuse,
             weak,
+            color,
         } = self.volumes.finish(self.frame, self.spec.keep_weak)?;
         let known_voxels = scan.known_voxels();
         Ok(Capture {
             scan,
+            color,
             weak,
             frames: self.frames,
             known_voxels,

@@ -6,7 +6,7 @@
 //! world). Imports `scan` (cameras, poses, depth frames) and `conventions`.
 
 use crate::conventions::LEVELS;
-use crate::scan::{DepthFrame, Intrinsics, Pose, ScanError};
+use crate::scan::{ColorCamera, ColorImage, DepthFrame, Intrinsics, Pose, ScanError};
 
 /// Raw units per metre used when `f32` depth is quantised for fusion (0.1 mm); lower
 /// for frames whose farthest reading would not fit a `u16` at that scale.
@@ -282,6 +282,10 @@ pub struct CaptureSpec {
     /// Keep weakly supported observations ([`super::weak`]: tiny isolated pieces of
     /// fused surface) as seen surface instead of turning them unknown (default: false).
     pub keep_weak: bool,
+    /// The camera of the frames' colour images ([`CaptureFrame::color`]), its
+    /// `depth_to_color` in the poses' camera axes ([`CaptureSpec::convention`]); `None`:
+    /// the depth camera itself (colour registered to depth, images of the depth size).
+    pub color_camera: Option<ColorCamera>,
 }
 
 impl CaptureSpec {
@@ -300,6 +304,30 @@ impl CaptureSpec {
             floor: FloorMode::Remove,
             levels: LEVELS.to_vec(),
             keep_weak: false,
+            color_camera: None,
+        }
+    }
+
+    /// The colour camera in OpenCV axes: [`CaptureSpec::color_camera`] (its extrinsics
+    /// turned from the OpenGL convention, `F · T · F` with `F = diag(1, −1, −1)`), or
+    /// the depth camera.
+    pub fn color_camera_cv(&self) -> ColorCamera {
+        match self.color_camera {
+            None => ColorCamera::registered(self.intrinsics),
+            Some(c) => match self.convention {
+                CameraConvention::OpenCv => c,
+                CameraConvention::OpenGl => {
+                    let flip = Pose::from_rotation_translation(
+                        [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]],
+                        [0.0; 3],
+                    )
+                    .expect("finite");
+                    ColorCamera {
+                        depth_to_color: flip.compose(&c.depth_to_color).compose(&flip),
+                        ..c
+                    }
+                }
+            },
         }
     }
 
@@ -342,6 +370,22 @@ impl CaptureSpec {
                 ));
             }
         }
+        if let Some(c) = &self.color_camera {
+            c.intrinsics.validate().map_err(|e| match e {
+                ScanError::InvalidIntrinsics {
+                    field,
+                    value,
+                    reason,
+                } => CaptureError::spec(
+                    format!("color_intrinsics.{field}"),
+                    format!("{value} {reason}"),
+                ),
+                e => CaptureError::spec("color_intrinsics", e.to_string()),
+            })?;
+            c.depth_to_color
+                .validate_rigid()
+                .map_err(|e| CaptureError::spec("depth_to_color", e.to_string()))?;
+        }
         let ok = self.levels.first() == Some(&LEVELS[0])
             && self.levels.windows(2).all(|w| w[0] < w[1])
             && self.levels.iter().all(|l| LEVELS.contains(l));
@@ -376,11 +420,14 @@ impl Depth {
     }
 }
 
-/// One depth frame and its camera-to-world pose (in the spec's convention).
+/// One depth frame and its camera-to-world pose (in the spec's convention), with an
+/// optional colour image of the spec's colour camera ([`CaptureSpec::color_camera`]):
+/// every frame of a capture has one, or none does.
 #[derive(Debug, Clone)]
 pub struct CaptureFrame {
     pub depth: Depth,
     pub pose: Pose,
+    pub color: Option<ColorImage>,
 }
 
 /// An error of the capture stage, naming what is wrong.
@@ -389,7 +436,7 @@ pub enum CaptureError {
     /// A shared value (`field` relative to the spec, e.g. `intrinsics.fx`, `box.size`).
     #[error("{field}: {message}")]
     Spec { field: String, message: String },
-    /// A value of frame `index` (`field` is `depth` or `pose`).
+    /// A value of frame `index` (`field` is `depth`, `pose` or `color`).
     #[error("frame {index}: {field}: {message}")]
     Frame {
         index: usize,
@@ -413,10 +460,21 @@ impl CaptureError {
     }
 }
 
-/// A frame prepared for fusion: quantised depth and the pose in the y-up OpenCV world.
+/// The error of a spec with a colour camera whose frames carry no colour image.
+pub(super) fn no_color_for_camera() -> CaptureError {
+    CaptureError::spec(
+        "color_intrinsics",
+        "a colour camera (color_intrinsics, depth_to_color) is given, but no frame carries a \
+         colour image",
+    )
+}
+
+/// A frame prepared for fusion: quantised depth and the pose in the y-up OpenCV world,
+/// and its colour image (checked against the colour camera).
 pub(super) struct Prepared {
     pub(super) depth: DepthFrame,
     pub(super) pose: Pose,
+    pub(super) color: Option<ColorImage>,
 }
 
 pub(super) fn prepare(
@@ -461,6 +519,62 @@ pub(super) fn prepare(
         field: "depth",
         message: e.to_string(),
     })?;
+    if let Some(c) = &f.color {
+        let ci = spec.color_camera.map_or(spec.intrinsics, |c| c.intrinsics);
+        let colour_err = |message: String| CaptureError::Frame {
+            index,
+            field: "color",
+            message,
+        };
+        if (c.width, c.height) != (ci.width, ci.height) {
+            return Err(colour_err(format!(
+                "the image is {}×{} but the {} describe {}×{}",
+                c.width,
+                c.height,
+                if spec.color_camera.is_some() {
+                    "colour intrinsics"
+                } else {
+                    "intrinsics (colour registered to depth)"
+                },
+                ci.width,
+                ci.height
+            )));
+        }
+        c.validate().map_err(|e| colour_err(e.to_string()))?;
+    }
     let pose = spec.up.pose().compose(&spec.convention.to_opencv(&f.pose));
-    Ok(Prepared { depth, pose })
+    Ok(Prepared {
+        depth,
+        pose,
+        color: f.color.clone(),
+    })
+}
+
+/// Refuses a capture where some frames carry a colour image and others do not (the
+/// error names the first frame that breaks the rule), or that names a colour camera
+/// but carries no colour ([`no_color_for_camera`]).
+pub(super) fn check_color_count(
+    spec: &CaptureSpec,
+    frames: &[CaptureFrame],
+) -> Result<(), CaptureError> {
+    let colored = frames.iter().filter(|f| f.color.is_some()).count();
+    if colored == 0 && spec.color_camera.is_some() {
+        return Err(no_color_for_camera());
+    }
+    if colored == 0 || colored == frames.len() {
+        return Ok(());
+    }
+    let index = frames
+        .iter()
+        .position(|f| f.color.is_none())
+        .expect("some frame has none");
+    Err(CaptureError::Frame {
+        index,
+        field: "color",
+        message: format!(
+            "missing: {colored} of the {} frames carry a colour image; give one for every \
+             frame or for none",
+            frames.len()
+        ),
+    })
 }

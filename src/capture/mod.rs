@@ -39,6 +39,12 @@
 //!    [`PartialScan::with_observation`].
 //! 7. **Weak observations** ([`weak`]): tiny isolated pieces of fused surface (a
 //!    sensor's strays) turn unknown at every level, unless [`CaptureSpec::keep_weak`].
+//! 8. **Colour** (optional): when the frames carry colour images (all of them, or
+//!    none), their colour is fused into the finest level's voxels with the TSDF's
+//!    weights ([`crate::scan::ColorVolume`]: voxels in the truncation band of a
+//!    reading, sampled in the colour camera, [`CaptureSpec::color_camera`]), and kept
+//!    where that level's scan is observed ([`Capture::color`]; the pipeline's flow
+//!    colours the answer from it, [`crate::mesh::color`]).
 //!
 //! Everything that was estimated, decided or removed is in the [`Capture`] output, so a
 //! client can be told (`floor_removed`, `estimated_box`, `empty_pixels`,
@@ -53,6 +59,7 @@
 //! `fuse.rs`; this file runs the stage and holds its output.
 
 pub mod cluster;
+pub mod color;
 pub mod disk;
 pub mod empty;
 mod estimate;
@@ -70,6 +77,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 use crate::conventions::ObjectFrame;
+use crate::grid::Grid;
 use crate::mesh::Mesh;
 use crate::observation::PartialScan;
 
@@ -77,6 +85,7 @@ pub use empty::EmptyDecision;
 pub use estimate::SAMPLES_PER_FRAME;
 pub use floor::{FloorPlane, detect_floor};
 pub use fuse::CaptureFusion;
+pub use crate::scan::{ColorCamera, ColorImage};
 pub use input::{
     CameraConvention, CaptureError, CaptureFrame, CaptureSpec, Depth, EmptyMode, FLOAT_DEPTH_SCALE,
     FloorMode, UpAxis, WorldBox,
@@ -87,7 +96,7 @@ pub use weak::WeakRemoval;
 use empty::Readings;
 use estimate::{sample_points, sample_spacing};
 use fuse::{Fused, Volumes};
-use input::prepare;
+use input::{check_color_count, prepare};
 
 /// What floor removal did.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -122,6 +131,10 @@ pub struct CaptureTimings {
 pub struct Capture {
     /// The scan (32³ TSDF + finer observations), its frame in the y-up world.
     pub scan: PartialScan,
+    /// The colour fused at the finest level (its voxels, `None` where no frame
+    /// coloured one or the scan keeps it unknown), when the frames carried colour
+    /// images.
+    pub color: Option<Grid<Option<[u8; 3]>>>,
     /// Frames fused.
     pub frames: usize,
     /// Observed voxels at 32³.
@@ -186,6 +199,7 @@ pub fn capture(
             "at least one depth frame is needed".into(),
         ));
     }
+    check_color_count(spec, frames)?;
     let prepared = frames
         .iter()
         .enumerate()
@@ -226,7 +240,7 @@ pub fn capture(
     readings.count(&points);
     let empty = readings.decide(spec.empty, floor.is_some());
     let estimate_ms = t0.elapsed().as_secs_f64() * 1e3;
-    let mut volumes = Volumes::new(&frame, &spec.levels)?;
+    let mut volumes = Volumes::new(&frame, &spec.levels, spec.color_camera_cv())?;
     let mut removed = 0;
     for (i, f) in prepared.iter().enumerate() {
         check_cancel(cancel)?;
@@ -236,10 +250,12 @@ pub fn capture(
         scan,
         times: fuse,
         weak,
+        color,
     } = volumes.finish(frame, spec.keep_weak)?;
     let known_voxels = scan.known_voxels();
     Ok(Capture {
         scan,
+        color,
         weak,
         frames: frames.len(),
         known_voxels,

@@ -76,7 +76,11 @@ fn render(mesh: &Mesh, intr: &Intrinsics, poses: &[Pose], metres: bool) -> Vec<C
             } else {
                 Depth::Raw(f.depth)
             };
-            CaptureFrame { depth, pose: *p }
+            CaptureFrame {
+                depth,
+                pose: *p,
+                color: None,
+            }
         })
         .collect()
 }
@@ -251,6 +255,7 @@ fn opengl_poses_give_the_opencv_scan() {
         .map(|f| CaptureFrame {
             depth: f.depth.clone(),
             pose: f.pose.compose(&flip),
+            color: None,
         })
         .collect();
     // A GL camera looks along its −z.
@@ -325,6 +330,7 @@ fn another_up_axis_gives_the_same_scan_in_the_client_world() {
             .map(|f| CaptureFrame {
                 depth: f.depth.clone(),
                 pose: r.compose(&f.pose),
+                color: None,
             })
             .collect();
         let c = capture(&CaptureSpec { up, ..spec(intr) }, &moved, None).unwrap();
@@ -553,6 +559,7 @@ fn bad_values_name_the_field() {
     let frame = CaptureFrame {
         depth: Depth::Raw(vec![1000; 48]),
         pose: Pose::identity(),
+        color: None,
     };
     let err = |s: CaptureSpec| capture(&s, std::slice::from_ref(&frame), None).unwrap_err();
     let field = |e: CaptureError| match e {
@@ -596,6 +603,7 @@ fn bad_values_name_the_field() {
     let short = CaptureFrame {
         depth: Depth::Metres(vec![1.0; 47]),
         pose: Pose::identity(),
+        color: None,
     };
     match capture(&spec(intr), &[frame.clone(), short], None).unwrap_err() {
         CaptureError::Frame { index, field, .. } => assert_eq!((index, field), (1, "depth")),
@@ -989,4 +997,206 @@ fn a_sensors_strays_are_not_kept_as_seen_surface() {
         g.data().iter().filter(|&&v| is_known(v) && v < 1.0).count()
     };
     assert!(band(&c) as f32 > 0.95 * band(&kept) as f32);
+}
+
+/// The colour of a world point in the tests: a smooth function of position.
+fn world_color(p: [f32; 3]) -> [u8; 3] {
+    p.map(|v| ((v + 0.5) * 255.0).round().clamp(0.0, 255.0) as u8)
+}
+
+#[test]
+fn colour_frames_fuse_at_the_finest_level_where_observed() {
+    let intr = intrinsics(96, 72, 80.0);
+    let (mesh, _) = with_floor(&shape("chair"), 3.0);
+    let mut frames = render(&mesh, &intr, &poses(3), false);
+    let s = spec(intr);
+    crate::capture::color::synthetic_colors(&s, &mut frames, world_color);
+    let c = capture(&s, &frames, None).unwrap();
+    let g = c.color.as_ref().expect("the frames carry colour");
+    assert_eq!(g.dims(), [128; 3]);
+    let fine = c.scan.observation(128).unwrap();
+    let frame = *c.scan.frame().unwrap();
+    let mut coloured = 0;
+    let mut err = 0.0f64;
+    for (i, col) in g.data().iter().enumerate() {
+        let Some(col) = col else { continue };
+        // Colour only where the scan keeps an observation, never on the floor's voxels
+        // (their readings were dropped).
+        assert!(is_known(fine.data()[i]), "voxel {i}");
+        let (x, y, z) = (i % 128, i / 128 % 128, i / (128 * 128));
+        let o = [x, y, z].map(|v| (v as f32 + 0.5) / 4.0);
+        let p = frame.to_world(o);
+        let want = world_color(p);
+        err += (0..3)
+            .map(|a| (f64::from(col[a]) - f64::from(want[a])).abs())
+            .sum::<f64>()
+            / 3.0;
+        coloured += 1;
+    }
+    assert!(coloured > 2000, "{coloured}");
+    // Voxel centres lie within the truncation band (3 voxels of 128³) of the surface:
+    // the colour of the surface point seen, a few 8-bit steps from the centre's own.
+    let mean = err / coloured as f64;
+    assert!(mean < 8.0, "mean colour error per channel {mean}");
+    // No colour: no grid, and the frames fuse as before.
+    let plain = capture(&s, &render(&mesh, &intr, &poses(3), false), None).unwrap();
+    assert!(plain.color.is_none());
+    assert_eq!(plain.scan.sdf(), c.scan.sdf());
+}
+
+#[test]
+fn bad_colour_names_the_frame_and_field() {
+    let intr = intrinsics(96, 72, 80.0);
+    let mesh = shape("table");
+    let mut frames = render(&mesh, &intr, &poses(3), false);
+    let s = spec(intr);
+    crate::capture::color::synthetic_colors(&s, &mut frames, world_color);
+    let frame_err = |e: CaptureError| match e {
+        CaptureError::Frame { index, field, message } => (index, field, message),
+        e => panic!("{e}"),
+    };
+    // Colour on some frames only.
+    let mut some = frames.clone();
+    some[1].color = None;
+    let (i, f, m) = frame_err(capture(&s, &some, None).unwrap_err());
+    assert_eq!((i, f), (1, "color"), "{m}");
+    assert!(m.contains("2 of the 3 frames"), "{m}");
+    // The same frame by frame: the first frame decides.
+    let boxed = CaptureSpec {
+        world_box: Some(unit_box()),
+        ..s.clone()
+    };
+    let mut fusion = CaptureFusion::new(boxed.clone()).unwrap();
+    fusion.add(&some[0]).unwrap();
+    let (i, f, _) = frame_err(fusion.add(&some[1]).unwrap_err());
+    assert_eq!((i, f), (1, "color"));
+    // The wrong size.
+    let mut wrong = frames.clone();
+    wrong[2].color.as_mut().unwrap().width = 95;
+    let (i, f, m) = frame_err(capture(&s, &wrong, None).unwrap_err());
+    assert_eq!((i, f), (2, "color"));
+    assert!(m.contains("95×72") && m.contains("96×72"), "{m}");
+    // A colour camera of another size takes images of its size.
+    let cam = crate::scan::ColorCamera {
+        intrinsics: intrinsics(48, 36, 40.0),
+        depth_to_color: Pose::identity(),
+    };
+    let with_cam = CaptureSpec {
+        color_camera: Some(cam),
+        ..s.clone()
+    };
+    let (i, f, m) = frame_err(capture(&with_cam, &frames, None).unwrap_err());
+    assert_eq!((i, f), (0, "color"));
+    assert!(m.contains("colour intrinsics describe 48×36"), "{m}");
+    // A colour camera but no colour.
+    let plain = render(&mesh, &intr, &poses(3), false);
+    match capture(&with_cam, &plain, None).unwrap_err() {
+        CaptureError::Spec { field, .. } => assert_eq!(field, "color_intrinsics"),
+        e => panic!("{e}"),
+    }
+    let mut bad_cam = with_cam.clone();
+    bad_cam.color_camera.as_mut().unwrap().intrinsics.fy = 0.0;
+    match capture(&bad_cam, &frames, None).unwrap_err() {
+        CaptureError::Spec { field, .. } => assert_eq!(field, "color_intrinsics.fy"),
+        e => panic!("{e}"),
+    }
+    // Streamed, the same capture gives the same colour as in one batch.
+    let mut fusion = CaptureFusion::new(boxed.clone()).unwrap();
+    for f in &frames {
+        fusion.add(f).unwrap();
+    }
+    let streamed = fusion.finish().unwrap();
+    let batch = capture(&boxed, &frames, None).unwrap();
+    assert_eq!(streamed.color, batch.color);
+    assert!(batch.color.is_some());
+}
+
+#[test]
+fn opengl_colour_extrinsics_are_turned_like_the_poses() {
+    // A translation along the camera's x is the same in both conventions; one along y
+    // flips sign (OpenGL's y is up, OpenCV's down).
+    let t = Pose::from_rotation_translation(
+        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        [0.1, 0.2, 0.3],
+    )
+    .unwrap();
+    let intr = intrinsics(8, 6, 10.0);
+    let s = CaptureSpec {
+        convention: CameraConvention::OpenGl,
+        color_camera: Some(crate::scan::ColorCamera {
+            intrinsics: intr,
+            depth_to_color: t,
+        }),
+        ..spec(intr)
+    };
+    let cv = s.color_camera_cv().depth_to_color.translation();
+    assert!((cv[0] - 0.1).abs() < 1e-6 && (cv[1] + 0.2).abs() < 1e-6 && (cv[2] + 0.3).abs() < 1e-6);
+}
+
+#[test]
+fn capture_folders_with_colour_fuse_it_like_the_frames_in_memory() {
+    let intr = intrinsics(96, 72, 80.0);
+    let mesh = shape("chair");
+    let mut frames = render(&mesh, &intr, &poses(3), false);
+    let s = spec(intr);
+    crate::capture::color::synthetic_colors(&s, &mut frames, world_color);
+    let memory = capture(&s, &frames, None).unwrap();
+
+    // Redwood: color/*.png beside depth/*.png, paired in name order.
+    let dir = tempfile::tempdir().unwrap();
+    let pairs: Vec<(Vec<u16>, Pose)> = frames.iter().map(|f| (raw(f).to_vec(), f.pose)).collect();
+    disk::write_redwood(dir.path(), &intr, &pairs).unwrap();
+    let images: Vec<ColorImage> = frames.iter().map(|f| f.color.clone().unwrap()).collect();
+    disk::write_redwood_color(dir.path(), &images).unwrap();
+    let c = disk::open(dir.path(), &disk::DiskOptions::default()).unwrap();
+    let loaded = load_all(&c);
+    assert!(loaded.iter().zip(&frames).all(|(a, b)| a.color == b.color));
+    let mut sp = c.spec.clone();
+    sp.depth_max = 6.0;
+    assert_eq!(capture(&sp, &loaded, None).unwrap().color, memory.color);
+    // A colour image too few is refused, naming the folder.
+    std::fs::remove_file(dir.path().join("color/000002.png")).unwrap();
+    let e = disk::open(dir.path(), &disk::DiskOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("2 colour images but 3 depth images"), "{e}");
+
+    // TUM: rgb.txt associated by time (within 0.02 s), a depth image without a colour
+    // image near it left out and counted.
+    let tum = tempfile::tempdir().unwrap();
+    for d in ["depth", "rgb"] {
+        std::fs::create_dir_all(tum.path().join(d)).unwrap();
+    }
+    let (mut depth_txt, mut rgb_txt, mut gt) = (String::new(), String::new(), String::new());
+    for (i, f) in frames.iter().enumerate() {
+        let t = 1305031102.0 + i as f64;
+        let name = format!("depth/{t:.6}.png");
+        std::fs::write(tum.path().join(&name), disk::encode_png16(96, 72, raw(f))).unwrap();
+        depth_txt.push_str(&format!("{t:.6} {name}\n"));
+        if i != 1 {
+            let rgb = format!("rgb/{:.6}.png", t + 0.01);
+            let png = crate::capture::color::encode_color_png(f.color.as_ref().unwrap());
+            std::fs::write(tum.path().join(&rgb), png).unwrap();
+            rgb_txt.push_str(&format!("{:.6} {rgb}\n", t + 0.01));
+        }
+        let m = f.pose.to_row_major();
+        let q = quaternion([[m[0], m[1], m[2]], [m[4], m[5], m[6]], [m[8], m[9], m[10]]]);
+        gt.push_str(&format!(
+            "{t:.4} {} {} {} {} {} {} {}\n",
+            m[3], m[7], m[11], q[0], q[1], q[2], q[3]
+        ));
+    }
+    std::fs::write(tum.path().join("depth.txt"), depth_txt).unwrap();
+    std::fs::write(tum.path().join("rgb.txt"), rgb_txt).unwrap();
+    std::fs::write(tum.path().join("groundtruth.txt"), gt).unwrap();
+    std::fs::copy(dir.path().join("intrinsic.json"), tum.path().join("intrinsic.json")).unwrap();
+    let c = disk::open(
+        tum.path(),
+        &disk::DiskOptions {
+            depth_scale: Some(1000.0),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!((c.frames.len(), c.unmatched), (2, 1));
+    let loaded = load_all(&c);
+    assert_eq!(loaded[1].color, frames[2].color);
 }

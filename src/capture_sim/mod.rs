@@ -119,6 +119,7 @@ pub fn render(mesh: &Mesh, c: &Conditions) -> Result<SimulatedCapture> {
         .map(|f| CaptureFrame {
             depth: Depth::Raw(f.depth.depth.clone()),
             pose: f.pose,
+            color: None,
         })
         .collect();
     let mut world_mesh = mesh.clone();

@@ -168,18 +168,29 @@ pub fn capture_from_disk(a: &CaptureArgs, floor: FloorMode) -> Result<crate::cap
     pb.finish_and_clear();
     let done = crate::capture::capture(&spec, &frames, None)?;
     eprintln!(
-        "{} capture {}: {} frames fused{}{}; empty pixels {} ({}{:.1} % of the readings \
+        "{} capture {}: {} frames fused{}{}{}; empty pixels {} ({}{:.1} % of the readings \
          outside the box{}); {} voxels observed at 32³{}{}",
         c.layout.name(),
         dir.display(),
         done.frames,
         if c.unmatched > 0 {
             format!(
-                " ({} depth images without a pose within {} s left out)",
-                c.unmatched, a.max_time_difference
+                " ({} depth images without a pose{} within {} s left out)",
+                c.unmatched,
+                if done.color.is_some() {
+                    " or colour image"
+                } else {
+                    ""
+                },
+                a.max_time_difference
             )
         } else {
             String::new()
+        },
+        if done.color.is_some() {
+            " with colour"
+        } else {
+            ""
         },
         match &done.floor {
             Some(f) => format!(

@@ -131,6 +131,13 @@ pub fn run(a: &CompleteArgs) -> Result<()> {
     std::fs::write(out, format.encode(&done.mesh))
         .with_context(|| format!("writing {}", out.display()))?;
     print_summary(out, opts.resolution, done);
+    if let Some(r) = &finished.color {
+        eprintln!(
+            "colour: {} vertices seen, {} carried from the nearest seen surface of their part, \
+             {} grey (parts no frame saw)",
+            r.seen, r.carried, r.grey
+        );
+    }
     if let Some(dir) = &a.stages {
         eprintln!("wrote the stages to {}", dir.display());
     }

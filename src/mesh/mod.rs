@@ -4,6 +4,7 @@
 //! (library, split, catalog) live in `sources/`. Imports: `grid`, `conventions`,
 //! `vec3`.
 
+pub mod color;
 pub mod format;
 pub mod io;
 pub mod isosurface;
@@ -23,6 +24,10 @@ pub struct Mesh {
     pub triangles: Vec<[u32; 3]>,
     /// Per-vertex normals; empty or `positions.len()` long.
     pub normals: Vec<[f32; 3]>,
+    /// Per-vertex colours (sRGB, 8 bits per channel, as images store them); empty or
+    /// `positions.len()` long. Only a capture with colour images gives them
+    /// ([`color`]); the writers add them to PLY, OBJ, GLB and USDZ when present.
+    pub colors: Vec<[u8; 3]>,
 }
 
 impl Mesh {
@@ -52,16 +57,24 @@ impl Mesh {
         self.triangles.push([a, b, c]);
     }
 
-    /// Appends another mesh (its normals are dropped unless both have them).
+    /// Appends another mesh (its normals and colours are dropped unless both have
+    /// them).
     pub fn append(&mut self, other: &Mesh) {
         let base = self.positions.len() as u32;
         let keep_normals = self.normals.len() == self.positions.len()
             && other.normals.len() == other.positions.len();
+        let keep_colors = self.colors.len() == self.positions.len()
+            && other.colors.len() == other.positions.len();
         self.positions.extend_from_slice(&other.positions);
         if keep_normals {
             self.normals.extend_from_slice(&other.normals);
         } else {
             self.normals.clear();
+        }
+        if keep_colors {
+            self.colors.extend_from_slice(&other.colors);
+        } else {
+            self.colors.clear();
         }
         self.triangles.extend(
             other
@@ -103,7 +116,8 @@ impl Mesh {
         }
     }
 
-    /// Applies `f` to every position (normals are dropped: recompute them).
+    /// Applies `f` to every position (normals are dropped: recompute them; colours are
+    /// kept).
     pub fn transform(&mut self, mut f: impl FnMut([f32; 3]) -> [f32; 3]) {
         for p in &mut self.positions {
             *p = f(*p);
@@ -112,7 +126,7 @@ impl Mesh {
     }
 
     /// Turns the mesh (object frame) by `R_y(radians)` about the cube's vertical centre
-    /// axis (normals are recomputed when the mesh had them). `R_y(90°)` turns +x into −z
+    /// axis (normals are recomputed when the mesh had them, colours kept). `R_y(90°)` turns +x into −z
     /// (right-handed about +y).
     pub fn rotate_yaw(&mut self, radians: f32) {
         let had_normals = !self.normals.is_empty();
@@ -207,6 +221,12 @@ impl Mesh {
                 vertices: self.positions.len(),
             });
         }
+        if !self.colors.is_empty() && self.colors.len() != self.positions.len() {
+            return Err(MeshError::ColorCount {
+                colors: self.colors.len(),
+                vertices: self.positions.len(),
+            });
+        }
         Ok(())
     }
 }
@@ -278,6 +298,8 @@ pub enum MeshError {
     },
     #[error("mesh has {normals} normals for {vertices} vertices")]
     NormalCount { normals: usize, vertices: usize },
+    #[error("mesh has {colors} colours for {vertices} vertices")]
+    ColorCount { colors: usize, vertices: usize },
 }
 
 #[cfg(test)]

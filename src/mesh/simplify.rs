@@ -25,7 +25,8 @@
 //!   `meshopt_simplifySloppy`) takes it the rest of the way; the report gives the error
 //!   reached ([`SimplifyReport::sloppy`] says when clustering was needed).
 //!   A mesh with per-vertex normals is simplified attribute-aware (normals weighed by
-//!   [`NORMAL_WEIGHT`]), and the kept vertices keep their normals.
+//!   [`NORMAL_WEIGHT`]), and the kept vertices keep their normals (and their colours,
+//!   not weighed: the pipeline colours its answer after simplifying).
 //! * Topology: the collapse keeps the mesh's topology where it can (it never collapses
 //!   across a border or non-manifold edge in a way that opens a hole, and rejects
 //!   collapses that flip a triangle), so a closed, outward-oriented marching-cubes
@@ -312,6 +313,12 @@ fn compact(mesh: &Mesh, indices: &[u32]) -> Mesh {
         }
     }
     let keep_normals = mesh.normals.len() == n;
+    let keep_colors = mesh.colors.len() == n;
+    let mut colors = if keep_colors {
+        vec![[0u8; 3]; used]
+    } else {
+        Vec::new()
+    };
     let mut positions = vec![[0f32; 3]; used];
     let mut normals = if keep_normals {
         vec![[0f32; 3]; used]
@@ -323,6 +330,9 @@ fn compact(mesh: &Mesh, indices: &[u32]) -> Mesh {
             positions[new as usize] = mesh.positions[old];
             if keep_normals {
                 normals[new as usize] = mesh.normals[old];
+            }
+            if keep_colors {
+                colors[new as usize] = mesh.colors[old];
             }
         }
     }
@@ -340,6 +350,7 @@ fn compact(mesh: &Mesh, indices: &[u32]) -> Mesh {
         positions,
         triangles,
         normals,
+        colors,
     }
 }
 

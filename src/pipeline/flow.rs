@@ -5,9 +5,15 @@
 //! FlowInput::Captured (frames fused by the capture stage) ────────────┤
 //!                                                                      ▼
 //!   Completer::complete_with_progress (heading, classify, predict, retrieve,
-//!   synthesize, mesh, optimize) ─► optional re-mesh at `iso` ─► meshes into the
-//!   client's world (up axis) ─► optional stage files ─► Finished
+//!   synthesize, mesh, optimize) ─► optional re-mesh at `iso` ─► colour (a capture
+//!   with colour images: the final mesh's vertices from the fused colour,
+//!   `mesh::color::paint`) ─► meshes into the client's world (up axis) ─► optional
+//!   stage files ─► Finished
 //! ```
+//!
+//! The colour comes last, on the final vertices (after the simplification and the GPU
+//! order, and after the heading stage turned the answer back into the scan's frame,
+//! where the fused colour lives), so no stage before it carries colours.
 //!
 //! The server's job, the CLI's `complete` and `eval` all call [`run`] and add only their
 //! edge: decoding and encoding the wire, reading and writing files, scoring. A change
@@ -21,6 +27,7 @@ use crate::capture::{
     Capture, EmptyDecision, FloorMode, FloorReport, TsdfFloorRemoval, UpAxis, WeakRemoval,
     WorldBox, mesh_to_client_world, remove_scan_floor,
 };
+use crate::mesh::color::{PaintReport, paint};
 use crate::mesh::isosurface::marching_cubes_in_frame;
 use crate::observation::PartialScan;
 
@@ -122,6 +129,9 @@ pub struct Finished {
     pub weak: Vec<WeakRemoval>,
     /// The client's up axis.
     pub up: UpAxis,
+    /// How the final mesh's vertices were coloured, when the capture carried colour
+    /// images (`None` otherwise, and the mesh has no colours).
+    pub color: Option<PaintReport>,
 }
 
 fn check_cancel(cancel: Option<&AtomicBool>) -> Result<(), FlowError> {
@@ -158,6 +168,7 @@ pub fn run(
         progress(&p);
     };
     let mut weak = Vec::new();
+    let mut fused_color = None;
     let (scan, frames, floor, tsdf_floor, estimated_box, empty, up) = match input {
         FlowInput::Captured(c) => {
             let p = Progress::Fused {
@@ -168,6 +179,7 @@ pub fn run(
             report(p, &mut timings);
             let (boxed, empty) = (c.estimated_box, Some(c.empty));
             weak = c.weak;
+            fused_color = c.color;
             (c.scan, c.frames, c.floor, None, boxed, empty, c.up)
         }
         FlowInput::Scan { scan, floor: mode } => {
@@ -217,6 +229,16 @@ pub fn run(
         let budget = options.simplification()?;
         (completion.mesh, completion.simplification) = finish_mesh(&remeshed, budget.as_ref())?;
     }
+    let color = match (&fused_color, scan.frame()) {
+        (Some(grid), Some(frame)) => {
+            let per_unit = grid.dims()[0] as f32 / crate::conventions::FRAME_SIZE;
+            let (_, report) = paint(&mut completion.mesh, grid, |p| {
+                frame.to_object(p).map(|v| v * per_unit)
+            });
+            Some(report)
+        }
+        _ => None,
+    };
     // The scan's world is y-up; the client's may not be.
     for m in [&mut completion.coarse_mesh, &mut completion.input_mesh]
         .into_iter()
@@ -247,5 +269,6 @@ pub fn run(
         empty,
         weak,
         up,
+        color,
     })
 }

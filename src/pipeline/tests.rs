@@ -480,3 +480,82 @@ fn max_triangles_is_a_cap_on_tsdf_and_frame_requests() {
         }
     }
 }
+
+/// The end-to-end colour path: 3 rendered frames of a known shape with a synthetic
+/// colour (a smooth function of the world position), completed; the answer's seen
+/// vertices carry the colour of their position, and PLY, GLB and USDZ carry it.
+#[test]
+fn a_coloured_capture_comes_back_coloured() {
+    use super::flow::{FlowInput, FlowOptions, run};
+    use crate::mesh::MeshFormat;
+    let (_dir, c) = completer_with_database();
+    let (spec, mut frames) = crate::bench::sample_frames(&crate::web::SAMPLES[0], 3).unwrap();
+    let color_of = |p: [f32; 3]| p.map(|v| ((v + 0.5) * 255.0).round().clamp(0.0, 255.0) as u8);
+    crate::capture::color::synthetic_colors(&spec, &mut frames, color_of);
+    let captured = crate::capture::capture(&spec, &frames, None).unwrap();
+    let grid = captured.color.clone().unwrap();
+    let frame = *captured.scan.frame().unwrap();
+    let done = run(
+        &c,
+        FlowInput::Captured(captured),
+        &CompletionOptions::default(),
+        FlowOptions::default(),
+        &mut |_| {},
+    )
+    .unwrap();
+    let m = &done.completion.mesh;
+    m.validate().unwrap();
+    assert_eq!(m.colors.len(), m.vertex_count());
+    let report = done.color.unwrap();
+    assert_eq!(report.seen + report.carried + report.grey, m.vertex_count());
+    // Which vertices were seen (the same rule the flow applied).
+    let mut again = m.clone();
+    let (seen, r2) = crate::mesh::color::paint(&mut again, &grid, |p| {
+        frame.to_object(p).map(|v| v * 4.0)
+    });
+    assert_eq!((r2, &again.colors), (report, &m.colors));
+    assert!(
+        report.seen * 3 > m.vertex_count(),
+        "{report:?} of {} vertices",
+        m.vertex_count()
+    );
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for (v, &s) in seen.iter().enumerate() {
+        if s {
+            let want = color_of(m.positions[v]);
+            sum += (0..3)
+                .map(|a| (f64::from(m.colors[v][a]) - f64::from(want[a])).abs())
+                .sum::<f64>()
+                / 3.0;
+            n += 1;
+        }
+    }
+    let mean = sum / n as f64;
+    eprintln!(
+        "mean colour error on the seen surface: {mean:.2} / 255 per channel over {n} \
+         vertices ({report:?})"
+    );
+    assert!(mean < 6.0, "mean colour error {mean}");
+    // The writers carry it.
+    let ply = crate::mesh::io::parse_ply(&MeshFormat::Ply.encode(m)).unwrap();
+    assert_eq!(ply.colors, m.colors);
+    let glb = MeshFormat::Glb.encode(m);
+    assert!(glb.windows(7).any(|w| w == b"COLOR_0"));
+    let usdz = String::from_utf8_lossy(&MeshFormat::Usdz.encode(m)).to_string();
+    assert!(usdz.contains("color3f[] primvars:displayColor = [("));
+    assert!(usdz.contains("interpolation = \"vertex\"\n        )\n        uniform token"));
+    // Without colour images: no colours, no report, the writers as before.
+    let (spec, frames) = crate::bench::sample_frames(&crate::web::SAMPLES[0], 3).unwrap();
+    let captured = crate::capture::capture(&spec, &frames, None).unwrap();
+    assert!(captured.color.is_none());
+    let plain = run(
+        &c,
+        FlowInput::Captured(captured),
+        &CompletionOptions::default(),
+        FlowOptions::default(),
+        &mut |_| {},
+    )
+    .unwrap();
+    assert!(plain.color.is_none() && plain.completion.mesh.colors.is_empty());
+    assert_eq!(plain.completion.mesh.positions, m.positions);
+}

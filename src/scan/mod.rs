@@ -8,6 +8,8 @@
 //! * [`trajectory`]: scanning trajectories around an object and the fraction of its
 //!   surface they observe.
 //! * [`fusion`]: Curless & Levoy TSDF fusion over any world box ([`TsdfVolume`]).
+//! * [`color`]: colour images ([`ColorImage`]), their camera ([`ColorCamera`]) and the
+//!   colour fused beside a TSDF with the same weights ([`ColorVolume`]).
 //!
 //! [`virtual_scan`] ties them together: it scans a mesh given in the object frame
 //! (the cube `[0, 32]³`, see [`crate::conventions`]) and fuses the frames into a
@@ -26,6 +28,7 @@
 
 mod bvh;
 pub mod camera;
+pub mod color;
 pub mod depth;
 pub mod fusion;
 pub mod noise;
@@ -33,6 +36,7 @@ pub mod render;
 pub mod trajectory;
 
 pub use camera::{Camera, Intrinsics, Pose};
+pub use color::{ColorCamera, ColorImage, ColorVolume};
 pub use depth::DepthFrame;
 pub use fusion::{EmptyPixels, FrameStats, TsdfVolume};
 pub use noise::NoiseModel;

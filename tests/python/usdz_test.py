@@ -15,6 +15,9 @@
   encapsulation), must report no error; controls re-pack the same layer unaligned (the
   validators must flag it) and compressed (USD must refuse to open it), so the checks
   can fail;
+* colour: depth frames sent with a colour image each (one flat colour) come back with a
+  `vertex` displayColor primvar, one linear colour per point, most of them the frames'
+  colour; without colour the primvar is the constant grey;
 * ARKit's rules of the old checker that still matter to AR Quick Look, checked here:
   the first file of the package is a .usda/.usdc layer, prim types are among ARKit's,
   shaders are UsdPreviewSurface.
@@ -27,9 +30,11 @@ import base64
 import json
 import math
 import os
+import struct
 import sys
 import urllib.request
 import zipfile
+import zlib
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.join(ROOT, "tests", "python"))
@@ -66,7 +71,22 @@ def validation_errors(stage):
     return errors, names
 
 
-def check_usdz(path, vertices, faces, box=None):
+def png_rgb(w, h, rgb):
+    """An 8-bit RGB PNG of one flat colour."""
+    def chunk(kind, data):
+        return (struct.pack(">I", len(data)) + kind + data
+                + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+    rows = b"".join(b"\x00" + bytes(rgb) * w for _ in range(h))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b""))
+
+
+def srgb_to_linear(v):
+    s = v / 255.0
+    return s / 12.92 if s <= 0.04045 else ((s + 0.055) / 1.055) ** 2.4
+
+
+def check_usdz(path, vertices, faces, box=None, colour=None):
     """Opens the package with USD and checks the stage against the PLY's counts."""
     with zipfile.ZipFile(path) as z:
         infos = z.infolist()
@@ -104,8 +124,17 @@ def check_usdz(path, vertices, faces, box=None):
     assert material, "no material bound to the mesh"
     shader = material.ComputeSurfaceSource()[0]
     assert shader and shader.GetShaderId() == "UsdPreviewSurface", shader
-    colour = UsdGeom.PrimvarsAPI(meshes[0]).GetPrimvar("displayColor")
-    assert colour.GetInterpolation() == UsdGeom.Tokens.constant, colour.GetInterpolation()
+    display = UsdGeom.PrimvarsAPI(meshes[0]).GetPrimvar("displayColor")
+    if colour is None:
+        assert display.GetInterpolation() == UsdGeom.Tokens.constant, display.GetInterpolation()
+    else:
+        assert display.GetInterpolation() == UsdGeom.Tokens.vertex, display.GetInterpolation()
+        values = display.Get()
+        assert len(values) == vertices, (len(values), vertices)
+        want = [srgb_to_linear(c) for c in colour]
+        near = sum(1 for c in values if all(abs(c[a] - want[a]) < 0.01 for a in range(3)))
+        assert near * 2 > vertices, (near, vertices, values[0], want)
+        print(f"{os.path.basename(path)}: {near} of {vertices} vertex colours are the frames'")
     for prim in stage.Traverse():
         assert prim.GetTypeName() in ARKIT_PRIM_TYPES, prim
         if prim.IsA(UsdShade.Shader):
@@ -197,6 +226,20 @@ def grpc_frames(addr, work):
     path = os.path.join(work, "grpc_frames.usdz")
     open(path, "wb").write(usdz.data)
     check_usdz(path, v, f, box=(-0.5, 0.5))
+    # The same frames with a colour image each: a vertex displayColor.
+    rgb = (200, 40, 10)
+    coloured = pb.Frames(header=header, frames=[
+        pb.DepthFrame(depth_png=gc.png16(gc.render(p)), pose=p, color=png_rgb(gc.W, gc.H, rgb))
+        for p in poses])
+    with grpc.insecure_channel(addr, options=options) as channel:
+        stub = pb_grpc.ShapeCompletionStub(channel)
+        req = pb.CompleteRequest(frames=coloured,
+                                 options=pb.Options(resolution=64, format=pb.MESH_FORMAT_USDZ))
+        answer = stub.Complete(req, timeout=120)
+    assert answer.color.seen_vertices > 0, answer.color
+    path = os.path.join(work, "grpc_frames_colour.usdz")
+    open(path, "wb").write(answer.mesh.data)
+    check_usdz(path, answer.mesh.vertices, answer.mesh.triangles, box=(-0.5, 0.5), colour=rgb)
 
 
 def main():

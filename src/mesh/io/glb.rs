@@ -3,15 +3,19 @@
 //! Layout (glTF 2.0 §4.4): a 12-byte header (`glTF`, version 2, total length), a JSON
 //! chunk padded with spaces to 4 bytes, and a BIN chunk padded with zeros. The BIN
 //! chunk holds, in this order, the positions (`VEC3` float, with `min`/`max`), the
-//! normals when the mesh has one per vertex (`VEC3` float, normalised), and the
-//! triangle indices (`SCALAR` `u32`). Coordinates are written as they are (the object
+//! normals when the mesh has one per vertex (`VEC3` float, normalised), the colours
+//! when it has one per vertex (`COLOR_0`, `VEC3` float, linear RGB as glTF wants it:
+//! the 8-bit sRGB colours through the sRGB curve), and the triangle indices (`SCALAR`
+//! `u32`). Coordinates are written as they are (the object
 //! frame is y up, like glTF).
 
 use std::path::Path;
 
 use serde_json::json;
 
-use super::{MeshIoError, has_vertex_normals, unit_normal, write_encoded};
+use super::{
+    MeshIoError, has_vertex_colors, has_vertex_normals, srgb_to_linear, unit_normal, write_encoded,
+};
 use crate::mesh::Mesh;
 
 /// `glTF` in little-endian.
@@ -124,6 +128,20 @@ fn mesh_document(mesh: &Mesh) -> (serde_json::Value, Vec<u8>) {
         accessors
             .push(json!({ "bufferView": 1, "componentType": FLOAT, "count": n, "type": "VEC3" }));
         attributes.insert("NORMAL".into(), json!(1));
+    }
+    if has_vertex_colors(mesh) {
+        let start = bin.len();
+        for c in &mesh.colors {
+            for v in srgb_to_linear(*c) {
+                bin.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        let view = views.len();
+        views.push(json!({ "buffer": 0, "byteOffset": start, "byteLength": bin.len() - start, "target": ARRAY_BUFFER }));
+        attributes.insert("COLOR_0".into(), json!(accessors.len()));
+        accessors.push(
+            json!({ "bufferView": view, "componentType": FLOAT, "count": n, "type": "VEC3" }),
+        );
     }
 
     let start = bin.len();
@@ -278,6 +296,36 @@ mod tests {
         assert!(json.get("meshes").is_none());
         assert!(json.get("buffers").is_none());
         assert_eq!(json["scenes"][0]["nodes"], json!([0]));
+    }
+
+    #[test]
+    fn glb_with_colors_has_color_0_in_linear_rgb() {
+        let mut m = tetra();
+        m.colors = vec![[255, 0, 0], [0, 128, 0], [10, 20, 250], [200, 200, 200]];
+        let (json, bin) = split(&encode_glb(&m));
+        let prim = &json["meshes"][0]["primitives"][0];
+        let acc = &json["accessors"][prim["attributes"]["COLOR_0"].as_u64().unwrap() as usize];
+        assert_eq!(acc["count"], 4);
+        assert_eq!(acc["type"], "VEC3");
+        assert_eq!(acc["componentType"], FLOAT);
+        let v = &json["bufferViews"][acc["bufferView"].as_u64().unwrap() as usize];
+        let o = v["byteOffset"].as_u64().unwrap() as usize;
+        let l = v["byteLength"].as_u64().unwrap() as usize;
+        assert_eq!((o % 4, l), (0, 48));
+        let c = f32s(&bin[o..o + l]);
+        assert!(c.iter().all(|v| (0.0..=1.0).contains(v)));
+        // sRGB 128 is linear 0.2158.
+        assert!((c[4] - 0.2158).abs() < 1e-3, "{}", c[4]);
+        let back: Vec<[u8; 3]> = c
+            .chunks_exact(3)
+            .map(|k| crate::mesh::io::linear_to_srgb([k[0], k[1], k[2]]))
+            .collect();
+        assert_eq!(back, m.colors);
+        // The indices still come last and a mesh without colours has no COLOR_0.
+        let idx = &json["accessors"][prim["indices"].as_u64().unwrap() as usize];
+        assert_eq!(json["bufferViews"][idx["bufferView"].as_u64().unwrap() as usize]["byteOffset"], 96);
+        let (plain, _) = split(&encode_glb(&tetra()));
+        assert!(plain["meshes"][0]["primitives"][0]["attributes"].get("COLOR_0").is_none());
     }
 
     #[test]

@@ -227,6 +227,7 @@ fn finish(
         positions,
         triangles,
         normals,
+        colors: Vec::new(),
     })
 }
 
@@ -253,6 +254,37 @@ fn write_encoded(
 
 pub(crate) fn has_vertex_normals(mesh: &Mesh) -> bool {
     !mesh.normals.is_empty() && mesh.normals.len() == mesh.positions.len()
+}
+
+/// Whether the mesh has one colour per vertex (what the writers add).
+pub(crate) fn has_vertex_colors(mesh: &Mesh) -> bool {
+    !mesh.colors.is_empty() && mesh.colors.len() == mesh.positions.len()
+}
+
+/// An 8-bit sRGB colour as linear RGB in `[0, 1]` (the IEC 61966-2-1 curve): what glTF's
+/// `COLOR_0` and USD's `displayColor` hold.
+pub fn srgb_to_linear(c: [u8; 3]) -> [f32; 3] {
+    c.map(|v| {
+        let s = f32::from(v) / 255.0;
+        if s <= 0.04045 {
+            s / 12.92
+        } else {
+            ((s + 0.055) / 1.055).powf(2.4)
+        }
+    })
+}
+
+/// The inverse of [`srgb_to_linear`], rounded to 8 bits.
+pub fn linear_to_srgb(c: [f32; 3]) -> [u8; 3] {
+    c.map(|l| {
+        let l = l.clamp(0.0, 1.0);
+        let s = if l <= 0.003_130_8 {
+            l * 12.92
+        } else {
+            1.055 * l.powf(1.0 / 2.4) - 0.055
+        };
+        (s * 255.0).round() as u8
+    })
 }
 
 /// A tetrahedron with outward (counter-clockwise) faces, for the writers' tests.

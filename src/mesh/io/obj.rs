@@ -245,8 +245,10 @@ fn obj_index(tok: &str, count: usize, line: usize, what: &str) -> Result<usize, 
     }
 }
 
-/// The mesh as OBJ text: `v` lines, `vn` lines when the mesh has one normal per vertex,
-/// and `f` lines (`a//a b//b c//c` with normals). Coordinates are written in Rust's
+/// The mesh as OBJ text: `v` lines (`v x y z r g b` with the colour in `[0, 1]`, the
+/// vertex-colour extension MeshLab, Open3D and Blender read, when the mesh has one
+/// colour per vertex), `vn` lines when it has one normal per vertex, and `f` lines
+/// (`a//a b//b c//c` with normals). Coordinates are written in Rust's
 /// shortest round-trip form, so reading the file back gives the same `f32`s.
 ///
 /// The mesh should pass [`Mesh::validate`]; [`write_obj`] checks that.
@@ -260,8 +262,15 @@ pub fn encode_obj(mesh: &Mesh) -> Vec<u8> {
         mesh.positions.len(),
         mesh.triangles.len()
     );
-    for p in &mesh.positions {
-        let _ = writeln!(s, "v {} {} {}", p[0], p[1], p[2]);
+    if super::has_vertex_colors(mesh) {
+        for (p, c) in mesh.positions.iter().zip(&mesh.colors) {
+            let [r, g, b] = c.map(|v| f32::from(v) / 255.0);
+            let _ = writeln!(s, "v {} {} {} {r} {g} {b}", p[0], p[1], p[2]);
+        }
+    } else {
+        for p in &mesh.positions {
+            let _ = writeln!(s, "v {} {} {}", p[0], p[1], p[2]);
+        }
     }
     if with_normals {
         for n in &mesh.normals {

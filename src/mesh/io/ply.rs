@@ -8,15 +8,17 @@ use std::path::Path;
 use ply_rs_bw::ply::{Property, PropertyAccess, PropertyAccessResult};
 
 use super::{
-    MeshFormat, MeshIoError, MeshParseError, check_before_writing, fan, finish, has_vertex_normals,
+    MeshFormat, MeshIoError, MeshParseError, check_before_writing, fan, finish, has_vertex_colors,
+    has_vertex_normals,
 };
 use crate::mesh::Mesh;
 
-/// A PLY vertex: position and optional normal, from any scalar type.
+/// A PLY vertex: position, optional normal and colour, from any scalar type.
 #[derive(Default)]
 struct Vertex {
     pub p: [f64; 3],
     pub n: [f64; 3],
+    pub c: [f64; 3],
 }
 
 impl Vertex {
@@ -28,6 +30,9 @@ impl Vertex {
             "nx" => &mut self.n[0],
             "ny" => &mut self.n[1],
             "nz" => &mut self.n[2],
+            "red" => &mut self.c[0],
+            "green" => &mut self.c[1],
+            "blue" => &mut self.c[2],
             _ => return None,
         })
     }
@@ -117,7 +122,8 @@ impl PropertyAccess for Ignored {
 
 /// Parses a PLY file (ascii, binary little-endian or binary big-endian): the `vertex`
 /// element's `x`, `y`, `z` (any scalar type; `nx`, `ny`, `nz` kept as normals when all
-/// three are present) and the `face` element's `vertex_indices` or `vertex_index` list
+/// three are present; `red`, `green`, `blue` kept as colours when all three are `uchar`)
+/// and the `face` element's `vertex_indices` or `vertex_index` list
 /// (any integer type; n-gons fanned). Other elements and properties are skipped.
 pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
     use ply_rs_bw::parser::{Parser, Reader};
@@ -162,6 +168,12 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
         matches!(
             vdef.properties.get(*n).map(|p| &p.data_type),
             Some(PropertyType::Scalar(_))
+        )
+    });
+    let has_colors = ["red", "green", "blue"].iter().all(|n| {
+        matches!(
+            vdef.properties.get(*n).map(|p| &p.data_type),
+            Some(PropertyType::Scalar(ply_rs_bw::ply::ScalarType::UChar))
         )
     });
     let fdef = header.elements.get("face").ok_or_else(|| {
@@ -221,6 +233,11 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
     } else {
         Vec::new()
     };
+    let colors: Vec<[u8; 3]> = if has_colors {
+        vertices.iter().map(|v| v.c.map(|c| c as u8)).collect()
+    } else {
+        Vec::new()
+    };
     drop(vertices);
 
     let mut triangles = Vec::with_capacity(faces.len());
@@ -246,15 +263,19 @@ pub fn parse_ply(bytes: &[u8]) -> Result<Mesh, MeshParseError> {
         }
         fan(&poly, &mut triangles);
     }
-    finish(F, positions, triangles, normals)
+    let mut mesh = finish(F, positions, triangles, normals)?;
+    mesh.colors = colors;
+    Ok(mesh)
 }
 
-/// The mesh as a binary little-endian PLY: `float x y z` (and `float nx ny nz` when the
-/// mesh has one normal per vertex), faces as `list uchar int vertex_indices`.
+/// The mesh as a binary little-endian PLY: `float x y z` (then `float nx ny nz` when the
+/// mesh has one normal per vertex, then `uchar red green blue` when it has one colour
+/// per vertex), faces as `list uchar int vertex_indices`.
 ///
 /// The mesh should pass [`Mesh::validate`]; [`write_ply_binary`] checks that.
 pub fn encode_ply_binary(mesh: &Mesh) -> Vec<u8> {
-    let per_vertex = if has_vertex_normals(mesh) { 24 } else { 12 };
+    let per_vertex = if has_vertex_normals(mesh) { 24 } else { 12 }
+        + if has_vertex_colors(mesh) { 3 } else { 0 };
     let mut out =
         Vec::with_capacity(256 + mesh.positions.len() * per_vertex + mesh.triangles.len() * 13);
     write_ply_binary_to(&mut out, mesh).expect("writing to a Vec cannot fail");
@@ -265,6 +286,7 @@ pub fn encode_ply_binary(mesh: &Mesh) -> Vec<u8> {
 /// writer (wrap files in a `BufWriter`).
 pub fn write_ply_binary_to<W: Write>(writer: &mut W, mesh: &Mesh) -> io::Result<()> {
     let with_normals = has_vertex_normals(mesh);
+    let with_colors = has_vertex_colors(mesh);
     let mut header = format!(
         "ply\nformat binary_little_endian 1.0\ncomment shapecomplete\nelement vertex {}\n\
          property float x\nproperty float y\nproperty float z\n",
@@ -272,6 +294,9 @@ pub fn write_ply_binary_to<W: Write>(writer: &mut W, mesh: &Mesh) -> io::Result<
     );
     if with_normals {
         header.push_str("property float nx\nproperty float ny\nproperty float nz\n");
+    }
+    if with_colors {
+        header.push_str("property uchar red\nproperty uchar green\nproperty uchar blue\n");
     }
     header.push_str(&format!(
         "element face {}\nproperty list uchar int vertex_indices\nend_header\n",
@@ -287,6 +312,9 @@ pub fn write_ply_binary_to<W: Write>(writer: &mut W, mesh: &Mesh) -> io::Result<
             for v in &mesh.normals[i] {
                 buf.extend_from_slice(&v.to_le_bytes());
             }
+        }
+        if with_colors {
+            buf.extend_from_slice(&mesh.colors[i]);
         }
         if buf.len() >= 60 * 1024 {
             writer.write_all(&buf)?;

@@ -548,6 +548,45 @@ fn ply_writer_round_trips_exactly() {
 }
 
 #[test]
+fn ply_writer_adds_red_green_blue_and_reads_them_back() {
+    for seed in 0..6 {
+        let mut m = random_mesh(seed, seed % 2 == 1);
+        let mut rng = Rng::new(100 + seed);
+        m.colors = (0..m.vertex_count())
+            .map(|_| [0, 1, 2].map(|_| rng.int(0, 255) as u8))
+            .collect();
+        let bytes = encode_ply_binary(&m);
+        let text = String::from_utf8_lossy(&bytes[..200]).to_string();
+        assert!(
+            text.contains("property uchar red\nproperty uchar green\nproperty uchar blue\nelement face"),
+            "{text}"
+        );
+        let back = parse_ply(&bytes).unwrap();
+        assert_eq!(back, m, "seed {seed}");
+        let header = bytes
+            .windows(11)
+            .position(|w| w == b"end_header\n")
+            .unwrap()
+            + 11;
+        let per_vertex = if m.normals.is_empty() { 15 } else { 27 };
+        assert_eq!(
+            bytes.len(),
+            header + per_vertex * m.vertex_count() + 13 * m.triangle_count()
+        );
+        // OBJ: `v x y z r g b` with the colour in [0, 1].
+        let obj = String::from_utf8(encode_obj(&m)).unwrap();
+        let c = m.colors[0].map(|v| f32::from(v) / 255.0);
+        let p = m.positions[0];
+        let first = format!("v {} {} {} {} {} {}", p[0], p[1], p[2], c[0], c[1], c[2]);
+        assert!(obj.lines().any(|l| l == first), "{first}");
+    }
+    // A colour list of the wrong length is refused before writing.
+    let mut m = random_mesh(1, false);
+    m.colors = vec![[1, 2, 3]];
+    assert!(m.validate().is_err());
+}
+
+#[test]
 fn files_load_by_extension_and_errors_name_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let m = random_mesh(7, true);

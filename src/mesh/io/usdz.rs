@@ -15,9 +15,16 @@
 //!   interpolation when the mesh has one per vertex, `extent`, `subdivisionScheme =
 //!   "none"`, the `MaterialBindingAPI` and its `material:binding`) and
 //!   `materials/surface`, a `UsdPreviewSurface` material (AR Quick Look wants one);
-//! - colour: meshes carry none today, so the stage has one neutral constant colour, the
-//!   material's grey diffuse colour (0.7) also as a `constant` `primvars:displayColor`
-//!   (for viewers that draw without materials).
+//! - colour: a mesh with one colour per vertex (a capture with colour images) gets a
+//!   `vertex` `primvars:displayColor` (linear RGB: the 8-bit sRGB colours through the
+//!   sRGB curve, as USD's colour primvars are linear); a mesh without colours gets one
+//!   neutral constant colour, the material's grey diffuse colour (0.7), as a
+//!   `constant` `primvars:displayColor`. The material stays the grey
+//!   `UsdPreviewSurface` either way: a primvar reader of `displayColor`
+//!   (`UsdPrimvarReader_float3`) is outside the shaders ARKit accepts (UsdPreviewSurface,
+//!   UsdUVTexture, UsdPrimvarReader_float2): readers of the primvar (Blender's USD
+//!   importer makes it a colour attribute, `usd-core` reads it) get the colours, AR Quick
+//!   Look shows the material.
 //!
 //! Conventions match the GLB writer ([`super::glb`]): coordinates as they are, triangles
 //! as they are (counter-clockwise seen from outside, which is USD's default
@@ -30,7 +37,9 @@
 use std::fmt::Write;
 use std::path::Path;
 
-use super::{MeshIoError, has_vertex_normals, unit_normal, write_encoded};
+use super::{
+    MeshIoError, has_vertex_colors, has_vertex_normals, srgb_to_linear, unit_normal, write_encoded,
+};
 use crate::mesh::Mesh;
 
 /// The name of the package's root layer (its first and only entry).
@@ -137,15 +146,21 @@ fn mesh_prim(s: &mut String, mesh: &Mesh) {
     }
     s.push_str("        point3f[] points = [");
     vec3_list(s, mesh.positions.iter().copied());
-    let _ = write!(
-        s,
-        concat!(
-            "]\n        color3f[] primvars:displayColor = [({g}, {g}, {g})] (\n",
-            "            interpolation = \"constant\"\n        )\n",
-            "        uniform token subdivisionScheme = \"none\"\n    }}\n\n",
-        ),
-        g = NEUTRAL_GREY
-    );
+    if has_vertex_colors(mesh) {
+        s.push_str("]\n        color3f[] primvars:displayColor = [");
+        vec3_list(s, mesh.colors.iter().map(|&c| srgb_to_linear(c)));
+        s.push_str("] (\n            interpolation = \"vertex\"\n        )\n");
+    } else {
+        let _ = write!(
+            s,
+            concat!(
+                "]\n        color3f[] primvars:displayColor = [({g}, {g}, {g})] (\n",
+                "            interpolation = \"constant\"\n        )\n",
+            ),
+            g = NEUTRAL_GREY
+        );
+    }
+    s.push_str("        uniform token subdivisionScheme = \"none\"\n    }\n\n");
 }
 
 /// `(x, y, z)` with the shortest decimal that reads back as the same f32.
@@ -369,6 +384,31 @@ mod tests {
         }
         assert!(paddings.contains(&0), "{paddings:?}");
         assert!(paddings.iter().any(|&p| p > 64), "{paddings:?}");
+    }
+
+    #[test]
+    fn a_coloured_mesh_has_a_display_color_per_vertex_read_by_the_material() {
+        let mut m = tetra();
+        m.colors = vec![[255, 0, 0], [0, 255, 0], [0, 0, 255], [128, 128, 128]];
+        let text = stage_text(&m);
+        let c = array(&text, "primvars:displayColor");
+        assert_eq!(c.len(), 12, "one colour per vertex");
+        let back: Vec<[u8; 3]> = c
+            .chunks_exact(3)
+            .map(|k| crate::mesh::io::linear_to_srgb([k[0], k[1], k[2]]))
+            .collect();
+        assert_eq!(back, m.colors);
+        assert!((c[9] - 0.2158).abs() < 1e-3, "linear, not sRGB: {}", c[9]);
+        let start = text.find("primvars:displayColor").unwrap();
+        assert!(text[start..].starts_with(
+            "primvars:displayColor = [(1, 0, 0), (0, 1, 0), (0, 0, 1), ("
+        ));
+        assert!(!text.contains("\"constant\""));
+        // The shaders stay within ARKit's set: only the grey preview surface.
+        assert_eq!(text.matches("def Shader").count(), 1);
+        // Without colours: the constant grey.
+        let plain = stage_text(&tetra());
+        assert!(plain.contains("interpolation = \"constant\""));
     }
 
     /// The numbers of `name = [ ... ]` in the layer (the array's text between its

@@ -1,6 +1,6 @@
 //! Wire-independent decoding of completion requests into typed values: TSDF bytes,
 //! `.sdf` files, world boxes, depth images (16-bit PNG, raw little-endian u16 or f32
-//! metres), poses, and the hand-over of depth frames to the capture stage
+//! metres), colour images (PNG or JPEG), poses, and the hand-over of depth frames to the capture stage
 //! ([`crate::capture`]), which fuses them into a [`PartialScan`]. The HTTP and gRPC front ends
 //! translate their messages into these calls; every error names the field by the path
 //! the caller passes in.
@@ -11,8 +11,8 @@ use base64::Engine as _;
 use base64::engine::{DecodePaddingMode, GeneralPurpose, GeneralPurposeConfig};
 
 use crate::capture::{
-    CameraConvention, Capture, CaptureError, CaptureFrame, CaptureFusion, CaptureSpec, Depth,
-    FloorMode, UpAxis, WorldBox, capture,
+    CameraConvention, Capture, CaptureError, CaptureFrame, CaptureFusion, CaptureSpec, ColorCamera,
+    ColorImage, Depth, FloorMode, UpAxis, WorldBox, capture,
 };
 use crate::conventions::{COARSE_DIM, ObjectFrame};
 use crate::grid::Grid;
@@ -235,6 +235,9 @@ pub struct FramesSpec {
     pub up: UpAxis,
     /// The floor policy (remove unless set).
     pub floor: FloorMode,
+    /// The colour images' camera when it is not the depth camera
+    /// ([`FramesSpec::set_color_camera`]).
+    pub color_camera: Option<ColorCamera>,
     /// Path of these fields in errors (e.g. `frames`, `frames.header`).
     pub path: String,
 }
@@ -305,8 +308,64 @@ impl FramesSpec {
             convention: CameraConvention::OpenCv,
             up: UpAxis::PosY,
             floor: FloorMode::Remove,
+            color_camera: None,
             path: path.to_string(),
         })
+    }
+
+    /// Sets the colour camera from the wire's `color_intrinsics` (the depth camera's
+    /// when absent) and `depth_to_color` (16 values row-major, rigid; the identity when
+    /// absent); with neither, colour is registered to depth. Errors name the field.
+    pub fn set_color_camera(
+        &mut self,
+        intrinsics: Option<Intrinsics>,
+        depth_to_color: Option<&[f32]>,
+    ) -> Result<(), ApiError> {
+        if intrinsics.is_none() && depth_to_color.is_none() {
+            self.color_camera = None;
+            return Ok(());
+        }
+        let path = &self.path;
+        let intrinsics = match intrinsics {
+            Some(i) => {
+                let ipath = format!("{path}.color_intrinsics");
+                i.validate().map_err(|e| match e {
+                    ScanError::InvalidIntrinsics {
+                        field,
+                        value,
+                        reason,
+                    } => ApiError::invalid(format!("{value} {reason}"))
+                        .at(&format!("{ipath}.{field}")),
+                    e => ApiError::invalid(e.to_string()).at(&ipath),
+                })?;
+                if i.pixel_count() > MAX_FRAME_PIXELS {
+                    return Err(ApiError::invalid(format!(
+                        "{}×{} = {} pixels, more than the limit of {MAX_FRAME_PIXELS}",
+                        i.width,
+                        i.height,
+                        i.pixel_count()
+                    ))
+                    .at(&ipath));
+                }
+                i
+            }
+            None => self.intrinsics,
+        };
+        let depth_to_color = match depth_to_color {
+            Some(m) => decode_transform(m, &format!("{path}.depth_to_color"))?,
+            None => Pose::identity(),
+        };
+        self.color_camera = Some(ColorCamera {
+            intrinsics,
+            depth_to_color,
+        });
+        Ok(())
+    }
+
+    /// The size colour images must have: the colour camera's, else the depth frames'.
+    pub fn color_size(&self) -> (usize, usize) {
+        let i = self.color_camera.map_or(self.intrinsics, |c| c.intrinsics);
+        (i.width, i.height)
     }
 
     /// The capture stage's spec (all levels fused).
@@ -319,6 +378,7 @@ impl FramesSpec {
             world_box: self.world_box,
             empty: self.empty,
             floor: self.floor,
+            color_camera: self.color_camera,
             ..CaptureSpec::new(self.intrinsics)
         }
     }
@@ -349,7 +409,8 @@ impl DepthImage {
     }
 }
 
-/// One frame as it arrived: its depth, its pose and where it sits in the request.
+/// One frame as it arrived: its depth, its pose, its colour image when it has one, and
+/// where it sits in the request.
 #[derive(Debug, Clone)]
 pub struct RawFrame {
     /// The depth image.
@@ -360,6 +421,10 @@ pub struct RawFrame {
     pub path: String,
     /// Name of the depth field in errors (e.g. `depth_png_base64`).
     pub depth_field: &'static str,
+    /// The encoded colour image (PNG or JPEG).
+    pub color: Option<Vec<u8>>,
+    /// Name of the colour field in errors (`color_base64`, `color`).
+    pub color_field: &'static str,
 }
 
 /// Decodes a depth image of the spec's size. Undecodable PNG data is
@@ -424,12 +489,31 @@ fn decode_png16(bytes: &[u8], w: usize, h: usize) -> Result<Vec<u16>, ApiError> 
     })
 }
 
+/// Decodes a colour image (PNG or JPEG) of `w`×`h` pixels: undecodable data is
+/// [`ErrorKind::Malformed`], a wrong size [`ErrorKind::Invalid`], both at `path`.
+pub fn decode_color(bytes: &[u8], w: usize, h: usize, path: &str) -> Result<ColorImage, ApiError> {
+    use crate::capture::color::{ColorImageError, decode_color_image};
+    decode_color_image(bytes, w, h).map_err(|e| match e {
+        ColorImageError::Malformed(m) => ApiError::malformed(m).at(path),
+        ColorImageError::Invalid(m) => ApiError::invalid(m).at(path),
+    })
+}
+
 /// Checks a row-major 4×4 camera-to-world pose: 16 finite values, last row `0 0 0 1`,
 /// a proper rotation (rigid). Errors are [`ErrorKind::Invalid`] at `path`.
 pub fn decode_pose(values: &[f32], path: &str) -> Result<Pose, ApiError> {
+    decode_matrix(values, "camera-to-world matrix", path)
+}
+
+/// Checks a row-major 4×4 rigid transform (the depth-to-colour extrinsics).
+pub fn decode_transform(values: &[f32], path: &str) -> Result<Pose, ApiError> {
+    decode_matrix(values, "rigid transform", path)
+}
+
+fn decode_matrix(values: &[f32], what: &str, path: &str) -> Result<Pose, ApiError> {
     let m: [f32; 16] = values.try_into().map_err(|_| {
         ApiError::invalid(format!(
-            "must have 16 values (a row-major 4×4 camera-to-world matrix), got {}",
+            "must have 16 values (a row-major 4×4 {what}), got {}",
             values.len()
         ))
         .at(path)
@@ -448,7 +532,15 @@ pub fn decode_frame(spec: &FramesSpec, frame: &RawFrame) -> Result<CaptureFrame,
         &format!("{}.{}", frame.path, frame.depth_field),
     )?;
     let pose = decode_pose(&frame.pose, &format!("{}.pose", frame.path))?;
-    Ok(CaptureFrame { depth, pose })
+    let color = match &frame.color {
+        Some(bytes) => {
+            let (w, h) = spec.color_size();
+            let path = format!("{}.{}", frame.path, frame.color_field);
+            Some(decode_color(bytes, w, h, &path)?)
+        }
+        None => None,
+    };
+    Ok(CaptureFrame { depth, pose, color })
 }
 
 /// Maps a capture-stage error to the wire: spec fields under `spec.path`, frame fields
@@ -468,11 +560,15 @@ pub fn capture_error(
             field,
             message,
         } => {
-            let (path, depth_field) = frames
+            let (path, depth_field, color_field) = frames
                 .get(index)
-                .map(|f| (f.path.clone(), f.depth_field))
-                .unwrap_or_else(|| (format!("{list_path}[{index}]"), "depth"));
-            let field = if field == "depth" { depth_field } else { field };
+                .map(|f| (f.path.clone(), f.depth_field, f.color_field))
+                .unwrap_or_else(|| (format!("{list_path}[{index}]"), "depth", "color"));
+            let field = match field {
+                "depth" => depth_field,
+                "color" => color_field,
+                f => f,
+            };
             ApiError::invalid(message).at(&format!("{path}.{field}"))
         }
         CaptureError::Frames(message) => ApiError::invalid(message).at(list_path),
@@ -789,6 +885,8 @@ mod tests {
             pose: Pose::identity().to_row_major().to_vec(),
             path: "frames.frames[0]".into(),
             depth_field: "depth_u16",
+            color: None,
+            color_field: "color",
         };
         let never = AtomicBool::new(false);
         let fused =

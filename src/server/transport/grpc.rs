@@ -272,6 +272,16 @@ fn spec_from_header(h: Option<pb::FramesHeader>, path: &str) -> Result<FramesSpe
         spec.up = parse_up(&h.up, &format!("{path}.up"))?;
     }
     spec.floor = floor_mode(h.floor, &format!("{path}.floor"))?;
+    let color_intrinsics = h.color_intrinsics.map(|i| Intrinsics {
+        width: i.width as usize,
+        height: i.height as usize,
+        fx: i.fx,
+        fy: i.fy,
+        cx: i.cx,
+        cy: i.cy,
+    });
+    let depth_to_color = (!h.depth_to_color.is_empty()).then_some(h.depth_to_color.as_slice());
+    spec.set_color_camera(color_intrinsics, depth_to_color)?;
     Ok(spec)
 }
 
@@ -297,6 +307,8 @@ pub(crate) fn raw_frame(f: pb::DepthFrame, path: String) -> Result<RawFrame, Api
         pose: f.pose,
         path,
         depth_field,
+        color: (!f.color.is_empty()).then_some(f.color),
+        color_field: "color",
     })
 }
 
@@ -469,6 +481,11 @@ fn response_to_proto(o: &Outcome, total_ms: f64) -> pb::CompleteResponse {
                 voxels: w.voxels as u32,
             })
             .collect(),
+        color: o.color.map(|c| pb::VertexColors {
+            seen_vertices: c.seen as u32,
+            carried_vertices: c.carried as u32,
+            grey_vertices: c.grey as u32,
+        }),
     }
 }
 

@@ -107,6 +107,8 @@ pub struct Outcome {
     pub weak: Vec<WeakRemoval>,
     /// What the simplification of `mesh` did (with `max_triangles`).
     pub simplification: Option<SimplifyReport>,
+    /// How the mesh's vertices were coloured, when the frames carried colour images.
+    pub color: Option<crate::mesh::color::PaintReport>,
 }
 
 impl Outcome {
@@ -194,5 +196,6 @@ pub fn execute(
         empty: done.empty,
         weak: done.weak,
         simplification: completion.simplification,
+        color: done.color,
     })
 }

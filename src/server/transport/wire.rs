@@ -288,7 +288,13 @@ pub struct FrameJson {
     pub depth_f32_base64: Option<String>,
     /// Camera-to-world, 16 values row-major.
     pub pose: Vec<f32>,
+    /// Optional colour image of the frame, a PNG or JPEG, base64 (every frame or none).
+    pub color_base64: Option<String>,
 }
+
+/// Intrinsics as an optional JSON value (`color_intrinsics`).
+#[derive(Debug, Clone, Deserialize)]
+pub struct IntrinsicsValue(#[serde(with = "IntrinsicsJson")] pub Intrinsics);
 
 /// Depth frames in JSON.
 #[derive(Debug, Clone, Deserialize)]
@@ -312,6 +318,12 @@ pub struct FramesJson {
     pub up: Option<Vec<f32>>,
     /// `remove` (default) or `keep`.
     pub floor: Option<String>,
+    /// The colour images' camera when it is not the depth camera (default: colour
+    /// registered to depth).
+    pub color_intrinsics: Option<IntrinsicsValue>,
+    /// Depth-camera to colour-camera coordinates, 16 values row-major, rigid, in the
+    /// camera convention's axes (default: the identity).
+    pub depth_to_color: Option<Vec<f32>>,
     /// The frames.
     pub frames: Vec<FrameJson>,
 }
@@ -432,6 +444,10 @@ fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError>
     if let Some(fl) = &f.floor {
         spec.floor = parse_floor(fl).map_err(|e| e.at("frames.floor"))?;
     }
+    spec.set_color_camera(
+        f.color_intrinsics.as_ref().map(|i| i.0),
+        f.depth_to_color.as_deref(),
+    )?;
     super::decode::check_frame_count(f.frames.len(), max_frames, "frames.frames")?;
     let frames = f
         .frames
@@ -464,11 +480,17 @@ fn frames_input(f: FramesJson, max_frames: usize) -> Result<ScanInput, ApiError>
                     .at(&path));
                 }
             };
+            let color = match &fr.color_base64 {
+                Some(c) => Some(decode_base64(c, &format!("{path}.color_base64"))?),
+                None => None,
+            };
             Ok(RawFrame {
                 image,
                 pose: fr.pose,
                 path,
                 depth_field,
+                color,
+                color_field: "color_base64",
             })
         })
         .collect::<Result<Vec<_>, ApiError>>()?;
@@ -677,6 +699,21 @@ pub struct CompleteResponseJson {
     /// `max_triangles`.
     #[serde(serialize_with = "simplification_json")]
     pub simplification: Option<SimplifyReport>,
+    /// How the mesh's vertices were coloured; only present when the frames carried
+    /// colour images.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub color: Option<ColorJson>,
+}
+
+/// How the answer's vertices got their colour ([`crate::mesh::color::PaintReport`]).
+#[derive(Debug, Clone, Serialize)]
+pub struct ColorJson {
+    /// Coloured from the fused colour (seen by the frames).
+    pub seen_vertices: usize,
+    /// Given the colour of the nearest seen vertex of their connected part.
+    pub carried_vertices: usize,
+    /// Of parts no frame saw: neutral grey.
+    pub grey_vertices: usize,
 }
 
 /// The simplification in the JSON answer: [`SimplifyReport`] itself, written through
@@ -792,6 +829,11 @@ impl CompleteResponseJson {
                 })
                 .collect(),
             simplification: o.simplification,
+            color: o.color.map(|c| ColorJson {
+                seen_vertices: c.seen,
+                carried_vertices: c.carried,
+                grey_vertices: c.grey,
+            }),
         }
     }
 }

@@ -264,11 +264,16 @@ class GrpcClient:
             camera_convention=_enum(_CONVENTION, frames.camera_convention, "camera_convention"),
             up=[float(v) for v in frames.up] if frames.up is not None else [],
             floor=_enum(_FLOOR, frames.floor, "frames.floor"),
+            color_intrinsics=(pb.Intrinsics(**frames.color_intrinsics.to_json())
+                              if frames.color_intrinsics is not None else None),
+            depth_to_color=(flat_pose(frames.depth_to_color)
+                            if frames.depth_to_color is not None else []),
         )
 
     def _frame(self, f: DepthFrame) -> Any:
         kind, data = f.encoded()
-        return self.pb.DepthFrame(pose=flat_pose(f.pose), **{f"depth_{kind}": data})
+        extra = {"color": bytes(f.color)} if f.color is not None else {}
+        return self.pb.DepthFrame(pose=flat_pose(f.pose), **{f"depth_{kind}": data}, **extra)
 
     def _request(self, sdf: Any, frames: Any, box: Any, options: Any,
                  floor: Optional[str] = None) -> Any:

@@ -177,12 +177,18 @@ class DepthFrame:
     * ``depth_u16``: width · height raw depths (``raw / depth_scale`` metres; 0 = no
       reading), row-major, as little-endian bytes or a (nested) sequence or numpy array;
     * ``depth_f32``: width · height metres (ARKit), as little-endian f32 bytes or values.
+
+    ``color``: optionally, the bytes of a PNG or JPEG colour image of the frame (of the
+    colour camera's size, :attr:`Frames.color_intrinsics`, else the depth size); every
+    frame of a request carries one, or none does. The answer's mesh then has vertex
+    colours.
     """
 
     pose: Any
     depth_png: Optional[bytes] = None
     depth_u16: Any = None
     depth_f32: Any = None
+    color: Optional[bytes] = None
 
     def __post_init__(self) -> None:
         given = [n for n in ("depth_png", "depth_u16", "depth_f32") if getattr(self, n) is not None]
@@ -205,7 +211,10 @@ class DepthFrame:
 
     def to_json(self) -> Dict[str, Any]:
         kind, data = self.encoded()
-        return {f"depth_{kind}_base64": b64(data), "pose": flat_pose(self.pose)}
+        doc = {f"depth_{kind}_base64": b64(data), "pose": flat_pose(self.pose)}
+        if self.color is not None:
+            doc["color_base64"] = b64(bytes(self.color))
+        return doc
 
 
 @dataclass
@@ -220,6 +229,9 @@ class Frames:
     ``"unknown"`` or ``"free"``; ``camera_convention``: ``"opencv"`` (default), ``"opengl"`` or
     ``"arkit"``; ``up``: the world's up axis (default ``[0, 1, 0]``); ``floor``:
     ``"remove"`` (default) or ``"keep"``. ``None`` leaves the server's default.
+    ``color_intrinsics`` and ``depth_to_color`` (row-major 4×4, depth camera to colour
+    camera, in the camera convention's axes) describe a colour camera that is not the
+    depth camera; leave them ``None`` for colour registered to depth.
     """
 
     intrinsics: Intrinsics
@@ -231,6 +243,8 @@ class Frames:
     camera_convention: Optional[str] = None
     up: Optional[Sequence[float]] = None
     floor: Optional[str] = None
+    color_intrinsics: Optional[Intrinsics] = None
+    depth_to_color: Any = None
 
     def header_json(self) -> Dict[str, Any]:
         doc: Dict[str, Any] = {"intrinsics": self.intrinsics.to_json()}
@@ -250,6 +264,10 @@ class Frames:
             doc["floor"] = floor
         if self.up is not None:
             doc["up"] = [float(v) for v in self.up]
+        if self.color_intrinsics is not None:
+            doc["color_intrinsics"] = self.color_intrinsics.to_json()
+        if self.depth_to_color is not None:
+            doc["depth_to_color"] = flat_pose(self.depth_to_color)
         return doc
 
     def to_json(self) -> Dict[str, Any]:
@@ -261,7 +279,7 @@ class Frames:
     def from_json(cls, doc: Dict[str, Any]) -> "Frames":
         """From the server's JSON form (``docs/openapi.yaml``, schema ``Frames``)."""
         known = {"intrinsics", "frames", "depth_scale", "depth_max", "box", "empty_pixels",
-                 "camera_convention", "up", "floor"}
+                 "camera_convention", "up", "floor", "color_intrinsics", "depth_to_color"}
         unknown = sorted(set(doc) - known)
         if unknown:
             raise ValueError(f"frames: unknown fields {unknown}")
@@ -271,12 +289,17 @@ class Frames:
             for kind in ("png", "u16", "f32"):
                 if f"depth_{kind}_base64" in f:
                     depth[f"depth_{kind}"] = base64.b64decode(f[f"depth_{kind}_base64"])
+            if "color_base64" in f:
+                depth["color"] = base64.b64decode(f["color_base64"])
             extra = sorted(set(f) - {"pose", "depth_png_base64", "depth_u16_base64",
-                                     "depth_f32_base64"})
+                                     "depth_f32_base64", "color_base64"})
             if extra:
                 raise ValueError(f"frames.frames[{n}]: unknown fields {extra}")
             frames.append(DepthFrame(pose=f["pose"], **depth))
-        rest = {k: doc[k] for k in known - {"intrinsics", "frames"} if k in doc}
+        rest = {k: doc[k] for k in known - {"intrinsics", "frames", "color_intrinsics"}
+                if k in doc}
+        if "color_intrinsics" in doc:
+            rest["color_intrinsics"] = Intrinsics(**doc["color_intrinsics"])
         return cls(intrinsics=Intrinsics(**doc["intrinsics"]), frames=frames, **rest)
 
 
