@@ -1218,6 +1218,7 @@ async fn grpc_messages_above_tonics_default_limit_are_accepted() {
             .unwrap()
             .to_row_major()
             .to_vec(),
+        color: Vec::new(),
     };
     let req = pb::CompleteRequest {
         scan: Some(complete_request::Scan::Frames(pb::Frames {
@@ -1345,6 +1346,7 @@ async fn grpc_streams_frames_and_progress() {
                 SHARED_BODY_LIMIT + 10
             ])),
             pose: frames[0].1.to_row_major().to_vec(),
+            color: Vec::new(),
         })),
     });
     let s = c
@@ -2030,6 +2032,7 @@ async fn grpc_frames_report_the_floor_and_the_estimated_box() {
                     pose: if f32_depth { gl_pose(p) } else { *p }
                         .to_row_major()
                         .to_vec(),
+                    color: Vec::new(),
                 })
                 .collect(),
         })),
@@ -3984,10 +3987,9 @@ async fn colour_frames_come_back_coloured_and_bad_colour_names_the_field() {
             "frames.frames[1].color_base64: missing: 2 of the 3 frames",
         ),
         (
-            Box::new(|v| {
-                v["frames"]["color_intrinsics"] =
-                    serde_json::json!({"width": 80, "height": 60, "fx": 0, "fy": 70, "cx": 40, "cy": 30})
-            }),
+            Box::new(
+                |v| v["frames"]["color_intrinsics"] = serde_json::json!({"width": 80, "height": 60, "fx": 0, "fy": 70, "cx": 40, "cy": 30}),
+            ),
             422,
             "frames.color_intrinsics.fx",
         ),
@@ -4002,7 +4004,12 @@ async fn colour_frames_come_back_coloured_and_bad_colour_names_the_field() {
         coloured(&mut v);
         edit(&mut v);
         let r = post_json(addr, &v).await;
-        assert_eq!(r.status, status, "{prefix}: {}", String::from_utf8_lossy(&r.body));
+        assert_eq!(
+            r.status,
+            status,
+            "{prefix}: {}",
+            String::from_utf8_lossy(&r.body)
+        );
         assert!(r.error().starts_with(prefix), "{prefix}: {}", r.error());
     }
     // A colour camera named, but no colour sent.
@@ -4010,7 +4017,12 @@ async fn colour_frames_come_back_coloured_and_bad_colour_names_the_field() {
     v["frames"]["depth_to_color"] = serde_json::json!(Pose::identity().to_row_major());
     let r = post_json(addr, &v).await;
     assert_eq!(r.status, 422);
-    assert!(r.error().starts_with("frames.color_intrinsics: a colour camera"), "{}", r.error());
+    assert!(
+        r.error()
+            .starts_with("frames.color_intrinsics: a colour camera"),
+        "{}",
+        r.error()
+    );
 
     // gRPC: the same fields, INVALID_ARGUMENT naming them; a good request is coloured.
     let mut c = grpc(addr);
@@ -4031,7 +4043,11 @@ async fn colour_frames_come_back_coloured_and_bad_colour_names_the_field() {
         f
     };
     let good: Vec<pb::DepthFrame> = (0..3).map(|k| with_color(k, png.clone())).collect();
-    let answer = c.complete(request(good.clone())).await.unwrap().into_inner();
+    let answer = c
+        .complete(request(good.clone()))
+        .await
+        .unwrap()
+        .into_inner();
     let colors = answer.color.expect("a colour report");
     let mesh = ply_mesh(&answer.mesh.unwrap().data);
     assert_eq!(
@@ -4041,11 +4057,20 @@ async fn colour_frames_come_back_coloured_and_bad_colour_names_the_field() {
     assert_eq!(mesh.colors.len(), mesh.vertex_count());
     let mut bad = good.clone();
     bad[2].color = b"GIF89a".to_vec();
-    assert_invalid(c.complete(request(bad)).await, "frames.frames[2].color: neither");
+    assert_invalid(
+        c.complete(request(bad)).await,
+        "frames.frames[2].color: neither",
+    );
     let mut some = good.clone();
     some[0].color.clear();
-    assert_invalid(c.complete(request(some)).await, "frames.frames[0].color: missing");
+    assert_invalid(
+        c.complete(request(some)).await,
+        "frames.frames[0].color: missing",
+    );
     let mut wrong = good;
     wrong[1].color = color_png(80, 60);
-    assert_invalid(c.complete(request(wrong)).await, "frames.frames[1].color: the image is 80×60");
+    assert_invalid(
+        c.complete(request(wrong)).await,
+        "frames.frames[1].color: the image is 80×60",
+    );
 }

@@ -148,7 +148,8 @@ pub fn encode_color_png(image: &ColorImage) -> Vec<u8> {
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         let mut wr = enc.write_header().expect("a PNG header into memory");
-        wr.write_image_data(&image.rgb).expect("PNG data into memory");
+        wr.write_image_data(&image.rgb)
+            .expect("PNG data into memory");
     }
     out
 }
@@ -202,7 +203,10 @@ mod tests {
     #[test]
     fn png_round_trips_and_grey_and_alpha_become_rgb() {
         let im = image(7, 5);
-        assert_eq!(decode_color_image(&encode_color_png(&im), 7, 5).unwrap(), im);
+        assert_eq!(
+            decode_color_image(&encode_color_png(&im), 7, 5).unwrap(),
+            im
+        );
         let mut out = Vec::new();
         {
             let mut enc = png::Encoder::new(&mut out, 2, 1);

@@ -183,7 +183,10 @@ impl DiskCapture {
                     path: p.clone(),
                     source,
                 })?;
-                Some(decode_color_image(&bytes, w, h).map_err(|e| DiskError::at(p, None, e.to_string()))?)
+                Some(
+                    decode_color_image(&bytes, w, h)
+                        .map_err(|e| DiskError::at(p, None, e.to_string()))?,
+                )
             }
             None => None,
         };
@@ -593,7 +596,11 @@ fn nearest_in_time<T>(sorted: &[(f64, T)], ts: f64, max_dt: f64) -> Option<usize
         .into_iter()
         .flatten()
         .filter(|&j| j < sorted.len())
-        .min_by(|&a, &b| (sorted[a].0 - ts).abs().total_cmp(&(sorted[b].0 - ts).abs()))
+        .min_by(|&a, &b| {
+            (sorted[a].0 - ts)
+                .abs()
+                .total_cmp(&(sorted[b].0 - ts).abs())
+        })
         .filter(|&j| (sorted[j].0 - ts).abs() <= max_dt)
 }
 
@@ -619,11 +626,7 @@ fn timed_files(dir: &Path, list: &Path) -> Result<Vec<(f64, PathBuf)>, DiskError
             .ok()
             .filter(|t: &f64| t.is_finite())
             .ok_or_else(|| {
-                DiskError::at(
-                    list,
-                    Some(i + 1),
-                    format!("{ts:?} is not a timestamp"),
-                )
+                DiskError::at(list, Some(i + 1), format!("{ts:?} is not a timestamp"))
             })?;
         let path = dir.join(file);
         if !path.starts_with(dir) || file.contains("..") {
@@ -715,7 +718,10 @@ fn write(path: &Path, bytes: &[u8]) -> Result<(), DiskError> {
 
 /// Adds colour images to an Open3D / Redwood capture in `dir`: `color/000000.png`, …
 /// (8-bit RGB PNG), one per frame in order.
-pub fn write_redwood_color(dir: &Path, images: &[crate::scan::ColorImage]) -> Result<(), DiskError> {
+pub fn write_redwood_color(
+    dir: &Path,
+    images: &[crate::scan::ColorImage],
+) -> Result<(), DiskError> {
     let color_dir = dir.join("color");
     std::fs::create_dir_all(&color_dir).map_err(|source| DiskError::Io {
         path: color_dir.clone(),

@@ -81,11 +81,11 @@ use crate::grid::Grid;
 use crate::mesh::Mesh;
 use crate::observation::PartialScan;
 
+pub use crate::scan::{ColorCamera, ColorImage};
 pub use empty::EmptyDecision;
 pub use estimate::SAMPLES_PER_FRAME;
 pub use floor::{FloorPlane, detect_floor};
 pub use fuse::CaptureFusion;
-pub use crate::scan::{ColorCamera, ColorImage};
 pub use input::{
     CameraConvention, CaptureError, CaptureFrame, CaptureSpec, Depth, EmptyMode, FLOAT_DEPTH_SCALE,
     FloorMode, UpAxis, WorldBox,

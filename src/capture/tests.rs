@@ -1052,7 +1052,11 @@ fn bad_colour_names_the_frame_and_field() {
     let s = spec(intr);
     crate::capture::color::synthetic_colors(&s, &mut frames, world_color);
     let frame_err = |e: CaptureError| match e {
-        CaptureError::Frame { index, field, message } => (index, field, message),
+        CaptureError::Frame {
+            index,
+            field,
+            message,
+        } => (index, field, message),
         e => panic!("{e}"),
     };
     // Colour on some frames only.
@@ -1157,7 +1161,10 @@ fn capture_folders_with_colour_fuse_it_like_the_frames_in_memory() {
     // A colour image too few is refused, naming the folder.
     std::fs::remove_file(dir.path().join("color/000002.png")).unwrap();
     let e = disk::open(dir.path(), &disk::DiskOptions::default()).unwrap_err();
-    assert!(e.to_string().contains("2 colour images but 3 depth images"), "{e}");
+    assert!(
+        e.to_string().contains("2 colour images but 3 depth images"),
+        "{e}"
+    );
 
     // TUM: rgb.txt associated by time (within 0.02 s), a depth image without a colour
     // image near it left out and counted.
@@ -1187,7 +1194,11 @@ fn capture_folders_with_colour_fuse_it_like_the_frames_in_memory() {
     std::fs::write(tum.path().join("depth.txt"), depth_txt).unwrap();
     std::fs::write(tum.path().join("rgb.txt"), rgb_txt).unwrap();
     std::fs::write(tum.path().join("groundtruth.txt"), gt).unwrap();
-    std::fs::copy(dir.path().join("intrinsic.json"), tum.path().join("intrinsic.json")).unwrap();
+    std::fs::copy(
+        dir.path().join("intrinsic.json"),
+        tum.path().join("intrinsic.json"),
+    )
+    .unwrap();
     let c = disk::open(
         tum.path(),
         &disk::DiskOptions {

@@ -195,7 +195,10 @@ mod tests {
                 grey: 4
             }
         );
-        assert_eq!(seen, [true, false, false, false, false, false, false, false]);
+        assert_eq!(
+            seen,
+            [true, false, false, false, false, false, false, false]
+        );
         assert_eq!(m.colors[..4], [[200, 100, 0]; 4]);
         assert_eq!(m.colors[4..], [UNSEEN_GREY; 4]);
         m.validate().unwrap();

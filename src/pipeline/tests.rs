@@ -510,9 +510,8 @@ fn a_coloured_capture_comes_back_coloured() {
     assert_eq!(report.seen + report.carried + report.grey, m.vertex_count());
     // Which vertices were seen (the same rule the flow applied).
     let mut again = m.clone();
-    let (seen, r2) = crate::mesh::color::paint(&mut again, &grid, |p| {
-        frame.to_object(p).map(|v| v * 4.0)
-    });
+    let (seen, r2) =
+        crate::mesh::color::paint(&mut again, &grid, |p| frame.to_object(p).map(|v| v * 4.0));
     assert_eq!((r2, &again.colors), (report, &m.colors));
     assert!(
         report.seen * 3 > m.vertex_count(),

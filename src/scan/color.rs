@@ -300,8 +300,14 @@ mod tests {
             height: 60,
             rgb: [0u8, 40, 7].repeat(80 * 60),
         };
-        vol.integrate(&depth, &di, &Pose::identity(), &image, &ColorCamera::registered(di))
-            .unwrap();
+        vol.integrate(
+            &depth,
+            &di,
+            &Pose::identity(),
+            &image,
+            &ColorCamera::registered(di),
+        )
+        .unwrap();
         assert_eq!(*vol.to_grid().get(16, 16, 16), Some([50, 40, 7]));
         assert_eq!(vol.weights()[(16 * 32 + 16) * 32 + 16], 2);
     }
@@ -358,7 +364,13 @@ mod tests {
         };
         assert!(
             small
-                .integrate(&depth, &di, &Pose::identity(), &image, &ColorCamera::registered(di))
+                .integrate(
+                    &depth,
+                    &di,
+                    &Pose::identity(),
+                    &image,
+                    &ColorCamera::registered(di)
+                )
                 .is_err()
         );
     }

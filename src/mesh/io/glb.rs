@@ -323,9 +323,16 @@ mod tests {
         assert_eq!(back, m.colors);
         // The indices still come last and a mesh without colours has no COLOR_0.
         let idx = &json["accessors"][prim["indices"].as_u64().unwrap() as usize];
-        assert_eq!(json["bufferViews"][idx["bufferView"].as_u64().unwrap() as usize]["byteOffset"], 96);
+        assert_eq!(
+            json["bufferViews"][idx["bufferView"].as_u64().unwrap() as usize]["byteOffset"],
+            96
+        );
         let (plain, _) = split(&encode_glb(&tetra()));
-        assert!(plain["meshes"][0]["primitives"][0]["attributes"].get("COLOR_0").is_none());
+        assert!(
+            plain["meshes"][0]["primitives"][0]["attributes"]
+                .get("COLOR_0")
+                .is_none()
+        );
     }
 
     #[test]

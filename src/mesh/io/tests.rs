@@ -556,9 +556,11 @@ fn ply_writer_adds_red_green_blue_and_reads_them_back() {
             .map(|_| [0, 1, 2].map(|_| rng.int(0, 255) as u8))
             .collect();
         let bytes = encode_ply_binary(&m);
-        let text = String::from_utf8_lossy(&bytes[..200]).to_string();
+        let text = String::from_utf8_lossy(&bytes[..bytes.len().min(400)]).to_string();
         assert!(
-            text.contains("property uchar red\nproperty uchar green\nproperty uchar blue\nelement face"),
+            text.contains(
+                "property uchar red\nproperty uchar green\nproperty uchar blue\nelement face"
+            ),
             "{text}"
         );
         let back = parse_ply(&bytes).unwrap();

@@ -400,9 +400,10 @@ mod tests {
         assert_eq!(back, m.colors);
         assert!((c[9] - 0.2158).abs() < 1e-3, "linear, not sRGB: {}", c[9]);
         let start = text.find("primvars:displayColor").unwrap();
-        assert!(text[start..].starts_with(
-            "primvars:displayColor = [(1, 0, 0), (0, 1, 0), (0, 0, 1), ("
-        ));
+        assert!(
+            text[start..]
+                .starts_with("primvars:displayColor = [(1, 0, 0), (0, 1, 0), (0, 0, 1), (")
+        );
         assert!(!text.contains("\"constant\""));
         // The shaders stay within ARKit's set: only the grey preview surface.
         assert_eq!(text.matches("def Shader").count(), 1);
