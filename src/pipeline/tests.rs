@@ -489,7 +489,7 @@ fn a_coloured_capture_comes_back_coloured() {
     use super::flow::{FlowInput, FlowOptions, run};
     use crate::mesh::MeshFormat;
     let (_dir, c) = completer_with_database();
-    let (spec, mut frames) = crate::bench::sample_frames(&crate::web::SAMPLES[0], 3).unwrap();
+    let (spec, mut frames) = crate::bench::sample_frames(&crate::web::SAMPLES[0], 3, 0.0).unwrap();
     let color_of = |p: [f32; 3]| p.map(|v| ((v + 0.5) * 255.0).round().clamp(0.0, 255.0) as u8);
     crate::capture::color::synthetic_colors(&spec, &mut frames, color_of);
     let captured = crate::capture::capture(&spec, &frames, None).unwrap();
@@ -544,7 +544,7 @@ fn a_coloured_capture_comes_back_coloured() {
     assert!(usdz.contains("color3f[] primvars:displayColor = [("));
     assert!(usdz.contains("interpolation = \"vertex\"\n        )\n        uniform token"));
     // Without colour images: no colours, no report, the writers as before.
-    let (spec, frames) = crate::bench::sample_frames(&crate::web::SAMPLES[0], 3).unwrap();
+    let (spec, frames) = crate::bench::sample_frames(&crate::web::SAMPLES[0], 3, 0.0).unwrap();
     let captured = crate::capture::capture(&spec, &frames, None).unwrap();
     assert!(captured.color.is_none());
     let plain = run(
