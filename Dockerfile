@@ -29,6 +29,14 @@ ENV CARGO_TERM_COLOR=never \
 # and the binary 21% smaller, for a crate-only rebuild of ~5 min instead of ~40 s.
 ARG CARGO_PROFILE=release-lto
 
+# A C++ compiler: meshopt's build script compiles the meshoptimizer library (C++), and
+# the rust:*-slim images have only gcc (C) and libc6-dev, so without it the dependency
+# build fails at meshopt (found by scripts/image_test.sh; see deploy/README.md).
+ARG GXX_VERSION=4:12.2.0-3
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends "g++=${GXX_VERSION}" \
+    && rm -rf /var/lib/apt/lists/*
+
 # 1. Dependencies only, in their own layer: the manifests, the build script and the
 #    protobuf API (build.rs compiles it with protox, no protoc), the benches (the
 #    manifest names them) and placeholder sources. This layer is rebuilt only when

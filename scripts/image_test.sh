@@ -15,7 +15,9 @@
 #        - RUST_IMAGE stand-in for rust:1.95-slim-bookworm: minbase plus gcc, libc6-dev
 #          and ca-certificates (what rust:*-slim adds) and this machine's Rust toolchain
 #          (the sysroot of `rustc`, RUST_SYSROOT, checked to be RUST_VERSION) copied to
-#          /usr/local/rust, CARGO_HOME=/usr/local/cargo, PATH as in the rust image;
+#          /usr/local/rust, CARGO_HOME=/usr/local/cargo, PATH as in the rust image, and
+#          the extra CAs this machine trusts (EXTRA_CA_DIR: the sandboxes reach crates.io
+#          through a TLS-intercepting egress proxy);
 #      kept between runs (REBUILD_BASES=1 makes them again);
 #   2. `buildah build` of ./Dockerfile unchanged, the bases passed through its
 #      RUST_IMAGE / RUNTIME_IMAGE build args (and CARGO_PROFILE when set), Docker
@@ -54,6 +56,7 @@ MIRROR=${MIRROR:-http://deb.debian.org/debian}
 SECURITY_MIRROR=${SECURITY_MIRROR:-http://deb.debian.org/debian-security}
 RUST_VERSION=${RUST_VERSION:-1.95}
 RUST_SYSROOT=${RUST_SYSROOT:-$(rustc --print sysroot 2>/dev/null || true)}
+EXTRA_CA_DIR=${EXTRA_CA_DIR:-/usr/local/share/ca-certificates}
 BASE_RUNTIME=${BASE_RUNTIME:-localhost/local/debian:bookworm-slim}
 BASE_RUST=${BASE_RUST:-localhost/local/rust:${RUST_VERSION}-slim-bookworm}
 IMAGE=${IMAGE:-localhost/shapecomplete:image-test}
@@ -139,10 +142,18 @@ if [[ ${REBUILD_BASES:-0} == 1 ]] || ! have_image "$BASE_RUST"; then
   rm -f "$WORK/rust-base.tar"
   # The toolchain's bin/ and lib/ only (not its 800 MB of docs), as rust:*-slim has no
   # docs either; cargo and rustc at /usr/local/rust/bin, CARGO_HOME empty.
+  # The CAs this machine trusts beyond Debian's (EXTRA_CA_DIR, *.crt: e.g. an egress
+  # proxy's) are trusted in the builder too, which downloads crates over HTTPS.
+  ca_hooks=()
+  for crt in "$EXTRA_CA_DIR"/*.crt; do
+    [[ -f $crt ]] && ca_hooks+=(--customize-hook="copy-in $crt /usr/local/share/ca-certificates")
+  done
+  ((${#ca_hooks[@]})) && ca_hooks+=(--customize-hook='chroot "$1" update-ca-certificates >/dev/null 2>&1')
   nice -n "$NICE" mmdebstrap --quiet --variant=minbase "${dpkg_opts[@]}" \
     --include=ca-certificates,gcc,libc6-dev \
     --customize-hook='mkdir -p "$1/usr/local/rust" "$1/usr/local/cargo"' \
     --customize-hook="copy-in $RUST_SYSROOT/bin $RUST_SYSROOT/lib /usr/local/rust" \
+    "${ca_hooks[@]}" \
     "$SUITE" "$WORK/rust-base.tar" "${sources[@]}"
   podman import --quiet \
     --change 'ENV CARGO_HOME=/usr/local/cargo' \
