@@ -113,6 +113,9 @@ for p in '/usr/share/doc/*' '/usr/share/man/*' '/usr/share/groff/*' '/usr/share/
   dpkg_opts+=(--dpkgopt="path-exclude=$p")
 done
 dpkg_opts+=(--dpkgopt='path-include=/usr/share/doc/*/copyright')
+# /usr merged by mmdebstrap's hook, as debuerreotype does for the official images,
+# instead of the usrmerge package (which pulls in perl: 50 MB more).
+dpkg_opts+=(--hook-dir=/usr/share/mmdebstrap/hooks/merged-usr)
 
 have_image() { podman image exists "$1"; }
 
