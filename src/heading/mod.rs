@@ -158,6 +158,11 @@ pub struct TurnedAnswer<'a> {
     pub coarse_df: &'a mut Grid<f32>,
     /// The neighbours' meshes, when asked for.
     pub neighbour_meshes: Vec<&'a mut Mesh>,
+    /// What the canonical scan observed at `resolution`, which the synthesis held `df`
+    /// to, when the pipeline has it: after an exact quarter turn the original's
+    /// observation is this one turned back (no second upsampling of the scan, and `df`
+    /// needs no second constraint pass).
+    pub observed: Option<&'a ObservedLevel>,
 }
 
 /// A scan turned into its canonical frame by [`canonicalize`].
@@ -293,28 +298,47 @@ pub fn turn_quarters(grid: &Grid<f32>, k: u8) -> Grid<f32> {
         dims[0], dims[2],
         "turn_quarters needs a square x-z footprint"
     );
-    let d = dims[0] as i64;
-    let k = k % 4;
-    if k == 0 {
+    if k % 4 == 0 {
         return grid.clone();
     }
-    // The source of output centre p is R_y(−k·π/2) p (about the centre): with
-    // (cos, sin) of −k·π/2, x_src = x cos + z sin, z_src = −x sin + z cos.
-    let (co, si) = [(1i64, 0i64), (0, -1), (-1, 0), (0, 1)][k as usize];
+    let source = quarter_turn_source(dims, k);
     let plane = dims[0] * dims[1];
     let mut out = vec![0.0f32; grid.len()];
     out.par_chunks_mut(plane).enumerate().for_each(|(z, slab)| {
-        let cz = 2 * z as i64 + 1 - d;
         for x in 0..dims[0] {
-            let cx = 2 * x as i64 + 1 - d;
-            let sx = ((cx * co + cz * si + d - 1) / 2) as usize;
-            let sz = ((-cx * si + cz * co + d - 1) / 2) as usize;
+            let (sx, sz) = source(x, z);
             for y in 0..dims[1] {
                 slab[y * dims[0] + x] = *grid.get(sx, y, sz);
             }
         }
     });
     Grid::from_vec(dims, out).expect("same dims")
+}
+
+/// The source column `(x, z)` of output column `(x, z)` of [`turn_quarters`] by `k`.
+fn quarter_turn_source(dims: [usize; 3], k: u8) -> impl Fn(usize, usize) -> (usize, usize) + Sync {
+    let d = dims[0] as i64;
+    // The source of output centre p is R_y(−k·π/2) p (about the centre): with
+    // (cos, sin) of −k·π/2, x_src = x cos + z sin, z_src = −x sin + z cos.
+    let (co, si) = [(1i64, 0i64), (0, -1), (-1, 0), (0, 1)][(k % 4) as usize];
+    move |x, z| {
+        let (cx, cz) = (2 * x as i64 + 1 - d, 2 * z as i64 + 1 - d);
+        (
+            ((cx * co + cz * si + d - 1) / 2) as usize,
+            ((-cx * si + cz * co + d - 1) / 2) as usize,
+        )
+    }
+}
+
+/// An observed level turned by `k` quarter turns as [`turn_quarters`] turns a grid.
+pub fn turn_observed_quarters(observed: &ObservedLevel, k: u8) -> ObservedLevel {
+    let d = observed.dim();
+    let source = quarter_turn_source([d; 3], k);
+    observed.permuted(|i| {
+        let [x, y, z] = crate::conventions::unlinear_index([d; 3], i);
+        let (sx, sz) = source(x, z);
+        (sz * d + y) * d + sx
+    })
 }
 
 /// Maps a mesh with `f`, a similarity whose rotation is `R_y(yaw)`: normals (when
@@ -694,13 +718,25 @@ pub fn restore(
     };
     let coarse = untransform_df(answer.coarse_df, t);
     *answer.coarse_df = compose_prediction(original.sdf(), &coarse)?;
-    let observed = observed_level(original, answer.resolution)?;
-    let df = if answer.resolution > COARSE_DIM {
-        let mut df = untransform_df(answer.df, t);
-        observed.constrain_all(df.data_mut(), observed_tolerance);
-        df
-    } else {
-        answer.coarse_df.clone()
+    let exact = t.quarter_turns().zip(answer.observed);
+    let (df, observed) = match exact {
+        Some((k, o)) if answer.resolution > COARSE_DIM && o.dim() == answer.resolution => {
+            // The synthesis held the canonical DF to the canonical observation, which is
+            // the original's turned exactly: turning both back keeps that hold.
+            // (Canonical → scan turns by R_y(yaw): `k` quarter turns, as untransform_df.)
+            (untransform_df(answer.df, t), turn_observed_quarters(o, k))
+        }
+        _ => {
+            let observed = observed_level(original, answer.resolution)?;
+            let df = if answer.resolution > COARSE_DIM {
+                let mut df = untransform_df(answer.df, t);
+                observed.constrain_all(df.data_mut(), observed_tolerance);
+                df
+            } else {
+                answer.coarse_df.clone()
+            };
+            (df, observed)
+        }
     };
     for m in answer.neighbour_meshes {
         map_mesh(m, t.yaw, to_world);

@@ -446,3 +446,80 @@ fn an_axis_aligned_scan_gets_an_exact_quarter_turn() {
     let e = estimate_heading(c.heading_models(), &scan, &bad).unwrap_err();
     assert!(e.to_string().starts_with("heading.snap:"), "{e}");
 }
+
+#[test]
+fn an_exact_turn_restores_with_the_synthesis_observation_as_the_long_way_does() {
+    // A scan with a 128³ observation, turned by each quarter turn: the restore that
+    // turns the synthesis's canonical observation back must give the DF and the
+    // observation that observing the original again and constraining give.
+    let seed = crate::datagen::model_seed(61, crate::datagen::SeedRange::Test, 1);
+    let subtype = crate::shapes::subtypes("chair").unwrap()[0];
+    let mut mesh = crate::shapes::generate_subtype("chair", subtype, seed).unwrap();
+    mesh.normalize_to_object_frame().unwrap();
+    let scan_at = |resolution| {
+        let opts = crate::scan::ScanOptions {
+            views: 3,
+            seed: 3,
+            resolution,
+            keep_frames: false,
+            fraction_samples: 100,
+            ..Default::default()
+        };
+        crate::scan::virtual_scan(&mesh, &opts).unwrap().sdf
+    };
+    let coarse_only = PartialScan::new(scan_at(32), None).unwrap();
+    let with_fine = coarse_only.clone().with_observation(scan_at(128)).unwrap();
+    for scan in [coarse_only, with_fine] {
+        check_exact_restore(&scan);
+    }
+}
+
+fn check_exact_restore(scan: &PartialScan) {
+    for k in 1..4u8 {
+        let t = HeadingTransform {
+            yaw: k as f32 * std::f32::consts::FRAC_PI_2,
+            scale: 1.0,
+        };
+        let canonical = scan_to_canonical(scan, &t).unwrap();
+        let seen = observed_level(&canonical, 128).unwrap();
+        // A completed canonical DF held to the canonical observation, as the synthesis
+        // leaves it: an arbitrary field constrained.
+        let mut df = Grid::from_vec(
+            [128; 3],
+            (0..128 * 128 * 128usize)
+                .map(|i| ((i * 7919) % 1000) as f32 / 1000.0 * TRUNCATION)
+                .collect(),
+        )
+        .unwrap();
+        seen.constrain_all(df.data_mut(), 0.5);
+        let mut coarse = Grid::cube(32, TRUNCATION);
+        let mut restore_with = |observed| {
+            let answer = TurnedAnswer {
+                resolution: 128,
+                df: &df,
+                coarse_df: &mut coarse,
+                neighbour_meshes: Vec::new(),
+                observed,
+            };
+            restore(answer, scan, &t, 0.5).unwrap()
+        };
+        let (fast_df, fast_seen) = restore_with(Some(&seen));
+        let (slow_df, slow_seen) = restore_with(None);
+        let worst = fast_df
+            .data()
+            .iter()
+            .zip(slow_df.data())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(worst <= 1e-5, "turn {k}: DFs differ by {worst}");
+        for i in 0..128 * 128 * 128 {
+            assert_eq!(
+                fast_seen.state(i),
+                slow_seen.state(i),
+                "turn {k}, voxel {i}"
+            );
+            let d = (fast_seen.distance(i) - slow_seen.distance(i)).abs();
+            assert!(d <= 1e-5, "turn {k}, voxel {i}: distances differ by {d}");
+        }
+    }
+}

@@ -208,6 +208,27 @@ impl ObservedLevel {
         self.dim
     }
 
+    /// This level with its voxels rearranged: voxel `i` of the result is voxel
+    /// `source(i)` of this one. `source` must be a bijection of `0..dim³` that maps the
+    /// level onto itself as a rigid symmetry of the cube does (a quarter turn about the
+    /// vertical axis: the heading stage's exact turns), so the result is what observing
+    /// the rearranged TSDF gives, without interpolating it again.
+    pub fn permuted(&self, source: impl Fn(usize) -> usize + Sync) -> Self {
+        let (state, dist) = (0..self.state.len())
+            .into_par_iter()
+            .map(|i| {
+                let j = source(i);
+                (self.state[j], self.dist[j])
+            })
+            .unzip();
+        Self {
+            dim: self.dim,
+            factor: self.factor,
+            state,
+            dist,
+        }
+    }
+
     /// `dim / observed_dim` (1: this level was observed itself).
     pub fn factor(&self) -> usize {
         self.factor

@@ -115,6 +115,7 @@ impl Completer {
                     .iter_mut()
                     .filter_map(|n| n.mesh.as_mut())
                     .collect(),
+                observed: synth_observed.as_ref(),
             };
             let (back, observed) = crate::heading::restore(
                 answer,
