@@ -6,7 +6,9 @@
 //! 10th and 90th percentile of every stage and of the whole completion. With
 //! `frames > 0` the input is depth frames of the same shapes on a floor instead
 //! ([`sample_frames`]), and the capture stage ([`crate::capture`]) is timed too: as a
-//! whole, its estimation part, and its fusion per frame at each level. With
+//! whole, its estimation part, its fusion per frame at each level, the floor's
+//! readings dropped from the frames (`capture_floor_drop`) and the volumes turned
+//! into the scan's grids with the weak-observation filter (`capture_finish`). With
 //! `simplify` budgets, the simplification of each completion's final mesh to each
 //! budget ([`crate::mesh::simplify::simplify`], what `max_triangles` runs in the
 //! `optimize` stage) is timed after the completion, with its share of the whole
@@ -392,12 +394,14 @@ pub fn run(
         Vec::new()
     };
     // Capture series: the whole stage, its estimation part, and per frame each level.
-    const CAPTURE_SERIES: [&str; 5] = [
+    const CAPTURE_SERIES: [&str; 7] = [
         "capture",
         "capture_estimate",
         "fuse_32_per_frame",
         "fuse_64_per_frame",
         "fuse_128_per_frame",
+        "capture_floor_drop",
+        "capture_finish",
     ];
     let mut capture_series: Vec<Vec<f64>> = vec![Vec::new(); CAPTURE_SERIES.len()];
     let mut per_stage: Vec<Vec<f64>> = vec![Vec::new(); Stage::ALL.len()];
@@ -419,6 +423,8 @@ pub fn run(
                 let t = &c.timings;
                 capture_series[0].push(t.total);
                 capture_series[1].push(t.estimate);
+                capture_series[5].push(t.floor_drop);
+                capture_series[6].push(t.finish);
                 for (level, ms) in &t.fuse {
                     if let Some(j) = [32, 64, 128].iter().position(|l| l == level) {
                         capture_series[2 + j].push(ms / spec.frames as f64);

@@ -19,7 +19,7 @@ use super::{Capture, CaptureTimings, FloorPlane, detect_floor};
 use crate::conventions::{LEVELS, ObjectFrame, TRUNCATION, is_known};
 use crate::grid::Grid;
 use crate::observation::PartialScan;
-use crate::scan::fusion::EmptyPixels;
+use crate::scan::fusion::{EmptyPixels, FrameDepths};
 use crate::scan::{ColorCamera, ColorImage, ColorVolume, DepthFrame, Intrinsics, TsdfVolume};
 
 /// What [`Volumes::finish`] makes.
@@ -31,6 +31,10 @@ pub(super) struct Fused {
     pub weak: Vec<WeakRemoval>,
     /// The fused colour at the finest level, when the frames carried colour images.
     pub color: Option<Grid<Option<[u8; 3]>>>,
+    /// Dropping the floor's readings from the frames (ms, all frames).
+    pub floor_drop_ms: f64,
+    /// The volumes turned into the scan's grids, with the weak-observation filter (ms).
+    pub finish_ms: f64,
 }
 
 /// Incremental fusion of prepared frames into the volumes of every level, and their
@@ -38,6 +42,7 @@ pub(super) struct Fused {
 pub(super) struct Volumes {
     levels: Vec<(usize, TsdfVolume)>,
     fuse_ms: Vec<f64>,
+    floor_drop_ms: f64,
     /// Made with the first frame that carries colour.
     color: Option<ColorVolume>,
     color_camera: ColorCamera,
@@ -64,6 +69,7 @@ impl Volumes {
         Ok(Volumes {
             levels,
             fuse_ms,
+            floor_drop_ms: 0.0,
             color: None,
             color_camera,
         })
@@ -81,6 +87,7 @@ impl Volumes {
     ) -> Result<usize, CaptureError> {
         let intr = &spec.intrinsics;
         let free = empty == EmptyMode::Free;
+        let t0 = Instant::now();
         let (frame, mask, removed) = match floor {
             Some(pl) => {
                 let (frame, mask, removed) = drop_floor(intr, f, pl, free);
@@ -88,6 +95,7 @@ impl Volumes {
             }
             None => (std::borrow::Cow::Borrowed(&f.depth), None, 0),
         };
+        self.floor_drop_ms += t0.elapsed().as_secs_f64() * 1e3;
         let empty = match (&mask, free) {
             (Some(m), _) => EmptyPixels::FreeWhere(m),
             (None, false) => EmptyPixels::Unknown,
@@ -99,8 +107,9 @@ impl Volumes {
 
     /// Fuses `frame` (taken from `f`'s camera) into every level, and `color` (its
     /// colour image, when it has one) into the finest level's colour (with the floor's
-    /// readings dropped, the floor takes no colour). The colour's time counts in the
-    /// finest level's.
+    /// readings dropped, the floor takes no colour). The frame's per-pixel depths are
+    /// made once for all levels and counted in the first level's time; the colour's
+    /// time counts in the finest level's.
     fn fuse(
         &mut self,
         index: usize,
@@ -110,15 +119,19 @@ impl Volumes {
         empty: EmptyPixels<'_>,
         color: Option<&ColorImage>,
     ) -> Result<(), CaptureError> {
+        let depth_error = |e: crate::scan::ScanError| CaptureError::Frame {
+            index,
+            field: "depth",
+            message: e.to_string(),
+        };
+        let t0 = Instant::now();
+        let depths = FrameDepths::new(frame, intr, empty).map_err(depth_error)?;
+        self.fuse_ms[0] += t0.elapsed().as_secs_f64() * 1e3;
         let last = self.levels.len() - 1;
         for (slot, (_, vol)) in self.levels.iter_mut().enumerate() {
             let t0 = Instant::now();
-            vol.integrate_with(frame, intr, &f.pose, empty)
-                .map_err(|e| CaptureError::Frame {
-                    index,
-                    field: "depth",
-                    message: e.to_string(),
-                })?;
+            vol.integrate_depths(&depths, &f.pose)
+                .map_err(depth_error)?;
             if let (Some(image), true) = (color, slot == last) {
                 let cv = self.color.get_or_insert_with(|| ColorVolume::matching(vol));
                 cv.integrate(frame, intr, &f.pose, image, &self.color_camera)
@@ -136,6 +149,7 @@ impl Volumes {
     /// The scan of the fused levels, each with its weak observations removed
     /// ([`super::weak`], unless `keep_weak`), with the fusion times and the removals.
     pub(super) fn finish(self, frame: ObjectFrame, keep_weak: bool) -> Result<Fused, CaptureError> {
+        let t0 = Instant::now();
         let mut weak = Vec::with_capacity(self.levels.len());
         let mut grid_of = |l: usize, vol: TsdfVolume| {
             let mut g = vol.to_sdf_grid();
@@ -180,6 +194,8 @@ impl Volumes {
             times,
             weak,
             color,
+            floor_drop_ms: self.floor_drop_ms,
+            finish_ms: t0.elapsed().as_secs_f64() * 1e3,
         })
     }
 }
@@ -377,6 +393,8 @@ impl CaptureFusion {
             times: fuse,
             weak,
             color,
+            floor_drop_ms,
+            finish_ms,
         } = self.volumes.finish(self.frame, self.spec.keep_weak)?;
         let known_voxels = scan.known_voxels();
         Ok(Capture {
@@ -392,6 +410,8 @@ impl CaptureFusion {
             timings: CaptureTimings {
                 estimate: 0.0,
                 fuse,
+                floor_drop: floor_drop_ms,
+                finish: finish_ms,
                 total: self.millis + t0.elapsed().as_secs_f64() * 1e3,
             },
         })

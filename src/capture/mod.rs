@@ -122,6 +122,11 @@ pub struct CaptureTimings {
     pub estimate: f64,
     /// Per level fused: (level, total ms over all frames).
     pub fuse: Vec<(usize, f64)>,
+    /// Dropping the floor's readings from the frames before fusion (all frames).
+    pub floor_drop: f64,
+    /// The fused volumes turned into the scan's grids, with the weak-observation
+    /// filter ([`weak`]).
+    pub finish: f64,
     /// The whole stage.
     pub total: f64,
 }
@@ -251,6 +256,8 @@ pub fn capture(
         times: fuse,
         weak,
         color,
+        floor_drop_ms,
+        finish_ms,
     } = volumes.finish(frame, spec.keep_weak)?;
     let known_voxels = scan.known_voxels();
     Ok(Capture {
@@ -266,6 +273,8 @@ pub fn capture(
         timings: CaptureTimings {
             estimate: estimate_ms,
             fuse,
+            floor_drop: floor_drop_ms,
+            finish: finish_ms,
             total: t_all.elapsed().as_secs_f64() * 1e3,
         },
     })

@@ -23,9 +23,7 @@
 //! ([`super::Capture::weak`], `weak_observations` on the wire): nothing is dropped
 //! silently. A TSDF the client fused itself is not touched.
 
-use std::collections::VecDeque;
-
-use crate::conventions::{UNKNOWN, linear_index, unlinear_index};
+use crate::conventions::UNKNOWN;
 use crate::grid::Grid;
 
 /// A component under this share of the largest one may be weak.
@@ -63,45 +61,7 @@ pub fn remove_weak(grid: &mut Grid<f32>, level: usize) -> WeakRemoval {
 
 /// [`remove_weak`] with another size limit (band voxels) in place of [`weak_limit`].
 pub fn remove_weak_up_to(grid: &mut Grid<f32>, level: usize, limit: usize) -> WeakRemoval {
-    let [nx, ny, nz] = grid.dims();
-    let data = grid.data();
-    let mut label = vec![u32::MAX; data.len()];
-    let mut sizes: Vec<usize> = Vec::new();
-    let mut queue = VecDeque::new();
-    let dims = [nx, ny, nz];
-    for start in 0..data.len() {
-        if label[start] != u32::MAX || !in_band(data[start]) {
-            continue;
-        }
-        let id = sizes.len() as u32;
-        label[start] = id;
-        queue.push_back(start);
-        let mut size = 0;
-        while let Some(i) = queue.pop_front() {
-            size += 1;
-            let [x, y, z] = unlinear_index(dims, i);
-            for dx in -1i64..=1 {
-                for dy in -1i64..=1 {
-                    for dz in -1i64..=1 {
-                        let (a, b, c) = (x as i64 + dx, y as i64 + dy, z as i64 + dz);
-                        if a < 0 || b < 0 || c < 0 {
-                            continue;
-                        }
-                        let (a, b, c) = (a as usize, b as usize, c as usize);
-                        if a >= nx || b >= ny || c >= nz {
-                            continue;
-                        }
-                        let j = linear_index(dims, a, b, c);
-                        if label[j] == u32::MAX && in_band(data[j]) {
-                            label[j] = id;
-                            queue.push_back(j);
-                        }
-                    }
-                }
-            }
-        }
-        sizes.push(size);
-    }
+    let (root, sizes) = band_components(grid);
     let largest = sizes.iter().copied().max().unwrap_or(0);
     let weak: Vec<bool> = sizes
         .iter()
@@ -115,13 +75,93 @@ pub fn remove_weak_up_to(grid: &mut Grid<f32>, level: usize, limit: usize) -> We
     if removed.components == 0 {
         return removed;
     }
-    for (v, &l) in grid.data_mut().iter_mut().zip(&label) {
-        if l != u32::MAX && weak[l as usize] {
+    for (v, &l) in grid.data_mut().iter_mut().zip(&root) {
+        if l != NONE && weak[l as usize] {
             *v = UNKNOWN;
             removed.voxels += 1;
         }
     }
     removed
+}
+
+/// Not in the band.
+const NONE: u32 = u32::MAX;
+
+/// The 26-connected components of the band voxels: per voxel its component's number
+/// ([`NONE`] outside the band), and the components' sizes. Union-find over the band:
+/// each band voxel is joined to the band voxels among its 13 neighbours that come
+/// before it in x-fastest order (the other 13 find it), so every voxel is visited
+/// once; the partition, and so everything [`remove_weak_up_to`] decides from it, is
+/// the components' and does not depend on the order.
+fn band_components(grid: &Grid<f32>) -> (Vec<u32>, Vec<usize>) {
+    let [nx, ny, nz] = grid.dims();
+    let data = grid.data();
+    let (sx, sy) = (nx, nx * ny);
+    let mut parent = vec![NONE; data.len()];
+    fn find(parent: &mut [u32], mut i: u32) -> u32 {
+        while parent[i as usize] != i {
+            let up = parent[parent[i as usize] as usize];
+            parent[i as usize] = up;
+            i = up;
+        }
+        i
+    }
+    for z in 0..nz {
+        for y in 0..ny {
+            let row = z * sy + y * sx;
+            for x in 0..nx {
+                let i = row + x;
+                if !in_band(data[i]) {
+                    continue;
+                }
+                parent[i] = i as u32;
+                // Earlier neighbours: (x−1, y, z); (·, y−1, z); (·, ·, z−1).
+                let xs = x.saturating_sub(1)..=(x + 1).min(nx - 1);
+                let join = |j: usize, parent: &mut [u32]| {
+                    if parent[j] != NONE {
+                        let (a, b) = (find(parent, i as u32), find(parent, j as u32));
+                        if a != b {
+                            parent[a.max(b) as usize] = a.min(b);
+                        }
+                    }
+                };
+                if x > 0 {
+                    join(i - 1, &mut parent);
+                }
+                if y > 0 {
+                    for xx in xs.clone() {
+                        join(row - sx + xx, &mut parent);
+                    }
+                }
+                if z > 0 {
+                    for yy in y.saturating_sub(1)..=(y + 1).min(ny - 1) {
+                        let r = (z - 1) * sy + yy * sx;
+                        for xx in xs.clone() {
+                            join(r + xx, &mut parent);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // A join keeps the smaller root, so a component's root is its first voxel and is
+    // numbered before the rest of it.
+    let mut ids = vec![NONE; data.len()];
+    let mut sizes = Vec::new();
+    for i in 0..data.len() {
+        if parent[i] == NONE {
+            continue;
+        }
+        let r = find(&mut parent, i as u32) as usize;
+        if r == i {
+            ids[i] = sizes.len() as u32;
+            sizes.push(0);
+        } else {
+            ids[i] = ids[r];
+        }
+        sizes[ids[i] as usize] += 1;
+    }
+    (ids, sizes)
 }
 
 #[cfg(test)]
@@ -187,6 +227,107 @@ mod tests {
         let r = remove_weak(&mut g, 128);
         assert_eq!(r.components, 0);
         assert_eq!(*g.get(10, 10, 10), 0.2);
+    }
+
+    /// The filter as first written: breadth-first search over the 26 neighbours.
+    fn remove_weak_by_search(grid: &mut Grid<f32>, level: usize, limit: usize) -> WeakRemoval {
+        use crate::conventions::{linear_index, unlinear_index};
+        let dims = grid.dims();
+        let data = grid.data();
+        let mut label = vec![u32::MAX; data.len()];
+        let mut sizes: Vec<usize> = Vec::new();
+        let mut queue = std::collections::VecDeque::new();
+        for start in 0..data.len() {
+            if label[start] != u32::MAX || !in_band(data[start]) {
+                continue;
+            }
+            let id = sizes.len() as u32;
+            label[start] = id;
+            queue.push_back(start);
+            let mut size = 0;
+            while let Some(i) = queue.pop_front() {
+                size += 1;
+                let [x, y, z] = unlinear_index(dims, i);
+                for (dx, dy, dz) in (0..27).map(|n| (n % 3 - 1, n / 3 % 3 - 1, n / 9 - 1)) {
+                    let (a, b, c) = (x as i64 + dx, y as i64 + dy, z as i64 + dz);
+                    if a < 0 || b < 0 || c < 0 {
+                        continue;
+                    }
+                    let (a, b, c) = (a as usize, b as usize, c as usize);
+                    if a >= dims[0] || b >= dims[1] || c >= dims[2] {
+                        continue;
+                    }
+                    let j = linear_index(dims, a, b, c);
+                    if label[j] == u32::MAX && in_band(data[j]) {
+                        label[j] = id;
+                        queue.push_back(j);
+                    }
+                }
+            }
+            sizes.push(size);
+        }
+        let largest = sizes.iter().copied().max().unwrap_or(0);
+        let weak: Vec<bool> = sizes
+            .iter()
+            .map(|&s| s <= limit && (s as f32) < RELATIVE_LIMIT * largest as f32)
+            .collect();
+        let mut removed = WeakRemoval {
+            level,
+            components: weak.iter().filter(|&&w| w).count(),
+            voxels: 0,
+        };
+        for (v, &l) in grid.data_mut().iter_mut().zip(&label) {
+            if l != u32::MAX && weak[l as usize] {
+                *v = UNKNOWN;
+                removed.voxels += 1;
+            }
+        }
+        removed
+    }
+
+    #[test]
+    fn union_find_matches_the_search_on_random_grids() {
+        let mut rng = crate::rng::Rng::new(28);
+        let mut removed_any = 0;
+        for case in 0..40 {
+            let dims = [
+                rng.int(1, 24) as usize,
+                rng.int(1, 24) as usize,
+                rng.int(1, 24) as usize,
+            ];
+            let density = rng.range(0.02, 0.5);
+            let n = dims[0] * dims[1] * dims[2];
+            let data: Vec<f32> = (0..n)
+                .map(|_| match rng.f32() {
+                    p if p < density => rng.range(-3.0, 0.99),
+                    p if p < density + 0.1 => UNKNOWN,
+                    _ => rng.range(1.0, 3.0),
+                })
+                .collect();
+            // Plus one large blob, so that small pieces are weak beside it.
+            let mut g = Grid::from_vec(dims, data).unwrap();
+            for z in 0..dims[2] / 2 {
+                for y in 0..dims[1] / 2 {
+                    for x in 0..dims[0] / 2 {
+                        *g.get_mut(x, y, z) = 0.0;
+                    }
+                }
+            }
+            let limit = rng.int(1, 12) as usize;
+            let (mut a, mut b) = (g.clone(), g);
+            let ra = remove_weak_up_to(&mut a, 32, limit);
+            let rb = remove_weak_by_search(&mut b, 32, limit);
+            assert_eq!(ra, rb, "case {case} {dims:?}");
+            assert!(
+                a.data()
+                    .iter()
+                    .zip(b.data())
+                    .all(|(x, y)| x.to_bits() == y.to_bits()),
+                "case {case}"
+            );
+            removed_any += ra.voxels;
+        }
+        assert!(removed_any > 100, "{removed_any}");
     }
 
     #[test]

@@ -24,13 +24,16 @@
 //! Memory is one `f32` value and one `u16` weight per voxel (6 bytes); frames are
 //! integrated one at a time and not kept. Integration runs in parallel over z-slices;
 //! each row of voxels is first clipped to the view frustum analytically, then
-//! projected in a branch-free (vectorisable) pass, then updated.
+//! projected and updated four voxels at a time (`fusion_row`: SSE2 on x86-64, the
+//! same bits as one at a time). A frame's per-pixel depths ([`FrameDepths`]) are made
+//! once and can be fused into several volumes (the capture stage's three levels).
 
 use rayon::prelude::*;
 
 use super::ScanError;
 use super::camera::{Intrinsics, Pose};
-use super::depth::{DepthFrame, max_valid_raw};
+use super::depth::DepthFrame;
+use super::fusion_row::{RowCounts, RowSetup, fuse_row, pixel_depths};
 use crate::conventions::{TRUNCATION, UNKNOWN};
 use crate::grid::Grid;
 
@@ -80,6 +83,47 @@ impl std::ops::AddAssign for FrameStats {
         self.near_surface += o.near_surface;
         self.free += o.free;
         self.occluded += o.occluded;
+    }
+}
+
+/// A frame as fusion reads it: per pixel the depth of its reading, or whether its ray
+/// is free or unknown (see [`EmptyPixels`]), with the camera it was taken with. Made
+/// once per frame ([`FrameDepths::new`]) and fused into any number of volumes
+/// ([`TsdfVolume::integrate_depths`]).
+#[derive(Debug, Clone)]
+pub struct FrameDepths {
+    depths: Vec<f32>,
+    intrinsics: Intrinsics,
+    depth_max: f32,
+    valid_pixels: usize,
+}
+
+impl FrameDepths {
+    /// The frame's depths under `empty`. Fails when the intrinsics are invalid, the
+    /// frame is invalid or does not match their size, or a free-space mask does not
+    /// have one flag per pixel.
+    pub fn new(
+        frame: &DepthFrame,
+        intrinsics: &Intrinsics,
+        empty: EmptyPixels<'_>,
+    ) -> Result<Self, ScanError> {
+        intrinsics.validate()?;
+        frame.check_matches(intrinsics)?;
+        if let EmptyPixels::FreeWhere(mask) = empty
+            && mask.len() != frame.depth.len()
+        {
+            return Err(ScanError::InvalidDepthFrame(format!(
+                "free-space mask has {} flags for {} pixels",
+                mask.len(),
+                frame.depth.len()
+            )));
+        }
+        Ok(FrameDepths {
+            depths: pixel_depths(frame, empty),
+            intrinsics: *intrinsics,
+            depth_max: frame.depth_max,
+            valid_pixels: frame.valid_pixels(),
+        })
     }
 }
 
@@ -265,35 +309,25 @@ impl TsdfVolume {
         pose: &Pose,
         empty: EmptyPixels<'_>,
     ) -> Result<FrameStats, ScanError> {
-        intrinsics.validate()?;
-        frame.check_matches(intrinsics)?;
-        if let EmptyPixels::FreeWhere(mask) = empty
-            && mask.len() != frame.depth.len()
-        {
-            return Err(ScanError::InvalidDepthFrame(format!(
-                "free-space mask has {} flags for {} pixels",
-                mask.len(),
-                frame.depth.len()
-            )));
-        }
+        let depths = FrameDepths::new(frame, intrinsics, empty)?;
+        self.integrate_depths(&depths, pose)
+    }
+
+    /// [`TsdfVolume::integrate_with`] on a frame's [`FrameDepths`], made once for
+    /// all the volumes a frame is fused into. Fails when the pose is not rigid.
+    pub fn integrate_depths(
+        &mut self,
+        depths: &FrameDepths,
+        pose: &Pose,
+    ) -> Result<FrameStats, ScanError> {
         let inv = pose.inverse()?;
         let r = inv.rotation();
         let t = inv.translation();
         let [nx, ny, _] = self.dims;
         let slice = nx * ny;
-        let (fx, fy, cx, cy) = (intrinsics.fx, intrinsics.fy, intrinsics.cx, intrinsics.cy);
-        let (w, h) = (frame.width, frame.height);
-        let (wf, hf) = (w as f32, h as f32);
-        let inv_scale = 1.0 / frame.depth_scale;
-        let depth_max = frame.depth_max;
-        let max_raw = max_valid_raw(frame.depth_scale, depth_max);
-        let inv_unit = 1.0 / self.unit;
-        let trunc = self.truncation;
-        let max_w = self.max_weight;
-        // 1 / (w + 1) for every stored weight.
-        let recip: Vec<f32> = (0..=max_w as u32).map(|w| 1.0 / (w as f32 + 1.0)).collect();
-        let recip = &recip[..];
-        let depth = &frame.depth[..];
+        let intr = &depths.intrinsics;
+        let (fx, fy, cx, cy) = (intr.fx, intr.fy, intr.cx, intr.cy);
+        let (wf, hf) = (intr.width as f32, intr.height as f32);
         // Camera-space step per voxel along x; the camera-space position of the centre
         // of voxel (0, j, k) is computed per row.
         let step = [
@@ -301,19 +335,29 @@ impl TsdfVolume {
             r[1][0] * self.voxel[0],
             r[2][0] * self.voxel[0],
         ];
+        let setup = RowSetup {
+            step,
+            fx,
+            fy,
+            cu: cx + 0.5,
+            cv: cy + 0.5,
+            width: intr.width,
+            height: intr.height,
+            inv_unit: 1.0 / self.unit,
+            truncation: self.truncation,
+            depth_max: depths.depth_max,
+            max_weight: self.max_weight,
+        };
+        let (cu, cv) = (setup.cu, setup.cv);
         let (origin, voxel) = (self.origin, self.voxel);
-        let valid_pixels = frame.valid_pixels();
-        let (cu, cv) = (cx + 0.5, cy + 0.5);
-
-        let stats = self
+        let table = &depths.depths[..];
+        let counts = self
             .tsdf
             .par_chunks_mut(slice)
             .zip(self.weight.par_chunks_mut(slice))
             .enumerate()
             .map(|(k, (tsdf, weight))| {
-                let mut s = FrameStats::default();
-                let mut zbuf = vec![0.0f32; nx];
-                let mut pbuf = vec![0i32; nx];
+                let mut c = RowCounts::default();
                 let wz = origin[2] + (k as f32 + 0.5) * voxel[2];
                 for j in 0..ny {
                     let wy = origin[1] + (j as f32 + 0.5) * voxel[1];
@@ -325,7 +369,7 @@ impl TsdfVolume {
                     ];
                     // The voxels of this row inside the view frustum form one interval
                     // of i (each frustum plane is a linear constraint in i). Clip it
-                    // conservatively; the exact tests below decide.
+                    // conservatively; the exact tests of `fuse_row` decide.
                     let mut span = (f32::NEG_INFINITY, f32::INFINITY);
                     clip(&mut span, b[2], step[2]);
                     clip_image_axis(&mut span, [b[0], b[2]], [step[0], step[2]], fx, cu, wf);
@@ -336,69 +380,31 @@ impl TsdfVolume {
                     let i0 = (span.0.floor() - 1.0).max(0.0).min(nx as f32) as usize;
                     let i1 = (span.1.ceil() + 2.0).max(0.0).min(nx as f32) as usize;
                     let row = j * nx;
-                    // Pass 1 (branch-free, vectorisable): each voxel's depth and pixel.
-                    let n = i1 - i0;
-                    let (zs, pix) = (&mut zbuf[..n], &mut pbuf[..n]);
-                    for (q, (zq, pq)) in zs.iter_mut().zip(pix.iter_mut()).enumerate() {
-                        let fi = (i0 + q) as f32;
-                        let z = b[2] + fi * step[2];
-                        let iz = 1.0 / z;
-                        // Nearest pixel: floor(u + ½), as a truncation once ≥ 0.
-                        let uf = (b[0] + fi * step[0]) * fx * iz + cu;
-                        let vf = (b[1] + fi * step[1]) * fy * iz + cv;
-                        let inside = z > 0.0 && uf >= 0.0 && vf >= 0.0 && uf < wf && vf < hf;
-                        let p = (vf as i32) * w as i32 + uf as i32;
-                        *zq = z;
-                        *pq = if inside { p } else { -1 };
-                    }
-                    // Pass 2: look up the depths and update.
-                    for (q, (&z, &p)) in zs.iter().zip(pix.iter()).enumerate() {
-                        if p < 0 {
-                            continue;
-                        }
-                        let i = i0 + q;
-                        let p = p as usize;
-                        s.in_frustum += 1;
-                        let raw = depth[p];
-                        let obs = if raw != 0 && raw <= max_raw {
-                            let sdf = (raw as f32 * inv_scale - z) * inv_unit;
-                            if sdf < -trunc {
-                                s.occluded += 1;
-                                continue;
-                            }
-                            sdf.min(trunc)
-                        } else {
-                            let free = match empty {
-                                EmptyPixels::Unknown => false,
-                                EmptyPixels::Free => true,
-                                EmptyPixels::FreeWhere(m) => m[p],
-                            };
-                            if !free || z > depth_max {
-                                continue;
-                            }
-                            trunc
-                        };
-                        if obs < trunc {
-                            s.near_surface += 1;
-                        } else {
-                            s.free += 1;
-                        }
-                        s.updated += 1;
-                        let idx = row + i;
-                        let wt = weight[idx];
-                        tsdf[idx] = (tsdf[idx] * wt as f32 + obs) * recip[wt as usize];
-                        weight[idx] = wt.saturating_add(1).min(max_w);
-                    }
+                    fuse_row(
+                        &setup,
+                        b,
+                        i0,
+                        &mut tsdf[row + i0..row + i1],
+                        &mut weight[row + i0..row + i1],
+                        table,
+                        &mut c,
+                    );
                 }
-                s
+                c
             })
-            .reduce(FrameStats::default, |mut a, b| {
-                a += b;
-                a
+            .reduce(RowCounts::default, |a, b| RowCounts {
+                in_frustum: a.in_frustum + b.in_frustum,
+                occluded: a.occluded + b.occluded,
+                updated: a.updated + b.updated,
+                near_surface: a.near_surface + b.near_surface,
             });
         Ok(FrameStats {
-            valid_pixels,
-            ..stats
+            valid_pixels: depths.valid_pixels,
+            in_frustum: counts.in_frustum,
+            updated: counts.updated,
+            near_surface: counts.near_surface,
+            free: counts.updated - counts.near_surface,
+            occluded: counts.occluded,
         })
     }
 
@@ -452,6 +458,7 @@ fn clip_image_axis(span: &mut (f32, f32), b: [f32; 2], s: [f32; 2], f: f32, c: f
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scan::depth::max_valid_raw;
     use crate::vec3::{dot, norm, normalize, sub};
 
     /// Renders analytic depth (camera z, metres) of a scene given by a ray-hit function

@@ -7,7 +7,8 @@
 //! * [`noise`]: optional Kinect-like sensor noise ([`NoiseModel`]).
 //! * [`trajectory`]: scanning trajectories around an object and the fraction of its
 //!   surface they observe.
-//! * [`fusion`]: Curless & Levoy TSDF fusion over any world box ([`TsdfVolume`]).
+//! * [`fusion`]: Curless & Levoy TSDF fusion over any world box ([`TsdfVolume`]); its
+//!   inner loop, one row of voxels four at a time, is `fusion_row`.
 //! * [`color`]: colour images ([`ColorImage`]), their camera ([`ColorCamera`]) and the
 //!   colour fused beside a TSDF with the same weights ([`ColorVolume`]).
 //!
@@ -31,6 +32,7 @@ pub mod camera;
 pub mod color;
 pub mod depth;
 pub mod fusion;
+mod fusion_row;
 pub mod noise;
 pub mod render;
 pub mod trajectory;
@@ -38,7 +40,7 @@ pub mod trajectory;
 pub use camera::{Camera, Intrinsics, Pose};
 pub use color::{ColorCamera, ColorImage, ColorVolume};
 pub use depth::DepthFrame;
-pub use fusion::{EmptyPixels, FrameStats, TsdfVolume};
+pub use fusion::{EmptyPixels, FrameDepths, FrameStats, TsdfVolume};
 pub use noise::NoiseModel;
 pub use render::{DepthRenderer, render_depth};
 pub use trajectory::{TrajectoryParams, VisibilityOptions, object_trajectory, observed_fraction};

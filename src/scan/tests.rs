@@ -507,3 +507,176 @@ fn fusion_voxels_are_the_object_frame_voxels() {
         assert!((vol.distance_unit() - size / res as f32).abs() < 1e-7);
     }
 }
+
+/// The fusion as defined, voxel by voxel, straight from the raw frame: no frustum
+/// clipping, no per-pixel table, no vector code. Returns the frame's counts.
+fn reference_fuse(
+    vol: &TsdfVolume,
+    tsdf: &mut [f32],
+    weight: &mut [u16],
+    frame: &DepthFrame,
+    intr: &Intrinsics,
+    pose: &Pose,
+    empty: EmptyPixels<'_>,
+) -> FrameStats {
+    let inv = pose.inverse().unwrap();
+    let (r, t) = (inv.rotation(), inv.translation());
+    let ([nx, ny, nz], origin, voxel) = (vol.dims(), vol.origin(), vol.voxel_size());
+    let (unit, trunc, cap) = (
+        vol.distance_unit(),
+        vol.truncation_voxels(),
+        vol.max_weight(),
+    );
+    let step = [r[0][0] * voxel[0], r[1][0] * voxel[0], r[2][0] * voxel[0]];
+    let max_raw = crate::scan::depth::max_valid_raw(frame.depth_scale, frame.depth_max);
+    let mut s = FrameStats {
+        valid_pixels: frame.valid_pixels(),
+        ..Default::default()
+    };
+    for k in 0..nz {
+        let wz = origin[2] + (k as f32 + 0.5) * voxel[2];
+        for j in 0..ny {
+            let wy = origin[1] + (j as f32 + 0.5) * voxel[1];
+            let wx = origin[0] + 0.5 * voxel[0];
+            let b = [
+                r[0][0] * wx + r[0][1] * wy + r[0][2] * wz + t[0],
+                r[1][0] * wx + r[1][1] * wy + r[1][2] * wz + t[1],
+                r[2][0] * wx + r[2][1] * wy + r[2][2] * wz + t[2],
+            ];
+            for i in 0..nx {
+                let fi = i as f32;
+                let z = b[2] + fi * step[2];
+                let u = (b[0] + fi * step[0]) * intr.fx * (1.0 / z) + (intr.cx + 0.5);
+                let v = (b[1] + fi * step[1]) * intr.fy * (1.0 / z) + (intr.cy + 0.5);
+                if !(z > 0.0 && u >= 0.0 && v >= 0.0)
+                    || u >= intr.width as f32
+                    || v >= intr.height as f32
+                {
+                    continue;
+                }
+                s.in_frustum += 1;
+                let p = v as usize * intr.width + u as usize;
+                let raw = frame.depth[p];
+                let obs = if raw != 0 && raw <= max_raw {
+                    let sdf = (raw as f32 * (1.0 / frame.depth_scale) - z) * (1.0 / unit);
+                    if sdf < -trunc {
+                        s.occluded += 1;
+                        continue;
+                    }
+                    sdf.min(trunc)
+                } else {
+                    let free = match empty {
+                        EmptyPixels::Unknown => false,
+                        EmptyPixels::Free => true,
+                        EmptyPixels::FreeWhere(m) => m[p],
+                    };
+                    if !free || z > frame.depth_max {
+                        continue;
+                    }
+                    trunc
+                };
+                s.updated += 1;
+                if obs < trunc {
+                    s.near_surface += 1;
+                } else {
+                    s.free += 1;
+                }
+                let idx = (k * ny + j) * nx + i;
+                let w = weight[idx];
+                tsdf[idx] = (tsdf[idx] * w as f32 + obs) * (1.0 / (w as f32 + 1.0));
+                weight[idx] = w.saturating_add(1).min(cap);
+            }
+        }
+    }
+    s
+}
+
+#[test]
+fn fusion_matches_the_voxel_by_voxel_reference_on_rendered_frames() {
+    // A chair on a floor in the cube [−0.5, 0.5]³ m, seen as the capture stage sees it
+    // (bench --frames): Kinect frames from a circle 1.6 m away, 0.8 m up.
+    let mut mesh = chair_mesh();
+    mesh.transform(|p| {
+        [
+            (p[0] - 16.0) / 32.0,
+            (p[1] - 16.0) / 32.0,
+            (p[2] - 16.0) / 32.0,
+        ]
+    });
+    let y = mesh.bounds().unwrap().0[1];
+    let q = [
+        [-2.5, y, -2.5],
+        [2.5, y, -2.5],
+        [2.5, y, 2.5],
+        [-2.5, y, 2.5],
+    ]
+    .map(|p| mesh.push_vertex(p));
+    mesh.push_triangle(q[0], q[1], q[2]);
+    mesh.push_triangle(q[0], q[2], q[3]);
+    let renderer = DepthRenderer::new(&mesh).unwrap();
+    let intr = Intrinsics::kinect();
+    let frames: Vec<(Pose, DepthFrame)> = (0..3)
+        .map(|i| {
+            let a = 0.4 + i as f32 * 0.8;
+            let eye = [1.6 * a.sin(), 0.8, 1.6 * a.cos()];
+            let pose = Pose::look_at(eye, [0.0; 3], [0.0, 1.0, 0.0]).unwrap();
+            let mut f = renderer.render(&intr, &pose, 1000.0, 6.0).unwrap();
+            // Dropouts, and a few readings beyond depth_max.
+            for p in (0..f.depth.len()).step_by(89) {
+                f.depth[p] = if p % 7 == 0 { 6500 } else { 0 };
+            }
+            (pose, f)
+        })
+        .collect();
+    let mask: Vec<bool> = (0..intr.pixel_count()).map(|p| p % 3 != 0).collect();
+    let empties = [
+        EmptyPixels::FreeWhere(&mask),
+        EmptyPixels::Free,
+        EmptyPixels::Unknown,
+    ];
+    // The capture's three levels over the cube, and a box wider than the views (rows
+    // clipped at the image border, voxels behind the cameras) with a low weight cap.
+    let boxes: [([f32; 3], [f32; 3], [usize; 3], u16); 4] = [
+        ([-0.5; 3], [1.0; 3], [32; 3], 128),
+        ([-0.5; 3], [1.0; 3], [64; 3], 128),
+        ([-0.5; 3], [1.0; 3], [128; 3], 128),
+        ([-2.2, -0.7, -2.0], [4.1, 1.9, 3.7], [83, 37, 71], 2),
+    ];
+    for (origin, size, dims, cap) in boxes {
+        let mut vol = TsdfVolume::new(origin, size, dims, 3.0).unwrap();
+        vol.set_max_weight(cap).unwrap();
+        let n = dims.iter().product();
+        let (mut tsdf, mut weight) = (vec![0.0f32; n], vec![0u16; n]);
+        for ((pose, frame), empty) in frames.iter().zip(empties) {
+            let want = reference_fuse(&vol, &mut tsdf, &mut weight, frame, &intr, pose, empty);
+            let got = vol.integrate_with(frame, &intr, pose, empty).unwrap();
+            assert_eq!(got, want, "{dims:?}");
+            assert!(
+                want.updated > n / 20 && want.occluded > 0,
+                "{dims:?}: {want:?}"
+            );
+        }
+        assert_eq!(vol.weights(), &weight[..], "{dims:?}");
+        let diff = vol
+            .values()
+            .iter()
+            .zip(&tsdf)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0f32, f32::max);
+        assert!(diff <= 1e-5, "{dims:?}: {diff}");
+        // The scan's grid: the same known/unknown mask.
+        let grid = vol.to_sdf_grid();
+        for ((g, &t), &w) in grid.data().iter().zip(&tsdf).zip(&weight) {
+            let want = if w > 0 {
+                t.clamp(-3.0, 3.0)
+            } else {
+                crate::conventions::UNKNOWN
+            };
+            assert_eq!(*g, want, "{dims:?}");
+            assert_eq!(
+                crate::conventions::is_known(*g),
+                crate::conventions::is_known(want)
+            );
+        }
+    }
+}
