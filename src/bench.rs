@@ -589,7 +589,8 @@ mod tests {
         let r = run(&completer, &turned, &|| {}).unwrap();
         assert_eq!(r.yaw_degrees, 30.0);
         assert!(r.to_markdown().contains("samples turned by 30°"));
-        // From depth frames: the capture stage is timed per level.
+        // From depth frames: the capture stage is timed per level, with its floor drop
+        // and its finish.
         let framed = BenchSpec {
             runs: 1,
             warmup: 0,
@@ -606,6 +607,8 @@ mod tests {
                 "fuse_32_per_frame",
                 "fuse_64_per_frame",
                 "fuse_128_per_frame",
+                "capture_floor_drop",
+                "capture_finish",
                 "heading",
                 "classify",
                 "predict",

@@ -214,6 +214,9 @@ fn drop_floor(
     let limit = plane.height + plane.tolerance;
     let mut mask = vec![false; frame.depth.len()];
     let src = &f.depth;
+    // `Intrinsics::unproject`'s `(u − cx) / fx` per column and `(v − cy) / fy` per row,
+    // made once (the same operations, so the same points).
+    let columns: Vec<f32> = (0..w).map(|u| (u as f32 - intr.cx) / intr.fx).collect();
     let removed: usize = frame
         .depth
         .par_chunks_mut(w)
@@ -221,12 +224,11 @@ fn drop_floor(
         .enumerate()
         .map(|(v, (row, mrow))| {
             let mut n = 0;
+            let dy = (v as f32 - intr.cy) / intr.fy;
             for u in 0..w {
                 match src.metres(u, v) {
                     Some(z) => {
-                        let p = f
-                            .pose
-                            .transform_point(intr.unproject(u as f32, v as f32, z));
+                        let p = f.pose.transform_point([columns[u] * z, dy * z, z]);
                         if p[1] <= limit {
                             row[u] = 0;
                             mrow[u] = true;
@@ -415,5 +417,68 @@ impl CaptureFusion {
                 total: self.millis + t0.elapsed().as_secs_f64() * 1e3,
             },
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scan::Pose;
+
+    #[test]
+    fn floor_drop_unprojects_every_reading_as_the_camera_does() {
+        // A tilted camera over a ramp of readings: every pixel's world height decides.
+        let intr = Intrinsics {
+            width: 96,
+            height: 72,
+            fx: 80.0,
+            fy: 81.5,
+            cx: 47.3,
+            cy: 35.9,
+        };
+        let pose = Pose::look_at([0.3, 1.1, 1.4], [0.0, 0.1, 0.0], [0.0, 1.0, 0.0]).unwrap();
+        let raw: Vec<u16> = (0..intr.pixel_count())
+            .map(|p| {
+                if p % 17 == 0 {
+                    0
+                } else {
+                    900 + (p % 1300) as u16
+                }
+            })
+            .collect();
+        let depth = DepthFrame::new(intr.width, intr.height, raw, 1000.0, 2.0).unwrap();
+        let f = Prepared {
+            depth,
+            pose,
+            color: None,
+        };
+        let plane = FloorPlane {
+            height: 0.05,
+            tolerance: 0.02,
+        };
+        for free_empty in [false, true] {
+            let (frame, mask, removed) = drop_floor(&intr, &f, &plane, free_empty);
+            let mut n = 0;
+            for v in 0..intr.height {
+                for u in 0..intr.width {
+                    let p = v * intr.width + u;
+                    let (want_raw, want_mask) = match f.depth.metres(u, v) {
+                        Some(z) => {
+                            let q = pose.transform_point(intr.unproject(u as f32, v as f32, z));
+                            if q[1] <= plane.height + plane.tolerance {
+                                n += 1;
+                                (0, true)
+                            } else {
+                                (f.depth.depth[p], false)
+                            }
+                        }
+                        None => (f.depth.depth[p], free_empty),
+                    };
+                    assert_eq!((frame.depth[p], mask[p]), (want_raw, want_mask), "{u},{v}");
+                }
+            }
+            assert_eq!(removed, n);
+            assert!(n > 500 && n < intr.pixel_count() - 500, "{n}");
+        }
     }
 }

@@ -61,7 +61,19 @@ pub fn remove_weak(grid: &mut Grid<f32>, level: usize) -> WeakRemoval {
 
 /// [`remove_weak`] with another size limit (band voxels) in place of [`weak_limit`].
 pub fn remove_weak_up_to(grid: &mut Grid<f32>, level: usize, limit: usize) -> WeakRemoval {
-    let (root, sizes) = band_components(grid);
+    let (ids, sizes) = band_components(grid);
+    remove_components(grid, level, limit, &ids, &sizes)
+}
+
+/// Turns the weak ones of the band's components (`ids` per voxel, [`NONE`] outside
+/// the band; `sizes` per component) unknown.
+fn remove_components(
+    grid: &mut Grid<f32>,
+    level: usize,
+    limit: usize,
+    ids: &[u32],
+    sizes: &[usize],
+) -> WeakRemoval {
     let largest = sizes.iter().copied().max().unwrap_or(0);
     let weak: Vec<bool> = sizes
         .iter()
@@ -75,7 +87,7 @@ pub fn remove_weak_up_to(grid: &mut Grid<f32>, level: usize, limit: usize) -> We
     if removed.components == 0 {
         return removed;
     }
-    for (v, &l) in grid.data_mut().iter_mut().zip(&root) {
+    for (v, &l) in grid.data_mut().iter_mut().zip(ids) {
         if l != NONE && weak[l as usize] {
             *v = UNKNOWN;
             removed.voxels += 1;
@@ -229,7 +241,8 @@ mod tests {
         assert_eq!(*g.get(10, 10, 10), 0.2);
     }
 
-    /// The filter as first written: breadth-first search over the 26 neighbours.
+    /// The filter as first written: the components by breadth-first search over the 26
+    /// neighbours.
     fn remove_weak_by_search(grid: &mut Grid<f32>, level: usize, limit: usize) -> WeakRemoval {
         use crate::conventions::{linear_index, unlinear_index};
         let dims = grid.dims();
@@ -266,23 +279,7 @@ mod tests {
             }
             sizes.push(size);
         }
-        let largest = sizes.iter().copied().max().unwrap_or(0);
-        let weak: Vec<bool> = sizes
-            .iter()
-            .map(|&s| s <= limit && (s as f32) < RELATIVE_LIMIT * largest as f32)
-            .collect();
-        let mut removed = WeakRemoval {
-            level,
-            components: weak.iter().filter(|&&w| w).count(),
-            voxels: 0,
-        };
-        for (v, &l) in grid.data_mut().iter_mut().zip(&label) {
-            if l != u32::MAX && weak[l as usize] {
-                *v = UNKNOWN;
-                removed.voxels += 1;
-            }
-        }
-        removed
+        remove_components(grid, level, limit, &label, &sizes)
     }
 
     #[test]
