@@ -19,7 +19,7 @@ use super::{Capture, CaptureTimings, FloorPlane, detect_floor};
 use crate::conventions::{LEVELS, ObjectFrame, TRUNCATION, is_known};
 use crate::grid::Grid;
 use crate::observation::PartialScan;
-use crate::scan::fusion::EmptyPixels;
+use crate::scan::fusion::{EmptyPixels, FrameDepths};
 use crate::scan::{ColorCamera, ColorImage, ColorVolume, DepthFrame, Intrinsics, TsdfVolume};
 
 /// What [`Volumes::finish`] makes.
@@ -31,6 +31,10 @@ pub(super) struct Fused {
     pub weak: Vec<WeakRemoval>,
     /// The fused colour at the finest level, when the frames carried colour images.
     pub color: Option<Grid<Option<[u8; 3]>>>,
+    /// Dropping the floor's readings from the frames (ms, all frames).
+    pub floor_drop_ms: f64,
+    /// The volumes turned into the scan's grids, with the weak-observation filter (ms).
+    pub finish_ms: f64,
 }
 
 /// Incremental fusion of prepared frames into the volumes of every level, and their
@@ -38,6 +42,7 @@ pub(super) struct Fused {
 pub(super) struct Volumes {
     levels: Vec<(usize, TsdfVolume)>,
     fuse_ms: Vec<f64>,
+    floor_drop_ms: f64,
     /// Made with the first frame that carries colour.
     color: Option<ColorVolume>,
     color_camera: ColorCamera,
@@ -64,6 +69,7 @@ impl Volumes {
         Ok(Volumes {
             levels,
             fuse_ms,
+            floor_drop_ms: 0.0,
             color: None,
             color_camera,
         })
@@ -81,6 +87,7 @@ impl Volumes {
     ) -> Result<usize, CaptureError> {
         let intr = &spec.intrinsics;
         let free = empty == EmptyMode::Free;
+        let t0 = Instant::now();
         let (frame, mask, removed) = match floor {
             Some(pl) => {
                 let (frame, mask, removed) = drop_floor(intr, f, pl, free);
@@ -88,6 +95,7 @@ impl Volumes {
             }
             None => (std::borrow::Cow::Borrowed(&f.depth), None, 0),
         };
+        self.floor_drop_ms += t0.elapsed().as_secs_f64() * 1e3;
         let empty = match (&mask, free) {
             (Some(m), _) => EmptyPixels::FreeWhere(m),
             (None, false) => EmptyPixels::Unknown,
@@ -99,8 +107,9 @@ impl Volumes {
 
     /// Fuses `frame` (taken from `f`'s camera) into every level, and `color` (its
     /// colour image, when it has one) into the finest level's colour (with the floor's
-    /// readings dropped, the floor takes no colour). The colour's time counts in the
-    /// finest level's.
+    /// readings dropped, the floor takes no colour). The frame's per-pixel depths are
+    /// made once for all levels and counted in the first level's time; the colour's
+    /// time counts in the finest level's.
     fn fuse(
         &mut self,
         index: usize,
@@ -110,15 +119,19 @@ impl Volumes {
         empty: EmptyPixels<'_>,
         color: Option<&ColorImage>,
     ) -> Result<(), CaptureError> {
+        let depth_error = |e: crate::scan::ScanError| CaptureError::Frame {
+            index,
+            field: "depth",
+            message: e.to_string(),
+        };
+        let t0 = Instant::now();
+        let depths = FrameDepths::new(frame, intr, empty).map_err(depth_error)?;
+        self.fuse_ms[0] += t0.elapsed().as_secs_f64() * 1e3;
         let last = self.levels.len() - 1;
         for (slot, (_, vol)) in self.levels.iter_mut().enumerate() {
             let t0 = Instant::now();
-            vol.integrate_with(frame, intr, &f.pose, empty)
-                .map_err(|e| CaptureError::Frame {
-                    index,
-                    field: "depth",
-                    message: e.to_string(),
-                })?;
+            vol.integrate_depths(&depths, &f.pose)
+                .map_err(depth_error)?;
             if let (Some(image), true) = (color, slot == last) {
                 let cv = self.color.get_or_insert_with(|| ColorVolume::matching(vol));
                 cv.integrate(frame, intr, &f.pose, image, &self.color_camera)
@@ -136,6 +149,7 @@ impl Volumes {
     /// The scan of the fused levels, each with its weak observations removed
     /// ([`super::weak`], unless `keep_weak`), with the fusion times and the removals.
     pub(super) fn finish(self, frame: ObjectFrame, keep_weak: bool) -> Result<Fused, CaptureError> {
+        let t0 = Instant::now();
         let mut weak = Vec::with_capacity(self.levels.len());
         let mut grid_of = |l: usize, vol: TsdfVolume| {
             let mut g = vol.to_sdf_grid();
@@ -180,6 +194,8 @@ impl Volumes {
             times,
             weak,
             color,
+            floor_drop_ms: self.floor_drop_ms,
+            finish_ms: t0.elapsed().as_secs_f64() * 1e3,
         })
     }
 }
@@ -198,6 +214,9 @@ fn drop_floor(
     let limit = plane.height + plane.tolerance;
     let mut mask = vec![false; frame.depth.len()];
     let src = &f.depth;
+    // `Intrinsics::unproject`'s `(u − cx) / fx` per column and `(v − cy) / fy` per row,
+    // made once (the same operations, so the same points).
+    let columns: Vec<f32> = (0..w).map(|u| (u as f32 - intr.cx) / intr.fx).collect();
     let removed: usize = frame
         .depth
         .par_chunks_mut(w)
@@ -205,12 +224,11 @@ fn drop_floor(
         .enumerate()
         .map(|(v, (row, mrow))| {
             let mut n = 0;
+            let dy = (v as f32 - intr.cy) / intr.fy;
             for u in 0..w {
                 match src.metres(u, v) {
                     Some(z) => {
-                        let p = f
-                            .pose
-                            .transform_point(intr.unproject(u as f32, v as f32, z));
+                        let p = f.pose.transform_point([columns[u] * z, dy * z, z]);
                         if p[1] <= limit {
                             row[u] = 0;
                             mrow[u] = true;
@@ -377,6 +395,8 @@ impl CaptureFusion {
             times: fuse,
             weak,
             color,
+            floor_drop_ms,
+            finish_ms,
         } = self.volumes.finish(self.frame, self.spec.keep_weak)?;
         let known_voxels = scan.known_voxels();
         Ok(Capture {
@@ -392,8 +412,73 @@ impl CaptureFusion {
             timings: CaptureTimings {
                 estimate: 0.0,
                 fuse,
+                floor_drop: floor_drop_ms,
+                finish: finish_ms,
                 total: self.millis + t0.elapsed().as_secs_f64() * 1e3,
             },
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scan::Pose;
+
+    #[test]
+    fn floor_drop_unprojects_every_reading_as_the_camera_does() {
+        // A tilted camera over a ramp of readings: every pixel's world height decides.
+        let intr = Intrinsics {
+            width: 96,
+            height: 72,
+            fx: 80.0,
+            fy: 81.5,
+            cx: 47.3,
+            cy: 35.9,
+        };
+        let pose = Pose::look_at([0.3, 1.1, 1.4], [0.0, 0.1, 0.0], [0.0, 1.0, 0.0]).unwrap();
+        let raw: Vec<u16> = (0..intr.pixel_count())
+            .map(|p| {
+                if p % 17 == 0 {
+                    0
+                } else {
+                    900 + (p % 1300) as u16
+                }
+            })
+            .collect();
+        let depth = DepthFrame::new(intr.width, intr.height, raw, 1000.0, 2.0).unwrap();
+        let f = Prepared {
+            depth,
+            pose,
+            color: None,
+        };
+        let plane = FloorPlane {
+            height: 0.05,
+            tolerance: 0.02,
+        };
+        for free_empty in [false, true] {
+            let (frame, mask, removed) = drop_floor(&intr, &f, &plane, free_empty);
+            let mut n = 0;
+            for v in 0..intr.height {
+                for u in 0..intr.width {
+                    let p = v * intr.width + u;
+                    let (want_raw, want_mask) = match f.depth.metres(u, v) {
+                        Some(z) => {
+                            let q = pose.transform_point(intr.unproject(u as f32, v as f32, z));
+                            if q[1] <= plane.height + plane.tolerance {
+                                n += 1;
+                                (0, true)
+                            } else {
+                                (f.depth.depth[p], false)
+                            }
+                        }
+                        None => (f.depth.depth[p], free_empty),
+                    };
+                    assert_eq!((frame.depth[p], mask[p]), (want_raw, want_mask), "{u},{v}");
+                }
+            }
+            assert_eq!(removed, n);
+            assert!(n > 500 && n < intr.pixel_count() - 500, "{n}");
+        }
     }
 }
