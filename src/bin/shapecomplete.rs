@@ -26,6 +26,10 @@ enum Command {
     /// Speed benchmark: complete the bundled sample scans round-robin and print the
     /// median (p10, p90) time of every stage and of the whole completion.
     Bench(cli::bench::BenchArgs),
+    /// The two networks alone: time the classifier and the EPN (tract, this thread) on
+    /// fixed inputs, optionally profile their plans node by node and write the inputs
+    /// and outputs for another runtime (scripts/ort_bench.sh).
+    BenchModels(cli::bench_models::BenchModelsArgs),
     /// Write procedural meshes (OBJ) of one class or of all classes, laid out as a mesh
     /// library: OUT/<class>/<class>_<seed>.obj; with --subtypes one mesh of every
     /// sub-type: OUT/<class>/<subtype>.obj. --list prints the sub-types per class.
@@ -84,6 +88,7 @@ fn main() -> Result<()> {
         Command::Complete(a) => cli::complete::run(&a),
         Command::Eval(a) => cli::eval::run(&a),
         Command::Bench(a) => cli::bench::run(&a),
+        Command::BenchModels(a) => cli::bench_models::run(&a),
         Command::Shapes(a) => cli::shapes::run(&a),
         Command::Scan(a) => cli::scan::run(&a),
         Command::Preview(a) => cli::preview::run(&a),

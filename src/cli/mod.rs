@@ -16,6 +16,7 @@ use crate::database;
 use crate::pipeline::{CLASSIFIER_FILE, Completer, CompleterConfig};
 
 pub mod bench;
+pub mod bench_models;
 pub mod build_db;
 pub mod capture;
 pub mod complete;
