@@ -3,7 +3,9 @@
 //! mesh is (checked against the exact DF of the same object frame); and the CLI's
 //! `shapes`, `scan` and `preview` commands produce files that read back; sharded
 //! `build-db` and `dataset` builds (three processes) merge into the bytes of a single
-//! build; and (feature `train`) `shapecomplete-train bench-train` times tiny networks.
+//! build; `bench-models` times the committed networks on given scans, writes their
+//! inputs and outputs, and refuses bad flags and scans by name; and (feature `train`)
+//! `shapecomplete-train bench-train` times tiny networks.
 
 use std::process::Command;
 
@@ -93,6 +95,86 @@ fn more_views_observe_more() {
     };
     let (one, nine) = (frac(1), frac(9));
     assert!(nine > one + 0.1, "1 view {one}, 9 views {nine}");
+}
+
+#[test]
+fn cli_bench_models_times_writes_and_refuses_bad_input() {
+    let exe = env!("CARGO_BIN_EXE_shapecomplete");
+    let models = concat!(env!("CARGO_MANIFEST_DIR"), "/models");
+    let dir = tempfile::tempdir().unwrap();
+    let m = shapes::generate("chair", 3).unwrap();
+    let opts = scan::ScanOptions {
+        views: 2,
+        seed: 1,
+        ..Default::default()
+    };
+    let good = dir.path().join("chair.sdf");
+    grid::io::write_grid(&good, &scan::virtual_scan(&m, &opts).unwrap().sdf).unwrap();
+    let small = dir.path().join("small.sdf");
+    grid::io::write_grid(&small, &grid::Grid::cube(16, 1.0f32)).unwrap();
+    let run = |args: &[&std::ffi::OsStr]| {
+        Command::new(exe)
+            .arg("bench-models")
+            .args(["--models", models])
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let (out_dir, json) = (dir.path().join("out"), dir.path().join("r.json"));
+    let out = run(&[
+        "--runs".as_ref(),
+        "2".as_ref(),
+        "--warmup".as_ref(),
+        "0".as_ref(),
+        "--profile".as_ref(),
+        "1".as_ref(),
+        "--scans".as_ref(),
+        good.as_os_str(),
+        "--write".as_ref(),
+        out_dir.as_os_str(),
+        "--json".as_ref(),
+        json.as_os_str(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    assert_eq!(r["graph"], "rewritten");
+    assert_eq!(r["inputs"], serde_json::json!(["chair"]));
+    for m in ["classifier", "epn"] {
+        assert_eq!(r[m]["calls_ms"].as_array().unwrap().len(), 2, "{m}");
+        assert!(
+            !r[m]["profile"]["nodes"].as_array().unwrap().is_empty(),
+            "{m}"
+        );
+    }
+    for (file, values) in [
+        ("input.f32", 2 * 32 * 32 * 32),
+        ("probabilities.f32", 8),
+        ("embedding.f32", 128),
+        ("df_log.f32", 32 * 32 * 32),
+    ] {
+        let len = std::fs::metadata(out_dir.join(file)).unwrap().len();
+        assert_eq!(len, 4 * values as u64, "{file}");
+    }
+    let refused = |args: &[&std::ffi::OsStr], needle: &str| {
+        let out = run(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(needle),
+            "{args:?}: {err}"
+        );
+    };
+    refused(
+        &["--runs".as_ref(), "0".as_ref()],
+        "--runs must be at least 1",
+    );
+    let missing = dir.path().join("missing.sdf");
+    refused(&["--scans".as_ref(), missing.as_os_str()], "missing.sdf");
+    refused(&["--scans".as_ref(), small.as_os_str()], "[16, 16, 16]");
+    refused(&["--graph".as_ref(), "faster".as_ref()], "--graph");
 }
 
 #[test]
