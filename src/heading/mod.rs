@@ -301,18 +301,28 @@ pub fn turn_quarters(grid: &Grid<f32>, k: u8) -> Grid<f32> {
     if k % 4 == 0 {
         return grid.clone();
     }
+    Grid::from_vec(dims, turn_slice(grid.data(), dims, k)).expect("same dims")
+}
+
+/// The values of a grid of `dims` (square x-z footprint, x fastest) turned as
+/// [`turn_quarters`] turns the grid.
+fn turn_slice<T: Copy + Send + Sync>(data: &[T], dims: [usize; 3], k: u8) -> Vec<T> {
+    if k % 4 == 0 || data.is_empty() {
+        return data.to_vec();
+    }
     let source = quarter_turn_source(dims, k);
     let plane = dims[0] * dims[1];
-    let mut out = vec![0.0f32; grid.len()];
+    let mut out = vec![data[0]; data.len()];
     out.par_chunks_mut(plane).enumerate().for_each(|(z, slab)| {
         for x in 0..dims[0] {
             let (sx, sz) = source(x, z);
+            let column = sz * plane + sx;
             for y in 0..dims[1] {
-                slab[y * dims[0] + x] = *grid.get(sx, y, sz);
+                slab[y * dims[0] + x] = data[column + y * dims[0]];
             }
         }
     });
-    Grid::from_vec(dims, out).expect("same dims")
+    out
 }
 
 /// The source column `(x, z)` of output column `(x, z)` of [`turn_quarters`] by `k`.
@@ -332,13 +342,11 @@ fn quarter_turn_source(dims: [usize; 3], k: u8) -> impl Fn(usize, usize) -> (usi
 
 /// An observed level turned by `k` quarter turns as [`turn_quarters`] turns a grid.
 pub fn turn_observed_quarters(observed: &ObservedLevel, k: u8) -> ObservedLevel {
-    let d = observed.dim();
-    let source = quarter_turn_source([d; 3], k);
-    observed.permuted(|i| {
-        let [x, y, z] = crate::conventions::unlinear_index([d; 3], i);
-        let (sx, sz) = source(x, z);
-        (sz * d + y) * d + sx
-    })
+    if k % 4 == 0 {
+        return observed.clone();
+    }
+    let dims = [observed.dim(); 3];
+    observed.rearranged(|s| turn_slice(s, dims, k), |d| turn_slice(d, dims, k))
 }
 
 /// Maps a mesh with `f`, a similarity whose rotation is `R_y(yaw)`: normals (when

@@ -208,19 +208,23 @@ impl ObservedLevel {
         self.dim
     }
 
-    /// This level with its voxels rearranged: voxel `i` of the result is voxel
-    /// `source(i)` of this one. `source` must be a bijection of `0..dim³` that maps the
-    /// level onto itself as a rigid symmetry of the cube does (a quarter turn about the
-    /// vertical axis: the heading stage's exact turns), so the result is what observing
-    /// the rearranged TSDF gives, without interpolating it again.
-    pub fn permuted(&self, source: impl Fn(usize) -> usize + Sync) -> Self {
-        let (state, dist) = (0..self.state.len())
-            .into_par_iter()
-            .map(|i| {
-                let j = source(i);
-                (self.state[j], self.dist[j])
-            })
-            .unzip();
+    /// This level with its voxels rearranged: `states` and `distances` get this level's
+    /// per-voxel states and distances (linear order, x fastest) and return them in the
+    /// new order, the same for both. The rearrangement must map the level onto itself as
+    /// a rigid symmetry of the cube does (a quarter turn about the vertical axis: the
+    /// heading stage's exact turns), so the result is what observing the rearranged TSDF
+    /// gives, without interpolating it again.
+    pub fn rearranged(
+        &self,
+        states: impl FnOnce(&[VoxelState]) -> Vec<VoxelState>,
+        distances: impl FnOnce(&[f32]) -> Vec<f32>,
+    ) -> Self {
+        let (state, dist) = (states(&self.state), distances(&self.dist));
+        assert!(
+            state.len() == self.state.len() && dist.len() == self.dist.len(),
+            "a rearrangement keeps the level's {}³ voxels",
+            self.dim
+        );
         Self {
             dim: self.dim,
             factor: self.factor,
