@@ -68,6 +68,29 @@ pub enum ObservationError {
     Invalid(String),
 }
 
+/// [`ObservedLevel::constrain`] of a voxel in state `s` at observed distance `o`, with
+/// the tolerance `tol` in voxels of the level: every case computed and one selected, so
+/// that a whole level's loop ([`ObservedLevel::constrain_all`]) runs without branches.
+#[inline(always)]
+fn constrained(s: VoxelState, o: f32, v: f32, tol: f32) -> f32 {
+    // `f32::clamp` to `[lo, hi]` (`lo <= hi`: `o` is within `[0, TRUNCATION]`).
+    let (lo, hi) = ((o - tol).max(0.0), (o + tol).min(TRUNCATION));
+    let mut clamped = v;
+    if clamped < lo {
+        clamped = lo;
+    }
+    if clamped > hi {
+        clamped = hi;
+    }
+    let front = if o >= TRUNCATION { TRUNCATION } else { clamped };
+    let behind = v.min(o + tol);
+    match s {
+        VoxelState::Unknown => v,
+        VoxelState::Front => front,
+        VoxelState::Behind => behind,
+    }
+}
+
 /// What the scan observed at one level; see the module docs.
 #[derive(Debug, Clone)]
 pub struct ObservedLevel {
@@ -136,6 +159,7 @@ impl ObservedLevel {
         // observation is such space; this skips its interpolation.
         let far = TRUNCATION / factor as f32;
         let clear: Vec<bool> = (0..d0 * d0 * d0)
+            .into_par_iter()
             .map(|i| {
                 let (x, y, z) = (i % d0, (i / d0) % d0, i / (d0 * d0));
                 let span = |c: usize| c.saturating_sub(1)..=(c + 1).min(d0 - 1);
@@ -150,48 +174,56 @@ impl ObservedLevel {
             })
             .collect();
         let plane = dim * dim;
+        // Per fine plane, block by block of the observed voxels holding the centres:
+        // an unknown block is left unknown, a clear one filled, the others interpolated.
         state
             .par_chunks_mut(plane)
             .zip(dist.par_chunks_mut(plane))
             .enumerate()
             .for_each(|(z, (state, dist))| {
                 let (z0, z1, tz, zc) = axis[z];
-                for y in 0..dim {
-                    let (y0, y1, ty, yc) = axis[y];
-                    for x in 0..dim {
-                        let (x0, x1, tx, xc) = axis[x];
+                for yc in 0..d0 {
+                    for xc in 0..d0 {
                         let own = at(xc, yc, zc);
                         if !is_known(own) {
                             continue;
                         }
+                        let xs = xc * factor..(xc + 1) * factor;
                         if clear[(zc * d0 + yc) * d0 + xc] {
-                            let i = y * dim + x;
-                            state[i] = VoxelState::Front;
-                            dist[i] = TRUNCATION;
+                            for y in yc * factor..(yc + 1) * factor {
+                                state[y * dim..][xs.clone()].fill(VoxelState::Front);
+                                dist[y * dim..][xs.clone()].fill(TRUNCATION);
+                            }
                             continue;
                         }
-                        let mut sum = 0.0f32;
-                        let mut wsum = 0.0f32;
-                        for (zi, wz) in [(z0, 1.0 - tz), (z1, tz)] {
-                            for (yi, wy) in [(y0, 1.0 - ty), (y1, ty)] {
-                                for (xi, wx) in [(x0, 1.0 - tx), (x1, tx)] {
-                                    let v = at(xi, yi, zi);
-                                    let w = wx * wy * wz;
-                                    if w > 0.0 && is_known(v) {
-                                        sum += w * signed(v);
-                                        wsum += w;
+                        for y in yc * factor..(yc + 1) * factor {
+                            let (y0, y1, ty, _) = axis[y];
+                            for x in xs.clone() {
+                                let (x0, x1, tx, _) = axis[x];
+                                let mut sum = 0.0f32;
+                                let mut wsum = 0.0f32;
+                                for (zi, wz) in [(z0, 1.0 - tz), (z1, tz)] {
+                                    for (yi, wy) in [(y0, 1.0 - ty), (y1, ty)] {
+                                        for (xi, wx) in [(x0, 1.0 - tx), (x1, tx)] {
+                                            let v = at(xi, yi, zi);
+                                            let w = wx * wy * wz;
+                                            if w > 0.0 && is_known(v) {
+                                                sum += w * signed(v);
+                                                wsum += w;
+                                            }
+                                        }
                                     }
                                 }
+                                let s = if wsum > 0.0 { sum / wsum } else { signed(own) };
+                                let i = y * dim + x;
+                                state[i] = if s >= 0.0 {
+                                    VoxelState::Front
+                                } else {
+                                    VoxelState::Behind
+                                };
+                                dist[i] = (s.abs() * factor as f32).min(TRUNCATION);
                             }
                         }
-                        let s = if wsum > 0.0 { sum / wsum } else { signed(own) };
-                        let i = y * dim + x;
-                        state[i] = if s >= 0.0 {
-                            VoxelState::Front
-                        } else {
-                            VoxelState::Behind
-                        };
-                        dist[i] = (s.abs() * factor as f32).min(TRUNCATION);
                     }
                 }
             });
@@ -267,14 +299,12 @@ impl ObservedLevel {
     /// observation's own resolution (so `tolerance · factor` voxels of this level).
     #[inline]
     pub fn constrain(&self, i: usize, v: f32, tolerance: f32) -> f32 {
-        let tol = tolerance * self.factor as f32;
-        let o = self.dist[i];
-        match self.state[i] {
-            VoxelState::Unknown => v,
-            VoxelState::Front if o >= TRUNCATION => TRUNCATION,
-            VoxelState::Front => v.clamp((o - tol).max(0.0), (o + tol).min(TRUNCATION)),
-            VoxelState::Behind => v.min(o + tol),
-        }
+        constrained(
+            self.state[i],
+            self.dist[i],
+            v,
+            tolerance * self.factor as f32,
+        )
     }
 
     /// Whether the contract fixes voxel `i` whatever is proposed:
@@ -297,9 +327,17 @@ impl ObservedLevel {
     /// Applies [`ObservedLevel::constrain`] to a whole level.
     pub fn constrain_all(&self, values: &mut [f32], tolerance: f32) {
         assert_eq!(values.len(), self.state.len(), "a level of {}³", self.dim);
-        for (i, v) in values.iter_mut().enumerate() {
-            *v = self.constrain(i, *v, tolerance);
-        }
+        const CHUNK: usize = 1 << 14;
+        let tol = tolerance * self.factor as f32;
+        values
+            .par_chunks_mut(CHUNK)
+            .zip(self.state.par_chunks(CHUNK))
+            .zip(self.dist.par_chunks(CHUNK))
+            .for_each(|((values, states), dists)| {
+                for ((v, &s), &o) in values.iter_mut().zip(states).zip(dists) {
+                    *v = constrained(s, o, *v, tol);
+                }
+            });
     }
 
     /// The observed distances as a grid for meshing the observed surface: the observed

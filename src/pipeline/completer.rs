@@ -356,6 +356,12 @@ impl Completer {
             }
             let t0 = Instant::now();
             let observed = scan.map(|s| observed_level(s, dim)).transpose()?;
+            tracing::debug!(
+                dim,
+                load_ms,
+                observe_ms = t0.elapsed().as_secs_f64() * 1e3,
+                "synthesis inputs"
+            );
             let (next, _stats) =
                 synthesize_level_observed(&current, &refs, dim, synthesis, observed.as_ref())?;
             current = next;

@@ -111,6 +111,22 @@ fn read_patch(
 ) {
     let base = linear_index([dim; 3], v[0], v[1], v[2]) as isize;
     if v.iter().all(|&c| c >= reach && c + reach < dim) {
+        // Taps of stride 1 come in rows of `2·reach + 1` along x: copied row by row
+        // (`1.0 · x` is `x`, so the fine patch needs no product).
+        let run = 2 * reach + 1;
+        if taps.len() == run * run * run {
+            for (o, t) in out.chunks_exact_mut(run).zip(taps.iter().step_by(run)) {
+                let src = &grid[(base + t.linear) as usize..][..run];
+                if weight == 1.0 {
+                    o.copy_from_slice(src);
+                } else {
+                    for (a, &b) in o.iter_mut().zip(src) {
+                        *a = weight * b;
+                    }
+                }
+            }
+            return;
+        }
         for (o, t) in out.iter_mut().zip(taps) {
             *o = weight * grid[(base + t.linear) as usize];
         }
@@ -167,9 +183,48 @@ pub(crate) struct NeighbourCandidates<'a> {
     /// The voxels near the neighbour's surface (those with a feature), ascending.
     pub near: Vec<u32>,
     /// Per voxel: 0, or 1 + the index of its feature.
-    index: Vec<u32>,
+    index: FeatureIndex,
     /// Projected features, `stride` values each.
     feats: Vec<f32>,
+}
+
+/// Voxels in a run of [`FeatureIndex`].
+const RUN: usize = 8;
+
+/// Per voxel of a level: 0, or 1 + the index of its feature. Stored by runs of [`RUN`]
+/// voxels (linear order): a table over all runs and the slots of only those holding a
+/// featured voxel, a fraction of a dense per-voxel table (8 MB per neighbour at 128³).
+struct FeatureIndex {
+    /// Per run: 0, or 1 + its place in `slots`.
+    runs: Vec<u32>,
+    /// [`RUN`] entries per run that holds a featured voxel.
+    slots: Vec<u32>,
+}
+
+impl FeatureIndex {
+    /// The index of `featured` (voxels of a level of `len` voxels) in their order.
+    fn new(len: usize, featured: &[u32]) -> Self {
+        let mut runs = vec![0u32; len.div_ceil(RUN)];
+        let mut slots = Vec::new();
+        for (k, &i) in featured.iter().enumerate() {
+            let run = &mut runs[i as usize / RUN];
+            if *run == 0 {
+                slots.extend([0u32; RUN]);
+                *run = (slots.len() / RUN) as u32;
+            }
+            slots[(*run as usize - 1) * RUN + i as usize % RUN] = k as u32 + 1;
+        }
+        FeatureIndex { runs, slots }
+    }
+
+    /// 0, or 1 + the index of voxel `i`'s feature.
+    #[inline]
+    fn get(&self, i: usize) -> u32 {
+        match self.runs[i / RUN] {
+            0 => 0,
+            run => self.slots[(run as usize - 1) * RUN + i % RUN],
+        }
+    }
 }
 
 /// All neighbours' candidates at one level, with their PCA.
@@ -183,9 +238,9 @@ pub(crate) struct CandidateSet<'a> {
 /// Builds the candidates of every neighbour: its near-surface voxels and their
 /// projected features. `feature_fine[n]` is the grid the fine part of neighbour `n`'s
 /// features is read from (its fine level, or its upsampled coarse level for a blurred
-/// pass), `coarse[n]` its level below, `values[n]` its fine level. With `needed`
-/// (per voxel), only the near-surface voxels it marks get a feature (the others are
-/// never within a query's window); the PCA is fitted on all of them alike. `None` when
+/// pass), `coarse[n]` its level below, `values[n]` its fine level. Only the near-surface
+/// voxels `needed` marks get a feature (the others are never within a query's window);
+/// the PCA is fitted on all of them alike. `None` when
 /// the neighbours have too few near-surface voxels to fit a PCA.
 pub(crate) fn build_candidates<'a>(
     feature_fine: &[&[f32]],
@@ -194,10 +249,11 @@ pub(crate) fn build_candidates<'a>(
     layout: &Layout,
     level: &LevelOptions,
     opts: &SynthesisOptions,
-    needed: Option<&[bool]>,
+    needed: &(dyn Fn(u32) -> bool + Sync),
 ) -> Option<CandidateSet<'a>> {
     let dim = layout.dim;
     let n = layout.len();
+    let start = std::time::Instant::now();
     let lists: Vec<Vec<u32>> = feature_fine
         .iter()
         .map(|g| near_surface(g, dim, level.patch_radius, opts.band, ISO_LEVEL))
@@ -224,14 +280,13 @@ pub(crate) fn build_candidates<'a>(
             let v = unlinear_index([dim; 3], lists[nb][g - starts[nb]] as usize);
             layout.gather(feature_fine[nb], coarse[nb], v, out);
         });
+    let listed = start.elapsed();
     let pca = Pca::fit(&sample_feats, n, opts.pca_dims)?;
+    let fitted = start.elapsed();
     let stride = pca.stride();
     let mut neighbours = Vec::with_capacity(lists.len());
     for (nb, list) in lists.into_iter().enumerate() {
-        let featured: Vec<u32> = match needed {
-            Some(m) => list.iter().copied().filter(|&i| m[i as usize]).collect(),
-            None => list.clone(),
-        };
+        let featured: Vec<u32> = list.iter().copied().filter(|&i| needed(i)).collect();
         let mut feats = vec![0.0f32; featured.len() * stride];
         feats
             .par_chunks_mut(BLOCK * stride)
@@ -244,10 +299,7 @@ pub(crate) fn build_candidates<'a>(
                 }
                 pca.project(buf, out);
             });
-        let mut index = vec![0u32; dim * dim * dim];
-        for (k, &i) in featured.iter().enumerate() {
-            index[i as usize] = k as u32 + 1;
-        }
+        let index = FeatureIndex::new(dim * dim * dim, &featured);
         neighbours.push(NeighbourCandidates {
             values: values[nb],
             near: list,
@@ -255,6 +307,19 @@ pub(crate) fn build_candidates<'a>(
             feats,
         });
     }
+    let ms = |d: std::time::Duration| d.as_secs_f64() * 1e3;
+    tracing::debug!(
+        dim,
+        near = total,
+        featured = neighbours
+            .iter()
+            .map(|c| c.feats.len() / stride)
+            .sum::<usize>(),
+        lists_ms = ms(listed),
+        pca_ms = ms(fitted - listed),
+        features_ms = ms(start.elapsed() - fitted),
+        "synthesis candidates"
+    );
     let mut empty = vec![0.0f32; stride];
     pca.project(&layout.far(), &mut empty);
     Some(CandidateSet {
@@ -361,7 +426,7 @@ impl Search<'_, '_> {
                 (&mut best_all[..], &mut dist_all[..])
             };
             let worst = best.len() - 1;
-            if c.index[vi] == 0 {
+            if c.index.get(vi) == 0 {
                 // The neighbour has no surface here: its far patch is a candidate.
                 let d = dist::<K>(q, &self.set.empty);
                 if d < best_d[worst] {
@@ -387,7 +452,7 @@ impl Search<'_, '_> {
                     }
                 }
                 let w = (vi as isize + t.linear) as usize;
-                let id = c.index[w];
+                let id = c.index.get(w);
                 if id == 0 {
                     continue;
                 }

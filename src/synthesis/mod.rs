@@ -590,17 +590,21 @@ fn run_level(
     let start = Instant::now();
     let coarse = dim / 2;
     let prev: Vec<f32> = previous.data().iter().map(|v| v.min(TRUNCATION)).collect();
-    let mut init = upsample2(&prev, coarse, TRUNCATION);
+    let mut cur = upsample2(&prev, coarse, TRUNCATION);
     if let Some(o) = observed {
-        o.constrain_all(&mut init, opts.observed_tolerance);
+        o.constrain_all(&mut cur, opts.observed_tolerance);
     }
-    // The final say on a proposed value: the estimate where the neighbours disagree
-    // with it too much (unknown space only), then the observation.
-    let decide = |i: usize, v: f32| -> f32 {
+    // `cur` starts as the (constrained) upsampled estimate; the voxels a pass changes
+    // keep their initial value here (ascending by voxel).
+    let mut initial: Vec<(u32, f32)> = Vec::new();
+    // The final say on a proposed value `v` of voxel `i` whose initial estimate is
+    // `init`: the estimate where the neighbours disagree with it too much (unknown
+    // space only), then the observation.
+    let decide = |i: usize, v: f32, init: f32| -> f32 {
         let unknown = observed.is_none_or(|o| o.state(i) == VoxelState::Unknown);
         if unknown {
-            if opts.max_departure > 0.0 && (v - init[i]).abs() > opts.max_departure {
-                init[i]
+            if opts.max_departure > 0.0 && (v - init).abs() > opts.max_departure {
+                init
             } else {
                 v
             }
@@ -615,13 +619,16 @@ fn run_level(
         iterations: 0,
         millis: 0.0,
     };
-    let finish = |data: Vec<f32>, mut stats: LevelStats| {
-        stats.changed_voxels = data.par_iter().zip(&init).filter(|(a, b)| a != b).count();
+    let finish = |data: Vec<f32>, initial: &[(u32, f32)], mut stats: LevelStats| {
+        stats.changed_voxels = initial
+            .iter()
+            .filter(|&&(i, v)| data[i as usize] != v)
+            .count();
         stats.millis = start.elapsed().as_secs_f64() * 1e3;
         (Grid::from_vec([dim; 3], data).expect("dim³ values"), stats)
     };
     if level.iterations == 0 {
-        return finish(init.clone(), stats);
+        return finish(cur, &initial, stats);
     }
     let prepared = start.elapsed();
     let layout = Layout::new(dim, level, opts.coarse_weight);
@@ -632,13 +639,22 @@ fn run_level(
     // Voxels the observation fixes whatever is proposed are not searched, and the
     // neighbours' candidates are only featured within a window of the others (the
     // result is the same; with voting, every voxel's matches count, so all are).
-    let fixed = observed
+    let fixing = observed
         .filter(|_| skip_fixed && level.vote_radius == 0)
-        .map(|o| o.fixed_mask(opts.observed_tolerance));
-    let needed = fixed.as_ref().map(|f| {
-        let open: Vec<bool> = f.iter().map(|&x| !x).collect();
+        .map(|o| move |i: usize| o.fixes(i, opts.observed_tolerance));
+    // With a window, the voxels within it of an open one, as a mask.
+    let open_near = fixing.filter(|_| level.window_radius > 0).map(|fixes| {
+        let open: Vec<bool> = (0..dim * dim * dim)
+            .into_par_iter()
+            .map(|i| !fixes(i))
+            .collect();
         dilate_mask(&open, dim, level.window_radius)
     });
+    let needed = |i: u32| match (&open_near, &fixing) {
+        (Some(m), _) => m[i as usize],
+        (None, Some(fixes)) => !fixes(i as usize),
+        (None, None) => true,
+    };
     let nb_fine: Vec<&[f32]> = neighbours.iter().map(|p| level_of(p, dim)).collect();
     let nb_coarse: Vec<&[f32]> = neighbours.iter().map(|p| level_of(p, coarse)).collect();
     // Candidates whose features read their fine part from `feature_fine`.
@@ -650,7 +666,7 @@ fn run_level(
             &layout,
             level,
             opts,
-            needed.as_deref(),
+            &needed,
         )
     };
     let sharp = (level.iterations > opts.blurred_passes)
@@ -658,17 +674,22 @@ fn run_level(
         .flatten();
     let blurred = (opts.blurred_passes > 0)
         .then(|| {
+            let t0 = Instant::now();
             let up: Vec<Vec<f32>> = nb_coarse
                 .iter()
                 .map(|g| upsample2(g, coarse, TRUNCATION))
                 .collect();
+            tracing::debug!(
+                dim,
+                upsample_ms = t0.elapsed().as_secs_f64() * 1e3,
+                "synthesis blurred neighbours"
+            );
             let refs: Vec<&[f32]> = up.iter().map(|v| v.as_slice()).collect();
             build(&refs)
         })
         .flatten();
     let candidates = start.elapsed() - prepared;
     let (mut band_time, mut search_time) = (Duration::ZERO, Duration::ZERO);
-    let mut cur = init.clone();
     for pass in 0..level.iterations {
         let set = match (&blurred, &sharp) {
             (Some(b), _) if pass < opts.blurred_passes => b,
@@ -686,8 +707,8 @@ fn run_level(
         } else {
             own
         };
-        if let Some(f) = &fixed {
-            ids.retain(|&i| !f[i as usize]);
+        if let Some(fixes) = &fixing {
+            ids.retain(|&i| !fixes(i as usize));
         }
         stats.active_voxels = ids.len();
         stats.iterations = pass + 1;
@@ -703,14 +724,24 @@ fn run_level(
             vote_radius: level.vote_radius,
         };
         let values = search.run(&ids, &cur, &prev);
+        // Both ascending: the initial values of voxels an earlier pass changed.
+        let mut known = initial.iter().peekable();
+        let mut first_changes = Vec::new();
         let mut changed = 0usize;
         for (&i, &v) in ids.iter().zip(&values) {
-            let v = decide(i as usize, v);
-            if cur[i as usize] != v {
+            while known.next_if(|&&(k, _)| k < i).is_some() {}
+            let before = cur[i as usize];
+            let earlier = known.peek().filter(|&&&(k, _)| k == i).map(|&&(_, v0)| v0);
+            let v = decide(i as usize, v, earlier.unwrap_or(before));
+            if before != v {
+                if earlier.is_none() {
+                    first_changes.push((i, before));
+                }
                 cur[i as usize] = v;
                 changed += 1;
             }
         }
+        initial = merge_by_voxel(initial, first_changes);
         search_time += t0.elapsed();
         if changed == 0 {
             break;
@@ -726,5 +757,24 @@ fn run_level(
         search_ms = ms(search_time),
         "synthesis level"
     );
-    finish(cur, stats)
+    finish(cur, &initial, stats)
+}
+
+/// Two lists of `(voxel, value)` ascending by voxel, with no voxel in both, merged.
+fn merge_by_voxel(a: Vec<(u32, f32)>, b: Vec<(u32, f32)>) -> Vec<(u32, f32)> {
+    if a.is_empty() {
+        return b;
+    }
+    let mut out = Vec::with_capacity(a.len() + b.len());
+    let (mut a, mut b) = (a.into_iter().peekable(), b.into_iter().peekable());
+    loop {
+        let next = match (a.peek(), b.peek()) {
+            (Some(x), Some(y)) if x.0 < y.0 => a.next(),
+            (Some(_), Some(_)) => b.next(),
+            (Some(_), None) => a.next(),
+            (None, Some(_)) => b.next(),
+            (None, None) => return out,
+        };
+        out.extend(next);
+    }
 }
