@@ -50,6 +50,17 @@
 //! that every voxel has a strict sign. The unsigned DF itself is not
 //! changed: the paper's ℓ1 is taken on it.
 //!
+//! # How it is computed
+//!
+//! Steps 1–3 run on bit rows (`rows`: one bit per voxel, rows along x in 128-bit
+//! words): the flood and the descent are closures that move along a whole row with one
+//! addition and across rows through a worklist of rows; the descent's masks (what may
+//! be entered from which side) are evaluated only at the voxels the flood did not
+//! reach; the components are runs of rows united with the touching runs of the
+//! 26-neighbouring rows. Every voxel's sign and magnitude, and the report, are those of
+//! the voxel-by-voxel definition above (tested against it bit for bit,
+//! `the_bit_rows_sign_every_voxel_as_the_voxel_by_voxel_reference`).
+//!
 //! Imports: `conventions`, `grid`, `mesh`, `observation`.
 
 use rayon::prelude::*;
@@ -60,6 +71,9 @@ use crate::grid::Grid;
 use crate::mesh::Mesh;
 use crate::mesh::isosurface::marching_cubes;
 use crate::observation::{ObservedLevel, VoxelState};
+use rows::RowBits;
+
+mod rows;
 
 #[cfg(test)]
 mod tests;
@@ -326,95 +340,88 @@ pub fn signed_field(
     let to_level = n as f32 / 128.0;
     let level = (opts.level * to_level).min(0.5 * shell);
     let data = df.data();
-    let passable =
-        |i: usize| !(data[i] <= shell) || observed.is_some_and(|o: &ObservedLevel| o.is_free(i));
-
-    // The box around everything that is not passable, one voxel wider: all beyond it is
-    // outside and connected to the border.
-    let Some(bbox) = Bbox::of(n, |i| !passable(i)) else {
-        return Ok(unsigned_outside(df, level));
-    };
-    let m = bbox.size;
-    let cells = m[0] * m[1] * m[2];
-    let global = |l: usize| bbox.global(n, l);
-
-    // 1. Out: flood from the box's faces through passable voxels.
-    let open: Vec<bool> = (0..cells)
-        .into_par_iter()
-        .map(|l| passable(global(l)))
-        .collect();
-    let mut out = vec![false; cells];
-    let mut stack: Vec<u32> = Vec::new();
-    let [mx, my, mz] = m;
-    for z in 0..mz {
-        for y in 0..my {
-            let row = (z * my + y) * mx;
-            let whole = z == 0 || z + 1 == mz || y == 0 || y + 1 == my;
-            let xs: Vec<usize> = if whole {
-                (0..mx).collect()
-            } else {
-                vec![0, mx - 1]
-            };
-            for x in xs {
-                let l = row + x;
-                if open[l] && !out[l] {
-                    out[l] = true;
-                    stack.push(l as u32);
+    // Passable: above the shell (or NaN), or observed free space (looked up only where
+    // the distance does not decide it).
+    let open = RowBits::from_words(n, |i0, len| {
+        let mut word = rows::pack(&data[i0..i0 + len], |v| !(v <= shell));
+        if let Some(o) = observed {
+            let mut rest = !word & rows::low_bits(len);
+            while rest != 0 {
+                let b = rest.trailing_zeros() as usize;
+                rest &= rest - 1;
+                if o.is_free(i0 + b) {
+                    word |= 1 << b;
                 }
             }
         }
-    }
-    while let Some(l) = stack.pop() {
-        neighbours6(m, l as usize, |j| {
-            if !out[j] && open[j] {
-                out[j] = true;
-                stack.push(j as u32);
-            }
-        });
-    }
+        word
+    });
+
+    // The box around everything that is not passable, one voxel wider: all beyond it is
+    // outside and connected to the border (its voxels keep `d − level` as magnitude).
+    let Some(bbox) = Bbox::of(&open.not()) else {
+        return Ok(unsigned_outside(df, level));
+    };
+
+    // 1. Out: flood from the border through passable voxels (the same voxels as from
+    //    the box's faces: beyond the box everything is passable).
+    let mut out = open.border();
+    let seeds: Vec<usize> = out.nonempty_rows().collect();
+    rows::close(&mut out, seeds.into_iter(), &rows::Open(&open));
     drop(open);
 
     // 2. The descent: from Out towards the surface, while the distance does not grow,
     //    stays above `level` and is no valley floor. What it does not reach is inside.
-    let d: Vec<f32> = (0..cells)
-        .into_par_iter()
-        .map(|l| data[global(l)])
-        .collect();
-    let mut inside = descend(&out, &d, m, level, opts.valley * to_level);
+    let valley = opts.valley * to_level;
+    let masks = descent_masks(data, n, &out.not(), level, valley);
+    let mut reached = out.clone();
+    rows::close(&mut reached, out.nonempty_rows(), &masks);
+    drop((out, masks));
+    let mut inside = reached.not();
+    drop(reached);
 
     // 3. Specks go.
     let scale = (n as f64 / 128.0).powi(3);
     let min_voxels = ((opts.min_component_voxels as f64 * scale).round() as usize).max(1);
-    let seen = |l: usize| observed.is_none_or(|o| o.state(global(l)) == VoxelState::Behind);
     let rule = SpeckRule {
         share: opts.min_component_share,
         min_voxels,
         unseen_share: opts.min_unseen_share,
     };
-    let report = remove_specks(&mut inside, m, rule, seen);
+    let report = remove_specks(&mut inside, rule, observed);
 
-    // The field: `|d − level|`, signs as decided (planes of the box in parallel).
-    let mut sdf = unsigned_outside(df, level).sdf;
+    // The field: `|d − level|` in the box, signs as decided (planes in parallel).
     let [lx, ly, lz] = bbox.lo;
-    sdf.data_mut()
-        .par_chunks_mut(n * n)
+    let [hx, hy, hz] = bbox.hi;
+    let mut sdf = vec![0.0f32; n * n * n];
+    sdf.par_chunks_mut(n * n)
         .enumerate()
-        .filter(|(z, _)| (lz..lz + mz).contains(z))
         .for_each(|(z, plane)| {
-            for y in 0..my {
-                for x in 0..mx {
-                    let l = ((z - lz) * my + y) * mx + x;
-                    let j = (y + ly) * n + x + lx;
-                    let magnitude = (data[z * n * n + j] - level).abs();
-                    let v = if magnitude.is_nan() {
+            for (y, row) in plane.chunks_exact_mut(n).enumerate() {
+                let at = (z * n + y) * n;
+                let values = &data[at..at + n];
+                if !((lz..=hz).contains(&z) && (ly..=hy).contains(&y)) {
+                    for (v, &d) in row.iter_mut().zip(values) {
+                        *v = outside_magnitude(d, level);
+                    }
+                    continue;
+                }
+                for x in (0..lx).chain(hx + 1..n) {
+                    row[x] = outside_magnitude(values[x], level);
+                }
+                let r = z * n + y;
+                for x in lx..=hx {
+                    let magnitude = (values[x] - level).abs();
+                    let m = if magnitude.is_nan() {
                         TRUNCATION
                     } else {
                         magnitude.clamp(MIN_MAGNITUDE, TRUNCATION)
                     };
-                    plane[j] = if inside[l] { -v } else { v };
+                    row[x] = if inside.bit(r, x) { -m } else { m };
                 }
             }
         });
+    let sdf = Grid::from_vec([n; 3], sdf).expect("a cube");
     // Only an observation of the level itself is sharp enough to snap to: one made at a
     // coarser level (a 32³ TSDF seen at 128³) places the surface to a coarse voxel, and
     // snapping to it was measured worse (`eval`, 16 TSDF scans: F@1 0.501 → 0.489).
@@ -442,14 +449,8 @@ fn observed_signed(o: &ObservedLevel) -> Grid<f32> {
 fn unsigned_outside(df: &Grid<f32>, level: f32) -> SignedField {
     let data = df
         .data()
-        .iter()
-        .map(|&v| {
-            if v.is_nan() {
-                TRUNCATION
-            } else {
-                (v - level).clamp(MIN_MAGNITUDE, TRUNCATION)
-            }
-        })
+        .par_iter()
+        .map(|&v| outside_magnitude(v, level))
         .collect();
     SignedField {
         sdf: Grid::from_vec(df.dims(), data).expect("same dims"),
@@ -458,162 +459,64 @@ fn unsigned_outside(df: &Grid<f32>, level: f32) -> SignedField {
     }
 }
 
-/// An axis-aligned box of voxels of an `n`³ grid.
+/// The magnitude of a voxel outside the box of [`signed_field`]: `d − level`, at least
+/// [`MIN_MAGNITUDE`] (the truncation where the DF is NaN).
+#[inline]
+fn outside_magnitude(d: f32, level: f32) -> f32 {
+    if d.is_nan() {
+        TRUNCATION
+    } else {
+        (d - level).clamp(MIN_MAGNITUDE, TRUNCATION)
+    }
+}
+
+/// An axis-aligned box of voxels of an `n`³ grid, corners inclusive.
 #[derive(Debug, Clone, Copy)]
 struct Bbox {
     lo: [usize; 3],
-    size: [usize; 3],
+    hi: [usize; 3],
 }
 
 impl Bbox {
-    /// The box of the voxels where `hit` holds, grown by one voxel (within the grid).
-    fn of(n: usize, hit: impl Fn(usize) -> bool + Sync) -> Option<Self> {
-        let planes: Vec<Option<([usize; 3], [usize; 3])>> = (0..n)
-            .into_par_iter()
-            .map(|z| {
-                let mut b: Option<([usize; 3], [usize; 3])> = None;
-                for y in 0..n {
-                    for x in 0..n {
-                        if hit((z * n + y) * n + x) {
-                            let (lo, hi) = b.get_or_insert(([x, y, z], [x, y, z]));
-                            for (a, c) in [x, y, z].into_iter().enumerate() {
-                                lo[a] = lo[a].min(c);
-                                hi[a] = hi[a].max(c);
-                            }
-                        }
-                    }
-                }
-                b
-            })
-            .collect();
-        let (mut lo, mut hi) = planes.into_iter().flatten().reduce(|a, b| {
-            (
-                [0, 1, 2].map(|k| a.0[k].min(b.0[k])),
-                [0, 1, 2].map(|k| a.1[k].max(b.1[k])),
-            )
-        })?;
+    /// The box of the set bits, grown by one voxel (within the grid).
+    fn of(bits: &RowBits) -> Option<Self> {
+        let (mut lo, mut hi) = bits.bounds()?;
         for a in 0..3 {
             lo[a] = lo[a].saturating_sub(1);
-            hi[a] = (hi[a] + 1).min(n - 1);
+            hi[a] = (hi[a] + 1).min(bits.n() - 1);
         }
-        Some(Self {
-            lo,
-            size: [0, 1, 2].map(|a| hi[a] - lo[a] + 1),
-        })
-    }
-
-    fn local_xyz(&self, l: usize) -> [usize; 3] {
-        let [mx, my, _] = self.size;
-        [l % mx, (l / mx) % my, l / (mx * my)]
-    }
-
-    fn global(&self, n: usize, l: usize) -> usize {
-        let p = self.local_xyz(l);
-        ((p[2] + self.lo[2]) * n + p[1] + self.lo[1]) * n + p[0] + self.lo[0]
+        Some(Self { lo, hi })
     }
 }
 
-/// Per voxel of a box of `m` voxels (distances `d`): inside when neither in `out` nor
-/// reached by the descent from `out` — to a neighbour whose distance is at most the
-/// current voxel's, above `level`, and not a valley floor (within `valley` of the least
-/// of its six neighbours' distances; beyond the box counts as outside, at the
-/// truncation).
-fn descend(out: &[bool], d: &[f32], m: [usize; 3], level: f32, valley: f32) -> Vec<bool> {
-    let [mx, my, _] = m;
-    let steps = [(0usize, 1usize), (1, mx), (2, mx * my)];
-    let xyz = |l: usize| [l % mx, (l / mx) % my, l / (mx * my)];
-    let floor: Vec<bool> = (0..d.len())
-        .into_par_iter()
-        .map(|l| {
-            if out[l] {
-                return false;
-            }
-            let p = xyz(l);
-            let mut least = f32::INFINITY;
-            for (a, step) in steps {
-                let lo = if p[a] > 0 { d[l - step] } else { TRUNCATION };
-                let hi = if p[a] + 1 < m[a] {
-                    d[l + step]
-                } else {
-                    TRUNCATION
-                };
-                least = least.min(lo).min(hi);
-            }
-            d[l] <= least + valley
-        })
-        .collect();
-    let mut reached = out.to_vec();
-    // Seeds: the voxels of `out` next to one that is not (the rest cannot lead anywhere).
-    let mut stack: Vec<u32> = (0..d.len())
-        .into_par_iter()
-        .filter(|&l| {
-            let mut edge = false;
-            if out[l] {
-                neighbours6(m, l, |j| edge |= !out[j]);
-            }
-            edge
-        })
-        .map(|l| l as u32)
-        .collect();
-    while let Some(l) = stack.pop() {
-        let l = l as usize;
-        neighbours6(m, l, |j| {
-            if !reached[j] && d[j] <= d[l] && d[j] > level && !floor[j] {
-                reached[j] = true;
-                stack.push(j as u32);
-            }
-        });
-    }
-    reached.into_iter().map(|r| !r).collect()
+/// What the descent may enter, at the voxels `at` (those not Out; distances `data` of
+/// an `n`³ grid): a voxel is entered from a neighbour whose distance is at least its
+/// own, when its distance is above `level` and it is not a valley floor (within
+/// `valley` of the least of its six neighbours' distances; beyond the grid counts as
+/// the truncation).
+fn descent_masks(data: &[f32], n: usize, at: &RowBits, level: f32, valley: f32) -> rows::Sided {
+    let plane = n * n;
+    rows::Sided::from_fn(at, |[x, y, z]| {
+        let l = (z * n + y) * n + x;
+        let d = data[l];
+        let near = |ok: bool, j: usize| if ok { data[j] } else { TRUNCATION };
+        let around = [
+            near(x > 0, l.wrapping_sub(1)),
+            near(x + 1 < n, l + 1),
+            near(y > 0, l.wrapping_sub(n)),
+            near(y + 1 < n, l + n),
+            near(z > 0, l.wrapping_sub(plane)),
+            near(z + 1 < n, l + plane),
+        ];
+        let least = around.iter().fold(f32::INFINITY, |a, &b| a.min(b));
+        let enterable = d > level && !(d <= least + valley);
+        // Entered from x − 1 (`up`), x + 1 (`dn`), y − 1, y + 1, z − 1, z + 1; a
+        // neighbour beyond the grid does not exist.
+        let exists = [x > 0, x + 1 < n, y > 0, y + 1 < n, z > 0, z + 1 < n];
+        std::array::from_fn(|k| enterable && exists[k] && d <= around[k])
+    })
 }
 
-/// Calls `f` with each 6-neighbour of voxel `l` (linear index) of a box of `m` voxels.
-#[inline]
-fn neighbours6(m: [usize; 3], l: usize, mut f: impl FnMut(usize)) {
-    let [mx, my, mz] = m;
-    let plane = mx * my;
-    let (x, y, z) = (l % mx, (l / mx) % my, l / plane);
-    if x > 0 {
-        f(l - 1);
-    }
-    if x + 1 < mx {
-        f(l + 1);
-    }
-    if y > 0 {
-        f(l - mx);
-    }
-    if y + 1 < my {
-        f(l + mx);
-    }
-    if z > 0 {
-        f(l - plane);
-    }
-    if z + 1 < mz {
-        f(l + plane);
-    }
-}
-
-/// Calls `f` with each 26-neighbour of voxel `l` (linear index) of a box of `m` voxels.
-#[inline]
-fn neighbours26(m: [usize; 3], l: usize, mut f: impl FnMut(usize)) {
-    let [mx, my, mz] = m;
-    let plane = mx * my;
-    let (x, y, z) = (l % mx, (l / mx) % my, l / plane);
-    for zz in z.saturating_sub(1)..=(z + 1).min(mz - 1) {
-        for yy in y.saturating_sub(1)..=(y + 1).min(my - 1) {
-            for xx in x.saturating_sub(1)..=(x + 1).min(mx - 1) {
-                let j = (zz * my + yy) * mx + xx;
-                if j != l {
-                    f(j);
-                }
-            }
-        }
-    }
-}
-
-/// Turns the small inside components outside (26-connected: a sheet one voxel thick
-/// at a slant is one component); see
-/// [`SurfaceOptions::min_component_share`].
 /// Which inside components [`remove_specks`] keeps.
 #[derive(Clone, Copy)]
 struct SpeckRule {
@@ -625,64 +528,43 @@ struct SpeckRule {
     unseen_share: f32,
 }
 
+/// Turns the small inside components outside (26-connected: a sheet one voxel thick
+/// at a slant is one component); see [`SurfaceOptions::min_component_share`]. A
+/// component is seen when one of its voxels was observed just behind a seen surface
+/// (all are without an observation).
 fn remove_specks(
-    inside: &mut [bool],
-    m: [usize; 3],
+    inside: &mut RowBits,
     rule: SpeckRule,
-    seen: impl Fn(usize) -> bool,
+    observed: Option<&ObservedLevel>,
 ) -> SurfaceReport {
-    let mut label = vec![u32::MAX; inside.len()];
-    let mut sizes: Vec<usize> = Vec::new();
-    let mut any_seen: Vec<bool> = Vec::new();
-    let mut stack: Vec<u32> = Vec::new();
-    for seed in 0..inside.len() {
-        if !inside[seed] || label[seed] != u32::MAX {
-            continue;
-        }
-        let id = sizes.len() as u32;
-        let mut size = 0usize;
-        let mut was_seen = false;
-        label[seed] = id;
-        stack.push(seed as u32);
-        while let Some(l) = stack.pop() {
-            let l = l as usize;
-            size += 1;
-            was_seen = was_seen || seen(l);
-            neighbours26(m, l, |j| {
-                if inside[j] && label[j] == u32::MAX {
-                    label[j] = id;
-                    stack.push(j as u32);
-                }
-            });
-        }
-        sizes.push(size);
-        any_seen.push(was_seen);
-    }
+    let n = inside.n();
+    let components = rows::components26(inside);
+    let sizes: Vec<usize> = components
+        .iter()
+        .map(|c| c.iter().map(|&(_, s, e)| (e - s) as usize).sum())
+        .collect();
+    let seen = |c: &[(u32, u32, u32)]| {
+        observed.is_none_or(|o| {
+            c.iter().any(|&(r, s, e)| {
+                (s..e).any(|x| o.state(r as usize * n + x as usize) == VoxelState::Behind)
+            })
+        })
+    };
     let largest = sizes.iter().copied().max().unwrap_or(0);
     let at_least = |s: usize, share: f32| s as f64 >= f64::from(share) * largest as f64;
-    let keep: Vec<bool> = sizes
-        .iter()
-        .zip(&any_seen)
-        .map(|(&s, &was_seen)| {
-            s >= rule.min_voxels
-                && at_least(s, rule.share)
-                && (was_seen || s == largest || at_least(s, rule.unseen_share))
-        })
-        .collect();
     let mut report = SurfaceReport::default();
-    for (s, &k) in sizes.iter().zip(&keep) {
-        if k {
+    for (c, &s) in components.iter().zip(&sizes) {
+        let keep = s >= rule.min_voxels
+            && at_least(s, rule.share)
+            && (s == largest || at_least(s, rule.unseen_share) || seen(c));
+        if keep {
             report.components += 1;
             report.inside_voxels += s;
         } else {
             report.removed_components += 1;
             report.removed_voxels += s;
-        }
-    }
-    if report.removed_components > 0 {
-        for (v, &l) in inside.iter_mut().zip(&label) {
-            if l != u32::MAX && !keep[l as usize] {
-                *v = false;
+            for &(r, s, e) in c {
+                inside.clear_run(r as usize, s as usize, e as usize);
             }
         }
     }

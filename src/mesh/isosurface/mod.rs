@@ -49,6 +49,8 @@ const NONE: u32 = u32::MAX;
 ///
 /// Slabs of cells along z run in parallel and are welded at the slices they share; the
 /// mesh (vertex and triangle order included) is the same as one pass over the grid.
+/// Rows of samples all on one side are skipped whole (no edge or cell between such rows
+/// is cut), so a surface in a small part of the grid costs little more than reading it.
 pub fn marching_cubes(grid: &Grid<f32>, level: f32) -> Mesh {
     let cells = grid.dims()[2].saturating_sub(1);
     let slabs = 2 * rayon::current_num_threads();
@@ -151,8 +153,10 @@ fn marching_cubes_slab(grid: &Grid<f32>, level: f32, z0: usize, z1: usize) -> Sl
         mesh: &mut mesh,
     };
 
-    // Inside flags (0/1) of two sample slices, z and z+1 (a ring indexed by z & 1).
+    // Inside flags (0/1) of two sample slices, z and z+1 (a ring indexed by z & 1), and
+    // per row of each whether it is all outside, all inside or mixed ([`RowKind`]).
     let mut masks = [vec![0u8; sxy], vec![0u8; sxy]];
+    let mut kinds = [vec![RowKind::Out; ny], vec![RowKind::Out; ny]];
     // Vertex ids on the x- and y-edges of the same two slices and on the z-edges
     // between them, indexed by the edge's base sample (x + y·nx).
     let mut xe = [vec![NONE; sxy], vec![NONE; sxy]];
@@ -160,8 +164,13 @@ fn marching_cubes_slab(grid: &Grid<f32>, level: f32, z0: usize, z1: usize) -> Sl
     let mut ze = vec![NONE; sxy];
 
     let r0 = z0 & 1;
-    fill_mask(&mut masks[r0], &data[z0 * sxy..(z0 + 1) * sxy], level);
-    slice_edges(&mut b, z0, &masks[r0], &mut xe[r0], &mut ye[r0]);
+    fill_mask(
+        &mut masks[r0],
+        &mut kinds[r0],
+        &data[z0 * sxy..(z0 + 1) * sxy],
+        level,
+    );
+    slice_edges(&mut b, z0, &masks[r0], &kinds[r0], &mut xe[r0], &mut ye[r0]);
     let (first_x, first_y) = (xe[r0].clone(), ye[r0].clone());
     let mut triangles = Vec::new();
     for z in z0..z1 {
@@ -174,19 +183,38 @@ fn marching_cubes_slab(grid: &Grid<f32>, level: f32, z0: usize, z1: usize) -> Sl
                 (&mut hi[0], &mut lo[0])
             }
         };
-        fill_mask(m1, &data[(z + 1) * sxy..(z + 2) * sxy], level);
-        slice_edges(&mut b, z + 1, m1, &mut xe[s1], &mut ye[s1]);
-        let base = z * sxy;
-        for i in 0..sxy {
-            ze[i] = if m0[i] != m1[i] {
-                b.vertex([i % nx, i / nx, z], 2, data[base + i], data[base + sxy + i])
+        let (k0, k1) = {
+            let (lo, hi) = kinds.split_at_mut(1);
+            if s0 == 0 {
+                (&mut lo[0], &mut hi[0])
             } else {
-                NONE
-            };
+                (&mut hi[0], &mut lo[0])
+            }
+        };
+        fill_mask(m1, k1, &data[(z + 1) * sxy..(z + 2) * sxy], level);
+        slice_edges(&mut b, z + 1, m1, k1, &mut xe[s1], &mut ye[s1]);
+        let base = z * sxy;
+        for y in 0..ny {
+            let row = y * nx..(y + 1) * nx;
+            if RowKind::same_uniform(&[k0[y], k1[y]]) {
+                ze[row].fill(NONE);
+                continue;
+            }
+            for (x, i) in row.enumerate() {
+                ze[i] = if m0[i] != m1[i] {
+                    b.vertex([x, y, z], 2, data[base + i], data[base + sxy + i])
+                } else {
+                    NONE
+                };
+            }
         }
 
         let (xs, ys, zs) = (&xe, &ye, &ze);
         for y in 0..ny - 1 {
+            // Four rows all outside or all inside: no cell of theirs is cut.
+            if RowKind::same_uniform(&[k0[y], k0[y + 1], k1[y], k1[y + 1]]) {
+                continue;
+            }
             let ra = &m0[y * nx..(y + 1) * nx];
             let rb = &m0[(y + 1) * nx..(y + 2) * nx];
             let rc = &m1[y * nx..(y + 1) * nx];
@@ -232,21 +260,63 @@ fn marching_cubes_slab(grid: &Grid<f32>, level: f32, z0: usize, z1: usize) -> Sl
     }
 }
 
-/// `mask[i] = 1` where `values[i]` is inside (below `level`).
-fn fill_mask(mask: &mut [u8], values: &[f32], level: f32) {
-    for (m, &v) in mask.iter_mut().zip(values) {
-        *m = (v < level) as u8;
+/// What a row of samples holds: only outside, only inside, or both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum RowKind {
+    Out,
+    In,
+    Mixed,
+}
+
+impl RowKind {
+    /// All rows are all outside, or all are all inside: no edge or cell between them
+    /// is cut.
+    #[inline]
+    fn same_uniform(rows: &[RowKind]) -> bool {
+        rows[0] != RowKind::Mixed && rows.iter().all(|&k| k == rows[0])
+    }
+}
+
+/// `mask[i] = 1` where `values[i]` is inside (below `level`), and the kind of each row
+/// of `kinds.len()` rows.
+fn fill_mask(mask: &mut [u8], kinds: &mut [RowKind], values: &[f32], level: f32) {
+    let nx = mask.len() / kinds.len();
+    for ((row, kind), vals) in mask
+        .chunks_exact_mut(nx)
+        .zip(kinds.iter_mut())
+        .zip(values.chunks_exact(nx))
+    {
+        let mut inside = 0usize;
+        for (m, &v) in row.iter_mut().zip(vals) {
+            *m = (v < level) as u8;
+            inside += *m as usize;
+        }
+        *kind = match inside {
+            0 => RowKind::Out,
+            k if k == nx => RowKind::In,
+            _ => RowKind::Mixed,
+        };
     }
 }
 
 /// Vertices on the sign-changing x- and y-edges of sample slice `z`.
-fn slice_edges(b: &mut Builder, z: usize, mask: &[u8], xs: &mut [u32], ys: &mut [u32]) {
+fn slice_edges(
+    b: &mut Builder,
+    z: usize,
+    mask: &[u8],
+    kinds: &[RowKind],
+    xs: &mut [u32],
+    ys: &mut [u32],
+) {
     let [nx, ny, _] = b.grid.dims();
     let sxy = nx * ny;
     let values = &b.grid.data()[z * sxy..(z + 1) * sxy];
     xs.fill(NONE);
     ys.fill(NONE);
     for y in 0..ny {
+        if kinds[y] != RowKind::Mixed {
+            continue;
+        }
         let row = &mask[y * nx..(y + 1) * nx];
         for x in 0..nx - 1 {
             if row[x] != row[x + 1] {
@@ -256,6 +326,9 @@ fn slice_edges(b: &mut Builder, z: usize, mask: &[u8], xs: &mut [u32], ys: &mut 
         }
     }
     for y in 0..ny - 1 {
+        if RowKind::same_uniform(&kinds[y..y + 2]) {
+            continue;
+        }
         let row = &mask[y * nx..(y + 1) * nx];
         let next = &mask[(y + 1) * nx..(y + 2) * nx];
         for x in 0..nx {
