@@ -74,6 +74,7 @@ enum Command {
 }
 
 fn main() -> Result<()> {
+    cli::keep_freed_memory();
     let cli = Cli::parse();
     // Diagnostics of the offline commands (e.g. `RUST_LOG=shapecomplete::synthesis=debug
     // shapecomplete bench` for the synthesis phases) go to stderr; `serve` installs its

@@ -29,6 +29,34 @@ pub mod shapes;
 #[cfg(feature = "train")]
 pub mod train;
 
+/// Asks glibc's allocator to keep freed memory for reuse instead of giving it back to
+/// the kernel: blocks up to 32 MiB from the heap, not from `mmap`, and the heap trimmed
+/// only above 256 MiB free. A completion allocates and frees grids of 2–8 MB per stage;
+/// by default each came back as fresh pages, and with their page faults the heading
+/// stage's restore took 13.0 ms instead of 4.5 (README, "Both together, after the merge"). The
+/// process then keeps up to its peak heap. `SHAPECOMPLETE_MALLOC=default` leaves
+/// glibc's defaults; other C libraries are left alone.
+pub fn keep_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        if std::env::var("SHAPECOMPLETE_MALLOC").is_ok_and(|v| v == "default") {
+            return;
+        }
+        unsafe extern "C" {
+            fn mallopt(param: std::ffi::c_int, value: std::ffi::c_int) -> std::ffi::c_int;
+        }
+        // glibc's <malloc.h>.
+        const M_TRIM_THRESHOLD: std::ffi::c_int = -1;
+        const M_MMAP_THRESHOLD: std::ffi::c_int = -3;
+        // SAFETY: mallopt only sets allocator parameters; it is called before any other
+        // thread starts.
+        unsafe {
+            mallopt(M_MMAP_THRESHOLD, 32 << 20);
+            mallopt(M_TRIM_THRESHOLD, 256 << 20);
+        }
+    }
+}
+
 /// A progress bar over `len` items, labelled `what`.
 pub fn progress(len: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::new(len);
