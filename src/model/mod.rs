@@ -32,6 +32,7 @@ use crate::conventions::{
 };
 use crate::grid::Grid;
 
+pub mod onnx_build;
 mod profile;
 mod rewrite;
 pub use profile::{NodeTime, Profile};

@@ -19,7 +19,6 @@ use burn::nn::{BatchNorm, Linear};
 use burn::prelude::*;
 use prost::Message;
 use tract_onnx::pb;
-use tract_onnx::pb::attribute_proto::AttributeType;
 use tract_onnx::pb::tensor_proto::DataType;
 
 use super::checkpoint::{Network, RunState, load_classifier, load_epn};
@@ -28,6 +27,7 @@ use super::data::{Augment, Sample, complete_samples, sample_input, scan_samples}
 use super::models::{Classifier, ConvBlock, EMBEDDING_EPS, Epn};
 use super::synthetic::synthetic_shape;
 use crate::dataset::{Manifest, Split};
+use crate::model::onnx_build::{attr_float, attr_int, attr_ints};
 use crate::model::{ClassifierModel, EpnModel, GRID_VOXELS, INPUT_LEN, meta, names};
 use crate::rng::Rng;
 use crate::temp_file;
@@ -54,33 +54,6 @@ struct Graph {
     nodes: Vec<pb::NodeProto>,
     inits: Vec<pb::TensorProto>,
     next: usize,
-}
-
-fn attr_ints(name: &str, v: &[i64]) -> pb::AttributeProto {
-    pb::AttributeProto {
-        name: name.into(),
-        r#type: AttributeType::Ints as i32,
-        ints: v.to_vec(),
-        ..Default::default()
-    }
-}
-
-fn attr_int(name: &str, v: i64) -> pb::AttributeProto {
-    pb::AttributeProto {
-        name: name.into(),
-        r#type: AttributeType::Int as i32,
-        i: v,
-        ..Default::default()
-    }
-}
-
-fn attr_float(name: &str, v: f32) -> pb::AttributeProto {
-    pb::AttributeProto {
-        name: name.into(),
-        r#type: AttributeType::Float as i32,
-        f: v,
-        ..Default::default()
-    }
 }
 
 fn value_info(name: &str, shape: &[usize]) -> pb::ValueInfoProto {

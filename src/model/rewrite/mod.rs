@@ -19,10 +19,10 @@
 //! opset ≥ 13 (`Unsqueeze` with axes as an input). Anything else is left to tract.
 
 use tract_onnx::pb;
-use tract_onnx::pb::attribute_proto::AttributeType;
 use tract_onnx::pb::tensor_proto::DataType;
 
 use super::ModelError;
+use super::onnx_build::{attr_int, attr_ints};
 
 /// One phase along one axis: the kernel taps in the order the convolution reads the
 /// input, and the convolution's pads.
@@ -89,24 +89,6 @@ fn f32_values(t: &pb::TensorProto) -> Option<Vec<f32>> {
         t.float_data.clone()
     };
     (v.len() as i64 == n).then_some(v)
-}
-
-fn attr_ints(name: &str, v: &[i64]) -> pb::AttributeProto {
-    pb::AttributeProto {
-        name: name.into(),
-        r#type: AttributeType::Ints as i32,
-        ints: v.to_vec(),
-        ..Default::default()
-    }
-}
-
-fn attr_int(name: &str, v: i64) -> pb::AttributeProto {
-    pb::AttributeProto {
-        name: name.into(),
-        r#type: AttributeType::Int as i32,
-        i: v,
-        ..Default::default()
-    }
 }
 
 fn node(op: &str, name: String, inputs: &[&str], attrs: Vec<pb::AttributeProto>) -> pb::NodeProto {
