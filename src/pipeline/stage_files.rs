@@ -86,7 +86,10 @@ pub fn write_stage_files(dir: &Path, scan: &PartialScan, done: &Completion) -> R
     Ok(())
 }
 
-/// Renders a mesh, or an empty tile when the mesh is empty (nothing to show).
+/// Renders a mesh, or an empty tile when the mesh is empty (nothing to show). The
+/// meshes of a capture are in the client's world (metres, say), not in the object cube
+/// the renderer frames: such a mesh is fitted into the object frame for its tile
+/// ([`preview::mesh_in_object_frame`]), so it fills the tile instead of showing as a dot.
 fn render_or_blank(m: &Mesh, view: &preview::View) -> Result<preview::Image> {
     if m.triangles.is_empty() {
         return Ok(preview::Image::new(
@@ -95,5 +98,45 @@ fn render_or_blank(m: &Mesh, view: &preview::View) -> Result<preview::Image> {
             preview::BACK_COLOUR,
         )?);
     }
-    Ok(preview::render_mesh(m, view)?)
+    let fitted = preview::mesh_in_object_frame(m)?;
+    Ok(preview::render_mesh(&fitted, view)?)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The share of a tile's pixels that are not the background.
+    fn covered(img: &preview::Image) -> f64 {
+        let (w, h) = (img.width, img.height);
+        let drawn = (0..h)
+            .flat_map(|y| (0..w).map(move |x| (x, y)))
+            .filter(|&(x, y)| img.pixel(x, y) != Some(preview::BACK_COLOUR))
+            .count();
+        drawn as f64 / f64::from(w * h)
+    }
+
+    /// A box of `side` centred at `centre`.
+    fn cube(centre: [f32; 3], side: f32) -> Mesh {
+        crate::shapes::primitives::cuboid_centered(centre, [side; 3])
+    }
+
+    #[test]
+    fn a_mesh_in_world_units_fills_its_tile_as_one_in_the_object_cube_does() {
+        let view = preview::View {
+            width: 96,
+            height: 96,
+            ..Default::default()
+        };
+        // The same box in the object cube (voxels of 32³) and in metres about the origin.
+        let object = covered(&render_or_blank(&cube([16.0; 3], 16.0), &view).unwrap());
+        let world = covered(&render_or_blank(&cube([0.0; 3], 0.4), &view).unwrap());
+        assert!(object > 0.05, "the object-frame box covers {object}");
+        assert!(
+            world > 0.5 * object,
+            "the box in metres covers {world} of its tile, in voxels {object}"
+        );
+        let empty = Mesh::new();
+        assert_eq!(covered(&render_or_blank(&empty, &view).unwrap()), 0.0);
+    }
 }
