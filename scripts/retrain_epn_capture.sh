@@ -14,16 +14,23 @@
 #                                            shapecomplete-train; default target/release,
 #                                            cargo build --release --features train --bins)
 #
+# Then the classifier on the same training set (width 16, batch 16, Adam 1e-3 halved
+# every 3 epochs, ±2-voxel shifts, seed 1; CLS_EPOCHS, default 5).
+#
 # Every step is skipped when its output exists, so the script can be run again after an
-# interruption (the training continues with --resume). EPOCHS (default 12) and
-# MAX_MINUTES (default: none) bound the training.
+# interruption (the training continues with --resume). EPOCHS (default 4: the committed
+# EPN of 2026-12-25) and MAX_MINUTES (default: none) bound the EPN's training. The EPN's
+# class vectors come from CLASSIFIER (default: the classifier of 2026-12-24, kept in
+# models/candidates/capture-2026-12-25/, with which the committed EPN was trained).
 # Real meshes: only the default catalog of Debian's sweethome3d, the BlendSwap-CC-0 pack
 # of sweethome3d-furniture, and crrcsim-data, trigger-rally-data and 0ad-data.
 set -euo pipefail
 ROOT=$(cd "$(dirname "$0")/.." && pwd)
 W=${1:?usage: scripts/retrain_epn_capture.sh WORKDIR}
 BIN=${BIN:-$ROOT/target/release}
-EPOCHS=${EPOCHS:-12}
+EPOCHS=${EPOCHS:-4}
+CLS_EPOCHS=${CLS_EPOCHS:-5}
+CLASSIFIER=${CLASSIFIER:-$ROOT/models/candidates/capture-2026-12-25/classifier-2026-12-24.onnx}
 mkdir -p "$W" && cd "$W"
 T=$BIN/shapecomplete-train
 
@@ -54,10 +61,14 @@ run c-val --capture-mix --random-heading 0 --train-per-class 0 --test-per-class 
 [[ -f train-set/manifest.json ]] || "$T" merge-datasets --out train-set --from p-a p-b r-a r-b c-p c-r v-p real-val c-val
 
 mkdir -p runs models-capture
-E=(train-epn --data train-set --variant epn-unet-class --classifier "$ROOT/models/classifier.onnx"
+E=(train-epn --data train-set --variant epn-unet-class --classifier "$CLASSIFIER"
    --width 16 --batch 16 --lr-step 3 --loss smooth-l1 --seed 1 --quiet --epochs "$EPOCHS" --out runs/epn-capture)
 [[ -n ${MAX_MINUTES:-} ]] && E+=(--max-minutes "$MAX_MINUTES")
 if [[ -f runs/epn-capture/run.json ]]; then "$T" "${E[@]}" --resume; else "$T" "${E[@]}"; fi
 [[ -f models-capture/epn.onnx ]] || "$T" export --checkpoint runs/epn-capture --out models-capture/epn.onnx
-cp "$ROOT/models/classifier.onnx" models-capture/
-echo "EPN: $W/models-capture/epn.onnx (run: $W/runs/epn-capture/run.json)"
+C=(train-classifier --data train-set --width 16 --batch 16 --lr-step 3 --seed 1 --quiet
+   --epochs "$CLS_EPOCHS" --out runs/cls-capture)
+if [[ -f runs/cls-capture/run.json ]]; then "$T" "${C[@]}" --resume; else "$T" "${C[@]}"; fi
+[[ -f models-capture/classifier.onnx ]] || "$T" export --checkpoint runs/cls-capture --out models-capture/classifier.onnx
+echo "models: $W/models-capture (runs: $W/runs/epn-capture, $W/runs/cls-capture); the database"
+echo "embeddings come from the classifier: shapecomplete build-db --models $W/models-capture"
