@@ -25,6 +25,7 @@
 
 use crate::conventions::UNKNOWN;
 use crate::grid::Grid;
+use crate::grid::rows::{self, RowBits};
 
 /// A component under this share of the largest one may be weak.
 pub const RELATIVE_LIMIT: f32 = 0.05;
@@ -60,120 +61,42 @@ pub fn remove_weak(grid: &mut Grid<f32>, level: usize) -> WeakRemoval {
 }
 
 /// [`remove_weak`] with another size limit (band voxels) in place of [`weak_limit`].
+/// The grid is a cube, as every fused level is.
 pub fn remove_weak_up_to(grid: &mut Grid<f32>, level: usize, limit: usize) -> WeakRemoval {
-    let (ids, sizes) = band_components(grid);
-    remove_components(grid, level, limit, &ids, &sizes)
-}
-
-/// Turns the weak ones of the band's components (`ids` per voxel, [`NONE`] outside
-/// the band; `sizes` per component) unknown.
-fn remove_components(
-    grid: &mut Grid<f32>,
-    level: usize,
-    limit: usize,
-    ids: &[u32],
-    sizes: &[usize],
-) -> WeakRemoval {
+    let components = band_components(grid);
+    let size = |c: &[(u32, u32, u32)]| c.iter().map(|&(_, s, e)| (e - s) as usize).sum();
+    let sizes: Vec<usize> = components.iter().map(|c| size(c)).collect();
     let largest = sizes.iter().copied().max().unwrap_or(0);
-    let weak: Vec<bool> = sizes
-        .iter()
-        .map(|&s| s <= limit && (s as f32) < RELATIVE_LIMIT * largest as f32)
-        .collect();
     let mut removed = WeakRemoval {
         level,
-        components: weak.iter().filter(|&&w| w).count(),
+        components: 0,
         voxels: 0,
     };
-    if removed.components == 0 {
-        return removed;
-    }
-    for (v, &l) in grid.data_mut().iter_mut().zip(ids) {
-        if l != NONE && weak[l as usize] {
-            *v = UNKNOWN;
-            removed.voxels += 1;
+    let n = grid.dims()[0];
+    let data = grid.data_mut();
+    for (runs, &s) in components.iter().zip(&sizes) {
+        if s <= limit && (s as f32) < RELATIVE_LIMIT * largest as f32 {
+            removed.components += 1;
+            removed.voxels += s;
+            for &(row, start, end) in runs {
+                let i0 = row as usize * n;
+                data[i0 + start as usize..i0 + end as usize].fill(UNKNOWN);
+            }
         }
     }
     removed
 }
 
-/// Not in the band.
-const NONE: u32 = u32::MAX;
-
-/// The 26-connected components of the band voxels: per voxel its component's number
-/// ([`NONE`] outside the band), and the components' sizes. Union-find over the band:
-/// each band voxel is joined to the band voxels among its 13 neighbours that come
-/// before it in x-fastest order (the other 13 find it), so every voxel is visited
-/// once; the partition, and so everything [`remove_weak_up_to`] decides from it, is
-/// the components' and does not depend on the order.
-fn band_components(grid: &Grid<f32>) -> (Vec<u32>, Vec<usize>) {
-    let [nx, ny, nz] = grid.dims();
+/// The 26-connected components of the band voxels of the cube `grid`, each as its runs
+/// along x (`(row, start, end)`, row `z·n + y`, `[start, end)`): the band packed into bit
+/// rows and the runs united with the runs they touch in the neighbouring rows
+/// ([`rows::components26`]); the partition is the components', whatever the order.
+fn band_components(grid: &Grid<f32>) -> Vec<Vec<(u32, u32, u32)>> {
+    let n = grid.dims()[0];
+    assert_eq!(grid.dims(), [n; 3], "a fused level is a cube");
     let data = grid.data();
-    let (sx, sy) = (nx, nx * ny);
-    let mut parent = vec![NONE; data.len()];
-    fn find(parent: &mut [u32], mut i: u32) -> u32 {
-        while parent[i as usize] != i {
-            let up = parent[parent[i as usize] as usize];
-            parent[i as usize] = up;
-            i = up;
-        }
-        i
-    }
-    for z in 0..nz {
-        for y in 0..ny {
-            let row = z * sy + y * sx;
-            for x in 0..nx {
-                let i = row + x;
-                if !in_band(data[i]) {
-                    continue;
-                }
-                parent[i] = i as u32;
-                // Earlier neighbours: (x−1, y, z); (·, y−1, z); (·, ·, z−1).
-                let xs = x.saturating_sub(1)..=(x + 1).min(nx - 1);
-                let join = |j: usize, parent: &mut [u32]| {
-                    if parent[j] != NONE {
-                        let (a, b) = (find(parent, i as u32), find(parent, j as u32));
-                        if a != b {
-                            parent[a.max(b) as usize] = a.min(b);
-                        }
-                    }
-                };
-                if x > 0 {
-                    join(i - 1, &mut parent);
-                }
-                if y > 0 {
-                    for xx in xs.clone() {
-                        join(row - sx + xx, &mut parent);
-                    }
-                }
-                if z > 0 {
-                    for yy in y.saturating_sub(1)..=(y + 1).min(ny - 1) {
-                        let r = (z - 1) * sy + yy * sx;
-                        for xx in xs.clone() {
-                            join(r + xx, &mut parent);
-                        }
-                    }
-                }
-            }
-        }
-    }
-    // A join keeps the smaller root, so a component's root is its first voxel and is
-    // numbered before the rest of it.
-    let mut ids = vec![NONE; data.len()];
-    let mut sizes = Vec::new();
-    for i in 0..data.len() {
-        if parent[i] == NONE {
-            continue;
-        }
-        let r = find(&mut parent, i as u32) as usize;
-        if r == i {
-            ids[i] = sizes.len() as u32;
-            sizes.push(0);
-        } else {
-            ids[i] = ids[r];
-        }
-        sizes[ids[i] as usize] += 1;
-    }
-    (ids, sizes)
+    let bits = RowBits::from_words(n, |i0, len| rows::pack(&data[i0..i0 + len], in_band));
+    rows::components26(&bits)
 }
 
 #[cfg(test)]
@@ -279,19 +202,37 @@ mod tests {
             }
             sizes.push(size);
         }
-        remove_components(grid, level, limit, &label, &sizes)
+        let largest = sizes.iter().copied().max().unwrap_or(0);
+        let weak: Vec<bool> = sizes
+            .iter()
+            .map(|&s| s <= limit && (s as f32) < RELATIVE_LIMIT * largest as f32)
+            .collect();
+        let mut removed = WeakRemoval {
+            level,
+            components: weak.iter().filter(|&&w| w).count(),
+            voxels: 0,
+        };
+        for (v, &l) in grid.data_mut().iter_mut().zip(&label) {
+            if l != u32::MAX && weak[l as usize] {
+                *v = UNKNOWN;
+                removed.voxels += 1;
+            }
+        }
+        removed
     }
 
     #[test]
-    fn union_find_matches_the_search_on_random_grids() {
+    fn the_runs_match_the_search_on_random_grids() {
         let mut rng = crate::rng::Rng::new(28);
         let mut removed_any = 0;
         for case in 0..40 {
-            let dims = [
-                rng.int(1, 24) as usize,
-                rng.int(1, 24) as usize,
-                rng.int(1, 24) as usize,
-            ];
+            // Cubes, the last past one 128-bit word per row.
+            let side = if case == 39 {
+                130
+            } else {
+                rng.int(1, 24) as usize
+            };
+            let dims = [side; 3];
             let density = rng.range(0.02, 0.5);
             let n = dims[0] * dims[1] * dims[2];
             let data: Vec<f32> = (0..n)

@@ -3,6 +3,7 @@
 
 pub mod io;
 pub mod pyramid;
+pub(crate) mod rows;
 pub use pyramid::Pyramid;
 
 use crate::conventions::linear_index;

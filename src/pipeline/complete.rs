@@ -198,14 +198,18 @@ pub(super) fn finish_meshes(
     completion: &mut Completion,
     budget: Option<&Simplification>,
 ) -> Result<(), PipelineError> {
-    let (mesh, report) = finish_mesh(&completion.mesh, budget)?;
-    completion.mesh = mesh;
-    completion.simplification = report;
+    use rayon::prelude::*;
+    // The final mesh and the others at once (each ordered by pieces on all cores too).
     let extra = [&mut completion.coarse_mesh, &mut completion.input_mesh];
     let neighbours = completion.neighbours.iter_mut().map(|n| &mut n.mesh);
-    for m in extra.into_iter().chain(neighbours).flatten() {
-        *m = optimize(m);
-    }
+    let mut others: Vec<&mut Mesh> = extra.into_iter().chain(neighbours).flatten().collect();
+    let (finished, ()) = rayon::join(
+        || finish_mesh(&completion.mesh, budget),
+        || others.par_iter_mut().for_each(|m| **m = optimize(m)),
+    );
+    let (mesh, report) = finished?;
+    completion.mesh = mesh;
+    completion.simplification = report;
     Ok(())
 }
 

@@ -68,12 +68,10 @@ use serde::Serialize;
 
 use crate::conventions::{ISO_LEVEL, TRUNCATION, mesh_iso_level, voxel_size};
 use crate::grid::Grid;
+use crate::grid::rows::{self, RowBits};
 use crate::mesh::Mesh;
 use crate::mesh::isosurface::marching_cubes;
 use crate::observation::{ObservedLevel, VoxelState};
-use rows::RowBits;
-
-mod rows;
 
 #[cfg(test)]
 mod tests;

@@ -1,6 +1,7 @@
-//! The sign's three steps on bit rows (docs/design.md §5b): one bit per voxel of the
-//! `n`³ level, rows along x packed into 128-bit words, so that a step moves along a
-//! whole row at once.
+//! Bit rows: one bit per voxel of an `n`³ level, rows along x packed into 128-bit
+//! words, so that an operation moves along a whole row at once. The sign's three steps
+//! run on them (`surface`, docs/design.md §5b), and the capture's weak-observation
+//! filter finds its components with them (`capture::weak`).
 //!
 //! * **Closures** ([`close`]): the voxels reached from seeds through the voxels a mask
 //!   lets in. Along a row, the voxels reached from a seed up to the end of its run of
@@ -8,23 +9,23 @@
 //!   downwards the same on the bit-reversed row; across rows, a worklist of rows
 //!   hands the reached bits to the four neighbouring rows (y ± 1, z ± 1) through the
 //!   masks of what may be entered from that side. The reached set is the closure
-//!   whatever the order, so it is the voxel-by-voxel flood's and descent's.
+//!   whatever the order, so it is the voxel-by-voxel flood's (and the sign's descent's).
 //! * **Components** ([`components26`]): runs of set bits of each row, united
 //!   (union–find) with the runs of the 26-neighbouring rows they touch (x ranges
 //!   overlapping once grown by one voxel).
 //!
-//! Imports: nothing of the crate (`super` hands the grids in).
+//! Imports: nothing of the crate (the callers hand the grids in).
 
 use rayon::prelude::*;
 
 /// A word of a row.
-pub(super) type Word = u128;
+pub(crate) type Word = u128;
 const BITS: usize = Word::BITS as usize;
 
 /// One bit per voxel of an `n`³ grid (x fastest); row `r = z·n + y` is `w` words,
 /// bit `x` of the row in word `x / 128`, the bits past `n` clear.
 #[derive(Debug, Clone, PartialEq)]
-pub(super) struct RowBits {
+pub(crate) struct RowBits {
     n: usize,
     w: usize,
     words: Vec<Word>,
@@ -210,7 +211,7 @@ impl RowBits {
 
 /// Bit `b` set where `hit(values[b])` (at most 128 values), in two 64-bit halves.
 #[inline]
-pub(super) fn pack(values: &[f32], hit: impl Fn(f32) -> bool) -> Word {
+pub(crate) fn pack(values: &[f32], hit: impl Fn(f32) -> bool) -> Word {
     let mut halves = [0u64; 2];
     for (half, chunk) in halves.iter_mut().zip(values.chunks(64)) {
         for (b, &v) in chunk.iter().enumerate() {
@@ -222,7 +223,7 @@ pub(super) fn pack(values: &[f32], hit: impl Fn(f32) -> bool) -> Word {
 
 /// The low `len` bits (`len` ≤ 128).
 #[inline]
-pub(super) fn low_bits(len: usize) -> Word {
+pub(crate) fn low_bits(len: usize) -> Word {
     if len >= BITS {
         Word::MAX
     } else {
@@ -234,7 +235,7 @@ pub(super) fn low_bits(len: usize) -> Word {
 /// bit is in `up` (bit x: x may be entered from x − 1), downwards while it is in `dn`
 /// (bit x: x may be entered from x + 1).
 #[inline]
-pub(super) fn fill_row(s: &[Word], up: &[Word], dn: &[Word], out: &mut [Word]) {
+pub(crate) fn fill_row(s: &[Word], up: &[Word], dn: &[Word], out: &mut [Word]) {
     // Upwards: adding a seed to its run of `o` carries through the run; the bits the
     // carry flipped are the run from the seed on (several seeds of a run: the seeds
     // themselves come back with `| s`).
@@ -259,7 +260,7 @@ pub(super) fn fill_row(s: &[Word], up: &[Word], dn: &[Word], out: &mut [Word]) {
 
 /// What may be entered, per row: along the row (`up`, `dn` as in [`fill_row`]) and from
 /// the neighbouring rows ([`Masks::enter`]).
-pub(super) trait Masks: Sync {
+pub(crate) trait Masks: Sync {
     /// Row `r`'s bits that may be entered from x − 1 and from x + 1.
     fn along(&self, r: usize) -> (&[Word], &[Word]);
     /// Row `r`'s bits that may be entered from the same voxel of the row at `side`
@@ -268,7 +269,7 @@ pub(super) trait Masks: Sync {
 }
 
 /// One mask for everything: the voxels that may be entered from any side.
-pub(super) struct Open<'a>(pub &'a RowBits);
+pub(crate) struct Open<'a>(pub &'a RowBits);
 
 impl Masks for Open<'_> {
     fn along(&self, r: usize) -> (&[Word], &[Word]) {
@@ -281,7 +282,7 @@ impl Masks for Open<'_> {
 
 /// Six masks per row, interleaved (row `r`'s mask `kind` at words `(6·r + kind)·w`):
 /// `[up, dn, from y − 1, from y + 1, from z − 1, from z + 1]`.
-pub(super) struct Sided {
+pub(crate) struct Sided {
     w: usize,
     words: Vec<Word>,
 }
@@ -332,7 +333,7 @@ impl Masks for Sided {
 
 /// Grows `reached` to its closure under `masks`, starting from the rows `start`
 /// (the rows that hold a set bit that may lead anywhere).
-pub(super) fn close(reached: &mut RowBits, start: impl Iterator<Item = usize>, masks: &impl Masks) {
+pub(crate) fn close(reached: &mut RowBits, start: impl Iterator<Item = usize>, masks: &impl Masks) {
     let (n, w) = (reached.n, reached.w);
     let mut queued = vec![false; n * n];
     let mut stack: Vec<u32> = Vec::new();
@@ -388,7 +389,7 @@ pub(super) fn close(reached: &mut RowBits, start: impl Iterator<Item = usize>, m
 
 /// The 26-connected components of the set bits of `bits`: per component its runs
 /// (`(row, start, end)`), in the order of their first run (rows in order, x in order).
-pub(super) fn components26(bits: &RowBits) -> Vec<Vec<(u32, u32, u32)>> {
+pub(crate) fn components26(bits: &RowBits) -> Vec<Vec<(u32, u32, u32)>> {
     let n = bits.n;
     // Runs of every row, and where each row's start.
     let mut runs: Vec<(u32, u32)> = Vec::new();
