@@ -2,7 +2,7 @@
 //! vertex order that GPUs like, both with meshoptimizer (the `meshopt` crate).
 //!
 //! * [`optimize`] reorders a mesh for the GPU without changing it: the triangles for
-//!   the post-transform vertex cache (`meshopt_optimizeVertexCache`), then the
+//!   the post-transform vertex cache (`meshopt_optimizeVertexCacheFifo`, by pieces), then the
 //!   vertices in the order the triangles first use them (`meshopt_optimizeVertexFetch`,
 //!   which also drops vertices no triangle uses). The triangle set is the same, each
 //!   triangle keeps its corners in the same cyclic order (so its winding), only the
@@ -287,24 +287,29 @@ fn extent(mesh: &Mesh) -> f32 {
 }
 
 /// Triangles per piece of [`cache_order`]: a piece's order is meshoptimizer's for the
-/// piece alone, so only the few triangles at a piece's border lose cache hits (ACMR
-/// within 1 % of the whole mesh's order on a 128³ marching-cubes mesh, tested: 0.668
-/// against 0.680 on 41k triangles), and the
+/// piece alone, so only the few triangles at a piece's border lose cache hits, and the
 /// pieces are ordered on all cores. A fixed size, so the order does not depend on the
 /// thread count.
 pub const CACHE_PIECE_TRIANGLES: usize = 16_384;
 
+/// The FIFO cache size [`cache_order`] orders for.
+const CACHE_SIZE: u32 = 16;
+
 /// `indices` (whole triangles over `n` vertices) reordered for the post-transform
-/// vertex cache: meshoptimizer's `optimizeVertexCache` run on consecutive pieces of
-/// [`CACHE_PIECE_TRIANGLES`] triangles in parallel, the pieces kept in their order.
-/// The marching cubes emit triangles sweep by sweep, so a piece is a slab of the
-/// surface. Each piece is ordered over the range of vertex numbers it uses (shifted
-/// to start at 0), so its cost follows its size, not the mesh's.
+/// vertex cache: meshoptimizer's FIFO-cache order (`optimizeVertexCacheFifo`, cache 16)
+/// of consecutive pieces of [`CACHE_PIECE_TRIANGLES`] triangles, the pieces in parallel
+/// and kept in their order. The marching cubes emit triangles sweep by sweep, so a
+/// piece is a slab of the surface. Each piece is ordered over the range of vertex
+/// numbers it uses (shifted to start at 0), so its cost follows its size, not the
+/// mesh's. Measured on a 128³ marching-cubes sphere (126k triangles, dev build): ACMR
+/// at cache 16 0.685 against 0.674 for meshoptimizer's `optimizeVertexCache` of the
+/// whole mesh (1.085 as the marching cubes emit it), in 3–6 ms against 29–42 ms
+/// (tested: within 3 % of the whole mesh's order).
 fn cache_order(indices: &[u32], n: usize) -> Vec<u32> {
     use rayon::prelude::*;
     let piece = 3 * CACHE_PIECE_TRIANGLES;
     if indices.len() <= piece {
-        return meshopt::optimize_vertex_cache(indices, n);
+        return meshopt::optimize_vertex_cache_fifo(indices, n, CACHE_SIZE);
     }
     let mut ordered = vec![0u32; indices.len()];
     ordered
@@ -314,7 +319,8 @@ fn cache_order(indices: &[u32], n: usize) -> Vec<u32> {
             let lo = part.iter().copied().min().unwrap_or(0);
             let hi = part.iter().copied().max().unwrap_or(0);
             let local: Vec<u32> = part.iter().map(|&v| v - lo).collect();
-            let order = meshopt::optimize_vertex_cache(&local, (hi - lo) as usize + 1);
+            let order =
+                meshopt::optimize_vertex_cache_fifo(&local, (hi - lo) as usize + 1, CACHE_SIZE);
             for (o, v) in out.iter_mut().zip(order) {
                 *o = v + lo;
             }
@@ -482,7 +488,7 @@ mod tests {
         assert_eq!(set(&pieces), set(&idx));
         let acmr = |i: &[u32]| meshopt::analyze_vertex_cache(i, n, 16, 0, 0).acmr;
         let (p, w, raw) = (acmr(&pieces), acmr(&whole), acmr(&idx));
-        assert!(p <= w * 1.01, "pieces {p} vs whole {w}");
+        assert!(p <= w * 1.03, "pieces {p} vs whole {w}");
         assert!(p < raw, "pieces {p} vs the marching cubes' order {raw}");
         // The order does not depend on the thread count.
         let one = rayon::ThreadPoolBuilder::new()
