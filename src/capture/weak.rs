@@ -75,7 +75,7 @@ pub fn remove_weak_up_to(grid: &mut Grid<f32>, level: usize, limit: usize) -> We
     let n = grid.dims()[0];
     let data = grid.data_mut();
     for (runs, &s) in components.iter().zip(&sizes) {
-        if s <= limit && (s as f32) < RELATIVE_LIMIT * largest as f32 {
+        if is_weak(s, limit, largest) {
             removed.components += 1;
             removed.voxels += s;
             for &(row, start, end) in runs {
@@ -85,6 +85,12 @@ pub fn remove_weak_up_to(grid: &mut Grid<f32>, level: usize, limit: usize) -> We
         }
     }
     removed
+}
+
+/// Whether a component of `size` band voxels is weak: at most `limit` and under
+/// [`RELATIVE_LIMIT`] of the `largest` one.
+fn is_weak(size: usize, limit: usize, largest: usize) -> bool {
+    size <= limit && (size as f32) < RELATIVE_LIMIT * largest as f32
 }
 
 /// The 26-connected components of the band voxels of the cube `grid`, each as its runs
@@ -203,10 +209,7 @@ mod tests {
             sizes.push(size);
         }
         let largest = sizes.iter().copied().max().unwrap_or(0);
-        let weak: Vec<bool> = sizes
-            .iter()
-            .map(|&s| s <= limit && (s as f32) < RELATIVE_LIMIT * largest as f32)
-            .collect();
+        let weak: Vec<bool> = sizes.iter().map(|&s| is_weak(s, limit, largest)).collect();
         let mut removed = WeakRemoval {
             level,
             components: weak.iter().filter(|&&w| w).count(),

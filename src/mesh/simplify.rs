@@ -466,8 +466,9 @@ mod tests {
         let m = test_mesh(128);
         let idx: Vec<u32> = m.triangles.iter().flatten().copied().collect();
         let n = m.vertex_count();
+        // Several pieces.
         assert!(
-            idx.len() > 6 * CACHE_PIECE_TRIANGLES,
+            m.triangle_count() > 2 * CACHE_PIECE_TRIANGLES,
             "{} triangles",
             m.triangle_count()
         );
