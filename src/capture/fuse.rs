@@ -16,7 +16,7 @@ use super::input::{
 };
 use super::weak::{WeakRemoval, remove_weak};
 use super::{Capture, CaptureTimings, FloorPlane, detect_floor};
-use crate::conventions::{LEVELS, ObjectFrame, TRUNCATION, is_known};
+use crate::conventions::{COARSE_DIM, LEVELS, ObjectFrame, TRUNCATION, is_known};
 use crate::grid::Grid;
 use crate::observation::PartialScan;
 use crate::scan::fusion::{EmptyPixels, FrameDepths};
@@ -60,9 +60,14 @@ impl Volumes {
         let levels = levels
             .iter()
             .map(|&l| {
-                TsdfVolume::new(corner, [side; 3], [l; 3], TRUNCATION)
-                    .map(|v| (l, v))
-                    .map_err(|e| CaptureError::spec("box", e.to_string()))
+                let mut v = TsdfVolume::new(corner, [side; 3], [l; 3], TRUNCATION)
+                    .map_err(|e| CaptureError::spec("box", e.to_string()))?;
+                // The finer levels keep parts thinner than a voxel (scan::fine); the
+                // 32³ level, the models' input, stays the average they learnt from.
+                if l > COARSE_DIM {
+                    v.fine_fusion();
+                }
+                Ok((l, v))
             })
             .collect::<Result<Vec<_>, _>>()?;
         let fuse_ms = vec![0.0; levels.len()];

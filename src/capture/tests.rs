@@ -3,7 +3,7 @@
 
 use super::input::transpose;
 use super::*;
-use crate::conventions::{LEVELS, is_known};
+use crate::conventions::{COARSE_DIM, LEVELS, is_known};
 use crate::datagen::{SeedRange, model_seed};
 use crate::scan::{DepthRenderer, Intrinsics, Pose};
 
@@ -111,6 +111,15 @@ fn compare(a: &crate::grid::Grid<f32>, b: &crate::grid::Grid<f32>) -> (f32, usiz
         }
     }
     (worst, mask_diff)
+}
+
+/// Known voxels of both whose values differ by more than `tol`.
+fn far_apart(a: &crate::grid::Grid<f32>, b: &crate::grid::Grid<f32>, tol: f32) -> usize {
+    a.data()
+        .iter()
+        .zip(b.data())
+        .filter(|(x, y)| x.is_finite() && y.is_finite() && (*x - *y).abs() > tol)
+        .count()
 }
 
 fn surface_voxels(g: &crate::grid::Grid<f32>) -> usize {
@@ -296,7 +305,14 @@ fn float_metres_equal_the_u16_path() {
             raw.scan.observation(level).unwrap(),
             flt.scan.observation(level).unwrap(),
         );
-        assert!(worst < 2e-3 && mask == 0, "{level}: {worst} {mask}");
+        // The fine levels keep a thin part's value in 1/32 voxel (scan::fine): the
+        // readings' rounding may move it by one such step.
+        let tol = if level > COARSE_DIM {
+            2e-3 + 1.0 / 32.0
+        } else {
+            2e-3
+        };
+        assert!(worst < tol && mask == 0, "{level}: {worst} {mask}");
     }
     assert_eq!(
         raw.floor.unwrap().removed_points,
@@ -804,11 +820,18 @@ fn redwood_and_tum_folders_fuse_like_the_frames_in_memory() {
     sp.depth_max = 6.0;
     let from_tum = capture(&sp, &load_all(&c), None).unwrap();
     for level in LEVELS {
-        let (worst, mask) = compare(
+        let (a, b) = (
             memory.scan.observation(level).unwrap(),
             from_tum.scan.observation(level).unwrap(),
         );
-        assert!(worst < 0.05 && mask < 20, "tum {level}: {worst} {mask}");
+        let (worst, mask) = compare(a, b);
+        // The fine levels' thin-part rule is a threshold (scan::fine): poses rounded
+        // to TUM's four decimals move a few voxels across it.
+        let far = far_apart(a, b, 0.05);
+        assert!(
+            worst < 1.0 && far < 20 && mask < 20,
+            "tum {level}: {worst} {far} {mask}"
+        );
     }
     // Without intrinsic.json, TUM's recommended default.
     std::fs::remove_file(tum.path().join("intrinsic.json")).unwrap();

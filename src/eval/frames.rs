@@ -13,6 +13,9 @@
 //!
 //! * `f_1pct`, `f_2pct`: F-score at τ = 1 % and 2 % of `D` (precision: samples of the
 //!   answer within τ of the truth; recall: samples of the truth within τ of the answer);
+//! * `precision_1pct`, `recall_1pct`: the two halves of `f_1pct`, to tell an answer
+//!   that adds surface the truth lacks (precision) from one that misses the truth's
+//!   (recall);
 //! * `chamfer`: symmetric chamfer distance in world units, distances capped at
 //!   [`CAP_OF_DIAGONAL`] × `D`;
 //! * `observed_within_1pct`: share of the observed points (the input points below)
@@ -182,6 +185,10 @@ pub struct FramesRow {
     pub f_2pct: Option<f32>,
     /// Chamfer distance (world units, capped at [`CAP_OF_DIAGONAL`] of the diagonal).
     pub chamfer: Option<f32>,
+    /// Share of the answer's samples within 1 % of the diagonal of the truth.
+    pub precision_1pct: Option<f32>,
+    /// Share of the truth's samples within 1 % of the diagonal of the answer.
+    pub recall_1pct: Option<f32>,
     /// Share of the observed points within 1 % of the diagonal of the answer.
     pub observed_within_1pct: Option<f32>,
     /// Share of the answer in front of a depth reading (ray test; 0 is perfect).
@@ -191,12 +198,20 @@ pub struct FramesRow {
 }
 
 /// The columns of [`FramesRow`], in order, with their titles.
-pub const FRAME_METRICS: [(&str, &str); 5] = [
+pub const FRAME_METRICS: [(&str, &str); 7] = [
     ("f_1pct", "F-score at 1 % of the diagonal"),
     ("f_2pct", "F-score at 2 % of the diagonal"),
     (
         "chamfer",
         "chamfer distance (world units, capped at 5 % of the diagonal)",
+    ),
+    (
+        "precision_1pct",
+        "precision at 1 % of the diagonal: answer within it of the truth",
+    ),
+    (
+        "recall_1pct",
+        "recall at 1 % of the diagonal: truth within it of the answer",
     ),
     (
         "observed_within_1pct",
@@ -215,6 +230,8 @@ impl FramesRow {
             "f_1pct" => self.f_1pct,
             "f_2pct" => self.f_2pct,
             "chamfer" => self.chamfer,
+            "precision_1pct" => self.precision_1pct,
+            "recall_1pct" => self.recall_1pct,
             "observed_within_1pct" => self.observed_within_1pct,
             "ray_violation" => self.ray_violation,
             _ => None,
@@ -307,7 +324,7 @@ fn shapes_of(m: &Manifest, limit: Option<usize>) -> Vec<usize> {
 }
 
 /// The scores of one method on one capture, in the order of [`FRAME_METRICS`].
-type Scores = [f32; 5];
+type Scores = [f32; 7];
 
 /// The truth of one shape in the world, prepared for scoring.
 struct Truth {
@@ -344,6 +361,8 @@ impl Truth {
             chamfer(&to_truth, &to_out, CAP_OF_DIAGONAL * self.diagonal),
             share_within(&to_output(observed), tau),
             ray_violation(samples, views, tau),
+            share_within(&to_truth, tau),
+            share_within(&to_out, tau),
         ]
     }
 
@@ -412,7 +431,7 @@ pub fn evaluate_frames(
     };
     let dir = spec.dataset.as_path();
     // Per (style, method): the metrics' means by class.
-    let mut sums: BTreeMap<(CaptureStyle, usize), [MeanByClass; 5]> = BTreeMap::new();
+    let mut sums: BTreeMap<(CaptureStyle, usize), [MeanByClass; 7]> = BTreeMap::new();
     let mut times: BTreeMap<String, Vec<f64>> = BTreeMap::new();
     let mut failures = Vec::new();
     // Per style: captures, classes right, empty pixels free, sums of background
@@ -511,6 +530,8 @@ pub fn evaluate_frames(
                 f_1pct: get(&s[0]),
                 f_2pct: get(&s[1]),
                 chamfer: get(&s[2]),
+                precision_1pct: get(&s[5]),
+                recall_1pct: get(&s[6]),
                 observed_within_1pct: get(&s[3]),
                 ray_violation: get(&s[4]),
                 scans: count,
@@ -792,6 +813,7 @@ mod tests {
         assert!((truth.diagonal - 3f32.sqrt()).abs() < 1e-5);
         let s = truth.score_mesh(&truth_mesh, &[], &[]);
         assert!(s[0] > 0.999 && s[1] > 0.999 && s[2] < 1e-3, "{s:?}");
+        assert!(s[5] > 0.999 && s[6] > 0.999, "{s:?}");
         // No observed points, no views: nothing within, nothing violated.
         assert_eq!((s[3], s[4]), (0.0, 0.0));
         // Shifted along x by 1.5 % of the diagonal: the ±x faces are 1.5 % away, so
@@ -800,6 +822,11 @@ mod tests {
         let moved = cube(1.0, [d, 0.0, 0.0]);
         let s = truth.score_mesh(&moved, &[], &[]);
         assert!(s[0] < 0.8 && s[0] > 0.5, "{s:?}");
+        // A third of each surface (the ±x faces) is out of τ, both ways.
+        assert!(
+            (0.5..0.8).contains(&s[5]) && (0.5..0.8).contains(&s[6]),
+            "{s:?}"
+        );
         assert!(s[1] > 0.99, "{s:?}");
         // Observed points on the truth's face x = 0 are 1.5 % from the moved cube.
         let obs: Vec<[f32; 3]> = (0..10).map(|i| [0.0, 0.1 * i as f32, 0.5]).collect();

@@ -201,6 +201,7 @@ fn evaluates_the_api_path_from_frames() {
         assert_eq!(raw.observed_within_1pct, Some(1.0), "{raw:?}");
         assert!(raw.ray_violation.unwrap() < 0.01, "{raw:?}");
         assert!(raw.f_2pct.unwrap() > 0.2, "{raw:?}");
+        assert!(raw.precision_1pct.unwrap() > 0.95, "{raw:?}");
     }
     // The default empty-pixel policy: the object alone is carved free, the capture on
     // a floor keeps its empty pixels unknown; both are reported per style.

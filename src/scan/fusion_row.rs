@@ -10,7 +10,8 @@
 //! `u = (b.x + i·step.x)·fx·(1/z) + cx + ½` (and `v` alike), the nearest pixel
 //! `⌊v⌋·width + ⌊u⌋` when `z > 0` and the pixel is in the image; the pixel's entry `d`
 //! in the frame's [`pixel_depths`] gives `sdf = (d − z)·(1/unit)`, and the voxel is
-//! updated with `min(sdf, truncation)` when `sdf ≥ −truncation` and (for a free ray,
+//! updated with `min(sdf, truncation)` when `sdf ≥ −behind` (the truncation, or one
+//! voxel in the thin-part mode, whose extremes it records: [`super::fine`]) and (for a free ray,
 //! `d = +∞`) `z ≤ depth_max`: `t ← (t·w + obs)·(1/(w + 1))`, `w ← min(w + 1, cap)`.
 
 use super::depth::{DepthFrame, max_valid_raw};
@@ -58,6 +59,11 @@ pub(super) struct RowSetup {
     pub height: usize,
     pub inv_unit: f32,
     pub truncation: f32,
+    /// Readings farther than this behind the surface leave a voxel alone (voxel units).
+    pub behind: f32,
+    /// With grazing-angle scales: how far a scaled distance may move from the
+    /// projective one (voxel units).
+    pub slack: f32,
     pub depth_max: f32,
     pub max_weight: u16,
 }
@@ -71,41 +77,62 @@ pub(super) struct RowCounts {
     pub near_surface: usize,
 }
 
-/// Fuses the voxels `i0, i0 + 1, …` of one row (`tsdf` and `weight` are their slots)
-/// whose voxel 0 lies at camera-space `b`; `depths` is [`pixel_depths`].
+/// What a row reads per pixel: [`pixel_depths`], and in the fine-level mode the scales
+/// of the readings' distances ([`super::fine::grazing_scales`]).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Table<'a> {
+    pub depths: &'a [f32],
+    pub scales: Option<&'a [f32]>,
+}
+
+/// The thin-part extremes (lowest, highest) of a row's voxels, when the volume keeps
+/// them.
+pub(super) type RowExtremes<'a> = Option<(&'a mut [i8], &'a mut [i8])>;
+
+/// Fuses the voxels `i0, i0 + 1, …` of one row (`tsdf` and `weight` are their slots,
+/// `ext` their extremes) whose voxel 0 lies at camera-space `b`; `depths` is
+/// [`pixel_depths`].
+#[allow(clippy::too_many_arguments)]
 pub(super) fn fuse_row(
     s: &RowSetup,
     b: [f32; 3],
     i0: usize,
     tsdf: &mut [f32],
     weight: &mut [u16],
-    depths: &[f32],
+    mut ext: RowExtremes<'_>,
+    table: Table<'_>,
     counts: &mut RowCounts,
 ) {
     #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
     if s.width * s.height < 1 << 24 {
         let mut fi = i0 as f32;
-        for (t, w) in tsdf.chunks_mut(4).zip(weight.chunks_mut(4)) {
+        for (c, (t, w)) in tsdf.chunks_mut(4).zip(weight.chunks_mut(4)).enumerate() {
+            let e = ext
+                .as_mut()
+                .map(|(lo, hi)| (&mut lo[4 * c..], &mut hi[4 * c..]));
             // SAFETY: SSE2 is enabled for this build (the cfg above), so the
             // target-feature function is sound to call.
-            unsafe { sse2::fuse4(s, b, fi, t, w, depths, counts) };
+            unsafe { sse2::fuse4(s, b, fi, t, w, e, table, counts) };
             fi += 4.0;
         }
         return;
     }
-    fuse_row_scalar(s, b, i0, tsdf, weight, depths, counts);
+    fuse_row_scalar(s, b, i0, tsdf, weight, ext, table, counts);
 }
 
 /// [`fuse_row`] one voxel at a time.
+#[allow(clippy::too_many_arguments)]
 pub(super) fn fuse_row_scalar(
     s: &RowSetup,
     b: [f32; 3],
     i0: usize,
     tsdf: &mut [f32],
     weight: &mut [u16],
-    depths: &[f32],
+    mut ext: RowExtremes<'_>,
+    table: Table<'_>,
     counts: &mut RowCounts,
 ) {
+    let depths = table.depths;
     let (wf, hf) = (s.width as f32, s.height as f32);
     let outside = s.width * s.height;
     for (q, (t, w)) in tsdf.iter_mut().zip(weight.iter_mut()).enumerate() {
@@ -122,8 +149,11 @@ pub(super) fn fuse_row_scalar(
         };
         counts.in_frustum += inside as usize;
         let d = depths[p];
-        let sdf = (d - z) * s.inv_unit;
-        if sdf < -s.truncation {
+        let mut sdf = (d - z) * s.inv_unit;
+        if let Some(sc) = table.scales {
+            sdf = (sdf * sc[p]).max(sdf - s.slack).min(sdf + s.slack);
+        }
+        if sdf < -s.behind {
             counts.occluded += (d > f32::NEG_INFINITY) as usize;
             continue;
         }
@@ -136,6 +166,9 @@ pub(super) fn fuse_row_scalar(
         let wt = *w as f32;
         *t = (*t * wt + obs) * (1.0 / (wt + 1.0));
         *w = w.saturating_add(1).min(s.max_weight);
+        if let Some((lo, hi)) = ext.as_mut() {
+            super::fine::record(&mut lo[q], &mut hi[q], obs);
+        }
     }
 }
 
@@ -143,21 +176,24 @@ pub(super) fn fuse_row_scalar(
 mod sse2 {
     use std::arch::x86_64::*;
 
-    use super::{RowCounts, RowSetup};
+    use super::{RowCounts, RowExtremes, RowSetup, Table};
 
     /// Up to four voxels (`t.len()` of them) from x index `fi` (an exact integer):
     /// the operations of [`super::fuse_row_scalar`] lane by lane.
     #[inline]
     #[target_feature(enable = "sse2")]
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn fuse4(
         s: &RowSetup,
         b: [f32; 3],
         fi: f32,
         t: &mut [f32],
         w: &mut [u16],
-        depths: &[f32],
+        ext: RowExtremes<'_>,
+        table: Table<'_>,
         counts: &mut RowCounts,
     ) {
+        let depths = table.depths;
         let n = t.len().min(w.len()).min(4);
         let fi = _mm_add_ps(_mm_set1_ps(fi), _mm_set_ps(3.0, 2.0, 1.0, 0.0));
         let z = _mm_add_ps(_mm_set1_ps(b[2]), _mm_mul_ps(fi, _mm_set1_ps(s.step[2])));
@@ -206,10 +242,18 @@ mod sse2 {
             pixel(3, _mm_cvtsi128_si32(_mm_shuffle_epi32::<3>(p))),
         ];
         let d = _mm_set_ps(depths[p[3]], depths[p[2]], depths[p[1]], depths[p[0]]);
-        let sdf = _mm_mul_ps(_mm_sub_ps(d, z), _mm_set1_ps(s.inv_unit));
-        let neg_trunc = _mm_set1_ps(-s.truncation);
+        let mut sdf = _mm_mul_ps(_mm_sub_ps(d, z), _mm_set1_ps(s.inv_unit));
+        if let Some(sc) = table.scales {
+            let scaled = _mm_mul_ps(sdf, _mm_set_ps(sc[p[3]], sc[p[2]], sc[p[1]], sc[p[0]]));
+            let slack = _mm_set1_ps(s.slack);
+            sdf = _mm_min_ps(
+                _mm_max_ps(scaled, _mm_sub_ps(sdf, slack)),
+                _mm_add_ps(sdf, slack),
+            );
+        }
+        let neg_behind = _mm_set1_ps(-s.behind);
         let ok = _mm_and_ps(
-            _mm_cmpge_ps(sdf, neg_trunc),
+            _mm_cmpge_ps(sdf, neg_behind),
             _mm_or_ps(
                 _mm_cmple_ps(z, _mm_set1_ps(s.depth_max)),
                 _mm_cmplt_ps(d, _mm_set1_ps(f32::INFINITY)),
@@ -218,7 +262,7 @@ mod sse2 {
         let obs = _mm_min_ps(sdf, _mm_set1_ps(s.truncation));
         let ok_bits = _mm_movemask_ps(ok) & live;
         let occluded = _mm_and_ps(
-            _mm_cmplt_ps(sdf, neg_trunc),
+            _mm_cmplt_ps(sdf, neg_behind),
             _mm_cmpgt_ps(d, _mm_set1_ps(f32::NEG_INFINITY)),
         );
         let near = _mm_cmplt_ps(obs, _mm_set1_ps(s.truncation));
@@ -247,6 +291,16 @@ mod sse2 {
             if ok_bits >> k & 1 != 0 {
                 t[k] = new[k];
                 w[k] = w[k].saturating_add(1).min(s.max_weight);
+            }
+        }
+        if let Some((lo, hi)) = ext {
+            let mut o = [0.0f32; 4];
+            // SAFETY: `o` holds four f32s; the store is unaligned.
+            unsafe { _mm_storeu_ps(o.as_mut_ptr(), obs) };
+            for k in 0..n {
+                if ok_bits >> k & 1 != 0 {
+                    super::super::fine::record(&mut lo[k], &mut hi[k], o[k]);
+                }
             }
         }
     }
@@ -285,6 +339,8 @@ mod tests {
                 height,
                 inv_unit: 1.0 / rng.range(0.01, 0.05),
                 truncation: 3.0,
+                behind: if case % 2 == 0 { 3.0 } else { 1.0 },
+                slack: rng.range(0.5, 2.0),
                 depth_max: rng.range(1.0, 3.0),
                 max_weight: rng.int(1, 5) as u16,
             };
@@ -299,11 +355,25 @@ mod tests {
             let w: Vec<u16> = (0..n).map(|_| rng.int(0, 6) as u16).collect();
             let (mut t1, mut w1, mut c1) = (t.clone(), w.clone(), RowCounts::default());
             let (mut t2, mut w2, mut c2) = (t.clone(), w.clone(), RowCounts::default());
-            fuse_row(&s, b, i0, &mut t1, &mut w1, &depths, &mut c1);
-            fuse_row_scalar(&s, b, i0, &mut t2, &mut w2, &depths, &mut c2);
+            // The thin-part extremes in every other case of each behind band.
+            let thin = case % 4 >= 2;
+            let e: Vec<i8> = (0..n).map(|_| rng.int(-40, 40) as i8).collect();
+            let (mut lo1, mut hi1) = (e.clone(), e.clone());
+            let (mut lo2, mut hi2) = (e.clone(), e);
+            let e1 = thin.then_some((&mut lo1[..], &mut hi1[..]));
+            let e2 = thin.then_some((&mut lo2[..], &mut hi2[..]));
+            // Scales in every other case too.
+            let scales: Vec<f32> = depths.iter().map(|_| rng.range(0.25, 1.2)).collect();
+            let table = Table {
+                depths: &depths,
+                scales: (case % 8 >= 4).then_some(&scales[..]),
+            };
+            fuse_row(&s, b, i0, &mut t1, &mut w1, e1, table, &mut c1);
+            fuse_row_scalar(&s, b, i0, &mut t2, &mut w2, e2, table, &mut c2);
             let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&t1), bits(&t2), "case {case}");
             assert_eq!(w1, w2, "case {case}");
+            assert_eq!((&lo1, &hi1), (&lo2, &hi2), "case {case}");
             let c = |c: RowCounts| (c.in_frustum, c.occluded, c.updated, c.near_surface);
             assert_eq!(c(c1), c(c2), "case {case}");
             changed += c1.updated;

@@ -31,6 +31,7 @@ mod bvh;
 pub mod camera;
 pub mod color;
 pub mod depth;
+mod fine;
 pub mod fusion;
 mod fusion_row;
 pub mod noise;
