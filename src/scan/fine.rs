@@ -164,10 +164,12 @@ impl Extremes {
     }
 }
 
-/// An observation (voxel units, within `[−BEHIND, truncation]`) in 1/[`STEPS`] voxel.
+/// An observation (voxel units, within `[−BEHIND, truncation]`) in 1/[`STEPS`] voxel,
+/// rounded half up: shifted positive so that the truncating conversion (one SSE2
+/// instruction; `f32::round` is a library call without SSE4.1) is the floor.
 #[inline]
 pub(super) fn quantize(obs: f32) -> i8 {
-    (obs * STEPS).round().clamp(-127.0, 127.0) as i8
+    (((obs * STEPS + 128.5) as i32) - 128).clamp(-127, 127) as i8
 }
 
 /// Records one observation of a voxel.
