@@ -65,16 +65,10 @@ const JUMP_PER_PIXEL: f32 = 0.03;
 /// Per pixel of a frame's [`super::fusion_row::pixel_depths`] (`depths`, metres, with
 /// its extra last entry), the scale of its readings' distances (rule 3 of the module
 /// docs); the extra entry 1.
-pub(super) fn grazing_scales(
-    depths: &[f32],
-    width: usize,
-    height: usize,
-    fx: f32,
-    fy: f32,
-    cx: f32,
-    cy: f32,
-) -> Vec<f32> {
+pub(super) fn grazing_scales(depths: &[f32], intr: &super::camera::Intrinsics) -> Vec<f32> {
     use rayon::prelude::*;
+    let (width, height) = (intr.width, intr.height);
+    let (fx, fy, cx, cy) = (intr.fx, intr.fy, intr.cx, intr.cy);
     let mut out = vec![1.0f32; depths.len()];
     let ok = |a: f32, b: f32| a.is_finite() && b.is_finite();
     let point = |u: usize, v: usize| {

@@ -22,7 +22,8 @@
 //! virtual scanner, where a missed ray means the space is empty up to `depth_max`, can
 //! carve it as free space ([`EmptyPixels::Free`], [`EmptyPixels::FreeWhere`]).
 //!
-//! Memory is one `f32` value and one `u16` weight per voxel (6 bytes); frames are
+//! Memory is one `f32` value and one `u16` weight per voxel (6 bytes; 8 in the
+//! fine-level mode, with its two `i8` extremes); frames are
 //! integrated one at a time and not kept. Integration runs in parallel over z-slices;
 //! each row of voxels is first clipped to the view frustum analytically, then
 //! projected and updated four voxels at a time (`fusion_row`: SSE2 on x86-64, the
@@ -73,7 +74,8 @@ pub struct FrameStats {
     pub near_surface: usize,
     /// Updated voxels observed as free space beyond the truncation.
     pub free: usize,
-    /// Voxels in the frustum with a reading but more than the truncation behind it.
+    /// Voxels in the frustum with a reading but more than the truncation (one voxel
+    /// in the fine-level mode) behind it.
     pub occluded: usize,
 }
 
@@ -133,10 +135,8 @@ impl FrameDepths {
     }
 
     fn scales(&self) -> &[f32] {
-        self.scales.get_or_init(|| {
-            let i = &self.intrinsics;
-            fine::grazing_scales(&self.depths, i.width, i.height, i.fx, i.fy, i.cx, i.cy)
-        })
+        self.scales
+            .get_or_init(|| fine::grazing_scales(&self.depths, &self.intrinsics))
     }
 }
 
